@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
+
 
 def vector(value: Any, size: int, name: str) -> np.ndarray:
     """Return ``value`` as a float64 vector of shape ``(size,)``, or raise.
@@ -25,13 +27,13 @@ def vector(value: Any, size: int, name: str) -> np.ndarray:
     if type(value) is not np.ndarray or value.dtype != np.float64:
         value = _as_float_array(value, name)
     if value.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got shape {value.shape}")
+        raise InvalidInputError(name, f"shape ({size},)", f"shape {value.shape}")
     # One dot product is far cheaper than np.isfinite(...).all() on small
     # vectors; it is NaN or inf whenever an entry is (or on overflow, which the
     # exact check below then clears).
     if not math.isfinite(value.dot(value)) and not np.isfinite(value).all():
         bad = int(np.flatnonzero(~np.isfinite(value))[0])
-        raise ValueError(f"{name} must be finite, got {value[bad]} at index {bad}")
+        raise InvalidInputError(name, "finite entries", f"{value[bad]} at index {bad}")
     return value
 
 
@@ -39,9 +41,9 @@ def matrix(value: Any, shape: tuple[int, int], name: str) -> np.ndarray:
     """Return ``value`` as a finite float64 array of exactly ``shape``, or raise."""
     value = _as_float_array(value, name)
     if value.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got shape {value.shape}")
+        raise InvalidInputError(name, f"shape {shape}", f"shape {value.shape}")
     if not np.isfinite(value).all():
-        raise ValueError(f"{name} must be finite, got a NaN or infinite entry")
+        raise InvalidInputError(name, "finite entries", "a NaN or infinite entry")
     return value
 
 
@@ -49,45 +51,45 @@ def positive(value: Any, name: str) -> float:
     """Return ``value`` as a finite float > 0, or raise."""
     number = real(value, name)
     if number <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {number}")
+        raise InvalidInputError(name, "a number > 0", number)
     return number
 
 
 def real(value: Any, name: str) -> float:
     """Return ``value`` as a finite float, or raise."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+        raise InvalidTypeError(name, "a real number", type(value).__name__)
     number = float(value)
     if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, got {number}")
+        raise InvalidInputError(name, "a finite number", number)
     return number
 
 
 def choice(value: Any, allowed: tuple[str, ...], name: str) -> str:
     """Return ``value`` if it is one of ``allowed``, or raise."""
     if not isinstance(value, str):
-        raise TypeError(f"{name} must be one of {allowed}, got {type(value).__name__}")
+        raise InvalidTypeError(name, f"one of {allowed}", type(value).__name__)
     if value not in allowed:
-        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+        raise InvalidInputError(name, f"one of {allowed}", repr(value))
     return value
 
 
 def mapping(value: Any, name: str) -> Mapping:
     """Return ``value`` if it is a mapping, or raise TypeError."""
     if not isinstance(value, Mapping):
-        raise TypeError(f"{name} must be a mapping, got {type(value).__name__}")
+        raise InvalidTypeError(name, "a mapping", type(value).__name__)
     return value
 
 
 def _as_float_array(value: Any, name: str) -> np.ndarray:
     if isinstance(value, (str, bytes, Mapping)) or value is None:
-        raise TypeError(f"{name} must be an array of real numbers, got {type(value).__name__}")
+        raise InvalidTypeError(name, "an array of real numbers", type(value).__name__)
     try:
         array = np.asarray(value)
     except (TypeError, ValueError) as error:  # ragged nested sequences
-        raise TypeError(f"{name} must be an array of real numbers: {error}") from None
+        raise InvalidTypeError(name, "an array of real numbers", f"a ragged sequence ({error})") from None
     if array.dtype == np.bool_ or not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
-        raise TypeError(f"{name} must be an array of real numbers, got dtype {array.dtype}")
+        raise InvalidTypeError(name, "an array of real numbers", f"dtype {array.dtype}")
     # ascontiguousarray would turn a 0-d array into shape (1,): a silent broadcast.
     array = np.asarray(array, dtype=np.float64)
     return array if array.flags.c_contiguous else array.copy(order="C")

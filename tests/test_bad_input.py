@@ -9,6 +9,7 @@ import pytest
 
 import krang
 from krang_dyn import load_robot
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 
 
 @pytest.fixture(scope="module")
@@ -16,24 +17,29 @@ def state(robot):
     return robot.configuration(krang.POSES["home"]), np.zeros(19), np.zeros(18)
 
 
+def _raises(error_class, argument, call):
+    """``call()`` raises ``error_class`` whose ``argument`` attribute names the argument."""
+    with pytest.raises(error_class) as caught:
+        call()
+    assert caught.value.argument == argument
+    return caught.value
+
+
 def test_wrong_shapes_are_refused(robot, state):
     q, u, tau = state
-    with pytest.raises(ValueError, match=r"q must have shape \(26,\), got shape \(25,\)"):
-        robot.mass_matrix(q[:-1])
-    with pytest.raises(ValueError, match=r"u must have shape \(19,\), got shape \(1, 19\)"):
-        robot.nonlinear_effects(q, u[None, :])
-    with pytest.raises(ValueError, match=r"tau must have shape \(18,\), got shape \(19,\)"):
-        robot.forward_dynamics(q, u, np.zeros(19))
-    with pytest.raises(ValueError, match=r"udot must have shape \(19,\), got shape \(\)"):
-        robot.inverse_dynamics(q, u, 0.0)
-    with pytest.raises(ValueError, match=r"wrenches\['left'\] must have shape \(6,\), got shape \(3,\)"):
-        robot.wrench_forces(q, {"left": np.zeros(3)})
+    assert _raises(InvalidInputError, "q", lambda: robot.mass_matrix(q[:-1])).got == "shape (25,)"
+    assert _raises(InvalidInputError, "u", lambda: robot.nonlinear_effects(q, u[None, :])).got == "shape (1, 19)"
+    assert _raises(InvalidInputError, "tau", lambda: robot.forward_dynamics(q, u, np.zeros(19))).expected \
+        == "shape (18,)"
+    assert _raises(InvalidInputError, "udot", lambda: robot.inverse_dynamics(q, u, 0.0)).got == "shape ()"
+    _raises(InvalidInputError, "wrenches['left']", lambda: robot.wrench_forces(q, {"left": np.zeros(3)}))
+    # also the built-in class a caller would catch
+    _raises(ValueError, "q", lambda: robot.mass_matrix(q[:-1]))
 
 
 def test_no_silent_broadcast_of_a_scalar_speed(robot, state):
     q, _, tau = state
-    with pytest.raises(ValueError, match=r"u must have shape \(19,\)"):
-        robot.forward_dynamics(q, 1.0, tau)
+    _raises(InvalidInputError, "u", lambda: robot.forward_dynamics(q, 1.0, tau))
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
@@ -44,22 +50,19 @@ def test_non_finite_values_are_refused(robot, state, bad):
                        ("tau", lambda: robot.forward_dynamics(q, u, np.where(np.arange(18) == 0, bad, tau))),
                        ("coordinates['q_w']", lambda: robot.configuration({"q_w": bad})),
                        ("dt", lambda: robot.integrate(q, u, bad))):
-        with pytest.raises(ValueError, match=re.escape(name) + " must be finite"):
-            call()
+        error = _raises(InvalidInputError, name, call)
+        assert "finite" in error.expected
 
 
 def test_wrong_types_are_refused(robot, state):
     q, u, tau = state
-    with pytest.raises(TypeError, match="q must be an array of real numbers"):
-        robot.gravity("home")
-    with pytest.raises(TypeError, match="u must be an array of real numbers, got dtype"):
-        robot.nonlinear_effects(q, np.array(["a"] * 19))
-    with pytest.raises(TypeError, match="coordinates must be a mapping"):
-        robot.configuration([0.1, 0.2])
-    with pytest.raises(TypeError, match=r"coordinates\['q_w'\] must be a real number"):
-        robot.configuration({"q_w": "0.3"})
-    with pytest.raises(TypeError, match="wrenches must be a mapping"):
-        robot.wrench_forces(q, np.zeros(6))
+    _raises(InvalidTypeError, "q", lambda: robot.gravity("home"))
+    assert _raises(InvalidTypeError, "u", lambda: robot.nonlinear_effects(q, np.array(["a"] * 19))).got \
+        .startswith("dtype")
+    _raises(InvalidTypeError, "coordinates", lambda: robot.configuration([0.1, 0.2]))
+    _raises(InvalidTypeError, "coordinates['q_w']", lambda: robot.configuration({"q_w": "0.3"}))
+    _raises(InvalidTypeError, "wrenches", lambda: robot.wrench_forces(q, np.zeros(6)))
+    _raises(TypeError, "q", lambda: robot.gravity("home"))
 
 
 def test_an_invalid_configuration_is_refused(robot, state):
@@ -73,10 +76,8 @@ def test_unknown_names_are_refused(robot, state):
     q, u, _ = state
     with pytest.raises(ValueError, match=r"coordinates: unknown name\(s\) \['q_elbow'\]"):
         robot.configuration({"q_elbow": 1.0})
-    with pytest.raises(ValueError, match=r"side must be one of \('left', 'right'\), got 'middle'"):
-        robot.ee_jacobian(q, "middle")
-    with pytest.raises(ValueError, match=r"reference must be one of \('world', 'local'\), got 'base'"):
-        robot.ee_jacobian(q, "left", reference="base")
+    _raises(InvalidInputError, "side", lambda: robot.ee_jacobian(q, "middle"))
+    _raises(InvalidInputError, "reference", lambda: robot.ee_jacobian(q, "left", reference="base"))
     with pytest.raises(ValueError, match=r"wrenches: unknown key 'elbow'; expected an end-effector side"):
         robot.wrench_forces(q, {"elbow": np.zeros(6)})
     with pytest.raises(ValueError, match=r"frame: the model has no frame 'elbow'"):
@@ -128,7 +129,7 @@ def test_swapped_wheels_are_refused():
 def test_a_radius_that_disagrees_with_the_axle_height_is_refused():
     with pytest.raises(ValueError, match="wheel radius 0.3 m does not match the axle height"):
         load_robot(krang.URDF_PATH, krang.WHEEL_JOINTS, wheel_radius=0.3)
-    with pytest.raises(ValueError, match="wheel_radius must be > 0, got -1.0"):
+    with pytest.raises(InvalidInputError, match="wheel_radius"):
         load_robot(krang.URDF_PATH, krang.WHEEL_JOINTS, wheel_radius=-1.0)
 
 

@@ -1,0 +1,105 @@
+"""The errors krang-dyn raises, one base class and data on each.
+
+Every public entry point raises one of these for input it cannot use; each is
+also the built-in exception a caller would expect (``ValueError``,
+``TypeError``, ``RuntimeError``), so ``except ValueError`` keeps working.
+Tests check the class and the attributes, never the wording of the message.
+
+::
+
+    KrangDynError
+    ├── InvalidInputError (ValueError)      an argument has a wrong value
+    │   └── InvalidTypeError (TypeError)    ... or a wrong type
+    ├── URDFError (ValueError)              a robot description the model cannot hold
+    ├── NoEquilibriumError (ValueError)     no balancing configuration found
+    ├── UnstableControllerError (ValueError) the sampled closed loop is unstable
+    └── SimulationError (RuntimeError)      a run cannot go on
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class KrangDynError(Exception):
+    """Base class of every error krang-dyn raises on purpose."""
+
+
+class InvalidInputError(KrangDynError, ValueError):
+    """An argument has a value the function cannot use.
+
+    Attributes:
+        argument: the argument's name as the caller wrote it (e.g. ``"q"``,
+            ``"wrenches['left']"``, ``"--fps"``).
+        expected: what was expected, in words (e.g. ``"shape (26,)"``).
+        got: what came (a short ``repr`` of the value or its shape).
+    """
+
+    def __init__(self, argument: str, expected: str, got: Any, detail: str = "") -> None:
+        self.argument = argument
+        self.expected = expected
+        self.got = got
+        message = f"{argument}: expected {expected}, got {got}"
+        super().__init__(f"{message}; {detail}" if detail else message)
+
+
+class InvalidTypeError(InvalidInputError, TypeError):
+    """An argument has the wrong type (also a ``TypeError``)."""
+
+
+class URDFError(KrangDynError, ValueError):
+    """A robot description that cannot be loaded, or that the rolling model cannot hold.
+
+    Attributes:
+        path: the URDF file (``str``), or ``""`` for a model built in memory.
+        element: the link or joint concerned (``"link 'wheel_left'"``), or ``""``.
+        value: the offending value, or ``None``.
+    """
+
+    def __init__(self, path: Any, message: str, element: str = "", value: Any = None) -> None:
+        self.path = str(path) if path is not None else ""
+        self.element = element
+        self.value = value
+        where = ": ".join(part for part in (self.path, element) if part)
+        super().__init__(f"{where}: {message}" if where else message)
+
+
+class NoEquilibriumError(KrangDynError, ValueError):
+    """No balancing configuration was found (the residual stayed above tolerance).
+
+    Attributes:
+        residual: the smallest residual reached [N m].
+    """
+
+    def __init__(self, message: str, residual: float = float("nan")) -> None:
+        self.residual = residual
+        super().__init__(message)
+
+
+class UnstableControllerError(KrangDynError, ValueError):
+    """A controller's closed loop is unstable when sampled at its period.
+
+    Attributes:
+        period: the control period that was asked for [s].
+        spectral_radius: largest magnitude of the sampled closed loop's eigenvalues (> 1).
+        stable_period: a period at which the loop is stable [s], or ``None`` if none was found.
+    """
+
+    def __init__(self, message: str, period: float, spectral_radius: float,
+                 stable_period: float | None = None) -> None:
+        self.period = period
+        self.spectral_radius = spectral_radius
+        self.stable_period = stable_period
+        super().__init__(message)
+
+
+class SimulationError(KrangDynError, RuntimeError):
+    """A simulation cannot go on (also a ``RuntimeError``).
+
+    Attributes:
+        t: simulated time at which it stopped [s].
+    """
+
+    def __init__(self, message: str, t: float) -> None:
+        self.t = t
+        super().__init__(f"t = {t:.6g} s: {message}")
