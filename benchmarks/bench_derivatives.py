@@ -10,7 +10,7 @@ import workloads
 WORKLOADS = workloads.derivative_workloads(workloads.state())
 
 
-@pytest.mark.skipif(not WORKLOADS, reason="krang_dyn.derivatives is not available yet")
+@pytest.mark.skipif(not WORKLOADS, reason="krang_dyn.analysis.derivatives is not available yet")
 @pytest.mark.parametrize("name", sorted(WORKLOADS) or ["none"])
 def test_derivatives(benchmark, name: str) -> None:
     benchmark.group = "forward dynamics derivatives"

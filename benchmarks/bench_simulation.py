@@ -7,8 +7,8 @@ One round: the run is long enough (seconds) that repeating it adds little.
 from __future__ import annotations
 
 import krang
-from krang_dyn.balance import BalanceController
-from krang_dyn.simulation import simulate
+from krang_dyn.control.balance import BalanceController
+from krang_dyn.sim.simulation import simulate
 
 
 def test_simulate_10s_with_lqr(benchmark) -> None:

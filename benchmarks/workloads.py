@@ -185,7 +185,7 @@ def derivative_workloads(s: dict) -> dict[str, Callable[[], object]]:
     """Derivatives of our forward dynamics and Pinocchio's ``computeABADerivatives``,
     once ``krang_dyn/derivatives.py`` exists (empty otherwise)."""
     try:
-        from krang_dyn import derivatives
+        from krang_dyn.analysis import derivatives
     except ImportError:
         return {}
     robot, q, u, tau = s["robot"], s["q"], s["u"], s["tau"]

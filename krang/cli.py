@@ -55,7 +55,7 @@ def _view(args: argparse.Namespace) -> int:
     import signal
     import time
 
-    from krang_dyn import meshcat_html, meshcat_server, viewer
+    from krang_dyn.viz import html_export as meshcat_html, server as meshcat_server, viewer
 
     robot = krang.load()
     try:

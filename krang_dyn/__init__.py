@@ -1,8 +1,8 @@
 """krang-dyn: whole-body dynamics of trees on two rolling wheels, from a URDF.
 
-The data flow: URDF (:mod:`krang_dyn.urdf_model`) -> Pinocchio model with a
-planar root -> rolling-base speed map (:mod:`krang_dyn.nonholonomic`) ->
-reduced terms A, C, Q, B, J (:mod:`krang_dyn.robot`).
+The data flow: URDF (:mod:`krang_dyn.model.urdf`) -> Pinocchio model with a
+planar root -> rolling-base speed map (:mod:`krang_dyn.model.rolling_base`) ->
+reduced terms A, C, Q, B, J (:mod:`krang_dyn.model.robot`).
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import os
 from collections.abc import Mapping
 
 from krang_dyn import checks
-from krang_dyn.nonholonomic import BASE_COORDINATES, BASE_SPEEDS, WHEEL_TORQUES, NonholonomicBase
-from krang_dyn.robot import InverseDynamics, WheeledRobot
-from krang_dyn.urdf_model import build_model, wheel_geometry
+from krang_dyn.model.rolling_base import BASE_COORDINATES, BASE_SPEEDS, WHEEL_TORQUES, NonholonomicBase
+from krang_dyn.model.robot import InverseDynamics, WheeledRobot
+from krang_dyn.model.urdf import build_model, wheel_geometry
 
 __all__ = ["BASE_COORDINATES", "BASE_SPEEDS", "WHEEL_TORQUES", "InverseDynamics", "NonholonomicBase",
            "WheeledRobot", "load_robot"]

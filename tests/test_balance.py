@@ -7,13 +7,13 @@ import pinocchio as pin
 import pytest
 
 import krang
-from krang_dyn import equilibrium
-from krang_dyn.balance import BalanceController, FullStateController
-from krang_dyn.equilibrium import NoEquilibriumError, find_equilibrium
-from krang_dyn.gains import joint_gains, wheel_lqr
-from krang_dyn.linearization import lumped_pendulum, pd_held_model, wheel_state_model, wheel_states_of_full
-from krang_dyn.lqr import lqr
-from krang_dyn.simulation import simulate
+from krang_dyn.analysis import equilibrium
+from krang_dyn.control.balance import BalanceController, FullStateController
+from krang_dyn.analysis.equilibrium import NoEquilibriumError, find_equilibrium
+from krang_dyn.control.gains import joint_gains, wheel_lqr
+from krang_dyn.analysis.linearization import lumped_pendulum, pd_held_model, wheel_state_model, wheel_states_of_full
+from krang_dyn.control.lqr import lqr
+from krang_dyn.sim.simulation import simulate
 
 
 @pytest.mark.parametrize("pose", sorted(krang.POSES))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from krang_dyn.derivatives import forward_dynamics_derivatives, inverse_dynamics_derivatives
+from krang_dyn.analysis.derivatives import forward_dynamics_derivatives, inverse_dynamics_derivatives
 from tests.conftest import random_coordinates
 
 STEP = 1e-5

@@ -7,8 +7,8 @@ import pinocchio as pin
 import pytest
 
 import krang
-from krang_dyn.equilibrium import find_equilibrium
-from krang_dyn.ground_reactions import ground_reactions
+from krang_dyn.analysis.equilibrium import find_equilibrium
+from krang_dyn.analysis.ground_reactions import ground_reactions
 from tests.conftest import random_state
 
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import krang
-from krang_dyn.plots import plot_result
-from krang_dyn.robot import WheeledRobot
-from krang_dyn.simulation import simulate
+from krang_dyn.viz.plots import plot_result
+from krang_dyn.model.robot import WheeledRobot
+from krang_dyn.sim.simulation import simulate
 
 
 def _passive_start(robot):

@@ -15,7 +15,7 @@ import pytest
 import umsgpack
 
 import krang
-from krang_dyn import meshcat_html, meshcat_server, viewer
+from krang_dyn.viz import html_export as meshcat_html, server as meshcat_server, viewer
 
 
 @pytest.fixture(scope="module")
@@ -223,7 +223,7 @@ def test_bad_scene_arguments(robot):
 
 
 def test_reads_the_simulator_format(robot, tmp_path):
-    # krang_dyn.simulation's save_npz: times as ``t``, ground forces split per direction, (T, 2) each.
+    # krang_dyn.sim.simulation's save_npz: times as ``t``, ground forces split per direction, (T, 2) each.
     playback = _playback(robot, count=5)
     normal = np.full((5, 2), 700.0)
     longitudinal, lateral = np.full((5, 2), 3.0), np.full((5, 2), -1.0)

@@ -23,7 +23,7 @@ import pytest
 from PIL import Image
 
 import krang
-from krang_dyn import meshcat_html, meshcat_server, viewer
+from krang_dyn.viz import html_export as meshcat_html, server as meshcat_server, viewer
 
 WIDTH, HEIGHT = 800, 600
 WHITE = (1.0, 1.0, 1.0)

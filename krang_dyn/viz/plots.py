@@ -1,4 +1,4 @@
-"""Matplotlib figures of a :class:`~krang_dyn.simulation.SimulationResult` (written as PNG files)."""
+"""Matplotlib figures of a :class:`~krang_dyn.sim.simulation.SimulationResult` (written as PNG files)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from krang_dyn.simulation import SimulationResult
+from krang_dyn.sim.simulation import SimulationResult
 
 
 def plot_result(result: SimulationResult, output_dir: str | Path, pitch: str = "q_imu",

@@ -13,17 +13,17 @@ What is drawn (world frame, z up, metres):
   ``wrench_scale`` m/N; torque purple, ``torque_scale`` m/(N m)).
 
 A *result* (:class:`Playback`, or an ``.npz`` read by :func:`load_result`, e.g.
-one saved by :mod:`krang_dyn.simulation`) is a time series: ``time`` (T,) [s]
+one saved by :mod:`krang_dyn.sim.simulation`) is a time series: ``time`` (T,) [s]
 and ``q`` (T, nq) Pinocchio configurations,
 optionally ``ground_reactions`` (T, 2, 3) (or (T, 6)) [N], the ground's force
 on the (left, right) wheel in the heading frame (x0 forward, y0 left, z up; the
-convention of :mod:`krang_dyn.ground_reactions`), and ``ee_wrenches``
+convention of :mod:`krang_dyn.analysis.ground_reactions`), and ``ee_wrenches``
 (T, 2, 6) (or (T, 12)), the (left, right) end-effector wrenches
 (force [N]; torque [N m]) in world-aligned axes.
 
 This module only produces meshcat commands (:class:`Scene`, :class:`Camera`,
-:func:`view_commands`); :mod:`krang_dyn.meshcat_server` sends them to a live
-browser view and :mod:`krang_dyn.meshcat_html` writes them into one HTML file.
+:func:`view_commands`); :mod:`krang_dyn.viz.server` sends them to a live
+browser view and :mod:`krang_dyn.viz.html_export` writes them into one HTML file.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from krang_dyn import checks
-from krang_dyn.robot import SIDES, WheeledRobot
+from krang_dyn.model.robot import SIDES, WheeledRobot
 
 ROOT = "krang"  # meshcat path of everything this module draws
 
@@ -137,7 +137,7 @@ def check_loads(ground_reactions: ArrayLike | None = None, ee_wrenches: ArrayLik
 def load_result(path: str | os.PathLike, nq: int | None = None) -> Playback:
     """Read a simulation result ``.npz`` into a :class:`Playback`.
 
-    Arrays: ``time`` (or ``t``, as :meth:`krang_dyn.simulation.SimulationResult.save_npz`
+    Arrays: ``time`` (or ``t``, as :meth:`krang_dyn.sim.simulation.SimulationResult.save_npz`
     writes) and ``q``; optionally ``ground_reactions`` (T, 2, 3), or the
     simulator's ``longitudinal``, ``lateral``, ``normal`` (each (T, 2)), and
     ``ee_wrenches`` (T, 2, 6).  Other arrays are ignored.
@@ -154,13 +154,13 @@ def load_result(path: str | os.PathLike, nq: int | None = None) -> Playback:
         raise ValueError(f"{path}: not a readable .npz ({error})") from None
     with archive:
         files = set(archive.files)
-        time_key = "time" if "time" in files else "t"  # krang_dyn.simulation saves ``t``
+        time_key = "time" if "time" in files else "t"  # krang_dyn.sim.simulation saves ``t``
         missing = [key for key in (time_key, "q") if key not in files]
         if missing:
             raise ValueError(f"{path}: missing array(s) {missing}; it has {sorted(files)}")
         ground = archive["ground_reactions"] if "ground_reactions" in files else None
         if ground is None and {"longitudinal", "lateral", "normal"} <= files:
-            # krang_dyn.simulation's split (each (T, 2), heading frame): stack as (x0, y0, z).
+            # krang_dyn.sim.simulation's split (each (T, 2), heading frame): stack as (x0, y0, z).
             ground = np.stack([archive["longitudinal"], archive["lateral"], archive["normal"]], axis=-1)
         wrenches = archive["ee_wrenches"] if "ee_wrenches" in files else None
         return make_playback(archive[time_key], archive["q"], ground, wrenches, nq=nq)
@@ -199,8 +199,8 @@ class Scene:
     """The meshcat objects of one robot and their transforms at a configuration.
 
     Independent of any server: :meth:`objects` and :meth:`frame` produce meshcat
-    commands that :class:`krang_dyn.meshcat_server.Viewer` sends and
-    :func:`krang_dyn.meshcat_html.export_html` records.
+    commands that :class:`krang_dyn.viz.server.Viewer` sends and
+    :func:`krang_dyn.viz.html_export.export_html` records.
 
     Args:
         robot: the model; only its ``model``, wheel radius and end-effector

@@ -24,8 +24,8 @@ import numpy as np
 import pinocchio as pin
 
 from krang_dyn import checks
-from krang_dyn.speed_model import build_speed_model
-from krang_dyn.urdf_model import WheelGeometry
+from krang_dyn.model.quasi_velocity import build_speed_model
+from krang_dyn.model.urdf import WheelGeometry
 
 BASE_COORDINATES = ("x0", "y0", "psi", "theta_l", "theta_r")
 """Coordinates of the base: root position X0, Y0 [m] on the ground, heading psi
@@ -59,7 +59,7 @@ class NonholonomicBase:
             which has no motor of its own (Krang: ``q_imu``).
         speed_map: ``S``, shape ``(nv, n_speeds)``, ``v = S u``.
         speed_model: the same robot as a Pinocchio model whose velocity is
-            ``u`` (:mod:`krang_dyn.speed_model`); the reduced terms are computed on it.
+            ``u`` (:mod:`krang_dyn.model.quasi_velocity`); the reduced terms are computed on it.
         constraint_jacobian: ``G``, shape ``(3, nv)``, ``G v`` = (lateral
             velocity of the axle midpoint along y0, slip velocity of the left
             contact point along x0, slip of the right contact point along x0)

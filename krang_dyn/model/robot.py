@@ -1,6 +1,6 @@
 """Reduced equations of motion of a tree on a two-wheeled rolling base.
 
-In the report's form (eq. 61), for the speeds ``u`` of :mod:`krang_dyn.nonholonomic`:
+In the report's form (eq. 61), for the speeds ``u`` of :mod:`krang_dyn.model.rolling_base`:
 
     A(q) udot + C(q, u) u + Q(q) = B tau + J_L^T f_L + J_R^T f_R
 
@@ -11,7 +11,7 @@ stays skew-symmetric, and ``S^T`` removes the rolling constraints' forces
 exactly (their generalized forces lie in the left null space of ``S``).
 
 The methods evaluate those numbers on ``speed_model``
-(:mod:`krang_dyn.speed_model`), a Pinocchio model of the same robot whose
+(:mod:`krang_dyn.model.quasi_velocity`), a Pinocchio model of the same robot whose
 velocity is ``u`` itself, so no projection is paid for on every call; the
 Coriolis matrix and the Jacobians are the exceptions (see their methods).
 
@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from krang_dyn import checks
-from krang_dyn.nonholonomic import NonholonomicBase
+from krang_dyn.model.rolling_base import NonholonomicBase
 
 SIDES = ("left", "right")
 _FLOAT64 = np.dtype(np.float64)
@@ -107,7 +107,7 @@ class WheeledRobot(NonholonomicBase):
         ``C u`` are the velocity-product terms and ``Adot - 2 C`` is
         skew-symmetric.  ``C`` is not unique; the projection of the full model's
         (Christoffel) matrix keeps the skew symmetry, which the speed model's
-        own matrix would lose to the heading term of :mod:`krang_dyn.speed_model`.
+        own matrix would lose to the heading term of :mod:`krang_dyn.model.quasi_velocity`.
         """
         q = self.check_configuration(q)
         v = self.speed_map @ checks.vector(u, self.n_speeds, "u")

@@ -4,7 +4,7 @@
 commands (geometry, view, the first frame, then one animation) as msgpack
 bytes in base64, which the page hands to meshcat's viewer on load.  The page
 loads nothing else: it opens from disk, offline.  What is drawn is
-:class:`krang_dyn.viewer.Scene`'s.
+:class:`krang_dyn.viz.viewer.Scene`'s.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from krang_dyn.robot import WheeledRobot
-from krang_dyn.viewer import Camera, Playback, Scene, view_commands
+from krang_dyn.model.robot import WheeledRobot
+from krang_dyn.viz.viewer import Camera, Playback, Scene, view_commands
 
 
 def meshcat_javascript() -> str:
@@ -86,7 +86,7 @@ def scene_commands(scene: Scene, playback: Playback | None = None, q: np.ndarray
         playback: the time series to animate, or None for a still of ``q``
             (default: the first configuration of ``playback``, else Pinocchio's neutral).
         speed: simulated seconds per second of animation; fps: keyframes per second.
-        camera: the view (default :class:`krang_dyn.viewer.Camera`).
+        camera: the view (default :class:`krang_dyn.viz.viewer.Camera`).
         background: a uniform background colour (RGB in [0, 1]) instead of meshcat's gradient.
         grid: show meshcat's grid and axes.
         repetitions: times the animation plays.

@@ -1,6 +1,6 @@
 """Gains of the balance controller: LQR on the wheel states, PD on the joints.
 
-The Riccati solve itself is :func:`krang_dyn.lqr.lqr`.
+The Riccati solve itself is :func:`krang_dyn.control.lqr.lqr`.
 """
 
 from __future__ import annotations
@@ -11,13 +11,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from krang_dyn import checks
-from krang_dyn.equilibrium import actuated_tree_speeds
-from krang_dyn.linearization import LinearModel
-from krang_dyn.lqr import LQR, lqr
-from krang_dyn.robot import WheeledRobot
+from krang_dyn.analysis.equilibrium import actuated_tree_speeds
+from krang_dyn.analysis.linearization import LinearModel
+from krang_dyn.control.lqr import LQR, lqr
+from krang_dyn.model.robot import WheeledRobot
 
 DEFAULT_STATE_SCALES = (0.05, 0.05, 0.03, 0.3, 0.5, 0.3)
-"""Bryson's rule: acceptable excursions of :data:`~krang_dyn.linearization.WHEEL_STATES`
+"""Bryson's rule: acceptable excursions of :data:`~krang_dyn.analysis.linearization.WHEEL_STATES`
 (m, rad, rad, m/s, rad/s, rad/s)."""
 DEFAULT_TORQUE_SCALE = 30.0
 """Acceptable wheel torque [N m] in the LQR cost."""
@@ -28,7 +28,7 @@ def wheel_lqr(model: LinearModel, state_scales: Sequence[float] = DEFAULT_STATE_
     """LQR on a 6-state wheel model with Bryson-rule weights.
 
     Args:
-        model: states :data:`~krang_dyn.linearization.WHEEL_STATES`, inputs the wheel torques.
+        model: states :data:`~krang_dyn.analysis.linearization.WHEEL_STATES`, inputs the wheel torques.
         state_scales: acceptable excursion of each state, shape ``(6,)``.
         torque_scale: acceptable wheel torque [N m].
     """

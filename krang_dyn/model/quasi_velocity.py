@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from krang_dyn.urdf_model import WheelGeometry
+from krang_dyn.model.urdf import WheelGeometry
 
 
 @dataclass

@@ -6,7 +6,7 @@ axle), in the heading frame: ``x0`` forward (heading ``psi``), ``y0`` to the
 left, ``z`` up.  Units N.
 
 * Tangential forces are the Lagrange multipliers of the constraints ``G v = 0``
-  (:attr:`~krang_dyn.nonholonomic.NonholonomicBase.constraint_jacobian`).  Pinocchio's
+  (:attr:`~krang_dyn.model.rolling_base.NonholonomicBase.constraint_jacobian`).  Pinocchio's
   constrained dynamics reads ``M vdot + h = tau + G^T lambda``: ``G^T lambda``
   is the generalized force of the ground, and, row by row of ``G``,
   ``lambda = (lateral force at the axle midpoint along y0, longitudinal force
@@ -38,7 +38,7 @@ import numpy as np
 import pinocchio as pin
 
 from krang_dyn import checks
-from krang_dyn.robot import WheeledRobot
+from krang_dyn.model.robot import WheeledRobot
 
 DEFAULT_FRICTION = 0.8
 """Default Coulomb friction coefficient (rubber on concrete, roughly)."""

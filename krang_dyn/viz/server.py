@@ -1,8 +1,8 @@
 """A live meshcat view of a robot scene, on a server that listens on 127.0.0.1 only.
 
 :class:`Viewer` starts meshcat's ZMQ/websocket server in a child process
-(``python -m krang_dyn.meshcat_server --serve``), sends it the commands of a
-:class:`krang_dyn.viewer.Scene`, and shows configurations or plays results in
+(``python -m krang_dyn.viz.server --serve``), sends it the commands of a
+:class:`krang_dyn.viz.viewer.Scene`, and shows configurations or plays results in
 the browser at :attr:`Viewer.url`.  meshcat's own launcher binds its web
 server on every interface; this child binds both of its sockets to the
 loopback address.  :meth:`Viewer.close` (or leaving its ``with`` block) ends
@@ -25,9 +25,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from krang_dyn.meshcat_html import pack
-from krang_dyn.robot import WheeledRobot
-from krang_dyn.viewer import Camera, Playback, Scene, check_loads, view_commands
+from krang_dyn.viz.html_export import pack
+from krang_dyn.model.robot import WheeledRobot
+from krang_dyn.viz.viewer import Camera, Playback, Scene, check_loads, view_commands
 
 LOOPBACK = "127.0.0.1"
 
@@ -43,8 +43,8 @@ class Viewer:
             viewer.play(playback, speed=0.5)
 
     Args:
-        robot, urdf_path, geometry, ground, opacity: as :class:`krang_dyn.viewer.Scene`.
-        camera, background, grid: the view, as :func:`krang_dyn.viewer.view_commands`.
+        robot, urdf_path, geometry, ground, opacity: as :class:`krang_dyn.viz.viewer.Scene`.
+        camera, background, grid: the view, as :func:`krang_dyn.viz.viewer.view_commands`.
         startup_timeout: seconds to wait for the server to report its addresses.
 
     Raises:
@@ -80,7 +80,7 @@ class Viewer:
                 ee_wrenches: ArrayLike | None = None) -> None:
         """Show configuration ``q`` (shape ``(nq,)``) with optional ground reactions
         ``(2, 3)`` [N, heading frame] and end-effector wrenches ``(2, 6)`` [N; N m,
-        world-aligned] (see :class:`krang_dyn.viewer.Playback`)."""
+        world-aligned] (see :class:`krang_dyn.viz.viewer.Playback`)."""
         ground_reactions, ee_wrenches = check_loads(ground_reactions, ee_wrenches)
         self._send_all(self.scene.transform_commands(self.scene.frame(q, ground_reactions, ee_wrenches)))
 
@@ -157,7 +157,7 @@ def _start_server(timeout: float) -> tuple[subprocess.Popen, str, str]:
         RuntimeError: the child exited or was silent for ``timeout`` s (with its stderr).
     """
     errors = tempfile.TemporaryFile()
-    process = subprocess.Popen([sys.executable, "-u", "-m", "krang_dyn.meshcat_server", "--serve"],
+    process = subprocess.Popen([sys.executable, "-u", "-m", "krang_dyn.viz.server", "--serve"],
                                stdout=subprocess.PIPE, stderr=errors, stdin=subprocess.DEVNULL,
                                start_new_session=True)
     _LIVE.add(process)
@@ -238,5 +238,5 @@ if __name__ == "__main__":
     if sys.argv[1:] == ["--serve"]:
         _serve()
     else:
-        print("usage: python -m krang_dyn.meshcat_server --serve   (the viewer's server process)", file=sys.stderr)
+        print("usage: python -m krang_dyn.viz.server --serve   (the viewer's server process)", file=sys.stderr)
         sys.exit(2)

@@ -1,6 +1,6 @@
 """Linear models of a wheeled tree about an equilibrium (``u = 0``).
 
-The whole-body models use the analytical derivatives of :mod:`krang_dyn.derivatives`:
+The whole-body models use the analytical derivatives of :mod:`krang_dyn.analysis.derivatives`:
 
 * *wheel-state model* (:func:`wheel_state_model`): the tree joints locked,
   states :data:`WHEEL_STATES`, inputs the two wheel torques;
@@ -26,12 +26,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from krang_dyn.derivatives import forward_dynamics_derivatives, inverse_dynamics_derivatives
-from krang_dyn.equilibrium import Equilibrium, actuated_tree_speeds, axle_midpoint, mount_joint_id
-from krang_dyn.robot import WheeledRobot
+from krang_dyn.analysis.derivatives import forward_dynamics_derivatives, inverse_dynamics_derivatives
+from krang_dyn.analysis.equilibrium import Equilibrium, actuated_tree_speeds, axle_midpoint, mount_joint_id
+from krang_dyn.model.robot import WheeledRobot
 
-if TYPE_CHECKING:  # krang_dyn.gains designs on these models; imported here for the annotation only
-    from krang_dyn.gains import JointGains
+if TYPE_CHECKING:  # krang_dyn.control.gains designs on these models; imported here for the annotation only
+    from krang_dyn.control.gains import JointGains
 
 WHEEL_STATES = ("s", "psi", "pitch", "xdot", "psidot", "pitchdot")
 """States of the wheel-state model: distance along the heading [m], heading, pitch [rad], their rates."""

@@ -1,0 +1,1 @@
+"""Analysis on the model: derivatives, ground reactions, equilibrium, linearization."""

@@ -1,0 +1,1 @@
+"""Simulation of the reduced dynamics: integrators, events, results."""

@@ -1,0 +1,1 @@
+"""Visualization: the meshcat scene, HTML export, the loopback server, plots."""
