@@ -72,7 +72,7 @@ def state(robot=None) -> dict:
     u = rng.uniform(-1.0, 1.0, robot.n_speeds)
     tau = rng.uniform(-5.0, 5.0, robot.n_torques)
     return {"robot": robot, "q": q, "u": u, "v": robot.speed_map @ u, "tau": tau,
-            "tau_full": robot.joint_input_matrix @ tau, "raw_data": robot.model.createData()}
+            "tau_full": robot.full_input_matrix @ tau, "raw_data": robot.model.createData()}
 
 
 def _slowdowns() -> dict[str, int]:

@@ -61,5 +61,5 @@ POSES: dict[str, dict[str, float]] = {
 
 def load() -> WheeledRobot:
     """Krang's reduced whole-body model (19 speeds, 18 torques)."""
-    return load_robot(URDF_PATH, WHEEL_JOINTS, end_effector_frames=END_EFFECTOR_FRAMES,
+    return load_robot(URDF_PATH, WHEEL_JOINTS, end_effector_frames=END_EFFECTOR_FRAMES, name="krang",
                       joint_coordinates=JOINT_COORDINATES, motor_mount_joint="base_joint")

@@ -37,7 +37,7 @@ def test_multipliers_are_pinocchios_constraint_forces(robot):
         v = robot.velocity(u)
         pin.crba(model, data, q)
         pin.nonLinearEffects(model, data, q, v)
-        pin.forwardDynamics(model, data, robot.joint_input_matrix @ tau, robot.constraint_jacobian, np.zeros(3))
+        pin.forwardDynamics(model, data, robot.full_input_matrix @ tau, robot.constraint_jacobian, np.zeros(3))
         udot = robot.forward_dynamics(q, u, tau)
         reactions = ground_reactions(robot, q, u, udot, tau)
         np.testing.assert_allclose(reactions.multipliers, data.lambda_c, rtol=1e-8,

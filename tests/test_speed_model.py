@@ -26,7 +26,7 @@ def test_reduced_terms_equal_the_projection_of_the_full_model(robot):
                                    rtol=0, atol=1e-10 * scale)
         np.testing.assert_allclose(robot.gravity(q), S.T @ pin.computeGeneralizedGravity(model, data, q),
                                    rtol=0, atol=1e-10 * scale)
-        np.testing.assert_allclose(robot.input_matrix(q), S.T @ robot.joint_input_matrix, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(robot.input_matrix(q), S.T @ robot.full_input_matrix, rtol=0, atol=1e-15)
         for side in ("left", "right"):
             frame = model.getFrameId(f"{side}_ee")
             full = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED) @ S
@@ -39,7 +39,7 @@ def test_forward_dynamics_equals_the_full_model_with_all_three_rolling_constrain
     for _ in range(10):
         q, u = random_state(robot, rng)
         tau = 10 * rng.standard_normal(18)
-        vdot = pin.forwardDynamics(model, data, q, S @ u, robot.joint_input_matrix @ tau, G, np.zeros(3))
+        vdot = pin.forwardDynamics(model, data, q, S @ u, robot.full_input_matrix @ tau, G, np.zeros(3))
         np.testing.assert_allclose(S @ robot.forward_dynamics(q, u, tau), vdot, rtol=1e-9, atol=1e-9)
 
 

@@ -132,4 +132,4 @@ def forward_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
         return scipy.linalg.cho_solve(factor, rhs)
 
     return ForwardDerivatives(udot=udot, d_dq=-solve(inverse.d_dq), d_du=-solve(inverse.d_du),
-                              d_dtau=solve(robot.input_matrix_constant))
+                              d_dtau=solve(robot.input_matrix()))

@@ -117,7 +117,7 @@ def ground_reactions(robot: WheeledRobot, q: np.ndarray, u: np.ndarray, udot: np
     v, a = S @ u, S @ udot
 
     # rnea runs the forward kinematics that the centroidal and frame terms below reuse.
-    residual = pin.rnea(model, data, q, v, a) - robot.joint_input_matrix @ tau
+    residual = pin.rnea(model, data, q, v, a) - robot.full_input_matrix @ tau
     if wrenches:
         residual -= full_wrench_forces(robot, q, wrenches)
     multipliers = np.linalg.solve(G @ G.T, G @ residual)

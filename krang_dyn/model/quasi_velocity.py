@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from krang_dyn.model.urdf import WheelGeometry
+from krang_dyn.model.wheels import WheelGeometry
 
 
 @dataclass
@@ -61,18 +61,48 @@ class SpeedModel:
     gravity_linear: np.ndarray
 
 
+EXACTNESS_TOLERANCE = 1e-10
+"""Relative tolerance within which a wheel counts as axisymmetric with its centre of mass on the axle."""
+
+
+def why_not_exact(full: pin.Model, wheels: WheelGeometry) -> str | None:
+    """Why the speed model would not be exact for these wheels, or ``None`` if it is.
+
+    It is exact when each wheel's centre of mass lies on its axle, its inertia is
+    symmetric about the axle, and both wheels have the same spin inertia (else
+    ``xdot`` and ``psidot`` couple through the spin energy), all to
+    :data:`EXACTNESS_TOLERANCE` relative to the wheel's own inertia and radius.
+    """
+    spins = []
+    for joint_id, axis in ((wheels.left_joint_id, wheels.left_axis), (wheels.right_joint_id, wheels.right_axis)):
+        inertia = full.inertias[joint_id]
+        rotational = inertia.inertia
+        scale = max(float(np.trace(rotational)), 1e-300)
+        about_axis = float(axis @ rotational @ axis)
+        across = np.eye(3) - np.outer(axis, axis)
+        radial = np.linalg.eigvalsh(across @ rotational @ across)[1:]
+        name = full.names[joint_id]
+        if np.linalg.norm(np.cross(inertia.lever, axis)) > EXACTNESS_TOLERANCE * wheels.radius:
+            return f"wheel {name!r}: centre of mass {inertia.lever.tolist()} m off the axle"
+        if np.linalg.norm(rotational @ axis - about_axis * axis) > EXACTNESS_TOLERANCE * scale \
+                or abs(radial[0] - radial[1]) > EXACTNESS_TOLERANCE * scale:
+            return f"wheel {name!r}: inertia not symmetric about the axle ({np.round(rotational, 12).tolist()})"
+        spins.append(about_axis)
+    if abs(spins[0] - spins[1]) > EXACTNESS_TOLERANCE * max(spins):
+        return f"the wheels' spin inertias differ ({spins} kg m^2)"
+    return None
+
+
 def build_speed_model(full: pin.Model, wheels: WheelGeometry, tree_joint_ids: list[int]) -> SpeedModel:
     """Build the speed model of a full model (planar root, wheels, tree).
 
     Raises:
-        ValueError: a wheel's centre of mass is off its axle, its inertia is not
-            symmetric about the axle, or the two wheels' spin inertias differ.
+        ValueError: the model would not be exact for these wheels (:func:`why_not_exact`).
     """
-    spins = [_wheel_spin_inertia(full, wheels.left_joint_id, wheels.left_axis),
-             _wheel_spin_inertia(full, wheels.right_joint_id, wheels.right_axis)]
-    if abs(spins[0] - spins[1]) > 1e-12 * max(spins):  # else xdot and psidot would couple
-        raise ValueError(f"the two wheels must have the same inertia about the axle, got {spins} kg m^2")
-    spin = spins[0]
+    reason = why_not_exact(full, wheels)
+    if reason is not None:
+        raise ValueError(f"the quasi-velocity model is not exact here: {reason}")
+    spin = float(wheels.left_axis @ full.inertias[wheels.left_joint_id].inertia @ wheels.left_axis)
     R, L = wheels.radius, wheels.track_width
 
     # Locking the planar root and the wheels at the neutral configuration leaves a
@@ -92,26 +122,7 @@ def build_speed_model(full: pin.Model, wheels: WheelGeometry, tree_joint_ids: li
     if list(model.names)[3:] != names:  # Pinocchio keeps the joint order; the speed order relies on it
         raise RuntimeError(f"speed model joint order {list(model.names)[3:]} differs from {names}")
     tree_q = np.concatenate([np.arange(full.joints[j].idx_q, full.joints[j].idx_q + full.joints[j].nq)
-                             for j in tree_joint_ids])
+                             for j in tree_joint_ids] + [np.zeros(0, dtype=int)])
     q = np.zeros(model.nq)
     gravity_linear = model.gravity.linear  # a view: writing it sets the model's gravity
     return SpeedModel(model, model.createData(), tree_q, full.gravity.linear.copy(), q, q[2:], gravity_linear)
-
-
-def _wheel_spin_inertia(model: pin.Model, joint_id: int, axis: np.ndarray) -> float:
-    """Inertia of a wheel about its axle [kg m^2] (``axis``: unit spin axis in the
-    wheel frame), after checking it is symmetric about it."""
-    inertia = model.inertias[joint_id]
-    rotational = inertia.inertia
-    about_axis = float(axis @ rotational @ axis)
-    across = np.eye(3) - np.outer(axis, axis)
-    radial_moments = np.linalg.eigvalsh(across @ rotational @ across)[1:]
-    on_axle = np.linalg.norm(np.cross(inertia.lever, axis)) < 1e-12
-    principal = np.linalg.norm(rotational @ axis - about_axis * axis) < 1e-12
-    symmetric = abs(radial_moments[0] - radial_moments[1]) <= 1e-12 * max(1.0, abs(radial_moments[1]))
-    if not (on_axle and principal and symmetric):
-        raise ValueError(
-            f"wheel joint {model.names[joint_id]!r}: the wheel's centre of mass must lie on its axle and its "
-            f"inertia must be symmetric about it (report section 5.2.1); got centre of mass "
-            f"{inertia.lever.tolist()} and inertia {np.round(rotational, 12).tolist()} in the wheel frame")
-    return about_axis

@@ -27,9 +27,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg
 
 from krang_dyn import checks
-from krang_dyn.model.rolling_base import NonholonomicBase
+from krang_dyn.errors import InvalidInputError, URDFError
+from krang_dyn.model.quasi_velocity import build_speed_model, why_not_exact
+from krang_dyn.model.rolling_base import RollingBase
 
 SIDES = ("left", "right")
 _FLOAT64 = np.dtype(np.float64)
@@ -57,7 +60,7 @@ class InverseDynamics:
     residual: np.ndarray
 
 
-class WheeledRobot(NonholonomicBase):
+class WheeledRobot:
     """Whole-body dynamics of a wheeled tree in the independent speeds ``u``.
 
     Arrays: ``q`` is Pinocchio's configuration, shape ``(model.nq,)`` (build it
@@ -69,35 +72,122 @@ class WheeledRobot(NonholonomicBase):
     world-aligned axes; either side may be left out, and wrenches on any other
     frame of the model go under its frame name (e.g. ``"torso"``).
 
+    Two evaluation paths give the same numbers (:attr:`evaluation`):
+    ``"quasi-velocity"``, Pinocchio's algorithms on a model whose velocity is
+    ``u`` (:mod:`krang_dyn.model.quasi_velocity`), when the wheels are
+    axisymmetric with their centre of mass on the axle; otherwise
+    ``"projection"``, the full model's terms projected with ``S``.
+
     Methods reuse ``pinocchio.Data`` objects and set the speed model's
     gravity: an instance is not thread-safe.
     """
 
-    def __init__(self, *args, end_effector_frames: Mapping[str, str], **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.end_effector_frames = dict(end_effector_frames)
-        for side, frame in self.end_effector_frames.items():
-            if not self.model.existFrame(frame):
-                raise ValueError(f"end_effector_frames[{side!r}]: the model has no frame {frame!r}")
+    def __init__(self, base: RollingBase, end_effector_frames: Mapping[str, str], name: str = "",
+                 path: str = "", locked_joints: Mapping[str, float] | None = None) -> None:
+        self.base = base
+        self.name = name
+        self.urdf_path = path
+        self.locked_joints = dict(locked_joints or {})
+        self.model = base.model
+        self.data = self.model.createData()
+        self.end_effector_frames = _check_end_effector_frames(self.model, end_effector_frames)
+        self._check_gravity()
+        reason = why_not_exact(self.model, base.wheels)
+        self.evaluation = "quasi-velocity" if reason is None else "projection"
+        """``"quasi-velocity"`` or ``"projection"`` (see the class docstring)."""
+        self.evaluation_reason = reason or ""
+        """Why the projection path is used (empty on the quasi-velocity path)."""
+        self.speed_model = build_speed_model(self.model, base.wheels, base.tree_joint_ids) if reason is None else None
         self._q_shape, self._u_shape = (self.model.nq,), (self.n_speeds,)
-        self._tree_q_slice = _as_slice(self.speed_model.tree_q)
+        self._tree_q_slice = _as_slice(self.speed_model.tree_q) if self.speed_model is not None else None
         self._checked_q: np.ndarray | None = None
         self._checked_bytes = b""
-        self.input_matrix_constant = self._speed_map_t @ self.joint_input_matrix
+        B = self.speed_map.T @ base.full_input_matrix
+        B.flags.writeable = False
+        self._input_matrix = B
         actuated_rows = [i for i in range(self.n_speeds) if i != self.unactuated_speed]
         self._actuated_rows = np.array(actuated_rows)
-        self._actuated_inverse = np.linalg.inv(self.input_matrix_constant[actuated_rows])
+        self._actuated_inverse = np.linalg.inv(B[actuated_rows])
+
+    # -- the rolling base's names and kinematics ------------------------------------
+
+    speed_names = property(lambda self: self.base.speed_names, doc="Speed names, ``(n_speeds,)``.")
+    coordinate_names = property(lambda self: self.base.coordinate_names, doc="Coordinate names.")
+    torque_names = property(lambda self: self.base.torque_names, doc="Torque names, ``(n_torques,)``.")
+    n_speeds = property(lambda self: self.base.n_speeds)
+    n_torques = property(lambda self: self.base.n_torques)
+    speed_map = property(lambda self: self.base.speed_map, doc="``S``, shape ``(nv, n_speeds)``, read-only.")
+    constraint_jacobian = property(lambda self: self.base.constraint_jacobian)
+    full_input_matrix = property(lambda self: self.base.full_input_matrix,
+                                 doc="``B_full``, shape ``(nv, n_torques)``, read-only.")
+    layout = property(lambda self: self.base.layout, doc="Where things are in ``u``: a SpeedLayout.")
+    wheel_radius = property(lambda self: self.base.wheel_radius, doc="``R`` [m].")
+    track_width = property(lambda self: self.base.track_width, doc="``L`` [m].")
+    motor_mount_joint = property(lambda self: self.base.motor_mount_joint)
+    unactuated_speed = property(lambda self: self.base.layout.unactuated,
+                                doc="Index in ``u`` of the passive mount joint (the pitch), or None.")
+    tree_joint_ids = property(lambda self: self.base.tree_joint_ids)
+    tree_velocity_indices = property(lambda self: self.base.tree_velocity_indices)
+    wheel_joint_ids = property(lambda self: self.base.wheel_joint_ids)
+    wheel_velocity_indices = property(lambda self: self.base.wheel_velocity_indices)
+
+    def configuration(self, coordinates: Mapping[str, float] | None = None) -> np.ndarray:
+        """Pinocchio configuration ``q`` (shape ``(model.nq,)``) from named coordinates; see
+        :meth:`RollingBase.configuration`."""
+        return self.base.configuration(coordinates)
+
+    def coordinates(self, q: np.ndarray) -> dict[str, float]:
+        """Named coordinates of ``q``; see :meth:`RollingBase.coordinates`."""
+        return self.base.coordinates(q)
+
+    def integrate(self, q: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """Configuration after moving with constant speeds ``u`` for ``dt`` seconds (eqs. 8–11)."""
+        return self.base.integrate(q, u, dt)
+
+    def velocity(self, u: np.ndarray) -> np.ndarray:
+        """Pinocchio velocity ``v = S u``, shape ``(model.nv,)``."""
+        return self.base.velocity(u)
+
+    def speeds(self, v: np.ndarray) -> np.ndarray:
+        """Speeds ``u`` of a Pinocchio velocity that satisfies the rolling constraints."""
+        return self.base.speeds(v)
+
+    def check_configuration(self, q: np.ndarray, name: str = "q") -> np.ndarray:
+        """Return ``q`` if it is a valid configuration, shape ``(model.nq,)``, or raise."""
+        return self.base.check_configuration(q, name)
 
     def rebuild(self) -> None:
-        """Rebuild the derived model after editing ``model`` (e.g. its inertias)."""
-        super().rebuild()
+        """Rebuild the derived models after editing ``model`` (e.g. its inertias).
+
+        Raises:
+            URDFError: the edited gravity is not along the ground's -z axis.
+        """
+        self._check_gravity()
+        self.data = self.model.createData()
+        reason = why_not_exact(self.model, self.base.wheels)
+        self.evaluation = "quasi-velocity" if reason is None else "projection"
+        self.evaluation_reason = reason or ""
+        self.speed_model = build_speed_model(self.model, self.base.wheels, self.tree_joint_ids) \
+            if reason is None else None
+        self._tree_q_slice = _as_slice(self.speed_model.tree_q) if self.speed_model is not None else None
         self._checked_q = None  # the new speed model's buffer holds no configuration yet
+
+    def _check_gravity(self) -> None:
+        gravity = np.asarray(self.model.gravity.linear)
+        if not np.isfinite(gravity).all() or abs(gravity[0]) + abs(gravity[1]) > 1e-12 * max(1.0, abs(gravity[2])) \
+                or gravity[2] > 0 or self.model.gravity.angular.any():
+            raise URDFError(self.urdf_path, "gravity must act along the ground's -z axis (the rolling model "
+                            "keeps the wheels on horizontal ground)", "model.gravity", gravity.tolist())
 
     # -- left-hand side ---------------------------------------------------------
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Generalized inertia ``A(q) = S^T M S``, shape ``(n_speeds, n_speeds)``, symmetric positive definite."""
         speed = self.speed_model
+        if speed is None:
+            S = self.speed_map
+            M = pin.crba(self.model, self.data, self.check_configuration(q), pin.Convention.WORLD)
+            return S.T @ M @ S
         # Pinocchio's WORLD variant of CRBA gives the same matrix, 15 % faster here.
         return pin.crba(speed.model, speed.data, self._speed_q(q), pin.Convention.WORLD)
 
@@ -111,11 +201,13 @@ class WheeledRobot(NonholonomicBase):
         """
         q = self.check_configuration(q)
         v = self.speed_map @ checks.vector(u, self.n_speeds, "u")
-        return self._speed_map_t @ pin.computeCoriolisMatrix(self.model, self.data, q, v) @ self.speed_map
+        return self.speed_map.T @ pin.computeCoriolisMatrix(self.model, self.data, q, v) @ self.speed_map
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``Q(q) = dV/dq`` [N or N m], shape ``(n_speeds,)``; zero on ``x`` and ``psi``."""
         speed = self.speed_model
+        if speed is None:
+            return self.speed_map.T @ pin.computeGeneralizedGravity(self.model, self.data, self.check_configuration(q))
         q = self._speed_q(q)
         speed.gravity_linear[1] = speed.gravity[1]  # no turning term
         return pin.computeGeneralizedGravity(speed.model, speed.data, q)
@@ -123,22 +215,26 @@ class WheeledRobot(NonholonomicBase):
     def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``C(q, u) u + Q(q)``, shape ``(n_speeds,)``."""
         speed = self.speed_model
+        if speed is None:
+            q, v = self.check_configuration(q), self.speed_map @ checks.vector(u, self.n_speeds, "u")
+            return self.speed_map.T @ pin.nonLinearEffects(self.model, self.data, q, v)
         q, u = self._speed_q(q), self._speed_u(u)
         return pin.nonLinearEffects(speed.model, speed.data, q, u)
 
     # -- right-hand side ----------------------------------------------------------
 
     def input_matrix(self, q: np.ndarray | None = None) -> np.ndarray:
-        """``B``, shape ``(n_speeds, n_torques)``: generalized forces of unit actuator torques.
+        """``B = S^T B_full``, shape ``(n_speeds, n_torques)``: generalized forces of unit actuator torques.
 
         Constant for this base (eqs. 47, 48, 51): row ``x`` is ``(tau_l + tau_r)/R``,
-        row ``psi`` is ``L (tau_r - tau_l) / (2 R)``, the motor mount row (``q_imu``)
-        is ``-(tau_l + tau_r)`` and each joint row its own motor.  ``q`` is accepted
-        (and checked) for the report's ``B(q)`` signature.
+        row ``psi`` is ``L (tau_r - tau_l) / (2 R)``, on a balancing robot the motor
+        mount row (``q_imu``) is ``-(tau_l + tau_r)``, and each joint row its own
+        motor.  ``q`` is accepted (and checked) for the report's ``B(q)``
+        signature.  The array is read-only.
         """
         if q is not None:
             self.check_configuration(q)
-        return self.input_matrix_constant.copy()
+        return self._input_matrix
 
     def ee_jacobian(self, q: np.ndarray, side: str, reference: str = "world") -> np.ndarray:
         """Jacobian of an end-effector frame, shape ``(6, n_speeds)``.
@@ -205,7 +301,7 @@ class WheeledRobot(NonholonomicBase):
         q = self.check_configuration(q)
         tau = checks.vector(tau, self.n_torques, "tau")
         wrenches = self.check_wrenches(wrenches)
-        terms = {"torques": self.input_matrix_constant @ tau}
+        terms = {"torques": self._input_matrix @ tau}
         for side in SIDES:
             frame = self.end_effector_frames.get(side)
             wrench = wrenches.pop(frame, np.zeros(6))
@@ -225,10 +321,13 @@ class WheeledRobot(NonholonomicBase):
         ``udot = A^{-1} (B tau + J^T f - C u - Q)``, by Pinocchio's ABA on the
         speed model.
         """
-        forces = np.dot(self.input_matrix_constant, checks.vector(tau, self.n_torques, "tau"))
+        forces = np.dot(self._input_matrix, checks.vector(tau, self.n_torques, "tau"))
         if wrenches is not None:
             forces += self.wrench_forces(q, wrenches)
         speed = self.speed_model
+        if speed is None:
+            forces -= self.nonlinear_effects(q, u)
+            return scipy.linalg.cho_solve(scipy.linalg.cho_factor(self.mass_matrix(q)), forces)
         q, u = self._speed_q(q), self._speed_u(u)
         return pin.aba(speed.model, speed.data, q, u, forces, pin.Convention.WORLD)  # faster than LOCAL here
 
@@ -238,11 +337,15 @@ class WheeledRobot(NonholonomicBase):
         udot = checks.vector(udot, self.n_speeds, "udot")
         external = None if wrenches is None else self.wrench_forces(q, wrenches)
         speed = self.speed_model
-        forces = pin.rnea(speed.model, speed.data, self._speed_q(q), self._speed_u(u), udot)
+        if speed is None:
+            q, v = self.check_configuration(q), self.speed_map @ checks.vector(u, self.n_speeds, "u")
+            forces = self.speed_map.T @ pin.rnea(self.model, self.data, q, v, self.speed_map @ udot)
+        else:
+            forces = pin.rnea(speed.model, speed.data, self._speed_q(q), self._speed_u(u), udot)
         if external is not None:
             forces -= external
         torques = self._actuated_inverse @ forces[self._actuated_rows]
-        residual = forces - self.input_matrix_constant @ torques
+        residual = forces - self._input_matrix @ torques
         residual[self._actuated_rows] = 0.0  # exact there by construction; drop round-off
         return InverseDynamics(forces, torques, residual)
 
@@ -285,3 +388,16 @@ def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
     if len(indices) and (np.diff(indices) == 1).all():
         return slice(int(indices[0]), int(indices[-1]) + 1)
     return indices
+
+
+def _check_end_effector_frames(model: pin.Model, end_effector_frames: Mapping[str, str]) -> dict[str, str]:
+    """Return ``end_effector_frames`` if every side names a distinct frame of ``model``, or raise."""
+    frames = dict(checks.mapping(end_effector_frames, "end_effector_frames"))
+    for side, frame in frames.items():
+        if side not in ("left", "right"):
+            raise InvalidInputError("end_effector_frames", "keys 'left' and 'right'", repr(side))
+        if not isinstance(frame, str) or not model.existFrame(frame):
+            raise InvalidInputError(f"end_effector_frames[{side!r}]", "a frame of the model", repr(frame))
+    if len(set(frames.values())) != len(frames):
+        raise InvalidInputError("end_effector_frames", "a different frame for each side", frames)
+    return frames

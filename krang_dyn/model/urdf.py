@@ -1,15 +1,28 @@
-"""URDF -> Pinocchio model of a tree on two wheels, with the wheel geometry checked.
+"""URDF -> checked description and Pinocchio model with a planar root.
 
-The model has a planar root joint (X0, Y0, psi) whose frame is the URDF's root
-link, which must lie on the ground under the midpoint of the axle (Krang's
-``base_footprint``).  The two wheel joints must hang from that root (through
-fixed joints only), share one axle and turn about it.
+Reading a robot description is where most of what can go wrong with a
+third-party robot shows up, so this module checks everything the rolling model
+relies on before any dynamics is computed, and says which file, link or joint
+and which value is at fault (:class:`krang_dyn.errors.URDFError`):
+
+- physical inertias: mass finite and > 0 wherever a link has inertia, rotational
+  inertia symmetric, positive semi-definite and within the triangle inequality
+  (to a tolerance relative to the robot's own scale);
+- joints: axes of non-zero length, limits ordered, no ``floating`` or ``planar``
+  joint (the package adds its own planar root), mimic joints only when locked;
+- locked joints exist and their values are within the joint's limits.
+
+Parsers' own messages are kept off the user's terminal.
 """
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import math
 import os
+import tempfile
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,129 +30,218 @@ import numpy as np
 import pinocchio as pin
 import yourdfpy
 
-# Geometric tolerance for "on a common axle" and "centred under the root" [m, rad].
-_TOLERANCE = 1e-9
+from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
+
+INERTIA_TOLERANCE = 1e-7
+"""Tolerance of the inertia checks, relative to the robot's scale (total mass times its size squared)."""
 
 
 @dataclass(frozen=True)
-class WheelGeometry:
-    """Where the wheels sit, read from the URDF.
+class Description:
+    """A checked URDF and the Pinocchio model built from it.
 
     Attributes:
-        left_joint_id, right_joint_id: Pinocchio joint indices of the wheels.
-        left_axis, right_axis: unit spin axes in the wheel frames, shape ``(3,)``.
-        left_axis_sign, right_axis_sign: +1 if the wheel joint turns about the
-            root's +y axis, -1 if about -y.
-        radius: wheel radius R [m].
-        track_width: distance L between the wheel centres [m].
+        path: the URDF file.
+        urdf: the parsed file (geometry look-ups: wheel cylinders, collision shapes).
+        model: Pinocchio model with a planar root joint (joint 1) whose frame is the
+            URDF's root link, locked joints removed.
+        locked: locked joint name -> the value it is held at [rad or m].
     """
 
-    left_joint_id: int
-    right_joint_id: int
-    left_axis: np.ndarray
-    right_axis: np.ndarray
-    left_axis_sign: float
-    right_axis_sign: float
-    radius: float
-    track_width: float
+    path: Path
+    urdf: yourdfpy.URDF
+    model: pin.Model
+    locked: dict[str, float]
 
 
-def build_model(urdf_path: str | os.PathLike) -> tuple[pin.Model, yourdfpy.URDF]:
-    """Load ``urdf_path`` into a Pinocchio model with a planar root joint.
-
-    Returns the Pinocchio model and the parsed URDF (for geometry look-ups).
-
-    Raises:
-        ValueError: the file is missing or is not a valid URDF.
-    """
-    path = Path(urdf_path)
-    if not path.is_file():
-        raise ValueError(f"urdf_path: no URDF file at {str(path)!r}")
-    try:
-        urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
-                                  load_collision_meshes=False)
-    except Exception as error:  # yourdfpy raises lxml and its own errors
-        raise ValueError(f"{path}: not a valid URDF ({error})") from None
-    try:
-        model = pin.buildModelFromUrdf(str(path), pin.JointModelPlanar())
-    except (ValueError, RuntimeError) as error:
-        raise ValueError(f"{path}: Pinocchio cannot load it ({error})") from None
-    return model, urdf
-
-
-def wheel_geometry(model: pin.Model, urdf: yourdfpy.URDF, urdf_path: str | os.PathLike,
-                   wheel_joints: tuple[str, str], wheel_radius: float | None = None,
-                   track_width: float | None = None) -> WheelGeometry:
-    """Check the two wheel joints and read the radius and track from the URDF.
+def load_description(urdf_path: str | os.PathLike, locked_joints=()) -> Description:
+    """Read, check and build ``urdf_path`` with ``locked_joints`` held fixed.
 
     Args:
-        wheel_joints: names of the (left, right) wheel joints; the left wheel
-            is the one on the root's +y side.
-        wheel_radius: R [m]; if None, the radius of a cylinder in the left
-            wheel link's collision or visual geometry.
-        track_width: L [m]; if None, the distance between the wheel centres.
+        urdf_path: the URDF file.
+        locked_joints: joint names (held at 0, or at the middle of their limits
+            when 0 is outside them) or a mapping joint name -> value [rad or m].
 
     Raises:
-        ValueError: a wheel joint is missing or not continuous/revolute, the
-            wheels do not hang from the root link, are not on one axle along the
-            root's y axis centred over the root origin, or the radius and the
-            axle height disagree.
+        URDFError: the file is missing, unreadable or fails a physical check.
+        InvalidInputError: ``locked_joints`` names an unknown joint or a value
+            outside the joint's limits.
     """
-    ids = []
-    for name in wheel_joints:
+    path = _check_path(urdf_path)
+    urdf = _read(path)
+    check_physical(urdf, path)
+    locked = _locked_values(urdf, path, locked_joints)
+    _check_mimic_and_root_joints(urdf, path, locked)
+    with _quiet():
+        try:
+            model = pin.buildModelFromUrdf(str(path), pin.JointModelPlanar())
+        except (ValueError, RuntimeError) as error:
+            raise URDFError(path, f"Pinocchio cannot load it ({error})") from None
+    if locked:
+        model = _lock(model, locked)
+    return Description(path, urdf, model, locked)
+
+
+def _check_path(urdf_path) -> Path:
+    if not isinstance(urdf_path, (str, os.PathLike)):
+        raise InvalidTypeError("urdf_path", "a path to a URDF file", type(urdf_path).__name__)
+    path = Path(urdf_path)
+    if not path.is_file():
+        raise URDFError(path, "no URDF file there")
+    return path
+
+
+def _read(path: Path) -> yourdfpy.URDF:
+    with _quiet():
+        try:
+            return yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
+                                      load_collision_meshes=False)
+        except Exception as error:  # yourdfpy raises lxml's and its own errors
+            raise URDFError(path, f"not a valid URDF ({type(error).__name__}: {error})") from None
+
+
+def check_physical(urdf: yourdfpy.URDF, path: Path) -> None:
+    """Refuse inertias and joints no physical robot has (see the module docstring)."""
+    links = list(urdf.link_map.values())
+    masses = []
+    for link in links:
+        inertial = link.inertial
+        if inertial is None:
+            continue
+        mass = inertial.mass
+        inertia = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)), dtype=float)
+        if mass is None or not math.isfinite(mass):
+            raise URDFError(path, "mass must be finite", f"link {link.name!r}", mass)
+        if not np.isfinite(inertia).all():
+            raise URDFError(path, "inertia must be finite", f"link {link.name!r}", inertia.tolist())
+        if mass < 0 or (mass == 0 and inertia.any()):
+            raise URDFError(path, "mass must be > 0 where a link has inertia", f"link {link.name!r}", mass)
+        masses.append(mass)
+    size = _size(urdf)
+    scale = max(sum(masses), 1e-12) * size**2
+    for link in links:
+        inertial = link.inertial
+        if inertial is None or inertial.inertia is None:
+            continue
+        inertia = np.asarray(inertial.inertia, dtype=float)
+        if np.abs(inertia - inertia.T).max() > INERTIA_TOLERANCE * scale:
+            raise URDFError(path, "inertia must be symmetric", f"link {link.name!r}", inertia.tolist())
+        moments = np.linalg.eigvalsh(inertia)
+        if moments[0] < -INERTIA_TOLERANCE * scale:
+            raise URDFError(path, "inertia must be positive semi-definite (principal moments >= 0)",
+                            f"link {link.name!r}", moments.tolist())
+        if moments[0] + moments[1] < moments[2] - INERTIA_TOLERANCE * scale:
+            raise URDFError(path, "principal moments must satisfy the triangle inequality "
+                            "(I1 + I2 >= I3)", f"link {link.name!r}", moments.tolist())
+    for joint in urdf.joint_map.values():
+        if joint.type in ("revolute", "continuous", "prismatic"):
+            axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis, dtype=float)
+            if not np.isfinite(axis).all() or np.linalg.norm(axis) < 1e-9:
+                raise URDFError(path, "joint axis must be finite and of non-zero length",
+                                f"joint {joint.name!r}", axis.tolist())
+        limit = joint.limit
+        if joint.type in ("revolute", "prismatic") and limit is not None \
+                and limit.lower is not None and limit.upper is not None:
+            if not (math.isfinite(limit.lower) and math.isfinite(limit.upper)) or limit.lower > limit.upper:
+                raise URDFError(path, "joint limits must be finite with lower <= upper",
+                                f"joint {joint.name!r}", (limit.lower, limit.upper))
+
+
+def _size(urdf: yourdfpy.URDF) -> float:
+    """A length of the robot's own scale [m]: the largest joint offset (at least 1 mm)."""
+    offsets = [np.linalg.norm(joint.origin[:3, 3]) for joint in urdf.joint_map.values() if joint.origin is not None]
+    return max([1e-3, *offsets])
+
+
+def _locked_values(urdf: yourdfpy.URDF, path: Path, locked_joints) -> dict[str, float]:
+    if isinstance(locked_joints, str):
+        raise InvalidTypeError("locked_joints", "joint names or a mapping name -> value", "a str")
+    if isinstance(locked_joints, Mapping):
+        items = list(locked_joints.items())
+    else:
+        try:
+            items = [(name, None) for name in locked_joints]
+        except TypeError:
+            raise InvalidTypeError("locked_joints", "joint names or a mapping name -> value",
+                                   type(locked_joints).__name__) from None
+    values: dict[str, float] = {}
+    for name, value in items:
         if not isinstance(name, str):
-            raise TypeError(f"wheel_joints must be two joint names, got {wheel_joints!r}")
-        if not model.existJointName(name):
-            raise ValueError(f"{urdf_path}: has no wheel joint {name!r} (wheel_joints={wheel_joints!r})")
-        joint_id = model.getJointId(name)
-        if urdf.joint_map[name].type not in ("continuous", "revolute"):
-            raise ValueError(f"{urdf_path}: wheel joint {name!r} must be continuous or revolute, "
-                             f"it is {urdf.joint_map[name].type}")
-        if model.parents[joint_id] != 1:
-            raise ValueError(f"{urdf_path}: wheel joint {name!r} must hang from the root link "
-                             f"through fixed joints only, but its parent is joint {model.names[model.parents[joint_id]]!r}")
-        ids.append(joint_id)
-
-    centres, signs, axes = [], [], []
-    for name, joint_id in zip(wheel_joints, ids):
-        placement = model.jointPlacements[joint_id]
-        axes.append(_joint_axis(urdf, name))
-        axis = placement.rotation @ axes[-1]
-        if abs(abs(axis[1]) - 1.0) > 1e-9:
-            raise ValueError(f"{urdf_path}: wheel joint {name!r} must turn about the root link's y axis "
-                             f"(the axle), but its axis in the root frame is {np.round(axis, 9).tolist()}")
-        centres.append(placement.translation.copy())
-        signs.append(math.copysign(1.0, axis[1]))
-    left, right = centres
-    if abs(left[0]) > _TOLERANCE or abs(right[0]) > _TOLERANCE or abs(left[2] - right[2]) > _TOLERANCE \
-            or abs(left[1] + right[1]) > _TOLERANCE:
-        raise ValueError(f"{urdf_path}: wheels must share one axle along the root's y axis, centred above the "
-                         f"root origin; wheel centres in the root frame are {left.tolist()} and {right.tolist()}")
-    if left[1] <= 0.0:
-        raise ValueError(f"{urdf_path}: the left wheel {wheel_joints[0]!r} must be on the root's +y side, "
-                         f"its centre is at y = {left[1]}")
-    height = float(left[2])
-    if wheel_radius is None:
-        wheel_radius = _cylinder_radius(urdf, model.names[ids[0]], urdf_path)
-    if abs(wheel_radius - height) > 1e-6:
-        raise ValueError(f"{urdf_path}: wheel radius {wheel_radius} m does not match the axle height "
-                         f"{height} m above the root link (which must lie on the ground)")
-    if track_width is None:
-        track_width = float(left[1] - right[1])
-    return WheelGeometry(ids[0], ids[1], axes[0], axes[1], signs[0], signs[1], float(wheel_radius),
-                         float(track_width))
+            raise InvalidTypeError("locked_joints", "joint names (str)", repr(name))
+        joint = urdf.joint_map.get(name)
+        if joint is None or joint.type == "fixed":
+            raise InvalidInputError("locked_joints", f"movable joints of {path}", repr(name))
+        if name in values:
+            raise InvalidInputError("locked_joints", "each joint once", f"{name!r} twice")
+        if joint.type not in ("revolute", "continuous", "prismatic"):
+            raise InvalidInputError("locked_joints", "revolute, continuous or prismatic joints",
+                                    f"{name!r} ({joint.type})")
+        low, high = _limits(joint)
+        if value is None:
+            value = 0.0 if low <= 0.0 <= high else 0.5 * (low + high)
+        elif isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise InvalidTypeError(f"locked_joints[{name!r}]", "a real number", type(value).__name__)
+        value = float(value)
+        if not (math.isfinite(value) and low <= value <= high):
+            raise InvalidInputError(f"locked_joints[{name!r}]", f"a finite value within [{low}, {high}]", value)
+        values[name] = value
+    return values
 
 
-def _joint_axis(urdf: yourdfpy.URDF, joint_name: str) -> np.ndarray:
-    axis = urdf.joint_map[joint_name].axis
-    axis = np.array([1.0, 0.0, 0.0]) if axis is None else np.asarray(axis, dtype=float)
-    return axis / np.linalg.norm(axis)
+def _limits(joint) -> tuple[float, float]:
+    limit = joint.limit
+    if joint.type == "continuous" or limit is None or limit.lower is None or limit.upper is None \
+            or (limit.lower == 0.0 and limit.upper == 0.0):  # URDF revolute joints with no limits
+        return -math.inf, math.inf
+    return float(limit.lower), float(limit.upper)
 
 
-def _cylinder_radius(urdf: yourdfpy.URDF, joint_name: str, urdf_path) -> float:
-    link = urdf.link_map[urdf.joint_map[joint_name].child]
-    for shape in list(link.collisions) + list(link.visuals):
-        if shape.geometry is not None and shape.geometry.cylinder is not None:
-            return float(shape.geometry.cylinder.radius)
-    raise ValueError(f"{urdf_path}: wheel link {link.name!r} has no cylinder geometry to read the radius "
-                     "from; pass wheel_radius")
+def _check_mimic_and_root_joints(urdf: yourdfpy.URDF, path: Path, locked: Mapping[str, float]) -> None:
+    for joint in urdf.joint_map.values():
+        if joint.type in ("floating", "planar"):
+            raise URDFError(path, f"is a {joint.type} joint: krang-dyn gives the robot its own planar rolling "
+                            "root, so load a description whose root link is the robot's chassis (remove this "
+                            "joint and its parent link)", f"joint {joint.name!r}", joint.type)
+        if joint.mimic is not None and joint.name not in locked:
+            raise URDFError(path, f"mimics joint {joint.mimic.joint!r}; the rolling model would make it an "
+                            "independent speed: hold it with locked_joints", f"joint {joint.name!r}",
+                            joint.mimic.joint)
+
+
+def _lock(model: pin.Model, locked: Mapping[str, float]) -> pin.Model:
+    q = pin.neutral(model)
+    ids = []
+    for name, value in locked.items():
+        joint = model.joints[model.getJointId(name)]
+        if joint.nq == 2:  # continuous: (cos, sin)
+            q[joint.idx_q], q[joint.idx_q + 1] = math.cos(value), math.sin(value)
+        else:
+            q[joint.idx_q] = value
+        ids.append(model.getJointId(name))
+    return pin.buildReducedModel(model, ids, q)
+
+
+@contextlib.contextmanager
+def _quiet() -> Iterator[None]:
+    """Keep parser messages (Python logging and the C++ parsers' stderr) off the terminal."""
+    logger = logging.getLogger("yourdfpy")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        stderr = os.dup(2)
+    except OSError:  # no file descriptor 2 (embedded interpreters)
+        stderr = None
+    try:
+        if stderr is not None:
+            with tempfile.TemporaryFile() as sink:
+                os.dup2(sink.fileno(), 2)
+                try:
+                    yield
+                finally:
+                    os.dup2(stderr, 2)
+        else:
+            yield
+    finally:
+        if stderr is not None:
+            os.close(stderr)
+        logger.setLevel(level)

@@ -194,11 +194,11 @@ class _System:
         self.robot = robot
         self.wrench_functions = dict(wrenches)
         self.tau = np.zeros(robot.n_torques)
-        self.power_input = robot.input_matrix_constant @ self.tau
+        self.power_input = robot.input_matrix() @ self.tau
 
     def set_torques(self, tau: np.ndarray) -> None:
         self.tau = tau
-        self.power_input = self.robot.input_matrix_constant @ tau
+        self.power_input = self.robot.input_matrix() @ tau
 
     def wrenches(self, t: float) -> dict[str, np.ndarray]:
         active = {}
