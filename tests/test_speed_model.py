@@ -52,15 +52,35 @@ def test_an_edited_model_needs_rebuild_and_then_shows_the_edit():
     assert robot.mass_matrix(q)[0, 0] == pytest.approx(before[0, 0] + 0.01 * 75.767, rel=1e-12)
 
 
-def test_wheels_that_are_not_symmetric_about_the_axle_are_refused(tmp_path):
+@pytest.mark.parametrize("edit", [('ixy="0"', 'ixy="0.003"'), ('ixy="0"', 'ixy="1e-8"')])
+def test_wheels_that_are_not_symmetric_about_the_axle_are_computed_exactly(tmp_path, edit):
+    """A lopsided wheel (or a CAD wheel with 1e-8 products of inertia) is neither refused nor
+    rounded: the robot takes the projection path, which equals S^T (.) S of the full model."""
     text = krang.URDF_PATH.read_text()
     start = text.index('<link name="wheel_left">')
     end = text.index("</link>", start)
-    block = text[start:end].replace('ixy="0"', 'ixy="0.003"', 1)
+    block = text[start:end].replace(*edit, 1)
     path = tmp_path / "lopsided.urdf"
     path.write_text(text[:start] + block + text[end:])
-    with pytest.raises(ValueError, match="inertia must be symmetric about it"):
-        load_robot(path, krang.WHEEL_JOINTS)
+    robot = load_robot(path, krang.WHEEL_JOINTS, motor_mount_joint="base_joint")
+    assert robot.evaluation == "projection" and "wheel_left_joint" in robot.evaluation_reason
+    model, data, S = robot.model, robot.model.createData(), robot.speed_map
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q = robot.configuration({"theta_l": rng.uniform(-3, 3), "base_joint": rng.uniform(-1, 1)})
+        u, tau = rng.standard_normal(robot.n_speeds), rng.standard_normal(robot.n_torques)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        A = S.T @ M @ S
+        h = S.T @ pin.nonLinearEffects(model, data, q, S @ u)
+        np.testing.assert_allclose(robot.mass_matrix(q), A, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(robot.nonlinear_effects(q, u), h, rtol=1e-12, atol=1e-10)
+        np.testing.assert_allclose(robot.forward_dynamics(q, u, tau),
+                                   np.linalg.solve(A, robot.input_matrix() @ tau - h), rtol=1e-9, atol=1e-9)
+    # the wheel's angle now matters, as it physically does for a lopsided wheel
+    if edit[1] == 'ixy="0.003"':
+        assert not np.allclose(robot.mass_matrix(robot.configuration({"theta_l": 0.0})),
+                               robot.mass_matrix(robot.configuration({"theta_l": 1.0})))
 
 
 def test_results_are_fresh_arrays_not_shared_buffers(robot):

@@ -26,6 +26,7 @@ Pinocchio's CRBA, RNEA and ABA on this model then give ``A``, ``C u + Q`` and
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,6 +74,11 @@ def why_not_exact(full: pin.Model, wheels: WheelGeometry) -> str | None:
     ``xdot`` and ``psidot`` couple through the spin energy), all to
     :data:`EXACTNESS_TOLERANCE` relative to the wheel's own inertia and radius.
     """
+    for sign, name in ((wheels.left_axis_sign, wheels.left_joint_id), (wheels.right_axis_sign, wheels.right_joint_id)):
+        # A spin axis tilted out of the horizontal couples the spin with the heading rate.
+        tilt = math.sqrt(max(0.0, 1.0 - sign * sign))
+        if tilt > EXACTNESS_TOLERANCE:
+            return f"wheel {full.names[name]!r}: spin axis {tilt:.3g} rad out of the horizontal"
     spins = []
     for joint_id, axis in ((wheels.left_joint_id, wheels.left_axis), (wheels.right_joint_id, wheels.right_axis)):
         inertia = full.inertias[joint_id]

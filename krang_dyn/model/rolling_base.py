@@ -147,13 +147,20 @@ class RollingBase:
         self.constraint_jacobian = _read_only(G)
 
         B = np.zeros((model.nv, self.n_torques))
-        B[left_v, 0] = 1.0
-        B[right_v, 1] = 1.0
         if mount_id is not None:
-            # The stators push back on the mount body about the axle (eqs. 45-48).
-            mount_v = model.joints[mount_id].idx_v
-            mount_sign = self._mount_axis_sign(mount_id, path)
-            B[mount_v, 0], B[mount_v, 1] = -sl * mount_sign, -sr * mount_sign
+            self._mount_axis_sign(mount_id, path)
+        # Each wheel motor applies tau a on its wheel and -tau a on the body holding its stator (the
+        # chassis, or the mount body, eqs. 45-48): generalized force (J_wheel - J_stator)^T a, constant
+        # in the ground frame.
+        data = model.createData()
+        pin.computeJointJacobians(model, data, pin.neutral(model))
+        stator = 1 if mount_id is None else mount_id
+        J_stator = pin.getJointJacobian(model, data, stator, pin.LOCAL_WORLD_ALIGNED)[3:]
+        for column, (joint_id, axis) in enumerate(zip(wheel_ids, (wheels.left_axis, wheels.right_axis))):
+            axis_world = data.oMi[joint_id].rotation @ axis
+            J_wheel = pin.getJointJacobian(model, data, joint_id, pin.LOCAL_WORLD_ALIGNED)[3:]
+            B[:, column] = (J_wheel - J_stator).T @ axis_world
+        B[np.abs(B) < 1e-15] = 0.0  # round-off of the cancelling chassis terms
         actuated_v = [model.joints[j].idx_v for j in tree_ids if j != mount_id]
         B[actuated_v, np.arange(2, self.n_torques)] = 1.0
         self.full_input_matrix = _read_only(B)
@@ -176,10 +183,9 @@ class RollingBase:
         return joint_id
 
     def _mount_axis_sign(self, mount_id: int, path: str) -> float:
-        """+1 or -1: the mount joint turns about ``+y`` or ``-y`` of ``G`` (the axle).
+        """+1 or -1: the mount joint turns about ``+y`` or ``-y`` of ``G`` (the axle), or raise.
 
-        The motors' reaction is a generalized force on the mount joint only if
-        it turns about the axle direction.
+        A balancing robot's mount joint is its pitch: it turns about the axle.
         """
         data = self.model.createData()
         v = np.zeros(self.model.nv)

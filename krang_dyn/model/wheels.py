@@ -123,6 +123,10 @@ def locate_wheels(description: Description, wheel_joints, wheel_radius: float | 
             raise URDFError(path, "the wheels must share one axle: this wheel's spin axis (root frame) is not "
                             "along the line through both wheel centres " + str(np.round(axle, 9).tolist()),
                             f"joint {name!r}", np.round(axis, 9).tolist())
+    root_forward = np.array([1.0, 0.0, 0.0])
+    if forward @ root_forward < -0.5:
+        raise InvalidInputError("wheel_joints", f"(left, right): the left wheel on the +y side of the root link "
+                                f"{_root(urdf)!r}, so that forward is its +x axis", f"{names!r}, the other way round")
     midpoint = 0.5 * (centres[0] + centres[1])
     radius, sources = _radius(path, names, radii, float(midpoint @ up), wheel_radius, _root(urdf))
     if track_width is not None and abs(track_width - track) > RADIUS_TOLERANCE * track:
