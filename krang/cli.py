@@ -46,7 +46,23 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _summary(args: argparse.Namespace) -> int:
-    print(summary(args.pose))
+    import krang_dyn
+
+    if args.urdf is None:
+        print(krang_dyn.summary(krang.load()))
+        print(summary(args.pose))
+        return 0
+    if args.wheels is None:
+        print("krang-dyn summary: a URDF needs --wheels LEFT RIGHT", file=sys.stderr)
+        return 2
+    try:
+        robot = krang_dyn.load_robot(args.urdf, tuple(args.wheels), locked_joints=args.lock or (),
+                                     motor_mount_joint=args.motor_mount, wheel_radius=args.wheel_radius,
+                                     track_width=args.track_width)
+    except krang_dyn.KrangDynError as error:
+        print(f"krang-dyn summary: {error}", file=sys.stderr)
+        return 2
+    print(krang_dyn.summary(robot))
     return 0
 
 
@@ -104,6 +120,16 @@ def main(argv: list[str] | None = None) -> int:
                                       "(default: output/demo)")
             command.add_argument("--short", action="store_true",
                                  help="a shorter scenario (8 s simulated instead of 19 s), same phases")
+        else:
+            command.description = ("print a robot's model: Krang's, with its reduced terms at --pose, or any "
+                                   "two-wheeled robot's from its URDF")
+            command.add_argument("urdf", nargs="?", help="a URDF (default: Krang)")
+            command.add_argument("--wheels", nargs=2, metavar=("LEFT", "RIGHT"), help="the wheel joints")
+            command.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0 (casters, ...)")
+            command.add_argument("--motor-mount", metavar="JOINT",
+                                 help="the passive joint carrying the wheel motors of a balancing robot")
+            command.add_argument("--wheel-radius", type=float, metavar="R", help="wheel radius [m]")
+            command.add_argument("--track-width", type=float, metavar="L", help="track width [m]")
         command.set_defaults(function=function)
     view = commands.add_parser("view", help="look at a simulation result in meshcat",
                                description="Play a simulation result (.npz with time, q and optionally "

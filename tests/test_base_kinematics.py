@@ -7,6 +7,7 @@ import pinocchio as pin
 import pytest
 
 import krang
+from krang_dyn.errors import InvalidInputError
 from tests.conftest import random_coordinates, random_state
 
 R, L = 0.2667, 0.715
@@ -89,8 +90,9 @@ def test_speeds_inverts_velocity_and_rejects_slipping_velocities(robot):
     np.testing.assert_allclose(robot.speeds(robot.velocity(u)), u)
     v = robot.velocity(u)
     v[1] += 0.1  # sideways skid
-    with pytest.raises(ValueError, match="rolling constraints"):
+    with pytest.raises(InvalidInputError) as error:
         robot.speeds(v)
+    assert error.value.argument == "v"
 
 
 def test_integrate_follows_eqs_8_to_11_along_an_arc(robot):

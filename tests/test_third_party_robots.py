@@ -214,3 +214,14 @@ def test_the_summary_names_the_kind_of_base_and_the_evaluation_path(pair):
     name, robot, _ = pair
     text = summary(robot)
     assert "rigid chassis" in text and robot.evaluation in text
+
+
+def test_the_summary_command_prints_any_robot(capsys):
+    from krang.cli import main
+    entry = ROBOTS["tiago_dual"]
+    argv = ["summary", str(robot_path("tiago_dual")), "--wheels", *entry.wheel_joints]
+    assert main(argv + ["--lock", *entry.locked_joints]) == 0
+    out = capsys.readouterr().out
+    assert "rigid chassis" in out and "tiago_dual" in out and "suspension_left_joint=0" in out
+    assert main(argv + ["--lock", "suspension_left_joint", "suspension_right_joint"]) == 2
+    assert "locked_joints" in capsys.readouterr().err

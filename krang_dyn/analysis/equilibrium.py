@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from krang_dyn import checks
-from krang_dyn.errors import NoEquilibriumError
+from krang_dyn.errors import InvalidInputError, NoEquilibriumError
 from krang_dyn.model.robot import WheeledRobot
 
 
@@ -45,13 +45,20 @@ class Equilibrium:
 
 
 def pitch_name(robot: WheeledRobot) -> str:
-    """Name of the pitch coordinate (the unactuated motor mount joint)."""
+    """Name of the pitch coordinate (the unactuated motor mount joint).
+
+    Raises:
+        InvalidInputError: ``robot`` has a rigid chassis: it does not balance.
+    """
+    if robot.unactuated_speed is None:
+        raise InvalidInputError("robot", "a balancing robot (loaded with motor_mount_joint)",
+                                f"{robot.name!r}, a rigid chassis")
     return robot.speed_names[robot.unactuated_speed]
 
 
 def mount_joint_id(robot: WheeledRobot) -> int:
     """Pinocchio joint id of the pitch (motor mount) joint."""
-    return robot.tree_joint_ids[robot.unactuated_speed - 2]
+    return robot.tree_joint_ids[robot.speed_names.index(pitch_name(robot)) - 2]
 
 
 def actuated_tree_speeds(robot: WheeledRobot) -> np.ndarray:

@@ -27,7 +27,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, URDFError
@@ -105,6 +104,10 @@ class WheeledRobot:
         B = self.speed_map.T @ base.full_input_matrix
         B.flags.writeable = False
         self._input_matrix = B
+        S = self.speed_map
+        self._lift = S @ np.linalg.inv(S.T @ S)
+        self._constraint_jacobian = np.ascontiguousarray(self.constraint_jacobian)
+        self._no_drift = np.zeros(self._constraint_jacobian.shape[0])
         actuated_rows = [i for i in range(self.n_speeds) if i != self.unactuated_speed]
         self._actuated_rows = np.array(actuated_rows)
         self._actuated_inverse = np.linalg.inv(B[actuated_rows])
@@ -326,8 +329,12 @@ class WheeledRobot:
             forces += self.wrench_forces(q, wrenches)
         speed = self.speed_model
         if speed is None:
-            forces -= self.nonlinear_effects(q, u)
-            return scipy.linalg.cho_solve(scipy.linalg.cho_factor(self.mass_matrix(q)), forces)
+            # The constrained forward dynamics of the full model (G vdot = 0, exact for a constant S)
+            # with any full-model force whose projection is ``forces``: S (S^T S)^-1 forces.
+            q, v = self.check_configuration(q), self.speed_map @ checks.vector(u, self.n_speeds, "u")
+            vdot = pin.forwardDynamics(self.model, self.data, q, v, self._lift @ forces,
+                                       self._constraint_jacobian, self._no_drift)
+            return vdot[self.base.speed_velocity_indices]
         q, u = self._speed_q(q), self._speed_u(u)
         return pin.aba(speed.model, speed.data, q, u, forces, pin.Convention.WORLD)  # faster than LOCAL here
 

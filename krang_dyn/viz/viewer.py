@@ -221,7 +221,8 @@ class Scene:
 
     def __init__(self, robot: WheeledRobot, urdf_path: str | os.PathLike, *, geometry: bool = True,
                  ground: bool = True, opacity: float = 1.0, ground_scale: float = 5e-4,
-                 wrench_scale: float = 1e-2, torque_scale: float = 2e-2) -> None:
+                 wrench_scale: float = 1e-2, torque_scale: float = 2e-2,
+                 package_dirs: Sequence[str | os.PathLike] | None = None) -> None:
         if not isinstance(robot, WheeledRobot):
             raise TypeError(f"robot must be a WheeledRobot, got {type(robot).__name__}")
         urdf_path = Path(urdf_path)
@@ -238,7 +239,12 @@ class Scene:
         self.ground_scale = checks.positive(ground_scale, "ground_scale")
         self.wrench_scale = checks.positive(wrench_scale, "wrench_scale")
         self.torque_scale = checks.positive(torque_scale, "torque_scale")
-        self.geometry_model = pin.buildGeomFromUrdf(self.model, str(urdf_path), pin.GeometryType.VISUAL)
+        # ``package://name/...`` meshes resolve against these; by default every folder above the
+        # URDF, which finds an installed description package's own meshes.
+        if package_dirs is None:
+            package_dirs = [urdf_path.resolve().parent, *urdf_path.resolve().parents]
+        self.geometry_model = pin.buildGeomFromUrdf(self.model, str(urdf_path), pin.GeometryType.VISUAL,
+                                                    package_dirs=[str(path) for path in package_dirs])
         self.geometry_data = pin.GeometryData(self.geometry_model)
         self._shapes = [_meshcat_shape(obj) for obj in self.geometry_model.geometryObjects]
         # The wheel joints as the robot identified them from the URDF (no public accessor yet).
