@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow bench bench-check reference symbolic-build clean
+.PHONY: demo test test-slow bench bench-check reference symbolic-build urdf clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -34,4 +34,8 @@ reference: $(STAMP)
 	$(PY) tests/data/make_reference.py
 
 symbolic-build: $(STAMP)
-	$(PY) -m krang_dyn.symbolic build
+	$(PY) -m krang.symbolic build
+
+# Krang's URDF from krang/parameters.toml (commit the result; the tests run --check)
+urdf: $(STAMP)
+	$(PY) scripts/generate_urdf.py

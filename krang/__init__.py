@@ -14,19 +14,9 @@ from pathlib import Path
 
 from krang_dyn import WheeledRobot, load_robot
 
-
-
-def _urdf_path() -> Path:
-    # The repository's urdf/ folder is installed as the package data "krang.urdf"
-    # (see pyproject.toml); a plain checkout on sys.path finds it beside krang/.
-    try:
-        return Path(str(resources.files("krang.urdf").joinpath("krang.urdf")))
-    except ModuleNotFoundError:
-        return Path(__file__).resolve().parents[1] / "urdf" / "krang.urdf"
-
-
-URDF_PATH: Path = _urdf_path()
-"""Path of Krang's URDF, ``urdf/krang.urdf`` in the repository."""
+URDF_PATH: Path = Path(str(resources.files(__name__).joinpath("urdf", "krang.urdf")))
+"""Path of Krang's URDF, package data of :mod:`krang` (``krang/urdf/krang.urdf`` in the
+repository, written by ``scripts/generate_urdf.py`` from ``krang/parameters.toml``)."""
 
 WHEEL_JOINTS = ("wheel_left_joint", "wheel_right_joint")
 END_EFFECTOR_FRAMES = {"left": "left_ee", "right": "right_ee"}

@@ -1,9 +1,14 @@
-"""urdf/krang.urdf: names, frames and figures as the report and the design table say."""
+"""krang/urdf/krang.urdf: names, frames and figures as the report and the design table say;
+scripts/generate_urdf.py writes it from krang/parameters.toml."""
 
 from __future__ import annotations
 
 import logging
+import subprocess
+import sys
+import tomllib
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -11,6 +16,9 @@ import pytest
 import yourdfpy
 
 import krang
+
+ROOT = Path(__file__).resolve().parents[1]
+GENERATOR = ROOT / "scripts" / "generate_urdf.py"
 
 L1, L2, L3, L4, L5, L6, L7, L8, L9 = 0.499, 0.091, 0.584, 0.1088, 0.0845, 0.2823, 0.328, 0.2765, 0.200
 R, L = 0.2667, 0.715
@@ -132,6 +140,47 @@ def test_wheels_are_cylinders_of_radius_r():
         assert [c.radius for c in cylinders] == [pytest.approx(R)]
 
 
+def _generate(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(GENERATOR), *args], check=False, capture_output=True, text=True, cwd=ROOT)
+
+
 def test_committed_urdf_is_what_the_generator_writes():
-    from krang import generate_urdf
-    assert krang.URDF_PATH.read_text() == generate_urdf.urdf()
+    result = _generate("--check")
+    assert result.returncode == 0, result.stderr
+
+
+def test_check_fails_on_a_changed_figure_or_urdf(tmp_path):
+    """--check can fail: one figure changed in the data file, or one number changed in the URDF."""
+    parameters = (ROOT / "krang" / "parameters.toml").read_text()
+    assert parameters.count("value = 75.767,") == 1
+    changed = tmp_path / "parameters.toml"
+    changed.write_text(parameters.replace("value = 75.767,", "value = 75.768,"))
+    assert _generate("--check", "--parameters", str(changed)).returncode == 1
+    urdf = tmp_path / "krang.urdf"
+    urdf.write_text(krang.URDF_PATH.read_text().replace('<mass value="75.767"/>', '<mass value="75.7670001"/>'))
+    assert urdf.read_text() != krang.URDF_PATH.read_text()
+    assert _generate("--check", "--urdf", str(urdf)).returncode == 1
+    assert _generate("--urdf", str(urdf)).returncode == 0  # writing mends it
+    assert urdf.read_text() == krang.URDF_PATH.read_text()
+
+
+def test_every_figure_has_a_unit_and_a_known_source():
+    data = tomllib.loads((ROOT / "krang" / "parameters.toml").read_text())
+    sources = data.pop("sources")
+    figures = [*data["wheel"].values(), *data["lengths"].values(), *data["joint_limits"].values(),
+               *(figure for link in data["links"].values() for figure in link.values())]
+    assert len(figures) == 6 + 9 + 11 + 4 * 10
+    assert all(figure["unit"] in ("m", "kg", "kg m^2", "rad") and figure["source"] in sources for figure in figures)
+
+
+def test_a_figure_without_a_source_is_refused(tmp_path):
+    changed = tmp_path / "parameters.toml"
+    changed.write_text((ROOT / "krang" / "parameters.toml").read_text().replace(
+        'mass = { value = 4.66, unit = "kg", source = "published" }', "mass = { value = 4.66, unit = \"kg\" }"))
+    result = _generate("--check", "--parameters", str(changed))
+    assert result.returncode != 0 and "wheel.mass" in result.stderr
+
+
+def test_the_urdf_ships_inside_the_krang_package():
+    assert krang.URDF_PATH == Path(krang.__file__).parent / "urdf" / "krang.urdf"
+    assert krang.URDF_PATH.is_file()
