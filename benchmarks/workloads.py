@@ -211,7 +211,7 @@ def symbolic_workloads(s: dict) -> dict[str, Callable[[], object]]:
     seconds; its generated code is cached on disk).
     """
     try:
-        from krang_dyn import symbolic
+        from krang import symbolic  # Krang's tree for the reference (krang_dyn.symbolic)
     except ImportError:
         return {}
     build = getattr(symbolic, "numeric_model", None)

@@ -15,22 +15,22 @@ def robot():
 
 @pytest.fixture(scope="session")
 def tree():
-    """The symbolic reference's description of the URDF (krang_dyn.symbolic)."""
-    from krang_dyn import symbolic
+    """Krang's tree as the symbolic reference (krang_dyn.symbolic) reads it."""
+    from krang import symbolic
     return symbolic.load_tree()
 
 
 @pytest.fixture(scope="session")
 def route_a():
     """The symbolic reference, route (a) (Kane by differentiation), compiled."""
-    from krang_dyn import symbolic
+    from krang import symbolic
     return symbolic.numeric_model("a")
 
 
 @pytest.fixture(scope="session")
 def route_b():
     """The symbolic reference, route (b) (the report's explicit forms), compiled."""
-    from krang_dyn import symbolic
+    from krang import symbolic
     return symbolic.numeric_model("b")
 
 

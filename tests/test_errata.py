@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from krang import symbolic as K
 from krang_dyn import symbolic as S
 
-IDX = {s: i for i, s in enumerate(S.SPEEDS)}
-TAU = {s: i for i, s in enumerate(S.TORQUES)}
+IDX = {s: i for i, s in enumerate(K.SPEEDS)}
+TAU = {s: i for i, s in enumerate(K.TORQUES)}
 
 
 @pytest.fixture(scope="module")
@@ -22,13 +23,13 @@ def model(route_a) -> S.NumericModel:
 
 @pytest.fixture(scope="module")
 def state(model):
-    coords, u = S.random_states(4, seed=11)
+    coords, u = S.random_states(K.TREE, 4, seed=11)
     return coords, u, model.terms(coords, u)
 
 
 @pytest.fixture(scope="module")
 def wip_yaw(tree):
-    return S.build_route_a(tree, S.WIP_YAW)
+    return S.build_route_a(tree, K.WIP_YAW)
 
 
 def _kinematics(tree: S.Tree, coords: dict[str, float]):
@@ -164,7 +165,7 @@ def test_eq21_right_wheel_angular_velocity_uses_theta_R():
 def test_eqs26_27_second_case_is_psi_and_eq28(wip_yaw):
     """Eqs. 26/27 (and 46) label the second case 'q̇_j = ẏ'; there is no speed ẏ: it is ψ̇.
     With those vectors as ψ̇-partials, route (a)'s wheel terms are eq. 28 (which is right)."""
-    assert "y" not in S.SPEEDS
+    assert "y" not in K.SPEEDS
     tree = wip_yaw.tree
     rows = wip_yaw.inlined()
     # the base reduced to a point mass at the axle: only the wheels remain in the ψ row
@@ -204,7 +205,7 @@ def test_eq31_lever_arm_is_iPj(state, tree):
     c, v = coords[0], u[0]
     rot, pos = _kinematics(tree, c)
     R, L = tree.values[tree.R], tree.values[tree.L]
-    speeds = dict(zip(S.SPEEDS, v))
+    speeds = dict(zip(K.SPEEDS, v))
 
     def chain_velocity(with_lever):
         w = np.array([0, 0, speeds["psi"]])
@@ -256,10 +257,10 @@ def test_counts_of_coordinates_speeds_and_dofs(state):
     """22 coordinates (X0, Y0, ψ, θ_L, θ_R, 17 joints) - 3 velocity constraints (eqs. 5-7) = 19 speeds;
     section 3's 'twenty degrees of freedom' is wrong, and section 5 lists 20 speeds (an extra φ̇)."""
     _, _, t = state
-    assert len(S.COORDINATES) == 22 and len(S.SPEEDS) == 19
-    assert len(S.COORDINATES) - 3 == len(S.SPEEDS) == np.linalg.matrix_rank(t["A"][0])
-    assert len(SECTION5_SPEEDS) == 20 and [s for s in SECTION5_SPEEDS if s not in S.SPEEDS] == ["phi"]
-    assert len(S.COORDINATES) - 1 == 21  # section 1 counts 21: ψ is eliminated by integrating eq. 5
+    assert len(K.COORDINATES) == 22 and len(K.SPEEDS) == 19
+    assert len(K.COORDINATES) - 3 == len(K.SPEEDS) == np.linalg.matrix_rank(t["A"][0])
+    assert len(SECTION5_SPEEDS) == 20 and [s for s in SECTION5_SPEEDS if s not in K.SPEEDS] == ["phi"]
+    assert len(K.COORDINATES) - 1 == 21  # section 1 counts 21: ψ is eliminated by integrating eq. 5
 
 
 def test_section2_unit_vector_J():

@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
+import krang
+from krang import symbolic as K
 from krang_dyn import symbolic as S
+from krang_dyn.errors import InvalidInputError, URDFError
 
 DATA = Path(__file__).with_name("data") / "reference_terms.npz"
 
@@ -30,7 +33,7 @@ def _assert_routes_equal(tree: S.Tree, spec: S.Spec, exact_values: bool = False)
         assert not bad, f"{spec.name}: {key} entries {bad} differ between routes (a) and (b)"
 
 
-@pytest.mark.parametrize("spec", [S.WIP, S.WIP_YAW], ids=lambda s: s.name)
+@pytest.mark.parametrize("spec", [K.WIP, K.WIP_YAW], ids=lambda s: s.name)
 def test_routes_agree_symbolically_on_sub_models(tree, spec):
     _assert_routes_equal(tree, spec)
 
@@ -54,7 +57,7 @@ def _exact_point_differences(ta: dict, tb: dict, values: dict, seed: int) -> lis
 
 
 def test_routes_agree_exactly_on_base_spine_torso(tree):
-    spec = S.BASE_SPINE_TORSO
+    spec = K.BASE_SPINE_TORSO
     ta, tb = S.build_route_a(tree, spec).inlined(), S.build_route_b(tree, spec).inlined()
     values = {s: sp.Rational(repr(float(v))) for s, v in tree.values.items()}
     for seed in range(3):
@@ -72,7 +75,7 @@ def test_zero_test_is_not_vacuous():
 
 
 def test_full_model_routes_agree_numerically(route_a, route_b):
-    coords, u = S.random_states(6, seed=7)
+    coords, u = S.random_states(K.TREE, 6, seed=7)
     ta, tb = route_a.terms(coords, u), route_b.terms(coords, u)
     assert set(ta) == {"A", "Cu", "Q", "B", "J_L", "J_R"}
     for key in ta:
@@ -134,7 +137,7 @@ def test_planar_wheeled_pendulum_matches_literature():
     axis points up), the com on y1 (MY_1 = m l, MX_1 = MZ_1 = 0), and the
     pitch axis is x1 (e1 = -x1), so XX_1 = I + m l².
     """
-    t = S.closed_forms(S.WIP, simplify=False)
+    t = S.closed_forms(K.TREE, K.WIP, simplify=False)
     m, l, i_b, m_w, i_w, R, g = sp.symbols("m l I M_w I_w R g", positive=True)
     th, dth = sp.Symbol("q_imu", real=True), S.speed_symbol("q_imu")
     sub = {sp.Symbol("m_1", positive=True): m, sp.Symbol("MY_1", real=True): m * l,
@@ -155,11 +158,11 @@ def test_planar_wheeled_pendulum_matches_literature():
 
 def test_power_identity_route_a(route_a):
     """½ uᵀ Ȧ u = uᵀ C u (the energy balance behind Ȧ - 2C skew), Ȧ by central differences."""
-    coords, u = S.random_states(3, seed=3)
+    coords, u = S.random_states(K.TREE, 3, seed=3)
     h = 1e-6
     for c, v in zip(coords, u):
         rates = {"x0": v[0] * np.cos(c["psi"]), "y0": v[0] * np.sin(c["psi"]), "psi": v[1],
-                 "theta_l": 0.0, "theta_r": 0.0, **{n: v[i] for i, n in enumerate(S.SPEEDS) if i >= 2}}
+                 "theta_l": 0.0, "theta_r": 0.0, **{n: v[i] for i, n in enumerate(K.SPEEDS) if i >= 2}}
         plus = {k: c[k] + h * rates.get(k, 0.0) for k in c}
         minus = {k: c[k] - h * rates.get(k, 0.0) for k in c}
         t = route_a.terms([plus, minus, c], np.vstack([v, v, v]))
@@ -170,7 +173,7 @@ def test_power_identity_route_a(route_a):
 
 
 def test_closed_forms_print(capsys):
-    S.print_closed_forms(["wip"])
+    S.print_closed_forms(K.TREE, [K.WIP])
     out = capsys.readouterr().out
     assert "--- A (LaTeX)" in out and "\\cos" in out
 
@@ -179,7 +182,7 @@ def test_closed_forms_print(capsys):
 def test_regenerated_references_match_stored_file(tmp_path, monkeypatch):
     """Regenerate (without the disk cache) and compare with tests/data/reference_terms.npz."""
     import importlib.util
-    monkeypatch.setattr(S.numeric, "CACHE_DIR", tmp_path)
+    monkeypatch.setenv("KRANG_SYMBOLIC_CACHE", str(tmp_path))
     spec = importlib.util.spec_from_file_location("make_reference", DATA.with_name("make_reference.py"))
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -194,3 +197,77 @@ def test_regenerated_references_match_stored_file(tmp_path, monkeypatch):
     for key in ("A", "Cu", "Q", "B", "J_L", "J_R"):
         scale = max(np.abs(stored[key]).max(), 1.0)
         assert np.abs(stored[key] - other[key]).max() <= 1e-11 * scale, key
+
+
+# --- the tree description: Krang's roles come from krang.symbolic, the reference only reads them
+
+
+def test_krangs_tree_uses_the_fast_paths_names():
+    assert K.TREE.joint_coordinates == tuple(krang.JOINT_COORDINATES.values())
+    assert K.SPEEDS == krang.SPEED_NAMES and K.TORQUES == krang.TORQUE_NAMES
+    assert K.TREE.urdf_path == krang.URDF_PATH
+    assert len(K.COORDINATES) == 22 and K.FULL.speeds == K.SPEEDS
+
+
+def _described(**changes) -> S.TreeDescription:
+    fields = {"name": "test", "urdf_path": K.TREE.urdf_path, "wheel_joints": K.TREE.wheel_joints,
+              "joints": dict(K.TREE.joints), "motor_mount_joint": K.TREE.motor_mount_joint,
+              "end_effectors": dict(K.TREE.end_effectors)}
+    return S.TreeDescription(**{**fields, **changes})
+
+
+@pytest.mark.parametrize("changes, argument", [
+    ({"joints": {**K.TREE.joints, "waist_joint": ("1", "q_w")}}, "joints (frame keys)"),
+    ({"joints": {**K.TREE.joints, "waist_joint": ("wl", "q_w")}}, "joints (frame keys)"),
+    ({"joints": {**K.TREE.joints, "waist_joint": ("2", "q_imu")}}, "joints (coordinates)"),
+    ({"joints": {**K.TREE.joints, "waist_joint": ("2", "psi")}}, "joints (coordinates)"),
+    ({"motor_mount_joint": "left_ee_joint"}, "motor_mount_joint"),
+    ({"motor_mount_joint": "no_such_joint"}, "motor_mount_joint"),
+    ({"end_effectors": {"left": "3"}}, "end_effectors"),
+    ({"wheel_joints": ("wheel_left_joint", "base_joint")}, "wheel_joints"),
+])
+def test_a_description_that_cannot_be_read_is_refused(changes, argument):
+    with pytest.raises(InvalidInputError) as error:
+        _described(**changes)
+    assert error.value.argument == argument
+
+
+def test_a_joint_missing_from_the_urdf_is_refused():
+    with pytest.raises(URDFError) as error:
+        S.load_tree(_described(joints={**K.TREE.joints, "elbow_joint": ("11l", "q_8l")}))
+    assert error.value.value == ["elbow_joint"]
+
+
+def test_the_motor_mount_comes_from_the_description():
+    """Told that the wheel motors sit on the spine instead of the base, route (a) moves the
+    wheels' reaction to the spine (B[q_w, τ_l] = -1 instead of 0) and gives the base joint a torque."""
+    spec = S.Spec("base_spine", ("wl", "wr", "1", "2"), ("x", "q_imu", "q_w"))
+    assert spec.torques(K.TREE) == ("tau_l", "tau_r", "tau_w")
+    def joint_rows(description):  # B's rows q_imu, q_w, as in the report's base frame
+        b = S.build_route_a(S.load_tree(description), spec).inlined()["B"]
+        return [[sp.simplify(e) for e in b.row(r)] for r in (1, 2)]
+
+    assert joint_rows(K.TREE) == [[-1, -1, 0], [0, 0, 1]]
+    moved = _described(motor_mount_joint="waist_joint")
+    assert spec.torques(moved) == ("tau_l", "tau_r", "tau_imu")
+    assert joint_rows(moved) == [[-1, -1, 1], [-1, -1, 0]]
+
+
+def test_the_cache_is_in_the_users_cache_directory(monkeypatch, tmp_path):
+    monkeypatch.delenv("KRANG_SYMBOLIC_CACHE", raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert S.cache_dir() == tmp_path / ".cache" / "krang-dyn" / "symbolic"
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert S.cache_dir() == tmp_path / "xdg" / "krang-dyn" / "symbolic"
+    monkeypatch.setenv("KRANG_SYMBOLIC_CACHE", str(tmp_path / "mine"))
+    assert S.cache_dir() == tmp_path / "mine"
+
+
+def test_the_command_builds_a_sub_model_into_the_cache(monkeypatch, tmp_path, capsys):
+    monkeypatch.setenv("KRANG_SYMBOLIC_CACHE", str(tmp_path))
+    assert K.main(["build", "--spec", "wip", "b"]) == 0
+    assert [p.name.rsplit("_", 1)[0] for p in tmp_path.glob("*.py")] == ["krang_wip_b"]
+    assert "route b wip" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        K.main(["build", "c"])

@@ -1,8 +1,10 @@
 """Numeric evaluation: a route's program compiled to NumPy source, cached on disk.
 
-The generated source is kept in ``.cache/symbolic/`` in the repository (or
-``$KRANG_SYMBOLIC_CACHE``), keyed by the URDF, the sources of this package and
-the spec, so that a change to any of them regenerates it.
+The generated source is kept in the user's cache directory (:func:`cache_dir`:
+``$KRANG_SYMBOLIC_CACHE``, else ``$XDG_CACHE_HOME/krang-dyn/symbolic``, else
+``~/.cache/krang-dyn/symbolic``), keyed by the URDF, the tree description, the
+sources of this package and the spec, so that a change to any of them
+regenerates it.
 """
 
 from __future__ import annotations
@@ -18,14 +20,21 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
+from .description import TreeDescription
 from .route_a import build_route_a
 from .route_b import build_route_b
-from .spec import FULL, Spec
-from .tree import DEFAULT_URDF, load_tree
-from .variables import COORDINATES, SPEEDS
+from .spec import Spec, full_spec
+from .tree import load_tree
 
-CACHE_DIR = Path(os.environ.get("KRANG_SYMBOLIC_CACHE", Path(__file__).resolve().parents[2] / ".cache" / "symbolic"))
 PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def cache_dir() -> Path:
+    """Where generated sources are kept: ``$KRANG_SYMBOLIC_CACHE`` if set, else
+    ``krang-dyn/symbolic`` in the user's cache directory (``$XDG_CACHE_HOME``, default ``~/.cache``)."""
+    if os.environ.get("KRANG_SYMBOLIC_CACHE"):
+        return Path(os.environ["KRANG_SYMBOLIC_CACHE"])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "krang-dyn" / "symbolic"
 
 
 @dataclass
@@ -37,6 +46,7 @@ class NumericModel:
 
     spec: Spec
     route: str
+    coordinates: tuple[str, ...]  # every coordinate of the tree, in the generated functions' order
     values: dict[str, float]  # parameter name -> URDF value (SI units)
     param_names: list[str]  # sorted; the order of the generated functions' parameter argument
     n_torques: int
@@ -52,7 +62,7 @@ class NumericModel:
         """Reduced terms at N states.
 
         Args:
-            coords: N mappings of report coordinates (missing ones are 0) [m, rad].
+            coords: N mappings of coordinates (missing ones are 0) [m, rad].
             u: speeds, shape (N, n) [m/s, rad/s].
 
         Returns:
@@ -63,7 +73,7 @@ class NumericModel:
         n = len(self.spec.speeds)
         u = np.atleast_2d(np.asarray(u, dtype=float))
         big_n = len(coords)
-        qv = [np.array([float(c.get(name, 0.0)) for c in coords]) for name in COORDINATES]
+        qv = [np.array([float(c.get(name, 0.0)) for c in coords]) for name in self.coordinates]
         zero = np.zeros(big_n)
         p = self._params(big_n)
         cu = self._lhs(qv, list(u.T), [zero] * n, p)
@@ -85,29 +95,33 @@ class NumericModel:
         return out
 
 
-def _cache_key(urdf_path: Path, spec: Spec, route: str) -> str:
+def _cache_key(description: TreeDescription, spec: Spec, route: str) -> str:
     h = hashlib.sha256()
-    h.update(Path(urdf_path).read_bytes())
+    h.update(description.urdf_path.read_bytes())
     for source in sorted(PACKAGE_DIR.glob("*.py")):  # the generating code
         h.update(source.name.encode())
         h.update(source.read_bytes())
-    h.update(repr((spec, route, sp.__version__)).encode())
+    roles = (description.wheel_joints, dict(description.joints), description.motor_mount_joint,
+             dict(description.end_effectors))
+    h.update(repr((roles, spec, route, sp.__version__)).encode())
     return h.hexdigest()[:16]
 
 
-def numeric_model(route: str = "a", spec: Spec = FULL, urdf_path: str | os.PathLike = DEFAULT_URDF,
+def numeric_model(description: TreeDescription, route: str = "a", spec: Spec | None = None,
                   cache: bool = True, verbose: bool = False) -> NumericModel:
     """Build (or load from the disk cache) the compiled model of route ``"a"`` or ``"b"``.
 
-    The cache (``.cache/symbolic/`` in the repository, or ``$KRANG_SYMBOLIC_CACHE``)
-    holds the generated NumPy source, keyed by the URDF, this package's sources and the spec.
+    ``spec``: the sub-model (default: the whole tree).  The cache (:func:`cache_dir`)
+    holds the generated NumPy source, keyed by the URDF, the description, this
+    package's sources and the spec.
     """
-    urdf_path = Path(urdf_path)
-    tree = load_tree(urdf_path)
+    spec = full_spec(description) if spec is None else spec
+    tree = load_tree(description)
     params = sorted(tree.values, key=lambda s: s.name)
     names = [s.name for s in params]
     values = {s.name: v for s, v in tree.values.items()}
-    path = CACHE_DIR / f"{spec.name}_{route}_{_cache_key(urdf_path, spec, route)}.py"
+    prefix = f"{description.name}_{spec.name}_{route}_"
+    path = cache_dir() / f"{prefix}{_cache_key(description, spec, route)}.py"
     start = time.perf_counter()
     if cache and path.exists():
         source = path.read_text()
@@ -118,7 +132,7 @@ def numeric_model(route: str = "a", spec: Spec = FULL, urdf_path: str | os.PathL
         if verbose:
             print(f"route {route} {spec.name}: {len(model.program.defs)} assignments "
                   f"in {time.perf_counter() - start:.1f} s", file=sys.stderr)
-        qsyms = [model.coords[c] for c in COORDINATES]
+        qsyms = [model.coords[c] for c in description.coordinates]
         sides = sorted(model.J)
         static = [*model.gravity, *model.B, *(e for s in sides for e in model.J[s])]
         body = (model.program.source("lhs", [qsyms, model.u, model.ud, params], model.lhs)
@@ -127,7 +141,7 @@ def numeric_model(route: str = "a", spec: Spec = FULL, urdf_path: str | os.PathL
         source = f"# build_seconds={seconds:.3f}\n# sides={','.join(sides)}\nimport numpy\n\n" + body
         if cache:
             path.parent.mkdir(parents=True, exist_ok=True)
-            for stale in path.parent.glob(f"{spec.name}_{route}_*.py"):  # older URDF or code
+            for stale in path.parent.glob(f"{prefix}*.py"):  # older URDF or code
                 stale.unlink(missing_ok=True)
             tmp = path.with_suffix(".tmp")
             tmp.write_text(source)
@@ -135,17 +149,17 @@ def numeric_model(route: str = "a", spec: Spec = FULL, urdf_path: str | os.PathL
     sides = [s for s in source.splitlines()[1].split("=")[1].split(",") if s]
     namespace: dict = {}
     exec(compile(source, str(path), "exec"), namespace)  # noqa: S102 - our own generated code
-    return NumericModel(spec, route, values, names, len(spec.torques), sides,
+    return NumericModel(spec, route, description.coordinates, values, names, len(spec.torques(description)), sides,
                         namespace["lhs"], namespace["static"], seconds)
 
 
-def random_states(count: int, seed: int = 0) -> tuple[list[dict[str, float]], np.ndarray]:
-    """Seeded random states: coordinates (joint angles in [-π, π], ψ in [-π, π],
-    X0, Y0 in [-2, 2] m, wheel angles in [-π, π]) and speeds u ~ N(0, 1), shape (count, 19)."""
+def random_states(description: TreeDescription, count: int, seed: int = 0) -> tuple[list[dict[str, float]], np.ndarray]:
+    """Seeded random states: coordinates (joint angles, ψ and wheel angles in [-π, π],
+    X0, Y0 in [-2, 2] m) and speeds u ~ N(0, 1), shape (count, n) with n the description's speeds."""
     rng = np.random.default_rng(seed)
     coords = []
     for _ in range(count):
-        c = {name: float(rng.uniform(-np.pi, np.pi)) for name in COORDINATES}
+        c = {name: float(rng.uniform(-np.pi, np.pi)) for name in description.coordinates}
         c["x0"], c["y0"] = (float(v) for v in rng.uniform(-2, 2, 2))
         coords.append(c)
-    return coords, rng.normal(size=(count, len(SPEEDS)))
+    return coords, rng.normal(size=(count, len(description.speeds)))

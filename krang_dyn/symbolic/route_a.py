@@ -14,22 +14,24 @@ import sympy as sp
 from .kane import KaneModel
 from .program import Program
 from .rotations import rotation_z
-from .spec import FULL, Spec
-from .tree import EE_FRAMES, MOUNT, Tree
-from .variables import COORDINATES
+from .spec import Spec, full_spec
+from .tree import Tree
 
 
-def build_route_a(tree: Tree, spec: Spec = FULL) -> KaneModel:
+def build_route_a(tree: Tree, spec: Spec | None = None) -> KaneModel:
     """Kane's equations by differentiation, in the world (Newtonian) frame.
 
     World kinematics of every frame (rotation ``R_k``, origin ``p_k``) from the
     URDF joints; R0 = Rz(ψ) at (X0, Y0, R).  The coordinate rates follow from the
     speeds by the rolling constraints (eqs. 8-11): Ẋ0 = ẋ cos ψ, Ẏ0 = ẋ sin ψ,
     θ̇_L,R = ẋ/R ∓ L ψ̇/(2R).  Velocities are time derivatives, ω from Ṙ Rᵀ,
-    partial velocities are derivatives with respect to the speeds.
+    partial velocities are derivatives with respect to the speeds.  ``spec``:
+    the sub-model (default: the whole tree).
     """
+    description = tree.description
+    spec = full_spec(description) if spec is None else spec
     prog = Program("_a")
-    coords, u, ud = spec.symbols()
+    coords, u, ud = spec.symbols(description)
     speed = dict(zip(spec.speeds, u))
     sp0 = sp.Integer(0)
     dx, dpsi = speed.get("x", sp0), speed.get("psi", sp0)
@@ -37,7 +39,7 @@ def build_route_a(tree: Tree, spec: Spec = FULL) -> KaneModel:
     psi = coords["psi"]
     rates = {coords["x0"]: dx * sp.cos(psi), coords["y0"]: dx * sp.sin(psi), psi: dpsi,
              coords["theta_l"]: dx / R - L * dpsi / (2 * R), coords["theta_r"]: dx / R + L * dpsi / (2 * R)}
-    rates.update({coords[c]: speed.get(c, sp0) for c in COORDINATES[5:]})
+    rates.update({coords[c]: speed.get(c, sp0) for c in description.joint_coordinates})
     time_seeds = {**rates, **dict(zip(u, ud))}
     d_memo: dict = {}
 
@@ -86,21 +88,21 @@ def build_route_a(tree: Tree, spec: Spec = FULL) -> KaneModel:
             lhs[r] = prog.let(lhs[r] + m * a_g.dot(v_r) + h_dot.dot(omega_r[key][r]))
             gravity[r] = prog.let(gravity[r] + m * g * v_r[2])  # Q = -Σ m g⃗·v_G,r, g⃗ = -g Z
 
-    torques = spec.torques
-    B = sp.zeros(n, len(torques))
+    actuated = description.actuated(spec.speeds)
+    B = sp.zeros(n, 2 + len(actuated))
     j0 = rot["0"][:, 1]  # wheel axle (+y0) in world axes
     for c, wheel in ((0, "wl"), (1, "wr")):  # τ on the wheel, -τ on the base that carries the motor
         for r in range(n):
-            B[r, c] = prog.let((omega_r[wheel][r] - omega_r[MOUNT][r]).dot(j0))
-    for c, name in enumerate(torques[2:], start=2):
-        key = next(k for k in keys if tree.frames[k].coordinate == "q_" + name[4:])
+            B[r, c] = prog.let((omega_r[wheel][r] - omega_r[tree.mount][r]).dot(j0))
+    for c, coordinate in enumerate(actuated, start=2):
+        key = next(k for k in keys if tree.frames[k].coordinate == coordinate)
         f = tree.frames[key]
         axis_w = rot[key] * f.axis
         for r in range(n):
             B[r, c] = prog.let((omega_r[key][r] - omega_r[f.parent][r]).dot(axis_w))
 
     J = {}
-    for side, key in EE_FRAMES.items():
+    for side, key in description.end_effectors.items():
         if key not in keys:
             continue
         v_e = prog.let_matrix(sp.Matrix(ddt(pos[key])))

@@ -11,11 +11,11 @@ import sympy as sp
 from .kane import KaneModel
 from .program import Program
 from .rotations import rotation_z
-from .spec import FULL, Spec
-from .tree import EE_FRAMES, Tree
+from .spec import Spec, full_spec
+from .tree import Tree
 
 
-def build_route_b(tree: Tree, spec: Spec = FULL) -> KaneModel:
+def build_route_b(tree: Tree, spec: Spec | None = None) -> KaneModel:
     """The report's explicit forms (``dynamicModel2.m``), all vectors in local frames.
 
     Recursion (eqs. 29-32, indices as they must read: ^jω_j = ^jA_i ^iω_i + q̇_j ^je_j,
@@ -23,9 +23,14 @@ def build_route_b(tree: Tree, spec: Spec = FULL) -> KaneModel:
     ^ja_j = ^jA_i(^ia_i + ^iα_i × ^iP_j + ^iω_i × (^iω_i × ^iP_j))) from frame 0 (eqs. 13-16);
     tree LHS by eq. 39 with (ω_k)_j = e_j (eq. 40) and (v_k)_j = e_j × r_{Ok/Oj} (eq. 42);
     wheels by eq. 28; B by eqs. 47, 48, 51; J by eqs. 55-56; gravity by eq. 60.
+    ``spec``: the sub-model (default: the whole tree).  Eqs. 47-48 hold for a
+    motor mount whose joint turns about the axle (+y0) from frame 0, as Krang's
+    base joint does; route (a) makes no such assumption.
     """
+    description = tree.description
+    spec = full_spec(description) if spec is None else spec
     prog = Program("_b")
-    coords, u, ud = spec.symbols()
+    coords, u, ud = spec.symbols(description)
     speed = dict(zip(spec.speeds, u))
     accel = dict(zip(spec.speeds, ud))
     z = sp.Integer(0)
@@ -96,21 +101,22 @@ def build_route_b(tree: Tree, spec: Spec = FULL) -> KaneModel:
         lhs[row["psi"]] = prog.let(lhs[row["psi"]] + (m_w * L**2 / 2 + yy * L**2 / (2 * R**2) + 2 * zz) * ddpsi)
 
     # eqs. 47, 48, 51
-    torques = spec.torques
-    B = sp.zeros(n, len(torques))
+    actuated = description.actuated(spec.speeds)
+    B = sp.zeros(n, 2 + len(actuated))
     if "x" in row:
         B[row["x"], 0] = B[row["x"], 1] = 1 / R
     if "psi" in row:
         B[row["psi"], 0], B[row["psi"], 1] = -L / (2 * R), L / (2 * R)
-    if "q_imu" in row:
-        B[row["q_imu"], 0] = B[row["q_imu"], 1] = -1
-    for c, name in enumerate(torques[2:], start=2):
-        B[row["q_" + name[4:]], c] = 1
+    mount = description.mount_coordinate
+    if mount in row:
+        B[row[mount], 0] = B[row[mount], 1] = -1
+    for c, coordinate in enumerate(actuated, start=2):
+        B[row[coordinate], c] = 1
 
     # eqs. 55-56 in frame-0 axes, then world-aligned: rotate by Rz(ψ)
     J = {}
     rz = rotation_z(coords["psi"])
-    for side, key in EE_FRAMES.items():
+    for side, key in description.end_effectors.items():
         if key not in keys:
             continue
         cols = [sp.zeros(6, 1) for _ in range(n)]

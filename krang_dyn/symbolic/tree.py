@@ -1,46 +1,37 @@
-"""Krang's URDF as the report's tree of frames, with symbolic inertial parameters.
+"""A robot's URDF as a tree of report frames, with symbolic inertial parameters.
 
-The URDF is read with :mod:`xml.etree` (no Pinocchio).  Frame keys are the
-report's: ``0`` (the axle, R0), ``wl``/``wr`` (wheels), ``1`` (base), ``2``
-(spine), ``3`` (torso), ``4l`` … ``10l`` and ``4r`` … ``10r`` (arms), ``EL``/``ER``
-(end effectors, fixed and massless).
+The URDF is read with :mod:`xml.etree` (no Pinocchio).  Which joint is which
+frame comes from a :class:`~krang_dyn.symbolic.description.TreeDescription`:
+frame ``0`` is the axle (R0), ``wl``/``wr`` the wheels, the other keys are the
+description's (Krang's, from :mod:`krang.symbolic`: ``1`` base, ``2`` spine,
+``3`` torso, ``4l`` … ``10l`` and ``4r`` … ``10r`` arms, ``EL``/``ER`` end effectors).
 
-Inertial symbols follow the report (section 5.3.4): for body ``k`` in
-``1, 2, 3, 4l … 10l, 4r … 10r`` the mass ``m_k`` [kg], first moments ``MX_k, MY_k,
-MZ_k`` [kg m] and the inertia ``XX_k … ZZ_k`` [kg m²] *about the frame origin*
-in the frame's axes (the report's J_k); wheels have ``m_w, YY_w, ZZ_w``; plus
-``R`` (wheel radius), ``L`` (track) [m] and ``g`` [m/s²].  Numeric values come
-from the URDF (parallel-axis theorem from its centre-of-mass inertias) and
-``g = 9.81`` (Pinocchio's default).
+Inertial symbols follow the report "Equations Of Motion of Krang" (section
+5.3.4): for each massive tree frame ``k`` the mass ``m_k`` [kg], first moments
+``MX_k, MY_k, MZ_k`` [kg m] and the inertia ``XX_k … ZZ_k`` [kg m²] *about the
+frame origin* in the frame's axes (the report's J_k); wheels have ``m_w, YY_w,
+ZZ_w``; plus ``R`` (wheel radius), ``L`` (track) [m] and ``g`` [m/s²].  Numeric
+values come from the URDF (parallel-axis theorem from its centre-of-mass
+inertias) and ``g = 9.81`` (Pinocchio's default).
 """
 
 from __future__ import annotations
 
 import math
-import os
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import sympy as sp
 
+from krang_dyn.errors import URDFError
+
+from .description import TreeDescription
 from .rotations import axis_rotation
 
-DEFAULT_URDF = Path(__file__).resolve().parents[2] / "urdf" / "krang.urdf"
 GRAVITY = 9.81  # m/s², the value Pinocchio's Model uses by default
-
-# URDF joint -> (report frame key, coordinate); None: fixed frame (end effectors).
-_TREE_JOINTS: dict[str, tuple[str, str | None]] = {
-    "base_joint": ("1", "q_imu"), "waist_joint": ("2", "q_w"), "torso_joint": ("3", "q_torso"),
-    **{f"left_arm_{k}_joint": (f"{k + 3}l", f"q_{k}l") for k in range(1, 8)},
-    **{f"right_arm_{k}_joint": (f"{k + 3}r", f"q_{k}r") for k in range(1, 8)},
-    "left_ee_joint": ("EL", None), "right_ee_joint": ("ER", None),
-}
-_WHEEL_JOINTS = {"wheel_left_joint": ("wl", "theta_l"), "wheel_right_joint": ("wr", "theta_r")}
-EE_FRAMES = {"left": "EL", "right": "ER"}
-MOUNT = "1"  # the body carrying the wheel motors (the base)
+WHEEL_COORDINATES = {"wl": "theta_l", "wr": "theta_r"}
 
 
 @dataclass(frozen=True)
@@ -68,10 +59,12 @@ class Frame:
 
 @dataclass
 class Tree:
-    """Krang's tree of frames plus the symbols and URDF values of its parameters.
+    """A robot's tree of frames plus the symbols and URDF values of its parameters.
 
     ``R``, ``L``, ``g``: wheel radius [m], track [m] and gravity [m/s²] symbols;
-    ``values``: every parameter symbol -> its URDF value (SI units).
+    ``values``: every parameter symbol -> its URDF value (SI units);
+    ``description``: what the tree was read with; ``mount``: the frame key of
+    the body carrying the wheel motors.
     """
 
     frames: dict[str, Frame]  # parents before children; '0' is the axle (R0)
@@ -79,6 +72,8 @@ class Tree:
     R: sp.Symbol
     L: sp.Symbol
     g: sp.Symbol
+    description: TreeDescription
+    mount: str
 
     def chain(self, key: str) -> list[str]:
         """Frames from the root '0' to ``key`` inclusive."""
@@ -121,18 +116,20 @@ def _exact_rotation(rot: np.ndarray) -> sp.Matrix:
     return sp.Matrix(3, 3, [snap(v) for v in rot.flatten()])
 
 
-def load_tree(urdf_path: str | os.PathLike = DEFAULT_URDF) -> Tree:
-    """Parse the URDF into report frames and parameter values.
+def load_tree(description: TreeDescription) -> Tree:
+    """Parse the description's URDF into report frames and parameter values.
 
     Raises:
-        ValueError: the file lacks a joint this reference needs.
+        URDFError: the file lacks a joint of the description, a joint is not
+            connected to the axle, or a wheel is not axisymmetric about its axle.
     """
+    urdf_path = description.urdf_path
     root = ET.parse(urdf_path).getroot()
     joints = {j.get("name"): j for j in root.findall("joint")}
     links = {l.get("name"): l for l in root.findall("link")}
-    missing = [n for n in (*_TREE_JOINTS, *_WHEEL_JOINTS) if n not in joints]
+    missing = [n for n in (*description.joints, *description.wheel_joints) if n not in joints]
     if missing:
-        raise ValueError(f"{urdf_path}: missing joints {missing}")
+        raise URDFError(urdf_path, "the description's joints are missing", value=missing)
 
     def origin(j):
         o = j.find("origin")
@@ -145,7 +142,7 @@ def load_tree(urdf_path: str | os.PathLike = DEFAULT_URDF) -> Tree:
         return sp.Matrix([sp.Rational(v) for v in _words(None if a is None else a.get("xyz"), "1 0 0")])
 
     R, L, g = sp.Symbol("R", positive=True), sp.Symbol("L", positive=True), sp.Symbol("g", positive=True)
-    left, right = joints["wheel_left_joint"], joints["wheel_right_joint"]
+    left, right = (joints[name] for name in description.wheel_joints)
     axle = left.find("parent").get("link")
     up = [j for j in joints.values() if j.find("child").get("link") == axle]
     radius = float(origin(up[0])[0][2]) if up else float("nan")
@@ -154,13 +151,11 @@ def load_tree(urdf_path: str | os.PathLike = DEFAULT_URDF) -> Tree:
 
     frames: dict[str, Frame] = {"0": Frame("0", axle, None, None, sp.zeros(3, 1), sp.eye(3), None, False)}
     key_of_link = {axle: "0"}
-    for side, name in (("wl", "wheel_left_joint"), ("wr", "wheel_right_joint")):
-        j = joints[name]
+    for (side, coordinate), j, sign in zip(WHEEL_COORDINATES.items(), (left, right), (1, -1)):
         _, rot = origin(j)
-        sign = 1 if side == "wl" else -1
-        frames[side] = Frame(side, j.find("child").get("link"), "0", _WHEEL_JOINTS[name][1],
+        frames[side] = Frame(side, j.find("child").get("link"), "0", coordinate,
                              sp.Matrix([0, sign * L / 2, 0]), _exact_rotation(rot), axis(j), True)
-    pending = dict(_TREE_JOINTS)
+    pending = dict(description.joints)
     while pending:  # parents before children
         progressed = False
         for name, (key, coord) in list(pending.items()):
@@ -176,9 +171,9 @@ def load_tree(urdf_path: str | os.PathLike = DEFAULT_URDF) -> Tree:
             del pending[name]
             progressed = True
         if not progressed:
-            raise ValueError(f"{urdf_path}: joints {sorted(pending)} are not connected to the axle")
+            raise URDFError(urdf_path, "joints not connected to the axle", value=sorted(pending))
 
-    tree = Tree(frames, values, R, L, g)
+    tree = Tree(frames, values, R, L, g, description, description.joints[description.motor_mount_joint][0])
     for key, frame in frames.items():
         if not frame.massive:
             continue
@@ -195,7 +190,7 @@ def load_tree(urdf_path: str | os.PathLike = DEFAULT_URDF) -> Tree:
         m, ms, jo = tree.params(key)
         if key in ("wl", "wr"):
             if np.abs(com).max() > 0 or abs(j_origin[0, 0] - j_origin[2, 2]) > 1e-12:
-                raise ValueError(f"{urdf_path}: wheel {frame.link} is not axisymmetric about its axle")
+                raise URDFError(urdf_path, "not axisymmetric about its axle", f"link '{frame.link}'")
             values.update({m: mass, jo[1, 1]: j_origin[1, 1], jo[0, 0]: j_origin[0, 0]})
             continue
         values[m] = mass

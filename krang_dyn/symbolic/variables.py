@@ -1,28 +1,27 @@
-"""Names and SymPy symbols of the equations' variables, in equation order.
+"""Names and SymPy symbols of the equations' variables.
 
 Speeds ``u`` are quasi-velocities: ``x`` is the forward speed of the axle
-[m/s], the others are angular rates [rad/s].  Coordinates are the report's 22
-(X0, Y0 [m]; ψ, θ_L, θ_R and the 17 joint angles [rad]).  Torques are [N m].
+[m/s], the others are angular rates [rad/s].  The rolling base has the
+coordinates X0, Y0 [m], ψ, θ_L, θ_R [rad]; the tree's joint coordinates [rad]
+and their order come from the robot's
+:class:`~krang_dyn.symbolic.description.TreeDescription`.  Torques are [N m].
 """
 
 from __future__ import annotations
 
 import sympy as sp
 
-SPEEDS: tuple[str, ...] = ("x", "psi", "q_imu", "q_w", "q_torso",
-                           *(f"q_{k}l" for k in range(1, 8)), *(f"q_{k}r" for k in range(1, 8)))
-"""The 19 speeds, in equation order."""
-TORQUES: tuple[str, ...] = ("tau_l", "tau_r", "tau_w", "tau_torso",
-                            *(f"tau_{k}l" for k in range(1, 8)), *(f"tau_{k}r" for k in range(1, 8)))
-"""The 18 actuator torques, in column order of B."""
-COORDINATES: tuple[str, ...] = ("x0", "y0", "psi", "theta_l", "theta_r", "q_imu", "q_w", "q_torso",
-                                *(f"q_{k}l" for k in range(1, 8)), *(f"q_{k}r" for k in range(1, 8)))
-"""The 22 report coordinates (X0, Y0, ψ, θ_L, θ_R and the 17 joint angles)."""
+BASE_COORDINATES: tuple[str, ...] = ("x0", "y0", "psi", "theta_l", "theta_r")
+"""The rolling base's coordinates: axle midpoint X0, Y0 [m], heading ψ, wheel angles θ_L, θ_R [rad]."""
+BASE_SPEEDS: tuple[str, ...] = ("x", "psi")
+"""The rolling base's speeds: forward quasi-velocity [m/s] and heading rate [rad/s], first in u."""
+WHEEL_TORQUES: tuple[str, ...] = ("tau_l", "tau_r")
+"""The wheel motors' torques [N m], the first columns of B."""
 
 
 def torque_name(coordinate: str) -> str:
-    """Torque driving a joint coordinate: ``q_w -> tau_w``, ``q_3l -> tau_3l``."""
-    return "tau_" + coordinate[2:]
+    """Torque driving a joint coordinate: ``q_w -> tau_w``, ``q_3l -> tau_3l``, ``elbow -> tau_elbow``."""
+    return "tau_" + coordinate.removeprefix("q_")
 
 
 def speed_symbol(name: str) -> sp.Symbol:
@@ -36,5 +35,5 @@ def accel_symbol(name: str) -> sp.Symbol:
 
 
 def coord_symbol(name: str) -> sp.Symbol:
-    """Coordinate symbol, named as in :data:`COORDINATES` (``psi``, ``q_imu`` …)."""
+    """Coordinate symbol, named as the coordinate (``psi``, ``q_imu`` …)."""
     return sp.Symbol(name, real=True)

@@ -6,8 +6,9 @@ Contents (N states; names in ``speed_names``, ``torque_names``, ``coordinate_nam
 ``state_names`` (N,), ``coords`` (N, 22) report coordinates, ``u`` (N, 19),
 ``A`` (N, 19, 19), ``Cu`` (N, 19), ``Q`` (N, 19), ``B`` (N, 19, 18),
 ``J_L``/``J_R`` (N, 6, 19) world-aligned, rows (linear; angular).
-States: the named poses (all-zero first, then ``krang.POSES`` if that package
-imports) at u = 0 and at one seeded random u each, then ``COUNT`` seeded random states.
+States: the named poses (all-zero first, then ``krang.POSES``) at u = 0 and at
+one seeded random u each, then ``COUNT`` seeded random states.  Krang's tree
+(which joint is which report frame) is ``krang.symbolic.TREE``.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+import krang  # noqa: E402
+from krang.symbolic import TREE  # noqa: E402
 from krang_dyn import symbolic  # noqa: E402
 
 OUT = Path(__file__).with_name("reference_terms.npz")
@@ -28,13 +31,8 @@ SEED = 20240611
 
 
 def named_poses() -> dict[str, dict[str, float]]:
-    poses = {"zero": {}}
-    try:  # only the pose table (data) is taken from the fast path's package
-        import krang
-        poses.update({k: dict(v) for k, v in krang.POSES.items()})
-    except Exception as exc:  # noqa: BLE001 - the zero pose is enough
-        print(f"krang.POSES unavailable ({exc}); named poses: zero only", file=sys.stderr)
-    return poses
+    # only data is taken from krang: the pose table and the tree description
+    return {"zero": {}, **{k: dict(v) for k, v in krang.POSES.items()}}
 
 
 def states() -> tuple[list[str], list[dict[str, float]], np.ndarray]:
@@ -43,9 +41,9 @@ def states() -> tuple[list[str], list[dict[str, float]], np.ndarray]:
     for name, pose in named_poses().items():
         for label, u in ((f"{name}/rest", np.zeros(19)), (f"{name}/moving", rng.normal(size=19))):
             names.append(label)
-            coords.append({c: float(pose.get(c, 0.0)) for c in symbolic.COORDINATES})
+            coords.append({c: float(pose.get(c, 0.0)) for c in TREE.coordinates})
             speeds.append(u)
-    rand_coords, rand_u = symbolic.random_states(COUNT, SEED)
+    rand_coords, rand_u = symbolic.random_states(TREE, COUNT, SEED)
     names += [f"random/{i}" for i in range(COUNT)]
     return names, coords + rand_coords, np.vstack([np.array(speeds), rand_u])
 
@@ -53,10 +51,10 @@ def states() -> tuple[list[str], list[dict[str, float]], np.ndarray]:
 def reference(route: str = "a") -> dict[str, np.ndarray]:
     """The arrays of the reference file, computed now by the given symbolic route."""
     names, coords, u = states()
-    terms = symbolic.numeric_model(route).terms(coords, u)
-    return {"state_names": np.array(names), "coordinate_names": np.array(symbolic.COORDINATES),
-            "speed_names": np.array(symbolic.SPEEDS), "torque_names": np.array(symbolic.TORQUES),
-            "coords": np.array([[c[k] for k in symbolic.COORDINATES] for c in coords]), "u": u, **terms}
+    terms = symbolic.numeric_model(TREE, route).terms(coords, u)
+    return {"state_names": np.array(names), "coordinate_names": np.array(TREE.coordinates),
+            "speed_names": np.array(TREE.speeds), "torque_names": np.array(TREE.torques),
+            "coords": np.array([[c[k] for k in TREE.coordinates] for c in coords]), "u": u, **terms}
 
 
 def main() -> None:
