@@ -13,7 +13,8 @@ Tests check the class and the attributes, never the wording of the message.
     ├── URDFError (ValueError)              a robot description the model cannot hold
     ├── NoEquilibriumError (ValueError)     no balancing configuration found
     ├── UnstableControllerError (ValueError) the sampled closed loop is unstable
-    └── SimulationError (RuntimeError)      a run cannot go on
+    ├── SimulationError (RuntimeError)      a run cannot go on
+    └── RollingContactError (ValueError)    ideal rolling contacts cannot hold
 """
 
 from __future__ import annotations
@@ -103,3 +104,18 @@ class SimulationError(KrangDynError, RuntimeError):
     def __init__(self, message: str, t: float) -> None:
         self.t = t
         super().__init__(f"t = {t:.6g} s: {message}")
+
+
+class RollingContactError(KrangDynError, ValueError):
+    """Ideal rolling contacts cannot hold at this state (a wheel lies flat, cannot reach
+    the ground, or the rolling conditions have no finite-force solution).
+
+    Attributes:
+        rows: indices of the rolling rows concerned (``robot.row_names`` order).
+        value: the offending magnitude (a drift [m/s^2], a height [m], ...).
+    """
+
+    def __init__(self, message: str, rows: tuple[int, ...] = (), value: float = float("nan")) -> None:
+        self.rows = rows
+        self.value = value
+        super().__init__(message)

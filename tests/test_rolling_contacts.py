@@ -1,0 +1,333 @@
+"""Rolling contacts anywhere in the tree (krang_dyn.model.rolling_contacts), checked on Upkie.
+
+References this code did not produce: Pinocchio's own constrained dynamics
+(pin.forwardDynamics, KKT) with the rolling constraints written out here in
+world axes from the tire frame, finite differences of G and of the potential,
+the rolling rim's kinematics, energy conservation, and the constant-S model of Krang.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import upkie_description
+
+import krang
+from krang_dyn.errors import InvalidInputError, RollingContactError, URDFError
+from krang_dyn.model.rolling_contacts import load_wheel_legged
+
+UPKIE_URDF = upkie_description.URDF_PATH
+WHEELS = ("left_wheel", "right_wheel")
+# A crouch, mirror-symmetric: the right leg's joint axes are mirrored, so its angles flip sign.
+CROUCH = {"left_hip": 0.6, "left_knee": -1.2, "right_hip": -0.6, "right_knee": 1.2}
+TIRES = {"left_wheel": "left_wheel_tire", "right_wheel": "right_wheel_tire"}
+TIRE_RADIUS = 0.05  # the tire's collision cylinder in upkie.urdf
+
+
+@pytest.fixture(scope="module")
+def upkie():
+    return load_wheel_legged(UPKIE_URDF, WHEELS, stance=CROUCH)
+
+
+def random_state(robot, rng, speed=1.0):
+    """An asymmetric stance on the ground and admissible speeds."""
+    coordinates = {"x": rng.uniform(-1, 1), "y": rng.uniform(-1, 1), "yaw": rng.uniform(-np.pi, np.pi),
+                   "pitch": rng.uniform(-0.4, 0.4), "left_wheel": rng.uniform(-10, 10),
+                   "right_wheel": rng.uniform(-10, 10)}
+    for side, sign in (("left", 1), ("right", -1)):
+        coordinates[f"{side}_hip"] = sign * rng.uniform(0.0, 1.0)
+        coordinates[f"{side}_knee"] = -sign * rng.uniform(0.3, 2.0)
+    q = robot.on_ground(robot.configuration(coordinates))
+    u = robot.admissible_speeds(q, speed * rng.standard_normal(robot.n_speeds))
+    return q, u
+
+
+# -- the constraints, written out here ---------------------------------------------
+
+def world_contact_terms(robot, q, v):
+    """(G_w, gamma_w, points): rolling constraints in world axes from the tire frames.
+
+    The rim is the tire frame's circle of radius 0.05 about its z axis.  The
+    lowest point is ``c + r a x (a x n) / |a x n|``; the constraint is the world
+    velocity of the tire's material point there, and its drift the classical
+    acceleration of that material point plus ``w x (pdot - v_P)`` (the contact
+    point slides along the rim), with ``pdot`` by finite differences of the geometry.
+    """
+    model = robot.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    n = np.array([0.0, 0.0, 1.0])
+    rows, drift, points = [], [], []
+    for wheel in WHEELS:
+        frame = model.getFrameId(TIRES[wheel])
+        placement = data.oMf[frame]
+        c, a = placement.translation, placement.rotation[:, 2]
+        p = lowest_point(c, a)
+        J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+        r = p - c
+        J_p = J[:3] + np.cross(J[3:].T, r).T  # v + w x r, column by column
+        spatial = pin.getFrameAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+        twist = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+        w = twist.angular
+        v_P = twist.linear + np.cross(w, r)
+        a_P = spatial.linear + np.cross(spatial.angular, r) + np.cross(w, v_P)
+        p_dot = point_rate(robot, q, v, wheel)
+        rows.append(J_p)
+        drift.append(a_P + np.cross(w, p_dot - v_P))
+        points.append(p)
+    return np.vstack(rows), np.concatenate(drift), np.array(points)
+
+
+def lowest_point(c, a):
+    n = np.array([0.0, 0.0, 1.0])
+    axn = np.cross(a, n)
+    return c + TIRE_RADIUS * np.cross(a, axn) / np.linalg.norm(axn)
+
+
+def point_rate(robot, q, v, wheel, h=1e-3):
+    """d/dt of the lowest rim point along q(t) = q (+) v t, sixth-order central differences."""
+    model = robot.model
+    data = model.createData()
+
+    def point(t):
+        pin.framesForwardKinematics(model, data, pin.integrate(model, q, v * t))
+        placement = data.oMf[model.getFrameId(TIRES[wheel])]
+        return lowest_point(placement.translation, placement.rotation[:, 2])
+
+    weights = {1: 3 / 4, 2: -3 / 20, 3: 1 / 60}
+    return sum(wk * (point(k * h) - point(-k * h)) for k, wk in weights.items()) / h
+
+
+# -- tests ---------------------------------------------------------------------------
+
+def test_wheel_rim_comes_from_the_tire_cylinder_not_the_joint_origin(upkie):
+    for wheel in upkie.wheels:
+        assert wheel.radius == pytest.approx(TIRE_RADIUS)
+        assert np.linalg.norm(wheel.centre) == pytest.approx(0.0251 + 0.0209)  # hub + tire offsets in the URDF
+    data = upkie.model.createData()
+    q = upkie.reference_configuration
+    pin.framesForwardKinematics(upkie.model, data, q)
+    points = upkie.contact_points(q)
+    for k, wheel in enumerate(WHEELS):
+        assert np.linalg.norm(points[k] - lowest_point(data.oMf[upkie.model.getFrameId(TIRES[wheel])].translation,
+                                                       data.oMf[upkie.model.getFrameId(TIRES[wheel])].rotation[:, 2])) < 1e-12
+        # the URDF's "..._contact" frame is not the contact point
+        assert np.linalg.norm(data.oMf[upkie.model.getFrameId(f"{wheel[:-6]}_contact")].translation - points[k]) > 1e-3
+
+
+def test_wheel_angles_are_never_clamped_to_the_stored_zero_limits(upkie):
+    q = upkie.configuration({"left_wheel": 7.0, "right_wheel": -40.0, **CROUCH})
+    assert upkie.coordinates(q)["left_wheel"] == 7.0
+    q2 = upkie.integrate(q, np.ones(upkie.n_speeds), 0.1)
+    assert q2[upkie.model.joints[upkie.model.getJointId("left_wheel")].idx_q] != 7.0
+
+
+def test_speed_choice_at_the_symmetric_stance(upkie):
+    assert upkie.speed_names == ("x", "pitch", "yaw", "left_hip", "left_knee", "right_hip", "right_knee")
+    assert [upkie.row_names[i] for i in upkie.set_aside_rows] == ["right_wheel.lateral"]
+    q = upkie.reference_configuration
+    G_w, _, points = world_contact_terms(upkie, q, np.zeros(upkie.model.nv))
+    assert np.abs(points[:, 2]).max() < 1e-12
+    assert np.linalg.matrix_rank(G_w, tol=1e-9) == 5  # the two lateral conditions coincide
+    assert upkie.speed_map_condition(q) < 100
+
+
+def test_speed_map_satisfies_every_rolling_condition_off_the_stance(upkie):
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        q, u = random_state(upkie, rng)
+        G_w, _, points = world_contact_terms(upkie, q, np.zeros(upkie.model.nv))
+        assert np.abs(points[:, 2]).max() < 1e-11
+        assert np.linalg.matrix_rank(G_w, tol=1e-9) == 6
+        assert np.abs(G_w @ upkie.velocity(q, u)).max() < 1e-12
+
+
+def test_constraint_rate_matches_finite_differences_of_G(upkie):
+    rng = np.random.default_rng(1)
+    model = upkie.model
+    for _ in range(5):
+        q, _ = random_state(upkie, rng)
+        v = rng.standard_normal(model.nv)  # any velocity, rolling or not
+        kin = upkie.contact_kinematics(q, v)
+        h = 1e-6
+        G = [upkie.contact_kinematics(pin.integrate(model, q, v * t), np.zeros(model.nv)).jacobian for t in (h, -h)]
+        fd = (G[0] - G[1]) / (2 * h)
+        assert np.abs(kin.jacobian_rate - fd).max() < 1e-7
+        assert np.allclose(kin.drift, kin.jacobian_rate @ v)
+
+
+def test_rolling_rim_drift_is_not_a_fixed_points(upkie):
+    """Rolling straight at constant speed keeps every rolling condition with vdot = 0,
+    so Gdot v = 0, while the material contact point accelerates towards the centre at V^2 / r."""
+    q = upkie.reference_configuration
+    u = np.zeros(upkie.n_speeds)
+    u[upkie.speed_names.index("x")] = 1.3
+    v = upkie.velocity(q, u)
+    kin = upkie.contact_kinematics(q, v)
+    assert np.abs(kin.drift).max() < 1e-12
+    model, data = upkie.model, upkie.model.createData()
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    for k, wheel in enumerate(upkie.wheels):
+        spin = v[model.joints[wheel.joint_id].idx_v]
+        assert abs(spin) == pytest.approx(1.3 / TIRE_RADIUS, rel=1e-9)
+        frame = pin.Frame("contact", wheel.joint_id, data.oMi[wheel.joint_id].actInv(pin.SE3(np.eye(3), kin.points[k])),
+                          pin.FrameType.OP_FRAME)
+        fixed = pin.Model(model)
+        fid = fixed.addFrame(frame)
+        fdata = fixed.createData()
+        pin.forwardKinematics(fixed, fdata, q, v, np.zeros(model.nv))
+        pin.updateFramePlacements(fixed, fdata)
+        a_fixed = pin.getFrameClassicalAcceleration(fixed, fdata, fid, pin.LOCAL_WORLD_ALIGNED).linear
+        assert a_fixed[2] == pytest.approx(1.3**2 / TIRE_RADIUS, rel=1e-9)
+
+
+def test_forward_dynamics_matches_pinocchio_kkt_at_50_random_states(upkie):
+    rng = np.random.default_rng(2)
+    model = upkie.model
+    data = model.createData()
+    worst = 0.0
+    for _ in range(50):
+        q, u = random_state(upkie, rng)
+        tau = rng.uniform(-2, 2, upkie.n_torques)
+        v = upkie.velocity(q, u)
+        G_w, gamma_w, _ = world_contact_terms(upkie, q, v)
+        assert np.abs(G_w @ v).max() < 1e-11
+        tau_full = upkie.joint_input_matrix @ tau
+        vdot_ref = pin.forwardDynamics(model, data, q, v, tau_full, G_w, gamma_w, 0.0)
+        udot = upkie.forward_dynamics(q, u, tau)
+        # vdot = S udot + Sdot u; the independent entries of S are the identity, so compare udot there
+        assert np.abs(udot - vdot_ref[upkie.independent_velocity]).max() < 1e-9 * max(1.0, np.abs(vdot_ref).max())
+        worst = max(worst, np.abs(udot - vdot_ref[upkie.independent_velocity]).max() / np.abs(vdot_ref).max())
+    assert worst < 1e-9
+
+
+def test_a_wrong_drift_breaks_the_kkt_agreement(upkie):
+    """The comparison above can fail: the fixed-point drift (without w x pdot) disagrees."""
+    rng = np.random.default_rng(3)
+    model, data = upkie.model, upkie.model.createData()
+    q, u = random_state(upkie, rng)
+    v = upkie.velocity(q, u)
+    G_w, gamma_w, _ = world_contact_terms(upkie, q, v)
+    wrong = gamma_w.copy()
+    for k, wheel in enumerate(WHEELS):
+        frame = model.getFrameId(TIRES[wheel])
+        pin.forwardKinematics(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        w = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED).angular
+        wrong[3 * k:3 * k + 3] -= np.cross(w, point_rate(upkie, q, v, wheel))
+    vdot_wrong = pin.forwardDynamics(model, data, q, v, np.zeros(model.nv), G_w, wrong, 0.0)
+    udot = upkie.forward_dynamics(q, u, np.zeros(upkie.n_torques))
+    assert np.abs(udot - vdot_wrong[upkie.independent_velocity]).max() > 1e-3
+
+
+def test_gravity_is_the_gradient_of_the_potential(upkie):
+    rng = np.random.default_rng(4)
+    q, _ = random_state(upkie, rng)
+    S = upkie.speed_map(q)
+    Q = upkie.gravity(q)
+    h = 1e-6
+    for k in range(upkie.n_speeds):
+        V = [upkie.potential_energy(pin.integrate(upkie.model, q, S[:, k] * t)) for t in (h, -h)]
+        assert (V[0] - V[1]) / (2 * h) == pytest.approx(Q[k], abs=1e-6)
+    assert np.allclose(upkie.nonlinear_effects(q, np.zeros(upkie.n_speeds)), Q)
+
+
+def test_coriolis_matrix_gives_the_velocity_terms_and_skew_symmetry(upkie):
+    rng = np.random.default_rng(5)
+    q, u = random_state(upkie, rng)
+    C = upkie.coriolis_matrix(q, u)
+    assert np.allclose(C @ u + upkie.gravity(q), upkie.nonlinear_effects(q, u), atol=1e-10)
+    h = 1e-6
+    A_dot = (upkie.mass_matrix(upkie.integrate(q, u, h)) - upkie.mass_matrix(upkie.integrate(q, u, -h))) / (2 * h)
+    N = A_dot - 2 * C
+    assert np.abs(N + N.T).max() < 1e-5
+
+
+def test_turning_at_the_symmetric_stance_while_the_legs_move_asymmetrically_has_no_solution(upkie):
+    q = upkie.reference_configuration
+    names = upkie.speed_names
+    u = np.zeros(upkie.n_speeds)
+    u[names.index("yaw")] = 1.0
+    u[names.index("left_hip")] = 0.5  # the right leg stays: asymmetric
+    with pytest.raises(RollingContactError) as error:
+        upkie.forward_dynamics(q, u, np.zeros(upkie.n_torques))
+    assert [upkie.row_names[i] for i in error.value.rows] == ["right_wheel.lateral"]
+    assert error.value.value > 0.1
+    # turning with mirror-symmetric leg motion is fine there
+    u[names.index("right_hip")] = -0.5
+    assert np.isfinite(upkie.forward_dynamics(q, u, np.zeros(upkie.n_torques))).all()
+
+
+def test_contact_forces_near_the_stance_match_pinocchio_and_grow_without_bound(upkie):
+    """Turning while the legs move, a little off the symmetric stance: the lateral forces
+    agree with Pinocchio's KKT multipliers and blow up as the asymmetry goes to zero."""
+    names = upkie.speed_names
+    u = np.zeros(upkie.n_speeds)
+    u[names.index("yaw")] = 1.0
+    u[names.index("left_hip")] = 0.5
+    model, data = upkie.model, upkie.model.createData()
+    lateral = []
+    for offset in (1e-2, 1e-3):
+        q = upkie.on_ground(upkie.configuration(dict(CROUCH, left_hip=CROUCH["left_hip"] + offset)))
+        u_ok = upkie.admissible_speeds(q, u)
+        forces = upkie.contact_forces(q, u_ok, np.zeros(upkie.n_torques))
+        v = upkie.velocity(q, u_ok)
+        G_w, gamma_w, _ = world_contact_terms(upkie, q, v)
+        pin.forwardDynamics(model, data, q, v, np.zeros(model.nv), G_w, gamma_w, 0.0)
+        reference = -data.lambda_c  # Pinocchio's multipliers carry the other sign
+        for k in range(2):
+            assert np.linalg.norm(forces[3 * k:3 * k + 3]) == pytest.approx(np.linalg.norm(reference[3 * k:3 * k + 3]),
+                                                                            rel=1e-6)
+        lateral.append(abs(forces[1]))
+    assert lateral[1] > 20 * lateral[0]
+
+
+def test_bad_arguments_raise_named_errors():
+    with pytest.raises(InvalidInputError) as error:
+        load_wheel_legged(UPKIE_URDF, WHEELS, root="floating")
+    assert error.value.argument == "root"
+    with pytest.raises(URDFError) as error:
+        load_wheel_legged(UPKIE_URDF, ("left_wheel", "no_such_wheel"))
+    assert error.value.value == "no_such_wheel"
+    with pytest.raises(InvalidInputError) as error:
+        load_wheel_legged(UPKIE_URDF, WHEELS, locked_joints=("left_wheel",))
+    assert error.value.argument == "locked_joints"
+
+
+def test_krang_general_path_reproduces_the_constant_speed_map():
+    robot = krang.load()
+    general = load_wheel_legged(krang.URDF_PATH, krang.WHEEL_JOINTS, root="planar")
+    assert general.model.nq == robot.model.nq and general.n_speeds == robot.n_speeds
+    rng = np.random.default_rng(6)
+    for _ in range(5):
+        q = pin.randomConfiguration(robot.model)
+        q[:4] = rng.uniform(-2, 2), rng.uniform(-2, 2), 1.0, 0.0
+        u = rng.standard_normal(robot.n_speeds)
+        tau = rng.standard_normal(robot.n_torques)
+        assert np.abs(general.speed_map(q) - robot.speed_map).max() < 1e-12
+        assert np.abs(general.mass_matrix(q) - robot.mass_matrix(q)).max() < 1e-10
+        assert np.abs(general.nonlinear_effects(q, u) - robot.nonlinear_effects(q, u)).max() < 1e-10
+        assert np.abs(general.gravity(q) - robot.gravity(q)).max() < 1e-10
+        joint_torques = (robot.joint_input_matrix @ tau)[general.joint_input_matrix.argmax(axis=0)]
+        assert np.abs(general.forward_dynamics(q, u, joint_torques) - robot.forward_dynamics(q, u, tau)).max() < 1e-10
+
+
+def test_passive_motion_conserves_energy_and_keeps_the_contacts_still(upkie):
+    """Falling from an asymmetric stance, no torques: E = T + V stays constant, the
+    contact points' material velocity stays zero and the heights drift little per step."""
+    from krang_dyn.legged.simulation import simulate_rolling
+
+    q0 = upkie.on_ground(upkie.configuration({"left_hip": 0.5, "left_knee": -1.0, "right_hip": -0.8,
+                                               "right_knee": 1.4, "pitch": 0.05}))
+    u0 = upkie.admissible_speeds(q0, np.array([0.2, 0.1, 0.3, 0.2, -0.1, 0.1, 0.3]))
+    run = simulate_rolling(upkie, q0, u0, duration=0.3, dt=1e-3)
+    assert run.ok
+    energy = [upkie.kinetic_energy(q, u) + upkie.potential_energy(q) for q, u in zip(run.q, run.u)]
+    kinetic = [upkie.kinetic_energy(q, u) for q, u in zip(run.q, run.u)]
+    assert max(kinetic) > 0.1  # it really moves
+    assert np.ptp(energy) < 1e-6 * max(kinetic)
+    assert run.contact_speed.max() < 1e-10
+    assert run.height_drift.max() < 1e-7  # per 1 ms step, before the correction
