@@ -45,10 +45,11 @@ def random_state(robot, rng, speed=1.0):
 
 # -- the constraints, written out here ---------------------------------------------
 
-def world_contact_terms(robot, q, v):
+def world_contact_terms(robot, q, v, rims=None):
     """(G_w, gamma_w, points): rolling constraints in world axes from the tire frames.
 
-    The rim is the tire frame's circle of radius 0.05 about its z axis.  The
+    ``rims``: wheel joint -> (frame, radius); the rim is the frame's circle about its
+    z axis (default: Upkie's tire frames, radius 0.05).  The
     lowest point is ``c + r a x (a x n) / |a x n|``; the constraint is the world
     velocity of the tire's material point there, and its drift the classical
     acceleration of that material point plus ``w x (pdot - v_P)`` (the contact
@@ -60,12 +61,13 @@ def world_contact_terms(robot, q, v):
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
     n = np.array([0.0, 0.0, 1.0])
+    rims = rims or {wheel: (TIRES[wheel], TIRE_RADIUS) for wheel in WHEELS}
     rows, drift, points = [], [], []
-    for wheel in WHEELS:
-        frame = model.getFrameId(TIRES[wheel])
+    for wheel, (frame_name, radius) in rims.items():
+        frame = model.getFrameId(frame_name)
         placement = data.oMf[frame]
         c, a = placement.translation, placement.rotation[:, 2]
-        p = lowest_point(c, a)
+        p = lowest_point(c, a, radius)
         J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
         r = p - c
         J_p = J[:3] + np.cross(J[3:].T, r).T  # v + w x r, column by column
@@ -74,28 +76,28 @@ def world_contact_terms(robot, q, v):
         w = twist.angular
         v_P = twist.linear + np.cross(w, r)
         a_P = spatial.linear + np.cross(spatial.angular, r) + np.cross(w, v_P)
-        p_dot = point_rate(robot, q, v, wheel)
+        p_dot = point_rate(robot, q, v, frame_name, radius)
         rows.append(J_p)
         drift.append(a_P + np.cross(w, p_dot - v_P))
         points.append(p)
     return np.vstack(rows), np.concatenate(drift), np.array(points)
 
 
-def lowest_point(c, a):
+def lowest_point(c, a, radius=TIRE_RADIUS):
     n = np.array([0.0, 0.0, 1.0])
     axn = np.cross(a, n)
-    return c + TIRE_RADIUS * np.cross(a, axn) / np.linalg.norm(axn)
+    return c + radius * np.cross(a, axn) / np.linalg.norm(axn)
 
 
-def point_rate(robot, q, v, wheel, h=1e-3):
+def point_rate(robot, q, v, frame_name, radius=TIRE_RADIUS, h=1e-3):
     """d/dt of the lowest rim point along q(t) = q (+) v t, sixth-order central differences."""
     model = robot.model
     data = model.createData()
 
     def point(t):
         pin.framesForwardKinematics(model, data, pin.integrate(model, q, v * t))
-        placement = data.oMf[model.getFrameId(TIRES[wheel])]
-        return lowest_point(placement.translation, placement.rotation[:, 2])
+        placement = data.oMf[model.getFrameId(frame_name)]
+        return lowest_point(placement.translation, placement.rotation[:, 2], radius)
 
     weights = {1: 3 / 4, 2: -3 / 20, 3: 1 / 60}
     return sum(wk * (point(k * h) - point(-k * h)) for k, wk in weights.items()) / h
@@ -217,7 +219,7 @@ def test_a_wrong_drift_breaks_the_kkt_agreement(upkie):
         pin.forwardKinematics(model, data, q, v)
         pin.updateFramePlacements(model, data)
         w = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED).angular
-        wrong[3 * k:3 * k + 3] -= np.cross(w, point_rate(upkie, q, v, wheel))
+        wrong[3 * k:3 * k + 3] -= np.cross(w, point_rate(upkie, q, v, TIRES[wheel]))
     vdot_wrong = pin.forwardDynamics(model, data, q, v, np.zeros(model.nv), G_w, wrong, 0.0)
     udot = upkie.forward_dynamics(q, u, np.zeros(upkie.n_torques))
     assert np.abs(udot - vdot_wrong[upkie.independent_velocity]).max() > 1e-3

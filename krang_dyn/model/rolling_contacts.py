@@ -33,8 +33,10 @@ there, like two side-by-side wheels' lateral rows) are set aside by a greedy
 rank test in the order forward rows, normal rows, lateral rows.  The ``r``
 kept rows ``G_R`` are solved for ``r`` dependent velocity entries, chosen
 greedily in the order wheel spins, then root entries (free flyer, root-frame
-axes: z, roll, pitch, y, yaw, x; planar: y, x, psi); every other velocity
-entry is an independent speed:
+axes: z, roll, pitch, y, yaw, x; planar: y, x, psi), then (if the contacts
+constrain more than the root can absorb, e.g. four wheels on free legs) one
+joint at a time, the one that leaves ``G_{R,d}`` best conditioned; every
+other velocity entry is an independent speed:
 
     v = S(q) u,   S = P_i^T - P_d^T G_{R,d}^{-1} G_{R,i},   Sdot u = -P_d^T G_{R,d}^{-1} Gdot_R v.
 
@@ -184,11 +186,19 @@ class RollingContactRobot:
         self.kept_rows = np.array(sorted(kept), dtype=int)
         self.set_aside_rows = np.array(sorted(set(range(G.shape[0])) - set(kept)), dtype=int)
         G_kept = G[self.kept_rows]
-        candidates = [model.joints[w.joint_id].idx_v for w in self.wheels] + list(_ROOT_DEPENDENT_ORDER[root])
-        dependent = _greedy_independent(G_kept, candidates, rows=False)
+        wheel_v = [model.joints[w.joint_id].idx_v for w in self.wheels]
+        dependent = _greedy_independent(G_kept, wheel_v + list(_ROOT_DEPENDENT_ORDER[root]), rows=False)
+        others = [i for i in range(model.nv) if i not in dependent and i not in wheel_v and i >= model.joints[1].nv]
+        while len(dependent) < len(self.kept_rows) and others:
+            # the joint that keeps the block best conditioned (largest smallest singular value)
+            best = max(others, key=lambda i: np.linalg.svd(G_kept[:, dependent + [i]], compute_uv=False)[-1])
+            if np.linalg.svd(G_kept[:, dependent + [best]], compute_uv=False)[-1] <= 1e-6:
+                break
+            dependent.append(best)
+            others.remove(best)
         if len(dependent) < len(self.kept_rows):
             raise URDFError("", f"the {len(self.kept_rows)} independent rolling conditions cannot be solved for "
-                            "wheel spins and root velocities alone", "wheel_joints", [w.name for w in self.wheels])
+                            "any choice of velocity entries", "wheel_joints", [w.name for w in self.wheels])
         self.dependent_velocity = np.array(dependent, dtype=int)
         self.independent_velocity = np.array([i for i in range(model.nv) if i not in dependent], dtype=int)
         self.speed_names = tuple(velocity_names[i] for i in self.independent_velocity)
@@ -365,16 +375,25 @@ class RollingContactRobot:
         return pin.integrate(self.model, q, self.speed_map(q) @ (u * dt))
 
     def on_ground(self, q: np.ndarray, tolerance: float = 1e-12, max_iterations: int = 20) -> np.ndarray:
-        """``q`` with its root moved (least change) so that every contact height is zero.
+        """``q`` moved (least change) so that every contact height is zero [m].
 
         Gauss-Newton on the heights with the normal rows of ``G`` as their
-        gradient, moving only the root's vertical entries (free flyer: z, then
-        roll, then pitch, as many as the wheels need; the joints, the wheels'
-        spin and the heading are left alone).  Raises :class:`RollingContactError` if the heights
-        cannot be brought below ``tolerance`` [m].
+        gradient, moving only the dependent velocity entries (those the speed
+        map solves for: for Upkie the root's height and roll; for Centauro on
+        free legs also two leg joints), so that the independent coordinates
+        stay as given.  Before the speed map exists (finding the reference
+        stance) only the root's vertical entries move (free flyer: z, then
+        roll, then pitch, as many as the wheels need).
+
+        Raises:
+            RollingContactError: the heights cannot be brought below ``tolerance``.
         """
         q = self.check_configuration(q).copy()
-        vertical = (2, 3, 4) if self.root == "free_flyer" else ()
+        dependent = getattr(self, "dependent_velocity", None)
+        if dependent is not None:
+            movable: Sequence[int] = [int(i) for i in dependent]
+        else:
+            movable = (2, 3, 4) if self.root == "free_flyer" else ()
         heights = np.zeros(self.n_wheels)
         for _ in range(max_iterations):
             geometry = self._contact_geometry(q)
@@ -382,7 +401,7 @@ class RollingContactRobot:
             if np.abs(heights).max() <= tolerance:
                 return q
             gradient = np.array([g["rows"][2] for g in geometry])
-            columns = _greedy_independent(gradient, vertical, rows=False)
+            columns = _greedy_independent(gradient, movable, rows=False)
             if not columns:
                 break
             step = np.zeros(self.model.nv)

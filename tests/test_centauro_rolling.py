@@ -1,0 +1,84 @@
+"""Centauro (example-robot-data) on four wheels with krang_dyn.model.rolling_contacts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from krang_dyn.legged import robots
+from krang_dyn.legged.simulation import simulate_rolling
+from test_rolling_contacts import world_contact_terms
+
+RIMS = {f"j_wheel_{k}": (f"wheel_{k}", 0.124) for k in range(1, 5)}  # collision cylinders of centauro.urdf
+GRAVITY = 9.81
+
+
+@pytest.fixture(scope="module")
+def cart():
+    return robots.load_centauro(lock_legs=True)
+
+
+@pytest.fixture(scope="module")
+def legged():
+    return robots.load_centauro(lock_legs=False)
+
+
+def axle_inertias(robot):
+    """Each wheel body's inertia about its own axle [kg m^2]."""
+    values = []
+    for wheel in robot.wheels:
+        inertia = robot.model.inertias[wheel.joint_id]
+        lever = inertia.lever - wheel.axis * (inertia.lever @ wheel.axis)
+        values.append(wheel.axis @ inertia.inertia @ wheel.axis + inertia.mass * lever @ lever)
+    return np.array(values)
+
+
+def test_rigid_cart_has_one_speed_and_the_closed_form_inertia(cart):
+    assert cart.speed_names == ("x",)
+    q = cart.reference_configuration
+    mass = pin.computeTotalMass(cart.model)
+    radius = cart.wheels[0].radius
+    assert cart.mass_matrix(q)[0, 0] == pytest.approx(mass + axle_inertias(cart).sum() / radius**2, rel=1e-12)
+    forces = cart.contact_forces(q, np.zeros(1), np.zeros(cart.n_torques)).reshape(4, 3)
+    # four wheels on flat ground: only the total normal force is determined; it carries the weight
+    assert forces[:, 2].sum() == pytest.approx(mass * GRAVITY, rel=1e-9)
+    assert np.abs(forces[:, :2]).max() < 1e-9
+
+
+def test_cart_drives_straight_as_the_closed_form_says(cart):
+    q0 = cart.reference_configuration
+    signs = np.sign(cart.input_matrix(q0)[0])  # the right wheels' axes point the other way
+    torque = 3.0
+    run = simulate_rolling(cart, q0, np.zeros(1), duration=1.0, dt=5e-3,
+                           controller=lambda t, q, u: torque * signs)
+    assert run.ok
+    mass = pin.computeTotalMass(cart.model)
+    radius = cart.wheels[0].radius
+    acceleration = 4 * torque / radius / (mass + axle_inertias(cart).sum() / radius**2)
+    assert run.u[-1, 0] == pytest.approx(acceleration * 1.0, rel=1e-9)
+    start, end = cart.coordinates(run.q[0]), cart.coordinates(run.q[-1])
+    assert end["x"] - start["x"] == pytest.approx(acceleration / 2, rel=1e-9)
+    assert abs(end["y"] - start["y"]) < 1e-10 and abs(end["yaw"]) < 1e-10
+    assert run.contact_speed.max() < 1e-10
+
+
+def test_free_legs_forward_dynamics_match_pinocchio_kkt(legged):
+    rng = np.random.default_rng(7)
+    model, data = legged.model, legged.model.createData()
+    home = {name: robots.CENTAURO_HOME[name] for name in legged.coordinate_names if name in robots.CENTAURO_HOME}
+    standing = legged.coordinates(legged.reference_configuration)
+    for _ in range(10):
+        coordinates = {name: value + rng.uniform(-0.1, 0.1) for name, value in home.items()}
+        coordinates["z"] = standing["z"]
+        coordinates["yaw"] = rng.uniform(-np.pi, np.pi)
+        q = legged.on_ground(legged.configuration(coordinates))
+        u = legged.admissible_speeds(q, 0.3 * rng.standard_normal(legged.n_speeds))
+        tau = rng.uniform(-5, 5, legged.n_torques)
+        v = legged.velocity(q, u)
+        G_w, gamma_w, points = world_contact_terms(legged, q, v, RIMS)
+        assert np.abs(points[:, 2]).max() < 1e-11
+        assert np.abs(G_w @ v).max() < 1e-11
+        vdot = pin.forwardDynamics(model, data, q, v, legged.joint_input_matrix @ tau, G_w, gamma_w, 0.0)
+        udot = legged.forward_dynamics(q, u, tau)
+        assert np.abs(udot - vdot[legged.independent_velocity]).max() < 1e-9 * max(1.0, np.abs(vdot).max())
