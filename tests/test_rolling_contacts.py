@@ -333,3 +333,20 @@ def test_passive_motion_conserves_energy_and_keeps_the_contacts_still(upkie):
     assert np.ptp(energy) < 1e-6 * max(kinetic)
     assert run.contact_speed.max() < 1e-10
     assert run.height_drift.max() < 1e-7  # per 1 ms step, before the correction
+
+
+def test_inverse_dynamics_inverts_forward_dynamics(upkie):
+    rng = np.random.default_rng(8)
+    q, u = random_state(upkie, rng)
+    q = upkie.reference_configuration  # E = 0 there: no set-aside force to account for
+    u = np.zeros(upkie.n_speeds)
+    u[upkie.speed_names.index("x")] = 0.4
+    tau = rng.uniform(-1, 1, upkie.n_torques)
+    push = {"torso": np.array([3.0, 0.0, 0.0, 0.0, 0.5, 0.0])}
+    udot = upkie.forward_dynamics(q, u, tau, push)
+    result = upkie.inverse_dynamics(q, u, udot, push)
+    assert np.allclose(result.torques, tau, atol=1e-9)
+    assert np.abs(result.residual).max() < 1e-9
+    # a wrench's generalized force is its power per unit speed
+    J = upkie.frame_jacobian(q, "torso")
+    assert np.allclose(upkie.wrench_forces(q, push), J.T @ push["torso"])

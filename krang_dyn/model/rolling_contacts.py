@@ -67,6 +67,7 @@ import yourdfpy
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, RollingContactError, URDFError
+from krang_dyn.model.robot import InverseDynamics
 
 ROOTS = ("free_flyer", "planar")
 ROW_KINDS = ("forward", "lateral", "normal")
@@ -498,9 +499,9 @@ class RollingContactRobot:
 
     def wrench_forces(self, q: np.ndarray, wrenches: Mapping[str, np.ndarray] | None) -> np.ndarray:
         """``sum_k S^T J_k^T w_k``, shape ``(n_speeds,)``, of wrenches on model frames (world-aligned, at the frame origin)."""
-        total = np.zeros(self.model.nv)
         if not wrenches:
             return np.zeros(self.n_speeds)
+        total = np.zeros(self.model.nv)
         q = self.check_configuration(q)
         checks.mapping(wrenches, "wrenches")
         for frame, wrench in wrenches.items():
@@ -575,14 +576,30 @@ class RollingContactRobot:
         return A_inv_F + A_inv_Et @ lam, lam
 
     def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
-                         wrenches: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
-        """Generalized forces ``A udot + C u + Q - J^T f``, shape ``(n_speeds,)``, that produce ``udot``
-        (the set-aside rows' force, zero where ``E`` is, is not included)."""
+                         wrenches: Mapping[str, np.ndarray] | None = None) -> InverseDynamics:
+        """Generalized forces ``F = A udot + C u + Q - J^T f`` and the torques that best supply them.
+
+        ``torques`` are the least-squares solution of ``B tau = F`` and
+        ``residual = F - B tau`` (nonzero on the directions no motor drives,
+        e.g. Upkie's pitch about the wheel axle).  The set-aside rows' force is
+        not included: where ``E`` is nonzero, add ``E^T lambda`` yourself.
+        """
         udot = checks.vector(udot, self.n_speeds, "udot")
         forces = self.mass_matrix(q) @ udot + self.nonlinear_effects(q, u)
         if wrenches:
             forces -= self.wrench_forces(q, wrenches)
-        return forces
+        B = self.input_matrix(q)
+        torques = np.linalg.lstsq(B, forces, rcond=None)[0]
+        return InverseDynamics(forces, torques, forces - B @ torques)
+
+    def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:
+        """Jacobian of a model frame in the speeds, shape ``(6, n_speeds)``: linear velocity of its
+        origin [m/s] then angular velocity [rad/s], world-aligned axes."""
+        q = self.check_configuration(q)
+        if not isinstance(frame, str) or not self.model.existFrame(frame):
+            raise InvalidInputError("frame", "a frame name of the model", repr(frame))
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.model.getFrameId(frame), pin.LOCAL_WORLD_ALIGNED)
+        return J @ self.speed_map(q)
 
     def potential_energy(self, q: np.ndarray) -> float:
         """Gravitational potential energy V [J] (zero at the world origin's height)."""
