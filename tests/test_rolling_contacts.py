@@ -60,10 +60,9 @@ def world_contact_terms(robot, q, v, rims=None):
     pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
-    n = np.array([0.0, 0.0, 1.0])
     rims = rims or {wheel: (TIRES[wheel], TIRE_RADIUS) for wheel in WHEELS}
     rows, drift, points = [], [], []
-    for wheel, (frame_name, radius) in rims.items():
+    for frame_name, radius in rims.values():
         frame = model.getFrameId(frame_name)
         placement = data.oMf[frame]
         c, a = placement.translation, placement.rotation[:, 2]
@@ -350,3 +349,16 @@ def test_inverse_dynamics_inverts_forward_dynamics(upkie):
     # a wrench's generalized force is its power per unit speed
     J = upkie.frame_jacobian(q, "torso")
     assert np.allclose(upkie.wrench_forces(q, push), J.T @ push["torso"])
+
+
+def test_simulation_reports_a_slip_where_rolling_cannot_hold(upkie):
+    from krang_dyn.legged.simulation import simulate_rolling
+
+    u0 = np.zeros(upkie.n_speeds)
+    u0[upkie.speed_names.index("yaw")] = 1.0
+    u0[upkie.speed_names.index("left_hip")] = 0.5
+    run = simulate_rolling(upkie, upkie.reference_configuration, u0, duration=0.01, dt=1e-3)
+    assert not run.ok
+    assert [event.kind for event in run.events] == ["slip"]
+    assert run.events[0].t == 0.0
+    assert len(run.t) == 1  # nothing after the slip is reported as rolling

@@ -70,7 +70,7 @@ def simulate_rolling(robot, q0: np.ndarray, u0: np.ndarray, duration: float, dt:
     q = robot.check_configuration(q0, "q0").copy()
     u = checks.vector(u0, robot.n_speeds, "u0").copy()
     duration, dt = checks.positive(duration, "duration"), checks.positive(dt, "dt")
-    steps = int(round(duration / dt))
+    steps = round(duration / dt)
     model = robot.model
     zero_tau = np.zeros(robot.n_torques)
     ts, qs, us, taus, drifts, speeds = [0.0], [q.copy()], [u.copy()], [], [0.0], [_contact_speed(robot, q, u)]

@@ -441,7 +441,7 @@ class RollingContactRobot:
         S_dot_u = S_dot @ u
         M = pin.crba(self.model, self.data, q)
         M = np.triu(M) + np.triu(M, 1).T
-        h = pin.nonLinearEffects(self.model, self.data, q, v)
+        h = pin.nonLinearEffects(self.model, self.data, q, v).copy()
         state = {"q": q, "u": u, "S": S, "v": v, "S_dot": S_dot, "S_dot_u": S_dot_u, "M": M, "h": h,
                  "G": G, "drift": kin.drift,
                  "E": G[aside] @ S, "e": G[aside] @ S_dot_u + kin.drift[aside]}
@@ -488,7 +488,7 @@ class RollingContactRobot:
             return u.copy()
         state = self._state(q, np.zeros(self.n_speeds))
         E = state["E"]
-        U, sigma, Vt = np.linalg.svd(E, full_matrices=False)
+        _, sigma, Vt = np.linalg.svd(E, full_matrices=False)
         active = sigma > self.rank_tolerance
         if not active.any():
             return u.copy()
