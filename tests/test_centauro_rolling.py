@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from test_rolling_contacts import world_contact_terms
 
 from krang_dyn.legged import robots
 from krang_dyn.legged.simulation import simulate_rolling
+from tests.rolling_reference import world_contact_terms
 
 RIMS = {f"j_wheel_{k}": (f"wheel_{k}", 0.124) for k in range(1, 5)}  # collision cylinders of centauro.urdf
 GRAVITY = 9.81

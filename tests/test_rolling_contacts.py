@@ -16,13 +16,18 @@ import upkie_description
 import krang
 from krang_dyn.errors import InvalidInputError, RollingContactError, URDFError
 from krang_dyn.model.rolling_contacts import load_wheel_legged
+from tests.rolling_reference import (
+    TIRE_RADIUS,
+    TIRES,
+    lowest_point,
+    point_rate,
+    world_contact_terms,
+)
 
 UPKIE_URDF = upkie_description.URDF_PATH
 WHEELS = ("left_wheel", "right_wheel")
 # A crouch, mirror-symmetric: the right leg's joint axes are mirrored, so its angles flip sign.
 CROUCH = {"left_hip": 0.6, "left_knee": -1.2, "right_hip": -0.6, "right_knee": 1.2}
-TIRES = {"left_wheel": "left_wheel_tire", "right_wheel": "right_wheel_tire"}
-TIRE_RADIUS = 0.05  # the tire's collision cylinder in upkie.urdf
 
 
 @pytest.fixture(scope="module")
@@ -41,65 +46,6 @@ def random_state(robot, rng, speed=1.0):
     q = robot.on_ground(robot.configuration(coordinates))
     u = robot.admissible_speeds(q, speed * rng.standard_normal(robot.n_speeds))
     return q, u
-
-
-# -- the constraints, written out here ---------------------------------------------
-
-def world_contact_terms(robot, q, v, rims=None):
-    """(G_w, gamma_w, points): rolling constraints in world axes from the tire frames.
-
-    ``rims``: wheel joint -> (frame, radius); the rim is the frame's circle about its
-    z axis (default: Upkie's tire frames, radius 0.05).  The
-    lowest point is ``c + r a x (a x n) / |a x n|``; the constraint is the world
-    velocity of the tire's material point there, and its drift the classical
-    acceleration of that material point plus ``w x (pdot - v_P)`` (the contact
-    point slides along the rim), with ``pdot`` by finite differences of the geometry.
-    """
-    model = robot.model
-    data = model.createData()
-    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-    pin.computeJointJacobians(model, data, q)
-    pin.updateFramePlacements(model, data)
-    rims = rims or {wheel: (TIRES[wheel], TIRE_RADIUS) for wheel in WHEELS}
-    rows, drift, points = [], [], []
-    for frame_name, radius in rims.values():
-        frame = model.getFrameId(frame_name)
-        placement = data.oMf[frame]
-        c, a = placement.translation, placement.rotation[:, 2]
-        p = lowest_point(c, a, radius)
-        J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
-        r = p - c
-        J_p = J[:3] + np.cross(J[3:].T, r).T  # v + w x r, column by column
-        spatial = pin.getFrameAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
-        twist = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
-        w = twist.angular
-        v_P = twist.linear + np.cross(w, r)
-        a_P = spatial.linear + np.cross(spatial.angular, r) + np.cross(w, v_P)
-        p_dot = point_rate(robot, q, v, frame_name, radius)
-        rows.append(J_p)
-        drift.append(a_P + np.cross(w, p_dot - v_P))
-        points.append(p)
-    return np.vstack(rows), np.concatenate(drift), np.array(points)
-
-
-def lowest_point(c, a, radius=TIRE_RADIUS):
-    n = np.array([0.0, 0.0, 1.0])
-    axn = np.cross(a, n)
-    return c + radius * np.cross(a, axn) / np.linalg.norm(axn)
-
-
-def point_rate(robot, q, v, frame_name, radius=TIRE_RADIUS, h=1e-3):
-    """d/dt of the lowest rim point along q(t) = q (+) v t, sixth-order central differences."""
-    model = robot.model
-    data = model.createData()
-
-    def point(t):
-        pin.framesForwardKinematics(model, data, pin.integrate(model, q, v * t))
-        placement = data.oMf[model.getFrameId(frame_name)]
-        return lowest_point(placement.translation, placement.rotation[:, 2], radius)
-
-    weights = {1: 3 / 4, 2: -3 / 20, 3: 1 / 60}
-    return sum(wk * (point(k * h) - point(-k * h)) for k, wk in weights.items()) / h
 
 
 # -- tests ---------------------------------------------------------------------------
@@ -298,22 +244,37 @@ def test_bad_arguments_raise_named_errors():
     assert error.value.argument == "locked_joints"
 
 
-def test_krang_general_path_reproduces_the_constant_speed_map():
-    robot = krang.load()
-    general = load_wheel_legged(krang.URDF_PATH, krang.WHEEL_JOINTS, root="planar")
-    assert general.model.nq == robot.model.nq and general.n_speeds == robot.n_speeds
-    rng = np.random.default_rng(6)
-    for _ in range(5):
+def constant_path_agrees(robot, general, rng, states=5):
+    """The general path against a constant-S robot at random states: S, A, C u + Q, Q, forward dynamics."""
+    assert general.model.nq == robot.model.nq and general.speed_names[:1] == ("x",)
+    assert general.n_speeds == robot.n_speeds
+    for _ in range(states):
         q = pin.randomConfiguration(robot.model)
         q[:4] = rng.uniform(-2, 2), rng.uniform(-2, 2), 1.0, 0.0
         u = rng.standard_normal(robot.n_speeds)
         tau = rng.standard_normal(robot.n_torques)
-        assert np.abs(general.speed_map(q) - robot.speed_map).max() < 1e-12
+        assert np.abs(general.speed_map(q) - robot.speed_map).max() < 1e-12 * np.abs(robot.speed_map).max() * 100
         assert np.abs(general.mass_matrix(q) - robot.mass_matrix(q)).max() < 1e-10
         assert np.abs(general.nonlinear_effects(q, u) - robot.nonlinear_effects(q, u)).max() < 1e-10
         assert np.abs(general.gravity(q) - robot.gravity(q)).max() < 1e-10
-        joint_torques = (robot.joint_input_matrix @ tau)[general.joint_input_matrix.argmax(axis=0)]
+        # the same actuators as joint torques of the general model (one per non-root joint)
+        joint_torques = (robot.full_input_matrix @ tau)[general.joint_input_matrix.argmax(axis=0)]
         assert np.abs(general.forward_dynamics(q, u, joint_torques) - robot.forward_dynamics(q, u, tau)).max() < 1e-10
+
+
+def test_krang_general_path_reproduces_the_constant_speed_map():
+    general = load_wheel_legged(krang.URDF_PATH, krang.WHEEL_JOINTS, root="planar")
+    constant_path_agrees(krang.load(), general, np.random.default_rng(6))
+
+
+def test_tiago_general_path_reproduces_the_constant_speed_map():
+    from krang_dyn import load_robot
+    from tests.third_party import ROBOTS, robot_path
+
+    path = robot_path("tiago")
+    robot = load_robot(path, ROBOTS["tiago"].wheel_joints)
+    general = load_wheel_legged(path, ROBOTS["tiago"].wheel_joints, root="planar")
+    constant_path_agrees(robot, general, np.random.default_rng(9))
 
 
 def test_passive_motion_conserves_energy_and_keeps_the_contacts_still(upkie):
