@@ -323,3 +323,18 @@ def test_simulation_reports_a_slip_where_rolling_cannot_hold(upkie):
     assert [event.kind for event in run.events] == ["slip"]
     assert run.events[0].t == 0.0
     assert len(run.t) == 1  # nothing after the slip is reported as rolling
+
+
+def test_load_robot_takes_the_root_kind_for_wheels_anywhere_in_the_tree():
+    from krang_dyn import load_robot
+    from krang_dyn.errors import InvalidInputError
+    from krang_dyn.legged.robots import UPKIE_CROUCH, UPKIE_WHEELS, upkie_urdf
+    from krang_dyn.model.rolling_contacts import RollingContactRobot
+    robot = load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", stance=UPKIE_CROUCH)
+    assert isinstance(robot, RollingContactRobot) and robot.n_speeds == 7
+    with pytest.raises(InvalidInputError) as error:
+        load_robot(upkie_urdf(), UPKIE_WHEELS, root="floating")
+    assert error.value.argument == "root"
+    with pytest.raises(InvalidInputError) as error:
+        load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", motor_mount_joint="left_hip")
+    assert error.value.argument == "motor_mount_joint"

@@ -14,9 +14,10 @@ import os
 from collections.abc import Mapping
 
 from krang_dyn import checks
-from krang_dyn.errors import InvalidTypeError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.model.rolling_base import RollingBase
+from krang_dyn.model.rolling_contacts import RollingContactRobot, load_wheel_legged
 from krang_dyn.model.urdf import load_description
 from krang_dyn.model.wheels import locate_wheels
 
@@ -27,7 +28,8 @@ def load_robot(urdf_path: str | os.PathLike, wheel_joints: tuple[str, str], *,
                end_effector_frames: Mapping[str, str] | None = None,
                joint_coordinates: Mapping[str, str] | None = None,
                wheel_radius: float | None = None, track_width: float | None = None,
-               name: str | None = None) -> WheeledRobot:
+               name: str | None = None, root: str | None = None,
+               stance: Mapping[str, float] | None = None) -> WheeledRobot | RollingContactRobot:
     """Load a tree on two rolling wheels from a URDF.
 
     Args:
@@ -48,12 +50,28 @@ def load_robot(urdf_path: str | os.PathLike, wheel_joints: tuple[str, str], *,
         wheel_radius: ``R`` [m], checked against the file's own sources.
         track_width: ``L`` [m], checked against the wheel centres.
         name: the robot's name (default: the URDF's ``<robot name>``).
+        root: ``None`` for wheels that hang rigidly from the chassis (the constant
+            speed map of :mod:`.rolling_base`, fast path), or ``"free_flyer"`` /
+            ``"planar"`` for wheels anywhere in the tree, e.g. at the end of legs
+            (:mod:`.rolling_contacts`: any number of wheels, a speed map ``S(q)``).
+        stance: with ``root``: the reference stance (joint name -> value) at which
+            redundant rolling conditions and the dependent speeds are chosen.
 
     Raises:
         URDFError: the file cannot be read, fails a physical check, or describes
             something the rolling model cannot hold (see :mod:`.urdf`, :mod:`.wheels`).
         InvalidInputError, InvalidTypeError: bad arguments, named.
     """
+    if root is not None:
+        for argument, value in (("motor_mount_joint", motor_mount_joint), ("end_effector_frames", end_effector_frames),
+                                ("joint_coordinates", joint_coordinates), ("wheel_radius", wheel_radius),
+                                ("track_width", track_width)):
+            if value is not None:
+                raise InvalidInputError(argument, "None with root (wheel-legged robots read it from the file)",
+                                        repr(value))
+        return load_wheel_legged(urdf_path, wheel_joints, root=root, locked_joints=locked_joints, stance=stance)
+    if stance is not None:
+        raise InvalidInputError("stance", "None without root", repr(stance))
     if wheel_radius is not None:
         wheel_radius = checks.positive(wheel_radius, "wheel_radius")
     if track_width is not None:

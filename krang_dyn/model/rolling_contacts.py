@@ -68,6 +68,7 @@ import yourdfpy
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, RollingContactError, URDFError
 from krang_dyn.model.robot import InverseDynamics
+from krang_dyn.model.urdf import load_description
 
 ROOTS = ("free_flyer", "planar")
 ROW_KINDS = ("forward", "lateral", "normal")
@@ -696,31 +697,19 @@ def load_wheel_legged(urdf_path: str | os.PathLike, wheel_joints: Sequence[str],
         URDFError: a missing file, joint or wheel cylinder.
     """
     checks.choice(root, ROOTS, "root")
-    path = Path(urdf_path)
-    if not path.is_file():
-        raise URDFError(str(path), "no URDF file here")
-    urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False)
-    root_joint = pin.JointModelFreeFlyer() if root == "free_flyer" else pin.JointModelPlanar()
-    full = pin.buildModelFromUrdf(str(path), root_joint)
     if isinstance(wheel_joints, str) or not isinstance(wheel_joints, Sequence) or not wheel_joints:
         raise InvalidInputError("wheel_joints", "a non-empty sequence of joint names", repr(wheel_joints))
     if isinstance(locked_joints, Mapping):
-        locks = {name: checks.real(value, f"locked_joints[{name!r}]") for name, value in locked_joints.items()}
+        locked_joints = {name: checks.real(value, f"locked_joints[{name!r}]") for name, value in locked_joints.items()}
     else:
-        locks = {name: 0.0 for name in locked_joints}
-    q_lock = pin.neutral(full)
-    lock_ids = []
-    for name, angle in locks.items():
-        if not isinstance(name, str) or not full.existJointName(name) or full.getJointId(name) == 1:
-            raise InvalidInputError("locked_joints", "joint names of the URDF below the root", repr(name))
-        if name in wheel_joints:
+        if isinstance(locked_joints, str):
+            raise InvalidInputError("locked_joints", "joint names or a mapping name -> value", repr(locked_joints))
+        locked_joints = {name: 0.0 for name in locked_joints}
+    for name in wheel_joints:
+        if name in locked_joints:
             raise InvalidInputError("locked_joints", "no wheel joints", repr(name))
-        joint = full.joints[full.getJointId(name)]
-        if joint.nq == 2:
-            q_lock[joint.idx_q:joint.idx_q + 2] = math.cos(angle), math.sin(angle)
-        else:
-            q_lock[joint.idx_q] = angle
-        lock_ids.append(full.getJointId(name))
-    model = pin.buildReducedModel(full, sorted(lock_ids), q_lock) if lock_ids else full
+    # The same checked reading as load_robot's: physical inertias, limits, axes, mimic joints, quiet parsers.
+    description = load_description(urdf_path, locked_joints, root=root)
+    model, urdf, path = description.model, description.urdf, description.path
     wheels = [wheel_from_urdf(model, urdf, path, name) for name in wheel_joints]
     return RollingContactRobot(model, wheels, root, reference_configuration=None, stance=stance)

@@ -43,8 +43,8 @@ class Description:
     Attributes:
         path: the URDF file.
         urdf: the parsed file (geometry look-ups: wheel cylinders, collision shapes).
-        model: Pinocchio model with a planar root joint (joint 1) whose frame is the
-            URDF's root link, locked joints removed.
+        model: Pinocchio model with a planar (or free-flyer) root joint (joint 1) whose
+            frame is the URDF's root link, locked joints removed.
         locked: locked joint name -> the value it is held at [rad or m].
     """
 
@@ -54,11 +54,13 @@ class Description:
     locked: dict[str, float]
 
 
-def load_description(urdf_path: str | os.PathLike, locked_joints=()) -> Description:
+def load_description(urdf_path: str | os.PathLike, locked_joints=(), root: str = "planar") -> Description:
     """Read, check and build ``urdf_path`` with ``locked_joints`` held fixed.
 
     Args:
         urdf_path: the URDF file.
+        root: the root joint Pinocchio puts on the URDF's root link: ``"planar"``
+            (x, y, psi on the ground) or ``"free_flyer"``.
         locked_joints: joint names (held at 0, or at the middle of their limits
             when 0 is outside them) or a mapping joint name -> value [rad or m].
 
@@ -67,6 +69,8 @@ def load_description(urdf_path: str | os.PathLike, locked_joints=()) -> Descript
         InvalidInputError: ``locked_joints`` names an unknown joint or a value
             outside the joint's limits.
     """
+    if root not in ("planar", "free_flyer"):
+        raise InvalidInputError("root", "'planar' or 'free_flyer'", repr(root))
     path = _check_path(urdf_path)
     urdf = _read(path)
     check_physical(urdf, path)
@@ -74,7 +78,8 @@ def load_description(urdf_path: str | os.PathLike, locked_joints=()) -> Descript
     _check_mimic_and_root_joints(urdf, path, locked)
     with _quiet():
         try:
-            model = pin.buildModelFromUrdf(str(path), pin.JointModelPlanar())
+            root_joint = pin.JointModelFreeFlyer() if root == "free_flyer" else pin.JointModelPlanar()
+            model = pin.buildModelFromUrdf(str(path), root_joint)
         except (ValueError, RuntimeError) as error:
             raise URDFError(path, f"Pinocchio cannot load it ({error})") from None
     if locked:
