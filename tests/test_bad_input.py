@@ -76,5 +76,4 @@ def test_unknown_names_are_refused(robot, state):
     _raises(InvalidInputError, "reference", lambda: robot.ee_jacobian(q, "left", reference="base"))
     with pytest.raises(ValueError, match=r"wrenches: unknown key 'elbow'; expected an end-effector side"):
         robot.wrench_forces(q, {"elbow": np.zeros(6)})
-    with pytest.raises(ValueError, match=r"frame: the model has no frame 'elbow'"):
-        robot.frame_jacobian(q, "elbow")
+    _raises(InvalidInputError, "frame", lambda: robot.frame_jacobian(q, "elbow"))

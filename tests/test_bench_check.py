@@ -1,4 +1,6 @@
-"""The benchmark regression gate (benchmarks/check.py) on fabricated ratios: no timing here."""
+"""The benchmark machinery without timing: the interleaved ratio, the regression gate
+(pytest-benchmark's ``--benchmark-compare-fail`` as ``make bench-check`` calls it)
+on fabricated ratios, the slow-down switch and the page."""
 
 from __future__ import annotations
 
@@ -13,103 +15,144 @@ BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
 
 import check  # noqa: E402
-import workloads  # noqa: E402
+import interleave  # noqa: E402
+import page  # noqa: E402
+import run  # noqa: E402
 
-BASELINE = {"reduced_over_raw": 2.0, "fd_over_aba": 1.8, "symbolic_over_ours": 700.0,
-            "derivatives_over_pin": None, "_times_us": {"mass_matrix": 7.0}}
+FAKE_BENCH = '''
+import os
+import interleave
 
-
-def slowed_mass_matrix(baseline: dict, factor: float) -> dict:
-    """The ratios if mass_matrix took ``factor`` times as long (it is about half of
-    the reduced_over_raw numerator and of the symbolic_over_ours denominator)."""
-    half = baseline["reduced_over_raw"] / 2
-    slowed = dict(baseline)
-    slowed["reduced_over_raw"] = half * factor + half
-    slowed["symbolic_over_ours"] = baseline["symbolic_over_ours"] / ((factor + 1) / 2)
-    return slowed
+def test_fake(benchmark):
+    value = float(os.environ["FAKE_RATIO"])
+    benchmark.pedantic(lambda: interleave._advance(value), rounds=5)
+'''
 
 
-def test_unchanged_ratios_pass():
-    assert check.compare(BASELINE, dict(BASELINE)) == ([], [])
+class FakeTime:
+    """A perf_counter that each workload moves by its own fixed cost."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def perf_counter(self) -> float:
+        return self.now
 
 
-def test_small_noise_passes():
-    noisy = {**BASELINE, "reduced_over_raw": 2.0 * 1.2, "symbolic_over_ours": 700.0 / 1.2}
-    failures, _ = check.compare(BASELINE, noisy)
-    assert failures == []
+def test_a_round_records_the_ratio_of_the_costs(monkeypatch):
+    fake = FakeTime()
+    monkeypatch.setattr(interleave.time, "perf_counter", fake.perf_counter)
+
+    def ours():
+        fake.now += 3e-6
+
+    def floor():
+        fake.now += 2e-6
+
+    runner = interleave.Runner({"ours": ours}, {"floor": floor})
+    before = interleave.clock()
+    assert runner.round() == pytest.approx(1.5)
+    assert interleave.clock() - before == pytest.approx(1.5)  # what pytest-benchmark records
+    assert runner.median_times_us() == pytest.approx({"ours": 3.0, "floor": 2.0})
 
 
-def test_slowed_mass_matrix_fails():
-    failures, _ = check.compare(BASELINE, slowed_mass_matrix(BASELINE, 3.0))
-    failed = {line.split(":")[0] for line in failures}
-    assert failed == {"reduced_over_raw", "symbolic_over_ours"}
+def test_per_call_divides_a_batch_by_its_states(monkeypatch):
+    fake = FakeTime()
+    monkeypatch.setattr(interleave.time, "perf_counter", fake.perf_counter)
+
+    def batch():
+        fake.now += 1000 * 4e-6
+
+    def single():
+        fake.now += 8e-6
+
+    assert interleave.Runner({"batch": batch}, {"loop": single}, per_call=(1000, 1)).round() == pytest.approx(0.5)
 
 
-def test_higher_is_better_ratio_fails_when_it_shrinks():
-    assert workloads.RATIOS["symbolic_over_ours"].higher_is_better
-    failures, _ = check.compare(BASELINE, {**BASELINE, "symbolic_over_ours": 700.0 / 1.3})
-    assert [line.split(":")[0] for line in failures] == ["symbolic_over_ours"]
-    # ... and a faster ours (bigger ratio) is fine.
-    assert check.compare(BASELINE, {**BASELINE, "symbolic_over_ours": 7000.0})[0] == []
+def test_a_workload_on_both_sides_is_refused():
+    with pytest.raises(ValueError, match="both sides"):
+        interleave.Runner({"a": lambda: None}, {"a": lambda: None})
 
 
-def test_missing_ratio_is_a_note_not_a_failure():
-    current = {k: v for k, v in BASELINE.items() if k != "fd_over_aba"}
-    failures, notes = check.compare(BASELINE, current)
-    assert failures == [] and len(notes) == 1 and "fd_over_aba" in notes[0]
+def _gate(tmp_path: Path, ratio: float, *extra: str) -> subprocess.CompletedProcess:
+    (tmp_path / "bench_fake.py").write_text(FAKE_BENCH)
+    command = run.pytest_command([str(tmp_path)], f"--benchmark-json={tmp_path / f'run{ratio}.json'}", *extra)
+    environment = run.environment() | {"FAKE_RATIO": str(ratio)}
+    return subprocess.run(command, cwd=tmp_path, env=environment, capture_output=True, text=True)
 
 
-@pytest.mark.parametrize("bad, error", [([], TypeError), ({"fd_over_aba": "fast"}, TypeError),
-                                        ({"fd_over_aba": -1.0}, ValueError)])
-def test_bad_input(bad, error):
-    with pytest.raises(error, match="current"):
-        check.compare(BASELINE, bad)
+def test_the_gate_passes_noise_and_fails_a_slow_down(tmp_path):
+    baseline = tmp_path / "run1.0.json"
+    assert _gate(tmp_path, 1.0).returncode == 0 and baseline.is_file()
+    noisy = _gate(tmp_path, 1.2, *check.compare_arguments(baseline))
+    assert noisy.returncode == 0, noisy.stdout + noisy.stderr
+    slowed = _gate(tmp_path, 1.3, *check.compare_arguments(baseline))
+    assert slowed.returncode != 0 and "regressed" in slowed.stdout + slowed.stderr
+    assert check.failing(baseline, tmp_path / "run1.3.json") == ["bench_fake.py::test_fake"]
+    assert check.failing(baseline, tmp_path / "run1.2.json") == []
 
 
-def test_bad_tolerance():
-    with pytest.raises(ValueError, match="tolerance"):
-        check.compare(BASELINE, BASELINE, tolerance=-0.1)
+@pytest.mark.slow
+def test_the_ratio_benchmarks_refuse_the_wall_clock(tmp_path):
+    """Without the interleaved timer pytest-benchmark would record wall time, not ratios."""
+    command = [sys.executable, "-m", "pytest", str(BENCHMARKS / "bench_ratios.py"), "-q", "-p", "no:cacheprovider",
+               "-p", "pytest_benchmark.plugin",
+               "-o", "python_files=bench_*.py", "-o", "addopts=", "-k", "gravity_over_pin"]
+    result = subprocess.run(command, cwd=BENCHMARKS.parent, env=run.environment(), capture_output=True, text=True)
+    assert result.returncode != 0 and "--benchmark-timer=interleave.clock" in result.stdout
 
 
-def test_command_line_exit_codes(tmp_path):
-    baseline, good, slow = tmp_path / "baseline.json", tmp_path / "good.json", tmp_path / "slow.json"
-    baseline.write_text(json.dumps(BASELINE))
-    good.write_text(json.dumps(BASELINE))
-    slow.write_text(json.dumps(slowed_mass_matrix(BASELINE, 3.0)))
-    script = str(BENCHMARKS / "check.py")
-    ok = subprocess.run([sys.executable, script, "--baseline", str(baseline), "--ratios", str(good)],
-                        capture_output=True, text=True)
-    assert ok.returncode == 0, ok.stdout + ok.stderr
-    failed = subprocess.run([sys.executable, script, "--baseline", str(baseline), "--ratios", str(slow)],
-                            capture_output=True, text=True)
-    assert failed.returncode == 1 and "reduced_over_raw" in failed.stdout
+def test_slowdown_variable(monkeypatch):
+    import workloads
 
-
-def test_saved_baseline_has_the_required_keys():
-    baseline = json.loads((BENCHMARKS / "baseline.json").read_text())
-    for key in ("reduced_over_raw", "fd_over_aba", "symbolic_over_ours"):
-        assert key in baseline
-
-
-def test_slowdown_variable_repeats_the_call(monkeypatch):
-    calls = []
-    monkeypatch.setenv(workloads.SLOWDOWN_ENV, "pin_crba=3")
-    slowed = workloads._slowed({"pin_crba": lambda: calls.append(1)})
-    slowed["pin_crba"]()
-    assert len(calls) == 3
-
-
-def test_slowdown_of_a_robot_method_slows_every_workload_that_calls_it(monkeypatch):
-    import krang
-
-    robot = krang.load()
-    calls = []
-    original = robot.mass_matrix
-    robot.mass_matrix = lambda q: calls.append(1) or original(q)
     monkeypatch.setenv(workloads.SLOWDOWN_ENV, "mass_matrix=3")
-    s = workloads.state(robot)
-    workloads.dynamics_workloads(s)["reduced_pair"]()
-    assert len(calls) == 3
+    assert workloads._slowdowns() == {"mass_matrix": 3}
+
+    class Robot:
+        calls = 0
+
+        def mass_matrix(self, q):
+            Robot.calls += 1
+
+    robot = Robot()
+    workloads._slow_down(robot)
+    robot.mass_matrix(None)
+    assert Robot.calls == 3
     monkeypatch.setenv(workloads.SLOWDOWN_ENV, "mass_matrix=zero")
     with pytest.raises(ValueError, match=workloads.SLOWDOWN_ENV):
         workloads._slowdowns()
+
+
+def test_every_headline_goal_is_a_gated_ratio():
+    import workloads
+
+    goals = {name: ratio.goal for name, ratio in workloads.RATIOS.items() if ratio.goal is not None}
+    assert goals == {"mass_nonlinear_over_crba_nle": 1.25, "fd_over_aba": 1.25, "coriolis_over_pin": 1.7,
+                     "ee_jacobian_over_pin": 2.0, "derivatives_over_pin": 2.0, "simulation_step_over_floor": 3.0,
+                     "batch1000_over_loop": pytest.approx(1 / 1.5), "symbolic_ours_over_reference": 0.01}
+
+
+def _bench(param: str, median: float, goal, robot: str = "", **times) -> dict:
+    extra = {"description": param, "goal": goal, "robot": robot, "per_call": [1, 1], "numerator": ["ours"],
+             "denominator": ["floor"], "median_us": {"ours": times.get("ours", 2.0), "floor": times.get("floor", 1.0)}}
+    if robot:
+        extra.update(bodies=times["bodies"], n_speeds=times["bodies"] - 1,
+                     median_us={"forward_dynamics": 2.0 * times["bodies"], "pin.aba": 1.5 * times["bodies"]})
+    return {"name": f"test_ratio[{param}]", "param": param, "fullname": f"x::test_ratio[{param}]",
+            "stats": {"median": median}, "extra_info": extra}
+
+
+def test_page_marks_goals_and_draws_the_size_plot(tmp_path):
+    report = {"datetime": "2026-12-13T04:00:00", "machine_info": {"machine": "x86_64", "python_version": "3.11"},
+              "commit_info": {"id": "abc"},
+              "benchmarks": [_bench("fd_over_aba", 1.1, 1.25), _bench("coriolis_over_pin", 1.9, 1.7),
+                             _bench("size_fd_over_aba[small]", 1.2, None, "small", bodies=10),
+                             _bench("size_fd_over_aba[large]", 1.1, None, "large", bodies=60)]}
+    results, output = tmp_path / "last.json", tmp_path / "performance.md"
+    results.write_text(json.dumps(report))
+    assert page.main(["--results", str(results), "--output", str(output)]) == 0
+    text = output.read_text()
+    assert "| `fd_over_aba` | fd_over_aba | 1.100 | <= 1.25 | yes |" in text
+    assert "| `coriolis_over_pin` | coriolis_over_pin | 1.900 | <= 1.7 | **no** |" in text
+    assert "| small | 10 | 9 | 20.0 (15.0) | 1.20 |" in text
+    assert (tmp_path / page.PLOT_NAME).stat().st_size > 1000

@@ -1,11 +1,15 @@
-"""Analytical derivatives of the reduced forward dynamics against central finite differences."""
+"""Analytical derivatives of the reduced forward dynamics against central finite
+differences and against the projection of the full model's RNEA derivatives."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import pinocchio as pin
+import scipy.linalg
 
-from krang_dyn.analysis.derivatives import forward_dynamics_derivatives, inverse_dynamics_derivatives
+from krang_dyn.analysis.derivatives import (ForwardDerivatives, forward_dynamics_derivatives,
+                                            inverse_dynamics_derivatives)
 from tests.conftest import random_coordinates
 
 STEP = 1e-5
@@ -58,6 +62,58 @@ def test_speed_and_torque_derivatives_match_finite_differences(robot, state):
     assert _relative_error(d.d_du, numeric_u) <= TOLERANCE
     assert _relative_error(d.d_dtau, numeric_tau) <= TOLERANCE
     np.testing.assert_allclose(d.udot, robot.forward_dynamics(q, u, tau), rtol=0, atol=1e-12 * np.abs(d.udot).max())
+
+
+def projected_forward_derivatives(robot, q, u, tau) -> ForwardDerivatives:
+    """The reference: ``computeRNEADerivatives`` on the full model, projected with
+    ``S`` and solved with ``A = S^T M S`` (the implementation before the speed
+    model's ABA derivatives; it knows nothing of the turning term's trick)."""
+    udot = robot.forward_dynamics(q, u, tau)
+    inverse = inverse_dynamics_derivatives(robot, q, u, udot)
+    factor = scipy.linalg.cho_factor(inverse.mass_matrix)
+    return ForwardDerivatives(udot=udot, d_dq=-scipy.linalg.cho_solve(factor, inverse.d_dq),
+                              d_du=-scipy.linalg.cho_solve(factor, inverse.d_du),
+                              d_dtau=scipy.linalg.cho_solve(factor, robot.input_matrix()))
+
+
+@pytest.mark.parametrize("speed", [0.0, 1.0, 5.0])
+def test_forward_derivatives_match_the_projection_of_the_full_model(robot, state, speed):
+    coordinates, u, tau = state
+    q, u = robot.configuration(coordinates), speed * u
+    ours, reference = forward_dynamics_derivatives(robot, q, u, tau), projected_forward_derivatives(robot, q, u, tau)
+    for name in ("udot", "d_dq", "d_du", "d_dtau"):
+        expected = getattr(reference, name)
+        scale = np.abs(expected).max() or np.abs(reference.d_dtau).max()  # d_du is zero at rest
+        np.testing.assert_allclose(getattr(ours, name), expected, rtol=0, atol=1e-11 * scale, err_msg=name)
+
+
+def test_turning_term_correction_is_needed(robot, state, monkeypatch):
+    """Without the correction for the turning term the speed columns are wrong
+    (so the comparison above can fail)."""
+    coordinates, u, tau = state
+    q = robot.configuration(coordinates)
+    core = robot.core
+    original = core.forward_dynamics_derivatives
+
+    def uncorrected(q, u, forces):
+        udot, d_dq, d_du, a_inverse = original(q, u, forces)
+        response = a_inverse @ _unit_lateral_gravity(robot, q)
+        d_du[:, 0] -= response * u[1]
+        d_du[:, 1] -= response * u[0]
+        return udot, d_dq, d_du, a_inverse
+
+    monkeypatch.setattr(core, "forward_dynamics_derivatives", uncorrected)
+    broken = forward_dynamics_derivatives(robot, q, u, tau)
+    monkeypatch.undo()
+    assert _relative_error(broken.d_du, projected_forward_derivatives(robot, q, u, tau).d_du) > 1e-6
+
+
+def _unit_lateral_gravity(robot, q) -> np.ndarray:
+    """Generalized gravity of a unit gravity along the heading frame's y axis (full model, projected)."""
+    model = pin.Model(robot.model)
+    cos_psi, sin_psi = q[2], q[3]
+    model.gravity.linear = np.array([-sin_psi, cos_psi, 0.0])  # the heading frame's y axis, in world axes
+    return robot.speed_map.T @ pin.computeGeneralizedGravity(model, model.createData(), q)
 
 
 def test_inverse_derivatives_mass_matrix_is_the_robots(robot, state):

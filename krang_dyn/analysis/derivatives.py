@@ -30,10 +30,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
+import scipy.linalg.lapack
 
 from krang_dyn import checks
 from krang_dyn.model.robot import WheeledRobot
+from krang_dyn.model.rolling_base import BASE_COORDINATES
 
 
 @dataclass(frozen=True)
@@ -104,7 +105,7 @@ def inverse_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
     u = checks.vector(u, robot.n_speeds, "u")
     udot = checks.vector(udot, robot.n_speeds, "udot")
     S = robot.speed_map
-    dq, dv, da = pin.computeRNEADerivatives(robot.model, robot.data, q, S @ u, S @ udot)
+    dq, dv, da = pin.computeRNEADerivatives(robot.model, robot.core.data, q, S @ u, S @ udot)
     # Pinocchio fills only the upper triangle of the mass matrix here.
     M = np.triu(da) + np.triu(da, 1).T
     St = S.T
@@ -117,6 +118,17 @@ def forward_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
                                  tau: np.ndarray) -> ForwardDerivatives:
     """Accelerations and their Jacobians at ``(q, u, tau)``; see :class:`ForwardDerivatives`.
 
+    On the quasi-velocity path, Pinocchio's ``computeABADerivatives`` on the
+    speed model (:meth:`SpeedModelCore.forward_dynamics_derivatives
+    <krang_dyn.model.core.SpeedModelCore.forward_dynamics_derivatives>`, which
+    adds the turning term's share of ``d udot / d u``): ``A^{-1}`` comes from
+    Pinocchio and no linear system is solved, so no threaded LAPACK call can
+    stall.  The dynamics do not depend on ``x0, y0, psi`` (level ground) nor on
+    the wheel angles (axisymmetric wheels): those columns of ``d_dq`` are zero.
+    On the projection path, the full model's RNEA derivatives projected with
+    ``S`` (:func:`inverse_dynamics_derivatives`) and one Cholesky factorization
+    of ``A`` (LAPACK directly, without scipy's per-call finiteness scans).
+
     Args:
         q: configuration, shape ``(model.nq,)``.  u: speeds, shape ``(n_speeds,)``.
         tau: actuator torques, shape ``(n_torques,)`` [N m].
@@ -124,12 +136,28 @@ def forward_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
     q = robot.check_configuration(q)
     u = checks.vector(u, robot.n_speeds, "u")
     tau = checks.vector(tau, robot.n_torques, "tau")
-    udot = robot.forward_dynamics(q, u, tau)
+    core = robot.core
+    B = core.input_matrix
+    if robot.speed_model is None:
+        return _projected_forward_derivatives(robot, q, u, tau)
+    udot, d_dq_tree, d_du, a_inverse = core.forward_dynamics_derivatives(q, u, B @ tau)
+    d_dq = np.zeros((robot.n_speeds, len(robot.coordinate_names)))
+    d_dq[:, len(BASE_COORDINATES):] = d_dq_tree
+    return ForwardDerivatives(udot=udot, d_dq=d_dq, d_du=d_du, d_dtau=a_inverse @ B)
+
+
+def _projected_forward_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarray,
+                                   tau: np.ndarray) -> ForwardDerivatives:
+    """The projection path of :func:`forward_dynamics_derivatives` (checked arguments)."""
+    core = robot.core
+    udot = core.forward_dynamics(q, u, core.input_matrix @ tau)
     inverse = inverse_dynamics_derivatives(robot, q, u, udot)
-    factor = scipy.linalg.cho_factor(inverse.mass_matrix)
+    factor, info = scipy.linalg.lapack.dpotrf(inverse.mass_matrix, lower=False, clean=False)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the mass matrix is not positive definite (LAPACK dpotrf info {info})")
 
     def solve(rhs: np.ndarray) -> np.ndarray:
-        return scipy.linalg.cho_solve(factor, rhs)
+        return scipy.linalg.lapack.dpotrs(factor, rhs, lower=False)[0]
 
     return ForwardDerivatives(udot=udot, d_dq=-solve(inverse.d_dq), d_du=-solve(inverse.d_du),
-                              d_dtau=solve(robot.input_matrix()))
+                              d_dtau=solve(core.input_matrix))

@@ -29,7 +29,8 @@ import numpy as np
 import pinocchio as pin
 
 from krang_dyn import checks
-from krang_dyn.errors import InvalidInputError, URDFError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
+from krang_dyn.model.core import DynamicsCore, ProjectionCore, SpeedModelCore
 from krang_dyn.model.quasi_velocity import build_speed_model, why_not_exact
 from krang_dyn.model.rolling_base import RollingBase
 
@@ -77,8 +78,13 @@ class WheeledRobot:
     axisymmetric with their centre of mass on the axle; otherwise
     ``"projection"``, the full model's terms projected with ``S``.
 
-    Methods reuse ``pinocchio.Data`` objects and set the speed model's
-    gravity: an instance is not thread-safe.
+    The public methods check their arguments and call :attr:`core`
+    (:mod:`krang_dyn.model.core`), which code holding checked arrays calls
+    directly.  Results are fresh arrays; ``speed_map`` and the input matrix are
+    read-only.  One robot may be used from several threads at once: every
+    thread evaluates on its own Pinocchio data (``data`` itself is for
+    single-threaded callers of Pinocchio on ``model``; ``core.data`` is this
+    thread's).
     """
 
     def __init__(self, base: RollingBase, end_effector_frames: Mapping[str, str], name: str = "",
@@ -97,17 +103,16 @@ class WheeledRobot:
         self.evaluation_reason = reason or ""
         """Why the projection path is used (empty on the quasi-velocity path)."""
         self.speed_model = build_speed_model(self.model, base.wheels, base.tree_joint_ids) if reason is None else None
-        self._q_shape, self._u_shape = (self.model.nq,), (self.n_speeds,)
-        self._tree_q_slice = _as_slice(self.speed_model.tree_q) if self.speed_model is not None else None
-        self._checked_q: np.ndarray | None = None
-        self._checked_bytes = b""
+        self._q_shape, self._u_shape, self._tau_shape = (self.model.nq,), (self.n_speeds,), (self.n_torques,)
         B = self.speed_map.T @ base.full_input_matrix
         B.flags.writeable = False
         self._input_matrix = B
-        S = self.speed_map
-        self._lift = S @ np.linalg.inv(S.T @ S)
-        self._constraint_jacobian = np.ascontiguousarray(self.constraint_jacobian)
-        self._no_drift = np.zeros(self._constraint_jacobian.shape[0])
+        self._end_effector_ids = {side: self.model.getFrameId(frame)
+                                  for side, frame in self.end_effector_frames.items()}
+        # (cos, sin) entries of q: the planar root's heading and every continuous joint
+        pairs = [(2, 3)] + [(joint.idx_q, joint.idx_q + 1) for joint in self.model.joints[2:] if joint.nq == 2]
+        self._angle_pairs = (np.array([c for c, _ in pairs]), np.array([s for _, s in pairs]))
+        self.core = self._build_core()
         actuated_rows = [i for i in range(self.n_speeds) if i != self.unactuated_speed]
         self._actuated_rows = np.array(actuated_rows)
         self._actuated_inverse = np.linalg.inv(B[actuated_rows])
@@ -172,8 +177,16 @@ class WheeledRobot:
         self.evaluation_reason = reason or ""
         self.speed_model = build_speed_model(self.model, self.base.wheels, self.tree_joint_ids) \
             if reason is None else None
-        self._tree_q_slice = _as_slice(self.speed_model.tree_q) if self.speed_model is not None else None
-        self._checked_q = None  # the new speed model's buffer holds no configuration yet
+        self.core = self._build_core()
+
+    def _build_core(self) -> DynamicsCore:
+        """The core of the robot's evaluation path (:mod:`krang_dyn.model.core`)."""
+        base = self.base
+        if self.speed_model is None:
+            return ProjectionCore(self.model, self.speed_map, self._input_matrix, base.speed_velocity_indices,
+                                  base.wheel_joint_ids, self.constraint_jacobian)
+        return SpeedModelCore(self.model, self.speed_model, self.speed_map, self._input_matrix,
+                              base.speed_velocity_indices, base.wheel_joint_ids)
 
     def _check_gravity(self) -> None:
         gravity = np.asarray(self.model.gravity.linear)
@@ -186,13 +199,7 @@ class WheeledRobot:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Generalized inertia ``A(q) = S^T M S``, shape ``(n_speeds, n_speeds)``, symmetric positive definite."""
-        speed = self.speed_model
-        if speed is None:
-            S = self.speed_map
-            M = pin.crba(self.model, self.data, self.check_configuration(q), pin.Convention.WORLD)
-            return S.T @ M @ S
-        # Pinocchio's WORLD variant of CRBA gives the same matrix, 15 % faster here.
-        return pin.crba(speed.model, speed.data, self._speed_q(q), pin.Convention.WORLD)
+        return self.core.mass_matrix(self._q(q))
 
     def coriolis_matrix(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``C(q, u) = S^T C_pin(q, S u) S``, shape ``(n_speeds, n_speeds)``.
@@ -202,27 +209,17 @@ class WheeledRobot:
         (Christoffel) matrix keeps the skew symmetry, which the speed model's
         own matrix would lose to the heading term of :mod:`krang_dyn.model.quasi_velocity`.
         """
-        q = self.check_configuration(q)
-        v = self.speed_map @ checks.vector(u, self.n_speeds, "u")
-        return self.speed_map.T @ pin.computeCoriolisMatrix(self.model, self.data, q, v) @ self.speed_map
+        q, u = self._q(q, finite=False), self._array(u, self._u_shape, "u")
+        return self._finite(self.core.coriolis_matrix(q, u), q=q, u=u)
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``Q(q) = dV/dq`` [N or N m], shape ``(n_speeds,)``; zero on ``x`` and ``psi``."""
-        speed = self.speed_model
-        if speed is None:
-            return self.speed_map.T @ pin.computeGeneralizedGravity(self.model, self.data, self.check_configuration(q))
-        q = self._speed_q(q)
-        speed.gravity_linear[1] = speed.gravity[1]  # no turning term
-        return pin.computeGeneralizedGravity(speed.model, speed.data, q)
+        return self.core.gravity(self._q(q))
 
     def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``C(q, u) u + Q(q)``, shape ``(n_speeds,)``."""
-        speed = self.speed_model
-        if speed is None:
-            q, v = self.check_configuration(q), self.speed_map @ checks.vector(u, self.n_speeds, "u")
-            return self.speed_map.T @ pin.nonLinearEffects(self.model, self.data, q, v)
-        q, u = self._speed_q(q), self._speed_u(u)
-        return pin.nonLinearEffects(speed.model, speed.data, q, u)
+        q, u = self._q(q, finite=False), self._array(u, self._u_shape, "u")
+        return self._finite(self.core.nonlinear_effects(q, u), q=q, u=u)
 
     # -- right-hand side ----------------------------------------------------------
 
@@ -236,7 +233,7 @@ class WheeledRobot:
         signature.  The array is read-only.
         """
         if q is not None:
-            self.check_configuration(q)
+            self._q(q)
         return self._input_matrix
 
     def ee_jacobian(self, q: np.ndarray, side: str, reference: str = "world") -> np.ndarray:
@@ -247,8 +244,10 @@ class WheeledRobot:
         end-effector frame's axes (``"local"``), so that ``J u`` is its velocity
         (eqs. 55-56).
         """
-        checks.choice(side, tuple(self.end_effector_frames), "side")
-        return self.frame_jacobian(q, self.end_effector_frames[side], reference)
+        frame_id = self._end_effector_ids.get(side) if isinstance(side, str) else None
+        if frame_id is None:
+            checks.choice(side, tuple(self.end_effector_frames), "side")
+        return self.core.frame_jacobian(self._q(q), frame_id, self._reference(reference))
 
     def frame_jacobian(self, q: np.ndarray, frame: str, reference: str = "world") -> np.ndarray:
         """Jacobian of any frame of ``model`` (e.g. ``"torso"``), as :meth:`ee_jacobian`.
@@ -256,13 +255,15 @@ class WheeledRobot:
         ``J_full S`` on the full model: one product is cheaper here than turning
         the speed model's heading-aligned Jacobian into world axes.
         """
-        q = self.check_configuration(q)
-        checks.choice(reference, REFERENCES, "reference")
+        q = self._q(q)
+        pin_reference = self._reference(reference)
+        return self.core.frame_jacobian(q, self.frame_id(frame), pin_reference)
+
+    def frame_id(self, frame: str) -> int:
+        """Pinocchio id of a frame of ``model`` by name, for :meth:`core.frame_jacobian`."""
         if not isinstance(frame, str) or not self.model.existFrame(frame):
-            raise ValueError(f"frame: the model has no frame {frame!r}")
-        jacobian = pin.computeFrameJacobian(self.model, self.data, q, self.model.getFrameId(frame),
-                                            _PIN_REFERENCE[reference])
-        return jacobian @ self.speed_map
+            raise InvalidInputError("frame", "a frame name of the model", repr(frame))
+        return self.model.getFrameId(frame)
 
     def check_wrenches(self, wrenches: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         """Return ``wrenches`` as ``{frame name: (6,) array}``, or raise.
@@ -283,13 +284,15 @@ class WheeledRobot:
             result[frame] = result.get(frame, 0.0) + checks.vector(value, 6, f"wrenches[{key!r}]")
         return result
 
+    def frame_wrenches(self, wrenches: Mapping[str, np.ndarray] | None) -> list[tuple[int, np.ndarray]]:
+        """:meth:`check_wrenches` as ``(frame id, (6,) wrench)`` pairs, the form
+        :meth:`core.wrench_forces <krang_dyn.model.core.DynamicsCore.wrench_forces>` takes."""
+        return [(self.model.getFrameId(frame), wrench) for frame, wrench in self.check_wrenches(wrenches).items()]
+
     def wrench_forces(self, q: np.ndarray, wrenches: Mapping[str, np.ndarray] | None) -> np.ndarray:
         """``sum J_k^T f_k`` (``J_L^T f_L + J_R^T f_R`` for the end effectors), shape
         ``(n_speeds,)``, of wrenches as in :meth:`check_wrenches`."""
-        total = np.zeros(self.n_speeds)
-        for frame, wrench in self.check_wrenches(wrenches).items():
-            total += self.frame_jacobian(q, frame).T @ wrench
-        return total
+        return self.core.wrench_forces(self._q(q), self.frame_wrenches(wrenches))
 
     def rhs_terms(self, q: np.ndarray, tau: np.ndarray,
                   wrenches: Mapping[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
@@ -301,18 +304,21 @@ class WheeledRobot:
         (wrenches on any other frame) and ``"gravity"`` (``-Q``).  Their sum
         equals ``A udot + C u``.
         """
-        q = self.check_configuration(q)
+        q = self._q(q)
         tau = checks.vector(tau, self.n_torques, "tau")
         wrenches = self.check_wrenches(wrenches)
+        core = self.core
         terms = {"torques": self._input_matrix @ tau}
         for side in SIDES:
             frame = self.end_effector_frames.get(side)
             wrench = wrenches.pop(frame, np.zeros(6))
-            jacobian = self.frame_jacobian(q, frame) if wrench.any() else np.zeros((6, self.n_speeds))
+            jacobian = (core.frame_jacobian(q, self._end_effector_ids[side]) if wrench.any()
+                        else np.zeros((6, self.n_speeds)))
             terms[f"{side}_force"] = jacobian[:3].T @ wrench[:3]
             terms[f"{side}_torque"] = jacobian[3:].T @ wrench[3:]
-        terms["other_wrenches"] = self.wrench_forces(q, wrenches)
-        terms["gravity"] = -self.gravity(q)
+        terms["other_wrenches"] = core.wrench_forces(q, [(self.model.getFrameId(frame), wrench)
+                                                         for frame, wrench in wrenches.items()])
+        terms["gravity"] = -core.gravity(q)
         return terms
 
     # -- dynamics -------------------------------------------------------------------
@@ -324,77 +330,143 @@ class WheeledRobot:
         ``udot = A^{-1} (B tau + J^T f - C u - Q)``, by Pinocchio's ABA on the
         speed model.
         """
-        forces = np.dot(self._input_matrix, checks.vector(tau, self.n_torques, "tau"))
+        q, u = self._q(q, finite=False), self._array(u, self._u_shape, "u")
+        tau = self._array(tau, self._tau_shape, "tau")
+        forces = self._input_matrix.dot(tau)
         if wrenches is not None:
-            forces += self.wrench_forces(q, wrenches)
-        speed = self.speed_model
-        if speed is None:
-            # The constrained forward dynamics of the full model (G vdot = 0, exact for a constant S)
-            # with any full-model force whose projection is ``forces``: S (S^T S)^-1 forces.
-            q, v = self.check_configuration(q), self.speed_map @ checks.vector(u, self.n_speeds, "u")
-            vdot = pin.forwardDynamics(self.model, self.data, q, v, self._lift @ forces,
-                                       self._constraint_jacobian, self._no_drift)
-            return vdot[self.base.speed_velocity_indices]
-        q, u = self._speed_q(q), self._speed_u(u)
-        return pin.aba(speed.model, speed.data, q, u, forces, pin.Convention.WORLD)  # faster than LOCAL here
+            forces += self.core.wrench_forces(q, self.frame_wrenches(wrenches))
+        return self._finite(self.core.forward_dynamics(q, u, forces), q=q, u=u, tau=tau)
 
     def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
                          wrenches: Mapping[str, np.ndarray] | None = None) -> InverseDynamics:
         """Generalized forces and actuator torques that produce ``udot``; see :class:`InverseDynamics`."""
-        udot = checks.vector(udot, self.n_speeds, "udot")
-        external = None if wrenches is None else self.wrench_forces(q, wrenches)
-        speed = self.speed_model
-        if speed is None:
-            q, v = self.check_configuration(q), self.speed_map @ checks.vector(u, self.n_speeds, "u")
-            forces = self.speed_map.T @ pin.rnea(self.model, self.data, q, v, self.speed_map @ udot)
-        else:
-            forces = pin.rnea(speed.model, speed.data, self._speed_q(q), self._speed_u(u), udot)
-        if external is not None:
-            forces -= external
+        q, u = self._q(q, finite=False), self._array(u, self._u_shape, "u")
+        udot = self._array(udot, self._u_shape, "udot")
+        forces = self._finite(self.core.inverse_dynamics(q, u, udot), q=q, u=u, udot=udot)
+        if wrenches is not None:
+            forces -= self.core.wrench_forces(q, self.frame_wrenches(wrenches))
         torques = self._actuated_inverse @ forces[self._actuated_rows]
         residual = forces - self._input_matrix @ torques
         residual[self._actuated_rows] = 0.0  # exact there by construction; drop round-off
         return InverseDynamics(forces, torques, residual)
 
-    # -- helpers ----------------------------------------------------------------------
+    # -- batches ----------------------------------------------------------------------
 
-    def _speed_q(self, q: np.ndarray) -> np.ndarray:
-        """Check ``q`` and return the speed model's configuration ``(0, 0, tree joints)``.
+    def forward_dynamics_batch(self, q: np.ndarray, u: np.ndarray, tau: np.ndarray, *,
+                               num_threads: int = 1) -> np.ndarray:
+        """:meth:`forward_dynamics` (without wrenches) of ``N`` states in one call.
 
-        Written for speed (this runs on every call of every term): the cheap
-        tests come first and the precise ones only run to word the error.  A
-        controller usually asks for several terms at one configuration, so the
-        last array checked is remembered with its bytes: the same array with the
-        same contents skips the checks and the copy.  The returned array is a
-        buffer that the next call overwrites.
+        Args:
+            q: configurations, shape ``(N, model.nq)``, one per row.
+            u: speeds, shape ``(N, n_speeds)``.  tau: torques, shape ``(N, n_torques)``.
+            num_threads: threads Pinocchio's ``abaInParallel`` uses (>= 1).
+
+        Returns:
+            ``udot``, shape ``(N, n_speeds)``, row ``i`` that of state ``i``
+            (:mod:`krang_dyn.model.batch`: the same numbers to round-off).
         """
-        speed = self.speed_model
-        if q is self._checked_q and q.tobytes() == self._checked_bytes:
-            return speed.q
+        q = self._q_rows(q)
+        u = self._rows(u, self.n_speeds, "u", len(q))
+        tau = self._rows(tau, self.n_torques, "tau", len(q))
+        forces = tau @ self._input_matrix.T
+        return self.core.forward_dynamics_batch(q, u, forces, self._threads(num_threads))
+
+    def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, *,
+                               num_threads: int = 1) -> np.ndarray:
+        """Generalized forces ``F = A udot + C u + Q`` of ``N`` states, shape ``(N, n_speeds)``
+        (:attr:`InverseDynamics.generalized_forces` per row); shapes as :meth:`forward_dynamics_batch`."""
+        q = self._q_rows(q)
+        u = self._rows(u, self.n_speeds, "u", len(q))
+        udot = self._rows(udot, self.n_speeds, "udot", len(q))
+        return self.core.inverse_dynamics_batch(q, u, udot, self._threads(num_threads))
+
+    def nonlinear_effects_batch(self, q: np.ndarray, u: np.ndarray, *, num_threads: int = 1) -> np.ndarray:
+        """:meth:`nonlinear_effects` of ``N`` states, shape ``(N, n_speeds)``."""
+        q = self._q_rows(q)
+        u = self._rows(u, self.n_speeds, "u", len(q))
+        return self.core.nonlinear_effects_batch(q, u, self._threads(num_threads))
+
+    def gravity_batch(self, q: np.ndarray, *, num_threads: int = 1) -> np.ndarray:
+        """:meth:`gravity` of ``N`` states, shape ``(N, n_speeds)``."""
+        return self.core.gravity_batch(self._q_rows(q), self._threads(num_threads))
+
+    # -- checks ------------------------------------------------------------------------
+
+    def _q(self, q: np.ndarray, finite: bool = True) -> np.ndarray:
+        """``q`` if it is a valid configuration (see :meth:`check_configuration`), or raise.
+
+        The common case (a float64 array of the right shape, normalized) costs a
+        few attribute tests and Pinocchio's normalization test, plus one dot
+        product for finiteness unless ``finite`` is False: then the caller
+        checks its result with :meth:`_finite` instead, and only ``x0, y0``,
+        which no dynamics term reads, are tested here.  A failing test goes on
+        to :func:`krang_dyn.checks.vector` to word the error.
+        """
         if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._q_shape \
-                or not math.isfinite(q.dot(q)):
+                or (finite and not math.isfinite(q.dot(q))):
             q = checks.vector(q, self._q_shape[0], "q")  # raises the precise error (or passes on overflow)
-        if not pin.isNormalized(self.model, q, 1e-6):
-            self.check_configuration(q)
-        speed.q_tree[:] = q[self._tree_q_slice]
-        self._checked_q, self._checked_bytes = q, q.tobytes()
-        return speed.q
+        if not pin.isNormalized(self.model, q, 1e-6) or not math.isfinite(q.item(0) + q.item(1)):
+            self.check_configuration(q)  # raises, unless only the sum overflowed
+        return q
 
-    def _speed_u(self, u: np.ndarray) -> np.ndarray:
-        """Check ``u`` and set the speed model's gravity to ``g - xdot psidot y0`` for it."""
-        if type(u) is not np.ndarray or u.dtype is not _FLOAT64 or u.shape != self._u_shape \
-                or not math.isfinite(u.dot(u)):
-            u = checks.vector(u, self.n_speeds, "u")
-        speed = self.speed_model
-        speed.gravity_linear[1] = speed.gravity[1] - u[0] * u[1]
-        return u
+    @staticmethod
+    def _array(value: np.ndarray, shape: tuple[int], name: str) -> np.ndarray:
+        """``value`` if it is a float64 array of ``shape`` (finiteness: see :meth:`_finite`),
+        else :func:`krang_dyn.checks.vector`'s result or error."""
+        if type(value) is not np.ndarray or value.dtype is not _FLOAT64 or value.shape != shape:
+            value = checks.vector(value, shape[0], name)
+        return value
 
+    @staticmethod
+    def _finite(result: np.ndarray, **arguments: np.ndarray) -> np.ndarray:
+        """``result`` if it is finite, else the named error of the argument holding a NaN or infinity.
 
-def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
-    """A slice for consecutive indices (a cheaper copy), else the indices themselves."""
-    if len(indices) and (np.diff(indices) == 1).all():
-        return slice(int(indices[0]), int(indices[-1]) + 1)
-    return indices
+        One test of the result stands for one test per argument: Pinocchio
+        carries a NaN or infinity of any joint angle, speed, acceleration or
+        torque into at least one entry of each dynamics term (through that
+        body's placement, velocity and forces; the tests try every entry).
+        A non-finite result from finite arguments (overflow) is returned.
+        """
+        flat = result.ravel()
+        if not math.isfinite(flat.dot(flat)):
+            for name, value in arguments.items():
+                checks.vector(value, value.shape[0], name)
+        return result
+
+    def _rows(self, value: np.ndarray, width: int, name: str, count: int | None = None) -> np.ndarray:
+        """``value`` as a finite float64 array of shape ``(count, width)`` (any ``count`` >= 1 if None)."""
+        try:
+            shape = np.shape(value)
+        except ValueError:  # ragged nested sequences
+            shape = ()
+        if len(shape) != 2 or shape[0] < 1 or (count is not None and shape[0] != count):
+            expected = f"shape (N, {width}), N >= 1" if count is None else f"shape ({count}, {width})"
+            raise InvalidInputError(name, expected, f"shape {shape}")
+        return checks.matrix(value, (shape[0], width), name)
+
+    def _q_rows(self, q: np.ndarray) -> np.ndarray:
+        """``q`` as checked configurations, one per row, shape ``(N, model.nq)``, or raise."""
+        q = self._rows(q, self.model.nq, "q")
+        cosine, sine = q[:, self._angle_pairs[0]], q[:, self._angle_pairs[1]]
+        # A superset of the rows Pinocchio's test refuses; it decides for those.
+        for i in np.flatnonzero((np.abs(cosine * cosine + sine * sine - 1.0) > 1e-6).any(axis=1)):
+            if not pin.isNormalized(self.model, q[i], 1e-6):
+                self.check_configuration(q[i], f"q[{i}]")
+        return q
+
+    @staticmethod
+    def _threads(num_threads: int) -> int:
+        if isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)):
+            raise InvalidTypeError("num_threads", "an integer >= 1", type(num_threads).__name__)
+        if num_threads < 1:
+            raise InvalidInputError("num_threads", "an integer >= 1", num_threads)
+        return int(num_threads)
+
+    def _reference(self, reference: str) -> pin.ReferenceFrame:
+        pin_reference = _PIN_REFERENCE.get(reference) if isinstance(reference, str) else None
+        if pin_reference is None:
+            checks.choice(reference, REFERENCES, "reference")
+        return pin_reference
 
 
 def _check_end_effector_frames(model: pin.Model, end_effector_frames: Mapping[str, str]) -> dict[str, str]:

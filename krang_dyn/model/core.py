@@ -1,0 +1,283 @@
+"""The unchecked evaluation core of :class:`krang_dyn.model.robot.WheeledRobot`.
+
+The robot's public methods check their arguments once and call this core; the
+simulator, the controllers, the ground reactions and the derivatives, which
+hold arrays that are already known to be good, call it directly
+(``robot.core``).  Nothing here checks anything: every ``q`` is a float64
+configuration of the full model, shape ``(model.nq,)``, normalized; every
+``u`` a float64 speed vector, shape ``(n_speeds,)``, in ``speed_names`` order;
+generalized forces ``F`` shape ``(n_speeds,)``.  A wrong argument reaches
+Pinocchio (which may raise) or gives a wrong number.
+
+Two cores, one per evaluation path of the robot, with the same methods:
+:class:`SpeedModelCore` (Pinocchio's algorithms on the quasi-velocity model,
+:mod:`krang_dyn.model.quasi_velocity`) and :class:`ProjectionCore` (the full
+model's terms projected with ``S``).
+
+Threads: every thread gets its own ``pinocchio.Data`` objects and, on the
+quasi-velocity path, its own copy of the speed model, because that model
+carries the turning term in its gravity (``g - xdot psidot y0``), which each
+call writes.  One core is therefore safe to call from several threads at once,
+with the same numbers as serially.  Results are fresh arrays.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from krang_dyn.model.batch import BatchDynamics, build_batch_model
+from krang_dyn.model.quasi_velocity import SpeedModel
+
+WORLD = pin.LOCAL_WORLD_ALIGNED
+"""Pinocchio reference frame of the Jacobians and wrenches: world-aligned axes at the frame origin."""
+
+_WORLD_CONVENTION = pin.Convention.WORLD  # CRBA and ABA in this convention: same numbers, faster here
+
+
+class DynamicsCore:
+    """What both paths share: the full model's per-thread data, the Coriolis matrix,
+    frame Jacobians and wrench forces (all on the full model, projected with ``S``).
+
+    Attributes:
+        model: the full Pinocchio model (planar root, wheels, tree); shared, never written.
+        n_speeds: number of speeds ``u``.
+        speed_map: ``S``, shape ``(model.nv, n_speeds)``, read-only.
+        input_matrix: ``B = S^T B_full``, shape ``(n_speeds, n_torques)``, read-only.
+    """
+
+    def __init__(self, model: pin.Model, speed_map: np.ndarray, input_matrix: np.ndarray,
+                 speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int]) -> None:
+        self.model = model
+        self.n_speeds = speed_map.shape[1]
+        self.speed_map = speed_map
+        self._speed_map_t = np.ascontiguousarray(speed_map.T)
+        self.input_matrix = input_matrix
+        self._local = threading.local()
+        # For a frame that no wheel carries, J S is J's speed columns (x, psi, tree joints):
+        # S has ones there and its other entries sit in the wheel rows.
+        self._speed_columns = np.asarray(speed_velocity_indices)
+        wheels = set(wheel_joint_ids)
+        self._on_wheels = frozenset(i for i, frame in enumerate(model.frames)
+                                    if wheels & set(model.supports[frame.parentJoint]))
+
+    def _workspace(self):
+        try:
+            return self._local.workspace
+        except AttributeError:  # this thread's first call
+            self._local.workspace = self._new_workspace()
+            return self._local.workspace
+
+    def _new_workspace(self):
+        raise NotImplementedError
+
+    @property
+    def data(self) -> pin.Data:
+        """This thread's ``pinocchio.Data`` of the full model (for callers that run
+        their own Pinocchio algorithm on ``model``, e.g. ``centerOfMass``)."""
+        return self._workspace().data
+
+    def coriolis_matrix(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``C(q, u) = S^T C_pin(q, S u) S``, shape ``(n_speeds, n_speeds)``, on the full model."""
+        S = self.speed_map
+        return self._speed_map_t @ pin.computeCoriolisMatrix(self.model, self._workspace().data, q, S @ u) @ S
+
+    def frame_jacobian(self, q: np.ndarray, frame_id: int, reference: pin.ReferenceFrame = WORLD) -> np.ndarray:
+        """``J_full(q) S`` of a frame of ``model``, shape ``(6, n_speeds)``: (linear; angular)
+        velocity of the frame origin in ``reference`` axes (world-aligned by default)."""
+        jacobian = pin.computeFrameJacobian(self.model, self._workspace().data, q, frame_id, reference)
+        if frame_id in self._on_wheels:
+            return jacobian @ self.speed_map
+        return jacobian.take(self._speed_columns, axis=1)  # the wheel columns of J are zero
+
+    def wrench_forces(self, q: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]]) -> np.ndarray:
+        """``sum J_k^T f_k``, shape ``(n_speeds,)``, of ``(frame id, (6,) wrench)`` pairs
+        (force [N]; torque [N m] at the frame origin, world-aligned axes)."""
+        total = np.zeros(self.n_speeds)
+        for frame_id, wrench in wrenches:
+            total += self.frame_jacobian(q, frame_id).T @ wrench
+        return total
+
+    # -- batches: rows are states; q (N, nq), u, udot, F (N, n_speeds) --------------------
+
+    def forward_dynamics_batch(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
+                               num_threads: int = 1) -> np.ndarray:
+        """``forward_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
+        return np.array([self.forward_dynamics(*state) for state in zip(q, u, generalized_forces)])
+
+    def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
+                               num_threads: int = 1) -> np.ndarray:
+        """``inverse_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
+        return np.array([self.inverse_dynamics(*state) for state in zip(q, u, udot)])
+
+    def nonlinear_effects_batch(self, q: np.ndarray, u: np.ndarray, num_threads: int = 1) -> np.ndarray:
+        """``nonlinear_effects`` of ``N`` states, shape ``(N, n_speeds)``."""
+        return np.array([self.nonlinear_effects(*state) for state in zip(q, u)])
+
+    def gravity_batch(self, q: np.ndarray, num_threads: int = 1) -> np.ndarray:
+        """``gravity`` of ``N`` states, shape ``(N, n_speeds)``."""
+        return np.array([self.gravity(configuration) for configuration in q])
+
+
+class _SpeedWorkspace:
+    """One thread's Pinocchio objects: full-model data, a speed model of its own and its data."""
+
+    def __init__(self, model: pin.Model, speed: SpeedModel, batch_model: pin.Model) -> None:
+        self.data = model.createData()
+        self.speed_model = pin.Model(speed.model)  # a copy: its gravity is written on every call
+        self.speed_data = self.speed_model.createData()
+        self.gravity_linear = self.speed_model.gravity.linear  # a view into the copy
+        self.q = np.zeros(self.speed_model.nq)  # the speed configuration (0, 0, tree joints)
+        self.q_tree = self.q[2:]
+        self.batch = BatchDynamics(batch_model, speed.tree_q)
+
+
+class SpeedModelCore(DynamicsCore):
+    """The quasi-velocity path: CRBA, RNEA, ABA and their derivatives on the speed model;
+    batches through Pinocchio's parallel ABA and RNEA (:mod:`krang_dyn.model.batch`)."""
+
+    def __init__(self, model: pin.Model, speed: SpeedModel, speed_map: np.ndarray, input_matrix: np.ndarray,
+                 speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int]) -> None:
+        super().__init__(model, speed_map, input_matrix, speed_velocity_indices, wheel_joint_ids)
+        self._speed = speed
+        self._gravity_y = float(speed.gravity[1])
+        self._tree_q = _as_slice(speed.tree_q)
+        self._batch_model = build_batch_model(speed.model)
+
+    def _new_workspace(self) -> _SpeedWorkspace:
+        return _SpeedWorkspace(self.model, self._speed, self._batch_model)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``A(q)``, shape ``(n_speeds, n_speeds)``."""
+        w = self._workspace()
+        w.q_tree[:] = q[self._tree_q]
+        return pin.crba(w.speed_model, w.speed_data, w.q, _WORLD_CONVENTION)
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """``Q(q)``, shape ``(n_speeds,)``."""
+        w = self._workspace()
+        w.gravity_linear[1] = self._gravity_y  # no turning term
+        w.q_tree[:] = q[self._tree_q]
+        return pin.computeGeneralizedGravity(w.speed_model, w.speed_data, w.q)
+
+    def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``C(q, u) u + Q(q)``, shape ``(n_speeds,)``."""
+        w = self._workspace()
+        w.gravity_linear[1] = self._gravity_y - u[0] * u[1]
+        w.q_tree[:] = q[self._tree_q]
+        return pin.nonLinearEffects(w.speed_model, w.speed_data, w.q, u)
+
+    def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray) -> np.ndarray:
+        """``udot = A^{-1} (F - C u - Q)``, shape ``(n_speeds,)``, for generalized
+        forces ``F`` (e.g. ``B tau + J^T f``), by ABA."""
+        w = self._workspace()
+        w.gravity_linear[1] = self._gravity_y - u[0] * u[1]
+        w.q_tree[:] = q[self._tree_q]
+        return pin.aba(w.speed_model, w.speed_data, w.q, u, generalized_forces, _WORLD_CONVENTION)
+
+    def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
+        """``F = A udot + C u + Q``, shape ``(n_speeds,)``, by RNEA."""
+        w = self._workspace()
+        w.gravity_linear[1] = self._gravity_y - u[0] * u[1]
+        w.q_tree[:] = q[self._tree_q]
+        return pin.rnea(w.speed_model, w.speed_data, w.q, u, udot)
+
+    def forward_dynamics_derivatives(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray
+                                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``udot`` and its derivatives at fixed ``F``.
+
+        Returns ``(udot, d_dq_tree, d_du, A_inverse)``: shapes ``(n,)``,
+        ``(n, n - 2)`` (per tree joint, in speed order: the dynamics do not
+        depend on the base coordinates), ``(n, n)``, ``(n, n)``.
+
+        Pinocchio's ``computeABADerivatives`` holds the model's gravity fixed,
+        but the turning term ``g_y = g_y0 - xdot psidot`` moves with ``u``.
+        ``Q`` is linear in gravity, so ``d udot / d g_y = -A^{-1} Q_y`` with
+        ``Q_y`` the generalized gravity of a unit gravity along y0, and
+        ``d g_y / d(xdot, psidot) = -(psidot, xdot)``: the correction adds
+        ``A^{-1} Q_y psidot`` to the ``xdot`` column and ``A^{-1} Q_y xdot`` to
+        the ``psidot`` one.
+        """
+        w = self._workspace()
+        w.q_tree[:] = q[self._tree_q]
+        gravity = w.gravity_linear
+        gravity[:] = (0.0, 1.0, 0.0)
+        gravity_y = pin.computeGeneralizedGravity(w.speed_model, w.speed_data, w.q)
+        gravity[:] = self._speed.gravity
+        gravity[1] -= u[0] * u[1]
+        d_dq, d_du, minv = pin.computeABADerivatives(w.speed_model, w.speed_data, w.q, u, generalized_forces)
+        # The outputs are views into Data: copies, so that the next call leaves them alone.
+        # (Pinocchio 4 fills both triangles of A^{-1}; the tests hold it to the reference.)
+        udot, a_inverse, d_du = w.speed_data.ddq.copy(), minv.copy(), d_du.copy()
+        response = a_inverse @ gravity_y
+        d_du[:, 0] += response * u[1]
+        d_du[:, 1] += response * u[0]
+        return udot, d_dq[:, 2:].copy(), d_du, a_inverse
+
+    def forward_dynamics_batch(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
+                               num_threads: int = 1) -> np.ndarray:
+        return self._workspace().batch.forward_dynamics(q, u, generalized_forces, num_threads)
+
+    def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
+                               num_threads: int = 1) -> np.ndarray:
+        return self._workspace().batch.inverse_dynamics(q, u, udot, num_threads)
+
+    def nonlinear_effects_batch(self, q: np.ndarray, u: np.ndarray, num_threads: int = 1) -> np.ndarray:
+        return self._workspace().batch.nonlinear_effects(q, u, num_threads)
+
+    def gravity_batch(self, q: np.ndarray, num_threads: int = 1) -> np.ndarray:
+        return self._workspace().batch.gravity(q, num_threads)
+
+
+class _FullWorkspace:
+    def __init__(self, model: pin.Model) -> None:
+        self.data = model.createData()
+
+
+class ProjectionCore(DynamicsCore):
+    """The projection path (wheels the speed model cannot hold exactly): the full
+    model's terms projected with ``S``; forward dynamics by Pinocchio's
+    constrained ``forwardDynamics`` with the rolling constraints ``G vdot = 0``
+    (exact for a constant ``S``).  Batches are loops."""
+
+    def __init__(self, model: pin.Model, speed_map: np.ndarray, input_matrix: np.ndarray,
+                 speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int],
+                 constraint_jacobian: np.ndarray) -> None:
+        super().__init__(model, speed_map, input_matrix, speed_velocity_indices, wheel_joint_ids)
+        S = speed_map
+        # Any full-model force whose projection is F: S (S^T S)^-1 F.
+        self._lift = S @ np.linalg.inv(S.T @ S)
+        self._constraint_jacobian = np.ascontiguousarray(constraint_jacobian)
+        self._no_drift = np.zeros(constraint_jacobian.shape[0])
+
+    def _new_workspace(self) -> _FullWorkspace:
+        return _FullWorkspace(self.model)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        S = self.speed_map
+        return self._speed_map_t @ pin.crba(self.model, self._workspace().data, q, _WORLD_CONVENTION) @ S
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        return self._speed_map_t @ pin.computeGeneralizedGravity(self.model, self._workspace().data, q)
+
+    def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return self._speed_map_t @ pin.nonLinearEffects(self.model, self._workspace().data, q, self.speed_map @ u)
+
+    def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray) -> np.ndarray:
+        vdot = pin.forwardDynamics(self.model, self._workspace().data, q, self.speed_map @ u,
+                                   self._lift @ generalized_forces, self._constraint_jacobian, self._no_drift)
+        return vdot[self._speed_columns]
+
+    def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
+        S = self.speed_map
+        return self._speed_map_t @ pin.rnea(self.model, self._workspace().data, q, S @ u, S @ udot)
+
+
+def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
+    """A slice for consecutive indices (a cheaper copy), else the indices themselves."""
+    if len(indices) and (np.diff(indices) == 1).all():
+        return slice(int(indices[0]), int(indices[-1]) + 1)
+    return indices

@@ -1,0 +1,80 @@
+"""One robot used from several threads gives the numbers it gives serially.
+
+Each thread evaluates on its own Pinocchio data and its own copy of the speed
+model (whose gravity carries the turning term of each call), so a thread
+switch between writing that term and running the algorithm cannot mix two
+states.  The reference is the same robot called serially, before any thread
+touched it; the switch interval is shortened so that threads interleave inside
+every call.
+"""
+
+from __future__ import annotations
+
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+import krang
+from tests.conftest import random_state
+
+THREADS, STATES = 4, 4000
+
+
+def _evaluate(robot, states, taus):
+    """Per state: (udot, nonlinear effects, gravity, A, left Jacobian), concatenated to one row."""
+    rows = []
+    for (q, u), tau in zip(states, taus):
+        rows.append(np.concatenate([robot.forward_dynamics(q, u, tau), robot.nonlinear_effects(q, u),
+                                    robot.gravity(q), robot.mass_matrix(q).ravel(),
+                                    robot.ee_jacobian(q, "left").ravel()]))
+    return np.array(rows)
+
+
+@pytest.fixture(scope="module")
+def workload():
+    robot = krang.load()  # a robot of its own: no other test has used it from this thread
+    rng = np.random.default_rng(14)
+    states = [random_state(robot, rng, speed=2.0) for _ in range(STATES)]
+    taus = [rng.normal(scale=5.0, size=robot.n_torques) for _ in range(STATES)]
+    return robot, states, taus, _evaluate(robot, states, taus)
+
+
+def test_four_threads_give_the_serial_numbers(workload):
+    robot, states, taus, serial = workload
+    # Each thread walks the states from its own starting point, so at any time
+    # the threads are at different states (different turning terms).
+    orders = [np.roll(np.arange(STATES), k * STATES // THREADS) for k in range(THREADS)]
+
+    def run(order):
+        return order, _evaluate(robot, [states[i] for i in order], [taus[i] for i in order])
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        with ThreadPoolExecutor(THREADS) as pool:
+            results = list(pool.map(run, orders))
+    finally:
+        sys.setswitchinterval(interval)
+    for order, rows in results:
+        wrong = np.flatnonzero((rows != serial[order]).any(axis=1))
+        assert wrong.size == 0, f"{wrong.size} of {STATES} states differ from the serial result"
+
+
+def test_public_arrays_are_read_only(robot):
+    for array in (robot.speed_map, robot.input_matrix(), robot.full_input_matrix, robot.constraint_jacobian,
+                  robot.core.speed_map, robot.core.input_matrix):
+        assert not array.flags.writeable
+        with pytest.raises(ValueError):
+            array[0, 0] = 1.0
+
+
+def test_results_are_fresh_arrays(robot):
+    rng = np.random.default_rng(1)
+    (q1, u1), (q2, u2) = random_state(robot, rng), random_state(robot, rng)
+    first = robot.mass_matrix(q1), robot.nonlinear_effects(q1, u1), robot.gravity(q1)
+    kept = [array.copy() for array in first]
+    robot.mass_matrix(q2), robot.nonlinear_effects(q2, u2), robot.gravity(q2)
+    for array, copy in zip(first, kept):
+        np.testing.assert_array_equal(array, copy)
