@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow bench bench-check reference symbolic-build urdf clean
+.PHONY: demo test test-slow bench bench-page bench-check bench-baseline reference symbolic-build urdf clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,11 +24,18 @@ test-slow: $(STAMP)
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
 
+# Benchmarks: results go to benchmarks/.results/ (untracked); bench-page refreshes the committed page.
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
 
+bench-page: bench
+	$(PY) benchmarks/page.py
+
 bench-check: $(STAMP)
 	$(PY) benchmarks/check.py
+
+bench-baseline: $(STAMP)
+	$(PY) benchmarks/check.py --update-baseline
 
 reference: $(STAMP)
 	$(PY) tests/data/make_reference.py

@@ -1,21 +1,20 @@
-"""The timed calls shared by the pytest-benchmark files and the ratio runner.
+"""The gated ratios: each is our call against its Pinocchio floor, both at new states.
 
-Every workload is a zero-argument callable evaluated at one fixed, seeded state
-of Krang (``q`` a leaning pose with every tree joint offset, random speeds
-``u`` [m/s, rad/s] and torques ``tau`` [N m]); the raw-Pinocchio baselines get
-the same state on the full model (``v = S u``, ``tau_full = B_full tau``).
+A :class:`Ratio` names a numerator (ours) and a denominator (the floor), each a
+set of zero-argument workloads built by a function of this module; every call
+of a workload evaluates the next of :data:`STATES` seeded random states of the
+robot (``q``, ``u``, ``tau`` and the full-model ``v = S u``, ``B_full tau``),
+numerator and denominator in the same sequence.  ``bench_ratios.py`` times
+them with :class:`interleave.Runner`.  Every ratio is a cost: lower is better.
 
-Ratios are what the regression gate compares, because absolute times on a
-shared machine drift by tens of percent while the ratio of two calls timed
-back to back does not.  :data:`RATIOS` lists them: each is a numerator and a
-denominator, both sums of workload names.
-
-``KRANG_BENCH_SLOWDOWN`` (e.g. ``mass_matrix=3``) makes a workload repeat its
-call that many times: a deliberate slow-down to show the gate fails.
+``KRANG_BENCH_SLOWDOWN`` (e.g. ``mass_matrix=3``) makes our calls of that
+robot method (on every robot) repeat that many times: a deliberate slow-down
+to show that the gate fails.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -24,55 +23,72 @@ import numpy as np
 import pinocchio as pin
 
 import krang
-import krang_dyn
+import models
+from interleave import cycle
 
 SLOWDOWN_ENV = "KRANG_BENCH_SLOWDOWN"
-SEED = 20261212
+SEED = 20261213
+STATES = 64
+Workloads = dict[str, Callable[[], object]]
 
 
 @dataclass(frozen=True)
 class Ratio:
-    """A gated ratio: ``sum(time of numerator) / sum(time of denominator)``.
+    """``cost(numerator) / cost(denominator)`` for ``make bench`` and the gate.
 
     Attributes:
-        numerator, denominator: workload names.
-        higher_is_better: True for "reference over ours" ratios (a slow-down of
-            ours makes them shrink); the gate then watches the inverse.
-        target: the goal, as ``(comparison, value)``, e.g. ``("<=", 1.5)``.
-        description: what is compared, for the report.
-        rounds: interleaved rounds for slow workloads (None: the runner's default).
-        per_call: (items per numerator call, items per denominator call): the
-            times are divided by these, e.g. ``(100, 1)`` for a batch of 100 states.
+        build: ``() -> (numerator workloads, denominator workloads)``.
+        description: what is compared, for the page.
+        goal: the target, e.g. ``1.25`` (the ratio must stay at or below it), or None.
+        rounds: interleaved rounds.
+        per_call: items per call of (numerator, denominator), e.g. ``(1000, 1)``
+            for a batch of 1000 states against one state per call.
+        robot: name in :func:`models.robots` (for the size table), or "".
     """
 
-    numerator: tuple[str, ...]
-    denominator: tuple[str, ...]
-    higher_is_better: bool = False
-    target: tuple[str, float] | None = None
-    description: str = ""
-    rounds: int | None = None
+    build: Callable[[], tuple[Workloads, Workloads]]
+    description: str
+    goal: float | None = None
+    rounds: int = 400
     per_call: tuple[int, int] = (1, 1)
+    robot: str = ""
 
 
-def state(robot=None) -> dict:
-    """The benchmark state: ``robot``, ``q`` (nq,), ``u`` (n_speeds,), ``v`` (nv,),
-    ``tau`` (n_torques,), ``tau_full`` (nv,), a second Pinocchio ``data`` for the baselines."""
-    robot = krang.load() if robot is None else robot
-    for name, count in _slowdowns().items():
-        method = getattr(robot, name, None)
-        if callable(method):  # slow the method itself, so every workload that calls it slows down
-            robot.__dict__[name] = _repeat_method(method, count)
+@dataclass
+class Pool:
+    """Seeded states of one robot, as cyclers: each call returns the next state's array."""
+
+    robot: object
+    q: Callable[[], np.ndarray]
+    u: Callable[[], np.ndarray]
+    tau: Callable[[], np.ndarray]
+    v: Callable[[], np.ndarray]
+    tau_full: Callable[[], np.ndarray]
+    rows: dict[str, np.ndarray]
+
+
+@functools.cache
+def pool(name: str = "krang") -> Pool:
+    """:data:`STATES` states of robot ``name``: Krang leaning, or a synthetic tree,
+    with every tree joint offset so that no term is accidentally sparse or zero."""
+    robot = models.robots()[name]
+    _slow_down(robot)
     rng = np.random.default_rng(SEED)
-    coordinates = dict(krang.POSES["lean"])
-    # Offsets on every tree joint so that no term is accidentally sparse or zero.
-    for name in robot.speed_names[2:]:
-        coordinates[name] = coordinates.get(name, 0.0) + float(rng.uniform(-0.3, 0.3))
-    coordinates.update(x0=0.4, y0=-0.2, psi=0.3, theta_l=0.5, theta_r=-0.7)
-    q = robot.configuration(coordinates)
-    u = rng.uniform(-1.0, 1.0, robot.n_speeds)
-    tau = rng.uniform(-5.0, 5.0, robot.n_torques)
-    return {"robot": robot, "q": q, "u": u, "v": robot.speed_map @ u, "tau": tau,
-            "tau_full": robot.full_input_matrix @ tau, "raw_data": robot.model.createData()}
+    base = dict(krang.POSES["lean"]) if name == "krang" else {}
+    q, u, tau = [], [], []
+    for _ in range(STATES):
+        coordinates = dict(base)
+        for speed_name in robot.speed_names[2:]:
+            coordinates[speed_name] = coordinates.get(speed_name, 0.0) + float(rng.uniform(-0.3, 0.3))
+        coordinates.update(x0=rng.uniform(-1, 1), y0=rng.uniform(-1, 1), psi=rng.uniform(-3, 3),
+                           theta_l=rng.uniform(-3, 3), theta_r=rng.uniform(-3, 3))
+        q.append(robot.configuration(coordinates))
+        u.append(rng.uniform(-1.0, 1.0, robot.n_speeds))
+        tau.append(rng.uniform(-5.0, 5.0, robot.n_torques))
+    v = [robot.speed_map @ speeds for speeds in u]
+    tau_full = [robot.full_input_matrix @ torques for torques in tau]
+    rows = {"q": np.array(q), "u": np.array(u), "tau": np.array(tau)}
+    return Pool(robot, cycle(q), cycle(u), cycle(tau), cycle(v), cycle(tau_full), rows)
 
 
 def _slowdowns() -> dict[str, int]:
@@ -89,184 +105,205 @@ def _slowdowns() -> dict[str, int]:
     return result
 
 
-def _repeat_method(method: Callable, count: int) -> Callable:
-    def slowed(*args, **kwargs):
-        for _ in range(count - 1):
-            method(*args, **kwargs)
-        return method(*args, **kwargs)
-    return slowed
-
-
-def _repeat(function: Callable[[], object], count: int) -> Callable[[], object]:
-    def slowed():
-        for _ in range(count - 1):
-            function()
-        return function()
-    return slowed
-
-
-def _alternating(q: np.ndarray) -> Callable[[], np.ndarray]:
-    """Two equal copies of ``q`` in turn: each call gets another array than the last.
-
-    A controller hands every step a new configuration, so the robot's memo of
-    the last checked ``q`` must not help a workload that repeats one call; the
-    baselines get the same helper, so its cost appears on both sides.
-    """
-    arrays, turn = (q.copy(), q.copy()), [0]
-
-    def next_q() -> np.ndarray:
-        turn[0] ^= 1
-        return arrays[turn[0]]
-    return next_q
-
-
-def dynamics_workloads(s: dict | None = None) -> dict[str, Callable[[], object]]:
-    """Our reduced terms and Pinocchio's raw full-model calls at the same state.
-
-    Names without a prefix are ours (:class:`krang_dyn.WheeledRobot` methods);
-    ``pin_*`` are raw Pinocchio on the full model with its own ``Data``.  Every
-    call gets a fresh configuration array (:func:`_alternating`).  The ``*_pair``
-    workloads are what a controller does each step: the mass matrix and the
-    nonlinear effects at one new configuration.
-    """
-    s = state() if s is None else s
-    robot, q, u, tau = s["robot"], s["q"], s["u"], s["tau"]
-    model, data, v, tau_full = robot.model, s["raw_data"], s["v"], s["tau_full"]
-    frame = robot.model.getFrameId(robot.end_effector_frames["left"])
-    next_q = _alternating(q)
-
-    def reduced_pair():
-        configuration = next_q()
-        return robot.mass_matrix(configuration), robot.nonlinear_effects(configuration, u)
-
-    def raw_pair():
-        configuration = next_q()
-        return pin.crba(model, data, configuration), pin.nonLinearEffects(model, data, configuration, v)
-
-    workloads = {
-        "mass_matrix": lambda: robot.mass_matrix(next_q()),
-        "nonlinear_effects": lambda: robot.nonlinear_effects(next_q(), u),
-        "reduced_pair": reduced_pair,
-        "coriolis_matrix": lambda: robot.coriolis_matrix(next_q(), u),
-        "gravity": lambda: robot.gravity(next_q()),
-        "ee_jacobian": lambda: robot.ee_jacobian(next_q(), "left"),
-        "forward_dynamics": lambda: robot.forward_dynamics(next_q(), u, tau),
-        "pin_crba": lambda: pin.crba(model, data, next_q()),
-        "pin_nonLinearEffects": lambda: pin.nonLinearEffects(model, data, next_q(), v),
-        "raw_pair": raw_pair,
-        "pin_computeCoriolisMatrix": lambda: pin.computeCoriolisMatrix(model, data, next_q(), v),
-        "pin_computeGeneralizedGravity": lambda: pin.computeGeneralizedGravity(model, data, next_q()),
-        "pin_computeFrameJacobian": lambda: pin.computeFrameJacobian(model, data, next_q(), frame,
-                                                                     pin.LOCAL_WORLD_ALIGNED),
-        "pin_aba": lambda: pin.aba(model, data, next_q(), v, tau_full),
-    }
-    return _slowed(workloads)
-
-
-def all_workloads(s: dict | None = None) -> dict[str, Callable[[], object]]:
-    """:func:`dynamics_workloads`, :func:`derivative_workloads` and :func:`symbolic_workloads`."""
-    s = state() if s is None else s
-    workloads = {**dynamics_workloads(s), **derivative_workloads(s), **symbolic_workloads(s)}
-    unknown = sorted(set(_slowdowns()) - set(workloads))
-    if unknown:
-        raise ValueError(f"{SLOWDOWN_ENV}: unknown workload(s) {unknown}; known: {sorted(workloads)}")
-    return workloads
-
-
-def _slowed(workloads: dict[str, Callable[[], object]]) -> dict[str, Callable[[], object]]:
-    robot_methods = set(dir(krang_dyn.WheeledRobot))  # those are slowed on the robot (see state())
+def _slow_down(robot) -> None:
     for name, count in _slowdowns().items():
-        if name in workloads and name not in robot_methods:
-            workloads[name] = _repeat(workloads[name], count)
-    return workloads
+        method = getattr(robot, name, None)
+        if not callable(method):
+            raise ValueError(f"{SLOWDOWN_ENV}: the robot has no method {name!r}")
+
+        def slowed(*args, _method=method, _count=count, **kwargs):
+            for _ in range(_count - 1):
+                _method(*args, **kwargs)
+            return _method(*args, **kwargs)
+        robot.__dict__[name] = slowed
 
 
-def derivative_workloads(s: dict) -> dict[str, Callable[[], object]]:
-    """Derivatives of our forward dynamics and Pinocchio's ``computeABADerivatives``,
-    once ``krang_dyn/derivatives.py`` exists (empty otherwise)."""
-    try:
-        from krang_dyn.analysis import derivatives
-    except ImportError:
-        return {}
-    robot, q, u, tau = s["robot"], s["q"], s["u"], s["tau"]
-    model, data, v, tau_full = robot.model, s["raw_data"], s["v"], s["tau_full"]
-    function = _find_callable(derivatives, ("forward_dynamics_derivatives", "fd_derivatives",
-                                            "forward_dynamics_jacobians"))
-    if function is None:
-        return {}
-    return _slowed({"forward_dynamics_derivatives": lambda: function(robot, q, u, tau),
-                    "pin_computeABADerivatives": lambda: pin.computeABADerivatives(model, data, q, v, tau_full)})
+def _raw(p: Pool):
+    model = p.robot.model
+    return model, model.createData()
 
 
-def symbolic_workloads(s: dict) -> dict[str, Callable[[], object]]:
-    """The SymPy reference's compiled terms next to ours for the same terms, once
-    ``krang_dyn/symbolic/`` exists (empty otherwise).
+# -- the workloads ------------------------------------------------------------------------
 
-    ``symbolic_terms``: ``numeric_model("a").terms`` at the one benchmark state
-    (A, C u, Q, B, J_L, J_R); ``symbolic_terms_batch100``: the same for 100
-    states in one vectorized call (its time is divided by 100, per state);
-    ``reduced_terms``: ours for the same six terms (``mass_matrix``,
-    ``nonlinear_effects``, ``gravity``, ``input_matrix``, both ``ee_jacobian``).
-    The reference is compiled once, outside the timing (SymPy derivation takes
-    seconds; its generated code is cached on disk).
-    """
-    try:
-        from krang import symbolic  # Krang's tree for the reference (krang_dyn.symbolic)
-    except ImportError:
-        return {}
-    build = getattr(symbolic, "numeric_model", None)
-    if not callable(build):
-        return {}
-    reference = build("a")
-    robot, q, u = s["robot"], s["q"], s["u"]
+
+def mass_and_nonlinear(name: str = "krang") -> tuple[Workloads, Workloads]:
+    """``mass_matrix`` and ``nonlinear_effects`` at one new state vs ``crba`` and ``nonLinearEffects``."""
+    p = pool(name)
+    robot, (model, data) = p.robot, _raw(p)
+
+    def ours():
+        q = p.q()
+        return robot.mass_matrix(q), robot.nonlinear_effects(q, p.u())
+
+    def floor():
+        q = p.q()
+        return pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, p.v())
+    return {"mass_matrix+nonlinear_effects": ours}, {"crba+nonLinearEffects": floor}
+
+
+def single(ours_name: str, floor_name: str, name: str = "krang") -> tuple[Workloads, Workloads]:
+    """One of our methods against one Pinocchio call on the full model, each at a new state."""
+    p = pool(name)
+    robot, (model, data) = p.robot, _raw(p)
+    frame = model.getFrameId(robot.end_effector_frames["left"]) if robot.end_effector_frames else 0
+    ours = {
+        "mass_matrix": lambda: robot.mass_matrix(p.q()),
+        "nonlinear_effects": lambda: robot.nonlinear_effects(p.q(), p.u()),
+        "gravity": lambda: robot.gravity(p.q()),
+        "coriolis_matrix": lambda: robot.coriolis_matrix(p.q(), p.u()),
+        "ee_jacobian": lambda: robot.ee_jacobian(p.q(), "left"),
+        "forward_dynamics": lambda: robot.forward_dynamics(p.q(), p.u(), p.tau()),
+        "forward_dynamics_derivatives": lambda: _derivatives()(robot, p.q(), p.u(), p.tau()),
+    }
+    floors = {
+        "crba": lambda: pin.crba(model, data, p.q()),
+        "nonLinearEffects": lambda: pin.nonLinearEffects(model, data, p.q(), p.v()),
+        "computeGeneralizedGravity": lambda: pin.computeGeneralizedGravity(model, data, p.q()),
+        "computeCoriolisMatrix": lambda: pin.computeCoriolisMatrix(model, data, p.q(), p.v()),
+        "computeFrameJacobian": lambda: pin.computeFrameJacobian(model, data, p.q(), frame, pin.LOCAL_WORLD_ALIGNED),
+        "aba": lambda: pin.aba(model, data, p.q(), p.v(), p.tau_full()),
+        "computeABADerivatives": lambda: pin.computeABADerivatives(model, data, p.q(), p.v(), p.tau_full()),
+    }
+    return {ours_name: ours[ours_name]}, {"pin." + floor_name: floors[floor_name]}
+
+
+def _derivatives():
+    from krang_dyn.analysis.derivatives import forward_dynamics_derivatives
+    return forward_dynamics_derivatives
+
+
+def batch(states: int = 1000, num_threads: int = 1) -> tuple[Workloads, Workloads]:
+    """``forward_dynamics_batch`` of ``states`` states in one call vs a loop of
+    ``forward_dynamics`` (per state: ``per_call = (states, 1)``)."""
+    p = pool("krang")
+    robot = p.robot
+    rng = np.random.default_rng(SEED)
+    picks = [rng.integers(0, STATES, states) for _ in range(4)]  # four different batches in turn
+    batches = cycle([(p.rows["q"][i], p.rows["u"][i], p.rows["tau"][i]) for i in picks])
+
+    def ours():
+        q, u, tau = batches()
+        return robot.forward_dynamics_batch(q, u, tau, num_threads=num_threads)
+    return ({f"forward_dynamics_batch[{states}]": ours},
+            {"forward_dynamics loop": lambda: robot.forward_dynamics(p.q(), p.u(), p.tau())})
+
+
+SIMULATED_STEPS = 100
+
+
+def simulation_step() -> tuple[Workloads, Workloads]:
+    """``simulate`` as the README sets it up (RK4 at 1 ms, BalanceController at 2 ms),
+    per step, vs the floor: per step 4 x ``pin.aba`` and one ``pin.integrate`` in a Python loop."""
+    from krang_dyn.control.balance import BalanceController
+    from krang_dyn.sim.simulation import simulate
+
+    p = pool("krang")
+    robot, (model, data) = p.robot, _raw(p)
+    controller = BalanceController(robot, krang.POSES["home"])
+    q0, dt = controller.equilibrium.q, 1e-3
+
+    def ours():
+        return simulate(robot, q0, duration=SIMULATED_STEPS * dt, dt=dt, controller=controller,
+                        control_period=2e-3, progress=False)
+
+    def floor():
+        q = q0
+        for _ in range(SIMULATED_STEPS):
+            for _ in range(4):
+                pin.aba(model, data, p.q(), p.v(), p.tau_full())
+            q = pin.integrate(model, q, p.v() * dt)
+        return q
+    return {"simulate step": ours}, {"4 aba + integrate": floor}
+
+
+def symbolic_terms() -> tuple[Workloads, Workloads]:
+    """Ours for A, C u, Q, B, J_L, J_R at one state vs the SymPy reference (compiled, cached on disk)."""
+    from krang import symbolic  # Krang's tree for the reference (krang_dyn.symbolic)
+
+    p = pool("krang")
+    robot = p.robot
+    reference = symbolic.numeric_model("a")
+    q, u = p.rows["q"][0], p.rows["u"][0]
     coordinates, speeds = [robot.coordinates(q)], u[None, :]
-    batch_coordinates, batch_speeds = coordinates * 100, np.repeat(speeds, 100, axis=0)
 
-    def reduced_terms():
-        return (robot.mass_matrix(q), robot.nonlinear_effects(q, u), robot.gravity(q), robot.input_matrix(q),
+    def ours():
+        q = p.q()
+        return (robot.mass_matrix(q), robot.nonlinear_effects(q, p.u()), robot.gravity(q), robot.input_matrix(q),
                 robot.ee_jacobian(q, "left"), robot.ee_jacobian(q, "right"))
-
-    def batch():
-        reference.terms(batch_coordinates, batch_speeds)
-
-    return _slowed({"symbolic_terms": lambda: reference.terms(coordinates, speeds),
-                    "symbolic_terms_batch100": batch, "reduced_terms": reduced_terms})
+    return {"reduced terms": ours}, {"symbolic reference": lambda: reference.terms(coordinates, speeds)}
 
 
-def _find_callable(module, names: tuple[str, ...]):
-    for name in names:
-        function = getattr(module, name, None)
-        if callable(function):
-            return function
-    return None
+def upkie() -> tuple[Workloads, Workloads]:
+    """Upkie's reduced forward dynamics (:mod:`krang_dyn.model.rolling_contacts`: the rolling
+    contacts, their drift, ``S^T M S``) vs ``pin.aba`` on its free-flyer model, at 16 crouched states."""
+    import upkie_description
+
+    from krang_dyn.model.rolling_contacts import load_wheel_legged
+
+    crouch = {"left_hip": 0.6, "left_knee": -1.2, "right_hip": -0.6, "right_knee": 1.2}
+    robot = load_wheel_legged(upkie_description.URDF_PATH, ("left_wheel", "right_wheel"), stance=crouch)
+    rng = np.random.default_rng(SEED)
+    states = []
+    for _ in range(16):
+        pose = {name: value + rng.uniform(-0.1, 0.1) for name, value in crouch.items()}
+        q = robot.on_ground(robot.configuration({**pose, "pitch": rng.uniform(-0.05, 0.05)}))
+        u = robot.admissible_speeds(q, rng.standard_normal(robot.n_speeds))
+        tau = rng.uniform(-1, 1, robot.n_torques)
+        states.append((q, u, tau, robot.velocity(q, u), robot.joint_input_matrix @ tau))
+    model, data = robot.model, robot.model.createData()
+    following = cycle(states)
+
+    def ours():
+        q, u, tau, _, _ = following()
+        return robot.forward_dynamics(q, u, tau)
+
+    def floor():
+        q, _, _, v, tau_full = following()
+        return pin.aba(model, data, q, v, tau_full)
+    return {"upkie forward_dynamics": ours}, {"pin.aba (free flyer)": floor}
 
 
-RATIOS: dict[str, Ratio] = {
-    "reduced_over_raw": Ratio(("reduced_pair",), ("raw_pair",), target=("<=", 1.5),
-                              description="(mass_matrix + nonlinear_effects) / (crba + nonLinearEffects), "
-                                          "both at one new configuration"),
-    "reduced_over_raw_separate": Ratio(("mass_matrix", "nonlinear_effects"), ("pin_crba", "pin_nonLinearEffects"),
-                                       description="the same, each call at its own new configuration"),
-    "fd_over_aba": Ratio(("forward_dynamics",), ("pin_aba",), target=("<=", 2.0),
-                         description="forward_dynamics / aba"),
-    "mass_matrix_over_crba": Ratio(("mass_matrix",), ("pin_crba",), description="mass_matrix / crba"),
-    "nle_over_pin": Ratio(("nonlinear_effects",), ("pin_nonLinearEffects",),
-                          description="nonlinear_effects / nonLinearEffects"),
-    "coriolis_over_pin": Ratio(("coriolis_matrix",), ("pin_computeCoriolisMatrix",),
-                               description="coriolis_matrix / computeCoriolisMatrix"),
-    "gravity_over_pin": Ratio(("gravity",), ("pin_computeGeneralizedGravity",),
-                              description="gravity / computeGeneralizedGravity"),
-    "ee_jacobian_over_pin": Ratio(("ee_jacobian",), ("pin_computeFrameJacobian",),
-                                  description="ee_jacobian / computeFrameJacobian"),
-    "derivatives_over_pin": Ratio(("forward_dynamics_derivatives",), ("pin_computeABADerivatives",),
-                                  description="forward_dynamics_derivatives / computeABADerivatives"),
-    "symbolic_over_ours": Ratio(("symbolic_terms",), ("reduced_terms",), higher_is_better=True,
-                                target=(">=", 100.0), rounds=15,
-                                description="SymPy reference (compiled) / ours, for A, C u, Q, B, J_L, J_R "
-                                            "at one state"),
-    "symbolic_batch_over_ours": Ratio(("symbolic_terms_batch100",), ("reduced_terms",), higher_is_better=True,
-                                      rounds=15, per_call=(100, 1),
-                                      description="the same per state, the reference vectorized over "
-                                                  "100 states in one call"),
-}
-"""Every ratio the runner reports; those whose workloads are missing are skipped."""
+def _ratios() -> dict[str, Ratio]:
+    ratios = {
+        "mass_nonlinear_over_crba_nle": Ratio(
+            mass_and_nonlinear, "mass_matrix + nonlinear_effects (one new q) / crba + nonLinearEffects", 1.25),
+        "fd_over_aba": Ratio(functools.partial(single, "forward_dynamics", "aba"),
+                             "forward_dynamics / aba on the full model", 1.25),
+        "coriolis_over_pin": Ratio(functools.partial(single, "coriolis_matrix", "computeCoriolisMatrix"),
+                                   "coriolis_matrix / computeCoriolisMatrix", 1.7),
+        "ee_jacobian_over_pin": Ratio(functools.partial(single, "ee_jacobian", "computeFrameJacobian"),
+                                      "ee_jacobian / computeFrameJacobian (world-aligned)", 2.0),
+        "derivatives_over_pin": Ratio(
+            functools.partial(single, "forward_dynamics_derivatives", "computeABADerivatives"),
+            "forward_dynamics_derivatives / computeABADerivatives on the full model", 2.0),
+        "mass_matrix_over_crba": Ratio(functools.partial(single, "mass_matrix", "crba"), "mass_matrix / crba"),
+        "nle_over_pin": Ratio(functools.partial(single, "nonlinear_effects", "nonLinearEffects"),
+                              "nonlinear_effects / nonLinearEffects"),
+        "gravity_over_pin": Ratio(functools.partial(single, "gravity", "computeGeneralizedGravity"),
+                                  "gravity / computeGeneralizedGravity"),
+        "simulation_step_over_floor": Ratio(
+            simulation_step, "simulate per step / (4 aba + 1 integrate) per step", 3.0, rounds=40),
+        "batch1000_over_loop": Ratio(
+            batch, "forward_dynamics_batch of 1000 states, 1 thread, per state / forward_dynamics per state "
+                   "(throughput gain = 1 / ratio)", 1 / 1.5, rounds=60, per_call=(1000, 1)),
+        "tiago_fd_over_aba": Ratio(functools.partial(single, "forward_dynamics", "aba", "tiago_no_hand"),
+                                   "TIAGo (projection path: constrained forwardDynamics) forward_dynamics / aba"),
+        "upkie_fd_over_aba": Ratio(upkie, "Upkie (wheel-legged, rolling contacts) forward_dynamics / aba"),
+        "symbolic_ours_over_reference": Ratio(
+            symbolic_terms, "ours / SymPy reference (compiled) for A, C u, Q, B, J_L, J_R", 0.01, rounds=10),
+    }
+    for name in models.ROBOT_NAMES:
+        ratios[f"size_fd_over_aba[{name}]"] = Ratio(
+            functools.partial(single, "forward_dynamics", "aba", name), f"{name}: forward_dynamics / aba",
+            rounds=200, robot=name)
+        ratios[f"size_mass_nonlinear[{name}]"] = Ratio(
+            functools.partial(mass_and_nonlinear, name), f"{name}: mass_matrix + nonlinear_effects / "
+            "crba + nonLinearEffects", rounds=200, robot=name)
+        ratios[f"size_derivatives[{name}]"] = Ratio(
+            functools.partial(single, "forward_dynamics_derivatives", "computeABADerivatives", name),
+            f"{name}: forward_dynamics_derivatives / computeABADerivatives", rounds=200, robot=name)
+    return ratios
+
+
+RATIOS = _ratios()
+"""Every ratio ``make bench`` measures and ``make bench-check`` gates, by name."""

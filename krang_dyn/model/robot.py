@@ -10,10 +10,12 @@ Every term is Pinocchio's full-model term projected with the constant speed map
 stays skew-symmetric, and ``S^T`` removes the rolling constraints' forces
 exactly (their generalized forces lie in the left null space of ``S``).
 
-The methods evaluate those numbers on ``speed_model``
-(:mod:`krang_dyn.model.quasi_velocity`), a Pinocchio model of the same robot whose
-velocity is ``u`` itself, so no projection is paid for on every call; the
-Coriolis matrix and the Jacobians are the exceptions (see their methods).
+The public methods check their arguments once and evaluate through
+``robot.core`` (:mod:`krang_dyn.model.core`): on the quasi-velocity path on
+``speed_model`` (:mod:`krang_dyn.model.quasi_velocity`), a Pinocchio model of the
+same robot whose velocity is ``u`` itself, so no projection is paid for on
+every call (the Coriolis matrix and the Jacobians are the exceptions, see their
+methods); on the projection path on the full model.
 
 Gravity sits on the left, so ``Q = +dV/dq``; :meth:`WheeledRobot.rhs_terms`
 reports the report's right-hand side, whose gravity column is ``-Q``.
@@ -252,8 +254,9 @@ class WheeledRobot:
     def frame_jacobian(self, q: np.ndarray, frame: str, reference: str = "world") -> np.ndarray:
         """Jacobian of any frame of ``model`` (e.g. ``"torso"``), as :meth:`ee_jacobian`.
 
-        ``J_full S`` on the full model: one product is cheaper here than turning
-        the speed model's heading-aligned Jacobian into world axes.
+        ``J_full S`` on the full model (for a frame that no wheel carries, the
+        speed columns of ``J_full``): cheaper than turning the speed model's
+        heading-aligned Jacobian into world axes.
         """
         q = self._q(q)
         pin_reference = self._reference(reference)
@@ -328,7 +331,8 @@ class WheeledRobot:
         """Accelerations ``udot`` (shape ``(n_speeds,)``) under torques ``tau`` and wrenches.
 
         ``udot = A^{-1} (B tau + J^T f - C u - Q)``, by Pinocchio's ABA on the
-        speed model.
+        speed model (on the projection path: its constrained ``forwardDynamics``
+        on the full model).
         """
         q, u = self._q(q, finite=False), self._array(u, self._u_shape, "u")
         tau = self._array(tau, self._tau_shape, "tau")
@@ -405,7 +409,7 @@ class WheeledRobot:
         if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._q_shape \
                 or (finite and not math.isfinite(q.dot(q))):
             q = checks.vector(q, self._q_shape[0], "q")  # raises the precise error (or passes on overflow)
-        if not pin.isNormalized(self.model, q, 1e-6) or not math.isfinite(q.item(0) + q.item(1)):
+        if not pin.isNormalized(self.model, q, 1e-6) or not (finite or math.isfinite(q.item(0) + q.item(1))):
             self.check_configuration(q)  # raises, unless only the sum overflowed
         return q
 
