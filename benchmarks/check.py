@@ -12,6 +12,7 @@ Usage::
 
     python benchmarks/check.py                    # measure now and compare
     python benchmarks/check.py --update-baseline  # measure and save as the new baseline
+    python benchmarks/check.py -k fd_over_aba     # further arguments go to pytest
     KRANG_BENCH_SLOWDOWN=mass_matrix=3 python benchmarks/check.py   # must fail
 """
 
@@ -51,8 +52,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline", type=Path, default=BASELINE)
     parser.add_argument("--update-baseline", action="store_true", help="measure and save as the baseline")
-    parser.add_argument("pytest_args", nargs="*", help="passed to pytest (e.g. -k fd_over_aba)")
-    args = parser.parse_args(argv)
+    args, pytest_args = parser.parse_known_args(argv)  # the rest goes to pytest (e.g. -k fd_over_aba)
+    args.pytest_args = pytest_args
     current = run.RESULTS / "check.json"
     if args.update_baseline:
         status = run.run(args.pytest_args, current)
