@@ -49,3 +49,13 @@ def ratio_benchmark(benchmark, request):
             benchmark.extra_info.update(bodies=models.bodies(robot), n_speeds=robot.n_speeds)
         return benchmark.stats.stats.median
     return run
+
+
+def pytest_collection_modifyitems(items):
+    """A plain ``benchmark(...)`` test would calibrate against :func:`interleave.clock`, which only
+    ratio rounds move: skip it, saying so; it belongs in ``workloads.RATIOS`` as a ratio."""
+    for item in items:
+        fixtures = getattr(item, "fixturenames", ())
+        if "benchmark" in fixtures and "ratio_benchmark" not in fixtures:
+            item.add_marker(pytest.mark.skip(reason="plain pytest-benchmark test: make it a Ratio in "
+                                                    "benchmarks/workloads.py (make bench times ratios only)"))

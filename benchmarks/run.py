@@ -28,7 +28,7 @@ def pytest_command(paths: list[str], *arguments: str) -> list[str]:
     """The pytest invocation of the benchmarks: our timer, the benchmark files, no test-suite options."""
     return [sys.executable, "-m", "pytest", *paths, "-q", "-p", "pytest_benchmark.plugin", "-p", "no:cacheprovider",
             "-o", "python_files=bench_*.py", "-o", "addopts=", "-o", "testpaths=",
-            f"--benchmark-timer={TIMER}", "--benchmark-sort=name",
+            f"--benchmark-timer={TIMER}", "--benchmark-sort=name", "-rs",
             "--benchmark-columns=median,min,max,rounds", f"--benchmark-storage=file://{RESULTS}", *arguments]
 
 
