@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 from pathlib import Path
 
@@ -48,6 +47,15 @@ def failing(baseline: Path, current: Path, tolerance: float = TOLERANCE) -> list
     return sorted(name for name, value in after.items() if name in before and value > before[name] * (1 + tolerance))
 
 
+def write_baseline(results: Path, baseline: Path) -> None:
+    """``results`` (a pytest-benchmark JSON file) as the baseline, without the per-round
+    values (the comparison reads the statistics only)."""
+    report = json.loads(results.read_text())
+    for bench in report["benchmarks"]:
+        bench["stats"].pop("data", None)
+    baseline.write_text(json.dumps(report, indent=2) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline", type=Path, default=BASELINE)
@@ -58,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.update_baseline:
         status = run.run(args.pytest_args, current)
         if status == 0:
-            shutil.copyfile(current, args.baseline)
+            write_baseline(current, args.baseline)
             print(f"wrote {args.baseline}")
         return status
     status = run.run(args.pytest_args, current, *compare_arguments(args.baseline))
