@@ -7,7 +7,6 @@ The recorded "time" of a round is that round's ratio (ours / the floor), see
 from __future__ import annotations
 
 import pytest
-
 import workloads
 
 

@@ -26,7 +26,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-import run  # noqa: E402
+import run
 
 BASELINE = HERE / "baseline.json"
 FAIL_WHEN = "median:25%"

@@ -14,8 +14,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import interleave  # noqa: E402
-import workloads  # noqa: E402
+import interleave
+import workloads
 
 TIMER = "interleave.clock"
 

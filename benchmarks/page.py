@@ -19,7 +19,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
-import run  # noqa: E402
+import run
 
 PAGE = ROOT / "docs" / "performance.md"
 PLOT_NAME = "performance-size.png"

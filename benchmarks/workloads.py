@@ -19,12 +19,12 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import models
 import numpy as np
 import pinocchio as pin
+from interleave import cycle
 
 import krang
-import models
-from interleave import cycle
 
 SLOWDOWN_ENV = "KRANG_BENCH_SLOWDOWN"
 SEED = 20261213

@@ -14,10 +14,10 @@ import pytest
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
 
-import check  # noqa: E402
-import interleave  # noqa: E402
-import page  # noqa: E402
-import run  # noqa: E402
+import check
+import interleave
+import page
+import run
 
 FAKE_BENCH = '''
 import os

@@ -4,12 +4,15 @@ differences and against the projection of the full model's RNEA derivatives."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 import pinocchio as pin
+import pytest
 import scipy.linalg
 
-from krang_dyn.analysis.derivatives import (ForwardDerivatives, forward_dynamics_derivatives,
-                                            inverse_dynamics_derivatives)
+from krang_dyn.analysis.derivatives import (
+    ForwardDerivatives,
+    forward_dynamics_derivatives,
+    inverse_dynamics_derivatives,
+)
 from tests.conftest import random_coordinates
 
 STEP = 1e-5
