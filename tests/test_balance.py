@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -10,7 +12,8 @@ import krang
 from krang_dyn.analysis import equilibrium
 from krang_dyn.control.balance import BalanceController, FullStateController
 from krang_dyn.analysis.equilibrium import NoEquilibriumError, find_equilibrium
-from krang_dyn.control.gains import joint_gains, wheel_lqr
+from krang_dyn.control.gains import BalanceGains, joint_gains, wheel_lqr
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.analysis.linearization import lumped_pendulum, pd_held_model, wheel_state_model, wheel_states_of_full
 from krang_dyn.control.lqr import lqr
 from krang_dyn.sim.simulation import simulate
@@ -78,5 +81,27 @@ def test_bad_input(robot):
         find_equilibrium(robot, [0.1])
     with pytest.raises(ValueError, match="coordinates"):
         find_equilibrium(robot, {"q_nose": 1.0})
-    with pytest.raises(ValueError, match="gain"):
-        BalanceController(robot, krang.POSES["home"], gain=np.zeros((2, 5)))
+    eq = find_equilibrium(robot, krang.POSES["home"])
+    with pytest.raises(InvalidInputError) as caught:
+        BalanceGains(np.zeros((2, 5)), joint_gains(robot, eq.q))
+    assert caught.value.argument == "gains.wheel"
+    with pytest.raises(InvalidTypeError) as caught:
+        BalanceGains(np.zeros((2, 6)), joints=(1.0, 2.0))
+    assert caught.value.argument == "joints"
+    with pytest.raises(InvalidTypeError) as caught:
+        BalanceController(robot, krang.POSES["home"], gains=np.zeros((2, 6)))  # the old wheel gain alone
+    assert caught.value.argument == "gains"
+
+
+def test_balance_gains_are_one_argument(robot):
+    """The default is the wheel LQR and the joint PD at the equilibrium; a replaced wheel gain is the one used."""
+    default = BalanceController(robot, krang.POSES["home"])
+    eq = default.equilibrium
+    assert np.allclose(default.gains.wheel, wheel_lqr(wheel_state_model(robot, eq)).gain)
+    assert np.allclose(default.gains.joints.kp, joint_gains(robot, eq.q).kp)
+    silent = BalanceController(robot, krang.POSES["home"],
+                               gains=dataclasses.replace(default.gains, wheel=np.zeros((2, 6))))
+    tilted = robot.configuration({**eq.coordinates, "q_imu": eq.pitch + 0.05})
+    u = np.zeros(robot.n_speeds)
+    assert np.abs(default(0.0, tilted, u)[:2]).max() > 1.0  # the LQR answers a tilt ...
+    assert np.array_equal(silent(0.0, tilted, u)[:2], np.zeros(2))  # ... a zero wheel gain does not

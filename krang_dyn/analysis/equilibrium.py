@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, NoEquilibriumError
+from krang_dyn.model.planar import wrap_angle
 from krang_dyn.model.robot import WheeledRobot
 
 
@@ -118,7 +119,7 @@ def find_equilibrium(robot: WheeledRobot, pose: Mapping[str, float] | None = Non
         raise NoEquilibriumError(f"pose {pose}: the centre of mass cannot be brought over the axle "
                                  f"(fixed offset {c:.4g} m exceeds the rotating part's reach {radius:.4g} m)")
     phase, spread = math.atan2(b, a), math.acos(-c / radius)
-    candidates = [math.remainder(phase + sign * spread, 2 * math.pi) for sign in (1.0, -1.0)]
+    candidates = [wrap_angle(phase + sign * spread) for sign in (1.0, -1.0)]
     pitch = max(candidates, key=lambda p: offset(p)[1])
     for _ in range(8):
         value = offset(pitch)[0]

@@ -21,7 +21,7 @@ wheels; heading decoupled.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -30,8 +30,24 @@ from krang_dyn.analysis.derivatives import forward_dynamics_derivatives, inverse
 from krang_dyn.analysis.equilibrium import Equilibrium, actuated_tree_speeds, axle_midpoint, mount_joint_id
 from krang_dyn.model.robot import WheeledRobot
 
-if TYPE_CHECKING:  # krang_dyn.control.gains designs on these models; imported here for the annotation only
-    from krang_dyn.control.gains import JointGains
+
+
+class JointPD(Protocol):
+    """PD gains of the actuated tree joints, in torque order after the wheels.
+
+    What :func:`pd_held_model` reads; :class:`krang_dyn.control.gains.JointGains` is one.
+    (A protocol here, so that analysis does not import the control layer above it.)
+
+    Attributes:
+        kp: shape ``(n_torques - 2,)`` [N m / rad].
+        kd: same shape [N m s / rad].
+    """
+
+    @property
+    def kp(self) -> np.ndarray: ...  # noqa: D102 - documented above
+
+    @property
+    def kd(self) -> np.ndarray: ...  # noqa: D102
 
 WHEEL_STATES = ("s", "psi", "pitch", "xdot", "psidot", "pitchdot")
 """States of the wheel-state model: distance along the heading [m], heading, pitch [rad], their rates."""
@@ -104,9 +120,12 @@ def full_state_model(robot: WheeledRobot, equilibrium: Equilibrium) -> LinearMod
     return LinearModel(A, B, _full_state_names(robot), robot.torque_names)
 
 
-def pd_held_model(robot: WheeledRobot, equilibrium: Equilibrium, gains: JointGains) -> LinearModel:
-    """The full-state model with the joints under ``tau_j = Q_j(q) + kp (q_ref - q_j) - kd qdot_j``,
-    inputs the wheel torques."""
+def pd_held_model(robot: WheeledRobot, equilibrium: Equilibrium, gains: JointPD) -> LinearModel:
+    r"""The full-state model with the joints held by PD and gravity compensation; inputs the wheel torques.
+
+    Each actuated tree joint :math:`j` gets
+    :math:`\tau_j = Q_j(q) + k_{p,j} (q_{\mathrm{ref},j} - q_j) - k_{d,j} \dot q_j`.
+    """
     full = full_state_model(robot, equilibrium)
     n = robot.n_speeds
     joints = actuated_tree_speeds(robot)
@@ -153,10 +172,20 @@ class LumpedPendulum:
     gravity: float
 
     def linear_model(self) -> LinearModel:
-        """States :data:`WHEEL_STATES`, inputs ``(tau_l, tau_r)``.
+        r"""States :data:`WHEEL_STATES`, inputs :math:`(\tau_l, \tau_r)`.
 
-        ``[[m + I_w/R^2, M l], [M l, I]] [xddot, pddot] = [0, M g l p] + [[1/R, 1/R], [-1, -1]] tau``
-        and ``I_z psiddot = L (tau_r - tau_l) / (2 R)``.
+        .. math::
+
+            \begin{bmatrix} M + m + I_w / R^2 & M l \\ M l & I \end{bmatrix}
+            \begin{bmatrix} \ddot x \\ \ddot\theta \end{bmatrix}
+            = \begin{bmatrix} 0 \\ M g l \theta \end{bmatrix}
+            + \begin{bmatrix} 1/R & 1/R \\ -1 & -1 \end{bmatrix}
+              \begin{bmatrix} \tau_l \\ \tau_r \end{bmatrix},
+            \qquad I_z \ddot\psi = \frac{L}{2R} (\tau_r - \tau_l),
+
+        with :math:`M` the body mass, :math:`m` the rolling mass, :math:`I_w` both
+        wheels' spin inertia, :math:`l` the body's centre of mass height above
+        the axle, :math:`I` its pitch inertia about the axle and :math:`\theta` the pitch.
         """
         M, l, I = self.body_mass, self.com_distance, self.pitch_inertia
         R, L = self.wheel_radius, self.track_width

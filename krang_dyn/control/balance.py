@@ -15,17 +15,17 @@ pitch), :mod:`krang_dyn.analysis.linearization` (linear models, the lumped pendu
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import actuated_tree_speeds, find_equilibrium, pitch_name
-from krang_dyn.control.gains import JointGains, joint_gains, joint_inertias, wheel_lqr
-from krang_dyn.analysis.linearization import full_state_model, wheel_state_model
+from krang_dyn.analysis.linearization import full_state_model
+from krang_dyn.control.gains import BalanceGains, balance_gains, joint_inertias
 from krang_dyn.control.lqr import lqr
+from krang_dyn.errors import InvalidTypeError
+from krang_dyn.model.planar import heading_rotation, wrap_angle
 from krang_dyn.model.robot import WheeledRobot
 
 
@@ -49,42 +49,50 @@ class Reference:
 
 
 def _ground_error(coordinates: Mapping[str, float], ref: Reference) -> tuple[float, float]:
-    """Distance [m] from the target point to the axle midpoint along the current
-    heading, and heading error wrapped to ``[-pi, pi]`` [rad]."""
+    r"""Position and heading error of the rolling base.
+
+    Returns:
+        ``(s, heading error)``: the distance [m] from the target point to the
+        axle midpoint along the current heading, and the heading error wrapped
+        into :math:`[-\pi, \pi)` [rad].
+    """
     heading = coordinates["psi"]
-    along = ((coordinates["x0"] - ref.position[0]) * math.cos(heading)
-             + (coordinates["y0"] - ref.position[1]) * math.sin(heading))
-    return along, math.remainder(heading - ref.heading, 2 * math.pi)
+    offset = np.array([coordinates["x0"] - ref.position[0], coordinates["y0"] - ref.position[1], 0.0])
+    along = float(offset @ heading_rotation(heading)[:, 0])
+    return along, wrap_angle(heading - ref.heading)
 
 
 class BalanceController:
-    """LQR on the wheel states with the tree joints held by PD and gravity compensation.
+    r"""LQR on the wheel states with the tree joints held by PD and gravity compensation.
 
-    Wheel torques ``(tau_l, tau_r) = -K e`` with ``e`` the wheel-state error:
+    Wheel torques :math:`(\tau_l, \tau_r) = -K e` with :math:`e` the wheel-state error:
     distance to the target point along the current heading, heading error,
     pitch minus the equilibrium pitch of the *target* pose (recomputed when the
     target pose changes, so that moving an arm shifts the balance point instead
     of pushing the robot away), and the rate errors.  Joint torques
-    ``Q_j(q) + kp (q_ref - q) - kd qdot``.
+    :math:`\tau_j = Q_j(q) + k_{p,j} (q_{\mathrm{ref},j} - q_j) - k_{d,j} \dot q_j`.
 
     Args:
         robot: the robot.
         pose: joint coordinates to balance at (pitch found by :func:`find_equilibrium`).
         reference: ``t -> Reference``; default: stay at the origin, heading 0.
-        gain: ``K``, shape ``(2, 6)``; default :func:`wheel_lqr` of
-            :func:`wheel_state_model` at the equilibrium.
-        gains: joint PD gains; default :func:`joint_gains` at the equilibrium.
+        gains: the wheel LQR gain and the joint PD gains; default
+            :func:`~krang_dyn.control.gains.balance_gains` at the equilibrium
+            (to change one kind only, ``dataclasses.replace`` the default).
+
+    Raises:
+        InvalidTypeError: ``gains`` is not a :class:`~krang_dyn.control.gains.BalanceGains`.
     """
 
     def __init__(self, robot: WheeledRobot, pose: Mapping[str, float] | None = None,
                  reference: Callable[[float], Reference] | None = None,
-                 gain: np.ndarray | None = None, gains: JointGains | None = None) -> None:
+                 gains: BalanceGains | None = None) -> None:
         self.robot = robot
         self.pose = dict(pose or {})
         self.equilibrium = find_equilibrium(robot, self.pose)
-        self.gain = (wheel_lqr(wheel_state_model(robot, self.equilibrium)).gain if gain is None
-                     else checks.matrix(gain, (2, 6), "gain"))
-        self.gains = gains if gains is not None else joint_gains(robot, self.equilibrium.q)
+        if gains is not None and not isinstance(gains, BalanceGains):
+            raise InvalidTypeError("gains", "a BalanceGains", type(gains).__name__)
+        self.gains = gains if gains is not None else balance_gains(robot, self.equilibrium)
         self.reference = reference if reference is not None else (lambda t: Reference())
         self._joints = actuated_tree_speeds(robot)
         self._joint_names = [robot.speed_names[k] for k in self._joints]
@@ -103,29 +111,35 @@ class BalanceController:
         return self._cached_pitch
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Torques at time ``t`` [s], configuration ``q`` ``(nq,)`` and speeds ``u`` ``(n_speeds,)``.
+
+        Returns:
+            Shape ``(n_torques,)`` [N m], order ``robot.torque_names``.
+        """
         robot = self.robot
         ref = self.reference(t)
         target_pose = {**self.pose, **ref.pose}
         c = robot.coordinates(q)
         along, heading_error = _ground_error(c, ref)
         error = np.array([along, heading_error,
-                          math.remainder(c[self._pitch_name] - self.equilibrium_pitch(target_pose), 2 * math.pi),
+                          wrap_angle(c[self._pitch_name] - self.equilibrium_pitch(target_pose)),
                           u[0] - ref.speed, u[1] - ref.heading_rate, u[self._pitch]])
         self.last_error = error
         tau = np.empty(robot.n_torques)
-        tau[:2] = -self.gain @ error
+        tau[:2] = -self.gains.wheel @ error
         gravity = robot.gravity(q)
+        joints = self.gains.joints
         targets = np.array([target_pose.get(name, 0.0) for name in self._joint_names])
         actual = np.array([c[name] for name in self._joint_names])
-        tau[2:] = gravity[self._joints] + self.gains.kp * (targets - actual) - self.gains.kd * u[self._joints]
+        tau[2:] = gravity[self._joints] + joints.kp * (targets - actual) - joints.kd * u[self._joints]
         return tau
 
 
 class FullStateController:
-    """LQR on the full state about one equilibrium (no PD loops; every torque from one gain).
+    r"""LQR on the full state about one equilibrium (no PD loops; every torque from one gain).
 
-    ``tau = tau_eq - K (z - z_ref)`` with ``z = (s, psi, tree coordinates, u)``,
-    ``s`` the distance from the target point along the heading.
+    :math:`\tau = \tau_{eq} - K (z - z_{ref})` with :math:`z = (s, \psi, \text{tree coordinates}, u)`,
+    :math:`s` the distance from the target point along the heading.
 
     Args:
         robot: the robot.  pose: joint coordinates to balance at.
@@ -133,8 +147,8 @@ class FullStateController:
             (its ``pose`` is ignored: the gain belongs to one pose).
         position_scale, angle_scale, rate_scale, torque_scale: Bryson-rule
             scales [m, rad, rad/s (m/s for xdot), N m (wheels)].
-        joint_bandwidth: [rad/s]; a joint's torque scale is ``A_jj joint_bandwidth^2
-            angle_scale``, so that light joints are not given gains whose closed
+        joint_bandwidth: [rad/s]; a joint's torque scale is
+            :math:`A_{jj} \omega_j^2 \cdot` ``angle_scale`` (:math:`\omega_j` = ``joint_bandwidth``), so that light joints are not given gains whose closed
             loop is faster than a 1 kHz simulation (or a real servo loop) can follow.
     """
 
@@ -158,13 +172,17 @@ class FullStateController:
         self._target = np.array([self.equilibrium.coordinates[name] for name in self._names])
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Torques at time ``t`` [s], configuration ``q`` ``(nq,)`` and speeds ``u`` ``(n_speeds,)``.
+
+        Returns:
+            Shape ``(n_torques,)`` [N m], order ``robot.torque_names``.
+        """
         ref = self.reference(t)
         c = self.robot.coordinates(q)
         n = self.robot.n_speeds
         z = np.empty(2 * n)
         z[0], z[1] = _ground_error(c, ref)
-        z[2:n] = np.remainder(np.array([c[name] for name in self._names]) - self._target + math.pi,
-                              2 * math.pi) - math.pi
+        z[2:n] = wrap_angle(np.array([c[name] for name in self._names]) - self._target)
         z[n:] = u
         z[n] -= ref.speed
         z[n + 1] -= ref.heading_rate

@@ -1,6 +1,7 @@
 """Gains of the balance controller: LQR on the wheel states, PD on the joints.
 
-The Riccati solve itself is :func:`krang_dyn.control.lqr.lqr`.
+The Riccati solve itself is :func:`krang_dyn.control.lqr.lqr`; :class:`BalanceGains`
+holds both kinds for :class:`krang_dyn.control.balance.BalanceController`.
 """
 
 from __future__ import annotations
@@ -11,8 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from krang_dyn import checks
-from krang_dyn.analysis.equilibrium import actuated_tree_speeds
-from krang_dyn.analysis.linearization import LinearModel
+from krang_dyn.errors import InvalidTypeError
+from krang_dyn.analysis.equilibrium import Equilibrium, actuated_tree_speeds
+from krang_dyn.analysis.linearization import LinearModel, wheel_state_model
 from krang_dyn.control.lqr import LQR, lqr
 from krang_dyn.model.robot import WheeledRobot
 
@@ -51,16 +53,57 @@ class JointGains:
 
 
 def joint_inertias(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
-    """Each actuated tree joint's own inertia ``A_jj`` at ``q``, shape ``(n_torques - 2,)``
-    [kg m^2], in torque order after the wheels."""
+    r"""Each actuated tree joint's own inertia :math:`A_{jj}` at ``q`` [kg m²].
+
+    Returns:
+        Shape ``(n_torques - 2,)``, in torque order after the wheels.
+    """
     return np.diag(robot.mass_matrix(q))[actuated_tree_speeds(robot)]
 
 
 def joint_gains(robot: WheeledRobot, q: np.ndarray, frequency: float = 20.0, damping: float = 1.0) -> JointGains:
-    """PD gains scaled by each joint's own inertia ``A_jj`` at ``q`` so that each
-    joint alone would be a second-order system of ``frequency`` [rad/s] and
-    damping ratio ``damping``: the light wrist gets gains it can follow at 1 kHz."""
+    r"""PD gains scaled by each joint's own inertia :math:`A_{jj}` at ``q``.
+
+    Each joint alone becomes a second-order system of natural frequency
+    :math:`\omega` = ``frequency`` [rad/s] and damping ratio :math:`\zeta` = ``damping``:
+    :math:`k_p = A_{jj} \omega^2`, :math:`k_d = 2 \zeta \omega A_{jj}`, so the light
+    wrist gets gains it can follow at 1 kHz.
+    """
     frequency = checks.positive(frequency, "frequency")
     damping = checks.positive(damping, "damping")
     inertia = joint_inertias(robot, q)
     return JointGains(kp=inertia * frequency**2, kd=inertia * 2 * damping * frequency)
+
+
+@dataclass(frozen=True)
+class BalanceGains:
+    """Every gain of :class:`krang_dyn.control.balance.BalanceController`.
+
+    Attributes:
+        wheel: LQR gain :math:`K` on the wheel-state error, shape ``(2, 6)``
+            (rows: left, right wheel torque [N m]; columns
+            :data:`~krang_dyn.analysis.linearization.WHEEL_STATES`).
+        joints: PD gains of the actuated tree joints.
+
+    Raises:
+        InvalidInputError: ``wheel`` is not a finite ``(2, 6)`` matrix.
+        InvalidTypeError: ``joints`` is not a :class:`JointGains`.
+    """
+
+    wheel: np.ndarray
+    joints: JointGains
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "wheel", checks.matrix(self.wheel, (2, 6), "gains.wheel"))
+        if not isinstance(self.joints, JointGains):
+            raise InvalidTypeError("joints", "a JointGains", type(self.joints).__name__)
+
+
+def balance_gains(robot: WheeledRobot, equilibrium: Equilibrium) -> BalanceGains:
+    """The default gains at ``equilibrium``.
+
+    :func:`wheel_lqr` of :func:`~krang_dyn.analysis.linearization.wheel_state_model`
+    and :func:`joint_gains` at ``equilibrium.q``.
+    """
+    return BalanceGains(wheel=wheel_lqr(wheel_state_model(robot, equilibrium)).gain,
+                        joints=joint_gains(robot, equilibrium.q))
