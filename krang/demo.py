@@ -159,7 +159,7 @@ def run_demo(output_dir: str | Path = "output/demo", short: bool = False, pose: 
     output_dir.mkdir(parents=True, exist_ok=True)
     result.save_npz(output_dir / "demo.npz")
     result.save_csv(output_dir / "demo.csv")
-    plot_result(result, output_dir, pitch_reference=pitch_reference)
+    plot_result(result, output_dir, pitch=robot.speed_names[robot.unactuated_speed], pitch_reference=pitch_reference)
     summary["wall_time_total"] = time.perf_counter() - started
     (output_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     summary["output_dir"] = str(output_dir)

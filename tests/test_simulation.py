@@ -126,10 +126,12 @@ def test_files_and_plots(robot, tmp_path):
         rows = list(csv.reader(stream))
     assert len(rows) == len(result.t) + 1 and "normal_left" in rows[0] and "u_q_imu" in rows[0]
     assert float(rows[-1][rows[0].index("q_imu")]) == pytest.approx(result.coordinate("q_imu")[-1])
-    paths = plot_result(result, tmp_path / "plots")
+    paths = plot_result(result, tmp_path / "plots", pitch=robot.speed_names[robot.unactuated_speed])
     assert {p.name for p in paths} == {"pitch.png", "position.png", "heading.png", "torques.png", "energy.png",
                                        "reactions.png"}
     assert all(p.stat().st_size > 1000 for p in paths)
+    # Without a pitch name (a robot's own names, no default) there is no pitch figure.
+    assert "pitch.png" not in {p.name for p in plot_result(result, tmp_path / "plots-no-pitch")}
 
 
 def test_bad_input(robot):

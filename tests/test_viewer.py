@@ -15,21 +15,25 @@ import pytest
 import umsgpack
 
 import krang
-from krang_dyn.viz import html_export as meshcat_html, server as meshcat_server, viewer
+from krang_dyn.viz import html_export as meshcat_html
+from krang_dyn.viz import playback as playbacks
+from krang_dyn.viz import scene as scenes
+from krang_dyn.viz import server as meshcat_server
+from pixels import project
 
 
 @pytest.fixture(scope="module")
 def scene(robot):
-    return viewer.Scene(robot, krang.URDF_PATH)
+    return scenes.Scene(robot, krang.URDF_PATH)
 
 
-def _playback(robot, count: int = 12) -> viewer.Playback:
+def _playback(robot, count: int = 12) -> playbacks.Playback:
     time_s = np.linspace(0.0, 1.1, count)
     q = np.array([robot.configuration({**krang.POSES["home"], "x0": 0.2 * t, "q_w": 0.2 * t}) for t in time_s])
     reactions = np.tile([[1.0, 0.0, 700.0], [1.0, 0.0, 710.0]], (count, 1, 1))
     wrenches = np.zeros((count, 2, 6))
     wrenches[:, 0, 2] = -20.0
-    return viewer.make_playback(time_s, q, reactions, wrenches)
+    return playbacks.make_playback(time_s, q, reactions, wrenches)
 
 
 # -- server -------------------------------------------------------------------------------
@@ -94,6 +98,22 @@ def _commands_of(html: str) -> list[dict]:
     return [umsgpack.unpackb(base64.b64decode(item)) for item in json.loads(payload)]
 
 
+def test_everything_is_drawn_under_the_robots_own_name(robot):
+    original = robot.model.name
+    assert original == "krang"  # what Krang's URDF calls the robot
+    try:
+        robot.model.name = "other robot"
+        renamed = scenes.Scene(robot, krang.URDF_PATH)
+        robot.model.name = ""
+        nameless = scenes.Scene(robot, krang.URDF_PATH)
+    finally:
+        robot.model.name = original
+    assert (renamed.root, nameless.root) == ("other_robot", "robot")
+    paths = {c.lower()["path"] for c in renamed.objects()}
+    assert paths and all(p.startswith("/meshcat/other_robot/") for p in paths)
+    assert all(p.startswith("other_robot/") for p in renamed.frame(robot.configuration()))
+
+
 def test_exported_html_is_self_contained(robot, tmp_path):
     path = meshcat_html.export_html(robot, krang.URDF_PATH, tmp_path / "out.html", _playback(robot), fps=10)
     html = path.read_text()
@@ -107,7 +127,7 @@ def test_exported_html_is_self_contained(robot, tmp_path):
     assert kinds.count("set_animation") == 1 and kinds[-1] == "set_animation"
     paths = {c["path"] for c in commands if c["type"] == "set_object"}
     geometry = [p for p in paths if p.startswith("/meshcat/krang/robot/")]
-    assert len(geometry) == len(viewer.Scene(robot, krang.URDF_PATH).geometry_model.geometryObjects)
+    assert len(geometry) == len(scenes.Scene(robot, krang.URDF_PATH).geometry_model.geometryObjects)
     for marker in ("ground", "com/point", "com/ground", "contacts/left", "contacts/right",
                    "arrows/ground_left/shaft", "arrows/force_left/head", "arrows/torque_right/shaft"):
         assert f"/meshcat/krang/{marker}" in paths
@@ -184,9 +204,9 @@ def test_frames_run_at_the_requested_speed(robot, scene):
 
 
 def test_camera_projection_centres_the_target():
-    camera = viewer.Camera(position=(3.0, 0.0, 1.0), target=(0.0, 0.0, 1.0))
-    assert np.allclose(camera.project([[0.0, 0.0, 1.0]], 800, 600), [[400.0, 300.0]])
-    right, up = camera.project([[0.0, 1.0, 1.0], [0.0, 0.0, 2.0]], 800, 600)
+    camera = scenes.Camera(position=(3.0, 0.0, 1.0), target=(0.0, 0.0, 1.0))
+    assert np.allclose(project(camera, [[0.0, 0.0, 1.0]], 800, 600), [[400.0, 300.0]])
+    right, up = project(camera, [[0.0, 1.0, 1.0], [0.0, 0.0, 2.0]], 800, 600)
     assert right[0] > 400 and up[1] < 300  # seen from +x (looking along -x, z up), +y is to the right
 
 
@@ -200,26 +220,26 @@ def test_camera_projection_centres_the_target():
 ])
 def test_bad_playback(kwargs, error, match):
     with pytest.raises(error, match=match):
-        viewer.make_playback(kwargs.pop("time"), kwargs.pop("q"), **kwargs)
+        playbacks.make_playback(kwargs.pop("time"), kwargs.pop("q"), **kwargs)
 
 
 def test_bad_result_files(tmp_path):
     with pytest.raises(ValueError, match="no result file"):
-        viewer.load_result(tmp_path / "absent.npz")
+        playbacks.load_result(tmp_path / "absent.npz")
     np.savez(tmp_path / "partial.npz", time=np.zeros(2))
     with pytest.raises(ValueError, match=r"missing array\(s\) \['q'\]"):
-        viewer.load_result(tmp_path / "partial.npz")
+        playbacks.load_result(tmp_path / "partial.npz")
 
 
 def test_bad_scene_arguments(robot):
     with pytest.raises(TypeError, match="robot"):
-        viewer.Scene("krang", krang.URDF_PATH)
+        scenes.Scene("krang", krang.URDF_PATH)
     with pytest.raises(ValueError, match="urdf_path"):
-        viewer.Scene(robot, "/nonexistent.urdf")
+        scenes.Scene(robot, "/nonexistent.urdf")
     with pytest.raises(ValueError, match="opacity"):
-        viewer.Scene(robot, krang.URDF_PATH, opacity=2.0)
+        scenes.Scene(robot, krang.URDF_PATH, opacity=2.0)
     with pytest.raises(ValueError, match="background"):
-        viewer.view_commands(background=(2.0, 0.0, 0.0))
+        scenes.view_commands(background=(2.0, 0.0, 0.0))
 
 
 def test_reads_the_simulator_format(robot, tmp_path):
@@ -230,7 +250,7 @@ def test_reads_the_simulator_format(robot, tmp_path):
     path = tmp_path / "sim.npz"
     np.savez(path, t=playback.time, q=playback.q, normal=normal, longitudinal=longitudinal, lateral=lateral,
              u=np.zeros((5, robot.n_speeds)))
-    loaded = viewer.load_result(path, nq=robot.model.nq)
+    loaded = playbacks.load_result(path, nq=robot.model.nq)
     assert np.allclose(loaded.time, playback.time) and np.allclose(loaded.q, playback.q)
     assert loaded.ground_reactions.shape == (5, 2, 3)
     assert np.allclose(loaded.ground_reactions[0], [[3.0, -1.0, 700.0], [3.0, -1.0, 700.0]])

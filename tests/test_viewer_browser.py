@@ -23,7 +23,11 @@ import pytest
 from PIL import Image
 
 import krang
-from krang_dyn.viz import html_export as meshcat_html, server as meshcat_server, viewer
+from krang_dyn.viz import html_export as meshcat_html
+from krang_dyn.viz import playback as playbacks
+from krang_dyn.viz import scene as scenes
+from krang_dyn.viz import server as meshcat_server
+from pixels import geometry_points, project
 
 WIDTH, HEIGHT = 800, 600
 WHITE = (1.0, 1.0, 1.0)
@@ -69,10 +73,10 @@ def screenshot(chromium: str, url: str, out: Path, wait_ms: int = 3000) -> np.nd
     return image
 
 
-def pixel_box(scene: viewer.Scene, configurations, camera: viewer.Camera) -> tuple[int, int, int, int]:
+def pixel_box(scene: scenes.Scene, configurations, camera: scenes.Camera) -> tuple[int, int, int, int]:
     """(left, top, right, bottom) pixels of the robot's geometry over ``configurations``."""
-    points = np.vstack([scene.geometry_points(q) for q in configurations])
-    pixels = camera.project(points, WIDTH, HEIGHT)
+    points = np.vstack([geometry_points(scene, q) for q in configurations])
+    pixels = project(camera, points, WIDTH, HEIGHT)
     left, top = np.floor(pixels.min(axis=0)).astype(int)
     right, bottom = np.ceil(pixels.max(axis=0)).astype(int)
     return max(left, 0), max(top, 0), min(right, WIDTH), min(bottom, HEIGHT)
@@ -97,18 +101,18 @@ def shows_robot(mask: np.ndarray, box: tuple[int, int, int, int]) -> tuple[bool,
 
 
 @pytest.fixture(scope="module")
-def playback(robot) -> viewer.Playback:
+def playback(robot) -> playbacks.Playback:
     # The arms swing; the base stays, so the robot's box over the motion stays small.
     time_s = np.linspace(0.0, 2.0, 21)
     q = np.array([robot.configuration({**krang.POSES["home"], "q_1l": 1.5708 - 0.4 * t, "q_1r": 1.5708 - 0.4 * t})
                   for t in time_s])
     reactions = np.tile([[0.0, 0.0, 700.0], [0.0, 0.0, 700.0]], (len(time_s), 1, 1))
-    return viewer.make_playback(time_s, q, reactions)
+    return playbacks.make_playback(time_s, q, reactions)
 
 
 def test_exported_html_shows_the_robot(robot, chromium, playback, tmp_path):
-    camera = viewer.Camera()
-    scene = viewer.Scene(robot, krang.URDF_PATH)
+    camera = scenes.Camera()
+    scene = scenes.Scene(robot, krang.URDF_PATH)
     box = pixel_box(scene, playback.q, camera)
     results = {}
     for geometry in (True, False):  # False: the negative control
@@ -122,7 +126,7 @@ def test_exported_html_shows_the_robot(robot, chromium, playback, tmp_path):
 
 
 def test_live_server_page_shows_the_robot(robot, chromium, tmp_path):
-    camera = viewer.Camera()
+    camera = scenes.Camera()
     q = robot.configuration(krang.POSES["lean"])
     results = {}
     for geometry in (True, False):
@@ -140,13 +144,13 @@ def test_live_server_page_shows_the_robot(robot, chromium, tmp_path):
 def test_default_look_shows_the_robot_against_ground_and_sky(robot, chromium, playback, tmp_path):
     """The default scene (gradient sky, ground, grid): the background is the negative
     control's screenshot, so the robot is what the two pictures differ by."""
-    camera = viewer.Camera()
+    camera = scenes.Camera()
     images = {}
     for geometry in (True, False):
         page = meshcat_html.export_html(robot, krang.URDF_PATH, tmp_path / f"default-{geometry}.html", playback,
                                         geometry=geometry, opacity=0.7, camera=camera)
         images[geometry] = screenshot(chromium, page.as_uri(), tmp_path / f"default-{geometry}.png", wait_ms=1500)
-    box = pixel_box(viewer.Scene(robot, krang.URDF_PATH), playback.q, camera)
+    box = pixel_box(scenes.Scene(robot, krang.URDF_PATH), playback.q, camera)
     verdict, inside, outside = shows_robot(differing(images[True], images[False]), box)
     assert verdict, (inside, outside)
     # The control against itself shows nothing.

@@ -1,10 +1,11 @@
-"""A robot scene as one self-contained HTML file: meshcat's viewer and the scene, no server.
+"""A robot scene as one self-contained HTML file, and the encoding of meshcat commands and animations.
 
 :func:`export_html` writes meshcat's JavaScript bundle inline, then the scene's
 commands (geometry, view, the first frame, then one animation) as msgpack
 bytes in base64, which the page hands to meshcat's viewer on load.  The page
 loads nothing else: it opens from disk, offline.  What is drawn is
-:class:`krang_dyn.viz.viewer.Scene`'s.
+:class:`krang_dyn.viz.scene.Scene`'s; :func:`animation` and :func:`pack` are
+also what :class:`krang_dyn.viz.server.Viewer` sends.
 """
 
 from __future__ import annotations
@@ -15,16 +16,19 @@ import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from krang_dyn import checks
 from krang_dyn.model.robot import WheeledRobot
-from krang_dyn.viz.viewer import Camera, Playback, Scene, view_commands
+from krang_dyn.viz.playback import Playback
+from krang_dyn.viz.scene import Camera, Scene, meshcat_path, view_commands
 
 
 def meshcat_javascript() -> str:
-    """meshcat's viewer bundle (``main.min.js``, shipped in the meshcat Python package)."""
+    """The meshcat viewer's JavaScript bundle (``main.min.js``, shipped in the meshcat Python package)."""
     import meshcat
 
     path = Path(meshcat.__file__).resolve().parent / "viewer" / "dist" / "main.min.js"
@@ -33,7 +37,7 @@ def meshcat_javascript() -> str:
     return path.read_text(encoding="utf-8")
 
 
-def pack(command: object) -> bytes:
+def pack(command: Any) -> bytes:
     """A meshcat command as the msgpack bytes its viewer's ``handle_command_bytearray`` reads."""
     import umsgpack
 
@@ -41,8 +45,10 @@ def pack(command: object) -> bytes:
 
 
 def html_document(commands: Sequence, title: str = "krang-dyn") -> str:
-    """One self-contained HTML page: meshcat's JavaScript inlined, then ``commands``
-    applied in order on load.  It references no other file and no network address."""
+    """One self-contained HTML page: meshcat's JavaScript inlined, then ``commands`` applied in order on load.
+
+    The page references no other file and no network address.
+    """
     script = meshcat_javascript().replace("</script", "<\\/script")  # cannot end the inline <script> early
     payload = json.dumps([base64.b64encode(pack(command)).decode("ascii") for command in commands])
     return "\n".join([
@@ -76,6 +82,29 @@ def html_document(commands: Sequence, title: str = "krang-dyn") -> str:
     ])
 
 
+def animation(scene: Scene, playback: Playback, speed: float = 1.0, fps: float = 30.0) -> Any:
+    """A ``meshcat.animation.Animation`` of ``playback``: keyframes at ``fps``, ``speed`` simulated s per s."""
+    from meshcat.animation import Animation, AnimationClip
+    from meshcat.transformations import quaternion_from_matrix
+
+    fps = checks.positive(fps, "fps")
+    result = Animation(default_framerate=fps)
+    for k, (_, transforms) in enumerate(scene.frames(playback, speed, fps)):
+        for path, matrix in transforms.items():
+            key = meshcat_path(path)
+            clip = result.clips.get(key)
+            if clip is None:
+                clip = result.clips[key] = AnimationClip(fps=fps)
+            scale = np.linalg.norm(matrix[:3, :3], axis=0)
+            rotation = np.eye(4)
+            rotation[:3, :3] = matrix[:3, :3] / np.where(scale > 0, scale, 1.0)
+            w, x, y, z = quaternion_from_matrix(rotation)
+            clip.set_property(k, "position", "vector3", matrix[:3, 3].tolist())
+            clip.set_property(k, "quaternion", "quaternion", [x, y, z, w])
+            clip.set_property(k, "scale", "vector3", scale.tolist())
+    return result
+
+
 def scene_commands(scene: Scene, playback: Playback | None = None, q: np.ndarray | None = None,
                    speed: float = 1.0, fps: float = 30.0, camera: Camera | None = None,
                    background: tuple[float, float, float] | None = None, grid: bool = True,
@@ -83,10 +112,13 @@ def scene_commands(scene: Scene, playback: Playback | None = None, q: np.ndarray
     """Every command of a static page: objects, camera, the first frame, then the animation.
 
     Args:
-        playback: the time series to animate, or None for a still of ``q``
-            (default: the first configuration of ``playback``, else Pinocchio's neutral).
-        speed: simulated seconds per second of animation; fps: keyframes per second.
-        camera: the view (default :class:`krang_dyn.viz.viewer.Camera`).
+        scene: what is drawn.
+        playback: the time series to animate, or None for a still.
+        q: the still's configuration, shape ``(nq,)`` (default: the first
+            configuration of ``playback``, else Pinocchio's neutral).
+        speed: simulated seconds per second of animation.
+        fps: keyframes per second.
+        camera: the view (default :class:`krang_dyn.viz.scene.Camera`).
         background: a uniform background colour (RGB in [0, 1]) instead of meshcat's gradient.
         grid: show meshcat's grid and axes.
         repetitions: times the animation plays.
@@ -105,7 +137,7 @@ def scene_commands(scene: Scene, playback: Playback | None = None, q: np.ndarray
         repetitions = int(repetitions)
         if repetitions < 1:
             raise ValueError(f"repetitions must be >= 1, got {repetitions}")
-        commands.append(SetAnimation(scene.animation(playback, speed, fps), play=True, repetitions=repetitions))
+        commands.append(SetAnimation(animation(scene, playback, speed, fps), play=True, repetitions=repetitions))
     return commands
 
 
@@ -120,7 +152,8 @@ def export_html(robot: WheeledRobot, urdf_path: str | os.PathLike, path: str | o
     No server is started: the page embeds meshcat's JavaScript and the scene.
     ``speed`` is simulated seconds per second of animation; ``geometry=False``
     leaves the robot's geometry out (markers and arrows stay); ``ground``,
-    ``opacity`` as :class:`Scene`.  Returns the path.
+    ``opacity`` as :class:`~krang_dyn.viz.scene.Scene`; the view as :func:`scene_commands`.
+    Returns the path.
     """
     scene = Scene(robot, urdf_path, geometry=geometry, ground=ground, opacity=opacity)
     commands = scene_commands(scene, playback, q, speed=speed, fps=fps, camera=camera, background=background,

@@ -3,19 +3,26 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from krang_dyn.sim.simulation import SimulationResult
 
 
-def plot_result(result: SimulationResult, output_dir: str | Path, pitch: str = "q_imu",
+def plot_result(result: SimulationResult, output_dir: str | Path, pitch: str | None = None,
                 pitch_reference: np.ndarray | None = None) -> list[Path]:
-    """Write ``pitch.png``, ``position.png``, ``heading.png``, ``torques.png``,
-    ``energy.png`` and ``reactions.png`` into ``output_dir``; return their paths.
+    """Write the figures of ``result`` as PNG files into ``output_dir``; return their paths.
+
+    The files: ``position.png``, ``heading.png``, ``torques.png``, ``energy.png``,
+    ``reactions.png``, and ``pitch.png`` when ``pitch`` is given.
 
     Args:
-        pitch: name of the pitch coordinate.
+        result: the run.
+        output_dir: created if missing.
+        pitch: the robot's name of its pitch coordinate and speed (for a wheeled
+            robot from :func:`krang_dyn.load_robot`, ``robot.speed_names[robot.unactuated_speed]``),
+            or None for no pitch figure.
         pitch_reference: optional equilibrium pitch over time, shape ``(N,)`` [rad].
     """
     import matplotlib
@@ -27,23 +34,24 @@ def plot_result(result: SimulationResult, output_dir: str | Path, pitch: str = "
     t = result.t
     paths = []
 
-    def save(fig, name: str) -> None:
+    def save(fig: Any, name: str) -> None:
         fig.tight_layout()
         path = output_dir / name
         fig.savefig(path, dpi=110)
         plt.close(fig)
         paths.append(path)
 
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    ax[0].plot(t, result.coordinate(pitch), label=pitch)
-    if pitch_reference is not None:
-        ax[0].plot(t, pitch_reference, "--", label="equilibrium")
-    ax[0].set_ylabel("pitch [rad]")
-    ax[0].legend()
-    ax[1].plot(t, result.speed(pitch))
-    ax[1].set_ylabel("pitch rate [rad/s]")
-    ax[1].set_xlabel("t [s]")
-    save(fig, "pitch.png")
+    if pitch is not None:
+        fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+        ax[0].plot(t, result.coordinate(pitch), label=pitch)
+        if pitch_reference is not None:
+            ax[0].plot(t, pitch_reference, "--", label="equilibrium")
+        ax[0].set_ylabel("pitch [rad]")
+        ax[0].legend()
+        ax[1].plot(t, result.speed(pitch))
+        ax[1].set_ylabel("pitch rate [rad/s]")
+        ax[1].set_xlabel("t [s]")
+        save(fig, "pitch.png")
 
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
     ax[0].plot(t, result.coordinate("x0"), label="X0")

@@ -2,7 +2,7 @@
 
 :class:`Viewer` starts meshcat's ZMQ/websocket server in a child process
 (``python -m krang_dyn.viz.server --serve``), sends it the commands of a
-:class:`krang_dyn.viz.viewer.Scene`, and shows configurations or plays results in
+:class:`krang_dyn.viz.scene.Scene`, and shows configurations or plays results in
 the browser at :attr:`Viewer.url`.  meshcat's own launcher binds its web
 server on every interface; this child binds both of its sockets to the
 loopback address.  :meth:`Viewer.close` (or leaving its ``with`` block) ends
@@ -20,14 +20,16 @@ import tempfile
 import time
 import weakref
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from krang_dyn.viz.html_export import pack
 from krang_dyn.model.robot import WheeledRobot
-from krang_dyn.viz.viewer import Camera, Playback, Scene, check_loads, view_commands
+from krang_dyn.viz.html_export import animation, pack
+from krang_dyn.viz.playback import Playback, check_loads
+from krang_dyn.viz.scene import Camera, Scene, view_commands
 
 LOOPBACK = "127.0.0.1"
 
@@ -43,8 +45,8 @@ class Viewer:
             viewer.play(playback, speed=0.5)
 
     Args:
-        robot, urdf_path, geometry, ground, opacity: as :class:`krang_dyn.viz.viewer.Scene`.
-        camera, background, grid: the view, as :func:`krang_dyn.viz.viewer.view_commands`.
+        robot, urdf_path, geometry, ground, opacity: as :class:`krang_dyn.viz.scene.Scene`.
+        camera, background, grid: the view, as :func:`krang_dyn.viz.scene.view_commands`.
         startup_timeout: seconds to wait for the server to report its addresses.
 
     Raises:
@@ -78,16 +80,24 @@ class Viewer:
 
     def display(self, q: np.ndarray, ground_reactions: ArrayLike | None = None,
                 ee_wrenches: ArrayLike | None = None) -> None:
-        """Show configuration ``q`` (shape ``(nq,)``) with optional ground reactions
-        ``(2, 3)`` [N, heading frame] and end-effector wrenches ``(2, 6)`` [N; N m,
-        world-aligned] (see :class:`krang_dyn.viz.viewer.Playback`)."""
+        """Show configuration ``q`` (shape ``(nq,)``) with optional loads.
+
+        Args:
+            q: configuration, shape ``(nq,)``.
+            ground_reactions: shape ``(2, 3)`` [N, heading frame], or None.
+            ee_wrenches: shape ``(2, 6)`` [N; N m, world-aligned], or None
+                (see :class:`krang_dyn.viz.playback.Playback`).
+        """
         ground_reactions, ee_wrenches = check_loads(ground_reactions, ee_wrenches)
         self._send_all(self.scene.transform_commands(self.scene.frame(q, ground_reactions, ee_wrenches)))
 
     def play(self, playback: Playback, speed: float = 1.0, fps: float = 30.0) -> int:
-        """Stream ``playback`` at ``speed`` simulated seconds per wall-clock second
-        (1 = real time), ``fps`` frames per second; returns the number of frames shown.
-        Frames that fall behind the clock are skipped, so the timing stays right."""
+        """Stream ``playback``; return the number of frames shown.
+
+        ``speed`` is simulated seconds per wall-clock second (1 = real time), ``fps``
+        frames per second.  Frames that fall behind the clock are skipped, so
+        the timing stays right.
+        """
         if not isinstance(playback, Playback):
             raise TypeError(f"playback must be a Playback, got {type(playback).__name__}")
         start, shown = time.perf_counter(), 0
@@ -105,7 +115,7 @@ class Viewer:
         """Send ``playback`` as a meshcat animation: the browser plays it (with its own controls)."""
         from meshcat.commands import SetAnimation
 
-        self._send_all([SetAnimation(self.scene.animation(playback, speed, fps), play=True,
+        self._send_all([SetAnimation(animation(self.scene, playback, speed, fps), play=True,
                                      repetitions=int(repetitions))])
 
     def static_html(self) -> str:
@@ -120,10 +130,12 @@ class Viewer:
             socket.close(linger=0)
         self._finalizer()
 
-    def __enter__(self) -> "Viewer":
+    def __enter__(self) -> Viewer:
+        """The viewer itself; leaving the block closes it."""
         return self
 
     def __exit__(self, *exc_info: object) -> None:
+        """Close the viewer."""
         self.close()
 
     def _send_all(self, commands: Sequence) -> None:
@@ -136,7 +148,7 @@ class Viewer:
             self._socket.recv()
 
 
-def _connect(zmq_url: str):
+def _connect(zmq_url: str) -> Any:
     """A ZMQ request socket connected to the server's ``zmq_url``."""
     import zmq
 
@@ -146,12 +158,13 @@ def _connect(zmq_url: str):
     return socket
 
 
-_LIVE: "weakref.WeakSet[subprocess.Popen]" = weakref.WeakSet()
+_LIVE: weakref.WeakSet[subprocess.Popen] = weakref.WeakSet()
 
 
 def _start_server(timeout: float) -> tuple[subprocess.Popen, str, str]:
-    """Start the server child; returns ``(process, zmq_url, web_url)`` once it has
-    printed both addresses, within ``timeout`` seconds.
+    """Start the server child; return ``(process, zmq_url, web_url)`` once it has printed both addresses.
+
+    It has ``timeout`` seconds to do so.
 
     Raises:
         RuntimeError: the child exited or was silent for ``timeout`` s (with its stderr).
@@ -161,7 +174,9 @@ def _start_server(timeout: float) -> tuple[subprocess.Popen, str, str]:
                                stdout=subprocess.PIPE, stderr=errors, stdin=subprocess.DEVNULL,
                                start_new_session=True)
     _LIVE.add(process)
-    addresses, deadline = {}, time.monotonic() + timeout
+    addresses: dict[str, str] = {}
+    deadline = time.monotonic() + timeout
+    assert process.stdout is not None  # stdout=PIPE above
     while len(addresses) < 2:
         line = process.stdout.readline().decode("utf-8", "replace").strip()
         if "=" in line:

@@ -1,0 +1,203 @@
+"""Results to play: the time series a viewer shows, read from arrays or a result file, and sampled in time.
+
+A *playback* is ``time`` (T,) [s] and ``q`` (T, nq) Pinocchio configurations,
+optionally ``ground_reactions`` (T, 2, 3) [N], the ground's force on the
+(left, right) wheel in the heading frame (:math:`x_0` forward, :math:`y_0` left,
+:math:`z` up; the convention of :mod:`krang_dyn.analysis.ground_reactions`), and
+``ee_wrenches`` (T, 2, 6), the (left, right) end-effector wrenches
+(force [N]; torque [N m]) in world-aligned axes.
+
+:func:`load_result` reads a simulation result file into one;
+:func:`samples` interpolates it at a frame rate (configurations on the
+manifold, loads linearly), which both the live viewer and the HTML export use.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from krang_dyn import checks
+
+
+@dataclass(frozen=True)
+class Playback:
+    """A time series to show.
+
+    Attributes:
+        time: sample times [s], shape ``(T,)``, strictly increasing.
+        q: Pinocchio configurations, shape ``(T, nq)``.
+        ground_reactions: ground force on the (left, right) wheel at its contact
+            point, heading frame, [N], shape ``(T, 2, 3)``, or None.
+        ee_wrenches: (left, right) end-effector wrenches, world-aligned
+            (force [N]; torque [N m]), shape ``(T, 2, 6)``, or None.
+    """
+
+    time: np.ndarray
+    q: np.ndarray
+    ground_reactions: np.ndarray | None = None
+    ee_wrenches: np.ndarray | None = None
+
+    @property
+    def duration(self) -> float:
+        """``time[-1] - time[0]`` [s]."""
+        return float(self.time[-1] - self.time[0])
+
+
+def make_playback(time_s: ArrayLike, q: ArrayLike, ground_reactions: ArrayLike | None = None,
+                  ee_wrenches: ArrayLike | None = None, nq: int | None = None) -> Playback:
+    """Check and normalise arrays into a :class:`Playback`.
+
+    Shapes are as documented there; ``(T, 6)`` ground reactions and ``(T, 12)``
+    wrenches are accepted and reshaped.
+
+    Raises:
+        ValueError: wrong shapes, non-finite values, times not increasing.
+        TypeError: non-numeric arrays.
+    """
+    times = _float_array(time_s, "time")
+    if times.ndim != 1 or times.size < 1:
+        raise ValueError(f"time must have shape (T,) with T >= 1, got shape {times.shape}")
+    if times.size > 1 and not np.all(np.diff(times) > 0):
+        raise ValueError("time must be strictly increasing")
+    count = times.size
+    configurations = _float_array(q, "q")
+    if configurations.ndim != 2 or configurations.shape[0] != count or (
+            nq is not None and configurations.shape[1] != nq):
+        expected = f"({count}, {nq if nq is not None else 'nq'})"
+        raise ValueError(f"q must have shape {expected}, got shape {configurations.shape}")
+    ground = None if ground_reactions is None else _reshape_series(ground_reactions, count, (2, 3),
+                                                                    "ground_reactions")
+    wrenches = None if ee_wrenches is None else _reshape_series(ee_wrenches, count, (2, 6), "ee_wrenches")
+    return Playback(times, configurations, ground, wrenches)
+
+
+def check_loads(ground_reactions: ArrayLike | None = None, ee_wrenches: ArrayLike | None = None
+                ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Check and normalise the loads of one sample (one row of a :class:`Playback`).
+
+    Args:
+        ground_reactions: ground force on the (left, right) wheel, heading frame [N],
+            shape ``(2, 3)`` or ``(6,)``, or None.
+        ee_wrenches: (left, right) end-effector wrenches, world-aligned
+            (force [N]; torque [N m]), shape ``(2, 6)`` or ``(12,)``, or None.
+
+    Returns:
+        ``(ground_reactions (2, 3) or None, ee_wrenches (2, 6) or None)``.
+
+    Raises:
+        ValueError: wrong shapes, non-finite values.
+        TypeError: non-numeric arrays.
+    """
+    ground = None if ground_reactions is None else _reshape_series(
+        np.asarray(ground_reactions)[None], 1, (2, 3), "ground_reactions")[0]
+    wrenches = None if ee_wrenches is None else _reshape_series(
+        np.asarray(ee_wrenches)[None], 1, (2, 6), "ee_wrenches")[0]
+    return ground, wrenches
+
+
+def load_result(path: str | os.PathLike, nq: int | None = None) -> Playback:
+    """Read a simulation result ``.npz`` into a :class:`Playback`.
+
+    Arrays: ``time`` (or ``t``, as :meth:`krang_dyn.sim.simulation.SimulationResult.save_npz`
+    writes) and ``q``; optionally ``ground_reactions`` (T, 2, 3), or the
+    simulator's ``longitudinal``, ``lateral``, ``normal`` (each (T, 2)), and
+    ``ee_wrenches`` (T, 2, 6).  Other arrays are ignored.
+
+    Raises:
+        ValueError: missing file or arrays, or bad shapes (see :func:`make_playback`).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"path: no result file at {str(path)!r}")
+    try:
+        archive = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path}: not a readable .npz ({error})") from None
+    with archive:
+        files = set(archive.files)
+        time_key = "time" if "time" in files else "t"  # krang_dyn.sim.simulation saves ``t``
+        missing = [key for key in (time_key, "q") if key not in files]
+        if missing:
+            raise ValueError(f"{path}: missing array(s) {missing}; it has {sorted(files)}")
+        ground = archive["ground_reactions"] if "ground_reactions" in files else None
+        if ground is None and {"longitudinal", "lateral", "normal"} <= files:
+            # krang_dyn.sim.simulation's split (each (T, 2), heading frame): stack as (x0, y0, z).
+            ground = np.stack([archive["longitudinal"], archive["lateral"], archive["normal"]], axis=-1)
+        wrenches = archive["ee_wrenches"] if "ee_wrenches" in files else None
+        return make_playback(archive[time_key], archive["q"], ground, wrenches, nq=nq)
+
+
+class Sample(NamedTuple):
+    """One frame of a playback at a wall-clock instant (loads as in :class:`Playback`, one row)."""
+
+    wall_time: float
+    """Seconds [s] since the start of the showing."""
+    q: np.ndarray
+    """Configuration, shape ``(nq,)``."""
+    ground_reactions: np.ndarray | None
+    """Shape ``(2, 3)`` [N], heading frame, or None."""
+    ee_wrenches: np.ndarray | None
+    """Shape ``(2, 6)``, world-aligned (force [N]; torque [N m]), or None."""
+
+
+def samples(model: pin.Model, playback: Playback, speed: float = 1.0, fps: float = 30.0) -> Iterator[Sample]:
+    """``playback`` at ``fps`` frames per second of showing, ``speed`` simulated seconds per wall-clock second.
+
+    Configurations are interpolated on the manifold of ``model``
+    (``pinocchio.interpolate``) between samples, loads linearly; the last
+    frame is the last sample.
+
+    Raises:
+        InvalidInputError: ``speed`` or ``fps`` is not positive.
+    """
+    speed = checks.positive(speed, "speed")
+    fps = checks.positive(fps, "fps")
+    times = playback.time
+    count = max(1, int(math.floor(playback.duration / speed * fps + 1e-9)) + 1)
+    for k in range(count):
+        t = min(times[0] + k * speed / fps, times[-1])
+        i = min(max(int(np.searchsorted(times, t, side="right")) - 1, 0), len(times) - 1)
+        if i + 1 < len(times):
+            alpha = (t - times[i]) / (times[i + 1] - times[i])
+            q = pin.interpolate(model, playback.q[i], playback.q[i + 1], alpha)
+        else:
+            alpha, q = 0.0, playback.q[i]
+        yield Sample(k / fps, q, _lerp(playback.ground_reactions, i, alpha), _lerp(playback.ee_wrenches, i, alpha))
+
+
+def _lerp(series: np.ndarray | None, i: int, alpha: float) -> np.ndarray | None:
+    """``series[i]`` moved the fraction ``alpha`` in [0, 1) towards ``series[i + 1]``."""
+    if series is None:
+        return None
+    if alpha == 0.0:
+        return series[i]
+    return (1 - alpha) * series[i] + alpha * series[i + 1]
+
+
+def _float_array(value: ArrayLike, name: str) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be an array of real numbers") from None
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} must be finite")
+    return array
+
+
+def _reshape_series(value: ArrayLike, count: int, shape: tuple[int, int], name: str) -> np.ndarray:
+    array = _float_array(value, name)
+    if array.shape == (count, shape[0] * shape[1]):
+        array = array.reshape(count, *shape)
+    if array.shape != (count, *shape):
+        raise ValueError(f"{name} must have shape ({count}, {shape[0]}, {shape[1]}) or "
+                         f"({count}, {shape[0] * shape[1]}), got shape {array.shape}")
+    return array

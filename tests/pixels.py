@@ -1,0 +1,46 @@
+"""Where a scene's robot lands on the screen: helpers of the viewer tests, not of the package.
+
+A pinhole model of meshcat's camera (:func:`project`) and the corners of every
+visual shape's own box (:func:`geometry_points`): the robot's image lies inside
+their projection, which the browser test compares with a screenshot.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from krang_dyn.viz.scene import Camera, Scene
+
+
+def project(camera: Camera, points: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Pixel coordinates (column, row from the top-left), shape ``(N, 2)``, of world points ``(N, 3)`` [m].
+
+    The view is ``width`` x ``height``, pinhole, looking from ``camera.position``
+    at ``camera.target`` with z up, as three.js's ``lookAt``.
+    """
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    eye, target = np.asarray(camera.position, float), np.asarray(camera.target, float)
+    back = (eye - target) / np.linalg.norm(eye - target)
+    right = np.cross([0.0, 0.0, 1.0], back)
+    right /= np.linalg.norm(right)
+    up = np.cross(back, right)
+    relative = points - eye
+    x, y, depth = relative @ right, relative @ up, -(relative @ back)
+    focal = (height / 2) / math.tan(math.radians(camera.fov_degrees) / 2)
+    return np.column_stack((width / 2 + focal * x / depth, height / 2 - focal * y / depth))
+
+
+def geometry_points(scene: Scene, q: np.ndarray) -> np.ndarray:
+    """Corners of every drawn shape's own bounding box at ``q``, world frame [m], shape ``(8 * n_shapes, 3)``."""
+    data = scene.model.createData()
+    geometry_data = pin.GeometryData(scene.geometry_model)
+    pin.forwardKinematics(scene.model, data, q)
+    pin.updateGeometryPlacements(scene.model, data, scene.geometry_model, geometry_data)
+    corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+    points = [placement.homogeneous[:3, :3] @ shape.correction[:3, :3] @ (corners * shape.half_extents).T
+              + placement.homogeneous[:3, 3:4]
+              for placement, shape in zip(geometry_data.oMg, scene.shapes, strict=True) if shape is not None]
+    return np.hstack(points).T
