@@ -1,16 +1,24 @@
-# Everything a fresh clone needs: `make demo`, `make test`.
+# Everything a fresh clone needs: `make demo`, `make test`; and `make lint`, `make docs` (CI runs all of them).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow bench bench-check reference symbolic-build urdf clean
+.PHONY: demo test test-slow lint docs pages bench bench-check reference symbolic-build urdf clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip "setuptools>=77"
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
+
+$(VENV)/.lint: $(STAMP)
+	$(PY) -m pip install --quiet -e '.[lint]'
+	touch $@
+
+$(VENV)/.docs: $(STAMP)
+	$(PY) -m pip install --quiet -e '.[docs]'
+	touch $@
 
 demo: $(STAMP)
 	$(VENV)/bin/krang-dyn demo
@@ -21,8 +29,22 @@ test: $(STAMP)
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow
 
+# ruff (style, docstrings), mypy (types), import-linter (the layers, no cycles); configured in pyproject.toml.
+lint: $(VENV)/.lint
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
+	$(VENV)/bin/lint-imports --no-cache
+
+# The documentation site, warnings as errors; the examples in examples/ run while it builds.
+docs: $(VENV)/.docs
+	$(PY) -m sphinx -W --keep-going -b html docs docs/_build/html
+
+# The pages of docs/ whose figures are measured (tests/test_generated_pages.py checks them).
+pages: $(STAMP)
+	$(PY) scripts/write_balance_page.py
+
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) build *.egg-info .pytest_cache docs/_build docs/gallery docs/api/generated
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py

@@ -63,14 +63,19 @@ def mount_joint_id(robot: WheeledRobot) -> int:
 
 
 def actuated_tree_speeds(robot: WheeledRobot) -> np.ndarray:
-    """Speed indices of the actuated tree joints (every tree joint but the pitch),
-    shape ``(n_torques - 2,)``, in the order of the torques after the two wheels."""
+    """Speed indices of the actuated tree joints (every tree joint but the pitch).
+
+    Returns:
+        Shape ``(n_torques - 2,)``, in the order of the torques after the two wheels.
+    """
     return np.array([k for k in range(2, robot.n_speeds) if k != robot.unactuated_speed])
 
 
 def axle_midpoint(robot: WheeledRobot, data: pin.Data) -> np.ndarray:
-    """World position of the axle midpoint, shape ``(3,)`` [m], from the root
-    placement in ``data`` (forward kinematics must have been run on it)."""
+    """World position of the axle midpoint, shape ``(3,)`` [m].
+
+    Read from the root placement in ``data`` (forward kinematics must have been run on it).
+    """
     return data.oMi[1].translation + np.array([0.0, 0.0, robot.wheel_radius])
 
 
@@ -142,6 +147,8 @@ def find_equilibrium(robot: WheeledRobot, pose: Mapping[str, float] | None = Non
 
 
 def holding_torques(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
-    """Torques, shape ``(n_torques,)`` [N m], that hold ``q`` still where that is
-    possible: gravity on the joint rows, from the wheel rows (zero on level ground)."""
+    """Torques, shape ``(n_torques,)`` [N m], that hold ``q`` still where that is possible.
+
+    Gravity on the joint rows, from the wheel rows (zero on level ground).
+    """
     return robot.inverse_dynamics(q, np.zeros(robot.n_speeds), np.zeros(robot.n_speeds)).torques

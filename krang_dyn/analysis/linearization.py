@@ -31,7 +31,6 @@ from krang_dyn.analysis.equilibrium import Equilibrium, actuated_tree_speeds, ax
 from krang_dyn.model.robot import WheeledRobot
 
 
-
 class JointPD(Protocol):
     """PD gains of the actuated tree joints, in torque order after the wheels.
 
@@ -74,8 +73,10 @@ class LinearModel:
 
 
 def _psi_and_tree_columns(robot: WheeledRobot) -> np.ndarray:
-    """Columns of the derivatives' ``d_dq`` for ``psi`` then every tree coordinate,
-    shape ``(n_speeds - 1,)`` (tree coordinate ``k + 3`` is speed ``k``)."""
+    """Columns of the derivatives' ``d_dq`` for ``psi`` then every tree coordinate, shape ``(n_speeds - 1,)``.
+
+    Tree coordinate ``k + 3`` is speed ``k``.
+    """
     return np.concatenate(([2], np.arange(5, 5 + robot.n_speeds - 2)))
 
 
@@ -90,7 +91,7 @@ def wheel_state_model(robot: WheeledRobot, equilibrium: Equilibrium) -> LinearMo
     stiffness = np.zeros((3, 3))
     stiffness[:, 1:] = d.d_dq[np.ix_(free, columns)]
     damping = d.d_du[np.ix_(free, free)]
-    inputs = robot.input_matrix()[np.ix_(free, [0, 1])]
+    inputs = robot.input_matrix()[np.ix_(free, np.array([0, 1]))]
     A = np.zeros((6, 6))
     A[:3, 3:] = np.eye(3)
     A[3:, :3] = -np.linalg.solve(mass, stiffness)
@@ -106,9 +107,11 @@ def _full_state_names(robot: WheeledRobot) -> tuple[str, ...]:
 
 
 def full_state_model(robot: WheeledRobot, equilibrium: Equilibrium) -> LinearModel:
-    """Linear model of the whole robot: states ``(s, psi, tree coordinates, u)``
-    (``2 n_speeds`` entries, positions first, each position's rate is the speed
-    at the same index), inputs every torque."""
+    r"""Linear model of the whole robot: states :math:`(s, \psi, \text{tree coordinates}, u)`, inputs every torque.
+
+    The state has ``2 n_speeds`` entries, positions first; each position's rate
+    is the speed at the same index.
+    """
     n = robot.n_speeds
     d = forward_dynamics_derivatives(robot, equilibrium.q, np.zeros(n), equilibrium.torques)
     A = np.zeros((2 * n, 2 * n))

@@ -147,9 +147,10 @@ class FullStateController:
             (its ``pose`` is ignored: the gain belongs to one pose).
         position_scale, angle_scale, rate_scale, torque_scale: Bryson-rule
             scales [m, rad, rad/s (m/s for xdot), N m (wheels)].
-        joint_bandwidth: [rad/s]; a joint's torque scale is
-            :math:`A_{jj} \omega_j^2 \cdot` ``angle_scale`` (:math:`\omega_j` = ``joint_bandwidth``), so that light joints are not given gains whose closed
-            loop is faster than a 1 kHz simulation (or a real servo loop) can follow.
+        joint_bandwidth: :math:`\omega_j` [rad/s]; a joint's torque scale is
+            :math:`A_{jj} \omega_j^2` times ``angle_scale``, so that light joints are
+            not given gains whose closed loop is faster than a 1 kHz simulation
+            (or a real servo loop) can follow.
     """
 
     def __init__(self, robot: WheeledRobot, pose: Mapping[str, float] | None = None,

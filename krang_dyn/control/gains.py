@@ -12,10 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from krang_dyn import checks
-from krang_dyn.errors import InvalidTypeError
 from krang_dyn.analysis.equilibrium import Equilibrium, actuated_tree_speeds
 from krang_dyn.analysis.linearization import LinearModel, wheel_state_model
 from krang_dyn.control.lqr import LQR, lqr
+from krang_dyn.errors import InvalidTypeError
 from krang_dyn.model.robot import WheeledRobot
 
 DEFAULT_STATE_SCALES = (0.05, 0.05, 0.03, 0.3, 0.5, 0.3)

@@ -1,6 +1,6 @@
-"""Angles in the ground plane: the one angle wrap and the one heading rotation of the package.
+r"""Angles in the ground plane: the one angle wrap and the one heading rotation of the package.
 
-The rolling base's heading :math:`\\psi` turns the heading frame (:math:`x_0` forward,
+The rolling base's heading :math:`\psi` turns the heading frame (:math:`x_0` forward,
 :math:`y_0` left, :math:`z` up) about the world's vertical; every module that
 rotates a heading-frame vector into the world, or compares two angles, uses
 these two functions.
@@ -19,7 +19,7 @@ def wrap_angle(angle: float) -> float: ...
 @overload
 def wrap_angle(angle: np.ndarray) -> np.ndarray: ...
 def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
-    """The angle (or each angle) moved by a multiple of :math:`2\\pi` into :math:`[-\\pi, \\pi)` [rad].
+    r"""The angle (or each angle) moved by a multiple of :math:`2\pi` into :math:`[-\pi, \pi)` [rad].
 
     Args:
         angle: [rad], a number or an array of any shape.
@@ -32,13 +32,13 @@ def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
 
 
 def heading_rotation(psi: float) -> np.ndarray:
-    """Rotation :math:`R_z(\\psi)` from the heading frame to the world, shape ``(3, 3)``.
+    r"""Rotation :math:`R_z(\psi)` from the heading frame to the world, shape ``(3, 3)``.
 
-    Its first column is the heading direction :math:`(\\cos\\psi, \\sin\\psi, 0)`,
+    Its first column is the heading direction :math:`(\cos\psi, \sin\psi, 0)`,
     its second the lateral direction :math:`y_0` in the world.
 
     Args:
-        psi: heading :math:`\\psi` [rad], measured from the world's x axis about z.
+        psi: heading :math:`\psi` [rad], measured from the world's x axis about z.
     """
     cosine, sine = math.cos(psi), math.sin(psi)
     return np.array([[cosine, -sine, 0.0], [sine, cosine, 0.0], [0.0, 0.0, 1.0]])

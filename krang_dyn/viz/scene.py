@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import os
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -306,8 +306,10 @@ def meshcat_path(text: str) -> Any:
 
 
 def _path_root(text: str) -> Any:
-    """The meshcat path ``/<text>``, outside the scene (meshcat's own ``Background``,
-    ``Grid``, ``Axes``, ``Cameras``)."""
+    """The meshcat path ``/<text>``, outside the scene.
+
+    For meshcat's own ``Background``, ``Grid``, ``Axes``, ``Cameras`` and the scene folder ``meshcat``.
+    """
     from meshcat.path import Path as MeshcatPath
 
     return MeshcatPath(tuple(text.split("/")))
@@ -350,8 +352,9 @@ _Y_TO_Z = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0,
 
 @dataclass(frozen=True)
 class Camera:
-    """The view: meshcat's perspective camera (vertical field of view ``fov_degrees``)
-    at ``position`` [m, world frame] looking at ``target`` [m], z up.
+    """The view: meshcat's perspective camera at ``position`` [m, world frame] looking at ``target`` [m], z up.
+
+    ``fov_degrees`` is the vertical field of view.
 
     meshcat 0.3.2's orbit controls always look at (and orbit) the origin of its
     scene, so the drawn world is shifted by ``-target`` (meshcat's scene folder
@@ -378,8 +381,12 @@ class Camera:
 
 def view_commands(camera: Camera | None = None, background: tuple[float, float, float] | None = None,
                   grid: bool = True) -> list:
-    """Commands for the camera (default :class:`Camera`), a uniform background colour
-    (RGB in [0, 1]; None keeps meshcat's gradient) and meshcat's grid and axes.
+    """Commands for the view: the camera, the background and meshcat's grid and axes.
+
+    Args:
+        camera: default :class:`Camera`.
+        background: a uniform background colour (RGB in [0, 1]); None keeps meshcat's gradient.
+        grid: show meshcat's grid and axes.
 
     Raises:
         ValueError: ``background`` is not an RGB triple in [0, 1].

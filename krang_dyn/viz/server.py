@@ -152,7 +152,7 @@ def _connect(zmq_url: str) -> Any:
     """A ZMQ request socket connected to the server's ``zmq_url``."""
     import zmq
 
-    socket = zmq.Context.instance().socket(zmq.REQ)
+    socket: Any = zmq.Context.instance().socket(zmq.REQ)
     socket.setsockopt(zmq.RCVTIMEO, 30000)  # a dead server must not hang the caller forever
     socket.connect(zmq_url)
     return socket

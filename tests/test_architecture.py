@@ -1,0 +1,70 @@
+"""The layers contract (import-linter, configured in pyproject.toml) holds, and fails when broken.
+
+The package is copied into a temporary directory; each case adds one import
+that breaks one contract (an upward import, a cycle inside a layer, the
+symbolic reference reaching for Pinocchio) and ``lint-imports`` with the
+project's own configuration must then fail, naming the offending import.  The
+untouched copy must pass, so the failures are the added lines' doing.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
+
+pytestmark = pytest.mark.skipif(not LINT_IMPORTS.is_file(), reason="import-linter is not installed (the lint extra)")
+
+
+def _lint_copy(tmp_path: Path, module: str | None = None, line: str = "") -> subprocess.CompletedProcess:
+    """Run lint-imports on a copy of the package, with ``line`` appended to ``module`` (a path in it)."""
+    shutil.copytree(ROOT / "krang_dyn", tmp_path / "krang_dyn", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copyfile(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    if module is not None:
+        target = tmp_path / module
+        target.write_text(target.read_text() + f"\n{line}\n")
+    environment = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    return subprocess.run([str(LINT_IMPORTS), "--no-cache", str(tmp_path / "pyproject.toml")],
+                          cwd=tmp_path, env=environment, capture_output=True, text=True, timeout=120)
+
+
+def test_the_package_keeps_its_contracts(tmp_path):
+    result = _lint_copy(tmp_path)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "3 kept, 0 broken" in result.stdout
+
+
+LAYERS = "Layers: viz above sim"
+SYMBOLIC = "The symbolic reference shares no code"
+CYCLES = "No import cycles"
+
+
+@pytest.mark.parametrize("module, line, contract, evidence", [
+    # model, the bottom of the Pinocchio path, must not know the viewer at the top.
+    ("krang_dyn/model/urdf.py", "import krang_dyn.viz.scene", LAYERS,
+     "krang_dyn.model.urdf -> krang_dyn.viz.scene"),
+    # analysis below control: the former gains <-> linearization cycle.
+    ("krang_dyn/analysis/linearization.py", "from krang_dyn.control import gains", LAYERS,
+     "krang_dyn.analysis.linearization -> krang_dyn.control.gains"),
+    # a cycle inside one layer
+    ("krang_dyn/analysis/derivatives.py", "import krang_dyn.analysis.linearization", CYCLES,
+     "No cycles are allowed in krang_dyn.analysis"),
+    # the symbolic reference shares no code with the Pinocchio path
+    ("krang_dyn/symbolic/rotations.py", "import pinocchio", SYMBOLIC, "krang_dyn.symbolic.rotations -> pinocchio"),
+    ("krang_dyn/symbolic/tree.py", "from krang_dyn.model import urdf", SYMBOLIC,
+     "krang_dyn.symbolic.tree -> krang_dyn.model.urdf"),
+])
+def test_a_forbidden_import_breaks_a_contract(tmp_path, module, line, contract, evidence):
+    result = _lint_copy(tmp_path, module, line)
+    assert result.returncode != 0, result.stdout
+    text = " ".join(result.stdout.split())  # the report wraps long contract names
+    assert f"{contract}" in text and "BROKEN" in text, text
+    broken = text[text.index("Broken contracts"):]
+    assert contract in broken and evidence in broken, broken
