@@ -27,6 +27,7 @@ from krang_dyn.viz import html_export as meshcat_html
 from krang_dyn.viz import playback as playbacks
 from krang_dyn.viz import scene as scenes
 from krang_dyn.viz import server as meshcat_server
+from browser import chromium_path, headless
 from pixels import geometry_points, project
 
 WIDTH, HEIGHT = 800, 600
@@ -39,19 +40,9 @@ OUTSIDE_MAX = 0.01
 GUI_ROWS = 24  # meshcat's "Open Controls" bar at the top right
 
 
-def _chromium() -> str:
-    for name in ("chromium", "chromium-browser"):
-        path = shutil.which(name)
-        if path:
-            return path
-    if os.environ.get("KRANG_REQUIRE_BROWSER") == "1":
-        pytest.fail("KRANG_REQUIRE_BROWSER=1 but Chromium is not installed (apt-get install chromium)")
-    pytest.skip("Chromium is not installed")
-
-
 @pytest.fixture(scope="module")
 def chromium() -> str:
-    return _chromium()
+    return chromium_path()
 
 
 def screenshot(chromium: str, url: str, out: Path, wait_ms: int = 3000) -> np.ndarray:
@@ -61,11 +52,8 @@ def screenshot(chromium: str, url: str, out: Path, wait_ms: int = 3000) -> np.nd
     loopback address, so an exported file that needed a download would render blank.
     """
     profile = out.parent / f"{out.stem}-profile"  # a fresh profile per shot
-    command = [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-               "--disable-background-networking", "--disable-component-update", "--disable-sync",
-               f"--user-data-dir={profile}", "--enable-unsafe-swiftshader",  # software WebGL without a GPU
-               "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
-               f"--window-size={WIDTH},{HEIGHT}", f"--virtual-time-budget={wait_ms}", f"--screenshot={out}", url]
+    command = headless(chromium, str(profile)) + [  # swiftshader: software WebGL without a GPU
+        f"--window-size={WIDTH},{HEIGHT}", f"--virtual-time-budget={wait_ms}", f"--screenshot={out}", url]
     result = subprocess.run(command, capture_output=True, text=True, timeout=90)
     assert out.is_file(), f"Chromium wrote no screenshot (exit {result.returncode}): {result.stderr[-2000:]}"
     image = np.asarray(Image.open(out).convert("RGB"))
