@@ -23,6 +23,7 @@ import numpy as np
 
 import krang
 from krang_dyn.control.balance import BalanceController, Reference
+from krang_dyn.model.planar import heading_rotation, wrap_angle
 from krang_dyn.viz.plots import plot_result
 from krang_dyn.sim.simulation import simulate
 
@@ -111,8 +112,8 @@ def run_demo(output_dir: str | Path = "output/demo", short: bool = False, pose: 
 
     def push(t: float) -> np.ndarray:
         if scenario.push_start <= t < scenario.push_start + PUSH_DURATION:
-            heading = reference(t).heading
-            return np.array([PUSH_FORCE * math.cos(heading), PUSH_FORCE * math.sin(heading), 0, 0, 0, 0])
+            forward = heading_rotation(reference(t).heading)[:, 0]  # world direction of x0
+            return np.concatenate((PUSH_FORCE * forward, np.zeros(3)))
         return np.zeros(6)
 
     started = time.perf_counter()
@@ -134,7 +135,7 @@ def run_demo(output_dir: str | Path = "output/demo", short: bool = False, pose: 
     recovery = 0.0 if outside.size == 0 else float(result.t[outside[-1]] + 1e-3 - push_end)
     final_ref = reference(scenario.duration)
     position = np.array([result.coordinate("x0")[-1], result.coordinate("y0")[-1]])
-    heading_error = math.remainder(result.coordinate("psi")[-1] - final_ref.heading, 2 * math.pi)
+    heading_error = wrap_angle(result.coordinate("psi")[-1] - final_ref.heading)
     work = result.work_actuators + result.work_external
     balance = result.energy_balance_error
     summary = {
