@@ -40,6 +40,7 @@ napoleon_google_docstring = True
 napoleon_numpy_docstring = False
 napoleon_use_rtype = False
 napoleon_attr_annotations = True
+napoleon_use_ivar = True  # "Attributes:" as fields: NamedTuple fields are documented once, by autodoc
 
 # Equations carry the report's own numbers (\tag{n}), so MathJax must not number them again.
 mathjax3_config = {"tex": {"tags": "none"}}

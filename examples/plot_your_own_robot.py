@@ -57,7 +57,8 @@ urdf = f"""<?xml version="1.0"?>
 path = Path(tempfile.mkdtemp()) / "pendulum.urdf"
 path.write_text(urdf)
 
-robot = krang_dyn.load_robot(path, wheel_joints=("wheel_left_joint", "wheel_right_joint"))
+# ``motor_mount_joint``: the joint whose body carries the wheel motors, the pitch that balances.
+robot = krang_dyn.load_robot(path, wheel_joints=("wheel_left_joint", "wheel_right_joint"), motor_mount_joint="pitch")
 print("speeds:", robot.speed_names, " torques:", robot.torque_names)
 print(f"R = {robot.wheel_radius} m, L = {robot.track_width} m")
 

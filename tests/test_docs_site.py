@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from browser import chromium_path, headless
+from tests.browser import chromium_path, headless
 
 pytestmark = pytest.mark.slow
 

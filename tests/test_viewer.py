@@ -19,7 +19,7 @@ from krang_dyn.viz import html_export as meshcat_html
 from krang_dyn.viz import playback as playbacks
 from krang_dyn.viz import scene as scenes
 from krang_dyn.viz import server as meshcat_server
-from pixels import project
+from tests.pixels import project
 
 
 @pytest.fixture(scope="module")

@@ -27,8 +27,8 @@ from krang_dyn.viz import html_export as meshcat_html
 from krang_dyn.viz import playback as playbacks
 from krang_dyn.viz import scene as scenes
 from krang_dyn.viz import server as meshcat_server
-from browser import chromium_path, headless
-from pixels import geometry_points, project
+from tests.browser import chromium_path, headless
+from tests.pixels import geometry_points, project
 
 WIDTH, HEIGHT = 800, 600
 WHITE = (1.0, 1.0, 1.0)
