@@ -48,6 +48,7 @@ class JointPD(Protocol):
     @property
     def kd(self) -> np.ndarray: ...  # noqa: D102
 
+
 WHEEL_STATES = ("s", "psi", "pitch", "xdot", "psidot", "pitchdot")
 """States of the wheel-state model: distance along the heading [m], heading, pitch [rad], their rates."""
 
