@@ -64,7 +64,7 @@ def summary(path: Path) -> list[str]:
     for bench in sorted(report["benchmarks"], key=lambda b: b["name"]):
         extra, value = bench["extra_info"], bench["stats"]["median"]
         goal = extra.get("goal")
-        verdict = "" if goal is None else ("  goal <= %.3g: %s" % (goal, "met" if value <= goal else "NOT MET"))
+        verdict = "" if goal is None else f"  goal <= {goal:.3g}: {'met' if value <= goal else 'NOT MET'}"
         lines.append(f"{bench['param'] or bench['name']:45s} {value:8.3f}{verdict}")
     return lines
 

@@ -33,6 +33,7 @@ import pinocchio as pin
 import scipy.linalg.lapack
 
 from krang_dyn import checks
+from krang_dyn.model.core import ProjectionCore, SpeedModelCore
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.model.rolling_base import BASE_COORDINATES
 
@@ -138,7 +139,7 @@ def forward_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
     tau = checks.vector(tau, robot.n_torques, "tau")
     core = robot.core
     B = core.input_matrix
-    if robot.speed_model is None:
+    if not isinstance(core, SpeedModelCore):
         return _projected_forward_derivatives(robot, q, u, tau)
     udot, d_dq_tree, d_du, a_inverse = core.forward_dynamics_derivatives(q, u, B @ tau)
     d_dq = np.zeros((robot.n_speeds, len(robot.coordinate_names)))
@@ -150,6 +151,7 @@ def _projected_forward_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.nda
                                    tau: np.ndarray) -> ForwardDerivatives:
     """The projection path of :func:`forward_dynamics_derivatives` (checked arguments)."""
     core = robot.core
+    assert isinstance(core, ProjectionCore)
     udot = core.forward_dynamics(q, u, core.input_matrix @ tau)
     inverse = inverse_dynamics_derivatives(robot, q, u, udot)
     factor, info = scipy.linalg.lapack.dpotrf(inverse.mass_matrix, lower=False, clean=False)

@@ -105,19 +105,23 @@ class DynamicsCore:
 
     def forward_dynamics_batch(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
                                num_threads: int = 1) -> np.ndarray:
+        """``udot`` of N states, shape ``(N, n_speeds)`` (:mod:`krang_dyn.model.batch`)."""
         """``forward_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
         return np.array([self.forward_dynamics(*state) for state in zip(q, u, generalized_forces)])
 
     def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
                                num_threads: int = 1) -> np.ndarray:
+        """Generalized forces ``A udot + C u + Q`` of N states, shape ``(N, n_speeds)``."""
         """``inverse_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
         return np.array([self.inverse_dynamics(*state) for state in zip(q, u, udot)])
 
     def nonlinear_effects_batch(self, q: np.ndarray, u: np.ndarray, num_threads: int = 1) -> np.ndarray:
+        """``C u + Q`` of N states, shape ``(N, n_speeds)``."""
         """``nonlinear_effects`` of ``N`` states, shape ``(N, n_speeds)``."""
         return np.array([self.nonlinear_effects(*state) for state in zip(q, u)])
 
     def gravity_batch(self, q: np.ndarray, num_threads: int = 1) -> np.ndarray:
+        """``Q`` of N configurations, shape ``(N, n_speeds)``."""
         """``gravity`` of ``N`` states, shape ``(N, n_speeds)``."""
         return np.array([self.gravity(configuration) for configuration in q])
 
@@ -219,16 +223,20 @@ class SpeedModelCore(DynamicsCore):
 
     def forward_dynamics_batch(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
                                num_threads: int = 1) -> np.ndarray:
+        """``udot`` of N states, shape ``(N, n_speeds)`` (:mod:`krang_dyn.model.batch`)."""
         return self._workspace().batch.forward_dynamics(q, u, generalized_forces, num_threads)
 
     def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
                                num_threads: int = 1) -> np.ndarray:
+        """Generalized forces ``A udot + C u + Q`` of N states, shape ``(N, n_speeds)``."""
         return self._workspace().batch.inverse_dynamics(q, u, udot, num_threads)
 
     def nonlinear_effects_batch(self, q: np.ndarray, u: np.ndarray, num_threads: int = 1) -> np.ndarray:
+        """``C u + Q`` of N states, shape ``(N, n_speeds)``."""
         return self._workspace().batch.nonlinear_effects(q, u, num_threads)
 
     def gravity_batch(self, q: np.ndarray, num_threads: int = 1) -> np.ndarray:
+        """``Q`` of N configurations, shape ``(N, n_speeds)``."""
         return self._workspace().batch.gravity(q, num_threads)
 
 
@@ -257,21 +265,26 @@ class ProjectionCore(DynamicsCore):
         return _FullWorkspace(self.model)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``A = S^T M S``."""
         S = self.speed_map
         return self._speed_map_t @ pin.crba(self.model, self._workspace().data, q, _WORLD_CONVENTION) @ S
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
+        """``Q = S^T g``."""
         return self._speed_map_t @ pin.computeGeneralizedGravity(self.model, self._workspace().data, q)
 
     def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``C u + Q = S^T h(q, S u)``."""
         return self._speed_map_t @ pin.nonLinearEffects(self.model, self._workspace().data, q, self.speed_map @ u)
 
     def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray) -> np.ndarray:
+        """``udot`` from the full model's constrained dynamics."""
         vdot = pin.forwardDynamics(self.model, self._workspace().data, q, self.speed_map @ u,
                                    self._lift @ generalized_forces, self._constraint_jacobian, self._no_drift)
         return vdot[self._speed_columns]
 
     def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
+        """``S^T rnea(q, S u, S udot)``."""
         S = self.speed_map
         return self._speed_map_t @ pin.rnea(self.model, self._workspace().data, q, S @ u, S @ udot)
 
