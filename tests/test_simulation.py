@@ -5,11 +5,12 @@ from __future__ import annotations
 import csv
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import krang
 from krang_dyn.viz.plots import plot_result
-from krang_dyn.model.robot import WheeledRobot
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.sim.simulation import simulate
 
 
@@ -30,7 +31,9 @@ def _drift(result) -> float:
 @pytest.fixture(scope="module")
 def passive(robot):
     q, u = _passive_start(robot)
-    return simulate(robot, q, u, duration=5.0, dt=1e-3, progress=False)
+    # Hanging below the axle the rolling model is not Krang on the ground (a fall), but its
+    # equations still conserve energy: record the events, do not stop at them.
+    return simulate(robot, q, u, duration=5.0, dt=1e-3, progress=False, stop_on=())
 
 
 def test_passive_energy_is_conserved(passive):
@@ -40,21 +43,17 @@ def test_passive_energy_is_conserved(passive):
     assert passive.kinetic.max() > 50.0  # the motion is not trivial
 
 
-class _WrongCoriolis(WheeledRobot):
-    """Forward dynamics with 1 % too much velocity-product force."""
-
-    def forward_dynamics(self, q, u, tau, wrenches=None):
-        udot = super().forward_dynamics(q, u, tau, wrenches)
-        error = 0.01 * self.coriolis_matrix(q, u) @ u
-        return udot - np.linalg.solve(self.mass_matrix(q), error)
-
-
-def test_wrong_coriolis_term_breaks_energy_conservation(robot, passive):
+def test_a_wrong_inertia_in_the_dynamics_breaks_energy_conservation(robot, passive):
+    """The energy is measured on the full model, the dynamics run on the speed model: 5 % more
+    inertia of the torso in the latter alone must show as drift, or the check could not fail."""
     wrong = krang.load()
-    wrong.__class__ = _WrongCoriolis
+    speed = wrong.speed_model.model
+    torso = speed.getJointId("torso_joint")
+    inertia = speed.inertias[torso]
+    speed.inertias[torso] = pin.Inertia(inertia.mass * 1.05, inertia.lever, inertia.inertia * 1.05)
     q, u = _passive_start(robot)
-    result = simulate(wrong, q, u, duration=2.0, dt=1e-3, progress=False)
-    assert _drift(result) > 1e3 * 1e-6
+    result = simulate(wrong, q, u, duration=2.0, dt=1e-3, progress=False, stop_on=())
+    assert _drift(result) > 100 * 1e-6
 
 
 def test_power_balance_with_torques_and_push(robot):
@@ -68,7 +67,8 @@ def test_power_balance_with_torques_and_push(robot):
     push = {"torso": lambda t: np.array([30.0, -10.0, 5.0, 0.0, 1.0, 0.0]) if 0.3 <= t < 0.5 else np.zeros(6),
             "left": lambda t: np.array([0.0, 5.0 * np.sin(t), 0.0, 0.0, 0.0, 0.0])}
     q = robot.configuration({**krang.POSES["home"], "q_imu": 0.1})
-    result = simulate(robot, q, duration=1.5, dt=1e-3, controller=controller, wrenches=push, progress=False)
+    result = simulate(robot, q, duration=1.5, dt=1e-3, controller=controller, wrenches=push, progress=False,
+                      stop_on=())
     work = result.work_actuators + result.work_external
     assert np.abs(result.work_external).max() > 0.1 and np.abs(result.work_actuators).max() > 1.0
     assert np.abs(result.energy_balance_error).max() <= 1e-6 * max(np.abs(work).max(), result.kinetic.max())
@@ -78,9 +78,9 @@ def test_rk4_is_fourth_order_while_turning(robot):
     q = robot.configuration({**krang.POSES["home"], "q_imu": 0.3})
     u = np.zeros(robot.n_speeds)
     u[0], u[1], u[3] = 0.5, 2.0, 1.0
-    finals = [simulate(robot, q, u, duration=0.2, dt=dt, progress=False) for dt in (4e-3, 2e-3, 1e-3)]
+    finals = [simulate(robot, q, u, duration=0.2, dt=dt, progress=False, stop_on=()) for dt in (4e-3, 2e-3, 1e-3)]
     reference = simulate(robot, q, u, duration=0.2, dt=1e-3, method="adaptive", rtol=1e-12, atol=1e-13,
-                         progress=False)
+                         progress=False, stop_on=())
     errors = [np.abs(r.coordinates[-1] - reference.coordinates[-1]).max() for r in finals]
     assert 10 < errors[0] / errors[1] < 22 and 10 < errors[1] / errors[2] < 22
     assert errors[2] < 1e-8
@@ -89,18 +89,20 @@ def test_rk4_is_fourth_order_while_turning(robot):
 def test_adaptive_conserves_energy(robot):
     q, u = _passive_start(robot)
     result = simulate(robot, q, u, duration=0.5, dt=1e-2, method="adaptive", rtol=1e-10, atol=1e-12,
-                      progress=False)
+                      progress=False, stop_on=())
     assert _drift(result) <= 1e-7
 
 
-def test_joint_limit_crossing_is_an_event(robot):
+def test_joint_limit_crossing_is_an_event_and_stops_the_run(robot):
     q = robot.configuration({**krang.POSES["home"], "q_w": 0.02})
     u = np.zeros(robot.n_speeds)
     u[robot.speed_names.index("q_w")] = -1.0  # towards its lower limit, 0
     result = simulate(robot, q, u, duration=0.05, dt=1e-3, progress=False)
-    exits = [e for e in result.events if e.coordinate == "q_w" and e.kind == "exit"]
-    assert exits and exits[0].bound == "lower" and exits[0].limit == 0.0
-    assert 0.015 < exits[0].time < 0.03  # 0.02 rad + 1 mrad tolerance at about 1 rad/s
+    (event,) = result.events
+    assert event.kind == "joint_limit" and event.subject == "q_w" and not result.ok and result.stopped
+    # 0.02 rad + 1 mrad tolerance at about 1 rad/s, located inside the step that detected it
+    assert 0.015 < event.t < 0.03 and result.t[-2] < event.t <= result.t[-1]
+    assert result.coordinate("q_w")[-1] < -1e-3 <= result.coordinate("q_w")[-2]
 
 
 def test_controller_is_held_between_samples(robot):
@@ -111,7 +113,7 @@ def test_controller_is_held_between_samples(robot):
         return np.full(robot.n_torques, float(len(calls)))
 
     result = simulate(robot, krang.load().configuration(krang.POSES["home"]), duration=0.02, dt=1e-3,
-                      controller=controller, control_period=5e-3, progress=False)
+                      controller=controller, control_period=5e-3, progress=False, stop_on=())
     np.testing.assert_allclose(calls, [0.0, 0.005, 0.01, 0.015], atol=1e-12)
     np.testing.assert_array_equal(result.tau[:5, 0], 1.0)
     np.testing.assert_array_equal(result.tau[5:10, 0], 2.0)
@@ -136,17 +138,23 @@ def test_files_and_plots(robot, tmp_path):
 
 def test_bad_input(robot):
     q = robot.configuration({})
-    with pytest.raises(ValueError, match="control_period"):
-        simulate(robot, q, duration=0.01, dt=1e-3, control_period=1.5e-3)
-    with pytest.raises(ValueError, match="u0"):
-        simulate(robot, q, np.zeros(3), duration=0.01)
-    with pytest.raises(ValueError, match="wrenches"):
-        simulate(robot, q, duration=0.01, wrenches={"nose": lambda t: np.zeros(6)})
-    with pytest.raises(TypeError, match="wrenches"):
-        simulate(robot, q, duration=0.01, wrenches={"torso": np.zeros(6)})
-    with pytest.raises(ValueError, match="method"):
-        simulate(robot, q, duration=0.01, method="euler")
-    with pytest.raises(ValueError, match="duration"):
-        simulate(robot, q, duration=-1.0)
-    with pytest.raises(ValueError, match="controller output"):
-        simulate(robot, q, duration=0.01, controller=lambda t, q, u: np.zeros(2))
+    for argument, kwargs in (("control_period", {"control_period": 1.5e-3}),
+                             ("u0", {"u0": np.zeros(3)}),
+                             ("wrenches", {"wrenches": {"nose": lambda t: np.zeros(6)}}),
+                             ("method", {"method": "euler"}),
+                             ("duration", {"duration": -1.0}),
+                             ("duration", {"duration": 1e9, "dt": 1e-6}),
+                             ("stop_on", {"stop_on": ("fall", "crash")}),
+                             ("controller output", {"controller": lambda t, q, u: np.zeros(2)})):
+        with pytest.raises(InvalidInputError) as caught:
+            simulate(robot, q, **{"duration": 0.01, **kwargs})
+        assert caught.value.argument == argument
+    for argument, kwargs in (("wrenches['torso']", {"wrenches": {"torso": np.zeros(6)}}),
+                             ("controller", {"controller": "lqr"}),
+                             ("stop_on", {"stop_on": "fall"}),
+                             ("environment", {"environment": {"wall": 1}}),
+                             ("environment[0]", {"environment": [object()]}),
+                             ("robot", {"robot": "krang"})):
+        with pytest.raises(InvalidTypeError) as caught:
+            simulate(**{"robot": robot, "q0": q, "duration": 0.01, **kwargs})
+        assert caught.value.argument == argument

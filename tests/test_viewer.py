@@ -15,6 +15,7 @@ import pytest
 import umsgpack
 
 import krang
+from krang_dyn.errors import InvalidInputError
 from krang_dyn.viz import html_export as meshcat_html
 from krang_dyn.viz import playback as playbacks
 from krang_dyn.viz import scene as scenes
@@ -224,11 +225,13 @@ def test_bad_playback(kwargs, error, match):
 
 
 def test_bad_result_files(tmp_path):
-    with pytest.raises(ValueError, match="no result file"):
+    with pytest.raises(InvalidInputError) as caught:
         playbacks.load_result(tmp_path / "absent.npz")
+    assert caught.value.argument == "path"
     np.savez(tmp_path / "partial.npz", time=np.zeros(2))
-    with pytest.raises(ValueError, match=r"missing array\(s\) \['q'\]"):
+    with pytest.raises(InvalidInputError) as caught:
         playbacks.load_result(tmp_path / "partial.npz")
+    assert "'q'" in caught.value.got
 
 
 def test_bad_scene_arguments(robot):
@@ -243,15 +246,12 @@ def test_bad_scene_arguments(robot):
 
 
 def test_reads_the_simulator_format(robot, tmp_path):
-    # krang_dyn.sim.simulation's save_npz: times as ``t``, ground forces split per direction, (T, 2) each.
-    playback = _playback(robot, count=5)
-    normal = np.full((5, 2), 700.0)
-    longitudinal, lateral = np.full((5, 2), 3.0), np.full((5, 2), -1.0)
-    path = tmp_path / "sim.npz"
-    np.savez(path, t=playback.time, q=playback.q, normal=normal, longitudinal=longitudinal, lateral=lateral,
-             u=np.zeros((5, robot.n_speeds)))
-    loaded = playbacks.load_result(path, nq=robot.model.nq)
-    assert np.allclose(loaded.time, playback.time) and np.allclose(loaded.q, playback.q)
-    assert loaded.ground_reactions.shape == (5, 2, 3)
-    assert np.allclose(loaded.ground_reactions[0], [[3.0, -1.0, 700.0], [3.0, -1.0, 700.0]])
+    # A simulation result, read through its schema: ground forces split per direction become (T, 2, 3).
+    from krang_dyn.simulation import simulate
+    result = simulate(robot, robot.configuration(krang.POSES["home"]), duration=0.005, progress=False)
+    loaded = playbacks.load_result(result.save_npz(tmp_path / "sim"), nq=robot.model.nq)
+    assert np.allclose(loaded.time, result.t) and np.allclose(loaded.q, result.q)
+    assert loaded.ground_reactions.shape == (len(result.t), 2, 3)
+    np.testing.assert_array_equal(loaded.ground_reactions[:, :, 2], result.normal)
+    np.testing.assert_array_equal(loaded.ground_reactions[:, :, 0], result.longitudinal)
     assert loaded.ee_wrenches is None

@@ -5,25 +5,31 @@ contact point (on the ground, under the wheel centre, ``+-L/2`` along the
 axle), in the heading frame: ``x0`` forward (heading ``psi``), ``y0`` to the
 left, ``z`` up.  Units N.
 
-* Tangential forces are the Lagrange multipliers of the constraints ``G v = 0``
-  (:attr:`~krang_dyn.model.rolling_base.NonholonomicBase.constraint_jacobian`).  Pinocchio's
-  constrained dynamics reads ``M vdot + h = tau + G^T lambda``: ``G^T lambda``
-  is the generalized force of the ground, and, row by row of ``G``,
-  ``lambda = (lateral force at the axle midpoint along y0, longitudinal force
-  at the left contact along x0, the same at the right contact)``.  Here
-  ``lambda`` is recovered from the accelerations by
-  ``lambda = (G G^T)^{-1} G (rnea(q, v, vdot) - tau_full - f_ext)``, which equals
-  ``data.lambda_c`` of ``pin.forwardDynamics`` with ``G`` on the full model.
-* Normal forces come from the whole robot's momentum balance, which the planar
-  model enforces implicitly: vertical force ``N_L + N_R = m (a_z + g) - f_ext,z``
-  and moment about the ``x0`` axis through the centre of mass, with Pinocchio's
-  centroidal momentum rate ``dh_G/dt``.  The contacts lie ``L`` apart, so these
-  two equations determine ``N_L, N_R``.
-* The lateral force is statically indeterminate for a rigid axle: only the sum
-  ``lambda_0`` enters any balance (both contacts are on the same line along
-  ``y0``, at the same height).  It is split in proportion to the normal loads,
-  i.e. both wheels use the same fraction of their friction (the split that a
-  wheel pair slipping last would settle to); equally if the total load is <= 0.
+All of them come from one pass of Pinocchio's RNEA on the full model with
+``v = S u`` and ``vdot = S udot``.  Its force through the planar root joint,
+``data.f[1]`` (root frame: origin on the ground under the axle midpoint, axes
+``x0, y0, z``), is what the world must exert on the whole robot for that
+motion: the ground's contact forces plus the external wrenches.  With the
+external wrenches' resultant about the root origin taken away, the contact
+wrench ``(f; m)`` in the root frame is, for contacts at ``+-L/2`` along ``y0``
+on the ground,
+
+    f_x = F_L + F_R,   f_y = lambda_0,   f_z = N_L + N_R,
+    m_x = L/2 (N_L - N_R),   m_y = 0,   m_z = L/2 (F_R - F_L),
+
+with ``F`` the longitudinal forces, ``N`` the normal ones and ``lambda_0`` the
+lateral one.  ``(lambda_0, F_L, F_R)`` are the Lagrange multipliers of the
+rolling constraints ``G v = 0``
+(:attr:`~krang_dyn.model.rolling_base.NonholonomicBase.constraint_jacobian`,
+rows in that order): the tests compare them with ``data.lambda_c`` of
+``pin.forwardDynamics`` and the normal forces with the centroidal momentum
+balance, both computed independently of this module.
+
+The lateral force is statically indeterminate for a rigid axle: only the sum
+``lambda_0`` enters any balance (both contacts are on the same line along
+``y0``, at the same height).  It is split in proportion to the normal loads,
+i.e. both wheels use the same fraction of their friction (the split that a
+wheel pair slipping last would settle to); equally if the total load is <= 0.
 
 Lift-off is flagged when a normal force is <= 0, slip when the tangential
 force exceeds ``mu`` times the normal force.
@@ -31,7 +37,7 @@ force exceeds ``mu`` times the normal force.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,11 +80,6 @@ class GroundReactions:
     mu: float
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # np.cross costs ~20 us on 3-vectors; this runs at every recorded sample.
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
 def full_wrench_forces(robot: WheeledRobot, q: np.ndarray, wrenches: Mapping[str, np.ndarray]) -> np.ndarray:
     """Generalized force on Pinocchio's full velocity, shape ``(model.nv,)``, of
     wrenches checked by :meth:`WheeledRobot.check_wrenches` (keys: frame names)."""
@@ -88,6 +89,76 @@ def full_wrench_forces(robot: WheeledRobot, q: np.ndarray, wrenches: Mapping[str
                                             pin.LOCAL_WORLD_ALIGNED)
         total += jacobian.T @ wrench
     return total
+
+
+class ContactForces:
+    """The RNEA pass of this module for one robot, without input checks (the simulator's step).
+
+    Args:
+        robot: the robot.
+        data: a ``pinocchio.Data`` of ``robot.model`` to run in (default: a new one); after
+            :meth:`__call__` it holds what callers reuse: the body velocities of ``v = S u``
+            (``pin.computeKineticEnergy(model, data)``) and the placements ``data.oMi`` of ``q``;
+            the robot's centre of mass is :attr:`com`.
+    """
+
+    def __init__(self, robot: WheeledRobot, data: pin.Data | None = None) -> None:
+        self.model = robot.model
+        self.data = data if data is not None else robot.model.createData()
+        self.speed_map = robot.speed_map
+        self.inverse_track = 1.0 / robot.track_width
+        self.root_frame = robot.model.getFrameId(robot.model.names[1])
+        self.com = np.zeros(3)
+
+    def __call__(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
+                 external: Sequence[tuple[int, np.ndarray]] = ()) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(normal (2,), longitudinal (2,), lateral_total)`` [N] of a motion.
+
+        Args:
+            q: configuration, shape ``(model.nq,)``.  u, udot: shape ``(n_speeds,)``, ``udot``
+                the dynamics' answer under the same inputs.
+            external: ``(frame id, (6,) wrench)`` pairs, world-aligned at the frame origin.
+        """
+        model, data, S = self.model, self.data, self.speed_map
+        pin.rnea(model, data, q, S @ u, S @ udot)
+        force = data.f[1]
+        linear, angular = force.linear, force.angular
+        # RNEA leaves data.oMi alone; this pass sets it, and the centre of mass.
+        self.com = pin.centerOfMass(model, data, q, False)
+        if external:
+            root = pin.updateFramePlacement(model, data, self.root_frame)
+            origin, rotation = root.translation, root.rotation
+            total_force, total_moment = np.zeros(3), np.zeros(3)
+            for frame_id, wrench in external:
+                point = pin.updateFramePlacement(model, data, frame_id).translation
+                total_force += wrench[:3]
+                total_moment += wrench[3:] + _cross(point - origin, wrench[:3])
+            linear = linear - rotation.T @ total_force
+            angular = angular - rotation.T @ total_moment
+        half_z, half_x = 0.5 * linear[2], 0.5 * linear[0]
+        roll, yaw = angular[0] * self.inverse_track, angular[2] * self.inverse_track
+        return (np.array([half_z + roll, half_z - roll]), np.array([half_x - yaw, half_x + yaw]),
+                float(linear[1]))
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # np.cross costs ~20 us on 3-vectors.
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def lateral_split(normal: np.ndarray, lateral_total: float | np.ndarray) -> np.ndarray:
+    """The lateral force on each wheel, in proportion to the normal loads (equal if the
+    total load is <= 0); ``normal`` shape ``(..., 2)``, result the same shape."""
+    load = normal.sum(axis=-1, keepdims=True)
+    share = np.where(load > 0, normal / np.where(load > 0, load, 1.0), 0.5)
+    return np.asarray(lateral_total)[..., None] * share
+
+
+def friction_ratio(normal: np.ndarray, tangential: np.ndarray) -> np.ndarray:
+    """``|tangential| / normal`` elementwise, ``inf`` where ``normal <= 0``."""
+    lift_off = normal <= 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(lift_off, np.inf, tangential / np.where(lift_off, 1.0, normal))
 
 
 # -- the reactions -----------------------------------------------------------------------
@@ -102,69 +173,34 @@ def ground_reactions(robot: WheeledRobot, q: np.ndarray, u: np.ndarray, udot: np
         u, udot: speeds and their rates, shape ``(n_speeds,)``; ``udot`` must be
             the dynamics' answer (``robot.forward_dynamics``) for the
             multipliers to mean forces.
-        tau: actuator torques, shape ``(n_torques,)`` [N m].
+        tau: actuator torques, shape ``(n_torques,)`` [N m] (the forces follow from the
+            motion; ``tau`` is checked for the signature's sake).
         wrenches: external wrenches as in :meth:`WheeledRobot.check_wrenches`.
         mu: friction coefficient (> 0) for the slip flag.
+
+    Raises:
+        InvalidInputError, InvalidTypeError: an argument of the wrong shape, type or value.
     """
     q = robot.check_configuration(q)
     u = checks.vector(u, robot.n_speeds, "u")
     udot = checks.vector(udot, robot.n_speeds, "udot")
-    tau = checks.vector(tau, robot.n_torques, "tau")
+    checks.vector(tau, robot.n_torques, "tau")
     mu = checks.positive(mu, "mu")
     wrenches = robot.check_wrenches(wrenches)
-    model, data = robot.model, robot.data
-    S, G = robot.speed_map, robot.constraint_jacobian
-    v, a = S @ u, S @ udot
+    model = robot.model
+    forces = ContactForces(robot)
+    external = [(model.getFrameId(frame), wrench) for frame, wrench in wrenches.items()]
+    normal, longitudinal, lateral_total = forces(q, u, udot, external)
 
-    # rnea runs the forward kinematics that the centroidal and frame terms below reuse.
-    residual = pin.rnea(model, data, q, v, a) - robot.full_input_matrix @ tau
-    if wrenches:
-        residual -= full_wrench_forces(robot, q, wrenches)
-    multipliers = np.linalg.solve(G @ G.T, G @ residual)
-
-    pin.computeCentroidalMomentumTimeVariation(model, data, q, v, a)
-    com = data.com[0].copy()
-    momentum_rate_linear = data.dhg.linear.copy()
-    momentum_rate_angular = data.dhg.angular.copy()  # about the centre of mass, world axes
-
-    cos_psi, sin_psi = q[2], q[3]
-    e_x = np.array([cos_psi, sin_psi, 0.0])
-    e_y = np.array([-sin_psi, cos_psi, 0.0])
-    root = data.oMi[1].translation
+    e_y = np.array([-q[3], q[2], 0.0])
+    root = pin.updateFramePlacement(model, forces.data, forces.root_frame).translation
     half = 0.5 * robot.track_width
     contacts = np.array([root + half * e_y, root - half * e_y])
-
-    external_force = np.zeros(3)
-    external_moment = np.zeros(3)  # about the centre of mass
-    if wrenches:
-        pin.updateFramePlacements(model, data)
-        for key, wrench in wrenches.items():
-            point = data.oMf[model.getFrameId(key)].translation
-            external_force += wrench[:3]
-            external_moment += _cross(point - com, wrench[:3]) + wrench[3:]
-
-    gravity = model.gravity.linear  # (0, 0, -g)
-    mass = data.mass[0]
-    lateral_total, longitudinal = multipliers[0], multipliers[1:3].copy()
-
-    # Vertical force and roll moment (x0 axis through the CoM) balances, linear in N_L, N_R.
-    # In heading axes an arm r = (r_x, r_y, r_z) gives (r x F) . e_x = r_y F_z - r_z F_y; the
-    # longitudinal forces have no moment about x0, and the lateral force acts at ground height.
-    vertical_need = momentum_rate_linear[2] - mass * gravity[2] - external_force[2]
-    arm_y = (contacts - com) @ e_y
-    height = root[2] - com[2]  # contact height relative to the centre of mass (negative)
-    roll_need = (momentum_rate_angular - external_moment) @ e_x + height * lateral_total
-    system = np.array([[1.0, 1.0], [arm_y[0], arm_y[1]]])
-    normal = np.linalg.solve(system, np.array([vertical_need, roll_need]))
-
-    load = normal.sum()
-    share = normal / load if load > 0 else np.full(2, 0.5)
-    lateral = lateral_total * share
-    tangential = np.hypot(longitudinal, lateral)
+    lateral = lateral_split(normal, lateral_total)
+    ratio = friction_ratio(normal, np.hypot(longitudinal, lateral))
     lift_off = normal <= 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(lift_off, np.inf, tangential / np.where(lift_off, 1.0, normal))
     return GroundReactions(normal=normal, longitudinal=longitudinal, lateral=lateral,
-                           lateral_total=float(lateral_total), multipliers=multipliers,
+                           lateral_total=lateral_total,
+                           multipliers=np.array([lateral_total, *longitudinal]),
                            friction_ratio=ratio, lift_off=lift_off, slip=lift_off | (ratio > mu),
                            contact_points=contacts, mu=mu)

@@ -15,16 +15,19 @@ pitch), :mod:`krang_dyn.analysis.linearization` (linear models, the lumped pendu
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import actuated_tree_speeds, find_equilibrium, pitch_name
 from krang_dyn.analysis.linearization import full_state_model
 from krang_dyn.control.gains import BalanceGains, balance_gains, joint_inertias
 from krang_dyn.control.lqr import lqr
-from krang_dyn.errors import InvalidTypeError
+from krang_dyn.control.sampling import sampled_spectral_radius
+from krang_dyn.errors import InvalidTypeError, UnstableControllerError
 from krang_dyn.model.planar import heading_rotation, wrap_angle
 from krang_dyn.model.robot import WheeledRobot
 
@@ -62,8 +65,13 @@ def _ground_error(coordinates: Mapping[str, float], ref: Reference) -> tuple[flo
     return along, wrap_angle(heading - ref.heading)
 
 
+DEFAULT_PERIOD = 2e-3
+"""Control period of :class:`BalanceController` [s] (500 Hz)."""
+
+
 class BalanceController:
-    r"""LQR on the wheel states with the tree joints held by PD and gravity compensation.
+    r"""LQR on the wheel states with the tree joints held by PD and gravity compensation,
+    designed for its sampling period.
 
     Wheel torques :math:`(\tau_l, \tau_r) = -K e` with :math:`e` the wheel-state error:
     distance to the target point along the current heading, heading error,
@@ -71,36 +79,74 @@ class BalanceController:
     target pose changes, so that moving an arm shifts the balance point instead
     of pushing the robot away), and the rate errors.  Joint torques
     :math:`\tau_j = Q_j(q) + k_{p,j} (q_{\mathrm{ref},j} - q_j) - k_{d,j} \dot q_j`.
+    The torques are held for ``period`` seconds: :math:`K` is the discrete-time LQR of
+    the wheel-state model sampled with a zero-order hold at ``period``, and the whole
+    sampled loop (wheels and joints, :mod:`krang_dyn.control.sampling`) is checked to be
+    stable before use.
 
     Args:
         robot: the robot.
         pose: joint coordinates to balance at (pitch found by :func:`find_equilibrium`).
         reference: ``t -> Reference``; default: stay at the origin, heading 0.
         gains: the wheel LQR gain and the joint PD gains; default
-            :func:`~krang_dyn.control.gains.balance_gains` at the equilibrium
-            (to change one kind only, ``dataclasses.replace`` the default).
+            :func:`~krang_dyn.control.gains.balance_gains` at the equilibrium, sampled at
+            ``period`` (to change one kind only, ``dataclasses.replace`` the default).
+        period: control period [s]; :func:`~krang_dyn.sim.simulate.simulate` holds the
+            torques that long unless told otherwise.
+
+    Attributes:
+        spectral_radius: of the sampled closed loop at ``period`` (< 1).
 
     Raises:
         InvalidTypeError: ``gains`` is not a :class:`~krang_dyn.control.gains.BalanceGains`.
+        UnstableControllerError: the sampled closed loop is unstable at ``period``;
+            ``stable_period`` names the longest of ``period / 2, period / 4, ...`` (down
+            to ``period / 64``) at which the same design is stable, or ``None``.
     """
 
     def __init__(self, robot: WheeledRobot, pose: Mapping[str, float] | None = None,
                  reference: Callable[[float], Reference] | None = None,
-                 gains: BalanceGains | None = None) -> None:
+                 gains: BalanceGains | None = None, period: float = DEFAULT_PERIOD) -> None:
         self.robot = robot
-        self.pose = dict(pose or {})
+        self.period = checks.positive(period, "period")
+        self.pose = dict(checks.mapping(pose, "pose") if pose is not None else {})
         self.equilibrium = find_equilibrium(robot, self.pose)
         if gains is not None and not isinstance(gains, BalanceGains):
             raise InvalidTypeError("gains", "a BalanceGains", type(gains).__name__)
-        self.gains = gains if gains is not None else balance_gains(robot, self.equilibrium)
-        self.reference = reference if reference is not None else (lambda t: Reference())
+        if reference is not None and not callable(reference):
+            raise InvalidTypeError("reference", "a callable t -> Reference", type(reference).__name__)
+
+        def design(at: float) -> BalanceGains:
+            return balance_gains(robot, self.equilibrium, period=at) if gains is None else gains
+
+        self.gains = design(self.period)
+        self.spectral_radius = sampled_spectral_radius(robot, self.equilibrium, self.gains.wheel,
+                                                       self.gains.joints, self.period)
+        if self.spectral_radius >= 1.0:
+            stable = None
+            for halvings in range(1, 7):
+                candidate = self.period / 2**halvings
+                trial = design(candidate)
+                if sampled_spectral_radius(robot, self.equilibrium, trial.wheel, trial.joints, candidate) < 1.0:
+                    stable = candidate
+                    break
+            raise UnstableControllerError(
+                f"the balance loop sampled every {self.period} s is unstable (spectral radius "
+                f"{self.spectral_radius:.4g}); " + (f"it is stable at period={stable}" if stable else
+                                                    "no period down to 1/64 of it is stable"),
+                period=self.period, spectral_radius=self.spectral_radius, stable_period=stable)
+        self.reference = reference if reference is not None else (lambda t: _STILL)
         self._joints = actuated_tree_speeds(robot)
         self._joint_names = [robot.speed_names[k] for k in self._joints]
         self._pitch = robot.unactuated_speed
         self._pitch_name = pitch_name(robot)
+        mount = robot.model.joints[robot.tree_joint_ids[self._pitch - 2]]
+        self._pitch_q, self._pitch_pair = mount.idx_q, mount.nq == 2
         self._cached_pose: tuple | None = None
         self._cached_pitch = self.equilibrium.pitch
         self.last_error = np.zeros(6)
+        self._reader = _AngleReader(robot, self._joints)
+        self._default_targets = np.array([self.pose.get(name, 0.0) for name in self._joint_names])
 
     def equilibrium_pitch(self, pose: Mapping[str, float]) -> float:
         """Balancing pitch of ``pose`` (cached for a repeated pose)."""
@@ -118,21 +164,48 @@ class BalanceController:
         """
         robot = self.robot
         ref = self.reference(t)
-        target_pose = {**self.pose, **ref.pose}
-        c = robot.coordinates(q)
-        along, heading_error = _ground_error(c, ref)
-        error = np.array([along, heading_error,
-                          wrap_angle(c[self._pitch_name] - self.equilibrium_pitch(target_pose)),
+        if ref.pose:
+            target_pose = {**self.pose, **ref.pose}
+            targets = np.array([target_pose.get(name, 0.0) for name in self._joint_names])
+        else:
+            target_pose, targets = self.pose, self._default_targets
+        # The coordinates it needs, read from q directly (robot.coordinates builds every one).
+        heading = math.atan2(q[3], q[2])
+        along = (q[0] - ref.position[0]) * math.cos(heading) + (q[1] - ref.position[1]) * math.sin(heading)
+        k = self._pitch_q
+        pitch = math.atan2(q[k + 1], q[k]) if self._pitch_pair else float(q[k])
+        error = np.array([along, wrap_angle(heading - ref.heading),
+                          wrap_angle(pitch - self.equilibrium_pitch(target_pose)),
                           u[0] - ref.speed, u[1] - ref.heading_rate, u[self._pitch]])
         self.last_error = error
         tau = np.empty(robot.n_torques)
         tau[:2] = -self.gains.wheel @ error
-        gravity = robot.gravity(q)
+        gravity = robot.core.gravity(q)  # q comes from the simulator or a caller who checked it
         joints = self.gains.joints
-        targets = np.array([target_pose.get(name, 0.0) for name in self._joint_names])
-        actual = np.array([c[name] for name in self._joint_names])
-        tau[2:] = gravity[self._joints] + joints.kp * (targets - actual) - joints.kd * u[self._joints]
+        tau[2:] = gravity[self._joints] + joints.kp * (targets - self._reader(q)) - joints.kd * u[self._joints]
         return tau
+
+
+_STILL = Reference()
+
+
+class _AngleReader:
+    """The coordinates of some tree speeds from a configuration ``q``, vectorised
+    (continuous joints store ``(cos, sin)``; their angle is in ``(-pi, pi]``)."""
+
+    def __init__(self, robot: WheeledRobot, speeds: np.ndarray) -> None:
+        joints = [robot.model.joints[robot.tree_joint_ids[k - 2]] for k in speeds]
+        pair = np.array([joint.nq == 2 for joint in joints], dtype=bool)
+        index = np.array([joint.idx_q for joint in joints], dtype=int)
+        self._pair, self._single = np.flatnonzero(pair), np.flatnonzero(~pair)
+        self._cos, self._value = index[pair], index[~pair]
+        self._out = len(joints)
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        angles = np.empty(self._out)
+        angles[self._pair] = np.arctan2(q[self._cos + 1], q[self._cos])
+        angles[self._single] = q[self._value]
+        return angles
 
 
 class FullStateController:

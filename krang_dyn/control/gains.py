@@ -14,7 +14,7 @@ import numpy as np
 from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import Equilibrium, actuated_tree_speeds
 from krang_dyn.analysis.linearization import LinearModel, wheel_state_model
-from krang_dyn.control.lqr import LQR, lqr
+from krang_dyn.control.lqr import LQR, DiscreteLQR, discrete_lqr, lqr
 from krang_dyn.errors import InvalidTypeError
 from krang_dyn.model.robot import WheeledRobot
 
@@ -26,18 +26,23 @@ DEFAULT_TORQUE_SCALE = 30.0
 
 
 def wheel_lqr(model: LinearModel, state_scales: Sequence[float] = DEFAULT_STATE_SCALES,
-              torque_scale: float = DEFAULT_TORQUE_SCALE) -> LQR:
+              torque_scale: float = DEFAULT_TORQUE_SCALE, period: float | None = None) -> LQR | DiscreteLQR:
     """LQR on a 6-state wheel model with Bryson-rule weights.
 
     Args:
         model: states :data:`~krang_dyn.analysis.linearization.WHEEL_STATES`, inputs the wheel torques.
         state_scales: acceptable excursion of each state, shape ``(6,)``.
         torque_scale: acceptable wheel torque [N m].
+        period: control period [s]: the gain is designed for the system sampled with a
+            zero-order hold at it (:func:`~krang_dyn.control.lqr.discrete_lqr`); ``None``:
+            continuous time.
     """
-    scales = np.asarray(state_scales, dtype=float)
+    scales = checks.vector(state_scales, 6, "state_scales")
     Q = np.diag(1.0 / scales**2)
     R = np.eye(model.B.shape[1]) / checks.positive(torque_scale, "torque_scale") ** 2
-    return lqr(model.A, model.B, Q, R)
+    if period is None:
+        return lqr(model.A, model.B, Q, R)
+    return discrete_lqr(model.A, model.B, Q, R, period)
 
 
 @dataclass(frozen=True)
@@ -61,17 +66,30 @@ def joint_inertias(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
     return np.diag(robot.mass_matrix(q))[actuated_tree_speeds(robot)]
 
 
-def joint_gains(robot: WheeledRobot, q: np.ndarray, frequency: float = 20.0, damping: float = 1.0) -> JointGains:
-    r"""PD gains scaled by each joint's own inertia :math:`A_{jj}` at ``q``.
+def effective_joint_inertias(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
+    r"""The inertia each actuated tree joint's motor feels with every other speed free,
+    :math:`1 / (A^{-1})_{jj}` at ``q`` [kg m²], never more than :math:`A_{jj}` (:func:`joint_inertias`).
 
-    Each joint alone becomes a second-order system of natural frequency
+    Returns:
+        Shape ``(n_torques - 2,)``, in torque order after the wheels.
+    """
+    return 1.0 / np.diag(np.linalg.inv(robot.mass_matrix(q)))[actuated_tree_speeds(robot)]
+
+
+def joint_gains(robot: WheeledRobot, q: np.ndarray, frequency: float = 20.0, damping: float = 1.0) -> JointGains:
+    r"""PD gains scaled by each joint's effective inertia :math:`m_j` at ``q`` (:func:`effective_joint_inertias`).
+
+    Each joint becomes a second-order system of natural frequency
     :math:`\omega` = ``frequency`` [rad/s] and damping ratio :math:`\zeta` = ``damping``:
-    :math:`k_p = A_{jj} \omega^2`, :math:`k_d = 2 \zeta \omega A_{jj}`, so the light
-    wrist gets gains it can follow at 1 kHz.
+    :math:`k_p = m_j \omega^2`, :math:`k_d = 2 \zeta \omega m_j`.  The effective inertia,
+    not the joint's own :math:`A_{jj}`: when the neighbours move, a shoulder or wrist motor
+    moves far less than :math:`A_{jj}` (up to 19 times less for Krang with its arms out
+    sideways), so gains scaled by :math:`A_{jj}` make that loop up to 4 times faster than
+    asked, which sampled at 2 ms is unstable.
     """
     frequency = checks.positive(frequency, "frequency")
     damping = checks.positive(damping, "damping")
-    inertia = joint_inertias(robot, q)
+    inertia = effective_joint_inertias(robot, q)
     return JointGains(kp=inertia * frequency**2, kd=inertia * 2 * damping * frequency)
 
 
@@ -99,11 +117,12 @@ class BalanceGains:
             raise InvalidTypeError("joints", "a JointGains", type(self.joints).__name__)
 
 
-def balance_gains(robot: WheeledRobot, equilibrium: Equilibrium) -> BalanceGains:
+def balance_gains(robot: WheeledRobot, equilibrium: Equilibrium, period: float | None = None) -> BalanceGains:
     """The default gains at ``equilibrium``.
 
     :func:`wheel_lqr` of :func:`~krang_dyn.analysis.linearization.wheel_state_model`
+    (sampled at ``period`` [s] with a zero-order hold, or continuous if ``None``)
     and :func:`joint_gains` at ``equilibrium.q``.
     """
-    return BalanceGains(wheel=wheel_lqr(wheel_state_model(robot, equilibrium)).gain,
+    return BalanceGains(wheel=wheel_lqr(wheel_state_model(robot, equilibrium), period=period).gain,
                         joints=joint_gains(robot, equilibrium.q))

@@ -26,6 +26,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from krang_dyn import checks
+from krang_dyn.errors import InvalidInputError
+from krang_dyn.sim import result as simulation_result
 
 
 @dataclass(frozen=True)
@@ -105,35 +107,44 @@ def check_loads(ground_reactions: ArrayLike | None = None, ee_wrenches: ArrayLik
 
 
 def load_result(path: str | os.PathLike, nq: int | None = None) -> Playback:
-    """Read a simulation result ``.npz`` into a :class:`Playback`.
+    """Read a result ``.npz`` into a :class:`Playback`.
 
-    Arrays: ``time`` (or ``t``, as :meth:`krang_dyn.sim.simulation.SimulationResult.save_npz`
-    writes) and ``q``; optionally ``ground_reactions`` (T, 2, 3), or the
-    simulator's ``longitudinal``, ``lateral``, ``normal`` (each (T, 2)), and
-    ``ee_wrenches`` (T, 2, 6).  Other arrays are ignored.
+    Either a simulation result (:meth:`krang_dyn.sim.result.SimulationResult.save_npz`, read
+    through its schema, :func:`krang_dyn.sim.result.load_result`; the ground forces become
+    ``ground_reactions``), or a plain file with the arrays ``time`` and ``q``, optionally
+    ``ground_reactions`` (T, 2, 3) and ``ee_wrenches`` (T, 2, 6).  Other arrays are ignored.
 
     Raises:
-        ValueError: missing file or arrays, or bad shapes (see :func:`make_playback`).
+        ValueError: (an :class:`~krang_dyn.errors.InvalidInputError`) missing, truncated or
+            corrupted file, wrong schema, missing arrays, or bad shapes (see :func:`make_playback`).
     """
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"path: no result file at {str(path)!r}")
+        raise InvalidInputError("path", "an existing result file", "no file there", detail=str(path))
+
+    def unreadable(error: Exception) -> InvalidInputError:
+        return InvalidInputError("path", "a readable .npz file", f"{type(error).__name__}: {error}", detail=str(path))
+
     try:
         archive = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as error:
-        raise ValueError(f"{path}: not a readable .npz ({error})") from None
-    with archive:
         files = set(archive.files)
-        time_key = "time" if "time" in files else "t"  # krang_dyn.sim.simulation saves ``t``
-        missing = [key for key in (time_key, "q") if key not in files]
+    except Exception as error:  # noqa: BLE001 -- damaged bytes make zipfile and numpy raise many kinds
+        raise unreadable(error) from None
+    with archive:
+        if "schema" in files:
+            result = simulation_result.load_result(path)
+            ground = np.stack([result.longitudinal, result.lateral, result.normal], axis=-1)  # (T, 2, 3)
+            return make_playback(result.t, result.q, ground, None, nq=nq)
+        missing = [key for key in ("time", "q") if key not in files]
         if missing:
-            raise ValueError(f"{path}: missing array(s) {missing}; it has {sorted(files)}")
-        ground = archive["ground_reactions"] if "ground_reactions" in files else None
-        if ground is None and {"longitudinal", "lateral", "normal"} <= files:
-            # krang_dyn.sim.simulation's split (each (T, 2), heading frame): stack as (x0, y0, z).
-            ground = np.stack([archive["longitudinal"], archive["lateral"], archive["normal"]], axis=-1)
-        wrenches = archive["ee_wrenches"] if "ee_wrenches" in files else None
-        return make_playback(archive[time_key], archive["q"], ground, wrenches, nq=nq)
+            raise InvalidInputError("path", "arrays 'time' and 'q'", f"missing {missing}", detail=str(path))
+        try:
+            ground = archive["ground_reactions"] if "ground_reactions" in files else None
+            wrenches = archive["ee_wrenches"] if "ee_wrenches" in files else None
+            time_s, q = archive["time"], archive["q"]
+        except Exception as error:  # noqa: BLE001 -- as above
+            raise unreadable(error) from None
+        return make_playback(time_s, q, ground, wrenches, nq=nq)
 
 
 class Sample(NamedTuple):

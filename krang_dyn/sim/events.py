@@ -1,0 +1,175 @@
+"""Events: the moments a run leaves what the rolling model can describe.
+
+The model assumes both wheels on the ground, rolling without slip, and the
+robot upright above them; it knows neither joint stops nor contacts of other
+bodies.  Each watch below tests one assumption on every recorded sample (every
+``dt``), vectorised over wheels or joints, and locates the crossing in time by
+linear interpolation of its indicator between the sample before and the sample
+where it is detected:
+
+* ``lift_off``: a wheel's normal force below zero (indicator ``N``);
+* ``slip``: the tangential force beyond ``mu`` times the normal force
+  (indicator ``mu N - |f_t|``);
+* ``fall``: the pitch (the motor mount joint's angle) beyond ``max_pitch`` in
+  magnitude, or an extremity below the ground plane (indicator: the lowest
+  height of the end-effector frames and of the origins of the tree's leaf
+  joints, the points that reach furthest; testing every body would cost more
+  than the rest of the step);
+* ``joint_limit``: a one-coordinate tree joint past its lower or upper limit
+  (``model.lowerPositionLimit`` / ``upperPositionLimit``) by more than a
+  tolerance (a joint held at its limit does not chatter);
+* ``diverged``: a non-finite state, or a speed beyond ``max_speed`` (a runaway
+  that would end in a NaN): detected after the step, located at its end.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from krang_dyn.model.robot import WheeledRobot
+
+EVENT_KINDS = ("lift_off", "slip", "fall", "joint_limit", "diverged")
+"""Every kind of :class:`Event`; each one means the rolling model no longer holds."""
+
+DEFAULT_STOP = EVENT_KINDS
+"""Kinds that end a run by default (all of them).  ``diverged`` always ends it."""
+
+SIDES = ("left", "right")
+
+
+@dataclass(frozen=True)
+class Event:
+    """One event of a run.
+
+    Attributes:
+        kind: one of :data:`EVENT_KINDS`.
+        t: when it happened [s], interpolated within the step that detected it.
+        detail: what happened, in words.
+        subject: what it happened to: the wheel side (``"left"``, ``"right"``),
+            the coordinate name, ``"pitch"`` or ``"body"``, or ``"state"``.
+        value: the offending quantity at detection: normal force [N], friction
+            ratio, pitch [rad], lowest height [m], coordinate [rad or m] or the
+            largest speed.
+    """
+
+    kind: str
+    t: float
+    detail: str
+    subject: str = ""
+    value: float = math.nan
+
+
+def crossing_time(t0: float, t1: float, before: float, after: float) -> float:
+    """Time in ``[t0, t1]`` where an indicator going from ``before`` (>= 0) to
+    ``after`` (< 0) crosses zero, by linear interpolation."""
+    if not (before > 0.0 and math.isfinite(before) and math.isfinite(after)):
+        return t1
+    return t0 + (t1 - t0) * before / (before - after)
+
+
+class ContactWatch:
+    """``lift_off`` and ``slip`` from the recorded ground forces (left, right)."""
+
+    def __init__(self, mu: float) -> None:
+        self.mu = mu
+        self._normal = self._grip = (0.0, 0.0)
+
+    def check(self, t0: float, t1: float, normal: tuple[float, float], tangential: tuple[float, float]
+              ) -> list[Event]:
+        grip = (self.mu * normal[0] - tangential[0], self.mu * normal[1] - tangential[1])
+        before_normal, before_grip = self._normal, self._grip
+        self._normal, self._grip = normal, grip
+        if min(normal) >= 0.0 and min(grip) >= 0.0:
+            return []
+        events = []
+        if min(normal) < 0.0:  # lift-off makes the friction ratio meaningless: report it alone
+            for k in (0, 1):
+                if normal[k] < 0.0:
+                    events.append(Event("lift_off", crossing_time(t0, t1, before_normal[k], normal[k]),
+                                        f"{SIDES[k]} wheel's normal force {normal[k]:.6g} N < 0", SIDES[k],
+                                        float(normal[k])))
+            return events
+        for k in (0, 1):
+            if grip[k] < 0.0:
+                ratio = tangential[k] / normal[k] if normal[k] > 0 else math.inf
+                events.append(Event("slip", crossing_time(t0, t1, before_grip[k], grip[k]),
+                                    f"{SIDES[k]} wheel needs a friction ratio {ratio:.6g} > mu = {self.mu}",
+                                    SIDES[k], float(ratio)))
+        return events
+
+
+class FallWatch:
+    """``fall``: pitch beyond ``max_pitch`` or an extremity below the ground."""
+
+    def __init__(self, max_pitch: float) -> None:
+        self.max_pitch = max_pitch
+        self._margin = self._height = 0.0
+
+    def check(self, t0: float, t1: float, pitch: float, lowest: float) -> list[Event]:
+        margin = self.max_pitch - abs(pitch)
+        before_margin, before_height = self._margin, self._height
+        self._margin, self._height = margin, lowest
+        if margin < 0.0:
+            return [Event("fall", crossing_time(t0, t1, before_margin, margin),
+                          f"pitch {pitch:.6g} rad beyond +-{self.max_pitch:.6g} rad", "pitch", pitch)]
+        if lowest < 0.0:
+            return [Event("fall", crossing_time(t0, t1, before_height, lowest),
+                          f"an extremity {-lowest:.6g} m below the ground", "body", lowest)]
+        return []
+
+
+class JointLimitWatch:
+    """``joint_limit``: tree joints with one coordinate and a finite bound, vectorised."""
+
+    def __init__(self, robot: WheeledRobot, tolerance: float) -> None:
+        model = robot.model
+        names, index, low, high = [], [], [], []
+        for name, joint_id in zip(robot.speed_names[2:], robot.tree_joint_ids):
+            joint = model.joints[joint_id]
+            lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+            if joint.nq == 1 and (np.isfinite(lo) or np.isfinite(hi)):
+                names.append(name)
+                index.append(joint.idx_q)
+                low.append(lo)
+                high.append(hi)
+        self.names = names
+        self.index = np.array(index, dtype=int)
+        self.low, self.high = np.array(low), np.array(high)
+        self.tolerance = tolerance
+        self._low_bound, self._high_bound = self.low - tolerance, self.high + tolerance
+        # Per joint, at the last sample: value - (low - tol) and (high + tol) - value.
+        self._above, self._below = np.zeros(len(names)), np.zeros(len(names))
+
+    def check(self, t0: float, t1: float, q: np.ndarray) -> list[Event]:
+        if not self.names:
+            return []
+        value = q[self.index]
+        above, below = value - self._low_bound, self._high_bound - value
+        before_above, before_below = self._above, self._below
+        self._above, self._below = above, below
+        if above.min() >= 0.0 and below.min() >= 0.0:
+            return []
+        previous, inside = np.stack((before_above, before_below)), np.stack((above, below))
+        # Only a fresh exit is an event: a joint already outside (the run not stopped) is not reported twice.
+        events = []
+        for bound, k in zip(*np.nonzero((inside < 0.0) & (previous >= 0.0))):
+            side, limit = ("lower", self.low[k]) if bound == 0 else ("upper", self.high[k])
+            events.append(Event("joint_limit", crossing_time(t0, t1, previous[bound, k], inside[bound, k]),
+                                f"{self.names[k]} = {value[k]:.6g} past its {side} limit {limit:.6g}",
+                                self.names[k], float(value[k])))
+        return events
+
+
+def divergence(t: float, q: np.ndarray, u: np.ndarray, max_speed: float) -> Event | None:
+    """A ``diverged`` event if the state is not finite or a speed exceeds ``max_speed``."""
+    if math.isfinite(q.dot(q)) and math.isfinite(u.dot(u)):
+        if u.dot(u) <= max_speed * max_speed:  # no entry can exceed max_speed
+            return None
+        largest = float(np.abs(u).max())
+        if largest <= max_speed:
+            return None
+        return Event("diverged", t, f"a speed reached {largest:.6g} > max_speed = {max_speed}", "state", largest)
+    return Event("diverged", t, "the state is no longer finite", "state", math.nan)

@@ -1,0 +1,218 @@
+"""The right-hand side of a run and the two integrators that step it.
+
+State: the configuration ``q`` (Pinocchio, shape ``(model.nq,)``) and the
+speeds ``u`` (shape ``(n_speeds,)``); ``udot`` from the constrained forward
+dynamics, positions by the rolling kinematics (eqs. 8-11).
+
+Both integrators work on a local chart, so the ``(cos, sin)`` pairs stay exact:
+
+* :func:`rk4_step`: classical fixed-step Runge-Kutta on the chart
+  ``q = q_n (+) xi`` (Pinocchio's ``integrate`` on the tangent ``xi``, ``nv``
+  entries) centred at the step's start.  The chart's velocity is
+  ``xidot = dDifference(q_n, q)  S u``; that factor is the identity except for
+  the planar root while turning, and keeping it makes the scheme fourth order
+  on the manifold (positions following plain stage speeds would be second
+  order whenever the heading changes).
+* :func:`adaptive_step`: ``scipy.integrate.solve_ivp`` (DOP853 by default) on
+  the same chart over one sample interval, where the controller is also
+  sampled: a zero-order hold is a discontinuity the adaptive stepper must not
+  straddle.
+
+The actuator and external work are integrated with the state (same stages), so
+``energy - energy[0] = work_actuators + work_external`` holds to integration
+accuracy.
+
+Nothing here checks its inputs: :func:`krang_dyn.sim.simulate.simulate`
+validates everything once before the first step.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+import scipy.integrate
+
+from krang_dyn import checks
+from krang_dyn.errors import InvalidInputError, SimulationError
+from krang_dyn.model.robot import WheeledRobot
+
+WrenchFunction = Callable[[float], np.ndarray]
+
+
+class Stage(NamedTuple):
+    """What the right-hand side found at one ``(t, q, u)``.
+
+    Attributes:
+        udot: shape ``(n_speeds,)``.
+        actuator_power, external_power: ``u^T B tau`` and ``u^T J^T w`` [W].
+        wrenches: the nonzero wrenches applied, ``(frame id, (6,))`` pairs, world-aligned
+            at the frame origin (time functions and environment together).
+        environment: the environment's wrenches by frame name, summed over elements.
+    """
+
+    udot: np.ndarray
+    actuator_power: float
+    external_power: float
+    wrenches: list[tuple[int, np.ndarray]]
+    environment: dict[str, np.ndarray]
+
+
+class Dynamics:
+    """``udot(t, q, u)`` under the held torques, the wrench functions and the environment.
+
+    Args:
+        robot: the robot.
+        wrench_functions: ``(frame id, key, f(t) -> (6,))``, keys already resolved to frames.
+        environment: elements with ``wrenches(robot, t, q, u) -> {frame name: (6,)}``.
+    """
+
+    def __init__(self, robot: WheeledRobot, wrench_functions: Sequence[tuple[int, str, WrenchFunction]] = (),
+                 environment: Sequence = ()) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        speed = robot.speed_model
+        self.speed_model, self.speed_data = speed.model, speed.model.createData()
+        self.speed_q = np.zeros(speed.model.nq)
+        tree = speed.tree_q
+        consecutive = len(tree) and (np.diff(tree) == 1).all()
+        self.tree_q = slice(int(tree[0]), int(tree[-1]) + 1) if consecutive else tree  # a slice copies faster
+        self.root = _root_model(robot.model)
+        self.gravity_y = float(speed.gravity[1])
+        self.gravity_linear = speed.gravity_linear
+        self.speed_map = robot.speed_map
+        self.speed_map_t = np.ascontiguousarray(robot.speed_map.T)
+        self.input_matrix = robot.input_matrix()
+        self.wrench_functions = list(wrench_functions)
+        self.environment = list(environment)
+        self._frame_ids: dict[str, int] = {}
+        self.tau = np.zeros(robot.n_torques)
+        self.input_forces = self.input_matrix @ self.tau
+
+    def set_torques(self, tau: np.ndarray) -> None:
+        """Hold ``tau`` (shape ``(n_torques,)``, checked by the caller) until the next call."""
+        self.tau = tau
+        self.input_forces = self.input_matrix @ tau
+
+    def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> Stage:
+        wrenches: list[tuple[int, np.ndarray]] = []
+        for frame_id, key, function in self.wrench_functions:
+            w = function(t)
+            if type(w) is not np.ndarray or w.shape != (6,) or not math.isfinite(w.dot(w)):
+                w = self._checked(w, f"wrenches[{key!r}]({t})", t)
+            if w.any():  # a zero wrench changes nothing: skip its Jacobian
+                wrenches.append((frame_id, w))
+        environment = self._environment(t, q, u) if self.environment else {}
+        for frame, w in environment.items():
+            if w.any():
+                wrenches.append((self._frame_ids[frame], w))
+        forces = self.input_forces
+        external_power = 0.0
+        if wrenches:
+            full = np.zeros(self.model.nv)
+            for frame_id, w in wrenches:
+                full += pin.computeFrameJacobian(self.model, self.data, q, frame_id, pin.LOCAL_WORLD_ALIGNED).T @ w
+            generalized = self.speed_map_t @ full  # J^T w once per stage: dynamics and power share it
+            forces = forces + generalized
+            external_power = float(generalized @ u)
+        self.speed_q[2:] = q[self.tree_q]
+        self.gravity_linear[1] = self.gravity_y - u[0] * u[1]  # the turning term of the speed model
+        udot = pin.aba(self.speed_model, self.speed_data, self.speed_q, u, forces, pin.Convention.WORLD)
+        return Stage(udot, u.dot(self.input_forces), external_power, wrenches, environment)
+
+    def _environment(self, t: float, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
+        total: dict[str, np.ndarray] = {}
+        for k, element in enumerate(self.environment):
+            given = element.wrenches(self.robot, t, q, u)
+            checks.mapping(given, f"environment[{k}].wrenches(...)")
+            for frame, w in given.items():
+                if frame not in self._frame_ids:  # each frame name is resolved once per run
+                    if not isinstance(frame, str) or not self.model.existFrame(frame):
+                        raise InvalidInputError(f"environment[{k}].wrenches(...)",
+                                                       "keys that are frame names of the model", repr(frame))
+                    self._frame_ids[frame] = self.model.getFrameId(frame)
+                if type(w) is not np.ndarray or w.shape != (6,) or not math.isfinite(w.dot(w)):
+                    w = self._checked(w, f"environment[{k}].wrenches(...)[{frame!r}]", t)
+                total[frame] = total[frame] + w if frame in total else w
+        return total
+
+    @staticmethod
+    def _checked(value, name: str, t: float) -> np.ndarray:
+        try:
+            return checks.vector(value, 6, name)
+        except InvalidInputError as error:  # the simulation's time helps find the bad sample
+            raise type(error)(error.argument, error.expected, error.got, detail=f"at t = {t:.6g} s") from None
+
+
+def _root_model(model: pin.Model) -> pin.Model:
+    """A model of the planar root joint alone (``nq = 4``, ``nv = 3``)."""
+    root = pin.Model()
+    root.addJoint(0, model.joints[1], pin.SE3.Identity(), "root")
+    return root
+
+
+def _chart_velocity(root: pin.Model, base: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    # dDifference is block diagonal by joint and the identity for every joint but the planar root
+    # (revolute, continuous and prismatic joints are flat), so only the root's 3 x 3 block is computed.
+    x = v.copy()
+    x[:3] = pin.dDifference(root, base[:4], q[:4], pin.ARG1) @ v[:3]
+    return x
+
+
+def rk4_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: float, first: Stage | None = None
+             ) -> tuple[np.ndarray, np.ndarray, float, float, Stage]:
+    """One RK4 step of ``dt`` from ``(t, q, u)``.
+
+    Returns:
+        ``(q_next, u_next, actuator work [J], external work [J], first stage)``; the
+        first stage (at ``(t, q, u)``) is what the recorder stores for the sample.
+    """
+    model, root, S = dynamics.model, dynamics.root, dynamics.speed_map
+    s1 = dynamics(t, q, u) if first is None else first
+    a1 = s1.udot
+    x1 = S @ u  # chart velocity at the chart's centre is v itself
+    u2 = u + 0.5 * dt * a1
+    q2 = pin.integrate(model, q, 0.5 * dt * x1)
+    x2 = _chart_velocity(root, q, q2, S @ u2)
+    s2 = dynamics(t + 0.5 * dt, q2, u2)
+    u3 = u + 0.5 * dt * s2.udot
+    q3 = pin.integrate(model, q, 0.5 * dt * x2)
+    x3 = _chart_velocity(root, q, q3, S @ u3)
+    s3 = dynamics(t + 0.5 * dt, q3, u3)
+    u4 = u + dt * s3.udot
+    q4 = pin.integrate(model, q, dt * x3)
+    x4 = _chart_velocity(root, q, q4, S @ u4)
+    s4 = dynamics(t + dt, q4, u4)
+    q_next = pin.integrate(model, q, dt / 6 * (x1 + 2 * x2 + 2 * x3 + x4))
+    u_next = u + dt / 6 * (a1 + 2 * s2.udot + 2 * s3.udot + s4.udot)
+    work = dt / 6 * (s1.actuator_power + 2 * s2.actuator_power + 2 * s3.actuator_power + s4.actuator_power)
+    external = dt / 6 * (s1.external_power + 2 * s2.external_power + 2 * s3.external_power + s4.external_power)
+    return q_next, u_next, work, external, s1
+
+
+def adaptive_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: float, method: str,
+                  rtol: float, atol: float) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """``solve_ivp`` over ``[t, t + dt]`` on the chart at ``q``: ``(q_next, u_next, works)``.
+
+    Raises:
+        SimulationError: ``solve_ivp`` failed.
+    """
+    model, root, S, nv, n = dynamics.model, dynamics.root, dynamics.speed_map, dynamics.model.nv, len(u)
+
+    def rhs(time_: float, y: np.ndarray) -> np.ndarray:
+        qi = pin.integrate(model, q, y[:nv])
+        ui = y[nv:nv + n]
+        stage = dynamics(time_, qi, ui)
+        return np.concatenate((_chart_velocity(root, q, qi, S @ ui), stage.udot,
+                               (stage.actuator_power, stage.external_power)))
+
+    y0 = np.concatenate((np.zeros(nv), u, (0.0, 0.0)))
+    solution = scipy.integrate.solve_ivp(rhs, (t, t + dt), y0, method=method, rtol=rtol, atol=atol)
+    if not solution.success:
+        raise SimulationError(f"solve_ivp failed: {solution.message}", t)
+    y = solution.y[:, -1]
+    return pin.integrate(model, q, y[:nv]), y[nv:nv + n].copy(), float(y[-2]), float(y[-1])

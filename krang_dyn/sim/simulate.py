@@ -1,0 +1,223 @@
+"""``simulate``: validate once, then step, record and watch for events.
+
+Controllers are callables ``controller(t, q, u) -> tau`` (shape
+``(n_torques,)``) sampled every ``control_period`` seconds and held in between
+(zero-order hold).  External wrenches are ``{key: f(t) -> (6,)}`` with key an
+end-effector side (``"left"``, ``"right"``) or any model frame (e.g.
+``"torso"``): (force [N]; torque [N m]) in world axes at the frame origin.
+Environment elements have ``wrenches(robot, t, q, u) -> {frame name: (6,)}``
+in the same convention, evaluated at every integrator stage.
+
+Every sample is watched for the events of :mod:`krang_dyn.sim.events`; by
+default the first one ends the run, and the result keeps every sample up to
+and including the one where it was detected (``result.ok`` is then ``False``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Collection, Mapping, Sequence
+
+import numpy as np
+
+from krang_dyn import checks
+from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.model.robot import WheeledRobot
+from krang_dyn.sim.events import (DEFAULT_STOP, EVENT_KINDS, ContactWatch, Event, FallWatch, JointLimitWatch,
+                                  divergence)
+from krang_dyn.sim.integrators import Dynamics, WrenchFunction, adaptive_step, rk4_step
+from krang_dyn.sim.recording import Recorder
+from krang_dyn.sim.result import SimulationResult
+
+Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+
+PROGRESS_AFTER = 3.0
+"""Wall time [s] a run must be expected to exceed for a progress bar to appear (``progress=None``)."""
+MAX_SAMPLES = 10_000_000
+"""Largest number of samples a run may record (``duration / dt``): about 4 GB of series for Krang."""
+DEFAULT_MAX_PITCH = math.pi / 2
+"""Default pitch bound of a ``fall`` [rad]: the body lying flat."""
+DEFAULT_MAX_SPEED = 1e3
+"""Default speed beyond which a run has ``diverged`` [m/s or rad/s]."""
+
+
+def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, duration: float = 1.0,
+             dt: float = 1e-3, controller: Controller | None = None, control_period: float | None = None,
+             wrenches: Mapping[str, WrenchFunction] | None = None, method: str = "rk4",
+             rtol: float = 1e-9, atol: float = 1e-11, adaptive_method: str = "DOP853",
+             mu: float = DEFAULT_FRICTION, limit_tolerance: float = 1e-3, progress: bool | None = None, *,
+             environment: Sequence = (), stop_on: Collection[str] = DEFAULT_STOP,
+             max_pitch: float = DEFAULT_MAX_PITCH, max_speed: float = DEFAULT_MAX_SPEED) -> SimulationResult:
+    """Simulate from ``(q0, u0)`` for ``duration`` seconds.
+
+    Args:
+        q0: initial configuration, shape ``(model.nq,)``.  u0: initial speeds,
+            shape ``(n_speeds,)`` (default zero).
+        duration: simulated time [s], > 0.  The last step is shortened if
+            ``duration`` is not a multiple of ``dt``, so the run ends at ``duration``.
+        dt: step (``"rk4"``) or sample interval (``"adaptive"``) [s], > 0; also the
+            recording interval.
+        controller: ``(t, q, u) -> tau``; default: no torques.
+        control_period: hold interval of the controller [s], a multiple of ``dt``;
+            default the controller's own ``period`` attribute if it has one, else ``dt``.
+        wrenches: ``{side or frame: f(t) -> (6,)}``, world-aligned at the frame origin.
+        method: ``"rk4"`` or ``"adaptive"``; ``rtol``, ``atol``, ``adaptive_method``
+            configure the latter (``solve_ivp``).
+        mu: friction coefficient of the ``slip`` event and the recorded ratios.
+        limit_tolerance: how far past a joint limit a coordinate must go to be
+            an event [rad or m] (a joint held exactly at its limit does not chatter).
+        progress: tqdm bar; ``None``: only if the run is expected to take more
+            than :data:`PROGRESS_AFTER` seconds of wall time.
+        environment: elements with ``wrenches(robot, t, q, u) -> {frame name: (6,)}``
+            (world-aligned at the frame origin), evaluated at every stage and
+            recorded in ``result.environment_wrenches``.
+        stop_on: event kinds that end the run (default all of
+            :data:`~krang_dyn.sim.events.EVENT_KINDS`); the others are only recorded.
+            ``diverged`` always ends it.
+        max_pitch: pitch magnitude of a ``fall`` [rad].  max_speed: speed of ``diverged``.
+
+    Raises:
+        InvalidInputError, InvalidTypeError: an argument (or a controller output or
+            wrench, with the time) of the wrong shape, type or value.
+        SimulationError: the adaptive integrator failed.
+    """
+    if not isinstance(robot, WheeledRobot):
+        raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
+    q = robot.check_configuration(q0, "q0").copy()
+    u = np.zeros(robot.n_speeds) if u0 is None else checks.vector(u0, robot.n_speeds, "u0").copy()
+    duration = checks.positive(duration, "duration")
+    dt = checks.positive(dt, "dt")
+    checks.choice(method, ("rk4", "adaptive"), "method")
+    if controller is not None and not callable(controller):
+        raise InvalidTypeError("controller", "a callable (t, q, u) -> tau", type(controller).__name__)
+    if control_period is None:
+        control_period = getattr(controller, "period", None) or dt
+    control_period = checks.positive(control_period, "control_period")
+    hold = round(control_period / dt)
+    if hold < 1 or abs(hold * dt - control_period) > 1e-9 * control_period:
+        raise InvalidInputError("control_period", f"a positive multiple of dt = {dt}", control_period)
+    wrench_functions = _wrench_functions(robot, wrenches)
+    environment = _environment(environment)
+    mu = checks.positive(mu, "mu")
+    limit_tolerance = checks.real(limit_tolerance, "limit_tolerance")
+    if limit_tolerance < 0:
+        raise InvalidInputError("limit_tolerance", "a number >= 0", limit_tolerance)
+    max_pitch, max_speed = checks.positive(max_pitch, "max_pitch"), checks.positive(max_speed, "max_speed")
+    stopping = _stop_kinds(stop_on)
+    rtol, atol = checks.positive(rtol, "rtol"), checks.positive(atol, "atol")
+    if progress is not None and not isinstance(progress, bool):
+        raise InvalidTypeError("progress", "True, False or None", type(progress).__name__)
+    times = _sample_times(duration, dt)
+
+    dynamics = Dynamics(robot, wrench_functions, environment)
+    recorder = Recorder(robot, len(times))
+    contact, fall = ContactWatch(mu), FallWatch(max_pitch)
+    limits = JointLimitWatch(robot, limit_tolerance)
+    events: list[Event] = []
+    work = external_work = 0.0
+    steps = len(times) - 1
+    bar = None
+    start = time.perf_counter()
+    zero_tau = np.zeros(robot.n_torques)
+
+    def watch(t_before: float, t_now: float, q_now: np.ndarray) -> bool:
+        """Test the sample just recorded; ``True`` if an event stops the run."""
+        found = contact.check(t_before, t_now, recorder.sample_normal, recorder.sample_tangential)
+        found += fall.check(t_before, t_now, recorder.sample_pitch, recorder.sample_lowest)
+        found += limits.check(t_before, t_now, q_now)
+        events.extend(sorted(found, key=lambda e: e.t))
+        return any(e.kind in stopping for e in found)
+
+    try:
+        for i in range(steps + 1):
+            t = times[i]
+            if i < steps and i % hold == 0:
+                tau = zero_tau if controller is None else controller(t, q.copy(), u.copy())
+                dynamics.set_torques(_checked_torques(tau, robot.n_torques, t))
+            stage = dynamics(t, q, u)
+            recorder.record(t, q, u, dynamics.tau, stage, work, external_work)
+            if watch(times[i - 1] if i else t, t, q) or i == steps:
+                break
+            h = times[i + 1] - t
+            if method == "rk4":
+                q_next, u_next, dw, de, _ = rk4_step(dynamics, t, q, u, h, first=stage)
+            else:
+                q_next, u_next, dw, de = adaptive_step(dynamics, t, q, u, h, adaptive_method, rtol, atol)
+            diverged = divergence(times[i + 1], q_next, u_next, max_speed)
+            if diverged is not None:  # keep the last finite sample; nothing non-finite reaches a check
+                events.append(diverged)
+                break
+            q, u = q_next, u_next
+            work += dw
+            external_work += de
+            if bar is None and progress is not False and i == 49:
+                expected = (time.perf_counter() - start) / 50 * steps
+                if progress or expected > PROGRESS_AFTER:
+                    from tqdm import tqdm
+                    bar = tqdm(total=steps, initial=50, unit="step", desc="simulating", leave=False)
+            elif bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return recorder.result(events, duration, time.perf_counter() - start, method)
+
+
+def _sample_times(duration: float, dt: float) -> np.ndarray:
+    """``0, dt, 2 dt, ...`` and ``duration`` last (a shorter last interval if need be)."""
+    ratio = duration / dt
+    if ratio > MAX_SAMPLES:
+        raise InvalidInputError("duration", f"at most {MAX_SAMPLES} steps of dt = {dt}", duration)
+    steps = round(ratio)
+    if abs(steps - ratio) <= 1e-9 * max(1.0, ratio) and steps >= 1:
+        return np.arange(steps + 1) * dt
+    full = math.floor(ratio)
+    return np.append(np.arange(full + 1) * dt, duration)
+
+
+def _checked_torques(tau, n: int, t: float) -> np.ndarray:
+    if type(tau) is np.ndarray and tau.shape == (n,) and tau.dtype == np.float64 and math.isfinite(tau.dot(tau)):
+        return tau.copy()
+    try:
+        return checks.vector(tau, n, "controller output").copy()
+    except InvalidInputError as error:
+        raise type(error)(error.argument, error.expected, error.got, detail=f"at t = {t:.6g} s") from None
+
+
+def _wrench_functions(robot: WheeledRobot, wrenches) -> list[tuple[int, str, WrenchFunction]]:
+    if wrenches is None:
+        return []
+    checks.mapping(wrenches, "wrenches")
+    resolved = []
+    for key, function in wrenches.items():
+        frame = robot.end_effector_frames.get(key, key)
+        if not isinstance(frame, str) or not robot.model.existFrame(frame):
+            raise InvalidInputError("wrenches", "keys that are end-effector sides "
+                                    f"{list(robot.end_effector_frames)} or frame names of the model", repr(key))
+        if not callable(function):
+            raise InvalidTypeError(f"wrenches[{key!r}]", "a function of time returning shape (6,)",
+                                   type(function).__name__)
+        resolved.append((robot.model.getFrameId(frame), str(key), function))
+    return resolved
+
+
+def _environment(environment) -> list:
+    if isinstance(environment, (str, bytes, Mapping)) or not isinstance(environment, Sequence):
+        raise InvalidTypeError("environment", "a sequence of elements with wrenches(robot, t, q, u)",
+                               type(environment).__name__)
+    for k, element in enumerate(environment):
+        if not callable(getattr(element, "wrenches", None)):
+            raise InvalidTypeError(f"environment[{k}]", "an element with wrenches(robot, t, q, u)",
+                                   type(element).__name__)
+    return list(environment)
+
+
+def _stop_kinds(stop_on) -> frozenset[str]:
+    if isinstance(stop_on, str) or not isinstance(stop_on, Collection):
+        raise InvalidTypeError("stop_on", f"a collection of event kinds from {EVENT_KINDS}", type(stop_on).__name__)
+    unknown = [kind for kind in stop_on if kind not in EVENT_KINDS]
+    if unknown:
+        raise InvalidInputError("stop_on", f"event kinds from {EVENT_KINDS}", repr(unknown))
+    return frozenset(stop_on) | {"diverged"}
