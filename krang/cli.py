@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -38,10 +40,20 @@ def summary(pose: str = "home") -> str:
     return "\n".join(lines)
 
 
+MAX_FRAMES = 20_000
+"""Most frames a playback may have (``duration / speed * fps``): the HTML export keeps every
+keyframe in memory (about 100 kB each for Krang), the live view streams them."""
+
+
 def _demo(args: argparse.Namespace) -> int:
     from krang.demo import format_summary, run_demo  # imports matplotlib and scipy: only when asked
 
-    print(format_summary(run_demo(args.output, short=args.short, pose=args.pose)))
+    summary = run_demo(args.output, short=args.short, pose=args.pose)
+    print(format_summary(summary))
+    if not summary["ok"]:
+        print("krang-dyn demo: the run is not ok (see above): its figures do not describe Krang on the ground",
+              file=sys.stderr)
+        return 1
     return 0
 
 
@@ -66,7 +78,7 @@ def _summary(args: argparse.Namespace) -> int:
     return 0
 
 
-def _view(args: argparse.Namespace) -> int:
+def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     # Imported here: meshcat and the geometry loader are only needed by this command.
     import signal
     import time
@@ -79,6 +91,11 @@ def _view(args: argparse.Namespace) -> int:
     except ValueError as error:
         print(f"krang-dyn view: {error}", file=sys.stderr)
         return 2
+    if playback is not None:
+        frames = playback.duration / args.speed * args.fps
+        if frames > MAX_FRAMES:
+            parser.error(f"--speed {args.speed} and --fps {args.fps} would need {frames:.0f} frames for this "
+                         f"{playback.duration:.3g} s result (at most {MAX_FRAMES}); raise --speed or lower --fps")
     q = None if playback is not None else robot.configuration(krang.POSES[args.pose])
     if args.html:
         path = meshcat_html.export_html(robot, krang.URDF_PATH, args.html, playback, q, speed=args.speed,
@@ -88,63 +105,107 @@ def _view(args: argparse.Namespace) -> int:
     # SIGTERM ends the command through the with-block, so the server is closed too.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     with meshcat_server.Viewer(robot, krang.URDF_PATH, opacity=args.opacity) as live:
-        print(f"meshcat: {live.url}  (Ctrl-C ends the viewer and its server)", flush=True)
+        print(f"meshcat: {live.url}  (" + ("plays once, then ends" if args.once else
+                                           "Ctrl-C ends the viewer and its server") + ")", flush=True)
         try:
             if playback is None:
                 live.display(q)
-                while True:
-                    time.sleep(3600)
-            for _ in range(args.repeat):
-                live.play(playback, speed=args.speed, fps=args.fps)
-            if args.wait:
-                while True:
-                    time.sleep(3600)
+            else:
+                for _ in range(args.repeat):
+                    live.play(playback, speed=args.speed, fps=args.fps)
+            while not args.once:  # stay up until the user closes it
+                time.sleep(3600)
         except KeyboardInterrupt:
             pass
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
+def _number(low: float, high: float, *, low_open: bool = False, kind: type = float):
+    """An argparse type: a finite ``kind`` in ``[low, high]`` (``(low, high]`` if ``low_open``)."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not math.isfinite(value) or value > high or value < low or (low_open and value == low):
+            bracket = "(" if low_open else "["
+            raise argparse.ArgumentTypeError(f"expected a number in {bracket}{low}, {high}], got {text}")
+        return value
+    parse.__name__ = kind.__name__  # argparse names the type in its messages
+    return parse
+
+
+def _output_folder(text: str) -> str:
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} exists and is not a folder")
+    return text
+
+
+def _output_file(text: str) -> str:
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder; expected a file name")
+    if not path.resolve().parent.is_dir():
+        raise argparse.ArgumentTypeError(f"the folder of {text!r} does not exist")
+    return text
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``krang-dyn`` argument parser (every option checked here: a bad one exits with status 2)."""
+    from krang.demo import DEMO_POSES
+
     parser = argparse.ArgumentParser(prog="krang-dyn", description="Whole-body dynamics of Golem Krang.")
     commands = parser.add_subparsers(dest="command", required=True)
-    for name, function, text in (("summary", _summary, "print the model and its reduced terms at a pose"),
-                                 ("demo", _demo, "the main demonstration")):
-        command = commands.add_parser(name, help=text, description=text)
-        command.add_argument("--pose", choices=sorted(krang.POSES), default="home", help="named pose")
-        if name == "demo":
-            command.description = ("balance at the pose's equilibrium, drive 1 m and turn 90 degrees, absorb a "
-                                   "50 N push on the torso, reach with the right arm; print a summary and write "
-                                   "plots, demo.npz and demo.csv")
-            command.add_argument("--output", default="output/demo",
-                                 help="folder for the plots, demo.npz, demo.csv and summary.json "
-                                      "(default: output/demo)")
-            command.add_argument("--short", action="store_true",
-                                 help="a shorter scenario (8 s simulated instead of 19 s), same phases")
-        else:
-            command.description = ("print a robot's model: Krang's, with its reduced terms at --pose, or any "
-                                   "two-wheeled robot's from its URDF")
-            command.add_argument("urdf", nargs="?", help="a URDF (default: Krang)")
-            command.add_argument("--wheels", nargs=2, metavar=("LEFT", "RIGHT"), help="the wheel joints")
-            command.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0 (casters, ...)")
-            command.add_argument("--motor-mount", metavar="JOINT",
+    summary_command = commands.add_parser(
+        "summary", help="print the model and its reduced terms at a pose",
+        description="print a robot's model: Krang's, with its reduced terms at --pose, or any two-wheeled "
+                    "robot's from its URDF")
+    summary_command.add_argument("--pose", choices=sorted(krang.POSES), default="home", help="named pose")
+    summary_command.add_argument("urdf", nargs="?", help="a URDF (default: Krang)")
+    summary_command.add_argument("--wheels", nargs=2, metavar=("LEFT", "RIGHT"), help="the wheel joints")
+    summary_command.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0 (casters, ...)")
+    summary_command.add_argument("--motor-mount", metavar="JOINT",
                                  help="the passive joint carrying the wheel motors of a balancing robot")
-            command.add_argument("--wheel-radius", type=float, metavar="R", help="wheel radius [m]")
-            command.add_argument("--track-width", type=float, metavar="L", help="track width [m]")
-        command.set_defaults(function=function)
+    summary_command.add_argument("--wheel-radius", type=_number(0.0, 100.0, low_open=True), metavar="R",
+                                 help="wheel radius [m], > 0")
+    summary_command.add_argument("--track-width", type=_number(0.0, 100.0, low_open=True), metavar="L",
+                                 help="track width [m], > 0")
+    summary_command.set_defaults(function=_summary)
+    demo = commands.add_parser("demo", help="the main demonstration", description=(
+        "balance at the pose's equilibrium, drive 1 m and turn 90 degrees, absorb a 50 N push on the torso, "
+        "reach with the right arm; print a summary and write plots, demo.npz and demo.csv; exit status 1 if "
+        "the rolling model stopped holding during the run"))
+    demo.add_argument("--pose", choices=DEMO_POSES, default="home", help="named pose")
+    demo.add_argument("--output", type=_output_folder, default="output/demo",
+                      help="folder for the plots, demo.npz, demo.csv and summary.json (default: output/demo)")
+    demo.add_argument("--short", action="store_true",
+                      help="a shorter scenario (8 s simulated instead of 19 s), same phases")
+    demo.set_defaults(function=_demo)
     view = commands.add_parser("view", help="look at a simulation result in meshcat",
                                description="Play a simulation result (.npz with time, q and optionally "
                                            "ground_reactions, ee_wrenches) in meshcat, or export it as one "
                                            "self-contained HTML file.")
     view.add_argument("result", nargs="?", help="simulation result .npz (default: show --pose)")
-    view.add_argument("--html", metavar="OUT", help="write a self-contained HTML animation instead of serving")
-    view.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second (1 = real time)")
-    view.add_argument("--fps", type=float, default=30.0, help="frames per second of the playback")
-    view.add_argument("--repeat", type=int, default=1, help="times to play the result")
-    view.add_argument("--opacity", type=float, default=0.7, help="robot opacity in (0, 1]")
+    view.add_argument("--html", metavar="OUT", type=_output_file,
+                      help="write a self-contained HTML animation instead of serving")
+    view.add_argument("--speed", type=_number(0.01, 100.0), default=1.0,
+                      help="simulated seconds per second, in [0.01, 100] (1 = real time)")
+    view.add_argument("--fps", type=_number(1.0, 120.0), default=30.0,
+                      help="frames per second of the playback, in [1, 120]")
+    view.add_argument("--repeat", type=_number(1, 1000, kind=int), default=1,
+                      help="times to play the result, in [1, 1000]")
+    view.add_argument("--opacity", type=_number(0.0, 1.0, low_open=True), default=0.7,
+                      help="robot opacity in (0, 1]")
     view.add_argument("--pose", choices=sorted(krang.POSES), default="home", help="pose shown without a result")
-    view.add_argument("--wait", action="store_true", help="keep the live viewer open after playing")
-    view.set_defaults(function=_view)
-    args = parser.parse_args(argv)
+    view.add_argument("--once", action="store_true",
+                      help="end the live viewer after playing (default: it stays up until closed with Ctrl-C)")
+    view.set_defaults(function=lambda args: _view(args, view))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     return args.function(args)
 
 

@@ -23,12 +23,18 @@ import numpy as np
 
 import krang
 from krang_dyn.control.balance import BalanceController, Reference
+from krang_dyn.errors import InvalidInputError
 from krang_dyn.model.planar import heading_rotation, wrap_angle
 from krang_dyn.viz.plots import plot_result
 from krang_dyn.sim.simulation import simulate
 
 REACH = {"q_1r": 0.0, "q_2r": 1.5708, "q_3r": 0.0, "q_4r": 0.0, "q_5r": 0.0, "q_6r": 0.0, "q_7r": 0.0}
 """Right arm stretched forward, horizontal (the right arm of ``POSES["arms_forward"]``)."""
+
+DEMO_POSES = ("home", "lean")
+"""The poses the demo offers: those of :data:`krang.POSES` whose run the rolling model holds
+for.  ``zero`` and ``arms_forward`` put the spine on its lower limit (``q_w = 0``); the model
+has no joint stop, so the first sag below it ends the run as a ``joint_limit`` event."""
 
 PUSH_FORCE = 50.0
 PUSH_DURATION = 0.2
@@ -98,10 +104,15 @@ def run_demo(output_dir: str | Path = "output/demo", short: bool = False, pose: 
     Returns:
         The summary (also in ``summary.json``): pitch excursion, push recovery,
         final position and heading errors, energy balance, worst friction
-        ratio and smallest normal force, joint-limit events, wall vs simulated time.
+        ratio and smallest normal force, ``ok`` and the events (a run that stops at an
+        event is shorter than the scenario; figures it did not reach are NaN), wall vs
+        simulated time.
+
+    Raises:
+        InvalidInputError: ``pose`` is not one of :data:`DEMO_POSES`.
     """
-    if pose not in krang.POSES:
-        raise ValueError(f"pose must be one of {sorted(krang.POSES)}, got {pose!r}")
+    if pose not in DEMO_POSES:
+        raise InvalidInputError("pose", f"one of {list(DEMO_POSES)}", repr(pose))
     output_dir = Path(output_dir)
     scenario = SHORT if short else FULL
     robot = krang.load()
@@ -119,6 +130,7 @@ def run_demo(output_dir: str | Path = "output/demo", short: bool = False, pose: 
     started = time.perf_counter()
     result = simulate(robot, equilibrium.q, duration=scenario.duration, dt=1e-3, controller=controller,
                       control_period=2e-3, wrenches={"torso": push}, progress=progress)
+    # A run that stopped at an event is shorter than the scenario: the figures below cover what ran.
     simulated_wall = time.perf_counter() - started
 
     # Balancing pitch of the target pose along the run (every 10 ms, interpolated).
@@ -143,9 +155,10 @@ def run_demo(output_dir: str | Path = "output/demo", short: bool = False, pose: 
         "short": short,
         "equilibrium_pitch": equilibrium.pitch,
         "largest_pitch_excursion": float(np.abs(pitch_error).max()),
-        "largest_pitch_excursion_after_push": float(np.abs(pitch_error[window]).max()),
+        "largest_pitch_excursion_after_push": _largest(pitch_error[window]),
         "push_recovery_time": recovery,
-        "pitch_error_3s_after_push": float(np.abs(pitch_error[np.searchsorted(result.t, push_end + RECOVERY_TIME)])),
+        "pitch_error_3s_after_push": (float(abs(pitch_error[np.searchsorted(result.t, push_end + RECOVERY_TIME)]))
+                                      if result.t[-1] >= push_end + RECOVERY_TIME else math.nan),
         "final_position_error": float(np.linalg.norm(position - np.array(final_ref.position))),
         "final_heading_error": heading_error,
         "energy_balance_error_max": float(np.abs(balance).max()),
@@ -153,7 +166,8 @@ def run_demo(output_dir: str | Path = "output/demo", short: bool = False, pose: 
         "worst_friction_ratio": float(result.friction_ratio.max()),
         "smallest_normal_force": float(result.normal.min()),
         "lift_off": bool((result.normal <= 0).any()),
-        "joint_limit_events": len(result.events),
+        "ok": result.ok,
+        "events": [{"kind": e.kind, "t": e.t, "detail": e.detail} for e in result.events],
         "simulated_time": float(result.t[-1]),
         "wall_time": simulated_wall,
     }
@@ -165,6 +179,10 @@ def run_demo(output_dir: str | Path = "output/demo", short: bool = False, pose: 
     (output_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     summary["output_dir"] = str(output_dir)
     return summary
+
+
+def _largest(values: np.ndarray) -> float:
+    return float(np.abs(values).max()) if values.size else math.nan
 
 
 def format_summary(summary: dict) -> str:
@@ -182,7 +200,9 @@ def format_summary(summary: dict) -> str:
         f"({s['energy_balance_error_relative']:.2g} of the largest work)",
         f"  worst friction ratio {s['worst_friction_ratio']:.3f}, smallest normal force "
         f"{s['smallest_normal_force']:.1f} N{' (LIFT-OFF)' if s['lift_off'] else ''}",
-        f"  joint-limit events: {s['joint_limit_events']}",
+        ("  the rolling model held for the whole run" if s["ok"] else
+         "  NOT OK, the rolling model stopped holding:\n" + "\n".join(
+             f"    {e['kind']} at t = {e['t']:.4f} s: {e['detail']}" for e in s["events"])),
         f"  {s['simulated_time']:.1f} s simulated in {s['wall_time']:.1f} s of wall time "
         f"({s['wall_time_total']:.1f} s with plots and files), written to {s['output_dir']}",
     ]

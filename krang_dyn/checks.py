@@ -21,8 +21,9 @@ def vector(value: Any, size: int, name: str) -> np.ndarray:
     """Return ``value`` as a float64 vector of shape ``(size,)``, or raise.
 
     Raises:
-        TypeError: ``value`` is not array-like of real numbers.
-        ValueError: wrong shape, or an entry is NaN or infinite.
+        InvalidTypeError: ``value`` is not array-like of real numbers (``None``, text,
+            a mapping, a masked array, or of dtype bool, complex, object, ...).
+        InvalidInputError: wrong shape, or an entry is NaN or infinite.
     """
     if type(value) is not np.ndarray or value.dtype != np.float64:
         value = _as_float_array(value, name)
@@ -59,7 +60,10 @@ def real(value: Any, name: str) -> float:
     """Return ``value`` as a finite float, or raise."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise InvalidTypeError(name, "a real number", type(value).__name__)
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError:  # a Python int beyond the float range
+        raise InvalidInputError(name, "a finite number", f"an integer of {value.bit_length()} bits") from None
     if not math.isfinite(number):
         raise InvalidInputError(name, "a finite number", number)
     return number
@@ -84,6 +88,8 @@ def mapping(value: Any, name: str) -> Mapping:
 def _as_float_array(value: Any, name: str) -> np.ndarray:
     if isinstance(value, (str, bytes, Mapping)) or value is None:
         raise InvalidTypeError(name, "an array of real numbers", type(value).__name__)
+    if isinstance(value, np.ma.MaskedArray):  # np.asarray would drop the mask and use the hidden values
+        raise InvalidTypeError(name, "an array of real numbers (not masked)", type(value).__name__)
     try:
         array = np.asarray(value)
     except (TypeError, ValueError) as error:  # ragged nested sequences

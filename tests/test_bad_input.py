@@ -74,6 +74,20 @@ def test_unknown_names_are_refused(robot, state):
     assert "q_elbow" in _raises(InvalidInputError, "coordinates", lambda: robot.configuration({"q_elbow": 1.0})).got
     _raises(InvalidInputError, "side", lambda: robot.ee_jacobian(q, "middle"))
     _raises(InvalidInputError, "reference", lambda: robot.ee_jacobian(q, "left", reference="base"))
-    with pytest.raises(ValueError, match=r"wrenches: unknown key 'elbow'; expected an end-effector side"):
-        robot.wrench_forces(q, {"elbow": np.zeros(6)})
+    _raises(InvalidInputError, "wrenches", lambda: robot.wrench_forces(q, {"elbow": np.zeros(6)}))
     _raises(InvalidInputError, "frame", lambda: robot.frame_jacobian(q, "elbow"))
+
+
+def test_none_masked_complex_and_object_inputs_get_the_named_error(robot, state):
+    """Why: mass_matrix(None) raised AttributeError; a masked array's mask was ignored."""
+    q, u, tau = state
+    masked = np.ma.masked_array(u, mask=np.arange(19) == 4)
+    for argument, call in (("q", lambda: robot.mass_matrix(None)),
+                           ("u", lambda: robot.nonlinear_effects(q, None)),
+                           ("q", lambda: robot.gravity(np.ma.masked_array(q))),
+                           ("u", lambda: robot.forward_dynamics(q, masked, tau)),
+                           ("tau", lambda: robot.forward_dynamics(q, u, tau.astype(complex))),
+                           ("q", lambda: robot.mass_matrix(q.astype(object))),
+                           ("u", lambda: robot.coriolis_matrix(q, [str(x) for x in u]))):
+        _raises(InvalidTypeError, argument, call)
+    _raises(InvalidInputError, "coordinates['q_w']", lambda: robot.configuration({"q_w": 10**400}))

@@ -282,8 +282,8 @@ class WheeledRobot:
         for key, value in wrenches.items():
             frame = self.end_effector_frames.get(key, key)
             if not isinstance(frame, str) or not self.model.existFrame(frame):
-                raise ValueError(f"wrenches: unknown key {key!r}; expected an end-effector side from "
-                                 f"{list(self.end_effector_frames)} or a frame name of the model")
+                raise InvalidInputError("wrenches", f"keys that are end-effector sides {list(self.end_effector_frames)} "
+                                        "or frame names of the model", repr(key))
             result[frame] = result.get(frame, 0.0) + checks.vector(value, 6, f"wrenches[{key!r}]")
         return result
 

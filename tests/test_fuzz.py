@@ -1,0 +1,400 @@
+"""Fuzzing the public entry points: every input gives either a result that an independent
+computation confirms, or a :class:`~krang_dyn.errors.KrangDynError`; nothing else escapes.
+
+The independent computations: Pinocchio on the full model projected with ``S`` (mass matrix,
+gravity, Jacobians, forward and inverse dynamics), the coordinates read back, the centre of mass
+over the axle (equilibria), the documented ranges (CLI options), the original arrays (result files).
+
+Default suite: a few thousand inputs in all; ``pytest -m slow tests/test_fuzz.py`` runs ten times as
+many.  Run with ``--hypothesis-show-statistics`` to see the counts and the share that were refused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+import krang
+from krang.cli import build_parser
+from krang_dyn import load_robot
+from krang_dyn.control.balance import BalanceController
+from krang_dyn.errors import KrangDynError
+from krang_dyn.equilibrium import find_equilibrium
+from krang_dyn.simulation import load_result, simulate
+
+pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+
+ROBOT = krang.load()
+S = ROBOT.speed_map
+N, M, NQ = ROBOT.n_speeds, ROBOT.n_torques, ROBOT.model.nq
+FULL = ROBOT.model.createData()
+
+
+def _settings(default: int, **kwargs):
+    """``default`` examples in the default suite; the slow variant multiplies them by ten."""
+    return settings(max_examples=default, deadline=None, derandomize=True, database=None,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                           HealthCheck.function_scoped_fixture], **kwargs)
+
+
+def _valid_q(draw) -> np.ndarray:
+    angles = draw(st.lists(st.floats(-4, 4), min_size=len(ROBOT.coordinate_names),
+                           max_size=len(ROBOT.coordinate_names)))
+    return ROBOT.configuration(dict(zip(ROBOT.coordinate_names, angles)))
+
+
+def _bad_array(size: int):
+    """Something an array argument of shape ``(size,)`` should refuse, or not (valid ones too)."""
+    finite = st.floats(-50, 50)
+    return st.one_of(
+        hnp.arrays(np.float64, size, elements=finite),  # valid
+        hnp.arrays(np.float64, st.sampled_from([size - 1, size + 1, (1, size), ()]), elements=finite),
+        # finite entries stay physical (|x| <= 1e6): beyond, the full-model reference itself overflows
+        hnp.arrays(np.float64, size, elements=st.one_of(st.floats(-1e6, 1e6),
+                                                        st.sampled_from([math.nan, math.inf, -math.inf]))),
+        hnp.arrays(st.sampled_from([np.int64, np.float32, np.complex128, np.object_]), size,
+                   elements=st.integers(-5, 5)),
+        hnp.arrays(np.bool_, size),
+        st.builds(lambda a: np.ma.masked_array(a, mask=a > 0), hnp.arrays(np.float64, size, elements=finite)),
+        st.lists(finite, min_size=size, max_size=size),
+        st.sampled_from([None, "q", {"a": 1.0}, 1.0, [[1.0, 2.0], [3.0]], b"\x00"]),
+    )
+
+
+@st.composite
+def configurations(draw):
+    """A valid configuration, or a corrupted one (wrong norm of a (cos, sin) pair), or junk."""
+    choice = draw(st.integers(0, 3))
+    if choice == 0:
+        return draw(_bad_array(NQ))
+    q = _valid_q(draw)
+    if choice == 1:
+        q = q.copy()
+        q[2:4] *= draw(st.floats(0.5, 2.0))
+    return q
+
+
+def _confirmed_or_refused(call, confirm):
+    """Run ``call``; a result must pass ``confirm``; an error must be a KrangDynError."""
+    try:
+        value = call()
+    except KrangDynError as error:
+        event(f"refused: {type(error).__name__}")
+        return
+    event("result")
+    confirm(value)
+
+
+def _projected(q, u):
+    v = S @ u
+    M_full = pin.crba(ROBOT.model, FULL, q)
+    M_full = np.triu(M_full) + np.triu(M_full, 1).T
+    return S.T @ M_full @ S, S.T @ pin.nonLinearEffects(ROBOT.model, FULL, q, v)
+
+
+def _as_vector(x, size):
+    """``x`` as the float vector the API should accept, or ``None`` if it should refuse it."""
+    if x is None or isinstance(x, (str, bytes, dict, np.ma.MaskedArray)):
+        return None
+    try:
+        array = np.asarray(x)
+    except ValueError:
+        return None
+    if array.dtype.kind not in "if" or array.shape != (size,):
+        return None
+    array = array.astype(np.float64)
+    return array if np.isfinite(array).all() else None
+
+
+def _as_configuration(q):
+    q = _as_vector(q, NQ)
+    return q if q is not None and pin.isNormalized(ROBOT.model, q, 1e-6) else None
+
+
+def _dynamics_case(data):
+    q = data.draw(configurations())
+    u = data.draw(_bad_array(N))
+    tau = data.draw(_bad_array(M))
+    which = data.draw(st.sampled_from(["mass_matrix", "gravity", "nonlinear_effects", "forward_dynamics",
+                                       "inverse_dynamics", "coriolis_matrix", "ee_jacobian", "integrate"]))
+    uses = {"mass_matrix": "q", "gravity": "q", "ee_jacobian": "q", "forward_dynamics": "qut"}.get(which, "qu")
+    q_, u_, tau_ = _as_configuration(q), _as_vector(u, N), _as_vector(tau, M)
+    valid = q_ is not None and ("u" not in uses or u_ is not None) and ("t" not in uses or tau_ is not None)
+    scale = 1e-9
+
+    def confirm(value):
+        assert valid, f"{which} accepted an invalid input"
+        q, u, tau = q_, (u_ if u_ is not None else np.zeros(N)), tau_
+        A, h = _projected(q, u)
+        if which == "mass_matrix":
+            np.testing.assert_allclose(value, A, atol=scale * np.abs(A).max())
+        elif which == "gravity":
+            g = S.T @ pin.computeGeneralizedGravity(ROBOT.model, FULL, q)
+            np.testing.assert_allclose(value, g, atol=scale * max(1, np.abs(g).max()))
+        elif which == "nonlinear_effects":
+            np.testing.assert_allclose(value, h, atol=scale * max(1, np.abs(h).max()))
+        elif which == "forward_dynamics":
+            expected = np.linalg.solve(A, ROBOT.input_matrix() @ tau - h)
+            np.testing.assert_allclose(value, expected, atol=1e-7 * max(1, np.abs(expected).max()))
+        elif which == "inverse_dynamics":
+            expected = A @ u + h  # udot = u here
+            np.testing.assert_allclose(value.generalized_forces, expected, atol=scale * max(1, np.abs(expected).max()))
+        elif which == "coriolis_matrix":
+            g = S.T @ pin.computeGeneralizedGravity(ROBOT.model, FULL, q)
+            np.testing.assert_allclose(value @ u + g, h, atol=1e-8 * max(1, np.abs(h).max()))
+        elif which == "ee_jacobian":
+            J = pin.computeFrameJacobian(ROBOT.model, FULL, q, ROBOT.model.getFrameId("left_ee"),
+                                         pin.LOCAL_WORLD_ALIGNED) @ S
+            np.testing.assert_allclose(value, J, atol=scale * max(1, np.abs(J).max()))
+        else:
+            np.testing.assert_allclose(value, pin.integrate(ROBOT.model, q, S @ u * 1e-3), atol=1e-12)
+
+    call = {"mass_matrix": lambda: ROBOT.mass_matrix(q), "gravity": lambda: ROBOT.gravity(q),
+            "nonlinear_effects": lambda: ROBOT.nonlinear_effects(q, u),
+            "forward_dynamics": lambda: ROBOT.forward_dynamics(q, u, tau),
+            "inverse_dynamics": lambda: ROBOT.inverse_dynamics(q, u, u),
+            "coriolis_matrix": lambda: ROBOT.coriolis_matrix(q, u),
+            "ee_jacobian": lambda: ROBOT.ee_jacobian(q, "left"),
+            "integrate": lambda: ROBOT.integrate(q, u, 1e-3)}[which]
+    _confirmed_or_refused(call, confirm)
+
+
+@_settings(600)
+@given(st.data())
+def test_dynamics_methods(data):
+    _dynamics_case(data)
+
+
+@pytest.mark.slow
+@_settings(8000)
+@given(st.data())
+def test_dynamics_methods_slow(data):
+    _dynamics_case(data)
+
+
+names = st.one_of(st.sampled_from(ROBOT.coordinate_names), st.text(max_size=6), st.integers(), st.none())
+values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**400, 10**400), st.text(max_size=3),
+                   st.none(), st.booleans())
+
+
+def _configuration_case(coordinates):
+    def confirm(q):
+        given = {} if coordinates is None else coordinates  # None: every coordinate 0 (documented)
+        assert isinstance(given, dict) and set(given) <= set(ROBOT.coordinate_names)
+        back = ROBOT.coordinates(q)
+        for name in set(ROBOT.coordinate_names) - set(given):
+            assert back[name] == 0.0
+        for name, value in given.items():
+            if name in ("x0", "y0"):
+                assert back[name] == pytest.approx(value, abs=1e-12)
+            else:
+                joint_nq = 2 if name in ("psi", "theta_l", "theta_r") else ROBOT.model.joints[
+                    ROBOT.tree_joint_ids[ROBOT.speed_names.index(name) - 2]].nq
+                error = back[name] - value
+                if joint_nq == 2:
+                    error = math.remainder(error, 2 * math.pi)
+                assert abs(error) <= 1e-9 * max(1.0, abs(value))
+
+    _confirmed_or_refused(lambda: ROBOT.configuration(coordinates), confirm)
+
+
+@_settings(400)
+@given(st.one_of(st.dictionaries(names, values, max_size=4),
+                 st.dictionaries(st.sampled_from(ROBOT.coordinate_names), st.floats(-1e3, 1e3), max_size=6),
+                 st.sampled_from([None, [0.1], "home", 3.0])))
+def test_configuration(coordinates):
+    _configuration_case(coordinates)
+
+
+@pytest.mark.slow
+@_settings(4000)
+@given(st.dictionaries(names, values, max_size=4))
+def test_configuration_slow(coordinates):
+    _configuration_case(coordinates)
+
+
+HOME = ROBOT.configuration(krang.POSES["home"])
+
+
+@st.composite
+def simulate_arguments(draw):
+    kwargs = {"duration": draw(st.one_of(st.floats(1e-4, 0.006), st.sampled_from([0.0, -1.0, math.nan, "1", 1e12]))),
+              "dt": draw(st.one_of(st.floats(5e-4, 3e-3), st.sampled_from([0.0, math.inf, None]))),
+              "progress": False}
+    if draw(st.booleans()):
+        output = draw(_bad_array(M))
+        kwargs["controller"] = lambda t, q, u: output
+    if draw(st.booleans()):
+        wrench = draw(_bad_array(6))
+        kwargs["wrenches"] = {draw(st.sampled_from(["left", "torso", "nose", 3])): lambda t: wrench}
+    if draw(st.booleans()):
+        kwargs["mu"] = draw(st.sampled_from([0.1, 0.0, -1.0, math.nan]))
+    if draw(st.booleans()):
+        kwargs["stop_on"] = draw(st.sampled_from([(), ("fall",), "fall", ("crash",), None]))
+    if draw(st.booleans()):
+        kwargs["u0"] = draw(_bad_array(N))
+    return kwargs
+
+
+def _simulate_case(kwargs):
+    def confirm(result):
+        duration = kwargs["duration"]
+        assert result.t[0] == 0.0 and (np.diff(result.t) > 0).all()
+        assert result.t[-1] == pytest.approx(duration, abs=1e-15) or result.events
+        assert np.isfinite(result.q).all() and np.isfinite(result.u).all()
+        for k in range(len(result.t)):  # every recorded q is a configuration
+            assert pin.isNormalized(ROBOT.model, result.q[k], 1e-9)
+
+    _confirmed_or_refused(lambda: simulate(ROBOT, HOME, **kwargs), confirm)
+
+
+@_settings(60)
+@given(simulate_arguments())
+def test_simulate(kwargs):
+    _simulate_case(kwargs)
+
+
+@pytest.mark.slow
+@_settings(600)
+@given(simulate_arguments())
+def test_simulate_slow(kwargs):
+    _simulate_case(kwargs)
+
+
+joint_names = st.sampled_from(ROBOT.speed_names[3:])
+poses = st.one_of(st.dictionaries(joint_names, st.floats(-1.5, 1.5), max_size=3),
+                  st.dictionaries(st.sampled_from(["q_w", "q_nose", "x0"]), st.floats(allow_nan=True), max_size=2),
+                  st.sampled_from([None, [0.1], "home"]))
+
+
+def _axle_com_offset(q):
+    data = ROBOT.model.createData()
+    com = pin.centerOfMass(ROBOT.model, data, q)
+    heading = np.array([q[2], q[3], 0.0])
+    return float((com - data.oMi[1].translation) @ heading)
+
+
+@_settings(15)
+@given(poses)
+def test_find_equilibrium(pose):
+    def confirm(eq):
+        assert abs(_axle_com_offset(eq.q)) <= 1e-9
+
+    _confirmed_or_refused(lambda: find_equilibrium(ROBOT, pose), confirm)
+
+
+@_settings(4)
+@given(st.dictionaries(st.sampled_from(["q_w", "q_2l", "q_4r"]), st.floats(0.0, 1.0), max_size=2),
+       st.sampled_from([2e-3, 1e-3, 0.05, 1.0, -1.0]))
+def test_balance_controller(pose, period):
+    def confirm(controller):
+        assert controller.spectral_radius < 1
+        tau = controller(0.0, controller.equilibrium.q, np.zeros(N))
+        assert tau.shape == (M,) and np.isfinite(tau).all()
+        # at its equilibrium, at rest, the wheels need no torque
+        assert np.abs(tau[:2]).max() <= 1e-6
+
+    _confirmed_or_refused(lambda: BalanceController(ROBOT, pose, period=period), confirm)
+
+
+@_settings(8)
+@given(st.fixed_dictionaries({}, optional={
+    "wheel_radius": st.one_of(st.floats(-1, 1), st.sampled_from([None, math.nan, "0.3"])),
+    "motor_mount_joint": st.sampled_from(["base_joint", "waist_joint", "hip", None, 3]),
+    "end_effector_frames": st.sampled_from([{"left": "left_ee"}, {"left": "hand"}, None, ["left_ee"]]),
+    "joint_coordinates": st.sampled_from([{"waist_joint": "q_w"}, {"nose_joint": "q_n"}, None, "q"]),
+}))
+def test_load_robot_keyword_arguments(kwargs):
+    def confirm(robot):
+        # the same dynamics as Krang's when the arguments agree with the URDF
+        q = robot.configuration({})
+        A = robot.mass_matrix(q)
+        assert np.allclose(A, A.T) and np.linalg.eigvalsh(A).min() > 0
+        assert robot.wheel_radius == pytest.approx(ROBOT.wheel_radius, rel=1e-6)
+
+    _confirmed_or_refused(lambda: load_robot(krang.URDF_PATH, krang.WHEEL_JOINTS, **kwargs), confirm)
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    result = simulate(ROBOT, HOME, duration=0.003, progress=False)
+    return result, result.save_npz(tmp_path_factory.mktemp("fuzz") / "run.npz").read_bytes()
+
+
+def _file_case(saved, tmp_path, edits):
+    result, good = saved
+    data = bytearray(good)
+    for position, value, cut in edits:
+        if cut:
+            data = data[: position % max(1, len(data))]
+        elif data:
+            data[position % len(data)] = value
+    path = Path(tmp_path) / "mutated.npz"
+    path.write_bytes(bytes(data))
+
+    def confirm(loaded):
+        for name in ("t", "q", "u", "tau", "normal", "coordinates"):
+            np.testing.assert_array_equal(getattr(loaded, name), getattr(result, name))
+
+    _confirmed_or_refused(lambda: load_result(path), confirm)
+
+
+@_settings(200)
+@given(edits=st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 255), st.booleans()), max_size=3))
+def test_result_files(saved, tmp_path, edits):
+    _file_case(saved, tmp_path, edits)
+
+
+@pytest.mark.slow
+@_settings(2000)
+@given(edits=st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 255), st.booleans()), max_size=3))
+def test_result_files_slow(saved, tmp_path, edits):
+    _file_case(saved, tmp_path, edits)
+
+
+words = st.sampled_from(["view", "demo", "summary", "--fps", "--speed", "--opacity", "--repeat", "--pose",
+                         "--html", "--once", "--short", "--output", "home", "zero", "lean", "0", "-1", "2", "1e-6",
+                         "30", "0.5", "nan", "inf", "out.html", "/nonexistent/x.html", "run.npz"])
+
+
+def _cli_case(argv):
+    parser = build_parser()
+    stderr = io.StringIO()
+    try:
+        import contextlib
+        with contextlib.redirect_stderr(stderr):
+            args = parser.parse_args(argv)
+    except SystemExit as exit_:
+        event("refused: exit 2")
+        assert exit_.code == 2 and "usage:" in stderr.getvalue()
+        return
+    event("parsed")
+    assert isinstance(args, argparse.Namespace)
+    if args.command == "view":  # the documented ranges, checked here independently of argparse
+        assert 0.01 <= args.speed <= 100 and 1 <= args.fps <= 120 and 0 < args.opacity <= 1
+        assert isinstance(args.repeat, int) and 1 <= args.repeat <= 1000
+        assert args.html is None or Path(args.html).resolve().parent.is_dir()
+    if args.command == "demo":
+        assert args.pose in ("home", "lean")
+
+
+@_settings(400)
+@given(st.lists(words, max_size=6))
+def test_cli_arguments(argv):
+    _cli_case(argv)
+
+
+@pytest.mark.slow
+@_settings(5000)
+@given(st.lists(words, max_size=8))
+def test_cli_arguments_slow(argv):
+    _cli_case(argv)
