@@ -156,11 +156,11 @@ def _root_model(model: pin.Model) -> pin.Model:
 
 
 def _chart_velocity(root: pin.Model, base: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``dDifference(base, q) v``, in place in ``v`` (a fresh array) and returned."""
     # dDifference is block diagonal by joint and the identity for every joint but the planar root
     # (revolute, continuous and prismatic joints are flat), so only the root's 3 x 3 block is computed.
-    x = v.copy()
-    x[:3] = pin.dDifference(root, base[:4], q[:4], pin.ARG1) @ v[:3]
-    return x
+    v[:3] = pin.dDifference(root, base[:4], q[:4], pin.ARG1) @ v[:3]
+    return v
 
 
 def rk4_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: float, first: Stage | None = None
