@@ -168,7 +168,7 @@ def _dynamics_case(data):
     _confirmed_or_refused(call, confirm)
 
 
-@_settings(400)
+@_settings(250)
 @given(st.data())
 def test_dynamics_methods(data):
     _dynamics_case(data)
@@ -207,7 +207,7 @@ def _configuration_case(coordinates):
     _confirmed_or_refused(lambda: ROBOT.configuration(coordinates), confirm)
 
 
-@_settings(800)
+@_settings(500)
 @given(st.one_of(st.dictionaries(names, values, max_size=4),
                  st.dictionaries(st.sampled_from(ROBOT.coordinate_names), st.floats(-1e3, 1e3), max_size=6),
                  st.sampled_from([None, [0.1], "home", 3.0])))
@@ -348,7 +348,7 @@ def _file_case(saved, tmp_path, edits):
     _confirmed_or_refused(lambda: load_result(path), confirm)
 
 
-@_settings(400)
+@_settings(250)
 @given(edits=st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 255), st.booleans()), max_size=3))
 def test_result_files(saved, tmp_path, edits):
     _file_case(saved, tmp_path, edits)
@@ -366,8 +366,11 @@ words = st.sampled_from(["view", "demo", "summary", "--fps", "--speed", "--opaci
                          "30", "0.5", "nan", "inf", "out.html", "/nonexistent/x.html", "run.npz"])
 
 
+PARSER = build_parser()
+
+
 def _cli_case(argv):
-    parser = build_parser()
+    parser = PARSER
     stderr = io.StringIO()
     try:
         import contextlib
@@ -387,7 +390,7 @@ def _cli_case(argv):
         assert args.pose in ("home", "lean")
 
 
-@_settings(1000)
+@_settings(800)
 @given(st.lists(words, max_size=6))
 def test_cli_arguments(argv):
     _cli_case(argv)

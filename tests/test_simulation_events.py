@@ -187,7 +187,7 @@ def _reference_run(robot, q, duration, dt, controller, hold, wrenches, mu):
         active = {key: f(t) for key, f in wrenches.items()}
         udot = robot.forward_dynamics(q, u, tau, active)
         # ground forces, independently: multipliers by least squares on the full model's residual
-        residual = pin.rnea(model, data, q, S @ u, S @ udot) - robot.joint_input_matrix @ tau
+        residual = pin.rnea(model, data, q, S @ u, S @ udot) - robot.full_input_matrix @ tau
         for key, w in active.items():
             frame = robot.end_effector_frames.get(key, key)
             residual -= pin.computeFrameJacobian(model, data, q, model.getFrameId(frame), pin.LOCAL_WORLD_ALIGNED).T @ w

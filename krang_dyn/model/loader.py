@@ -80,7 +80,8 @@ def load_robot(urdf_path: str | os.PathLike, wheel_joints: tuple[str, str], *,
         raise InvalidTypeError("name", "a str", type(name).__name__)
     description = load_description(urdf_path, locked_joints)
     model, wheels = locate_wheels(description, wheel_joints, wheel_radius, track_width)
-    base = RollingBase(model, wheels, motor_mount_joint, dict(joint_coordinates or {}), str(description.path))
+    joint_coordinates = {} if joint_coordinates is None else checks.mapping(joint_coordinates, "joint_coordinates")
+    base = RollingBase(model, wheels, motor_mount_joint, dict(joint_coordinates), str(description.path))
     frames = {} if end_effector_frames is None else checks.mapping(end_effector_frames, "end_effector_frames")
     return WheeledRobot(base, frames, name=name or description.urdf.robot.name or description.path.stem,
                         path=str(description.path), locked_joints=description.locked)

@@ -49,8 +49,11 @@ class Recorder:
         self.external_force = np.empty((n, 3))
         self.environment: dict[str, np.ndarray] = {}
         self.count = 0
-        mount = robot.model.joints[robot.tree_joint_ids[robot.unactuated_speed - 2]]
-        self._pitch_index, self._pitch_pair = mount.idx_q, mount.nq == 2
+        if robot.unactuated_speed is None:  # a rigid chassis has no pitch of its own
+            self._pitch_index, self._pitch_pair = None, False
+        else:
+            mount = robot.model.joints[robot.tree_joint_ids[robot.unactuated_speed - 2]]
+            self._pitch_index, self._pitch_pair = mount.idx_q, mount.nq == 2
         self.mass = sum(inertia.mass for inertia in robot.model.inertias)
         model = robot.model
         # The extremities: the end-effector frames, and the frames of the leaf joints that carry none.
@@ -89,7 +92,7 @@ class Recorder:
         self.sample_tangential = (math.hypot(longitudinal[0], lateral_total * share),
                                   math.hypot(longitudinal[1], lateral_total * (1.0 - share)))
         k = self._pitch_index
-        self.sample_pitch = math.atan2(q[k + 1], q[k]) if self._pitch_pair else float(q[k])
+        self.sample_pitch = 0.0 if k is None else math.atan2(q[k + 1], q[k]) if self._pitch_pair else float(q[k])
         self.sample_lowest = min(pin.updateFramePlacement(self.model, data, frame_id).translation[2]
                                  for frame_id in self._tips)
 

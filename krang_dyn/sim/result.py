@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import csv
 import math
-import zipfile
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -240,7 +238,7 @@ def load_result(path: str | Path) -> SimulationResult:
     try:
         with np.load(path, allow_pickle=False) as archive:
             contents = {key: archive[key] for key in archive.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, KeyError) as error:
+    except Exception as error:  # damaged bytes make zipfile and numpy raise many kinds of error
         raise refuse("a readable .npz file", f"{type(error).__name__}: {error}") from None
     if str(contents.get("schema", "")) != SCHEMA or contents.get("schema_version", -1) != SCHEMA_VERSION:
         raise refuse(f"schema {SCHEMA!r} version {SCHEMA_VERSION}",
