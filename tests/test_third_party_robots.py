@@ -196,7 +196,11 @@ def test_tiago_drives_and_turns_under_wheel_torques():
         tau[2:] = robot.gravity(q)[2:]
         tau[:2] = (2.0, 2.0) if t < 1.0 else (-1.0, 1.0)
         return tau
-    result = simulate(robot, q0, duration=2.0, dt=1e-3, controller=controller, control_period=1e-3)
+    # arm_1_joint rests on its lower limit (0) at this configuration; held by gravity compensation
+    # alone it sags past it, a joint_limit event that would end the run: record it, drive on.
+    result = simulate(robot, q0, duration=2.0, dt=1e-3, controller=controller, control_period=1e-3,
+                      stop_on=("lift_off", "slip", "fall", "diverged"))
+    assert {e.kind for e in result.events} <= {"joint_limit"}
     final = robot.coordinates(result.q[-1])
     assert np.abs(gravity[:2]).max() < 1e-12 * np.abs(gravity).max(), "gravity does no work on the base speeds"
     assert result.u[999, 0] > 0.1, "forward speed after a second of equal torques"

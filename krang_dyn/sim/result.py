@@ -238,7 +238,7 @@ def load_result(path: str | Path) -> SimulationResult:
     try:
         with np.load(path, allow_pickle=False) as archive:
             contents = {key: archive[key] for key in archive.files}
-    except Exception as error:  # damaged bytes make zipfile and numpy raise many kinds of error
+    except Exception as error:  # noqa: BLE001 -- damaged bytes make zipfile and numpy raise many kinds
         raise refuse("a readable .npz file", f"{type(error).__name__}: {error}") from None
     if str(contents.get("schema", "")) != SCHEMA or contents.get("schema_version", -1) != SCHEMA_VERSION:
         raise refuse(f"schema {SCHEMA!r} version {SCHEMA_VERSION}",
