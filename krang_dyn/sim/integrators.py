@@ -76,16 +76,7 @@ class Dynamics:
         self.model = robot.model
         self.data = robot.model.createData()
         self.root = _root_model(robot.model)
-        speed = robot.speed_model
-        self.projected = speed is None  # wheels the speed model cannot hold: the robot's projected dynamics
-        if not self.projected:
-            self.speed_model, self.speed_data = speed.model, speed.model.createData()
-            self.speed_q = np.zeros(speed.model.nq)
-            tree = speed.tree_q
-            consecutive = len(tree) and (np.diff(tree) == 1).all()
-            self.tree_q = slice(int(tree[0]), int(tree[-1]) + 1) if consecutive else tree  # a slice copies faster
-            self.gravity_y = float(speed.gravity[1])
-            self.gravity_linear = speed.gravity_linear
+        self.core = robot.core  # the robot's unchecked terms: the speed model, or the projection
         self.speed_map = robot.speed_map
         self.speed_map_t = np.ascontiguousarray(robot.speed_map.T)
         self.input_matrix = robot.input_matrix()
@@ -112,8 +103,6 @@ class Dynamics:
         for frame, w in environment.items():
             if w.any():
                 wrenches.append((self._frame_ids[frame], w))
-        if self.projected:
-            return self._projected(q, u, wrenches, environment)
         forces = self.input_forces
         external_power = 0.0
         if wrenches:
@@ -123,19 +112,7 @@ class Dynamics:
             generalized = self.speed_map_t @ full  # J^T w once per stage: dynamics and power share it
             forces = forces + generalized
             external_power = float(generalized @ u)
-        self.speed_q[2:] = q[self.tree_q]
-        self.gravity_linear[1] = self.gravity_y - u[0] * u[1]  # the turning term of the speed model
-        udot = pin.aba(self.speed_model, self.speed_data, self.speed_q, u, forces, pin.Convention.WORLD)
-        return Stage(udot, u.dot(self.input_forces), external_power, wrenches, environment)
-
-    def _projected(self, q: np.ndarray, u: np.ndarray, wrenches: list[tuple[int, np.ndarray]],
-                   environment: dict[str, np.ndarray]) -> Stage:
-        named: dict[str, np.ndarray] = {}
-        for frame_id, w in wrenches:
-            name = self.model.frames[frame_id].name
-            named[name] = named[name] + w if name in named else w
-        udot = self.robot.forward_dynamics(q, u, self.tau, named)
-        external_power = float(self.robot.wrench_forces(q, named) @ u) if named else 0.0
+        udot = self.core.forward_dynamics(q, u, forces)
         return Stage(udot, u.dot(self.input_forces), external_power, wrenches, environment)
 
     def _environment(self, t: float, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
