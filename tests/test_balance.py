@@ -102,12 +102,16 @@ def test_balance_gains_are_one_argument(robot):
     eq = default.equilibrium
     assert np.allclose(default.gains.wheel, wheel_lqr(wheel_state_model(robot, eq), period=default.period).gain)
     assert np.allclose(default.gains.joints.kp, joint_gains(robot, eq.q).kp)
-    silent = BalanceController(robot, krang.POSES["home"],
-                               gains=dataclasses.replace(default.gains, wheel=np.zeros((2, 6))))
+    firmer = BalanceController(robot, krang.POSES["home"],
+                               gains=dataclasses.replace(default.gains, wheel=1.1 * default.gains.wheel))
     tilted = robot.configuration({**eq.coordinates, "q_imu": eq.pitch + 0.05})
     u = np.zeros(robot.n_speeds)
     assert np.abs(default(0.0, tilted, u)[:2]).max() > 1.0  # the LQR answers a tilt ...
-    assert np.array_equal(silent(0.0, tilted, u)[:2], np.zeros(2))  # ... a zero wheel gain does not
+    np.testing.assert_allclose(firmer(0.0, tilted, u)[:2], 1.1 * default(0.0, tilted, u)[:2])  # ... with that gain
+    # a zero wheel gain lets the robot fall: the sampled loop is unstable at every period, refused
+    with pytest.raises(UnstableControllerError) as caught:
+        BalanceController(robot, krang.POSES["home"], gains=dataclasses.replace(default.gains, wheel=np.zeros((2, 6))))
+    assert caught.value.stable_period is None and caught.value.spectral_radius > 1
 
 
 # -- gains for the sampled loop -------------------------------------------------------------------
