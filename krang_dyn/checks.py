@@ -63,7 +63,7 @@ def real(value: Any, name: str) -> float:
     try:
         number = float(value)
     except OverflowError:  # a Python int beyond the float range
-        raise InvalidInputError(name, "a finite number", f"an integer of {value.bit_length()} bits") from None
+        raise InvalidInputError(name, "a finite number", f"an integer of {int(value).bit_length()} bits") from None
     if not math.isfinite(number):
         raise InvalidInputError(name, "a finite number", number)
     return number

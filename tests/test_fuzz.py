@@ -168,7 +168,7 @@ def _dynamics_case(data):
     _confirmed_or_refused(call, confirm)
 
 
-@_settings(250)
+@_settings(800)
 @given(st.data())
 def test_dynamics_methods(data):
     _dynamics_case(data)
@@ -207,7 +207,7 @@ def _configuration_case(coordinates):
     _confirmed_or_refused(lambda: ROBOT.configuration(coordinates), confirm)
 
 
-@_settings(500)
+@_settings(600)
 @given(st.one_of(st.dictionaries(names, values, max_size=4),
                  st.dictionaries(st.sampled_from(ROBOT.coordinate_names), st.floats(-1e3, 1e3), max_size=6),
                  st.sampled_from([None, [0.1], "home", 3.0])))

@@ -70,8 +70,7 @@ DEFAULT_PERIOD = 2e-3
 
 
 class BalanceController:
-    r"""LQR on the wheel states with the tree joints held by PD and gravity compensation,
-    designed for its sampling period.
+    r"""LQR on the wheel states, the tree joints held by PD and gravity compensation, for one period.
 
     Wheel torques :math:`(\tau_l, \tau_r) = -K e` with :math:`e` the wheel-state error:
     distance to the target point along the current heading, heading error,
@@ -180,7 +179,7 @@ class BalanceController:
         self.last_error = error
         tau = np.empty(robot.n_torques)
         tau[:2] = -self.gains.wheel @ error
-        gravity = robot.core.gravity(q)  # q comes from the simulator or a caller who checked it
+        gravity = robot.core.gravity(q)  # type: ignore[attr-defined]  # both cores have it; q is checked upstream
         joints = self.gains.joints
         tau[2:] = gravity[self._joints] + joints.kp * (targets - self._reader(q)) - joints.kd * u[self._joints]
         return tau
@@ -190,8 +189,10 @@ _STILL = Reference()
 
 
 class _AngleReader:
-    """The coordinates of some tree speeds from a configuration ``q``, vectorised
-    (continuous joints store ``(cos, sin)``; their angle is in ``(-pi, pi]``)."""
+    """The coordinates of some tree speeds from a configuration ``q``, vectorised.
+
+    Continuous joints store ``(cos, sin)``; their angle comes back in ``(-pi, pi]``.
+    """
 
     def __init__(self, robot: WheeledRobot, speeds: np.ndarray) -> None:
         joints = [robot.model.joints[robot.tree_joint_ids[k - 2]] for k in speeds]

@@ -67,8 +67,9 @@ def joint_inertias(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
 
 
 def effective_joint_inertias(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
-    r"""The inertia each actuated tree joint's motor feels with every other speed free,
-    :math:`1 / (A^{-1})_{jj}` at ``q`` [kg m²], never more than :math:`A_{jj}` (:func:`joint_inertias`).
+    r"""The inertia each actuated tree joint's motor feels with every other speed free.
+
+    That is :math:`1 / (A^{-1})_{jj}` at ``q`` [kg m²], never more than :math:`A_{jj}` (:func:`joint_inertias`).
 
     Returns:
         Shape ``(n_torques - 2,)``, in torque order after the wheels.

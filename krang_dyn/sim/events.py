@@ -79,6 +79,7 @@ class ContactWatch:
 
     def check(self, t0: float, t1: float, normal: tuple[float, float], tangential: tuple[float, float]
               ) -> list[Event]:
+        """Events of the sample at ``t1`` (the previous one at ``t0``); forces [N], (left, right)."""
         grip = (self.mu * normal[0] - tangential[0], self.mu * normal[1] - tangential[1])
         before_normal, before_grip = self._normal, self._grip
         self._normal, self._grip = normal, grip
@@ -109,6 +110,7 @@ class FallWatch:
         self._margin = self._height = 0.0
 
     def check(self, t0: float, t1: float, pitch: float, lowest: float) -> list[Event]:
+        """Events of the sample at ``t1``: ``pitch`` [rad], ``lowest`` extremity height [m]."""
         margin = self.max_pitch - abs(pitch)
         before_margin, before_height = self._margin, self._height
         self._margin, self._height = margin, lowest
@@ -144,6 +146,7 @@ class JointLimitWatch:
         self._above, self._below = np.zeros(len(names)), np.zeros(len(names))
 
     def check(self, t0: float, t1: float, q: np.ndarray) -> list[Event]:
+        """Events of the sample at ``t1``, configuration ``q`` (shape ``(model.nq,)``)."""
         if not self.names:
             return []
         value = q[self.index]

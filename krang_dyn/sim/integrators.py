@@ -92,6 +92,7 @@ class Dynamics:
         self.input_forces = self.input_matrix @ tau
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> Stage:
+        """The right-hand side at ``(t, q, u)`` under the held torques (see :class:`Stage`)."""
         wrenches: list[tuple[int, np.ndarray]] = []
         for frame_id, key, function in self.wrench_functions:
             w = function(t)
@@ -112,7 +113,7 @@ class Dynamics:
             generalized = self.speed_map_t @ full  # J^T w once per stage: dynamics and power share it
             forces = forces + generalized
             external_power = float(generalized @ u)
-        udot = self.core.forward_dynamics(q, u, forces)
+        udot = self.core.forward_dynamics(q, u, forces)  # type: ignore[attr-defined]  # both cores have it
         return Stage(udot, u.dot(self.input_forces), external_power, wrenches, environment)
 
     def _environment(self, t: float, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:

@@ -279,7 +279,8 @@ def load_result(path: str | Path) -> SimulationResult:
         method = str(contents["method"])
     except (ValueError, TypeError) as error:
         raise refuse(f"arrays of schema {SCHEMA!r}", str(error)) from None
-    return SimulationResult(**values, **names, events=events,
+    return SimulationResult(**values, coordinate_names=names["coordinate_names"], speed_names=names["speed_names"],
+                            torque_names=names["torque_names"], events=events,
                             environment_wrenches={f: environment[i] for i, f in enumerate(frames)},
                             duration=duration, wall_time=wall_time, method=method)
 

@@ -133,8 +133,8 @@ def load_result(path: str | os.PathLike, nq: int | None = None) -> Playback:
     with archive:
         if "schema" in files:
             result = simulation_result.load_result(path)
-            ground = np.stack([result.longitudinal, result.lateral, result.normal], axis=-1)  # (T, 2, 3)
-            return make_playback(result.t, result.q, ground, None, nq=nq)
+            forces = np.stack([result.longitudinal, result.lateral, result.normal], axis=-1)  # (T, 2, 3)
+            return make_playback(result.t, result.q, forces, None, nq=nq)
         missing = [key for key in ("time", "q") if key not in files]
         if missing:
             raise InvalidInputError("path", "arrays 'time' and 'q'", f"missing {missing}", detail=str(path))
