@@ -33,6 +33,7 @@ import pinocchio as pin
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
 from krang_dyn.model.core import DynamicsCore, ProjectionCore, SpeedModelCore
+from krang_dyn.analysis import kinematics
 from krang_dyn.model.quasi_velocity import build_speed_model, why_not_exact
 from krang_dyn.model.rolling_base import RollingBase
 
@@ -267,6 +268,28 @@ class WheeledRobot:
         if not isinstance(frame, str) or not self.model.existFrame(frame):
             raise InvalidInputError("frame", "a frame name of the model", repr(frame))
         return self.model.getFrameId(frame)
+
+    # -- kinematics (krang_dyn.analysis.kinematics) -----------------------------------
+
+    def frame_placement(self, q: np.ndarray, frame: str) -> pin.SE3:
+        """World placement of ``frame`` (a model frame or an end-effector side), ``pinocchio.SE3``."""
+        return kinematics.frame_placement(self, q, frame)
+
+    def frame_velocity(self, q: np.ndarray, u: np.ndarray, frame: str) -> np.ndarray:
+        """``J u`` of ``frame``, shape ``(6,)`` (linear [m/s]; angular [rad/s]), world-aligned axes."""
+        return kinematics.frame_velocity(self, q, u, frame)
+
+    def frame_acceleration_drift(self, q: np.ndarray, u: np.ndarray, frame: str) -> np.ndarray:
+        """``Jdot u`` of ``frame``, shape ``(6,)`` (linear [m/s^2]; angular [rad/s^2]), world-aligned axes."""
+        return kinematics.frame_acceleration_drift(self, q, u, frame)
+
+    def center_of_mass(self, q: np.ndarray) -> np.ndarray:
+        """Centre of mass, world frame, shape ``(3,)`` [m]."""
+        return kinematics.center_of_mass(self, q)
+
+    def com_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Centre-of-mass Jacobian, shape ``(3, n_speeds)``, world axes."""
+        return kinematics.com_jacobian(self, q)
 
     def check_wrenches(self, wrenches: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         """Return ``wrenches`` as ``{frame name: (6,) array}``, or raise.
