@@ -1,4 +1,4 @@
-"""The ``krang-dyn`` command: ``krang-dyn summary``, ``krang-dyn demo``, ``krang-dyn view``."""
+"""The ``krang-dyn`` command: ``krang-dyn summary``, ``krang-dyn demo``, ``krang-dyn wbc``, ``krang-dyn view``."""
 
 from __future__ import annotations
 
@@ -43,6 +43,23 @@ def _demo(args: argparse.Namespace) -> int:
 
     print(format_summary(run_demo(args.output, short=args.short, pose=args.pose)))
     return 0
+
+
+def _wbc(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from krang import wbc_scenarios  # imports the QP solver and matplotlib: only when asked
+
+    names = wbc_scenarios.SCENARIOS if args.scenario == "all" else (args.scenario,)
+    outcomes = []
+    for name in names:
+        outcome = wbc_scenarios.RUNNERS[name](args.short)
+        wbc_scenarios.write_outputs(outcome, Path(args.output) / name, html=not args.no_html)
+        print(outcome.verdict, flush=True)
+        outcomes.append(outcome)
+    if args.update_doc:
+        print(f"wrote {wbc_scenarios.update_doc(args.update_doc, outcomes)}")
+    return 0 if all(outcome.passed for outcome in outcomes) else 1
 
 
 def _summary(args: argparse.Namespace) -> int:
@@ -131,6 +148,17 @@ def main(argv: list[str] | None = None) -> int:
             command.add_argument("--wheel-radius", type=float, metavar="R", help="wheel radius [m]")
             command.add_argument("--track-width", type=float, metavar="L", help="track width [m]")
         command.set_defaults(function=function)
+    wbc = commands.add_parser("wbc", help="whole-body control scenarios",
+                              description="Run a whole-body control scenario (and LQR+PD on the same "
+                                          "disturbance), write plots, .npz results, summary.json and an HTML "
+                                          "playback, print a one-line verdict; exit 1 if a goal is missed.")
+    wbc.add_argument("--scenario", choices=("reach", "push", "carry", "drive-reach", "all"), default="reach")
+    wbc.add_argument("--output", default="output/wbc", help="folder (one subfolder per scenario)")
+    wbc.add_argument("--short", action="store_true", help="shorter horizons (the goals are checked all the same)")
+    wbc.add_argument("--no-html", action="store_true", help="skip the HTML playback")
+    wbc.add_argument("--update-doc", metavar="MD", help="rewrite the generated figures of this Markdown file "
+                                                        "(docs/whole-body-control.md)")
+    wbc.set_defaults(function=_wbc)
     view = commands.add_parser("view", help="look at a simulation result in meshcat",
                                description="Play a simulation result (.npz with time, q and optionally "
                                            "ground_reactions, ee_wrenches) in meshcat, or export it as one "

@@ -14,7 +14,8 @@ Tests check the class and the attributes, never the wording of the message.
     ├── NoEquilibriumError (ValueError)     no balancing configuration found
     ├── UnstableControllerError (ValueError) the sampled closed loop is unstable
     ├── SimulationError (RuntimeError)      a run cannot go on
-    └── RollingContactError (ValueError)    ideal rolling contacts cannot hold
+    ├── RollingContactError (ValueError)    ideal rolling contacts cannot hold
+    └── InfeasibleControlError (RuntimeError) a controller's QP has no solution
 """
 
 from __future__ import annotations
@@ -119,3 +120,21 @@ class RollingContactError(KrangDynError, ValueError):
         self.rows = rows
         self.value = value
         super().__init__(message)
+
+
+class InfeasibleControlError(KrangDynError, RuntimeError):
+    """A controller's optimization has no solution at this instant (also a ``RuntimeError``):
+    e.g. a commanded force that the ground's friction cannot react.
+
+    Attributes:
+        t: time of the controller tick [s].
+        status: the solver's status (e.g. ``"PROXQP_PRIMAL_INFEASIBLE"``).
+        primal_residual: the largest constraint violation of the solver's last iterate.
+    """
+
+    def __init__(self, message: str, t: float, status: str, primal_residual: float) -> None:
+        self.t = t
+        self.status = status
+        self.primal_residual = primal_residual
+        super().__init__(f"t = {t:.6g} s: {message} (solver status {status}, "
+                         f"constraint violation {primal_residual:.3g})")

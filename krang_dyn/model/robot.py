@@ -34,6 +34,7 @@ from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
 from krang_dyn.model.core import DynamicsCore, ProjectionCore, SpeedModelCore
 from krang_dyn.analysis import kinematics
+from krang_dyn.model import payload
 from krang_dyn.model.quasi_velocity import build_speed_model, why_not_exact
 from krang_dyn.model.rolling_base import RollingBase
 
@@ -268,6 +269,13 @@ class WheeledRobot:
         if not isinstance(frame, str) or not self.model.existFrame(frame):
             raise InvalidInputError("frame", "a frame name of the model", repr(frame))
         return self.model.getFrameId(frame)
+
+    def with_payload(self, frame: str, mass: float, com: np.ndarray | None = None,
+                     inertia: np.ndarray | None = None) -> WheeledRobot:
+        """A new robot carrying a rigid payload held by ``frame`` (mass [kg]; ``com`` shape
+        ``(3,)`` [m] and ``inertia`` shape ``(3, 3)`` [kg m^2] in the frame's axes); see
+        :func:`krang_dyn.model.payload.with_payload`.  This robot is unchanged."""
+        return payload.with_payload(self, frame, mass, com, inertia)
 
     # -- kinematics (krang_dyn.analysis.kinematics) -----------------------------------
 

@@ -37,7 +37,7 @@ from __future__ import annotations
 import csv
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -117,6 +117,9 @@ class SimulationResult:
     torque_names: tuple[str, ...]
     events: list[JointLimitEvent] = field(default_factory=list)
     wall_time: float = 0.0
+    # -- environment hook (issue 11; i9 owns the final form) --
+    environment_wrenches: dict[str, np.ndarray] = field(default_factory=dict)
+    """Frame -> (N, 6) wrenches of the ``environment`` elements on the robot, summed, world-aligned."""
     method: str = "rk4"
 
     @property
@@ -190,9 +193,11 @@ class SimulationResult:
 class _System:
     """Right-hand side on a chart, with the inputs of the current hold interval."""
 
-    def __init__(self, robot: WheeledRobot, wrenches: Mapping[str, WrenchFunction]) -> None:
+    def __init__(self, robot: WheeledRobot, wrenches: Mapping[str, WrenchFunction],
+                 environment: Sequence = ()) -> None:
         self.robot = robot
         self.wrench_functions = dict(wrenches)
+        self.environment = tuple(environment)
         self.tau = np.zeros(robot.n_torques)
         self.power_input = robot.input_matrix() @ self.tau
 
@@ -208,10 +213,26 @@ class _System:
                 active[key] = w
         return active
 
+    # -- environment hook (issue 11; i9 owns the final form) --
+    def environment_wrenches(self, t: float, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
+        """Frame -> (6,) wrench of every environment element at ``(t, q, u)``, summed."""
+        total: dict[str, np.ndarray] = {}
+        for element in self.environment:
+            for frame, wrench in element.wrenches(self.robot, t, q, u).items():
+                total[frame] = total.get(frame, 0.0) + checks.vector(wrench, 6, f"environment wrench on {frame!r}")
+        return total
+
+    def all_wrenches(self, t: float, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
+        wrenches = self.wrenches(t) if self.wrench_functions else {}
+        if self.environment:
+            for frame, wrench in self.environment_wrenches(t, q, u).items():
+                wrenches[frame] = wrenches.get(frame, 0.0) + wrench
+        return wrenches
+
     def derivative(self, t: float, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, float, float]:
         """(udot, actuator power [W], external power [W]) at ``(t, q, u)``."""
         robot = self.robot
-        wrenches = self.wrenches(t) if self.wrench_functions else {}
+        wrenches = self.all_wrenches(t, q, u)
         udot = robot.forward_dynamics(q, u, self.tau, wrenches)
         external = 0.0
         if wrenches:
@@ -303,7 +324,7 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
              wrenches: Mapping[str, WrenchFunction] | None = None, method: str = "rk4",
              rtol: float = 1e-9, atol: float = 1e-11, adaptive_method: str = "DOP853",
              mu: float = DEFAULT_FRICTION, limit_tolerance: float = 1e-3,
-             progress: bool | None = None) -> SimulationResult:
+             progress: bool | None = None, environment: Sequence = ()) -> SimulationResult:
     """Simulate from ``(q0, u0)`` for ``duration`` seconds.
 
     Args:
@@ -322,6 +343,9 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
             reported [rad or m] (a joint held exactly at its limit does not chatter).
         progress: tqdm bar; ``None``: only if the run is expected to take more
             than :data:`PROGRESS_AFTER` seconds of wall time.
+        environment: elements with ``wrenches(robot, t, q, u) -> {frame: (6,)}``
+            (:mod:`krang_dyn.sim.environment`), evaluated at every stage and
+            recorded in ``result.environment_wrenches``.
     """
     q = robot.check_configuration(q0, "q0").copy()
     u = np.zeros(robot.n_speeds) if u0 is None else checks.vector(u0, robot.n_speeds, "u0").copy()
@@ -344,7 +368,11 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
     mu = checks.positive(mu, "mu")
 
     steps = int(round(duration / dt))
-    system = _System(robot, wrenches or {})
+    for element in environment:
+        if not callable(getattr(element, "wrenches", None)):
+            raise TypeError(f"environment elements need a wrenches(robot, t, q, u) method, got {type(element).__name__}")
+    system = _System(robot, wrenches or {}, environment)
+    environment_record: dict[str, np.ndarray] = {}
     watch = _LimitWatch(robot, checks.real(limit_tolerance, "limit_tolerance"))
     n_samples = steps + 1
     nc = len(robot.coordinate_names)
@@ -367,7 +395,10 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
         if previous_coordinates is not None:  # unwrap angles in time
             row = previous_coordinates + _wrap(row - previous_coordinates, names)
         previous_coordinates = row
-        active = system.wrenches(t) if system.wrench_functions else {}
+        active = system.all_wrenches(t, q, u)
+        if system.environment:
+            for frame, wrench in system.environment_wrenches(t, q, u).items():
+                environment_record.setdefault(frame, np.zeros((n_samples, 6)))[i] = wrench
         udot = robot.forward_dynamics(q, u, system.tau, active)
         reactions = ground_reactions(robot, q, u, udot, system.tau, active, mu)
         rec["q"][i], rec["coordinates"][i], rec["u"][i], rec["tau"][i] = q, row, u, system.tau
@@ -409,7 +440,8 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
             bar.close()
     result = SimulationResult(t=np.arange(n_samples) * dt, coordinate_names=tuple(names),
                               speed_names=robot.speed_names, torque_names=robot.torque_names,
-                              events=watch.events, wall_time=time.perf_counter() - start, method=method, **rec)
+                              events=watch.events, wall_time=time.perf_counter() - start, method=method,
+                              environment_wrenches=environment_record, **rec)
     return result
 
 

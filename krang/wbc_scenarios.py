@@ -1,0 +1,349 @@
+"""Krang's whole-body control scenarios (``krang-dyn wbc --scenario ...``), each next to today's LQR+PD.
+
+Every scenario simulates Krang (RK4 at 1 kHz, controller at 1 kHz) under
+:class:`krang_dyn.control.wbc.WholeBodyController` and, on the same disturbance,
+under :class:`krang_dyn.control.balance.BalanceController` (LQR on the wheel
+states, PD on the joints, the joints sent to the pose the whole-body run ended
+in).  Goal figures are measured on the simulated state with Pinocchio's
+forward kinematics on the plant's model (:func:`frame_position`), never taken
+from the controller.
+
+* ``reach``: the left hand to 0.35 m forward and 0.25 m up from its home
+  position; goal: error <= 1 cm at 3 s, pitch excursion <= 0.35 rad, no lift-off.
+* ``push``: the right arm forward, a wall 2 cm ahead of the hand; the hand
+  pushes 30 N on it; goal: mean force error over the last 0.5 s <= 1 N, balanced.
+* ``carry``: a 5 kg payload in the left hand, which reaches forward; once with
+  the payload in the controller's model, once without; goal: balanced in both;
+  the steady pitch offset between the two is reported.
+* ``drive-reach``: the left hand goes to a world-fixed target, then the base
+  drives 1 m forward; goal: hand within 2 cm of the target during the drive,
+  base at >= 0.95 m.
+
+"Balanced": no lift-off, pitch rate below 0.05 rad/s over the last 0.2 s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import krang
+from krang_dyn.control.balance import BalanceController, Reference
+from krang_dyn.control.wbc import WholeBodyController
+from krang_dyn.model.robot import WheeledRobot
+from krang_dyn.sim.environment import Wall
+from krang_dyn.sim.simulation import SimulationResult, simulate
+
+SCENARIOS = ("reach", "push", "carry", "drive-reach")
+DT = 1e-3
+PITCH_BOUND = 0.35
+"""Largest pitch excursion from the start a reach may cause [rad]."""
+SETTLED_RATE = 0.05
+"""Pitch rate [rad/s] below which (over the last 0.2 s) a run counts as balanced."""
+PUSH_FORCE = 30.0
+PAYLOAD_MASS = 5.0
+RIGHT_ARM_FORWARD = {"q_1r": 0.0, "q_2r": 1.5708}
+DOC_START, DOC_END = "<!-- figures:start -->", "<!-- figures:end -->"
+
+
+@dataclass
+class Outcome:
+    """One scenario's run: its goal figures, whether they were met, the LQR+PD figures.
+
+    Attributes:
+        name: scenario name.  passed: every goal met.  verdict: one line.
+        figures: whole-body controller figures (SI units, radians).
+        baseline: LQR+PD figures on the same disturbance.
+        runs: ``{label: (plant robot, result)}`` of every simulation, for plots and playback.
+    """
+
+    name: str
+    passed: bool
+    verdict: str
+    figures: dict[str, float]
+    baseline: dict[str, float]
+    runs: dict[str, tuple[WheeledRobot, SimulationResult]] = field(default_factory=dict, repr=False)
+
+
+def frame_position(robot: WheeledRobot, q: np.ndarray, frame: str) -> np.ndarray:
+    """World position of ``frame`` at each configuration of ``q`` (shape ``(N, nq)``), shape ``(N, 3)``,
+    by Pinocchio's forward kinematics on a fresh ``Data`` (independent of any controller)."""
+    model = robot.model
+    data = model.createData()
+    index = model.getFrameId(frame)
+    out = np.empty((len(q), 3))
+    for i, qi in enumerate(q):
+        pin.framesForwardKinematics(model, data, qi)
+        out[i] = data.oMf[index].translation
+    return out
+
+
+def _joint_pose(robot: WheeledRobot, q: np.ndarray) -> dict[str, float]:
+    """Coordinates of the actuated tree joints at ``q`` (the pitch left out)."""
+    c = robot.coordinates(q)
+    pitch = robot.speed_names[robot.unactuated_speed]
+    return {name: c[name] for name in robot.speed_names[2:] if name != pitch}
+
+
+def _blend(start: dict[str, float], end: dict[str, float], t0: float, duration: float) -> Callable[[float], dict]:
+    def pose(t: float) -> dict[str, float]:
+        s = min(max((t - t0) / duration, 0.0), 1.0)
+        s = s**3 * (10 - 15 * s + 6 * s**2)
+        return {k: (1 - s) * start.get(k, 0.0) + s * end[k] for k in end}
+    return pose
+
+
+def _balanced(result: SimulationResult) -> tuple[bool, float]:
+    tail = result.t >= result.t[-1] - 0.2
+    rate = float(np.abs(result.speed("q_imu")[tail]).max())
+    return bool(rate < SETTLED_RATE and result.normal.min() > 0), rate
+
+
+def _run(robot, q0, duration, controller, environment=()) -> SimulationResult:
+    return simulate(robot, q0, duration=duration, dt=DT, controller=controller, control_period=DT,
+                    environment=environment, progress=False)
+
+
+# -- the scenarios ---------------------------------------------------------------------------
+
+def reach(short: bool = False) -> Outcome:
+    robot = krang.load()
+    home = krang.POSES["home"]
+    wbc = WholeBodyController(robot, posture=home, period=DT)
+    q0 = wbc.equilibrium.q
+    target = frame_position(robot, q0[None], "left_ee")[0] + np.array([0.35, 0.0, 0.25])
+    move, duration = (1.2, 1.8) if short else (2.0, 3.0)
+    wbc.reach("left_ee", target, duration=move)
+    result = _run(robot, q0, duration, wbc)
+    error = np.linalg.norm(frame_position(robot, result.q, "left_ee") - target, axis=1)
+    pitch = result.coordinate("q_imu")
+    figures = {"final_error": float(error[-1]), "pitch_excursion": float(np.abs(pitch - pitch[0]).max()),
+               "min_normal": float(result.normal.min()), "duration": duration}
+
+    pose = _blend(home, _joint_pose(robot, result.q[-1]), 0.0, move)
+    lqr = BalanceController(robot, home, reference=lambda t: Reference(pose=pose(t)))
+    base = _run(robot, q0, duration, lqr)
+    base_error = np.linalg.norm(frame_position(robot, base.q, "left_ee") - target, axis=1)
+    base_pitch = base.coordinate("q_imu")
+    baseline = {"final_error": float(base_error[-1]),
+                "pitch_excursion": float(np.abs(base_pitch - base_pitch[0]).max()),
+                "min_normal": float(base.normal.min())}
+    passed = figures["final_error"] <= 0.01 and figures["pitch_excursion"] <= PITCH_BOUND \
+        and figures["min_normal"] > 0
+    verdict = (f"reach: {'PASS' if passed else 'FAIL'}: hand error {1e3 * figures['final_error']:.1f} mm at "
+               f"{duration:g} s (goal <= 10 mm), pitch excursion {figures['pitch_excursion']:.3f} rad, "
+               f"smallest normal force {figures['min_normal']:.0f} N; LQR+PD to the same joint pose: "
+               f"{1e3 * baseline['final_error']:.1f} mm")
+    return Outcome("reach", passed, verdict, figures, baseline, {"wbc": (robot, result), "lqr_pd": (robot, base)})
+
+
+def push(short: bool = False) -> Outcome:
+    robot = krang.load()
+    posture = {**krang.POSES["home"], **RIGHT_ARM_FORWARD}
+    probe = WholeBodyController(robot, posture=posture, period=DT)
+    q0 = probe.equilibrium.q
+    hand = frame_position(robot, q0[None], "right_ee")[0]
+    wall = Wall(hand + np.array([0.02, 0.0, 0.0]), [-1.0, 0.0, 0.0], stiffness=5000.0, damping=100.0,
+                frames=["right_ee"])
+    duration = 2.5 if short else 4.0
+    wbc = WholeBodyController(robot, posture=posture, period=DT, sensors=[wall])
+    wbc.push("right_ee", [PUSH_FORCE, 0.0, 0.0])
+    result = _run(robot, q0, duration, wbc, [wall])
+    applied = _applied_force(result, wall)
+    tail = result.t >= duration - 0.5
+    balanced, rate = _balanced(result)
+    figures = {"steady_force_error": float(np.abs(PUSH_FORCE - applied[tail]).mean()),
+               "peak_force": float(applied.max()), "final_pitch": float(result.coordinate("q_imu")[-1]),
+               "start_pitch": float(result.coordinate("q_imu")[0]),
+               "min_normal": float(result.normal.min()), "final_pitch_rate": rate, "duration": duration}
+
+    lqr = BalanceController(robot, posture, reference=lambda t, p=_joint_pose(robot, result.q[-1]): Reference(pose=p))
+    base = _run(robot, q0, duration, lqr, [wall])
+    base_applied = _applied_force(base, wall)
+    baseline = {"steady_force_error": float(np.abs(PUSH_FORCE - base_applied[tail]).mean()),
+                "peak_force": float(base_applied.max()), "min_normal": float(base.normal.min())}
+    passed = figures["steady_force_error"] <= 1.0 and balanced
+    verdict = (f"push: {'PASS' if passed else 'FAIL'}: steady force error {figures['steady_force_error']:.2f} N "
+               f"of {PUSH_FORCE:g} N (goal <= 1 N), pitch {figures['start_pitch']:.3f} -> "
+               f"{figures['final_pitch']:.3f} rad (leaning into the wall), balanced: {balanced}; "
+               f"LQR+PD to the same joint pose: {baseline['steady_force_error']:.1f} N error")
+    return Outcome("push", passed, verdict, figures, baseline, {"wbc": (robot, result), "lqr_pd": (robot, base)})
+
+
+def _applied_force(result: SimulationResult, wall: Wall) -> np.ndarray:
+    """Force the hand applies on the wall along its inward normal [N], shape ``(N,)``."""
+    wrench = result.environment_wrenches.get("right_ee", np.zeros((len(result.t), 6)))
+    return wrench[:, :3] @ wall.normal  # the wall pushes back along its normal with the same magnitude
+
+
+def carry(short: bool = False) -> Outcome:
+    nominal = krang.load()
+    plant = nominal.with_payload("left_ee", PAYLOAD_MASS)
+    home = krang.POSES["home"]
+    duration, move = (2.5, 1.2) if short else (4.0, 2.0)
+    figures: dict[str, float] = {}
+    runs = {}
+    q0 = None
+    final_pose = None
+    for label, model in (("aware", plant), ("unaware", nominal)):
+        wbc = WholeBodyController(model, posture=home, period=DT)
+        if q0 is None:  # both start at rest, balanced with the load
+            q0 = WholeBodyController(plant, posture=home, period=DT).equilibrium.q
+            target = frame_position(plant, q0[None], "left_ee")[0] + np.array([0.30, 0.0, 0.20])
+        wbc.reach("left_ee", target, duration=move)
+        result = _run(plant, q0, duration, wbc)
+        runs[label] = (plant, result)
+        balanced, rate = _balanced(result)
+        tail = result.t >= duration - 0.5
+        figures[f"{label}_balanced"] = float(balanced)
+        figures[f"{label}_steady_pitch"] = float(result.coordinate("q_imu")[tail].mean())
+        figures[f"{label}_drift"] = float(result.coordinate("x0")[-1] - q0[0])
+        figures[f"{label}_min_normal"] = float(result.normal.min())
+        figures[f"{label}_hand_error"] = float(np.linalg.norm(frame_position(plant, result.q[-1:], "left_ee")[0] - target))
+        final_pose = final_pose or _joint_pose(plant, result.q[-1])
+    figures["steady_pitch_offset"] = figures["unaware_steady_pitch"] - figures["aware_steady_pitch"]
+    figures["duration"] = duration
+
+    baseline = {}
+    pose = _blend(home, final_pose, 0.0, move)
+    for label, model in (("aware", plant), ("unaware", nominal)):
+        lqr = BalanceController(model, home, reference=lambda t: Reference(pose=pose(t)))
+        base = _run(plant, q0, duration, lqr)
+        runs[f"lqr_pd_{label}"] = (plant, base)
+        tail = base.t >= duration - 0.5
+        baseline[f"{label}_balanced"] = float(_balanced(base)[0])
+        baseline[f"{label}_steady_pitch"] = float(base.coordinate("q_imu")[tail].mean())
+        baseline[f"{label}_drift"] = float(base.coordinate("x0")[-1] - q0[0])
+        baseline[f"{label}_hand_error"] = float(np.linalg.norm(frame_position(plant, base.q[-1:], "left_ee")[0] - target))
+    baseline["steady_pitch_offset"] = baseline["unaware_steady_pitch"] - baseline["aware_steady_pitch"]
+    passed = bool(figures["aware_balanced"] and figures["unaware_balanced"])
+    verdict = (f"carry: {'PASS' if passed else 'FAIL'}: {PAYLOAD_MASS:g} kg in the left hand, balanced when "
+               f"known: {bool(figures['aware_balanced'])}, unknown: {bool(figures['unaware_balanced'])}; "
+               f"steady pitch offset (unknown - known) {figures['steady_pitch_offset']:+.4f} rad, drift "
+               f"{figures['unaware_drift']:+.3f} m vs {figures['aware_drift']:+.3f} m; hand error "
+               f"{1e3 * figures['unaware_hand_error']:.1f} / {1e3 * figures['aware_hand_error']:.1f} mm; "
+               f"LQR+PD offset {baseline['steady_pitch_offset']:+.4f} rad")
+    return Outcome("carry", passed, verdict, figures, baseline, runs)
+
+
+def drive_reach(short: bool = False) -> Outcome:
+    robot = krang.load()
+    home = krang.POSES["home"]
+    target = np.array([0.5, 0.30, 1.0])
+    distance, speed = (0.4, 0.4) if short else (1.0, 0.4)
+    reach_time, drive_start = 2.0, 2.2
+    duration = drive_start + distance / speed + 2.5
+    wbc = WholeBodyController(robot, posture=home, period=DT)
+    q0 = wbc.equilibrium.q
+    wbc.reach("left_ee", target, duration=reach_time)
+    # The commanded speed ramps up and down at drive_acceleration: stop early by half the ramp distance.
+    stop_at = distance - 0.5 * speed**2 / wbc.drive_acceleration
+    phase = {"driving": False, "done": False}
+
+    def controller(t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        if not phase["driving"] and t >= drive_start:
+            wbc.drive(speed, 0.0)
+            phase["driving"] = True
+        elif phase["driving"] and not phase["done"] and wbc.base_target[0] - q0[0] >= stop_at:
+            wbc.drive(0.0, 0.0)
+            phase["done"] = True
+        return wbc(t, q, u)
+
+    result = _run(robot, q0, duration, controller)
+    during = result.t >= drive_start
+    error = np.linalg.norm(frame_position(robot, result.q, "left_ee") - target, axis=1)
+    figures = {"max_error_while_driving": float(error[during].max()),
+               "travel": float(result.coordinate("x0")[-1] - q0[0]),
+               "min_normal": float(result.normal.min()), "joint_limit_events": float(len(result.events)),
+               "duration": duration, "distance": distance}
+
+    hold = _joint_pose(robot, result.q[int(round(drive_start / DT))])
+    arm = _blend(home, hold, 0.0, reach_time)
+
+    def reference(t: float) -> Reference:
+        s = min(max((t - drive_start) / (distance / speed), 0.0), 1.0)
+        s = s**3 * (10 - 15 * s + 6 * s**2)
+        return Reference(position=(q0[0] + distance * s, q0[1]), pose=arm(t))
+
+    base = _run(robot, q0, duration, BalanceController(robot, home, reference=reference))
+    base_error = np.linalg.norm(frame_position(robot, base.q, "left_ee") - target, axis=1)
+    baseline = {"max_error_while_driving": float(base_error[during].max()),
+                "travel": float(base.coordinate("x0")[-1] - q0[0]), "min_normal": float(base.normal.min())}
+    passed = figures["max_error_while_driving"] <= 0.02 and figures["travel"] >= 0.95 * distance \
+        and figures["min_normal"] > 0
+    verdict = (f"drive-reach: {'PASS' if passed else 'FAIL'}: base travelled {figures['travel']:.3f} m of "
+               f"{distance:g} m, hand within {1e3 * figures['max_error_while_driving']:.1f} mm of its world-fixed "
+               f"target while driving (goal <= 20 mm), {len(result.events)} joint-limit events; LQR+PD with the "
+               f"arm held: {1e3 * baseline['max_error_while_driving']:.0f} mm")
+    return Outcome("drive-reach", passed, verdict, figures, baseline, {"wbc": (robot, result), "lqr_pd": (robot, base)})
+
+
+RUNNERS: dict[str, Callable[[bool], Outcome]] = {"reach": reach, "push": push, "carry": carry,
+                                                  "drive-reach": drive_reach}
+
+
+# -- files ---------------------------------------------------------------------------------------
+
+def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -> list[Path]:
+    """Plots of every run, ``<label>.npz``, ``summary.json`` and (``html``) a playback of the
+    whole-body run, into ``output_dir``."""
+    from krang_dyn.viz.plots import plot_result
+
+    folder = Path(output_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for label, (robot, result) in outcome.runs.items():
+        paths.append(result.save_npz(folder / f"{label}.npz"))
+        paths += plot_result(result, folder / label)
+    summary = {"scenario": outcome.name, "passed": outcome.passed, "verdict": outcome.verdict,
+               "figures": outcome.figures, "lqr_pd": outcome.baseline}
+    (folder / "summary.json").write_text(json.dumps(summary, indent=2))
+    paths.append(folder / "summary.json")
+    if html:
+        from krang_dyn.viz.html_export import export_html
+        from krang_dyn.viz.viewer import make_playback
+
+        label = next(iter(outcome.runs))
+        robot, result = outcome.runs[label]
+        stride = 20  # 50 frames per second of simulated time is plenty for a browser
+        wrenches = np.zeros((len(result.t), 2, 6))
+        for i, side in enumerate(("left", "right")):
+            frame = robot.end_effector_frames[side]
+            if frame in result.environment_wrenches:
+                wrenches[:, i] = result.environment_wrenches[frame]
+        playback = make_playback(result.t[::stride], result.q[::stride], ee_wrenches=wrenches[::stride],
+                                 nq=robot.model.nq)
+        paths.append(export_html(robot, krang.URDF_PATH, folder / "playback.html", playback))
+    return paths
+
+
+def markdown_figures(outcomes: list[Outcome]) -> str:
+    """The generated part of ``docs/whole-body-control.md``: each scenario's figures next to LQR+PD."""
+    lines = []
+    for outcome in outcomes:
+        lines += [f"### {outcome.name}", "", f"Verdict: `{outcome.verdict}`", "",
+                  "| figure | whole-body QP | LQR+PD |", "|---|---|---|"]
+        for key, value in outcome.figures.items():
+            other = outcome.baseline.get(key)
+            lines.append(f"| {key} | {_number(value)} | {'' if other is None else _number(other)} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _number(value: float) -> str:
+    return f"{value:.4g}" if math.isfinite(value) else str(value)
+
+
+def update_doc(path: str | Path, outcomes: list[Outcome]) -> Path:
+    """Replace the text between the figure markers of ``path`` with :func:`markdown_figures`."""
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    start, end = text.index(DOC_START) + len(DOC_START), text.index(DOC_END)
+    path.write_text(text[:start] + "\n" + markdown_figures(outcomes) + "\n" + text[end:], encoding="utf-8")
+    return path

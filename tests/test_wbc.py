@@ -1,0 +1,121 @@
+"""The whole-body QP controller: its model of the world checked against the simulator's, and
+its goals checked on simulated states (Pinocchio forward kinematics on the plant)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import scipy.signal
+
+import krang
+from krang_dyn.analysis.ground_reactions import ground_reactions
+from krang_dyn.analysis.linearization import wheel_state_model
+from krang_dyn.errors import InfeasibleControlError, InvalidInputError
+from krang_dyn.sim.simulation import simulate
+from krang_dyn.wbc import WholeBodyController
+
+HOME = krang.POSES["home"]
+
+
+@pytest.fixture(scope="module")
+def wbc(robot):
+    return WholeBodyController(robot, posture=HOME)
+
+
+def _hand(robot, q, frame="left_ee"):
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return data.oMf[robot.model.getFrameId(frame)].translation.copy()
+
+
+def test_qp_prediction_is_what_the_dynamics_and_the_ground_do(robot):
+    """The QP's udot and normal forces, from its own affine model, equal the simulator's
+    forward dynamics and ground reactions under the torques it returns (moving, reaching)."""
+    controller = WholeBodyController(robot, posture=HOME)
+    rng = np.random.default_rng(0)
+    q = controller.equilibrium.q
+    u = 0.3 * rng.standard_normal(robot.n_speeds)
+    controller.reach("left_ee", _hand(robot, q) + [0.2, 0.0, 0.1])
+    for k in range(3):
+        tau = controller(k * 1e-3, q, u)
+        udot = robot.forward_dynamics(q, u, tau)
+        np.testing.assert_allclose(controller.last.udot, udot, atol=1e-6 * (1 + np.abs(udot).max()))
+        reactions = ground_reactions(robot, q, u, udot, tau)
+        np.testing.assert_allclose(controller.last.normal, reactions.normal, rtol=1e-6, atol=1e-6)
+
+
+def test_discrete_balance_gain_stabilizes_the_sampled_wheel_model(robot, wbc):
+    model = wheel_state_model(robot, wbc.equilibrium)
+    Ad, Bd, *_ = scipy.signal.cont2discrete((model.A, model.B, np.eye(6), np.zeros((6, 2))), wbc.period, "zoh")
+    assert np.abs(np.linalg.eigvals(Ad)).max() > 1.0  # the open loop falls
+    assert np.abs(np.linalg.eigvals(Ad - Bd @ wbc.gain)).max() < 1.0
+
+
+def test_balances_and_recovers_from_a_push(robot):
+    controller = WholeBodyController(robot, posture=HOME)
+    push = {"torso": lambda t: np.array([40.0, 0, 0, 0, 0, 0]) if 0.1 <= t < 0.3 else np.zeros(6)}
+    result = simulate(robot, controller.equilibrium.q, duration=1.5, controller=controller, wrenches=push,
+                      progress=False)
+    pitch = result.coordinate("q_imu")
+    assert np.abs(pitch - pitch[0]).max() > 0.01  # the push did something
+    assert abs(pitch[-1] - pitch[0]) < 0.01 and abs(result.speed("q_imu")[-1]) < 0.05
+    assert result.normal.min() > 0
+
+
+def test_torques_stay_inside_their_limits(robot):
+    limits = np.full(robot.n_torques, 40.0)
+    controller = WholeBodyController(robot, posture=HOME, torque_limits=limits)
+    q = controller.equilibrium.q
+    controller.reach("left_ee", _hand(robot, q) + [0.3, 0.0, 0.3], duration=0.5)
+    result = simulate(robot, q, duration=0.3, controller=controller, progress=False)
+    assert np.abs(result.tau).max() <= 40.0 + 1e-6
+    assert np.isclose(np.abs(result.tau).max(), 40.0, atol=1e-3)  # the limit was reached, so it bound
+
+
+def test_a_force_the_ground_cannot_react_is_a_named_error(robot):
+    controller = WholeBodyController(robot, posture=HOME)
+    q, u = controller.equilibrium.q, np.zeros(robot.n_speeds)
+    # The torso pushing 3000 N sideways: the wheels cannot roll sideways, friction gives at most
+    # mu m g ~ 1270 N, and the arms cannot move the centre of mass fast enough to make up the rest.
+    controller.push("torso", [0.0, 3000.0, 0.0])
+    with pytest.raises(InfeasibleControlError) as error:
+        controller(0.0, q, u)
+    assert error.value.t == 0.0 and error.value.status and error.value.primal_residual > 1.0
+    controller.push("torso", [0.0, 300.0, 0.0])  # and a force the ground can react is fine again
+    tau = controller(1e-3, q, u)
+    assert np.isfinite(tau).all() and (controller.last.normal >= controller.normal_margin - 1e-3).all()
+
+
+def test_joint_limits_hold_when_the_posture_asks_past_them(robot):
+    model = robot.model
+    joint = model.joints[model.getJointId("left_arm_4_joint")]
+    upper = model.upperPositionLimit[joint.idx_q]
+    controller = WholeBodyController(robot, posture={**HOME, "q_4l": upper + 0.5})
+    start = robot.configuration({**robot.coordinates(controller.equilibrium.q), "q_4l": upper - 0.3})
+    result = simulate(robot, start, duration=1.0, controller=controller, progress=False)
+    assert result.coordinate("q_4l").max() > upper - 0.05  # it went to the limit
+    assert result.coordinate("q_4l").max() < upper + 2e-3
+
+
+def test_drive_turns_the_heading(robot):
+    controller = WholeBodyController(robot, posture=HOME)
+    controller.drive(0.0, 0.5)
+    result = simulate(robot, controller.equilibrium.q, duration=1.0, controller=controller, progress=False)
+    assert result.coordinate("psi")[-1] > 0.15
+    assert result.normal.min() > 0
+
+
+def test_bad_commands_are_named_errors(robot, wbc):
+    with pytest.raises(InvalidInputError) as error:
+        wbc.reach("no_such_frame", [0.0, 0.0, 1.0])
+    assert error.value.argument == "frame"
+    with pytest.raises(InvalidInputError) as error:
+        wbc.push("right_ee", [0.0, 0.0])
+    assert error.value.argument == "force"
+    with pytest.raises(InvalidInputError) as error:
+        wbc.push("right_ee", [0.0, 0.0, 0.0])
+    assert error.value.argument == "force"
+    with pytest.raises(InvalidInputError) as error:
+        WholeBodyController(robot, HOME, torque_limits=np.zeros(robot.n_torques))
+    assert error.value.argument == "torque_limits"
