@@ -112,7 +112,7 @@ def _run(robot, q0, duration, controller, environment=()) -> SimulationResult:
 
 # -- the scenarios ---------------------------------------------------------------------------
 
-def reach(short: bool = False) -> Outcome:
+def reach(short: bool = False, baseline: bool = True) -> Outcome:
     robot = krang.load()
     home = krang.POSES["home"]
     wbc = WholeBodyController(robot, posture=home, period=DT)
@@ -126,24 +126,28 @@ def reach(short: bool = False) -> Outcome:
     figures = {"final_error": float(error[-1]), "pitch_excursion": float(np.abs(pitch - pitch[0]).max()),
                "min_normal": float(result.normal.min()), "duration": duration}
 
-    pose = _blend(home, _joint_pose(robot, result.q[-1]), 0.0, move)
-    lqr = BalanceController(robot, home, reference=lambda t: Reference(pose=pose(t)))
-    base = _run(robot, q0, duration, lqr)
-    base_error = np.linalg.norm(frame_position(robot, base.q, "left_ee") - target, axis=1)
-    base_pitch = base.coordinate("q_imu")
-    baseline = {"final_error": float(base_error[-1]),
-                "pitch_excursion": float(np.abs(base_pitch - base_pitch[0]).max()),
-                "min_normal": float(base.normal.min())}
+    runs = {"wbc": (robot, result)}
+    lqr_figures = {"final_error": math.nan, "pitch_excursion": math.nan, "min_normal": math.nan}
+    if baseline:
+        pose = _blend(home, _joint_pose(robot, result.q[-1]), 0.0, move)
+        lqr = BalanceController(robot, home, reference=lambda t: Reference(pose=pose(t)))
+        base = _run(robot, q0, duration, lqr)
+        runs["lqr_pd"] = (robot, base)
+        base_error = np.linalg.norm(frame_position(robot, base.q, "left_ee") - target, axis=1)
+        base_pitch = base.coordinate("q_imu")
+        lqr_figures = {"final_error": float(base_error[-1]),
+                       "pitch_excursion": float(np.abs(base_pitch - base_pitch[0]).max()),
+                       "min_normal": float(base.normal.min())}
     passed = figures["final_error"] <= 0.01 and figures["pitch_excursion"] <= PITCH_BOUND \
         and figures["min_normal"] > 0
     verdict = (f"reach: {'PASS' if passed else 'FAIL'}: hand error {1e3 * figures['final_error']:.1f} mm at "
                f"{duration:g} s (goal <= 10 mm), pitch excursion {figures['pitch_excursion']:.3f} rad, "
                f"smallest normal force {figures['min_normal']:.0f} N; LQR+PD to the same joint pose: "
-               f"{1e3 * baseline['final_error']:.1f} mm")
-    return Outcome("reach", passed, verdict, figures, baseline, {"wbc": (robot, result), "lqr_pd": (robot, base)})
+               f"{1e3 * lqr_figures['final_error']:.1f} mm")
+    return Outcome("reach", passed, verdict, figures, lqr_figures, runs)
 
 
-def push(short: bool = False) -> Outcome:
+def push(short: bool = False, baseline: bool = True) -> Outcome:
     robot = krang.load()
     posture = {**krang.POSES["home"], **RIGHT_ARM_FORWARD}
     probe = WholeBodyController(robot, posture=posture, period=DT)
@@ -163,17 +167,22 @@ def push(short: bool = False) -> Outcome:
                "start_pitch": float(result.coordinate("q_imu")[0]),
                "min_normal": float(result.normal.min()), "final_pitch_rate": rate, "duration": duration}
 
-    lqr = BalanceController(robot, posture, reference=lambda t, p=_joint_pose(robot, result.q[-1]): Reference(pose=p))
-    base = _run(robot, q0, duration, lqr, [wall])
-    base_applied = _applied_force(base, wall)
-    baseline = {"steady_force_error": float(np.abs(PUSH_FORCE - base_applied[tail]).mean()),
-                "peak_force": float(base_applied.max()), "min_normal": float(base.normal.min())}
+    runs = {"wbc": (robot, result)}
+    lqr_figures = {"steady_force_error": math.nan, "peak_force": math.nan, "min_normal": math.nan}
+    if baseline:
+        pose = _joint_pose(robot, result.q[-1])
+        lqr = BalanceController(robot, posture, reference=lambda t: Reference(pose=pose))
+        base = _run(robot, q0, duration, lqr, [wall])
+        runs["lqr_pd"] = (robot, base)
+        base_applied = _applied_force(base, wall)
+        lqr_figures = {"steady_force_error": float(np.abs(PUSH_FORCE - base_applied[tail]).mean()),
+                       "peak_force": float(base_applied.max()), "min_normal": float(base.normal.min())}
     passed = figures["steady_force_error"] <= 1.0 and balanced
     verdict = (f"push: {'PASS' if passed else 'FAIL'}: steady force error {figures['steady_force_error']:.2f} N "
                f"of {PUSH_FORCE:g} N (goal <= 1 N), pitch {figures['start_pitch']:.3f} -> "
                f"{figures['final_pitch']:.3f} rad (leaning into the wall), balanced: {balanced}; "
-               f"LQR+PD to the same joint pose: {baseline['steady_force_error']:.1f} N error")
-    return Outcome("push", passed, verdict, figures, baseline, {"wbc": (robot, result), "lqr_pd": (robot, base)})
+               f"LQR+PD to the same joint pose: {lqr_figures['steady_force_error']:.1f} N error")
+    return Outcome("push", passed, verdict, figures, lqr_figures, runs)
 
 
 def _applied_force(result: SimulationResult, wall: Wall) -> np.ndarray:
@@ -182,7 +191,7 @@ def _applied_force(result: SimulationResult, wall: Wall) -> np.ndarray:
     return wrench[:, :3] @ wall.normal  # the wall pushes back along its normal with the same magnitude
 
 
-def carry(short: bool = False) -> Outcome:
+def carry(short: bool = False, baseline: bool = True) -> Outcome:
     nominal = krang.load()
     plant = nominal.with_payload("left_ee", PAYLOAD_MASS)
     home = krang.POSES["home"]
@@ -210,29 +219,31 @@ def carry(short: bool = False) -> Outcome:
     figures["steady_pitch_offset"] = figures["unaware_steady_pitch"] - figures["aware_steady_pitch"]
     figures["duration"] = duration
 
-    baseline = {}
+    lqr_figures: dict[str, float] = {}
     pose = _blend(home, final_pose, 0.0, move)
-    for label, model in (("aware", plant), ("unaware", nominal)):
+    for label, model in (("aware", plant), ("unaware", nominal)) if baseline else ():
         lqr = BalanceController(model, home, reference=lambda t: Reference(pose=pose(t)))
         base = _run(plant, q0, duration, lqr)
         runs[f"lqr_pd_{label}"] = (plant, base)
         tail = base.t >= duration - 0.5
-        baseline[f"{label}_balanced"] = float(_balanced(base)[0])
-        baseline[f"{label}_steady_pitch"] = float(base.coordinate("q_imu")[tail].mean())
-        baseline[f"{label}_drift"] = float(base.coordinate("x0")[-1] - q0[0])
-        baseline[f"{label}_hand_error"] = float(np.linalg.norm(frame_position(plant, base.q[-1:], "left_ee")[0] - target))
-    baseline["steady_pitch_offset"] = baseline["unaware_steady_pitch"] - baseline["aware_steady_pitch"]
+        lqr_figures[f"{label}_balanced"] = float(_balanced(base)[0])
+        lqr_figures[f"{label}_steady_pitch"] = float(base.coordinate("q_imu")[tail].mean())
+        lqr_figures[f"{label}_drift"] = float(base.coordinate("x0")[-1] - q0[0])
+        lqr_figures[f"{label}_hand_error"] = float(
+            np.linalg.norm(frame_position(plant, base.q[-1:], "left_ee")[0] - target))
+    lqr_figures["steady_pitch_offset"] = lqr_figures.get("unaware_steady_pitch", math.nan) \
+        - lqr_figures.get("aware_steady_pitch", math.nan)
     passed = bool(figures["aware_balanced"] and figures["unaware_balanced"])
     verdict = (f"carry: {'PASS' if passed else 'FAIL'}: {PAYLOAD_MASS:g} kg in the left hand, balanced when "
                f"known: {bool(figures['aware_balanced'])}, unknown: {bool(figures['unaware_balanced'])}; "
                f"steady pitch offset (unknown - known) {figures['steady_pitch_offset']:+.4f} rad, drift "
                f"{figures['unaware_drift']:+.3f} m vs {figures['aware_drift']:+.3f} m; hand error "
                f"{1e3 * figures['unaware_hand_error']:.1f} / {1e3 * figures['aware_hand_error']:.1f} mm; "
-               f"LQR+PD offset {baseline['steady_pitch_offset']:+.4f} rad")
-    return Outcome("carry", passed, verdict, figures, baseline, runs)
+               f"LQR+PD offset {lqr_figures['steady_pitch_offset']:+.4f} rad")
+    return Outcome("carry", passed, verdict, figures, lqr_figures, runs)
 
 
-def drive_reach(short: bool = False) -> Outcome:
+def drive_reach(short: bool = False, baseline: bool = True) -> Outcome:
     robot = krang.load()
     home = krang.POSES["home"]
     target = np.array([0.5, 0.30, 1.0])
@@ -263,28 +274,32 @@ def drive_reach(short: bool = False) -> Outcome:
                "min_normal": float(result.normal.min()), "joint_limit_events": float(len(result.events)),
                "duration": duration, "distance": distance}
 
-    hold = _joint_pose(robot, result.q[int(round(drive_start / DT))])
-    arm = _blend(home, hold, 0.0, reach_time)
+    runs = {"wbc": (robot, result)}
+    lqr_figures = {"max_error_while_driving": math.nan, "travel": math.nan, "min_normal": math.nan}
+    if baseline:
+        hold = _joint_pose(robot, result.q[int(round(drive_start / DT))])
+        arm = _blend(home, hold, 0.0, reach_time)
 
-    def reference(t: float) -> Reference:
-        s = min(max((t - drive_start) / (distance / speed), 0.0), 1.0)
-        s = s**3 * (10 - 15 * s + 6 * s**2)
-        return Reference(position=(q0[0] + distance * s, q0[1]), pose=arm(t))
+        def reference(t: float) -> Reference:
+            s = min(max((t - drive_start) / (distance / speed), 0.0), 1.0)
+            s = s**3 * (10 - 15 * s + 6 * s**2)
+            return Reference(position=(q0[0] + distance * s, q0[1]), pose=arm(t))
 
-    base = _run(robot, q0, duration, BalanceController(robot, home, reference=reference))
-    base_error = np.linalg.norm(frame_position(robot, base.q, "left_ee") - target, axis=1)
-    baseline = {"max_error_while_driving": float(base_error[during].max()),
-                "travel": float(base.coordinate("x0")[-1] - q0[0]), "min_normal": float(base.normal.min())}
+        base = _run(robot, q0, duration, BalanceController(robot, home, reference=reference))
+        runs["lqr_pd"] = (robot, base)
+        base_error = np.linalg.norm(frame_position(robot, base.q, "left_ee") - target, axis=1)
+        lqr_figures = {"max_error_while_driving": float(base_error[during].max()),
+                       "travel": float(base.coordinate("x0")[-1] - q0[0]), "min_normal": float(base.normal.min())}
     passed = figures["max_error_while_driving"] <= 0.02 and figures["travel"] >= 0.95 * distance \
         and figures["min_normal"] > 0
     verdict = (f"drive-reach: {'PASS' if passed else 'FAIL'}: base travelled {figures['travel']:.3f} m of "
                f"{distance:g} m, hand within {1e3 * figures['max_error_while_driving']:.1f} mm of its world-fixed "
                f"target while driving (goal <= 20 mm), {len(result.events)} joint-limit events; LQR+PD with the "
-               f"arm held: {1e3 * baseline['max_error_while_driving']:.0f} mm")
-    return Outcome("drive-reach", passed, verdict, figures, baseline, {"wbc": (robot, result), "lqr_pd": (robot, base)})
+               f"arm held: {1e3 * lqr_figures['max_error_while_driving']:.0f} mm")
+    return Outcome("drive-reach", passed, verdict, figures, lqr_figures, runs)
 
 
-RUNNERS: dict[str, Callable[[bool], Outcome]] = {"reach": reach, "push": push, "carry": carry,
+RUNNERS: dict[str, Callable[..., Outcome]] = {"reach": reach, "push": push, "carry": carry,
                                                   "drive-reach": drive_reach}
 
 

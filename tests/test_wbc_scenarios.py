@@ -1,0 +1,128 @@
+"""The whole-body scenarios: goal figures recomputed here from the simulated states with
+Pinocchio's forward kinematics on the plant's model (not from the controller's report, nor
+from the scenario module's own figures).  The short reach runs by default; the others are slow."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from krang import wbc_scenarios
+from krang.cli import main
+
+
+def _positions(robot, q_series, frame):
+    model = robot.model
+    data = model.createData()
+    index = model.getFrameId(frame)
+    out = []
+    for q in q_series:
+        pin.framesForwardKinematics(model, data, q)
+        out.append(data.oMf[index].translation.copy())
+    return np.array(out)
+
+
+def _pitch(robot, result):
+    return result.coordinate("q_imu")
+
+
+def _no_lift_off(result):
+    return result.normal.min() > 0
+
+
+@pytest.fixture(scope="module")
+def short_reach():
+    return wbc_scenarios.reach(short=True, baseline=False)
+
+
+def test_short_reach_meets_its_goals(short_reach):
+    robot, result = short_reach.runs["wbc"]
+    start = _positions(robot, result.q[:1], "left_ee")[0]
+    target = start + np.array([0.35, 0.0, 0.25])
+    error = np.linalg.norm(_positions(robot, result.q[-1:], "left_ee")[0] - target)
+    assert error <= 0.01
+    pitch = _pitch(robot, result)
+    assert np.abs(pitch - pitch[0]).max() <= wbc_scenarios.PITCH_BOUND
+    assert _no_lift_off(result)
+    assert short_reach.passed and short_reach.figures["final_error"] == pytest.approx(error, abs=1e-9)
+
+
+def test_doc_figures_replace_the_marked_section(short_reach, tmp_path):
+    doc = tmp_path / "doc.md"
+    doc.write_text(f"before\n{wbc_scenarios.DOC_START}\nold\n{wbc_scenarios.DOC_END}\nafter\n")
+    wbc_scenarios.update_doc(doc, [short_reach])
+    text = doc.read_text()
+    assert "old" not in text and "before" in text and "after" in text and short_reach.verdict in text
+
+
+@pytest.mark.slow
+def test_reach_lqr_pd_misses_the_world_target_and_outputs_are_written(tmp_path):
+    """The comparison is not a foregone conclusion in the other direction: LQR+PD sent to the
+    same joint pose leaves the hand where the base's lean puts it."""
+    outcome = wbc_scenarios.reach(short=True)
+    wbc_robot, wbc_result = outcome.runs["wbc"]
+    start = _positions(wbc_robot, wbc_result.q[:1], "left_ee")[0]
+    robot, result = outcome.runs["lqr_pd"]
+    error = np.linalg.norm(_positions(robot, result.q[-1:], "left_ee")[0] - (start + [0.35, 0.0, 0.25]))
+    assert error > 0.01
+    paths = wbc_scenarios.write_outputs(outcome, tmp_path / "reach", html=True)
+    assert all(path.stat().st_size > 0 for path in paths)
+    assert (tmp_path / "reach" / "playback.html").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_reach_in_three_seconds():
+    outcome = wbc_scenarios.reach()
+    robot, result = outcome.runs["wbc"]
+    target = _positions(robot, result.q[:1], "left_ee")[0] + np.array([0.35, 0.0, 0.25])
+    assert result.t[-1] == pytest.approx(3.0)
+    assert np.linalg.norm(_positions(robot, result.q[-1:], "left_ee")[0] - target) <= 0.01
+    assert _no_lift_off(result) and outcome.passed
+
+
+@pytest.mark.slow
+def test_push_holds_thirty_newtons():
+    outcome = wbc_scenarios.push()
+    robot, result = outcome.runs["wbc"]
+    # The wall's force recomputed from the hand's simulated position (spring, and damper from the
+    # hand speed by finite differences): independent of the simulator's record.
+    hand = _positions(robot, result.q, "right_ee")
+    wall_x = hand[0, 0] + 0.02
+    depth = np.maximum(hand[:, 0] - wall_x, 0.0)
+    speed = np.gradient(hand[:, 0], result.t)
+    force = np.where(depth > 0, np.maximum(5000.0 * depth + 100.0 * speed, 0.0), 0.0)
+    tail = result.t >= result.t[-1] - 0.5
+    assert np.abs(force[tail] - 30.0).mean() <= 1.0
+    assert _no_lift_off(result) and abs(result.speed("q_imu")[-1]) < 0.05
+    assert _pitch(robot, result)[-1] > _pitch(robot, result)[0]  # it leans into the wall
+
+
+@pytest.mark.slow
+def test_carry_balances_with_and_without_the_payload_in_the_model():
+    outcome = wbc_scenarios.carry()
+    for label in ("aware", "unaware"):
+        plant, result = outcome.runs[label]
+        assert sum(i.mass for i in plant.model.inertias) == pytest.approx(162.1576 + 5.0, abs=1e-3)
+        assert _no_lift_off(result)
+        assert np.abs(result.speed("q_imu")[-200:]).max() < 0.05
+    assert outcome.passed
+    assert outcome.figures["steady_pitch_offset"] != 0.0
+
+
+@pytest.mark.slow
+def test_drive_reach_keeps_the_hand_on_its_target():
+    outcome = wbc_scenarios.drive_reach()
+    robot, result = outcome.runs["wbc"]
+    target = np.array([0.5, 0.30, 1.0])
+    during = result.t >= 2.2
+    error = np.linalg.norm(_positions(robot, result.q[during], "left_ee") - target, axis=1)
+    assert error.max() <= 0.02
+    assert result.coordinate("x0")[-1] - result.coordinate("x0")[0] >= 0.95
+    assert _no_lift_off(result)
+
+
+@pytest.mark.slow
+def test_cli_exit_status(tmp_path, capsys):
+    assert main(["wbc", "--scenario", "reach", "--short", "--output", str(tmp_path), "--no-html"]) == 0
+    assert capsys.readouterr().out.startswith("reach: PASS")
