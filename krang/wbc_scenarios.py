@@ -208,7 +208,7 @@ def carry(short: bool = False, baseline: bool = True) -> Outcome:
         wbc.reach("left_ee", target, duration=move)
         result = _run(plant, q0, duration, wbc)
         runs[label] = (plant, result)
-        balanced, rate = _balanced(result)
+        balanced, _ = _balanced(result)
         tail = result.t >= duration - 0.5
         figures[f"{label}_balanced"] = float(balanced)
         figures[f"{label}_steady_pitch"] = float(result.coordinate("q_imu")[tail].mean())
@@ -277,7 +277,7 @@ def drive_reach(short: bool = False, baseline: bool = True) -> Outcome:
     runs = {"wbc": (robot, result)}
     lqr_figures = {"max_error_while_driving": math.nan, "travel": math.nan, "min_normal": math.nan}
     if baseline:
-        hold = _joint_pose(robot, result.q[int(round(drive_start / DT))])
+        hold = _joint_pose(robot, result.q[round(drive_start / DT)])
         arm = _blend(home, hold, 0.0, reach_time)
 
         def reference(t: float) -> Reference:

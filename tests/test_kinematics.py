@@ -12,8 +12,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from conftest import random_state
 from krang_dyn.errors import InvalidInputError
+from tests.conftest import random_state
 
 FRAMES = ("left_ee", "right_ee", "torso", "wheel_left")
 H = 1e-4

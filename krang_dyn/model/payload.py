@@ -50,7 +50,8 @@ def with_payload(robot: WheeledRobot, frame: str, mass: float, com: np.ndarray |
     model.inertias[held.parentJoint] = model.inertias[held.parentJoint] + held.placement.act(
         pin.Inertia(mass, com, inertia))
     loaded = copy.copy(robot)
-    loaded.model = model
+    loaded.base = copy.copy(robot.base)
+    loaded.base.model = loaded.model = model
     loaded.end_effector_frames = dict(robot.end_effector_frames)
     loaded.rebuild()
     return loaded
