@@ -170,8 +170,8 @@ def push(short: bool = False, baseline: bool = True) -> Outcome:
     runs = {"wbc": (robot, result)}
     lqr_figures = {"steady_force_error": math.nan, "peak_force": math.nan, "min_normal": math.nan}
     if baseline:
-        pose = _joint_pose(robot, result.q[-1])
-        lqr = BalanceController(robot, posture, reference=lambda t: Reference(pose=pose))
+        pose = _blend(posture, _joint_pose(robot, result.q[-1]), 0.0, 1.0)
+        lqr = BalanceController(robot, posture, reference=lambda t: Reference(pose=pose(t)))
         base = _run(robot, q0, duration, lqr, [wall])
         runs["lqr_pd"] = (robot, base)
         base_applied = _applied_force(base, wall)

@@ -136,6 +136,14 @@ class WholeBodyController:
         sensors: wrench sources read as measured contact wrenches on the robot
             (e.g. the :class:`~krang_dyn.sim.environment.Wall` the hand pushes).
         reach_speed: mean hand speed of a reach whose duration is not given [m/s].
+        drive_acceleration: rate [m/s^2, rad/s^2] at which the base target's speed and
+            heading rate follow :meth:`drive`.
+
+    Frames are named as in the model (``"left_ee"``) or by end-effector side (``"left"``).
+
+    Raises:
+        InvalidInputError: the robot has no passive pitch joint (nothing to balance), or bad arguments.
+        NoEquilibriumError: the posture has no balancing pitch.
     """
 
     def __init__(self, robot: WheeledRobot, posture: Mapping[str, float] | None = None, *, period: float = 1e-3,
@@ -143,6 +151,9 @@ class WholeBodyController:
                  normal_margin: float = 30.0, limit_horizon: float = 0.05, limit_braking: float = 20.0,
                  sensors: Sequence[WrenchSource] = (), reach_speed: float = 0.25,
                  drive_acceleration: float = 0.4) -> None:
+        if robot.unactuated_speed is None:
+            raise InvalidInputError("robot", "a robot balancing on its wheels (a passive pitch joint)",
+                                    "a robot whose every tree joint is actuated")
         self.robot = robot
         self.posture = dict(checks.mapping(posture, "posture") if posture is not None else {})
         self.period = checks.positive(period, "period")
@@ -197,8 +208,10 @@ class WholeBodyController:
     def reach(self, frame: str, position: np.ndarray, duration: float | None = None) -> None:
         """Bring ``frame``'s origin to the world ``position`` (shape ``(3,)`` [m]) along a
         minimum-jerk path of ``duration`` [s] (default: distance / ``reach_speed``,
-        at least 0.5 s), then hold it; its orientation is held at its value now."""
+        at least 0.5 s), then hold it; its orientation is held at its value at the first
+        tick after the call (kept from an earlier reach of the same frame)."""
         index = frame_id(self.robot, frame)
+        frame = self.robot.model.frames[index].name
         target = checks.vector(position, 3, "position").copy()
         if duration is not None:
             duration = checks.positive(duration, "duration")
@@ -210,6 +223,7 @@ class WholeBodyController:
         """Make ``frame`` apply ``force`` (shape ``(3,)`` [N], world axes) on the environment;
         the frame's motion across the force and its orientation are held."""
         index = frame_id(self.robot, frame)
+        frame = self.robot.model.frames[index].name
         force = checks.vector(force, 3, "force").copy()
         if not force.any():
             raise InvalidInputError("force", "a nonzero force", force.tolist())
@@ -217,8 +231,7 @@ class WholeBodyController:
 
     def release(self, frame: str) -> None:
         """Drop every task of ``frame`` (it returns to the posture)."""
-        frame_id(self.robot, frame)
-        self._frames.pop(frame, None)
+        self._frames.pop(self.robot.model.frames[frame_id(self.robot, frame)].name, None)
 
     def drive(self, speed: float, heading_rate: float) -> None:
         """Move the base's target forward at ``speed`` [m/s] along its heading, turning at
