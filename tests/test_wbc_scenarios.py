@@ -73,7 +73,7 @@ def test_reach_lqr_pd_misses_the_world_target_and_outputs_are_written(tmp_path):
 
 @pytest.mark.slow
 def test_reach_in_three_seconds():
-    outcome = wbc_scenarios.reach()
+    outcome = wbc_scenarios.reach(baseline=False)
     robot, result = outcome.runs["wbc"]
     target = _positions(robot, result.q[:1], "left_ee")[0] + np.array([0.35, 0.0, 0.25])
     assert result.t[-1] == pytest.approx(3.0)
@@ -83,7 +83,7 @@ def test_reach_in_three_seconds():
 
 @pytest.mark.slow
 def test_push_holds_thirty_newtons():
-    outcome = wbc_scenarios.push()
+    outcome = wbc_scenarios.push(baseline=False)
     robot, result = outcome.runs["wbc"]
     # The wall's force recomputed from the hand's simulated position (spring, and damper from the
     # hand speed by finite differences): independent of the simulator's record.
@@ -100,7 +100,7 @@ def test_push_holds_thirty_newtons():
 
 @pytest.mark.slow
 def test_carry_balances_with_and_without_the_payload_in_the_model():
-    outcome = wbc_scenarios.carry()
+    outcome = wbc_scenarios.carry(baseline=False)
     for label in ("aware", "unaware"):
         plant, result = outcome.runs[label]
         assert sum(i.mass for i in plant.model.inertias) == pytest.approx(162.1576 + 5.0, abs=1e-3)
@@ -112,7 +112,7 @@ def test_carry_balances_with_and_without_the_payload_in_the_model():
 
 @pytest.mark.slow
 def test_drive_reach_keeps_the_hand_on_its_target():
-    outcome = wbc_scenarios.drive_reach()
+    outcome = wbc_scenarios.drive_reach(baseline=False)
     robot, result = outcome.runs["wbc"]
     target = np.array([0.5, 0.30, 1.0])
     during = result.t >= 2.2
