@@ -51,7 +51,7 @@ def measure(rounds: int = 30, count: int = 100) -> dict[str, float]:
             controller(t, q, u)
         tick = (time.perf_counter() - start) / count
         start = time.perf_counter()
-        for (t, q, u), torques in zip(samples, tau):
+        for (_, q, u), torques in zip(samples, tau, strict=True):
             robot.forward_dynamics(q, u, torques)
         forward = (time.perf_counter() - start) / count
         ratios.append(tick / forward)

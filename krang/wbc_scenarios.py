@@ -198,13 +198,11 @@ def carry(short: bool = False, baseline: bool = True) -> Outcome:
     duration, move = (2.5, 1.2) if short else (4.0, 2.0)
     figures: dict[str, float] = {}
     runs = {}
-    q0 = None
-    final_pose = None
+    q0 = WholeBodyController(plant, posture=home, period=DT).equilibrium.q  # both start balanced with the load
+    target = frame_position(plant, q0[None], "left_ee")[0] + np.array([0.30, 0.0, 0.20])
+    final_pose: dict[str, float] = {}
     for label, model in (("aware", plant), ("unaware", nominal)):
         wbc = WholeBodyController(model, posture=home, period=DT)
-        if q0 is None:  # both start at rest, balanced with the load
-            q0 = WholeBodyController(plant, posture=home, period=DT).equilibrium.q
-            target = frame_position(plant, q0[None], "left_ee")[0] + np.array([0.30, 0.0, 0.20])
         wbc.reach("left_ee", target, duration=move)
         result = _run(plant, q0, duration, wbc)
         runs[label] = (plant, result)
@@ -313,7 +311,7 @@ def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -
     folder = Path(output_dir)
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
-    for label, (robot, result) in outcome.runs.items():
+    for label, (_, result) in outcome.runs.items():
         paths.append(result.save_npz(folder / f"{label}.npz"))
         paths += plot_result(result, folder / label)
     summary = {"scenario": outcome.name, "passed": outcome.passed, "verdict": outcome.verdict,

@@ -1,87 +1,18 @@
-"""Forward kinematics in the speeds ``u``: frame placements, velocities, ``Jdot u``, centre of mass.
+"""Kinematics in the speeds ``u``: frame placements, velocities, ``Jdot u``, centre of mass.
 
-Every quantity is Pinocchio's on the full model (planar root, wheels, tree) at
-``v = S u``.  Because the speed map ``S`` is constant, ``vdot = S udot`` and the
-acceleration of a frame is
-
-    a = J(q) udot + Jdot(q, u) u,    J = J_full S,    Jdot u = Jdot_full (S u),
-
-so the drift ``Jdot u`` is the full model's frame acceleration at ``v = S u``
-and ``vdot = 0``; no extra term comes from the rolling constraints.
-
-Conventions: positions in the world frame [m]; velocities and accelerations
-of a frame's origin in world-aligned axes (Pinocchio's ``LOCAL_WORLD_ALIGNED``),
-as ``(linear [m/s or m/s^2]; angular [rad/s or rad/s^2])``, shape ``(6,)``,
-the same rows as :meth:`~krang_dyn.model.robot.WheeledRobot.frame_jacobian`.
-The linear part of the acceleration is the classical one (``d^2 p / dt^2`` of
-the frame origin), so ``d/dt (J u) = J udot + Jdot u`` holds row by row.
-
-The functions reuse ``robot.data``; like the robot's methods they are not thread-safe.
+Stable import path; the code lives in :mod:`krang_dyn.model.kinematics`, one layer
+down, because :class:`~krang_dyn.model.robot.WheeledRobot`'s methods of the same
+names call it.
 """
 
-from __future__ import annotations
+from krang_dyn.model.kinematics import (
+                                        center_of_mass,
+                                        com_jacobian,
+                                        frame_acceleration_drift,
+                                        frame_id,
+                                        frame_placement,
+                                        frame_velocity,
+)
 
-from typing import TYPE_CHECKING
-
-import numpy as np
-import pinocchio as pin
-
-from krang_dyn import checks
-from krang_dyn.errors import InvalidInputError
-
-if TYPE_CHECKING:  # the robot's methods call this module; no import cycle at run time
-    from krang_dyn.model.robot import WheeledRobot
-
-_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
-
-
-def frame_id(robot: WheeledRobot, frame: str) -> int:
-    """Pinocchio id of a frame of ``robot.model``; an end-effector side (``"left"``) names its frame.
-
-    Raises:
-        InvalidInputError: no such frame.
-    """
-    name = robot.end_effector_frames.get(frame, frame) if isinstance(frame, str) else frame
-    if not isinstance(name, str) or not robot.model.existFrame(name):
-        raise InvalidInputError("frame", "a frame name of the model or an end-effector side "
-                                f"{sorted(robot.end_effector_frames)}", repr(frame))
-    return robot.model.getFrameId(name)
-
-
-def frame_placement(robot: WheeledRobot, q: np.ndarray, frame: str) -> pin.SE3:
-    """Placement of ``frame`` in the world, a ``pinocchio.SE3`` (rotation: frame axes in world axes)."""
-    q = robot.check_configuration(q)
-    index = frame_id(robot, frame)
-    pin.forwardKinematics(robot.model, robot.data, q)
-    return pin.updateFramePlacement(robot.model, robot.data, index).copy()
-
-
-def frame_velocity(robot: WheeledRobot, q: np.ndarray, u: np.ndarray, frame: str) -> np.ndarray:
-    """Velocity of ``frame``'s origin, ``J(q) u``, shape ``(6,)``, world-aligned axes (linear; angular)."""
-    q = robot.check_configuration(q)
-    v = robot.speed_map @ checks.vector(u, robot.n_speeds, "u")
-    index = frame_id(robot, frame)
-    pin.forwardKinematics(robot.model, robot.data, q, v)
-    return pin.getFrameVelocity(robot.model, robot.data, index, _WORLD_ALIGNED).vector.copy()
-
-
-def frame_acceleration_drift(robot: WheeledRobot, q: np.ndarray, u: np.ndarray, frame: str) -> np.ndarray:
-    """``Jdot(q, u) u``, shape ``(6,)``: the frame origin's acceleration when ``udot = 0``,
-    world-aligned axes (classical linear acceleration [m/s^2]; angular [rad/s^2])."""
-    q = robot.check_configuration(q)
-    v = robot.speed_map @ checks.vector(u, robot.n_speeds, "u")
-    index = frame_id(robot, frame)
-    pin.forwardKinematics(robot.model, robot.data, q, v, np.zeros(robot.model.nv))
-    return pin.getFrameClassicalAcceleration(robot.model, robot.data, index, _WORLD_ALIGNED).vector.copy()
-
-
-def center_of_mass(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
-    """Centre of mass of the whole robot, world frame, shape ``(3,)`` [m]."""
-    q = robot.check_configuration(q)
-    return pin.centerOfMass(robot.model, robot.data, q).copy()
-
-
-def com_jacobian(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
-    """Jacobian of the centre of mass, shape ``(3, n_speeds)``: ``com_velocity = com_jacobian(q) u``, world axes."""
-    q = robot.check_configuration(q)
-    return pin.jacobianCenterOfMass(robot.model, robot.data, q) @ robot.speed_map
+__all__ = ["center_of_mass", "com_jacobian", "frame_acceleration_drift", "frame_id", "frame_placement",
+           "frame_velocity"]

@@ -56,8 +56,9 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
-import proxsuite
+import proxsuite  # type: ignore[import-untyped]
 import scipy.linalg
 import scipy.signal
 
@@ -78,10 +79,14 @@ DEFAULT_TORQUE_LIMIT = 150.0
 
 
 class WrenchSource(Protocol):
-    """What the controller reads its contact wrenches from (an environment element of
-    :mod:`krang_dyn.sim.environment` stands for a force sensor)."""
+    """What the controller reads its contact wrenches from.
 
-    def wrenches(self, robot: WheeledRobot, t: float, q: np.ndarray, u: np.ndarray) -> Mapping[str, np.ndarray]: ...
+    An environment element of :mod:`krang_dyn.sim.environment` stands for a force sensor.
+    """
+
+    def wrenches(self, robot: WheeledRobot, t: float, q: np.ndarray, u: np.ndarray) -> Mapping[str, np.ndarray]:
+        """Frame name -> (6,) wrench on the robot (force [N]; torque [N m]), world-aligned."""
+        ...
 
 
 @dataclass
@@ -147,7 +152,7 @@ class WholeBodyController:
     """
 
     def __init__(self, robot: WheeledRobot, posture: Mapping[str, float] | None = None, *, period: float = 1e-3,
-                 torque_limits: np.ndarray | None = None, mu: float = DEFAULT_FRICTION,
+                 torque_limits: npt.ArrayLike | None = None, mu: float = DEFAULT_FRICTION,
                  normal_margin: float = 30.0, limit_horizon: float = 0.05, limit_braking: float = 20.0,
                  sensors: Sequence[WrenchSource] = (), reach_speed: float = 0.25,
                  drive_acceleration: float = 0.4) -> None:
@@ -205,11 +210,13 @@ class WholeBodyController:
 
     # -- commands -----------------------------------------------------------------------------
 
-    def reach(self, frame: str, position: np.ndarray, duration: float | None = None) -> None:
-        """Bring ``frame``'s origin to the world ``position`` (shape ``(3,)`` [m]) along a
-        minimum-jerk path of ``duration`` [s] (default: distance / ``reach_speed``,
+    def reach(self, frame: str, position: npt.ArrayLike, duration: float | None = None) -> None:
+        """Bring ``frame``'s origin to the world ``position`` (shape ``(3,)`` [m]).
+
+        It follows a minimum-jerk path of ``duration`` [s] (default: distance / ``reach_speed``,
         at least 0.5 s), then hold it; its orientation is held at its value at the first
-        tick after the call (kept from an earlier reach of the same frame)."""
+        tick after the call (kept from an earlier reach of the same frame).
+        """
         index = frame_id(self.robot, frame)
         frame = self.robot.model.frames[index].name
         target = checks.vector(position, 3, "position").copy()
@@ -219,35 +226,46 @@ class WholeBodyController:
         self._frames[frame] = _FrameTask(frame, index, target=target, duration=duration,
                                          rotation=None if task is None else task.rotation)
 
-    def push(self, frame: str, force: np.ndarray) -> None:
-        """Make ``frame`` apply ``force`` (shape ``(3,)`` [N], world axes) on the environment;
-        the frame's motion across the force and its orientation are held."""
+    def push(self, frame: str, force: npt.ArrayLike) -> None:
+        """Make ``frame`` apply ``force`` (shape ``(3,)`` [N], world axes) on the environment.
+
+        The frame's motion across the force and its orientation are held.
+        """
         index = frame_id(self.robot, frame)
         frame = self.robot.model.frames[index].name
-        force = checks.vector(force, 3, "force").copy()
-        if not force.any():
-            raise InvalidInputError("force", "a nonzero force", force.tolist())
-        self._frames[frame] = _FrameTask(frame, index, force=force)
+        vector = checks.vector(force, 3, "force").copy()
+        if not vector.any():
+            raise InvalidInputError("force", "a nonzero force", vector.tolist())
+        self._frames[frame] = _FrameTask(frame, index, force=vector)
 
     def release(self, frame: str) -> None:
         """Drop every task of ``frame`` (it returns to the posture)."""
         self._frames.pop(self.robot.model.frames[frame_id(self.robot, frame)].name, None)
 
     def drive(self, speed: float, heading_rate: float) -> None:
-        """Move the base's target forward at ``speed`` [m/s] along its heading, turning at
-        ``heading_rate`` [rad/s]; the rates ramp at ``drive_acceleration``."""
+        """Move the base's target forward at ``speed`` [m/s], turning at ``heading_rate`` [rad/s].
+
+        The rates ramp at ``drive_acceleration``.
+        """
         self._speed = checks.real(speed, "speed")
         self._heading_rate = checks.real(heading_rate, "heading_rate")
 
     @property
     def base_target(self) -> np.ndarray:
-        """Where the base is told to be now: world ``(X0, Y0)`` [m] of the moving target
-        (the robot's start before the first tick)."""
+        """Where the base is told to be now: world ``(X0, Y0)`` [m] of the moving target.
+
+        NaN before the first tick (the target starts where the robot is then).
+        """
         return np.full(2, np.nan) if self._position_ref is None else self._position_ref.copy()
 
     # -- the tick -----------------------------------------------------------------------------
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Torques ``tau`` (shape ``(n_torques,)`` [N m]) of one QP at time ``t`` [s] and state ``(q, u)``.
+
+        Raises:
+            InfeasibleControlError: the QP has no solution.
+        """
         robot, model, data = self.robot, self.robot.model, self._data
         q = robot.check_configuration(q)
         u = checks.vector(u, robot.n_speeds, "u")
@@ -382,8 +400,10 @@ class WholeBodyController:
         return qp
 
     def _expected_wrenches(self, t: float, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
-        """Wrenches on the robot (frame -> (6,), world axes): from the sensors, or, for a
-        pushing frame no sensor reports, the reaction of the commanded force."""
+        """Wrenches on the robot (frame -> (6,), world axes) the controller expects.
+
+        From the sensors or, without sensors, the reactions of the commanded forces.
+        """
         measured: dict[str, np.ndarray] = {}
         for sensor in self.sensors:
             for name, wrench in sensor.wrenches(self.robot, t, q, u).items():
@@ -391,7 +411,8 @@ class WholeBodyController:
         if not self.sensors:
             for task in self._frames.values():
                 if task.force is not None:
-                    measured[task.frame] = measured.get(task.frame, np.zeros(6)) + np.concatenate((-task.force, np.zeros(3)))
+                    reaction = np.concatenate((-task.force, np.zeros(3)))
+                    measured[task.frame] = measured.get(task.frame, np.zeros(6)) + reaction
         return measured
 
     def _frame_accelerations(self, t: float, task: _FrameTask, placement: pin.SE3, velocity: np.ndarray,
@@ -406,17 +427,19 @@ class WholeBodyController:
             if task.target is not None and task.duration is None:
                 task.duration = max(0.5, float(np.linalg.norm(task.target - position)) / self.reach_speed)
         angular = kp * pin.log3(task.rotation @ placement.rotation.T) - kd * velocity[3:]
+        start = task.start
         if task.force is None:
-            s, s_dot, s_ddot = _minimum_jerk(t - task.start_time, task.duration)
-            path = task.start + s * (task.target - task.start)
-            path_rate = s_dot * (task.target - task.start)
-            path_acc = s_ddot * (task.target - task.start)
-            return path_acc + kp * (path - position) + kd * (path_rate - velocity[:3]), angular
+            target, duration = task.target, task.duration
+            assert target is not None and duration is not None  # a reach task has both (set above)
+            s, s_dot, s_ddot = _minimum_jerk(t - task.start_time, duration)
+            path = start + s * (target - start)
+            return (s_ddot * (target - start) + kp * (path - position)
+                    + kd * (s_dot * (target - start) - velocity[:3])), angular
         # Across the force: hold the position where the push began; along it: a force law.
         magnitude = float(np.linalg.norm(task.force))
         n = task.force / magnitude
         across = np.eye(3) - np.outer(n, n)
-        linear = across @ (kp * (task.start - position) - kd * velocity[:3])
+        linear = across @ (kp * (start - position) - kd * velocity[:3])
         if self.sensors:  # measured; a frame the sensors do not report applies nothing
             wrench = expected.get(task.frame)
             applied = 0.0 if wrench is None else -float(n @ wrench[:3])
@@ -457,7 +480,7 @@ class WholeBodyController:
             self._position_ref = q[:2].copy()
             self._heading_ref = math.atan2(q[3], q[2])
         else:
-            dt = max(0.0, t - self._last_t)
+            dt = max(0.0, t - (t if self._last_t is None else self._last_t))
             step = self.drive_acceleration * dt
             self._speed_ref += float(np.clip(self._speed - self._speed_ref, -step, step))
             self._heading_rate_ref += float(np.clip(self._heading_rate - self._heading_rate_ref, -step, step))

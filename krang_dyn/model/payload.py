@@ -10,7 +10,7 @@ not can be simulated together.
 from __future__ import annotations
 
 import copy
-from typing import TYPE_CHECKING
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 import pinocchio as pin
@@ -18,12 +18,25 @@ import pinocchio as pin
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError
 
-if TYPE_CHECKING:  # WheeledRobot.with_payload calls this module
-    from krang_dyn.model.robot import WheeledRobot
+
+class _Robot(Protocol):
+    """What is used of :class:`krang_dyn.model.robot.WheeledRobot` (its ``with_payload``
+    calls this module, so this module cannot import it)."""
+
+    model: pin.Model
+    base: Any
+    end_effector_frames: dict[str, str]
+
+    def rebuild(self) -> None:
+        """Rebuild the derived models after editing ``model``."""
+        ...
 
 
-def with_payload(robot: WheeledRobot, frame: str, mass: float, com: np.ndarray | None = None,
-                 inertia: np.ndarray | None = None) -> WheeledRobot:
+Robot = TypeVar("Robot", bound=_Robot)
+
+
+def with_payload(robot: Robot, frame: str, mass: float, com: np.ndarray | None = None,
+                 inertia: np.ndarray | None = None) -> Robot:
     """A new robot carrying a rigid payload held by ``frame``.
 
     Args:

@@ -33,8 +33,7 @@ import pinocchio as pin
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
 from krang_dyn.model.core import DynamicsCore, ProjectionCore, SpeedModelCore
-from krang_dyn.analysis import kinematics
-from krang_dyn.model import payload
+from krang_dyn.model import kinematics, payload
 from krang_dyn.model.quasi_velocity import build_speed_model, why_not_exact
 from krang_dyn.model.rolling_base import RollingBase
 
@@ -277,7 +276,7 @@ class WheeledRobot:
         :func:`krang_dyn.model.payload.with_payload`.  This robot is unchanged."""
         return payload.with_payload(self, frame, mass, com, inertia)
 
-    # -- kinematics (krang_dyn.analysis.kinematics) -----------------------------------
+    # -- kinematics (krang_dyn.model.kinematics) -----------------------------------
 
     def frame_placement(self, q: np.ndarray, frame: str) -> pin.SE3:
         """World placement of ``frame`` (a model frame or an end-effector side), ``pinocchio.SE3``."""

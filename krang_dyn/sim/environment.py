@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from typing import Protocol
 
 import numpy as np
+import numpy.typing as npt
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError
@@ -26,7 +27,9 @@ __all__ = ["EnvironmentElement", "Wall", "with_payload"]
 class EnvironmentElement(Protocol):
     """The interface ``simulate`` expects of an environment element."""
 
-    def wrenches(self, robot: WheeledRobot, t: float, q: np.ndarray, u: np.ndarray) -> Mapping[str, np.ndarray]: ...
+    def wrenches(self, robot: WheeledRobot, t: float, q: np.ndarray, u: np.ndarray) -> Mapping[str, np.ndarray]:
+        """Frame name -> (6,) wrench on the robot (force [N]; torque [N m]) at its origin, world-aligned."""
+        ...
 
 
 class Wall:
@@ -44,7 +47,7 @@ class Wall:
         frames: model frame names (or end-effector sides) that can touch it (default: every end effector).
     """
 
-    def __init__(self, point: np.ndarray, normal: np.ndarray, stiffness: float, damping: float,
+    def __init__(self, point: npt.ArrayLike, normal: npt.ArrayLike, stiffness: float, damping: float,
                  frames: Sequence[str] | None = None) -> None:
         self.point = checks.vector(point, 3, "point").copy()
         normal = checks.vector(normal, 3, "normal")
