@@ -7,10 +7,8 @@ tick as in a run); each round times every state once with the controller and
 once with the forward dynamics, interleaved, and the ratio is the median over
 rounds of the per-round ratio (load on a shared machine cancels in it).
 
-Self-contained:
-``python benchmarks/bench_wbc.py [--rounds N]`` prints the ratio and the times;
-``python -m pytest benchmarks/bench_wbc.py -o python_files='bench_*.py'`` gives
-pytest-benchmark's absolute times of both calls.
+Self-contained (not yet one of ``workloads.RATIOS``, so ``make bench`` does not gate it):
+``python benchmarks/bench_wbc.py [--rounds N]`` prints the ratio and the times.
 """
 
 from __future__ import annotations
@@ -59,21 +57,6 @@ def measure(rounds: int = 30, count: int = 100) -> dict[str, float]:
         dynamics.append(forward)
     return {"ratio": float(np.median(ratios)), "tick_us": 1e6 * float(np.median(ticks)),
             "forward_dynamics_us": 1e6 * float(np.median(dynamics)), "goal": GOAL}
-
-
-def test_wbc_tick(benchmark) -> None:
-    benchmark.group = "whole-body tick vs forward dynamics"
-    _, controller, samples = states(20)
-    t, q, u = samples[-1]
-    benchmark(controller, t, q, u)
-
-
-def test_forward_dynamics_at_the_same_state(benchmark) -> None:
-    benchmark.group = "whole-body tick vs forward dynamics"
-    robot, controller, samples = states(20)
-    t, q, u = samples[-1]
-    tau = controller(t, q, u)
-    benchmark(robot.forward_dynamics, q, u, tau)
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError
 
 
-class WheeledRobot(Protocol):
+class _Robot(Protocol):
     """What these functions use of :class:`krang_dyn.model.robot.WheeledRobot` (which calls
     them from its methods of the same names, so this module cannot import it)."""
 
@@ -57,7 +57,7 @@ class WheeledRobot(Protocol):
 _WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
 
 
-def frame_id(robot: WheeledRobot, frame: str) -> int:
+def frame_id(robot: _Robot, frame: str) -> int:
     """Pinocchio id of a frame of ``robot.model``; an end-effector side (``"left"``) names its frame.
 
     Raises:
@@ -70,7 +70,7 @@ def frame_id(robot: WheeledRobot, frame: str) -> int:
     return robot.model.getFrameId(name)
 
 
-def frame_placement(robot: WheeledRobot, q: np.ndarray, frame: str) -> pin.SE3:
+def frame_placement(robot: _Robot, q: np.ndarray, frame: str) -> pin.SE3:
     """Placement of ``frame`` in the world, a ``pinocchio.SE3`` (rotation: frame axes in world axes)."""
     q = robot.check_configuration(q)
     index = frame_id(robot, frame)
@@ -78,7 +78,7 @@ def frame_placement(robot: WheeledRobot, q: np.ndarray, frame: str) -> pin.SE3:
     return pin.updateFramePlacement(robot.model, robot.data, index).copy()
 
 
-def frame_velocity(robot: WheeledRobot, q: np.ndarray, u: np.ndarray, frame: str) -> np.ndarray:
+def frame_velocity(robot: _Robot, q: np.ndarray, u: np.ndarray, frame: str) -> np.ndarray:
     """Velocity of ``frame``'s origin, ``J(q) u``, shape ``(6,)``, world-aligned axes (linear; angular)."""
     q = robot.check_configuration(q)
     v = robot.speed_map @ checks.vector(u, robot.n_speeds, "u")
@@ -87,7 +87,7 @@ def frame_velocity(robot: WheeledRobot, q: np.ndarray, u: np.ndarray, frame: str
     return pin.getFrameVelocity(robot.model, robot.data, index, _WORLD_ALIGNED).vector.copy()
 
 
-def frame_acceleration_drift(robot: WheeledRobot, q: np.ndarray, u: np.ndarray, frame: str) -> np.ndarray:
+def frame_acceleration_drift(robot: _Robot, q: np.ndarray, u: np.ndarray, frame: str) -> np.ndarray:
     """``Jdot(q, u) u``, shape ``(6,)``: the frame origin's acceleration when ``udot = 0``,
     world-aligned axes (classical linear acceleration [m/s^2]; angular [rad/s^2])."""
     q = robot.check_configuration(q)
@@ -97,13 +97,13 @@ def frame_acceleration_drift(robot: WheeledRobot, q: np.ndarray, u: np.ndarray, 
     return pin.getFrameClassicalAcceleration(robot.model, robot.data, index, _WORLD_ALIGNED).vector.copy()
 
 
-def center_of_mass(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
+def center_of_mass(robot: _Robot, q: np.ndarray) -> np.ndarray:
     """Centre of mass of the whole robot, world frame, shape ``(3,)`` [m]."""
     q = robot.check_configuration(q)
     return pin.centerOfMass(robot.model, robot.data, q).copy()
 
 
-def com_jacobian(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
+def com_jacobian(robot: _Robot, q: np.ndarray) -> np.ndarray:
     """Jacobian of the centre of mass, shape ``(3, n_speeds)``: ``com_velocity = com_jacobian(q) u``, world axes."""
     q = robot.check_configuration(q)
     return pin.jacobianCenterOfMass(robot.model, robot.data, q) @ robot.speed_map
