@@ -119,3 +119,19 @@ class RollingContactError(KrangDynError, ValueError):
         self.rows = rows
         self.value = value
         super().__init__(message)
+
+
+class SweepIncompleteError(KrangDynError, RuntimeError):
+    """Some runs of a sweep did not finish (their tasks failed); the finished ones are stored.
+
+    Running the same sweep into the same folder again computes only the missing runs.
+
+    Attributes:
+        missing: the numbers of the runs without a result.
+        results_dir: the folder holding the finished runs.
+    """
+
+    def __init__(self, message: str, missing: list[int], results_dir: str) -> None:
+        self.missing = missing
+        self.results_dir = results_dir
+        super().__init__(message)

@@ -1,0 +1,105 @@
+"""A scenario: one simulated experiment, described as functions of a run's parameters.
+
+A :class:`Scenario` says how to build the simulated robot (the *plant*), its
+controller and initial state, the disturbance, how long to simulate, and how
+to judge the result (the *verdict*: a flat mapping of named numbers).  Its
+``defaults`` name every parameter it takes; a sweep varies some of them.
+
+:func:`evaluate` runs one parameter set with one seed.  Nothing in it depends
+on anything but its arguments (a fresh plant and controller each time, a
+generator seeded by the run's seed), so the same ``(params, seed)`` gives the
+same numbers on any worker, in any order.
+
+The callables must be picklable to go to Dask workers: module-level
+functions, or :func:`functools.partial` of them, not lambdas defined in a
+notebook cell that workers cannot import.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.model.robot import WheeledRobot
+from krang_dyn.sim.simulation import Controller, SimulationResult, WrenchFunction, simulate
+
+Params = Mapping[str, float | int]
+Metrics = dict[str, float | int | bool]
+
+
+@dataclass(frozen=True)
+class Control:
+    """What a controller factory returns.
+
+    Attributes:
+        controller: ``(t, q, u) -> tau`` (shape ``(n_torques,)`` [N m]) for the plant.
+        q0: initial configuration of the plant, shape ``(model.nq,)``.
+        control_period: the controller's hold interval [s], a multiple of the scenario's ``dt``.
+    """
+
+    controller: Controller
+    q0: np.ndarray
+    control_period: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A simulated experiment as functions of a run's parameters.
+
+    Attributes:
+        name: short name (stored with the results).
+        defaults: every parameter the scenario takes -> its default value.
+        robot: ``params -> WheeledRobot``, the simulated plant (built per run).
+        controller: ``(plant, params, rng) -> Control``; ``rng`` is the run's
+            generator (sensor noise, say).
+        disturbance: ``(plant, params) -> {frame: f(t) -> (6,)}``, wrenches for
+            :func:`~krang_dyn.sim.simulation.simulate` (force [N]; torque [N m],
+            world axes at the frame origin).
+        verdict: ``(result, plant, params) -> Metrics``, flat name -> number or bool.
+        failure: ``(error, plant, params) -> Metrics``: the verdict of a run whose
+            simulation stopped (:class:`RuntimeError`, e.g. it diverged); same keys.
+        duration: simulated time [s].  dt: simulation step [s].
+    """
+
+    name: str
+    defaults: Mapping[str, float | int]
+    robot: Callable[[Params], WheeledRobot]
+    controller: Callable[[WheeledRobot, Params, np.random.Generator], Control]
+    disturbance: Callable[[WheeledRobot, Params], Mapping[str, WrenchFunction]]
+    verdict: Callable[[SimulationResult, WheeledRobot, Params], Metrics]
+    failure: Callable[[RuntimeError, WheeledRobot, Params], Metrics]
+    duration: float
+    dt: float = 1e-3
+    options: Mapping[str, object] = field(default_factory=dict)
+    """Extra keyword arguments of :func:`simulate` (e.g. ``{"mu": 0.6}``)."""
+
+    def parameters(self, params: Params) -> dict[str, float | int]:
+        """``params`` over the defaults; an unknown name is an error (a typo would vary nothing)."""
+        unknown = sorted(set(params) - set(self.defaults))
+        if unknown:
+            raise InvalidInputError("params", f"names among {sorted(self.defaults)}", unknown)
+        return {**self.defaults, **params}
+
+
+def evaluate(scenario: Scenario, params: Params, seed: int) -> Metrics:
+    """Run ``scenario`` once with ``params`` (over its defaults) and ``seed``; return its verdict.
+
+    The generator handed to the controller factory is ``numpy.random.default_rng(seed)``.
+    """
+    if not isinstance(scenario, Scenario):
+        raise InvalidTypeError("scenario", "a Scenario", type(scenario).__name__)
+    values = scenario.parameters(params)
+    rng = np.random.default_rng(seed)
+    plant = scenario.robot(values)
+    control = scenario.controller(plant, values, rng)
+    wrenches = scenario.disturbance(plant, values)
+    try:
+        result = simulate(plant, control.q0, duration=scenario.duration, dt=scenario.dt,
+                          controller=control.controller, control_period=control.control_period,
+                          wrenches=wrenches, progress=False, **scenario.options)
+    except RuntimeError as error:  # SimulationError is one: the model stopped holding
+        return scenario.failure(error, plant, values)
+    return scenario.verdict(result, plant, values)

@@ -1,0 +1,287 @@
+"""Sweeps (krang_dyn.sweep): spaces, sensors, verdicts, and runs on a local Dask cluster.
+
+The Dask tests compare against :func:`run_serial`, the same runs computed one
+after the other in this process: a sweep on two worker processes, one whose
+worker is killed mid-way, and one interrupted and resumed must all give that
+table, bit for bit.  Runs are short (0.5 s simulated) with sensor noise, so
+that a run's seed changes its numbers (checked: otherwise equal tables would
+prove nothing about seeds).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import krang
+from krang.sweeps import push_recovery
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.sim.simulation import simulate
+from krang_dyn.sweep import (Choice, Grid, Normal, Push, RandomSpace, ResultStore, Sensed, Uniform,
+                             balance_verdict, evaluate, failure_verdict, rerun, run_serial, run_sweep)
+from krang_dyn.sweep.runner import describe
+from krang_dyn.sweep.watch import RunStopped, Watchdog
+
+distributed = pytest.importorskip("distributed")
+
+SCENARIO = push_recovery(duration=0.5)
+SPACE = Grid({"push_force": [0.0, 250.0], "push_direction": [0.0, math.pi / 2], "push_start": [0.1],
+              "push_duration": [0.1], "pitch_noise": [0.0, 0.002], "drive_distance": [0.0]}, seed=7)
+
+
+def assert_same_bits(table: pd.DataFrame, reference: pd.DataFrame) -> None:
+    """Same columns, same dtypes, and every value identical to the last bit (NaN where NaN)."""
+    assert list(table.columns) == list(reference.columns)
+    for column in reference.columns:
+        a, b = table[column].to_numpy(), reference[column].to_numpy()
+        assert a.dtype == b.dtype, column
+        if a.dtype == np.float64:
+            assert np.array_equal(a.view(np.uint64), b.view(np.uint64)), column
+        else:
+            assert np.array_equal(a, b), column
+
+
+@pytest.fixture(scope="module")
+def serial() -> pd.DataFrame:
+    return run_serial(SCENARIO, SPACE)
+
+
+@pytest.fixture(scope="module")
+def client():
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
+        yield client
+
+
+# -- spaces ----------------------------------------------------------------------------------------
+
+def test_grid_is_every_combination_last_fastest_with_distinct_seeds():
+    grid = Grid({"a": [1.0, 2.0], "b": [0, 1, 2]}, seed=3)
+    runs = grid.runs()
+    assert len(grid) == 6 and [r.run for r in runs] == list(range(6))
+    assert [tuple(r.params.values()) for r in runs] == [(1.0, 0), (1.0, 1), (1.0, 2), (2.0, 0), (2.0, 1), (2.0, 2)]
+    assert isinstance(runs[1].params["b"], int)
+    assert len({r.seed for r in runs}) == 6
+    assert grid.runs() == runs  # the same space, the same runs
+    assert [r.seed for r in Grid({"a": [1.0, 2.0], "b": [0, 1, 2]}, seed=4).runs()] != [r.seed for r in runs]
+
+
+def test_random_space_is_seeded_and_its_prefix_is_the_smaller_space():
+    distributions = {"m": Uniform(0.0, 10.0), "e": Normal(0.0, 0.01), "k": Choice((0, 1, 2)), "fixed": 0.5}
+    runs = RandomSpace(distributions, n=50, seed=1).runs()
+    assert runs == RandomSpace(distributions, n=50, seed=1).runs()
+    assert runs[:20] == RandomSpace(distributions, n=20, seed=1).runs()
+    assert runs != RandomSpace(distributions, n=50, seed=2).runs()
+    m = np.array([r.params["m"] for r in runs])
+    assert ((0 <= m) & (m < 10)).all() and m.std() > 1
+    assert {r.params["k"] for r in runs} == {0, 1, 2} and all(r.params["fixed"] == 0.5 for r in runs)
+
+
+def test_bad_spaces_and_parameters_are_named_errors(tmp_path):
+    with pytest.raises(InvalidInputError) as error:
+        Uniform(1.0, 0.0)
+    assert error.value.argument == "high"
+    with pytest.raises(InvalidInputError) as error:
+        Normal(0.0, -1.0)
+    assert error.value.argument == "std"
+    with pytest.raises(InvalidInputError) as error:
+        Grid({"a": []})
+    assert error.value.argument == "values['a']"
+    with pytest.raises(InvalidTypeError):
+        Grid({"a": "12"})
+    with pytest.raises(InvalidInputError) as error:
+        RandomSpace({"a": Uniform(0, 1)}, n=0)
+    assert error.value.argument == "n"
+    with pytest.raises(InvalidInputError) as error:
+        evaluate(SCENARIO, {"push_forse": 10.0}, 0)
+    assert error.value.argument == "params" and error.value.got == ["push_forse"]
+    ResultStore(tmp_path, describe(SCENARIO, SPACE))
+    with pytest.raises(InvalidInputError) as error:  # a folder of another sweep is not mixed in
+        ResultStore(tmp_path, describe(SCENARIO, Grid({"push_force": [1.0]})))
+    assert error.value.argument == "results_dir"
+
+
+# -- the pieces of a run -----------------------------------------------------------------------------
+
+def test_push_is_its_force_over_its_interval():
+    push = Push(100.0, math.pi / 2, 0.5, 0.2)
+    assert np.allclose(push(0.6), [0.0, 100.0, 0, 0, 0, 0]) and not push(0.49).any() and not push(0.7).any()
+    assert push.impulse == pytest.approx(20.0)
+    with pytest.raises(InvalidInputError) as error:
+        Push(-1.0, 0.0, 0.0, 0.1)
+    assert error.value.argument == "force"
+
+
+class Recorder:
+    def __init__(self):
+        self.seen = []
+
+    def __call__(self, t, q, u):
+        self.seen.append((q.copy(), u.copy()))
+        return np.zeros(18)
+
+
+def test_sensed_state_is_the_state_delay_calls_ago(robot):
+    rng = np.random.default_rng(0)
+    states = [(robot.configuration({"q_imu": 0.01 * k, "q_w": 0.1}), np.full(robot.n_speeds, float(k)))
+              for k in range(6)]
+    inner = Recorder()
+    sensed = Sensed(inner, robot, 2, np.zeros(robot.model.nv), np.zeros(robot.n_speeds), rng)
+    for k, (q, u) in enumerate(states):
+        sensed(0.001 * k, q, u)
+    expected = [states[0], states[0], states[0], states[1], states[2], states[3]]
+    for (q_seen, u_seen), (q, u) in zip(inner.seen, expected):
+        assert np.array_equal(q_seen, q) and np.array_equal(u_seen, u)
+    with pytest.raises(InvalidInputError) as error:
+        Sensed(inner, robot, -1, np.zeros(robot.model.nv), np.zeros(robot.n_speeds), rng)
+    assert error.value.argument == "delay"
+
+
+def test_sensor_noise_has_the_asked_spread_on_the_asked_coordinates_only(robot):
+    q = robot.configuration({"q_imu": 0.05, "q_w": 0.1})
+    u = np.zeros(robot.n_speeds)
+    q_noise = np.zeros(robot.model.nv)
+    q_noise[robot.model.joints[robot.model.getJointId("base_joint")].idx_v] = 0.01
+    u_noise = np.zeros(robot.n_speeds)
+    u_noise[robot.unactuated_speed] = 0.1
+    inner = Recorder()
+    sensed = Sensed(inner, robot, 0, q_noise, u_noise, np.random.default_rng(1))
+    for _ in range(2000):
+        sensed(0.0, q, u)
+    pitch = np.array([robot.coordinates(q_seen)["q_imu"] for q_seen, _ in inner.seen]) - 0.05
+    rate = np.array([u_seen for _, u_seen in inner.seen])
+    assert pitch.std() == pytest.approx(0.01, rel=0.05) and abs(pitch.mean()) < 0.001
+    assert rate[:, robot.unactuated_speed].std() == pytest.approx(0.1, rel=0.05)
+    others = np.delete(rate, robot.unactuated_speed, axis=1)
+    assert not others.any()
+    waist = np.array([robot.coordinates(q_seen)["q_w"] for q_seen, _ in inner.seen])
+    assert np.allclose(waist, 0.1, atol=1e-12)
+
+
+def _balance_run(robot):
+    from krang_dyn.control.balance import BalanceController
+    control = BalanceController(robot, krang.POSES["home"])
+    push = Push(150.0, 0.0, 0.1, 0.1)
+    result = simulate(robot, control.equilibrium.q, duration=1.0, controller=control, control_period=2e-3,
+                      wrenches={"torso": push}, progress=False)
+    return result, control.equilibrium.pitch
+
+
+def test_verdict_of_a_recovered_push_and_of_the_same_run_doctored(robot):
+    result, upright = _balance_run(robot)
+    verdict = balance_verdict(result, robot, upright_pitch=upright, start=0.1, end=0.2, tolerance=0.05)
+    error = np.abs(result.coordinate("q_imu") - upright)
+    assert verdict["recovered"] and not (verdict["fallen"] or verdict["lift_off"] or verdict["slip"])
+    assert verdict["peak_pitch"] == error.max() > 0.05
+    last_outside = result.t[np.flatnonzero(error > 0.05)[-1]]
+    assert verdict["settling_time"] == pytest.approx(last_outside + 1e-3 - 0.2)
+    # Energy: the same integral from the power the joints receive, sample by sample.
+    power = [sum(abs(tau_i * w_i) for tau_i, w_i in zip(tau, robot.input_matrix().T @ u))
+             for tau, u in zip(result.tau, result.u)]
+    assert verdict["energy"] == pytest.approx(np.trapezoid(power, result.t), rel=1e-12)
+    # A wheel losing the ground, a slip, a tighter band: each must show.
+    result.normal[400, 1] = -1.0
+    result.friction_ratio[300, 0] = 0.9
+    doctored = balance_verdict(result, robot, upright_pitch=upright, start=0.1, end=0.2, tolerance=0.05)
+    assert doctored["lift_off_time"] == pytest.approx(0.4) and doctored["slip_time"] == pytest.approx(0.3)
+    assert not doctored["recovered"]
+    never = balance_verdict(result, robot, upright_pitch=upright + 0.1, start=0.1, end=0.2, tolerance=0.05)
+    assert math.isnan(never["settling_time"]) and not never["recovered"]
+
+
+def test_watchdog_stops_a_fall_and_the_failure_verdict_says_so(robot):
+    inner = Recorder()
+    watch = Watchdog(inner, robot, upright_pitch=0.0, fall_angle=0.5)
+    u = np.zeros(robot.n_speeds)
+    watch(0.0, robot.configuration({"q_imu": 0.4}), u)
+    with pytest.raises(RunStopped) as stop:
+        watch(0.3, robot.configuration({"q_imu": -0.6}), u)
+    verdict = failure_verdict(stop.value)
+    assert verdict["fallen"] and verdict["fall_time"] == 0.3 and not verdict["diverged"]
+    with pytest.raises(RunStopped) as stop:
+        watch(0.4, robot.configuration({}), np.full(robot.n_speeds, 60.0))
+    assert stop.value.reason == "diverged" and failure_verdict(stop.value)["diverged_time"] == 0.4
+
+
+# -- on Dask ---------------------------------------------------------------------------------------------
+
+def test_the_serial_reference_depends_on_the_seeds(serial):
+    other = run_serial(SCENARIO, Grid(SPACE.values, seed=8))
+    noisy = serial["pitch_noise"] > 0
+    assert (other.loc[noisy, "peak_pitch"] != serial.loc[noisy, "peak_pitch"]).all()
+    assert (other.loc[~noisy, "peak_pitch"] == serial.loc[~noisy, "peak_pitch"]).all()
+    assert serial["recovered"].any() and len(serial) == len(SPACE)
+
+
+def test_sweep_on_a_local_cluster_of_two_processes_equals_the_serial_run(tmp_path, serial):
+    table = run_sweep(SCENARIO, SPACE, tmp_path, n_workers=2)
+    assert_same_bits(table, serial)
+    assert_same_bits(pd.read_parquet(tmp_path / "results.parquet"), serial)
+    assert len(list((tmp_path / "shards").glob("*.parquet"))) == len(SPACE)
+
+
+def test_a_killed_worker_loses_nothing(tmp_path, serial, client):
+    before = client.run(os.getpid)
+    killed = []
+
+    def kill_one(row):
+        if not killed:
+            pid = next(iter(before.values()))
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    table = run_sweep(SCENARIO, SPACE, tmp_path, client=client, on_stored=kill_one)
+    assert_same_bits(table, serial)
+    deadline = time.monotonic() + 30
+    while len(client.scheduler_info()["workers"]) < 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert killed[0] not in client.run(os.getpid).values()  # that process is gone (the nanny started another)
+
+
+class Interrupted(Exception):
+    pass
+
+
+def test_an_interrupted_sweep_resumes_computing_only_what_is_missing(tmp_path, serial, client):
+    def stop_after_three(row):
+        if len(ResultStore(tmp_path, describe(SCENARIO, SPACE)).done()) == 3:
+            raise Interrupted
+
+    with pytest.raises(Interrupted):
+        run_sweep(SCENARIO, SPACE, tmp_path, client=client, on_stored=stop_after_three)
+    stored = ResultStore(tmp_path, describe(SCENARIO, SPACE)).done()
+    assert len(stored) == 3
+    computed = []
+    table = run_sweep(SCENARIO, SPACE, tmp_path, client=client, on_stored=lambda row: computed.append(row["run"]))
+    assert sorted(computed) == sorted(set(range(len(SPACE))) - stored)
+    assert_same_bits(table, serial)
+
+
+def test_any_row_reruns_alone_to_the_same_numbers(tmp_path, client):
+    space = RandomSpace({"push_force": Uniform(0.0, 300.0), "push_direction": Uniform(-math.pi, math.pi),
+                         "push_start": 0.1, "push_duration": 0.1, "drive_distance": 0.0,
+                         "pitch_noise": Uniform(0.0, 0.003), "pitch_rate_noise": Uniform(0.0, 0.03),
+                         "payload_mass": Uniform(0.0, 20.0), "delay_periods": Choice((0, 1))}, n=4, seed=5)
+    table = run_sweep(SCENARIO, space, tmp_path, client=client)
+    row = table.iloc[2].to_dict()
+    again = rerun(SCENARIO, row)
+    for name, value in again.items():
+        assert np.array_equal(np.float64(value).view(np.uint64), np.float64(row[name]).view(np.uint64)), name
+
+
+def test_push_recovery_command_writes_the_table_and_heatmaps(tmp_path, capsys):
+    from krang.cli import main
+
+    assert main(["sweep", "push-recovery", "--runs", "3", "--duration", "0.3", "--workers", "1",
+                 "--output", str(tmp_path)]) == 0
+    table = pd.read_parquet(tmp_path / "results.parquet")
+    assert len(table) == 3 and {"run", "seed", "payload_mass", "recovered", "settling_time"} <= set(table.columns)
+    assert (tmp_path / "push-vs-payload.png").stat().st_size > 0
+    assert (tmp_path / "direction-timing.png").stat().st_size > 0
+    assert "3 runs" in capsys.readouterr().out
