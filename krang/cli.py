@@ -1,4 +1,5 @@
-"""The ``krang-dyn`` command: ``krang-dyn summary``, ``krang-dyn demo``, ``krang-dyn view``."""
+"""The ``krang-dyn`` command: ``krang-dyn summary``, ``krang-dyn demo``, ``krang-dyn view``,
+``krang-dyn sweep push-recovery``."""
 
 from __future__ import annotations
 
@@ -104,6 +105,18 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep_arguments(parser: argparse.ArgumentParser) -> None:
+    from krang.sweeps import add_arguments
+
+    add_arguments(parser)
+
+
+def _sweep_push_recovery(args: argparse.Namespace) -> int:
+    from krang.sweeps import command  # imports Dask and pandas: only when asked
+
+    return command(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="krang-dyn", description="Whole-body dynamics of Golem Krang.")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -144,6 +157,13 @@ def main(argv: list[str] | None = None) -> int:
     view.add_argument("--pose", choices=sorted(krang.POSES), default="home", help="pose shown without a result")
     view.add_argument("--wait", action="store_true", help="keep the live viewer open after playing")
     view.set_defaults(function=_view)
+    sweep = commands.add_parser("sweep", help="robustness sweeps on Dask").add_subparsers(dest="sweep", required=True)
+    push_recovery = sweep.add_parser("push-recovery", help="Monte Carlo of push recovery: table and heatmaps",
+                                     description="Random push-recovery runs (payload, centre-of-mass error, push, "
+                                                 "control period, sensor delay and noise) on a Dask cluster; "
+                                                 "writes results.parquet and heatmaps, resumes an unfinished sweep.")
+    _sweep_arguments(push_recovery)
+    push_recovery.set_defaults(function=_sweep_push_recovery)
     args = parser.parse_args(argv)
     return args.function(args)
 
