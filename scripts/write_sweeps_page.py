@@ -1,0 +1,144 @@
+"""Write docs/sweeps.md, its heatmaps and table from a 200-run push-recovery sweep.
+
+Usage: ``python scripts/write_sweeps_page.py [--work output/sweeps-docs] [--runs 200] [--workers 2]``
+
+Runs the sweep of ``krang-dyn sweep push-recovery`` into ``--work`` (resuming
+whatever is there), then writes ``docs/sweeps/results.parquet``, the two
+heatmaps in ``docs/sweeps/`` and ``docs/sweeps.md``; every figure on the page
+is computed here from the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from krang.sweeps import FALL_ANGLE, SETTLED, default_space, plot_heatmaps, push_recovery
+from krang_dyn.sweep import run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+
+
+def _markdown_table(frame: pd.DataFrame) -> str:
+    header = "| " + " | ".join(str(c) for c in frame.columns) + " |"
+    rule = "|" + "|".join("---" for _ in frame.columns) + "|"
+    rows = ["| " + " | ".join(str(v) for v in row) + " |" for row in frame.itertuples(index=False)]
+    return "\n".join([header, rule, *rows])
+
+
+def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: float) -> str:
+    n = len(table)
+    recovered = table["recovered"]
+    causes = {cause: int(table[cause].sum()) for cause in ("fallen", "lift_off", "slip", "diverged")}
+    by_loop = (table.groupby(["control_period", "delay_periods"])
+               .agg(runs=("run", "size"), diverged=("diverged", "sum"), recovered=("recovered", "sum"))
+               .reset_index())
+    by_loop["control_period"] = (1e3 * by_loop["control_period"]).round(1).astype(str) + " ms"
+    stable = table[~table["diverged"]]
+    force_edges = np.arange(0, 801, 200)
+    force_bin = pd.cut(stable["push_force"], force_edges, right=False)
+    by_force = (stable.groupby(force_bin, observed=False)
+                .agg(runs=("run", "size"), recovered=("recovered", "sum"), slip=("slip", "sum"),
+                     lift_off=("lift_off", "sum"), fallen=("fallen", "sum"))
+                .reset_index().rename(columns={"push_force": "push force [N]"}))
+    ok = table[recovered]
+    example = int(table.index[recovered][0]) if recovered.any() else 0
+    lines = [
+        "# Robustness sweeps: push recovery on Dask",
+        "",
+        "<!-- Written by scripts/write_sweeps_page.py from docs/sweeps/results.parquet; do not edit. -->",
+        "",
+        f"{n} random runs of Krang's push-recovery scenario (`krang.sweeps`, {duration:g} s simulated each): the",
+        "robot balances at the home pose while it drives 0.5 m forward between 0.5 s and 2 s, and a 0.2 s",
+        "horizontal push lands on its torso. The simulated robot carries a payload on the torso and a base",
+        "centre-of-mass error that its controller (the wheel-state LQR of `BalanceController`, designed on the",
+        "nominal model) does not know; the controller sees the state after a delay of whole control periods,",
+        "with noise on the pitch and its rate. A run is *recovered* when the pitch never left the plant's",
+        f"balancing pitch by more than {FALL_ANGLE} rad, no wheel lost the ground or slipped (friction 0.8),",
+        f"and the pitch was back within {SETTLED} rad of it before the end, for good.",
+        "",
+        "Reproduce: `krang-dyn sweep push-recovery --runs 200 --output output/sweeps-docs` (this page:",
+        "`python scripts/write_sweeps_page.py`). The space (seeded; `krang.sweeps.default_space`):",
+        "",
+        "```json",
+        json.dumps(space, indent=1),
+        "```",
+        "",
+        "## Outcome",
+        "",
+        f"- recovered: {int(recovered.sum())} of {n} ({recovered.mean():.0%});",
+        f"- failed: fallen {causes['fallen']}, wheel lift-off {causes['lift_off']}, slip {causes['slip']}, "
+        f"diverged {causes['diverged']} (a run can show lift-off and slip both);",
+        f"- recovered runs: median settling time {ok['settling_time'].median():.2f} s, median peak pitch "
+        f"{ok['peak_pitch'].median():.3f} rad, median actuator energy {ok['energy'].median():.0f} J;"
+        if len(ok) else "- no run recovered;",
+        f"- {workers} worker processes on a local Dask cluster; first to last shard stored: {span:.0f} s.",
+        "",
+        "The control loop decides first: with a 2 ms period and one period of delay the arms' joint PD loops",
+        "oscillate and grow (elbow q_4 and wrist q_6 first) until the watchdog stops the run at a speed",
+        "above 50 rad/s (*diverged*):",
+        "",
+        _markdown_table(by_loop),
+        "",
+        "Of the runs whose loop held, by push size:",
+        "",
+        _markdown_table(by_force),
+        "",
+        "## Largest recovered push against the payload",
+        "",
+        "Each cell: the largest push force among the recovered runs whose payload falls in the cell, and",
+        "the number of runs in it (any direction, timing, loop); a random sweep estimates the boundary only",
+        "as finely as its runs sample it.",
+        "",
+        "![largest recovered push](sweeps/push-vs-payload.png)",
+        "",
+        "## Recovered share over push direction and timing",
+        "",
+        "Direction 0 is forward (the direction of travel), 90 degrees to the left; the shaded band is the",
+        "drive.",
+        "",
+        "![recovered share](sweeps/direction-timing.png)",
+        "",
+        "## One row, alone",
+        "",
+        "Each row holds every parameter and the run's seed; it reruns alone to the same numbers:",
+        "",
+        "```python",
+        "import pandas as pd",
+        "from krang.sweeps import push_recovery",
+        "from krang_dyn.sweep import rerun",
+        "",
+        'table = pd.read_parquet("docs/sweeps/results.parquet")',
+        f"print(rerun(push_recovery({duration:g}), table.iloc[{example}].to_dict()))",
+        "```",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--work", default=str(ROOT / "output" / "sweeps-docs"))
+    parser.add_argument("--runs", type=int, default=200)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--duration", type=float, default=5.0)
+    args = parser.parse_args()
+    space = default_space(args.runs)
+    table = run_sweep(push_recovery(args.duration), space, args.work, n_workers=args.workers, progress=True)
+    times = sorted(path.stat().st_mtime for path in (Path(args.work) / "shards").glob("*.parquet"))
+    out = DOCS / "sweeps"
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(Path(args.work) / "results.parquet", out / "results.parquet")
+    plot_heatmaps(table, out)
+    (DOCS / "sweeps.md").write_text(page(table, space.describe(), times[-1] - times[0], args.workers, args.duration))
+    print(f"wrote {DOCS / 'sweeps.md'} and {out}")
+
+
+if __name__ == "__main__":
+    main()
