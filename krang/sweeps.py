@@ -44,6 +44,7 @@ import pinocchio as pin
 import krang
 from krang_dyn.analysis.equilibrium import find_equilibrium, mount_joint_id
 from krang_dyn.control.balance import BalanceController, Reference
+from krang_dyn.errors import InvalidInputError
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.sweep.disturbances import Push
 from krang_dyn.sweep.scenario import Control, Metrics, Params, Scenario
@@ -143,7 +144,6 @@ def failure(error: RuntimeError, robot: WheeledRobot, params: Params) -> Metrics
 def push_recovery(duration: float = 5.0, pose: str = "home", dt: float = 1e-3) -> Scenario:
     """Krang's push-recovery scenario (see the module), ``duration`` seconds simulated per run."""
     if pose not in krang.POSES:
-        from krang_dyn.errors import InvalidInputError
         raise InvalidInputError("pose", f"one of {sorted(krang.POSES)}", repr(pose))
     return Scenario(name="push-recovery", defaults=DEFAULTS, robot=functools.partial(plant, pose=pose),
                     controller=functools.partial(controller, pose=pose), disturbance=disturbance,

@@ -118,6 +118,28 @@ def test_push_is_its_force_over_its_interval():
     assert error.value.argument == "force"
 
 
+def test_the_plant_carries_its_payload_and_com_error_where_asked(robot):
+    import pinocchio as pin
+    from krang.sweeps import DEFAULTS, plant
+
+    q = robot.configuration(krang.POSES["home"])
+    mass = pin.computeTotalMass(robot.model)
+    com = pin.centerOfMass(robot.model, robot.data, q).copy()
+    pin.forwardKinematics(robot.model, robot.data, q)
+    torso = robot.data.oMi[robot.model.getJointId("torso_joint")].translation.copy()
+    loaded = plant({**DEFAULTS, "payload_mass": 12.0, "payload_height": 0.4, "payload_forward": 0.1})
+    payload = torso + np.array([0.1, 0.0, 0.4])
+    assert pin.computeTotalMass(loaded.model) == pytest.approx(mass + 12.0)
+    assert np.allclose(pin.centerOfMass(loaded.model, loaded.data, q), (mass * com + 12.0 * payload) / (mass + 12.0),
+                       atol=1e-12)
+    base_mass = robot.model.inertias[robot.model.getJointId("base_joint")].mass
+    shifted = plant({**DEFAULTS, "com_error": 0.02})
+    assert np.allclose(pin.centerOfMass(shifted.model, shifted.data, q) - com, [0.02 * base_mass / mass, 0, 0],
+                       atol=1e-12)
+    # The speed model follows (rebuilt): the loaded robot's gravity term is not the nominal one.
+    assert not np.allclose(loaded.gravity(q), robot.gravity(q))
+
+
 class Recorder:
     def __init__(self):
         self.seen = []
