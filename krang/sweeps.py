@@ -69,6 +69,11 @@ DEFAULTS: dict[str, float | int] = {
     "pitch_rate_noise": 0.0,
 }
 
+UNITS = {"payload_mass": "kg", "payload_height": "m", "payload_forward": "m", "com_error": "m", "push_force": "N",
+         "push_direction": "rad", "push_start": "s", "push_duration": "s", "drive_distance": "m",
+         "control_period": "s", "delay_periods": "control periods", "pitch_noise": "rad",
+         "pitch_rate_noise": "rad/s"}
+
 
 @dataclass(frozen=True)
 class Drive:

@@ -11,14 +11,15 @@ is computed here from the table.
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from krang.sweeps import FALL_ANGLE, SETTLED, default_space, plot_heatmaps, push_recovery
+from krang.sweeps import (DEFAULTS, DRIVE_END, DRIVE_START, FALL_ANGLE, SETTLED, UNITS, default_space,
+                          plot_heatmaps, push_recovery)
+from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
 from krang_dyn.sweep import run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,6 +31,22 @@ def _markdown_table(frame: pd.DataFrame) -> str:
     rule = "|" + "|".join("---" for _ in frame.columns) + "|"
     rows = ["| " + " | ".join(str(v) for v in row) + " |" for row in frame.itertuples(index=False)]
     return "\n".join([header, rule, *rows])
+
+
+def _space_table(space: dict) -> pd.DataFrame:
+    rows = []
+    for name in DEFAULTS:
+        d = space["distributions"].get(name, DEFAULTS[name])
+        if isinstance(d, dict) and "uniform" in d:
+            text = "uniform on [{:.4g}, {:.4g})".format(*d["uniform"])
+        elif isinstance(d, dict) and "normal" in d:
+            text = "normal, mean {:.4g}, std {:.4g}".format(*d["normal"])
+        elif isinstance(d, dict):
+            text = "one of " + ", ".join(f"{v:g}" for v in d["choice"])
+        else:
+            text = f"{d:g} (fixed)"
+        rows.append((f"`{name}`", UNITS[name], text))
+    return pd.DataFrame(rows, columns=["parameter", "unit", "values"])
 
 
 def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: float) -> str:
@@ -55,20 +72,20 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
         "<!-- Written by scripts/write_sweeps_page.py from docs/sweeps/results.parquet; do not edit. -->",
         "",
         f"{n} random runs of Krang's push-recovery scenario (`krang.sweeps`, {duration:g} s simulated each): the",
-        "robot balances at the home pose while it drives 0.5 m forward between 0.5 s and 2 s, and a 0.2 s",
+        f"robot balances at the home pose while it drives {DEFAULTS['drive_distance']:g} m forward between "
+        f"{DRIVE_START:g} s and {DRIVE_END:g} s, and a {DEFAULTS['push_duration']:g} s",
         "horizontal push lands on its torso. The simulated robot carries a payload on the torso and a base",
         "centre-of-mass error that its controller (the wheel-state LQR of `BalanceController`, designed on the",
         "nominal model) does not know; the controller sees the state after a delay of whole control periods,",
         "with noise on the pitch and its rate. A run is *recovered* when the pitch never left the plant's",
-        f"balancing pitch by more than {FALL_ANGLE} rad, no wheel lost the ground or slipped (friction 0.8),",
+        f"balancing pitch by more than {FALL_ANGLE} rad, no wheel lost the ground or slipped (friction "
+        f"{DEFAULT_FRICTION}),",
         f"and the pitch was back within {SETTLED} rad of it before the end, for good.",
         "",
         "Reproduce: `krang-dyn sweep push-recovery --runs 200 --output output/sweeps-docs` (this page:",
-        "`python scripts/write_sweeps_page.py`). The space (seeded; `krang.sweeps.default_space`):",
+        f"`python scripts/write_sweeps_page.py`). The space, `krang.sweeps.default_space` (seed {space['seed']}):",
         "",
-        "```json",
-        json.dumps(space, indent=1),
-        "```",
+        _markdown_table(_space_table(space)),
         "",
         "## Outcome",
         "",

@@ -21,7 +21,7 @@ import pytest
 
 import krang
 from krang.sweeps import push_recovery
-from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError, SweepIncompleteError
 from krang_dyn.sim.simulation import simulate
 from krang_dyn.sweep import (Choice, Grid, Normal, Push, RandomSpace, ResultStore, Sensed, Uniform,
                              balance_verdict, evaluate, failure_verdict, rerun, run_serial, run_sweep)
@@ -283,6 +283,15 @@ def test_an_interrupted_sweep_resumes_computing_only_what_is_missing(tmp_path, s
     table = run_sweep(SCENARIO, SPACE, tmp_path, client=client, on_stored=lambda row: computed.append(row["run"]))
     assert sorted(computed) == sorted(set(range(len(SPACE))) - stored)
     assert_same_bits(table, serial)
+
+
+def test_runs_that_fail_are_reported_and_the_others_kept(tmp_path, client):
+    # 1.5 ms is no multiple of the 1 ms step: simulate refuses it, so those tasks fail.
+    space = Grid({"control_period": [1e-3, 1.5e-3], "push_start": [0.1], "push_duration": [0.1]})
+    with pytest.raises(SweepIncompleteError) as error:
+        run_sweep(SCENARIO, space, tmp_path, client=client)
+    assert error.value.missing == [1] and isinstance(error.value.__cause__, ValueError)
+    assert ResultStore(tmp_path, describe(SCENARIO, space)).done() == {0}
 
 
 def test_any_row_reruns_alone_to_the_same_numbers(tmp_path, client):

@@ -27,6 +27,7 @@ from __future__ import annotations
 import contextlib
 import os
 from collections.abc import Callable, Iterator, Mapping
+from typing import TYPE_CHECKING
 
 import pandas as pd
 
@@ -34,6 +35,9 @@ from krang_dyn.errors import InvalidInputError, SweepIncompleteError
 from krang_dyn.sweep.results import ResultStore
 from krang_dyn.sweep.scenario import Metrics, Scenario, evaluate
 from krang_dyn.sweep.space import Run, Space
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 Row = dict[str, object]
 
@@ -69,7 +73,7 @@ def describe(scenario: Scenario, space: Space) -> dict:
 
 
 @contextlib.contextmanager
-def _dask_client(client, address: str | None, n_workers: int) -> Iterator:
+def _dask_client(client: Client | None, address: str | None, n_workers: int) -> Iterator[Client]:
     from distributed import Client, LocalCluster
 
     if client is not None:
@@ -83,7 +87,7 @@ def _dask_client(client, address: str | None, n_workers: int) -> Iterator:
             yield own
 
 
-def run_sweep(scenario: Scenario, space: Space, results_dir: str | os.PathLike, *, client=None,
+def run_sweep(scenario: Scenario, space: Space, results_dir: str | os.PathLike, *, client: Client | None = None,
               address: str | None = None, n_workers: int = 2, progress: bool = False,
               on_stored: Callable[[Row], None] | None = None) -> pd.DataFrame:
     """Run every missing run of ``space`` on Dask, storing each as it finishes; return the table.
