@@ -80,8 +80,8 @@ def measure(runs: int, repeats: int, duration: float) -> dict:
             future.result()
         empty_task = (time.perf_counter() - start) / runs
     finally:
-        for w in clients:
-            clients[w].close()
+        for w, client in clients.items():
+            client.close()
             clusters[w].close()
     load_after = os.getloadavg()
     ratios = [runs / b / (runs / a) for a, b in zip(walls[1], walls[2])]

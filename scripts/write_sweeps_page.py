@@ -17,8 +17,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from krang.sweeps import (DEFAULTS, DRIVE_END, DRIVE_START, FALL_ANGLE, SETTLED, UNITS, default_space,
-                          plot_heatmaps, push_recovery)
+from krang.sweeps import (
+    DEFAULTS,
+    DRIVE_END,
+    DRIVE_START,
+    FALL_ANGLE,
+    SETTLED,
+    UNITS,
+    default_space,
+    plot_heatmaps,
+    push_recovery,
+)
 from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
 from krang_dyn.sweep import run_sweep
 
@@ -72,14 +81,14 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
         "<!-- Written by scripts/write_sweeps_page.py from docs/sweeps/results.parquet; do not edit. -->",
         "",
         f"{n} random runs of Krang's push-recovery scenario (`krang.sweeps`, {duration:g} s simulated each): the",
-        f"robot balances at the home pose while it drives {DEFAULTS['drive_distance']:g} m forward between "
-        f"{DRIVE_START:g} s and {DRIVE_END:g} s, and a {DEFAULTS['push_duration']:g} s",
+        (f"robot balances at the home pose while it drives {DEFAULTS['drive_distance']:g} m forward between "
+         f"{DRIVE_START:g} s and {DRIVE_END:g} s, and a {DEFAULTS['push_duration']:g} s"),
         "horizontal push lands on its torso. The simulated robot carries a payload on the torso and a base",
         "centre-of-mass error that its controller (the wheel-state LQR of `BalanceController`, designed on the",
         "nominal model) does not know; the controller sees the state after a delay of whole control periods,",
         "with noise on the pitch and its rate. A run is *recovered* when the pitch never left the plant's",
-        f"balancing pitch by more than {FALL_ANGLE} rad, no wheel lost the ground or slipped (friction "
-        f"{DEFAULT_FRICTION}),",
+        (f"balancing pitch by more than {FALL_ANGLE} rad, no wheel lost the ground or slipped (friction "
+         f"{DEFAULT_FRICTION}),"),
         f"and the pitch was back within {SETTLED} rad of it before the end, for good.",
         "",
         "Reproduce: `krang-dyn sweep push-recovery --runs 200 --output output/sweeps-docs` (this page:",
@@ -90,8 +99,8 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
         "## Outcome",
         "",
         f"- recovered: {int(recovered.sum())} of {n} ({recovered.mean():.0%});",
-        f"- failed: fallen {causes['fallen']}, wheel lift-off {causes['lift_off']}, slip {causes['slip']}, "
-        f"diverged {causes['diverged']} (a run can show lift-off and slip both);",
+        (f"- failed: fallen {causes['fallen']}, wheel lift-off {causes['lift_off']}, slip {causes['slip']}, "
+        f"diverged {causes['diverged']} (a run can show lift-off and slip both);"),
         f"- recovered runs: median settling time {ok['settling_time'].median():.2f} s, median peak pitch "
         f"{ok['peak_pitch'].median():.3f} rad, median actuator energy {ok['energy'].median():.0f} J;"
         if len(ok) else "- no run recovered;",

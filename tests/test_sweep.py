@@ -23,8 +23,22 @@ import krang
 from krang.sweeps import push_recovery
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, SweepIncompleteError
 from krang_dyn.sim.simulation import simulate
-from krang_dyn.sweep import (Choice, Grid, Normal, Push, RandomSpace, ResultStore, Sensed, Uniform,
-                             balance_verdict, evaluate, failure_verdict, rerun, run_serial, run_sweep)
+from krang_dyn.sweep import (
+    Choice,
+    Grid,
+    Normal,
+    Push,
+    RandomSpace,
+    ResultStore,
+    Sensed,
+    Uniform,
+    balance_verdict,
+    evaluate,
+    failure_verdict,
+    rerun,
+    run_serial,
+    run_sweep,
+)
 from krang_dyn.sweep.runner import describe
 from krang_dyn.sweep.watch import RunStopped, Watchdog
 
@@ -120,6 +134,7 @@ def test_push_is_its_force_over_its_interval():
 
 def test_the_plant_carries_its_payload_and_com_error_where_asked(robot):
     import pinocchio as pin
+
     from krang.sweeps import DEFAULTS, plant
 
     q = robot.configuration(krang.POSES["home"])

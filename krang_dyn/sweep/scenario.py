@@ -24,7 +24,12 @@ import numpy as np
 
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.model.robot import WheeledRobot
-from krang_dyn.sim.simulation import Controller, SimulationResult, WrenchFunction, simulate
+from krang_dyn.sim.simulation import (
+    Controller,
+    SimulationResult,
+    WrenchFunction,
+    simulate,
+)
 
 Params = Mapping[str, float | int]
 Metrics = dict[str, float | int | bool]
