@@ -45,7 +45,11 @@ Row = dict[str, object]
 def run_row(scenario: Scenario, run: Run) -> Row:
     """One run's table row: ``run``, ``seed``, every parameter, then the verdict."""
     params = scenario.parameters(run.params)
-    return {"run": run.run, "seed": run.seed, **params, **evaluate(scenario, params, run.seed)}
+    metrics = evaluate(scenario, params, run.seed)
+    clash = sorted(set(metrics) & (set(params) | {"run", "seed"}))
+    if clash:
+        raise InvalidInputError("verdict", "metric names other than the parameters, 'run' and 'seed'", clash)
+    return {"run": run.run, "seed": run.seed, **params, **metrics}
 
 
 def row_params(scenario: Scenario, row: Mapping[str, object]) -> dict[str, float | int]:

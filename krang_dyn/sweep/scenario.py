@@ -81,6 +81,12 @@ class Scenario:
     options: Mapping[str, object] = field(default_factory=dict)
     """Extra keyword arguments of :func:`simulate` (e.g. ``{"mu": 0.6}``)."""
 
+    def __post_init__(self) -> None:
+        reserved = sorted({"run", "seed"} & set(self.defaults))
+        if reserved:
+            raise InvalidInputError("defaults", "parameter names other than 'run' and 'seed' (table columns)",
+                                    reserved)
+
     def parameters(self, params: Params) -> dict[str, float | int]:
         """``params`` over the defaults; an unknown name is an error (a typo would vary nothing)."""
         unknown = sorted(set(params) - set(self.defaults))
