@@ -73,6 +73,12 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
                 .agg(runs=("run", "size"), recovered=("recovered", "sum"), slip=("slip", "sum"),
                      lift_off=("lift_off", "sum"), fallen=("fallen", "sum"))
                 .reset_index().rename(columns={"push_force": "push force [N]"}))
+    start_edges = np.linspace(table["push_start"].min(), table["push_start"].max(), 5).round(2)
+    start_edges[-1] += 0.01  # the latest push falls in the last bin
+    by_start = (stable.groupby(pd.cut(stable["push_start"], start_edges, right=False), observed=False)
+                .agg(runs=("run", "size"), recovered=("recovered", "sum"),
+                     settled=("settling_time", lambda x: int(x.notna().sum())))
+                .reset_index().rename(columns={"push_start": "push start [s]"}))
     ok = table[recovered]
     example = int(table.index[recovered][0]) if recovered.any() else 0
     lines = [
@@ -104,7 +110,8 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
         f"- recovered runs: median settling time {ok['settling_time'].median():.2f} s, median peak pitch "
         f"{ok['peak_pitch'].median():.3f} rad, median actuator energy {ok['energy'].median():.0f} J;"
         if len(ok) else "- no run recovered;",
-        f"- {workers} worker processes on a local Dask cluster; first to last shard stored: {span:.0f} s.",
+        (f"- {workers} worker processes on a local Dask cluster; first to last shard stored: {span:.0f} s "
+         "(on a machine shared with other jobs: not a speed figure, `benchmarks/bench_sweep.py` measures that)."),
         "",
         "The control loop decides first: with a 2 ms period and one period of delay the arms' joint PD loops",
         "oscillate and grow (elbow q_4 and wrist q_6 first) until the watchdog stops the run at a speed",
@@ -115,6 +122,11 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
         "Of the runs whose loop held, by push size:",
         "",
         _markdown_table(by_force),
+        "",
+        "and by push timing (*settled*: back in the band before the end, whatever else happened; a late push",
+        "leaves less of the run to settle in):",
+        "",
+        _markdown_table(by_start),
         "",
         "## Largest recovered push against the payload",
         "",
