@@ -7,11 +7,12 @@ Workload: ``N`` push-recovery runs of ``S`` simulated seconds that all recover
 (a 100 N push, pitch noise drawn per run), so every run costs about the same.
 Measured, ``R`` times with the 1- and 2-worker clusters alternating:
 
-* ``run``: one run in this process (:func:`krang_dyn.sweep.evaluate`), median of 5;
+* ``run``: one run in this process (:func:`krang_dyn.sweep.evaluate`), median of 4,
+  measured in every repeat next to that repeat's sweeps;
 * ``sweep_1``, ``sweep_2``: wall time of :func:`run_sweep` of the ``N`` runs
   (shards written, table assembled) on an already started and warmed local
   cluster of 1 and 2 worker processes; throughput ``N / wall``;
-* ``overhead``: ``sweep_1 / N - run``, what a task costs beyond its run
+* ``overhead``: ``sweep_1 / N - run`` per repeat, what a task costs beyond its run
   (scheduling, transfer, the shard's Parquet file);
 * ``empty_task``: wall per task of ``N`` no-op tasks on the 1-worker cluster.
 
@@ -54,15 +55,18 @@ def _timed_sweep(scenario, space, client) -> float:
         return time.perf_counter() - start
 
 
-def measure(runs: int, repeats: int, duration: float) -> dict:
-    scenario = push_recovery(duration=duration)
-    probe = _space(5, 10_000)
-    run_times = []
-    for run in probe.runs():
+def _serial_run_time(scenario, space) -> float:
+    """Median wall time of one run of ``space`` in this process [s]."""
+    times = []
+    for run in space.runs():
         start = time.perf_counter()
         evaluate(scenario, run.params, run.seed)
-        run_times.append(time.perf_counter() - start)
-    run_time = statistics.median(run_times)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def measure(runs: int, repeats: int, duration: float) -> dict:
+    scenario = push_recovery(duration=duration)
     load_before = os.getloadavg()
     clusters = {w: distributed.LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
                                             dashboard_address=":0") for w in (1, 2)}
@@ -71,7 +75,9 @@ def measure(runs: int, repeats: int, duration: float) -> dict:
         for w, client in clients.items():  # warm-up: imports and the first model load on every worker
             _timed_sweep(scenario, _space(2 * w, 20_000 + w), client)
         walls: dict[int, list[float]] = {1: [], 2: []}
-        for repeat in range(repeats):
+        run_times = []
+        for repeat in range(repeats):  # the three measurements of a repeat close together in time
+            run_times.append(_serial_run_time(scenario, _space(4, 10_000 + repeat)))
             for w in ((1, 2) if repeat % 2 == 0 else (2, 1)):
                 walls[w].append(_timed_sweep(scenario, _space(runs, repeat), clients[w]))
         start = time.perf_counter()
@@ -84,16 +90,17 @@ def measure(runs: int, repeats: int, duration: float) -> dict:
             client.close()
             clusters[w].close()
     load_after = os.getloadavg()
-    ratios = [runs / b / (runs / a) for a, b in zip(walls[1], walls[2])]
-    sweep_1, sweep_2 = statistics.median(walls[1]), statistics.median(walls[2])
+    speedups = [a / b for a, b in zip(walls[1], walls[2])]
+    overheads = [a / runs - r for a, r in zip(walls[1], run_times)]
     return {
         "runs": runs, "repeats": repeats, "simulated_s_per_run": duration,
-        "run_s": run_time, "run_s_all": run_times,
+        "run_s_per_repeat": run_times, "run_s": statistics.median(run_times),
         "sweep_1_s": walls[1], "sweep_2_s": walls[2],
-        "throughput_1_per_s": runs / sweep_1, "throughput_2_per_s": runs / sweep_2,
-        "speedup_2_over_1_per_repeat": ratios, "speedup_2_over_1": statistics.median(ratios),
-        "overhead_s_per_task": sweep_1 / runs - run_time,
-        "overhead_over_run": (sweep_1 / runs - run_time) / run_time,
+        "throughput_1_per_s": runs / statistics.median(walls[1]),
+        "throughput_2_per_s": runs / statistics.median(walls[2]),
+        "speedup_2_over_1_per_repeat": speedups, "speedup_2_over_1": statistics.median(speedups),
+        "overhead_s_per_task_per_repeat": overheads, "overhead_s_per_task": statistics.median(overheads),
+        "overhead_over_run": statistics.median(o / r for o, r in zip(overheads, run_times)),
         "empty_task_s": empty_task,
         "load_average_before": load_before, "load_average_after": load_after,
         "cpus": os.cpu_count(), "python": platform.python_version(), "distributed": distributed.__version__,
@@ -109,7 +116,7 @@ def main() -> None:
     args = parser.parse_args()
     figures = measure(args.runs, args.repeats, args.duration)
     OUT.write_text(json.dumps(figures, indent=1) + "\n")
-    print(f"one run {figures['run_s']:.3f} s; {args.runs} runs: 1 worker {statistics.median(figures['sweep_1_s']):.2f} s, "
+    print(f"one run {figures['run_s']:.3f} s (per repeat {', '.join(f'{r:.3f}' for r in figures['run_s_per_repeat'])}); {args.runs} runs: 1 worker {statistics.median(figures['sweep_1_s']):.2f} s, "
           f"2 workers {statistics.median(figures['sweep_2_s']):.2f} s; speedup {figures['speedup_2_over_1']:.2f}x "
           f"(per repeat {', '.join(f'{r:.2f}' for r in figures['speedup_2_over_1_per_repeat'])}); "
           f"overhead {1e3 * figures['overhead_s_per_task']:.1f} ms per task "
