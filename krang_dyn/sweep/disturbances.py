@@ -47,6 +47,7 @@ class Push:
         return self.force * self.duration
 
     def __call__(self, t: float) -> np.ndarray:
+        """The wrench at ``t`` [s], shape ``(6,)``."""
         if self.start <= t < self.end:
             return np.array([self.force * math.cos(self.direction), self.force * math.sin(self.direction),
                              0.0, 0.0, 0.0, 0.0])

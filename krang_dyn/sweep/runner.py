@@ -29,6 +29,7 @@ import os
 from collections.abc import Callable, Iterator, Mapping
 from typing import TYPE_CHECKING
 
+import numpy as np
 import pandas as pd
 
 from krang_dyn.errors import InvalidInputError, SweepIncompleteError
@@ -57,7 +58,15 @@ def row_params(scenario: Scenario, row: Mapping[str, object]) -> dict[str, float
     missing = sorted(set(scenario.defaults) - set(row))
     if missing:
         raise InvalidInputError("row", f"a value for every parameter of {scenario.name!r}", f"none for {missing}")
-    return {name: type(default)(row[name]) for name, default in scenario.defaults.items()}  # type: ignore[call-overload]
+    params: dict[str, float | int] = {}
+    for name, default in scenario.defaults.items():
+        value = row[name]
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise InvalidInputError(f"row[{name!r}]", "a number", type(value).__name__)
+        if isinstance(default, int) and value != int(value):
+            raise InvalidInputError(f"row[{name!r}]", "a whole number", value)
+        params[name] = int(value) if isinstance(default, int) else float(value)
+    return params
 
 
 def rerun(scenario: Scenario, row: Mapping[str, object]) -> Metrics:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -78,7 +79,7 @@ class Scenario:
     failure: Callable[[RuntimeError, WheeledRobot, Params], Metrics]
     duration: float
     dt: float = 1e-3
-    options: Mapping[str, object] = field(default_factory=dict)
+    options: Mapping[str, Any] = field(default_factory=dict)
     """Extra keyword arguments of :func:`simulate` (e.g. ``{"mu": 0.6}``)."""
 
     def __post_init__(self) -> None:

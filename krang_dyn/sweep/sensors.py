@@ -59,6 +59,7 @@ class Sensed:
         self._history: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=self.delay + 1)
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Store ``(q, u)``, return the wrapped controller's torques for the measurement."""
         self._history.append((q, u))
         q_seen, u_seen = self._history[0]
         n_q = self.rng.standard_normal(self.q_noise.shape) * self.q_noise

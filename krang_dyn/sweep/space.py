@@ -55,6 +55,7 @@ class Uniform:
             raise InvalidInputError("high", f"a number > low = {low}", high)
 
     def draw(self, rng: np.random.Generator) -> float:
+        """One value drawn from ``rng``."""
         return float(rng.uniform(self.low, self.high))
 
 
@@ -70,6 +71,7 @@ class Normal:
         checks.positive(self.std, "std")
 
     def draw(self, rng: np.random.Generator) -> float:
+        """One value drawn from ``rng``."""
         return float(rng.normal(self.mean, self.std))
 
 
@@ -83,6 +85,7 @@ class Choice:
         object.__setattr__(self, "values", _values(self.values, "values"))
 
     def draw(self, rng: np.random.Generator) -> Value:
+        """One value drawn from ``rng``."""
         return self.values[int(rng.integers(len(self.values)))]
 
 
@@ -142,11 +145,12 @@ class Grid:
         return math.prod(len(v) for v in self.values.values())
 
     def runs(self) -> list[Run]:
+        """The runs, in order."""
         names = list(self.values)
         combinations = itertools.product(*self.values.values())
         seeds = _run_seeds(self.seed, len(self))
-        return [Run(k, seed, dict(zip(names, combination)))
-                for k, (combination, (seed, _)) in enumerate(zip(combinations, seeds))]
+        return [Run(k, seed, dict(zip(names, combination, strict=True)))
+                for k, (combination, (seed, _)) in enumerate(zip(combinations, seeds, strict=True))]
 
     def describe(self) -> dict:
         """A JSON-able description (stored with the results to recognise the sweep on resume)."""
@@ -184,6 +188,7 @@ class RandomSpace:
         return int(self.n)
 
     def runs(self) -> list[Run]:
+        """The runs, in order."""
         runs = []
         for k, (seed, child) in enumerate(_run_seeds(self.seed, len(self))):
             rng = np.random.default_rng(child)

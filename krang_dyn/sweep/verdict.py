@@ -52,7 +52,7 @@ def _first_time(t: np.ndarray, mask: np.ndarray) -> float:
 def _first_event(result: SimulationResult, kind: str, mask: np.ndarray) -> float:
     """First time of a ``kind`` event: the simulator's own if it reports such events, else from ``mask``."""
     if hasattr(result, "ok"):
-        times = [event.t for event in result.events if getattr(event, "kind", None) == kind]
+        times = [getattr(event, "t", NAN) for event in result.events if getattr(event, "kind", None) == kind]
         return float(min(times)) if times else NAN
     return _first_time(result.t, mask)
 
@@ -83,8 +83,8 @@ def balance_verdict(result: SimulationResult, robot: WheeledRobot, *, upright_pi
     t = result.t
     error = np.abs(result.coordinate(pitch_name(robot)) - upright_pitch)
     fall_time = _first_event(result, "fall", error > fall_angle)
-    lift_off_time = _first_event(result, "lift_off", (result.normal <= 0.0).any(axis=1))
-    slip_time = _first_event(result, "slip", (result.friction_ratio > mu).any(axis=1))
+    lift_off_time = _first_event(result, "lift_off", np.asarray((result.normal <= 0.0).any(axis=1)))
+    slip_time = _first_event(result, "slip", np.asarray((result.friction_ratio > mu).any(axis=1)))
     after = t >= start
     outside = np.flatnonzero((t >= end) & (error > tolerance))
     if outside.size == 0:

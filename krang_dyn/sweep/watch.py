@@ -54,6 +54,7 @@ class Watchdog:
         return math.atan2(q[i + 1], q[i]) if self._pair else float(q[i])
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The wrapped controller's torques, or :class:`RunStopped` if the run has failed."""
         if not (np.isfinite(u).all() and np.abs(u).max() <= self.speed_limit):
             raise RunStopped("diverged", t)
         if abs(math.remainder(self.pitch(q) - self.upright_pitch, 2 * math.pi)) > self.fall_angle:
