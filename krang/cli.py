@@ -1,4 +1,5 @@
-"""The ``krang-dyn`` command: ``krang-dyn summary``, ``krang-dyn demo``, ``krang-dyn wbc``, ``krang-dyn view``."""
+"""The ``krang-dyn`` command: ``krang-dyn summary``, ``krang-dyn demo``, ``krang-dyn wbc``, ``krang-dyn view``,
+``krang-dyn sweep push-recovery``."""
 
 from __future__ import annotations
 
@@ -168,6 +169,12 @@ def _output_file(text: str) -> str:
     return text
 
 
+def _sweep_push_recovery(args: argparse.Namespace) -> int:
+    from krang.sweeps import command  # imports Dask and pandas: only when asked
+
+    return command(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``krang-dyn`` argument parser (every option checked here: a bad one exits with status 2)."""
     from krang.demo import DEMO_POSES
@@ -210,6 +217,15 @@ def build_parser() -> argparse.ArgumentParser:
     wbc.add_argument("--update-doc", metavar="MD", help="rewrite the generated figures of this Markdown file "
                                                         "(docs/whole-body-control.md)")
     wbc.set_defaults(function=_wbc)
+    sweep = commands.add_parser("sweep", help="robustness sweeps on Dask").add_subparsers(dest="sweep", required=True)
+    push_recovery = sweep.add_parser("push-recovery", help="Monte Carlo of push recovery: table and heatmaps",
+                                     description="Random push-recovery runs (payload, centre-of-mass error, push, "
+                                                 "control period, sensor delay and noise) on a Dask cluster; "
+                                                 "writes results.parquet and heatmaps, resumes an unfinished sweep.")
+    from krang.sweeps import add_arguments as add_sweep_arguments
+
+    add_sweep_arguments(push_recovery)
+    push_recovery.set_defaults(function=_sweep_push_recovery)
     view = commands.add_parser("view", help="look at a simulation result in meshcat",
                                description="Play a simulation result (.npz with time, q and optionally "
                                            "ground_reactions, ee_wrenches) in meshcat, or export it as one "

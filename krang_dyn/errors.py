@@ -15,7 +15,8 @@ Tests check the class and the attributes, never the wording of the message.
     ├── UnstableControllerError (ValueError) the sampled closed loop is unstable
     ├── SimulationError (RuntimeError)      a run cannot go on
     ├── RollingContactError (ValueError)    ideal rolling contacts cannot hold
-    └── InfeasibleControlError (RuntimeError) a controller's QP has no solution
+    ├── InfeasibleControlError (RuntimeError) a controller's QP has no solution
+    └── SweepIncompleteError (RuntimeError) some runs of a sweep did not finish
 """
 
 from __future__ import annotations
@@ -138,3 +139,19 @@ class InfeasibleControlError(KrangDynError, RuntimeError):
         self.primal_residual = primal_residual
         super().__init__(f"t = {t:.6g} s: {message} (solver status {status}, "
                          f"constraint violation {primal_residual:.3g})")
+
+
+class SweepIncompleteError(KrangDynError, RuntimeError):
+    """Some runs of a sweep did not finish (their tasks failed); the finished ones are stored.
+
+    Running the same sweep into the same folder again computes only the missing runs.
+
+    Attributes:
+        missing: the numbers of the runs without a result.
+        results_dir: the folder holding the finished runs.
+    """
+
+    def __init__(self, message: str, missing: list[int], results_dir: str) -> None:
+        self.missing = missing
+        self.results_dir = results_dir
+        super().__init__(message)
