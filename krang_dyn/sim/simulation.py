@@ -3,6 +3,7 @@
 
 from krang_dyn.sim.events import EVENT_KINDS, Event
 from krang_dyn.sim.result import SimulationResult, load_result
-from krang_dyn.sim.simulate import simulate
+from krang_dyn.sim.integrators import WrenchFunction
+from krang_dyn.sim.simulate import Controller, simulate
 
-__all__ = ["EVENT_KINDS", "Event", "SimulationResult", "load_result", "simulate"]
+__all__ = ["EVENT_KINDS", "Controller", "Event", "SimulationResult", "WrenchFunction", "load_result", "simulate"]

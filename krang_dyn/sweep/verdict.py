@@ -15,13 +15,13 @@ NaN where a time does not exist):
 * ``lift_off``, ``lift_off_time``: a wheel's normal force reached zero (the
   rolling model stops holding there);
 * ``slip``, ``slip_time``: a wheel's ``|tangential| / normal`` exceeded ``mu``;
-* ``diverged``, ``diverged_time``: the simulation stopped for another reason than
-  a fall (only from :func:`failure_verdict`).
+* ``diverged``, ``diverged_time``: the simulator's ``diverged`` event, or a
+  simulation that raised (:func:`failure_verdict`).
 
-Lift-off, slip and fall are found from the recorded state (normal forces,
-friction ratios, pitch).  Where the simulator reports them itself (results with
-an ``ok`` flag and events of kind ``"lift_off"``, ``"slip"``, ``"fall"``), its
-first event of each kind is used instead: :func:`_first_event` is the seam.
+Lift-off, slip and fall are found both from the recorded state (normal forces,
+friction ratios, pitch) and from the simulator's own events of those kinds; the
+earlier wins (:func:`_first_event`).  A run the simulator stopped early (any
+stopping event, a joint limit included) is not ``recovered``.
 """
 
 from __future__ import annotations
@@ -50,11 +50,12 @@ def _first_time(t: np.ndarray, mask: np.ndarray) -> float:
 
 
 def _first_event(result: SimulationResult, kind: str, mask: np.ndarray) -> float:
-    """First time of a ``kind`` event: the simulator's own if it reports such events, else from ``mask``."""
-    if hasattr(result, "ok"):
-        times = [getattr(event, "t", NAN) for event in result.events if getattr(event, "kind", None) == kind]
-        return float(min(times)) if times else NAN
-    return _first_time(result.t, mask)
+    """First time of a ``kind`` event: the earlier of the simulator's own events of that kind
+    (located within the step) and the first recorded sample where ``mask`` holds."""
+    times = [event.t for event in result.events if getattr(event, "kind", None) == kind]
+    times.append(_first_time(result.t, mask))
+    times = [time for time in times if not math.isnan(time)]
+    return float(min(times)) if times else NAN
 
 
 def actuator_energy(result: SimulationResult, robot: WheeledRobot) -> float:
@@ -93,16 +94,21 @@ def balance_verdict(result: SimulationResult, robot: WheeledRobot, *, upright_pi
         settling_time = NAN
     else:
         settling_time = float(t[outside[-1] + 1] - end)
-    fallen, lift_off, slip = (not math.isnan(x) for x in (fall_time, lift_off_time, slip_time))
+    diverged_time = _first_event(result, "diverged", np.zeros(t.size, dtype=bool))
+    fallen, lift_off, slip, diverged = (not math.isnan(x) for x in (fall_time, lift_off_time, slip_time,
+                                                                    diverged_time))
+    # A run the simulator stopped (any event that ends it, a joint limit included) did not recover.
+    stopped = not getattr(result, "ok", True)
     return {
-        "recovered": bool(not (fallen or lift_off or slip) and not math.isnan(settling_time)),
+        "recovered": bool(not (fallen or lift_off or slip or diverged or stopped)
+                          and not math.isnan(settling_time)),
         "peak_pitch": float(error[after].max()) if after.any() else NAN,
         "settling_time": settling_time,
         "energy": actuator_energy(result, robot),
         "fallen": fallen, "fall_time": fall_time,
         "lift_off": lift_off, "lift_off_time": lift_off_time,
         "slip": slip, "slip_time": slip_time,
-        "diverged": False, "diverged_time": NAN,
+        "diverged": diverged, "diverged_time": diverged_time,
     }
 
 
