@@ -73,19 +73,22 @@ class LinearModel:
         return values[np.argsort(-values.real)]
 
 
-def _psi_and_tree_columns(robot: WheeledRobot) -> np.ndarray:
-    """Columns of the derivatives' ``d_dq`` for ``psi`` then every tree coordinate, shape ``(n_speeds - 1,)``.
+def _coordinate_columns(robot: WheeledRobot, speeds) -> np.ndarray:
+    """Columns of the derivatives' ``d_dq`` (order ``coordinate_names``) of the coordinates
+    whose rates are the given speed indices (``psi`` and the tree joints; ``x`` has none)."""
+    return np.array([robot.coordinate_names.index(robot.speed_names[k]) for k in speeds], dtype=int)
 
-    Tree coordinate ``k + 3`` is speed ``k``.
-    """
-    return np.concatenate(([2], np.arange(5, 5 + robot.n_speeds - 2)))
+
+def _psi_and_tree_columns(robot: WheeledRobot) -> np.ndarray:
+    """Columns of the derivatives' ``d_dq`` for ``psi`` then every tree coordinate, shape ``(n_speeds - 1,)``."""
+    return _coordinate_columns(robot, range(1, robot.n_speeds))
 
 
 def wheel_state_model(robot: WheeledRobot, equilibrium: Equilibrium) -> LinearModel:
     """Linear model with every tree joint locked: states :data:`WHEEL_STATES`, inputs the wheel torques."""
     p = robot.unactuated_speed
     free = np.array([0, 1, p])
-    columns = np.array([2, p + 3])  # coordinates psi and pitch (tree coordinate k + 3 is speed k)
+    columns = _coordinate_columns(robot, (1, p))  # coordinates psi and pitch
     zero = np.zeros(robot.n_speeds)
     d = inverse_dynamics_derivatives(robot, equilibrium.q, zero, zero)
     mass = d.mass_matrix[np.ix_(free, free)]
