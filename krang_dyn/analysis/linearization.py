@@ -74,8 +74,10 @@ class LinearModel:
 
 
 def _coordinate_columns(robot: WheeledRobot, speeds) -> np.ndarray:
-    """Columns of the derivatives' ``d_dq`` (order ``coordinate_names``) of the coordinates
-    whose rates are the given speed indices (``psi`` and the tree joints; ``x`` has none)."""
+    """Columns of the derivatives' ``d_dq`` (order ``coordinate_names``) of some speeds' coordinates.
+
+    ``speeds`` are speed indices of ``psi`` or the tree joints (``x`` has no coordinate).
+    """
     return np.array([robot.coordinate_names.index(robot.speed_names[k]) for k in speeds], dtype=int)
 
 

@@ -50,8 +50,11 @@ def _first_time(t: np.ndarray, mask: np.ndarray) -> float:
 
 
 def _first_event(result: SimulationResult, kind: str, mask: np.ndarray) -> float:
-    """First time of a ``kind`` event: the earlier of the simulator's own events of that kind
-    (located within the step) and the first recorded sample where ``mask`` holds."""
+    """First time of a ``kind`` event [s], or NaN.
+
+    The earlier of the simulator's own events of that kind (located within the
+    step) and the first recorded sample where ``mask`` holds.
+    """
     times = [event.t for event in result.events if getattr(event, "kind", None) == kind]
     times.append(_first_time(result.t, mask))
     times = [time for time in times if not math.isnan(time)]
