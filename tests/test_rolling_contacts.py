@@ -338,3 +338,26 @@ def test_load_robot_takes_the_root_kind_for_wheels_anywhere_in_the_tree():
     with pytest.raises(InvalidInputError) as error:
         load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", motor_mount_joint="left_hip")
     assert error.value.argument == "motor_mount_joint"
+
+
+def test_the_viewer_shows_upkie(tmp_path):
+    """Upkie in the meshcat scene and the self-contained HTML export: every visual shape is
+    posed where Pinocchio's forward kinematics puts it, on the robot's own meshes."""
+    import pinocchio as pin
+    from krang_dyn.legged.robots import load_upkie, upkie_urdf
+    from krang_dyn.viz.html_export import export_html
+    from krang_dyn.viz.scene import Scene
+    robot = load_upkie()
+    scene = Scene(robot, upkie_urdf())
+    assert sum(shape is not None for shape in scene.shapes) >= 1
+    q = robot.reference_configuration if hasattr(robot, "reference_configuration") else pin.neutral(robot.model)
+    transforms = scene.frame(q)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    pin.updateGeometryPlacements(robot.model, data, scene.geometry_model, scene.geometry_data)
+    for obj, placement, shape in zip(scene.geometry_model.geometryObjects, scene.geometry_data.oMg, scene.shapes):
+        if shape is not None:
+            drawn = transforms[scene._geometry_path(obj)] @ np.linalg.inv(shape.correction)
+            np.testing.assert_allclose(drawn, placement.homogeneous, atol=1e-12)
+    path = export_html(robot, upkie_urdf(), tmp_path / "upkie.html", None, q)
+    assert path.stat().st_size > 10_000

@@ -146,3 +146,23 @@ def test_default_look_shows_the_robot_against_ground_and_sky(robot, chromium, pl
     if os.environ.get("KRANG_UPDATE_SCREENSHOT") == "1":
         DOCS_SCREENSHOT.parent.mkdir(exist_ok=True)
         shutil.copyfile(tmp_path / "default-True.png", DOCS_SCREENSHOT)
+
+
+def test_exported_html_shows_upkie(chromium, tmp_path):
+    """A wheel-legged robot (Upkie, from its installed package, its own meshes) in the exported page:
+    its shapes cover the picture's middle, and without them (the negative control) only the
+    centre-of-mass marker is left."""
+    from krang_dyn.legged.robots import load_upkie, upkie_urdf
+    upkie = load_upkie()
+    q = upkie.reference_configuration
+    camera = scenes.Camera(position=(0.8, -0.8, 0.55), target=(0.0, 0.0, 0.25))  # Upkie is 0.5 m tall
+    share = {}
+    for geometry in (True, False):
+        page = meshcat_html.export_html(upkie, upkie_urdf(), tmp_path / f"upkie-{geometry}.html", None, q,
+                                        geometry=geometry, ground=False, grid=False, background=WHITE,
+                                        camera=camera)
+        image = screenshot(chromium, page.as_uri(), tmp_path / f"upkie-{geometry}.png")
+        middle = differing(image, (255, 255, 255))[HEIGHT // 4:3 * HEIGHT // 4, WIDTH // 4:3 * WIDTH // 4]
+        share[geometry] = float(middle.mean())
+    assert share[True] > 0.05, f"Upkie not visible in the exported page: {share}"
+    assert share[False] < share[True] / 4, f"the check passes without Upkie's geometry: {share}"

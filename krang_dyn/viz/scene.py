@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike
 from krang_dyn import checks
 from krang_dyn.model.planar import heading_rotation
 from krang_dyn.model.robot import SIDES, WheeledRobot
+from krang_dyn.model.rolling_contacts import RollingContactRobot
 from krang_dyn.viz.playback import Playback, samples
 
 GROUND_COLOR = 0xB8B8B0
@@ -111,8 +112,8 @@ class Scene:
                  ground: bool = True, opacity: float = 1.0, ground_scale: float = 5e-4,
                  wrench_scale: float = 1e-2, torque_scale: float = 2e-2,
                  package_dirs: Sequence[str | os.PathLike] | None = None) -> None:
-        if not isinstance(robot, WheeledRobot):
-            raise TypeError(f"robot must be a WheeledRobot, got {type(robot).__name__}")
+        if not isinstance(robot, (WheeledRobot, RollingContactRobot)):
+            raise TypeError(f"robot must be a WheeledRobot or a RollingContactRobot, got {type(robot).__name__}")
         urdf_path = Path(urdf_path)
         if not urdf_path.is_file():
             raise ValueError(f"urdf_path: no URDF file at {str(urdf_path)!r}")
@@ -136,9 +137,14 @@ class Scene:
         self.geometry_data = pin.GeometryData(self.geometry_model)
         self.root = root_name(robot)
         self.shapes: list[DrawnShape | None] = [_meshcat_shape(obj) for obj in self.geometry_model.geometryObjects]
-        # The wheel joints as the robot identified them from the URDF (no public accessor yet).
-        self._wheel_ids = robot.wheel_joint_ids
-        self._ee_ids = {side: self.model.getFrameId(frame) for side, frame in robot.end_effector_frames.items()}
+        # The (left, right) wheel joints; a wheel-legged robot's first two wheels carry the arrows.
+        if isinstance(robot, WheeledRobot):
+            self._wheel_ids = tuple(robot.wheel_joint_ids)
+            frames = robot.end_effector_frames
+        else:
+            self._wheel_ids = tuple(wheel.joint_id for wheel in robot.wheels)[:2]
+            frames = {}
+        self._ee_ids = {side: self.model.getFrameId(frame) for side, frame in frames.items()}
         self._arrows: dict[str, _Arrow] = {}
         for side in SIDES:
             self._arrows[f"ground_{side}"] = _Arrow(f"{self.root}/arrows/ground_{side}", GROUND_ARROW_COLOR)
@@ -218,7 +224,9 @@ class Scene:
         contacts = self.contact_points(q, kinematics_done=True)
         for side, point in zip(SIDES, contacts, strict=True):
             transforms[f"{self.root}/contacts/{side}"] = _translation(point) @ _Y_TO_Z
-        heading = heading_rotation(self.robot.coordinates(q)["psi"])
+        # The heading frame: the root's yaw (the planar root's psi; a free flyer's yaw).
+        root = data.oMi[1].rotation
+        heading = heading_rotation(math.atan2(root[1, 0], root[0, 0]))
         for index, side in enumerate(SIDES):
             force = np.zeros(3) if ground_reactions is None else heading @ ground_reactions[index]
             transforms.update(self._arrow(f"ground_{side}", contacts[index], force * self.ground_scale))
