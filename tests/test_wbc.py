@@ -119,3 +119,49 @@ def test_bad_commands_are_named_errors(robot, wbc):
     with pytest.raises(InvalidInputError) as error:
         WholeBodyController(robot, HOME, torque_limits=np.zeros(robot.n_torques))
     assert error.value.argument == "torque_limits"
+
+
+TIAGO_POSTURE = {"torso_lift_joint": 0.15, "arm_1_joint": 0.2, "arm_2_joint": -0.3, "arm_3_joint": -1.0,
+                 "arm_4_joint": 1.5, "arm_6_joint": 0.5}
+
+
+@pytest.fixture(scope="module")
+def tiago():
+    from tests.third_party import ROBOTS, robot_path
+    from krang_dyn import load_robot
+    return load_robot(robot_path("tiago_no_hand"), ROBOTS["tiago_no_hand"].wheel_joints)
+
+
+def _frame_position(robot, q, frame):
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return data.oMf[robot.model.getFrameId(frame)].translation.copy()
+
+
+def test_a_rigid_chassis_reaches_without_a_balance_task(tiago):
+    """TIAGo (casters, no passive pitch): the same controller drives its base directly; the
+    hand reaches a target 15 cm away within 1 cm in 3 s and the base holds its place (judged
+    with Pinocchio's forward kinematics on the simulated state)."""
+    controller = WholeBodyController(tiago, posture=TIAGO_POSTURE)
+    assert not controller.balancing
+    q0 = tiago.configuration(TIAGO_POSTURE)
+    target = _frame_position(tiago, q0, "arm_tool_link") + np.array([0.10, 0.05, 0.10])
+    controller.reach("arm_tool_link", target)
+    result = simulate(tiago, q0, duration=3.0, dt=1e-3, controller=controller, control_period=1e-3,
+                      progress=False)
+    assert result.ok, result.events
+    assert np.linalg.norm(_frame_position(tiago, result.q[-1], "arm_tool_link") - target) <= 0.01
+    assert np.linalg.norm(result.q[-1][:2] - q0[:2]) <= 0.01
+
+
+def test_a_rigid_chassis_drives_while_the_hand_holds_a_world_target(tiago):
+    controller = WholeBodyController(tiago, posture=TIAGO_POSTURE)
+    q0 = tiago.configuration(TIAGO_POSTURE)
+    target = _frame_position(tiago, q0, "arm_tool_link")
+    controller.reach("arm_tool_link", target)
+    controller.drive(0.2, 0.0)
+    result = simulate(tiago, q0, duration=2.0, dt=1e-3, controller=controller, control_period=1e-3,
+                      progress=False)
+    assert result.ok, result.events
+    assert result.q[-1][0] > 0.25, "the base drove forward"
+    assert np.linalg.norm(_frame_position(tiago, result.q[-1], "arm_tool_link") - target) <= 0.02

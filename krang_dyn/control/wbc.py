@@ -44,6 +44,11 @@ only uses what the higher ones leave; rows are scaled to comparable units):
    speed along it);
 4. posture (``POSTURE``): PD of every actuated tree joint to ``posture``.
 
+A robot with a rigid chassis (casters, ``motor_mount_joint=None``: TIAGo,
+Stretch) has no pitch to balance: there is no unactuated row, and tasks 1 and 2
+become PD laws on the base accelerations ``udot_x`` and ``udot_psi`` towards the
+drive reference (bandwidth ``BASE_BANDWIDTH``), with the same weights.
+
 A QP without a solution raises :class:`~krang_dyn.errors.InfeasibleControlError`
 (no fallback: a torque that the ground cannot give is never returned).
 """
@@ -71,6 +76,8 @@ from krang_dyn.control.gains import DEFAULT_STATE_SCALES, DEFAULT_TORQUE_SCALE
 from krang_dyn.errors import InfeasibleControlError, InvalidInputError
 from krang_dyn.model.robot import WheeledRobot
 
+BASE_BANDWIDTH = 2.0
+"""Bandwidth [rad/s] of a rigid chassis's base drive (no balance to keep)."""
 BALANCE, HEADING, END_EFFECTOR, ORIENTATION, POSTURE = 1e3, 1e1, 1.0, 0.03, 2e-4
 """Task weights (see the module docstring)."""
 REGULARIZATION = 1e-6
@@ -147,7 +154,7 @@ class WholeBodyController:
     Frames are named as in the model (``"left_ee"``) or by end-effector side (``"left"``).
 
     Raises:
-        InvalidInputError: the robot has no passive pitch joint (nothing to balance), or bad arguments.
+        InvalidInputError: bad arguments.
         NoEquilibriumError: the posture has no balancing pitch.
     """
 
@@ -156,10 +163,10 @@ class WholeBodyController:
                  normal_margin: float = 30.0, limit_horizon: float = 0.05, limit_braking: float = 20.0,
                  sensors: Sequence[WrenchSource] = (), reach_speed: float = 0.25,
                  drive_acceleration: float = 0.4) -> None:
-        if robot.unactuated_speed is None:
-            raise InvalidInputError("robot", "a robot balancing on its wheels (a passive pitch joint)",
-                                    "a robot whose every tree joint is actuated")
         self.robot = robot
+        self.balancing = robot.unactuated_speed is not None
+        """True for a robot balancing on its wheels (a passive pitch joint); False for a rigid
+        chassis, whose base speeds are then driven directly (no balance task, no pitch row)."""
         self.posture = dict(checks.mapping(posture, "posture") if posture is not None else {})
         self.period = checks.positive(period, "period")
         self.mu = checks.positive(mu, "mu")
@@ -175,10 +182,16 @@ class WholeBodyController:
         if (self.torque_limits <= 0).any():
             raise InvalidInputError("torque_limits", "entries > 0", self.torque_limits.tolist())
 
-        self.equilibrium = find_equilibrium(robot, self.posture)
-        self.gain = _discrete_lqr_gain(robot, self.equilibrium, self.period)
+        if self.balancing:
+            self.equilibrium = find_equilibrium(robot, self.posture)
+            self.gain = _discrete_lqr_gain(robot, self.equilibrium, self.period)
+            posture_coordinates = self.equilibrium.coordinates
+        else:
+            self.equilibrium = None
+            self.gain = np.zeros((2, 6))
+            posture_coordinates = robot.coordinates(robot.configuration(self.posture))
         self._joints = actuated_tree_speeds(robot)
-        self._posture_target = np.array([self.equilibrium.coordinates[robot.speed_names[k]] for k in self._joints])
+        self._posture_target = np.array([posture_coordinates[robot.speed_names[k]] for k in self._joints])
         self._posture_kp, self._posture_kd = 100.0, 20.0
         self._joint_q_index, self._joint_low, self._joint_high, self._joint_vmax = self._joint_limits()
 
@@ -304,8 +317,11 @@ class WholeBodyController:
         t0 = self._actuated_inverse @ (h - external)[rows]
         B = robot.input_matrix()
         p = robot.unactuated_speed
-        eq_matrix = (A[p] - B[p] @ T)[None, :]
-        eq_vector = np.array([external[p] - h[p] + B[p] @ t0])
+        if self.balancing:
+            eq_matrix = (A[p] - B[p] @ T)[None, :]
+            eq_vector = np.array([external[p] - h[p] + B[p] @ t0])
+        else:
+            eq_matrix, eq_vector = np.zeros((0, robot.n_speeds)), np.zeros(0)
 
         # Ground forces, affine in udot (krang_dyn.analysis.ground_reactions, term by term).
         e_x, e_y = np.array([q[2], q[3], 0.0]), np.array([-q[3], q[2], 0.0])
@@ -346,11 +362,18 @@ class WholeBodyController:
             H = H + weight * rows_.T @ rows_
             g = g - weight * rows_.T @ target
 
-        wheel_torques, lean, lean_target = self._wheel_law(q, u, com, AgS[:3] @ u / self._mass, root, e_x,
-                                                          expected)
-        add(((T[0] + T[1]) / scale)[None, :], np.array([(wheel_torques.sum() - t0[0] - t0[1]) / scale]), BALANCE)
-        add(((T[1] - T[0]) / scale)[None, :],
-            np.array([(wheel_torques[1] - wheel_torques[0] - t0[1] + t0[0]) / scale]), HEADING)
+        if self.balancing:
+            wheel_torques, lean, lean_target = self._wheel_law(q, u, com, AgS[:3] @ u / self._mass, root, e_x,
+                                                              expected)
+            add(((T[0] + T[1]) / scale)[None, :], np.array([(wheel_torques.sum() - t0[0] - t0[1]) / scale]),
+                BALANCE)
+            add(((T[1] - T[0]) / scale)[None, :],
+                np.array([(wheel_torques[1] - wheel_torques[0] - t0[1] + t0[0]) / scale]), HEADING)
+        else:
+            lean = lean_target = math.nan
+            forward, turning = self._base_law(q, u, root, e_x)
+            add(self._eye[:1], np.array([forward]), BALANCE)
+            add(self._eye[1:2], np.array([turning]), HEADING)
         for task in self._frames.values():
             J = pin.getFrameJacobian(model, data, task.frame_id, pin.LOCAL_WORLD_ALIGNED) @ S
             drift = pin.getFrameClassicalAcceleration(model, data, task.frame_id, pin.LOCAL_WORLD_ALIGNED).vector
@@ -391,7 +414,8 @@ class WholeBodyController:
 
     def _new_qp(self):
         """ProxQP (dense) for udot: one equality (the pitch row), contact, torque and joint-limit rows."""
-        qp = proxsuite.proxqp.dense.QP(self.robot.n_speeds, 1, 8 + self.robot.n_torques + len(self._joints))
+        qp = proxsuite.proxqp.dense.QP(self.robot.n_speeds, 1 if self.balancing else 0,
+                                       8 + self.robot.n_torques + len(self._joints))
         qp.settings.eps_abs = 1e-6
         qp.settings.max_iter = 500  # a few tens suffice when a solution exists; more only delays the error
         qp.settings.max_iter_in = 100
@@ -474,6 +498,15 @@ class WholeBodyController:
         force_along = sum(float(wrench[:3] @ e_x) for wrench in expected.values())
         feed_forward = -0.5 * robot.wheel_radius * force_along
         return feed_forward - self.gain @ error, lean, lean_target
+
+    def _base_law(self, q, u, root, e_x) -> tuple[float, float]:
+        """A rigid chassis's base accelerations (forward [m/s^2], heading [rad/s^2]): PD on the
+        drive reference, critically damped at :data:`BASE_BANDWIDTH`."""
+        along = float((root[:2] - self._position_ref) @ e_x[:2])
+        heading = math.remainder(math.atan2(q[3], q[2]) - self._heading_ref, 2 * math.pi)
+        kp, kd = BASE_BANDWIDTH**2, 2.0 * BASE_BANDWIDTH
+        return (-kp * along - kd * (u[0] - self._speed_ref),
+                -kp * heading - kd * (u[1] - self._heading_rate_ref))
 
     def _advance_reference(self, t: float, q: np.ndarray) -> None:
         if self._position_ref is None:
