@@ -116,7 +116,7 @@ def reach(short: bool = False, baseline: bool = True) -> Outcome:
     robot = krang.load()
     home = krang.POSES["home"]
     wbc = WholeBodyController(robot, posture=home, period=DT)
-    q0 = wbc.equilibrium.q
+    q0 = wbc.start_configuration
     target = frame_position(robot, q0[None], "left_ee")[0] + np.array([0.35, 0.0, 0.25])
     move, duration = (1.2, 1.8) if short else (2.0, 3.0)
     wbc.reach("left_ee", target, duration=move)
@@ -151,7 +151,7 @@ def push(short: bool = False, baseline: bool = True) -> Outcome:
     robot = krang.load()
     posture = {**krang.POSES["home"], **RIGHT_ARM_FORWARD}
     probe = WholeBodyController(robot, posture=posture, period=DT)
-    q0 = probe.equilibrium.q
+    q0 = probe.start_configuration
     hand = frame_position(robot, q0[None], "right_ee")[0]
     wall = Wall(hand + np.array([0.02, 0.0, 0.0]), [-1.0, 0.0, 0.0], stiffness=5000.0, damping=100.0,
                 frames=["right_ee"])
@@ -198,7 +198,7 @@ def carry(short: bool = False, baseline: bool = True) -> Outcome:
     duration, move = (2.5, 1.2) if short else (4.0, 2.0)
     figures: dict[str, float] = {}
     runs = {}
-    q0 = WholeBodyController(plant, posture=home, period=DT).equilibrium.q  # both start balanced with the load
+    q0 = WholeBodyController(plant, posture=home, period=DT).start_configuration  # both start balanced with the load
     target = frame_position(plant, q0[None], "left_ee")[0] + np.array([0.30, 0.0, 0.20])
     final_pose: dict[str, float] = {}
     for label, model in (("aware", plant), ("unaware", nominal)):
@@ -249,7 +249,7 @@ def drive_reach(short: bool = False, baseline: bool = True) -> Outcome:
     reach_time, drive_start = 2.0, 2.2
     duration = drive_start + distance / speed + 2.5
     wbc = WholeBodyController(robot, posture=home, period=DT)
-    q0 = wbc.equilibrium.q
+    q0 = wbc.start_configuration
     wbc.reach("left_ee", target, duration=reach_time)
     # The commanded speed ramps up and down at drive_acceleration: stop early by half the ramp distance.
     stop_at = distance - 0.5 * speed**2 / wbc.drive_acceleration

@@ -68,7 +68,7 @@ import scipy.linalg
 import scipy.signal
 
 from krang_dyn import checks
-from krang_dyn.analysis.equilibrium import actuated_tree_speeds, find_equilibrium
+from krang_dyn.analysis.equilibrium import Equilibrium, actuated_tree_speeds, find_equilibrium
 from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
 from krang_dyn.analysis.kinematics import frame_id
 from krang_dyn.analysis.linearization import wheel_state_model
@@ -182,12 +182,13 @@ class WholeBodyController:
         if (self.torque_limits <= 0).any():
             raise InvalidInputError("torque_limits", "entries > 0", self.torque_limits.tolist())
 
+        self.equilibrium: Equilibrium | None = None
+        """The posture's balancing configuration (None on a rigid chassis)."""
         if self.balancing:
             self.equilibrium = find_equilibrium(robot, self.posture)
             self.gain = _discrete_lqr_gain(robot, self.equilibrium, self.period)
             posture_coordinates = self.equilibrium.coordinates
         else:
-            self.equilibrium = None
             self.gain = np.zeros((2, 6))
             posture_coordinates = robot.coordinates(robot.configuration(self.posture))
         self._joints = actuated_tree_speeds(robot)
@@ -220,6 +221,16 @@ class WholeBodyController:
         self._qp = self._new_qp()
         self._initialized = False
         self.last: Tick | None = None
+
+    @property
+    def start_configuration(self) -> np.ndarray:
+        """Where to start a run, shape ``(model.nq,)``.
+
+        The posture's equilibrium (balancing robot) or the posture itself (rigid chassis).
+        """
+        if self.equilibrium is not None:
+            return self.equilibrium.q.copy()
+        return self.robot.configuration(self.posture)
 
     # -- commands -----------------------------------------------------------------------------
 
@@ -500,8 +511,10 @@ class WholeBodyController:
         return feed_forward - self.gain @ error, lean, lean_target
 
     def _base_law(self, q, u, root, e_x) -> tuple[float, float]:
-        """A rigid chassis's base accelerations (forward [m/s^2], heading [rad/s^2]): PD on the
-        drive reference, critically damped at :data:`BASE_BANDWIDTH`."""
+        """A rigid chassis's base accelerations (forward [m/s^2], heading [rad/s^2]).
+
+        PD on the drive reference, critically damped at :data:`BASE_BANDWIDTH`.
+        """
         along = float((root[:2] - self._position_ref) @ e_x[:2])
         heading = math.remainder(math.atan2(q[3], q[2]) - self._heading_ref, 2 * math.pi)
         kp, kd = BASE_BANDWIDTH**2, 2.0 * BASE_BANDWIDTH
