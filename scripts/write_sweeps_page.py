@@ -95,7 +95,9 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
         "with noise on the pitch and its rate. A run is *recovered* when the pitch never left the plant's",
         (f"balancing pitch by more than {FALL_ANGLE} rad, no wheel lost the ground or slipped (friction "
          f"{DEFAULT_FRICTION}),"),
-        f"and the pitch was back within {SETTLED} rad of it before the end, for good.",
+        f"and the pitch was back within {SETTLED} rad of it before the end, for good. The simulator stops a run at",
+        "the first event that invalidates its rolling model (lift-off, slip, fall, a joint limit): such a run",
+        "is not recovered.",
         "",
         "Reproduce: `krang-dyn sweep push-recovery --runs 200 --output output/sweeps-docs` (this page:",
         f"`python scripts/write_sweeps_page.py`). The space, `krang.sweeps.default_space` (seed {space['seed']}):",
@@ -113,9 +115,8 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
         (f"- {workers} worker processes on a local Dask cluster; first to last shard stored: {span:.0f} s "
          "(on a machine shared with other jobs: not a speed figure, `benchmarks/bench_sweep.py` measures that)."),
         "",
-        "The control loop decides first: with a 2 ms period and one period of delay the arms' joint PD loops",
-        "oscillate and grow (elbow q_4 and wrist q_6 first) until the watchdog stops the run at a speed",
-        "above 50 rad/s (*diverged*):",
+        ("By control period and sensor delay (*diverged*: the simulator's `diverged` event, or the watchdog "
+         "stopping a run at a speed above 50 rad/s):"),
         "",
         _markdown_table(by_loop),
         "",
