@@ -74,6 +74,7 @@ from krang_dyn.analysis.kinematics import frame_id
 from krang_dyn.analysis.linearization import wheel_state_model
 from krang_dyn.control.gains import DEFAULT_STATE_SCALES, DEFAULT_TORQUE_SCALE
 from krang_dyn.errors import InfeasibleControlError, InvalidInputError
+from krang_dyn.model.planar import heading, wrap_angle
 from krang_dyn.model.robot import WheeledRobot
 
 BASE_BANDWIDTH = 2.0
@@ -502,8 +503,7 @@ class WholeBodyController:
             moment += float(np.cross(r, wrench[:3]) @ e_y + wrench[3:] @ e_y)
         lean_target = math.atan2(-moment / (self._mass * self._g), dz)
         along = float((root[:2] - self._position_ref) @ e_x[:2])
-        heading = math.atan2(q[3], q[2])
-        error = np.array([along, math.remainder(heading - self._heading_ref, 2 * math.pi), lean - lean_target,
+        error = np.array([along, wrap_angle(heading(q) - self._heading_ref), lean - lean_target,
                           u[0] - self._speed_ref, u[1] - self._heading_rate_ref, lean_rate])
         # Static x row: (tau_l + tau_r) / R + F_x = 0, split evenly.
         force_along = sum(float(wrench[:3] @ e_x) for wrench in expected.values())
@@ -516,15 +516,15 @@ class WholeBodyController:
         PD on the drive reference, critically damped at :data:`BASE_BANDWIDTH`.
         """
         along = float((root[:2] - self._position_ref) @ e_x[:2])
-        heading = math.remainder(math.atan2(q[3], q[2]) - self._heading_ref, 2 * math.pi)
+        heading_error = wrap_angle(heading(q) - self._heading_ref)
         kp, kd = BASE_BANDWIDTH**2, 2.0 * BASE_BANDWIDTH
         return (-kp * along - kd * (u[0] - self._speed_ref),
-                -kp * heading - kd * (u[1] - self._heading_rate_ref))
+                -kp * heading_error - kd * (u[1] - self._heading_rate_ref))
 
     def _advance_reference(self, t: float, q: np.ndarray) -> None:
         if self._position_ref is None:
             self._position_ref = q[:2].copy()
-            self._heading_ref = math.atan2(q[3], q[2])
+            self._heading_ref = heading(q)
         else:
             dt = max(0.0, t - (t if self._last_t is None else self._last_t))
             step = self.drive_acceleration * dt

@@ -31,6 +31,11 @@ def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
     return float(wrapped) if wrapped.ndim == 0 else wrapped
 
 
+def heading(q: np.ndarray) -> float:
+    r"""Heading :math:`\psi` [rad] of a configuration whose planar root is ``q[:4] = (x, y, cos psi, sin psi)``."""
+    return math.atan2(q[3], q[2])
+
+
 def heading_rotation(psi: float) -> np.ndarray:
     r"""Rotation :math:`R_z(\psi)` from the heading frame to the world, shape ``(3, 3)``.
 

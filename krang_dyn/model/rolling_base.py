@@ -39,6 +39,7 @@ import pinocchio as pin
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
+from krang_dyn.model.planar import heading
 from krang_dyn.model.wheels import GEOMETRY_TOLERANCE, WheelGeometry
 
 BASE_COORDINATES = ("x0", "y0", "psi", "theta_l", "theta_r")
@@ -232,7 +233,7 @@ class RollingBase:
         Angles of continuous joints (and psi) come back in ``(-pi, pi]``.
         """
         q = self.check_configuration(q)
-        values = {"x0": float(q[0]), "y0": float(q[1]), "psi": math.atan2(q[3], q[2])}
+        values = {"x0": float(q[0]), "y0": float(q[1]), "psi": heading(q)}
         for name, (index, pair) in zip(("theta_l", "theta_r"), self._wheel_q):
             values[name] = _get_angle(q, index, pair)
         for name, (index, pair) in self._q_layout.items():

@@ -17,6 +17,7 @@ import numpy as np
 from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import mount_joint_id
 from krang_dyn.errors import SimulationError
+from krang_dyn.model.planar import wrap_angle
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.sim.simulation import Controller
 
@@ -57,6 +58,6 @@ class Watchdog:
         """The wrapped controller's torques, or :class:`RunStopped` if the run has failed."""
         if not (np.isfinite(u).all() and np.abs(u).max() <= self.speed_limit):
             raise RunStopped("diverged", t)
-        if abs(math.remainder(self.pitch(q) - self.upright_pitch, 2 * math.pi)) > self.fall_angle:
+        if abs(wrap_angle(self.pitch(q) - self.upright_pitch)) > self.fall_angle:
             raise RunStopped("fall", t)
         return self.controller(t, q, u)
