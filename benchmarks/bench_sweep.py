@@ -110,7 +110,10 @@ def measure(runs: int, repeats: int, duration: float) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=24)
+    # 48 runs: with 24, the last runs of a sweep leave one of the two workers idle for a
+    # noticeable share of the wall time (1.46-1.68x measured), which a real sweep of
+    # thousands of runs does not see.
+    parser.add_argument("--runs", type=int, default=48)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--duration", type=float, default=1.0)
     args = parser.parse_args()
