@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import krang
-from krang_dyn import load_robot
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 
 
