@@ -185,6 +185,16 @@ def _heatmap(ax, values: np.ndarray, counts: np.ndarray, x_edges, y_edges, label
     ax.figure.colorbar(image, ax=ax, label=label)
 
 
+def _save(fig, path: Path) -> Path:
+    """Write ``fig`` to ``path`` (PNG) and close it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_heatmaps(table, output_dir: str | Path, bins: tuple[int, int] = (5, 4),
                   direction_bins: int = 8, timing_bins: int = 4) -> list[Path]:
     """Write the two heatmaps of a push-recovery table into ``output_dir``.
@@ -214,10 +224,7 @@ def plot_heatmaps(table, output_dir: str | Path, bins: tuple[int, int] = (5, 4),
     _heatmap(ax, largest, counts, mass_edges, height_edges, "largest recovered push [N]", ".0f", "viridis")
     ax.set(xlabel="payload mass [kg]", ylabel="payload height above the torso joint [m]",
            title="Largest recovered push (any direction, timing)")
-    fig.tight_layout()
-    paths.append(output_dir / "push-vs-payload.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, output_dir / "push-vs-payload.png"))
 
     direction_edges = np.linspace(-math.pi, math.pi, direction_bins + 1)
     timing_edges = np.linspace(table["push_start"].min(), table["push_start"].max(), timing_bins + 1)
@@ -235,10 +242,7 @@ def plot_heatmaps(table, output_dir: str | Path, bins: tuple[int, int] = (5, 4),
     ax.axhspan(DRIVE_START, DRIVE_END, color="k", alpha=0.06)
     ax.set(xlabel="push direction [deg] (0: forward, 90: to the left)", ylabel="push start [s] (shaded: driving)",
            title="Recovered share over push direction and timing")
-    fig.tight_layout()
-    paths.append(output_dir / "direction-timing.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, output_dir / "direction-timing.png"))
     return paths
 
 
