@@ -15,7 +15,7 @@ import pytest
 import umsgpack
 
 import krang
-from krang_dyn.errors import InvalidInputError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.viz import html_export as meshcat_html
 from krang_dyn.viz import playback as playbacks
 from krang_dyn.viz import scene as scenes
@@ -211,17 +211,18 @@ def test_camera_projection_centres_the_target():
     assert right[0] > 400 and up[1] < 300  # seen from +x (looking along -x, z up), +y is to the right
 
 
-@pytest.mark.parametrize("kwargs, error, match", [
-    ({"time": [0.0, 1.0], "q": np.zeros((3, 4))}, ValueError, "q must have shape"),
-    ({"time": [1.0, 0.0], "q": np.zeros((2, 4))}, ValueError, "increasing"),
-    ({"time": [0.0, np.nan], "q": np.zeros((2, 4))}, ValueError, "time must be finite"),
-    ({"time": [0.0, 1.0], "q": np.zeros((2, 4)), "ground_reactions": np.zeros((2, 3))}, ValueError,
+@pytest.mark.parametrize("kwargs, error, argument", [
+    ({"time": [0.0, 1.0], "q": np.zeros((3, 4))}, InvalidInputError, "q"),
+    ({"time": [1.0, 0.0], "q": np.zeros((2, 4))}, InvalidInputError, "time"),
+    ({"time": [0.0, np.nan], "q": np.zeros((2, 4))}, InvalidInputError, "time"),
+    ({"time": [0.0, 1.0], "q": np.zeros((2, 4)), "ground_reactions": np.zeros((2, 3))}, InvalidInputError,
      "ground_reactions"),
-    ({"time": [0.0, 1.0], "q": [["a", "b"]] * 2}, TypeError, "q"),
+    ({"time": [0.0, 1.0], "q": [["a", "b"]] * 2}, InvalidTypeError, "q"),
 ])
-def test_bad_playback(kwargs, error, match):
-    with pytest.raises(error, match=match):
+def test_bad_playback(kwargs, error, argument):
+    with pytest.raises(error) as caught:
         playbacks.make_playback(kwargs.pop("time"), kwargs.pop("q"), **kwargs)
+    assert caught.value.argument == argument
 
 
 def test_bad_result_files(tmp_path):

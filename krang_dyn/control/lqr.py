@@ -40,19 +40,19 @@ def lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> LQR:
     A, B, Q, R = (np.asarray(x, dtype=float) for x in (A, B, Q, R))
     n = A.shape[0]
     if A.shape != (n, n) or B.ndim != 2 or B.shape[0] != n:
-        raise ValueError(f"A must be (n, n) and B (n, m): got A {A.shape}, B {B.shape}")
+        raise InvalidInputError("A, B", "shapes (n, n) and (n, m)", f"A {A.shape}, B {B.shape}")
     m = B.shape[1]
     if Q.shape != (n, n) or R.shape != (m, m):
-        raise ValueError(f"Q must have shape {(n, n)} and R {(m, m)}: got Q {Q.shape}, R {R.shape}")
+        raise InvalidInputError("Q, R", f"shapes {(n, n)} and {(m, m)}", f"Q {Q.shape}, R {R.shape}")
     try:
         P = scipy.linalg.solve_continuous_are(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError) as error:
-        raise ValueError(f"no stabilizing LQR solution: {error}") from None
+        raise InvalidInputError("A, B, Q, R", "a system with a stabilizing LQR solution", str(error)) from None
     K = np.linalg.solve(R, B.T @ P)
     eigenvalues = np.linalg.eigvals(A - B @ K)
     if eigenvalues.real.max() >= 0:
-        raise ValueError(f"LQR closed loop is not stable (largest real part {eigenvalues.real.max():.3g}); "
-                         "an unstable mode is not controllable or not penalized")
+        raise InvalidInputError("A, B, Q, R", "a stable LQR closed loop (every unstable mode controllable and "
+                                "penalized)", f"largest real part {eigenvalues.real.max():.3g}")
     return LQR(K, P, eigenvalues)
 
 

@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from krang_dyn import checks
+from krang_dyn.errors import InvalidInputError
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.viz.playback import Playback
 from krang_dyn.viz.scene import Camera, Scene, meshcat_path, view_commands
@@ -136,7 +137,7 @@ def scene_commands(scene: Scene, playback: Playback | None = None, q: np.ndarray
     if playback is not None and len(playback.time) > 1:
         repetitions = int(repetitions)
         if repetitions < 1:
-            raise ValueError(f"repetitions must be >= 1, got {repetitions}")
+            raise InvalidInputError("repetitions", "an integer >= 1", repetitions)
         commands.append(SetAnimation(animation(scene, playback, speed, fps), play=True, repetitions=repetitions))
     return commands
 

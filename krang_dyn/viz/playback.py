@@ -26,7 +26,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from krang_dyn import checks
-from krang_dyn.errors import InvalidInputError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.sim import result as simulation_result
 
 
@@ -67,15 +67,15 @@ def make_playback(time_s: ArrayLike, q: ArrayLike, ground_reactions: ArrayLike |
     """
     times = _float_array(time_s, "time")
     if times.ndim != 1 or times.size < 1:
-        raise ValueError(f"time must have shape (T,) with T >= 1, got shape {times.shape}")
+        raise InvalidInputError("time", "shape (T,) with T >= 1", f"shape {times.shape}")
     if times.size > 1 and not np.all(np.diff(times) > 0):
-        raise ValueError("time must be strictly increasing")
+        raise InvalidInputError("time", "a strictly increasing series", "a series that is not")
     count = times.size
     configurations = _float_array(q, "q")
     if configurations.ndim != 2 or configurations.shape[0] != count or (
             nq is not None and configurations.shape[1] != nq):
         expected = f"({count}, {nq if nq is not None else 'nq'})"
-        raise ValueError(f"q must have shape {expected}, got shape {configurations.shape}")
+        raise InvalidInputError("q", f"shape {expected}", f"shape {configurations.shape}")
     ground = None if ground_reactions is None else _reshape_series(ground_reactions, count, (2, 3),
                                                                     "ground_reactions")
     wrenches = None if ee_wrenches is None else _reshape_series(ee_wrenches, count, (2, 6), "ee_wrenches")
@@ -198,9 +198,9 @@ def _float_array(value: ArrayLike, name: str) -> np.ndarray:
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise TypeError(f"{name} must be an array of real numbers") from None
+        raise InvalidTypeError(name, "an array of real numbers", type(value).__name__) from None
     if not np.isfinite(array).all():
-        raise ValueError(f"{name} must be finite")
+        raise InvalidInputError(name, "finite entries", "a NaN or infinite entry")
     return array
 
 
@@ -209,6 +209,6 @@ def _reshape_series(value: ArrayLike, count: int, shape: tuple[int, int], name: 
     if array.shape == (count, shape[0] * shape[1]):
         array = array.reshape(count, *shape)
     if array.shape != (count, *shape):
-        raise ValueError(f"{name} must have shape ({count}, {shape[0]}, {shape[1]}) or "
-                         f"({count}, {shape[0] * shape[1]}), got shape {array.shape}")
+        raise InvalidInputError(name, f"shape ({count}, {shape[0]}, {shape[1]}) or ({count}, "
+                                f"{shape[0] * shape[1]})", f"shape {array.shape}")
     return array

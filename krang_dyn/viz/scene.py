@@ -35,6 +35,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from krang_dyn import checks
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.model.planar import heading_rotation
 from krang_dyn.model.robot import SIDES, WheeledRobot
 from krang_dyn.model.rolling_contacts import RollingContactRobot
@@ -113,10 +114,10 @@ class Scene:
                  wrench_scale: float = 1e-2, torque_scale: float = 2e-2,
                  package_dirs: Sequence[str | os.PathLike] | None = None) -> None:
         if not isinstance(robot, (WheeledRobot, RollingContactRobot)):
-            raise TypeError(f"robot must be a WheeledRobot or a RollingContactRobot, got {type(robot).__name__}")
+            raise InvalidTypeError("robot", "a WheeledRobot or a RollingContactRobot", type(robot).__name__)
         urdf_path = Path(urdf_path)
         if not urdf_path.is_file():
-            raise ValueError(f"urdf_path: no URDF file at {str(urdf_path)!r}")
+            raise InvalidInputError("urdf_path", "a URDF file", f"no file at {str(urdf_path)!r}")
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
@@ -124,7 +125,7 @@ class Scene:
         self.show_ground = bool(ground)
         self.opacity = checks.positive(opacity, "opacity")
         if self.opacity > 1.0:
-            raise ValueError(f"opacity must be in (0, 1], got {self.opacity}")
+            raise InvalidInputError("opacity", "a number in (0, 1]", self.opacity)
         self.ground_scale = checks.positive(ground_scale, "ground_scale")
         self.wrench_scale = checks.positive(wrench_scale, "wrench_scale")
         self.torque_scale = checks.positive(torque_scale, "torque_scale")
@@ -405,7 +406,7 @@ def view_commands(camera: Camera | None = None, background: tuple[float, float, 
     if background is not None:
         color = [float(c) for c in background]
         if len(color) != 3 or not all(0.0 <= c <= 1.0 for c in color):
-            raise ValueError(f"background must be an RGB triple in [0, 1], got {background!r}")
+            raise InvalidInputError("background", "an RGB triple in [0, 1]", repr(background))
         commands += [SetProperty("top_color", color, _path_root("Background")),
                      SetProperty("bottom_color", color, _path_root("Background"))]
     if not grid:

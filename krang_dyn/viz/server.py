@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from krang_dyn.errors import InvalidTypeError
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.viz.html_export import animation, pack
 from krang_dyn.viz.playback import Playback, check_loads
@@ -99,7 +100,7 @@ class Viewer:
         the timing stays right.
         """
         if not isinstance(playback, Playback):
-            raise TypeError(f"playback must be a Playback, got {type(playback).__name__}")
+            raise InvalidTypeError("playback", "a Playback", type(playback).__name__)
         start, shown = time.perf_counter(), 0
         for wall, transforms in self.scene.frames(playback, speed, fps):
             lag = time.perf_counter() - start - wall
