@@ -16,6 +16,8 @@ import numpy as np
 
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 
+_FLOAT64 = np.dtype(np.float64)
+
 
 def vector(value: Any, size: int, name: str) -> np.ndarray:
     """Return ``value`` as a float64 vector of shape ``(size,)``, or raise.
@@ -25,7 +27,7 @@ def vector(value: Any, size: int, name: str) -> np.ndarray:
             a mapping, a masked array, or of dtype bool, complex, object, ...).
         InvalidInputError: wrong shape, or an entry is NaN or infinite.
     """
-    if type(value) is not np.ndarray or value.dtype != np.float64:
+    if type(value) is not np.ndarray or value.dtype is not _FLOAT64:  # any other dtype object: convert
         value = _as_float_array(value, name)
     if value.shape != (size,):
         raise InvalidInputError(name, f"shape ({size},)", f"shape {value.shape}")

@@ -98,8 +98,8 @@ def test_turning_term_correction_is_needed(robot, state, monkeypatch):
     core = robot.core
     original = core.forward_dynamics_derivatives
 
-    def uncorrected(q, u, forces):
-        udot, d_dq, d_du, a_inverse = original(q, u, forces)
+    def uncorrected(q, u, forces, base_columns):
+        udot, d_dq, d_du, a_inverse = original(q, u, forces, base_columns)
         response = a_inverse @ _unit_lateral_gravity(robot, q)
         d_du[:, 0] -= response * u[1]
         d_du[:, 1] -= response * u[0]

@@ -28,6 +28,7 @@ CALLS = {
 }
 
 
+@pytest.mark.filterwarnings("error")  # the named error alone: no numpy warning before it
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 @pytest.mark.parametrize("method", list(CALLS))
 def test_every_entry_of_every_argument_is_checked(robot, arguments, method, bad):

@@ -23,12 +23,14 @@ THREADS, STATES = 4, 4000
 
 
 def _evaluate(robot, states, taus):
-    """Per state: (udot, nonlinear effects, gravity, A, left Jacobian), concatenated to one row."""
+    """Per state: (udot, nonlinear effects, gravity, A, C, left Jacobian, centre of mass, torso
+    velocity), concatenated to one row."""
     rows = []
     for (q, u), tau in zip(states, taus):
         rows.append(np.concatenate([robot.forward_dynamics(q, u, tau), robot.nonlinear_effects(q, u),
                                     robot.gravity(q), robot.mass_matrix(q).ravel(),
-                                    robot.ee_jacobian(q, "left").ravel()]))
+                                    robot.coriolis_matrix(q, u).ravel(), robot.ee_jacobian(q, "left").ravel(),
+                                    robot.center_of_mass(q), robot.frame_velocity(q, u, "torso")]))
     return np.array(rows)
 
 
@@ -50,16 +52,35 @@ def test_four_threads_give_the_serial_numbers(workload):
     def run(order):
         return order, _evaluate(robot, [states[i] for i in order], [taus[i] for i in order])
 
+    for order, rows in _in_threads(run, orders):
+        wrong = np.flatnonzero((rows != serial[order]).any(axis=1))
+        assert wrong.size == 0, f"{wrong.size} of {STATES} states differ from the serial result"
+
+
+def test_one_data_shared_by_the_threads_is_caught(workload, monkeypatch):
+    """The comparison above can fail: with one Data for every thread, the two Pinocchio
+    calls of ``frame_velocity`` (kinematics, then the frame's velocity) mix states."""
+    robot, states, _, _ = workload
+    shared = robot.model.createData()
+    monkeypatch.setattr(type(robot.core), "data", property(lambda core: shared))
+    serial = np.array([robot.frame_velocity(q, u, "torso") for q, u in states])
+    orders = [np.roll(np.arange(STATES), k * STATES // THREADS) for k in range(THREADS)]
+
+    def run(order):
+        return order, np.array([robot.frame_velocity(*states[i], "torso") for i in order])
+
+    assert any((rows != serial[order]).any() for order, rows in _in_threads(run, orders))
+
+
+def _in_threads(run, orders):
+    """``run(order)`` for every order, one thread each, switching threads every microsecond."""
     interval = sys.getswitchinterval()
     sys.setswitchinterval(1e-6)
     try:
         with ThreadPoolExecutor(THREADS) as pool:
-            results = list(pool.map(run, orders))
+            return list(pool.map(run, orders))
     finally:
         sys.setswitchinterval(interval)
-    for order, rows in results:
-        wrong = np.flatnonzero((rows != serial[order]).any(axis=1))
-        assert wrong.size == 0, f"{wrong.size} of {STATES} states differ from the serial result"
 
 
 def test_public_arrays_are_read_only(robot):

@@ -138,13 +138,11 @@ def forward_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
     u = checks.vector(u, robot.n_speeds, "u")
     tau = checks.vector(tau, robot.n_torques, "tau")
     core = robot.core
-    B = core.input_matrix
     if not isinstance(core, SpeedModelCore):
         return _projected_forward_derivatives(robot, q, u, tau)
-    udot, d_dq_tree, d_du, a_inverse = core.forward_dynamics_derivatives(q, u, B @ tau)
-    d_dq = np.zeros((robot.n_speeds, len(robot.coordinate_names)))
-    d_dq[:, len(BASE_COORDINATES):] = d_dq_tree
-    return ForwardDerivatives(udot=udot, d_dq=d_dq, d_du=d_du, d_dtau=a_inverse @ B)
+    B = core.input_matrix
+    udot, d_dq, d_du, a_inverse = core.forward_dynamics_derivatives(q, u, B.dot(tau), len(BASE_COORDINATES))
+    return ForwardDerivatives(udot=udot, d_dq=d_dq, d_du=d_du, d_dtau=a_inverse.dot(B))
 
 
 def _projected_forward_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarray,

@@ -81,8 +81,9 @@ def axle_midpoint(robot: WheeledRobot, data: pin.Data) -> np.ndarray:
 
 def _com_offset(robot: WheeledRobot, q: np.ndarray) -> tuple[float, float]:
     """Centre of mass relative to the axle midpoint: (along x0, along z) [m]."""
-    com = pin.centerOfMass(robot.model, robot.data, q)
-    d = com - axle_midpoint(robot, robot.data)
+    data = robot.core.data
+    com = pin.centerOfMass(robot.model, data, q)
+    d = com - axle_midpoint(robot, data)
     return float(q[2] * d[0] + q[3] * d[1]), float(d[2])
 
 

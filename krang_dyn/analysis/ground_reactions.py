@@ -85,7 +85,7 @@ def full_wrench_forces(robot: WheeledRobot, q: np.ndarray, wrenches: Mapping[str
     wrenches checked by :meth:`WheeledRobot.check_wrenches` (keys: frame names)."""
     total = np.zeros(robot.model.nv)
     for frame, wrench in wrenches.items():
-        jacobian = pin.computeFrameJacobian(robot.model, robot.data, q, robot.model.getFrameId(frame),
+        jacobian = pin.computeFrameJacobian(robot.model, robot.core.data, q, robot.model.getFrameId(frame),
                                             pin.LOCAL_WORLD_ALIGNED)
         total += jacobian.T @ wrench
     return total

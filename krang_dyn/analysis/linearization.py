@@ -211,7 +211,7 @@ class LumpedPendulum:
 
 def lumped_pendulum(robot: WheeledRobot, equilibrium: Equilibrium) -> LumpedPendulum:
     """Lumped parameters of the robot at ``equilibrium``; see :class:`LumpedPendulum`."""
-    model, data, q = robot.model, robot.data, equilibrium.q
+    model, data, q = robot.model, robot.core.data, equilibrium.q
     mount = mount_joint_id(robot)
     pin.centerOfMass(model, data, q, True)  # subtree centres of mass too
     total, body = float(data.mass[0]), float(data.mass[mount])

@@ -37,6 +37,12 @@ WORLD = pin.LOCAL_WORLD_ALIGNED
 
 _WORLD_CONVENTION = pin.Convention.WORLD  # CRBA and ABA in this convention: same numbers, faster here
 
+# Module-level names for the per-call algorithms: a call here costs a few microseconds, so
+# the two attribute lookups of ``pin.aba`` are worth saving.
+_aba, _crba, _rnea, _nle = pin.aba, pin.crba, pin.rnea, pin.nonLinearEffects
+_gravity, _coriolis, _frame_jacobian = pin.computeGeneralizedGravity, pin.computeCoriolisMatrix, pin.computeFrameJacobian
+_aba_derivatives = pin.computeABADerivatives
+
 
 class DynamicsCore:
     """What both paths share: the full model's per-thread data, the Coriolis matrix,
@@ -83,12 +89,13 @@ class DynamicsCore:
     def coriolis_matrix(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``C(q, u) = S^T C_pin(q, S u) S``, shape ``(n_speeds, n_speeds)``, on the full model."""
         S = self.speed_map
-        return self._speed_map_t @ pin.computeCoriolisMatrix(self.model, self._workspace().data, q, S @ u) @ S
+        # ndarray.dot: on these small matrices it costs half of what the ``@`` operator does
+        return self._speed_map_t.dot(_coriolis(self.model, self._workspace().data, q, S.dot(u))).dot(S)
 
     def frame_jacobian(self, q: np.ndarray, frame_id: int, reference: pin.ReferenceFrame = WORLD) -> np.ndarray:
         """``J_full(q) S`` of a frame of ``model``, shape ``(6, n_speeds)``: (linear; angular)
         velocity of the frame origin in ``reference`` axes (world-aligned by default)."""
-        jacobian = pin.computeFrameJacobian(self.model, self._workspace().data, q, frame_id, reference)
+        jacobian = _frame_jacobian(self.model, self._workspace().data, q, frame_id, reference)
         if frame_id in self._on_wheels:
             return jacobian @ self.speed_map
         return jacobian.take(self._speed_columns, axis=1)  # the wheel columns of J are zero
@@ -98,7 +105,7 @@ class DynamicsCore:
         (force [N]; torque [N m] at the frame origin, world-aligned axes)."""
         total = np.zeros(self.n_speeds)
         for frame_id, wrench in wrenches:
-            total += self.frame_jacobian(q, frame_id).T @ wrench
+            total += self.frame_jacobian(q, frame_id).T.dot(wrench)
         return total
 
     # -- batches: rows are states; q (N, nq), u, udot, F (N, n_speeds) --------------------
@@ -147,7 +154,7 @@ class SpeedModelCore(DynamicsCore):
                  speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int]) -> None:
         super().__init__(model, speed_map, input_matrix, speed_velocity_indices, wheel_joint_ids)
         self._speed = speed
-        self._gravity_y = float(speed.gravity[1])
+        self._gravity_y, self._gravity_z = float(speed.gravity[1]), float(speed.gravity[2])
         self._tree_q = _as_slice(speed.tree_q)
         self._batch_model = build_batch_model(speed.model)
 
@@ -158,44 +165,47 @@ class SpeedModelCore(DynamicsCore):
         """``A(q)``, shape ``(n_speeds, n_speeds)``."""
         w = self._workspace()
         w.q_tree[:] = q[self._tree_q]
-        return pin.crba(w.speed_model, w.speed_data, w.q, _WORLD_CONVENTION)
+        return _crba(w.speed_model, w.speed_data, w.q, _WORLD_CONVENTION)
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``Q(q)``, shape ``(n_speeds,)``."""
         w = self._workspace()
         w.gravity_linear[1] = self._gravity_y  # no turning term
         w.q_tree[:] = q[self._tree_q]
-        return pin.computeGeneralizedGravity(w.speed_model, w.speed_data, w.q)
+        return _gravity(w.speed_model, w.speed_data, w.q)
 
     def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``C(q, u) u + Q(q)``, shape ``(n_speeds,)``."""
         w = self._workspace()
-        w.gravity_linear[1] = self._gravity_y - u[0] * u[1]
+        w.gravity_linear[1] = self._gravity_y - u.item(0) * u.item(1)
         w.q_tree[:] = q[self._tree_q]
-        return pin.nonLinearEffects(w.speed_model, w.speed_data, w.q, u)
+        return _nle(w.speed_model, w.speed_data, w.q, u)
 
     def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray) -> np.ndarray:
         """``udot = A^{-1} (F - C u - Q)``, shape ``(n_speeds,)``, for generalized
         forces ``F`` (e.g. ``B tau + J^T f``), by ABA."""
         w = self._workspace()
-        w.gravity_linear[1] = self._gravity_y - u[0] * u[1]
+        w.gravity_linear[1] = self._gravity_y - u.item(0) * u.item(1)
         w.q_tree[:] = q[self._tree_q]
-        return pin.aba(w.speed_model, w.speed_data, w.q, u, generalized_forces, _WORLD_CONVENTION)
+        return _aba(w.speed_model, w.speed_data, w.q, u, generalized_forces, _WORLD_CONVENTION)
 
     def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
         """``F = A udot + C u + Q``, shape ``(n_speeds,)``, by RNEA."""
         w = self._workspace()
-        w.gravity_linear[1] = self._gravity_y - u[0] * u[1]
+        w.gravity_linear[1] = self._gravity_y - u.item(0) * u.item(1)
         w.q_tree[:] = q[self._tree_q]
-        return pin.rnea(w.speed_model, w.speed_data, w.q, u, udot)
+        return _rnea(w.speed_model, w.speed_data, w.q, u, udot)
 
-    def forward_dynamics_derivatives(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray
+    def forward_dynamics_derivatives(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
+                                     base_columns: int = 0
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``udot`` and its derivatives at fixed ``F``.
 
-        Returns ``(udot, d_dq_tree, d_du, A_inverse)``: shapes ``(n,)``,
-        ``(n, n - 2)`` (per tree joint, in speed order: the dynamics do not
-        depend on the base coordinates), ``(n, n)``, ``(n, n)``.
+        Returns ``(udot, d_dq, d_du, A_inverse)``: shapes ``(n,)``,
+        ``(n, base_columns + n - 2)``, ``(n, n)``, ``(n, n)``.  The columns of
+        ``d_dq`` are ``base_columns`` zero columns (coordinates the dynamics do
+        not depend on, e.g. the base's position, heading and wheel angles) then
+        one per tree joint, in speed order.
 
         Pinocchio's ``computeABADerivatives`` holds the model's gravity fixed,
         but the turning term ``g_y = g_y0 - xdot psidot`` moves with ``u``.
@@ -208,18 +218,19 @@ class SpeedModelCore(DynamicsCore):
         w = self._workspace()
         w.q_tree[:] = q[self._tree_q]
         gravity = w.gravity_linear
-        gravity[:] = (0.0, 1.0, 0.0)
-        gravity_y = pin.computeGeneralizedGravity(w.speed_model, w.speed_data, w.q)
-        gravity[:] = self._speed.gravity
-        gravity[1] -= u[0] * u[1]
-        d_dq, d_du, minv = pin.computeABADerivatives(w.speed_model, w.speed_data, w.q, u, generalized_forces)
-        # The outputs are views into Data: copies, so that the next call leaves them alone.
+        gravity[1], gravity[2] = 1.0, 0.0
+        gravity_y = _gravity(w.speed_model, w.speed_data, w.q)  # a fresh array
+        xdot, psidot = u.item(0), u.item(1)
+        gravity[1], gravity[2] = self._gravity_y - xdot * psidot, self._gravity_z
+        _aba_derivatives(w.speed_model, w.speed_data, w.q, u, generalized_forces)
+        data = w.speed_data
+        # Pinocchio's outputs live in Data: copies, so that the next call leaves them alone.
         # (Pinocchio 4 fills both triangles of A^{-1}; the tests hold it to the reference.)
-        udot, a_inverse, d_du = w.speed_data.ddq.copy(), minv.copy(), d_du.copy()
-        response = a_inverse @ gravity_y
-        d_du[:, 0] += response * u[1]
-        d_du[:, 1] += response * u[0]
-        return udot, d_dq[:, 2:].copy(), d_du, a_inverse
+        a_inverse, d_du = data.Minv.copy(), data.ddq_dv.copy()
+        d_dq = np.zeros((self.n_speeds, base_columns + self.n_speeds - 2))
+        d_dq[:, base_columns:] = data.ddq_dq[:, 2:]
+        d_du[:, :2] += np.outer(a_inverse.dot(gravity_y), (psidot, xdot))
+        return data.ddq.copy(), d_dq, d_du, a_inverse
 
     def forward_dynamics_batch(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
                                num_threads: int = 1) -> np.ndarray:

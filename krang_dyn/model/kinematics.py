@@ -16,7 +16,9 @@ the same rows as :meth:`~krang_dyn.model.robot.WheeledRobot.frame_jacobian`.
 The linear part of the acceleration is the classical one (``d^2 p / dt^2`` of
 the frame origin), so ``d/dt (J u) = J udot + Jdot u`` holds row by row.
 
-The functions reuse ``robot.data``; like the robot's methods they are not thread-safe.
+The functions evaluate on ``robot.core.data``, the calling thread's own
+``pinocchio.Data``, so that, like the robot's methods, they may run in several
+threads at once.
 Public path: :mod:`krang_dyn.analysis.kinematics`; the code sits in the model layer
 because the robot's methods call it.
 """
@@ -32,12 +34,19 @@ from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError
 
 
+class _Core(Protocol):
+    @property
+    def data(self) -> pin.Data:
+        """This thread's ``pinocchio.Data`` of the full model."""
+        ...
+
+
 class _Robot(Protocol):
     """What these functions use of :class:`krang_dyn.model.robot.WheeledRobot` (which calls
     them from its methods of the same names, so this module cannot import it)."""
 
     model: pin.Model
-    data: pin.Data
+    core: _Core
     end_effector_frames: dict[str, str]
 
     @property
@@ -74,8 +83,9 @@ def frame_placement(robot: _Robot, q: np.ndarray, frame: str) -> pin.SE3:
     """Placement of ``frame`` in the world, a ``pinocchio.SE3`` (rotation: frame axes in world axes)."""
     q = robot.check_configuration(q)
     index = frame_id(robot, frame)
-    pin.forwardKinematics(robot.model, robot.data, q)
-    return pin.updateFramePlacement(robot.model, robot.data, index).copy()
+    data = robot.core.data
+    pin.forwardKinematics(robot.model, data, q)
+    return pin.updateFramePlacement(robot.model, data, index).copy()
 
 
 def frame_velocity(robot: _Robot, q: np.ndarray, u: np.ndarray, frame: str) -> np.ndarray:
@@ -83,8 +93,9 @@ def frame_velocity(robot: _Robot, q: np.ndarray, u: np.ndarray, frame: str) -> n
     q = robot.check_configuration(q)
     v = robot.speed_map @ checks.vector(u, robot.n_speeds, "u")
     index = frame_id(robot, frame)
-    pin.forwardKinematics(robot.model, robot.data, q, v)
-    return pin.getFrameVelocity(robot.model, robot.data, index, _WORLD_ALIGNED).vector.copy()
+    data = robot.core.data
+    pin.forwardKinematics(robot.model, data, q, v)
+    return pin.getFrameVelocity(robot.model, data, index, _WORLD_ALIGNED).vector.copy()
 
 
 def frame_acceleration_drift(robot: _Robot, q: np.ndarray, u: np.ndarray, frame: str) -> np.ndarray:
@@ -93,17 +104,18 @@ def frame_acceleration_drift(robot: _Robot, q: np.ndarray, u: np.ndarray, frame:
     q = robot.check_configuration(q)
     v = robot.speed_map @ checks.vector(u, robot.n_speeds, "u")
     index = frame_id(robot, frame)
-    pin.forwardKinematics(robot.model, robot.data, q, v, np.zeros(robot.model.nv))
-    return pin.getFrameClassicalAcceleration(robot.model, robot.data, index, _WORLD_ALIGNED).vector.copy()
+    data = robot.core.data
+    pin.forwardKinematics(robot.model, data, q, v, np.zeros(robot.model.nv))
+    return pin.getFrameClassicalAcceleration(robot.model, data, index, _WORLD_ALIGNED).vector.copy()
 
 
 def center_of_mass(robot: _Robot, q: np.ndarray) -> np.ndarray:
     """Centre of mass of the whole robot, world frame, shape ``(3,)`` [m]."""
     q = robot.check_configuration(q)
-    return pin.centerOfMass(robot.model, robot.data, q).copy()
+    return pin.centerOfMass(robot.model, robot.core.data, q).copy()
 
 
 def com_jacobian(robot: _Robot, q: np.ndarray) -> np.ndarray:
     """Jacobian of the centre of mass, shape ``(3, n_speeds)``: ``com_velocity = com_jacobian(q) u``, world axes."""
     q = robot.check_configuration(q)
-    return pin.jacobianCenterOfMass(robot.model, robot.data, q) @ robot.speed_map
+    return pin.jacobianCenterOfMass(robot.model, robot.core.data, q) @ robot.speed_map

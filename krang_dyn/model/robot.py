@@ -39,6 +39,9 @@ from krang_dyn.model.rolling_base import RollingBase
 
 SIDES = ("left", "right")
 _FLOAT64 = np.dtype(np.float64)
+_NDARRAY = np.ndarray
+_is_normalized = pin.isNormalized
+_isfinite = math.isfinite
 REFERENCES = ("world", "local")
 _PIN_REFERENCE = {"world": pin.LOCAL_WORLD_ALIGNED, "local": pin.LOCAL}
 
@@ -165,6 +168,8 @@ class WheeledRobot:
 
     def check_configuration(self, q: np.ndarray, name: str = "q") -> np.ndarray:
         """Return ``q`` if it is a valid configuration, shape ``(model.nq,)``, or raise."""
+        if self._plain_q(q) and _isfinite(q.dot(q)):
+            return q
         return self.base.check_configuration(q, name)
 
     def rebuild(self) -> None:
@@ -202,7 +207,7 @@ class WheeledRobot:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Generalized inertia ``A(q) = S^T M S``, shape ``(n_speeds, n_speeds)``, symmetric positive definite."""
-        return self.core.mass_matrix(self._q(q))
+        return self.core.mass_matrix(self.check_configuration(q))
 
     def coriolis_matrix(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``C(q, u) = S^T C_pin(q, S u) S``, shape ``(n_speeds, n_speeds)``.
@@ -212,17 +217,22 @@ class WheeledRobot:
         (Christoffel) matrix keeps the skew symmetry, which the speed model's
         own matrix would lose to the heading term of :mod:`krang_dyn.model.quasi_velocity`.
         """
-        q, u = self._q(q, finite=False), self._array(u, self._u_shape, "u")
-        return self._finite(self.core.coriolis_matrix(q, u), q=q, u=u)
+        if not (self._plain_q(q) and _is_plain(u, self._u_shape) and _isfinite(q.dot(q) + u.dot(u))):
+            q, u = self.check_configuration(q), checks.vector(u, self.n_speeds, "u")
+        return self.core.coriolis_matrix(q, u)
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``Q(q) = dV/dq`` [N or N m], shape ``(n_speeds,)``; zero on ``x`` and ``psi``."""
-        return self.core.gravity(self._q(q))
+        return self.core.gravity(self.check_configuration(q))
 
     def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``C(q, u) u + Q(q)``, shape ``(n_speeds,)``."""
-        q, u = self._q(q, finite=False), self._array(u, self._u_shape, "u")
-        return self._finite(self.core.nonlinear_effects(q, u), q=q, u=u)
+        if not (self._plain_q(q) and _is_plain(u, self._u_shape)):
+            q, u = self.check_configuration(q), checks.vector(u, self.n_speeds, "u")
+        result = self.core.nonlinear_effects(q, u)
+        if not _isfinite(result.dot(result) + q.item(0) + q.item(1)):
+            self._name_non_finite(("q", "u"), q, u)
+        return result
 
     # -- right-hand side ----------------------------------------------------------
 
@@ -236,7 +246,7 @@ class WheeledRobot:
         signature.  The array is read-only.
         """
         if q is not None:
-            self._q(q)
+            self.check_configuration(q)
         return self._input_matrix
 
     def ee_jacobian(self, q: np.ndarray, side: str, reference: str = "world") -> np.ndarray:
@@ -250,7 +260,8 @@ class WheeledRobot:
         frame_id = self._end_effector_ids.get(side) if isinstance(side, str) else None
         if frame_id is None:
             checks.choice(side, tuple(self.end_effector_frames), "side")
-        return self.core.frame_jacobian(self._q(q), frame_id, self._reference(reference))
+        q = self.check_configuration(q)
+        return self.core.frame_jacobian(q, frame_id, self._reference(reference))
 
     def frame_jacobian(self, q: np.ndarray, frame: str, reference: str = "world") -> np.ndarray:
         """Jacobian of any frame of ``model`` (e.g. ``"torso"``), as :meth:`ee_jacobian`.
@@ -259,7 +270,7 @@ class WheeledRobot:
         speed columns of ``J_full``): cheaper than turning the speed model's
         heading-aligned Jacobian into world axes.
         """
-        q = self._q(q)
+        q = self.check_configuration(q)
         pin_reference = self._reference(reference)
         return self.core.frame_jacobian(q, self.frame_id(frame), pin_reference)
 
@@ -325,7 +336,7 @@ class WheeledRobot:
     def wrench_forces(self, q: np.ndarray, wrenches: Mapping[str, np.ndarray] | None) -> np.ndarray:
         """``sum J_k^T f_k`` (``J_L^T f_L + J_R^T f_R`` for the end effectors), shape
         ``(n_speeds,)``, of wrenches as in :meth:`check_wrenches`."""
-        return self.core.wrench_forces(self._q(q), self.frame_wrenches(wrenches))
+        return self.core.wrench_forces(self.check_configuration(q), self.frame_wrenches(wrenches))
 
     def rhs_terms(self, q: np.ndarray, tau: np.ndarray,
                   wrenches: Mapping[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
@@ -337,7 +348,7 @@ class WheeledRobot:
         (wrenches on any other frame) and ``"gravity"`` (``-Q``).  Their sum
         equals ``A udot + C u``.
         """
-        q = self._q(q)
+        q = self.check_configuration(q)
         tau = checks.vector(tau, self.n_torques, "tau")
         wrenches = self.check_wrenches(wrenches)
         core = self.core
@@ -364,19 +375,26 @@ class WheeledRobot:
         speed model (on the projection path: its constrained ``forwardDynamics``
         on the full model).
         """
-        q, u = self._q(q, finite=False), self._array(u, self._u_shape, "u")
-        tau = self._array(tau, self._tau_shape, "tau")
+        # tau's finiteness first: B's zeros times an infinity would warn before the named error
+        if not (self._plain_q(q) and _is_plain(u, self._u_shape) and _is_plain(tau, self._tau_shape)
+                and _isfinite(tau.dot(tau))):
+            q, u, tau = self.check_configuration(q), checks.vector(u, self.n_speeds, "u"), checks.vector(tau, self.n_torques, "tau")
         forces = self._input_matrix.dot(tau)
         if wrenches is not None:
             forces += self.core.wrench_forces(q, self.frame_wrenches(wrenches))
-        return self._finite(self.core.forward_dynamics(q, u, forces), q=q, u=u, tau=tau)
+        udot = self.core.forward_dynamics(q, u, forces)
+        if not _isfinite(udot.dot(udot) + q.item(0) + q.item(1)):
+            self._name_non_finite(("q", "u", "tau"), q, u, tau)
+        return udot
 
     def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
                          wrenches: Mapping[str, np.ndarray] | None = None) -> InverseDynamics:
         """Generalized forces and actuator torques that produce ``udot``; see :class:`InverseDynamics`."""
-        q, u = self._q(q, finite=False), self._array(u, self._u_shape, "u")
-        udot = self._array(udot, self._u_shape, "udot")
-        forces = self._finite(self.core.inverse_dynamics(q, u, udot), q=q, u=u, udot=udot)
+        if not (self._plain_q(q) and _is_plain(u, self._u_shape) and _is_plain(udot, self._u_shape)):
+            q, u, udot = self.check_configuration(q), checks.vector(u, self.n_speeds, "u"), checks.vector(udot, self.n_speeds, "udot")
+        forces = self.core.inverse_dynamics(q, u, udot)
+        if not _isfinite(forces.dot(forces) + q.item(0) + q.item(1)):
+            self._name_non_finite(("q", "u", "udot"), q, u, udot)
         if wrenches is not None:
             forces -= self.core.wrench_forces(q, self.frame_wrenches(wrenches))
         torques = self._actuated_inverse @ forces[self._actuated_rows]
@@ -426,46 +444,31 @@ class WheeledRobot:
 
     # -- checks ------------------------------------------------------------------------
 
-    def _q(self, q: np.ndarray, finite: bool = True) -> np.ndarray:
-        """``q`` if it is a valid configuration (see :meth:`check_configuration`), or raise.
+    def _plain_q(self, q: object) -> bool:
+        """True if ``q`` is a float64 array of shape ``(model.nq,)`` whose (cos, sin)
+        pairs are normalized: a configuration as it stands, up to finiteness.
 
-        The common case (a float64 array of the right shape, normalized) costs a
-        few attribute tests and Pinocchio's normalization test, plus one dot
-        product for finiteness unless ``finite`` is False: then the caller
-        checks its result with :meth:`_finite` instead, and only ``x0, y0``,
-        which no dynamics term reads, are tested here.  A failing test goes on
-        to :func:`krang_dyn.checks.vector` to word the error.
+        The public methods take this fast test, then test finiteness once, on
+        the result (:meth:`_name_non_finite`) or on the arguments (one dot
+        product each); anything else goes through :meth:`check_configuration`
+        and :func:`krang_dyn.checks.vector`, which convert or raise the named error.
         """
-        if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._q_shape \
-                or (finite and not math.isfinite(q.dot(q))):
-            q = checks.vector(q, self._q_shape[0], "q")  # raises the precise error (or passes on overflow)
-        if not pin.isNormalized(self.model, q, 1e-6) or not (finite or math.isfinite(q.item(0) + q.item(1))):
-            self.check_configuration(q)  # raises, unless only the sum overflowed
-        return q
+        return type(q) is _NDARRAY and q.dtype is _FLOAT64 and q.shape == self._q_shape \
+            and _is_normalized(self.model, q, 1e-6)
 
-    @staticmethod
-    def _array(value: np.ndarray, shape: tuple[int], name: str) -> np.ndarray:
-        """``value`` if it is a float64 array of ``shape`` (finiteness: see :meth:`_finite`),
-        else :func:`krang_dyn.checks.vector`'s result or error."""
-        if type(value) is not np.ndarray or value.dtype is not _FLOAT64 or value.shape != shape:
-            value = checks.vector(value, shape[0], name)
-        return value
+    def _name_non_finite(self, names: tuple[str, ...], *arguments: np.ndarray) -> None:
+        """Raise the named error of the first argument holding a NaN or infinity, if any.
 
-    @staticmethod
-    def _finite(result: np.ndarray, **arguments: np.ndarray) -> np.ndarray:
-        """``result`` if it is finite, else the named error of the argument holding a NaN or infinity.
-
-        One test of the result stands for one test per argument: Pinocchio
-        carries a NaN or infinity of any joint angle, speed, acceleration or
-        torque into at least one entry of each dynamics term (through that
-        body's placement, velocity and forces; the tests try every entry).
-        A non-finite result from finite arguments (overflow) is returned.
+        Called when a result is not finite.  One test of the result stands for
+        one test per argument: Pinocchio carries a NaN or infinity of any joint
+        angle, speed, acceleration or torque into at least one entry of each
+        dynamics term (through that body's placement, velocity and forces; the
+        tests try every entry); ``x0, y0``, which no term reads, are added to
+        the tested sum by the caller.  A non-finite result from finite
+        arguments (overflow) is returned as it is.
         """
-        flat = result.ravel()
-        if not math.isfinite(flat.dot(flat)):
-            for name, value in arguments.items():
-                checks.vector(value, value.shape[0], name)
-        return result
+        for name, value in zip(names, arguments):
+            checks.vector(value, value.shape[0], name)
 
     def _rows(self, value: np.ndarray, width: int, name: str, count: int | None = None) -> np.ndarray:
         """``value`` as a finite float64 array of shape ``(count, width)`` (any ``count`` >= 1 if None)."""
@@ -514,3 +517,8 @@ def _check_end_effector_frames(model: pin.Model, end_effector_frames: Mapping[st
     if len(set(frames.values())) != len(frames):
         raise InvalidInputError("end_effector_frames", "a different frame for each side", frames)
     return frames
+
+
+def _is_plain(value: object, shape: tuple[int, ...]) -> bool:
+    """True if ``value`` is a float64 array of exactly ``shape`` (no conversion needed)."""
+    return type(value) is _NDARRAY and value.dtype is _FLOAT64 and value.shape == shape  # type: ignore[attr-defined]
