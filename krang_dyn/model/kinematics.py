@@ -35,6 +35,8 @@ from krang_dyn.errors import InvalidInputError
 
 
 class _Core(Protocol):
+    """What these functions use of :mod:`krang_dyn.model.core`'s cores."""
+
     @property
     def data(self) -> pin.Data:
         """This thread's ``pinocchio.Data`` of the full model."""
@@ -46,8 +48,12 @@ class _Robot(Protocol):
     them from its methods of the same names, so this module cannot import it)."""
 
     model: pin.Model
-    core: _Core
     end_effector_frames: dict[str, str]
+
+    @property
+    def core(self) -> _Core:
+        """The robot's evaluation core (its per-thread ``data``)."""
+        ...
 
     @property
     def speed_map(self) -> np.ndarray:

@@ -521,4 +521,4 @@ def _check_end_effector_frames(model: pin.Model, end_effector_frames: Mapping[st
 
 def _is_plain(value: object, shape: tuple[int, ...]) -> bool:
     """True if ``value`` is a float64 array of exactly ``shape`` (no conversion needed)."""
-    return type(value) is _NDARRAY and value.dtype is _FLOAT64 and value.shape == shape  # type: ignore[attr-defined]
+    return type(value) is _NDARRAY and value.dtype is _FLOAT64 and value.shape == shape
