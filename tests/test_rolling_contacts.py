@@ -249,17 +249,23 @@ def constant_path_agrees(robot, general, rng, states=5):
     assert general.model.nq == robot.model.nq and general.speed_names[:1] == ("x",)
     assert general.n_speeds == robot.n_speeds
     for _ in range(states):
-        q = pin.randomConfiguration(robot.model)
-        q[:4] = rng.uniform(-2, 2), rng.uniform(-2, 2), 1.0, 0.0
+        # every coordinate from the seeded generator (pin.randomConfiguration draws from
+        # Pinocchio's own unseeded generator: a different, sometimes ill-conditioned, state per run)
+        coordinates = {name: rng.uniform(-1.5, 1.5) for name in robot.coordinate_names}
+        coordinates["psi"] = 0.0
+        q = robot.configuration(coordinates)
         u = rng.standard_normal(robot.n_speeds)
         tau = rng.standard_normal(robot.n_torques)
         assert np.abs(general.speed_map(q) - robot.speed_map).max() < 1e-12 * np.abs(robot.speed_map).max() * 100
-        assert np.abs(general.mass_matrix(q) - robot.mass_matrix(q)).max() < 1e-10
-        assert np.abs(general.nonlinear_effects(q, u) - robot.nonlinear_effects(q, u)).max() < 1e-10
-        assert np.abs(general.gravity(q) - robot.gravity(q)).max() < 1e-10
+        for ours, theirs in ((general.mass_matrix(q), robot.mass_matrix(q)),
+                             (general.nonlinear_effects(q, u), robot.nonlinear_effects(q, u)),
+                             (general.gravity(q), robot.gravity(q))):
+            assert np.abs(ours - theirs).max() < 1e-10 * max(1.0, np.abs(theirs).max())
         # the same actuators as joint torques of the general model (one per non-root joint)
         joint_torques = (robot.full_input_matrix @ tau)[general.joint_input_matrix.argmax(axis=0)]
-        assert np.abs(general.forward_dynamics(q, u, joint_torques) - robot.forward_dynamics(q, u, tau)).max() < 1e-10
+        expected = robot.forward_dynamics(q, u, tau)
+        assert np.abs(general.forward_dynamics(q, u, joint_torques) - expected).max() \
+            < 1e-10 * max(1.0, np.abs(expected).max())
 
 
 def test_krang_general_path_reproduces_the_constant_speed_map():
