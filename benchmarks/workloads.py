@@ -216,6 +216,35 @@ def simulation_step() -> tuple[Workloads, Workloads]:
     return {"simulate step": ours}, {"4 aba + integrate": floor}
 
 
+def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
+    """One whole-body controller tick (task assembly and the warm-started QP) vs
+    ``forward_dynamics``, at the ``states`` consecutive states of a simulated reach
+    (the left hand to 0.35 m forward and 0.25 m up, from 0.3 s in), in turn: each
+    tick warm-starts from the previous state's QP, as in a run.  Goal: <= 50, so
+    that the controller runs at 1 kHz from Python."""
+    from krang_dyn.sim.simulation import simulate
+    from krang_dyn.wbc import WholeBodyController
+
+    robot = pool("krang").robot
+    controller = WholeBodyController(robot, posture=krang.POSES["home"])
+    q0 = controller.equilibrium.q
+    target = robot.frame_placement(q0, "left_ee").translation + np.array([0.35, 0.0, 0.25])
+    controller.reach("left_ee", target, duration=2.0)
+    result = simulate(robot, q0, duration=0.3 + states * 1e-3, controller=controller, progress=False)
+    samples = [(float(result.t[i]), result.q[i].copy(), result.u[i].copy(), result.tau[i].copy())
+               for i in range(len(result.t) - states, len(result.t))]
+    following = cycle(samples)
+
+    def tick():
+        t, q, u, _ = following()
+        return controller(t, q, u)
+
+    def dynamics():
+        _, q, u, tau = following()
+        return robot.forward_dynamics(q, u, tau)
+    return {"WholeBodyController tick": tick}, {"forward_dynamics": dynamics}
+
+
 def symbolic_terms() -> tuple[Workloads, Workloads]:
     """Ours for A, C u, Q, B, J_L, J_R at one state vs the SymPy reference (compiled, cached on disk)."""
     from krang import symbolic  # Krang's tree for the reference (krang_dyn.symbolic)
@@ -286,6 +315,8 @@ def _ratios() -> dict[str, Ratio]:
         "batch1000_over_loop": Ratio(
             batch, "forward_dynamics_batch of 1000 states, 1 thread, per state / forward_dynamics per state "
                    "(throughput gain = 1 / ratio)", 1 / 1.5, rounds=60, per_call=(1000, 1)),
+        "wbc_tick_over_fd": Ratio(wbc_tick, "WholeBodyController tick (tasks + warm-started QP) / forward_dynamics",
+                                  50.0, rounds=60),
         "tiago_fd_over_aba": Ratio(functools.partial(single, "forward_dynamics", "aba", "tiago_no_hand"),
                                    "TIAGo (projection path: constrained forwardDynamics) forward_dynamics / aba"),
         "upkie_fd_over_aba": Ratio(upkie, "Upkie (wheel-legged, rolling contacts) forward_dynamics / aba"),

@@ -129,7 +129,16 @@ def test_every_headline_goal_is_a_gated_ratio():
     goals = {name: ratio.goal for name, ratio in workloads.RATIOS.items() if ratio.goal is not None}
     assert goals == {"mass_nonlinear_over_crba_nle": 1.25, "fd_over_aba": 1.25, "coriolis_over_pin": 1.7,
                      "ee_jacobian_over_pin": 2.0, "derivatives_over_pin": 2.0, "simulation_step_over_floor": 3.0,
-                     "batch1000_over_loop": pytest.approx(1 / 1.5), "symbolic_ours_over_reference": 0.01}
+                     "batch1000_over_loop": pytest.approx(1 / 1.5), "symbolic_ours_over_reference": 0.01,
+                     "wbc_tick_over_fd": 50.0}
+
+
+def test_the_baseline_holds_every_ratio():
+    """The gate compares the ratios the baseline has: a ratio missing there would go ungated."""
+    import workloads
+
+    stored = {bench["param"] for bench in json.loads(check.BASELINE.read_text())["benchmarks"]}
+    assert set(workloads.RATIOS) <= stored, sorted(set(workloads.RATIOS) - stored)
 
 
 def _bench(param: str, median: float, goal, robot: str = "", **times) -> dict:
