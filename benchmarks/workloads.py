@@ -141,6 +141,28 @@ def mass_and_nonlinear(name: str = "krang") -> tuple[Workloads, Workloads]:
     return {"mass_matrix+nonlinear_effects": ours}, {"crba+nonLinearEffects": floor}
 
 
+def core_calls(name: str = "krang") -> tuple[Workloads, Workloads]:
+    """``robot.core`` (the unchecked core that the simulator and the controllers call) for
+    ``forward_dynamics`` (with ``F = B tau`` given) and ``mass_matrix`` + ``nonlinear_effects``,
+    vs ``aba`` and ``crba`` + ``nonLinearEffects`` on the full model: what the public
+    methods' ratios would be without the checks at the edge."""
+    p = pool(name)
+    robot, (model, data) = p.robot, _raw(p)
+    core = robot.core
+    forces = cycle([robot.input_matrix() @ tau for tau in p.rows["tau"]])
+
+    def mass_and_nonlinear():
+        q = p.q()
+        return core.mass_matrix(q), core.nonlinear_effects(q, p.u())
+
+    def crba_and_nle():
+        q = p.q()
+        return pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, p.v())
+    return ({"core.forward_dynamics": lambda: core.forward_dynamics(p.q(), p.u(), forces()),
+             "core.mass_matrix+nonlinear_effects": mass_and_nonlinear},
+            {"pin.aba": lambda: pin.aba(model, data, p.q(), p.v(), p.tau_full()), "crba+nonLinearEffects": crba_and_nle})
+
+
 def single(ours_name: str, floor_name: str, name: str = "krang") -> tuple[Workloads, Workloads]:
     """One of our methods against one Pinocchio call on the full model, each at a new state."""
     p = pool(name)
@@ -305,6 +327,8 @@ def _ratios() -> dict[str, Ratio]:
         "derivatives_over_pin": Ratio(
             functools.partial(single, "forward_dynamics_derivatives", "computeABADerivatives"),
             "forward_dynamics_derivatives / computeABADerivatives on the full model", 2.0),
+        "core_over_pin": Ratio(core_calls, "robot.core (unchecked): forward_dynamics + mass_matrix + nonlinear_effects "
+                               "/ aba + crba + nonLinearEffects"),
         "mass_matrix_over_crba": Ratio(functools.partial(single, "mass_matrix", "crba"), "mass_matrix / crba"),
         "nle_over_pin": Ratio(functools.partial(single, "nonlinear_effects", "nonLinearEffects"),
                               "nonlinear_effects / nonLinearEffects"),
