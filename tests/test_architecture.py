@@ -9,6 +9,7 @@ untouched copy must pass, so the failures are the added lines' doing.
 
 from __future__ import annotations
 
+import ast
 import os
 import shutil
 import subprocess
@@ -68,3 +69,29 @@ def test_a_forbidden_import_breaks_a_contract(tmp_path, module, line, contract, 
     assert f"{contract}" in text and "BROKEN" in text, text
     broken = text[text.index("Broken contracts"):]
     assert contract in broken and evidence in broken, broken
+
+
+def test_the_architecture_page_names_every_module():
+    """docs/architecture.md's table names only modules that exist, and every module of
+    krang_dyn's folders (a new module must find its row; a removed one must lose it)."""
+    import re
+
+    page = (ROOT / "docs" / "architecture.md").read_text().split("The folders are layers")[0]
+    rows = "\n".join(line for line in page.splitlines() if line.startswith("|"))
+    named = set()
+    for cell in re.findall(r"`([a-z_]+/(?:[a-z_]+\.py)?)`", rows):
+        path = ROOT / "krang_dyn" / cell
+        assert path.exists(), f"docs/architecture.md names {cell}, which is not in krang_dyn/"
+        named |= {path} if path.is_file() else set(path.glob("*.py"))
+    folders = [p for p in (ROOT / "krang_dyn").iterdir() if p.is_dir() and (p / "__init__.py").is_file()]
+    modules = {m for folder in folders for m in folder.glob("*.py") if m.name != "__init__.py"}
+    missing = sorted(str(m.relative_to(ROOT / "krang_dyn")) for m in modules - named if not _re_exports_only(m))
+    assert not missing, f"docs/architecture.md has no row for {missing}"
+
+
+def _re_exports_only(module: Path) -> bool:
+    """A compatibility shim: a docstring, imports and ``__all__``, nothing of its own."""
+    body = ast.parse(module.read_text()).body
+    return all(isinstance(node, (ast.Import, ast.ImportFrom)) or (isinstance(node, ast.Expr) and
+               isinstance(node.value, ast.Constant)) or (isinstance(node, ast.Assign) and
+               [getattr(t, "id", "") for t in node.targets] == ["__all__"]) for node in body)
