@@ -375,9 +375,12 @@ class WheeledRobot:
         speed model (on the projection path: its constrained ``forwardDynamics``
         on the full model).
         """
-        # tau's finiteness first: B's zeros times an infinity would warn before the named error
-        if not (self._plain_q(q) and _is_plain(u, self._u_shape) and _is_plain(tau, self._tau_shape)
-                and _isfinite(tau.dot(tau))):
+        # The hottest public call: _plain_q's and _is_plain's tests written out in one expression.
+        # tau's finiteness comes first (B's zeros times an infinity would warn before the named
+        # error); q's and u's is tested on the result.  Anything else goes the slow way.
+        if not (type(q) is type(u) is type(tau) is _NDARRAY and q.dtype is u.dtype is tau.dtype is _FLOAT64
+                and q.shape == self._q_shape and u.shape == self._u_shape and tau.shape == self._tau_shape
+                and _is_normalized(self.model, q, 1e-6) and _isfinite(tau.dot(tau))):
             q, u, tau = self.check_configuration(q), checks.vector(u, self.n_speeds, "u"), checks.vector(tau, self.n_torques, "tau")
         forces = self._input_matrix.dot(tau)
         if wrenches is not None:
