@@ -216,7 +216,7 @@ def plot_heatmaps(table, output_dir: str | Path, bins: tuple[int, int] = (5, 4),
     ix, iy = _binned(table, "payload_mass", "payload_height", mass_edges, height_edges)
     largest = np.full(bins, np.nan)
     counts = np.zeros(bins, dtype=int)
-    for i, j, force, ok in zip(ix, iy, table["push_force"], table["recovered"]):
+    for i, j, force, ok in zip(ix, iy, table["push_force"], table["recovered"], strict=True):
         counts[i, j] += 1
         if ok:
             largest[i, j] = force if np.isnan(largest[i, j]) else max(largest[i, j], force)

@@ -69,7 +69,8 @@ def find_equilibrium(robot, posture: Mapping[str, float], pitch_bracket: tuple[f
     low, high = pitch_bracket
     grid = np.linspace(low, high, 33)
     values = [unbalanced(p) for p in grid]
-    brackets = [(a, b) for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:]) if fa * fb <= 0]
+    brackets = [(a, b) for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:], strict=True)
+                if fa * fb <= 0]
     if not brackets:
         raise NoEquilibriumError(f"no balancing pitch in {pitch_bracket} rad for posture {posture}",
                                  residual=float(min(np.abs(values))))

@@ -20,11 +20,11 @@ UPKIE_CROUCH = {"left_hip": 0.6, "left_knee": -1.2, "right_hip": -0.6, "right_kn
 CENTAURO_WHEELS = tuple(f"j_wheel_{k}" for k in range(1, 5))
 CENTAURO_HOME = {
     # example-robot-data's SRDF state "homing_nominal" for the legs; ankle yaw = -hip yaw: wheels straight.
-    **{f"hip_yaw_{k}": s * 0.746874 for k, s in zip(range(1, 5), (-1, 1, 1, -1))},
-    **{f"hip_pitch_{k}": s * 1.25409 for k, s in zip(range(1, 5), (-1, 1, 1, -1))},
-    **{f"knee_pitch_{k}": s * 1.55576 for k, s in zip(range(1, 5), (-1, 1, 1, -1))},
-    **{f"ankle_pitch_{k}": s * 0.301666 for k, s in zip(range(1, 5), (-1, 1, 1, -1))},
-    **{f"ankle_yaw_{k}": -s * 0.746874 for k, s in zip(range(1, 5), (-1, 1, 1, -1))},
+    **{f"hip_yaw_{k}": s * 0.746874 for k, s in zip(range(1, 5), (-1, 1, 1, -1), strict=True)},
+    **{f"hip_pitch_{k}": s * 1.25409 for k, s in zip(range(1, 5), (-1, 1, 1, -1), strict=True)},
+    **{f"knee_pitch_{k}": s * 1.55576 for k, s in zip(range(1, 5), (-1, 1, 1, -1), strict=True)},
+    **{f"ankle_pitch_{k}": s * 0.301666 for k, s in zip(range(1, 5), (-1, 1, 1, -1), strict=True)},
+    **{f"ankle_yaw_{k}": -s * 0.746874 for k, s in zip(range(1, 5), (-1, 1, 1, -1), strict=True)},
     # arms folded as in the same state
     "j_arm1_1": 0.520149, "j_arm1_2": 0.320865, "j_arm1_3": 0.274669, "j_arm1_4": -2.23604,
     "j_arm1_5": 0.0500815, "j_arm1_6": -0.781461,

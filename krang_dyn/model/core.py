@@ -114,18 +114,18 @@ class DynamicsCore:
                                num_threads: int = 1) -> np.ndarray:
         """``udot`` of N states, shape ``(N, n_speeds)`` (:mod:`krang_dyn.model.batch`)."""
         """``forward_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
-        return np.array([self.forward_dynamics(*state) for state in zip(q, u, generalized_forces)])
+        return np.array([self.forward_dynamics(*state) for state in zip(q, u, generalized_forces, strict=True)])
 
     def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
                                num_threads: int = 1) -> np.ndarray:
         """Generalized forces ``A udot + C u + Q`` of N states, shape ``(N, n_speeds)``."""
         """``inverse_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
-        return np.array([self.inverse_dynamics(*state) for state in zip(q, u, udot)])
+        return np.array([self.inverse_dynamics(*state) for state in zip(q, u, udot, strict=True)])
 
     def nonlinear_effects_batch(self, q: np.ndarray, u: np.ndarray, num_threads: int = 1) -> np.ndarray:
         """``C u + Q`` of N states, shape ``(N, n_speeds)``."""
         """``nonlinear_effects`` of ``N`` states, shape ``(N, n_speeds)``."""
-        return np.array([self.nonlinear_effects(*state) for state in zip(q, u)])
+        return np.array([self.nonlinear_effects(*state) for state in zip(q, u, strict=True)])
 
     def gravity_batch(self, q: np.ndarray, num_threads: int = 1) -> np.ndarray:
         """``Q`` of N configurations, shape ``(N, n_speeds)``."""

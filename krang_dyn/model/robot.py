@@ -467,7 +467,7 @@ class WheeledRobot:
         the tested sum by the caller.  A non-finite result from finite
         arguments (overflow) is returned as it is.
         """
-        for name, value in zip(names, arguments):
+        for name, value in zip(names, arguments, strict=True):
             checks.vector(value, value.shape[0], name)
 
     def _rows(self, value: np.ndarray, width: int, name: str, count: int | None = None) -> np.ndarray:

@@ -118,7 +118,7 @@ class RollingBase:
         mount_id = None if motor_mount_joint is None else self._check_mount(motor_mount_joint, path)
         unactuated = None if mount_id is None else 2 + tree_ids.index(mount_id)
         self.layout = SpeedLayout(0, 1, slice(2, None), unactuated)
-        actuated = [name for j, name in zip(tree_ids, tree_names) if j != mount_id]
+        actuated = [name for j, name in zip(tree_ids, tree_names, strict=True) if j != mount_id]
         self.torque_names: tuple[str, ...] = WHEEL_TORQUES + tuple(
             "tau_" + (name[2:] if name.startswith("q_") else name) for name in actuated)
         self.n_speeds = len(self.speed_names)
@@ -157,7 +157,7 @@ class RollingBase:
         pin.computeJointJacobians(model, data, pin.neutral(model))
         stator = 1 if mount_id is None else mount_id
         J_stator = pin.getJointJacobian(model, data, stator, pin.LOCAL_WORLD_ALIGNED)[3:]
-        for column, (joint_id, axis) in enumerate(zip(wheel_ids, (wheels.left_axis, wheels.right_axis))):
+        for column, (joint_id, axis) in enumerate(zip(wheel_ids, (wheels.left_axis, wheels.right_axis), strict=True)):
             axis_world = data.oMi[joint_id].rotation @ axis
             J_wheel = pin.getJointJacobian(model, data, joint_id, pin.LOCAL_WORLD_ALIGNED)[3:]
             B[:, column] = (J_wheel - J_stator).T @ axis_world
@@ -167,7 +167,8 @@ class RollingBase:
         self.full_input_matrix = _read_only(B)
 
         self._q_layout: dict[str, tuple[int, bool]] = {
-            name: (model.joints[j].idx_q, model.joints[j].nq == 2) for name, j in zip(tree_names, tree_ids)}
+            name: (model.joints[j].idx_q, model.joints[j].nq == 2)
+            for name, j in zip(tree_names, tree_ids, strict=True)}
         self._wheel_q = tuple((model.joints[j].idx_q, model.joints[j].nq == 2) for j in wheel_ids)
 
     def _check_mount(self, name: str, path: str) -> int:
@@ -221,7 +222,7 @@ class RollingBase:
         q = pin.neutral(self.model)
         q[0], q[1] = value["x0"], value["y0"]
         q[2], q[3] = math.cos(value["psi"]), math.sin(value["psi"])
-        for name, (index, pair) in zip(("theta_l", "theta_r"), self._wheel_q):
+        for name, (index, pair) in zip(("theta_l", "theta_r"), self._wheel_q, strict=True):
             _put_angle(q, index, pair, value[name])
         for name, (index, pair) in self._q_layout.items():
             _put_angle(q, index, pair, value[name])
@@ -234,7 +235,7 @@ class RollingBase:
         """
         q = self.check_configuration(q)
         values = {"x0": float(q[0]), "y0": float(q[1]), "psi": heading(q)}
-        for name, (index, pair) in zip(("theta_l", "theta_r"), self._wheel_q):
+        for name, (index, pair) in zip(("theta_l", "theta_r"), self._wheel_q, strict=True):
             values[name] = _get_angle(q, index, pair)
         for name, (index, pair) in self._q_layout.items():
             values[name] = _get_angle(q, index, pair)
@@ -288,7 +289,7 @@ def _coordinate_names(model: pin.Model, tree_ids: list[int], joint_coordinates: 
             raise InvalidTypeError(f"joint_coordinates[{joint!r}]", "a non-empty str", repr(name))
     names = [joint_coordinates.get(model.names[j], model.names[j]) for j in tree_ids]
     seen: set[str] = set()
-    for j, name in zip(tree_ids, names):
+    for j, name in zip(tree_ids, names, strict=True):
         if name in RESERVED_NAMES:
             raise InvalidInputError("joint_coordinates", f"names other than the base's {sorted(RESERVED_NAMES)}",
                                     f"{model.names[j]!r} -> {name!r}")

@@ -254,7 +254,7 @@ class RollingContactRobot:
         G = np.empty((3 * self.n_wheels, model.nv))
         G_dot = np.empty_like(G)
         points = np.empty((self.n_wheels, 3))
-        for k, (wheel, g) in enumerate(zip(self.wheels, geometry)):
+        for k, (wheel, g) in enumerate(zip(self.wheels, geometry, strict=True)):
             J, o, a, c, s, d, p, t = g["J"], g["o"], g["a"], g["c"], g["s"], g["d"], g["p"], g["t"]
             dJ = pin.getJointJacobianTimeVariation(model, data, wheel.joint_id, pin.LOCAL_WORLD_ALIGNED)
             v_o, omega = J[:3] @ v, J[3:] @ v

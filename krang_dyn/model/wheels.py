@@ -91,11 +91,11 @@ def locate_wheels(description: Description, wheel_joints, wheel_radius: float | 
     path, urdf, model = description.path, description.urdf, description.model
     names = _check_names(wheel_joints, description)
     ids = [model.getJointId(name) for name in names]
-    for name, joint_id in zip(names, ids):
+    for name, joint_id in zip(names, ids, strict=True):
         _check_hangs_from_root(model, joint_id, name, description)
 
     axes_local, axes, centres, radii = [], [], [], []
-    for name, joint_id in zip(names, ids):
+    for name, joint_id in zip(names, ids, strict=True):
         placement = model.jointPlacements[joint_id]
         axis_local = _unit(urdf.joint_map[name].axis)
         axis = placement.rotation @ axis_local
@@ -117,7 +117,7 @@ def locate_wheels(description: Description, wheel_joints, wheel_radius: float | 
                         f"root link {_root(urdf)!r} (gravity acts along its -z axis)",
                         f"joints {names[0]!r}, {names[1]!r}", [c.tolist() for c in centres])
     forward = np.cross(axle, up)
-    for name, axis in zip(names, axes):
+    for name, axis in zip(names, axes, strict=True):
         # A spin axis turned about z would scrub sideways as the wheel rolls.
         if abs(axis @ forward) > GEOMETRY_TOLERANCE or abs(abs(axis @ axle) - 1.0) > CAMBER_TOLERANCE:
             raise URDFError(path, "the wheels must share one axle: this wheel's spin axis (root frame) is not "
@@ -229,8 +229,8 @@ def _radius(path, names, per_wheel: list[dict[str, float]], height: float, wheel
         # The root link lies on the ground: the axle height is the radius.
         return height, {f"axle height above {root}": height}
     reference = wheel_radius if wheel_radius is not None else next(iter(sources.values()))
-    for side, wheel in zip(names, per_wheel):
-        for label, value in wheel.items():
+    for side, wheel in zip(names, per_wheel, strict=True):
+        for value in wheel.values():
             if abs(value - reference) > RADIUS_TOLERANCE * reference:
                 raise URDFError(path, f"wheel radius sources disagree: {sources} m (left and right wheels of "
                                 "different radii are not supported)", f"joint {side!r}", value)

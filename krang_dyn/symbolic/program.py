@@ -93,7 +93,7 @@ class Program:
         printer = NumPyPrinter({"fully_qualified_modules": True})
         args = [f"in{i}_" for i in range(len(inputs))]
         lines = [f"def {name}({', '.join(args)}):"]
-        for arg, group in zip(args, inputs):
+        for arg, group in zip(args, inputs, strict=True):
             for i, s in enumerate(group):
                 lines.append(f"    {s.name} = {arg}[{i}]")
         for s in sorted(self._closure(outputs), key=self.index.__getitem__):

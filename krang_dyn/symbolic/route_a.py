@@ -32,7 +32,7 @@ def build_route_a(tree: Tree, spec: Spec | None = None) -> KaneModel:
     spec = full_spec(description) if spec is None else spec
     prog = Program("_a")
     coords, u, ud = spec.symbols(description)
-    speed = dict(zip(spec.speeds, u))
+    speed = dict(zip(spec.speeds, u, strict=True))
     sp0 = sp.Integer(0)
     dx, dpsi = speed.get("x", sp0), speed.get("psi", sp0)
     R, L, g = tree.R, tree.L, tree.g
@@ -40,7 +40,7 @@ def build_route_a(tree: Tree, spec: Spec | None = None) -> KaneModel:
     rates = {coords["x0"]: dx * sp.cos(psi), coords["y0"]: dx * sp.sin(psi), psi: dpsi,
              coords["theta_l"]: dx / R - L * dpsi / (2 * R), coords["theta_r"]: dx / R + L * dpsi / (2 * R)}
     rates.update({coords[c]: speed.get(c, sp0) for c in description.joint_coordinates})
-    time_seeds = {**rates, **dict(zip(u, ud))}
+    time_seeds = {**rates, **dict(zip(u, ud, strict=True))}
     d_memo: dict = {}
 
     def ddt(exprs):

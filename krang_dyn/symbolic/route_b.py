@@ -31,8 +31,8 @@ def build_route_b(tree: Tree, spec: Spec | None = None) -> KaneModel:
     spec = full_spec(description) if spec is None else spec
     prog = Program("_b")
     coords, u, ud = spec.symbols(description)
-    speed = dict(zip(spec.speeds, u))
-    accel = dict(zip(spec.speeds, ud))
+    speed = dict(zip(spec.speeds, u, strict=True))
+    accel = dict(zip(spec.speeds, ud, strict=True))
     z = sp.Integer(0)
     dx, dpsi, ddx, ddpsi = speed.get("x", z), speed.get("psi", z), accel.get("x", z), accel.get("psi", z)
     R, L, g = tree.R, tree.L, tree.g

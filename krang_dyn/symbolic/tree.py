@@ -151,7 +151,7 @@ def load_tree(description: TreeDescription) -> Tree:
 
     frames: dict[str, Frame] = {"0": Frame("0", axle, None, None, sp.zeros(3, 1), sp.eye(3), None, False)}
     key_of_link = {axle: "0"}
-    for (side, coordinate), j, sign in zip(WHEEL_COORDINATES.items(), (left, right), (1, -1)):
+    for (side, coordinate), j, sign in zip(WHEEL_COORDINATES.items(), (left, right), (1, -1), strict=True):
         _, rot = origin(j)
         frames[side] = Frame(side, j.find("child").get("link"), "0", coordinate,
                              sp.Matrix([0, sign * L / 2, 0]), _exact_rotation(rot), axis(j), True)
