@@ -1,5 +1,8 @@
-"""The ``krang-dyn`` command: ``krang-dyn summary``, ``krang-dyn demo``, ``krang-dyn wbc``, ``krang-dyn view``,
-``krang-dyn sweep push-recovery``."""
+"""The ``krang-dyn`` command line.
+
+Subcommands: ``krang-dyn summary``, ``krang-dyn demo``, ``krang-dyn wbc``, ``krang-dyn view``,
+``krang-dyn sweep push-recovery``.
+"""
 
 from __future__ import annotations
 
@@ -101,7 +104,9 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     import signal
     import time
 
-    from krang_dyn.viz import html_export as meshcat_html, server as meshcat_server, viewer
+    from krang_dyn.viz import html_export as meshcat_html
+    from krang_dyn.viz import server as meshcat_server
+    from krang_dyn.viz import viewer
 
     robot = krang.load()
     try:
@@ -249,6 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the ``krang-dyn`` command on ``argv`` (default: ``sys.argv[1:]``); returns the exit status."""
     args = build_parser().parse_args(argv)
     return args.function(args)
 

@@ -25,8 +25,8 @@ import krang
 from krang_dyn.control.balance import BalanceController, Reference
 from krang_dyn.errors import InvalidInputError
 from krang_dyn.model.planar import heading_rotation, wrap_angle
-from krang_dyn.viz.plots import plot_result
 from krang_dyn.sim.simulation import simulate
+from krang_dyn.viz.plots import plot_result
 
 REACH = {"q_1r": 0.0, "q_2r": 1.5708, "q_3r": 0.0, "q_4r": 0.0, "q_5r": 0.0, "q_6r": 0.0, "q_7r": 0.0}
 """Right arm stretched forward, horizontal (the right arm of ``POSES["arms_forward"]``)."""

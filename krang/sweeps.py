@@ -84,6 +84,7 @@ class Drive:
     end: float = DRIVE_END
 
     def __call__(self, t: float) -> Reference:
+        """The reference at time ``t`` [s]: position ``(x, y)`` [m] and forward speed [m/s]."""
         s = min(max((t - self.start) / (self.end - self.start), 0.0), 1.0)
         blend = s**3 * (10 - 15 * s + 6 * s**2)
         rate = 30 * s**2 * (1 - s) ** 2 / (self.end - self.start)
@@ -143,6 +144,7 @@ def verdict(result, robot: WheeledRobot, params: Params, pose: str = "home") -> 
 
 
 def failure(error: RuntimeError, robot: WheeledRobot, params: Params) -> Metrics:
+    """The metrics of a run that raised ``error``: :func:`failure_verdict` (robot and parameters unused)."""
     return failure_verdict(error)
 
 

@@ -72,8 +72,10 @@ class Outcome:
 
 
 def frame_position(robot: WheeledRobot, q: np.ndarray, frame: str) -> np.ndarray:
-    """World position of ``frame`` at each configuration of ``q`` (shape ``(N, nq)``), shape ``(N, 3)``,
-    by Pinocchio's forward kinematics on a fresh ``Data`` (independent of any controller)."""
+    """World position [m] of ``frame`` at each row of ``q`` (shape ``(N, nq)``), shape ``(N, 3)``.
+
+    By Pinocchio's forward kinematics on a fresh ``Data`` (independent of any controller).
+    """
     model = robot.model
     data = model.createData()
     index = model.getFrameId(frame)
@@ -113,6 +115,15 @@ def _run(robot, q0, duration, controller, environment=()) -> SimulationResult:
 # -- the scenarios ---------------------------------------------------------------------------
 
 def reach(short: bool = False, baseline: bool = True) -> Outcome:
+    """The ``reach`` scenario: the left hand 0.35 m forward and 0.25 m up from home.
+
+    Figures: ``final_error`` [m] of the hand, ``pitch_excursion`` [rad] from the start,
+    ``min_normal`` [N] (the smallest wheel normal force), ``duration`` [s].
+
+    Args:
+        short: a shorter run (for tests and the documentation build).
+        baseline: also run the LQR+PD baseline on the same disturbance (else its figures are NaN).
+    """
     robot = krang.load()
     home = krang.POSES["home"]
     wbc = WholeBodyController(robot, posture=home, period=DT)
@@ -148,6 +159,16 @@ def reach(short: bool = False, baseline: bool = True) -> Outcome:
 
 
 def push(short: bool = False, baseline: bool = True) -> Outcome:
+    """The ``push`` scenario: the right hand pushes :data:`PUSH_FORCE` [N] on a wall ahead of it.
+
+    Figures: ``steady_force_error`` (mean over the last 0.5 s) and ``peak_force`` [N],
+    ``start_pitch``, ``final_pitch`` [rad], ``final_pitch_rate`` [rad/s], ``min_normal`` [N],
+    ``duration`` [s].
+
+    Args:
+        short: a shorter run (for tests and the documentation build).
+        baseline: also run the LQR+PD baseline on the same disturbance (else its figures are NaN).
+    """
     robot = krang.load()
     posture = {**krang.POSES["home"], **RIGHT_ARM_FORWARD}
     probe = WholeBodyController(robot, posture=posture, period=DT)
@@ -192,6 +213,16 @@ def _applied_force(result: SimulationResult, wall: Wall) -> np.ndarray:
 
 
 def carry(short: bool = False, baseline: bool = True) -> Outcome:
+    """The ``carry`` scenario: :data:`PAYLOAD_MASS` [kg] in the left hand, known and unknown to the controller.
+
+    Figures, for each of ``aware`` and ``unaware`` (``<label>_...``): ``balanced`` (1.0 or 0.0),
+    ``steady_pitch`` [rad], ``drift`` [m] along x, ``min_normal`` [N], ``hand_error`` [m]; then
+    ``steady_pitch_offset`` (unaware - aware) [rad] and ``duration`` [s].
+
+    Args:
+        short: a shorter run (for tests and the documentation build).
+        baseline: also run the LQR+PD baseline on the same disturbance (else its figures are NaN).
+    """
     nominal = krang.load()
     plant = nominal.with_payload("left_ee", PAYLOAD_MASS)
     home = krang.POSES["home"]
@@ -212,7 +243,8 @@ def carry(short: bool = False, baseline: bool = True) -> Outcome:
         figures[f"{label}_steady_pitch"] = float(result.coordinate("q_imu")[tail].mean())
         figures[f"{label}_drift"] = float(result.coordinate("x0")[-1] - q0[0])
         figures[f"{label}_min_normal"] = float(result.normal.min())
-        figures[f"{label}_hand_error"] = float(np.linalg.norm(frame_position(plant, result.q[-1:], "left_ee")[0] - target))
+        figures[f"{label}_hand_error"] = float(
+            np.linalg.norm(frame_position(plant, result.q[-1:], "left_ee")[0] - target))
         final_pose = final_pose or _joint_pose(plant, result.q[-1])
     figures["steady_pitch_offset"] = figures["unaware_steady_pitch"] - figures["aware_steady_pitch"]
     figures["duration"] = duration
@@ -242,6 +274,15 @@ def carry(short: bool = False, baseline: bool = True) -> Outcome:
 
 
 def drive_reach(short: bool = False, baseline: bool = True) -> Outcome:
+    """The ``drive-reach`` scenario: the left hand to a world-fixed target, then the base drives forward.
+
+    Figures: ``max_error_while_driving`` [m] of the hand, ``travel`` and ``distance`` [m] of the
+    base, ``min_normal`` [N], ``joint_limit_events`` (a count), ``duration`` [s].
+
+    Args:
+        short: a shorter run (for tests and the documentation build).
+        baseline: also run the LQR+PD baseline on the same disturbance (else its figures are NaN).
+    """
     robot = krang.load()
     home = krang.POSES["home"]
     target = np.array([0.5, 0.30, 1.0])
@@ -304,8 +345,11 @@ RUNNERS: dict[str, Callable[..., Outcome]] = {"reach": reach, "push": push, "car
 # -- files ---------------------------------------------------------------------------------------
 
 def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -> list[Path]:
-    """Plots of every run, ``<label>.npz``, ``summary.json`` and (``html``) a playback of the
-    whole-body run, into ``output_dir``."""
+    """Write the outcome's files into ``output_dir``.
+
+    Plots of every run, ``<label>.npz``, ``summary.json`` and (``html``) a playback of the
+    whole-body run.
+    """
     from krang_dyn.viz.plots import plot_result
 
     folder = Path(output_dir)

@@ -8,8 +8,15 @@ rolling-base speed map ``S`` -> reduced terms ``A``, ``C``, ``Q``, ``B``, ``J``
 
 from __future__ import annotations
 
-from krang_dyn.errors import (InvalidInputError, InvalidTypeError, KrangDynError, NoEquilibriumError,
-                              SimulationError, UnstableControllerError, URDFError)
+from krang_dyn.errors import (
+    InvalidInputError,
+    InvalidTypeError,
+    KrangDynError,
+    NoEquilibriumError,
+    SimulationError,
+    UnstableControllerError,
+    URDFError,
+)
 from krang_dyn.model.loader import load_robot
 from krang_dyn.model.robot import InverseDynamics, WheeledRobot
 from krang_dyn.model.rolling_base import BASE_COORDINATES, BASE_SPEEDS, WHEEL_TORQUES, RollingBase, SpeedLayout

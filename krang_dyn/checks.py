@@ -96,7 +96,8 @@ def _as_float_array(value: Any, name: str) -> np.ndarray:
         array = np.asarray(value)
     except (TypeError, ValueError) as error:  # ragged nested sequences
         raise InvalidTypeError(name, "an array of real numbers", f"a ragged sequence ({error})") from None
-    if array.dtype == np.bool_ or not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
+    if array.dtype == np.bool_ or not (np.issubdtype(array.dtype, np.floating)
+                                       or np.issubdtype(array.dtype, np.integer)):
         raise InvalidTypeError(name, "an array of real numbers", f"dtype {array.dtype}")
     # ascontiguousarray would turn a 0-d array into shape (1,): a silent broadcast.
     array = np.asarray(array, dtype=np.float64)

@@ -109,8 +109,10 @@ class SimulationError(KrangDynError, RuntimeError):
 
 
 class RollingContactError(KrangDynError, ValueError):
-    """Ideal rolling contacts cannot hold at this state (a wheel lies flat, cannot reach
-    the ground, or the rolling conditions have no finite-force solution).
+    """Ideal rolling contacts cannot hold at this state.
+
+    A wheel lies flat, cannot reach the ground, or the rolling conditions have no
+    finite-force solution.
 
     Attributes:
         rows: indices of the rolling rows concerned (``robot.row_names`` order).
@@ -124,8 +126,9 @@ class RollingContactError(KrangDynError, ValueError):
 
 
 class InfeasibleControlError(KrangDynError, RuntimeError):
-    """A controller's optimization has no solution at this instant (also a ``RuntimeError``):
-    e.g. a commanded force that the ground's friction cannot react.
+    """A controller's optimization has no solution at this instant (also a ``RuntimeError``).
+
+    E.g. a commanded force that the ground's friction cannot react.
 
     Attributes:
         t: time of the controller tick [s].

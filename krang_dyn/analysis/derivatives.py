@@ -73,8 +73,10 @@ class InverseDerivatives:
 
 
 def tangent_to_coordinates(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
-    """Matrix ``T``, shape ``(model.nv, n_coordinates)``: tangent displacement
-    ``dv = T dc`` of a small change ``dc`` of the coordinates (first order).
+    """Matrix ``T``, shape ``(model.nv, n_coordinates)``, from coordinate to tangent changes.
+
+    ``dv = T dc`` is the tangent displacement of a small change ``dc`` of the coordinates
+    (first order).
 
     A row-vector derivative along Pinocchio's tangent, ``D`` (``(..., nv)``),
     becomes the derivative along the coordinates as ``D @ T``.

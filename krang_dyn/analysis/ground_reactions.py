@@ -81,8 +81,10 @@ class GroundReactions:
 
 
 def full_wrench_forces(robot: WheeledRobot, q: np.ndarray, wrenches: Mapping[str, np.ndarray]) -> np.ndarray:
-    """Generalized force on Pinocchio's full velocity, shape ``(model.nv,)``, of
-    wrenches checked by :meth:`WheeledRobot.check_wrenches` (keys: frame names)."""
+    """Generalized force on Pinocchio's full velocity of wrenches, shape ``(model.nv,)``.
+
+    The wrenches are checked by :meth:`WheeledRobot.check_wrenches` (keys: frame names).
+    """
     total = np.zeros(robot.model.nv)
     for frame, wrench in wrenches.items():
         jacobian = pin.computeFrameJacobian(robot.model, robot.core.data, q, robot.model.getFrameId(frame),
@@ -147,8 +149,10 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def lateral_split(normal: np.ndarray, lateral_total: float | np.ndarray) -> np.ndarray:
-    """The lateral force on each wheel, in proportion to the normal loads (equal if the
-    total load is <= 0); ``normal`` shape ``(..., 2)``, result the same shape."""
+    """The lateral force on each wheel, in proportion to the normal loads.
+
+    Equal shares if the total load is <= 0; ``normal`` shape ``(..., 2)``, result the same shape.
+    """
     load = normal.sum(axis=-1, keepdims=True)
     share = np.where(load > 0, normal / np.where(load > 0, load, 1.0), 0.5)
     return np.asarray(lateral_total)[..., None] * share

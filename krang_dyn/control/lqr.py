@@ -57,8 +57,10 @@ def lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> LQR:
 
 
 def zero_order_hold(A: np.ndarray, B: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact sampling of ``zdot = A z + B w`` with ``w`` held over each ``period`` [s]:
-    ``z_{k+1} = Ad z_k + Bd w_k``, from one matrix exponential of ``[[A, B], [0, 0]] period``."""
+    """Exact sampling of ``zdot = A z + B w`` with ``w`` held over each ``period`` [s].
+
+    ``z_{k+1} = Ad z_k + Bd w_k``, from one matrix exponential of ``[[A, B], [0, 0]] period``.
+    """
     n, m = B.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n], block[:n, n:] = A, B

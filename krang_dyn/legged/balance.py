@@ -163,6 +163,10 @@ class LeggedBalanceController:
     _tau: np.ndarray | None = None
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Torques ``tau`` [N m], shape ``(n_torques,)``, at time ``t`` [s] and state ``q``, ``u``.
+
+        Held over each ``period``: recomputed at the first call of each new period.
+        """
         if self._tau is None or t >= self._next_time - 1e-12:
             x = state_of(self.robot, self.equilibrium, q, u)
             reference = np.concatenate((self.reference_speeds * t, self.reference_speeds))

@@ -36,12 +36,18 @@ CENTAURO_UPPER_BODY = ("torso_yaw", "velodyne_joint", "d435_head_joint",
 
 
 def upkie_urdf() -> Path:
+    """Path of Upkie's URDF in the installed ``upkie_description`` package."""
     import upkie_description
 
     return Path(upkie_description.URDF_PATH)
 
 
 def centauro_urdf() -> Path:
+    """Path of Centauro's URDF in the installed ``example-robot-data`` package.
+
+    Raises:
+        URDFError: the package is not installed or has no Centauro URDF.
+    """
     try:
         distribution = importlib.metadata.distribution("example-robot-data")
     except importlib.metadata.PackageNotFoundError:
@@ -59,8 +65,11 @@ def load_upkie() -> RollingContactRobot:
 
 
 def load_centauro(lock_legs: bool = True) -> RollingContactRobot:
-    """Centauro on its four wheels: upper body and steering (hip and ankle yaw) locked at :data:`CENTAURO_HOME`;
-    with ``lock_legs`` also the leg pitch joints (a rigid four-wheeled cart with one speed, forward)."""
+    """Centauro on its four wheels, upper body and steering locked at :data:`CENTAURO_HOME`.
+
+    Steering: hip and ankle yaw. With ``lock_legs`` also the leg pitch joints (a rigid
+    four-wheeled cart with one speed, forward).
+    """
     locked = {name: CENTAURO_HOME.get(name, 0.0) for name in CENTAURO_UPPER_BODY}
     for k in range(1, 5):
         names = [f"hip_yaw_{k}", f"ankle_yaw_{k}"]

@@ -29,6 +29,14 @@ Disturbance = Callable[[float], Mapping[str, np.ndarray]]
 
 @dataclass(frozen=True)
 class Event:
+    """Something that happened during a run.
+
+    Attributes:
+        kind: what happened (``"slip"``: the rolling contacts cannot hold).
+        t: when [s].
+        detail: the error's message.
+    """
+
     kind: str
     t: float
     detail: str = ""

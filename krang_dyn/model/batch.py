@@ -34,8 +34,9 @@ LOCK_ARMATURE = 1e30
 
 
 def build_batch_model(speed: pin.Model) -> pin.Model:
-    """The speed model with its ``x, psi`` root joints replaced by a planar joint
-    whose lateral direction is locked; joint order otherwise the same.
+    """The speed model with its ``x, psi`` root joints replaced by a laterally locked planar joint.
+
+    The joint order is otherwise the same.
 
     ``q = (0, 0, 1, 0, tree joints)``, ``v = (xdot, 0, psidot, tree speeds)``.
     """
@@ -66,8 +67,10 @@ class BatchDynamics:
     """
 
     def __init__(self, model: pin.Model, tree_q: np.ndarray) -> None:
-        """``model`` from :func:`build_batch_model` (shared: nothing writes it);
-        ``tree_q``: indices of the tree joints' entries in the full configuration."""
+        """Batches on ``model``, from :func:`build_batch_model` (shared: nothing writes it).
+
+        ``tree_q``: indices of the tree joints' entries in the full configuration.
+        """
         self.model = model
         self.n_speeds = model.nv - 1
         self._tree_q = tree_q

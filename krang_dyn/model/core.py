@@ -40,13 +40,16 @@ _WORLD_CONVENTION = pin.Convention.WORLD  # CRBA and ABA in this convention: sam
 # Module-level names for the per-call algorithms: a call here costs a few microseconds, so
 # the two attribute lookups of ``pin.aba`` are worth saving.
 _aba, _crba, _rnea, _nle = pin.aba, pin.crba, pin.rnea, pin.nonLinearEffects
-_gravity, _coriolis, _frame_jacobian = pin.computeGeneralizedGravity, pin.computeCoriolisMatrix, pin.computeFrameJacobian
+_gravity, _coriolis = pin.computeGeneralizedGravity, pin.computeCoriolisMatrix
+_frame_jacobian = pin.computeFrameJacobian
 _aba_derivatives = pin.computeABADerivatives
 
 
 class DynamicsCore:
-    """What both paths share: the full model's per-thread data, the Coriolis matrix,
-    frame Jacobians and wrench forces (all on the full model, projected with ``S``).
+    """What both paths share: the full model's per-thread data and its projected terms.
+
+    The Coriolis matrix, frame Jacobians and wrench forces, all on the full model,
+    projected with ``S``.
 
     Attributes:
         model: the full Pinocchio model (planar root, wheels, tree); shared, never written.
@@ -82,8 +85,10 @@ class DynamicsCore:
 
     @property
     def data(self) -> pin.Data:
-        """This thread's ``pinocchio.Data`` of the full model (for callers that run
-        their own Pinocchio algorithm on ``model``, e.g. ``centerOfMass``)."""
+        """This thread's ``pinocchio.Data`` of the full model.
+
+        For callers that run their own Pinocchio algorithm on ``model``, e.g. ``centerOfMass``.
+        """
         return self._workspace().data
 
     def coriolis_matrix(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -93,16 +98,21 @@ class DynamicsCore:
         return self._speed_map_t.dot(_coriolis(self.model, self._workspace().data, q, S.dot(u))).dot(S)
 
     def frame_jacobian(self, q: np.ndarray, frame_id: int, reference: pin.ReferenceFrame = WORLD) -> np.ndarray:
-        """``J_full(q) S`` of a frame of ``model``, shape ``(6, n_speeds)``: (linear; angular)
-        velocity of the frame origin in ``reference`` axes (world-aligned by default)."""
+        """``J_full(q) S`` of a frame of ``model``, shape ``(6, n_speeds)``.
+
+        Rows: (linear; angular) velocity of the frame origin in ``reference`` axes
+        (world-aligned by default).
+        """
         jacobian = _frame_jacobian(self.model, self._workspace().data, q, frame_id, reference)
         if frame_id in self._on_wheels:
             return jacobian @ self.speed_map
         return jacobian.take(self._speed_columns, axis=1)  # the wheel columns of J are zero
 
     def wrench_forces(self, q: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]]) -> np.ndarray:
-        """``sum J_k^T f_k``, shape ``(n_speeds,)``, of ``(frame id, (6,) wrench)`` pairs
-        (force [N]; torque [N m] at the frame origin, world-aligned axes)."""
+        """``sum J_k^T f_k``, shape ``(n_speeds,)``, of ``(frame id, (6,) wrench)`` pairs.
+
+        Each wrench: force [N]; torque [N m] at the frame origin, world-aligned axes.
+        """
         total = np.zeros(self.n_speeds)
         for frame_id, wrench in wrenches:
             total += self.frame_jacobian(q, frame_id).T.dot(wrench)
@@ -112,23 +122,19 @@ class DynamicsCore:
 
     def forward_dynamics_batch(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
                                num_threads: int = 1) -> np.ndarray:
-        """``udot`` of N states, shape ``(N, n_speeds)`` (:mod:`krang_dyn.model.batch`)."""
         """``forward_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
         return np.array([self.forward_dynamics(*state) for state in zip(q, u, generalized_forces, strict=True)])
 
     def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
                                num_threads: int = 1) -> np.ndarray:
-        """Generalized forces ``A udot + C u + Q`` of N states, shape ``(N, n_speeds)``."""
         """``inverse_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
         return np.array([self.inverse_dynamics(*state) for state in zip(q, u, udot, strict=True)])
 
     def nonlinear_effects_batch(self, q: np.ndarray, u: np.ndarray, num_threads: int = 1) -> np.ndarray:
-        """``C u + Q`` of N states, shape ``(N, n_speeds)``."""
         """``nonlinear_effects`` of ``N`` states, shape ``(N, n_speeds)``."""
         return np.array([self.nonlinear_effects(*state) for state in zip(q, u, strict=True)])
 
     def gravity_batch(self, q: np.ndarray, num_threads: int = 1) -> np.ndarray:
-        """``Q`` of N configurations, shape ``(N, n_speeds)``."""
         """``gravity`` of ``N`` states, shape ``(N, n_speeds)``."""
         return np.array([self.gravity(configuration) for configuration in q])
 
@@ -147,8 +153,10 @@ class _SpeedWorkspace:
 
 
 class SpeedModelCore(DynamicsCore):
-    """The quasi-velocity path: CRBA, RNEA, ABA and their derivatives on the speed model;
-    batches through Pinocchio's parallel ABA and RNEA (:mod:`krang_dyn.model.batch`)."""
+    """The quasi-velocity path: CRBA, RNEA, ABA and their derivatives on the speed model.
+
+    Batches go through Pinocchio's parallel ABA and RNEA (:mod:`krang_dyn.model.batch`).
+    """
 
     def __init__(self, model: pin.Model, speed: SpeedModel, speed_map: np.ndarray, input_matrix: np.ndarray,
                  speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int]) -> None:
@@ -182,8 +190,10 @@ class SpeedModelCore(DynamicsCore):
         return _nle(w.speed_model, w.speed_data, w.q, u)
 
     def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray) -> np.ndarray:
-        """``udot = A^{-1} (F - C u - Q)``, shape ``(n_speeds,)``, for generalized
-        forces ``F`` (e.g. ``B tau + J^T f``), by ABA."""
+        """``udot = A^{-1} (F - C u - Q)``, shape ``(n_speeds,)``, by ABA.
+
+        ``F``: generalized forces, shape ``(n_speeds,)`` (e.g. ``B tau + J^T f``).
+        """
         w = self._workspace()
         w.gravity_linear[1] = self._gravity_y - u.item(0) * u.item(1)
         w.q_tree[:] = q[self._tree_q]
@@ -257,10 +267,12 @@ class _FullWorkspace:
 
 
 class ProjectionCore(DynamicsCore):
-    """The projection path (wheels the speed model cannot hold exactly): the full
-    model's terms projected with ``S``; forward dynamics by Pinocchio's
+    """The projection path, for wheels the speed model cannot hold exactly.
+
+    The full model's terms projected with ``S``; forward dynamics by Pinocchio's
     constrained ``forwardDynamics`` with the rolling constraints ``G vdot = 0``
-    (exact for a constant ``S``).  Batches are loops."""
+    (exact for a constant ``S``).  Batches are loops.
+    """
 
     def __init__(self, model: pin.Model, speed_map: np.ndarray, input_matrix: np.ndarray,
                  speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int],

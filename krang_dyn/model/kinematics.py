@@ -44,8 +44,10 @@ class _Core(Protocol):
 
 
 class _Robot(Protocol):
-    """What these functions use of :class:`krang_dyn.model.robot.WheeledRobot` (which calls
-    them from its methods of the same names, so this module cannot import it)."""
+    """What these functions use of :class:`krang_dyn.model.robot.WheeledRobot`.
+
+    The robot calls them from its methods of the same names, so this module cannot import it.
+    """
 
     model: pin.Model
     end_effector_frames: dict[str, str]
@@ -105,8 +107,10 @@ def frame_velocity(robot: _Robot, q: np.ndarray, u: np.ndarray, frame: str) -> n
 
 
 def frame_acceleration_drift(robot: _Robot, q: np.ndarray, u: np.ndarray, frame: str) -> np.ndarray:
-    """``Jdot(q, u) u``, shape ``(6,)``: the frame origin's acceleration when ``udot = 0``,
-    world-aligned axes (classical linear acceleration [m/s^2]; angular [rad/s^2])."""
+    """``Jdot(q, u) u``, shape ``(6,)``: the frame origin's acceleration when ``udot = 0``.
+
+    World-aligned axes: classical linear acceleration [m/s^2], then angular [rad/s^2].
+    """
     q = robot.check_configuration(q)
     v = robot.speed_map @ checks.vector(u, robot.n_speeds, "u")
     index = frame_id(robot, frame)
@@ -122,6 +126,6 @@ def center_of_mass(robot: _Robot, q: np.ndarray) -> np.ndarray:
 
 
 def com_jacobian(robot: _Robot, q: np.ndarray) -> np.ndarray:
-    """Jacobian of the centre of mass, shape ``(3, n_speeds)``: ``com_velocity = com_jacobian(q) u``, world axes."""
+    """Jacobian of the centre of mass, shape ``(3, n_speeds)``, world axes: the CoM velocity is ``J u`` [m/s]."""
     q = robot.check_configuration(q)
     return pin.jacobianCenterOfMass(robot.model, robot.core.data, q) @ robot.speed_map

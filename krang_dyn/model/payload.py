@@ -20,8 +20,10 @@ from krang_dyn.errors import InvalidInputError
 
 
 class _Robot(Protocol):
-    """What is used of :class:`krang_dyn.model.robot.WheeledRobot` (its ``with_payload``
-    calls this module, so this module cannot import it)."""
+    """What is used of :class:`krang_dyn.model.robot.WheeledRobot`.
+
+    Its ``with_payload`` calls this module, so this module cannot import it.
+    """
 
     model: pin.Model
     base: Any

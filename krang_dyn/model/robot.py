@@ -32,8 +32,8 @@ import pinocchio as pin
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
-from krang_dyn.model.core import DynamicsCore, ProjectionCore, SpeedModelCore
 from krang_dyn.model import kinematics, payload
+from krang_dyn.model.core import DynamicsCore, ProjectionCore, SpeedModelCore
 from krang_dyn.model.quasi_velocity import build_speed_model, why_not_exact
 from krang_dyn.model.rolling_base import RollingBase
 
@@ -146,8 +146,10 @@ class WheeledRobot:
     wheel_velocity_indices = property(lambda self: self.base.wheel_velocity_indices)
 
     def configuration(self, coordinates: Mapping[str, float] | None = None) -> np.ndarray:
-        """Pinocchio configuration ``q`` (shape ``(model.nq,)``) from named coordinates; see
-        :meth:`RollingBase.configuration`."""
+        """Pinocchio configuration ``q`` (shape ``(model.nq,)``) from named coordinates.
+
+        See :meth:`RollingBase.configuration`.
+        """
         return self.base.configuration(coordinates)
 
     def coordinates(self, q: np.ndarray) -> dict[str, float]:
@@ -282,9 +284,11 @@ class WheeledRobot:
 
     def with_payload(self, frame: str, mass: float, com: np.ndarray | None = None,
                      inertia: np.ndarray | None = None) -> WheeledRobot:
-        """A new robot carrying a rigid payload held by ``frame`` (mass [kg]; ``com`` shape
-        ``(3,)`` [m] and ``inertia`` shape ``(3, 3)`` [kg m^2] in the frame's axes); see
-        :func:`krang_dyn.model.payload.with_payload`.  This robot is unchanged."""
+        """A new robot carrying a rigid payload held by ``frame``; this robot is unchanged.
+
+        ``mass`` [kg]; ``com`` shape ``(3,)`` [m] and ``inertia`` shape ``(3, 3)`` [kg m^2]
+        in the frame's axes.  See :func:`krang_dyn.model.payload.with_payload`.
+        """
         return payload.with_payload(self, frame, mass, com, inertia)
 
     # -- kinematics (krang_dyn.model.kinematics) -----------------------------------
@@ -323,19 +327,24 @@ class WheeledRobot:
         for key, value in wrenches.items():
             frame = self.end_effector_frames.get(key, key)
             if not isinstance(frame, str) or not self.model.existFrame(frame):
-                raise InvalidInputError("wrenches", f"keys that are end-effector sides {list(self.end_effector_frames)} "
+                raise InvalidInputError("wrenches",
+                                        f"keys that are end-effector sides {list(self.end_effector_frames)} "
                                         "or frame names of the model", repr(key))
             result[frame] = result.get(frame, 0.0) + checks.vector(value, 6, f"wrenches[{key!r}]")
         return result
 
     def frame_wrenches(self, wrenches: Mapping[str, np.ndarray] | None) -> list[tuple[int, np.ndarray]]:
-        """:meth:`check_wrenches` as ``(frame id, (6,) wrench)`` pairs, the form
-        :meth:`core.wrench_forces <krang_dyn.model.core.DynamicsCore.wrench_forces>` takes."""
+        """:meth:`check_wrenches` as ``(frame id, (6,) wrench)`` pairs.
+
+        The form :meth:`core.wrench_forces <krang_dyn.model.core.DynamicsCore.wrench_forces>` takes.
+        """
         return [(self.model.getFrameId(frame), wrench) for frame, wrench in self.check_wrenches(wrenches).items()]
 
     def wrench_forces(self, q: np.ndarray, wrenches: Mapping[str, np.ndarray] | None) -> np.ndarray:
-        """``sum J_k^T f_k`` (``J_L^T f_L + J_R^T f_R`` for the end effectors), shape
-        ``(n_speeds,)``, of wrenches as in :meth:`check_wrenches`."""
+        """``sum J_k^T f_k``, shape ``(n_speeds,)``, of wrenches as in :meth:`check_wrenches`.
+
+        For the end effectors this is ``J_L^T f_L + J_R^T f_R``.
+        """
         return self.core.wrench_forces(self.check_configuration(q), self.frame_wrenches(wrenches))
 
     def rhs_terms(self, q: np.ndarray, tau: np.ndarray,
@@ -378,7 +387,8 @@ class WheeledRobot:
         # tau's finiteness first: B's zeros times an infinity would warn before the named error
         if not (self._plain_q(q) and _is_plain(u, self._u_shape) and _is_plain(tau, self._tau_shape)
                 and _isfinite(tau.dot(tau))):
-            q, u, tau = self.check_configuration(q), checks.vector(u, self.n_speeds, "u"), checks.vector(tau, self.n_torques, "tau")
+            q = self.check_configuration(q)
+            u, tau = checks.vector(u, self.n_speeds, "u"), checks.vector(tau, self.n_torques, "tau")
         forces = self._input_matrix.dot(tau)
         if wrenches is not None:
             forces += self.core.wrench_forces(q, self.frame_wrenches(wrenches))
@@ -391,7 +401,8 @@ class WheeledRobot:
                          wrenches: Mapping[str, np.ndarray] | None = None) -> InverseDynamics:
         """Generalized forces and actuator torques that produce ``udot``; see :class:`InverseDynamics`."""
         if not (self._plain_q(q) and _is_plain(u, self._u_shape) and _is_plain(udot, self._u_shape)):
-            q, u, udot = self.check_configuration(q), checks.vector(u, self.n_speeds, "u"), checks.vector(udot, self.n_speeds, "udot")
+            q = self.check_configuration(q)
+            u, udot = checks.vector(u, self.n_speeds, "u"), checks.vector(udot, self.n_speeds, "udot")
         forces = self.core.inverse_dynamics(q, u, udot)
         if not _isfinite(forces.dot(forces) + q.item(0) + q.item(1)):
             self._name_non_finite(("q", "u", "udot"), q, u, udot)
@@ -425,8 +436,10 @@ class WheeledRobot:
 
     def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, *,
                                num_threads: int = 1) -> np.ndarray:
-        """Generalized forces ``F = A udot + C u + Q`` of ``N`` states, shape ``(N, n_speeds)``
-        (:attr:`InverseDynamics.generalized_forces` per row); shapes as :meth:`forward_dynamics_batch`."""
+        """Generalized forces ``F = A udot + C u + Q`` of ``N`` states, shape ``(N, n_speeds)``.
+
+        Each row as :attr:`InverseDynamics.generalized_forces`; shapes as :meth:`forward_dynamics_batch`.
+        """
         q = self._q_rows(q)
         u = self._rows(u, self.n_speeds, "u", len(q))
         udot = self._rows(udot, self.n_speeds, "udot", len(q))
@@ -445,8 +458,9 @@ class WheeledRobot:
     # -- checks ------------------------------------------------------------------------
 
     def _plain_q(self, q: object) -> bool:
-        """True if ``q`` is a float64 array of shape ``(model.nq,)`` whose (cos, sin)
-        pairs are normalized: a configuration as it stands, up to finiteness.
+        """True if ``q`` is a configuration as it stands, up to finiteness.
+
+        That is, a float64 array of shape ``(model.nq,)`` whose (cos, sin) pairs are normalized.
 
         The public methods take this fast test, then test finiteness once, on
         the result (:meth:`_name_non_finite`) or on the arguments (one dot

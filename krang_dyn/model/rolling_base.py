@@ -1,4 +1,4 @@
-"""The rolling, non-skidding two-wheeled base: coordinates, speeds, the speed map and its constraints.
+r"""The rolling, non-skidding two-wheeled base: coordinates, speeds, the speed map and its constraints.
 
 Pinocchio describes the robot with a planar root joint (frame: the ground frame
 ``G`` of :mod:`krang_dyn.model.wheels`) and two wheel joints, so its velocity
@@ -8,9 +8,9 @@ expressed in the moving frame ``G``, and the no-slip, no-skid conditions are
 
 .. math::
 
-    v_x = \\dot x,\\quad v_y = 0,\\quad \\omega = \\dot\\psi,\\quad
-    \\dot\\theta_L = s_L\\,\\frac{\\dot x - L\\dot\\psi/2}{R},\\quad
-    \\dot\\theta_R = s_R\\,\\frac{\\dot x + L\\dot\\psi/2}{R}
+    v_x = \dot x,\quad v_y = 0,\quad \omega = \dot\psi,\quad
+    \dot\theta_L = s_L\,\frac{\dot x - L\dot\psi/2}{R},\quad
+    \dot\theta_R = s_R\,\frac{\dot x + L\dot\psi/2}{R}
 
 (``s = ±1``: the wheel joint's axis along ``±y`` of ``G``).  That is a constant
 matrix ``S`` with ``v = S u`` and ``v̇ = S u̇`` for the speeds
@@ -180,8 +180,9 @@ class RollingBase:
         if joint_id not in self.tree_joint_ids:
             raise InvalidInputError("motor_mount_joint", "a tree joint (not a wheel, not the root)", repr(name))
         if self.model.parents[joint_id] != 1:
+            parent = self.model.names[self.model.parents[joint_id]]
             raise InvalidInputError("motor_mount_joint", "a joint on the chassis (the body the wheels hang "
-                                    "from)", f"{name!r}, whose parent is {self.model.names[self.model.parents[joint_id]]!r}")
+                                    "from)", f"{name!r}, whose parent is {parent!r}")
         return joint_id
 
     def _mount_axis_sign(self, mount_id: int, path: str) -> float:
@@ -260,8 +261,10 @@ class RollingBase:
         return self.speed_map @ checks.vector(u, self.n_speeds, "u")
 
     def speeds(self, v: np.ndarray) -> np.ndarray:
-        """Speeds ``u`` (shape ``(n_speeds,)``) of a Pinocchio velocity that satisfies
-        the rolling constraints; raises InvalidInputError if ``v`` violates them."""
+        """Speeds ``u`` (shape ``(n_speeds,)``) of a Pinocchio velocity ``v`` (shape ``(model.nv,)``).
+
+        Raises InvalidInputError if ``v`` violates the rolling constraints.
+        """
         v = checks.vector(v, self.model.nv, "v")
         violation = self.constraint_jacobian @ v
         if np.abs(violation).max() > 1e-9 * max(1.0, np.abs(v).max()):

@@ -59,7 +59,6 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -123,6 +122,7 @@ def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def skew(x: np.ndarray) -> np.ndarray:
+    """Cross-product matrix of ``x`` (shape ``(3,)``), shape ``(3, 3)``: ``skew(x) @ y == cross(x, y)``."""
     return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
 
 
@@ -155,8 +155,11 @@ class RollingContactRobot:
     def __init__(self, model: pin.Model, wheels: Sequence[Wheel], root: str,
                  reference_configuration: np.ndarray | None = None,
                  stance: Mapping[str, float] | None = None) -> None:
-        """``reference_configuration`` (put on the ground here) or else ``stance``
-        (named coordinates for :meth:`configuration`) gives the reference stance."""
+        """Choose the rows and speeds at the reference stance.
+
+        The stance is ``reference_configuration`` (put on the ground here) or else ``stance``
+        (named coordinates for :meth:`configuration`).
+        """
         self.model = model
         self.data = model.createData()
         self.wheels = tuple(wheels)
@@ -281,13 +284,17 @@ class RollingContactRobot:
         return np.array([g["p"] for g in self._contact_geometry(q)])
 
     def contact_heights(self, q: np.ndarray) -> np.ndarray:
-        """Height of each wheel's lowest rim point above the ground [m], shape ``(n_wheels,)``;
-        zero on the holonomic contact manifold."""
+        """Height of each wheel's lowest rim point above the ground [m], shape ``(n_wheels,)``.
+
+        Zero on the holonomic contact manifold.
+        """
         return self.contact_points(q)[:, 2]
 
     def contact_velocities(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``G S u``: velocity of each wheel's material point at its contact
-        point, contact-frame rows as ``row_names`` [m/s], shape ``(3 n_wheels,)``."""
+        """``G S u``: velocity [m/s] of each wheel's material point at its contact point.
+
+        Shape ``(3 n_wheels,)``, contact-frame rows as ``row_names``.
+        """
         q = self.check_configuration(q)
         u = checks.vector(u, self.n_speeds, "u")
         G = self._jacobian(q)
@@ -369,8 +376,11 @@ class RollingContactRobot:
         return values
 
     def integrate(self, q: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-        """``q`` moved by the Pinocchio velocity ``S(q) u`` for ``dt`` seconds (first order in ``S``'s change;
-        the contact heights drift at ``O(dt^2)``: correct them with :meth:`on_ground`)."""
+        """``q`` moved by the Pinocchio velocity ``S(q) u`` for ``dt`` seconds.
+
+        First order in ``S``'s change: the contact heights drift at ``O(dt^2)``; correct them
+        with :meth:`on_ground`.
+        """
         q = self.check_configuration(q)
         u = checks.vector(u, self.n_speeds, "u")
         dt = checks.real(dt, "dt")
@@ -410,7 +420,8 @@ class RollingContactRobot:
             step[columns] = -np.linalg.lstsq(gradient[:, columns], heights, rcond=1e-10)[0]
             q = pin.integrate(self.model, q, step)
         raise RollingContactError(f"cannot put the wheels on the ground: contact heights {heights.tolist()} m",
-                                  rows=tuple(3 * k + 2 for k in range(self.n_wheels)), value=float(np.abs(heights).max()))
+                                  rows=tuple(3 * k + 2 for k in range(self.n_wheels)),
+                                  value=float(np.abs(heights).max()))
 
     def check_configuration(self, q: np.ndarray, name: str = "q") -> np.ndarray:
         """Return ``q`` if it is a valid configuration, shape ``(model.nq,)``, or raise."""
@@ -476,14 +487,19 @@ class RollingContactRobot:
         return self.speed_map(q).T @ self.joint_input_matrix
 
     def set_aside_constraints(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(E, e)``: the set-aside rolling rows as ``E udot = -e`` on the speeds,
-        shapes ``(n_set_aside, n_speeds)`` and ``(n_set_aside,)``."""
+        """``(E, e)``: the set-aside rolling rows as ``E udot = -e`` on the speeds.
+
+        Shapes ``(n_set_aside, n_speeds)`` and ``(n_set_aside,)``.
+        """
         state = self._state(q, u)
         return state["E"].copy(), state["e"].copy()
 
     def admissible_speeds(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``u`` made to satisfy the set-aside rows ``E u = 0`` with the least kinetic-energy change
-        (``A``-orthogonal projection), shape ``(n_speeds,)``.  Directions where ``E`` is singular are left alone."""
+        """``u`` made to satisfy the set-aside rows ``E u = 0``, shape ``(n_speeds,)``.
+
+        The change is the one of least kinetic energy (an ``A``-orthogonal projection).  Directions
+        where ``E`` is singular are left alone.
+        """
         u = checks.vector(u, self.n_speeds, "u")
         if not len(self.set_aside_rows):
             return u.copy()
@@ -499,7 +515,10 @@ class RollingContactRobot:
         return u - A_inv_Et @ np.linalg.solve(E_a @ A_inv_Et, E_a @ u)
 
     def wrench_forces(self, q: np.ndarray, wrenches: Mapping[str, np.ndarray] | None) -> np.ndarray:
-        """``sum_k S^T J_k^T w_k``, shape ``(n_speeds,)``, of wrenches on model frames (world-aligned, at the frame origin)."""
+        """``sum_k S^T J_k^T w_k``, shape ``(n_speeds,)``, of wrenches on model frames.
+
+        Each wrench ``w_k``, shape ``(6,)``: force [N]; torque [N m] at the frame origin, world-aligned axes.
+        """
         if not wrenches:
             return np.zeros(self.n_speeds)
         total = np.zeros(self.model.nv)
@@ -562,9 +581,10 @@ class RollingContactRobot:
         active = sigma > self.rank_tolerance
         inactive_drift = U[:, ~active].T @ e
         if inactive_drift.size and np.abs(inactive_drift).max() > self.consistency_tolerance:
+            stuck = np.flatnonzero(np.abs(U[:, ~active]).max(axis=1) > 1e-6)
             raise RollingContactError(
                 "ideal rolling has no finite-force solution here: rolling rows "
-                f"{[self.row_names[self.set_aside_rows[i]] for i in np.flatnonzero(np.abs(U[:, ~active]).max(axis=1) > 1e-6)]} "
+                f"{[self.row_names[self.set_aside_rows[i]] for i in stuck]} "
                 f"have no force direction but need an acceleration {inactive_drift.tolist()} m/s^2",
                 rows=tuple(int(r) for r in self.set_aside_rows), value=float(np.abs(inactive_drift).max()))
         if not active.any():
@@ -594,8 +614,10 @@ class RollingContactRobot:
         return InverseDynamics(forces, torques, forces - B @ torques)
 
     def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:
-        """Jacobian of a model frame in the speeds, shape ``(6, n_speeds)``: linear velocity of its
-        origin [m/s] then angular velocity [rad/s], world-aligned axes."""
+        """Jacobian of a model frame in the speeds, shape ``(6, n_speeds)``.
+
+        Rows: linear velocity of its origin [m/s] then angular velocity [rad/s], world-aligned axes.
+        """
         q = self.check_configuration(q)
         if not isinstance(frame, str) or not self.model.existFrame(frame):
             raise InvalidInputError("frame", "a frame name of the model", repr(frame))
@@ -629,8 +651,9 @@ def _greedy_independent(G: np.ndarray, order: Sequence[int], rows: bool) -> list
 
 def wheel_from_urdf(model: pin.Model, urdf: yourdfpy.URDF, urdf_path: str | os.PathLike,
                     joint_name: str) -> Wheel:
-    """The rim of wheel joint ``joint_name``: the largest collision cylinder on its body
-    (a link without collision geometry offers its visual cylinders instead).
+    """The rim of wheel joint ``joint_name``: the largest collision cylinder on its body.
+
+    A link without collision geometry offers its visual cylinders instead.
 
     The centre and radius come from that cylinder (not the joint origin, nor
     any ``..._contact`` frame); its axis must be the joint's axis and its

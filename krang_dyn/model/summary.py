@@ -8,8 +8,11 @@ from krang_dyn.model.robot import WheeledRobot
 
 
 def summary(robot: WheeledRobot) -> str:
-    """Text summary of ``robot``: mass, wheel radius and track with their sources,
-    the kind of base, locked joints, speeds, torques and the evaluation path."""
+    """Text summary of ``robot``.
+
+    Mass, wheel radius and track with their sources, the kind of base, locked joints,
+    speeds, torques and the evaluation path.
+    """
     wheels = robot.base.wheels
     mass = sum(inertia.mass for inertia in robot.model.inertias)
     if robot.motor_mount_joint is None:

@@ -242,9 +242,11 @@ def _radius(path, names, per_wheel: list[dict[str, float]], height: float, wheel
 
 
 def _reexpress_root(model: pin.Model, ground: pin.SE3) -> pin.Model:
-    """A copy of ``model`` whose planar joint (joint 1) has the frame ``ground``
-    instead of the URDF root link's: the root body, its children and frames are
-    re-expressed in ``G``."""
+    """A copy of ``model`` whose planar joint (joint 1) has the frame ``ground``.
+
+    Instead of the URDF root link's frame: the root body, its children and frames are
+    re-expressed in ``G``.
+    """
     moved = model.copy()
     moved.inertias[1] = ground.actInv(model.inertias[1])
     for joint_id in range(2, model.njoints):
@@ -257,8 +259,10 @@ def _reexpress_root(model: pin.Model, ground: pin.SE3) -> pin.Model:
 
 
 def _check_nothing_else_touches(description: Description, model: pin.Model, wheels: WheelGeometry) -> None:
-    """Refuse a free joint that carries a body touching the ground (a caster swivel left
-    free): the rolling model has no contact for it, so its speed would be free."""
+    """Refuse a free joint that carries a body touching the ground (a caster swivel left free).
+
+    The rolling model has no contact for it, so its speed would be free.
+    """
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
     wheel_ids = (wheels.left_joint_id, wheels.right_joint_id)
@@ -304,7 +308,8 @@ def _lowest_point(link, placement: pin.SE3) -> float | None:
             z = centre - geometry.sphere.radius
         elif geometry.cylinder is not None:
             tilt = abs(rotation[2, 2])
-            z = centre - tilt * geometry.cylinder.length / 2 - math.sqrt(max(0.0, 1 - tilt**2)) * geometry.cylinder.radius
+            z = (centre - tilt * geometry.cylinder.length / 2
+                 - math.sqrt(max(0.0, 1 - tilt**2)) * geometry.cylinder.radius)
         elif geometry.box is not None:
             z = centre - 0.5 * float(np.abs(rotation[2]) @ np.asarray(geometry.box.size))
         else:

@@ -37,7 +37,13 @@ from .route_b import build_route_b
 from .spec import Spec, full_spec
 from .tree import GRAVITY, Frame, Tree, load_tree
 from .variables import (
-    BASE_COORDINATES, BASE_SPEEDS, WHEEL_TORQUES, accel_symbol, coord_symbol, speed_symbol, torque_name,
+    BASE_COORDINATES,
+    BASE_SPEEDS,
+    WHEEL_TORQUES,
+    accel_symbol,
+    coord_symbol,
+    speed_symbol,
+    torque_name,
 )
 from .zero_test import is_identically_zero, trig_normal_form
 

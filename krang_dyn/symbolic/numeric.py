@@ -30,8 +30,11 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 
 
 def cache_dir() -> Path:
-    """Where generated sources are kept: ``$KRANG_SYMBOLIC_CACHE`` if set, else
-    ``krang-dyn/symbolic`` in the user's cache directory (``$XDG_CACHE_HOME``, default ``~/.cache``)."""
+    """Where generated sources are kept.
+
+    ``$KRANG_SYMBOLIC_CACHE`` if set, else ``krang-dyn/symbolic`` in the user's cache directory
+    (``$XDG_CACHE_HOME``, default ``~/.cache``).
+    """
     if os.environ.get("KRANG_SYMBOLIC_CACHE"):
         return Path(os.environ["KRANG_SYMBOLIC_CACHE"])
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "krang-dyn" / "symbolic"
@@ -154,8 +157,11 @@ def numeric_model(description: TreeDescription, route: str = "a", spec: Spec | N
 
 
 def random_states(description: TreeDescription, count: int, seed: int = 0) -> tuple[list[dict[str, float]], np.ndarray]:
-    """Seeded random states: coordinates (joint angles, ψ and wheel angles in [-π, π],
-    X0, Y0 in [-2, 2] m) and speeds u ~ N(0, 1), shape (count, n) with n the description's speeds."""
+    """Seeded random states: coordinates and speeds.
+
+    Coordinates: joint angles, ψ and wheel angles in [-π, π], X0, Y0 in [-2, 2] m.
+    Speeds u ~ N(0, 1), shape (count, n) with n the description's speeds.
+    """
     rng = np.random.default_rng(seed)
     coords = []
     for _ in range(count):

@@ -18,8 +18,10 @@ from .variables import accel_symbol, speed_symbol
 
 
 def closed_forms(description: TreeDescription, spec: Spec, simplify: bool = True) -> dict[str, sp.Matrix]:
-    """A (n×n), C u (n×1), Q (n×1), B (n×n_τ) (and J_L, J_R: 6×n) of a small sub-model
-    from route (a), in the report's symbols."""
+    """Closed forms of a small sub-model from route (a), in the report's symbols.
+
+    A (n×n), C u (n×1), Q (n×1), B (n×n_τ) (and J_L, J_R: 6×n).
+    """
     model = build_route_a(load_tree(description), spec)
     terms = model.inlined()
     if simplify:
@@ -43,8 +45,11 @@ def _latex(expr, speeds: Iterable[str]) -> str:
 
 
 def print_closed_forms(description: TreeDescription, specs: Iterable[Spec], simplify_up_to: int = 3) -> None:
-    """Print each sub-model's terms as plain text and LaTeX (stdout), simplified for
-    sub-models of at most ``simplify_up_to`` speeds (beyond, simplification takes minutes)."""
+    """Print each sub-model's terms as plain text and LaTeX (stdout).
+
+    Simplified for sub-models of at most ``simplify_up_to`` speeds (beyond, simplification
+    takes minutes).
+    """
     for spec in specs:
         terms = closed_forms(description, spec, simplify=len(spec.speeds) <= simplify_up_to)
         print(f"===== {spec.name}: speeds {', '.join(spec.speeds)}; "
