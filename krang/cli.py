@@ -132,6 +132,7 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                                            "Ctrl-C ends the viewer and its server") + ")", flush=True)
         try:
             if playback is None:
+                assert q is not None  # the pose, set above when there is no result to play
                 live.display(q)
             else:
                 for _ in range(args.repeat):

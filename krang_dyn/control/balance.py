@@ -179,7 +179,7 @@ class BalanceController:
         self.last_error = error
         tau = np.empty(robot.n_torques)
         tau[:2] = -self.gains.wheel @ error
-        gravity = robot.core.gravity(q)  # type: ignore[attr-defined]  # both cores have it; q is checked upstream
+        gravity = robot.core.gravity(q)  # q is checked upstream
         joints = self.gains.joints
         tau[2:] = gravity[self._joints] + joints.kp * (targets - self._reader(q)) - joints.kd * u[self._joints]
         return tau

@@ -91,6 +91,30 @@ class DynamicsCore:
         """
         return self._workspace().data
 
+    # -- each path's own terms: shapes as in the module docstring ------------------
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``A(q)``, shape ``(n_speeds, n_speeds)``."""
+        raise NotImplementedError
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """``Q(q)``, shape ``(n_speeds,)``."""
+        raise NotImplementedError
+
+    def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``C(q, u) u + Q(q)``, shape ``(n_speeds,)``."""
+        raise NotImplementedError
+
+    def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray) -> np.ndarray:
+        """``udot = A^{-1} (F - C u - Q)``, shape ``(n_speeds,)``, for generalized forces ``F``."""
+        raise NotImplementedError
+
+    def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
+        """``F = A udot + C u + Q``, shape ``(n_speeds,)``."""
+        raise NotImplementedError
+
+    # -- shared: on the full model, projected with S ------------------------------
+
     def coriolis_matrix(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``C(q, u) = S^T C_pin(q, S u) S``, shape ``(n_speeds, n_speeds)``, on the full model."""
         S = self.speed_map

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from typing import overload
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
@@ -20,6 +21,29 @@ from krang_dyn.model.rolling_base import RollingBase
 from krang_dyn.model.rolling_contacts import RollingContactRobot, load_wheel_legged
 from krang_dyn.model.urdf import load_description
 from krang_dyn.model.wheels import locate_wheels
+
+
+# The return type follows ``root``: the rigid two-wheeled base without it, the rolling contacts with it.
+@overload
+def load_robot(urdf_path: str | os.PathLike, wheel_joints: tuple[str, str], *,
+               locked_joints: Mapping[str, float] | tuple[str, ...] | list[str] = (),
+               motor_mount_joint: str | None = None,
+               end_effector_frames: Mapping[str, str] | None = None,
+               joint_coordinates: Mapping[str, str] | None = None,
+               wheel_radius: float | None = None, track_width: float | None = None,
+               name: str | None = None, root: None = None,
+               stance: Mapping[str, float] | None = None) -> WheeledRobot: ...
+
+
+@overload
+def load_robot(urdf_path: str | os.PathLike, wheel_joints: tuple[str, str], *,
+               locked_joints: Mapping[str, float] | tuple[str, ...] | list[str] = (),
+               motor_mount_joint: str | None = None,
+               end_effector_frames: Mapping[str, str] | None = None,
+               joint_coordinates: Mapping[str, str] | None = None,
+               wheel_radius: float | None = None, track_width: float | None = None,
+               name: str | None = None, root: str,
+               stance: Mapping[str, float] | None = None) -> RollingContactRobot: ...
 
 
 def load_robot(urdf_path: str | os.PathLike, wheel_joints: tuple[str, str], *,

@@ -260,8 +260,8 @@ class WheeledRobot:
         (eqs. 55-56).
         """
         frame_id = self._end_effector_ids.get(side) if isinstance(side, str) else None
-        if frame_id is None:
-            checks.choice(side, tuple(self.end_effector_frames), "side")
+        if frame_id is None:  # not a side: the check raises
+            frame_id = self._end_effector_ids[checks.choice(side, tuple(self.end_effector_frames), "side")]
         q = self.check_configuration(q)
         return self.core.frame_jacobian(q, frame_id, self._reference(reference))
 
@@ -323,7 +323,7 @@ class WheeledRobot:
         if wrenches is None:
             return {}
         checks.mapping(wrenches, "wrenches")
-        result = {}
+        result: dict[str, np.ndarray] = {}
         for key, value in wrenches.items():
             frame = self.end_effector_frames.get(key, key)
             if not isinstance(frame, str) or not self.model.existFrame(frame):
@@ -364,7 +364,7 @@ class WheeledRobot:
         terms = {"torques": self._input_matrix @ tau}
         for side in SIDES:
             frame = self.end_effector_frames.get(side)
-            wrench = wrenches.pop(frame, np.zeros(6))
+            wrench = np.zeros(6) if frame is None else wrenches.pop(frame, np.zeros(6))
             jacobian = (core.frame_jacobian(q, self._end_effector_ids[side]) if wrench.any()
                         else np.zeros((6, self.n_speeds)))
             terms[f"{side}_force"] = jacobian[:3].T @ wrench[:3]

@@ -152,6 +152,8 @@ class RollingContactRobot:
     Instances reuse ``pinocchio.Data``: not thread-safe.
     """
 
+    _cache: dict[str, np.ndarray]  # what _state found at the state _cache_key (set by its first call)
+
     def __init__(self, model: pin.Model, wheels: Sequence[Wheel], root: str,
                  reference_configuration: np.ndarray | None = None,
                  stance: Mapping[str, float] | None = None) -> None:
@@ -672,7 +674,7 @@ def wheel_from_urdf(model: pin.Model, urdf: yourdfpy.URDF, urdf_path: str | os.P
                         None if joint is None else joint.type)
     axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis, dtype=float)
     axis = axis / np.linalg.norm(axis)
-    best: tuple[float, np.ndarray, str] | None = None
+    best: tuple[float, pin.SE3, str] | None = None
     for link in urdf.robot.links:
         if not model.existFrame(link.name, pin.BODY):
             continue

@@ -154,7 +154,8 @@ def check_physical(urdf: yourdfpy.URDF, path: Path) -> None:
 
 def _size(urdf: yourdfpy.URDF) -> float:
     """A length of the robot's own scale [m]: the largest joint offset (at least 1 mm)."""
-    offsets = [np.linalg.norm(joint.origin[:3, 3]) for joint in urdf.joint_map.values() if joint.origin is not None]
+    offsets = [float(np.linalg.norm(joint.origin[:3, 3])) for joint in urdf.joint_map.values()
+               if joint.origin is not None]
     return max([1e-3, *offsets])
 
 

@@ -80,7 +80,9 @@ class TreeDescription:
     @property
     def mount_coordinate(self) -> str:
         """The motor mount joint's coordinate (passive: no torque)."""
-        return self.joints[self.motor_mount_joint][1]
+        coordinate = self.joints[self.motor_mount_joint][1]
+        assert coordinate is not None  # __post_init__ refuses a fixed motor mount
+        return coordinate
 
     @property
     def coordinates(self) -> tuple[str, ...]:

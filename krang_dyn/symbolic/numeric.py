@@ -13,7 +13,7 @@ import hashlib
 import os
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,8 +54,8 @@ class NumericModel:
     param_names: list[str]  # sorted; the order of the generated functions' parameter argument
     n_torques: int
     sides: list[str]  # end effectors with a Jacobian: "left", "right"
-    _lhs: object
-    _static: object
+    _lhs: Callable[..., list[np.ndarray]]  # (coordinates, speeds, accelerations, parameters) -> left-hand side
+    _static: Callable[..., list[np.ndarray]]  # (coordinates, parameters) -> Q, B, J_L, J_R entries
     build_seconds: float  # time the source took to generate (when it was not cached)
 
     def _params(self, batch: int) -> list[np.ndarray]:
@@ -84,11 +84,10 @@ class NumericModel:
         # A e_s = lhs(q, 0, e_s): the left-hand side is linear in u̇ and C(q, 0) = 0
         rep = [np.repeat(x, n) for x in qv]
         eye = np.tile(np.eye(n), (big_n, 1))  # row b*n+s has u̇ = e_s
-        cols = self._lhs(rep, [np.zeros(big_n * n)] * n, list(eye.T), self._params(big_n * n))
-        cols = np.stack([np.broadcast_to(x, (big_n * n,)) for x in cols], axis=1).reshape(big_n, n, n)
+        lhs = self._lhs(rep, [np.zeros(big_n * n)] * n, list(eye.T), self._params(big_n * n))
+        cols = np.stack([np.broadcast_to(x, (big_n * n,)) for x in lhs], axis=1).reshape(big_n, n, n)
         out["A"] = np.transpose(cols, (0, 2, 1))
-        static = self._static(qv, p)
-        static = np.stack([np.broadcast_to(x, (big_n,)) for x in static], axis=1)
+        static = np.stack([np.broadcast_to(x, (big_n,)) for x in self._static(qv, p)], axis=1)
         out["Q"] = static[:, :n]
         k = n + n * self.n_torques
         out["B"] = static[:, n:k].reshape(big_n, n, self.n_torques)

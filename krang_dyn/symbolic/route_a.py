@@ -46,7 +46,7 @@ def build_route_a(tree: Tree, spec: Spec | None = None) -> KaneModel:
     def ddt(exprs):
         return prog.derivative(exprs, time_seeds, d_memo)
 
-    partial_memos = [dict() for _ in u]
+    partial_memos: list[dict] = [dict() for _ in u]
 
     def partial(exprs, r):
         return prog.derivative(exprs, {u[r]: 1}, partial_memos[r])
@@ -58,8 +58,10 @@ def build_route_a(tree: Tree, spec: Spec | None = None) -> KaneModel:
     for key in keys[1:]:
         f = tree.frames[key]
         local = f.rotation(coords[f.coordinate]) if f.coordinate else f.A0
-        rot[key] = prog.let_matrix(rot[f.parent] * local)
-        pos[key] = prog.let_matrix(pos[f.parent] + rot[f.parent] * f.P)
+        parent = f.parent
+        assert parent is not None  # only the root "0" has none
+        rot[key] = prog.let_matrix(rot[parent] * local)
+        pos[key] = prog.let_matrix(pos[parent] + rot[parent] * f.P)
     for key in keys:
         rdot = prog.let_matrix(sp.Matrix(3, 3, ddt(rot[key])))
         w = rdot * rot[key].T  # = ω^× (world axes)
@@ -98,8 +100,10 @@ def build_route_a(tree: Tree, spec: Spec | None = None) -> KaneModel:
         key = next(k for k in keys if tree.frames[k].coordinate == coordinate)
         f = tree.frames[key]
         axis_w = rot[key] * f.axis
+        parent = f.parent
+        assert parent is not None  # a jointed frame, not the root
         for r in range(n):
-            B[r, c] = prog.let((omega_r[key][r] - omega_r[f.parent][r]).dot(axis_w))
+            B[r, c] = prog.let((omega_r[key][r] - omega_r[parent][r]).dot(axis_w))
 
     J = {}
     for side, key in description.end_effectors.items():

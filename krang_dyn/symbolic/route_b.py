@@ -31,8 +31,9 @@ def build_route_b(tree: Tree, spec: Spec | None = None) -> KaneModel:
     spec = full_spec(description) if spec is None else spec
     prog = Program("_b")
     coords, u, ud = spec.symbols(description)
-    speed = dict(zip(spec.speeds, u, strict=True))
-    accel = dict(zip(spec.speeds, ud, strict=True))
+    # keyed by coordinate; a fixed frame's coordinate, None, is not a key: its speed is 0
+    speed: dict[str | None, sp.Expr] = dict(zip(spec.speeds, u, strict=True))
+    accel: dict[str | None, sp.Expr] = dict(zip(spec.speeds, ud, strict=True))
     z = sp.Integer(0)
     dx, dpsi, ddx, ddpsi = speed.get("x", z), speed.get("psi", z), accel.get("x", z), accel.get("psi", z)
     R, L, g = tree.R, tree.L, tree.g
@@ -55,6 +56,7 @@ def build_route_b(tree: Tree, spec: Spec | None = None) -> KaneModel:
         a_ij = prog.let_matrix(f.rotation(coords[f.coordinate])) if f.coordinate else f.A0  # ^iA_j
         a_ji = a_ij.T
         i = f.parent
+        assert i is not None  # only the root "0" has none
         w[key] = prog.let_matrix(a_ji * w[i] + qd * e)
         al[key] = prog.let_matrix(a_ji * al[i] + qdd * e + qd * w[key].cross(e))
         v[key] = prog.let_matrix(a_ji * (v[i] + w[i].cross(f.P)))

@@ -21,6 +21,7 @@ import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import sympy as sp
@@ -78,9 +79,10 @@ class Tree:
     def chain(self, key: str) -> list[str]:
         """Frames from the root '0' to ``key`` inclusive."""
         out = []
-        while key is not None:
-            out.append(key)
-            key = self.frames[key].parent
+        current: str | None = key
+        while current is not None:
+            out.append(current)
+            current = self.frames[current].parent
         return out[::-1]
 
     def params(self, key: str) -> tuple[sp.Expr, sp.Matrix, sp.Matrix]:
@@ -92,6 +94,17 @@ class Tree:
         mx, my, mz = (sp.Symbol(f"M{a}_{key}", real=True) for a in "XYZ")
         xx, xy, xz, yy, yz, zz = (sp.Symbol(f"{a}_{key}", real=True) for a in ("XX", "XY", "XZ", "YY", "YZ", "ZZ"))
         return m, sp.Matrix([mx, my, mz]), sp.Matrix([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+# The URDF's required elements and attributes (a joint's <parent link> and <child link>, a massive
+# link's <inertial> with its mass and inertia), typed as present: a file without one still fails
+# with Python's AttributeError or TypeError, not with a URDFError.
+def _element(parent: ET.Element, tag: str) -> ET.Element:
+    return cast(ET.Element, parent.find(tag))
+
+
+def _attribute(element: ET.Element, name: str) -> str:
+    return cast(str, element.get(name))
 
 
 def _words(text: str | None, default: str = "0 0 0") -> list[str]:
@@ -143,8 +156,8 @@ def load_tree(description: TreeDescription) -> Tree:
 
     R, L, g = sp.Symbol("R", positive=True), sp.Symbol("L", positive=True), sp.Symbol("g", positive=True)
     left, right = (joints[name] for name in description.wheel_joints)
-    axle = left.find("parent").get("link")
-    up = [j for j in joints.values() if j.find("child").get("link") == axle]
+    axle = _attribute(_element(left, "parent"), "link")
+    up = [j for j in joints.values() if _attribute(_element(j, "child"), "link") == axle]
     radius = float(origin(up[0])[0][2]) if up else float("nan")
     y_left, y_right = float(origin(left)[0][1]), float(origin(right)[0][1])
     values: dict[sp.Symbol, float] = {R: radius, L: y_left - y_right, g: GRAVITY}
@@ -153,18 +166,18 @@ def load_tree(description: TreeDescription) -> Tree:
     key_of_link = {axle: "0"}
     for (side, coordinate), j, sign in zip(WHEEL_COORDINATES.items(), (left, right), (1, -1), strict=True):
         _, rot = origin(j)
-        frames[side] = Frame(side, j.find("child").get("link"), "0", coordinate,
+        frames[side] = Frame(side, _attribute(_element(j, "child"), "link"), "0", coordinate,
                              sp.Matrix([0, sign * L / 2, 0]), _exact_rotation(rot), axis(j), True)
     pending = dict(description.joints)
     while pending:  # parents before children
         progressed = False
         for name, (key, coord) in list(pending.items()):
             j = joints[name]
-            parent = j.find("parent").get("link")
+            parent = _attribute(_element(j, "parent"), "link")
             if parent not in key_of_link:
                 continue
             xyz, rot = origin(j)
-            child = j.find("child").get("link")
+            child = _attribute(_element(j, "child"), "link")
             frames[key] = Frame(key, child, key_of_link[parent], coord, xyz, _exact_rotation(rot),
                                 axis(j) if coord else None, coord is not None)
             key_of_link[child] = key
@@ -177,13 +190,13 @@ def load_tree(description: TreeDescription) -> Tree:
     for key, frame in frames.items():
         if not frame.massive:
             continue
-        inertial = links[frame.link].find("inertial")
-        mass = float(inertial.find("mass").get("value"))
+        inertial = _element(links[frame.link], "inertial")
+        mass = float(_attribute(_element(inertial, "mass"), "value"))
         o = inertial.find("origin")
         com = np.array([float(v) for v in _words(None if o is None else o.get("xyz"))])
         rot = _rpy_matrix([float(v) for v in _words(None if o is None else o.get("rpy"))])
-        i = inertial.find("inertia")
-        ixx, ixy, ixz, iyy, iyz, izz = (float(i.get(a)) for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
+        i = _element(inertial, "inertia")
+        ixx, ixy, ixz, iyy, iyz, izz = (float(_attribute(i, a)) for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
         i_com = rot @ np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]) @ rot.T
         # parallel axis: inertia about the frame origin = about the com + m (c·c I - c cᵀ)
         j_origin = i_com + mass * (com @ com * np.eye(3) - np.outer(com, com))
