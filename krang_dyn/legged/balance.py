@@ -69,7 +69,8 @@ def find_equilibrium(robot, posture: Mapping[str, float], pitch_bracket: tuple[f
     low, high = pitch_bracket
     grid = np.linspace(low, high, 33)
     values = [unbalanced(p) for p in grid]
-    brackets = [(a, b) for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:]) if fa * fb <= 0]
+    brackets = [(a, b) for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:], strict=True)
+                if fa * fb <= 0]
     if not brackets:
         raise NoEquilibriumError(f"no balancing pitch in {pitch_bracket} rad for posture {posture}",
                                  residual=float(min(np.abs(values))))
@@ -162,6 +163,10 @@ class LeggedBalanceController:
     _tau: np.ndarray | None = None
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Torques ``tau`` [N m], shape ``(n_torques,)``, at time ``t`` [s] and state ``q``, ``u``.
+
+        Held over each ``period``: recomputed at the first call of each new period.
+        """
         if self._tau is None or t >= self._next_time - 1e-12:
             x = state_of(self.robot, self.equilibrium, q, u)
             reference = np.concatenate((self.reference_speeds * t, self.reference_speeds))

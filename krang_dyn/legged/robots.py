@@ -20,11 +20,11 @@ UPKIE_CROUCH = {"left_hip": 0.6, "left_knee": -1.2, "right_hip": -0.6, "right_kn
 CENTAURO_WHEELS = tuple(f"j_wheel_{k}" for k in range(1, 5))
 CENTAURO_HOME = {
     # example-robot-data's SRDF state "homing_nominal" for the legs; ankle yaw = -hip yaw: wheels straight.
-    **{f"hip_yaw_{k}": s * 0.746874 for k, s in zip(range(1, 5), (-1, 1, 1, -1))},
-    **{f"hip_pitch_{k}": s * 1.25409 for k, s in zip(range(1, 5), (-1, 1, 1, -1))},
-    **{f"knee_pitch_{k}": s * 1.55576 for k, s in zip(range(1, 5), (-1, 1, 1, -1))},
-    **{f"ankle_pitch_{k}": s * 0.301666 for k, s in zip(range(1, 5), (-1, 1, 1, -1))},
-    **{f"ankle_yaw_{k}": -s * 0.746874 for k, s in zip(range(1, 5), (-1, 1, 1, -1))},
+    **{f"hip_yaw_{k}": s * 0.746874 for k, s in zip(range(1, 5), (-1, 1, 1, -1), strict=True)},
+    **{f"hip_pitch_{k}": s * 1.25409 for k, s in zip(range(1, 5), (-1, 1, 1, -1), strict=True)},
+    **{f"knee_pitch_{k}": s * 1.55576 for k, s in zip(range(1, 5), (-1, 1, 1, -1), strict=True)},
+    **{f"ankle_pitch_{k}": s * 0.301666 for k, s in zip(range(1, 5), (-1, 1, 1, -1), strict=True)},
+    **{f"ankle_yaw_{k}": -s * 0.746874 for k, s in zip(range(1, 5), (-1, 1, 1, -1), strict=True)},
     # arms folded as in the same state
     "j_arm1_1": 0.520149, "j_arm1_2": 0.320865, "j_arm1_3": 0.274669, "j_arm1_4": -2.23604,
     "j_arm1_5": 0.0500815, "j_arm1_6": -0.781461,
@@ -36,12 +36,18 @@ CENTAURO_UPPER_BODY = ("torso_yaw", "velodyne_joint", "d435_head_joint",
 
 
 def upkie_urdf() -> Path:
+    """Path of Upkie's URDF in the installed ``upkie_description`` package."""
     import upkie_description
 
     return Path(upkie_description.URDF_PATH)
 
 
 def centauro_urdf() -> Path:
+    """Path of Centauro's URDF in the installed ``example-robot-data`` package.
+
+    Raises:
+        URDFError: the package is not installed or has no Centauro URDF.
+    """
     try:
         distribution = importlib.metadata.distribution("example-robot-data")
     except importlib.metadata.PackageNotFoundError:
@@ -59,8 +65,11 @@ def load_upkie() -> RollingContactRobot:
 
 
 def load_centauro(lock_legs: bool = True) -> RollingContactRobot:
-    """Centauro on its four wheels: upper body and steering (hip and ankle yaw) locked at :data:`CENTAURO_HOME`;
-    with ``lock_legs`` also the leg pitch joints (a rigid four-wheeled cart with one speed, forward)."""
+    """Centauro on its four wheels, upper body and steering locked at :data:`CENTAURO_HOME`.
+
+    Steering: hip and ankle yaw. With ``lock_legs`` also the leg pitch joints (a rigid
+    four-wheeled cart with one speed, forward).
+    """
     locked = {name: CENTAURO_HOME.get(name, 0.0) for name in CENTAURO_UPPER_BODY}
     for k in range(1, 5):
         names = [f"hip_yaw_{k}", f"ankle_yaw_{k}"]

@@ -32,8 +32,8 @@ import pinocchio as pin
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
-from krang_dyn.model.core import DynamicsCore, ProjectionCore, SpeedModelCore
 from krang_dyn.model import kinematics, payload
+from krang_dyn.model.core import DynamicsCore, ProjectionCore, SpeedModelCore
 from krang_dyn.model.quasi_velocity import build_speed_model, why_not_exact
 from krang_dyn.model.rolling_base import RollingBase
 
@@ -146,8 +146,10 @@ class WheeledRobot:
     wheel_velocity_indices = property(lambda self: self.base.wheel_velocity_indices)
 
     def configuration(self, coordinates: Mapping[str, float] | None = None) -> np.ndarray:
-        """Pinocchio configuration ``q`` (shape ``(model.nq,)``) from named coordinates; see
-        :meth:`RollingBase.configuration`."""
+        """Pinocchio configuration ``q`` (shape ``(model.nq,)``) from named coordinates.
+
+        See :meth:`RollingBase.configuration`.
+        """
         return self.base.configuration(coordinates)
 
     def coordinates(self, q: np.ndarray) -> dict[str, float]:
@@ -258,8 +260,8 @@ class WheeledRobot:
         (eqs. 55-56).
         """
         frame_id = self._end_effector_ids.get(side) if isinstance(side, str) else None
-        if frame_id is None:
-            checks.choice(side, tuple(self.end_effector_frames), "side")
+        if frame_id is None:  # not a side: the check raises
+            frame_id = self._end_effector_ids[checks.choice(side, tuple(self.end_effector_frames), "side")]
         q = self.check_configuration(q)
         return self.core.frame_jacobian(q, frame_id, self._reference(reference))
 
@@ -282,9 +284,11 @@ class WheeledRobot:
 
     def with_payload(self, frame: str, mass: float, com: np.ndarray | None = None,
                      inertia: np.ndarray | None = None) -> WheeledRobot:
-        """A new robot carrying a rigid payload held by ``frame`` (mass [kg]; ``com`` shape
-        ``(3,)`` [m] and ``inertia`` shape ``(3, 3)`` [kg m^2] in the frame's axes); see
-        :func:`krang_dyn.model.payload.with_payload`.  This robot is unchanged."""
+        """A new robot carrying a rigid payload held by ``frame``; this robot is unchanged.
+
+        ``mass`` [kg]; ``com`` shape ``(3,)`` [m] and ``inertia`` shape ``(3, 3)`` [kg m^2]
+        in the frame's axes.  See :func:`krang_dyn.model.payload.with_payload`.
+        """
         return payload.with_payload(self, frame, mass, com, inertia)
 
     # -- kinematics (krang_dyn.model.kinematics) -----------------------------------
@@ -319,23 +323,28 @@ class WheeledRobot:
         if wrenches is None:
             return {}
         checks.mapping(wrenches, "wrenches")
-        result = {}
+        result: dict[str, np.ndarray] = {}
         for key, value in wrenches.items():
             frame = self.end_effector_frames.get(key, key)
             if not isinstance(frame, str) or not self.model.existFrame(frame):
-                raise InvalidInputError("wrenches", f"keys that are end-effector sides {list(self.end_effector_frames)} "
+                raise InvalidInputError("wrenches",
+                                        f"keys that are end-effector sides {list(self.end_effector_frames)} "
                                         "or frame names of the model", repr(key))
             result[frame] = result.get(frame, 0.0) + checks.vector(value, 6, f"wrenches[{key!r}]")
         return result
 
     def frame_wrenches(self, wrenches: Mapping[str, np.ndarray] | None) -> list[tuple[int, np.ndarray]]:
-        """:meth:`check_wrenches` as ``(frame id, (6,) wrench)`` pairs, the form
-        :meth:`core.wrench_forces <krang_dyn.model.core.DynamicsCore.wrench_forces>` takes."""
+        """:meth:`check_wrenches` as ``(frame id, (6,) wrench)`` pairs.
+
+        The form :meth:`core.wrench_forces <krang_dyn.model.core.DynamicsCore.wrench_forces>` takes.
+        """
         return [(self.model.getFrameId(frame), wrench) for frame, wrench in self.check_wrenches(wrenches).items()]
 
     def wrench_forces(self, q: np.ndarray, wrenches: Mapping[str, np.ndarray] | None) -> np.ndarray:
-        """``sum J_k^T f_k`` (``J_L^T f_L + J_R^T f_R`` for the end effectors), shape
-        ``(n_speeds,)``, of wrenches as in :meth:`check_wrenches`."""
+        """``sum J_k^T f_k``, shape ``(n_speeds,)``, of wrenches as in :meth:`check_wrenches`.
+
+        For the end effectors this is ``J_L^T f_L + J_R^T f_R``.
+        """
         return self.core.wrench_forces(self.check_configuration(q), self.frame_wrenches(wrenches))
 
     def rhs_terms(self, q: np.ndarray, tau: np.ndarray,
@@ -355,7 +364,7 @@ class WheeledRobot:
         terms = {"torques": self._input_matrix @ tau}
         for side in SIDES:
             frame = self.end_effector_frames.get(side)
-            wrench = wrenches.pop(frame, np.zeros(6))
+            wrench = np.zeros(6) if frame is None else wrenches.pop(frame, np.zeros(6))
             jacobian = (core.frame_jacobian(q, self._end_effector_ids[side]) if wrench.any()
                         else np.zeros((6, self.n_speeds)))
             terms[f"{side}_force"] = jacobian[:3].T @ wrench[:3]
@@ -381,7 +390,8 @@ class WheeledRobot:
         if not (type(q) is type(u) is type(tau) is _NDARRAY and q.dtype is u.dtype is tau.dtype is _FLOAT64
                 and q.shape == self._q_shape and u.shape == self._u_shape and tau.shape == self._tau_shape
                 and _is_normalized(self.model, q, 1e-6) and _isfinite(tau.dot(tau))):
-            q, u, tau = self.check_configuration(q), checks.vector(u, self.n_speeds, "u"), checks.vector(tau, self.n_torques, "tau")
+            q = self.check_configuration(q)
+            u, tau = checks.vector(u, self.n_speeds, "u"), checks.vector(tau, self.n_torques, "tau")
         forces = self._input_matrix.dot(tau)
         if wrenches is not None:
             forces += self.core.wrench_forces(q, self.frame_wrenches(wrenches))
@@ -394,7 +404,8 @@ class WheeledRobot:
                          wrenches: Mapping[str, np.ndarray] | None = None) -> InverseDynamics:
         """Generalized forces and actuator torques that produce ``udot``; see :class:`InverseDynamics`."""
         if not (self._plain_q(q) and _is_plain(u, self._u_shape) and _is_plain(udot, self._u_shape)):
-            q, u, udot = self.check_configuration(q), checks.vector(u, self.n_speeds, "u"), checks.vector(udot, self.n_speeds, "udot")
+            q = self.check_configuration(q)
+            u, udot = checks.vector(u, self.n_speeds, "u"), checks.vector(udot, self.n_speeds, "udot")
         forces = self.core.inverse_dynamics(q, u, udot)
         if not _isfinite(forces.dot(forces) + q.item(0) + q.item(1)):
             self._name_non_finite(("q", "u", "udot"), q, u, udot)
@@ -428,8 +439,10 @@ class WheeledRobot:
 
     def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, *,
                                num_threads: int = 1) -> np.ndarray:
-        """Generalized forces ``F = A udot + C u + Q`` of ``N`` states, shape ``(N, n_speeds)``
-        (:attr:`InverseDynamics.generalized_forces` per row); shapes as :meth:`forward_dynamics_batch`."""
+        """Generalized forces ``F = A udot + C u + Q`` of ``N`` states, shape ``(N, n_speeds)``.
+
+        Each row as :attr:`InverseDynamics.generalized_forces`; shapes as :meth:`forward_dynamics_batch`.
+        """
         q = self._q_rows(q)
         u = self._rows(u, self.n_speeds, "u", len(q))
         udot = self._rows(udot, self.n_speeds, "udot", len(q))
@@ -448,8 +461,9 @@ class WheeledRobot:
     # -- checks ------------------------------------------------------------------------
 
     def _plain_q(self, q: object) -> bool:
-        """True if ``q`` is a float64 array of shape ``(model.nq,)`` whose (cos, sin)
-        pairs are normalized: a configuration as it stands, up to finiteness.
+        """True if ``q`` is a configuration as it stands, up to finiteness.
+
+        That is, a float64 array of shape ``(model.nq,)`` whose (cos, sin) pairs are normalized.
 
         The public methods take this fast test, then test finiteness once, on
         the result (:meth:`_name_non_finite`) or on the arguments (one dot
@@ -470,7 +484,7 @@ class WheeledRobot:
         the tested sum by the caller.  A non-finite result from finite
         arguments (overflow) is returned as it is.
         """
-        for name, value in zip(names, arguments):
+        for name, value in zip(names, arguments, strict=True):
             checks.vector(value, value.shape[0], name)
 
     def _rows(self, value: np.ndarray, width: int, name: str, count: int | None = None) -> np.ndarray:

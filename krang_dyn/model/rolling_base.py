@@ -1,4 +1,4 @@
-"""The rolling, non-skidding two-wheeled base: coordinates, speeds, the speed map and its constraints.
+r"""The rolling, non-skidding two-wheeled base: coordinates, speeds, the speed map and its constraints.
 
 Pinocchio describes the robot with a planar root joint (frame: the ground frame
 ``G`` of :mod:`krang_dyn.model.wheels`) and two wheel joints, so its velocity
@@ -8,9 +8,9 @@ expressed in the moving frame ``G``, and the no-slip, no-skid conditions are
 
 .. math::
 
-    v_x = \\dot x,\\quad v_y = 0,\\quad \\omega = \\dot\\psi,\\quad
-    \\dot\\theta_L = s_L\\,\\frac{\\dot x - L\\dot\\psi/2}{R},\\quad
-    \\dot\\theta_R = s_R\\,\\frac{\\dot x + L\\dot\\psi/2}{R}
+    v_x = \dot x,\quad v_y = 0,\quad \omega = \dot\psi,\quad
+    \dot\theta_L = s_L\,\frac{\dot x - L\dot\psi/2}{R},\quad
+    \dot\theta_R = s_R\,\frac{\dot x + L\dot\psi/2}{R}
 
 (``s = ±1``: the wheel joint's axis along ``±y`` of ``G``).  That is a constant
 matrix ``S`` with ``v = S u`` and ``v̇ = S u̇`` for the speeds
@@ -118,7 +118,7 @@ class RollingBase:
         mount_id = None if motor_mount_joint is None else self._check_mount(motor_mount_joint, path)
         unactuated = None if mount_id is None else 2 + tree_ids.index(mount_id)
         self.layout = SpeedLayout(0, 1, slice(2, None), unactuated)
-        actuated = [name for j, name in zip(tree_ids, tree_names) if j != mount_id]
+        actuated = [name for j, name in zip(tree_ids, tree_names, strict=True) if j != mount_id]
         self.torque_names: tuple[str, ...] = WHEEL_TORQUES + tuple(
             "tau_" + (name[2:] if name.startswith("q_") else name) for name in actuated)
         self.n_speeds = len(self.speed_names)
@@ -157,7 +157,7 @@ class RollingBase:
         pin.computeJointJacobians(model, data, pin.neutral(model))
         stator = 1 if mount_id is None else mount_id
         J_stator = pin.getJointJacobian(model, data, stator, pin.LOCAL_WORLD_ALIGNED)[3:]
-        for column, (joint_id, axis) in enumerate(zip(wheel_ids, (wheels.left_axis, wheels.right_axis))):
+        for column, (joint_id, axis) in enumerate(zip(wheel_ids, (wheels.left_axis, wheels.right_axis), strict=True)):
             axis_world = data.oMi[joint_id].rotation @ axis
             J_wheel = pin.getJointJacobian(model, data, joint_id, pin.LOCAL_WORLD_ALIGNED)[3:]
             B[:, column] = (J_wheel - J_stator).T @ axis_world
@@ -167,7 +167,8 @@ class RollingBase:
         self.full_input_matrix = _read_only(B)
 
         self._q_layout: dict[str, tuple[int, bool]] = {
-            name: (model.joints[j].idx_q, model.joints[j].nq == 2) for name, j in zip(tree_names, tree_ids)}
+            name: (model.joints[j].idx_q, model.joints[j].nq == 2)
+            for name, j in zip(tree_names, tree_ids, strict=True)}
         self._wheel_q = tuple((model.joints[j].idx_q, model.joints[j].nq == 2) for j in wheel_ids)
 
     def _check_mount(self, name: str, path: str) -> int:
@@ -179,8 +180,9 @@ class RollingBase:
         if joint_id not in self.tree_joint_ids:
             raise InvalidInputError("motor_mount_joint", "a tree joint (not a wheel, not the root)", repr(name))
         if self.model.parents[joint_id] != 1:
+            parent = self.model.names[self.model.parents[joint_id]]
             raise InvalidInputError("motor_mount_joint", "a joint on the chassis (the body the wheels hang "
-                                    "from)", f"{name!r}, whose parent is {self.model.names[self.model.parents[joint_id]]!r}")
+                                    "from)", f"{name!r}, whose parent is {parent!r}")
         return joint_id
 
     def _mount_axis_sign(self, mount_id: int, path: str) -> float:
@@ -221,7 +223,7 @@ class RollingBase:
         q = pin.neutral(self.model)
         q[0], q[1] = value["x0"], value["y0"]
         q[2], q[3] = math.cos(value["psi"]), math.sin(value["psi"])
-        for name, (index, pair) in zip(("theta_l", "theta_r"), self._wheel_q):
+        for name, (index, pair) in zip(("theta_l", "theta_r"), self._wheel_q, strict=True):
             _put_angle(q, index, pair, value[name])
         for name, (index, pair) in self._q_layout.items():
             _put_angle(q, index, pair, value[name])
@@ -234,7 +236,7 @@ class RollingBase:
         """
         q = self.check_configuration(q)
         values = {"x0": float(q[0]), "y0": float(q[1]), "psi": heading(q)}
-        for name, (index, pair) in zip(("theta_l", "theta_r"), self._wheel_q):
+        for name, (index, pair) in zip(("theta_l", "theta_r"), self._wheel_q, strict=True):
             values[name] = _get_angle(q, index, pair)
         for name, (index, pair) in self._q_layout.items():
             values[name] = _get_angle(q, index, pair)
@@ -259,8 +261,10 @@ class RollingBase:
         return self.speed_map @ checks.vector(u, self.n_speeds, "u")
 
     def speeds(self, v: np.ndarray) -> np.ndarray:
-        """Speeds ``u`` (shape ``(n_speeds,)``) of a Pinocchio velocity that satisfies
-        the rolling constraints; raises InvalidInputError if ``v`` violates them."""
+        """Speeds ``u`` (shape ``(n_speeds,)``) of a Pinocchio velocity ``v`` (shape ``(model.nv,)``).
+
+        Raises InvalidInputError if ``v`` violates the rolling constraints.
+        """
         v = checks.vector(v, self.model.nv, "v")
         violation = self.constraint_jacobian @ v
         if np.abs(violation).max() > 1e-9 * max(1.0, np.abs(v).max()):
@@ -288,7 +292,7 @@ def _coordinate_names(model: pin.Model, tree_ids: list[int], joint_coordinates: 
             raise InvalidTypeError(f"joint_coordinates[{joint!r}]", "a non-empty str", repr(name))
     names = [joint_coordinates.get(model.names[j], model.names[j]) for j in tree_ids]
     seen: set[str] = set()
-    for j, name in zip(tree_ids, names):
+    for j, name in zip(tree_ids, names, strict=True):
         if name in RESERVED_NAMES:
             raise InvalidInputError("joint_coordinates", f"names other than the base's {sorted(RESERVED_NAMES)}",
                                     f"{model.names[j]!r} -> {name!r}")

@@ -91,11 +91,11 @@ def locate_wheels(description: Description, wheel_joints, wheel_radius: float | 
     path, urdf, model = description.path, description.urdf, description.model
     names = _check_names(wheel_joints, description)
     ids = [model.getJointId(name) for name in names]
-    for name, joint_id in zip(names, ids):
+    for name, joint_id in zip(names, ids, strict=True):
         _check_hangs_from_root(model, joint_id, name, description)
 
     axes_local, axes, centres, radii = [], [], [], []
-    for name, joint_id in zip(names, ids):
+    for name, joint_id in zip(names, ids, strict=True):
         placement = model.jointPlacements[joint_id]
         axis_local = _unit(urdf.joint_map[name].axis)
         axis = placement.rotation @ axis_local
@@ -117,7 +117,7 @@ def locate_wheels(description: Description, wheel_joints, wheel_radius: float | 
                         f"root link {_root(urdf)!r} (gravity acts along its -z axis)",
                         f"joints {names[0]!r}, {names[1]!r}", [c.tolist() for c in centres])
     forward = np.cross(axle, up)
-    for name, axis in zip(names, axes):
+    for name, axis in zip(names, axes, strict=True):
         # A spin axis turned about z would scrub sideways as the wheel rolls.
         if abs(axis @ forward) > GEOMETRY_TOLERANCE or abs(abs(axis @ axle) - 1.0) > CAMBER_TOLERANCE:
             raise URDFError(path, "the wheels must share one axle: this wheel's spin axis (root frame) is not "
@@ -229,8 +229,8 @@ def _radius(path, names, per_wheel: list[dict[str, float]], height: float, wheel
         # The root link lies on the ground: the axle height is the radius.
         return height, {f"axle height above {root}": height}
     reference = wheel_radius if wheel_radius is not None else next(iter(sources.values()))
-    for side, wheel in zip(names, per_wheel):
-        for label, value in wheel.items():
+    for side, wheel in zip(names, per_wheel, strict=True):
+        for value in wheel.values():
             if abs(value - reference) > RADIUS_TOLERANCE * reference:
                 raise URDFError(path, f"wheel radius sources disagree: {sources} m (left and right wheels of "
                                 "different radii are not supported)", f"joint {side!r}", value)
@@ -242,9 +242,11 @@ def _radius(path, names, per_wheel: list[dict[str, float]], height: float, wheel
 
 
 def _reexpress_root(model: pin.Model, ground: pin.SE3) -> pin.Model:
-    """A copy of ``model`` whose planar joint (joint 1) has the frame ``ground``
-    instead of the URDF root link's: the root body, its children and frames are
-    re-expressed in ``G``."""
+    """A copy of ``model`` whose planar joint (joint 1) has the frame ``ground``.
+
+    Instead of the URDF root link's frame: the root body, its children and frames are
+    re-expressed in ``G``.
+    """
     moved = model.copy()
     moved.inertias[1] = ground.actInv(model.inertias[1])
     for joint_id in range(2, model.njoints):
@@ -257,8 +259,10 @@ def _reexpress_root(model: pin.Model, ground: pin.SE3) -> pin.Model:
 
 
 def _check_nothing_else_touches(description: Description, model: pin.Model, wheels: WheelGeometry) -> None:
-    """Refuse a free joint that carries a body touching the ground (a caster swivel left
-    free): the rolling model has no contact for it, so its speed would be free."""
+    """Refuse a free joint that carries a body touching the ground (a caster swivel left free).
+
+    The rolling model has no contact for it, so its speed would be free.
+    """
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
     wheel_ids = (wheels.left_joint_id, wheels.right_joint_id)
@@ -304,7 +308,8 @@ def _lowest_point(link, placement: pin.SE3) -> float | None:
             z = centre - geometry.sphere.radius
         elif geometry.cylinder is not None:
             tilt = abs(rotation[2, 2])
-            z = centre - tilt * geometry.cylinder.length / 2 - math.sqrt(max(0.0, 1 - tilt**2)) * geometry.cylinder.radius
+            z = (centre - tilt * geometry.cylinder.length / 2
+                 - math.sqrt(max(0.0, 1 - tilt**2)) * geometry.cylinder.radius)
         elif geometry.box is not None:
             z = centre - 0.5 * float(np.abs(rotation[2]) @ np.asarray(geometry.box.size))
         else:

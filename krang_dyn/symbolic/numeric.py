@@ -13,7 +13,7 @@ import hashlib
 import os
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,8 +30,11 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 
 
 def cache_dir() -> Path:
-    """Where generated sources are kept: ``$KRANG_SYMBOLIC_CACHE`` if set, else
-    ``krang-dyn/symbolic`` in the user's cache directory (``$XDG_CACHE_HOME``, default ``~/.cache``)."""
+    """Where generated sources are kept.
+
+    ``$KRANG_SYMBOLIC_CACHE`` if set, else ``krang-dyn/symbolic`` in the user's cache directory
+    (``$XDG_CACHE_HOME``, default ``~/.cache``).
+    """
     if os.environ.get("KRANG_SYMBOLIC_CACHE"):
         return Path(os.environ["KRANG_SYMBOLIC_CACHE"])
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "krang-dyn" / "symbolic"
@@ -51,8 +54,8 @@ class NumericModel:
     param_names: list[str]  # sorted; the order of the generated functions' parameter argument
     n_torques: int
     sides: list[str]  # end effectors with a Jacobian: "left", "right"
-    _lhs: object
-    _static: object
+    _lhs: Callable[..., list[np.ndarray]]  # (coordinates, speeds, accelerations, parameters) -> left-hand side
+    _static: Callable[..., list[np.ndarray]]  # (coordinates, parameters) -> Q, B, J_L, J_R entries
     build_seconds: float  # time the source took to generate (when it was not cached)
 
     def _params(self, batch: int) -> list[np.ndarray]:
@@ -81,11 +84,10 @@ class NumericModel:
         # A e_s = lhs(q, 0, e_s): the left-hand side is linear in u̇ and C(q, 0) = 0
         rep = [np.repeat(x, n) for x in qv]
         eye = np.tile(np.eye(n), (big_n, 1))  # row b*n+s has u̇ = e_s
-        cols = self._lhs(rep, [np.zeros(big_n * n)] * n, list(eye.T), self._params(big_n * n))
-        cols = np.stack([np.broadcast_to(x, (big_n * n,)) for x in cols], axis=1).reshape(big_n, n, n)
+        lhs = self._lhs(rep, [np.zeros(big_n * n)] * n, list(eye.T), self._params(big_n * n))
+        cols = np.stack([np.broadcast_to(x, (big_n * n,)) for x in lhs], axis=1).reshape(big_n, n, n)
         out["A"] = np.transpose(cols, (0, 2, 1))
-        static = self._static(qv, p)
-        static = np.stack([np.broadcast_to(x, (big_n,)) for x in static], axis=1)
+        static = np.stack([np.broadcast_to(x, (big_n,)) for x in self._static(qv, p)], axis=1)
         out["Q"] = static[:, :n]
         k = n + n * self.n_torques
         out["B"] = static[:, n:k].reshape(big_n, n, self.n_torques)
@@ -154,8 +156,11 @@ def numeric_model(description: TreeDescription, route: str = "a", spec: Spec | N
 
 
 def random_states(description: TreeDescription, count: int, seed: int = 0) -> tuple[list[dict[str, float]], np.ndarray]:
-    """Seeded random states: coordinates (joint angles, ψ and wheel angles in [-π, π],
-    X0, Y0 in [-2, 2] m) and speeds u ~ N(0, 1), shape (count, n) with n the description's speeds."""
+    """Seeded random states: coordinates and speeds.
+
+    Coordinates: joint angles, ψ and wheel angles in [-π, π], X0, Y0 in [-2, 2] m.
+    Speeds u ~ N(0, 1), shape (count, n) with n the description's speeds.
+    """
     rng = np.random.default_rng(seed)
     coords = []
     for _ in range(count):

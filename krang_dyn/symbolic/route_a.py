@@ -32,7 +32,7 @@ def build_route_a(tree: Tree, spec: Spec | None = None) -> KaneModel:
     spec = full_spec(description) if spec is None else spec
     prog = Program("_a")
     coords, u, ud = spec.symbols(description)
-    speed = dict(zip(spec.speeds, u))
+    speed = dict(zip(spec.speeds, u, strict=True))
     sp0 = sp.Integer(0)
     dx, dpsi = speed.get("x", sp0), speed.get("psi", sp0)
     R, L, g = tree.R, tree.L, tree.g
@@ -40,13 +40,13 @@ def build_route_a(tree: Tree, spec: Spec | None = None) -> KaneModel:
     rates = {coords["x0"]: dx * sp.cos(psi), coords["y0"]: dx * sp.sin(psi), psi: dpsi,
              coords["theta_l"]: dx / R - L * dpsi / (2 * R), coords["theta_r"]: dx / R + L * dpsi / (2 * R)}
     rates.update({coords[c]: speed.get(c, sp0) for c in description.joint_coordinates})
-    time_seeds = {**rates, **dict(zip(u, ud))}
+    time_seeds = {**rates, **dict(zip(u, ud, strict=True))}
     d_memo: dict = {}
 
     def ddt(exprs):
         return prog.derivative(exprs, time_seeds, d_memo)
 
-    partial_memos = [dict() for _ in u]
+    partial_memos: list[dict] = [dict() for _ in u]
 
     def partial(exprs, r):
         return prog.derivative(exprs, {u[r]: 1}, partial_memos[r])
@@ -58,8 +58,10 @@ def build_route_a(tree: Tree, spec: Spec | None = None) -> KaneModel:
     for key in keys[1:]:
         f = tree.frames[key]
         local = f.rotation(coords[f.coordinate]) if f.coordinate else f.A0
-        rot[key] = prog.let_matrix(rot[f.parent] * local)
-        pos[key] = prog.let_matrix(pos[f.parent] + rot[f.parent] * f.P)
+        parent = f.parent
+        assert parent is not None  # only the root "0" has none
+        rot[key] = prog.let_matrix(rot[parent] * local)
+        pos[key] = prog.let_matrix(pos[parent] + rot[parent] * f.P)
     for key in keys:
         rdot = prog.let_matrix(sp.Matrix(3, 3, ddt(rot[key])))
         w = rdot * rot[key].T  # = ω^× (world axes)
@@ -98,8 +100,10 @@ def build_route_a(tree: Tree, spec: Spec | None = None) -> KaneModel:
         key = next(k for k in keys if tree.frames[k].coordinate == coordinate)
         f = tree.frames[key]
         axis_w = rot[key] * f.axis
+        parent = f.parent
+        assert parent is not None  # a jointed frame, not the root
         for r in range(n):
-            B[r, c] = prog.let((omega_r[key][r] - omega_r[f.parent][r]).dot(axis_w))
+            B[r, c] = prog.let((omega_r[key][r] - omega_r[parent][r]).dot(axis_w))
 
     J = {}
     for side, key in description.end_effectors.items():
