@@ -344,6 +344,9 @@ def test_load_robot_takes_the_root_kind_for_wheels_anywhere_in_the_tree():
     with pytest.raises(InvalidInputError) as error:
         load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", motor_mount_joint="left_hip")
     assert error.value.argument == "motor_mount_joint"
+    with pytest.raises(InvalidInputError) as error:  # not silently dropped: the rolling-contact robot has no name
+        load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", name="my upkie")
+    assert error.value.argument == "name"
 
 
 def test_the_viewer_shows_upkie(tmp_path):

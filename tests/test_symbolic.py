@@ -271,3 +271,32 @@ def test_the_command_builds_a_sub_model_into_the_cache(monkeypatch, tmp_path, ca
     assert "route b wip" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         K.main(["build", "c"])
+
+
+@pytest.mark.parametrize("old, new, element", [
+    ('<child link="torso"/>', "", "joint 'torso_joint'"),                      # a joint without its child
+    ('<parent link="spine"/>', "<parent/>", "joint 'torso_joint'"),            # a parent without its link
+    ('<link name="torso">', '<link name="torso_renamed">', "link 'torso'"),    # a child link that is not there
+])
+def test_a_damaged_tree_is_a_urdf_error_naming_where(tmp_path, old, new, element):
+    """Not Python's AttributeError or KeyError: the file, the joint or link, what is wrong."""
+    text = K.TREE.urdf_path.read_text()
+    assert text.count(old) == 1
+    damaged = tmp_path / "damaged.urdf"
+    damaged.write_text(text.replace(old, new))
+    with pytest.raises(URDFError) as error:
+        S.load_tree(_described(urdf_path=damaged))
+    assert error.value.path == str(damaged) and error.value.element == element
+
+
+@pytest.mark.parametrize("attribute, value", [('value="', 'value="heavy'), ('ixx="', 'ixx="nan')])
+def test_a_bad_number_in_an_inertia_is_a_urdf_error(tmp_path, attribute, value):
+    text = K.TREE.urdf_path.read_text()
+    start = text.index('<link name="torso">')
+    end = text.index("</link>", start)
+    link = text[start:end]
+    damaged = tmp_path / "damaged.urdf"
+    damaged.write_text(text[:start] + link.replace(attribute, value, 1) + text[end:])
+    with pytest.raises(URDFError) as error:
+        S.load_tree(_described(urdf_path=damaged))
+    assert error.value.element == "link 'torso'" and error.value.value is not None

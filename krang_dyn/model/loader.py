@@ -89,9 +89,9 @@ def load_robot(urdf_path: str | os.PathLike, wheel_joints: tuple[str, str], *,
     if root is not None:
         for argument, value in (("motor_mount_joint", motor_mount_joint), ("end_effector_frames", end_effector_frames),
                                 ("joint_coordinates", joint_coordinates), ("wheel_radius", wheel_radius),
-                                ("track_width", track_width)):
+                                ("track_width", track_width), ("name", name)):
             if value is not None:
-                raise InvalidInputError(argument, "None with root (wheel-legged robots read it from the file)",
+                raise InvalidInputError(argument, "None with root (the wheel-legged loader takes no such argument)",
                                         repr(value))
         return load_wheel_legged(urdf_path, wheel_joints, root=root, locked_joints=locked_joints, stance=stance)
     if stance is not None:

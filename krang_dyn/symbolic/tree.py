@@ -18,10 +18,10 @@ inertias) and ``g = 9.81`` (Pinocchio's default).
 from __future__ import annotations
 
 import math
+import os
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 import sympy as sp
@@ -96,15 +96,32 @@ class Tree:
         return m, sp.Matrix([mx, my, mz]), sp.Matrix([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
 
 
-# The URDF's required elements and attributes (a joint's <parent link> and <child link>, a massive
-# link's <inertial> with its mass and inertia), typed as present: a file without one still fails
-# with Python's AttributeError or TypeError, not with a URDFError.
-def _element(parent: ET.Element, tag: str) -> ET.Element:
-    return cast(ET.Element, parent.find(tag))
+def _element(path: str | os.PathLike, parent: ET.Element, tag: str, where: str) -> ET.Element:
+    """The required child ``<tag>`` of ``parent`` (in ``where``, e.g. ``"joint 'j1'"``), or raise."""
+    found = parent.find(tag)
+    if found is None:
+        raise URDFError(path, f"a <{tag}> element is required in <{parent.tag}>", where)
+    return found
 
 
-def _attribute(element: ET.Element, name: str) -> str:
-    return cast(str, element.get(name))
+def _attribute(path: str | os.PathLike, element: ET.Element, name: str, where: str) -> str:
+    """The required attribute ``name`` of ``element`` (in ``where``), or raise."""
+    value = element.get(name)
+    if value is None:
+        raise URDFError(path, f"<{element.tag}> needs a {name!r} attribute", where)
+    return value
+
+
+def _number(path: str | os.PathLike, element: ET.Element, name: str, where: str) -> float:
+    """The required attribute ``name`` of ``element`` as a finite number, or raise."""
+    text = _attribute(path, element, name, where)
+    try:
+        value = float(text)
+    except ValueError:
+        raise URDFError(path, f"<{element.tag} {name}> must be a number", where, text) from None
+    if not math.isfinite(value):
+        raise URDFError(path, f"<{element.tag} {name}> must be finite", where, text)
+    return value
 
 
 def _words(text: str | None, default: str = "0 0 0") -> list[str]:
@@ -156,8 +173,12 @@ def load_tree(description: TreeDescription) -> Tree:
 
     R, L, g = sp.Symbol("R", positive=True), sp.Symbol("L", positive=True), sp.Symbol("g", positive=True)
     left, right = (joints[name] for name in description.wheel_joints)
-    axle = _attribute(_element(left, "parent"), "link")
-    up = [j for j in joints.values() if _attribute(_element(j, "child"), "link") == axle]
+    def link_of(joint: ET.Element, end: str) -> str:  # end: "parent" or "child"
+        where = f"joint {joint.get('name')!r}"
+        return _attribute(urdf_path, _element(urdf_path, joint, end, where), "link", where)
+
+    axle = link_of(left, "parent")
+    up = [j for j in joints.values() if link_of(j, "child") == axle]
     radius = float(origin(up[0])[0][2]) if up else float("nan")
     y_left, y_right = float(origin(left)[0][1]), float(origin(right)[0][1])
     values: dict[sp.Symbol, float] = {R: radius, L: y_left - y_right, g: GRAVITY}
@@ -166,18 +187,18 @@ def load_tree(description: TreeDescription) -> Tree:
     key_of_link = {axle: "0"}
     for (side, coordinate), j, sign in zip(WHEEL_COORDINATES.items(), (left, right), (1, -1), strict=True):
         _, rot = origin(j)
-        frames[side] = Frame(side, _attribute(_element(j, "child"), "link"), "0", coordinate,
+        frames[side] = Frame(side, link_of(j, "child"), "0", coordinate,
                              sp.Matrix([0, sign * L / 2, 0]), _exact_rotation(rot), axis(j), True)
     pending = dict(description.joints)
     while pending:  # parents before children
         progressed = False
         for name, (key, coord) in list(pending.items()):
             j = joints[name]
-            parent = _attribute(_element(j, "parent"), "link")
+            parent = link_of(j, "parent")
             if parent not in key_of_link:
                 continue
             xyz, rot = origin(j)
-            child = _attribute(_element(j, "child"), "link")
+            child = link_of(j, "child")
             frames[key] = Frame(key, child, key_of_link[parent], coord, xyz, _exact_rotation(rot),
                                 axis(j) if coord else None, coord is not None)
             key_of_link[child] = key
@@ -190,13 +211,17 @@ def load_tree(description: TreeDescription) -> Tree:
     for key, frame in frames.items():
         if not frame.massive:
             continue
-        inertial = _element(links[frame.link], "inertial")
-        mass = float(_attribute(_element(inertial, "mass"), "value"))
+        where = f"link {frame.link!r}"
+        if frame.link not in links:
+            raise URDFError(urdf_path, "a joint names a link the file does not have", where)
+        inertial = _element(urdf_path, links[frame.link], "inertial", where)
+        mass = _number(urdf_path, _element(urdf_path, inertial, "mass", where), "value", where)
         o = inertial.find("origin")
         com = np.array([float(v) for v in _words(None if o is None else o.get("xyz"))])
         rot = _rpy_matrix([float(v) for v in _words(None if o is None else o.get("rpy"))])
-        i = _element(inertial, "inertia")
-        ixx, ixy, ixz, iyy, iyz, izz = (float(_attribute(i, a)) for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
+        i = _element(urdf_path, inertial, "inertia", where)
+        ixx, ixy, ixz, iyy, iyz, izz = (_number(urdf_path, i, name, where)
+                                        for name in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
         i_com = rot @ np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]) @ rot.T
         # parallel axis: inertia about the frame origin = about the com + m (c·c I - c cᵀ)
         j_origin = i_com + mass * (com @ com * np.eye(3) - np.outer(com, com))
