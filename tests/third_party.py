@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from krang_dyn.legged.robots import example_robot_data
+
 CASTERS = tuple(f"caster_{end}_{side}_{k}_joint" for end in ("front", "back") for side in ("left", "right")
                 for k in (1, 2))
 
@@ -27,11 +29,8 @@ class ThirdPartyRobot:
     @property
     def path(self) -> Path:
         if self.package == "example-robot-data":
-            root = Path(str(importlib.metadata.distribution(self.package).locate_file(
-                "cmeel.prefix/share/example-robot-data/robots")))
-        else:
-            root = Path(str(importlib.resources.files(self.package)))
-        return root / self.relative_path
+            return example_robot_data(self.relative_path)
+        return Path(str(importlib.resources.files(self.package))) / self.relative_path
 
 
 ROBOTS = {

@@ -42,6 +42,22 @@ def upkie_urdf() -> Path:
     return Path(upkie_description.URDF_PATH)
 
 
+EXAMPLE_ROBOT_DATA = "cmeel.prefix/share/example-robot-data/robots"
+"""Where ``example-robot-data`` installs its robots, inside its distribution."""
+
+
+def example_robot_data(relative_path: str) -> Path:
+    """Path of a file in the installed ``example-robot-data``'s robots folder.
+
+    ``relative_path`` is e.g. ``"tiago_description/robots/tiago.urdf"``; the file may not exist.
+
+    Raises:
+        importlib.metadata.PackageNotFoundError: the package is not installed.
+    """
+    distribution = importlib.metadata.distribution("example-robot-data")
+    return Path(str(distribution.locate_file(f"{EXAMPLE_ROBOT_DATA}/{relative_path}")))
+
+
 def centauro_urdf() -> Path:
     """Path of Centauro's URDF in the installed ``example-robot-data`` package.
 
@@ -49,11 +65,9 @@ def centauro_urdf() -> Path:
         URDFError: the package is not installed or has no Centauro URDF.
     """
     try:
-        distribution = importlib.metadata.distribution("example-robot-data")
+        path = example_robot_data("centauro_description/urdf/centauro.urdf")
     except importlib.metadata.PackageNotFoundError:
         raise URDFError("", "example-robot-data is not installed (pip install example-robot-data)") from None
-    path = Path(str(distribution.locate_file(
-        "cmeel.prefix/share/example-robot-data/robots/centauro_description/urdf/centauro.urdf")))
     if not path.is_file():
         raise URDFError(str(path), "example-robot-data has no Centauro URDF here")
     return path
