@@ -68,6 +68,7 @@ from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, RollingContactError, URDFError
 from krang_dyn.model.robot import InverseDynamics
 from krang_dyn.model.urdf import load_description
+from krang_dyn.model.wheels import RoundShape, round_shapes
 
 ROOTS = ("free_flyer", "planar")
 ROW_KINDS = ("forward", "lateral", "normal")
@@ -674,29 +675,24 @@ def wheel_from_urdf(model: pin.Model, urdf: yourdfpy.URDF, urdf_path: str | os.P
                         None if joint is None else joint.type)
     axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis, dtype=float)
     axis = axis / np.linalg.norm(axis)
-    best: tuple[float, pin.SE3, str] | None = None
+    best: tuple[RoundShape, str] | None = None
     for link in urdf.robot.links:
         if not model.existFrame(link.name, pin.BODY):
             continue
         frame = model.frames[model.getFrameId(link.name, pin.BODY)]
         if frame.parentJoint != joint_id:
             continue
-        # collision cylinders first: a visual cylinder only if the body has no collision one
-        shapes = list(link.collisions) or list(link.visuals)
-        for collision in shapes:
-            cylinder = collision.geometry.cylinder if collision.geometry is not None else None
-            if cylinder is None:
-                continue
-            origin = np.eye(4) if collision.origin is None else np.asarray(collision.origin)
-            placement = frame.placement * pin.SE3(origin[:3, :3], origin[:3, 3])
-            if best is None or cylinder.radius > best[0]:
-                best = (float(cylinder.radius), placement, link.name)
+        # collision shapes first: visual ones only if the link has no collision shape
+        for shape in round_shapes(link, frame.placement, ("collision",) if link.collisions else ("visual",)):
+            if shape.axis is not None and (best is None or shape.radius > best[0].radius):
+                best = (shape, link.name)
     if best is None:
         raise URDFError(path, "the wheel's body has no collision cylinder to read its rim from",
                         f"joint {joint_name!r}")
-    radius, placement, link_name = best
-    cylinder_axis = placement.rotation[:, 2]
-    centre = placement.translation
+    rim, link_name = best
+    radius, centre = rim.radius, rim.centre
+    cylinder_axis = rim.axis
+    assert cylinder_axis is not None  # only cylinders were kept
     if np.linalg.norm(np.cross(cylinder_axis, axis)) > 1e-9 or np.linalg.norm(np.cross(centre, axis)) > 1e-9:
         raise URDFError(path, "the wheel's collision cylinder must be centred on the joint axis and turn about it",
                         f"link {link_name!r}", {"cylinder_axis": cylinder_axis.tolist(), "centre": centre.tolist()})

@@ -187,31 +187,63 @@ def _root(urdf) -> str:
     return roots[0] if roots else ""
 
 
+@dataclass(frozen=True)
+class RoundShape:
+    """A cylinder or a sphere of a URDF link: what a wheel's radius can be read from.
+
+    Attributes:
+        label: which shape of the link, e.g. ``"collision cylinder 0"`` (index among that kind's shapes).
+        radius: its radius [m].
+        centre: its centre, shape ``(3,)`` [m], in the frame the link was placed in.
+        axis: a cylinder's unit axis in that frame, shape ``(3,)``; ``None`` for a sphere.
+    """
+
+    label: str
+    radius: float
+    centre: np.ndarray
+    axis: np.ndarray | None
+
+
+def round_shapes(link, placement: pin.SE3, kinds: tuple[str, ...] = ("collision", "visual")) -> list[RoundShape]:
+    """The cylinders and spheres of a yourdfpy ``link`` whose frame sits at ``placement``.
+
+    ``kinds`` selects the link's ``"collision"`` and/or ``"visual"`` shapes; the others
+    (boxes, meshes) are skipped.  One reader for the two wheel models: this module's
+    (every round shape must give the same radius) and
+    :func:`krang_dyn.model.rolling_contacts.wheel_from_urdf` (the largest cylinder is the rim).
+    """
+    found = []
+    for kind in kinds:
+        for index, shape in enumerate(link.collisions if kind == "collision" else link.visuals):
+            geometry = shape.geometry
+            if geometry is None or (geometry.cylinder is None and geometry.sphere is None):
+                continue
+            origin = np.eye(4) if shape.origin is None else np.asarray(shape.origin)
+            pose = placement * pin.SE3(origin[:3, :3], origin[:3, 3])
+            if geometry.cylinder is not None:
+                found.append(RoundShape(f"{kind} cylinder {index}", float(geometry.cylinder.radius),
+                                        pose.translation.copy(), pose.rotation[:, 2].copy()))
+            else:
+                found.append(RoundShape(f"{kind} sphere {index}", float(geometry.sphere.radius),
+                                        pose.translation.copy(), None))
+    return found
+
+
 def _wheel_shapes(description: Description, name: str, placement: pin.SE3, axis: np.ndarray
                   ) -> tuple[np.ndarray, dict[str, float]]:
     """The wheel's centre in the root frame and its radii, one per round shape of its link."""
     link = description.urdf.link_map[description.urdf.joint_map[name].child]
     sources: dict[str, float] = {}
     centres = []
-    for kind, shapes in (("collision", link.collisions), ("visual", link.visuals)):
-        for index, shape in enumerate(shapes):
-            geometry = shape.geometry
-            if geometry is None or (geometry.cylinder is None and geometry.sphere is None):
-                continue
-            origin = np.eye(4) if shape.origin is None else np.asarray(shape.origin)
-            centre = placement.translation + placement.rotation @ origin[:3, 3]
-            if geometry.cylinder is not None:
-                cylinder_axis = placement.rotation @ origin[:3, 2]
-                if np.linalg.norm(np.cross(cylinder_axis, axis)) > GEOMETRY_TOLERANCE:
-                    continue  # a cylinder across the axle (e.g. a hub detail) is not the tread
-                radius, label = float(geometry.cylinder.radius), f"{kind} cylinder {index}"
-            else:
-                radius, label = float(geometry.sphere.radius), f"{kind} sphere {index}"
-            if np.linalg.norm(np.cross(centre - placement.translation, axis)) > GEOMETRY_TOLERANCE * max(radius, 1e-3):
-                raise URDFError(description.path, f"the centre of the wheel's {label} is off the joint axis",
-                                f"link {link.name!r}", centre.tolist())
-            sources[f"{link.name} {label}"] = radius
-            centres.append(centre)
+    for shape in round_shapes(link, placement):
+        if shape.axis is not None and np.linalg.norm(np.cross(shape.axis, axis)) > GEOMETRY_TOLERANCE:
+            continue  # a cylinder across the axle (e.g. a hub detail) is not the tread
+        offset = shape.centre - placement.translation
+        if np.linalg.norm(np.cross(offset, axis)) > GEOMETRY_TOLERANCE * max(shape.radius, 1e-3):
+            raise URDFError(description.path, f"the centre of the wheel's {shape.label} is off the joint axis",
+                            f"link {link.name!r}", shape.centre.tolist())
+        sources[f"{link.name} {shape.label}"] = shape.radius
+        centres.append(shape.centre)
     # The mid-plane of the tread: the round shapes' centre; the joint origin if there is none.
     centre = np.mean(centres, axis=0) if centres else placement.translation.copy()
     return centre, sources
