@@ -119,26 +119,27 @@ class ContactForces:
                 the dynamics' answer under the same inputs.
             external: ``(frame id, (6,) wrench)`` pairs, world-aligned at the frame origin.
         """
+        # The simulator calls this every sample: .dot (not @) and Python floats for the last few
+        # products, since on arrays this small each numpy call costs more than its arithmetic.
         model, data, S = self.model, self.data, self.speed_map
-        pin.rnea(model, data, q, S @ u, S @ udot)
-        force = data.f[1]
-        linear, angular = force.linear, force.angular
+        pin.rnea(model, data, q, S.dot(u), S.dot(udot))
+        wrench = data.f[1].vector  # (linear; angular), root frame; a view into data, read only
         # RNEA leaves data.oMi alone; this pass sets it, and the centre of mass.
         self.com = pin.centerOfMass(model, data, q, False)
         if external:
             root = pin.updateFramePlacement(model, data, self.root_frame)
             origin, rotation = root.translation, root.rotation
             total_force, total_moment = np.zeros(3), np.zeros(3)
-            for frame_id, wrench in external:
+            for frame_id, applied in external:
                 point = pin.updateFramePlacement(model, data, frame_id).translation
-                total_force += wrench[:3]
-                total_moment += wrench[3:] + _cross(point - origin, wrench[:3])
-            linear = linear - rotation.T @ total_force
-            angular = angular - rotation.T @ total_moment
-        half_z, half_x = 0.5 * linear[2], 0.5 * linear[0]
-        roll, yaw = angular[0] * self.inverse_track, angular[2] * self.inverse_track
-        return (np.array([half_z + roll, half_z - roll]), np.array([half_x - yaw, half_x + yaw]),
-                float(linear[1]))
+                total_force += applied[:3]
+                total_moment += applied[3:] + _cross(point - origin, applied[:3])
+            wrench = np.concatenate((wrench[:3] - rotation.T.dot(total_force),
+                                     wrench[3:] - rotation.T.dot(total_moment)))
+        f_x, f_y, f_z, m_x, _, m_z = wrench.tolist()
+        half_z, half_x = 0.5 * f_z, 0.5 * f_x
+        roll, yaw = m_x * self.inverse_track, m_z * self.inverse_track
+        return np.array([half_z + roll, half_z - roll]), np.array([half_x - yaw, half_x + yaw]), f_y
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -137,6 +137,7 @@ class BalanceController:
         self.reference = reference if reference is not None else (lambda t: _STILL)
         self._joints = actuated_tree_speeds(robot)
         self._joint_names = [robot.speed_names[k] for k in self._joints]
+        self._joint_index = _as_slice(self._joints)
         self._pitch = robot.unactuated_speed
         self._pitch_name = pitch_name(robot)
         mount = robot.model.joints[robot.tree_joint_ids[self._pitch - 2]]
@@ -168,9 +169,11 @@ class BalanceController:
             targets = np.array([target_pose.get(name, 0.0) for name in self._joint_names])
         else:
             target_pose, targets = self.pose, self._default_targets
-        # The coordinates it needs, read from q directly (robot.coordinates builds every one).
-        heading = math.atan2(q[3], q[2])
-        along = (q[0] - ref.position[0]) * math.cos(heading) + (q[1] - ref.position[1]) * math.sin(heading)
+        # The coordinates it needs, read from q directly (robot.coordinates builds every one), as
+        # Python floats: this runs every control period, and numpy scalars cost several times more.
+        x, y, cos_psi, sin_psi = q[:4].tolist()
+        heading = math.atan2(sin_psi, cos_psi)
+        along = (x - ref.position[0]) * math.cos(heading) + (y - ref.position[1]) * math.sin(heading)
         k = self._pitch_q
         pitch = math.atan2(q[k + 1], q[k]) if self._pitch_pair else float(q[k])
         error = np.array([along, wrap_angle(heading - ref.heading),
@@ -178,10 +181,10 @@ class BalanceController:
                           u[0] - ref.speed, u[1] - ref.heading_rate, u[self._pitch]])
         self.last_error = error
         tau = np.empty(robot.n_torques)
-        tau[:2] = -self.gains.wheel @ error
+        tau[:2] = -self.gains.wheel.dot(error)  # .dot: @ costs twice as much on arrays this small
         gravity = robot.core.gravity(q)  # type: ignore[attr-defined]  # both cores have it; q is checked upstream
-        joints = self.gains.joints
-        tau[2:] = gravity[self._joints] + joints.kp * (targets - self._reader(q)) - joints.kd * u[self._joints]
+        joints, index = self.gains.joints, self._joint_index
+        tau[2:] = gravity[index] + joints.kp * (targets - self._reader(q)) - joints.kd * u[index]
         return tau
 
 
@@ -200,13 +203,25 @@ class _AngleReader:
         index = np.array([joint.idx_q for joint in joints], dtype=int)
         self._pair, self._single = np.flatnonzero(pair), np.flatnonzero(~pair)
         self._cos, self._value = index[pair], index[~pair]
+        self._sin = self._cos + 1
         self._out = len(joints)
+        # Without continuous joints (Krang's arms, waist and torso), the angles are q's entries.
+        self._only_values = _as_slice(self._value) if not len(self._cos) else None
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
+        if self._only_values is not None:
+            return q[self._only_values].copy()
         angles = np.empty(self._out)
-        angles[self._pair] = np.arctan2(q[self._cos + 1], q[self._cos])
+        angles[self._pair] = np.arctan2(q[self._sin], q[self._cos])
         angles[self._single] = q[self._value]
         return angles
+
+
+def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
+    """A slice for consecutive indices (indexing with it is a view, a third of the cost), else the indices."""
+    if len(indices) and (np.diff(indices) == 1).all():
+        return slice(int(indices[0]), int(indices[-1]) + 1)
+    return indices
 
 
 class FullStateController:

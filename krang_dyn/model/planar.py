@@ -27,6 +27,10 @@ def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
     Returns:
         A float for a number, else an array of the same shape.
     """
+    if isinstance(angle, (float, int)):
+        # A number (a controller's error, every sample): Python's float % is fmod-based like
+        # np.remainder (same sign rule, same bits) at a tenth of the cost of a 0-d array.
+        return (float(angle) + math.pi) % (2 * math.pi) - math.pi
     wrapped = np.remainder(np.asarray(angle, dtype=np.float64) + math.pi, 2 * math.pi) - math.pi
     return float(wrapped) if wrapped.ndim == 0 else wrapped
 

@@ -83,7 +83,7 @@ class ContactWatch:
         grip = (self.mu * normal[0] - tangential[0], self.mu * normal[1] - tangential[1])
         before_normal, before_grip = self._normal, self._grip
         self._normal, self._grip = normal, grip
-        if min(normal) >= 0.0 and min(grip) >= 0.0:
+        if normal[0] >= 0.0 and normal[1] >= 0.0 and grip[0] >= 0.0 and grip[1] >= 0.0:  # every sample
             return []
         events = []
         if min(normal) < 0.0:  # lift-off makes the friction ratio meaningless: report it alone
@@ -128,11 +128,13 @@ class JointLimitWatch:
 
     def __init__(self, robot: WheeledRobot, tolerance: float) -> None:
         model = robot.model
+        # Read once: each read of these attributes converts the whole vector or list.
+        joints, lower, upper = model.joints, model.lowerPositionLimit, model.upperPositionLimit
         names, index, low, high = [], [], [], []
         for name, joint_id in zip(robot.speed_names[2:], robot.tree_joint_ids):
-            joint = model.joints[joint_id]
-            lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
-            if joint.nq == 1 and (np.isfinite(lo) or np.isfinite(hi)):
+            joint = joints[joint_id]
+            lo, hi = float(lower[joint.idx_q]), float(upper[joint.idx_q])
+            if joint.nq == 1 and (math.isfinite(lo) or math.isfinite(hi)):
                 names.append(name)
                 index.append(joint.idx_q)
                 low.append(lo)
@@ -141,21 +143,25 @@ class JointLimitWatch:
         self.index = np.array(index, dtype=int)
         self.low, self.high = np.array(low), np.array(high)
         self.tolerance = tolerance
-        self._low_bound, self._high_bound = self.low - tolerance, self.high + tolerance
-        # Per joint, at the last sample: value - (low - tol) and (high + tol) - value.
-        self._above, self._below = np.zeros(len(names)), np.zeros(len(names))
+        # Both margins of every joint, value - (low - tol) and (high + tol) - value, in one product
+        # sign * value - bound of shape (2, n) (sign and bound rows: +1, low - tol; -1, -(high + tol)):
+        # this runs every sample, and each numpy call costs a microsecond whatever its size.
+        n = len(names)
+        self._index2 = np.concatenate((self.index, self.index))
+        self._sign = np.concatenate((np.ones(n), -np.ones(n)))
+        self._bound = np.concatenate((self.low - tolerance, -(self.high + tolerance)))
+        self._inside = np.zeros(2 * n)  # the margins at the last sample
 
     def check(self, t0: float, t1: float, q: np.ndarray) -> list[Event]:
         """Events of the sample at ``t1``, configuration ``q`` (shape ``(model.nq,)``)."""
         if not self.names:
             return []
-        value = q[self.index]
-        above, below = value - self._low_bound, self._high_bound - value
-        before_above, before_below = self._above, self._below
-        self._above, self._below = above, below
-        if above.min() >= 0.0 and below.min() >= 0.0:
+        inside = q.take(self._index2) * self._sign - self._bound
+        previous, self._inside = self._inside, inside
+        if inside.min() >= 0.0:
             return []
-        previous, inside = np.stack((before_above, before_below)), np.stack((above, below))
+        n = len(self.names)
+        previous, inside, value = previous.reshape(2, n), inside.reshape(2, n), q[self.index]
         # Only a fresh exit is an event: a joint already outside (the run not stopped) is not reported twice.
         events = []
         for bound, k in zip(*np.nonzero((inside < 0.0) & (previous >= 0.0))):
@@ -168,8 +174,9 @@ class JointLimitWatch:
 
 def divergence(t: float, q: np.ndarray, u: np.ndarray, max_speed: float) -> Event | None:
     """A ``diverged`` event if the state is not finite or a speed exceeds ``max_speed``."""
-    if math.isfinite(q.dot(q)) and math.isfinite(u.dot(u)):
-        if u.dot(u) <= max_speed * max_speed:  # no entry can exceed max_speed
+    speed_squared = u.dot(u)
+    if math.isfinite(q.dot(q)) and math.isfinite(speed_squared):
+        if speed_squared <= max_speed * max_speed:  # no entry can exceed max_speed
             return None
         largest = float(np.abs(u).max())
         if largest <= max_speed:

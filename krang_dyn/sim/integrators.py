@@ -74,7 +74,8 @@ class Dynamics:
                  environment: Sequence = ()) -> None:
         self.robot = robot
         self.model = robot.model
-        self.data = robot.model.createData()
+        # Frame Jacobians of applied wrenches run here; a run without any never needs it (~60 us saved).
+        self.data = robot.model.createData() if wrench_functions or environment else None
         self.root = _root_model(robot.model)
         self.core = robot.core  # the robot's unchecked terms: the speed model, or the projection
         self.speed_map = robot.speed_map
@@ -84,15 +85,18 @@ class Dynamics:
         self.environment = list(environment)
         self._frame_ids: dict[str, int] = {}
         self.tau = np.zeros(robot.n_torques)
-        self.input_forces = self.input_matrix @ self.tau
+        self.input_forces = self.input_matrix.dot(self.tau)
 
     def set_torques(self, tau: np.ndarray) -> None:
         """Hold ``tau`` (shape ``(n_torques,)``, checked by the caller) until the next call."""
         self.tau = tau
-        self.input_forces = self.input_matrix @ tau
+        self.input_forces = self.input_matrix.dot(tau)
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> Stage:
         """The right-hand side at ``(t, q, u)`` under the held torques (see :class:`Stage`)."""
+        if not self.wrench_functions and not self.environment:  # the common case, four times a step
+            udot = self.core.forward_dynamics(q, u, self.input_forces)  # type: ignore[attr-defined]
+            return Stage(udot, float(u.dot(self.input_forces)), 0.0, [], {})
         wrenches: list[tuple[int, np.ndarray]] = []
         for frame_id, key, function in self.wrench_functions:
             w = function(t)
@@ -109,12 +113,12 @@ class Dynamics:
         if wrenches:
             full = np.zeros(self.model.nv)
             for frame_id, w in wrenches:
-                full += pin.computeFrameJacobian(self.model, self.data, q, frame_id, pin.LOCAL_WORLD_ALIGNED).T @ w
-            generalized = self.speed_map_t @ full  # J^T w once per stage: dynamics and power share it
+                full += pin.computeFrameJacobian(self.model, self.data, q, frame_id, pin.LOCAL_WORLD_ALIGNED).T.dot(w)
+            generalized = self.speed_map_t.dot(full)  # J^T w once per stage: dynamics and power share it
             forces = forces + generalized
-            external_power = float(generalized @ u)
+            external_power = float(generalized.dot(u))
         udot = self.core.forward_dynamics(q, u, forces)  # type: ignore[attr-defined]  # both cores have it
-        return Stage(udot, u.dot(self.input_forces), external_power, wrenches, environment)
+        return Stage(udot, float(u.dot(self.input_forces)), external_power, wrenches, environment)
 
     def _environment(self, t: float, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
         total: dict[str, np.ndarray] = {}
@@ -148,10 +152,14 @@ def _root_model(model: pin.Model) -> pin.Model:
 
 
 def _chart_velocity(root: pin.Model, base: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``dDifference(base, q) v``, in place in ``v`` (a fresh array) and returned."""
+    """``dDifference(base, q) v``, in place in ``v`` (a fresh array) and returned.
+
+    ``base`` is the root's part of the chart's centre, shape ``(4,)``; ``q`` a full configuration.
+    """
     # dDifference is block diagonal by joint and the identity for every joint but the planar root
     # (revolute, continuous and prismatic joints are flat), so only the root's 3 x 3 block is computed.
-    v[:3] = pin.dDifference(root, base[:4], q[:4], pin.ARG1) @ v[:3]
+    # (.dot, not @: on arrays this small @ costs twice as much.)
+    v[:3] = pin.dDifference(root, base, q[:4], pin.ARG1).dot(v[:3])
     return v
 
 
@@ -163,26 +171,32 @@ def rk4_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: flo
         ``(q_next, u_next, actuator work [J], external work [J], first stage)``; the
         first stage (at ``(t, q, u)``) is what the recorder stores for the sample.
     """
+    # This runs once a step on vectors of ~20 entries, where each numpy call costs about a
+    # microsecond whatever it does: hence .dot rather than @, and the weighted sums as one product.
     model, root, S = dynamics.model, dynamics.root, dynamics.speed_map
+    integrate = pin.integrate
+    half = 0.5 * dt
+    base = q[:4]
     s1 = dynamics(t, q, u) if first is None else first
-    a1 = s1.udot
-    x1 = S @ u  # chart velocity at the chart's centre is v itself
-    u2 = u + 0.5 * dt * a1
-    q2 = pin.integrate(model, q, 0.5 * dt * x1)
-    x2 = _chart_velocity(root, q, q2, S @ u2)
-    s2 = dynamics(t + 0.5 * dt, q2, u2)
-    u3 = u + 0.5 * dt * s2.udot
-    q3 = pin.integrate(model, q, 0.5 * dt * x2)
-    x3 = _chart_velocity(root, q, q3, S @ u3)
-    s3 = dynamics(t + 0.5 * dt, q3, u3)
+    x1 = S.dot(u)  # chart velocity at the chart's centre is v itself
+    u2 = u + half * s1.udot
+    q2 = integrate(model, q, half * x1)
+    x2 = _chart_velocity(root, base, q2, S.dot(u2))
+    s2 = dynamics(t + half, q2, u2)
+    u3 = u + half * s2.udot
+    q3 = integrate(model, q, half * x2)
+    x3 = _chart_velocity(root, base, q3, S.dot(u3))
+    s3 = dynamics(t + half, q3, u3)
     u4 = u + dt * s3.udot
-    q4 = pin.integrate(model, q, dt * x3)
-    x4 = _chart_velocity(root, q, q4, S @ u4)
+    q4 = integrate(model, q, dt * x3)
+    x4 = _chart_velocity(root, base, q4, S.dot(u4))
     s4 = dynamics(t + dt, q4, u4)
-    q_next = pin.integrate(model, q, dt / 6 * (x1 + 2 * x2 + 2 * x3 + x4))
-    u_next = u + dt / 6 * (a1 + 2 * s2.udot + 2 * s3.udot + s4.udot)
-    work = dt / 6 * (s1.actuator_power + 2 * s2.actuator_power + 2 * s3.actuator_power + s4.actuator_power)
-    external = dt / 6 * (s1.external_power + 2 * s2.external_power + 2 * s3.external_power + s4.external_power)
+    sixth = dt / 6
+    weights = np.array((sixth, 2.0 * sixth, 2.0 * sixth, sixth))  # dt/6 (k1 + 2 k2 + 2 k3 + k4)
+    q_next = integrate(model, q, weights.dot(np.array((x1, x2, x3, x4))))
+    u_next = u + weights.dot(np.array((s1.udot, s2.udot, s3.udot, s4.udot)))
+    work = sixth * (s1.actuator_power + 2 * s2.actuator_power + 2 * s3.actuator_power + s4.actuator_power)
+    external = sixth * (s1.external_power + 2 * s2.external_power + 2 * s3.external_power + s4.external_power)
     return q_next, u_next, work, external, s1
 
 
@@ -199,7 +213,7 @@ def adaptive_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt
         qi = pin.integrate(model, q, y[:nv])
         ui = y[nv:nv + n]
         stage = dynamics(time_, qi, ui)
-        return np.concatenate((_chart_velocity(root, q, qi, S @ ui), stage.udot,
+        return np.concatenate((_chart_velocity(root, q[:4], qi, S.dot(ui)), stage.udot,
                                (stage.actuator_power, stage.external_power)))
 
     y0 = np.concatenate((np.zeros(nv), u, (0.0, 0.0)))

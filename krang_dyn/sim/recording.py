@@ -46,7 +46,7 @@ class Recorder:
         self.normal = np.empty((n, 2))
         self.longitudinal = np.empty((n, 2))
         self.lateral_total = np.empty(n)
-        self.external_force = np.empty((n, 3))
+        self.external_force = np.zeros((n, 3))  # written only where a wrench acts
         self.environment: dict[str, np.ndarray] = {}
         self.count = 0
         if robot.unactuated_speed is None:  # a rigid chassis has no pitch of its own
@@ -54,12 +54,14 @@ class Recorder:
         else:
             mount = robot.model.joints[robot.tree_joint_ids[robot.unactuated_speed - 2]]
             self._pitch_index, self._pitch_pair = mount.idx_q, mount.nq == 2
-        self.mass = sum(inertia.mass for inertia in robot.model.inertias)
         model = robot.model
+        self.mass = pin.computeTotalMass(model)
         # The extremities: the end-effector frames, and the frames of the leaf joints that carry none.
+        # (model.frames and model.parents are read once: each read converts the whole list.)
         self._tips = [model.getFrameId(frame) for frame in robot.end_effector_frames.values()]
-        carried = {model.frames[f].parentJoint for f in self._tips}
-        parents = {model.parents[j] for j in range(1, model.njoints)}
+        frames = model.frames
+        carried = {frames[f].parentJoint for f in self._tips}
+        parents = set(model.parents)
         self._tips += [model.getFrameId(model.names[j]) for j in robot.tree_joint_ids
                        if j not in parents and j not in carried]
 
@@ -75,22 +77,24 @@ class Recorder:
         self.work[i] = work_actuators, work_external
         self.com[i] = self.forces.com
         self.normal[i], self.longitudinal[i], self.lateral_total[i] = normal, longitudinal, lateral_total
-        force = np.zeros(3)
-        for _, w in stage.wrenches:
-            force += w[:3]
-        self.external_force[i] = force
+        if stage.wrenches:
+            force = np.zeros(3)
+            for _, w in stage.wrenches:
+                force += w[:3]
+            self.external_force[i] = force
         for frame, w in stage.environment.items():
             if frame not in self.environment:
                 self.environment[frame] = np.zeros((self.capacity, 6))
             self.environment[frame][i] = w
         self.count = i + 1
-        # What the event watches test.
-        n_left, n_right = float(normal[0]), float(normal[1])
+        # What the event watches test, as Python floats (cheaper than numpy scalars).
+        n_left, n_right = normal.tolist()
+        along_left, along_right = longitudinal.tolist()
         load = n_left + n_right
         share = n_left / load if load > 0 else 0.5  # lateral_split, on two floats
         self.sample_normal = (n_left, n_right)
-        self.sample_tangential = (math.hypot(longitudinal[0], lateral_total * share),
-                                  math.hypot(longitudinal[1], lateral_total * (1.0 - share)))
+        self.sample_tangential = (math.hypot(along_left, lateral_total * share),
+                                  math.hypot(along_right, lateral_total * (1.0 - share)))
         k = self._pitch_index
         self.sample_pitch = 0.0 if k is None else math.atan2(q[k + 1], q[k]) if self._pitch_pair else float(q[k])
         self.sample_lowest = min(pin.updateFramePlacement(self.model, data, frame_id).translation[2]

@@ -127,25 +127,28 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
         found = contact.check(t_before, t_now, recorder.sample_normal, recorder.sample_tangential)
         found += fall.check(t_before, t_now, recorder.sample_pitch, recorder.sample_lowest)
         found += limits.check(t_before, t_now, q_now)
+        if not found:  # nearly every sample
+            return False
         events.extend(sorted(found, key=lambda e: e.t))
         return any(e.kind in stopping for e in found)
 
+    sample_times = times.tolist()  # Python floats: the loop's time arithmetic is cheaper on them
     try:
         for i in range(steps + 1):
-            t = times[i]
+            t = sample_times[i]
             if i < steps and i % hold == 0:
                 tau = zero_tau if controller is None else controller(t, q.copy(), u.copy())
                 dynamics.set_torques(_checked_torques(tau, robot.n_torques, t))
             stage = dynamics(t, q, u)
             recorder.record(t, q, u, dynamics.tau, stage, work, external_work)
-            if watch(times[i - 1] if i else t, t, q) or i == steps:
+            if watch(sample_times[i - 1] if i else t, t, q) or i == steps:
                 break
-            h = times[i + 1] - t
+            h = sample_times[i + 1] - t
             if method == "rk4":
                 q_next, u_next, dw, de, _ = rk4_step(dynamics, t, q, u, h, first=stage)
             else:
                 q_next, u_next, dw, de = adaptive_step(dynamics, t, q, u, h, adaptive_method, rtol, atol)
-            diverged = divergence(times[i + 1], q_next, u_next, max_speed)
+            diverged = divergence(sample_times[i + 1], q_next, u_next, max_speed)
             if diverged is not None:  # keep the last finite sample; nothing non-finite reaches a check
                 events.append(diverged)
                 break
