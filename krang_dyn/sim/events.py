@@ -129,14 +129,15 @@ class JointLimitWatch:
     def __init__(self, robot: WheeledRobot, tolerance: float) -> None:
         model = robot.model
         # Read once: each read of these attributes converts the whole vector or list.
-        joints, lower, upper = model.joints, model.lowerPositionLimit, model.upperPositionLimit
+        idx_qs, nqs = list(model.idx_qs), list(model.nqs)
+        lower, upper = model.lowerPositionLimit.tolist(), model.upperPositionLimit.tolist()
         names, index, low, high = [], [], [], []
         for name, joint_id in zip(robot.speed_names[2:], robot.tree_joint_ids):
-            joint = joints[joint_id]
-            lo, hi = float(lower[joint.idx_q]), float(upper[joint.idx_q])
-            if joint.nq == 1 and (math.isfinite(lo) or math.isfinite(hi)):
+            k = idx_qs[joint_id]
+            lo, hi = lower[k], upper[k]
+            if nqs[joint_id] == 1 and (math.isfinite(lo) or math.isfinite(hi)):
                 names.append(name)
-                index.append(joint.idx_q)
+                index.append(k)
                 low.append(lo)
                 high.append(hi)
         self.names = names

@@ -74,8 +74,6 @@ class Dynamics:
                  environment: Sequence = ()) -> None:
         self.robot = robot
         self.model = robot.model
-        # Frame Jacobians of applied wrenches run here; a run without any never needs it (~60 us saved).
-        self.data = robot.model.createData() if wrench_functions or environment else None
         self.root = _root_model(robot.model)
         self.core = robot.core  # the robot's unchecked terms: the speed model, or the projection
         self.speed_map = robot.speed_map
@@ -83,6 +81,9 @@ class Dynamics:
         self.input_matrix = robot.input_matrix()
         self.wrench_functions = list(wrench_functions)
         self.environment = list(environment)
+        self._plain = not self.wrench_functions and not self.environment  # no wrench at any stage
+        # The frame Jacobians of applied wrenches run in this data; a plain run never needs it.
+        self.data = None if self._plain else robot.model.createData()
         self._frame_ids: dict[str, int] = {}
         self.tau = np.zeros(robot.n_torques)
         self.input_forces = self.input_matrix.dot(self.tau)
@@ -94,9 +95,9 @@ class Dynamics:
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> Stage:
         """The right-hand side at ``(t, q, u)`` under the held torques (see :class:`Stage`)."""
-        if not self.wrench_functions and not self.environment:  # the common case, four times a step
-            udot = self.core.forward_dynamics(q, u, self.input_forces)  # type: ignore[attr-defined]
-            return Stage(udot, float(u.dot(self.input_forces)), 0.0, [], {})
+        if self._plain:  # the common case, four times a step: nothing to add to the torques
+            forces = self.input_forces
+            return Stage(self.core.forward_dynamics(q, u, forces), float(u.dot(forces)), 0.0, [], {})
         wrenches: list[tuple[int, np.ndarray]] = []
         for frame_id, key, function in self.wrench_functions:
             w = function(t)

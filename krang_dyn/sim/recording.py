@@ -97,8 +97,8 @@ class Recorder:
                                   math.hypot(along_right, lateral_total * (1.0 - share)))
         k = self._pitch_index
         self.sample_pitch = 0.0 if k is None else math.atan2(q[k + 1], q[k]) if self._pitch_pair else float(q[k])
-        self.sample_lowest = min(pin.updateFramePlacement(self.model, data, frame_id).translation[2]
-                                 for frame_id in self._tips)
+        self.sample_lowest = min([pin.updateFramePlacement(self.model, data, frame_id).translation[2]
+                                  for frame_id in self._tips])  # a list: cheaper than a generator here
 
     def result(self, events: list[Event], duration: float, wall_time: float, method: str) -> SimulationResult:
         """The recorded samples as a :class:`SimulationResult`."""
@@ -123,12 +123,11 @@ class Recorder:
 def coordinate_series(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
     """Named coordinates of configurations ``q`` (shape ``(N, model.nq)``), shape
     ``(N, n_coordinates)``, columns ``robot.coordinate_names``; every angle unwrapped in time."""
-    model = robot.model
+    idx_qs, nqs = list(robot.model.idx_qs), list(robot.model.nqs)  # read once: each read converts them all
     columns = [q[:, 0], q[:, 1], np.arctan2(q[:, 3], q[:, 2])]
     for joint_id in (*robot.wheel_joint_ids, *robot.tree_joint_ids):
-        joint = model.joints[joint_id]
-        k = joint.idx_q
-        columns.append(np.arctan2(q[:, k + 1], q[:, k]) if joint.nq == 2 else q[:, k])
+        k = idx_qs[joint_id]
+        columns.append(np.arctan2(q[:, k + 1], q[:, k]) if nqs[joint_id] == 2 else q[:, k])
     coordinates = np.column_stack(columns)
     # Positions x0, y0 are not angles; every other coordinate is.
     coordinates[:, 2:] = np.unwrap(coordinates[:, 2:], axis=0)
