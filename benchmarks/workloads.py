@@ -188,12 +188,19 @@ def batch(states: int = 1000, num_threads: int = 1) -> tuple[Workloads, Workload
             {"forward_dynamics loop": lambda: robot.forward_dynamics(p.q(), p.u(), p.tau())})
 
 
-SIMULATED_STEPS = 100
+SIMULATED_STEPS = 1000
+"""Steps of one ``simulate`` call in :func:`simulation_step`: 1 s of Krang balancing."""
 
 
 def simulation_step() -> tuple[Workloads, Workloads]:
     """``simulate`` as the README sets it up (RK4 at 1 ms, BalanceController at 2 ms),
-    per step, vs the floor: per step 4 x ``pin.aba`` and one ``pin.integrate`` in a Python loop."""
+    per step, vs the floor: per step 4 x ``pin.aba`` and one ``pin.integrate`` in a Python loop.
+
+    One call runs :data:`SIMULATED_STEPS` = 1000 steps (the README runs 4000), so that what
+    ``simulate`` pays once per call (input checks, a ``pinocchio.Data``, the watches, the
+    result's coordinate series: about 0.4 ms) weighs on a step as it does in a real run,
+    well under 1 %.  With 100 steps it was charged as about 4 us a step, some 3-4 % of it.
+    """
     from krang_dyn.control.balance import BalanceController
     from krang_dyn.sim.simulation import simulate
 
