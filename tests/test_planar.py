@@ -28,6 +28,12 @@ def test_wrap_angle_of_arrays_keeps_the_shape():
     assert np.allclose(wrapped, [[wrap_angle(float(a)) for a in row] for row in angles])
 
 
+def test_wrap_angle_of_a_number_rounds_as_the_array_path():
+    # Numbers take a path without numpy (the controllers call it every period): the same bits.
+    angles = np.concatenate((np.linspace(-50.0, 50.0, 2001), np.arange(-8, 9) * math.pi, [-0.0, 1e-300, 1e6 + 0.1]))
+    assert [wrap_angle(float(a)) for a in angles] == wrap_angle(angles).tolist()
+
+
 @pytest.mark.parametrize("psi", [0.0, 0.8, -2.5, math.pi])
 def test_heading_rotation_is_pinocchios_yaw(psi):
     rotation = heading_rotation(psi)

@@ -85,6 +85,26 @@ def test_the_caller_chooses_what_stops(robot):
     assert not recorded.ok and not recorded.stopped
 
 
+@pytest.mark.parametrize("side", ["lower", "upper"])
+def test_a_joint_limit_is_found_on_either_side_at_the_interpolated_crossing(robot, side):
+    from krang_dyn.sim.events import JointLimitWatch
+
+    joint = robot.model.getJointId("left_arm_1_joint")
+    k = robot.model.idx_qs[joint]
+    tolerance = 1e-3
+    bound = (robot.model.lowerPositionLimit[k] - tolerance if side == "lower"
+             else robot.model.upperPositionLimit[k] + tolerance)
+    inward = 1.0 if side == "lower" else -1.0
+    inside, outside = robot.configuration(krang.POSES["home"]), robot.configuration(krang.POSES["home"])
+    inside[k], outside[k] = bound + 0.03 * inward, bound - 0.01 * inward  # 0.03 within, then 0.01 past
+    watch = JointLimitWatch(robot, tolerance)
+    assert watch.check(0.0, 0.0, inside) == []
+    events = watch.check(0.0, 1.0, outside)
+    assert [(e.kind, e.subject) for e in events] == [("joint_limit", "q_1l")] and side in events[0].detail
+    assert events[0].t == pytest.approx(0.75)  # the margin goes 0.03 -> -0.01: zero at 3/4 of the interval
+    assert watch.check(1.0, 2.0, outside) == []  # already past: not reported again
+
+
 def test_a_stopped_result_saves_and_loads(robot, tmp_path):
     q = robot.configuration({**krang.POSES["home"], "q_imu": 0.2})
     result = simulate(robot, q, duration=5.0, progress=False)

@@ -111,16 +111,18 @@ class ContactForces:
         self.com = np.zeros(3)
 
     def __call__(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
-                 external: Sequence[tuple[int, np.ndarray]] = ()) -> tuple[np.ndarray, np.ndarray, float]:
-        """``(normal (2,), longitudinal (2,), lateral_total)`` [N] of a motion.
+                 external: Sequence[tuple[int, np.ndarray]] = ()) -> tuple[float, float, float, float, float]:
+        """``(N_L, N_R, F_L, F_R, lambda_0)`` [N] of a motion: the normal and the longitudinal
+        force on each wheel (left, right) and the total lateral force, as plain floats.
 
         Args:
             q: configuration, shape ``(model.nq,)``.  u, udot: shape ``(n_speeds,)``, ``udot``
                 the dynamics' answer under the same inputs.
             external: ``(frame id, (6,) wrench)`` pairs, world-aligned at the frame origin.
         """
-        # The simulator calls this every sample: .dot (not @) and Python floats for the last few
-        # products, since on arrays this small each numpy call costs more than its arithmetic.
+        # The simulator calls this every sample and stores the five numbers as one row: hence
+        # floats, .dot (not @), no small arrays; on arrays this small each numpy call costs more
+        # than its arithmetic.
         model, data, S = self.model, self.data, self.speed_map
         pin.rnea(model, data, q, S.dot(u), S.dot(udot))
         wrench = data.f[1].vector  # (linear; angular), root frame; a view into data, read only
@@ -139,7 +141,7 @@ class ContactForces:
         f_x, f_y, f_z, m_x, _, m_z = wrench.tolist()
         half_z, half_x = 0.5 * f_z, 0.5 * f_x
         roll, yaw = m_x * self.inverse_track, m_z * self.inverse_track
-        return np.array([half_z + roll, half_z - roll]), np.array([half_x - yaw, half_x + yaw]), f_y
+        return half_z + roll, half_z - roll, half_x - yaw, half_x + yaw, f_y
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -191,7 +193,8 @@ def ground_reactions(robot: WheeledRobot, q: np.ndarray, u: np.ndarray, udot: np
     model = robot.model
     forces = ContactForces(robot)
     external = [(model.getFrameId(frame), wrench) for frame, wrench in wrenches.items()]
-    normal, longitudinal, lateral_total = forces(q, u, udot, external)
+    normal_left, normal_right, longitudinal_left, longitudinal_right, lateral_total = forces(q, u, udot, external)
+    normal, longitudinal = np.array([normal_left, normal_right]), np.array([longitudinal_left, longitudinal_right])
 
     e_y = np.array([-q[3], q[2], 0.0])
     root = pin.updateFramePlacement(model, forces.data, forces.root_frame).translation

@@ -26,8 +26,9 @@ from krang_dyn.sim.result import SimulationResult
 class Recorder:
     """Preallocated series for up to ``capacity`` samples.
 
-    After :meth:`record`, :attr:`normal`, :attr:`tangential`, :attr:`pitch` and
-    :attr:`lowest` hold the sample's values that the event watches test.
+    After :meth:`record`, ``sample_normal`` and ``sample_tangential`` ((left, right) [N]),
+    ``sample_pitch`` [rad] and ``sample_lowest`` [m] hold, as floats, the sample's values
+    that the event watches test.
     """
 
     def __init__(self, robot: WheeledRobot, capacity: int) -> None:
@@ -43,9 +44,7 @@ class Recorder:
         self.kinetic = np.empty(n)
         self.work = np.empty((n, 2))
         self.com = np.empty((n, 3))
-        self.normal = np.empty((n, 2))
-        self.longitudinal = np.empty((n, 2))
-        self.lateral_total = np.empty(n)
+        self.ground = np.empty((n, 5))  # (N_L, N_R, F_L, F_R, lateral total) [N], as ContactForces gives them
         self.external_force = np.zeros((n, 3))  # written only where a wrench acts
         self.environment: dict[str, np.ndarray] = {}
         self.count = 0
@@ -69,14 +68,14 @@ class Recorder:
                work_actuators: float, work_external: float) -> None:
         """Store the sample ``(t, q, u)``; ``stage`` is the right-hand side there."""
         i = self.count
-        normal, longitudinal, lateral_total = self.forces(q, u, stage.udot, stage.wrenches)
+        ground = self.forces(q, u, stage.udot, stage.wrenches)
         data = self.forces.data
         self.t[i] = t
         self.q[i], self.u[i], self.tau[i] = q, u, tau
         self.kinetic[i] = pin.computeKineticEnergy(self.model, data)
         self.work[i] = work_actuators, work_external
         self.com[i] = self.forces.com
-        self.normal[i], self.longitudinal[i], self.lateral_total[i] = normal, longitudinal, lateral_total
+        self.ground[i] = ground
         if stage.wrenches:
             force = np.zeros(3)
             for _, w in stage.wrenches:
@@ -87,9 +86,8 @@ class Recorder:
                 self.environment[frame] = np.zeros((self.capacity, 6))
             self.environment[frame][i] = w
         self.count = i + 1
-        # What the event watches test, as Python floats (cheaper than numpy scalars).
-        n_left, n_right = normal.tolist()
-        along_left, along_right = longitudinal.tolist()
+        # What the event watches test, on the floats (cheaper than numpy scalars).
+        n_left, n_right, along_left, along_right, lateral_total = ground
         load = n_left + n_right
         share = n_left / load if load > 0 else 0.5  # lateral_split, on two floats
         self.sample_normal = (n_left, n_right)
@@ -104,8 +102,8 @@ class Recorder:
         """The recorded samples as a :class:`SimulationResult`."""
         n, robot = self.count, self.robot
         q = self.q[:n].copy()
-        lateral = lateral_split(self.normal[:n], self.lateral_total[:n])
-        normal, longitudinal = self.normal[:n].copy(), self.longitudinal[:n].copy()
+        normal, longitudinal = self.ground[:n, :2].copy(), self.ground[:n, 2:4].copy()
+        lateral = lateral_split(normal, self.ground[:n, 4])
         com = self.com[:n].copy()
         return SimulationResult(
             t=self.t[:n].copy(), q=q, coordinates=coordinate_series(robot, q), u=self.u[:n].copy(),
