@@ -144,9 +144,9 @@ class JointLimitWatch:
         self.index = np.array(index, dtype=int)
         self.low, self.high = np.array(low), np.array(high)
         self.tolerance = tolerance
-        # Both margins of every joint, value - (low - tol) and (high + tol) - value, in one product
-        # sign * value - bound of shape (2, n) (sign and bound rows: +1, low - tol; -1, -(high + tol)):
-        # this runs every sample, and each numpy call costs a microsecond whatever its size.
+        # Both margins of every joint at once, as sign * value - bound over 2 n entries: value - (low - tol)
+        # for the first n, (high + tol) - value for the last n.  This runs every sample, where a numpy call
+        # costs more than its arithmetic: one product and one minimum instead of two of each.
         n = len(names)
         self._index2 = np.concatenate((self.index, self.index))
         self._sign = np.concatenate((np.ones(n), -np.ones(n)))
@@ -157,12 +157,13 @@ class JointLimitWatch:
         """Events of the sample at ``t1``, configuration ``q`` (shape ``(model.nq,)``)."""
         if not self.names:
             return []
-        inside = q.take(self._index2) * self._sign - self._bound
-        previous, self._inside = self._inside, inside
-        if inside.min() >= 0.0:
+        margins = q.take(self._index2) * self._sign - self._bound
+        before, self._inside = self._inside, margins
+        if margins.min() >= 0.0:
             return []
         n = len(self.names)
-        previous, inside, value = previous.reshape(2, n), inside.reshape(2, n), q[self.index]
+        # Rows: the lower bound, the upper bound; columns: the joints.
+        previous, inside, value = before.reshape(2, n), margins.reshape(2, n), q[self.index]
         # Only a fresh exit is an event: a joint already outside (the run not stopped) is not reported twice.
         events = []
         for bound, k in zip(*np.nonzero((inside < 0.0) & (previous >= 0.0))):

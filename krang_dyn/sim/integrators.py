@@ -97,7 +97,8 @@ class Dynamics:
         """The right-hand side at ``(t, q, u)`` under the held torques (see :class:`Stage`)."""
         if self._plain:  # the common case, four times a step: nothing to add to the torques
             forces = self.input_forces
-            return Stage(self.core.forward_dynamics(q, u, forces), float(u.dot(forces)), 0.0, [], {})
+            udot = self.core.forward_dynamics(q, u, forces)  # type: ignore[attr-defined]  # both cores have it
+            return Stage(udot, float(u.dot(forces)), 0.0, [], {})
         wrenches: list[tuple[int, np.ndarray]] = []
         for frame_id, key, function in self.wrench_functions:
             w = function(t)
@@ -159,7 +160,6 @@ def _chart_velocity(root: pin.Model, base: np.ndarray, q: np.ndarray, v: np.ndar
     """
     # dDifference is block diagonal by joint and the identity for every joint but the planar root
     # (revolute, continuous and prismatic joints are flat), so only the root's 3 x 3 block is computed.
-    # (.dot, not @: on arrays this small @ costs twice as much.)
     v[:3] = pin.dDifference(root, base, q[:4], pin.ARG1).dot(v[:3])
     return v
 
@@ -172,8 +172,8 @@ def rk4_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: flo
         ``(q_next, u_next, actuator work [J], external work [J], first stage)``; the
         first stage (at ``(t, q, u)``) is what the recorder stores for the sample.
     """
-    # This runs once a step on vectors of ~20 entries, where each numpy call costs about a
-    # microsecond whatever it does: hence .dot rather than @, and the weighted sums as one product.
+    # This runs once a step on vectors of ~20 entries, where a numpy call costs more than its
+    # arithmetic: hence .dot rather than @ (half the cost here) and each weighted sum as one product.
     model, root, S = dynamics.model, dynamics.root, dynamics.speed_map
     integrate = pin.integrate
     half = 0.5 * dt
