@@ -26,8 +26,9 @@ from krang_dyn.sim.result import SimulationResult
 class Recorder:
     """Preallocated series for up to ``capacity`` samples.
 
-    After :meth:`record`, :attr:`normal`, :attr:`tangential`, :attr:`pitch` and
-    :attr:`lowest` hold the sample's values that the event watches test.
+    After :meth:`record`, ``sample_normal`` and ``sample_tangential`` ((left, right) [N]),
+    ``sample_pitch`` [rad] and ``sample_lowest`` [m] hold, as floats, the sample's values
+    that the event watches test.
     """
 
     def __init__(self, robot: WheeledRobot, capacity: int) -> None:
@@ -43,10 +44,8 @@ class Recorder:
         self.kinetic = np.empty(n)
         self.work = np.empty((n, 2))
         self.com = np.empty((n, 3))
-        self.normal = np.empty((n, 2))
-        self.longitudinal = np.empty((n, 2))
-        self.lateral_total = np.empty(n)
-        self.external_force = np.empty((n, 3))
+        self.ground = np.empty((n, 5))  # (N_L, N_R, F_L, F_R, lateral total) [N], as ContactForces gives them
+        self.external_force = np.zeros((n, 3))  # written only where a wrench acts
         self.environment: dict[str, np.ndarray] = {}
         self.count = 0
         if robot.unactuated_speed is None:  # a rigid chassis has no pitch of its own
@@ -54,12 +53,14 @@ class Recorder:
         else:
             mount = robot.model.joints[robot.tree_joint_ids[robot.unactuated_speed - 2]]
             self._pitch_index, self._pitch_pair = mount.idx_q, mount.nq == 2
-        self.mass = sum(inertia.mass for inertia in robot.model.inertias)
         model = robot.model
+        self.mass = pin.computeTotalMass(model)
         # The extremities: the end-effector frames, and the frames of the leaf joints that carry none.
+        # (model.frames and model.parents are read once: each read converts the whole list.)
         self._tips = [model.getFrameId(frame) for frame in robot.end_effector_frames.values()]
-        carried = {model.frames[f].parentJoint for f in self._tips}
-        parents = {model.parents[j] for j in range(1, model.njoints)}
+        frames = model.frames
+        carried = {frames[f].parentJoint for f in self._tips}
+        parents = set(model.parents)
         self._tips += [model.getFrameId(model.names[j]) for j in robot.tree_joint_ids
                        if j not in parents and j not in carried]
 
@@ -67,41 +68,42 @@ class Recorder:
                work_actuators: float, work_external: float) -> None:
         """Store the sample ``(t, q, u)``; ``stage`` is the right-hand side there."""
         i = self.count
-        normal, longitudinal, lateral_total = self.forces(q, u, stage.udot, stage.wrenches)
+        ground = self.forces(q, u, stage.udot, stage.wrenches)
         data = self.forces.data
         self.t[i] = t
         self.q[i], self.u[i], self.tau[i] = q, u, tau
         self.kinetic[i] = pin.computeKineticEnergy(self.model, data)
         self.work[i] = work_actuators, work_external
         self.com[i] = self.forces.com
-        self.normal[i], self.longitudinal[i], self.lateral_total[i] = normal, longitudinal, lateral_total
-        force = np.zeros(3)
-        for _, w in stage.wrenches:
-            force += w[:3]
-        self.external_force[i] = force
+        self.ground[i] = ground
+        if stage.wrenches:
+            force = np.zeros(3)
+            for _, w in stage.wrenches:
+                force += w[:3]
+            self.external_force[i] = force
         for frame, w in stage.environment.items():
             if frame not in self.environment:
                 self.environment[frame] = np.zeros((self.capacity, 6))
             self.environment[frame][i] = w
         self.count = i + 1
-        # What the event watches test.
-        n_left, n_right = float(normal[0]), float(normal[1])
+        # What the event watches test, on the floats (cheaper than numpy scalars).
+        n_left, n_right, along_left, along_right, lateral_total = ground
         load = n_left + n_right
         share = n_left / load if load > 0 else 0.5  # lateral_split, on two floats
         self.sample_normal = (n_left, n_right)
-        self.sample_tangential = (math.hypot(longitudinal[0], lateral_total * share),
-                                  math.hypot(longitudinal[1], lateral_total * (1.0 - share)))
+        self.sample_tangential = (math.hypot(along_left, lateral_total * share),
+                                  math.hypot(along_right, lateral_total * (1.0 - share)))
         k = self._pitch_index
         self.sample_pitch = 0.0 if k is None else math.atan2(q[k + 1], q[k]) if self._pitch_pair else float(q[k])
-        self.sample_lowest = min(pin.updateFramePlacement(self.model, data, frame_id).translation[2]
-                                 for frame_id in self._tips)
+        self.sample_lowest = min([pin.updateFramePlacement(self.model, data, frame_id).translation[2]
+                                  for frame_id in self._tips])  # a list: cheaper than a generator here
 
     def result(self, events: list[Event], duration: float, wall_time: float, method: str) -> SimulationResult:
         """The recorded samples as a :class:`SimulationResult`."""
         n, robot = self.count, self.robot
         q = self.q[:n].copy()
-        lateral = lateral_split(self.normal[:n], self.lateral_total[:n])
-        normal, longitudinal = self.normal[:n].copy(), self.longitudinal[:n].copy()
+        normal, longitudinal = self.ground[:n, :2].copy(), self.ground[:n, 2:4].copy()
+        lateral = lateral_split(normal, self.ground[:n, 4])
         com = self.com[:n].copy()
         return SimulationResult(
             t=self.t[:n].copy(), q=q, coordinates=coordinate_series(robot, q), u=self.u[:n].copy(),
@@ -117,14 +119,16 @@ class Recorder:
 
 
 def coordinate_series(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
-    """Named coordinates of configurations ``q`` (shape ``(N, model.nq)``), shape
-    ``(N, n_coordinates)``, columns ``robot.coordinate_names``; every angle unwrapped in time."""
-    model = robot.model
+    """Named coordinates of configurations ``q``, every angle unwrapped in time.
+
+    ``q`` has shape ``(N, model.nq)``; the result shape ``(N, n_coordinates)``, columns
+    ``robot.coordinate_names``.
+    """
+    idx_qs, nqs = list(robot.model.idx_qs), list(robot.model.nqs)  # read once: each read converts them all
     columns = [q[:, 0], q[:, 1], np.arctan2(q[:, 3], q[:, 2])]
     for joint_id in (*robot.wheel_joint_ids, *robot.tree_joint_ids):
-        joint = model.joints[joint_id]
-        k = joint.idx_q
-        columns.append(np.arctan2(q[:, k + 1], q[:, k]) if joint.nq == 2 else q[:, k])
+        k = idx_qs[joint_id]
+        columns.append(np.arctan2(q[:, k + 1], q[:, k]) if nqs[joint_id] == 2 else q[:, k])
     coordinates = np.column_stack(columns)
     # Positions x0, y0 are not angles; every other coordinate is.
     coordinates[:, 2:] = np.unwrap(coordinates[:, 2:], axis=0)

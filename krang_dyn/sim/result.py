@@ -67,8 +67,9 @@ NAMES = ("coordinate_names", "speed_names", "torque_names")
 
 @dataclass
 class SimulationResult:
-    """Time series of a run; ``N`` samples, one every ``dt`` (times ``t``, the last one
-    at ``duration`` or where the run stopped).
+    """Time series of a run: ``N`` samples, one every ``dt``.
+
+    The times are ``t``, the last one at ``duration`` or where the run stopped.
 
     Attributes:
         t: shape ``(N,)`` [s].
@@ -160,8 +161,10 @@ class SimulationResult:
     # -- files ---------------------------------------------------------------------------
 
     def save_npz(self, path: str | Path) -> Path:
-        """Write the result to ``path`` (``.npz`` appended if missing, as numpy does);
-        returns the path written.  Read it back with :func:`load_result`."""
+        """Write the result to ``path`` and return the path written.
+
+        ``.npz`` is appended if missing, as numpy does.  Read it back with :func:`load_result`.
+        """
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
@@ -190,7 +193,7 @@ class SimulationResult:
             if values.ndim == 1:
                 columns[series.name] = values
             else:
-                for label, column in zip(_column_labels(self, series), values.T):
+                for label, column in zip(_column_labels(self, series), values.T, strict=True):
                     columns[label] = column
         columns["energy"] = self.energy
         with path.open("w", newline="") as stream:
