@@ -11,7 +11,7 @@ load on a shared machine does not.
 Usage::
 
     python benchmarks/check.py                    # measure now and compare
-    python benchmarks/check.py --update-baseline  # measure and save as the new baseline
+    python benchmarks/check.py --update-baseline  # measure (as make bench) and save as the new baseline
     python benchmarks/check.py -k fd_over_aba     # further arguments go to pytest
     KRANG_BENCH_SLOWDOWN=mass_matrix=3 python benchmarks/check.py   # must fail
 """
@@ -63,10 +63,10 @@ def main(argv: list[str] | None = None) -> int:
     args, pytest_args = parser.parse_known_args(argv)  # the rest goes to pytest (e.g. -k fd_over_aba)
     args.pytest_args = pytest_args
     current = run.RESULTS / "check.json"
-    if args.update_baseline:
-        status = run.run(args.pytest_args, current)
+    if args.update_baseline:  # the median of make bench's processes, not one process's luck
+        status = run.main(args.pytest_args)
         if status == 0:
-            write_baseline(current, args.baseline)
+            write_baseline(run.LAST, args.baseline)
             print(f"wrote {args.baseline}")
         return status
     status = run.run(args.pytest_args, current, *compare_arguments(args.baseline))

@@ -29,21 +29,27 @@ def _verdict(value: float, goal: float | None) -> str:
     return "" if goal is None else ("yes" if value <= goal else "**no**")
 
 
+def _spread(extra: dict, value: float) -> str:
+    """The per-process medians' range, e.g. ``1.21-1.37``."""
+    medians = extra.get("process_medians", [value])
+    return f"{min(medians):.3f}-{max(medians):.3f}"
+
+
 def _microseconds(times: dict[str, float], names: list[str], per_call: int) -> str:
     return " + ".join(f"{times[name] / per_call:.2f}" for name in names if name in times)
 
 
 def ratio_table(benchmarks: list[dict]) -> list[str]:
     """The gated ratios (not the size ones): median, goal, met, the times per call behind them."""
-    lines = ["| ratio | ours / floor | median | goal | met | ours [us] | floor [us] |",
-             "|---|---|---:|---:|---|---:|---:|"]
+    lines = ["| ratio | ours / floor | median | processes | goal | met | ours [us] | floor [us] |",
+             "|---|---|---:|---:|---:|---|---:|---:|"]
     for bench in benchmarks:
         extra, value = bench["extra_info"], bench["stats"]["median"]
         if extra.get("robot"):
             continue
         goal, times, per_call = extra.get("goal"), extra["median_us"], extra["per_call"]
         goal_text = "" if goal is None else f"<= {goal:.3g}"
-        lines.append(f"| `{bench['param']}` | {extra['description']} | {value:.3f} | {goal_text} | "
+        lines.append(f"| `{bench['param']}` | {extra['description']} | {value:.3f} | {_spread(extra, value)} | {goal_text} | "
                      f"{_verdict(value, goal)} | {_microseconds(times, extra['numerator'], per_call[0])} | "
                      f"{_microseconds(times, extra['denominator'], per_call[1])} |")
     return lines
@@ -130,17 +136,32 @@ def write_page(results: Path, page: Path) -> None:
         f"Measured {report['datetime'][:16].replace('T', ' ')} UTC on {machine.get('machine')} "
         f"({machine.get('cpu', {}).get('brand_raw', 'unknown CPU')}), Python {machine.get('python_version')}, "
         f"commit {str(commit.get('id', 'unknown'))[:10]}; one-minute load average during the run "
-        f"{_load_range(benchmarks)} (on a machine shared with other jobs, ratios move by some 15 % from run to run).",
+        f"{_load_range(benchmarks)} (a machine shared with other jobs).",
         "",
         "Each ratio is one pytest-benchmark test whose rounds are interleaved: a round times a batch of "
         "our call and a batch of its Pinocchio floor right after one another (shuffled order), every call "
-        "at a new one of 64 seeded states, and records ours / floor; the value is the median over the "
-        "rounds.  `make bench-check` fails when a median grows by more than 25 % over "
+        "at a new one of 64 seeded states, and records ours / floor; a process's value is the median over "
+        "its rounds.  Load cancels within a process but not between processes (ours is Python-heavy, the "
+        "floor C++), so `make bench` runs every ratio in several processes: the median column is the "
+        "median of the processes' values, the processes column their range, and the times per call are "
+        "medians too.  `make bench-check` fails when a median grows by more than 25 % over "
         "`benchmarks/baseline.json` (pytest-benchmark's `--benchmark-compare-fail=median:25%`).",
         "",
         "## Ratios",
         "",
         *ratio_table(benchmarks),
+        "",
+        "## What the public methods pay above the floor",
+        "",
+        "`core_over_pin` prices `robot.core`, the unchecked core that the simulator, the controllers and "
+        "the derivatives call: on the speed model it is at Pinocchio's floor (its ABA and CRBA run in "
+        "Pinocchio's WORLD convention, which pays for the copy of the tree's joint entries of `q` into "
+        "the speed model's configuration and the turning term written into its gravity).  A public "
+        "method adds, per call, a few Python-level steps of a fraction of a microsecond each: one type, "
+        "dtype and shape test per argument, Pinocchio's normalization test of `q`, one finiteness test "
+        "(a dot product), and for `forward_dynamics` the product `B tau`.  On calls of a few "
+        "microseconds that is what separates the ratios above from `core_over_pin`; code that holds "
+        "checked arrays in a loop can call `robot.core` directly.",
         "",
         "## Cost against model size",
         "",

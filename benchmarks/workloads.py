@@ -168,6 +168,7 @@ def single(ours_name: str, floor_name: str, name: str = "krang") -> tuple[Worklo
     p = pool(name)
     robot, (model, data) = p.robot, _raw(p)
     frame = model.getFrameId(robot.end_effector_frames["left"]) if robot.end_effector_frames else 0
+    derivatives = _derivatives()  # resolved here: an import statement per call would be charged to ours
     ours = {
         "mass_matrix": lambda: robot.mass_matrix(p.q()),
         "nonlinear_effects": lambda: robot.nonlinear_effects(p.q(), p.u()),
@@ -175,7 +176,7 @@ def single(ours_name: str, floor_name: str, name: str = "krang") -> tuple[Worklo
         "coriolis_matrix": lambda: robot.coriolis_matrix(p.q(), p.u()),
         "ee_jacobian": lambda: robot.ee_jacobian(p.q(), "left"),
         "forward_dynamics": lambda: robot.forward_dynamics(p.q(), p.u(), p.tau()),
-        "forward_dynamics_derivatives": lambda: _derivatives()(robot, p.q(), p.u(), p.tau()),
+        "forward_dynamics_derivatives": lambda: derivatives(robot, p.q(), p.u(), p.tau()),
     }
     floors = {
         "crba": lambda: pin.crba(model, data, p.q()),
@@ -342,7 +343,8 @@ def _ratios() -> dict[str, Ratio]:
         "gravity_over_pin": Ratio(functools.partial(single, "gravity", "computeGeneralizedGravity"),
                                   "gravity / computeGeneralizedGravity"),
         "simulation_step_over_floor": Ratio(
-            simulation_step, "simulate per step / (4 aba + 1 integrate) per step", 3.0, rounds=40),
+            simulation_step, "simulate per step / (4 aba + 1 integrate) per step", 3.0, rounds=40,
+            per_call=(SIMULATED_STEPS, SIMULATED_STEPS)),  # the times per call on the page: per step
         "batch1000_over_loop": Ratio(
             batch, "forward_dynamics_batch of 1000 states, 1 thread, per state / forward_dynamics per state "
                    "(throughput gain = 1 / ratio)", 1 / 1.5, rounds=60, per_call=(1000, 1)),

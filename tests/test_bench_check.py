@@ -161,7 +161,24 @@ def test_page_marks_goals_and_draws_the_size_plot(tmp_path):
     results.write_text(json.dumps(report))
     assert page.main(["--results", str(results), "--output", str(output)]) == 0
     text = output.read_text()
-    assert "| `fd_over_aba` | fd_over_aba | 1.100 | <= 1.25 | yes |" in text
-    assert "| `coriolis_over_pin` | coriolis_over_pin | 1.900 | <= 1.7 | **no** |" in text
+    assert "| `fd_over_aba` | fd_over_aba | 1.100 | 1.100-1.100 | <= 1.25 | yes |" in text
+    assert "| `coriolis_over_pin` | coriolis_over_pin | 1.900 | 1.900-1.900 | <= 1.7 | **no** |" in text
     assert "| small | 10 | 9 | 20.0 (15.0) | 1.20 |" in text
     assert (tmp_path / page.PLOT_NAME).stat().st_size > 1000
+
+
+def test_processes_merge_to_the_median_of_their_medians(tmp_path):
+    """make bench's value of a ratio is the median over processes, with their range on the page."""
+    paths = []
+    for k, (ratio, ours) in enumerate(((1.3, 3.0), (1.1, 2.0), (1.2, 2.5))):
+        report = {"datetime": "2026-12-13T04:00:00", "machine_info": {}, "commit_info": {},
+                  "benchmarks": [_bench("fd_over_aba", ratio, 1.25, ours=ours) | {"fullname": "x::fd"}]}
+        report["benchmarks"][0]["extra_info"]["load_average"] = 0.5 + k
+        paths.append(tmp_path / f"process{k}.json")
+        paths[-1].write_text(json.dumps(report))
+    run.merge(paths, tmp_path / "last.json")
+    merged = json.loads((tmp_path / "last.json").read_text())["benchmarks"][0]
+    assert merged["stats"]["median"] == 1.2 and merged["extra_info"]["process_medians"] == [1.3, 1.1, 1.2]
+    assert merged["extra_info"]["median_us"] == {"ours": 2.5, "floor": 1.0}
+    assert merged["extra_info"]["load_average"] == 2.5
+    assert "1.200  (1.100-1.300)  goal <= 1.25: met" in run.summary(tmp_path / "last.json")[0]
