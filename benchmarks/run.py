@@ -29,6 +29,8 @@ ROOT = HERE.parent
 RESULTS = HERE / ".results"
 LAST = RESULTS / "last.json"
 TIMER = "interleave.clock"
+PROCESSES = 3
+"""Processes a ratio is measured in (``--processes``)."""
 
 
 def pytest_command(paths: list[str], *arguments: str) -> list[str]:
@@ -65,23 +67,68 @@ def medians(path: Path) -> dict[str, float]:
 
 
 def merge(paths: list[Path], output: Path) -> None:
-    """The reports of several processes as one: per benchmark, the median of the processes'
-    medians (``stats.median``), their list (``extra_info["process_medians"]``) and the median
-    over processes of each workload's time per call (``extra_info["median_us"]``)."""
+    """The reports of several processes as one.
+
+    Per benchmark (every one that any process has): the median of the processes'
+    medians (``stats.median``), their list (``extra_info["process_medians"]``), the
+    median over processes of each workload's time per call (``extra_info["median_us"]``)
+    and the highest load average; the other statistics are those of one process.
+    """
     import statistics
 
     reports = [json.loads(path.read_text()) for path in paths]
-    merged = reports[0]
-    for bench in merged["benchmarks"]:
-        same = [other for report in reports for other in report["benchmarks"] if other["fullname"] == bench["fullname"]]
+    merged = dict(reports[0])
+    by_name: dict[str, list[dict]] = {}
+    for report in reports:
+        for bench in report["benchmarks"]:
+            by_name.setdefault(bench["fullname"], []).append(bench)
+    merged["benchmarks"] = []
+    for same in by_name.values():
+        bench = json.loads(json.dumps(same[0]))  # a copy to fill in
         values = [other["stats"]["median"] for other in same]
         bench["stats"]["median"] = statistics.median(values)
-        bench["extra_info"]["process_medians"] = values
-        bench["extra_info"]["median_us"] = {name: statistics.median(other["extra_info"]["median_us"][name]
-                                                                    for other in same)
-                                            for name in bench["extra_info"]["median_us"]}
-        bench["extra_info"]["load_average"] = max(other["extra_info"]["load_average"] for other in same)
+        extra = bench["extra_info"]
+        extra["process_medians"] = values
+        if "median_us" in extra:
+            extra["median_us"] = {name: statistics.median(other["extra_info"]["median_us"][name] for other in same)
+                                  for name in extra["median_us"]}
+        loads = [other["extra_info"]["load_average"] for other in same if "load_average" in other["extra_info"]]
+        if loads:
+            extra["load_average"] = max(loads)
+        merged["benchmarks"].append(bench)
     output.write_text(json.dumps(merged, indent=2) + "\n")
+
+
+def measure(arguments: list[str], processes: int = PROCESSES, tests: list[str] | None = None,
+            extra_first: tuple[str, ...] = (), extra: tuple[str, ...] = ()) -> int:
+    """Run the benchmarks (all, or the pytest node ids ``tests``) in ``processes`` processes
+    one after the other and merge them into :data:`LAST`; returns the OR of pytest's exit codes.
+
+    ``extra_first`` goes to the first process only (e.g. ``--benchmark-autosave``), ``extra`` to all.
+    """
+    paths, status = [], 0
+    for k in range(processes):
+        path = RESULTS / f"process{k}.json"
+        path.unlink(missing_ok=True)  # only this run's processes are merged
+        status |= run(arguments, path, *(extra_first if k == 0 else ()), *extra, tests=tests)
+        if path.is_file():
+            paths.append(path)
+    LAST.unlink(missing_ok=True)
+    if paths:
+        merge(paths, LAST)
+    return status
+
+
+def processes_option(arguments: list[str]) -> tuple[int, list[str]]:
+    """``--processes N`` taken out of ``arguments`` (default :data:`PROCESSES`), and the rest."""
+    arguments = list(arguments)
+    if "--processes" not in arguments:
+        return PROCESSES, arguments
+    at = arguments.index("--processes")
+    count = int(arguments[at + 1])
+    if count < 1:
+        raise SystemExit(f"--processes: expected an integer >= 1, got {count}")
+    return count, arguments[:at] + arguments[at + 2:]
 
 
 def summary(path: Path) -> list[str]:
@@ -99,22 +146,10 @@ def summary(path: Path) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    arguments = list(sys.argv[1:] if argv is None else argv)
-    processes = 3
-    if "--processes" in arguments:
-        at = arguments.index("--processes")
-        processes = int(arguments[at + 1])
-        del arguments[at:at + 2]
-    paths, status = [], 0
-    for k in range(processes):
-        path = RESULTS / f"process{k}.json"
-        path.unlink(missing_ok=True)  # only this run's processes are merged
-        status |= run(arguments, path, *(["--benchmark-autosave"] if k == 0 else []))
-        if path.is_file():
-            paths.append(path)
-    if paths:
-        merge(paths, LAST)
-        print(f"\nmedian over {len(paths)} processes of the per-round ratios' medians (ours / floor; range):")
+    processes, arguments = processes_option(sys.argv[1:] if argv is None else argv)
+    status = measure(arguments, processes, extra_first=("--benchmark-autosave",))
+    if LAST.is_file():
+        print(f"\nmedian over {processes} processes of the per-round ratios' medians (ours / floor; range):")
         print("\n".join(summary(LAST)))
         print(f"\nwrote {LAST.relative_to(ROOT)}; `make bench-page` refreshes docs/performance.md")
     return status

@@ -263,14 +263,14 @@ def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     result = simulate(robot, q0, duration=0.3 + states * 1e-3, controller=controller, progress=False)
     samples = [(float(result.t[i]), result.q[i].copy(), result.u[i].copy(), result.tau[i].copy())
                for i in range(len(result.t) - states, len(result.t))]
-    following = cycle(samples)
+    ticks, states = cycle(samples), cycle(samples)  # one each: the ticks walk the reach in order
 
     def tick():
-        t, q, u, _ = following()
+        t, q, u, _ = ticks()
         return controller(t, q, u)
 
     def dynamics():
-        _, q, u, tau = following()
+        _, q, u, tau = states()
         return robot.forward_dynamics(q, u, tau)
     return {"WholeBodyController tick": tick}, {"forward_dynamics": dynamics}
 

@@ -81,15 +81,42 @@ def _gate(tmp_path: Path, ratio: float, *extra: str) -> subprocess.CompletedProc
     return subprocess.run(command, cwd=tmp_path, env=environment, capture_output=True, text=True)
 
 
-def test_the_gate_passes_noise_and_fails_a_slow_down(tmp_path):
+def test_a_slow_down_in_pytest_benchmarks_output_is_found(tmp_path):
+    """failing() reads pytest-benchmark's own JSON (a fake ratio benchmark): 20 % passes, 30 % fails."""
     baseline = tmp_path / "run1.0.json"
     assert _gate(tmp_path, 1.0).returncode == 0 and baseline.is_file()
-    noisy = _gate(tmp_path, 1.2, *check.compare_arguments(baseline))
-    assert noisy.returncode == 0, noisy.stdout + noisy.stderr
-    slowed = _gate(tmp_path, 1.3, *check.compare_arguments(baseline))
-    assert slowed.returncode != 0 and "regressed" in slowed.stdout + slowed.stderr
+    for ratio in (1.2, 1.3):
+        assert _gate(tmp_path, ratio, f"--benchmark-compare={baseline}").returncode == 0
     assert check.failing(baseline, tmp_path / "run1.3.json") == ["bench_fake.py::test_fake"]
     assert check.failing(baseline, tmp_path / "run1.2.json") == []
+
+
+def _report(path: Path, ratio: float) -> None:
+    path.write_text(json.dumps({"benchmarks": [{"fullname": "x::fd", "stats": {"median": ratio}}]}))
+
+
+@pytest.mark.parametrize("attempts, verdict", [
+    ((1.2,), 0),              # noise within 25 %: passes
+    ((1.3, 1.1), 0),          # a burst: the retry passes
+    ((1.3, 1.3, 1.3), 1),     # a real slow-down persists through both retries
+])
+def test_the_gate_retries_and_fails_only_a_lasting_slow_down(tmp_path, attempts, verdict):
+    baseline, results = tmp_path / "baseline.json", tmp_path / "last.json"
+    _report(baseline, 1.0)
+    measured = []
+
+    def measure(tests):
+        measured.append(tests)
+        _report(results, attempts[len(measured) - 1])
+        return 0
+    assert check.gate(baseline, measure, results) == verdict
+    assert measured == [None] + [["x::fd"]] * (len(attempts) - 1)  # retries measure the failing ratio only
+
+
+def test_the_gate_says_when_the_benchmarks_did_not_run(tmp_path):
+    baseline, results = tmp_path / "baseline.json", tmp_path / "last.json"
+    _report(baseline, 1.0)
+    assert check.gate(baseline, lambda tests: 1, results) == 2
 
 
 @pytest.mark.slow

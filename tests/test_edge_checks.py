@@ -38,11 +38,9 @@ def test_every_entry_of_every_argument_is_checked(robot, arguments, method, bad)
             spoiled = dict(arguments)
             spoiled[name] = arguments[name].copy()
             spoiled[name][index] = bad
-            with pytest.raises(ValueError) as caught:
+            with pytest.raises(InvalidInputError) as caught:
                 call(robot, spoiled)
-            # a NaN in a (cos, sin) pair reads as an unnormalized configuration
-            assert isinstance(caught.value, InvalidInputError) or name == "q", (method, name, index)
-            assert getattr(caught.value, "argument", "q") == name, (method, name, index)
+            assert caught.value.argument == name, (method, name, index)
 
 
 def test_clean_arguments_pass(robot, arguments):

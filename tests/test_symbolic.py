@@ -289,6 +289,17 @@ def test_a_damaged_tree_is_a_urdf_error_naming_where(tmp_path, old, new, element
     assert error.value.path == str(damaged) and error.value.element == element
 
 
+def test_a_bad_origin_is_a_urdf_error(tmp_path):
+    text = K.TREE.urdf_path.read_text()
+    old = 'xyz="0 0.584 0.1088"'  # torso_joint's origin
+    assert text.count(old) == 1
+    damaged = tmp_path / "damaged.urdf"
+    damaged.write_text(text.replace(old, 'xyz="0 0.584"'))
+    with pytest.raises(URDFError) as error:
+        S.load_tree(_described(urdf_path=damaged))
+    assert error.value.element == "joint 'torso_joint'" and error.value.value == "0 0.584"
+
+
 @pytest.mark.parametrize("attribute, value", [('value="', 'value="heavy'), ('ixx="', 'ixx="nan')])
 def test_a_bad_number_in_an_inertia_is_a_urdf_error(tmp_path, attribute, value):
     text = K.TREE.urdf_path.read_text()

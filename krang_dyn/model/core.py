@@ -252,7 +252,7 @@ class SpeedModelCore(DynamicsCore):
         w = self._workspace()
         w.q_tree[:] = q[self._tree_q]
         gravity = w.gravity_linear
-        gravity[1], gravity[2] = 1.0, 0.0
+        gravity[1], gravity[2] = 1.0, 0.0  # gravity[0] is 0: the robot checks that gravity is along -z
         gravity_y = _gravity(w.speed_model, w.speed_data, w.q)  # a fresh array
         xdot, psidot = u.item(0), u.item(1)
         gravity[1], gravity[2] = self._gravity_y - xdot * psidot, self._gravity_z

@@ -23,7 +23,8 @@ from krang_dyn.model.urdf import load_description
 from krang_dyn.model.wheels import locate_wheels
 
 
-# The return type follows ``root``: the rigid two-wheeled base without it, the rolling contacts with it.
+# The return type follows ``root``: the rigid two-wheeled base without it, the rolling contacts with it
+# (and either, for a ``root`` only known at run time).
 @overload
 def load_robot(urdf_path: str | os.PathLike, wheel_joints: tuple[str, str], *,
                locked_joints: Mapping[str, float] | tuple[str, ...] | list[str] = (),
@@ -44,6 +45,17 @@ def load_robot(urdf_path: str | os.PathLike, wheel_joints: tuple[str, str], *,
                wheel_radius: float | None = None, track_width: float | None = None,
                name: str | None = None, root: str,
                stance: Mapping[str, float] | None = None) -> RollingContactRobot: ...
+
+
+@overload
+def load_robot(urdf_path: str | os.PathLike, wheel_joints: tuple[str, str], *,
+               locked_joints: Mapping[str, float] | tuple[str, ...] | list[str] = (),
+               motor_mount_joint: str | None = None,
+               end_effector_frames: Mapping[str, str] | None = None,
+               joint_coordinates: Mapping[str, str] | None = None,
+               wheel_radius: float | None = None, track_width: float | None = None,
+               name: str | None = None, root: str | None = None,
+               stance: Mapping[str, float] | None = None) -> WheeledRobot | RollingContactRobot: ...
 
 
 def load_robot(urdf_path: str | os.PathLike, wheel_joints: tuple[str, str], *,

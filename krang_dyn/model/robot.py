@@ -481,8 +481,8 @@ class WheeledRobot:
         angle, speed, acceleration or torque into at least one entry of each
         dynamics term (through that body's placement, velocity and forces; the
         tests try every entry); ``x0, y0``, which no term reads, are added to
-        the tested sum by the caller.  A non-finite result from finite
-        arguments (overflow) is returned as it is.
+        the tested sum by the caller.  If every argument is finite (the result
+        overflowed), nothing is raised and the caller returns its result as it is.
         """
         for name, value in zip(names, arguments, strict=True):
             checks.vector(value, value.shape[0], name)

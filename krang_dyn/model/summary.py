@@ -14,7 +14,7 @@ def summary(robot: WheeledRobot) -> str:
     speeds, torques and the evaluation path.
     """
     wheels = robot.base.wheels
-    mass = sum(inertia.mass for inertia in robot.model.inertias)
+    mass = pin.computeTotalMass(robot.model)
     if robot.motor_mount_joint is None:
         kind = "rigid chassis (wheel motors between the chassis and the wheels; every joint has its own motor)"
     else:

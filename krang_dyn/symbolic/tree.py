@@ -124,8 +124,19 @@ def _number(path: str | os.PathLike, element: ET.Element, name: str, where: str)
     return value
 
 
-def _words(text: str | None, default: str = "0 0 0") -> list[str]:
-    return (text or default).split()
+def _triple(path: str | os.PathLike, element: ET.Element | None, name: str, where: str,
+            default: str = "0 0 0") -> list[str]:
+    """The three numbers of an ``xyz`` or ``rpy`` attribute, as text (``default`` when absent), or raise."""
+    text = default if element is None or element.get(name) is None else str(element.get(name))
+    words = text.split()
+    try:
+        finite = len(words) == 3 and all(math.isfinite(float(word)) for word in words)
+    except ValueError:
+        finite = False
+    if not finite:
+        tag = "origin" if element is None else element.tag
+        raise URDFError(path, f"<{tag} {name}> must be three finite numbers", where, text)
+    return words
 
 
 def _rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
@@ -162,14 +173,14 @@ def load_tree(description: TreeDescription) -> Tree:
         raise URDFError(urdf_path, "the description's joints are missing", value=missing)
 
     def origin(j):
-        o = j.find("origin")
-        xyz = [sp.Rational(v) for v in _words(None if o is None else o.get("xyz"))]
-        rpy = [float(v) for v in _words(None if o is None else o.get("rpy"))]
+        o, where = j.find("origin"), f"joint {j.get('name')!r}"
+        xyz = [sp.Rational(v) for v in _triple(urdf_path, o, "xyz", where)]
+        rpy = [float(v) for v in _triple(urdf_path, o, "rpy", where)]
         return sp.Matrix(xyz), _rpy_matrix(rpy)
 
     def axis(j):
-        a = j.find("axis")
-        return sp.Matrix([sp.Rational(v) for v in _words(None if a is None else a.get("xyz"), "1 0 0")])
+        where = f"joint {j.get('name')!r}"
+        return sp.Matrix([sp.Rational(v) for v in _triple(urdf_path, j.find("axis"), "xyz", where, "1 0 0")])
 
     R, L, g = sp.Symbol("R", positive=True), sp.Symbol("L", positive=True), sp.Symbol("g", positive=True)
     left, right = (joints[name] for name in description.wheel_joints)
@@ -179,7 +190,10 @@ def load_tree(description: TreeDescription) -> Tree:
 
     axle = link_of(left, "parent")
     up = [j for j in joints.values() if link_of(j, "child") == axle]
-    radius = float(origin(up[0])[0][2]) if up else float("nan")
+    if not up:  # the report's R0 hangs from the ground point at the height of the wheel radius
+        raise URDFError(urdf_path, "no joint hangs the axle link from the ground point (its height is R)",
+                        f"link {axle!r}")
+    radius = float(origin(up[0])[0][2])
     y_left, y_right = float(origin(left)[0][1]), float(origin(right)[0][1])
     values: dict[sp.Symbol, float] = {R: radius, L: y_left - y_right, g: GRAVITY}
 
@@ -217,8 +231,8 @@ def load_tree(description: TreeDescription) -> Tree:
         inertial = _element(urdf_path, links[frame.link], "inertial", where)
         mass = _number(urdf_path, _element(urdf_path, inertial, "mass", where), "value", where)
         o = inertial.find("origin")
-        com = np.array([float(v) for v in _words(None if o is None else o.get("xyz"))])
-        rot = _rpy_matrix([float(v) for v in _words(None if o is None else o.get("rpy"))])
+        com = np.array([float(v) for v in _triple(urdf_path, o, "xyz", where)])
+        rot = _rpy_matrix([float(v) for v in _triple(urdf_path, o, "rpy", where)])
         i = _element(urdf_path, inertial, "inertia", where)
         ixx, ixy, ixz, iyy, iyz, izz = (_number(urdf_path, i, name, where)
                                         for name in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
