@@ -85,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         status = run.measure(pytest_args, processes)
         if status == 0:
             write_baseline(run.LAST, args.baseline)
+            print("\n".join(run.summary(run.LAST)))
             print(f"wrote {args.baseline}")
         return status
 
