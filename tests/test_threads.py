@@ -99,3 +99,25 @@ def test_results_are_fresh_arrays(robot):
     robot.mass_matrix(q2), robot.nonlinear_effects(q2, u2), robot.gravity(q2)
     for array, copy in zip(first, kept):
         np.testing.assert_array_equal(array, copy)
+
+
+def test_a_wheel_legged_robot_in_threads_gives_the_serial_numbers():
+    """The rolling-contact robot (Upkie) keeps its Data and last state per thread: four threads,
+    each at different states, reproduce the serial forward dynamics and mass matrices."""
+    pytest.importorskip("upkie_description")
+    from tests.test_rolling_contacts import CROUCH, UPKIE_URDF, WHEELS, random_state
+    from krang_dyn.model.rolling_contacts import load_wheel_legged
+
+    robot = load_wheel_legged(UPKIE_URDF, WHEELS, stance=CROUCH)
+    rng = np.random.default_rng(15)
+    states = [random_state(robot, rng) for _ in range(60)]
+    taus = [rng.normal(size=robot.n_torques) for _ in states]
+
+    def evaluate(order):
+        return order, np.array([np.concatenate([robot.forward_dynamics(*states[i], taus[i]),
+                                                robot.mass_matrix(states[i][0]).ravel()]) for i in order])
+
+    serial = evaluate(np.arange(len(states)))[1]
+    orders = [np.roll(np.arange(len(states)), k * len(states) // THREADS) for k in range(THREADS)]
+    for order, rows in _in_threads(evaluate, orders):
+        assert (rows == serial[order]).all()

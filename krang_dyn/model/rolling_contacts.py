@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -150,10 +151,9 @@ class RollingContactRobot:
             solved from the kept rows and those that are the speeds ``u``.
         reference_configuration: the stance at which rows and speeds were chosen.
 
-    Instances reuse ``pinocchio.Data``: not thread-safe.
+    One robot may be used from several threads: each evaluates on its own
+    ``pinocchio.Data`` (:attr:`data`).
     """
-
-    _cache: dict[str, np.ndarray]  # what _state found at the state _cache_key (set by its first call)
 
     def __init__(self, model: pin.Model, wheels: Sequence[Wheel], root: str,
                  reference_configuration: np.ndarray | None = None,
@@ -164,7 +164,7 @@ class RollingContactRobot:
         (named coordinates for :meth:`configuration`).
         """
         self.model = model
-        self.data = model.createData()
+        self._local = threading.local()  # each thread's Data and last state (see data)
         self.wheels = tuple(wheels)
         self.root = root
         self.n_wheels = len(self.wheels)
@@ -213,7 +213,20 @@ class RollingContactRobot:
         self.n_speeds = len(self.speed_names)
         self.rank_tolerance = _RANK_TOLERANCE
         self.consistency_tolerance = 1e-7
-        self._cache_key: tuple[bytes, bytes] | None = None
+
+    @property
+    def data(self) -> pin.Data:
+        """This thread's ``pinocchio.Data`` of ``model``.
+
+        Every thread evaluates on its own Data and keeps its own last state, so one
+        robot may be used from several threads at once, with the serial numbers.
+        """
+        try:
+            return self._local.data
+        except AttributeError:  # this thread's first call
+            self._local.data = self.model.createData()
+            self._local.state_key, self._local.state = None, None
+            return self._local.data
 
     # -- kinematics -----------------------------------------------------------
 
@@ -437,12 +450,13 @@ class RollingContactRobot:
     # -- reduced terms ---------------------------------------------------------
 
     def _state(self, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
-        """Everything the reduced terms need at ``(q, u)``, cached for the last state."""
-        q = self.check_configuration(q)
-        u = checks.vector(u, self.n_speeds, "u")
+        """Everything the reduced terms need at ``(q, u)``, kept for this thread's last state."""
+        q = self.check_configuration(q).copy()  # copies: the caller may change its arrays afterwards
+        u = checks.vector(u, self.n_speeds, "u").copy()
         key = (q.tobytes(), u.tobytes())
-        if key == self._cache_key:
-            return self._cache
+        data, local = self.data, self._local
+        if key == local.state_key:
+            return local.state
         geometry = self._contact_geometry(q)
         S = self._speed_map(np.vstack([g["rows"] for g in geometry]))
         v = S @ u
@@ -454,13 +468,13 @@ class RollingContactRobot:
         S_dot = np.zeros_like(S)
         S_dot[self.dependent_velocity] = -np.linalg.solve(G_d, G_dot[kept] @ S)
         S_dot_u = S_dot @ u
-        M = pin.crba(self.model, self.data, q)
+        M = pin.crba(self.model, data, q)
         M = np.triu(M) + np.triu(M, 1).T
-        h = pin.nonLinearEffects(self.model, self.data, q, v).copy()
+        h = pin.nonLinearEffects(self.model, data, q, v).copy()
         state = {"q": q, "u": u, "S": S, "v": v, "S_dot": S_dot, "S_dot_u": S_dot_u, "M": M, "h": h,
                  "G": G, "drift": kin.drift,
                  "E": G[aside] @ S, "e": G[aside] @ S_dot_u + kin.drift[aside]}
-        self._cache_key, self._cache = key, state
+        local.state_key, local.state = key, state
         return state
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
