@@ -59,13 +59,6 @@ def run(arguments: list[str], json_path: Path, *extra: str, tests: list[str] | N
     return subprocess.call(command, cwd=ROOT, env=environment())
 
 
-def medians(path: Path) -> dict[str, float]:
-    """``{ratio name: median of the per-round ratios}`` of a pytest-benchmark JSON file."""
-    report = json.loads(path.read_text())
-    return {bench["param"] if bench.get("param") else bench["name"]: bench["stats"]["median"]
-            for bench in report["benchmarks"]}
-
-
 def merge(paths: list[Path], output: Path) -> None:
     """The reports of several processes as one.
 

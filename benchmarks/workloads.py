@@ -135,10 +135,15 @@ def mass_and_nonlinear(name: str = "krang") -> tuple[Workloads, Workloads]:
         q = p.q()
         return robot.mass_matrix(q), robot.nonlinear_effects(q, p.u())
 
+    return {"mass_matrix+nonlinear_effects": ours}, {"crba+nonLinearEffects": _crba_and_nle(p, model, data)}
+
+
+def _crba_and_nle(p: Pool, model: pin.Model, data: pin.Data) -> Callable[[], object]:
+    """The floor of ``mass_matrix`` + ``nonlinear_effects``: ``crba`` and ``nonLinearEffects`` at one new state."""
     def floor():
         q = p.q()
         return pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, p.v())
-    return {"mass_matrix+nonlinear_effects": ours}, {"crba+nonLinearEffects": floor}
+    return floor
 
 
 def core_calls(name: str = "krang") -> tuple[Workloads, Workloads]:
@@ -154,13 +159,10 @@ def core_calls(name: str = "krang") -> tuple[Workloads, Workloads]:
     def mass_and_nonlinear():
         q = p.q()
         return core.mass_matrix(q), core.nonlinear_effects(q, p.u())
-
-    def crba_and_nle():
-        q = p.q()
-        return pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, p.v())
     return ({"core.forward_dynamics": lambda: core.forward_dynamics(p.q(), p.u(), forces()),
              "core.mass_matrix+nonlinear_effects": mass_and_nonlinear},
-            {"pin.aba": lambda: pin.aba(model, data, p.q(), p.v(), p.tau_full()), "crba+nonLinearEffects": crba_and_nle})
+            {"pin.aba": lambda: pin.aba(model, data, p.q(), p.v(), p.tau_full()),
+             "crba+nonLinearEffects": _crba_and_nle(p, model, data)})
 
 
 def single(ours_name: str, floor_name: str, name: str = "krang") -> tuple[Workloads, Workloads]:
