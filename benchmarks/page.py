@@ -156,12 +156,13 @@ def write_page(results: Path, page: Path) -> None:
         "`core_over_pin` prices `robot.core`, the unchecked core that the simulator, the controllers and "
         "the derivatives call: on the speed model it is at Pinocchio's floor (its ABA and CRBA run in "
         "Pinocchio's WORLD convention, which pays for the copy of the tree's joint entries of `q` into "
-        "the speed model's configuration and the turning term written into its gravity).  A public "
-        "method adds, per call, a few Python-level steps of a fraction of a microsecond each: one type, "
-        "dtype and shape test per argument, Pinocchio's normalization test of `q`, one finiteness test "
-        "(a dot product), and for `forward_dynamics` the product `B tau`.  On calls of a few "
-        "microseconds that is what separates the ratios above from `core_over_pin`; code that holds "
-        "checked arrays in a loop can call `robot.core` directly.",
+        "the speed model's configuration and the turning term written into its gravity).  The public "
+        "`forward_dynamics`, `mass_matrix`, `nonlinear_effects`, `gravity` and the Jacobians first offer "
+        "their arguments to the compiled edge (`krang_dyn/model/_edge.c`): it tests type, dtype, shape, "
+        "finiteness and the normalization of `q` in C, forms `B tau`, and makes the core's Pinocchio call "
+        "itself, so these ratios sit below `core_over_pin`, which pays the core's Python steps.  The "
+        "Coriolis matrix and the derivatives test their arguments through the edge and compute in "
+        "Python (a projection with `S`, the turning-term correction).",
         "",
         "## Cost against model size",
         "",

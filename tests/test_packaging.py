@@ -1,4 +1,5 @@
-"""The built wheel, installed in a fresh virtual environment, ships the URDF and runs the symbolic reference.
+"""The built wheel, installed in a fresh virtual environment, ships the URDF and the compiled edge,
+and runs the symbolic reference.
 
 The fresh environment gets only the wheel; its dependencies are borrowed from the
 running interpreter's site-packages (added after the environment's own, so the
@@ -60,6 +61,15 @@ def test_the_wheel_ships_every_package_and_the_urdf(installed):
     assert all((installed["site"] / package).is_dir() for package in packages), packages
     assert (installed["site"] / "krang" / "parameters.toml").is_file()
     assert not (installed["site"] / "scripts").exists()  # the generator is a repository tool, not installed
+
+
+def test_the_wheel_ships_the_compiled_edge_and_krang_takes_it(installed):
+    script = ("import json, krang, krang_dyn.model._edge as e; r = krang.load(); "
+              "q = r.configuration(); print(json.dumps([e.__file__, type(r._edge).__name__, "
+              "r._edge.mass_matrix(q) is not None]))")
+    path, kind, accepted = json.loads(_run(installed, "-c", script).stdout)
+    assert Path(path).is_relative_to(installed["site"]) and Path(path).suffix == ".so", path
+    assert kind == "Edge" and accepted
 
 
 def test_the_installed_symbolic_reference_builds_a_sub_model_in_the_user_cache(installed):

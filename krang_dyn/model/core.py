@@ -29,8 +29,10 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from krang_dyn.model import _edge
 from krang_dyn.model.batch import BatchDynamics, build_batch_model
 from krang_dyn.model.quasi_velocity import SpeedModel
+from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
 
 WORLD = pin.LOCAL_WORLD_ALIGNED
 """Pinocchio reference frame of the Jacobians and wrenches: world-aligned axes at the frame origin."""
@@ -82,6 +84,10 @@ class DynamicsCore:
 
     def _new_workspace(self):
         raise NotImplementedError
+
+    def edge(self) -> _edge.Edge | RefusingEdge:
+        """The fast acceptance test and evaluation over this core (see :class:`RefusingEdge`)."""
+        return RefusingEdge()
 
     @property
     def data(self) -> pin.Data:
@@ -192,6 +198,33 @@ class SpeedModelCore(DynamicsCore):
 
     def _new_workspace(self) -> _SpeedWorkspace:
         return _SpeedWorkspace(self.model, self._speed, self._batch_model)
+
+    def edge(self) -> _edge.Edge | RefusingEdge:
+        """The compiled edge over this core: :mod:`krang_dyn.model._edge`.
+
+        It accepts arguments that need no conversion and evaluates them with the
+        very Pinocchio calls of this core's methods (same numbers to the bit);
+        for anything else it returns None.  A :class:`RefusingEdge` if the model
+        has a joint whose normalization it cannot test (neither planar nor an
+        unbounded revolute joint).
+        """
+        pairs = unit_norm_pairs(self.model)
+        if pairs is None:
+            return RefusingEdge()
+        frames = range(len(self.model.frames))
+        return _edge.Edge(
+            local=self._local, factory=self._edge_workspace, model=self.model,
+            functions=(_aba, _crba, _nle, _gravity, _frame_jacobian), convention=_WORLD_CONVENTION,
+            nq=self.model.nq, pairs=pairs.ravel(), tree_q=np.arange(self.model.nq)[self._tree_q],
+            input_matrix=self.input_matrix, speed_columns=self._speed_columns,
+            on_wheels=np.array([i in self._on_wheels for i in frames], dtype=bool),
+            gravity_y=self._gravity_y, tolerance=NORMALIZATION_TOLERANCE)
+
+    def _edge_workspace(self) -> tuple[pin.Model, pin.Data, np.ndarray, np.ndarray, pin.Data]:
+        """This thread's objects for the edge, kept beside the workspace they come from."""
+        w = self._workspace()
+        self._local.edge = (w.speed_model, w.speed_data, w.q, w.gravity_linear, w.data)
+        return self._local.edge
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``A(q)``, shape ``(n_speeds, n_speeds)``."""
@@ -334,6 +367,63 @@ class ProjectionCore(DynamicsCore):
         """``S^T rnea(q, S u, S udot)``."""
         S = self.speed_map
         return self._speed_map_t @ pin.rnea(self.model, self._workspace().data, q, S @ u, S @ udot)
+
+
+class RefusingEdge:
+    """The edge of a core that has no compiled one: it accepts nothing.
+
+    Every method of :class:`krang_dyn.model._edge.Edge` returns None here (or
+    False), so the robot takes its Python path, which checks and converts
+    each argument and raises the named error of :mod:`krang_dyn.errors`.
+    """
+
+    def forward_dynamics(self, q: object, u: object, tau: object) -> None:
+        """Refuse: None."""
+        return None
+
+    def mass_matrix(self, q: object) -> None:
+        """Refuse: None."""
+        return None
+
+    def gravity(self, q: object) -> None:
+        """Refuse: None."""
+        return None
+
+    def nonlinear_effects(self, q: object, u: object) -> None:
+        """Refuse: None."""
+        return None
+
+    def frame_jacobian(self, q: object, frame_id: object, reference: object) -> None:
+        """Refuse: None."""
+        return None
+
+    def is_configuration(self, q: object) -> bool:
+        """Refuse: False."""
+        return False
+
+    def is_state(self, q: object, u: object) -> bool:
+        """Refuse: False."""
+        return False
+
+
+def unit_norm_pairs(model: pin.Model) -> np.ndarray | None:
+    """Indices of the ``(cos, sin)`` pairs of ``q`` that ``pinocchio.isNormalized`` tests.
+
+    Returns:
+        shape ``(k, 2)``, one row per planar or unbounded revolute joint, in joint
+        order; None if ``model`` has a joint normalized otherwise (a quaternion).
+    """
+    pairs = []
+    for joint in model.joints[1:]:
+        if joint.nq == joint.nv:
+            continue
+        if joint.nq == 2 and joint.nv == 1:  # an unbounded revolute joint
+            pairs.append((joint.idx_q, joint.idx_q + 1))
+        elif joint.shortname() == "JointModelPlanar":  # (x, y, cos, sin)
+            pairs.append((joint.idx_q + 2, joint.idx_q + 3))
+        else:
+            return None
+    return np.array(pairs, dtype=np.intp).reshape(-1, 2)
 
 
 def _as_slice(indices: np.ndarray) -> slice | np.ndarray:

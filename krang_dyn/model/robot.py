@@ -23,7 +23,6 @@ reports the report's right-hand side, whose gravity column is ``-Q``.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -33,15 +32,11 @@ import pinocchio as pin
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
 from krang_dyn.model import kinematics, payload
-from krang_dyn.model.core import DynamicsCore, ProjectionCore, SpeedModelCore
+from krang_dyn.model.core import DynamicsCore, ProjectionCore, SpeedModelCore, unit_norm_pairs
 from krang_dyn.model.quasi_velocity import build_speed_model, why_not_exact
-from krang_dyn.model.rolling_base import RollingBase
+from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE, RollingBase
 
 SIDES = ("left", "right")
-_FLOAT64 = np.dtype(np.float64)
-_NDARRAY = np.ndarray
-_is_normalized = pin.isNormalized
-_isfinite = math.isfinite
 REFERENCES = ("world", "local")
 _PIN_REFERENCE = {"world": pin.LOCAL_WORLD_ALIGNED, "local": pin.LOCAL}
 
@@ -109,16 +104,14 @@ class WheeledRobot:
         self.evaluation_reason = reason or ""
         """Why the projection path is used (empty on the quasi-velocity path)."""
         self.speed_model = build_speed_model(self.model, base.wheels, base.tree_joint_ids) if reason is None else None
-        self._q_shape, self._u_shape, self._tau_shape = (self.model.nq,), (self.n_speeds,), (self.n_torques,)
         B = self.speed_map.T @ base.full_input_matrix
         B.flags.writeable = False
         self._input_matrix = B
         self._end_effector_ids = {side: self.model.getFrameId(frame)
                                   for side, frame in self.end_effector_frames.items()}
-        # (cos, sin) entries of q: the planar root's heading and every continuous joint
-        pairs = [(2, 3)] + [(joint.idx_q, joint.idx_q + 1) for joint in self.model.joints[2:] if joint.nq == 2]
-        self._angle_pairs = (np.array([c for c, _ in pairs]), np.array([s for _, s in pairs]))
+        self._angle_pairs = unit_norm_pairs(self.model)  # (k, 2) (cos, sin) indices of q, or None
         self.core = self._build_core()
+        self._edge = self.core.edge()
         actuated_rows = [i for i in range(self.n_speeds) if i != self.unactuated_speed]
         self._actuated_rows = np.array(actuated_rows)
         self._actuated_inverse = np.linalg.inv(B[actuated_rows])
@@ -170,7 +163,7 @@ class WheeledRobot:
 
     def check_configuration(self, q: np.ndarray, name: str = "q") -> np.ndarray:
         """Return ``q`` if it is a valid configuration, shape ``(model.nq,)``, or raise."""
-        if self._plain_q(q) and _isfinite(q.dot(q)):
+        if self._edge.is_configuration(q):
             return q
         return self.base.check_configuration(q, name)
 
@@ -188,6 +181,7 @@ class WheeledRobot:
         self.speed_model = build_speed_model(self.model, self.base.wheels, self.tree_joint_ids) \
             if reason is None else None
         self.core = self._build_core()
+        self._edge = self.core.edge()
 
     def _build_core(self) -> DynamicsCore:
         """The core of the robot's evaluation path (:mod:`krang_dyn.model.core`)."""
@@ -207,9 +201,14 @@ class WheeledRobot:
 
     # -- left-hand side ---------------------------------------------------------
 
+    # Each public method first offers its arguments to the compiled edge (krang_dyn.model._edge),
+    # which evaluates those that need no conversion as the core would; for the rest (None) it
+    # checks them here, raising the named error, and calls the core.
+
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Generalized inertia ``A(q) = S^T M S``, shape ``(n_speeds, n_speeds)``, symmetric positive definite."""
-        return self.core.mass_matrix(self.check_configuration(q))
+        A = self._edge.mass_matrix(q)
+        return self.core.mass_matrix(self.check_configuration(q)) if A is None else A
 
     def coriolis_matrix(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``C(q, u) = S^T C_pin(q, S u) S``, shape ``(n_speeds, n_speeds)``.
@@ -219,21 +218,21 @@ class WheeledRobot:
         (Christoffel) matrix keeps the skew symmetry, which the speed model's
         own matrix would lose to the heading term of :mod:`krang_dyn.model.quasi_velocity`.
         """
-        if not (self._plain_q(q) and _is_plain(u, self._u_shape) and _isfinite(q.dot(q) + u.dot(u))):
+        if not self._edge.is_state(q, u):
             q, u = self.check_configuration(q), checks.vector(u, self.n_speeds, "u")
         return self.core.coriolis_matrix(q, u)
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``Q(q) = dV/dq`` [N or N m], shape ``(n_speeds,)``; zero on ``x`` and ``psi``."""
-        return self.core.gravity(self.check_configuration(q))
+        Q = self._edge.gravity(q)
+        return self.core.gravity(self.check_configuration(q)) if Q is None else Q
 
     def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``C(q, u) u + Q(q)``, shape ``(n_speeds,)``."""
-        if not (self._plain_q(q) and _is_plain(u, self._u_shape)):
+        result = self._edge.nonlinear_effects(q, u)
+        if result is None:
             q, u = self.check_configuration(q), checks.vector(u, self.n_speeds, "u")
-        result = self.core.nonlinear_effects(q, u)
-        if not _isfinite(result.dot(result) + q.item(0) + q.item(1)):
-            self._name_non_finite(("q", "u"), q, u)
+            result = self.core.nonlinear_effects(q, u)
         return result
 
     # -- right-hand side ----------------------------------------------------------
@@ -262,8 +261,7 @@ class WheeledRobot:
         frame_id = self._end_effector_ids.get(side) if isinstance(side, str) else None
         if frame_id is None:  # not a side: the check raises
             frame_id = self._end_effector_ids[checks.choice(side, tuple(self.end_effector_frames), "side")]
-        q = self.check_configuration(q)
-        return self.core.frame_jacobian(q, frame_id, self._reference(reference))
+        return self._frame_jacobian(q, frame_id, reference)
 
     def frame_jacobian(self, q: np.ndarray, frame: str, reference: str = "world") -> np.ndarray:
         """Jacobian of any frame of ``model`` (e.g. ``"torso"``), as :meth:`ee_jacobian`.
@@ -272,9 +270,14 @@ class WheeledRobot:
         speed columns of ``J_full``): cheaper than turning the speed model's
         heading-aligned Jacobian into world axes.
         """
-        q = self.check_configuration(q)
+        return self._frame_jacobian(q, self.frame_id(frame), reference)
+
+    def _frame_jacobian(self, q: np.ndarray, frame_id: int, reference: str) -> np.ndarray:
         pin_reference = self._reference(reference)
-        return self.core.frame_jacobian(q, self.frame_id(frame), pin_reference)
+        jacobian = self._edge.frame_jacobian(q, frame_id, pin_reference)
+        if jacobian is None:
+            jacobian = self.core.frame_jacobian(self.check_configuration(q), frame_id, pin_reference)
+        return jacobian
 
     def frame_id(self, frame: str) -> int:
         """Pinocchio id of a frame of ``model`` by name, for :meth:`core.frame_jacobian`."""
@@ -384,31 +387,24 @@ class WheeledRobot:
         speed model (on the projection path: its constrained ``forwardDynamics``
         on the full model).
         """
-        # The hottest public call: _plain_q's and _is_plain's tests written out in one expression.
-        # tau's finiteness comes first (B's zeros times an infinity would warn before the named
-        # error); q's and u's is tested on the result.  Anything else goes the slow way.
-        if not (type(q) is type(u) is type(tau) is _NDARRAY and q.dtype is u.dtype is tau.dtype is _FLOAT64
-                and q.shape == self._q_shape and u.shape == self._u_shape and tau.shape == self._tau_shape
-                and _is_normalized(self.model, q, 1e-6) and _isfinite(tau.dot(tau))):
-            q = self.check_configuration(q)
-            u, tau = checks.vector(u, self.n_speeds, "u"), checks.vector(tau, self.n_torques, "tau")
+        if wrenches is None:
+            udot = self._edge.forward_dynamics(q, u, tau)
+            if udot is not None:
+                return udot
+        q = self.check_configuration(q)
+        u, tau = checks.vector(u, self.n_speeds, "u"), checks.vector(tau, self.n_torques, "tau")
         forces = self._input_matrix.dot(tau)
         if wrenches is not None:
             forces += self.core.wrench_forces(q, self.frame_wrenches(wrenches))
-        udot = self.core.forward_dynamics(q, u, forces)
-        if not _isfinite(udot.dot(udot) + q.item(0) + q.item(1)):
-            self._name_non_finite(("q", "u", "tau"), q, u, tau)
-        return udot
+        return self.core.forward_dynamics(q, u, forces)
 
     def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
                          wrenches: Mapping[str, np.ndarray] | None = None) -> InverseDynamics:
         """Generalized forces and actuator torques that produce ``udot``; see :class:`InverseDynamics`."""
-        if not (self._plain_q(q) and _is_plain(u, self._u_shape) and _is_plain(udot, self._u_shape)):
+        if not (self._edge.is_state(q, u) and self._edge.is_state(q, udot)):
             q = self.check_configuration(q)
             u, udot = checks.vector(u, self.n_speeds, "u"), checks.vector(udot, self.n_speeds, "udot")
         forces = self.core.inverse_dynamics(q, u, udot)
-        if not _isfinite(forces.dot(forces) + q.item(0) + q.item(1)):
-            self._name_non_finite(("q", "u", "udot"), q, u, udot)
         if wrenches is not None:
             forces -= self.core.wrench_forces(q, self.frame_wrenches(wrenches))
         torques = self._actuated_inverse @ forces[self._actuated_rows]
@@ -460,33 +456,6 @@ class WheeledRobot:
 
     # -- checks ------------------------------------------------------------------------
 
-    def _plain_q(self, q: object) -> bool:
-        """True if ``q`` is a configuration as it stands, up to finiteness.
-
-        That is, a float64 array of shape ``(model.nq,)`` whose (cos, sin) pairs are normalized.
-
-        The public methods take this fast test, then test finiteness once, on
-        the result (:meth:`_name_non_finite`) or on the arguments (one dot
-        product each); anything else goes through :meth:`check_configuration`
-        and :func:`krang_dyn.checks.vector`, which convert or raise the named error.
-        """
-        return type(q) is _NDARRAY and q.dtype is _FLOAT64 and q.shape == self._q_shape \
-            and _is_normalized(self.model, q, 1e-6)
-
-    def _name_non_finite(self, names: tuple[str, ...], *arguments: np.ndarray) -> None:
-        """Raise the named error of the first argument holding a NaN or infinity, if any.
-
-        Called when a result is not finite.  One test of the result stands for
-        one test per argument: Pinocchio carries a NaN or infinity of any joint
-        angle, speed, acceleration or torque into at least one entry of each
-        dynamics term (through that body's placement, velocity and forces; the
-        tests try every entry); ``x0, y0``, which no term reads, are added to
-        the tested sum by the caller.  If every argument is finite (the result
-        overflowed), nothing is raised and the caller returns its result as it is.
-        """
-        for name, value in zip(names, arguments, strict=True):
-            checks.vector(value, value.shape[0], name)
-
     def _rows(self, value: np.ndarray, width: int, name: str, count: int | None = None) -> np.ndarray:
         """``value`` as a finite float64 array of shape ``(count, width)`` (any ``count`` >= 1 if None)."""
         try:
@@ -501,10 +470,14 @@ class WheeledRobot:
     def _q_rows(self, q: np.ndarray) -> np.ndarray:
         """``q`` as checked configurations, one per row, shape ``(N, model.nq)``, or raise."""
         q = self._rows(q, self.model.nq, "q")
-        cosine, sine = q[:, self._angle_pairs[0]], q[:, self._angle_pairs[1]]
-        # A superset of the rows Pinocchio's test refuses; it decides for those.
-        for i in np.flatnonzero((np.abs(cosine * cosine + sine * sine - 1.0) > 1e-6).any(axis=1)):
-            if not pin.isNormalized(self.model, q[i], 1e-6):
+        if self._angle_pairs is None:  # a quaternion somewhere: Pinocchio tests every row
+            suspects = np.arange(len(q))
+        else:  # a superset of the rows Pinocchio's test refuses; it decides for those
+            cosine, sine = q[:, self._angle_pairs[:, 0]], q[:, self._angle_pairs[:, 1]]
+            suspects = np.flatnonzero((np.abs(np.hypot(cosine, sine) - 1.0) > 0.5 * NORMALIZATION_TOLERANCE)
+                                      .any(axis=1))
+        for i in suspects:
+            if not pin.isNormalized(self.model, q[i], NORMALIZATION_TOLERANCE):
                 self.check_configuration(q[i], f"q[{i}]")
         return q
 
@@ -534,8 +507,3 @@ def _check_end_effector_frames(model: pin.Model, end_effector_frames: Mapping[st
     if len(set(frames.values())) != len(frames):
         raise InvalidInputError("end_effector_frames", "a different frame for each side", frames)
     return frames
-
-
-def _is_plain(value: object, shape: tuple[int, ...]) -> bool:
-    """True if ``value`` is a float64 array of exactly ``shape`` (no conversion needed)."""
-    return type(value) is _NDARRAY and value.dtype is _FLOAT64 and value.shape == shape

@@ -42,6 +42,9 @@ from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
 from krang_dyn.model.planar import heading
 from krang_dyn.model.wheels import GEOMETRY_TOLERANCE, WheelGeometry
 
+NORMALIZATION_TOLERANCE = 1e-6
+"""Tolerance on ``|norm(cos, sin) - 1|`` of a configuration's angle pairs (``pinocchio.isNormalized``)."""
+
 BASE_COORDINATES = ("x0", "y0", "psi", "theta_l", "theta_r")
 """Coordinates of the base: ground-frame position X0, Y0 [m], heading psi [rad]
 from the world x axis, and the wheel angles theta_L, theta_R [rad]."""
@@ -275,7 +278,7 @@ class RollingBase:
     def check_configuration(self, q: np.ndarray, name: str = "q") -> np.ndarray:
         """Return ``q`` if it is a valid configuration, shape ``(model.nq,)``, or raise."""
         q = checks.vector(q, self.model.nq, name)
-        if not pin.isNormalized(self.model, q, 1e-6):
+        if not pin.isNormalized(self.model, q, NORMALIZATION_TOLERANCE):
             raise InvalidInputError(name, "a configuration whose (cos, sin) pairs have unit norm (build it "
                                     "with configuration() or integrate())", "pairs of other norms")
         return q

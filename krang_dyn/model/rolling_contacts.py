@@ -68,6 +68,7 @@ import yourdfpy
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, RollingContactError, URDFError
 from krang_dyn.model.robot import InverseDynamics
+from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
 from krang_dyn.model.urdf import load_description
 from krang_dyn.model.wheels import RoundShape, round_shapes
 
@@ -442,7 +443,7 @@ class RollingContactRobot:
     def check_configuration(self, q: np.ndarray, name: str = "q") -> np.ndarray:
         """Return ``q`` if it is a valid configuration, shape ``(model.nq,)``, or raise."""
         q = checks.vector(q, self.model.nq, name)
-        if not pin.isNormalized(self.model, q, 1e-6):
+        if not pin.isNormalized(self.model, q, NORMALIZATION_TOLERANCE):
             raise InvalidInputError(name, "a normalized configuration (unit quaternion and (cos, sin) pairs)",
                                     "a configuration off the manifold", "build it with configuration()")
         return q

@@ -1,0 +1,60 @@
+"""The compiled edge of :class:`krang_dyn.model.robot.WheeledRobot` (``_edge.c``).
+
+Built by :meth:`krang_dyn.model.core.SpeedModelCore.edge`.  Each method
+returns None (the tests: False) unless every argument is an exact
+``numpy.ndarray`` of native float64, C-contiguous, of its shape, finite, and
+``q``'s ``(cos, sin)`` pairs have unit norm within ``tolerance``; then it
+evaluates with the same Pinocchio call as the core, on the calling thread's
+objects, and returns a fresh array.  It never raises for a bad argument: the
+robot's Python path does, with the named error.
+"""
+
+from collections.abc import Callable
+
+import numpy as np
+
+class Edge:
+    """The fast test and evaluation of the hottest public methods over one :class:`krang_dyn.model.core.SpeedModelCore`.
+
+    Args (all read once; arrays are copied):
+        local: a ``threading.local``; its attribute ``edge`` is the thread's
+            ``(speed_model, speed_data, q_speed (speed model nq,), gravity_linear (3,), data)``.
+        factory: ``() -> that tuple``, for a thread's first call (it also sets ``local.edge``).
+        model: the full Pinocchio model.
+        functions: ``(aba, crba, nonLinearEffects, computeGeneralizedGravity, computeFrameJacobian)``.
+        convention: ``pinocchio.Convention.WORLD``, passed to ``aba`` and ``crba``.
+        nq: ``model.nq``.
+        pairs: ``(cos, sin)`` indices into ``q``, flattened ``(2 k,)``.
+        tree_q: indices of ``q`` copied into ``q_speed[2:]``.
+        input_matrix: ``B``, ``(n_speeds, n_torques)``.
+        speed_columns: columns of the full Jacobian that make ``J S``, ``(n_speeds,)``.
+        on_wheels: per frame id, True if a wheel carries the frame (``frame_jacobian`` refuses it).
+        gravity_y: the speed model's gravity along y0 without the turning term [m/s^2].
+        tolerance: on ``|norm(cos, sin) - 1|``.
+    """
+
+    def __init__(self, local: object, factory: Callable[[], tuple[object, ...]], model: object,
+                 functions: tuple[object, object, object, object, object], convention: object, nq: int,
+                 pairs: np.ndarray, tree_q: np.ndarray, input_matrix: np.ndarray, speed_columns: np.ndarray,
+                 on_wheels: np.ndarray, gravity_y: float, tolerance: float) -> None: ...
+
+    def forward_dynamics(self, q: object, u: object, tau: object) -> np.ndarray | None:
+        """``udot = aba(speed model, q_speed, u, B tau)``, shape ``(n_speeds,)``."""
+
+    def mass_matrix(self, q: object) -> np.ndarray | None:
+        """``A = crba(speed model, q_speed)``, shape ``(n_speeds, n_speeds)``."""
+
+    def gravity(self, q: object) -> np.ndarray | None:
+        """``Q``, shape ``(n_speeds,)``."""
+
+    def nonlinear_effects(self, q: object, u: object) -> np.ndarray | None:
+        """``C u + Q``, shape ``(n_speeds,)``."""
+
+    def frame_jacobian(self, q: object, frame_id: object, reference: object) -> np.ndarray | None:
+        """``J_full`` of a frame no wheel carries, its speed columns, shape ``(6, n_speeds)``."""
+
+    def is_configuration(self, q: object) -> bool:
+        """True if ``q`` passes the test."""
+
+    def is_state(self, q: object, u: object) -> bool:
+        """True if ``q`` and the speed vector ``u`` pass the test."""

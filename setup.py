@@ -1,0 +1,11 @@
+"""The one compiled module, krang_dyn.model._edge (C, against CPython's and NumPy's C API only).
+
+Everything else is in pyproject.toml; this file exists because the extension
+needs NumPy's header folder, which only NumPy itself can tell.
+"""
+
+import numpy
+from setuptools import Extension, setup
+
+setup(ext_modules=[Extension("krang_dyn.model._edge", ["krang_dyn/model/_edge.c"],
+                             include_dirs=[numpy.get_include()])])

@@ -1,0 +1,205 @@
+"""The compiled edge (``krang_dyn.model._edge``): what it accepts, it evaluates as the core does;
+everything else it refuses, and the Python path converts or raises the named error.
+
+The edge is only a shortcut, so three things can go wrong with it, and each has a test here:
+it accepts an argument the Python path would refuse or convert (the refusals below, and a
+deliberately lax edge that they catch); its numbers differ from the core's (compared with the
+core on arguments checked in Python); or it refuses good arguments, so that the shortcut is
+dead and every other test passes through Python alone (the acceptance test).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import krang
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.model import _edge
+from krang_dyn.model.core import RefusingEdge
+from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
+from tests.conftest import random_state
+
+WORLD = pin.LOCAL_WORLD_ALIGNED
+
+
+@pytest.fixture(scope="module")
+def state(robot):
+    rng = np.random.default_rng(7)
+    q, u = random_state(robot, rng)
+    return q, u, rng.normal(size=robot.n_torques)
+
+
+def _calls(robot, edge, q, u, tau):
+    """Each edge method at (q, u, tau) beside the core on the same arguments checked in Python."""
+    core, frame = robot.core, robot.model.getFrameId(robot.end_effector_frames["left"])
+    checked_q = robot.base.check_configuration(q)
+    return {
+        "forward_dynamics": (lambda: edge.forward_dynamics(q, u, tau),
+                             lambda: core.forward_dynamics(checked_q, u, robot.input_matrix() @ tau)),
+        "mass_matrix": (lambda: edge.mass_matrix(q), lambda: core.mass_matrix(checked_q)),
+        "gravity": (lambda: edge.gravity(q), lambda: core.gravity(checked_q)),
+        "nonlinear_effects": (lambda: edge.nonlinear_effects(q, u), lambda: core.nonlinear_effects(checked_q, u)),
+        "frame_jacobian": (lambda: edge.frame_jacobian(q, frame, WORLD),
+                           lambda: core.frame_jacobian(checked_q, frame, WORLD)),
+    }
+
+
+# -- accepted: the core's numbers -------------------------------------------------------
+
+
+def test_krang_has_a_compiled_edge_that_accepts_good_arguments(robot, state):
+    assert isinstance(robot._edge, _edge.Edge)
+    q, u, tau = state
+    assert robot._edge.is_configuration(q) and robot._edge.is_state(q, u)
+    for name, (ours, _) in _calls(robot, robot._edge, q, u, tau).items():
+        assert ours() is not None, name
+
+
+def test_accepted_arguments_give_the_cores_numbers(robot):
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        q, u = random_state(robot, rng, speed=2.0)
+        tau = rng.normal(scale=5.0, size=robot.n_torques)
+        for name, (ours, core) in _calls(robot, robot._edge, q, u, tau).items():
+            # B tau is summed in another order than numpy's: round-off on forward dynamics only
+            np.testing.assert_allclose(ours(), core(), rtol=0, atol=1e-12 if name == "forward_dynamics" else 0,
+                                       err_msg=name)
+
+
+def test_results_are_fresh_arrays_of_their_own(robot, state):
+    q, u, tau = state
+    first, second = robot._edge.forward_dynamics(q, u, tau), robot._edge.forward_dynamics(q, u, tau)
+    assert first is not second and not np.shares_memory(first, second)
+    assert not np.shares_memory(robot._edge.mass_matrix(q), robot._edge.mass_matrix(q))
+
+
+def test_the_turning_term_is_written_for_every_call(robot, state):
+    """Gravity after a turning call has no turning term: the edge writes g_y on each call."""
+    q, u, tau = state
+    turning = u.copy()
+    turning[:2] = (1.5, -2.0)
+    robot._edge.nonlinear_effects(q, turning)
+    np.testing.assert_array_equal(robot._edge.gravity(q), robot.core.gravity(robot.base.check_configuration(q)))
+    np.testing.assert_array_equal(robot._edge.nonlinear_effects(q, u), robot.core.nonlinear_effects(q, u))
+
+
+# -- refused: the Python path decides ------------------------------------------------------
+
+
+def _spoilt(robot, q):
+    """Configurations the edge must refuse, each with what the Python path does with it."""
+    n = robot.model.nq
+    big_endian = q.astype(">f8")
+    strided = np.repeat(q, 2)[::2]
+    scaled = q.copy()
+    scaled[2:4] *= 1.01  # the heading's (cos, sin): not unit norm
+    return {
+        "a list": (list(q), "same"),
+        "float32": (q.astype(np.float32), "close"),
+        "int": (np.zeros(n, dtype=int), InvalidInputError),  # (cos, sin) = (0, 0)
+        "big-endian": (big_endian, "same"),
+        "strided": (strided, "same"),
+        "a subclass": (q.view(type("Sub", (np.ndarray,), {})), "same"),
+        "one too many": (np.append(q, 0.0), InvalidInputError),
+        "one too few": (q[:-1].copy(), InvalidInputError),
+        "a row": (q[None, :].copy(), InvalidInputError),
+        "not normalized": (scaled, InvalidInputError),
+        "None": (None, InvalidTypeError),
+    }
+
+
+def test_what_the_edge_refuses_the_python_path_converts_or_raises(robot, state):
+    q, u, tau = state
+    expected = robot.mass_matrix(q)
+    for label, (bad, outcome) in _spoilt(robot, q).items():
+        assert robot._edge.mass_matrix(bad) is None, label
+        assert not robot._edge.is_configuration(bad), label
+        if isinstance(outcome, type):
+            with pytest.raises(outcome):
+                robot.mass_matrix(bad)
+        else:
+            np.testing.assert_allclose(robot.mass_matrix(bad), expected, rtol=1e-6 if outcome == "close" else 1e-15,
+                                       atol=1e-6 if outcome == "close" else 0, err_msg=label)
+
+
+@pytest.mark.parametrize("argument", ["q", "u", "tau"])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_entry_anywhere_is_refused(robot, state, argument, bad):
+    q, u, tau = state
+    arguments = {"q": q, "u": u, "tau": tau}
+    for index in range(len(arguments[argument])):
+        spoilt = dict(arguments)
+        spoilt[argument] = arguments[argument].copy()
+        spoilt[argument][index] = bad
+        assert robot._edge.forward_dynamics(spoilt["q"], spoilt["u"], spoilt["tau"]) is None, index
+        if argument != "tau":
+            assert not robot._edge.is_state(spoilt["q"], spoilt["u"]), index
+
+
+def test_wrong_speed_and_torque_vectors_are_refused(robot, state):
+    q, u, tau = state
+    for bad in (u[:-1].copy(), np.append(u, 0.0), u.astype(np.float32), list(u), np.repeat(u, 2)[::2]):
+        assert robot._edge.forward_dynamics(q, bad, tau) is None
+        assert robot._edge.nonlinear_effects(q, bad) is None
+        assert not robot._edge.is_state(q, bad)
+    for bad in (tau[:-1].copy(), tau.astype(int), tau.reshape(1, -1)):
+        assert robot._edge.forward_dynamics(q, u, bad) is None
+
+
+def test_frames_the_edge_cannot_take_are_refused(robot, state):
+    q = state[0]
+    edge, model = robot._edge, robot.model
+    wheel = model.getFrameId("wheel_left")
+    for frame in (wheel, -1, len(model.frames), 2**70, np.int64(3), 3.0):
+        assert edge.frame_jacobian(q, frame, WORLD) is None, frame
+    # what it refuses, the Python path still evaluates: a wheel's frame is J S, not a take
+    np.testing.assert_allclose(robot.frame_jacobian(q, "wheel_left"),
+                               pin.computeFrameJacobian(model, model.createData(), q, wheel, WORLD)
+                               @ robot.speed_map, atol=1e-14)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-3.0, 3.0))
+def test_near_the_tolerance_the_edge_accepts_only_what_pinocchio_accepts(robot, state, excess):
+    """Scale the heading's (cos, sin) to norm 1 + excess * tolerance."""
+    q = state[0].copy()
+    q[2:4] *= 1.0 + excess * NORMALIZATION_TOLERANCE
+    if robot._edge.is_configuration(q):
+        assert pin.isNormalized(robot.model, q, NORMALIZATION_TOLERANCE)
+
+
+def test_a_lax_edge_is_caught(robot, state):
+    """The refusal tests can fail: an edge with a tolerance of 0.5 accepts a q that Pinocchio refuses."""
+    core = robot.core
+    lax = _edge.Edge(local=core._local, factory=core._edge_workspace, model=robot.model,
+                     functions=(pin.aba, pin.crba, pin.nonLinearEffects, pin.computeGeneralizedGravity,
+                                pin.computeFrameJacobian),
+                     convention=pin.Convention.WORLD, nq=robot.model.nq,
+                     pairs=robot._angle_pairs.ravel(), tree_q=np.arange(robot.model.nq)[core._tree_q],
+                     input_matrix=robot.input_matrix(), speed_columns=core._speed_columns,
+                     on_wheels=np.zeros(len(robot.model.frames), dtype=bool), gravity_y=core._gravity_y,
+                     tolerance=0.5)
+    scaled, _ = _spoilt(robot, state[0])["not normalized"]
+    assert lax.is_configuration(scaled) and not pin.isNormalized(robot.model, scaled, NORMALIZATION_TOLERANCE)
+
+
+# -- robots without one ------------------------------------------------------------------
+
+
+def test_a_projection_robot_refuses_everything_and_still_evaluates(state):
+    """A robot on the projection path has no compiled edge; its Python path does all."""
+    robot = krang.load()
+    robot.model.inertias[robot.wheel_joint_ids[0]].lever = np.array([0.0, 0.0, 0.01])  # wheel CoM off the axle
+    robot.rebuild()
+    assert robot.evaluation == "projection" and isinstance(robot._edge, RefusingEdge)
+    q, u, tau = state
+    assert robot._edge.forward_dynamics(q, u, tau) is None and not robot._edge.is_configuration(q)
+    A = robot.mass_matrix(q)
+    S = robot.speed_map
+    np.testing.assert_allclose(A, S.T @ pin.crba(robot.model, robot.model.createData(), q) @ S, atol=1e-12)
+    with pytest.raises(InvalidInputError):
+        robot.forward_dynamics(q, u, tau[:-1])
