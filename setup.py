@@ -4,8 +4,13 @@ Everything else is in pyproject.toml; this file exists because the extension
 needs NumPy's header folder, which only NumPy itself can tell.
 """
 
+import sys
+
 import numpy
 from setuptools import Extension, setup
 
+# No fused multiply-adds: the edge's B tau and turning term then round as NumPy's and Python's do.
+FLAGS = [] if sys.platform == "win32" else ["-ffp-contract=off"]
+
 setup(ext_modules=[Extension("krang_dyn.model._edge", ["krang_dyn/model/_edge.c"],
-                             include_dirs=[numpy.get_include()])])
+                             include_dirs=[numpy.get_include()], extra_compile_args=FLAGS)])

@@ -213,6 +213,30 @@ def batch(states: int = 1000, num_threads: int = 1) -> tuple[Workloads, Workload
             {"forward_dynamics loop": lambda: robot.forward_dynamics(p.q(), p.u(), p.tau())})
 
 
+def batch_floor(states: int = 1000) -> tuple[Workloads, Workloads]:
+    """``forward_dynamics_batch`` vs the Pinocchio call inside it, ``abaInParallel`` (1 thread) on
+    the batch model (:mod:`krang_dyn.model.batch`), with its inputs already laid out."""
+    p = pool("krang")
+    robot = p.robot
+    batch_dynamics = robot.core._workspace().batch
+    pinocchio_pool = pin.ModelPool(batch_dynamics.model, 1)
+    rng = np.random.default_rng(SEED)
+    picks = [rng.integers(0, STATES, states) for _ in range(4)]
+    batches = [(p.rows["q"][i], p.rows["u"][i], p.rows["tau"][i]) for i in picks]
+    laid_out = [(batch_dynamics._configurations(q), batch_dynamics._velocities(u),
+                 batch_dynamics._velocities(tau @ robot.input_matrix().T)) for q, u, tau in batches]
+    ours_next, floor_next = cycle(batches), cycle(laid_out)
+
+    def ours():
+        q, u, tau = ours_next()
+        return robot.forward_dynamics_batch(q, u, tau)
+
+    def floor():
+        q, v, tau = floor_next()
+        return pin.abaInParallel(1, pinocchio_pool, q, v, tau)
+    return ({f"forward_dynamics_batch[{states}]": ours}, {f"abaInParallel[{states}]": floor})
+
+
 SIMULATED_STEPS = 1000
 """Steps of one ``simulate`` call in :func:`simulation_step`: 1 s of Krang balancing."""
 
@@ -250,10 +274,11 @@ def simulation_step() -> tuple[Workloads, Workloads]:
 
 def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     """One whole-body controller tick (task assembly and the warm-started QP) vs
-    ``forward_dynamics``, at the ``states`` consecutive states of a simulated reach
-    (the left hand to 0.35 m forward and 0.25 m up, from 0.3 s in), in turn: each
-    tick warm-starts from the previous state's QP, as in a run.  Goal: <= 50, so
-    that the controller runs at 1 kHz from Python."""
+    ``pin.aba`` on the full model, at the ``states`` consecutive states of a simulated
+    reach (the left hand to 0.35 m forward and 0.25 m up, from 0.3 s in), in turn: each
+    tick warm-starts from the previous state's QP, as in a run.  Goal: <= 100 ABA calls
+    a tick, so that the controller runs at 1 kHz from Python with room to spare (one ABA
+    is 7-9 us here)."""
     from krang_dyn.sim.simulation import simulate
     from krang_dyn.wbc import WholeBodyController
 
@@ -265,16 +290,19 @@ def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     result = simulate(robot, q0, duration=0.3 + states * 1e-3, controller=controller, progress=False)
     samples = [(float(result.t[i]), result.q[i].copy(), result.u[i].copy(), result.tau[i].copy())
                for i in range(len(result.t) - states, len(result.t))]
-    ticks, states = cycle(samples), cycle(samples)  # one each: the ticks walk the reach in order
+    floor_states = [(q, robot.velocity(u), robot.full_input_matrix @ tau) for _, q, u, tau in samples]
+    ticks, states = cycle(samples), cycle(floor_states)  # one each: the ticks walk the reach in order
+    model = robot.model
+    data = model.createData()
 
     def tick():
         t, q, u, _ = ticks()
         return controller(t, q, u)
 
     def dynamics():
-        _, q, u, tau = states()
-        return robot.forward_dynamics(q, u, tau)
-    return {"WholeBodyController tick": tick}, {"forward_dynamics": dynamics}
+        q, v, tau_full = states()
+        return pin.aba(model, data, q, v, tau_full)
+    return {"WholeBodyController tick": tick}, {"pin.aba": dynamics}
 
 
 def symbolic_terms() -> tuple[Workloads, Workloads]:
@@ -350,8 +378,12 @@ def _ratios() -> dict[str, Ratio]:
         "batch1000_over_loop": Ratio(
             batch, "forward_dynamics_batch of 1000 states, 1 thread, per state / forward_dynamics per state "
                    "(throughput gain = 1 / ratio)", 1 / 1.5, rounds=60, per_call=(1000, 1)),
-        "wbc_tick_over_fd": Ratio(wbc_tick, "WholeBodyController tick (tasks + warm-started QP) / forward_dynamics",
-                                  50.0, rounds=60),
+        "batch1000_over_parallel_aba": Ratio(
+            batch_floor, "forward_dynamics_batch of 1000 states, 1 thread / Pinocchio's abaInParallel on the "
+                         "batch model at the same states (what the batch adds to Pinocchio's own)",
+            rounds=60),
+        "wbc_tick_over_aba": Ratio(wbc_tick, "WholeBodyController tick (tasks + warm-started QP) / aba",
+                                   100.0, rounds=60),
         "tiago_fd_over_aba": Ratio(functools.partial(single, "forward_dynamics", "aba", "tiago_no_hand"),
                                    "TIAGo (projection path: constrained forwardDynamics) forward_dynamics / aba"),
         "upkie_fd_over_aba": Ratio(upkie, "Upkie (wheel-legged, rolling contacts) forward_dynamics / aba"),

@@ -13,13 +13,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 import krang
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.model import _edge
-from krang_dyn.model.core import RefusingEdge
+from krang_dyn.model.core import unit_norm_pairs
 from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
 from tests.conftest import random_state
 
@@ -148,6 +146,11 @@ def test_wrong_speed_and_torque_vectors_are_refused(robot, state):
         assert not robot._edge.is_state(q, bad)
     for bad in (tau[:-1].copy(), tau.astype(int), tau.reshape(1, -1)):
         assert robot._edge.forward_dynamics(q, u, bad) is None
+        assert not robot._edge.is_input(q, u, bad)
+    assert robot._edge.is_input(q, u, tau)
+    with pytest.raises(InvalidInputError) as caught:
+        robot.check_arguments(q, u, tau[:-1].copy())
+    assert caught.value.argument == "tau"
 
 
 def test_frames_the_edge_cannot_take_are_refused(robot, state):
@@ -162,44 +165,122 @@ def test_frames_the_edge_cannot_take_are_refused(robot, state):
                                @ robot.speed_map, atol=1e-14)
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.floats(-3.0, 3.0))
-def test_near_the_tolerance_the_edge_accepts_only_what_pinocchio_accepts(robot, state, excess):
-    """Scale the heading's (cos, sin) to norm 1 + excess * tolerance."""
-    q = state[0].copy()
-    q[2:4] *= 1.0 + excess * NORMALIZATION_TOLERANCE
-    if robot._edge.is_configuration(q):
-        assert pin.isNormalized(robot.model, q, NORMALIZATION_TOLERANCE)
+def _at_the_tolerance(q, rng, count=20000):
+    """Copies of ``q`` whose heading (cos, sin) has a norm within a few 1e-15 of 1 +- the tolerance."""
+    for _ in range(count):
+        angle = rng.uniform(-np.pi, np.pi)
+        norm = 1.0 + rng.choice([-1.0, 1.0]) * NORMALIZATION_TOLERANCE * (1.0 + rng.uniform(-5e-9, 5e-9))
+        spoilt = q.copy()
+        spoilt[2:4] = norm * np.cos(angle), norm * np.sin(angle)
+        yield spoilt
+
+
+def test_at_the_tolerance_the_edge_accepts_only_what_pinocchio_accepts(robot, state):
+    rng = np.random.default_rng(5)
+    for q in _at_the_tolerance(state[0], rng):
+        if robot._edge.is_configuration(q):
+            assert pin.isNormalized(robot.model, q, NORMALIZATION_TOLERANCE), q[2:4]
+
+
+def test_the_tolerance_test_can_fail():
+    """A norm within the tolerance, as a rule, is not Pinocchio's to the last bit: at the boundary
+    it accepts configurations Pinocchio refuses, which the test above would report."""
+    robot = krang.load()
+    q = robot.configuration()
+    rng = np.random.default_rng(5)
+    tolerance = NORMALIZATION_TOLERANCE
+    assert any(abs(np.hypot(*spoilt[2:4]) - 1.0) < tolerance and not pin.isNormalized(robot.model, spoilt, tolerance)
+               for spoilt in _at_the_tolerance(q, rng))
 
 
 def test_a_lax_edge_is_caught(robot, state):
     """The refusal tests can fail: an edge with a tolerance of 0.5 accepts a q that Pinocchio refuses."""
-    core = robot.core
-    lax = _edge.Edge(local=core._local, factory=core._edge_workspace, model=robot.model,
-                     functions=(pin.aba, pin.crba, pin.nonLinearEffects, pin.computeGeneralizedGravity,
-                                pin.computeFrameJacobian),
-                     convention=pin.Convention.WORLD, nq=robot.model.nq,
-                     pairs=robot._angle_pairs.ravel(), tree_q=np.arange(robot.model.nq)[core._tree_q],
-                     input_matrix=robot.input_matrix(), speed_columns=core._speed_columns,
-                     on_wheels=np.zeros(len(robot.model.frames), dtype=bool), gravity_y=core._gravity_y,
-                     tolerance=0.5)
+    lax = _edge.Edge(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques, pairs=robot._angle_pairs.ravel(), tolerance=0.5)
     scaled, _ = _spoilt(robot, state[0])["not normalized"]
     assert lax.is_configuration(scaled) and not pin.isNormalized(robot.model, scaled, NORMALIZATION_TOLERANCE)
+
+
+def test_the_pairs_are_what_pinocchio_normalizes():
+    """On a planar root with an unbounded and a bounded revolute joint, the pairs' test is
+    Pinocchio's; a quaternion (spherical joint) has no pairs, so no compiled edge."""
+    model = pin.Model()
+    root = model.addJoint(0, pin.JointModelPlanar(), pin.SE3.Identity(), "root")
+    spin = model.addJoint(root, pin.JointModelRUBZ(), pin.SE3.Identity(), "spin")
+    model.addJoint(spin, pin.JointModelRY(), pin.SE3.Identity(), "bend")
+    pairs = unit_norm_pairs(model)
+    np.testing.assert_array_equal(pairs, [[2, 3], [4, 5]])
+    edge = _edge.Edge(nq=model.nq, n_speeds=3, n_torques=0, pairs=pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE)
+    rng = np.random.default_rng(2)
+    for _ in range(2000):
+        q = rng.normal(size=model.nq)
+        for c, s in pairs:  # norms within a few tolerances of 1
+            q[[c, s]] *= (1.0 + rng.uniform(-3, 3) * NORMALIZATION_TOLERANCE) / np.hypot(q[c], q[s])
+        if edge.is_configuration(q):
+            assert pin.isNormalized(model, q, NORMALIZATION_TOLERANCE)
+    model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    assert unit_norm_pairs(model) is None
 
 
 # -- robots without one ------------------------------------------------------------------
 
 
-def test_a_projection_robot_refuses_everything_and_still_evaluates(state):
-    """A robot on the projection path has no compiled edge; its Python path does all."""
+def test_a_projection_robot_tests_in_c_and_evaluates_in_python(state):
+    """A robot on the projection path has an edge of tests alone: it refuses every evaluation."""
     robot = krang.load()
     robot.model.inertias[robot.wheel_joint_ids[0]].lever = np.array([0.0, 0.0, 0.01])  # wheel CoM off the axle
     robot.rebuild()
-    assert robot.evaluation == "projection" and isinstance(robot._edge, RefusingEdge)
+    assert robot.evaluation == "projection" and isinstance(robot._edge, _edge.Edge)
     q, u, tau = state
-    assert robot._edge.forward_dynamics(q, u, tau) is None and not robot._edge.is_configuration(q)
-    A = robot.mass_matrix(q)
+    assert robot._edge.is_configuration(q) and robot._edge.is_state(q, u)
+    assert all(call() is None for call, _ in _calls(robot, robot._edge, q, u, tau).values())
     S = robot.speed_map
-    np.testing.assert_allclose(A, S.T @ pin.crba(robot.model, robot.model.createData(), q) @ S, atol=1e-12)
+    np.testing.assert_allclose(robot.mass_matrix(q), S.T @ pin.crba(robot.model, robot.model.createData(), q) @ S,
+                               atol=1e-12)
     with pytest.raises(InvalidInputError):
         robot.forward_dynamics(q, u, tau[:-1])
+
+
+def test_an_edge_that_is_not_initialized_refuses_everything(robot, state):
+    q, u, tau = state
+    blank = _edge.Edge.__new__(_edge.Edge)
+    assert blank.forward_dynamics(q, u, tau) is None and blank.mass_matrix(np.empty(0)) is None
+    assert not blank.is_configuration(np.empty(0)) and not blank.is_input(q, u, tau)
+
+
+def test_a_failed_reinit_leaves_an_edge_that_refuses_everything(robot, state):
+    q, u, tau = state
+    edge = robot.core.edge()
+    assert edge.mass_matrix(q) is not None
+    with pytest.raises(ValueError, match="tree_q"):
+        edge.__init__(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques,
+                      pairs=robot._angle_pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE,
+                      local=robot.core._local, factory=robot.core._edge_workspace, model=robot.model,
+                      functions=(pin.aba,) * 5, convention=pin.Convention.WORLD, tree_q=np.array([10**6]),
+                      input_matrix=robot.input_matrix(), speed_columns=np.arange(robot.n_speeds),
+                      on_wheels=np.zeros(3, dtype=bool))
+    assert edge.mass_matrix(q) is None and not edge.is_configuration(q)
+
+
+def test_a_factory_of_the_wrong_objects_is_an_error_not_a_write_out_of_bounds(robot, state):
+    import threading
+    q = state[0]
+    core = robot.core
+    edge = _edge.Edge(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques,
+                      pairs=robot._angle_pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE, local=threading.local(),
+                      factory=lambda: (None, None, np.zeros(1), np.zeros(3), None), model=robot.model,
+                      functions=(pin.aba, pin.crba, pin.nonLinearEffects, pin.computeGeneralizedGravity,
+                                 pin.computeFrameJacobian), convention=pin.Convention.WORLD,
+                      tree_q=np.arange(robot.model.nq)[core._tree_q], input_matrix=robot.input_matrix(),
+                      speed_columns=core._speed_columns, on_wheels=np.zeros(len(robot.model.frames), dtype=bool))
+    with pytest.raises(RuntimeError, match="factory"):
+        edge.mass_matrix(q)
+
+
+def test_an_edge_without_a_factory_needs_nothing_else_and_refuses_evaluation(robot, state):
+    q, u, tau = state
+    tests_only = _edge.Edge(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques, pairs=robot._angle_pairs.ravel(),
+                            tolerance=NORMALIZATION_TOLERANCE)
+    assert tests_only.is_state(q, u) and tests_only.forward_dynamics(q, u, tau) is None
+    with pytest.raises(ValueError):  # half an evaluation is a programming error
+        _edge.Edge(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques, pairs=robot._angle_pairs.ravel(),
+                   tolerance=NORMALIZATION_TOLERANCE, factory=lambda: ())

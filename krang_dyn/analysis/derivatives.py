@@ -136,9 +136,7 @@ def forward_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
         q: configuration, shape ``(model.nq,)``.  u: speeds, shape ``(n_speeds,)``.
         tau: actuator torques, shape ``(n_torques,)`` [N m].
     """
-    q = robot.check_configuration(q)
-    u = checks.vector(u, robot.n_speeds, "u")
-    tau = checks.vector(tau, robot.n_torques, "tau")
+    q, u, tau = robot.check_arguments(q, u, tau)
     core = robot.core
     if not isinstance(core, SpeedModelCore):
         return _projected_forward_derivatives(robot, q, u, tau)

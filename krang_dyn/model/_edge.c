@@ -7,14 +7,19 @@
  * On these small models that work is a third of the call.  An Edge does it
  * here, then calls the very Pinocchio function the Python core calls, with the
  * same arguments (krang_dyn/model/core.py, SpeedModelCore), so the numbers are
- * the core's to the bit.
+ * the core's (built without fused multiply-adds, see setup.py; B tau is summed
+ * in its own order, so forward dynamics agree to round-off).
  *
  * An Edge only accepts: every method returns None unless each argument is an
  * exact numpy.ndarray of float64 in native byte order, C-contiguous, of the
  * expected shape, finite, and (q) with every (cos, sin) pair of unit norm
- * within the tolerance.  On None the robot takes its Python path, which
+ * within half the tolerance (Pinocchio's test, with room for the last bit).  On None the robot takes its Python path, which
  * converts what it can and raises the named error of krang_dyn.errors for the
  * rest.  Nothing here raises for a bad argument, so no error text lives here.
+ *
+ * An Edge built without a factory has the tests alone (is_configuration,
+ * is_state) and refuses every evaluation: the projection path's robots, whose
+ * core computes in Python, use one so.
  *
  * Threads: the per-thread Pinocchio objects come from a threading.local (the
  * core's): attribute "edge" holds this thread's tuple
@@ -37,7 +42,8 @@ typedef struct {
     PyObject *model;      /* the full Pinocchio model (read, never written) */
     PyObject *functions[FN_COUNT];
     PyObject *convention; /* pin.Convention.WORLD, for aba and crba */
-    npy_intp nq, n_speeds, n_torques;
+    int ready;            /* 0: refuses everything; TESTS: is_*; EVALUATION: every method (set last by init) */
+    npy_intp nq, nv, n_speeds, n_torques;
     npy_intp n_pairs, *pairs;          /* (cos, sin) indices into q, 2 * n_pairs entries */
     npy_intp n_tree, *tree_q;          /* q indices copied into q_speed[2:] */
     double *input_matrix;              /* B, row-major, n_speeds x n_torques */
@@ -46,6 +52,8 @@ typedef struct {
     char *on_wheels;                   /* per frame id: 1 if a wheel carries it (J S is then not a take) */
     double gravity_y, tolerance;
 } Edge;
+
+enum { TESTS = 1, EVALUATION = 2 };
 
 static PyObject *str_edge;
 
@@ -67,17 +75,34 @@ static int is_plain(PyObject *value, npy_intp size)
 
 static int is_plain_q(const Edge *self, PyObject *q)
 {
-    if (!is_plain(q, self->nq))
+    if (self->ready < TESTS || !is_plain(q, self->nq))
         return 0;
     const double *x = (const double *)PyArray_DATA((PyArrayObject *)q);
-    for (npy_intp k = 0; k < self->n_pairs; ++k)
-        /* Pinocchio's own test: |norm(cos, sin) - 1| within the tolerance (strict here: a subset) */
-        if (!(fabs(hypot(x[self->pairs[2 * k]], x[self->pairs[2 * k + 1]]) - 1.0) < self->tolerance))
+    for (npy_intp k = 0; k < self->n_pairs; ++k) {
+        double c = x[self->pairs[2 * k]], s = x[self->pairs[2 * k + 1]];
+        /* Pinocchio refuses |norm - 1| >= tolerance; |c^2 + s^2 - 1| < tolerance bounds |norm - 1| by about
+         * half of it, so that the last bit of either norm cannot let through what Pinocchio refuses. */
+        if (!(fabs(c * c + s * s - 1.0) < self->tolerance))
             return 0;
+    }
     return 1;
 }
 
 /* ---- the thread's Pinocchio objects ---------------------------------------------- */
+
+static int writeable_vector(PyObject *value, npy_intp size)
+{
+    PyArrayObject *array = (PyArrayObject *)value;
+    return PyArray_CheckExact(value) && PyArray_TYPE(array) == NPY_DOUBLE && PyArray_ISNOTSWAPPED(array)
+           && PyArray_NDIM(array) == 1 && PyArray_DIM(array, 0) == size && PyArray_ISCARRAY(array);
+}
+
+static int valid_workspace(const Edge *self, PyObject *tuple)
+{
+    return PyTuple_CheckExact(tuple) && PyTuple_GET_SIZE(tuple) == WS_SIZE
+           && writeable_vector(PyTuple_GET_ITEM(tuple, WS_Q_SPEED), self->n_tree + 2)
+           && writeable_vector(PyTuple_GET_ITEM(tuple, WS_GRAVITY), 3);
+}
 
 /* A new reference to this thread's workspace tuple, or NULL with an exception set. */
 static PyObject *workspace(Edge *self)
@@ -90,10 +115,17 @@ static PyObject *workspace(Edge *self)
         tuple = PyObject_CallNoArgs(self->factory);
         if (tuple == NULL)
             return NULL;
+        if (!valid_workspace(self, tuple)) {  /* once per thread: what the writes below rely on */
+            Py_DECREF(tuple);
+            PyErr_SetString(PyExc_RuntimeError, "_edge: the factory must return (speed_model, speed_data, "
+                                                "q_speed (float64, 2 + len(tree_q)), gravity_linear (float64, 3), "
+                                                "data), the arrays writeable and contiguous");
+            return NULL;
+        }
     }
-    if (!PyTuple_CheckExact(tuple) || PyTuple_GET_SIZE(tuple) != WS_SIZE) {
+    else if (!PyTuple_CheckExact(tuple) || PyTuple_GET_SIZE(tuple) != WS_SIZE) {
         Py_DECREF(tuple);
-        PyErr_SetString(PyExc_RuntimeError, "_edge: the workspace factory must return a 5-tuple");
+        PyErr_SetString(PyExc_RuntimeError, "_edge: local.edge is not the factory's tuple");
         return NULL;
     }
     return tuple;
@@ -120,10 +152,30 @@ static PyObject *call(PyObject *function, PyObject *const *args, size_t n)
     return PyObject_Vectorcall(function, args, n, NULL);
 }
 
+/* functions[fn](speed_model, speed_data, q_speed, *extra) after loading q's tree joints into q_speed and the
+ * gravity (with u's turning term unless speeds is NULL): the core's call, on this thread's objects. */
+static PyObject *on_speed_model(Edge *self, int fn, PyObject *q, PyObject *speeds, PyObject *const *extra,
+                                size_t n_extra)
+{
+    PyObject *ws = workspace(self);
+    if (ws == NULL)
+        return NULL;
+    load_speed_state(self, ws, q, speeds);
+    PyObject *args[6] = {PyTuple_GET_ITEM(ws, WS_SPEED_MODEL), PyTuple_GET_ITEM(ws, WS_SPEED_DATA),
+                         PyTuple_GET_ITEM(ws, WS_Q_SPEED)};
+    for (size_t k = 0; k < n_extra; ++k)  /* n_extra <= 3: every caller is below */
+        args[3 + k] = extra[k];
+    PyObject *result = call(self->functions[fn], args, 3 + n_extra);
+    Py_DECREF(ws);
+    return result;
+}
+
 /* ---- the methods ------------------------------------------------------------ */
 
 static PyObject *Edge_forward_dynamics(Edge *self, PyObject *const *args, Py_ssize_t n)
 {
+    if (self->ready < EVALUATION)  /* an edge of tests only */
+        Py_RETURN_NONE;
     if (n != 3) {
         PyErr_SetString(PyExc_TypeError, "forward_dynamics(q, u, tau)");
         return NULL;
@@ -131,15 +183,10 @@ static PyObject *Edge_forward_dynamics(Edge *self, PyObject *const *args, Py_ssi
     PyObject *q = args[0], *u = args[1], *tau = args[2];
     if (!is_plain(tau, self->n_torques) || !is_plain(u, self->n_speeds) || !is_plain_q(self, q))
         Py_RETURN_NONE;
-    PyObject *ws = workspace(self);
-    if (ws == NULL)
-        return NULL;
     npy_intp n_speeds = self->n_speeds;
     PyObject *forces = PyArray_SimpleNew(1, &n_speeds, NPY_DOUBLE);
-    if (forces == NULL) {
-        Py_DECREF(ws);
+    if (forces == NULL)
         return NULL;
-    }
     double *f = (double *)PyArray_DATA((PyArrayObject *)forces);
     const double *t = (const double *)PyArray_DATA((PyArrayObject *)tau);
     for (npy_intp i = 0; i < n_speeds; ++i) {
@@ -149,47 +196,34 @@ static PyObject *Edge_forward_dynamics(Edge *self, PyObject *const *args, Py_ssi
             sum += row[j] * t[j];
         f[i] = sum;
     }
-    load_speed_state(self, ws, q, u);
-    PyObject *call_args[] = {PyTuple_GET_ITEM(ws, WS_SPEED_MODEL), PyTuple_GET_ITEM(ws, WS_SPEED_DATA),
-                             PyTuple_GET_ITEM(ws, WS_Q_SPEED), u, forces, self->convention};
-    PyObject *result = call(self->functions[FN_ABA], call_args, 6);
+    PyObject *extra[] = {u, forces, self->convention};
+    PyObject *result = on_speed_model(self, FN_ABA, q, u, extra, 3);
     Py_DECREF(forces);
-    Py_DECREF(ws);
     return result;
 }
 
 static PyObject *Edge_mass_matrix(Edge *self, PyObject *q)
 {
+    if (self->ready < EVALUATION)  /* an edge of tests only */
+        Py_RETURN_NONE;
     if (!is_plain_q(self, q))
         Py_RETURN_NONE;
-    PyObject *ws = workspace(self);
-    if (ws == NULL)
-        return NULL;
-    load_speed_state(self, ws, q, NULL);
-    PyObject *call_args[] = {PyTuple_GET_ITEM(ws, WS_SPEED_MODEL), PyTuple_GET_ITEM(ws, WS_SPEED_DATA),
-                             PyTuple_GET_ITEM(ws, WS_Q_SPEED), self->convention};
-    PyObject *result = call(self->functions[FN_CRBA], call_args, 4);
-    Py_DECREF(ws);
-    return result;
+    return on_speed_model(self, FN_CRBA, q, NULL, &self->convention, 1);
 }
 
 static PyObject *Edge_gravity(Edge *self, PyObject *q)
 {
+    if (self->ready < EVALUATION)  /* an edge of tests only */
+        Py_RETURN_NONE;
     if (!is_plain_q(self, q))
         Py_RETURN_NONE;
-    PyObject *ws = workspace(self);
-    if (ws == NULL)
-        return NULL;
-    load_speed_state(self, ws, q, NULL);
-    PyObject *call_args[] = {PyTuple_GET_ITEM(ws, WS_SPEED_MODEL), PyTuple_GET_ITEM(ws, WS_SPEED_DATA),
-                             PyTuple_GET_ITEM(ws, WS_Q_SPEED)};
-    PyObject *result = call(self->functions[FN_GRAVITY], call_args, 3);
-    Py_DECREF(ws);
-    return result;
+    return on_speed_model(self, FN_GRAVITY, q, NULL, NULL, 0);
 }
 
 static PyObject *Edge_nonlinear_effects(Edge *self, PyObject *const *args, Py_ssize_t n)
 {
+    if (self->ready < EVALUATION)  /* an edge of tests only */
+        Py_RETURN_NONE;
     if (n != 2) {
         PyErr_SetString(PyExc_TypeError, "nonlinear_effects(q, u)");
         return NULL;
@@ -197,19 +231,13 @@ static PyObject *Edge_nonlinear_effects(Edge *self, PyObject *const *args, Py_ss
     PyObject *q = args[0], *u = args[1];
     if (!is_plain(u, self->n_speeds) || !is_plain_q(self, q))
         Py_RETURN_NONE;
-    PyObject *ws = workspace(self);
-    if (ws == NULL)
-        return NULL;
-    load_speed_state(self, ws, q, u);
-    PyObject *call_args[] = {PyTuple_GET_ITEM(ws, WS_SPEED_MODEL), PyTuple_GET_ITEM(ws, WS_SPEED_DATA),
-                             PyTuple_GET_ITEM(ws, WS_Q_SPEED), u};
-    PyObject *result = call(self->functions[FN_NLE], call_args, 4);
-    Py_DECREF(ws);
-    return result;
+    return on_speed_model(self, FN_NLE, q, u, &u, 1);
 }
 
 static PyObject *Edge_frame_jacobian(Edge *self, PyObject *const *args, Py_ssize_t n)
 {
+    if (self->ready < EVALUATION)  /* an edge of tests only */
+        Py_RETURN_NONE;
     if (n != 3) {
         PyErr_SetString(PyExc_TypeError, "frame_jacobian(q, frame_id, reference)");
         return NULL;
@@ -231,7 +259,8 @@ static PyObject *Edge_frame_jacobian(Edge *self, PyObject *const *args, Py_ssize
     if (full == NULL)
         return NULL;
     PyArrayObject *J = (PyArrayObject *)full;
-    if (!PyArray_Check(full) || PyArray_TYPE(J) != NPY_DOUBLE || PyArray_NDIM(J) != 2 || PyArray_DIM(J, 0) != 6) {
+    if (!PyArray_Check(full) || PyArray_TYPE(J) != NPY_DOUBLE || PyArray_NDIM(J) != 2 || PyArray_DIM(J, 0) != 6
+        || PyArray_DIM(J, 1) != self->nv) {
         Py_DECREF(full);
         PyErr_SetString(PyExc_RuntimeError, "_edge: computeFrameJacobian returned no (6, nv) float64 array");
         return NULL;
@@ -262,6 +291,16 @@ static PyObject *Edge_is_state(Edge *self, PyObject *const *args, Py_ssize_t n)
     return PyBool_FromLong(is_plain(args[1], self->n_speeds) && is_plain_q(self, args[0]));
 }
 
+static PyObject *Edge_is_input(Edge *self, PyObject *const *args, Py_ssize_t n)
+{
+    if (n != 3) {
+        PyErr_SetString(PyExc_TypeError, "is_input(q, u, tau)");
+        return NULL;
+    }
+    return PyBool_FromLong(is_plain(args[2], self->n_torques) && is_plain(args[1], self->n_speeds)
+                           && is_plain_q(self, args[0]));
+}
+
 /* ---- construction ------------------------------------------------------------ */
 
 /* A malloc'd copy of a 1-d integer sequence, its length in *size; NULL with an exception on error. */
@@ -283,31 +322,82 @@ static npy_intp *index_copy(PyObject *sequence, npy_intp *size)
     return copy;
 }
 
+static void release(Edge *self);
+
+/* 1 if every index is in [0, bound), else 0 with a ValueError naming the argument. */
+static int in_range(const npy_intp *indices, npy_intp count, npy_intp bound, const char *name)
+{
+    for (npy_intp i = 0; i < count; ++i)
+        if (indices[i] < 0 || indices[i] >= bound) {
+            PyErr_Format(PyExc_ValueError, "_edge: %s[%zd] = %zd is outside [0, %zd)", name, (Py_ssize_t)i,
+                         (Py_ssize_t)indices[i], (Py_ssize_t)bound);
+            return 0;
+        }
+    return 1;
+}
+
 static int Edge_init(Edge *self, PyObject *args, PyObject *kwargs)
 {
-    static char *names[] = {"local", "factory", "model", "functions", "convention", "nq", "pairs", "tree_q",
-                            "input_matrix", "speed_columns", "on_wheels", "gravity_y", "tolerance", NULL};
-    PyObject *local, *factory, *model, *functions, *convention, *pairs, *tree_q, *input_matrix, *speed_columns,
-        *on_wheels;
-    Py_ssize_t nq;
-    double gravity_y, tolerance;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOOO!OnOOOOOdd", names, &local, &factory, &model,
-                                     &PyTuple_Type, &functions, &convention, &nq, &pairs, &tree_q, &input_matrix,
-                                     &speed_columns, &on_wheels, &gravity_y, &tolerance))
+    static char *names[] = {"nq", "n_speeds", "n_torques", "pairs", "tolerance", "local", "factory", "model",
+                            "functions", "convention", "tree_q", "input_matrix", "speed_columns", "on_wheels",
+                            "gravity_y", NULL};
+    PyObject *pairs, *local = NULL, *factory = NULL, *model = NULL, *functions = NULL, *convention = NULL,
+                     *tree_q = NULL, *input_matrix = NULL, *speed_columns = NULL, *on_wheels = NULL;
+    Py_ssize_t nq, n_speeds, n_torques;
+    double tolerance, gravity_y = 0.0;
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "nnnOd|$OOOO!OOOOOd", names, &nq, &n_speeds, &n_torques, &pairs,
+                                     &tolerance, &local, &factory, &model, &PyTuple_Type, &functions, &convention,
+                                     &tree_q, &input_matrix, &speed_columns, &on_wheels, &gravity_y))
         return -1;
-    if (PyTuple_GET_SIZE(functions) != FN_COUNT) {
-        PyErr_SetString(PyExc_ValueError, "functions: (aba, crba, nonLinearEffects, computeGeneralizedGravity, "
-                                          "computeFrameJacobian)");
+    /* Until the last line, a failure leaves an edge that refuses everything (ready = 0). */
+    release(self);
+    if (nq < 1 || n_speeds < 1 || n_torques < 0 || !(tolerance > 0.0)) {
+        PyErr_SetString(PyExc_ValueError, "_edge: nq and n_speeds must be positive, n_torques not negative, "
+                                          "tolerance positive");
         return -1;
     }
-    npy_intp n_pair_entries, n_columns;
-    self->pairs = index_copy(pairs, &n_pair_entries);
-    self->tree_q = self->pairs ? index_copy(tree_q, &self->n_tree) : NULL;
-    self->speed_columns = self->tree_q ? index_copy(speed_columns, &n_columns) : NULL;
-    if (self->speed_columns == NULL)
-        return -1;
-    self->n_pairs = n_pair_entries / 2;
     self->nq = nq;
+    self->n_speeds = n_speeds;
+    self->n_torques = n_torques;
+    self->tolerance = tolerance;
+    npy_intp n_pair_entries;
+    self->pairs = index_copy(pairs, &n_pair_entries);
+    if (self->pairs == NULL || !in_range(self->pairs, n_pair_entries, nq, "pairs"))
+        return -1;
+    if (n_pair_entries % 2) {
+        PyErr_SetString(PyExc_ValueError, "_edge: pairs must hold (cos, sin) index pairs");
+        return -1;
+    }
+    self->n_pairs = n_pair_entries / 2;
+    if (factory == NULL) {  /* the tests alone: every evaluation is refused */
+        self->ready = TESTS;
+        return 0;
+    }
+
+    /* the evaluation on the speed model: every keyword is needed */
+    if (local == NULL || model == NULL || functions == NULL || convention == NULL || tree_q == NULL
+        || input_matrix == NULL || speed_columns == NULL || on_wheels == NULL
+        || PyTuple_GET_SIZE(functions) != FN_COUNT) {
+        PyErr_SetString(PyExc_ValueError, "_edge: with a factory, give local, model, functions (aba, crba, "
+                                          "nonLinearEffects, computeGeneralizedGravity, computeFrameJacobian), "
+                                          "convention, tree_q, input_matrix, speed_columns and on_wheels");
+        return -1;
+    }
+    PyObject *nv = PyObject_GetAttrString(model, "nv");
+    self->nv = nv ? PyLong_AsSsize_t(nv) : -1;
+    Py_XDECREF(nv);
+    if (self->nv < 1) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "_edge: model.nv must be positive");
+        return -1;
+    }
+    npy_intp n_columns;
+    self->tree_q = index_copy(tree_q, &self->n_tree);
+    if (self->tree_q == NULL || !in_range(self->tree_q, self->n_tree, nq, "tree_q"))
+        return -1;
+    self->speed_columns = index_copy(speed_columns, &n_columns);
+    if (self->speed_columns == NULL || !in_range(self->speed_columns, n_columns, self->nv, "speed_columns"))
+        return -1;
     PyArrayObject *B = (PyArrayObject *)PyArray_FROMANY(input_matrix, NPY_DOUBLE, 2, 2, NPY_ARRAY_IN_ARRAY);
     PyArrayObject *wheels = B ? (PyArrayObject *)PyArray_FROMANY(on_wheels, NPY_BOOL, 1, 1, NPY_ARRAY_IN_ARRAY)
                               : NULL;
@@ -315,37 +405,35 @@ static int Edge_init(Edge *self, PyObject *args, PyObject *kwargs)
         Py_XDECREF(B);
         return -1;
     }
-    self->n_speeds = PyArray_DIM(B, 0);
-    self->n_torques = PyArray_DIM(B, 1);
+    int consistent = PyArray_DIM(B, 0) == n_speeds && PyArray_DIM(B, 1) == n_torques && n_columns == n_speeds;
     self->n_frames = PyArray_DIM(wheels, 0);
-    if (n_columns != self->n_speeds || n_pair_entries % 2) {
-        Py_DECREF(B);
-        Py_DECREF(wheels);
-        PyErr_SetString(PyExc_ValueError, "_edge: speed_columns must have one entry per row of B, pairs an even length");
+    self->input_matrix = consistent ? PyMem_Malloc(n_speeds * n_torques * sizeof(double) + 1) : NULL;
+    self->on_wheels = consistent ? PyMem_Malloc(self->n_frames + 1) : NULL;
+    if (self->input_matrix != NULL && self->on_wheels != NULL) {
+        memcpy(self->input_matrix, PyArray_DATA(B), n_speeds * n_torques * sizeof(double));
+        memcpy(self->on_wheels, PyArray_DATA(wheels), self->n_frames);
+    }
+    Py_DECREF(B);
+    Py_DECREF(wheels);
+    if (!consistent) {
+        PyErr_SetString(PyExc_ValueError, "_edge: input_matrix must be (n_speeds, n_torques), "
+                                          "speed_columns (n_speeds,)");
         return -1;
     }
-    self->input_matrix = PyMem_Malloc(self->n_speeds * self->n_torques * sizeof(double) + 1);
-    self->on_wheels = PyMem_Malloc(self->n_frames + 1);
     if (self->input_matrix == NULL || self->on_wheels == NULL) {
-        Py_DECREF(B);
-        Py_DECREF(wheels);
         PyErr_NoMemory();
         return -1;
     }
-    memcpy(self->input_matrix, PyArray_DATA(B), self->n_speeds * self->n_torques * sizeof(double));
-    memcpy(self->on_wheels, PyArray_DATA(wheels), self->n_frames);
-    Py_DECREF(B);
-    Py_DECREF(wheels);
+    self->gravity_y = gravity_y;
     Py_INCREF(local); self->local = local;
-    Py_INCREF(factory); self->factory = factory;
     Py_INCREF(model); self->model = model;
     Py_INCREF(convention); self->convention = convention;
     for (int k = 0; k < FN_COUNT; ++k) {
         self->functions[k] = PyTuple_GET_ITEM(functions, k);
         Py_INCREF(self->functions[k]);
     }
-    self->gravity_y = gravity_y;
-    self->tolerance = tolerance;
+    Py_INCREF(factory); self->factory = factory;
+    self->ready = EVALUATION;
     return 0;
 }
 
@@ -362,6 +450,7 @@ static int Edge_traverse(Edge *self, visitproc visit, void *arg)
 
 static int Edge_clear(Edge *self)
 {
+    self->ready = 0;  /* no evaluation without its references */
     Py_CLEAR(self->local);
     Py_CLEAR(self->factory);
     Py_CLEAR(self->model);
@@ -371,15 +460,26 @@ static int Edge_clear(Edge *self)
     return 0;
 }
 
-static void Edge_dealloc(Edge *self)
+/* Drop every reference and buffer (dealloc, and __init__ before it starts). */
+static void release(Edge *self)
 {
-    PyObject_GC_UnTrack(self);
+    self->ready = 0;
     Edge_clear(self);
     PyMem_Free(self->pairs);
     PyMem_Free(self->tree_q);
     PyMem_Free(self->speed_columns);
     PyMem_Free(self->input_matrix);
     PyMem_Free(self->on_wheels);
+    self->pairs = self->tree_q = self->speed_columns = NULL;
+    self->input_matrix = NULL;
+    self->on_wheels = NULL;
+    self->n_pairs = self->n_tree = self->n_frames = 0;
+}
+
+static void Edge_dealloc(Edge *self)
+{
+    PyObject_GC_UnTrack(self);
+    release(self);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
@@ -396,6 +496,8 @@ static PyMethodDef Edge_methods[] = {
      "is_configuration(q) -> True if q passes the fast test"},
     {"is_state", (PyCFunction)(void (*)(void))Edge_is_state, METH_FASTCALL,
      "is_state(q, u) -> True if q and the speed vector u pass the fast test"},
+    {"is_input", (PyCFunction)(void (*)(void))Edge_is_input, METH_FASTCALL,
+     "is_input(q, u, tau) -> True if q, u and the torque vector tau pass the fast test"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -3,7 +3,8 @@
 Built by :meth:`krang_dyn.model.core.SpeedModelCore.edge`.  Each method
 returns None (the tests: False) unless every argument is an exact
 ``numpy.ndarray`` of native float64, C-contiguous, of its shape, finite, and
-``q``'s ``(cos, sin)`` pairs have unit norm within ``tolerance``; then it
+``q``'s ``(cos, sin)`` pairs satisfy ``|c^2 + s^2 - 1| < tolerance`` (a
+norm within about half of it: never what Pinocchio refuses); then it
 evaluates with the same Pinocchio call as the core, on the calling thread's
 objects, and returns a fresh array.  It never raises for a bad argument: the
 robot's Python path does, with the named error.
@@ -17,26 +18,31 @@ class Edge:
     """The fast test and evaluation of the hottest public methods over one :class:`krang_dyn.model.core.SpeedModelCore`.
 
     Args (all read once; arrays are copied):
+        nq: ``model.nq``.  n_speeds: length of ``u``.  n_torques: length of ``tau``.
+        pairs: ``(cos, sin)`` indices into ``q``, flattened ``(2 k,)``.
+        tolerance: on ``|norm(cos, sin) - 1|``.
+
+    Without ``factory`` the edge has the tests alone and refuses every
+    evaluation.  With it, every other keyword is needed:
+
         local: a ``threading.local``; its attribute ``edge`` is the thread's
             ``(speed_model, speed_data, q_speed (speed model nq,), gravity_linear (3,), data)``.
         factory: ``() -> that tuple``, for a thread's first call (it also sets ``local.edge``).
         model: the full Pinocchio model.
         functions: ``(aba, crba, nonLinearEffects, computeGeneralizedGravity, computeFrameJacobian)``.
         convention: ``pinocchio.Convention.WORLD``, passed to ``aba`` and ``crba``.
-        nq: ``model.nq``.
-        pairs: ``(cos, sin)`` indices into ``q``, flattened ``(2 k,)``.
         tree_q: indices of ``q`` copied into ``q_speed[2:]``.
         input_matrix: ``B``, ``(n_speeds, n_torques)``.
         speed_columns: columns of the full Jacobian that make ``J S``, ``(n_speeds,)``.
         on_wheels: per frame id, True if a wheel carries the frame (``frame_jacobian`` refuses it).
         gravity_y: the speed model's gravity along y0 without the turning term [m/s^2].
-        tolerance: on ``|norm(cos, sin) - 1|``.
     """
 
-    def __init__(self, local: object, factory: Callable[[], tuple[object, ...]], model: object,
-                 functions: tuple[object, object, object, object, object], convention: object, nq: int,
-                 pairs: np.ndarray, tree_q: np.ndarray, input_matrix: np.ndarray, speed_columns: np.ndarray,
-                 on_wheels: np.ndarray, gravity_y: float, tolerance: float) -> None: ...
+    def __init__(self, nq: int, n_speeds: int, n_torques: int, pairs: np.ndarray, tolerance: float, *,
+                 local: object = ..., factory: Callable[[], tuple[object, ...]] = ..., model: object = ...,
+                 functions: tuple[object, object, object, object, object] = ..., convention: object = ...,
+                 tree_q: np.ndarray = ..., input_matrix: np.ndarray = ..., speed_columns: np.ndarray = ...,
+                 on_wheels: np.ndarray = ..., gravity_y: float = ...) -> None: ...
 
     def forward_dynamics(self, q: object, u: object, tau: object) -> np.ndarray | None:
         """``udot = aba(speed model, q_speed, u, B tau)``, shape ``(n_speeds,)``."""
@@ -58,3 +64,6 @@ class Edge:
 
     def is_state(self, q: object, u: object) -> bool:
         """True if ``q`` and the speed vector ``u`` pass the test."""
+
+    def is_input(self, q: object, u: object, tau: object) -> bool:
+        """True if ``q``, ``u`` and the torque vector ``tau`` pass the test."""

@@ -24,15 +24,22 @@ with the same numbers as serially.  Results are fresh arrays.
 from __future__ import annotations
 
 import threading
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
 
-from krang_dyn.model import _edge
 from krang_dyn.model.batch import BatchDynamics, build_batch_model
 from krang_dyn.model.quasi_velocity import SpeedModel
 from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
+
+try:
+    from krang_dyn.model import _edge
+except ImportError:  # a source tree nobody built: correct, only slower
+    _edge = None  # type: ignore[assignment]
+    warnings.warn("krang_dyn.model._edge is not built (`pip install -e .` builds it): the robots' public "
+                  "methods check and evaluate in Python alone, some 1.5 times slower", RuntimeWarning, stacklevel=1)
 
 WORLD = pin.LOCAL_WORLD_ALIGNED
 """Pinocchio reference frame of the Jacobians and wrenches: world-aligned axes at the frame origin."""
@@ -86,8 +93,19 @@ class DynamicsCore:
         raise NotImplementedError
 
     def edge(self) -> _edge.Edge | RefusingEdge:
-        """The fast acceptance test and evaluation over this core (see :class:`RefusingEdge`)."""
-        return RefusingEdge()
+        """The compiled argument tests (:mod:`krang_dyn.model._edge`), without evaluation.
+
+        Its ``is_configuration`` and ``is_state`` test in C; every evaluation
+        is refused (None), so the robot computes through this core.  A
+        :class:`RefusingEdge` if the model has a joint whose normalization the
+        edge cannot test (neither planar nor an unbounded revolute joint), or
+        if the edge is not built.
+        """
+        pairs = unit_norm_pairs(self.model)
+        if pairs is None or _edge is None:
+            return RefusingEdge()
+        return _edge.Edge(nq=self.model.nq, n_speeds=self.n_speeds, n_torques=self.input_matrix.shape[1],
+                          pairs=pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE)
 
     @property
     def data(self) -> pin.Data:
@@ -204,21 +222,21 @@ class SpeedModelCore(DynamicsCore):
 
         It accepts arguments that need no conversion and evaluates them with the
         very Pinocchio calls of this core's methods (same numbers to the bit);
-        for anything else it returns None.  A :class:`RefusingEdge` if the model
-        has a joint whose normalization it cannot test (neither planar nor an
-        unbounded revolute joint).
+        for anything else it returns None.  A :class:`RefusingEdge` as in
+        :meth:`DynamicsCore.edge`.
         """
         pairs = unit_norm_pairs(self.model)
-        if pairs is None:
+        if pairs is None or _edge is None:
             return RefusingEdge()
         frames = range(len(self.model.frames))
         return _edge.Edge(
+            nq=self.model.nq, n_speeds=self.n_speeds, n_torques=self.input_matrix.shape[1], pairs=pairs.ravel(),
+            tolerance=NORMALIZATION_TOLERANCE,
             local=self._local, factory=self._edge_workspace, model=self.model,
             functions=(_aba, _crba, _nle, _gravity, _frame_jacobian), convention=_WORLD_CONVENTION,
-            nq=self.model.nq, pairs=pairs.ravel(), tree_q=np.arange(self.model.nq)[self._tree_q],
-            input_matrix=self.input_matrix, speed_columns=self._speed_columns,
-            on_wheels=np.array([i in self._on_wheels for i in frames], dtype=bool),
-            gravity_y=self._gravity_y, tolerance=NORMALIZATION_TOLERANCE)
+            tree_q=np.arange(self.model.nq)[self._tree_q], input_matrix=self.input_matrix,
+            speed_columns=self._speed_columns, on_wheels=np.array([i in self._on_wheels for i in frames], dtype=bool),
+            gravity_y=self._gravity_y)
 
     def _edge_workspace(self) -> tuple[pin.Model, pin.Data, np.ndarray, np.ndarray, pin.Data]:
         """This thread's objects for the edge, kept beside the workspace they come from."""
@@ -296,7 +314,9 @@ class SpeedModelCore(DynamicsCore):
         a_inverse, d_du = data.Minv.copy(), data.ddq_dv.copy()
         d_dq = np.zeros((self.n_speeds, base_columns + self.n_speeds - 2))
         d_dq[:, base_columns:] = data.ddq_dq[:, 2:]
-        d_du[:, :2] += np.outer(a_inverse.dot(gravity_y), (psidot, xdot))
+        correction = a_inverse.dot(gravity_y)
+        d_du[:, 0] += psidot * correction  # two column updates: np.outer costs several times more here
+        d_du[:, 1] += xdot * correction
         return data.ddq.copy(), d_dq, d_du, a_inverse
 
     def forward_dynamics_batch(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
@@ -370,7 +390,7 @@ class ProjectionCore(DynamicsCore):
 
 
 class RefusingEdge:
-    """The edge of a core that has no compiled one: it accepts nothing.
+    """An edge that accepts nothing: for a model with a quaternion joint, or a tree whose edge is not built.
 
     Every method of :class:`krang_dyn.model._edge.Edge` returns None here (or
     False), so the robot takes its Python path, which checks and converts
@@ -402,6 +422,10 @@ class RefusingEdge:
         return False
 
     def is_state(self, q: object, u: object) -> bool:
+        """Refuse: False."""
+        return False
+
+    def is_input(self, q: object, u: object, tau: object) -> bool:
         """Refuse: False."""
         return False
 

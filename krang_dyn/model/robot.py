@@ -82,10 +82,11 @@ class WheeledRobot:
     The public methods check their arguments and call :attr:`core`
     (:mod:`krang_dyn.model.core`), which code holding checked arrays calls
     directly.  Results are fresh arrays; ``speed_map`` and the input matrix are
-    read-only.  One robot may be used from several threads at once: every
-    thread evaluates on its own Pinocchio data (``data`` itself is for
-    single-threaded callers of Pinocchio on ``model``; ``core.data`` is this
-    thread's).
+    read-only.  ``core`` and the compiled edge over it are built together, by
+    the constructor and by :meth:`rebuild`: replace neither by hand.  One
+    robot may be used from several threads at once: every thread evaluates
+    on its own Pinocchio data (``data`` itself is for single-threaded callers
+    of Pinocchio on ``model``; ``core.data`` is this thread's).
     """
 
     def __init__(self, base: RollingBase, end_effector_frames: Mapping[str, str], name: str = "",
@@ -166,6 +167,18 @@ class WheeledRobot:
         if self._edge.is_configuration(q):
             return q
         return self.base.check_configuration(q, name)
+
+    def check_arguments(self, q: np.ndarray, u: np.ndarray,
+                        tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(q, u, tau)`` as :meth:`forward_dynamics` takes them, checked; or raise.
+
+        Shapes ``(model.nq,)``, ``(n_speeds,)``, ``(n_torques,)``; each is
+        returned as it is if it needs no conversion.
+        """
+        if self._edge.is_input(q, u, tau):
+            return q, u, tau
+        return (self.check_configuration(q), checks.vector(u, self.n_speeds, "u"),
+                checks.vector(tau, self.n_torques, "tau"))
 
     def rebuild(self) -> None:
         """Rebuild the derived models after editing ``model`` (e.g. its inertias).
@@ -259,9 +272,16 @@ class WheeledRobot:
         (eqs. 55-56).
         """
         frame_id = self._end_effector_ids.get(side) if isinstance(side, str) else None
+        pin_reference = _PIN_REFERENCE.get(reference) if isinstance(reference, str) else None
+        if frame_id is not None and pin_reference is not None:
+            jacobian = self._edge.frame_jacobian(q, frame_id, pin_reference)
+            if jacobian is not None:
+                return jacobian
+        # the Python path: side, then q, then reference
         if frame_id is None:  # not a side: the check raises
             frame_id = self._end_effector_ids[checks.choice(side, tuple(self.end_effector_frames), "side")]
-        return self._frame_jacobian(q, frame_id, reference)
+        q = self.check_configuration(q)
+        return self.core.frame_jacobian(q, frame_id, self._reference(reference))
 
     def frame_jacobian(self, q: np.ndarray, frame: str, reference: str = "world") -> np.ndarray:
         """Jacobian of any frame of ``model`` (e.g. ``"torso"``), as :meth:`ee_jacobian`.
@@ -270,14 +290,9 @@ class WheeledRobot:
         speed columns of ``J_full``): cheaper than turning the speed model's
         heading-aligned Jacobian into world axes.
         """
-        return self._frame_jacobian(q, self.frame_id(frame), reference)
-
-    def _frame_jacobian(self, q: np.ndarray, frame_id: int, reference: str) -> np.ndarray:
+        q = self.check_configuration(q)  # q, then reference, then frame
         pin_reference = self._reference(reference)
-        jacobian = self._edge.frame_jacobian(q, frame_id, pin_reference)
-        if jacobian is None:
-            jacobian = self.core.frame_jacobian(self.check_configuration(q), frame_id, pin_reference)
-        return jacobian
+        return self.core.frame_jacobian(q, self.frame_id(frame), pin_reference)
 
     def frame_id(self, frame: str) -> int:
         """Pinocchio id of a frame of ``model`` by name, for :meth:`core.frame_jacobian`."""
@@ -391,8 +406,7 @@ class WheeledRobot:
             udot = self._edge.forward_dynamics(q, u, tau)
             if udot is not None:
                 return udot
-        q = self.check_configuration(q)
-        u, tau = checks.vector(u, self.n_speeds, "u"), checks.vector(tau, self.n_torques, "tau")
+        q, u, tau = self.check_arguments(q, u, tau)
         forces = self._input_matrix.dot(tau)
         if wrenches is not None:
             forces += self.core.wrench_forces(q, self.frame_wrenches(wrenches))
