@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test test-slow lint docs pages bench bench-page bench-check bench-baseline reference symbolic-build urdf clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py krang_dyn/model/_edge.c  # the install compiles the edge
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip "setuptools>=77"
 	$(PY) -m pip install --quiet -e '.[test]'
@@ -45,6 +45,7 @@ pages: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache docs/_build docs/gallery docs/api/generated
+	rm -f krang_dyn/model/_edge.*.so
 
 # Benchmarks: results go to benchmarks/.results/ (untracked); bench-page refreshes the committed page.
 bench: $(STAMP)

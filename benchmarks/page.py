@@ -154,15 +154,18 @@ def write_page(results: Path, page: Path) -> None:
         "## What the public methods pay above the floor",
         "",
         "`core_over_pin` prices `robot.core`, the unchecked core that the simulator, the controllers and "
-        "the derivatives call: on the speed model it is at Pinocchio's floor (its ABA and CRBA run in "
-        "Pinocchio's WORLD convention, which pays for the copy of the tree's joint entries of `q` into "
-        "the speed model's configuration and the turning term written into its gravity).  The public "
-        "`forward_dynamics`, `mass_matrix`, `nonlinear_effects`, `gravity` and the Jacobians first offer "
-        "their arguments to the compiled edge (`krang_dyn/model/_edge.c`): it tests type, dtype, shape, "
-        "finiteness and the normalization of `q` in C, forms `B tau`, and makes the core's Pinocchio call "
-        "itself, so these ratios sit below `core_over_pin`, which pays the core's Python steps.  The "
-        "Coriolis matrix and the derivatives test their arguments through the edge and compute in "
-        "Python (a projection with `S`, the turning-term correction).",
+        "the derivatives call, against the same floors: on the speed model its ABA and CRBA run in "
+        "Pinocchio's WORLD convention and it pays for the copy of the tree's joint entries of `q` into the "
+        "speed model's configuration and for the turning term written into its gravity; its "
+        "`forward_dynamics` (the simulator's call) does that setting-up in C.  The public "
+        "`forward_dynamics`, `mass_matrix`, `nonlinear_effects`, `gravity` and `ee_jacobian` first offer "
+        "their arguments to the compiled edge (`krang_dyn/model/_edge.c`), which tests type, dtype, shape, "
+        "finiteness and the normalization of `q`, forms `B tau` and makes the core's Pinocchio call itself: "
+        "those ratios are the speed model's own cost against the full model's, plus well under a "
+        "microsecond.  The Coriolis matrix and the derivatives test their arguments there and compute in "
+        "Python (a projection with `S`; the turning-term correction).  A batch runs Pinocchio's "
+        "`abaInParallel`, whose ABA has no WORLD convention; `batch1000_over_parallel_aba` prices what the "
+        "batch adds to that call (checks, layout, `B tau`).",
         "",
         "## Cost against model size",
         "",

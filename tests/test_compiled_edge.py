@@ -68,6 +68,18 @@ def test_accepted_arguments_give_the_cores_numbers(robot):
                                        err_msg=name)
 
 
+def test_the_cores_forward_dynamics_gives_the_same_numbers_on_either_path(robot):
+    """The core sets up its ABA in C for plain arrays and in Python for the rest (a strided view)."""
+    core, rng = robot.core, np.random.default_rng(9)
+    for _ in range(20):
+        q, u = random_state(robot, rng, speed=2.0)
+        forces = rng.normal(size=robot.n_speeds)
+        assert core.edge.accelerations(q, u, forces) is not None
+        strided = np.repeat(q, 2)[::2]
+        assert core.edge.accelerations(strided, u, forces) is None
+        np.testing.assert_array_equal(core.forward_dynamics(q, u, forces), core.forward_dynamics(strided, u, forces))
+
+
 def test_results_are_fresh_arrays_of_their_own(robot, state):
     q, u, tau = state
     first, second = robot._edge.forward_dynamics(q, u, tau), robot._edge.forward_dynamics(q, u, tau)
@@ -249,7 +261,7 @@ def test_an_edge_that_is_not_initialized_refuses_everything(robot, state):
 
 def test_a_failed_reinit_leaves_an_edge_that_refuses_everything(robot, state):
     q, u, tau = state
-    edge = robot.core.edge()
+    edge = robot.core._build_edge()  # a new one: the robot keeps its own
     assert edge.mass_matrix(q) is not None
     with pytest.raises(ValueError, match="tree_q"):
         edge.__init__(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques,

@@ -202,6 +202,21 @@ static PyObject *Edge_forward_dynamics(Edge *self, PyObject *const *args, Py_ssi
     return result;
 }
 
+static PyObject *Edge_accelerations(Edge *self, PyObject *const *args, Py_ssize_t n)
+{
+    if (self->ready < EVALUATION)
+        Py_RETURN_NONE;
+    if (n != 3) {
+        PyErr_SetString(PyExc_TypeError, "accelerations(q, u, generalized_forces)");
+        return NULL;
+    }
+    PyObject *q = args[0], *u = args[1], *forces = args[2];
+    if (!is_plain(forces, self->n_speeds) || !is_plain(u, self->n_speeds) || !is_plain_q(self, q))
+        Py_RETURN_NONE;
+    PyObject *extra[] = {u, forces, self->convention};
+    return on_speed_model(self, FN_ABA, q, u, extra, 3);
+}
+
 static PyObject *Edge_mass_matrix(Edge *self, PyObject *q)
 {
     if (self->ready < EVALUATION)  /* an edge of tests only */
@@ -486,6 +501,8 @@ static void Edge_dealloc(Edge *self)
 static PyMethodDef Edge_methods[] = {
     {"forward_dynamics", (PyCFunction)(void (*)(void))Edge_forward_dynamics, METH_FASTCALL,
      "forward_dynamics(q, u, tau) -> udot (n_speeds,) or None"},
+    {"accelerations", (PyCFunction)(void (*)(void))Edge_accelerations, METH_FASTCALL,
+     "accelerations(q, u, generalized_forces) -> udot (n_speeds,) or None"},
     {"mass_matrix", (PyCFunction)Edge_mass_matrix, METH_O, "mass_matrix(q) -> A (n_speeds, n_speeds) or None"},
     {"gravity", (PyCFunction)Edge_gravity, METH_O, "gravity(q) -> Q (n_speeds,) or None"},
     {"nonlinear_effects", (PyCFunction)(void (*)(void))Edge_nonlinear_effects, METH_FASTCALL,

@@ -47,6 +47,9 @@ class Edge:
     def forward_dynamics(self, q: object, u: object, tau: object) -> np.ndarray | None:
         """``udot = aba(speed model, q_speed, u, B tau)``, shape ``(n_speeds,)``."""
 
+    def accelerations(self, q: object, u: object, generalized_forces: object) -> np.ndarray | None:
+        """``udot = aba(speed model, q_speed, u, F)`` for generalized forces ``F`` ``(n_speeds,)``."""
+
     def mass_matrix(self, q: object) -> np.ndarray | None:
         """``A = crba(speed model, q_speed)``, shape ``(n_speeds, n_speeds)``."""
 

@@ -65,7 +65,11 @@ class DynamicsCore:
         n_speeds: number of speeds ``u``.
         speed_map: ``S``, shape ``(model.nv, n_speeds)``, read-only.
         input_matrix: ``B = S^T B_full``, shape ``(n_speeds, n_torques)``, read-only.
+        edge: the compiled edge over this core (:mod:`krang_dyn.model._edge`), which
+            the robot's public methods call first.
     """
+
+    edge: _edge.Edge | RefusingEdge  # set by each path's constructor, once its fields are there
 
     def __init__(self, model: pin.Model, speed_map: np.ndarray, input_matrix: np.ndarray,
                  speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int]) -> None:
@@ -92,7 +96,7 @@ class DynamicsCore:
     def _new_workspace(self):
         raise NotImplementedError
 
-    def edge(self) -> _edge.Edge | RefusingEdge:
+    def _build_edge(self) -> _edge.Edge | RefusingEdge:
         """The compiled argument tests (:mod:`krang_dyn.model._edge`), without evaluation.
 
         Its ``is_configuration`` and ``is_state`` test in C; every evaluation
@@ -213,17 +217,18 @@ class SpeedModelCore(DynamicsCore):
         self._gravity_y, self._gravity_z = float(speed.gravity[1]), float(speed.gravity[2])
         self._tree_q = _as_slice(speed.tree_q)
         self._batch_model = build_batch_model(speed.model)
+        self.edge = self._build_edge()  # forward_dynamics, the simulator's call, also sets up its ABA there
 
     def _new_workspace(self) -> _SpeedWorkspace:
         return _SpeedWorkspace(self.model, self._speed, self._batch_model)
 
-    def edge(self) -> _edge.Edge | RefusingEdge:
+    def _build_edge(self) -> _edge.Edge | RefusingEdge:
         """The compiled edge over this core: :mod:`krang_dyn.model._edge`.
 
         It accepts arguments that need no conversion and evaluates them with the
         very Pinocchio calls of this core's methods (same numbers to the bit);
         for anything else it returns None.  A :class:`RefusingEdge` as in
-        :meth:`DynamicsCore.edge`.
+        :meth:`DynamicsCore._build_edge`.
         """
         pairs = unit_norm_pairs(self.model)
         if pairs is None or _edge is None:
@@ -269,10 +274,13 @@ class SpeedModelCore(DynamicsCore):
 
         ``F``: generalized forces, shape ``(n_speeds,)`` (e.g. ``B tau + J^T f``).
         """
-        w = self._workspace()
-        w.gravity_linear[1] = self._gravity_y - u.item(0) * u.item(1)
-        w.q_tree[:] = q[self._tree_q]
-        return _aba(w.speed_model, w.speed_data, w.q, u, generalized_forces, _WORLD_CONVENTION)
+        udot = self.edge.accelerations(q, u, generalized_forces)  # the same call, set up in C
+        if udot is None:  # arrays the compiled path does not take (e.g. strided views)
+            w = self._workspace()
+            w.gravity_linear[1] = self._gravity_y - u.item(0) * u.item(1)
+            w.q_tree[:] = q[self._tree_q]
+            udot = _aba(w.speed_model, w.speed_data, w.q, u, generalized_forces, _WORLD_CONVENTION)
+        return udot
 
     def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
         """``F = A udot + C u + Q``, shape ``(n_speeds,)``, by RNEA."""
@@ -360,6 +368,7 @@ class ProjectionCore(DynamicsCore):
         self._lift = S @ np.linalg.inv(S.T @ S)
         self._constraint_jacobian = np.ascontiguousarray(constraint_jacobian)
         self._no_drift = np.zeros(constraint_jacobian.shape[0])
+        self.edge = self._build_edge()
 
     def _new_workspace(self) -> _FullWorkspace:
         return _FullWorkspace(self.model)
@@ -398,6 +407,10 @@ class RefusingEdge:
     """
 
     def forward_dynamics(self, q: object, u: object, tau: object) -> None:
+        """Refuse: None."""
+        return None
+
+    def accelerations(self, q: object, u: object, generalized_forces: object) -> None:
         """Refuse: None."""
         return None
 

@@ -112,7 +112,7 @@ class WheeledRobot:
                                   for side, frame in self.end_effector_frames.items()}
         self._angle_pairs = unit_norm_pairs(self.model)  # (k, 2) (cos, sin) indices of q, or None
         self.core = self._build_core()
-        self._edge = self.core.edge()
+        self._edge = self.core.edge
         actuated_rows = [i for i in range(self.n_speeds) if i != self.unactuated_speed]
         self._actuated_rows = np.array(actuated_rows)
         self._actuated_inverse = np.linalg.inv(B[actuated_rows])
@@ -194,7 +194,7 @@ class WheeledRobot:
         self.speed_model = build_speed_model(self.model, self.base.wheels, self.tree_joint_ids) \
             if reason is None else None
         self.core = self._build_core()
-        self._edge = self.core.edge()
+        self._edge = self.core.edge
 
     def _build_core(self) -> DynamicsCore:
         """The core of the robot's evaluation path (:mod:`krang_dyn.model.core`)."""
