@@ -276,9 +276,10 @@ def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     """One whole-body controller tick (task assembly and the warm-started QP) vs
     ``pin.aba`` on the full model, at the ``states`` consecutive states of a simulated
     reach (the left hand to 0.35 m forward and 0.25 m up, from 0.3 s in), in turn: each
-    tick warm-starts from the previous state's QP, as in a run.  Goal: <= 100 ABA calls
-    a tick, so that the controller runs at 1 kHz from Python with room to spare (one ABA
-    is 7-9 us here)."""
+    tick warm-starts from the previous state's QP, as in a run.  Goal: <= 75 ABA calls a
+    tick.  That is the earlier goal of 50 ``forward_dynamics`` calls (set so that the
+    controller runs at 1 kHz from Python), in a floor our own changes cannot move:
+    ``forward_dynamics`` cost 1.5 ABA calls then, 0.9 since the compiled edge."""
     from krang_dyn.sim.simulation import simulate
     from krang_dyn.wbc import WholeBodyController
 
@@ -381,9 +382,9 @@ def _ratios() -> dict[str, Ratio]:
         "batch1000_over_parallel_aba": Ratio(
             batch_floor, "forward_dynamics_batch of 1000 states, 1 thread / Pinocchio's abaInParallel on the "
                          "batch model at the same states (what the batch adds to Pinocchio's own)",
-            rounds=60),
+            1.15, rounds=60),
         "wbc_tick_over_aba": Ratio(wbc_tick, "WholeBodyController tick (tasks + warm-started QP) / aba",
-                                   100.0, rounds=60),
+                                   75.0, rounds=60),
         "tiago_fd_over_aba": Ratio(functools.partial(single, "forward_dynamics", "aba", "tiago_no_hand"),
                                    "TIAGo (projection path: constrained forwardDynamics) forward_dynamics / aba"),
         "upkie_fd_over_aba": Ratio(upkie, "Upkie (wheel-legged, rolling contacts) forward_dynamics / aba"),

@@ -157,7 +157,7 @@ def test_every_headline_goal_is_a_gated_ratio():
     assert goals == {"mass_nonlinear_over_crba_nle": 1.25, "fd_over_aba": 1.25, "coriolis_over_pin": 1.7,
                      "ee_jacobian_over_pin": 2.0, "derivatives_over_pin": 2.0, "simulation_step_over_floor": 3.0,
                      "batch1000_over_loop": pytest.approx(1 / 1.5), "symbolic_ours_over_reference": 0.01,
-                     "wbc_tick_over_aba": 100.0}
+                     "wbc_tick_over_aba": 75.0, "batch1000_over_parallel_aba": 1.15}
 
 
 def test_the_baseline_holds_every_ratio():

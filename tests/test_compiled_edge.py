@@ -266,11 +266,46 @@ def test_a_failed_reinit_leaves_an_edge_that_refuses_everything(robot, state):
     with pytest.raises(ValueError, match="tree_q"):
         edge.__init__(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques,
                       pairs=robot._angle_pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE,
-                      local=robot.core._local, factory=robot.core._edge_workspace, model=robot.model,
+                      local=robot.core._local, factory=lambda: None, model=robot.model,
                       functions=(pin.aba,) * 5, convention=pin.Convention.WORLD, tree_q=np.array([10**6]),
                       input_matrix=robot.input_matrix(), speed_columns=np.arange(robot.n_speeds),
-                      on_wheels=np.zeros(3, dtype=bool))
+                      on_wheels=np.zeros(robot.model.nframes, dtype=bool), gravity_y=0.0)
     assert edge.mass_matrix(q) is None and not edge.is_configuration(q)
+
+
+def test_a_reinit_with_unparsable_arguments_refuses_everything(robot, state):
+    q = state[0]
+    edge = robot.core._build_edge()
+    with pytest.raises(TypeError):
+        edge.__init__("not a size")
+    assert edge.mass_matrix(q) is None and not edge.is_configuration(q)
+
+
+def test_the_frames_the_edge_may_take_are_the_models(robot):
+    """on_wheels must have one entry per frame: it bounds the frame ids given to Pinocchio."""
+    core = robot.core
+    with pytest.raises(ValueError, match="nframes"):
+        _edge.Edge(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques,
+                   pairs=robot._angle_pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE, local=core._local,
+                   factory=lambda: None, model=robot.model, functions=(pin.aba,) * 5,
+                   convention=pin.Convention.WORLD, tree_q=np.arange(robot.model.nq)[core._tree_q],
+                   input_matrix=robot.input_matrix(), speed_columns=core._speed_columns,
+                   on_wheels=np.zeros(robot.model.nframes + 5, dtype=bool), gravity_y=0.0)
+
+
+def test_a_dropped_robot_is_freed_without_the_cycle_collector():
+    """The edge holds no reference back to its core: reference counting alone frees a robot."""
+    import gc
+    import weakref
+    robot = krang.load()
+    robot.mass_matrix(robot.configuration())  # a workspace made through the edge's factory
+    core = weakref.ref(robot.core)
+    gc.disable()
+    try:
+        del robot
+        assert core() is None
+    finally:
+        gc.enable()
 
 
 def test_a_factory_of_the_wrong_objects_is_an_error_not_a_write_out_of_bounds(robot, state):
@@ -283,7 +318,8 @@ def test_a_factory_of_the_wrong_objects_is_an_error_not_a_write_out_of_bounds(ro
                       functions=(pin.aba, pin.crba, pin.nonLinearEffects, pin.computeGeneralizedGravity,
                                  pin.computeFrameJacobian), convention=pin.Convention.WORLD,
                       tree_q=np.arange(robot.model.nq)[core._tree_q], input_matrix=robot.input_matrix(),
-                      speed_columns=core._speed_columns, on_wheels=np.zeros(len(robot.model.frames), dtype=bool))
+                      speed_columns=core._speed_columns, on_wheels=np.zeros(len(robot.model.frames), dtype=bool),
+                      gravity_y=0.0)
     with pytest.raises(RuntimeError, match="factory"):
         edge.mass_matrix(q)
 
@@ -296,3 +332,22 @@ def test_an_edge_without_a_factory_needs_nothing_else_and_refuses_evaluation(rob
     with pytest.raises(ValueError):  # half an evaluation is a programming error
         _edge.Edge(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques, pairs=robot._angle_pairs.ravel(),
                    tolerance=NORMALIZATION_TOLERANCE, factory=lambda: ())
+
+
+def test_the_jacobians_check_in_their_order_when_the_edge_refuses(robot, state):
+    """ee_jacobian: side, then q, then reference; frame_jacobian: q, then reference, then frame."""
+    q = state[0]
+    np.testing.assert_array_equal(robot.frame_jacobian(q, "torso"),
+                                  robot.core.frame_jacobian(q, robot.frame_id("torso")))
+    with pytest.raises(InvalidTypeError) as caught:
+        robot.frame_jacobian(None, "no such frame")
+    assert caught.value.argument == "q"
+    with pytest.raises(InvalidInputError) as caught:
+        robot.frame_jacobian(q, "no such frame", reference="sideways")
+    assert caught.value.argument == "reference"
+    with pytest.raises(InvalidInputError) as caught:
+        robot.ee_jacobian(None, "middle")
+    assert caught.value.argument == "side"
+    with pytest.raises(InvalidTypeError) as caught:
+        robot.ee_jacobian(None, "left", reference="sideways")
+    assert caught.value.argument == "q"

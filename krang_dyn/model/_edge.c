@@ -18,7 +18,7 @@
  * rest.  Nothing here raises for a bad argument, so no error text lives here.
  *
  * An Edge built without a factory has the tests alone (is_configuration,
- * is_state) and refuses every evaluation: the projection path's robots, whose
+ * is_state, is_input) and refuses every evaluation: the projection path's robots, whose
  * core computes in Python, use one so.
  *
  * Threads: the per-thread Pinocchio objects come from a threading.local (the
@@ -29,6 +29,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <stddef.h>
 #define NPY_NO_DEPRECATED_API NPY_1_22_API_VERSION
 #include <numpy/arrayobject.h>
 
@@ -43,6 +44,7 @@ typedef struct {
     PyObject *functions[FN_COUNT];
     PyObject *convention; /* pin.Convention.WORLD, for aba and crba */
     int ready;            /* 0: refuses everything; TESTS: is_*; EVALUATION: every method (set last by init) */
+    unsigned long generation;  /* bumped by each __init__: a call that ran Python (the factory) checks it */
     npy_intp nq, nv, n_speeds, n_torques;
     npy_intp n_pairs, *pairs;          /* (cos, sin) indices into q, 2 * n_pairs entries */
     npy_intp n_tree, *tree_q;          /* q indices copied into q_speed[2:] */
@@ -59,14 +61,21 @@ static PyObject *str_edge;
 
 /* ---- the acceptance tests ---------------------------------------------------- */
 
-static int is_plain(PyObject *value, npy_intp size)
+/* An exact ndarray of native float64, shape (size,), C-contiguous and aligned: what C may read as double[size]. */
+static int is_layout(PyObject *value, npy_intp size)
 {
     PyArrayObject *array = (PyArrayObject *)value;
-    if (Py_TYPE(value) != &PyArray_Type || PyArray_TYPE(array) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(array)
-        || PyArray_NDIM(array) != 1 || PyArray_DIM(array, 0) != size || !PyArray_IS_C_CONTIGUOUS(array)
-        || !PyArray_ISALIGNED(array))
+    return Py_TYPE(value) == &PyArray_Type && PyArray_TYPE(array) == NPY_DOUBLE && PyArray_ISNOTSWAPPED(array)
+           && PyArray_NDIM(array) == 1 && PyArray_DIM(array, 0) == size && PyArray_IS_C_CONTIGUOUS(array)
+           && PyArray_ISALIGNED(array);
+}
+
+/* is_layout, and every entry finite. */
+static int is_plain(PyObject *value, npy_intp size)
+{
+    if (!is_layout(value, size))
         return 0;
-    const double *x = (const double *)PyArray_DATA(array);
+    const double *x = (const double *)PyArray_DATA((PyArrayObject *)value);
     for (npy_intp i = 0; i < size; ++i)
         if (!isfinite(x[i]))
             return 0;
@@ -157,15 +166,23 @@ static PyObject *call(PyObject *function, PyObject *const *args, size_t n)
 static PyObject *on_speed_model(Edge *self, int fn, PyObject *q, PyObject *speeds, PyObject *const *extra,
                                 size_t n_extra)
 {
+    unsigned long generation = self->generation;
     PyObject *ws = workspace(self);
     if (ws == NULL)
         return NULL;
+    if (self->generation != generation || self->ready < EVALUATION) {  /* the factory re-initialized the edge */
+        Py_DECREF(ws);
+        Py_RETURN_NONE;
+    }
     load_speed_state(self, ws, q, speeds);
     PyObject *args[6] = {PyTuple_GET_ITEM(ws, WS_SPEED_MODEL), PyTuple_GET_ITEM(ws, WS_SPEED_DATA),
                          PyTuple_GET_ITEM(ws, WS_Q_SPEED)};
     for (size_t k = 0; k < n_extra; ++k)  /* n_extra <= 3: every caller is below */
         args[3 + k] = extra[k];
-    PyObject *result = call(self->functions[fn], args, 3 + n_extra);
+    PyObject *function = self->functions[fn];
+    Py_INCREF(function);
+    PyObject *result = call(function, args, 3 + n_extra);
+    Py_DECREF(function);
     Py_DECREF(ws);
     return result;
 }
@@ -211,7 +228,8 @@ static PyObject *Edge_accelerations(Edge *self, PyObject *const *args, Py_ssize_
         return NULL;
     }
     PyObject *q = args[0], *u = args[1], *forces = args[2];
-    if (!is_plain(forces, self->n_speeds) || !is_plain(u, self->n_speeds) || !is_plain_q(self, q))
+    /* the core's call: its caller vouches for the values, so only what C reads is tested */
+    if (!is_layout(forces, self->n_speeds) || !is_layout(u, self->n_speeds) || !is_layout(q, self->nq))
         Py_RETURN_NONE;
     PyObject *extra[] = {u, forces, self->convention};
     return on_speed_model(self, FN_ABA, q, u, extra, 3);
@@ -265,11 +283,19 @@ static PyObject *Edge_frame_jacobian(Edge *self, PyObject *const *args, Py_ssize
         PyErr_Clear();  /* an int too large for Py_ssize_t: the Python path decides */
         Py_RETURN_NONE;
     }
+    unsigned long generation = self->generation;
     PyObject *ws = workspace(self);
     if (ws == NULL)
         return NULL;
+    if (self->generation != generation || self->ready < EVALUATION) {  /* the factory re-initialized the edge */
+        Py_DECREF(ws);
+        Py_RETURN_NONE;
+    }
+    PyObject *function = self->functions[FN_FRAME_JACOBIAN];
     PyObject *call_args[] = {self->model, PyTuple_GET_ITEM(ws, WS_DATA), q, frame, reference};
-    PyObject *full = call(self->functions[FN_FRAME_JACOBIAN], call_args, 5);
+    Py_INCREF(function);
+    PyObject *full = call(function, call_args, 5);
+    Py_DECREF(function);
     Py_DECREF(ws);
     if (full == NULL)
         return NULL;
@@ -337,7 +363,7 @@ static npy_intp *index_copy(PyObject *sequence, npy_intp *size)
     return copy;
 }
 
-static void release(Edge *self);
+static void release_fields(Edge *state);
 
 /* 1 if every index is in [0, bound), else 0 with a ValueError naming the argument. */
 static int in_range(const npy_intp *indices, npy_intp count, npy_intp bound, const char *name)
@@ -351,7 +377,19 @@ static int in_range(const npy_intp *indices, npy_intp count, npy_intp bound, con
     return 1;
 }
 
-static int Edge_init(Edge *self, PyObject *args, PyObject *kwargs)
+/* model.<name> as a positive Py_ssize_t, or -1 with an exception set. */
+static Py_ssize_t positive_attribute(PyObject *model, const char *name)
+{
+    PyObject *value = PyObject_GetAttrString(model, name);
+    Py_ssize_t result = value ? PyLong_AsSsize_t(value) : -1;
+    Py_XDECREF(value);
+    if (result < 1 && !PyErr_Occurred())
+        PyErr_Format(PyExc_ValueError, "_edge: model.%s must be positive", name);
+    return result < 1 ? -1 : result;
+}
+
+/* Fill `fresh` (zeroed, not a Python object: only its fields are used) from the arguments; 0 or -1. */
+static int build(Edge *fresh, PyObject *args, PyObject *kwargs)
 {
     static char *names[] = {"nq", "n_speeds", "n_torques", "pairs", "tolerance", "local", "factory", "model",
                             "functions", "convention", "tree_q", "input_matrix", "speed_columns", "on_wheels",
@@ -359,59 +397,53 @@ static int Edge_init(Edge *self, PyObject *args, PyObject *kwargs)
     PyObject *pairs, *local = NULL, *factory = NULL, *model = NULL, *functions = NULL, *convention = NULL,
                      *tree_q = NULL, *input_matrix = NULL, *speed_columns = NULL, *on_wheels = NULL;
     Py_ssize_t nq, n_speeds, n_torques;
-    double tolerance, gravity_y = 0.0;
+    double tolerance, gravity_y = NAN;
     if (!PyArg_ParseTupleAndKeywords(args, kwargs, "nnnOd|$OOOO!OOOOOd", names, &nq, &n_speeds, &n_torques, &pairs,
                                      &tolerance, &local, &factory, &model, &PyTuple_Type, &functions, &convention,
                                      &tree_q, &input_matrix, &speed_columns, &on_wheels, &gravity_y))
         return -1;
-    /* Until the last line, a failure leaves an edge that refuses everything (ready = 0). */
-    release(self);
     if (nq < 1 || n_speeds < 1 || n_torques < 0 || !(tolerance > 0.0)) {
         PyErr_SetString(PyExc_ValueError, "_edge: nq and n_speeds must be positive, n_torques not negative, "
                                           "tolerance positive");
         return -1;
     }
-    self->nq = nq;
-    self->n_speeds = n_speeds;
-    self->n_torques = n_torques;
-    self->tolerance = tolerance;
+    fresh->nq = nq;
+    fresh->n_speeds = n_speeds;
+    fresh->n_torques = n_torques;
+    fresh->tolerance = tolerance;
     npy_intp n_pair_entries;
-    self->pairs = index_copy(pairs, &n_pair_entries);
-    if (self->pairs == NULL || !in_range(self->pairs, n_pair_entries, nq, "pairs"))
+    fresh->pairs = index_copy(pairs, &n_pair_entries);
+    if (fresh->pairs == NULL || !in_range(fresh->pairs, n_pair_entries, nq, "pairs"))
         return -1;
     if (n_pair_entries % 2) {
         PyErr_SetString(PyExc_ValueError, "_edge: pairs must hold (cos, sin) index pairs");
         return -1;
     }
-    self->n_pairs = n_pair_entries / 2;
+    fresh->n_pairs = n_pair_entries / 2;
     if (factory == NULL) {  /* the tests alone: every evaluation is refused */
-        self->ready = TESTS;
+        fresh->ready = TESTS;
         return 0;
     }
 
     /* the evaluation on the speed model: every keyword is needed */
     if (local == NULL || model == NULL || functions == NULL || convention == NULL || tree_q == NULL
-        || input_matrix == NULL || speed_columns == NULL || on_wheels == NULL
+        || input_matrix == NULL || speed_columns == NULL || on_wheels == NULL || isnan(gravity_y)
         || PyTuple_GET_SIZE(functions) != FN_COUNT) {
         PyErr_SetString(PyExc_ValueError, "_edge: with a factory, give local, model, functions (aba, crba, "
                                           "nonLinearEffects, computeGeneralizedGravity, computeFrameJacobian), "
-                                          "convention, tree_q, input_matrix, speed_columns and on_wheels");
+                                          "convention, tree_q, input_matrix, speed_columns, on_wheels and gravity_y");
         return -1;
     }
-    PyObject *nv = PyObject_GetAttrString(model, "nv");
-    self->nv = nv ? PyLong_AsSsize_t(nv) : -1;
-    Py_XDECREF(nv);
-    if (self->nv < 1) {
-        if (!PyErr_Occurred())
-            PyErr_SetString(PyExc_ValueError, "_edge: model.nv must be positive");
+    Py_ssize_t n_model_frames = positive_attribute(model, "nframes");
+    fresh->nv = n_model_frames < 0 ? -1 : positive_attribute(model, "nv");
+    if (fresh->nv < 0)
         return -1;
-    }
     npy_intp n_columns;
-    self->tree_q = index_copy(tree_q, &self->n_tree);
-    if (self->tree_q == NULL || !in_range(self->tree_q, self->n_tree, nq, "tree_q"))
+    fresh->tree_q = index_copy(tree_q, &fresh->n_tree);
+    if (fresh->tree_q == NULL || !in_range(fresh->tree_q, fresh->n_tree, nq, "tree_q"))
         return -1;
-    self->speed_columns = index_copy(speed_columns, &n_columns);
-    if (self->speed_columns == NULL || !in_range(self->speed_columns, n_columns, self->nv, "speed_columns"))
+    fresh->speed_columns = index_copy(speed_columns, &n_columns);
+    if (fresh->speed_columns == NULL || !in_range(fresh->speed_columns, n_columns, fresh->nv, "speed_columns"))
         return -1;
     PyArrayObject *B = (PyArrayObject *)PyArray_FROMANY(input_matrix, NPY_DOUBLE, 2, 2, NPY_ARRAY_IN_ARRAY);
     PyArrayObject *wheels = B ? (PyArrayObject *)PyArray_FROMANY(on_wheels, NPY_BOOL, 1, 1, NPY_ARRAY_IN_ARRAY)
@@ -420,35 +452,60 @@ static int Edge_init(Edge *self, PyObject *args, PyObject *kwargs)
         Py_XDECREF(B);
         return -1;
     }
-    int consistent = PyArray_DIM(B, 0) == n_speeds && PyArray_DIM(B, 1) == n_torques && n_columns == n_speeds;
-    self->n_frames = PyArray_DIM(wheels, 0);
-    self->input_matrix = consistent ? PyMem_Malloc(n_speeds * n_torques * sizeof(double) + 1) : NULL;
-    self->on_wheels = consistent ? PyMem_Malloc(self->n_frames + 1) : NULL;
-    if (self->input_matrix != NULL && self->on_wheels != NULL) {
-        memcpy(self->input_matrix, PyArray_DATA(B), n_speeds * n_torques * sizeof(double));
-        memcpy(self->on_wheels, PyArray_DATA(wheels), self->n_frames);
+    int consistent = PyArray_DIM(B, 0) == n_speeds && PyArray_DIM(B, 1) == n_torques && n_columns == n_speeds
+                     && PyArray_DIM(wheels, 0) == n_model_frames;
+    fresh->n_frames = PyArray_DIM(wheels, 0);
+    fresh->input_matrix = consistent ? PyMem_Malloc(n_speeds * n_torques * sizeof(double) + 1) : NULL;
+    fresh->on_wheels = consistent ? PyMem_Malloc(fresh->n_frames + 1) : NULL;
+    if (fresh->input_matrix != NULL && fresh->on_wheels != NULL) {
+        memcpy(fresh->input_matrix, PyArray_DATA(B), n_speeds * n_torques * sizeof(double));
+        memcpy(fresh->on_wheels, PyArray_DATA(wheels), fresh->n_frames);
     }
     Py_DECREF(B);
     Py_DECREF(wheels);
     if (!consistent) {
-        PyErr_SetString(PyExc_ValueError, "_edge: input_matrix must be (n_speeds, n_torques), "
-                                          "speed_columns (n_speeds,)");
+        PyErr_SetString(PyExc_ValueError, "_edge: input_matrix must be (n_speeds, n_torques), speed_columns "
+                                          "(n_speeds,), on_wheels (model.nframes,)");
         return -1;
     }
-    if (self->input_matrix == NULL || self->on_wheels == NULL) {
+    if (fresh->input_matrix == NULL || fresh->on_wheels == NULL) {
         PyErr_NoMemory();
         return -1;
     }
-    self->gravity_y = gravity_y;
-    Py_INCREF(local); self->local = local;
-    Py_INCREF(model); self->model = model;
-    Py_INCREF(convention); self->convention = convention;
+    fresh->gravity_y = gravity_y;
+    Py_INCREF(local); fresh->local = local;
+    Py_INCREF(model); fresh->model = model;
+    Py_INCREF(convention); fresh->convention = convention;
     for (int k = 0; k < FN_COUNT; ++k) {
-        self->functions[k] = PyTuple_GET_ITEM(functions, k);
-        Py_INCREF(self->functions[k]);
+        fresh->functions[k] = PyTuple_GET_ITEM(functions, k);
+        Py_INCREF(fresh->functions[k]);
     }
-    Py_INCREF(factory); self->factory = factory;
-    self->ready = EVALUATION;
+    Py_INCREF(factory); fresh->factory = factory;
+    fresh->ready = EVALUATION;
+    return 0;
+}
+
+/* The fields after PyObject_HEAD: what build() fills and an init swaps in whole. */
+#define FIELDS_OFFSET offsetof(Edge, local)  /* the first field after PyObject_HEAD */
+#define FIELDS_SIZE (sizeof(Edge) - FIELDS_OFFSET)
+
+static int Edge_init(Edge *self, PyObject *args, PyObject *kwargs)
+{
+    /* Refuse at once, before any Python runs (argument conversion may): a failed init refuses everything,
+     * and a call in progress on this edge sees the generation change. */
+    self->ready = 0;
+    unsigned long generation = ++self->generation;
+    Edge fresh, old;
+    memset(&fresh, 0, sizeof fresh);
+    if (build(&fresh, args, kwargs) < 0) {
+        release_fields(&fresh);
+        return -1;
+    }
+    /* No Python runs from here to the swap: the edge goes from its old fields to the new ones at once. */
+    memcpy((char *)&old + FIELDS_OFFSET, (char *)self + FIELDS_OFFSET, FIELDS_SIZE);
+    memcpy((char *)self + FIELDS_OFFSET, (char *)&fresh + FIELDS_OFFSET, FIELDS_SIZE);
+    self->generation = generation;
+    release_fields(&old);  /* may run Python (the old references' finalizers): self is whole by now */
     return 0;
 }
 
@@ -475,26 +532,31 @@ static int Edge_clear(Edge *self)
     return 0;
 }
 
-/* Drop every reference and buffer (dealloc, and __init__ before it starts). */
-static void release(Edge *self)
+/* Drop the references and buffers of an edge's fields (an old or a half-built set, or at dealloc). */
+static void release_fields(Edge *state)
 {
-    self->ready = 0;
-    Edge_clear(self);
-    PyMem_Free(self->pairs);
-    PyMem_Free(self->tree_q);
-    PyMem_Free(self->speed_columns);
-    PyMem_Free(self->input_matrix);
-    PyMem_Free(self->on_wheels);
-    self->pairs = self->tree_q = self->speed_columns = NULL;
-    self->input_matrix = NULL;
-    self->on_wheels = NULL;
-    self->n_pairs = self->n_tree = self->n_frames = 0;
+    state->ready = 0;
+    Py_CLEAR(state->local);
+    Py_CLEAR(state->factory);
+    Py_CLEAR(state->model);
+    Py_CLEAR(state->convention);
+    for (int k = 0; k < FN_COUNT; ++k)
+        Py_CLEAR(state->functions[k]);
+    PyMem_Free(state->pairs);
+    PyMem_Free(state->tree_q);
+    PyMem_Free(state->speed_columns);
+    PyMem_Free(state->input_matrix);
+    PyMem_Free(state->on_wheels);
+    state->pairs = state->tree_q = state->speed_columns = NULL;
+    state->input_matrix = NULL;
+    state->on_wheels = NULL;
+    state->n_pairs = state->n_tree = state->n_frames = 0;
 }
 
 static void Edge_dealloc(Edge *self)
 {
     PyObject_GC_UnTrack(self);
-    release(self);
+    release_fields(self);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 

@@ -20,7 +20,7 @@ class Edge:
     Args (all read once; arrays are copied):
         nq: ``model.nq``.  n_speeds: length of ``u``.  n_torques: length of ``tau``.
         pairs: ``(cos, sin)`` indices into ``q``, flattened ``(2 k,)``.
-        tolerance: on ``|norm(cos, sin) - 1|``.
+        tolerance: on ``|cos^2 + sin^2 - 1|`` (which bounds ``|norm - 1|`` by about half of it).
 
     Without ``factory`` the edge has the tests alone and refuses every
     evaluation.  With it, every other keyword is needed:
@@ -48,7 +48,10 @@ class Edge:
         """``udot = aba(speed model, q_speed, u, B tau)``, shape ``(n_speeds,)``."""
 
     def accelerations(self, q: object, u: object, generalized_forces: object) -> np.ndarray | None:
-        """``udot = aba(speed model, q_speed, u, F)`` for generalized forces ``F`` ``(n_speeds,)``."""
+        """``udot = aba(speed model, q_speed, u, F)`` for generalized forces ``F`` ``(n_speeds,)``.
+
+        The core's call: only the layout is tested (type, dtype, shape, contiguity), not the values.
+        """
 
     def mass_matrix(self, q: object) -> np.ndarray | None:
         """``A = crba(speed model, q_speed)``, shape ``(n_speeds, n_speeds)``."""

@@ -3,11 +3,13 @@
 The robot's public methods check their arguments once and call this core; the
 simulator, the controllers, the ground reactions and the derivatives, which
 hold arrays that are already known to be good, call it directly
-(``robot.core``).  Nothing here checks anything: every ``q`` is a float64
+(``robot.core``).  Nothing here checks values: every ``q`` is a float64
 configuration of the full model, shape ``(model.nq,)``, normalized; every
 ``u`` a float64 speed vector, shape ``(n_speeds,)``, in ``speed_names`` order;
 generalized forces ``F`` shape ``(n_speeds,)``.  A wrong argument reaches
-Pinocchio (which may raise) or gives a wrong number.
+Pinocchio (which may raise) or gives a wrong number.  (On the speed-model path
+``forward_dynamics``, the simulator's call, hands plain arrays to the compiled
+edge, which tests only their layout, what C reads, and sets up the ABA there.)
 
 Two cores, one per evaluation path of the robot, with the same methods:
 :class:`SpeedModelCore` (Pinocchio's algorithms on the quasi-velocity model,
@@ -99,7 +101,7 @@ class DynamicsCore:
     def _build_edge(self) -> _edge.Edge | RefusingEdge:
         """The compiled argument tests (:mod:`krang_dyn.model._edge`), without evaluation.
 
-        Its ``is_configuration`` and ``is_state`` test in C; every evaluation
+        Its ``is_configuration``, ``is_state`` and ``is_input`` test in C; every evaluation
         is refused (None), so the robot computes through this core.  A
         :class:`RefusingEdge` if the model has a joint whose normalization the
         edge cannot test (neither planar nor an unbounded revolute joint), or
@@ -204,6 +206,23 @@ class _SpeedWorkspace:
         self.batch = BatchDynamics(batch_model, speed.tree_q)
 
 
+def _edge_factory(local: threading.local, model: pin.Model, speed: SpeedModel, batch_model: pin.Model):
+    """The compiled edge's factory: this thread's objects, from the workspace the core uses too.
+
+    A closure over what it needs rather than a method of the core, so that the
+    edge, which the core holds, holds no reference back to it: a dropped robot
+    is freed at once, without waiting for the cycle collector.
+    """
+    def factory() -> tuple[pin.Model, pin.Data, np.ndarray, np.ndarray, pin.Data]:
+        try:
+            w = local.workspace
+        except AttributeError:  # this thread's first call (as DynamicsCore._workspace)
+            w = local.workspace = _SpeedWorkspace(model, speed, batch_model)
+        local.edge = (w.speed_model, w.speed_data, w.q, w.gravity_linear, w.data)
+        return local.edge
+    return factory
+
+
 class SpeedModelCore(DynamicsCore):
     """The quasi-velocity path: CRBA, RNEA, ABA and their derivatives on the speed model.
 
@@ -237,17 +256,12 @@ class SpeedModelCore(DynamicsCore):
         return _edge.Edge(
             nq=self.model.nq, n_speeds=self.n_speeds, n_torques=self.input_matrix.shape[1], pairs=pairs.ravel(),
             tolerance=NORMALIZATION_TOLERANCE,
-            local=self._local, factory=self._edge_workspace, model=self.model,
+            local=self._local, factory=_edge_factory(self._local, self.model, self._speed, self._batch_model),
+            model=self.model,
             functions=(_aba, _crba, _nle, _gravity, _frame_jacobian), convention=_WORLD_CONVENTION,
             tree_q=np.arange(self.model.nq)[self._tree_q], input_matrix=self.input_matrix,
             speed_columns=self._speed_columns, on_wheels=np.array([i in self._on_wheels for i in frames], dtype=bool),
             gravity_y=self._gravity_y)
-
-    def _edge_workspace(self) -> tuple[pin.Model, pin.Data, np.ndarray, np.ndarray, pin.Data]:
-        """This thread's objects for the edge, kept beside the workspace they come from."""
-        w = self._workspace()
-        self._local.edge = (w.speed_model, w.speed_data, w.q, w.gravity_linear, w.data)
-        return self._local.edge
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``A(q)``, shape ``(n_speeds, n_speeds)``."""
