@@ -83,6 +83,25 @@ def _in_threads(run, orders):
         sys.setswitchinterval(interval)
 
 
+def test_the_cores_two_forward_dynamics_paths_mix_safely_in_threads(workload):
+    """The core sets up its ABA in C for plain arrays and in Python for views: both write the
+    same per-thread speed model, so threads alternating between them must still agree with
+    the serial numbers."""
+    robot, states, taus, _ = workload
+    core, B = robot.core, robot.input_matrix()
+    forces = [B @ tau for tau in taus]
+    strided = [np.repeat(q, 2)[::2] for q, _ in states]  # the same values, a view the C path refuses
+
+    def evaluate(order):
+        return np.array([core.forward_dynamics(strided[i] if i % 2 else states[i][0], states[i][1], forces[i])
+                         for i in order])
+
+    serial = evaluate(range(STATES))
+    orders = [np.roll(np.arange(STATES), k * STATES // THREADS) for k in range(THREADS)]
+    for order, rows in _in_threads(lambda order: (order, evaluate(order)), orders):
+        assert (rows == serial[order]).all()
+
+
 def test_public_arrays_are_read_only(robot):
     for array in (robot.speed_map, robot.input_matrix(), robot.full_input_matrix, robot.constraint_jacobian,
                   robot.core.speed_map, robot.core.input_matrix):
