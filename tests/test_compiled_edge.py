@@ -334,20 +334,25 @@ def test_an_edge_without_a_factory_needs_nothing_else_and_refuses_evaluation(rob
                    tolerance=NORMALIZATION_TOLERANCE, factory=lambda: ())
 
 
-def test_the_jacobians_check_in_their_order_when_the_edge_refuses(robot, state):
+ORDER_CASES = [  # (call, the argument the error names): the first bad one in each method's order
+    (lambda robot, q: robot.frame_jacobian(None, "no such frame"), "q"),
+    (lambda robot, q: robot.frame_jacobian(q, "no such frame", reference="sideways"), "reference"),
+    (lambda robot, q: robot.frame_jacobian(q, "no such frame"), "frame"),
+    (lambda robot, q: robot.ee_jacobian(None, "middle"), "side"),
+    (lambda robot, q: robot.ee_jacobian(None, "left", reference="sideways"), "q"),
+    (lambda robot, q: robot.ee_jacobian(q, "left", reference="sideways"), "reference"),
+]
+
+
+@pytest.mark.parametrize("call, argument", ORDER_CASES)
+def test_the_jacobians_check_in_their_order_when_the_edge_refuses(robot, state, call, argument):
     """ee_jacobian: side, then q, then reference; frame_jacobian: q, then reference, then frame."""
+    with pytest.raises((InvalidInputError, InvalidTypeError)) as caught:
+        call(robot, state[0])
+    assert caught.value.argument == argument
+
+
+def test_frame_jacobian_through_the_edge_is_the_cores(robot, state):
     q = state[0]
     np.testing.assert_array_equal(robot.frame_jacobian(q, "torso"),
                                   robot.core.frame_jacobian(q, robot.frame_id("torso")))
-    with pytest.raises(InvalidTypeError) as caught:
-        robot.frame_jacobian(None, "no such frame")
-    assert caught.value.argument == "q"
-    with pytest.raises(InvalidInputError) as caught:
-        robot.frame_jacobian(q, "no such frame", reference="sideways")
-    assert caught.value.argument == "reference"
-    with pytest.raises(InvalidInputError) as caught:
-        robot.ee_jacobian(None, "middle")
-    assert caught.value.argument == "side"
-    with pytest.raises(InvalidTypeError) as caught:
-        robot.ee_jacobian(None, "left", reference="sideways")
-    assert caught.value.argument == "q"

@@ -535,13 +535,7 @@ static int Edge_clear(Edge *self)
 /* Drop the references and buffers of an edge's fields (an old or a half-built set, or at dealloc). */
 static void release_fields(Edge *state)
 {
-    state->ready = 0;
-    Py_CLEAR(state->local);
-    Py_CLEAR(state->factory);
-    Py_CLEAR(state->model);
-    Py_CLEAR(state->convention);
-    for (int k = 0; k < FN_COUNT; ++k)
-        Py_CLEAR(state->functions[k]);
+    Edge_clear(state);  /* the references; then the buffers */
     PyMem_Free(state->pairs);
     PyMem_Free(state->tree_q);
     PyMem_Free(state->speed_columns);

@@ -28,6 +28,7 @@ from __future__ import annotations
 import threading
 import warnings
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -107,11 +108,15 @@ class DynamicsCore:
         edge cannot test (neither planar nor an unbounded revolute joint), or
         if the edge is not built.
         """
+        return self._compiled_edge()
+
+    def _compiled_edge(self, **evaluation: Any) -> _edge.Edge | RefusingEdge:
+        """An edge with the tests of this model and the ``evaluation`` keywords of :class:`_edge.Edge`."""
         pairs = unit_norm_pairs(self.model)
         if pairs is None or _edge is None:
             return RefusingEdge()
         return _edge.Edge(nq=self.model.nq, n_speeds=self.n_speeds, n_torques=self.input_matrix.shape[1],
-                          pairs=pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE)
+                          pairs=pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE, **evaluation)
 
     @property
     def data(self) -> pin.Data:
@@ -245,23 +250,17 @@ class SpeedModelCore(DynamicsCore):
         """The compiled edge over this core: :mod:`krang_dyn.model._edge`.
 
         It accepts arguments that need no conversion and evaluates them with the
-        very Pinocchio calls of this core's methods (same numbers to the bit);
-        for anything else it returns None.  A :class:`RefusingEdge` as in
-        :meth:`DynamicsCore._build_edge`.
+        very Pinocchio calls of this core's methods (the same numbers; ``B tau``
+        is summed in its own order); for anything else it returns None.  A
+        :class:`RefusingEdge` as in :meth:`DynamicsCore._build_edge`.
         """
-        pairs = unit_norm_pairs(self.model)
-        if pairs is None or _edge is None:
-            return RefusingEdge()
         frames = range(len(self.model.frames))
-        return _edge.Edge(
-            nq=self.model.nq, n_speeds=self.n_speeds, n_torques=self.input_matrix.shape[1], pairs=pairs.ravel(),
-            tolerance=NORMALIZATION_TOLERANCE,
+        return self._compiled_edge(
             local=self._local, factory=_edge_factory(self._local, self.model, self._speed, self._batch_model),
-            model=self.model,
-            functions=(_aba, _crba, _nle, _gravity, _frame_jacobian), convention=_WORLD_CONVENTION,
-            tree_q=np.arange(self.model.nq)[self._tree_q], input_matrix=self.input_matrix,
-            speed_columns=self._speed_columns, on_wheels=np.array([i in self._on_wheels for i in frames], dtype=bool),
-            gravity_y=self._gravity_y)
+            model=self.model, functions=(_aba, _crba, _nle, _gravity, _frame_jacobian),
+            convention=_WORLD_CONVENTION, tree_q=np.arange(self.model.nq)[self._tree_q],
+            input_matrix=self.input_matrix, speed_columns=self._speed_columns,
+            on_wheels=np.array([i in self._on_wheels for i in frames], dtype=bool), gravity_y=self._gravity_y)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``A(q)``, shape ``(n_speeds, n_speeds)``."""
