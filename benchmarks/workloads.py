@@ -197,14 +197,19 @@ def _derivatives():
     return forward_dynamics_derivatives
 
 
+def _batches(p: Pool, states: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Four different batches of ``states`` rows ``(q, u, tau)`` of the pool, to take in turn."""
+    rng = np.random.default_rng(SEED)
+    picks = [rng.integers(0, STATES, states) for _ in range(4)]
+    return [(p.rows["q"][i], p.rows["u"][i], p.rows["tau"][i]) for i in picks]
+
+
 def batch(states: int = 1000, num_threads: int = 1) -> tuple[Workloads, Workloads]:
     """``forward_dynamics_batch`` of ``states`` states in one call vs a loop of
     ``forward_dynamics`` (per state: ``per_call = (states, 1)``)."""
     p = pool("krang")
     robot = p.robot
-    rng = np.random.default_rng(SEED)
-    picks = [rng.integers(0, STATES, states) for _ in range(4)]  # four different batches in turn
-    batches = cycle([(p.rows["q"][i], p.rows["u"][i], p.rows["tau"][i]) for i in picks])
+    batches = cycle(_batches(p, states))
 
     def ours():
         q, u, tau = batches()
@@ -220,9 +225,7 @@ def batch_floor(states: int = 1000) -> tuple[Workloads, Workloads]:
     robot = p.robot
     batch_dynamics = robot.core._workspace().batch
     pinocchio_pool = pin.ModelPool(batch_dynamics.model, 1)
-    rng = np.random.default_rng(SEED)
-    picks = [rng.integers(0, STATES, states) for _ in range(4)]
-    batches = [(p.rows["q"][i], p.rows["u"][i], p.rows["tau"][i]) for i in picks]
+    batches = _batches(p, states)
     laid_out = [(batch_dynamics._configurations(q), batch_dynamics._velocities(u),
                  batch_dynamics._velocities(tau @ robot.input_matrix().T)) for q, u, tau in batches]
     ours_next, floor_next = cycle(batches), cycle(laid_out)
