@@ -85,7 +85,7 @@ def pool(name: str = "krang") -> Pool:
         q.append(robot.configuration(coordinates))
         u.append(rng.uniform(-1.0, 1.0, robot.n_speeds))
         tau.append(rng.uniform(-5.0, 5.0, robot.n_torques))
-    v = [robot.speed_map @ speeds for speeds in u]
+    v = [robot.speed_map(robot.configuration()) @ speeds for speeds in u]
     tau_full = [robot.full_input_matrix @ torques for torques in tau]
     rows = {"q": np.array(q), "u": np.array(u), "tau": np.array(tau)}
     return Pool(robot, cycle(q), cycle(u), cycle(tau), cycle(v), cycle(tau_full), rows)
@@ -154,7 +154,7 @@ def core_calls(name: str = "krang") -> tuple[Workloads, Workloads]:
     p = pool(name)
     robot, (model, data) = p.robot, _raw(p)
     core = robot.core
-    forces = cycle([robot.input_matrix() @ tau for tau in p.rows["tau"]])
+    forces = cycle([robot.input_matrix(robot.configuration()) @ tau for tau in p.rows["tau"]])
 
     def mass_and_nonlinear():
         q = p.q()
@@ -227,7 +227,7 @@ def batch_floor(states: int = 1000) -> tuple[Workloads, Workloads]:
     pinocchio_pool = pin.ModelPool(batch_dynamics.model, 1)
     batches = _batches(p, states)
     laid_out = [(batch_dynamics._configurations(q), batch_dynamics._velocities(u),
-                 batch_dynamics._velocities(tau @ robot.input_matrix().T)) for q, u, tau in batches]
+                 batch_dynamics._velocities(tau @ robot.input_matrix(robot.configuration()).T)) for q, u, tau in batches]
     ours_next, floor_next = cycle(batches), cycle(laid_out)
 
     def ours():
@@ -294,7 +294,7 @@ def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     result = simulate(robot, q0, duration=0.3 + states * 1e-3, controller=controller, progress=False)
     samples = [(float(result.t[i]), result.q[i].copy(), result.u[i].copy(), result.tau[i].copy())
                for i in range(len(result.t) - states, len(result.t))]
-    floor_states = [(q, robot.velocity(u), robot.full_input_matrix @ tau) for _, q, u, tau in samples]
+    floor_states = [(q, robot.velocity(q, u), robot.full_input_matrix @ tau) for _, q, u, tau in samples]
     ticks, states = cycle(samples), cycle(floor_states)  # one each: the ticks walk the reach in order
     model = robot.model
     data = model.createData()

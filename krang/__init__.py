@@ -49,7 +49,11 @@ POSES: dict[str, dict[str, float]] = {
 """Named joint poses (report coordinates, radians); missing coordinates are 0."""
 
 
-def load() -> WheeledRobot:
-    """Krang's reduced whole-body model (19 speeds, 18 torques)."""
+def load(evaluation: str | None = None) -> WheeledRobot:
+    """Krang's reduced whole-body model (19 speeds, 18 torques).
+
+    ``evaluation``: ``None`` (the quasi-velocity model), or any evaluator of
+    :func:`krang_dyn.load_robot` (``"projection"``, ``"rolling-contacts"``).
+    """
     return load_robot(URDF_PATH, WHEEL_JOINTS, end_effector_frames=END_EFFECTOR_FRAMES, name="krang",
-                      joint_coordinates=JOINT_COORDINATES, motor_mount_joint="base_joint")
+                      joint_coordinates=JOINT_COORDINATES, motor_mount_joint="base_joint", evaluation=evaluation)

@@ -60,7 +60,7 @@ def test_constraint_equations_5_to_7_hold_for_v_equal_S_u(robot):
     rng = np.random.default_rng(2)
     for _ in range(20):
         q, u = random_state(robot, rng)
-        v = robot.velocity(u)
+        v = robot.velocity(q, u)
         coordinates = robot.coordinates(q)
         psi = coordinates["psi"]
         data = robot.model.createData()
@@ -80,18 +80,19 @@ def test_constraint_equations_5_to_7_hold_for_v_equal_S_u(robot):
 
 
 def test_constraint_jacobian_annihilates_the_speed_map(robot):
-    np.testing.assert_allclose(robot.constraint_jacobian @ robot.speed_map, 0.0, atol=1e-15)
-    assert np.linalg.matrix_rank(robot.speed_map) == 19
-    assert np.linalg.matrix_rank(robot.constraint_jacobian) == 3
+    np.testing.assert_allclose(robot.base.constraint_jacobian @ robot.speed_map(robot.configuration()), 0.0, atol=1e-15)
+    assert np.linalg.matrix_rank(robot.speed_map(robot.configuration())) == 19
+    assert np.linalg.matrix_rank(robot.base.constraint_jacobian) == 3
 
 
 def test_speeds_inverts_velocity_and_rejects_slipping_velocities(robot):
     u = np.random.default_rng(3).standard_normal(19)
-    np.testing.assert_allclose(robot.speeds(robot.velocity(u)), u)
-    v = robot.velocity(u)
+    q = robot.configuration()
+    np.testing.assert_allclose(robot.base.speeds(robot.velocity(q, u)), u)
+    v = robot.velocity(q, u)
     v[1] += 0.1  # sideways skid
     with pytest.raises(InvalidInputError) as error:
-        robot.speeds(v)
+        robot.base.speeds(v)
     assert error.value.argument == "v"
 
 

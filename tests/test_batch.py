@@ -47,7 +47,7 @@ def test_batch_includes_the_turning_term(robot, states):
     """``S^T`` of the full model's RNEA, where the planar root makes the turning term:
     spinning and driving states differ from the same states at rest by it."""
     q, u, _, _ = states
-    model, data, S = robot.model, robot.model.createData(), robot.speed_map
+    model, data, S = robot.model, robot.model.createData(), robot.speed_map(robot.configuration())
     expected = np.array([S.T @ pin.nonLinearEffects(model, data, c, S @ s) for c, s in zip(q, u)])
     _close(robot.nonlinear_effects_batch(q, u), expected, 1e-11)
     turning = u.copy()
@@ -60,7 +60,7 @@ def test_an_unlocked_lateral_joint_breaks_the_batch(robot, states, monkeypatch):
     q, u, tau, _ = states
     monkeypatch.setattr(batch, "LOCK_ARMATURE", 0.0)
     free = batch.BatchDynamics(batch.build_batch_model(robot.speed_model.model), robot.speed_model.tree_q)
-    loose = free.forward_dynamics(q, u, tau @ robot.input_matrix().T)
+    loose = free.forward_dynamics(q, u, tau @ robot.input_matrix(robot.configuration()).T)
     assert np.abs(loose - robot.forward_dynamics_batch(q, u, tau)).max() > 1e-3
 
 

@@ -34,10 +34,10 @@ def state(robot):
 def _calls(robot, edge, q, u, tau):
     """Each edge method at (q, u, tau) beside the core on the same arguments checked in Python."""
     core, frame = robot.core, robot.model.getFrameId(robot.end_effector_frames["left"])
-    checked_q = robot.base.check_configuration(q)
+    checked_q = robot.check_configuration(q)
     return {
         "forward_dynamics": (lambda: edge.forward_dynamics(q, u, tau),
-                             lambda: core.forward_dynamics(checked_q, u, robot.input_matrix() @ tau)),
+                             lambda: core.forward_dynamics(checked_q, u, robot.input_matrix(robot.configuration()) @ tau)),
         "mass_matrix": (lambda: edge.mass_matrix(q), lambda: core.mass_matrix(checked_q)),
         "gravity": (lambda: edge.gravity(q), lambda: core.gravity(checked_q)),
         "nonlinear_effects": (lambda: edge.nonlinear_effects(q, u), lambda: core.nonlinear_effects(checked_q, u)),
@@ -93,7 +93,7 @@ def test_the_turning_term_is_written_for_every_call(robot, state):
     turning = u.copy()
     turning[:2] = (1.5, -2.0)
     robot._edge.nonlinear_effects(q, turning)
-    np.testing.assert_array_equal(robot._edge.gravity(q), robot.core.gravity(robot.base.check_configuration(q)))
+    np.testing.assert_array_equal(robot._edge.gravity(q), robot.core.gravity(robot.check_configuration(q)))
     np.testing.assert_array_equal(robot._edge.nonlinear_effects(q, u), robot.core.nonlinear_effects(q, u))
 
 
@@ -174,7 +174,7 @@ def test_frames_the_edge_cannot_take_are_refused(robot, state):
     # what it refuses, the Python path still evaluates: a wheel's frame is J S, not a take
     np.testing.assert_allclose(robot.frame_jacobian(q, "wheel_left"),
                                pin.computeFrameJacobian(model, model.createData(), q, wheel, WORLD)
-                               @ robot.speed_map, atol=1e-14)
+                               @ robot.speed_map(robot.configuration()), atol=1e-14)
 
 
 def _at_the_tolerance(q, rng, count=20000):
@@ -245,7 +245,7 @@ def test_a_projection_robot_tests_in_c_and_evaluates_in_python(state):
     q, u, tau = state
     assert robot._edge.is_configuration(q) and robot._edge.is_state(q, u)
     assert all(call() is None for call, _ in _calls(robot, robot._edge, q, u, tau).values())
-    S = robot.speed_map
+    S = robot.speed_map(robot.configuration())
     np.testing.assert_allclose(robot.mass_matrix(q), S.T @ pin.crba(robot.model, robot.model.createData(), q) @ S,
                                atol=1e-12)
     with pytest.raises(InvalidInputError):
@@ -268,7 +268,7 @@ def test_a_failed_reinit_leaves_an_edge_that_refuses_everything(robot, state):
                       pairs=robot._angle_pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE,
                       local=robot.core._local, factory=lambda: None, model=robot.model,
                       functions=(pin.aba,) * 5, convention=pin.Convention.WORLD, tree_q=np.array([10**6]),
-                      input_matrix=robot.input_matrix(), speed_columns=np.arange(robot.n_speeds),
+                      input_matrix=robot.input_matrix(robot.configuration()), speed_columns=np.arange(robot.n_speeds),
                       on_wheels=np.zeros(robot.model.nframes, dtype=bool), gravity_y=0.0)
     assert edge.mass_matrix(q) is None and not edge.is_configuration(q)
 
@@ -289,7 +289,7 @@ def test_the_frames_the_edge_may_take_are_the_models(robot):
                    pairs=robot._angle_pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE, local=core._local,
                    factory=lambda: None, model=robot.model, functions=(pin.aba,) * 5,
                    convention=pin.Convention.WORLD, tree_q=np.arange(robot.model.nq)[core._tree_q],
-                   input_matrix=robot.input_matrix(), speed_columns=core._speed_columns,
+                   input_matrix=robot.input_matrix(robot.configuration()), speed_columns=core._speed_columns,
                    on_wheels=np.zeros(robot.model.nframes + 5, dtype=bool), gravity_y=0.0)
 
 
@@ -317,7 +317,7 @@ def test_a_factory_of_the_wrong_objects_is_an_error_not_a_write_out_of_bounds(ro
                       factory=lambda: (None, None, np.zeros(1), np.zeros(3), None), model=robot.model,
                       functions=(pin.aba, pin.crba, pin.nonLinearEffects, pin.computeGeneralizedGravity,
                                  pin.computeFrameJacobian), convention=pin.Convention.WORLD,
-                      tree_q=np.arange(robot.model.nq)[core._tree_q], input_matrix=robot.input_matrix(),
+                      tree_q=np.arange(robot.model.nq)[core._tree_q], input_matrix=robot.input_matrix(robot.configuration()),
                       speed_columns=core._speed_columns, on_wheels=np.zeros(len(robot.model.frames), dtype=bool),
                       gravity_y=0.0)
     with pytest.raises(RuntimeError, match="factory"):

@@ -16,7 +16,7 @@ def states(robot):
 
 
 def test_every_frame_jacobian_is_the_projected_full_jacobian(robot, states):
-    model, data, S = robot.model, robot.model.createData(), robot.speed_map
+    model, data, S = robot.model, robot.model.createData(), robot.speed_map(robot.configuration())
     for q, _ in states:
         for frame_id in range(model.nframes):
             for reference in (pin.LOCAL_WORLD_ALIGNED, pin.LOCAL):
@@ -32,7 +32,7 @@ def test_wheel_frames_take_the_full_product(robot):
 
 
 def test_terms_are_the_projected_full_terms(robot, states):
-    model, data, S = robot.model, robot.model.createData(), robot.speed_map
+    model, data, S = robot.model, robot.model.createData(), robot.speed_map(robot.configuration())
     core = robot.core
     for q, u in states:
         v = S @ u

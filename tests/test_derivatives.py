@@ -76,7 +76,7 @@ def projected_forward_derivatives(robot, q, u, tau) -> ForwardDerivatives:
     factor = scipy.linalg.cho_factor(inverse.mass_matrix)
     return ForwardDerivatives(udot=udot, d_dq=-scipy.linalg.cho_solve(factor, inverse.d_dq),
                               d_du=-scipy.linalg.cho_solve(factor, inverse.d_du),
-                              d_dtau=scipy.linalg.cho_solve(factor, robot.input_matrix()))
+                              d_dtau=scipy.linalg.cho_solve(factor, robot.input_matrix(robot.configuration())))
 
 
 @pytest.mark.parametrize("speed", [0.0, 1.0, 5.0])
@@ -116,7 +116,7 @@ def _unit_lateral_gravity(robot, q) -> np.ndarray:
     model = pin.Model(robot.model)
     cos_psi, sin_psi = q[2], q[3]
     model.gravity.linear = np.array([-sin_psi, cos_psi, 0.0])  # the heading frame's y axis, in world axes
-    return robot.speed_map.T @ pin.computeGeneralizedGravity(model, model.createData(), q)
+    return robot.speed_map(robot.configuration()).T @ pin.computeGeneralizedGravity(model, model.createData(), q)
 
 
 def test_inverse_derivatives_mass_matrix_is_the_robots(robot, state):

@@ -77,7 +77,7 @@ def test_payload_adds_its_mass_where_the_hand_holds_it(robot):
     data = loaded.model.createData()
     M = pin.crba(loaded.model, data, q)
     M = np.triu(M) + np.triu(M, 1).T
-    np.testing.assert_allclose(loaded.mass_matrix(q), loaded.speed_map.T @ M @ loaded.speed_map, atol=1e-9)
+    np.testing.assert_allclose(loaded.mass_matrix(q), loaded.speed_map(loaded.configuration()).T @ M @ loaded.speed_map(loaded.configuration()), atol=1e-9)
     assert not np.allclose(loaded.mass_matrix(q), robot.mass_matrix(q))
     # The original robot is untouched.
     assert sum(inertia.mass for inertia in robot.model.inertias) == pytest.approx(mass)

@@ -34,7 +34,7 @@ from krang_dyn.simulation import load_result, simulate
 pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 
 ROBOT = krang.load()
-S = ROBOT.speed_map
+S = ROBOT.speed_map(ROBOT.configuration())
 N, M, NQ = ROBOT.n_speeds, ROBOT.n_torques, ROBOT.model.nq
 FULL = ROBOT.model.createData()
 
@@ -143,7 +143,7 @@ def _dynamics_case(data):
         elif which == "nonlinear_effects":
             np.testing.assert_allclose(value, h, atol=scale * max(1, np.abs(h).max()))
         elif which == "forward_dynamics":
-            expected = np.linalg.solve(A, ROBOT.input_matrix() @ tau - h)
+            expected = np.linalg.solve(A, ROBOT.input_matrix(ROBOT.configuration()) @ tau - h)
             np.testing.assert_allclose(value, expected, atol=1e-7 * max(1, np.abs(expected).max()))
         elif which == "inverse_dynamics":
             expected = A @ u + h  # udot = u here

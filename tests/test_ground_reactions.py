@@ -34,10 +34,10 @@ def test_multipliers_are_pinocchios_constraint_forces(robot):
         q, u = random_state(robot, rng)
         tau = 20 * rng.standard_normal(robot.n_torques)
         model, data = robot.model, robot.model.createData()
-        v = robot.velocity(u)
+        v = robot.velocity(q, u)
         pin.crba(model, data, q)
         pin.nonLinearEffects(model, data, q, v)
-        pin.forwardDynamics(model, data, robot.full_input_matrix @ tau, robot.constraint_jacobian, np.zeros(3))
+        pin.forwardDynamics(model, data, robot.full_input_matrix @ tau, robot.base.constraint_jacobian, np.zeros(3))
         udot = robot.forward_dynamics(q, u, tau)
         reactions = ground_reactions(robot, q, u, udot, tau)
         np.testing.assert_allclose(reactions.multipliers, data.lambda_c, rtol=1e-8,
@@ -55,7 +55,7 @@ def test_accelerating_reactions_match_momentum_balance(robot, push):
         wrenches = {"torso": np.concatenate((rng.normal(0, 40, 3), rng.normal(0, 5, 3)))} if push else None
         udot = robot.forward_dynamics(q, u, tau, wrenches)
         r = ground_reactions(robot, q, u, udot, tau, wrenches)
-        v, a = robot.velocity(u), robot.speed_map @ udot
+        v, a = robot.velocity(q, u), robot.speed_map(robot.configuration()) @ udot
         mass = sum(inertia.mass for inertia in model.inertias)
         com = pin.centerOfMass(model, data, q, v, a)
         com_acc = data.acom[0].copy()

@@ -10,7 +10,6 @@ import upkie_description
 
 from krang_dyn.legged import balance
 from krang_dyn.legged.simulation import simulate_rolling
-from krang_dyn.model.rolling_contacts import load_wheel_legged
 
 CROUCH = {"left_hip": 0.6, "left_knee": -1.2, "right_hip": -0.6, "right_knee": 1.2}
 STATE_WEIGHTS = np.array([10, 10, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1.0])
@@ -20,7 +19,7 @@ WHEEL_EFFORT, LEG_EFFORT = 1.7, 16.0  # upkie.urdf's limits [N m]
 
 @pytest.fixture(scope="module")
 def upkie():
-    return load_wheel_legged(upkie_description.URDF_PATH, ("left_wheel", "right_wheel"), stance=CROUCH)
+    return load_robot(upkie_description.URDF_PATH, ("left_wheel", "right_wheel"), root="free_flyer", stance=CROUCH)
 
 
 @pytest.fixture(scope="module")
@@ -91,7 +90,7 @@ def test_upkie_rolls_forward_at_the_commanded_speed(upkie, equilibrium):
     # ideal rolling: the contact travels the radius times the wheel's rotation in the world
     # (its joint angle plus the small turn of the leg it hangs from), here about -y
     model, data = upkie.model, upkie.model.createData()
-    wheel = upkie.wheels[0]
+    wheel = upkie.base.wheels[0]
     parent = model.parents[wheel.joint_id]
     rotations = []
     for q in (run.q[0], run.q[-1]):

@@ -13,7 +13,7 @@ from tests.conftest import random_state
 def energy(robot, q, u) -> float:
     """Kinetic energy from Pinocchio's full-model velocity, plus potential energy."""
     data = robot.model.createData()
-    kinetic = pin.computeKineticEnergy(robot.model, data, q, robot.velocity(u))
+    kinetic = pin.computeKineticEnergy(robot.model, data, q, robot.velocity(q, u))
     return kinetic + pin.computePotentialEnergy(robot.model, data, q)
 
 
@@ -32,7 +32,7 @@ def rk4_step(robot, forward, q, u, tau, dt):
 
 def simulate(robot, forward, q, u, tau, dt, steps):
     """Energies at each step and the work of the actuators by Simpson's rule on u^T B tau."""
-    B = robot.input_matrix()
+    B = robot.input_matrix(robot.configuration())
     energies, powers = [energy(robot, q, u)], [u @ B @ tau]
     for _ in range(steps):
         q, u, _ = rk4_step(robot, forward, q, u, tau, dt)
@@ -57,7 +57,7 @@ def test_kinetic_energy_is_half_u_A_u(robot):
     rng = np.random.default_rng(11)
     for _ in range(20):
         q, u = random_state(robot, rng)
-        kinetic = pin.computeKineticEnergy(robot.model, robot.model.createData(), q, robot.velocity(u))
+        kinetic = pin.computeKineticEnergy(robot.model, robot.model.createData(), q, robot.velocity(q, u))
         assert 0.5 * u @ robot.mass_matrix(q) @ u == pytest.approx(kinetic, rel=1e-12)
 
 
@@ -122,7 +122,7 @@ def test_inverse_dynamics_reports_what_no_motor_can_do_on_the_pitch_row(robot):
     np.testing.assert_array_equal(np.delete(result.residual, pitch), 0.0)
     F = robot.mass_matrix(q) @ udot + robot.nonlinear_effects(q, u)
     np.testing.assert_allclose(result.generalized_forces, F, rtol=1e-10, atol=1e-9)
-    np.testing.assert_allclose(robot.input_matrix() @ result.torques + result.residual, F, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(robot.input_matrix(robot.configuration()) @ result.torques + result.residual, F, rtol=1e-10, atol=1e-9)
 
 
 def test_energy_is_conserved_without_inputs(robot):

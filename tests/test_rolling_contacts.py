@@ -13,9 +13,8 @@ import pinocchio as pin
 import pytest
 import upkie_description
 
-import krang
 from krang_dyn.errors import InvalidInputError, RollingContactError, URDFError
-from krang_dyn.model.rolling_contacts import load_wheel_legged
+from krang_dyn import load_robot
 from tests.rolling_reference import (
     TIRE_RADIUS,
     TIRES,
@@ -32,7 +31,7 @@ CROUCH = {"left_hip": 0.6, "left_knee": -1.2, "right_hip": -0.6, "right_knee": 1
 
 @pytest.fixture(scope="module")
 def upkie():
-    return load_wheel_legged(UPKIE_URDF, WHEELS, stance=CROUCH)
+    return load_robot(UPKIE_URDF, WHEELS, stance=CROUCH, root="free_flyer")
 
 
 def random_state(robot, rng, speed=1.0):
@@ -51,7 +50,7 @@ def random_state(robot, rng, speed=1.0):
 # -- tests ---------------------------------------------------------------------------
 
 def test_wheel_rim_comes_from_the_tire_cylinder_not_the_joint_origin(upkie):
-    for wheel in upkie.wheels:
+    for wheel in upkie.base.wheels:
         assert wheel.radius == pytest.approx(TIRE_RADIUS)
         assert np.linalg.norm(wheel.centre) == pytest.approx(0.0251 + 0.0209)  # hub + tire offsets in the URDF
     data = upkie.model.createData()
@@ -74,12 +73,12 @@ def test_wheel_angles_are_never_clamped_to_the_stored_zero_limits(upkie):
 
 def test_speed_choice_at_the_symmetric_stance(upkie):
     assert upkie.speed_names == ("x", "pitch", "yaw", "left_hip", "left_knee", "right_hip", "right_knee")
-    assert [upkie.row_names[i] for i in upkie.set_aside_rows] == ["right_wheel.lateral"]
+    assert [upkie.core.row_names[i] for i in upkie.core.set_aside_rows] == ["right_wheel.lateral"]
     q = upkie.reference_configuration
     G_w, _, points = world_contact_terms(upkie, q, np.zeros(upkie.model.nv))
     assert np.abs(points[:, 2]).max() < 1e-12
     assert np.linalg.matrix_rank(G_w, tol=1e-9) == 5  # the two lateral conditions coincide
-    assert upkie.speed_map_condition(q) < 100
+    assert upkie.core.speed_map_condition(q) < 100
 
 
 def test_speed_map_satisfies_every_rolling_condition_off_the_stance(upkie):
@@ -98,9 +97,9 @@ def test_constraint_rate_matches_finite_differences_of_G(upkie):
     for _ in range(5):
         q, _ = random_state(upkie, rng)
         v = rng.standard_normal(model.nv)  # any velocity, rolling or not
-        kin = upkie.contact_kinematics(q, v)
+        kin = upkie.core.contact_kinematics(q, v)
         h = 1e-6
-        G = [upkie.contact_kinematics(pin.integrate(model, q, v * t), np.zeros(model.nv)).jacobian for t in (h, -h)]
+        G = [upkie.core.contact_kinematics(pin.integrate(model, q, v * t), np.zeros(model.nv)).jacobian for t in (h, -h)]
         fd = (G[0] - G[1]) / (2 * h)
         assert np.abs(kin.jacobian_rate - fd).max() < 1e-7
         assert np.allclose(kin.drift, kin.jacobian_rate @ v)
@@ -113,11 +112,11 @@ def test_rolling_rim_drift_is_not_a_fixed_points(upkie):
     u = np.zeros(upkie.n_speeds)
     u[upkie.speed_names.index("x")] = 1.3
     v = upkie.velocity(q, u)
-    kin = upkie.contact_kinematics(q, v)
+    kin = upkie.core.contact_kinematics(q, v)
     assert np.abs(kin.drift).max() < 1e-12
     model, data = upkie.model, upkie.model.createData()
     pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-    for k, wheel in enumerate(upkie.wheels):
+    for k, wheel in enumerate(upkie.base.wheels):
         spin = v[model.joints[wheel.joint_id].idx_v]
         assert abs(spin) == pytest.approx(1.3 / TIRE_RADIUS, rel=1e-9)
         frame = pin.Frame("contact", wheel.joint_id, data.oMi[wheel.joint_id].actInv(pin.SE3(np.eye(3), kin.points[k])),
@@ -142,12 +141,12 @@ def test_forward_dynamics_matches_pinocchio_kkt_at_50_random_states(upkie):
         v = upkie.velocity(q, u)
         G_w, gamma_w, _ = world_contact_terms(upkie, q, v)
         assert np.abs(G_w @ v).max() < 1e-11
-        tau_full = upkie.joint_input_matrix @ tau
+        tau_full = upkie.full_input_matrix @ tau
         vdot_ref = pin.forwardDynamics(model, data, q, v, tau_full, G_w, gamma_w, 0.0)
         udot = upkie.forward_dynamics(q, u, tau)
         # vdot = S udot + Sdot u; the independent entries of S are the identity, so compare udot there
-        assert np.abs(udot - vdot_ref[upkie.independent_velocity]).max() < 1e-9 * max(1.0, np.abs(vdot_ref).max())
-        worst = max(worst, np.abs(udot - vdot_ref[upkie.independent_velocity]).max() / np.abs(vdot_ref).max())
+        assert np.abs(udot - vdot_ref[upkie.speed_velocity_indices]).max() < 1e-9 * max(1.0, np.abs(vdot_ref).max())
+        worst = max(worst, np.abs(udot - vdot_ref[upkie.speed_velocity_indices]).max() / np.abs(vdot_ref).max())
     assert worst < 1e-9
 
 
@@ -167,7 +166,7 @@ def test_a_wrong_drift_breaks_the_kkt_agreement(upkie):
         wrong[3 * k:3 * k + 3] -= np.cross(w, point_rate(upkie, q, v, TIRES[wheel]))
     vdot_wrong = pin.forwardDynamics(model, data, q, v, np.zeros(model.nv), G_w, wrong, 0.0)
     udot = upkie.forward_dynamics(q, u, np.zeros(upkie.n_torques))
-    assert np.abs(udot - vdot_wrong[upkie.independent_velocity]).max() > 1e-3
+    assert np.abs(udot - vdot_wrong[upkie.speed_velocity_indices]).max() > 1e-3
 
 
 def test_gravity_is_the_gradient_of_the_potential(upkie):
@@ -201,7 +200,7 @@ def test_turning_at_the_symmetric_stance_while_the_legs_move_asymmetrically_has_
     u[names.index("left_hip")] = 0.5  # the right leg stays: asymmetric
     with pytest.raises(RollingContactError) as error:
         upkie.forward_dynamics(q, u, np.zeros(upkie.n_torques))
-    assert [upkie.row_names[i] for i in error.value.rows] == ["right_wheel.lateral"]
+    assert [upkie.core.row_names[i] for i in error.value.rows] == ["right_wheel.lateral"]
     assert error.value.value > 0.1
     # turning with mirror-symmetric leg motion is fine there
     u[names.index("right_hip")] = -0.5
@@ -220,7 +219,7 @@ def test_contact_forces_near_the_stance_match_pinocchio_and_grow_without_bound(u
     for offset in (1e-2, 1e-3):
         q = upkie.on_ground(upkie.configuration(dict(CROUCH, left_hip=CROUCH["left_hip"] + offset)))
         u_ok = upkie.admissible_speeds(q, u)
-        forces = upkie.contact_forces(q, u_ok, np.zeros(upkie.n_torques))
+        forces = upkie.contact_forces(q, u_ok, np.zeros(upkie.n_torques)).ravel()
         v = upkie.velocity(q, u_ok)
         G_w, gamma_w, _ = world_contact_terms(upkie, q, v)
         pin.forwardDynamics(model, data, q, v, np.zeros(model.nv), G_w, gamma_w, 0.0)
@@ -234,53 +233,14 @@ def test_contact_forces_near_the_stance_match_pinocchio_and_grow_without_bound(u
 
 def test_bad_arguments_raise_named_errors():
     with pytest.raises(InvalidInputError) as error:
-        load_wheel_legged(UPKIE_URDF, WHEELS, root="floating")
+        load_robot(UPKIE_URDF, WHEELS, root="floating")
     assert error.value.argument == "root"
     with pytest.raises(URDFError) as error:
-        load_wheel_legged(UPKIE_URDF, ("left_wheel", "no_such_wheel"))
+        load_robot(UPKIE_URDF, ("left_wheel", "no_such_wheel"), root="free_flyer")
     assert error.value.value == "no_such_wheel"
     with pytest.raises(InvalidInputError) as error:
-        load_wheel_legged(UPKIE_URDF, WHEELS, locked_joints=("left_wheel",))
+        load_robot(UPKIE_URDF, WHEELS, root="free_flyer", locked_joints=("left_wheel",))
     assert error.value.argument == "locked_joints"
-
-
-def constant_path_agrees(robot, general, rng, states=5):
-    """The general path against a constant-S robot at random states: S, A, C u + Q, Q, forward dynamics."""
-    assert general.model.nq == robot.model.nq and general.speed_names[:1] == ("x",)
-    assert general.n_speeds == robot.n_speeds
-    for _ in range(states):
-        # every coordinate from the seeded generator (pin.randomConfiguration draws from
-        # Pinocchio's own unseeded generator: a different, sometimes ill-conditioned, state per run)
-        coordinates = {name: rng.uniform(-1.5, 1.5) for name in robot.coordinate_names}
-        coordinates["psi"] = 0.0
-        q = robot.configuration(coordinates)
-        u = rng.standard_normal(robot.n_speeds)
-        tau = rng.standard_normal(robot.n_torques)
-        assert np.abs(general.speed_map(q) - robot.speed_map).max() < 1e-12 * np.abs(robot.speed_map).max() * 100
-        for ours, theirs in ((general.mass_matrix(q), robot.mass_matrix(q)),
-                             (general.nonlinear_effects(q, u), robot.nonlinear_effects(q, u)),
-                             (general.gravity(q), robot.gravity(q))):
-            assert np.abs(ours - theirs).max() < 1e-10 * max(1.0, np.abs(theirs).max())
-        # the same actuators as joint torques of the general model (one per non-root joint)
-        joint_torques = (robot.full_input_matrix @ tau)[general.joint_input_matrix.argmax(axis=0)]
-        expected = robot.forward_dynamics(q, u, tau)
-        assert np.abs(general.forward_dynamics(q, u, joint_torques) - expected).max() \
-            < 1e-10 * max(1.0, np.abs(expected).max())
-
-
-def test_krang_general_path_reproduces_the_constant_speed_map():
-    general = load_wheel_legged(krang.URDF_PATH, krang.WHEEL_JOINTS, root="planar")
-    constant_path_agrees(krang.load(), general, np.random.default_rng(6))
-
-
-def test_tiago_general_path_reproduces_the_constant_speed_map():
-    from krang_dyn import load_robot
-    from tests.third_party import ROBOTS, robot_path
-
-    path = robot_path("tiago")
-    robot = load_robot(path, ROBOTS["tiago"].wheel_joints)
-    general = load_wheel_legged(path, ROBOTS["tiago"].wheel_joints, root="planar")
-    constant_path_agrees(robot, general, np.random.default_rng(9))
 
 
 def test_passive_motion_conserves_energy_and_keeps_the_contacts_still(upkie):
@@ -332,28 +292,28 @@ def test_simulation_reports_a_slip_where_rolling_cannot_hold(upkie):
 
 
 def test_load_robot_takes_the_root_kind_for_wheels_anywhere_in_the_tree():
-    from krang_dyn import load_robot
+    from krang_dyn import WheeledRobot, load_robot
     from krang_dyn.errors import InvalidInputError
-    from krang_dyn.legged.robots import UPKIE_CROUCH, UPKIE_WHEELS, upkie_urdf
-    from krang_dyn.model.rolling_contacts import RollingContactRobot
-    robot = load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", stance=UPKIE_CROUCH)
-    assert isinstance(robot, RollingContactRobot) and robot.n_speeds == 7
+    from tests.third_party import UPKIE_CROUCH, UPKIE_WHEELS, upkie_urdf
+    robot = load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", stance=UPKIE_CROUCH, name="my upkie")
+    assert isinstance(robot, WheeledRobot) and robot.n_speeds == 7
+    assert robot.evaluation == "rolling-contacts" and robot.name == "my upkie"
     with pytest.raises(InvalidInputError) as error:
         load_robot(upkie_urdf(), UPKIE_WHEELS, root="floating")
     assert error.value.argument == "root"
     with pytest.raises(InvalidInputError) as error:
         load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", motor_mount_joint="left_hip")
     assert error.value.argument == "motor_mount_joint"
-    with pytest.raises(InvalidInputError) as error:  # not silently dropped: the rolling-contact robot has no name
-        load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", name="my upkie")
-    assert error.value.argument == "name"
+    with pytest.raises(InvalidInputError) as error:
+        load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", evaluation="quasi-velocity")
+    assert error.value.argument == "evaluation"
 
 
 def test_the_viewer_shows_upkie(tmp_path):
     """Upkie in the meshcat scene and the self-contained HTML export: every visual shape is
     posed where Pinocchio's forward kinematics puts it, on the robot's own meshes."""
     import pinocchio as pin
-    from krang_dyn.legged.robots import load_upkie, upkie_urdf
+    from tests.third_party import load_upkie, upkie_urdf
     from krang_dyn.viz.html_export import export_html
     from krang_dyn.viz.scene import Scene
     robot = load_upkie()

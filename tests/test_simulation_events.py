@@ -184,14 +184,14 @@ def test_environment_elements_push_and_are_recorded(robot, controller):
 def _reference_run(robot, q, duration, dt, controller, hold, wrenches, mu):
     """RK4 on the chart with the robot's public methods; ground forces from the centroidal momentum
     balance and Pinocchio's constraint multipliers (not the simulator's RNEA root wrench)."""
-    model, data, S, G = robot.model, robot.model.createData(), robot.speed_map, robot.constraint_jacobian
+    model, data, S, G = robot.model, robot.model.createData(), robot.speed_map(robot.configuration()), robot.base.constraint_jacobian
     u = np.zeros(robot.n_speeds)
     steps = round(duration / dt)
 
     def rhs(t, q, u, tau):
         active = {key: f(t) for key, f in wrenches.items()}
         udot = robot.forward_dynamics(q, u, tau, active)
-        return udot, float(u @ robot.input_matrix() @ tau), float(robot.wrench_forces(q, active) @ u)
+        return udot, float(u @ robot.input_matrix(robot.configuration()) @ tau), float(robot.wrench_forces(q, active) @ u)
 
     def chart(base, qi, v):
         return pin.dDifference(model, base, qi, pin.ARG1) @ v

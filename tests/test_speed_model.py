@@ -13,7 +13,7 @@ from tests.conftest import random_state
 
 
 def test_reduced_terms_equal_the_projection_of_the_full_model(robot):
-    model, data, S = robot.model, robot.model.createData(), robot.speed_map
+    model, data, S = robot.model, robot.model.createData(), robot.speed_map(robot.configuration())
     rng = np.random.default_rng(40)
     for _ in range(30):
         q, u = random_state(robot, rng)
@@ -34,7 +34,7 @@ def test_reduced_terms_equal_the_projection_of_the_full_model(robot):
 
 
 def test_forward_dynamics_equals_the_full_model_with_all_three_rolling_constraints(robot):
-    model, data, S, G = robot.model, robot.model.createData(), robot.speed_map, robot.constraint_jacobian
+    model, data, S, G = robot.model, robot.model.createData(), robot.speed_map(robot.configuration()), robot.base.constraint_jacobian
     rng = np.random.default_rng(41)
     for _ in range(10):
         q, u = random_state(robot, rng)
@@ -64,7 +64,7 @@ def test_wheels_that_are_not_symmetric_about_the_axle_are_computed_exactly(tmp_p
     path.write_text(text[:start] + block + text[end:])
     robot = load_robot(path, krang.WHEEL_JOINTS, motor_mount_joint="base_joint")
     assert robot.evaluation == "projection" and "wheel_left_joint" in robot.evaluation_reason
-    model, data, S = robot.model, robot.model.createData(), robot.speed_map
+    model, data, S = robot.model, robot.model.createData(), robot.speed_map(robot.configuration())
     rng = np.random.default_rng(5)
     for _ in range(5):
         q = robot.configuration({"theta_l": rng.uniform(-3, 3), "base_joint": rng.uniform(-1, 1)})
@@ -76,7 +76,7 @@ def test_wheels_that_are_not_symmetric_about_the_axle_are_computed_exactly(tmp_p
         np.testing.assert_allclose(robot.mass_matrix(q), A, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(robot.nonlinear_effects(q, u), h, rtol=1e-12, atol=1e-10)
         np.testing.assert_allclose(robot.forward_dynamics(q, u, tau),
-                                   np.linalg.solve(A, robot.input_matrix() @ tau - h), rtol=1e-9, atol=1e-9)
+                                   np.linalg.solve(A, robot.input_matrix(robot.configuration()) @ tau - h), rtol=1e-9, atol=1e-9)
     # the wheel's angle now matters, as it physically does for a lopsided wheel
     if edit[1] == 'ixy="0.003"':
         assert not np.allclose(robot.mass_matrix(robot.configuration({"theta_l": 0.0})),
@@ -102,6 +102,6 @@ def test_gravity_is_plain_after_a_turning_call(robot):
     q, _ = random_state(robot, np.random.default_rng(43))
     u = np.zeros(19)
     u[0], u[1] = 2.0, 1.5
-    expected = robot.speed_map.T @ pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q)
+    expected = robot.speed_map(robot.configuration()).T @ pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q)
     robot.nonlinear_effects(q, u)
     np.testing.assert_allclose(robot.gravity(q), expected, rtol=1e-12, atol=1e-10)

@@ -219,7 +219,7 @@ def test_verdict_of_a_recovered_push_and_of_the_same_run_doctored(robot):
     last_outside = result.t[np.flatnonzero(error > 0.05)[-1]]
     assert verdict["settling_time"] == pytest.approx(last_outside + 1e-3 - 0.2)
     # Energy: the same integral from the power the joints receive, sample by sample.
-    power = [sum(abs(tau_i * w_i) for tau_i, w_i in zip(tau, robot.input_matrix().T @ u))
+    power = [sum(abs(tau_i * w_i) for tau_i, w_i in zip(tau, robot.input_matrix(robot.configuration()).T @ u))
              for tau, u in zip(result.tau, result.u)]
     assert verdict["energy"] == pytest.approx(np.trapezoid(power, result.t), rel=1e-12)
     # A wheel losing the ground, a slip, a tighter band: each must show.

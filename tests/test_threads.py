@@ -88,7 +88,7 @@ def test_the_cores_two_forward_dynamics_paths_mix_safely_in_threads(workload):
     same per-thread speed model, so threads alternating between them must still agree with
     the serial numbers."""
     robot, states, taus, _ = workload
-    core, B = robot.core, robot.input_matrix()
+    core, B = robot.core, robot.input_matrix(robot.configuration())
     forces = [B @ tau for tau in taus]
     strided = [np.repeat(q, 2)[::2] for q, _ in states]  # the same values, a view the C path refuses
 
@@ -103,8 +103,8 @@ def test_the_cores_two_forward_dynamics_paths_mix_safely_in_threads(workload):
 
 
 def test_public_arrays_are_read_only(robot):
-    for array in (robot.speed_map, robot.input_matrix(), robot.full_input_matrix, robot.constraint_jacobian,
-                  robot.core.speed_map, robot.core.input_matrix):
+    for array in (robot.speed_map(robot.configuration()), robot.input_matrix(robot.configuration()), robot.full_input_matrix, robot.base.constraint_jacobian,
+                  robot.core.S, robot.core.B):
         assert not array.flags.writeable
         with pytest.raises(ValueError):
             array[0, 0] = 1.0
@@ -125,9 +125,9 @@ def test_a_wheel_legged_robot_in_threads_gives_the_serial_numbers():
     each at different states, reproduce the serial forward dynamics and mass matrices."""
     pytest.importorskip("upkie_description")
     from tests.test_rolling_contacts import CROUCH, UPKIE_URDF, WHEELS, random_state
-    from krang_dyn.model.rolling_contacts import load_wheel_legged
+    from krang_dyn import load_robot
 
-    robot = load_wheel_legged(UPKIE_URDF, WHEELS, stance=CROUCH)
+    robot = load_robot(UPKIE_URDF, WHEELS, stance=CROUCH, root="free_flyer")
     rng = np.random.default_rng(15)
     states = [random_state(robot, rng) for _ in range(60)]
     taus = [rng.normal(size=robot.n_torques) for _ in states]

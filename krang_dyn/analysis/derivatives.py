@@ -107,7 +107,7 @@ def inverse_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
     q = robot.check_configuration(q)
     u = checks.vector(u, robot.n_speeds, "u")
     udot = checks.vector(udot, robot.n_speeds, "udot")
-    S = robot.speed_map
+    S = robot.speed_map(q)
     dq, dv, da = pin.computeRNEADerivatives(robot.model, robot.core.data, q, S @ u, S @ udot)
     # Pinocchio fills only the upper triangle of the mass matrix here.
     M = np.triu(da) + np.triu(da, 1).T
@@ -140,7 +140,7 @@ def forward_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
     core = robot.core
     if not isinstance(core, SpeedModelCore):
         return _projected_forward_derivatives(robot, q, u, tau)
-    B = core.input_matrix
+    B = core.input_matrix(q)
     udot, d_dq, d_du, a_inverse = core.forward_dynamics_derivatives(q, u, B.dot(tau), len(BASE_COORDINATES))
     return ForwardDerivatives(udot=udot, d_dq=d_dq, d_du=d_du, d_dtau=a_inverse.dot(B))
 
@@ -150,7 +150,7 @@ def _projected_forward_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.nda
     """The projection path of :func:`forward_dynamics_derivatives` (checked arguments)."""
     core = robot.core
     assert isinstance(core, ProjectionCore)
-    udot = core.forward_dynamics(q, u, core.input_matrix @ tau)
+    udot = core.forward_dynamics(q, u, core.input_matrix(q) @ tau)
     inverse = inverse_dynamics_derivatives(robot, q, u, udot)
     factor, info = scipy.linalg.lapack.dpotrf(inverse.mass_matrix, lower=False, clean=False)
     if info != 0:
@@ -160,4 +160,4 @@ def _projected_forward_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.nda
         return scipy.linalg.lapack.dpotrs(factor, rhs, lower=False)[0]
 
     return ForwardDerivatives(udot=udot, d_dq=-solve(inverse.d_dq), d_du=-solve(inverse.d_du),
-                              d_dtau=solve(core.input_matrix))
+                              d_dtau=solve(core.input_matrix(q)))

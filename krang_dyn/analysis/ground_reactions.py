@@ -107,7 +107,7 @@ class ContactForces:
     def __init__(self, robot: WheeledRobot, data: pin.Data | None = None) -> None:
         self.model = robot.model
         self.data = data if data is not None else robot.model.createData()
-        self.speed_map = robot.speed_map
+        self.speed_map = robot.speed_map(robot.configuration())
         self.inverse_track = 1.0 / robot.track_width
         self.root_frame = robot.model.getFrameId(robot.model.names[1])
         self.com = np.zeros(3)

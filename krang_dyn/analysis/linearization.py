@@ -97,7 +97,7 @@ def wheel_state_model(robot: WheeledRobot, equilibrium: Equilibrium) -> LinearMo
     stiffness = np.zeros((3, 3))
     stiffness[:, 1:] = d.d_dq[np.ix_(free, columns)]
     damping = d.d_du[np.ix_(free, free)]
-    inputs = robot.input_matrix()[np.ix_(free, np.array([0, 1]))]
+    inputs = robot.input_matrix(equilibrium.q)[np.ix_(free, np.array([0, 1]))]
     A = np.zeros((6, 6))
     A[:3, 3:] = np.eye(3)
     A[3:, :3] = -np.linalg.solve(mass, stiffness)

@@ -202,11 +202,11 @@ class WholeBodyController:
         self._g = -model.gravity.linear[2]
         G = robot.constraint_jacobian
         self._actuated_rows = np.array([k for k in range(n) if k != robot.unactuated_speed])
-        self._actuated_inverse = np.linalg.inv(robot.input_matrix()[self._actuated_rows])
+        self._actuated_inverse = np.linalg.inv(robot.input_matrix(robot.configuration())[self._actuated_rows])
         self._multiplier_map = np.linalg.solve(G @ G.T, G)  # lambda = W (rnea - tau_full - f_ext)
         self._data = model.createData()
         self._multiplier_torques = self._multiplier_map @ robot.full_input_matrix
-        self._speed_map_t = np.ascontiguousarray(robot.speed_map.T)
+        self._speed_map_t = np.ascontiguousarray(robot.speed_map(robot.configuration()).T)
         self._zero_nv = np.zeros(model.nv)
         self._eye = np.eye(n)
         self._unbounded = np.full(8, 1e20)
@@ -295,7 +295,7 @@ class WholeBodyController:
         q = robot.check_configuration(q)
         u = checks.vector(u, robot.n_speeds, "u")
         t = checks.real(t, "t")
-        S, St = robot.speed_map, self._speed_map_t
+        S, St = self._speed_map_t.T, self._speed_map_t
         v = S @ u
         self._advance_reference(t, q)
 
@@ -327,7 +327,7 @@ class WholeBodyController:
         rows = self._actuated_rows
         T = self._actuated_inverse @ A[rows]
         t0 = self._actuated_inverse @ (h - external)[rows]
-        B = robot.input_matrix()
+        B = robot.input_matrix(q)
         p = robot.unactuated_speed
         if self.balancing:
             eq_matrix = (A[p] - B[p] @ T)[None, :]

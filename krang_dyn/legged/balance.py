@@ -102,7 +102,7 @@ class LinearModel:
 
 def state_of(robot, equilibrium: LeggedEquilibrium, q: np.ndarray, u: np.ndarray) -> np.ndarray:
     """``x = (delta, u)``, shape ``(2 n_speeds,)``: ``delta`` the independent entries of ``pin.difference(q_eq, q)``."""
-    delta = pin.difference(robot.model, equilibrium.q, q)[robot.independent_velocity]
+    delta = pin.difference(robot.model, equilibrium.q, q)[robot.core.independent_velocity]
     return np.concatenate((delta, u))
 
 

@@ -11,7 +11,8 @@ import importlib.metadata
 from pathlib import Path
 
 from krang_dyn.errors import URDFError
-from krang_dyn.model.rolling_contacts import RollingContactRobot, load_wheel_legged
+from krang_dyn.model.loader import load_robot
+from krang_dyn.model.robot import WheeledRobot
 
 UPKIE_WHEELS = ("left_wheel", "right_wheel")
 UPKIE_CROUCH = {"left_hip": 0.6, "left_knee": -1.2, "right_hip": -0.6, "right_knee": 1.2}
@@ -73,12 +74,12 @@ def centauro_urdf() -> Path:
     return path
 
 
-def load_upkie() -> RollingContactRobot:
+def load_upkie() -> WheeledRobot:
     """Upkie on its two wheels, free-flying root, reference stance :data:`UPKIE_CROUCH` (7 speeds there)."""
-    return load_wheel_legged(upkie_urdf(), UPKIE_WHEELS, stance=UPKIE_CROUCH)
+    return load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", stance=UPKIE_CROUCH)
 
 
-def load_centauro(lock_legs: bool = True) -> RollingContactRobot:
+def load_centauro(lock_legs: bool = True) -> WheeledRobot:
     """Centauro on its four wheels, upper body and steering locked at :data:`CENTAURO_HOME`.
 
     Steering: hip and ankle yaw. With ``lock_legs`` also the leg pitch joints (a rigid
@@ -92,4 +93,4 @@ def load_centauro(lock_legs: bool = True) -> RollingContactRobot:
         locked.update({name: CENTAURO_HOME[name] for name in names})
     stance = {} if lock_legs else {name: CENTAURO_HOME[name] for k in range(1, 5)
                                    for name in (f"hip_pitch_{k}", f"knee_pitch_{k}", f"ankle_pitch_{k}")}
-    return load_wheel_legged(centauro_urdf(), CENTAURO_WHEELS, locked_joints=locked, stance=stance)
+    return load_robot(centauro_urdf(), CENTAURO_WHEELS, root="free_flyer", locked_joints=locked, stance=stance)

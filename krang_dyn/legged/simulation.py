@@ -120,4 +120,4 @@ def simulate_rolling(robot, q0: np.ndarray, u0: np.ndarray, duration: float, dt:
 
 
 def _contact_speed(robot, q, u) -> float:
-    return float(np.abs(robot.contact_velocities(q, u)).max())
+    return float(np.abs(robot.core.contact_velocities(q, u)).max())

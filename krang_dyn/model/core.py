@@ -34,6 +34,8 @@ import numpy as np
 import pinocchio as pin
 
 from krang_dyn.model.batch import BatchDynamics, build_batch_model
+from krang_dyn.model.contacts import Wheel, rim_contacts
+from krang_dyn.model.ground_forces import axle_forces, contact_force_map, split_axle_forces
 from krang_dyn.model.quasi_velocity import SpeedModel
 from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
 
@@ -66,8 +68,9 @@ class DynamicsCore:
     Attributes:
         model: the full Pinocchio model (planar root, wheels, tree); shared, never written.
         n_speeds: number of speeds ``u``.
-        speed_map: ``S``, shape ``(model.nv, n_speeds)``, read-only.
-        input_matrix: ``B = S^T B_full``, shape ``(n_speeds, n_torques)``, read-only.
+        S: the constant speed map, shape ``(model.nv, n_speeds)``, read-only.
+        B: ``B = S^T B_full``, shape ``(n_speeds, n_torques)``, read-only.
+        rims: the wheels' rims (:class:`~krang_dyn.model.contacts.Wheel`), for the contacts.
         edge: the compiled edge over this core (:mod:`krang_dyn.model._edge`), which
             the robot's public methods call first.
     """
@@ -75,12 +78,18 @@ class DynamicsCore:
     edge: _edge.Edge | RefusingEdge  # set by each path's constructor, once its fields are there
 
     def __init__(self, model: pin.Model, speed_map: np.ndarray, input_matrix: np.ndarray,
-                 speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int]) -> None:
+                 speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int], rims: Sequence[Wheel],
+                 full_input_matrix: np.ndarray) -> None:
         self.model = model
+        self.rims = tuple(rims)
+        self.n_wheels = len(self.rims)
+        self.full_input_matrix = full_input_matrix
+        self._inverse_track = 1.0 / _track(model, self.rims)
+        self._root_frame = model.getFrameId(model.names[1])
         self.n_speeds = speed_map.shape[1]
-        self.speed_map = speed_map
+        self.S = speed_map
         self._speed_map_t = np.ascontiguousarray(speed_map.T)
-        self.input_matrix = input_matrix
+        self.B = input_matrix
         self._local = threading.local()
         # For a frame that no wheel carries, J S is J's speed columns (x, psi, tree joints):
         # S has ones there and its other entries sit in the wheel rows.
@@ -115,7 +124,7 @@ class DynamicsCore:
         pairs = unit_norm_pairs(self.model)
         if pairs is None or _edge is None:
             return RefusingEdge()
-        return _edge.Edge(nq=self.model.nq, n_speeds=self.n_speeds, n_torques=self.input_matrix.shape[1],
+        return _edge.Edge(nq=self.model.nq, n_speeds=self.n_speeds, n_torques=self.B.shape[1],
                           pairs=pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE, **evaluation)
 
     @property
@@ -152,7 +161,7 @@ class DynamicsCore:
 
     def coriolis_matrix(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``C(q, u) = S^T C_pin(q, S u) S``, shape ``(n_speeds, n_speeds)``, on the full model."""
-        S = self.speed_map
+        S = self.S
         # ndarray.dot: on these small matrices it costs half of what the ``@`` operator does
         return self._speed_map_t.dot(_coriolis(self.model, self._workspace().data, q, S.dot(u))).dot(S)
 
@@ -164,7 +173,7 @@ class DynamicsCore:
         """
         jacobian = _frame_jacobian(self.model, self._workspace().data, q, frame_id, reference)
         if frame_id in self._on_wheels:
-            return jacobian @ self.speed_map
+            return jacobian @ self.S
         return jacobian.take(self._speed_columns, axis=1)  # the wheel columns of J are zero
 
     def wrench_forces(self, q: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]]) -> np.ndarray:
@@ -176,6 +185,61 @@ class DynamicsCore:
         for frame_id, wrench in wrenches:
             total += self.frame_jacobian(q, frame_id).T.dot(wrench)
         return total
+
+    # -- the rolling base: S constant, the wheels always on the ground ------------------------
+
+    def speed_map(self, q: np.ndarray) -> np.ndarray:
+        """``S``, shape ``(model.nv, n_speeds)``: constant (read-only)."""
+        return self.S
+
+    def input_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``B = S^T B_full``, shape ``(n_speeds, n_torques)``: constant (read-only)."""
+        return self.B
+
+    def velocity(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``v = S u``, shape ``(model.nv,)``."""
+        return self.S.dot(u)
+
+    def velocity_drift(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``Sdot u``, shape ``(model.nv,)``: zero, ``S`` is constant (``vdot = S udot``)."""
+        return np.zeros(self.model.nv)
+
+    def on_ground(self, q: np.ndarray) -> np.ndarray:
+        """``q`` itself: a planar root keeps the wheels on the ground."""
+        return q
+
+    def admissible_speeds(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``u`` itself (a copy): every speed vector rolls."""
+        return u.copy()
+
+    def constrain(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(q, u, 0.0)``: nothing drifts off the ground."""
+        return q, u, 0.0
+
+    def contact_points(self, q: np.ndarray) -> np.ndarray:
+        """Contact points [m], world frame, shape ``(2, 3)``."""
+        return np.array([c.point for c in rim_contacts(self.model, self._workspace().data, self.rims, q)])
+
+    def contact_forces(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, tau: np.ndarray,
+                       wrenches: Sequence[tuple[int, np.ndarray]] = ()) -> np.ndarray:
+        """The ground's force on each wheel, shape ``(2, 3)`` (forward, lateral, normal) [N].
+
+        :func:`~krang_dyn.model.ground_forces.axle_forces` (the lateral total split by load); ``tau``
+        enters through ``udot``, the motion's answer under it.
+        """
+        S = self.S
+        forces = axle_forces(self.model, self._workspace().data, S.dot(u), S.dot(udot), q, self._inverse_track,
+                             self._root_frame, wrenches)
+        return split_axle_forces(forces)
+
+    def contact_force_map(self, q: np.ndarray, u: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]] = ()
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ground forces as an affine map of ``(udot, tau)`` (:func:`.ground_forces.contact_force_map`).
+
+        The lateral rows split the total equally (the least-norm choice of the indeterminate part).
+        """
+        return contact_force_map(self.model, self._workspace().data, self.rims, q, self.S.dot(u), self.S,
+                                 np.zeros(self.model.nv), self.full_input_matrix, wrenches)
 
     # -- batches: rows are states; q (N, nq), u, udot, F (N, n_speeds) --------------------
 
@@ -235,8 +299,10 @@ class SpeedModelCore(DynamicsCore):
     """
 
     def __init__(self, model: pin.Model, speed: SpeedModel, speed_map: np.ndarray, input_matrix: np.ndarray,
-                 speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int]) -> None:
-        super().__init__(model, speed_map, input_matrix, speed_velocity_indices, wheel_joint_ids)
+                 speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int], rims: Sequence[Wheel],
+                 full_input_matrix: np.ndarray) -> None:
+        super().__init__(model, speed_map, input_matrix, speed_velocity_indices, wheel_joint_ids, rims,
+                         full_input_matrix)
         self._speed = speed
         self._gravity_y, self._gravity_z = float(speed.gravity[1]), float(speed.gravity[2])
         self._tree_q = _as_slice(speed.tree_q)
@@ -259,7 +325,7 @@ class SpeedModelCore(DynamicsCore):
             local=self._local, factory=_edge_factory(self._local, self.model, self._speed, self._batch_model),
             model=self.model, functions=(_aba, _crba, _nle, _gravity, _frame_jacobian),
             convention=_WORLD_CONVENTION, tree_q=np.arange(self.model.nq)[self._tree_q],
-            input_matrix=self.input_matrix, speed_columns=self._speed_columns,
+            input_matrix=self.B, speed_columns=self._speed_columns,
             on_wheels=np.array([i in self._on_wheels for i in frames], dtype=bool), gravity_y=self._gravity_y)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -373,9 +439,10 @@ class ProjectionCore(DynamicsCore):
     """
 
     def __init__(self, model: pin.Model, speed_map: np.ndarray, input_matrix: np.ndarray,
-                 speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int],
-                 constraint_jacobian: np.ndarray) -> None:
-        super().__init__(model, speed_map, input_matrix, speed_velocity_indices, wheel_joint_ids)
+                 speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int], rims: Sequence[Wheel],
+                 full_input_matrix: np.ndarray, constraint_jacobian: np.ndarray) -> None:
+        super().__init__(model, speed_map, input_matrix, speed_velocity_indices, wheel_joint_ids, rims,
+                         full_input_matrix)
         S = speed_map
         # Any full-model force whose projection is F: S (S^T S)^-1 F.
         self._lift = S @ np.linalg.inv(S.T @ S)
@@ -388,7 +455,7 @@ class ProjectionCore(DynamicsCore):
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``A = S^T M S``."""
-        S = self.speed_map
+        S = self.S
         return self._speed_map_t @ pin.crba(self.model, self._workspace().data, q, _WORLD_CONVENTION) @ S
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
@@ -397,17 +464,17 @@ class ProjectionCore(DynamicsCore):
 
     def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``C u + Q = S^T h(q, S u)``."""
-        return self._speed_map_t @ pin.nonLinearEffects(self.model, self._workspace().data, q, self.speed_map @ u)
+        return self._speed_map_t @ pin.nonLinearEffects(self.model, self._workspace().data, q, self.S @ u)
 
     def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray) -> np.ndarray:
         """``udot`` from the full model's constrained dynamics."""
-        vdot = pin.forwardDynamics(self.model, self._workspace().data, q, self.speed_map @ u,
+        vdot = pin.forwardDynamics(self.model, self._workspace().data, q, self.S @ u,
                                    self._lift @ generalized_forces, self._constraint_jacobian, self._no_drift)
         return vdot[self._speed_columns]
 
     def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
         """``S^T rnea(q, S u, S udot)``."""
-        S = self.speed_map
+        S = self.S
         return self._speed_map_t @ pin.rnea(self.model, self._workspace().data, q, S @ u, S @ udot)
 
 
@@ -454,6 +521,14 @@ class RefusingEdge:
     def is_input(self, q: object, u: object, tau: object) -> bool:
         """Refuse: False."""
         return False
+
+
+def _track(model: pin.Model, rims: Sequence[Wheel]) -> float:
+    """Distance between the two rims' centres [m] (the track width ``L``), at the neutral configuration."""
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    centres = [data.oMi[rim.joint_id].act(rim.centre) for rim in rims]
+    return float(np.linalg.norm(centres[0] - centres[1]))
 
 
 def unit_norm_pairs(model: pin.Model) -> np.ndarray | None:

@@ -1,13 +1,12 @@
 """Forward kinematics in the speeds ``u``: frame placements, velocities, ``Jdot u``, centre of mass.
 
-Every quantity is Pinocchio's on the full model (planar root, wheels, tree) at
-``v = S u``.  Because the speed map ``S`` is constant, ``vdot = S udot`` and the
-acceleration of a frame is
+Every quantity is Pinocchio's on the full model at ``v = S(q) u``.  With
+``vdot = S udot + Sdot u`` the acceleration of a frame is
 
-    a = J(q) udot + Jdot(q, u) u,    J = J_full S,    Jdot u = Jdot_full (S u),
+    a = J(q) udot + Jdot(q, u) u,    J = J_full S,    Jdot u = Jdot_full v + J_full Sdot u,
 
-so the drift ``Jdot u`` is the full model's frame acceleration at ``v = S u``
-and ``vdot = 0``; no extra term comes from the rolling constraints.
+so on a two-wheeled base, where ``S`` is constant, the drift ``Jdot u`` is the
+full model's frame acceleration at ``v = S u`` and ``vdot = 0``.
 
 Conventions: positions in the world frame [m]; velocities and accelerations
 of a frame's origin in world-aligned axes (Pinocchio's ``LOCAL_WORLD_ALIGNED``),
@@ -42,6 +41,18 @@ class _Core(Protocol):
         """This thread's ``pinocchio.Data`` of the full model."""
         ...
 
+    def velocity(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``v = S(q) u``, shape ``(nv,)``."""
+        ...
+
+    def speed_map(self, q: np.ndarray) -> np.ndarray:
+        """``S(q)``, shape ``(nv, n_speeds)``."""
+        ...
+
+    def velocity_drift(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``Sdot u``, shape ``(nv,)``."""
+        ...
+
 
 class _Robot(Protocol):
     """What these functions use of :class:`krang_dyn.model.robot.WheeledRobot`.
@@ -55,11 +66,6 @@ class _Robot(Protocol):
     @property
     def core(self) -> _Core:
         """The robot's evaluation core (its per-thread ``data``)."""
-        ...
-
-    @property
-    def speed_map(self) -> np.ndarray:
-        """``S``, shape ``(nv, n_speeds)``."""
         ...
 
     @property
@@ -99,7 +105,7 @@ def frame_placement(robot: _Robot, q: np.ndarray, frame: str) -> pin.SE3:
 def frame_velocity(robot: _Robot, q: np.ndarray, u: np.ndarray, frame: str) -> np.ndarray:
     """Velocity of ``frame``'s origin, ``J(q) u``, shape ``(6,)``, world-aligned axes (linear; angular)."""
     q = robot.check_configuration(q)
-    v = robot.speed_map @ checks.vector(u, robot.n_speeds, "u")
+    v = robot.core.velocity(q, checks.vector(u, robot.n_speeds, "u"))
     index = frame_id(robot, frame)
     data = robot.core.data
     pin.forwardKinematics(robot.model, data, q, v)
@@ -112,10 +118,11 @@ def frame_acceleration_drift(robot: _Robot, q: np.ndarray, u: np.ndarray, frame:
     World-aligned axes: classical linear acceleration [m/s^2], then angular [rad/s^2].
     """
     q = robot.check_configuration(q)
-    v = robot.speed_map @ checks.vector(u, robot.n_speeds, "u")
+    u = checks.vector(u, robot.n_speeds, "u")
+    v = robot.core.velocity(q, u)
     index = frame_id(robot, frame)
     data = robot.core.data
-    pin.forwardKinematics(robot.model, data, q, v, np.zeros(robot.model.nv))
+    pin.forwardKinematics(robot.model, data, q, v, robot.core.velocity_drift(q, u))
     return pin.getFrameClassicalAcceleration(robot.model, data, index, _WORLD_ALIGNED).vector.copy()
 
 
@@ -128,4 +135,4 @@ def center_of_mass(robot: _Robot, q: np.ndarray) -> np.ndarray:
 def com_jacobian(robot: _Robot, q: np.ndarray) -> np.ndarray:
     """Jacobian of the centre of mass, shape ``(3, n_speeds)``, world axes: the CoM velocity is ``J u`` [m/s]."""
     q = robot.check_configuration(q)
-    return pin.jacobianCenterOfMass(robot.model, robot.core.data, q) @ robot.speed_map
+    return pin.jacobianCenterOfMass(robot.model, robot.core.data, q) @ robot.core.speed_map(q)

@@ -1,21 +1,32 @@
-"""Reduced equations of motion of a tree on a two-wheeled rolling base.
+"""Reduced equations of motion of a robot on rolling wheels: one class for every robot.
 
-In the report's form (eq. 61), for the speeds ``u`` of :mod:`krang_dyn.model.rolling_base`:
+In the report's form (eq. 61), for the independent speeds ``u``:
 
-    A(q) udot + C(q, u) u + Q(q) = B tau + J_L^T f_L + J_R^T f_R
+    A(q) udot + C(q, u) u + Q(q) = B(q) tau + sum_k J_k^T f_k
 
-Every term is Pinocchio's full-model term projected with the constant speed map
-``S`` (``v = S u``): ``A = S^T M S``, ``C = S^T C_pin S``, ``Q = S^T g``,
-``B = S^T B_full``, ``J = J_full S``.  Because ``S`` is constant, ``Adot - 2 C``
-stays skew-symmetric, and ``S^T`` removes the rolling constraints' forces
-exactly (their generalized forces lie in the left null space of ``S``).
+Every term is Pinocchio's full-model term projected with the speed map
+``S(q)`` (``v = S u``): ``A = S^T M S``, ``C u = S^T (C_pin v + M Sdot u)``,
+``Q = S^T g``, ``B = S^T B_full``, ``J = J_full S``.  ``S^T`` removes the
+rolling constraints' forces exactly (their generalized forces lie in the left
+null space of ``S``).
+
+Three evaluators compute the terms (:attr:`WheeledRobot.evaluation`), chosen by
+the loader from the geometry:
+
+* ``"quasi-velocity"``: two wheels hanging rigidly from the chassis, axisymmetric
+  with their centre of mass on the axle (Krang): ``S`` is constant and Pinocchio's
+  CRBA, RNEA and ABA run on a model whose velocity is ``u`` itself
+  (:mod:`krang_dyn.model.quasi_velocity`, :class:`~krang_dyn.model.core.SpeedModelCore`);
+* ``"projection"``: two rigidly hung wheels of any inertia (TIAGo, Stretch): ``S``
+  constant, the full model's terms projected
+  (:class:`~krang_dyn.model.core.ProjectionCore`);
+* ``"rolling-contacts"``: wheels anywhere in the tree, e.g. at the end of legs
+  (Upkie, Centauro): ``S(q)`` from the rolling contacts
+  (:mod:`krang_dyn.model.rolling_contacts`); the constant case is its special case,
+  and the tests hold the two others to it.
 
 The public methods check their arguments once and evaluate through
-``robot.core`` (:mod:`krang_dyn.model.core`): on the quasi-velocity path on
-``speed_model`` (:mod:`krang_dyn.model.quasi_velocity`), a Pinocchio model of the
-same robot whose velocity is ``u`` itself, so no projection is paid for on
-every call (the Coriolis matrix and the Jacobians are the exceptions, see their
-methods); on the projection path on the full model.
+``robot.core``, which code holding checked arrays calls directly.
 
 Gravity sits on the left, so ``Q = +dV/dq``; :meth:`WheeledRobot.rhs_terms`
 reports the report's right-hand side, whose gravity column is ``-Q``.
@@ -32,13 +43,23 @@ import pinocchio as pin
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
 from krang_dyn.model import kinematics, payload
+from krang_dyn.model.contact_base import ContactBase
+from krang_dyn.model.contacts import contact_jacobian, rim_contacts
 from krang_dyn.model.core import DynamicsCore, ProjectionCore, SpeedModelCore, unit_norm_pairs
 from krang_dyn.model.quasi_velocity import build_speed_model, why_not_exact
 from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE, RollingBase
+from krang_dyn.model.rolling_contacts import RollingContactsCore
+from krang_dyn.model.speed_choice import SpeedChoice, choose_speeds
+
+Evaluator = DynamicsCore | RollingContactsCore
+"""The cores: the same unchecked methods for every evaluator."""
 
 SIDES = ("left", "right")
 REFERENCES = ("world", "local")
-_PIN_REFERENCE = {"world": pin.LOCAL_WORLD_ALIGNED, "local": pin.LOCAL}
+_PIN_REFERENCE: dict[object, pin.ReferenceFrame] = {
+    "world": pin.LOCAL_WORLD_ALIGNED, "local": pin.LOCAL,
+    pin.LOCAL_WORLD_ALIGNED: pin.LOCAL_WORLD_ALIGNED, pin.LOCAL: pin.LOCAL}
+"""Frame conventions taken: the names, and Pinocchio's own ``ReferenceFrame`` values."""
 
 
 @dataclass(frozen=True)
@@ -61,36 +82,49 @@ class InverseDynamics:
     residual: np.ndarray
 
 
+EVALUATIONS = ("quasi-velocity", "projection", "rolling-contacts")
+"""The evaluators of :class:`WheeledRobot` (see the module)."""
+
+
 class WheeledRobot:
-    """Whole-body dynamics of a wheeled tree in the independent speeds ``u``.
+    """Whole-body dynamics of a robot on rolling wheels in its independent speeds ``u``.
 
     Arrays: ``q`` is Pinocchio's configuration, shape ``(model.nq,)`` (build it
-    with :meth:`configuration`); ``u`` the speeds, shape ``(n_speeds,)``, order
-    ``speed_names`` (m/s for ``x``, rad/s otherwise); ``tau`` the actuator
-    torques, shape ``(n_torques,)``, order ``torque_names`` [N m].  Wrenches are
-    mappings ``{"left": (6,), "right": (6,)}`` of (force [N]; torque [N m])
-    applied by the environment at the origin of the end-effector frame, in
-    world-aligned axes; either side may be left out, and wrenches on any other
-    frame of the model go under its frame name (e.g. ``"torso"``).
+    with :meth:`configuration`, then :meth:`on_ground`); ``u`` the speeds, shape
+    ``(n_speeds,)``, order ``speed_names`` (m/s for positions, rad/s for
+    angles); ``tau`` the actuator torques, shape ``(n_torques,)``, order
+    ``torque_names`` [N m].  Wrenches are mappings ``{key: (6,)}`` of (force [N];
+    torque [N m]) applied by the environment at a frame's origin, in
+    world-aligned axes; a key is an end-effector side (``"left"``, ``"right"``)
+    or any frame name of ``model`` (e.g. ``"torso"``).
 
-    Two evaluation paths give the same numbers (:attr:`evaluation`):
-    ``"quasi-velocity"``, Pinocchio's algorithms on a model whose velocity is
-    ``u`` (:mod:`krang_dyn.model.quasi_velocity`), when the wheels are
-    axisymmetric with their centre of mass on the axle; otherwise
-    ``"projection"``, the full model's terms projected with ``S``.
+    The same attributes and methods for every robot; which of the three
+    evaluators of the module computes them is :attr:`evaluation`.
 
-    The public methods check their arguments and call :attr:`core`
-    (:mod:`krang_dyn.model.core`), which code holding checked arrays calls
-    directly.  Results are fresh arrays; ``speed_map`` and the input matrix are
-    read-only.  ``core`` and the compiled edge over it are built together, by
-    the constructor and by :meth:`rebuild`: replace neither by hand.  One
-    robot may be used from several threads at once: every thread evaluates
-    on its own Pinocchio data (``data`` itself is for single-threaded callers
-    of Pinocchio on ``model``; ``core.data`` is this thread's).
+    Attributes:
+        model: the full Pinocchio model (root joint 1: planar or free flyer).
+        name, urdf_path, locked_joints: what was loaded.
+        root: ``"planar"`` or ``"free_flyer"``.
+        layout: where the forward speed, heading rate, pitch, joints and motors are
+            (:class:`~krang_dyn.model.rolling_base.SpeedLayout`).
+        pitch_coordinate: name of the passive pitch coordinate (Krang ``"q_imu"``,
+            Upkie ``"pitch"``), or ``None`` for a robot that does not balance.
+        heading_coordinate: ``"psi"`` or ``"yaw"``; position_coordinates: the root
+            origin's world position, ``("x0", "y0")`` or ``("x", "y")``.
+        wheel_names, wheel_joint_ids: the wheels, in the order given.
+        core: the evaluator (unchecked methods, for callers holding checked arrays).
+
+    Results are fresh arrays (the constant speed map and input matrix are read-only).
+    ``core`` and the compiled edge over it are built by the constructor and by
+    :meth:`rebuild`: replace neither by hand.  One robot may be used from several
+    threads at once: every thread evaluates on its own Pinocchio data (``data``
+    itself is for single-threaded callers of Pinocchio on ``model``; ``core.data``
+    is this thread's).
     """
 
-    def __init__(self, base: RollingBase, end_effector_frames: Mapping[str, str], name: str = "",
-                 path: str = "", locked_joints: Mapping[str, float] | None = None) -> None:
+    def __init__(self, base: RollingBase | ContactBase, end_effector_frames: Mapping[str, str], name: str = "",
+                 path: str = "", locked_joints: Mapping[str, float] | None = None,
+                 evaluation: str | None = None) -> None:
         self.base = base
         self.name = name
         self.urdf_path = path
@@ -98,75 +132,178 @@ class WheeledRobot:
         self.model = base.model
         self.data = self.model.createData()
         self.end_effector_frames = _check_end_effector_frames(self.model, end_effector_frames)
+        if evaluation is not None:
+            checks.choice(evaluation, EVALUATIONS, "evaluation")
+        self._requested = evaluation
         self._check_gravity()
-        reason = why_not_exact(self.model, base.wheels)
-        self.evaluation = "quasi-velocity" if reason is None else "projection"
-        """``"quasi-velocity"`` or ``"projection"`` (see the class docstring)."""
-        self.evaluation_reason = reason or ""
-        """Why the projection path is used (empty on the quasi-velocity path)."""
-        self.speed_model = build_speed_model(self.model, base.wheels, base.tree_joint_ids) if reason is None else None
-        B = self.speed_map.T @ base.full_input_matrix
-        B.flags.writeable = False
-        self._input_matrix = B
         self._end_effector_ids = {side: self.model.getFrameId(frame)
                                   for side, frame in self.end_effector_frames.items()}
         self._angle_pairs = unit_norm_pairs(self.model)  # (k, 2) (cos, sin) indices of q, or None
-        self.core = self._build_core()
-        self._edge = self.core.edge
-        actuated_rows = [i for i in range(self.n_speeds) if i != self.unactuated_speed]
-        self._actuated_rows = np.array(actuated_rows)
-        self._actuated_inverse = np.linalg.inv(B[actuated_rows])
+        self._build()
+        layout = base.layout
+        self.wheel_joint_ids = tuple(int(j) for j in base.wheel_joint_ids)
+        self.wheel_names = tuple(self.model.names[j] for j in self.wheel_joint_ids)
+        self.joint_coordinate_ids = dict(base.coordinates.joint_ids)
+        wheels = set(self.wheel_joint_ids)
+        self.tree_joint_ids = tuple(j for j in range(2, self.model.njoints) if j not in wheels)
+        """Pinocchio ids of the joints below the root that are not wheels, in joint order."""
+        self.tree_velocity_indices = np.array([self.model.joints[j].idx_v for j in self.tree_joint_ids], dtype=int)
+        self.wheel_velocity_indices = tuple(self.model.joints[j].idx_v for j in self.wheel_joint_ids)
+        self.extremity_frame_ids = self._extremities()
+        self._pitch = layout.pitch
 
-    # -- the rolling base's names and kinematics ------------------------------------
+    def _build(self) -> None:
+        """Choose the evaluator from the geometry (or the request) and build its core."""
+        base = self.base
+        self.speed_model = None
+        if isinstance(base, ContactBase):
+            if self._requested not in (None, "rolling-contacts"):
+                raise InvalidInputError("evaluation", "'rolling-contacts' (wheels anywhere in the tree)",
+                                        repr(self._requested))
+            self.evaluation, self.evaluation_reason = "rolling-contacts", "wheels anywhere in the tree (a root joint)"
+            self.core: Evaluator = RollingContactsCore(self.model, base.wheels, base.full_input_matrix, base.choice)
+            self._edge = self.core.edge
+            self._actuated_inverse = None
+            return
+        reason = why_not_exact(self.model, base.wheels)
+        evaluation = self._requested or ("quasi-velocity" if reason is None else "projection")
+        if evaluation == "quasi-velocity" and reason is not None:
+            raise InvalidInputError("evaluation", "'projection' or 'rolling-contacts' for these wheels",
+                                    f"'quasi-velocity' ({reason})")
+        self.evaluation = evaluation
+        self.evaluation_reason = {"quasi-velocity": "",
+                                  "projection": reason or "requested",
+                                  "rolling-contacts": "requested"}[evaluation]
+        S = base.speed_map
+        B = S.T @ base.full_input_matrix
+        B.flags.writeable = False
+        if evaluation == "rolling-contacts":
+            self.core = RollingContactsCore(self.model, base.rims, base.full_input_matrix, self._constant_choice())
+        elif evaluation == "projection":
+            self.core = ProjectionCore(self.model, S, B, base.speed_velocity_indices, base.wheel_joint_ids,
+                                       base.rims, base.full_input_matrix, base.constraint_jacobian)
+        else:
+            self.speed_model = build_speed_model(self.model, base.wheels, base.tree_joint_ids)
+            self.core = SpeedModelCore(self.model, self.speed_model, S, B, base.speed_velocity_indices,
+                                       base.wheel_joint_ids, base.rims, base.full_input_matrix)
+        self._edge = self.core.edge
+        # the two-wheeled base's torques from generalized forces (inverse_dynamics): its B is constant
+        actuated_rows = [i for i in range(self.n_speeds) if i != base.layout.pitch]
+        self._actuated_rows = np.array(actuated_rows)
+        self._actuated_inverse: np.ndarray | None = np.linalg.inv(B[actuated_rows])
+
+    def _constant_choice(self) -> SpeedChoice:
+        """The general evaluator's rows and speeds on a two-wheeled base: its own speeds, or raise."""
+        base, model = self.base, self.model
+        data = model.createData()
+        G = contact_jacobian(rim_contacts(model, data, base.rims, pin.neutral(model)))
+        wheel_v = [model.joints[j].idx_v for j in base.wheel_joint_ids]
+        choice = choose_speeds(G, 2, wheel_v, "planar", 3, list(self.model.names[j] for j in base.wheel_joint_ids))
+        if not np.array_equal(choice.independent_velocity, np.sort(base.speed_velocity_indices)) or \
+                not np.array_equal(np.sort(base.speed_velocity_indices), base.speed_velocity_indices):
+            raise URDFError(self.urdf_path, "the rolling contacts choose other speeds than the two-wheeled base",
+                            "wheel_joints", choice.independent_velocity.tolist())
+        return choice
+
+    def _extremities(self) -> tuple[int, ...]:
+        """Frame ids of the end effectors and of the leaf joints that carry none and are not wheels."""
+        model = self.model
+        tips = [model.getFrameId(frame) for frame in self.end_effector_frames.values()]
+        frames = model.frames
+        carried = {frames[f].parentJoint for f in tips}
+        parents = set(model.parents)
+        wheels = set(self.wheel_joint_ids)
+        tips += [model.getFrameId(model.names[j]) for j in range(2, model.njoints)
+                 if j not in parents and j not in carried and j not in wheels]
+        return tuple(tips)
+
+    # -- names and layout --------------------------------------------------------
 
     speed_names = property(lambda self: self.base.speed_names, doc="Speed names, ``(n_speeds,)``.")
-    coordinate_names = property(lambda self: self.base.coordinate_names, doc="Coordinate names.")
+    coordinate_names = property(lambda self: self.base.coordinates.names, doc="Coordinate names.")
     torque_names = property(lambda self: self.base.torque_names, doc="Torque names, ``(n_torques,)``.")
-    n_speeds = property(lambda self: self.base.n_speeds)
-    n_torques = property(lambda self: self.base.n_torques)
-    speed_map = property(lambda self: self.base.speed_map, doc="``S``, shape ``(nv, n_speeds)``, read-only.")
-    constraint_jacobian = property(lambda self: self.base.constraint_jacobian)
+    n_speeds = property(lambda self: len(self.base.speed_names))
+    n_torques = property(lambda self: len(self.base.torque_names))
+    n_wheels = property(lambda self: len(self.wheel_joint_ids))
+    root = property(lambda self: self.base.root, doc="``'planar'`` or ``'free_flyer'``.")
+    layout = property(lambda self: self.base.layout, doc="Where things are in ``u`` and ``tau``: a SpeedLayout.")
+    unactuated_speed = property(lambda self: self.base.layout.pitch,
+                                doc="Index in ``u`` of the passive pitch, or None (``layout.pitch``).")
+    pitch_coordinate = property(lambda self: self.base.pitch_coordinate)
+    heading_coordinate = property(lambda self: self.base.heading_coordinate)
+    position_coordinates = property(lambda self: self.base.position_coordinates)
+    wheel_radius = property(lambda self: self.base.wheel_radius, doc="``R`` [m] (the mean rim radius).")
+    track_width = property(lambda self: self.base.track_width,
+                           doc="``L`` [m]: between the (first two) wheels' contact points.")
     full_input_matrix = property(lambda self: self.base.full_input_matrix,
                                  doc="``B_full``, shape ``(nv, n_torques)``, read-only.")
-    layout = property(lambda self: self.base.layout, doc="Where things are in ``u``: a SpeedLayout.")
-    wheel_radius = property(lambda self: self.base.wheel_radius, doc="``R`` [m].")
-    track_width = property(lambda self: self.base.track_width, doc="``L`` [m].")
-    motor_mount_joint = property(lambda self: self.base.motor_mount_joint)
-    unactuated_speed = property(lambda self: self.base.layout.unactuated,
-                                doc="Index in ``u`` of the passive mount joint (the pitch), or None.")
-    tree_joint_ids = property(lambda self: self.base.tree_joint_ids)
-    tree_velocity_indices = property(lambda self: self.base.tree_velocity_indices)
-    wheel_joint_ids = property(lambda self: self.base.wheel_joint_ids)
-    wheel_velocity_indices = property(lambda self: self.base.wheel_velocity_indices)
+    motor_mount_joint = property(lambda self: getattr(self.base, "motor_mount_joint", None))
+    speed_velocity_indices = property(lambda self: self.base.speed_velocity_indices,
+                                      doc="Pinocchio velocity index of each speed: ``u = v[speed_velocity_indices]``.")
+    reference_configuration = property(
+        lambda self: getattr(self.base, "reference_configuration", None) if hasattr(self.base, "choice")
+        else self.configuration(), doc="The stance at which the speeds were chosen (on the ground), ``(nq,)``.")
+
+    # -- positions -----------------------------------------------------------------
 
     def configuration(self, coordinates: Mapping[str, float] | None = None) -> np.ndarray:
-        """Pinocchio configuration ``q`` (shape ``(model.nq,)``) from named coordinates.
+        """Pinocchio configuration ``q`` (shape ``(model.nq,)``) from named coordinates; missing ones are 0.
 
-        See :meth:`RollingBase.configuration`.
+        Names: :attr:`coordinate_names` (the root's, then one per joint: angles [rad],
+        prismatic travel [m]).  On a free-flying root the wheels are not yet on the
+        ground: :meth:`on_ground` puts them there.
         """
-        return self.base.configuration(coordinates)
+        return self.base.coordinates.configuration(coordinates)
 
     def coordinates(self, q: np.ndarray) -> dict[str, float]:
-        """Named coordinates of ``q``; see :meth:`RollingBase.coordinates`."""
-        return self.base.coordinates(q)
+        """Named coordinates of ``q`` (angle pairs in ``(-pi, pi]``)."""
+        return self.base.coordinates.values(self.check_configuration(q))
+
+    def coordinate(self, q: np.ndarray, name: str) -> float:
+        """One named coordinate of ``q`` (cheaper than :meth:`coordinates`)."""
+        return self.base.coordinates.value(self.check_configuration(q), name)
+
+    def coordinate_series(self, q: np.ndarray) -> np.ndarray:
+        """Named coordinates of configurations ``q`` (shape ``(N, model.nq)``), angles unwrapped in time.
+
+        Returns:
+            shape ``(N, len(coordinate_names))``.
+        """
+        q = self._rows(q, self.model.nq, "q")
+        return self.base.coordinates.series(q)
 
     def integrate(self, q: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-        """Configuration after moving with constant speeds ``u`` for ``dt`` seconds (eqs. 8–11)."""
-        return self.base.integrate(q, u, dt)
+        """``q`` moved by the Pinocchio velocity ``S(q) u`` for ``dt`` seconds.
 
-    def velocity(self, u: np.ndarray) -> np.ndarray:
-        """Pinocchio velocity ``v = S u``, shape ``(model.nv,)``."""
-        return self.base.velocity(u)
+        Exact for constant ``u`` on a two-wheeled base (eqs. 8-11: a circular arc); first
+        order in ``S``'s change otherwise, where :meth:`on_ground` removes the height drift.
+        """
+        q = self.check_configuration(q)
+        u = checks.vector(u, self.n_speeds, "u")
+        dt = checks.real(dt, "dt")
+        return pin.integrate(self.model, q, self.core.velocity(q, u) * dt)
 
-    def speeds(self, v: np.ndarray) -> np.ndarray:
-        """Speeds ``u`` of a Pinocchio velocity that satisfies the rolling constraints."""
-        return self.base.speeds(v)
+    def on_ground(self, q: np.ndarray) -> np.ndarray:
+        """``q`` moved by the least change that puts every wheel on the ground.
+
+        Minimum-norm Gauss-Newton over the entries the speed map solves for (a free flyer's
+        height and tilt, the joints the contacts need), joint limits respected; ``q`` itself
+        (a copy) on a two-wheeled base.
+
+        Raises:
+            RollingContactError: no such change exists from ``q``.
+        """
+        return self.core.on_ground(self.check_configuration(q)).copy()
 
     def check_configuration(self, q: np.ndarray, name: str = "q") -> np.ndarray:
         """Return ``q`` if it is a valid configuration, shape ``(model.nq,)``, or raise."""
         if self._edge.is_configuration(q):
             return q
-        return self.base.check_configuration(q, name)
+        q = checks.vector(q, self.model.nq, name)
+        if not pin.isNormalized(self.model, q, NORMALIZATION_TOLERANCE):
+            raise InvalidInputError(name, "a normalized configuration (unit quaternion and (cos, sin) pairs; build "
+                                    "it with configuration() or integrate())", "a configuration off the manifold")
+        return q
 
     def check_arguments(self, q: np.ndarray, u: np.ndarray,
                         tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -180,6 +317,47 @@ class WheeledRobot:
         return (self.check_configuration(q), checks.vector(u, self.n_speeds, "u"),
                 checks.vector(tau, self.n_torques, "tau"))
 
+    # -- speeds and contacts ------------------------------------------------------------
+
+    def speed_map(self, q: np.ndarray) -> np.ndarray:
+        """``S(q)``, shape ``(model.nv, n_speeds)``: ``v = S u`` rolls (read-only where constant)."""
+        return self.core.speed_map(self.check_configuration(q))
+
+    def velocity(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Pinocchio velocity ``v = S(q) u``, shape ``(model.nv,)``."""
+        q, u = self.check_configuration(q), checks.vector(u, self.n_speeds, "u")
+        return self.core.velocity(q, u)
+
+    def admissible_speeds(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``u`` made to satisfy the set-aside rolling rows by the change of least kinetic energy.
+
+        ``u`` itself (a copy) where every speed vector rolls (a two-wheeled base).
+        """
+        q, u = self.check_configuration(q), checks.vector(u, self.n_speeds, "u")
+        return self.core.admissible_speeds(q, u)
+
+    def contact_points(self, q: np.ndarray) -> np.ndarray:
+        """Each wheel's contact point (the lowest point of its rim) [m], world frame, shape ``(n_wheels, 3)``."""
+        return self.core.contact_points(self.check_configuration(q))
+
+    def contact_heights(self, q: np.ndarray) -> np.ndarray:
+        """Height of each contact point above the ground [m], shape ``(n_wheels,)``: zero on the ground."""
+        return self.contact_points(q)[:, 2]
+
+    def contact_forces(self, q: np.ndarray, u: np.ndarray, tau: np.ndarray,
+                       wrenches: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
+        """The ground's force on each wheel under ``tau`` and ``wrenches``, shape ``(n_wheels, 3)`` [N].
+
+        Rows (forward, lateral, normal) in each wheel's contact frame (forward: the axle
+        crossed with the ground normal; lateral: the normal crossed with forward;
+        normal: world z), at its contact point (:mod:`krang_dyn.model.ground_forces`).
+        """
+        q, u, tau = self.check_arguments(q, u, tau)
+        pairs = self.frame_wrenches(wrenches)
+        forces = self.core.input_matrix(q).dot(tau) + self.core.wrench_forces(q, pairs)
+        udot = self.core.forward_dynamics(q, u, forces)
+        return self.core.contact_forces(q, u, udot, tau, pairs)
+
     def rebuild(self) -> None:
         """Rebuild the derived models after editing ``model`` (e.g. its inertias).
 
@@ -188,22 +366,7 @@ class WheeledRobot:
         """
         self._check_gravity()
         self.data = self.model.createData()
-        reason = why_not_exact(self.model, self.base.wheels)
-        self.evaluation = "quasi-velocity" if reason is None else "projection"
-        self.evaluation_reason = reason or ""
-        self.speed_model = build_speed_model(self.model, self.base.wheels, self.tree_joint_ids) \
-            if reason is None else None
-        self.core = self._build_core()
-        self._edge = self.core.edge
-
-    def _build_core(self) -> DynamicsCore:
-        """The core of the robot's evaluation path (:mod:`krang_dyn.model.core`)."""
-        base = self.base
-        if self.speed_model is None:
-            return ProjectionCore(self.model, self.speed_map, self._input_matrix, base.speed_velocity_indices,
-                                  base.wheel_joint_ids, self.constraint_jacobian)
-        return SpeedModelCore(self.model, self.speed_model, self.speed_map, self._input_matrix,
-                              base.speed_velocity_indices, base.wheel_joint_ids)
+        self._build()
 
     def _check_gravity(self) -> None:
         gravity = np.asarray(self.model.gravity.linear)
@@ -224,7 +387,7 @@ class WheeledRobot:
         return self.core.mass_matrix(self.check_configuration(q)) if A is None else A
 
     def coriolis_matrix(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``C(q, u) = S^T C_pin(q, S u) S``, shape ``(n_speeds, n_speeds)``.
+        """``C(q, u) = S^T (C_pin(q, S u) S + M Sdot)``, shape ``(n_speeds, n_speeds)``.
 
         ``C u`` are the velocity-product terms and ``Adot - 2 C`` is
         skew-symmetric.  ``C`` is not unique; the projection of the full model's
@@ -236,7 +399,7 @@ class WheeledRobot:
         return self.core.coriolis_matrix(q, u)
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
-        """``Q(q) = dV/dq`` [N or N m], shape ``(n_speeds,)``; zero on ``x`` and ``psi``."""
+        """``Q(q) = S^T dV/dq`` [N or N m], shape ``(n_speeds,)``."""
         Q = self._edge.gravity(q)
         return self.core.gravity(self.check_configuration(q)) if Q is None else Q
 
@@ -248,31 +411,37 @@ class WheeledRobot:
             result = self.core.nonlinear_effects(q, u)
         return result
 
+    def kinetic_energy(self, q: np.ndarray, u: np.ndarray) -> float:
+        """``u^T A u / 2`` [J]."""
+        u = checks.vector(u, self.n_speeds, "u")
+        return 0.5 * float(u @ self.mass_matrix(q) @ u)
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        """Gravitational potential energy ``V`` [J] (zero at the world origin's height)."""
+        return float(pin.computePotentialEnergy(self.model, self.core.data, self.check_configuration(q)))
+
     # -- right-hand side ----------------------------------------------------------
 
-    def input_matrix(self, q: np.ndarray | None = None) -> np.ndarray:
-        """``B = S^T B_full``, shape ``(n_speeds, n_torques)``: generalized forces of unit actuator torques.
+    def input_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``B(q) = S^T B_full``, shape ``(n_speeds, n_torques)``: generalized forces of unit actuator torques.
 
-        Constant for this base (eqs. 47, 48, 51): row ``x`` is ``(tau_l + tau_r)/R``,
-        row ``psi`` is ``L (tau_r - tau_l) / (2 R)``, on a balancing robot the motor
-        mount row (``q_imu``) is ``-(tau_l + tau_r)``, and each joint row its own
-        motor.  ``q`` is accepted (and checked) for the report's ``B(q)``
-        signature.  The array is read-only.
+        On a two-wheeled base it is constant (eqs. 47, 48, 51: row ``x`` is
+        ``(tau_l + tau_r)/R``, row ``psi`` is ``L (tau_r - tau_l) / (2 R)``, on a balancing
+        robot the motor mount row (``q_imu``) is ``-(tau_l + tau_r)``, and each joint row
+        its own motor) and read-only.
         """
-        if q is not None:
-            self.check_configuration(q)
-        return self._input_matrix
+        return self.core.input_matrix(self.check_configuration(q))
 
-    def ee_jacobian(self, q: np.ndarray, side: str, reference: str = "world") -> np.ndarray:
+    def ee_jacobian(self, q: np.ndarray, side: str, reference: str | pin.ReferenceFrame = "world") -> np.ndarray:
         """Jacobian of an end-effector frame, shape ``(6, n_speeds)``.
 
         Rows: linear velocity of the frame origin [m/s], then angular velocity
-        [rad/s], in world-aligned axes (``reference="world"``) or in the
-        end-effector frame's axes (``"local"``), so that ``J u`` is its velocity
-        (eqs. 55-56).
+        [rad/s], in world-aligned axes (``reference="world"`` or
+        ``pin.LOCAL_WORLD_ALIGNED``) or in the end-effector frame's axes (``"local"``,
+        ``pin.LOCAL``), so that ``J u`` is its velocity (eqs. 55-56).
         """
         frame_id = self._end_effector_ids.get(side) if isinstance(side, str) else None
-        pin_reference = _PIN_REFERENCE.get(reference) if isinstance(reference, str) else None
+        pin_reference = _PIN_REFERENCE.get(reference) if isinstance(reference, str | pin.ReferenceFrame) else None
         if frame_id is not None and pin_reference is not None:
             jacobian = self._edge.frame_jacobian(q, frame_id, pin_reference)
             if jacobian is not None:
@@ -283,13 +452,9 @@ class WheeledRobot:
         q = self.check_configuration(q)
         return self.core.frame_jacobian(q, frame_id, self._reference(reference))
 
-    def frame_jacobian(self, q: np.ndarray, frame: str, reference: str = "world") -> np.ndarray:
-        """Jacobian of any frame of ``model`` (e.g. ``"torso"``), as :meth:`ee_jacobian`.
-
-        ``J_full S`` on the full model (for a frame that no wheel carries, the
-        speed columns of ``J_full``): cheaper than turning the speed model's
-        heading-aligned Jacobian into world axes.
-        """
+    def frame_jacobian(self, q: np.ndarray, frame: str, reference: str | pin.ReferenceFrame = "world"
+                       ) -> np.ndarray:
+        """Jacobian of any frame of ``model`` (e.g. ``"torso"``), as :meth:`ee_jacobian`."""
         q = self.check_configuration(q)  # q, then reference, then frame
         pin_reference = self._reference(reference)
         return self.core.frame_jacobian(q, self.frame_id(frame), pin_reference)
@@ -379,7 +544,7 @@ class WheeledRobot:
         tau = checks.vector(tau, self.n_torques, "tau")
         wrenches = self.check_wrenches(wrenches)
         core = self.core
-        terms = {"torques": self._input_matrix @ tau}
+        terms = {"torques": core.input_matrix(q) @ tau}
         for side in SIDES:
             frame = self.end_effector_frames.get(side)
             wrench = np.zeros(6) if frame is None else wrenches.pop(frame, np.zeros(6))
@@ -398,16 +563,20 @@ class WheeledRobot:
                          wrenches: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
         """Accelerations ``udot`` (shape ``(n_speeds,)``) under torques ``tau`` and wrenches.
 
-        ``udot = A^{-1} (B tau + J^T f - C u - Q)``, by Pinocchio's ABA on the
-        speed model (on the projection path: its constrained ``forwardDynamics``
-        on the full model).
+        ``udot = A^{-1} (B tau + J^T f - C u - Q)``: by Pinocchio's ABA on the
+        speed model (quasi-velocity), its constrained ``forwardDynamics`` on the full
+        model (projection), or the rolling contacts' constrained solve.
+
+        Raises:
+            RollingContactError: (rolling contacts) ideal rolling has no finite-force
+                solution at this state.
         """
         if wrenches is None:
             udot = self._edge.forward_dynamics(q, u, tau)
             if udot is not None:
                 return udot
         q, u, tau = self.check_arguments(q, u, tau)
-        forces = self._input_matrix.dot(tau)
+        forces = self.core.input_matrix(q).dot(tau)
         if wrenches is not None:
             forces += self.core.wrench_forces(q, self.frame_wrenches(wrenches))
         return self.core.forward_dynamics(q, u, forces)
@@ -421,9 +590,14 @@ class WheeledRobot:
         forces = self.core.inverse_dynamics(q, u, udot)
         if wrenches is not None:
             forces -= self.core.wrench_forces(q, self.frame_wrenches(wrenches))
-        torques = self._actuated_inverse @ forces[self._actuated_rows]
-        residual = forces - self._input_matrix @ torques
-        residual[self._actuated_rows] = 0.0  # exact there by construction; drop round-off
+        if self._actuated_inverse is not None:  # a constant B, square on the actuated rows
+            torques = self._actuated_inverse @ forces[self._actuated_rows]
+            residual = forces - self.core.input_matrix(q) @ torques
+            residual[self._actuated_rows] = 0.0  # exact there by construction; drop round-off
+        else:  # the best the motors can do: least squares
+            B = self.core.input_matrix(q)
+            torques = np.linalg.lstsq(B, forces, rcond=None)[0]
+            residual = forces - B @ torques
         return InverseDynamics(forces, torques, residual)
 
     # -- batches ----------------------------------------------------------------------
@@ -444,7 +618,7 @@ class WheeledRobot:
         q = self._q_rows(q)
         u = self._rows(u, self.n_speeds, "u", len(q))
         tau = self._rows(tau, self.n_torques, "tau", len(q))
-        forces = tau @ self._input_matrix.T
+        forces = np.array([self.core.input_matrix(row).dot(torques) for row, torques in zip(q, tau, strict=True)])
         return self.core.forward_dynamics_batch(q, u, forces, self._threads(num_threads))
 
     def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, *,
@@ -503,8 +677,8 @@ class WheeledRobot:
             raise InvalidInputError("num_threads", "an integer >= 1", num_threads)
         return int(num_threads)
 
-    def _reference(self, reference: str) -> pin.ReferenceFrame:
-        pin_reference = _PIN_REFERENCE.get(reference) if isinstance(reference, str) else None
+    def _reference(self, reference: str | pin.ReferenceFrame) -> pin.ReferenceFrame:
+        pin_reference = _PIN_REFERENCE.get(reference) if isinstance(reference, str | pin.ReferenceFrame) else None
         if pin_reference is None:
             checks.choice(reference, REFERENCES, "reference")
         return pin_reference

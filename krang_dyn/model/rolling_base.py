@@ -39,7 +39,8 @@ import pinocchio as pin
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
-from krang_dyn.model.planar import heading
+from krang_dyn.model.contacts import Wheel
+from krang_dyn.model.coordinates import Coordinates
 from krang_dyn.model.wheels import GEOMETRY_TOLERANCE, WheelGeometry
 
 NORMALIZATION_TOLERANCE = 1e-6
@@ -59,20 +60,27 @@ RESERVED_NAMES = frozenset(BASE_COORDINATES + BASE_SPEEDS + WHEEL_TORQUES)
 
 
 class SpeedLayout(NamedTuple):
-    """Where things are in the speed vector ``u`` (shape ``(n_speeds,)``).
+    """Where things are in the speed vector ``u`` (shape ``(n_speeds,)``) and the torques ``tau``.
+
+    The same fields for every robot, so that controllers need not know which kind of base it has.
 
     Attributes:
-        forward: index of ``ẋ`` (0).
-        heading: index of ``ψ̇`` (1).
-        tree: slice of the tree joints' speeds (``2:``), in Pinocchio's joint order.
-        unactuated: index of the passive motor-mount joint (the pitch, Krang's
-            ``q_imu``), or ``None`` for a rigid chassis.
+        forward: index of the forward speed ``x`` [m/s].
+        heading: index of the heading rate (``psi``, a free flyer's ``yaw``), or ``None``
+            where the contacts leave it no freedom (a four-wheeled cart on locked legs).
+        pitch: index of the passive pitch (Krang's ``q_imu``, Upkie's root ``pitch``), or
+            ``None`` for a robot that does not balance (a rigid chassis).
+        joints: indices of the actuated joints' speeds other than the wheels.
+        joint_torques: indices in ``tau`` of their motors, in the same order.
+        wheel_torques: indices in ``tau`` of the wheel motors, in wheel order.
     """
 
     forward: int
-    heading: int
-    tree: slice
-    unactuated: int | None
+    heading: int | None
+    pitch: int | None
+    joints: tuple[int, ...]
+    joint_torques: tuple[int, ...]
+    wheel_torques: tuple[int, ...]
 
 
 class RollingBase:
@@ -120,8 +128,17 @@ class RollingBase:
         self.speed_names: tuple[str, ...] = BASE_SPEEDS + tuple(tree_names)
         mount_id = None if motor_mount_joint is None else self._check_mount(motor_mount_joint, path)
         unactuated = None if mount_id is None else 2 + tree_ids.index(mount_id)
-        self.layout = SpeedLayout(0, 1, slice(2, None), unactuated)
         actuated = [name for j, name in zip(tree_ids, tree_names, strict=True) if j != mount_id]
+        joint_speeds = tuple(2 + k for k, j in enumerate(tree_ids) if j != mount_id)
+        self.layout = SpeedLayout(forward=0, heading=1, pitch=unactuated, joints=joint_speeds,
+                                  joint_torques=tuple(range(2, 2 + len(joint_speeds))), wheel_torques=(0, 1))
+        self.root = "planar"
+        self.pitch_coordinate = None if unactuated is None else tree_names[unactuated - 2]
+        self.heading_coordinate = "psi"
+        self.position_coordinates = ("x0", "y0")
+        self.coordinates = Coordinates(
+            model, BASE_COORDINATES[:3],
+            [(wheel_ids[0], "theta_l"), (wheel_ids[1], "theta_r"), *zip(tree_ids, tree_names, strict=True)])
         self.torque_names: tuple[str, ...] = WHEEL_TORQUES + tuple(
             "tau_" + (name[2:] if name.startswith("q_") else name) for name in actuated)
         self.n_speeds = len(self.speed_names)
@@ -168,11 +185,13 @@ class RollingBase:
         actuated_v = [model.joints[j].idx_v for j in tree_ids if j != mount_id]
         B[actuated_v, np.arange(2, self.n_torques)] = 1.0
         self.full_input_matrix = _read_only(B)
-
-        self._q_layout: dict[str, tuple[int, bool]] = {
-            name: (model.joints[j].idx_q, model.joints[j].nq == 2)
-            for name, j in zip(tree_names, tree_ids, strict=True)}
-        self._wheel_q = tuple((model.joints[j].idx_q, model.joints[j].nq == 2) for j in wheel_ids)
+        # The rims as the general evaluator (krang_dyn.model.rolling_contacts) takes wheels: centred on
+        # the axle at +-L/2, radius R, turning about the axle (y of G), in each wheel joint's frame (G is
+        # the world at the neutral q): the geometry this base's speed map assumes.
+        axle = np.array([0.0, 1.0, 0.0])
+        self.rims = tuple(Wheel(model.names[j], j, data.oMi[j].actInv(np.array([0.0, side * L / 2, R])),
+                                data.oMi[j].rotation.T @ axle, R)
+                          for j, side in zip(wheel_ids, (1.0, -1.0), strict=True))
 
     def _check_mount(self, name: str, path: str) -> int:
         if not isinstance(name, str):
@@ -202,66 +221,6 @@ class RollingBase:
             raise InvalidInputError("motor_mount_joint", "a revolute joint about the axle",
                                     f"{self.model.names[mount_id]!r}, turning about {np.round(omega, 9).tolist()}")
         return math.copysign(1.0, omega[1])
-
-    # -- positions -------------------------------------------------------------
-
-    def configuration(self, coordinates: Mapping[str, float] | None = None) -> np.ndarray:
-        """Pinocchio configuration from named coordinates.
-
-        Args:
-            coordinates: mapping from names in ``coordinate_names`` to values
-                (X0, Y0 in metres; angles in radians); missing ones are 0.
-
-        Returns:
-            q, shape ``(model.nq,)``, Pinocchio's layout (planar root as
-            ``x, y, cos psi, sin psi``; continuous joints as ``cos, sin``).
-        """
-        coordinates = {} if coordinates is None else checks.mapping(coordinates, "coordinates")
-        unknown = sorted(set(coordinates) - set(self.coordinate_names), key=str)
-        if unknown:
-            raise InvalidInputError("coordinates", f"names from {list(self.coordinate_names)}",
-                                    f"unknown name(s) {unknown}")
-        value = {name: checks.real(coordinates.get(name, 0.0), f"coordinates[{name!r}]")
-                 for name in self.coordinate_names}
-        q = pin.neutral(self.model)
-        q[0], q[1] = value["x0"], value["y0"]
-        q[2], q[3] = math.cos(value["psi"]), math.sin(value["psi"])
-        for name, (index, pair) in zip(("theta_l", "theta_r"), self._wheel_q, strict=True):
-            _put_angle(q, index, pair, value[name])
-        for name, (index, pair) in self._q_layout.items():
-            _put_angle(q, index, pair, value[name])
-        return q
-
-    def coordinates(self, q: np.ndarray) -> dict[str, float]:
-        """Named coordinates of a Pinocchio configuration ``q`` (shape ``(model.nq,)``).
-
-        Angles of continuous joints (and psi) come back in ``(-pi, pi]``.
-        """
-        q = self.check_configuration(q)
-        values = {"x0": float(q[0]), "y0": float(q[1]), "psi": heading(q)}
-        for name, (index, pair) in zip(("theta_l", "theta_r"), self._wheel_q, strict=True):
-            values[name] = _get_angle(q, index, pair)
-        for name, (index, pair) in self._q_layout.items():
-            values[name] = _get_angle(q, index, pair)
-        return values
-
-    def integrate(self, q: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-        """Configuration after moving with constant speeds ``u`` for ``dt`` seconds.
-
-        Exact for constant ``u`` (eqs. 8–11: the base follows a circular arc),
-        on Pinocchio's configuration manifold.
-
-        Args:
-            q: shape ``(model.nq,)``.  u: speeds, shape ``(n_speeds,)``.  dt: [s].
-        """
-        q = self.check_configuration(q)
-        u = checks.vector(u, self.n_speeds, "u")
-        dt = checks.real(dt, "dt")
-        return pin.integrate(self.model, q, self.speed_map @ (u * dt))
-
-    def velocity(self, u: np.ndarray) -> np.ndarray:
-        """Pinocchio velocity ``v = S u``, shape ``(model.nv,)``, of the speeds ``u``."""
-        return self.speed_map @ checks.vector(u, self.n_speeds, "u")
 
     def speeds(self, v: np.ndarray) -> np.ndarray:
         """Speeds ``u`` (shape ``(n_speeds,)``) of a Pinocchio velocity ``v`` (shape ``(model.nv,)``).
@@ -309,14 +268,3 @@ def _coordinate_names(model: pin.Model, tree_ids: list[int], joint_coordinates: 
 def _read_only(array: np.ndarray) -> np.ndarray:
     array.flags.writeable = False
     return array
-
-
-def _put_angle(q: np.ndarray, index: int, pair: bool, angle: float) -> None:
-    if pair:
-        q[index], q[index + 1] = math.cos(angle), math.sin(angle)
-    else:
-        q[index] = angle
-
-
-def _get_angle(q: np.ndarray, index: int, pair: bool) -> float:
-    return math.atan2(q[index + 1], q[index]) if pair else float(q[index])

@@ -18,12 +18,15 @@ agree, else the load is refused.  Tolerances are relative to the robot's size.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+import yourdfpy
 
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
+from krang_dyn.model.contacts import Wheel
 from krang_dyn.model.urdf import Description
 
 RADIUS_TOLERANCE = 1e-3
@@ -210,7 +213,7 @@ def round_shapes(link, placement: pin.SE3, kinds: tuple[str, ...] = ("collision"
     ``kinds`` selects the link's ``"collision"`` and/or ``"visual"`` shapes; the others
     (boxes, meshes) are skipped.  One reader for the two wheel models: this module's
     (every round shape must give the same radius) and
-    :func:`krang_dyn.model.rolling_contacts.wheel_from_urdf` (the largest cylinder is the rim).
+    :func:`rim_from_urdf` (the largest cylinder is the rim).
     """
     found = []
     for kind in kinds:
@@ -348,3 +351,49 @@ def _lowest_point(link, placement: pin.SE3) -> float | None:
             continue
         lowest = z if lowest is None else min(lowest, z)
     return lowest
+
+
+def rim_from_urdf(model: pin.Model, urdf: yourdfpy.URDF, urdf_path: str | os.PathLike, joint_name: str) -> Wheel:
+    """The rim of wheel joint ``joint_name``: the largest collision cylinder on its body.
+
+    A link without collision geometry offers its visual cylinders instead.
+
+    The centre and radius come from that cylinder (not the joint origin, nor
+    any ``..._contact`` frame); its axis must be the joint's axis and its
+    centre on it, or the wheel would wobble.
+
+    Raises:
+        URDFError: no such revolute/continuous joint, no cylinder, or a cylinder off the joint axis.
+    """
+    path = str(urdf_path)
+    if not isinstance(joint_name, str) or not model.existJointName(joint_name):
+        raise URDFError(path, "no such joint (wheel_joints)", f"joint {joint_name!r}", joint_name)
+    joint_id = model.getJointId(joint_name)
+    joint = urdf.joint_map.get(joint_name)
+    if joint is None or joint.type not in ("revolute", "continuous"):
+        raise URDFError(path, "a wheel joint must be revolute or continuous", f"joint {joint_name!r}",
+                        None if joint is None else joint.type)
+    axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis, dtype=float)
+    axis = axis / np.linalg.norm(axis)
+    best: tuple[RoundShape, str] | None = None
+    for link in urdf.robot.links:
+        if not model.existFrame(link.name, pin.BODY):
+            continue
+        frame = model.frames[model.getFrameId(link.name, pin.BODY)]
+        if frame.parentJoint != joint_id:
+            continue
+        # collision shapes first: visual ones only if the link has no collision shape
+        for shape in round_shapes(link, frame.placement, ("collision",) if link.collisions else ("visual",)):
+            if shape.axis is not None and (best is None or shape.radius > best[0].radius):
+                best = (shape, link.name)
+    if best is None:
+        raise URDFError(path, "the wheel's body has no collision cylinder to read its rim from",
+                        f"joint {joint_name!r}")
+    rim, link_name = best
+    radius, centre = rim.radius, rim.centre
+    cylinder_axis = rim.axis
+    assert cylinder_axis is not None  # only cylinders were kept
+    if np.linalg.norm(np.cross(cylinder_axis, axis)) > 1e-9 or np.linalg.norm(np.cross(centre, axis)) > 1e-9:
+        raise URDFError(path, "the wheel's collision cylinder must be centred on the joint axis and turn about it",
+                        f"link {link_name!r}", {"cylinder_axis": cylinder_axis.tolist(), "centre": centre.tolist()})
+    return Wheel(joint_name, joint_id, centre.copy(), axis, radius)

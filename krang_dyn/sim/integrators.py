@@ -76,9 +76,10 @@ class Dynamics:
         self.model = robot.model
         self.root = _root_model(robot.model)
         self.core = robot.core  # the robot's unchecked terms: the speed model, or the projection
-        self.speed_map = robot.speed_map
-        self.speed_map_t = np.ascontiguousarray(robot.speed_map.T)
-        self.input_matrix = robot.input_matrix()
+        rest = robot.configuration()
+        self.speed_map = robot.speed_map(rest)
+        self.speed_map_t = np.ascontiguousarray(self.speed_map.T)
+        self.input_matrix = robot.input_matrix(rest)
         self.wrench_functions = list(wrench_functions)
         self.environment = list(environment)
         self._plain = not self.wrench_functions and not self.environment  # no wrench at any stage

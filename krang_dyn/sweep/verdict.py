@@ -63,7 +63,7 @@ def _first_event(result: SimulationResult, kind: str, mask: np.ndarray) -> float
 
 def actuator_energy(result: SimulationResult, robot: WheeledRobot) -> float:
     """``int sum_i |tau_i omega_i| dt`` [J], ``omega = B^T u`` (shape ``(N, n_torques)``), trapezoidal."""
-    power = np.abs(result.tau * (result.u @ robot.input_matrix())).sum(axis=1)
+    power = np.abs(result.tau * (result.u @ robot.input_matrix(result.q[0]))).sum(axis=1)
     return float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(result.t)))
 
 

@@ -38,7 +38,6 @@ from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.model.planar import heading_rotation
 from krang_dyn.model.robot import SIDES, WheeledRobot
-from krang_dyn.model.rolling_contacts import RollingContactRobot
 from krang_dyn.viz.playback import Playback, samples
 
 GROUND_COLOR = 0xB8B8B0
@@ -113,8 +112,8 @@ class Scene:
                  ground: bool = True, opacity: float = 1.0, ground_scale: float = 5e-4,
                  wrench_scale: float = 1e-2, torque_scale: float = 2e-2,
                  package_dirs: Sequence[str | os.PathLike] | None = None) -> None:
-        if not isinstance(robot, (WheeledRobot, RollingContactRobot)):
-            raise InvalidTypeError("robot", "a WheeledRobot or a RollingContactRobot", type(robot).__name__)
+        if not isinstance(robot, WheeledRobot):
+            raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
         urdf_path = Path(urdf_path)
         if not urdf_path.is_file():
             raise InvalidInputError("urdf_path", "a URDF file", f"no file at {str(urdf_path)!r}")
@@ -138,13 +137,9 @@ class Scene:
         self.geometry_data = pin.GeometryData(self.geometry_model)
         self.root = root_name(robot)
         self.shapes: list[DrawnShape | None] = [_meshcat_shape(obj) for obj in self.geometry_model.geometryObjects]
-        # The (left, right) wheel joints; a wheel-legged robot's first two wheels carry the arrows.
-        if isinstance(robot, WheeledRobot):
-            self._wheel_ids = tuple(robot.wheel_joint_ids)
-            frames = robot.end_effector_frames
-        else:
-            self._wheel_ids = tuple(wheel.joint_id for wheel in robot.wheels)[:2]
-            frames = {}
+        # The (left, right) wheel joints: the first two wheels carry the ground-force arrows.
+        self._wheel_ids = tuple(robot.wheel_joint_ids)[:2]
+        frames = robot.end_effector_frames
         self._ee_ids = {side: self.model.getFrameId(frame) for side, frame in frames.items()}
         self._arrows: dict[str, _Arrow] = {}
         for side in SIDES:

@@ -1,0 +1,152 @@
+r"""The ground's forces on the wheels that a rolling motion needs.
+
+Every force is the one the ground exerts *on* a wheel at its contact point, in
+that wheel's contact frame (:mod:`.contacts`: forward, lateral, normal) [N];
+arrays of shape ``(n_wheels, 3)``.
+
+**Any robot** (:func:`contact_force_map`).  The contact forces ``lambda`` (stacked,
+``3 n_wheels``) enter the full model's equations and its momentum balance:
+
+    G^T lambda = M vdot + h - B_full tau - J^T f            (nv rows)
+    P W lambda = P (hdot_G - m g - w_ext)                    (planar root: 2 rows)
+
+with ``W`` the wrench of the contact forces about the centre of mass in world
+axes and ``hdot_G`` the rate of the centroidal momentum (Pinocchio's
+``computeCentroidalMomentumTimeVariation``).  The second block is for a planar
+root, whose joint carries the vertical loads that its velocity cannot show:
+``P`` picks the vertical force and the roll moment about the root origin in
+the root frame; the pitch moment stays with the chassis' other supports
+(casters), as the axle formula below assumes too.  A free flyer's six root
+rows are in the first block already.  The system is consistent for
+a motion of the dynamics; where it leaves forces undetermined (two wheels on
+one axle share their lateral force, a four-wheel table its normal loads) the
+least-norm solution is taken.  Everything is linear in ``(vdot, tau)``, so the
+forces are an affine map of ``(udot, tau)`` at a state, the form a QP takes.
+
+**A two-wheeled base** (:func:`axle_forces`).  One RNEA pass: its force through
+the planar root, ``data.f[1]`` (root frame on the ground under the axle
+midpoint, axes ``x0, y0, z``), minus the external wrenches, is the contact
+wrench ``(f; m)`` with, for contacts at ``+-L/2`` along ``y0``,
+
+    f_x = F_L + F_R,   f_y = lambda_0,   f_z = N_L + N_R,
+    m_x = L/2 (N_L - N_R),   m_z = L/2 (F_R - F_L).
+
+The lateral total ``lambda_0`` is split in proportion to the normal loads (both
+wheels then use the same share of their friction); equally when the load is
+``<= 0``.  The same numbers as the general map, but for that split, at a
+fraction of its cost: the simulator calls it every sample.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from krang_dyn.model.contacts import Wheel, cross, rim_contacts, skew
+
+
+def axle_forces(model: pin.Model, data: pin.Data, v: np.ndarray, vdot: np.ndarray, q: np.ndarray,
+                inverse_track: float, root_frame: int, external: Sequence[tuple[int, np.ndarray]] = ()
+                ) -> tuple[float, float, float, float, float]:
+    """``(N_L, N_R, F_L, F_R, lambda_0)`` [N] of a two-wheeled base, as plain floats.
+
+    The normal and forward force on each wheel (left, right) and the total lateral force, for
+    the full-model motion ``(q, v, vdot)`` (``v = S u``, ``vdot = S udot``) under ``external``
+    ``(frame id, (6,) wrench)`` pairs (world-aligned at the frame origin).  Leaves ``data``
+    with the body velocities of ``v`` and the placements of ``q``.
+    """
+    # The simulator calls this every sample: floats, .dot, no small arrays (each numpy call on
+    # arrays this small costs more than its arithmetic).
+    pin.rnea(model, data, q, v, vdot)
+    wrench = data.f[1].vector  # (linear; angular), root frame; a view into data, read only
+    if external:
+        root = pin.updateFramePlacement(model, data, root_frame)
+        origin, rotation = root.translation, root.rotation
+        total_force, total_moment = np.zeros(3), np.zeros(3)
+        for frame_id, applied in external:
+            point = pin.updateFramePlacement(model, data, frame_id).translation
+            total_force += applied[:3]
+            total_moment += applied[3:] + cross(point - origin, applied[:3])
+        wrench = np.concatenate((wrench[:3] - rotation.T.dot(total_force),
+                                 wrench[3:] - rotation.T.dot(total_moment)))
+    f_x, f_y, f_z, m_x, _, m_z = wrench.tolist()
+    half_z, half_x = 0.5 * f_z, 0.5 * f_x
+    roll, yaw = m_x * inverse_track, m_z * inverse_track
+    return half_z + roll, half_z - roll, half_x - yaw, half_x + yaw, f_y
+
+
+def split_axle_forces(forces: tuple[float, float, float, float, float]) -> np.ndarray:
+    """:func:`axle_forces` as ``(2, 3)`` rows (forward, lateral, normal), the lateral split by load."""
+    n_left, n_right, f_left, f_right, lateral = forces
+    load = n_left + n_right
+    share = n_left / load if load > 0 else 0.5
+    return np.array([[f_left, lateral * share, n_left], [f_right, lateral * (1.0 - share), n_right]])
+
+
+def contact_force_map(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel], q: np.ndarray, v: np.ndarray,
+                      S: np.ndarray, S_dot_u: np.ndarray, full_input_matrix: np.ndarray,
+                      external: Sequence[tuple[int, np.ndarray]] = ()
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ground forces as an affine map of ``(udot, tau)`` at ``(q, v = S u)``.
+
+    ``forces.ravel() = D_udot @ udot + D_tau @ tau + d``, rows wheel-major (forward, lateral,
+    normal); shapes ``(3 n_wheels, n_speeds)``, ``(3 n_wheels, n_torques)``, ``(3 n_wheels,)``.
+
+    Args:
+        S: the speed map at ``q``, shape ``(nv, n_speeds)``; ``S_dot_u``: ``Sdot u``, shape ``(nv,)``
+            (zero for a constant map), so that ``vdot = S udot + Sdot u``.
+        full_input_matrix: ``B_full``, shape ``(nv, n_torques)``.
+        external: ``(frame id, (6,) wrench)`` pairs, world-aligned at the frame origin.
+    """
+    nv, n_wheels = model.nv, len(wheels)
+    contacts = rim_contacts(model, data, wheels, q)  # also the placements
+    G = np.vstack([c.rows for c in contacts])
+    com = pin.centerOfMass(model, data, q, False).copy()
+    mass = float(data.mass[0])
+    # W: contact wrench about the centre of mass, world axes, of each wheel's (forward, lateral, normal).
+    W = np.zeros((6, 3 * n_wheels))
+    for k, c in enumerate(contacts):
+        axes = c.frame.T  # columns: the contact frame's axes in world axes
+        W[:3, 3 * k:3 * k + 3] = axes
+        lever = c.point - com
+        W[3:, 3 * k:3 * k + 3] = np.column_stack([cross(lever, axes[:, i]) for i in range(3)])
+    # The root rows of the equations of motion already hold the root's wrench in its motion directions
+    # (all six of a free flyer's).  A planar root's joint also carries a vertical force and a roll and a
+    # pitch moment: the vertical force and the roll moment (root frame, about its origin) are the wheels'
+    # normal loads; the pitch moment stays with the chassis' other supports (casters), as on a real base.
+    if model.joints[1].nv == 3:
+        root = data.oMi[1]
+        R, o = root.rotation, root.translation
+        to_root = np.zeros((6, 6))
+        to_root[:3, :3] = R.T
+        to_root[3:, :3] = R.T @ skew(com - o)
+        to_root[3:, 3:] = R.T
+        rows = to_root[[2, 3]]  # f_z and m_x in the root frame
+    else:
+        rows = np.zeros((0, 6))
+    system = np.vstack((G.T, rows @ W))
+    solve = np.linalg.pinv(system, rcond=1e-10)  # least norm where the forces are undetermined
+    # The right-hand sides at udot = 0 and their derivatives: both blocks are linear in vdot.
+    M = pin.crba(model, data, q, pin.Convention.WORLD)
+    centroidal = pin.computeCentroidalMap(model, data, q)  # A_g, shape (6, nv): h_G = A_g v
+    rhs_vdot = np.vstack((M, rows @ centroidal))  # d rhs / d vdot
+    vdot0 = S_dot_u
+    h = pin.rnea(model, data, q, v, vdot0)  # M vdot0 + C v + g
+    hdot_G = pin.computeCentroidalMomentumTimeVariation(model, data, q, v, vdot0)
+    rates = np.concatenate((hdot_G.linear, hdot_G.angular))
+    rates[:3] -= mass * model.gravity.linear
+    f_ext = np.zeros(nv)
+    w_ext = np.zeros(6)
+    for frame_id, wrench in external:
+        J = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
+        f_ext += J.T @ wrench
+        point = data.oMf[frame_id].translation
+        w_ext[:3] += wrench[:3]
+        w_ext[3:] += wrench[3:] + cross(point - com, wrench[:3])
+    rates = rows @ (rates - w_ext)
+    d = solve @ np.concatenate((h - f_ext, rates))
+    D_udot = solve @ (rhs_vdot @ S)
+    D_tau = -solve[:, :nv] @ full_input_matrix
+    return D_udot, D_tau, d
