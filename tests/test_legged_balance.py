@@ -8,6 +8,8 @@ import pytest
 import scipy.signal
 import upkie_description
 
+from krang_dyn import load_robot
+
 from krang_dyn.legged import balance
 from krang_dyn.legged.simulation import simulate_rolling
 
