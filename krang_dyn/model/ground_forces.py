@@ -55,13 +55,14 @@ def axle_forces(model: pin.Model, data: pin.Data, v: np.ndarray, vdot: np.ndarra
     The normal and forward force on each wheel (left, right) and the total lateral force, for
     the full-model motion ``(q, v, vdot)`` (``v = S u``, ``vdot = S udot``) under ``external``
     ``(frame id, (6,) wrench)`` pairs (world-aligned at the frame origin).  Leaves ``data``
-    with the body velocities of ``v`` and the placements of ``q``.
+    with the body velocities of ``v`` (and, with ``external`` wrenches, the placements of ``q``).
     """
     # The simulator calls this every sample: floats, .dot, no small arrays (each numpy call on
     # arrays this small costs more than its arithmetic).
     pin.rnea(model, data, q, v, vdot)
     wrench = data.f[1].vector  # (linear; angular), root frame; a view into data, read only
     if external:
+        pin.forwardKinematics(model, data, q)  # the placements of q: RNEA leaves data.oMi alone
         root = pin.updateFramePlacement(model, data, root_frame)
         origin, rotation = root.translation, root.rotation
         total_force, total_moment = np.zeros(3), np.zeros(3)
