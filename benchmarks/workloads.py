@@ -331,10 +331,10 @@ def upkie() -> tuple[Workloads, Workloads]:
     contacts, their drift, ``S^T M S``) vs ``pin.aba`` on its free-flyer model, at 16 crouched states."""
     import upkie_description
 
-    from krang_dyn.model.rolling_contacts import load_wheel_legged
+    from krang_dyn import load_robot
 
     crouch = {"left_hip": 0.6, "left_knee": -1.2, "right_hip": -0.6, "right_knee": 1.2}
-    robot = load_wheel_legged(upkie_description.URDF_PATH, ("left_wheel", "right_wheel"), stance=crouch)
+    robot = load_robot(upkie_description.URDF_PATH, ("left_wheel", "right_wheel"), root="free_flyer", stance=crouch)
     rng = np.random.default_rng(SEED)
     states = []
     for _ in range(16):
@@ -342,7 +342,7 @@ def upkie() -> tuple[Workloads, Workloads]:
         q = robot.on_ground(robot.configuration({**pose, "pitch": rng.uniform(-0.05, 0.05)}))
         u = robot.admissible_speeds(q, rng.standard_normal(robot.n_speeds))
         tau = rng.uniform(-1, 1, robot.n_torques)
-        states.append((q, u, tau, robot.velocity(q, u), robot.joint_input_matrix @ tau))
+        states.append((q, u, tau, robot.velocity(q, u), robot.full_input_matrix @ tau))
     model, data = robot.model, robot.model.createData()
     following = cycle(states)
 

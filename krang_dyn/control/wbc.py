@@ -200,7 +200,7 @@ class WholeBodyController:
         model = robot.model
         self._mass = sum(inertia.mass for inertia in model.inertias)
         self._g = -model.gravity.linear[2]
-        G = robot.constraint_jacobian
+        G = robot.base.constraint_jacobian  # type: ignore[union-attr]
         self._actuated_rows = np.array([k for k in range(n) if k != robot.unactuated_speed])
         self._actuated_inverse = np.linalg.inv(robot.input_matrix(robot.configuration())[self._actuated_rows])
         self._multiplier_map = np.linalg.solve(G @ G.T, G)  # lambda = W (rnea - tau_full - f_ext)

@@ -102,6 +102,7 @@ class Coordinates:
 
     def values(self, q: np.ndarray) -> dict[str, float]:
         """Named coordinates of ``q`` (checked by the caller); angle pairs come back in ``(-pi, pi]``."""
+        root: tuple[float, ...]
         if self.root == PLANAR:
             root = (float(q[0]), float(q[1]), math.atan2(q[3], q[2]))
         else:

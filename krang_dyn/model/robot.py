@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -45,11 +46,14 @@ from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
 from krang_dyn.model import kinematics, payload
 from krang_dyn.model.contact_base import ContactBase
 from krang_dyn.model.contacts import contact_jacobian, rim_contacts
-from krang_dyn.model.core import DynamicsCore, ProjectionCore, SpeedModelCore, unit_norm_pairs
+from krang_dyn.model.core import DynamicsCore, ProjectionCore, RefusingEdge, SpeedModelCore, unit_norm_pairs
 from krang_dyn.model.quasi_velocity import build_speed_model, why_not_exact
 from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE, RollingBase
 from krang_dyn.model.rolling_contacts import RollingContactsCore
 from krang_dyn.model.speed_choice import SpeedChoice, choose_speeds
+
+if TYPE_CHECKING:
+    from krang_dyn.model import _edge as _edge_module
 
 Evaluator = DynamicsCore | RollingContactsCore
 """The cores: the same unchecked methods for every evaluator."""
@@ -122,6 +126,9 @@ class WheeledRobot:
     is this thread's).
     """
 
+    core: Evaluator
+    _edge: _edge_module.Edge | RefusingEdge
+
     def __init__(self, base: RollingBase | ContactBase, end_effector_frames: Mapping[str, str], name: str = "",
                  path: str = "", locked_joints: Mapping[str, float] | None = None,
                  evaluation: str | None = None) -> None:
@@ -139,6 +146,7 @@ class WheeledRobot:
         self._end_effector_ids = {side: self.model.getFrameId(frame)
                                   for side, frame in self.end_effector_frames.items()}
         self._angle_pairs = unit_norm_pairs(self.model)  # (k, 2) (cos, sin) indices of q, or None
+        self._actuated_inverse: np.ndarray | None = None  # a constant B's inverse on its actuated rows
         self._build()
         layout = base.layout
         self.wheel_joint_ids = tuple(int(j) for j in base.wheel_joint_ids)
@@ -161,7 +169,7 @@ class WheeledRobot:
                 raise InvalidInputError("evaluation", "'rolling-contacts' (wheels anywhere in the tree)",
                                         repr(self._requested))
             self.evaluation, self.evaluation_reason = "rolling-contacts", "wheels anywhere in the tree (a root joint)"
-            self.core: Evaluator = RollingContactsCore(self.model, base.wheels, base.full_input_matrix, base.choice)
+            self.core = RollingContactsCore(self.model, base.wheels, base.full_input_matrix, base.choice)
             self._edge = self.core.edge
             self._actuated_inverse = None
             return
@@ -190,11 +198,12 @@ class WheeledRobot:
         # the two-wheeled base's torques from generalized forces (inverse_dynamics): its B is constant
         actuated_rows = [i for i in range(self.n_speeds) if i != base.layout.pitch]
         self._actuated_rows = np.array(actuated_rows)
-        self._actuated_inverse: np.ndarray | None = np.linalg.inv(B[actuated_rows])
+        self._actuated_inverse = np.linalg.inv(B[actuated_rows])
 
     def _constant_choice(self) -> SpeedChoice:
         """The general evaluator's rows and speeds on a two-wheeled base: its own speeds, or raise."""
         base, model = self.base, self.model
+        assert isinstance(base, RollingBase)  # _build asks only a two-wheeled base
         data = model.createData()
         G = contact_jacobian(rim_contacts(model, data, base.rims, pin.neutral(model)))
         wheel_v = [model.joints[j].idx_v for j in base.wheel_joint_ids]

@@ -30,11 +30,15 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from krang_dyn.errors import RollingContactError
+
+if TYPE_CHECKING:
+    from krang_dyn.model import _edge
 from krang_dyn.model.contacts import (
     ROW_KINDS,
     ContactKinematics,
@@ -52,7 +56,7 @@ GROUND_TOLERANCE = 1e-12
 
 
 def put_on_ground(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel], q: np.ndarray,
-                  movable: Sequence[int], tolerance: float = GROUND_TOLERANCE, max_iterations: int = 50
+                  movable: Sequence[int] | np.ndarray, tolerance: float = GROUND_TOLERANCE, max_iterations: int = 50
                   ) -> np.ndarray:
     """``q (+) delta``: the least change ``delta`` of the ``movable`` entries that grounds every wheel.
 
@@ -158,7 +162,8 @@ class RollingContactsCore:
         self.rank_tolerance = 1e-9
         self.consistency_tolerance = 1e-7
         self._local = threading.local()
-        self.edge = RefusingEdge()  # the robot checks in Python: S(q) leaves nothing for C to fuse
+        # the robot checks in Python: S(q) leaves nothing for C to fuse
+        self.edge: _edge.Edge | RefusingEdge = RefusingEdge()
 
     def _workspace(self) -> _Workspace:
         try:

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import pinocchio as pin
 
+from krang_dyn.model.contact_base import ContactBase
 from krang_dyn.model.robot import WheeledRobot
+from krang_dyn.model.rolling_base import RollingBase
 
 
 def summary(robot: WheeledRobot) -> str:
@@ -14,7 +16,7 @@ def summary(robot: WheeledRobot) -> str:
     speeds, torques and the evaluation path.
     """
     mass = pin.computeTotalMass(robot.model)
-    if robot.evaluation == "rolling-contacts" and not hasattr(robot.base, "rims"):
+    if not isinstance(robot.base, RollingBase):
         return _general_summary(robot, mass)
     wheels = robot.base.wheels
     if robot.motor_mount_joint is None:
@@ -55,6 +57,7 @@ def _evaluation(robot: WheeledRobot) -> str:
 
 def _general_summary(robot: WheeledRobot, mass: float) -> str:
     """The summary of a robot whose wheels may hang anywhere (a root joint)."""
+    assert isinstance(robot.base, ContactBase)
     rims = ", ".join(f"{wheel.name} (r {wheel.radius:.6g} m)" for wheel in robot.base.wheels)
     locked = ", ".join(f"{name}={value:g}" for name, value in robot.locked_joints.items()) or "none"
     pitch = robot.pitch_coordinate or "none (the contacts hold the root's pitch)"
