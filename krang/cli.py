@@ -85,13 +85,14 @@ def _summary(args: argparse.Namespace) -> int:
         print(krang_dyn.summary(krang.load()))
         print(summary(args.pose))
         return 0
-    if args.wheels is None:
-        print("krang-dyn summary: a URDF needs --wheels LEFT RIGHT", file=sys.stderr)
+    if args.wheels is None or (args.root is None and len(args.wheels) != 2):
+        print("krang-dyn summary: a URDF needs --wheels LEFT RIGHT (or, with --root, every wheel joint)",
+              file=sys.stderr)
         return 2
     try:
         robot = krang_dyn.load_robot(args.urdf, tuple(args.wheels), locked_joints=args.lock or (),
                                      motor_mount_joint=args.motor_mount, wheel_radius=args.wheel_radius,
-                                     track_width=args.track_width)
+                                     track_width=args.track_width, root=args.root)
     except krang_dyn.KrangDynError as error:
         print(f"krang-dyn summary: {error}", file=sys.stderr)
         return 2
@@ -193,7 +194,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "robot's from its URDF")
     summary_command.add_argument("--pose", choices=sorted(krang.POSES), default="home", help="named pose")
     summary_command.add_argument("urdf", nargs="?", help="a URDF (default: Krang)")
-    summary_command.add_argument("--wheels", nargs=2, metavar=("LEFT", "RIGHT"), help="the wheel joints")
+    summary_command.add_argument("--wheels", nargs="+", metavar="JOINT",
+                                 help="the wheel joints: LEFT RIGHT, or with --root any number")
+    summary_command.add_argument("--root", choices=("free_flyer", "planar"),
+                                 help="a root joint for wheels anywhere in the tree (wheel-legged robots)")
     summary_command.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0 (casters, ...)")
     summary_command.add_argument("--motor-mount", metavar="JOINT",
                                  help="the passive joint carrying the wheel motors of a balancing robot")

@@ -229,3 +229,14 @@ def test_the_summary_command_prints_any_robot(capsys):
     assert "rigid chassis" in out and "tiago_dual" in out and "suspension_left_joint=0" in out
     assert main(argv + ["--lock", "suspension_left_joint", "suspension_right_joint"]) == 2
     assert "locked_joints" in capsys.readouterr().err
+
+
+def test_the_summary_command_prints_a_wheel_legged_robot(capsys):
+    """``--root`` loads wheels anywhere in the tree; the summary names the evaluator and the passive pitch."""
+    from krang.cli import main
+    from tests.third_party import UPKIE_WHEELS, upkie_urdf
+    assert main(["summary", str(upkie_urdf()), "--wheels", *UPKIE_WHEELS, "--root", "free_flyer"]) == 0
+    out = capsys.readouterr().out
+    assert "rolling contacts" in out and "passive pitch   pitch" in out and "free_flyer" in out
+    assert main(["summary", str(upkie_urdf()), "--wheels", "left_wheel", "right_wheel", "third_wheel"]) == 2
+    assert "--wheels LEFT RIGHT" in capsys.readouterr().err
