@@ -7,7 +7,7 @@ Workload: ``N`` push-recovery runs of ``S`` simulated seconds that all recover
 (a 100 N push, pitch noise drawn per run), so every run costs about the same.
 Measured, ``R`` times with the 1- and 2-worker clusters alternating:
 
-* ``run``: one run in this process (:func:`krang_dyn.sweep.evaluate`), median of 4,
+* ``run``: one run in this process (:func:`krang_dyn.sweep.scenario.evaluate`), median of 4,
   measured in every repeat next to that repeat's sweeps;
 * ``sweep_1``, ``sweep_2``: wall time of :func:`run_sweep` of the ``N`` runs
   (shards written, table assembled) on an already started and warmed local
@@ -34,7 +34,9 @@ from pathlib import Path
 import distributed
 
 from krang.sweeps import push_recovery
-from krang_dyn.sweep import RandomSpace, Uniform, evaluate, run_sweep
+from krang_dyn.sweep.runner import run_sweep
+from krang_dyn.sweep.scenario import evaluate
+from krang_dyn.sweep.space import RandomSpace, Uniform
 
 OUT = Path(__file__).resolve().parent / "sweep_last.json"
 

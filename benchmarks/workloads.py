@@ -254,7 +254,7 @@ def simulation_step() -> tuple[Workloads, Workloads]:
     well under 1 %.  With 100 steps it was charged as about 4 us a step, some 3-4 % of it.
     """
     from krang_dyn.control.balance import BalanceController
-    from krang_dyn.sim.simulation import simulate
+    from krang_dyn.sim.simulate import simulate
 
     p = pool("krang")
     robot, (model, data) = p.robot, _raw(p)
@@ -283,8 +283,8 @@ def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     tick.  That is the earlier goal of 50 ``forward_dynamics`` calls (set so that the
     controller runs at 1 kHz from Python), in a floor our own changes cannot move:
     ``forward_dynamics`` cost 1.5 ABA calls then, 0.9 since the compiled edge."""
-    from krang_dyn.sim.simulation import simulate
-    from krang_dyn.wbc import WholeBodyController
+    from krang_dyn.control.wbc import WholeBodyController
+    from krang_dyn.sim.simulate import simulate
 
     robot = pool("krang").robot
     controller = WholeBodyController(robot, posture=krang.POSES["home"])
@@ -329,16 +329,13 @@ def symbolic_terms() -> tuple[Workloads, Workloads]:
 def upkie() -> tuple[Workloads, Workloads]:
     """Upkie's reduced forward dynamics (:mod:`krang_dyn.model.rolling_contacts`: the rolling
     contacts, their drift, ``S^T M S``) vs ``pin.aba`` on its free-flyer model, at 16 crouched states."""
-    import upkie_description
+    from tests.third_party import UPKIE_CROUCH, load_upkie
 
-    from krang_dyn.model.rolling_contacts import load_wheel_legged
-
-    crouch = {"left_hip": 0.6, "left_knee": -1.2, "right_hip": -0.6, "right_knee": 1.2}
-    robot = load_wheel_legged(upkie_description.URDF_PATH, ("left_wheel", "right_wheel"), stance=crouch)
+    robot = load_upkie()
     rng = np.random.default_rng(SEED)
     states = []
     for _ in range(16):
-        pose = {name: value + rng.uniform(-0.1, 0.1) for name, value in crouch.items()}
+        pose = {name: value + rng.uniform(-0.1, 0.1) for name, value in UPKIE_CROUCH.items()}
         q = robot.on_ground(robot.configuration({**pose, "pitch": rng.uniform(-0.05, 0.05)}))
         u = robot.admissible_speeds(q, rng.standard_normal(robot.n_speeds))
         tau = rng.uniform(-1, 1, robot.n_torques)

@@ -13,8 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import krang
-from krang_dyn.control.balance import BalanceController
-from krang_dyn.sim.simulation import simulate
+from krang_dyn import BalanceController, simulate
 
 robot = krang.load()
 controller = BalanceController(robot, krang.POSES["home"])

@@ -2,11 +2,11 @@ r"""
 The viewer
 ==========
 
-A :class:`~krang_dyn.viz.scene.Scene` is what is drawn: the URDF's visual
+A :class:`krang_dyn.Scene <krang_dyn.viz.scene.Scene>` is what is drawn: the URDF's visual
 geometry, the centre of mass, the wheel contacts and the load arrows.  The
-same scene is shown live in a browser by :class:`~krang_dyn.viz.server.Viewer`
+same scene is shown live in a browser by :class:`krang_dyn.Viewer <krang_dyn.viz.server.Viewer>`
 or written into one self-contained HTML file by
-:func:`~krang_dyn.viz.html_export.export_html`, as here: a short arm swing
+:func:`krang_dyn.export_html <krang_dyn.viz.html_export.export_html>`, as here: a short arm swing
 that opens from disk, offline.
 """
 
@@ -17,9 +17,7 @@ from pathlib import Path
 import numpy as np
 
 import krang
-from krang_dyn.viz.html_export import export_html
-from krang_dyn.viz.playback import make_playback
-from krang_dyn.viz.scene import Scene
+from krang_dyn import Scene, export_html, make_playback
 
 robot = krang.load()
 time_s = np.linspace(0.0, 2.0, 21)

@@ -19,8 +19,6 @@ from pathlib import Path
 import numpy as np
 
 import krang_dyn
-from krang_dyn.analysis.equilibrium import find_equilibrium
-from krang_dyn.analysis.linearization import wheel_state_model
 
 RADIUS, TRACK = 0.1, 0.4  # [m]
 
@@ -65,8 +63,8 @@ print(f"R = {robot.wheel_radius} m, L = {robot.track_width} m")
 # %%
 # Upright, the body's centre of mass is over the axle; the linear model about
 # it has one unstable mode.
-eq = find_equilibrium(robot, {})
-rate = wheel_state_model(robot, eq).eigenvalues()[0].real
+eq = krang_dyn.find_equilibrium(robot, {})
+rate = krang_dyn.wheel_state_model(robot, eq).eigenvalues()[0].real
 A = robot.mass_matrix(eq.q)
 print("A =", np.array2string(A, precision=3))
 M, l, g = 10.0, 0.4, 9.81

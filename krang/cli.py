@@ -105,12 +105,12 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     import time
 
     from krang_dyn.viz import html_export as meshcat_html
+    from krang_dyn.viz import playback as playbacks
     from krang_dyn.viz import server as meshcat_server
-    from krang_dyn.viz import viewer
 
     robot = krang.load()
     try:
-        playback = viewer.load_result(args.result, nq=robot.model.nq) if args.result else None
+        playback = playbacks.load_result(args.result, nq=robot.model.nq) if args.result else None
     except ValueError as error:
         print(f"krang-dyn view: {error}", file=sys.stderr)
         return 2

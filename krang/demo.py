@@ -7,7 +7,7 @@ Scenario (full version, 19 s simulated; the short one, 8.3 s, has every phase, s
 3. a 50 N push on the torso, along the heading, for 0.2 s (9.5-9.7 s), and 3 s to recover;
 4. the right arm reaches forward and back (13-18 s) while balancing.
 
-The controller is :class:`krang_dyn.control.balance.BalanceController` (LQR on the
+The controller is :class:`krang_dyn.BalanceController` (LQR on the
 wheel states at 500 Hz, joints by PD), the simulator RK4 at 1 kHz.
 """
 
@@ -22,11 +22,8 @@ from pathlib import Path
 import numpy as np
 
 import krang
-from krang_dyn.control.balance import BalanceController, Reference
-from krang_dyn.errors import InvalidInputError
+from krang_dyn import BalanceController, InvalidInputError, Reference, plot_result, simulate
 from krang_dyn.model.planar import heading_rotation, wrap_angle
-from krang_dyn.sim.simulation import simulate
-from krang_dyn.viz.plots import plot_result
 
 REACH = {"q_1r": 0.0, "q_2r": 1.5708, "q_3r": 0.0, "q_4r": 0.0, "q_5r": 0.0, "q_6r": 0.0, "q_7r": 0.0}
 """Right arm stretched forward, horizontal (the right arm of ``POSES["arms_forward"]``)."""

@@ -1,8 +1,8 @@
 """Krang's whole-body control scenarios (``krang-dyn wbc --scenario ...``), each next to today's LQR+PD.
 
 Every scenario simulates Krang (RK4 at 1 kHz, controller at 1 kHz) under
-:class:`krang_dyn.control.wbc.WholeBodyController` and, on the same disturbance,
-under :class:`krang_dyn.control.balance.BalanceController` (LQR on the wheel
+:class:`krang_dyn.WholeBodyController` and, on the same disturbance,
+under :class:`krang_dyn.BalanceController` (LQR on the wheel
 states, PD on the joints, the joints sent to the pose the whole-body run ended
 in).  Goal figures are measured on the simulated state with Pinocchio's
 forward kinematics on the plant's model (:func:`frame_position`), never taken
@@ -34,11 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 import krang
-from krang_dyn.control.balance import BalanceController, Reference
-from krang_dyn.control.wbc import WholeBodyController
-from krang_dyn.model.robot import WheeledRobot
-from krang_dyn.sim.environment import Wall
-from krang_dyn.sim.simulation import SimulationResult, simulate
+from krang_dyn import BalanceController, Reference, SimulationResult, Wall, WheeledRobot, WholeBodyController, simulate
 
 SCENARIOS = ("reach", "push", "carry", "drive-reach")
 DT = 1e-3
@@ -350,7 +346,7 @@ def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -
     Plots of every run, ``<label>.npz``, ``summary.json`` and (``html``) a playback of the
     whole-body run.
     """
-    from krang_dyn.viz.plots import plot_result
+    from krang_dyn import plot_result
 
     folder = Path(output_dir)
     folder.mkdir(parents=True, exist_ok=True)
@@ -363,8 +359,7 @@ def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -
     (folder / "summary.json").write_text(json.dumps(summary, indent=2))
     paths.append(folder / "summary.json")
     if html:
-        from krang_dyn.viz.html_export import export_html
-        from krang_dyn.viz.viewer import make_playback
+        from krang_dyn import export_html, make_playback
 
         label = next(iter(outcome.runs))
         robot, result = outcome.runs[label]

@@ -16,7 +16,8 @@ Tests check the class and the attributes, never the wording of the message.
     ├── SimulationError (RuntimeError)      a run cannot go on
     ├── RollingContactError (ValueError)    ideal rolling contacts cannot hold
     ├── InfeasibleControlError (RuntimeError) a controller's QP has no solution
-    └── SweepIncompleteError (RuntimeError) some runs of a sweep did not finish
+    ├── SweepIncompleteError (RuntimeError) some runs of a sweep did not finish
+    └── MissingExtraError (ImportError)     a name needs an optional extra that is not installed
 """
 
 from __future__ import annotations
@@ -158,3 +159,20 @@ class SweepIncompleteError(KrangDynError, RuntimeError):
         self.missing = missing
         self.results_dir = results_dir
         super().__init__(message)
+
+
+class MissingExtraError(KrangDynError, ImportError):
+    """A name needs an optional extra of krang-dyn whose packages are not installed (also an ``ImportError``).
+
+    Attributes:
+        feature: what was asked for (e.g. ``"krang_dyn.WholeBodyController"``).
+        extra: the extra that brings it (e.g. ``"wbc"``).
+        missing: the top-level module that could not be imported (e.g. ``"proxsuite"``).
+    """
+
+    def __init__(self, feature: str, extra: str, missing: str) -> None:
+        self.feature = feature
+        self.extra = extra
+        self.missing = missing
+        super().__init__(f"{feature} needs the {extra!r} extra ({missing} is not installed): "
+                         f"pip install 'krang-dyn[{extra}]'", name=missing)

@@ -171,7 +171,7 @@ model; the last two columns are the slowest closed-loop mode of the PD-held plan
 So, for balance alone at these poses and joint gains, the idealized lumped pendulum gives gains
 within {_percent(max(gains))} of the locked whole-body model's. The whole-body model adds the
 heading coupling of asymmetric poses, the effect of soft joint servos, and a full-state controller
-(`krang_dyn.control.balance.FullStateController`), which a lumped model cannot give.
+(`krang_dyn.FullStateController`), which a lumped model cannot give.
 
 Reproduce: `python scripts/write_balance_page.py` (or `make pages`).
 """

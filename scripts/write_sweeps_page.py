@@ -29,7 +29,7 @@ from krang.sweeps import (
     push_recovery,
 )
 from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
-from krang_dyn.sweep import run_sweep
+from krang_dyn.sweep.runner import run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -151,7 +151,7 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
         "```python",
         "import pandas as pd",
         "from krang.sweeps import push_recovery",
-        "from krang_dyn.sweep import rerun",
+        "from krang_dyn import rerun",
         "",
         'table = pd.read_parquet("docs/sweeps/results.parquet")',
         f"print(rerun(push_recovery({duration:g}), table.iloc[{example}].to_dict()))",

@@ -85,13 +85,66 @@ def test_the_architecture_page_names_every_module():
         named |= {path} if path.is_file() else set(path.glob("*.py"))
     folders = [p for p in (ROOT / "krang_dyn").iterdir() if p.is_dir() and (p / "__init__.py").is_file()]
     modules = {m for folder in folders for m in folder.glob("*.py") if m.name != "__init__.py"}
-    missing = sorted(str(m.relative_to(ROOT / "krang_dyn")) for m in modules - named if not _re_exports_only(m))
+    missing = sorted(str(m.relative_to(ROOT / "krang_dyn")) for m in modules - named)
     assert not missing, f"docs/architecture.md has no row for {missing}"
 
 
-def _re_exports_only(module: Path) -> bool:
-    """A compatibility shim: a docstring, imports and ``__all__``, nothing of its own."""
-    body = ast.parse(module.read_text()).body
-    return all(isinstance(node, (ast.Import, ast.ImportFrom)) or (isinstance(node, ast.Expr) and
-               isinstance(node.value, ast.Constant)) or (isinstance(node, ast.Assign) and
-               [getattr(t, "id", "") for t in node.targets] == ["__all__"]) for node in body)
+def _re_exports_only(source: str) -> bool:
+    """A shim: a docstring, imports and ``__all__``, nothing of its own."""
+    body = ast.parse(source).body
+    return any(isinstance(node, (ast.Import, ast.ImportFrom)) for node in body) and all(
+        isinstance(node, (ast.Import, ast.ImportFrom)) or (isinstance(node, ast.Expr) and
+        isinstance(node.value, ast.Constant)) or (isinstance(node, ast.Assign) and
+        [getattr(t, "id", "") for t in node.targets] == ["__all__"]) for node in body)
+
+
+def _imported_names(source: str) -> set[str]:
+    """The names a module binds by ``from ... import`` at its top level."""
+    return {alias.asname or alias.name for node in ast.parse(source).body if isinstance(node, ast.ImportFrom)
+            for alias in node.names}
+
+
+def _top_level_names() -> set[str]:
+    """The public names of ``krang_dyn`` (``__all__`` and the lazy ones), read from its source."""
+    body = ast.parse((ROOT / "krang_dyn" / "__init__.py").read_text()).body
+    names: set[str] = set()
+    for node in body:
+        target = node.target if isinstance(node, ast.AnnAssign) else (node.targets[0] if isinstance(node, ast.Assign)
+                                                                      else None)
+        if getattr(target, "id", None) == "__all__":
+            names |= set(ast.literal_eval(node.value))
+        if getattr(target, "id", None) == "_LAZY":
+            for key in node.value.keys:
+                names |= {key.value} if key is not None else set()
+            for key, value in zip(node.value.keys, node.value.values):  # the ** {name: ... for name in (...)} parts
+                if key is None:
+                    names |= set(ast.literal_eval(value.generators[0].iter))
+    return names
+
+
+def test_no_module_only_re_exports_another_modules_names():
+    """One name per thing: a public name lives in the module that owns it and at the top level
+    (``krang_dyn/__init__.py``), never in a module that only imports it from elsewhere, nor in a
+    package's ``__init__`` beside the top level (``krang_dyn.symbolic``, the independent reference,
+    keeps its own names, which the top level does not export)."""
+    top = _top_level_names()
+    assert {"load_robot", "simulate", "WholeBodyController", "run_sweep", "symbolic"} <= top, sorted(top)
+    shims, doubled = [], {}
+    for module in sorted((ROOT / "krang_dyn").rglob("*.py")):
+        if module == ROOT / "krang_dyn" / "__init__.py":
+            continue
+        source = module.read_text()
+        if module.name == "__init__.py":
+            if _imported_names(source) & top:
+                doubled[str(module.relative_to(ROOT))] = sorted(_imported_names(source) & top)
+        elif _re_exports_only(source):
+            shims.append(str(module.relative_to(ROOT)))
+    assert not shims, f"modules that only re-export: {shims}"
+    assert not doubled, f"package faces that repeat top-level names: {doubled}"
+
+
+def test_the_shim_detectors_find_a_shim():
+    shim = '"""Doc."""\n\nfrom krang_dyn.sim.simulate import simulate\n\n__all__ = ["simulate"]\n'
+    assert _re_exports_only(shim) and "simulate" in _imported_names(shim)
+    assert not _re_exports_only(shim + "\n\ndef own():\n    return simulate\n")
+    assert not _re_exports_only('"""A package face that is a docstring alone."""\n')

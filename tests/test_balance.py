@@ -12,14 +12,14 @@ import scipy.integrate
 import krang
 from krang_dyn.analysis import equilibrium
 from krang_dyn.control.balance import BalanceController, FullStateController
-from krang_dyn.analysis.equilibrium import NoEquilibriumError, find_equilibrium
+from krang_dyn.analysis.equilibrium import find_equilibrium
 from krang_dyn.control.gains import (DEFAULT_STATE_SCALES, BalanceGains, JointGains, joint_gains, joint_inertias,
                                      wheel_lqr)
-from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError, NoEquilibriumError
 from krang_dyn.analysis.linearization import lumped_pendulum, pd_held_model, wheel_state_model, wheel_states_of_full
 from krang_dyn.control.lqr import discrete_lqr, lqr, zero_order_hold
 from krang_dyn.errors import UnstableControllerError
-from krang_dyn.sim.simulation import simulate
+from krang_dyn.sim.simulate import simulate
 
 
 @pytest.mark.parametrize("pose", sorted(krang.POSES))

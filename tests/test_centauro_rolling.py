@@ -6,8 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from krang_dyn.legged import robots
 from krang_dyn.legged.simulation import simulate_rolling
+from tests import third_party
 from tests.rolling_reference import world_contact_terms
 
 RIMS = {f"j_wheel_{k}": (f"wheel_{k}", 0.124) for k in range(1, 5)}  # collision cylinders of centauro.urdf
@@ -16,12 +16,12 @@ GRAVITY = 9.81
 
 @pytest.fixture(scope="module")
 def cart():
-    return robots.load_centauro(lock_legs=True)
+    return third_party.load_centauro(lock_legs=True)
 
 
 @pytest.fixture(scope="module")
 def legged():
-    return robots.load_centauro(lock_legs=False)
+    return third_party.load_centauro(lock_legs=False)
 
 
 def axle_inertias(robot):
@@ -66,7 +66,7 @@ def test_cart_drives_straight_as_the_closed_form_says(cart):
 def test_free_legs_forward_dynamics_match_pinocchio_kkt(legged):
     rng = np.random.default_rng(7)
     model, data = legged.model, legged.model.createData()
-    home = {name: robots.CENTAURO_HOME[name] for name in legged.coordinate_names if name in robots.CENTAURO_HOME}
+    home = {name: third_party.CENTAURO_HOME[name] for name in legged.coordinate_names if name in third_party.CENTAURO_HOME}
     standing = legged.coordinates(legged.reference_configuration)
     for _ in range(10):
         coordinates = {name: value + rng.uniform(-0.1, 0.1) for name, value in home.items()}

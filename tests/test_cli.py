@@ -8,7 +8,7 @@ import pytest
 
 import krang
 from krang.cli import MAX_FRAMES, main
-from krang_dyn.simulation import simulate
+from krang_dyn.sim.simulate import simulate
 
 
 def _exit_code(argv) -> int:

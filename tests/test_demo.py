@@ -10,7 +10,7 @@ from krang import demo
 from krang.cli import main
 from krang.demo import DEMO_POSES, run_demo
 from krang_dyn.errors import InvalidInputError
-from krang_dyn.simulation import load_result
+from krang_dyn.sim.result import load_result
 
 
 @pytest.fixture(scope="module")

@@ -7,9 +7,9 @@ import pinocchio as pin
 import pytest
 
 import krang
-from krang_dyn.environment import Wall
+from krang_dyn.sim.environment import Wall
 from krang_dyn.errors import InvalidInputError
-from krang_dyn.simulation import simulate
+from krang_dyn.sim.simulate import simulate
 
 
 def _hand(robot, q, frame="right_ee"):

@@ -27,9 +27,10 @@ import krang
 from krang.cli import build_parser
 from krang_dyn import load_robot
 from krang_dyn.control.balance import BalanceController
-from krang_dyn.equilibrium import find_equilibrium
+from krang_dyn.analysis.equilibrium import find_equilibrium
 from krang_dyn.errors import KrangDynError
-from krang_dyn.simulation import load_result, simulate
+from krang_dyn.sim.result import load_result
+from krang_dyn.sim.simulate import simulate
 
 pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 

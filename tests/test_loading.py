@@ -347,7 +347,7 @@ def test_a_check_that_would_pass_anything_is_not_what_runs(tmp_path):
 
 
 def test_a_rigid_chassis_has_no_equilibrium_to_find():
-    from krang_dyn.equilibrium import find_equilibrium
+    from krang_dyn.analysis.equilibrium import find_equilibrium
     rigid = load_robot(robot_path("tiago_no_hand"), ROBOTS["tiago_no_hand"].wheel_joints)
     with pytest.raises(InvalidInputError) as error:
         find_equilibrium(rigid)

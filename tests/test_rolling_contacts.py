@@ -334,7 +334,7 @@ def test_simulation_reports_a_slip_where_rolling_cannot_hold(upkie):
 def test_load_robot_takes_the_root_kind_for_wheels_anywhere_in_the_tree():
     from krang_dyn import load_robot
     from krang_dyn.errors import InvalidInputError
-    from krang_dyn.legged.robots import UPKIE_CROUCH, UPKIE_WHEELS, upkie_urdf
+    from tests.third_party import UPKIE_CROUCH, UPKIE_WHEELS, upkie_urdf
     from krang_dyn.model.rolling_contacts import RollingContactRobot
     robot = load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", stance=UPKIE_CROUCH)
     assert isinstance(robot, RollingContactRobot) and robot.n_speeds == 7
@@ -353,7 +353,7 @@ def test_the_viewer_shows_upkie(tmp_path):
     """Upkie in the meshcat scene and the self-contained HTML export: every visual shape is
     posed where Pinocchio's forward kinematics puts it, on the robot's own meshes."""
     import pinocchio as pin
-    from krang_dyn.legged.robots import load_upkie, upkie_urdf
+    from tests.third_party import load_upkie, upkie_urdf
     from krang_dyn.viz.html_export import export_html
     from krang_dyn.viz.scene import Scene
     robot = load_upkie()

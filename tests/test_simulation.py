@@ -11,7 +11,7 @@ import pytest
 import krang
 from krang_dyn.viz.plots import plot_result
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
-from krang_dyn.sim.simulation import simulate
+from krang_dyn.sim.simulate import simulate
 
 
 def _passive_start(robot):

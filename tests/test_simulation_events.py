@@ -12,7 +12,8 @@ import pytest
 import krang
 from krang_dyn.control.balance import BalanceController
 from krang_dyn.errors import InvalidInputError
-from krang_dyn.simulation import SimulationResult, load_result, simulate
+from krang_dyn.sim.result import SimulationResult, load_result
+from krang_dyn.sim.simulate import simulate
 
 
 @pytest.fixture(scope="module")

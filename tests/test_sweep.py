@@ -22,24 +22,14 @@ import pytest
 import krang
 from krang.sweeps import push_recovery
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, SweepIncompleteError
-from krang_dyn.sim.simulation import simulate
-from krang_dyn.sweep import (
-    Choice,
-    Grid,
-    Normal,
-    Push,
-    RandomSpace,
-    ResultStore,
-    Sensed,
-    Uniform,
-    balance_verdict,
-    evaluate,
-    failure_verdict,
-    rerun,
-    run_serial,
-    run_sweep,
-)
-from krang_dyn.sweep.runner import describe
+from krang_dyn.sim.simulate import simulate
+from krang_dyn.sweep.disturbances import Push
+from krang_dyn.sweep.results import ResultStore
+from krang_dyn.sweep.runner import describe, rerun, run_serial, run_sweep
+from krang_dyn.sweep.scenario import evaluate
+from krang_dyn.sweep.sensors import Sensed
+from krang_dyn.sweep.space import Choice, Grid, Normal, RandomSpace, Uniform
+from krang_dyn.sweep.verdict import balance_verdict, failure_verdict
 from krang_dyn.sweep.watch import RunStopped, Watchdog
 
 distributed = pytest.importorskip("distributed")

@@ -18,7 +18,7 @@ import scipy.linalg
 import yourdfpy
 
 from krang_dyn import load_robot, summary
-from krang_dyn.simulation import simulate
+from krang_dyn.sim.simulate import simulate
 from tests.third_party import ROBOTS, robot_path
 
 NAMES = list(ROBOTS)

@@ -248,7 +248,7 @@ def test_bad_scene_arguments(robot):
 
 def test_reads_the_simulator_format(robot, tmp_path):
     # A simulation result, read through its schema: ground forces split per direction become (T, 2, 3).
-    from krang_dyn.simulation import simulate
+    from krang_dyn.sim.simulate import simulate
     result = simulate(robot, robot.configuration(krang.POSES["home"]), duration=0.005, progress=False)
     loaded = playbacks.load_result(result.save_npz(tmp_path / "sim"), nq=robot.model.nq)
     assert np.allclose(loaded.time, result.t) and np.allclose(loaded.q, result.q)

@@ -152,7 +152,7 @@ def test_exported_html_shows_upkie(chromium, tmp_path):
     """A wheel-legged robot (Upkie, from its installed package, its own meshes) in the exported page:
     its shapes cover the picture's middle, and without them (the negative control) only the
     centre-of-mass marker is left."""
-    from krang_dyn.legged.robots import load_upkie, upkie_urdf
+    from tests.third_party import load_upkie, upkie_urdf
     upkie = load_upkie()
     q = upkie.reference_configuration
     camera = scenes.Camera(position=(0.8, -0.8, 0.55), target=(0.0, 0.0, 0.25))  # Upkie is 0.5 m tall

@@ -12,8 +12,8 @@ import krang
 from krang_dyn.analysis.ground_reactions import ground_reactions
 from krang_dyn.analysis.linearization import wheel_state_model
 from krang_dyn.errors import InfeasibleControlError, InvalidInputError
-from krang_dyn.sim.simulation import simulate
-from krang_dyn.wbc import WholeBodyController
+from krang_dyn.sim.simulate import simulate
+from krang_dyn.control.wbc import WholeBodyController
 
 HOME = krang.POSES["home"]
 

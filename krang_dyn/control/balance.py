@@ -1,6 +1,6 @@
 r"""Balance controllers of a wheeled tree, and the reference they track.
 
-Two controllers, callables :math:`(t, q, u) \mapsto \tau` for :func:`krang_dyn.sim.simulation.simulate`:
+Two controllers, callables :math:`(t, q, u) \mapsto \tau` for :func:`krang_dyn.sim.simulate.simulate`:
 
 * :class:`BalanceController`: LQR on the wheel states
   (:data:`~krang_dyn.analysis.linearization.WHEEL_STATES`), the tree joints held by PD

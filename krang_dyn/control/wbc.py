@@ -70,10 +70,10 @@ import scipy.signal
 from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import Equilibrium, actuated_tree_speeds, find_equilibrium
 from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
-from krang_dyn.analysis.kinematics import frame_id
 from krang_dyn.analysis.linearization import wheel_state_model
 from krang_dyn.control.gains import DEFAULT_STATE_SCALES, DEFAULT_TORQUE_SCALE
 from krang_dyn.errors import InfeasibleControlError, InvalidInputError
+from krang_dyn.model.kinematics import frame_id
 from krang_dyn.model.planar import heading, wrap_angle
 from krang_dyn.model.robot import WheeledRobot
 

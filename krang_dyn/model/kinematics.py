@@ -19,8 +19,8 @@ the frame origin), so ``d/dt (J u) = J udot + Jdot u`` holds row by row.
 The functions evaluate on ``robot.core.data``, the calling thread's own
 ``pinocchio.Data``, so that, like the robot's methods, they may run in several
 threads at once.
-Public path: :mod:`krang_dyn.analysis.kinematics`; the code sits in the model layer
-because the robot's methods call it.
+The robot's methods of the same names (:meth:`~krang_dyn.model.robot.WheeledRobot.frame_placement`, ...)
+call these.
 """
 
 from __future__ import annotations

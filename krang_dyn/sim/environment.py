@@ -18,10 +18,9 @@ import numpy.typing as npt
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError
-from krang_dyn.model.payload import with_payload
 from krang_dyn.model.robot import WheeledRobot
 
-__all__ = ["EnvironmentElement", "Wall", "with_payload"]
+__all__ = ["EnvironmentElement", "Wall"]
 
 
 class EnvironmentElement(Protocol):

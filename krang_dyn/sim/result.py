@@ -2,7 +2,7 @@
 
 :data:`SERIES` lists every time series once: its name, the columns it has and
 how they are named.  :meth:`SimulationResult.save_npz`, :meth:`~SimulationResult.save_csv`,
-:func:`load_result` and the viewer (:func:`krang_dyn.viz.viewer.load_result`)
+:func:`load_result` and the viewer (:func:`krang_dyn.viz.playback.load_result`)
 all read it from there.
 """
 

@@ -25,12 +25,9 @@ import numpy as np
 
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.model.robot import WheeledRobot
-from krang_dyn.sim.simulation import (
-    Controller,
-    SimulationResult,
-    WrenchFunction,
-    simulate,
-)
+from krang_dyn.sim.integrators import WrenchFunction
+from krang_dyn.sim.result import SimulationResult
+from krang_dyn.sim.simulate import Controller, simulate
 
 Params = Mapping[str, float | int]
 Metrics = dict[str, float | int | bool]
@@ -62,7 +59,7 @@ class Scenario:
         controller: ``(plant, params, rng) -> Control``; ``rng`` is the run's
             generator (sensor noise, say).
         disturbance: ``(plant, params) -> {frame: f(t) -> (6,)}``, wrenches for
-            :func:`~krang_dyn.sim.simulation.simulate` (force [N]; torque [N m],
+            :func:`~krang_dyn.sim.simulate.simulate` (force [N]; torque [N m],
             world axes at the frame origin).
         verdict: ``(result, plant, params) -> Metrics``, flat name -> number or bool.
         failure: ``(error, plant, params) -> Metrics``: the verdict of a run whose

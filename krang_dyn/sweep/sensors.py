@@ -25,7 +25,7 @@ import pinocchio as pin
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError
 from krang_dyn.model.robot import WheeledRobot
-from krang_dyn.sim.simulation import Controller
+from krang_dyn.sim.simulate import Controller
 
 
 class Sensed:

@@ -1,6 +1,6 @@
 """Verdicts of a balance run: recovered or not, and why.
 
-:func:`balance_verdict` judges a :class:`~krang_dyn.sim.simulation.SimulationResult`
+:func:`balance_verdict` judges a :class:`~krang_dyn.sim.result.SimulationResult`
 after a disturbance over ``[start, end]``; :func:`failure_verdict` gives the
 same keys for a run whose simulation stopped.  Metrics (all floats or bools,
 NaN where a time does not exist):
@@ -34,7 +34,7 @@ from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import pitch_name
 from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
 from krang_dyn.model.robot import WheeledRobot
-from krang_dyn.sim.simulation import SimulationResult
+from krang_dyn.sim.result import SimulationResult
 from krang_dyn.sweep.watch import RunStopped
 
 NAN = float("nan")

@@ -3,7 +3,7 @@
 :class:`Watchdog` wraps a controller and looks at the *true* state at each of
 its calls: when the pitch has left ``upright_pitch +- fall_angle`` or a speed
 exceeds ``speed_limit`` (or is not finite) it raises :class:`RunStopped`,
-which ends :func:`~krang_dyn.sim.simulation.simulate`; the scenario's
+which ends :func:`~krang_dyn.sim.simulate.simulate`; the scenario's
 failure verdict then reports the reason and the time.  This saves the time a
 fallen run would spend diverging, and stops it before the numbers overflow.
 """
@@ -19,7 +19,7 @@ from krang_dyn.analysis.equilibrium import mount_joint_id
 from krang_dyn.errors import SimulationError
 from krang_dyn.model.planar import wrap_angle
 from krang_dyn.model.robot import WheeledRobot
-from krang_dyn.sim.simulation import Controller
+from krang_dyn.sim.simulate import Controller
 
 
 class RunStopped(SimulationError):

@@ -26,6 +26,13 @@ forms agree (:mod:`.zero_test`).  :func:`command.main` is the command a robot
 package runs with its description (``python -m krang.symbolic build``).
 """
 
+from krang_dyn import errors
+
+try:
+    import sympy  # noqa: F401  (the symbolic extra)
+except ImportError as error:
+    raise errors.MissingExtraError("krang_dyn.symbolic", "symbolic", "sympy") from error
+
 from .description import BASE_FRAMES, TreeDescription
 from .kane import KaneModel
 from .numeric import NumericModel, cache_dir, numeric_model, random_states

@@ -1,4 +1,4 @@
-"""Matplotlib figures of a :class:`~krang_dyn.sim.simulation.SimulationResult` (written as PNG files)."""
+"""Matplotlib figures of a :class:`~krang_dyn.sim.result.SimulationResult` (written as PNG files)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from krang_dyn.sim.simulation import SimulationResult
+from krang_dyn.sim.result import SimulationResult
 
 
 def plot_result(result: SimulationResult, output_dir: str | Path, pitch: str | None = None,
