@@ -14,8 +14,23 @@ from pathlib import Path
 
 from krang_dyn import WheeledRobot, load_robot
 
-URDF_PATH: Path = Path(str(resources.files(__name__).joinpath("urdf", "krang.urdf")))
-"""Path of Krang's URDF, package data of :mod:`krang` (``krang/urdf/krang.urdf`` in the
+
+def _urdf_path() -> Path:
+    """Krang's URDF as a file path.
+
+    Installed from the wheel it is package data of this very package, ``krang/urdf/krang.urdf``
+    (the wheel maps the repository's ``urdf/`` there); in a source tree (a clone, an editable
+    install) it is the repository's ``urdf/krang.urdf`` beside ``krang/``.  Both are looked up
+    from the ``krang`` that is imported, never from another copy on the path.
+    """
+    packaged = resources.files(__name__).joinpath("urdf", "krang.urdf")
+    if packaged.is_file():
+        return Path(str(packaged))
+    return Path(__file__).resolve().parents[1] / "urdf" / "krang.urdf"
+
+
+URDF_PATH: Path = _urdf_path()
+"""Path of Krang's URDF (a file), package data of :mod:`krang` (``urdf/krang.urdf`` in the
 repository, written by ``scripts/generate_urdf.py`` from ``krang/parameters.toml``)."""
 
 WHEEL_JOINTS = ("wheel_left_joint", "wheel_right_joint")

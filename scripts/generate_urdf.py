@@ -1,4 +1,4 @@
-"""Write ``krang/urdf/krang.urdf`` from the report's frames and Krang's figures.
+"""Write ``urdf/krang.urdf`` from the report's frames and Krang's figures.
 
     python scripts/generate_urdf.py           # write the URDF
     python scripts/generate_urdf.py --check   # exit 1 if the committed URDF differs
@@ -25,7 +25,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMETERS = ROOT / "krang" / "parameters.toml"
-URDF = ROOT / "krang" / "urdf" / "krang.urdf"
+URDF = ROOT / "urdf" / "krang.urdf"
 WHEEL_UNITS = {"radius": "m", "track": "m", "mass": "kg", "YY": "kg m^2", "ZZ": "kg m^2", "width": "m"}
 
 

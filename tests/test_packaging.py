@@ -56,7 +56,8 @@ def test_the_wheel_ships_every_package_and_the_urdf(installed):
               "krang.load().n_speeds]))")
     *files, n_speeds = json.loads(_run(installed, "-c", script).stdout)
     assert all(Path(f).is_relative_to(installed["site"]) for f in files), files
-    assert Path(files[1]).is_file() and n_speeds == 19
+    assert Path(files[1]) == installed["site"] / "krang" / "urdf" / "krang.urdf" and Path(files[1]).is_file()
+    assert n_speeds == 19
     packages = {str(p.parent.relative_to(ROOT)) for p in ROOT.glob("krang*/**/__init__.py")}
     assert all((installed["site"] / package).is_dir() for package in packages), packages
     assert (installed["site"] / "krang" / "parameters.toml").is_file()

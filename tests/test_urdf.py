@@ -1,4 +1,4 @@
-"""krang/urdf/krang.urdf: names, frames and figures as the report and the design table say;
+"""urdf/krang.urdf: names, frames and figures as the report and the design table say;
 scripts/generate_urdf.py writes it from krang/parameters.toml."""
 
 from __future__ import annotations
@@ -181,6 +181,11 @@ def test_a_figure_without_a_source_is_refused(tmp_path):
     assert result.returncode != 0 and "wheel.mass" in result.stderr
 
 
-def test_the_urdf_ships_inside_the_krang_package():
-    assert krang.URDF_PATH == Path(krang.__file__).parent / "urdf" / "krang.urdf"
+def test_the_urdf_sits_at_the_top_level_and_ships_as_package_data_of_krang():
+    """In the source tree krang.URDF_PATH is urdf/krang.urdf; the wheel installs that folder as
+    krang/urdf/ (the package-dir mapping; tests/test_packaging.py installs one)."""
+    assert krang.URDF_PATH == ROOT / "urdf" / "krang.urdf"
     assert krang.URDF_PATH.is_file()
+    setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert setuptools["package-dir"] == {"krang.urdf": "urdf"} and "krang.urdf" in setuptools["packages"]
+    assert setuptools["package-data"]["krang.urdf"] == ["*.urdf"]
