@@ -79,11 +79,11 @@ def test_the_architecture_page_names_every_module():
     page = (ROOT / "docs" / "architecture.md").read_text().split("The folders are layers")[0]
     rows = "\n".join(line for line in page.splitlines() if line.startswith("|"))
     named = set()
-    for cell in re.findall(r"`([a-z_]+/(?:[a-z_]+\.py)?)`", rows):
+    for cell in re.findall(r"`([a-z_]+/(?:[a-z_]+/)*(?:[a-z_]+\.py)?)`", rows):
         path = ROOT / "krang_dyn" / cell
         assert path.exists(), f"docs/architecture.md names {cell}, which is not in krang_dyn/"
         named |= {path} if path.is_file() else set(path.glob("*.py"))
-    folders = [p for p in (ROOT / "krang_dyn").iterdir() if p.is_dir() and (p / "__init__.py").is_file()]
+    folders = [p for p in (ROOT / "krang_dyn").rglob("*") if p.is_dir() and (p / "__init__.py").is_file()]
     modules = {m for folder in folders for m in folder.glob("*.py") if m.name != "__init__.py"}
     missing = sorted(str(m.relative_to(ROOT / "krang_dyn")) for m in modules - named if not _re_exports_only(m))
     assert not missing, f"docs/architecture.md has no row for {missing}"

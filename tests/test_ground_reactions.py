@@ -8,7 +8,7 @@ import pytest
 
 import krang
 from krang_dyn.analysis.equilibrium import find_equilibrium
-from krang_dyn.analysis.ground_reactions import ground_reactions
+from krang_dyn.analysis.ground_reactions import ContactForces, contact_force_map, ground_reactions
 from tests.conftest import random_state
 
 
@@ -102,3 +102,111 @@ def test_bad_input(robot):
         ground_reactions(robot, q, z, z, np.zeros(robot.n_torques), {"nose": np.zeros(6)})
     with pytest.raises(ValueError, match="udot"):
         ground_reactions(robot, q, z, z[:3], np.zeros(robot.n_torques))
+
+
+# -- the affine map of (udot, tau) -------------------------------------------------------
+
+def _rows(forces):
+    """(normal (2,), longitudinal (2,), lateral total) of the map's (6,) rows."""
+    wheels = forces.reshape(2, 3)
+    return wheels[:, 2], wheels[:, 0], wheels[:, 1].sum()
+
+
+def _torso_push(rng):
+    return {"torso": np.concatenate((rng.normal(0, 40, 3), rng.normal(0, 5, 3)))}
+
+
+@pytest.mark.parametrize("push", [False, True])
+def test_the_force_map_is_the_rnea_pass_at_any_motion(robot, push):
+    """At random states, motions that are not the dynamics' answer and torques: the map's rows are
+    ContactForces's (Pinocchio's RNEA root force, split onto the wheels)."""
+    rng = np.random.default_rng(21 + push)
+    scale = _weight(robot)
+    for _ in range(4):
+        q, u = random_state(robot, rng)
+        udot, tau = 3 * rng.standard_normal(robot.n_speeds), 30 * rng.standard_normal(robot.n_torques)
+        wrenches = _torso_push(rng) if push else None
+        D_udot, D_tau, d = contact_force_map(robot, q, u, wrenches)
+        assert D_udot.shape == (6, robot.n_speeds) and D_tau.shape == (6, robot.n_torques) and d.shape == (6,)
+        normal, longitudinal, lateral = _rows(D_udot @ udot + D_tau @ tau + d)
+        n_l, n_r, f_l, f_r, lateral_total = ContactForces(robot)(q, u, udot, robot.frame_wrenches(wrenches))
+        np.testing.assert_allclose(normal, [n_l, n_r], rtol=0, atol=1e-10 * scale)
+        np.testing.assert_allclose(longitudinal, [f_l, f_r], rtol=0, atol=1e-10 * scale)
+        assert abs(lateral - lateral_total) <= 1e-10 * scale
+
+
+@pytest.mark.parametrize("push", [False, True])
+def test_the_force_map_gives_the_ground_reactions_of_the_dynamics(robot, push):
+    """Where udot is the forward dynamics' answer under tau: ground_reactions, the lateral force split equally."""
+    rng = np.random.default_rng(31 + push)
+    scale = _weight(robot)
+    for _ in range(4):
+        q, u = random_state(robot, rng, speed=0.5)
+        tau = 30 * rng.standard_normal(robot.n_torques)
+        wrenches = _torso_push(rng) if push else None
+        udot = robot.forward_dynamics(q, u, tau, wrenches)
+        reactions = ground_reactions(robot, q, u, udot, tau, wrenches)
+        D_udot, D_tau, d = contact_force_map(robot, q, u, wrenches)
+        forces = D_udot @ udot + D_tau @ tau + d
+        normal, longitudinal, lateral = _rows(forces)
+        np.testing.assert_allclose(normal, reactions.normal, rtol=0, atol=1e-9 * scale)
+        np.testing.assert_allclose(longitudinal, reactions.longitudinal, rtol=0, atol=1e-9 * scale)
+        assert abs(lateral - reactions.lateral_total) <= 1e-9 * scale
+        assert forces[1] == pytest.approx(forces[4], rel=1e-12, abs=1e-12 * scale)  # an equal split
+
+
+def test_the_force_map_is_the_derivative_of_the_reactions(robot):
+    """Central differences: of ContactForces in udot (D_udot), and of the reactions of the dynamics'
+    answer in tau (D_udot A^-1 B + D_tau)."""
+    rng = np.random.default_rng(41)
+    q, u = random_state(robot, rng, speed=0.5)
+    wrenches = _torso_push(rng)
+    external = robot.frame_wrenches(wrenches)
+    udot, tau = rng.standard_normal(robot.n_speeds), 30 * rng.standard_normal(robot.n_torques)
+    D_udot, D_tau, _ = contact_force_map(robot, q, u, wrenches)
+    forces = ContactForces(robot)
+
+    def five(udot_):  # (N_L, N_R, F_L, F_R, lateral total): the map's rows in that order
+        return np.array(forces(q, u, udot_, external))
+
+    def map_five(matrix):
+        return np.vstack((matrix[2], matrix[5], matrix[0], matrix[3], matrix[1] + matrix[4]))
+
+    h = 1e-3
+    by_udot = np.column_stack([(five(udot + h * e) - five(udot - h * e)) / (2 * h) for e in np.eye(robot.n_speeds)])
+    np.testing.assert_allclose(map_five(D_udot), by_udot, rtol=1e-7, atol=1e-7 * np.abs(by_udot).max())
+
+    def reactions(tau_):
+        r = ground_reactions(robot, q, u, robot.forward_dynamics(q, u, tau_, wrenches), tau_, wrenches)
+        return np.concatenate((r.normal, r.longitudinal, [r.lateral_total]))
+
+    h = 1e-2
+    by_tau = np.column_stack([(reactions(tau + h * e) - reactions(tau - h * e)) / (2 * h)
+                              for e in np.eye(robot.n_torques)])
+    predicted = map_five(D_udot @ np.linalg.solve(robot.mass_matrix(q), robot.input_matrix(q)) + D_tau)
+    np.testing.assert_allclose(predicted, by_tau, rtol=1e-6, atol=1e-6 * np.abs(by_tau).max())
+
+
+def test_the_force_map_comparison_fails_on_a_wrong_model(robot):
+    """Negative controls: the map that leaves out the push, or of the robot with a 5 kg payload
+    in its hand, does not give the reactions."""
+    rng = np.random.default_rng(51)
+    q, u = random_state(robot, rng, speed=0.5)
+    tau, wrenches = 30 * rng.standard_normal(robot.n_torques), _torso_push(rng)
+    udot = robot.forward_dynamics(q, u, tau, wrenches)
+    reactions = ground_reactions(robot, q, u, udot, tau, wrenches)
+    tolerance = 1e-9 * _weight(robot)
+    for model_robot, model_wrenches in ((robot, None), (robot.with_payload("left_ee", 5.0), wrenches)):
+        D_udot, D_tau, d = contact_force_map(model_robot, q, u, model_wrenches)
+        normal, _, _ = _rows(D_udot @ udot + D_tau @ tau + d)
+        assert np.abs(normal - reactions.normal).max() > 1e3 * tolerance
+
+
+def test_the_force_map_names_bad_input(robot):
+    q, z = robot.configuration({}), np.zeros(robot.n_speeds)
+    with pytest.raises(ValueError, match="u"):
+        contact_force_map(robot, q, z[:3])
+    with pytest.raises(ValueError, match="wrenches"):
+        contact_force_map(robot, q, z, {"nose": np.zeros(6)})
+    with pytest.raises(ValueError, match="q"):
+        contact_force_map(robot, q[:-1], z)

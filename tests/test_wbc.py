@@ -165,3 +165,18 @@ def test_a_rigid_chassis_drives_while_the_hand_holds_a_world_target(tiago):
     assert result.ok, result.events
     assert result.q[-1][0] > 0.25, "the base drove forward"
     assert np.linalg.norm(_frame_position(tiago, result.q[-1], "arm_tool_link") - target) <= 0.02
+
+
+@pytest.mark.parametrize("name", ["krang", "tiago"])
+def test_the_layout_finds_each_joints_motor_by_name(robot, tiago, name):
+    """Read from the input matrix; checked against the names the loader gives the torques."""
+    from krang_dyn.control.wbc.state import control_layout
+    model = {"krang": robot, "tiago": tiago}[name]
+    layout = control_layout(model)
+    assert [model.torque_names[j] for j in layout.wheel_torques] == list(model.torque_names[:2])
+    assert len(layout.joints) == len(layout.joint_torques) == model.n_torques - 2
+    for k, j, joint_id in zip(layout.joints, layout.joint_torques, layout.joint_ids):
+        speed = model.speed_names[k]
+        assert model.torque_names[j] == "tau_" + (speed[2:] if speed.startswith("q_") else speed)
+        assert model.model.joints[joint_id].idx_v == np.flatnonzero(model.speed_map[:, k])[0]
+    assert (layout.pitch is None) == (name == "tiago")

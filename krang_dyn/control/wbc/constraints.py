@@ -1,0 +1,147 @@
+"""Constraints of the whole-body QP: ``low <= C udot <= high``, a fixed number of rows each.
+
+The ground forces are the tick state's ``F udot + f``
+(:class:`~krang_dyn.analysis.ground_reactions.ContactForceMap` through ``tau = T udot + t0``),
+the torques its ``T udot + t0``.  :data:`UNBOUNDED` stands for no bound (ProxQP's infinity).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from krang_dyn.control.wbc.state import ControlLayout, TickState
+from krang_dyn.errors import InvalidInputError
+
+UNBOUNDED = 1e20
+"""A bound that never binds."""
+
+Bounds = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+class Constraint(Protocol):
+    """What the QP asks of a constraint."""
+
+    size: int
+    """Its number of rows (fixed: the QP's dimensions are set once)."""
+
+    def rows(self, state: TickState) -> Bounds:
+        """``(C, low, high)``: ``low <= C udot <= high``; shapes ``(size, n_speeds)``, ``(size,)``, ``(size,)``."""
+        ...
+
+
+class TorqueLimits:
+    """``|tau_j| <= limits_j``, through ``tau = T udot + t0``.
+
+    Args:
+        limits: shape ``(n_torques,)`` [N m], > 0.
+    """
+
+    def __init__(self, limits: np.ndarray) -> None:
+        self.limits = limits
+        self.size = len(limits)
+
+    def rows(self, state: TickState) -> Bounds:
+        """``-limits - t0 <= T udot <= limits - t0``."""
+        t0 = state.torque_offset
+        return state.torque_matrix, -self.limits - t0, self.limits - t0
+
+
+class NoLiftOff:
+    """Each wheel's normal force stays at least ``margin`` [N].
+
+    Args:
+        margin: [N].  n_wheels: number of wheels.
+    """
+
+    def __init__(self, margin: float, n_wheels: int) -> None:
+        self.margin = margin
+        self.size = n_wheels
+        self._high = np.full(n_wheels, UNBOUNDED)
+
+    def rows(self, state: TickState) -> Bounds:
+        """The normal rows of the ground forces, ``>= margin``."""
+        return state.force_matrix[2::3], self.margin - state.force_offset[2::3], self._high
+
+
+class Friction:
+    r"""The ground forces inside the friction pyramid inscribed in the cone of coefficient ``mu``.
+
+    Each wheel's forward force :math:`|F_i| \le \mu/\sqrt 2 \, N_i`; the lateral force in total,
+    :math:`|\sum_i \lambda_i| \le \mu/\sqrt 2 \sum_i N_i`: on wheels whose contacts lie on one
+    line along the axle only the total enters any balance, and shared in proportion to the
+    normal loads it keeps each wheel inside its own pyramid.
+
+    Args:
+        mu: friction coefficient, > 0.  n_wheels: number of wheels.
+    """
+
+    def __init__(self, mu: float, n_wheels: int) -> None:
+        self.slope = mu / math.sqrt(2.0)
+        self.size = 2 * n_wheels + 2
+        self._high = np.full(self.size, UNBOUNDED)
+
+    def rows(self, state: TickState) -> Bounds:
+        """``mu' N_i -+ F_i >= 0`` and ``mu' sum N -+ sum lambda >= 0``."""
+        F, f, slope = state.force_matrix, state.force_offset, self.slope
+        normal, normal_0 = slope * F[2::3], slope * f[2::3]
+        lateral, lateral_0 = F[1::3].sum(axis=0), f[1::3].sum()
+        total, total_0 = normal.sum(axis=0), normal_0.sum()
+        matrix = np.vstack((normal - F[0::3], normal + F[0::3], total - lateral, total + lateral))
+        offset = np.concatenate((normal_0 - f[0::3], normal_0 + f[0::3], [total_0 - lateral_0, total_0 + lateral_0]))
+        return matrix, -offset, self._high
+
+
+class JointLimits:
+    """Joint position and velocity limits as bounds on the joints' accelerations.
+
+    Over a look-ahead ``horizon`` [s], ``q + qdot h + qddot h^2 / 2`` stays inside the position
+    limits and ``qdot + qddot h`` inside the velocity limits; and after one ``period`` each
+    joint can still stop before its limit, braking at ``braking`` [rad/s^2].  Past a limit the
+    bound that brings the joint back wins: the box is never empty.
+
+    Args:
+        layout: the controller's layout (``joints``, ``joint_ids``).  model: the Pinocchio model.
+        horizon, period: [s].  braking: [rad/s^2 or m/s^2].  n_speeds: number of speeds.
+
+    Raises:
+        InvalidInputError: a joint has more than one configuration coordinate.
+    """
+
+    def __init__(self, layout: ControlLayout, model: pin.Model, horizon: float, braking: float, period: float,
+                 n_speeds: int) -> None:
+        self.horizon, self.braking, self.period = horizon, braking, period
+        self.joints = np.array(layout.joints, dtype=int)
+        self.size = len(self.joints)
+        index, low, high, vmax = [], [], [], []
+        for joint_id in layout.joint_ids:
+            joint = model.joints[joint_id]
+            if joint.nq != 1:
+                raise InvalidInputError("robot", "one-coordinate tree joints", f"joint {joint} with nq = {joint.nq}")
+            index.append(joint.idx_q)
+            lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+            finite = np.isfinite(lo) and np.isfinite(hi) and abs(lo) < 1e300 and abs(hi) < 1e300 and hi > lo
+            low.append(lo if finite else -np.inf)
+            high.append(hi if finite else np.inf)
+            limit = model.velocityLimit[joint.idx_v]
+            vmax.append(limit if 0 < limit < 1e300 else np.inf)
+        self.q_index = np.array(index, dtype=int)
+        self.low, self.high, self.vmax = np.array(low), np.array(high), np.array(vmax)
+        self._matrix = np.zeros((self.size, n_speeds))
+        self._matrix[np.arange(self.size), self.joints] = 1.0
+
+    def rows(self, state: TickState) -> Bounds:
+        """One row per joint: its acceleration, between the tightest of the three bounds."""
+        h, dt, brake = self.horizon, self.period, self.braking
+        position, rate = state.q[self.q_index], state.u[self.joints]
+        room_low = np.maximum(position - self.low, 0.0)  # inf without limits: no bound below
+        room_high = np.maximum(self.high - position, 0.0)
+        low = np.maximum(-2.0 * (room_low + rate * h) / h**2, (-np.sqrt(2.0 * brake * room_low) - rate) / dt)
+        high = np.minimum(2.0 * (room_high - rate * h) / h**2, (np.sqrt(2.0 * brake * room_high) - rate) / dt)
+        low = np.maximum(low, (-self.vmax - rate) / h)
+        high = np.minimum(high, (self.vmax - rate) / h)
+        low = np.minimum(low, high)
+        return self._matrix, np.maximum(low, -UNBOUNDED), np.minimum(high, UNBOUNDED)

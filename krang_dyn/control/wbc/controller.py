@@ -1,0 +1,266 @@
+"""The whole-body controller: commands become tasks, and each tick one QP gives the torques."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from krang_dyn import checks
+from krang_dyn.analysis.equilibrium import Equilibrium, find_equilibrium
+from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
+from krang_dyn.analysis.kinematics import frame_id
+from krang_dyn.analysis.linearization import wheel_state_model
+from krang_dyn.control.gains import wheel_lqr
+from krang_dyn.control.wbc.constraints import Constraint, Friction, JointLimits, NoLiftOff, TorqueLimits
+from krang_dyn.control.wbc.laws import BalanceLaw, DriveReference
+from krang_dyn.control.wbc.qp import WholeBodyQP
+from krang_dyn.control.wbc.state import TickState, control_layout
+from krang_dyn.control.wbc.tasks import (
+    CenterOfMassTask,
+    DriveTask,
+    FrameTask,
+    PostureTask,
+    RegularizationTask,
+    Task,
+    WrenchTask,
+)
+from krang_dyn.errors import InvalidInputError
+from krang_dyn.model.robot import WheeledRobot
+
+DEFAULT_TORQUE_LIMIT = 150.0
+"""Torque limit [N m] of an actuator whose URDF joint gives none (effort 0 or infinite)."""
+
+
+class WrenchSource(Protocol):
+    """What the controller reads its contact wrenches from.
+
+    An environment element of :mod:`krang_dyn.sim.environment` stands for a force sensor.
+    """
+
+    def wrenches(self, robot: WheeledRobot, t: float, q: np.ndarray, u: np.ndarray) -> Mapping[str, np.ndarray]:
+        """Frame name -> (6,) wrench on the robot (force [N]; torque [N m]), world-aligned."""
+        ...
+
+
+@dataclass(frozen=True)
+class Tick:
+    """What the last QP gave (for logging; tests judge the plant, not this).
+
+    Attributes:
+        t: [s].  udot: shape ``(n_speeds,)``.  tau: shape ``(n_torques,)`` [N m].
+        normal: predicted normal forces, one per wheel (left, right) [N].  iterations: ProxQP iterations.
+        lean, lean_target: centre-of-mass lean about the axle and its target [rad] (NaN on a rigid chassis).
+    """
+
+    t: float
+    udot: np.ndarray
+    tau: np.ndarray
+    normal: np.ndarray
+    iterations: int
+    lean: float
+    lean_target: float
+
+
+class WholeBodyController:
+    """Balance, drive, reach and push with one QP per tick; a ``controller(t, q, u) -> tau``.
+
+    Args:
+        robot: the controller's model (may differ from the simulated plant).
+        posture: joint coordinates to hold (names as ``robot.coordinate_names``;
+            missing ones 0); its equilibrium is where the balance gains are designed.
+        period: the control period [s] the gains are designed for (pass the
+            same ``control_period`` to ``simulate``).
+        torque_limits: shape ``(n_torques,)`` [N m]; default from the URDF's
+            effort limits, :data:`DEFAULT_TORQUE_LIMIT` where it gives none.
+        mu: friction coefficient of the wheel contacts.  normal_margin: least
+            normal force per wheel [N].
+        limit_horizon: look-ahead of the joint-limit bounds [s].  limit_braking: the
+            deceleration [rad/s^2] a joint is kept able to stop with before its limit.
+        sensors: wrench sources read as measured contact wrenches on the robot
+            (e.g. the :class:`~krang_dyn.sim.environment.Wall` the hand pushes).
+        reach_speed: mean hand speed of a reach whose duration is not given [m/s].
+        drive_acceleration: rate [m/s^2, rad/s^2] at which the base target's speed and
+            heading rate follow :meth:`drive`.
+
+    Frames are named as in the model (``"left_ee"``) or by end-effector side (``"left"``).
+
+    Raises:
+        InvalidInputError: bad arguments.
+        NoEquilibriumError: the posture has no balancing pitch.
+    """
+
+    def __init__(self, robot: WheeledRobot, posture: Mapping[str, float] | None = None, *, period: float = 1e-3,
+                 torque_limits: npt.ArrayLike | None = None, mu: float = DEFAULT_FRICTION,
+                 normal_margin: float = 30.0, limit_horizon: float = 0.05, limit_braking: float = 20.0,
+                 sensors: Sequence[WrenchSource] = (), reach_speed: float = 0.25,
+                 drive_acceleration: float = 0.4) -> None:
+        self.robot = robot
+        self.balancing = robot.unactuated_speed is not None
+        """True for a robot balancing on its wheels (a passive pitch joint); False for a rigid
+        chassis, whose base speeds are then driven directly (no balance task, no pitch row)."""
+        self.posture = dict(checks.mapping(posture, "posture") if posture is not None else {})
+        self.period = checks.positive(period, "period")
+        self.mu = checks.positive(mu, "mu")
+        self.normal_margin = checks.real(normal_margin, "normal_margin")
+        self.limit_horizon = checks.positive(limit_horizon, "limit_horizon")
+        self.limit_braking = checks.positive(limit_braking, "limit_braking")
+        self.reach_speed = checks.positive(reach_speed, "reach_speed")
+        self.drive_acceleration = checks.positive(drive_acceleration, "drive_acceleration")
+        self.sensors = tuple(sensors)
+        self.layout = control_layout(robot)
+        """Where the controller finds the base speeds, joints and motors (a :class:`ControlLayout`)."""
+        n, m = robot.n_speeds, robot.n_torques
+        self.torque_limits = self._default_torque_limits() if torque_limits is None else \
+            checks.vector(torque_limits, m, "torque_limits")
+        if (self.torque_limits <= 0).any():
+            raise InvalidInputError("torque_limits", "entries > 0", self.torque_limits.tolist())
+
+        self.equilibrium: Equilibrium | None = None
+        """The posture's balancing configuration (None on a rigid chassis)."""
+        self._reference = DriveReference(self.drive_acceleration)
+        self._law: BalanceLaw | None = None
+        if self.balancing:
+            self.equilibrium = find_equilibrium(robot, self.posture)
+            self.gain = wheel_lqr(wheel_state_model(robot, self.equilibrium), period=self.period).gain
+            posture_coordinates = self.equilibrium.coordinates
+            mass = sum(inertia.mass for inertia in robot.model.inertias)
+            self._law = BalanceLaw(self.gain, self._reference, self.layout, mass, -robot.model.gravity.linear[2],
+                                   robot.wheel_radius)
+        else:
+            self.gain = np.zeros((2, 6))
+            posture_coordinates = robot.coordinates(robot.configuration(self.posture))
+        target = np.array([posture_coordinates[robot.speed_names[k]] for k in self.layout.joints])
+
+        self._state = TickState(robot, self.layout)
+        motion: list[Task] = [RegularizationTask(n, m)]
+        if self._law is not None:
+            motion.append(CenterOfMassTask(self._law, self.layout))
+        motion.append(DriveTask(self._reference, self.layout, n, self._law))
+        self._motion_tasks = tuple(motion)
+        self._posture_task = PostureTask(self.layout, robot.model, target, n)
+        self._frames: dict[str, FrameTask] = {}
+        self._pushes: dict[str, WrenchTask] = {}
+        n_wheels = self._state.n_wheels
+        self._constraints: tuple[Constraint, ...] = (
+            NoLiftOff(self.normal_margin, n_wheels), Friction(self.mu, n_wheels), TorqueLimits(self.torque_limits),
+            JointLimits(self.layout, robot.model, self.limit_horizon, self.limit_braking, self.period, n))
+        self._qp = WholeBodyQP(n, n - m, sum(constraint.size for constraint in self._constraints))
+        self.last: Tick | None = None
+
+    @property
+    def start_configuration(self) -> np.ndarray:
+        """Where to start a run, shape ``(model.nq,)``.
+
+        The posture's equilibrium (balancing robot) or the posture itself (rigid chassis).
+        """
+        if self.equilibrium is not None:
+            return self.equilibrium.q.copy()
+        return self.robot.configuration(self.posture)
+
+    # -- commands -----------------------------------------------------------------------------
+
+    def reach(self, frame: str, position: npt.ArrayLike, duration: float | None = None) -> None:
+        """Bring ``frame``'s origin to the world ``position`` (shape ``(3,)`` [m]).
+
+        It follows a minimum-jerk path of ``duration`` [s] (default: distance / ``reach_speed``,
+        at least 0.5 s), then hold it; its orientation is held at its value at the first
+        tick after the call (kept from an earlier reach of the same frame).  A push of the
+        frame ends.
+        """
+        index, name = self._frame(frame)
+        target = checks.vector(position, 3, "position").copy()
+        if duration is not None:
+            duration = checks.positive(duration, "duration")
+        earlier = self._frames.get(name)
+        self._pushes.pop(name, None)
+        self._frames[name] = FrameTask(name, index, target=target, duration=duration, reach_speed=self.reach_speed,
+                                       rotation=None if earlier is None else earlier.rotation)
+
+    def push(self, frame: str, force: npt.ArrayLike) -> None:
+        """Make ``frame`` apply ``force`` (shape ``(3,)`` [N], world axes) on the environment.
+
+        The frame's motion across the force and its orientation are held.
+        """
+        index, name = self._frame(frame)
+        vector = checks.vector(force, 3, "force").copy()
+        if not vector.any():
+            raise InvalidInputError("force", "a nonzero force", vector.tolist())
+        push = WrenchTask(name, index, vector, self.period, measured=bool(self.sensors))
+        self._pushes[name] = push
+        self._frames[name] = FrameTask(name, index, free_direction=push.direction)
+
+    def release(self, frame: str) -> None:
+        """Drop every task of ``frame`` (it returns to the posture)."""
+        _, name = self._frame(frame)
+        self._frames.pop(name, None)
+        self._pushes.pop(name, None)
+
+    def drive(self, speed: float, heading_rate: float) -> None:
+        """Move the base's target forward at ``speed`` [m/s], turning at ``heading_rate`` [rad/s].
+
+        The rates ramp at ``drive_acceleration``.
+        """
+        self._reference.commanded = (checks.real(speed, "speed"), checks.real(heading_rate, "heading_rate"))
+
+    @property
+    def base_target(self) -> np.ndarray:
+        """Where the base is told to be now: world ``(X0, Y0)`` [m] of the moving target.
+
+        NaN before the first tick (the target starts where the robot is then).
+        """
+        position = self._reference.position
+        return np.full(2, np.nan) if position is None else position.copy()
+
+    # -- the tick -----------------------------------------------------------------------------
+
+    def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Torques ``tau`` (shape ``(n_torques,)`` [N m]) of one QP at time ``t`` [s] and state ``(q, u)``.
+
+        Raises:
+            InfeasibleControlError: the QP has no solution.
+        """
+        robot, state = self.robot, self._state
+        q = robot.check_configuration(q)
+        u = checks.vector(u, robot.n_speeds, "u")
+        t = checks.real(t, "t")
+        state.update(t, q, u, self._expected_wrenches(t, q, u))
+        self._reference.advance(state)
+        tasks = (*self._motion_tasks, *self._frames.values(), *self._pushes.values(), self._posture_task)
+        udot = self._qp.solve(state, tasks, self._constraints)
+        tau = state.torques(udot)
+        law = self._law
+        self.last = Tick(t, udot, tau.copy(), state.ground_forces(udot)[:, 2], self._qp.iterations,
+                         math.nan if law is None else law.lean, math.nan if law is None else law.lean_target)
+        return tau
+
+    def _expected_wrenches(self, t: float, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
+        """Wrenches on the robot (frame -> (6,), world axes) the controller expects.
+
+        From the sensors or, without sensors, the reactions of the commanded forces.
+        """
+        expected: dict[str, np.ndarray] = {}
+        for sensor in self.sensors:
+            for name, wrench in sensor.wrenches(self.robot, t, q, u).items():
+                expected[name] = expected.get(name, np.zeros(6)) + np.asarray(wrench, dtype=float)
+        if not self.sensors:
+            for name, push in self._pushes.items():
+                expected[name] = expected.get(name, np.zeros(6)) + push.reaction()
+        return expected
+
+    def _frame(self, frame: str) -> tuple[int, str]:
+        """Pinocchio id and model name of a frame (a model frame name or an end-effector side)."""
+        index = frame_id(self.robot, frame)
+        return index, self.robot.model.frames[index].name
+
+    def _default_torque_limits(self) -> np.ndarray:
+        robot, model, layout = self.robot, self.robot.model, self.layout
+        joints = np.zeros(robot.n_torques, dtype=int)
+        joints[list(layout.wheel_torques)] = robot.wheel_joint_ids
+        joints[list(layout.joint_torques)] = layout.joint_ids
+        limits = np.array([model.effortLimit[model.joints[int(j)].idx_v] for j in joints])
+        return np.where((limits > 0) & (limits < 1e300), limits, DEFAULT_TORQUE_LIMIT)

@@ -1,0 +1,127 @@
+"""The feedback laws the tasks follow: the base target of ``drive``, the balance LQR, a path.
+
+:class:`DriveReference` is where the base is told to be (ramped speed and heading rate);
+:class:`BalanceLaw` the discrete LQR on the wheel states whose pitch is the centre of mass's
+lean about the axle (both the centre-of-mass and the drive task read its wheel torques);
+:func:`minimum_jerk` the reach's path parameter.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from krang_dyn.control.wbc.state import ControlLayout, TickState
+from krang_dyn.model.planar import wrap_angle
+
+
+class DriveReference:
+    """The base's moving target: world position and heading, advanced at the commanded rates.
+
+    The commanded speed [m/s] and heading rate [rad/s] are approached at ``acceleration``
+    [m/s^2, rad/s^2]; the target starts where the base is at the first tick.
+
+    Attributes:
+        position: world ``(X, Y)`` [m], shape ``(2,)``, or None before the first tick.
+        heading: [rad].  speed, heading_rate: the ramped rates [m/s, rad/s].
+    """
+
+    def __init__(self, acceleration: float) -> None:
+        self.acceleration = acceleration
+        self.commanded = (0.0, 0.0)
+        self.speed, self.heading_rate = 0.0, 0.0
+        self.position: np.ndarray | None = None
+        self.heading = 0.0
+        self._last_t: float | None = None
+
+    def advance(self, state: TickState) -> None:
+        """Move the target to ``state.t``."""
+        if self.position is None:
+            self.position = state.base_position[:2].copy()
+            self.heading = state.heading
+        else:
+            dt = max(0.0, state.t - (state.t if self._last_t is None else self._last_t))
+            step = self.acceleration * dt
+            speed, heading_rate = self.commanded
+            self.speed += min(max(speed - self.speed, -step), step)
+            self.heading_rate += min(max(heading_rate - self.heading_rate, -step), step)
+            self.heading += self.heading_rate * dt
+            self.position = self.position + self.speed * dt * np.array([math.cos(self.heading),
+                                                                        math.sin(self.heading)])
+        self._last_t = state.t
+
+    def errors(self, state: TickState) -> tuple[float, float, float, float]:
+        """``(along, heading, speed, heading rate)`` errors of the base against the target [m, rad, m/s, rad/s].
+
+        ``along``: the base's distance ahead of the target along its heading.
+        """
+        assert self.position is not None  # advance() runs first every tick
+        e_x = state.forward_axis
+        along = float((state.base_position[0] - self.position[0]) * e_x[0]
+                      + (state.base_position[1] - self.position[1]) * e_x[1])
+        u, layout = state.u, state.layout
+        return (along, wrap_angle(state.heading - self.heading), float(u[layout.forward]) - self.speed,
+                float(u[layout.heading]) - self.heading_rate)
+
+
+class BalanceLaw:
+    """Wheel torques (left, right) of a discrete LQR on the wheel states, computed once a tick.
+
+    The state is :data:`~krang_dyn.analysis.linearization.WHEEL_STATES` with the pitch
+    replaced by the centre of mass's *lean* about the axle, so that moving an arm moves the
+    balance point.  The expected external wrenches shift the target lean (their static
+    moment about the contact line) and add a feed-forward wheel torque (their force along
+    the heading, split evenly).
+
+    Args:
+        gain: ``K``, shape ``(2, 6)``, of the wheel-state model sampled at the control period.
+        reference: the drive target.  layout: the controller's layout.
+        mass: the robot's mass [kg].  gravity: ``g`` [m/s^2].  wheel_radius: [m].
+    """
+
+    def __init__(self, gain: np.ndarray, reference: DriveReference, layout: ControlLayout, mass: float,
+                 gravity: float, wheel_radius: float) -> None:
+        self.gain = gain
+        self.reference = reference
+        self.layout = layout
+        self.weight = mass * gravity
+        self.wheel_radius = wheel_radius
+        self._tick = -1
+        self.torques, self.lean, self.lean_target = np.zeros(2), math.nan, math.nan
+
+    def __call__(self, state: TickState) -> np.ndarray:
+        """Wheel torques (left, right) [N m] at this tick; also sets :attr:`lean`, :attr:`lean_target` [rad]."""
+        if state.tick == self._tick:
+            return self.torques
+        e_x = state.forward_axis
+        d = state.com - state.axle
+        dx, dz = float(d @ e_x), float(d[2])
+        ddx = float(state.com_velocity @ e_x) - float(state.u[self.layout.forward])
+        ddz = float(state.com_velocity[2])
+        lean = math.atan2(dx, dz)
+        lean_rate = (dz * ddx - dx * ddz) / (dx * dx + dz * dz)
+        # Static balance of the expected wrenches about the contact line: m g x_c + sum (r x F)_y + tau_y = 0.
+        e_y = np.array([-e_x[1], e_x[0], 0.0])
+        moment, force_along = 0.0, 0.0
+        for name, wrench in state.wrenches.items():
+            r = state.position(state.model.getFrameId(name)) - state.base_position
+            moment += float(np.cross(r, wrench[:3]) @ e_y + wrench[3:] @ e_y)
+            force_along += float(wrench[:3] @ e_x)
+        lean_target = math.atan2(-moment / self.weight, dz)
+        along, heading, speed, heading_rate = self.reference.errors(state)
+        error = np.array([along, heading, lean - lean_target, speed, heading_rate, lean_rate])
+        # Static x row: (tau_l + tau_r) / R + F_x = 0, split evenly.
+        feed_forward = -0.5 * self.wheel_radius * force_along
+        self.torques = feed_forward - self.gain @ error
+        self.lean, self.lean_target, self._tick = lean, lean_target, state.tick
+        return self.torques
+
+
+def minimum_jerk(time: float, duration: float) -> tuple[float, float, float]:
+    """Path parameter, its rate [1/s] and its acceleration [1/s^2] of the minimum-jerk blend 0 -> 1."""
+    if time >= duration:
+        return 1.0, 0.0, 0.0
+    s = max(time, 0.0) / duration
+    return (s**3 * (10 - 15 * s + 6 * s**2), 30 * s**2 * (1 - s) ** 2 / duration,
+            60 * s * (1 - s) * (1 - 2 * s) / duration**2)

@@ -1,0 +1,180 @@
+"""What every task and constraint of one tick reads: the robot's terms at ``(q, u)``, computed once.
+
+The whole-body problem's decision variable is ``udot`` (shape ``(n_speeds,)``).  The
+dynamics ``A udot + C u + Q = B tau + sum_k J_k^T w_k`` give the torques and the ground
+forces as affine functions of it:
+
+* ``tau = T udot + t0`` with ``T = B^+ A`` and ``t0 = B^+ (C u + Q - sum J^T w)``, and the
+  rows that no motor drives (``N^T B = 0``, e.g. a passive pitch) stay an equality,
+  ``N^T (A udot + C u + Q - sum J^T w) = 0``.  On that equality ``B tau`` is the whole
+  left-hand side, so every row of the dynamics holds.
+* the ground forces from :class:`krang_dyn.analysis.ground_reactions.ContactForceMap`,
+  ``forces.ravel() = D_udot udot + D_tau tau + d``, become ``F udot + f`` through ``tau``.
+
+Kinematics (placements, frame Jacobians, velocities and the drifts ``Jdot u``, world-aligned
+axes) are Pinocchio's on the full model at ``v = S u``, ``vdot = 0``, read once per tick and
+frame.  This is the analogue of pink's ``Configuration``: tasks read it, never write it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from krang_dyn.analysis.ground_reactions import ContactForceMap
+from krang_dyn.model.robot import WheeledRobot
+
+WORLD = pin.LOCAL_WORLD_ALIGNED
+"""Reference of every Jacobian, velocity and drift here: world-aligned axes at the frame origin."""
+
+
+class ControlLayout(NamedTuple):
+    """Where the controller finds things in ``u`` and ``tau``.
+
+    Attributes:
+        forward: speed index of the forward base speed.  heading: of the heading rate.
+        pitch: speed index of the passive pitch, or None (a rigid chassis).
+        joints: speed indices of the actuated joints other than the wheels.
+        joint_ids: their Pinocchio joint ids, same order.
+        joint_torques: torque indices of the motors driving ``joints``, same order.
+        wheel_torques: torque indices of the wheel motors, wheel order (left, right).
+    """
+
+    forward: int
+    heading: int
+    pitch: int | None
+    joints: tuple[int, ...]
+    joint_ids: tuple[int, ...]
+    joint_torques: tuple[int, ...]
+    wheel_torques: tuple[int, ...]
+
+
+def control_layout(robot: WheeledRobot) -> ControlLayout:
+    """The robot's :class:`ControlLayout`.
+
+    From its speed layout and input matrix: the wheel motors are the torques that drive
+    the forward speed, each joint's motor is the one entry of its row of ``B``.
+    """
+    layout, pitch = robot.layout, robot.unactuated_speed
+    tree = range(robot.n_speeds)[layout.tree]
+    joints = tuple(k for k in tree if k != pitch)
+    joint_ids = tuple(int(robot.tree_joint_ids[tree.index(k)]) for k in joints)
+    B = robot.input_matrix(robot.configuration())
+    wheel_torques = tuple(int(j) for j in np.flatnonzero(B[layout.forward]))
+    joint_torques = tuple(int(np.argmax(np.abs(B[k]))) for k in joints)
+    return ControlLayout(layout.forward, layout.heading, pitch, joints, joint_ids, joint_torques, wheel_torques)
+
+
+class FrameState(NamedTuple):
+    """One frame at this tick.
+
+    Attributes:
+        placement: world placement (``pinocchio.SE3``; a copy).
+        jacobian: ``J`` of its origin, shape ``(6, n_speeds)``, (linear; angular), world-aligned.
+        velocity: ``J u``, shape ``(6,)`` [m/s; rad/s].
+        drift: ``Jdot u``, shape ``(6,)``: the classical acceleration at ``udot = 0`` [m/s^2; rad/s^2].
+    """
+
+    placement: pin.SE3
+    jacobian: np.ndarray
+    velocity: np.ndarray
+    drift: np.ndarray
+
+
+class TickState:
+    """The robot's terms at one tick, refreshed by :meth:`update` (one Pinocchio data, reused).
+
+    Attributes (after :meth:`update`):
+        t [s], q (shape ``(model.nq,)``), u (shape ``(n_speeds,)``), tick (a counter).
+        wrenches: frame name -> (6,) wrench on the robot the controller expects (world-aligned).
+        torque_matrix, torque_offset: ``T`` (``(n_torques, n_speeds)``), ``t0`` (``(n_torques,)``).
+        equality_matrix, equality_vector: ``E udot = e``, the rows no motor drives,
+            ``(n_speeds - n_torques, n_speeds)`` and ``(n_speeds - n_torques,)``.
+        force_matrix, force_offset: the ground forces ``F udot + f``, shapes ``(3 n_wheels, n_speeds)``,
+            ``(3 n_wheels,)``, rows wheel-major (forward, lateral, normal) [N].
+        com, com_velocity: centre of mass and its velocity, world, shape ``(3,)`` [m, m/s].
+        base_position: the point on the ground under the axle midpoint, world, shape ``(3,)`` [m].
+        axle: the axle midpoint (the wheel centres' mean), world, shape ``(3,)`` [m].
+        forward_axis: the heading direction, a horizontal unit vector, shape ``(3,)``.
+        heading: its angle from the world x axis [rad].
+    """
+
+    def __init__(self, robot: WheeledRobot, layout: ControlLayout) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.layout = layout
+        self.n_wheels = len(robot.wheel_joint_ids)
+        self.data = robot.model.createData()
+        self._ground = ContactForceMap(robot)
+        self._zero_nv = np.zeros(robot.model.nv)
+        self._wheel_ids = tuple(robot.wheel_joint_ids)
+        self._input_matrix: np.ndarray | None = None
+        self._frames: dict[int, FrameState] = {}
+        self.tick = 0
+
+    def update(self, t: float, q: np.ndarray, u: np.ndarray, wrenches: Mapping[str, np.ndarray]) -> None:
+        """Every term at ``(q, u)`` (checked arrays) with the expected ``wrenches`` on the robot."""
+        robot, model, data, core = self.robot, self.model, self.data, self.robot.core
+        self.tick += 1
+        self.t, self.q, self.u, self.wrenches = t, q, u, wrenches
+        self._frames = {}
+        external = [(model.getFrameId(name), wrench) for name, wrench in wrenches.items()]
+
+        A = core.mass_matrix(q)
+        bias = core.nonlinear_effects(q, u)
+        if external:
+            bias = bias - core.wrench_forces(q, external)
+        pseudo_inverse, unactuated = self._torque_map(robot.input_matrix(q))
+        T = pseudo_inverse.dot(A)
+        t0 = pseudo_inverse.dot(bias)
+        self.torque_matrix, self.torque_offset = T, t0
+        self.equality_matrix, self.equality_vector = unactuated.dot(A), -unactuated.dot(bias)
+
+        D_udot, D_tau, d = self._ground(q, u, external)
+        self.force_matrix = D_udot + D_tau.dot(T)
+        self.force_offset = d + D_tau.dot(t0)
+
+        pin.forwardKinematics(model, data, q, robot.speed_map.dot(u), self._zero_nv)
+        self.com = pin.centerOfMass(model, data, pin.KinematicLevel.VELOCITY, False).copy()
+        self.com_velocity = data.vcom[0].copy()
+        self.axle = sum(data.oMi[j].translation for j in self._wheel_ids) / len(self._wheel_ids)
+        self.base_position = np.array([self.axle[0], self.axle[1], 0.0])
+        rotation = data.oMi[1].rotation
+        self.heading = math.atan2(rotation[1, 0], rotation[0, 0])
+        self.forward_axis = np.array([math.cos(self.heading), math.sin(self.heading), 0.0])
+
+    def _torque_map(self, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``B^+`` and ``N^T`` (orthonormal rows, ``N^T B = 0``), kept while ``B`` is the same array."""
+        if B is not self._input_matrix:
+            self._input_matrix = B
+            self._pseudo_inverse = np.linalg.pinv(B)
+            self._unactuated = np.ascontiguousarray(scipy.linalg.null_space(B.T).T)
+        return self._pseudo_inverse, self._unactuated
+
+    def torques(self, udot: np.ndarray) -> np.ndarray:
+        """``tau = T udot + t0``, shape ``(n_torques,)`` [N m]."""
+        return self.torque_matrix.dot(udot) + self.torque_offset
+
+    def ground_forces(self, udot: np.ndarray) -> np.ndarray:
+        """The ground force on each wheel, shape ``(n_wheels, 3)``: (forward, lateral, normal) [N]."""
+        return (self.force_matrix.dot(udot) + self.force_offset).reshape(self.n_wheels, 3)
+
+    def position(self, frame_id: int) -> np.ndarray:
+        """World position of a frame's origin, shape ``(3,)`` [m] (a view into the data)."""
+        return pin.updateFramePlacement(self.model, self.data, frame_id).translation
+
+    def frame(self, frame_id: int) -> FrameState:
+        """A frame's placement, Jacobian, velocity and drift at this tick (computed once)."""
+        state = self._frames.get(frame_id)
+        if state is None:
+            model, data = self.model, self.data
+            placement = pin.updateFramePlacement(model, data, frame_id).copy()
+            jacobian = self.robot.core.frame_jacobian(self.q, frame_id, WORLD)
+            drift = pin.getFrameClassicalAcceleration(model, data, frame_id, WORLD).vector
+            state = self._frames[frame_id] = FrameState(placement, jacobian, jacobian.dot(self.u), drift)
+        return state

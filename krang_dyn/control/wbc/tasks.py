@@ -1,0 +1,244 @@
+r"""Tasks of the whole-body QP: each asks for ``J udot = r``, row ``i`` with weight ``w_i``.
+
+A task's :meth:`~Task.rows` reads the tick's :class:`~krang_dyn.control.wbc.state.TickState`
+and returns ``(J, r, w)``, shapes ``(k, n_speeds)``, ``(k,)``, ``(k,)``; the QP minimizes
+:math:`\sum_i w_i (J_i \dot u - r_i)^2` over all tasks.  A task on torques writes its rows
+through ``tau = T udot + t0``; torque rows are divided by :data:`TORQUE_SCALE` so that their
+weights compare with those of accelerations.
+
+The weights are about 100 apart so that a lower task only uses what the higher ones leave:
+balance (:data:`BALANCE`), heading and forward motion (:data:`HEADING`), end effectors
+(:data:`END_EFFECTOR`, orientation :data:`ORIENTATION` times that), posture (:data:`POSTURE`).
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from krang_dyn.control.gains import DEFAULT_TORQUE_SCALE
+from krang_dyn.control.wbc.laws import BalanceLaw, DriveReference, minimum_jerk
+from krang_dyn.control.wbc.state import ControlLayout, TickState
+
+BALANCE, HEADING, END_EFFECTOR, ORIENTATION, POSTURE = 1e3, 1e1, 1.0, 0.03, 2e-4
+"""Task weights (see the module docstring)."""
+REGULARIZATION = 1e-6
+"""Weight of :class:`RegularizationTask`."""
+TORQUE_SCALE = DEFAULT_TORQUE_SCALE
+"""Torque [N m] that weighs as much as 1 m/s^2 or 1 rad/s^2 in the cost."""
+BASE_BANDWIDTH = 2.0
+"""Bandwidth [rad/s] of a rigid chassis's base drive (no balance to keep)."""
+
+Rows = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+class Task(Protocol):
+    """What the QP asks of a task."""
+
+    def rows(self, state: TickState) -> Rows:
+        """``(J, r, w)``: ask ``J udot = r`` with weights ``w``; shapes ``(k, n_speeds)``, ``(k,)``, ``(k,)``."""
+        ...
+
+
+class RegularizationTask:
+    """Small accelerations and torques: ``udot = 0`` and ``tau / TORQUE_SCALE = 0`` at :data:`REGULARIZATION`.
+
+    It makes the cost strictly convex whatever the other tasks leave free.
+    """
+
+    def __init__(self, n_speeds: int, n_torques: int, weight: float = REGULARIZATION) -> None:
+        self._identity = np.eye(n_speeds)
+        self._weights = np.full(n_speeds + n_torques, weight)
+        self._zeros = np.zeros(n_speeds)
+
+    def rows(self, state: TickState) -> Rows:
+        """Rows ``[I; T / s]``, targets ``[0; -t0 / s]``."""
+        return (np.vstack((self._identity, state.torque_matrix / TORQUE_SCALE)),
+                np.concatenate((self._zeros, -state.torque_offset / TORQUE_SCALE)), self._weights)
+
+
+class CenterOfMassTask:
+    """Balance: the wheel torques' sum follows the :class:`~krang_dyn.control.wbc.laws.BalanceLaw`.
+
+    The law's state is the centre of mass's lean about the axle and the base's distance and
+    speed along the heading against the drive target: this task keeps the centre of mass
+    over the wheels while the base follows :meth:`WholeBodyController.drive`.
+    """
+
+    def __init__(self, law: BalanceLaw, layout: ControlLayout, weight: float = BALANCE) -> None:
+        self.law = law
+        self.wheels = list(layout.wheel_torques)
+        self._weights = np.array([weight])
+
+    def rows(self, state: TickState) -> Rows:
+        """One row: ``sum of the wheel rows of T / s``."""
+        T, t0 = state.torque_matrix, state.torque_offset
+        total = self.law(state).sum()
+        row = T[self.wheels].sum(axis=0) / TORQUE_SCALE
+        return row[None, :], np.array([(total - t0[self.wheels].sum()) / TORQUE_SCALE]), self._weights
+
+
+class DriveTask:
+    """The base's heading (and, on a rigid chassis, forward motion) towards the drive target.
+
+    With a balance law (a balancing robot): the difference of the wheel torques (right minus
+    left) follows the law's (its heading and heading-rate feedback), weight :data:`HEADING`.
+    Without one (a rigid chassis: no balance to keep): PD laws on the base accelerations,
+    forward (weight :data:`BALANCE`) and heading (:data:`HEADING`), critically damped at
+    :data:`BASE_BANDWIDTH`.
+    """
+
+    def __init__(self, reference: DriveReference, layout: ControlLayout, n_speeds: int,
+                 law: BalanceLaw | None = None) -> None:
+        self.reference = reference
+        self.law = law
+        self.left, self.right = layout.wheel_torques
+        if law is None:
+            self._rows = np.zeros((2, n_speeds))
+            self._rows[0, layout.forward] = self._rows[1, layout.heading] = 1.0
+            self._weights = np.array([BALANCE, HEADING])
+        else:
+            self._weights = np.array([HEADING])
+
+    def rows(self, state: TickState) -> Rows:
+        """One torque row (balancing) or the forward and heading acceleration rows (rigid chassis)."""
+        if self.law is not None:
+            T, t0 = state.torque_matrix, state.torque_offset
+            torques = self.law(state)
+            row = (T[self.right] - T[self.left]) / TORQUE_SCALE
+            target = (torques[1] - torques[0] - t0[self.right] + t0[self.left]) / TORQUE_SCALE
+            return row[None, :], np.array([target]), self._weights
+        along, heading, speed, heading_rate = self.reference.errors(state)
+        kp, kd = BASE_BANDWIDTH**2, 2.0 * BASE_BANDWIDTH
+        return self._rows, np.array([-kp * along - kd * speed, -kp * heading - kd * heading_rate]), self._weights
+
+
+class FrameTask:
+    """A frame's origin along a minimum-jerk path to a world position (or held), its orientation held.
+
+    Position: PD about the path (``kp`` 100 1/s^2, ``kd`` 20 1/s), weight :data:`END_EFFECTOR`;
+    orientation: PD to ``rotation``, weight :data:`END_EFFECTOR` times :data:`ORIENTATION`.
+
+    Args:
+        frame: the frame's name.  frame_id: its Pinocchio id.
+        target: world position [m], shape ``(3,)``; None holds the position of the first tick.
+        duration: of the path [s]; None: distance / ``reach_speed``, at least 0.5 s.
+        reach_speed: [m/s].
+        rotation: orientation to hold (frame axes in world axes, shape ``(3, 3)``); None: that
+            of the first tick.
+        free_direction: a unit vector (world, shape ``(3,)``) along which the position is left to
+            another task (a :class:`WrenchTask`'s), or None.
+    """
+
+    kp, kd = 100.0, 20.0
+
+    def __init__(self, frame: str, frame_id: int, target: np.ndarray | None = None, duration: float | None = None,
+                 reach_speed: float = 0.25, rotation: np.ndarray | None = None,
+                 free_direction: np.ndarray | None = None) -> None:
+        self.frame, self.frame_id = frame, frame_id
+        self.target, self.duration, self.reach_speed = target, duration, reach_speed
+        self.rotation = rotation
+        self.start_time: float | None = None
+        self.start: np.ndarray | None = None
+        self._across = None if free_direction is None else np.eye(3) - np.outer(free_direction, free_direction)
+        self._weights = np.array([END_EFFECTOR] * 3 + [END_EFFECTOR * ORIENTATION] * 3)
+
+    def rows(self, state: TickState) -> Rows:
+        """Six rows: ``J`` (the position rows projected across ``free_direction``)."""
+        frame = state.frame(self.frame_id)
+        position, velocity = frame.placement.translation, frame.velocity
+        if self.start_time is None:
+            self.start_time, self.start = state.t, position.copy()
+            if self.rotation is None:
+                self.rotation = frame.placement.rotation.copy()
+            if self.target is not None and self.duration is None:
+                self.duration = max(0.5, float(np.linalg.norm(self.target - position)) / self.reach_speed)
+        assert self.start is not None and self.rotation is not None  # set above
+        kp, kd = self.kp, self.kd
+        angular = kp * pin.log3(self.rotation @ frame.placement.rotation.T) - kd * velocity[3:]
+        if self.target is None:
+            linear = kp * (self.start - position) - kd * velocity[:3]
+        else:
+            assert self.duration is not None  # set above
+            s, s_dot, s_ddot = minimum_jerk(state.t - self.start_time, self.duration)
+            span = self.target - self.start
+            linear = s_ddot * span + kp * (self.start + s * span - position) + kd * (s_dot * span - velocity[:3])
+        J, drift = frame.jacobian, frame.drift
+        position_rows, position_target = J[:3], linear - drift[:3]
+        if self._across is not None:
+            position_rows, position_target = self._across @ position_rows, self._across @ position_target
+        return (np.vstack((position_rows, J[3:])), np.concatenate((position_target, angular - drift[3:])),
+                self._weights)
+
+
+class WrenchTask:
+    """A frame applies a force on the environment: along the force, a PI law on the force error.
+
+    The acceleration along the force's direction ``n`` is
+    ``0.02 e + 0.05 int e dt - 15 n . v`` with ``e`` the force error [N] (commanded minus
+    applied) and ``v`` the frame's velocity; weight :data:`END_EFFECTOR`.  The motion across
+    ``n`` and the orientation are a :class:`FrameTask`'s (``free_direction=n``).
+
+    Args:
+        frame: the frame's name.  frame_id: its Pinocchio id.
+        force: on the environment [N], world axes, shape ``(3,)``, nonzero.
+        period: control period [s] (the integral's step).
+        measured: the applied force is read from the expected wrenches (a sensor's); False: it is
+            assumed to be there (feed-forward, no error to integrate).
+    """
+
+    def __init__(self, frame: str, frame_id: int, force: np.ndarray, period: float, measured: bool) -> None:
+        self.frame, self.frame_id = frame, frame_id
+        self.force = force
+        self.magnitude = float(np.linalg.norm(force))
+        self.direction = force / self.magnitude
+        self.period, self.measured = period, measured
+        self.integral = 0.0
+        self._weights = np.array([END_EFFECTOR])
+
+    def reaction(self) -> np.ndarray:
+        """The wrench on the robot if the environment gives the force back, shape ``(6,)``."""
+        return np.concatenate((-self.force, np.zeros(3)))
+
+    def rows(self, state: TickState) -> Rows:
+        """One row: ``n . J_linear``."""
+        frame = state.frame(self.frame_id)
+        n = self.direction
+        if self.measured:  # a frame the sensors do not report applies nothing
+            wrench = state.wrenches.get(self.frame)
+            applied = 0.0 if wrench is None else -float(n @ wrench[:3])
+        else:
+            applied = self.magnitude
+        error = self.magnitude - applied
+        self.integral += error * self.period
+        along = 0.02 * error + 0.05 * self.integral - 15.0 * float(n @ frame.velocity[:3])
+        return (n @ frame.jacobian[:3])[None, :], np.array([along - float(n @ frame.drift[:3])]), self._weights
+
+
+class PostureTask:
+    """PD of every actuated joint to a posture (``kp`` 100 1/s^2, ``kd`` 20 1/s), weight :data:`POSTURE`.
+
+    Args:
+        layout: the controller's layout (its ``joints`` and ``joint_ids``).
+        model: the Pinocchio model (the joints' configuration indices).
+        target: joint positions [rad or m], shape ``(len(layout.joints),)``.
+        n_speeds: number of speeds.
+    """
+
+    kp, kd = 100.0, 20.0
+
+    def __init__(self, layout: ControlLayout, model: pin.Model, target: np.ndarray, n_speeds: int) -> None:
+        self.joints = np.array(layout.joints)
+        self.q_index = np.array([model.joints[j].idx_q for j in layout.joint_ids], dtype=int)
+        self.target = target
+        self._rows = np.zeros((len(self.joints), n_speeds))
+        self._rows[np.arange(len(self.joints)), self.joints] = 1.0
+        self._weights = np.full(len(self.joints), POSTURE)
+
+    def rows(self, state: TickState) -> Rows:
+        """One row per joint: its acceleration."""
+        accelerations = self.kp * (self.target - state.q[self.q_index]) - self.kd * state.u[self.joints]
+        return self._rows, accelerations, self._weights
+
