@@ -180,3 +180,61 @@ def test_the_layout_finds_each_joints_motor_by_name(robot, tiago, name):
         assert model.torque_names[j] == "tau_" + (speed[2:] if speed.startswith("q_") else speed)
         assert model.model.joints[joint_id].idx_v == np.flatnonzero(model.speed_map[:, k])[0]
     assert (layout.pitch is None) == (name == "tiago")
+
+
+def test_the_qp_is_the_weighted_least_squares_of_its_tasks(robot):
+    """More task rows than the QP first makes room for, a non-binding box and one equality: ProxQP's
+    answer is the KKT solution of the stacked weighted least squares (numpy, independently)."""
+    from types import SimpleNamespace
+    from krang_dyn.control.wbc.qp import WholeBodyQP
+    rng = np.random.default_rng(5)
+    n = robot.n_speeds
+
+    class Rows:
+        def __init__(self, rows, size=None):
+            self._rows, self.size = rows, size
+
+        def rows(self, state):
+            return self._rows
+
+    tasks = [Rows((rng.standard_normal((9, n)), rng.standard_normal(9), rng.uniform(0.5, 2.0, 9))) for _ in range(12)]
+    box = Rows((np.eye(3, n), np.full(3, -1e6), np.full(3, 1e6)), size=3)
+    state = SimpleNamespace(t=0.0, equality_matrix=rng.standard_normal((1, n)), equality_vector=rng.standard_normal(1))
+    x = WholeBodyQP(n, 1, 3).solve(state, tasks, [box])
+    J = np.vstack([t._rows[0] for t in tasks])
+    r = np.concatenate([t._rows[1] for t in tasks])
+    w = np.concatenate([t._rows[2] for t in tasks])
+    assert len(w) > 4 * n  # the buffer grew
+    E, e = state.equality_matrix, state.equality_vector
+    kkt = np.block([[J.T @ (w[:, None] * J), E.T], [E, np.zeros((1, 1))]])
+    expected = np.linalg.solve(kkt, np.concatenate((J.T @ (w * r), e)))[:n]
+    np.testing.assert_allclose(x, expected, rtol=0, atol=1e-5 * np.abs(expected).max())
+
+
+def test_joint_limit_bounds_stop_the_joint_at_its_limit(robot, wbc):
+    """At the upper bound, a joint inside its limits ends the horizon on its limit, or one period later
+    runs at the speed from which braking at limit_braking stops it there (whichever binds), and never
+    beyond either; the same below.  Past a limit the box is not empty."""
+    from types import SimpleNamespace
+    from krang_dyn.control.wbc.constraints import JointLimits
+    h, brake, dt = 0.05, 20.0, 1e-3
+    limits = JointLimits(wbc.layout, robot.model, h, brake, dt, robot.n_speeds)
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        q = robot.configuration()
+        position = rng.uniform(limits.low - 0.05, limits.high + 0.05)
+        q[limits.q_index] = position
+        u = np.zeros(robot.n_speeds)
+        u[limits.joints] = rng.normal(0.0, 0.5, limits.size)
+        rate = u[limits.joints]
+        matrix, low, high = limits.rows(SimpleNamespace(q=q, u=u))
+        assert (matrix @ u == rate).all() and (low <= high).all()
+        inside = (position > limits.low) & (position < limits.high)
+        for bound, room, sign in ((high, limits.high - position, 1.0), (low, position - limits.low, -1.0)):
+            reach = sign * (rate * h + 0.5 * bound * h**2) - room  # past the limit at the horizon [rad]
+            speed = sign * (rate + bound * dt) - np.sqrt(2 * brake * np.maximum(room, 0))  # too fast to stop
+            feasible = inside & (low < high)
+            scale = 1e-9 * (1 + np.abs(bound))
+            assert (reach[feasible] <= scale[feasible] * h**2).all() and (speed[feasible] <= scale[feasible] * dt).all()
+            binding = np.minimum(np.abs(reach) / h**2, np.abs(speed) / dt)
+            assert (binding[feasible] <= scale[feasible]).all()

@@ -117,7 +117,7 @@ class ContactForces:
         self.data = data if data is not None else robot.model.createData()
         self.speed_map = robot.speed_map
         self.inverse_track = 1.0 / robot.track_width
-        self.root_frame = robot.model.getFrameId(robot.model.names[1])
+        self.root_frame = robot.model.getFrameId(robot.model.names[1], pin.FrameType.JOINT)
         self.com = np.zeros(3)
 
     def __call__(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
@@ -168,8 +168,8 @@ class ContactForceMap:
     Args:
         robot: the robot.
         data: a ``pinocchio.Data`` of ``robot.model`` to run in (default: a new one); after
-            :meth:`__call__` it holds ``pin.dccrba``'s results at ``(q, S u)``: placements
-            ``data.oMi``, the centre of mass ``data.com[0]`` and its velocity ``data.vcom[0]``.
+            :meth:`__call__` it holds ``pin.dccrba``'s results at ``(q, S u)`` (placements ``data.oMi``,
+            the centroidal momentum matrix ``data.Ag`` and its rate ``data.dAg``).
     """
 
     def __init__(self, robot: WheeledRobot, data: pin.Data | None = None) -> None:
@@ -178,6 +178,7 @@ class ContactForceMap:
         self.speed_map = robot.speed_map
         self.n_torques = robot.n_torques
         self.weight = -sum(inertia.mass for inertia in robot.model.inertias) * robot.model.gravity.linear
+        self.root_frame = robot.model.getFrameId(robot.model.names[1], pin.FrameType.JOINT)
         # The contact wrench (f; m) in the root frame, about its origin, onto the six rows:
         # f_x = F_L + F_R, m_z = L/2 (F_R - F_L), f_y = the lateral total, f_z = N_L + N_R,
         # m_x = L/2 (N_L - N_R) (the module docstring); m_y = 0 holds on the dynamics alone.
@@ -202,13 +203,13 @@ class ContactForceMap:
         momentum = data.Ag.dot(S)
         rate = data.dAg.dot(S.dot(u))
         rate[:3] += self.weight
-        root = data.oMi[1]
+        root = pin.updateFramePlacement(model, data, self.root_frame)
         origin, rotation_t = root.translation, root.rotation.T
         # About the root origin (on the ground), in root axes: what the world exerts on the robot.
-        lever = _skew(data.com[0] - origin)
+        x, y, z = (pin.centerOfMass(model, data, pin.KinematicLevel.POSITION, False) - origin).tolist()
         to_root = np.zeros((6, 6))
         to_root[:3, :3] = to_root[3:, 3:] = rotation_t
-        to_root[3:, :3] = rotation_t.dot(lever)
+        to_root[3:, :3] = rotation_t.dot(np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]))  # [c - o]_x
         rows = self.split.dot(to_root)
         offset = rows.dot(rate)
         if external:
@@ -240,11 +241,6 @@ def contact_force_map(robot: WheeledRobot, q: np.ndarray, u: np.ndarray,
     q = robot.check_configuration(q)
     u = checks.vector(u, robot.n_speeds, "u")
     return ContactForceMap(robot)(q, u, robot.frame_wrenches(wrenches))
-
-
-def _skew(a: np.ndarray) -> np.ndarray:
-    """``[a]_x``, shape ``(3, 3)``: ``_skew(a) @ b = a x b``."""
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -80,19 +80,20 @@ class Friction:
     """
 
     def __init__(self, mu: float, n_wheels: int) -> None:
-        self.slope = mu / math.sqrt(2.0)
+        slope = mu / math.sqrt(2.0)
         self.size = 2 * n_wheels + 2
+        # Each row a combination of the force rows (forward, lateral, normal per wheel), >= 0.
+        self.pyramid = np.zeros((self.size, 3 * n_wheels))
+        for i in range(n_wheels):
+            self.pyramid[i, 3 * i: 3 * i + 3] = -1.0, 0.0, slope
+            self.pyramid[n_wheels + i, 3 * i: 3 * i + 3] = 1.0, 0.0, slope
+        self.pyramid[-2, 1::3], self.pyramid[-2, 2::3] = -1.0, slope
+        self.pyramid[-1, 1::3], self.pyramid[-1, 2::3] = 1.0, slope
         self._high = np.full(self.size, UNBOUNDED)
 
     def rows(self, state: TickState) -> Bounds:
-        """``mu' N_i -+ F_i >= 0`` and ``mu' sum N -+ sum lambda >= 0``."""
-        F, f, slope = state.force_matrix, state.force_offset, self.slope
-        normal, normal_0 = slope * F[2::3], slope * f[2::3]
-        lateral, lateral_0 = F[1::3].sum(axis=0), f[1::3].sum()
-        total, total_0 = normal.sum(axis=0), normal_0.sum()
-        matrix = np.vstack((normal - F[0::3], normal + F[0::3], total - lateral, total + lateral))
-        offset = np.concatenate((normal_0 - f[0::3], normal_0 + f[0::3], [total_0 - lateral_0, total_0 + lateral_0]))
-        return matrix, -offset, self._high
+        """``mu' N_i -+ F_i >= 0`` for each wheel, then ``mu' sum N -+ sum lambda >= 0``."""
+        return self.pyramid.dot(state.force_matrix), -self.pyramid.dot(state.force_offset), self._high
 
 
 class JointLimits:
@@ -132,16 +133,27 @@ class JointLimits:
         self.low, self.high, self.vmax = np.array(low), np.array(high), np.array(vmax)
         self._matrix = np.zeros((self.size, n_speeds))
         self._matrix[np.arange(self.size), self.joints] = 1.0
+        # Row 0 the lower bound, row 1 the upper one: room = max(sign q + edge, 0) to the limit,
+        # then each bound = slope * f(room) - rate / time.  Few numpy calls: on arrays this small
+        # each costs more than its arithmetic.
+        self._sign = np.array([[1.0], [-1.0]])
+        self._edge = np.vstack((-self.low, self.high))
+        self._position_slope = np.array([[-2.0 / horizon**2], [2.0 / horizon**2]])
+        self._braking_slope = np.array([[-math.sqrt(2.0 * braking) / period], [math.sqrt(2.0 * braking) / period]])
+        self._velocity_limited = bool(np.isfinite(self.vmax).any())
+        self._unlimited = not np.isfinite(self._edge).all()
 
     def rows(self, state: TickState) -> Bounds:
         """One row per joint: its acceleration, between the tightest of the three bounds."""
-        h, dt, brake = self.horizon, self.period, self.braking
         position, rate = state.q[self.q_index], state.u[self.joints]
-        room_low = np.maximum(position - self.low, 0.0)  # inf without limits: no bound below
-        room_high = np.maximum(self.high - position, 0.0)
-        low = np.maximum(-2.0 * (room_low + rate * h) / h**2, (-np.sqrt(2.0 * brake * room_low) - rate) / dt)
-        high = np.minimum(2.0 * (room_high - rate * h) / h**2, (np.sqrt(2.0 * brake * room_high) - rate) / dt)
-        low = np.maximum(low, (-self.vmax - rate) / h)
-        high = np.minimum(high, (self.vmax - rate) / h)
+        room = np.maximum(self._sign * position + self._edge, 0.0)  # inf without limits: no bound there
+        by_position = self._position_slope * room - (2.0 / self.horizon) * rate
+        by_braking = self._braking_slope * np.sqrt(room) - rate / self.period
+        low, high = np.maximum(by_position[0], by_braking[0]), np.minimum(by_position[1], by_braking[1])
+        if self._velocity_limited:
+            low = np.maximum(low, (-self.vmax - rate) / self.horizon)
+            high = np.minimum(high, (self.vmax - rate) / self.horizon)
         low = np.minimum(low, high)
-        return self._matrix, np.maximum(low, -UNBOUNDED), np.minimum(high, UNBOUNDED)
+        if self._unlimited:
+            low, high = np.maximum(low, -UNBOUNDED), np.minimum(high, UNBOUNDED)
+        return self._matrix, low, high

@@ -139,8 +139,8 @@ class WholeBodyController:
         self._state = TickState(robot, self.layout)
         motion: list[Task] = [RegularizationTask(n, m)]
         if self._law is not None:
-            motion.append(CenterOfMassTask(self._law, self.layout))
-        motion.append(DriveTask(self._reference, self.layout, n, self._law))
+            motion.append(CenterOfMassTask(self._law, self.layout, m))
+        motion.append(DriveTask(self._reference, self.layout, n, m, self._law))
         self._motion_tasks = tuple(motion)
         self._posture_task = PostureTask(self.layout, robot.model, target, n)
         self._frames: dict[str, FrameTask] = {}

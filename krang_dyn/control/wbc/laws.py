@@ -57,9 +57,8 @@ class DriveReference:
         ``along``: the base's distance ahead of the target along its heading.
         """
         assert self.position is not None  # advance() runs first every tick
-        e_x = state.forward_axis
-        along = float((state.base_position[0] - self.position[0]) * e_x[0]
-                      + (state.base_position[1] - self.position[1]) * e_x[1])
+        e_x, base, target = state.forward_axis, state.base_position, self.position
+        along = float((base[0] - target[0]) * e_x[0] + (base[1] - target[1]) * e_x[1])
         u, layout = state.u, state.layout
         return (along, wrap_angle(state.heading - self.heading), float(u[layout.forward]) - self.speed,
                 float(u[layout.heading]) - self.heading_rate)
@@ -94,26 +93,31 @@ class BalanceLaw:
         """Wheel torques (left, right) [N m] at this tick; also sets :attr:`lean`, :attr:`lean_target` [rad]."""
         if state.tick == self._tick:
             return self.torques
-        e_x = state.forward_axis
-        d = state.com - state.axle
-        dx, dz = float(d @ e_x), float(d[2])
-        ddx = float(state.com_velocity @ e_x) - float(state.u[self.layout.forward])
-        ddz = float(state.com_velocity[2])
+        # Plain floats: on 3-vectors each numpy call costs more than its arithmetic.
+        ex, ey = state.forward_axis[0], state.forward_axis[1]
+        cx, cy, cz = state.com.tolist()
+        ax, ay, az = state.axle.tolist()
+        vx, vy, vz = state.com_velocity.tolist()
+        dx, dz = (cx - ax) * ex + (cy - ay) * ey, cz - az
+        ddx, ddz = vx * ex + vy * ey - float(state.u[self.layout.forward]), vz
         lean = math.atan2(dx, dz)
         lean_rate = (dz * ddx - dx * ddz) / (dx * dx + dz * dz)
-        # Static balance of the expected wrenches about the contact line: m g x_c + sum (r x F)_y + tau_y = 0.
-        e_y = np.array([-e_x[1], e_x[0], 0.0])
+        # Static balance of the expected wrenches about the contact line: m g x_c + sum (r x F)_y + tau_y = 0,
+        # with y = (-ey, ex, 0) the lateral axis.
         moment, force_along = 0.0, 0.0
+        bx, by, bz = state.base_position.tolist()
         for name, wrench in state.wrenches.items():
-            r = state.position(state.model.getFrameId(name)) - state.base_position
-            moment += float(np.cross(r, wrench[:3]) @ e_y + wrench[3:] @ e_y)
-            force_along += float(wrench[:3] @ e_x)
+            px, py, pz = state.position(state.model.getFrameId(name)).tolist()
+            rx, ry, rz = px - bx, py - by, pz - bz
+            fx, fy, fz, mx, my, _ = wrench.tolist()
+            moment += -ey * (ry * fz - rz * fy + mx) + ex * (rz * fx - rx * fz + my)
+            force_along += fx * ex + fy * ey
         lean_target = math.atan2(-moment / self.weight, dz)
         along, heading, speed, heading_rate = self.reference.errors(state)
         error = np.array([along, heading, lean - lean_target, speed, heading_rate, lean_rate])
         # Static x row: (tau_l + tau_r) / R + F_x = 0, split evenly.
         feed_forward = -0.5 * self.wheel_radius * force_along
-        self.torques = feed_forward - self.gain @ error
+        self.torques = feed_forward - self.gain.dot(error)
         self.lean, self.lean_target, self._tick = lean, lean_target, state.tick
         return self.torques
 

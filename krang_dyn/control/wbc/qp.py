@@ -38,6 +38,10 @@ class WholeBodyQP:
         self.dimensions = (n_speeds, n_equalities, n_inequalities)
         self._qp = self._new()
         self._initialized = False
+        self._C, self._low, self._high = np.zeros((n_inequalities, n_speeds)), np.zeros(n_inequalities), \
+            np.zeros(n_inequalities)
+        self._rows, self._targets, self._weights = np.zeros((4 * n_speeds, n_speeds)), np.zeros(4 * n_speeds), \
+            np.zeros(4 * n_speeds)
 
     @property
     def iterations(self) -> int:
@@ -50,17 +54,22 @@ class WholeBodyQP:
         Raises:
             InfeasibleControlError: ProxQP finds no solution (a later call starts a fresh solver).
         """
-        n = self.dimensions[0]
-        H, g = np.zeros((n, n)), np.zeros(n)
-        for task in tasks:
+        rows, targets, weights, start = self._rows, self._targets, self._weights, 0
+        for task in tasks:  # stacked: one product for all (on matrices this small each call costs ~10 us)
             J, r, w = task.rows(state)
-            weighted = J.T * w
-            H += weighted.dot(J)
-            g -= weighted.dot(r)
-        bounds = [constraint.rows(state) for constraint in constraints]
-        C = np.vstack([rows for rows, _, _ in bounds])
-        low = np.concatenate([low for _, low, _ in bounds])
-        high = np.concatenate([high for _, _, high in bounds])
+            end = start + len(w)
+            if end > len(weights):
+                rows, targets, weights = self._grow(2 * end)
+            rows[start:end], targets[start:end], weights[start:end] = J, r, w
+            start = end
+        weighted = rows[:start].T * weights[:start]
+        H, g = weighted.dot(rows[:start]), -weighted.dot(targets[:start])
+        C, low, high, start = self._C, self._low, self._high, 0
+        for constraint in constraints:
+            end = start + constraint.size
+            C[start:end], low[start:end], high[start:end] = constraint.rows(state)
+            start = end
+        assert start == len(low), "the constraints' sizes sum to the rows the QP was built with"
 
         qp = self._qp
         if self._initialized:
@@ -79,6 +88,14 @@ class WholeBodyQP:
                                          "(dynamics, torque and joint limits, wheel contacts)", state.t, status,
                                          residual)
         return x.copy()
+
+    def _grow(self, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Room for ``size`` task rows (their matrix, targets and weights), the rows so far kept."""
+        kept = len(self._weights)
+        rows, targets, weights = np.zeros((size, self.dimensions[0])), np.zeros(size), np.zeros(size)
+        rows[:kept], targets[:kept], weights[:kept] = self._rows, self._targets, self._weights
+        self._rows, self._targets, self._weights = rows, targets, weights
+        return rows, targets, weights
 
     def _new(self):
         qp = proxsuite.proxqp.dense.QP(*self.dimensions)

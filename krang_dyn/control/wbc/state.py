@@ -112,7 +112,10 @@ class TickState:
         self.data = robot.model.createData()
         self._ground = ContactForceMap(robot)
         self._zero_nv = np.zeros(robot.model.nv)
-        self._wheel_ids = tuple(robot.wheel_joint_ids)
+        # Placements through frames: reading data.oMi[j] from Python costs several microseconds.
+        self._wheel_frames = tuple(robot.model.getFrameId(robot.model.names[j], pin.FrameType.JOINT)
+                                   for j in robot.wheel_joint_ids)
+        self._root_frame = robot.model.getFrameId(robot.model.names[1], pin.FrameType.JOINT)
         self._input_matrix: np.ndarray | None = None
         self._frames: dict[int, FrameState] = {}
         self.tick = 0
@@ -142,9 +145,13 @@ class TickState:
         pin.forwardKinematics(model, data, q, robot.speed_map.dot(u), self._zero_nv)
         self.com = pin.centerOfMass(model, data, pin.KinematicLevel.VELOCITY, False).copy()
         self.com_velocity = data.vcom[0].copy()
-        self.axle = sum(data.oMi[j].translation for j in self._wheel_ids) / len(self._wheel_ids)
-        self.base_position = np.array([self.axle[0], self.axle[1], 0.0])
-        rotation = data.oMi[1].rotation
+        axle = pin.updateFramePlacement(model, data, self._wheel_frames[0]).translation.copy()
+        for frame_id in self._wheel_frames[1:]:
+            axle += pin.updateFramePlacement(model, data, frame_id).translation
+        axle /= len(self._wheel_frames)
+        self.axle = axle
+        self.base_position = np.array([axle[0], axle[1], 0.0])
+        rotation = pin.updateFramePlacement(model, data, self._root_frame).rotation
         self.heading = math.atan2(rotation[1, 0], rotation[0, 0])
         self.forward_axis = np.array([math.cos(self.heading), math.sin(self.heading), 0.0])
 

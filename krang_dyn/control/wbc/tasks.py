@@ -49,14 +49,17 @@ class RegularizationTask:
     """
 
     def __init__(self, n_speeds: int, n_torques: int, weight: float = REGULARIZATION) -> None:
-        self._identity = np.eye(n_speeds)
+        self._rows = np.vstack((np.eye(n_speeds), np.zeros((n_torques, n_speeds))))
+        self._targets = np.zeros(n_speeds + n_torques)
         self._weights = np.full(n_speeds + n_torques, weight)
-        self._zeros = np.zeros(n_speeds)
+        self._n = n_speeds
 
     def rows(self, state: TickState) -> Rows:
-        """Rows ``[I; T / s]``, targets ``[0; -t0 / s]``."""
-        return (np.vstack((self._identity, state.torque_matrix / TORQUE_SCALE)),
-                np.concatenate((self._zeros, -state.torque_offset / TORQUE_SCALE)), self._weights)
+        """Rows ``[I; T / s]``, targets ``[0; -t0 / s]`` (arrays of this task, rewritten each tick)."""
+        n = self._n
+        np.multiply(state.torque_matrix, 1.0 / TORQUE_SCALE, out=self._rows[n:])
+        np.multiply(state.torque_offset, -1.0 / TORQUE_SCALE, out=self._targets[n:])
+        return self._rows, self._targets, self._weights
 
 
 class CenterOfMassTask:
@@ -67,17 +70,16 @@ class CenterOfMassTask:
     over the wheels while the base follows :meth:`WholeBodyController.drive`.
     """
 
-    def __init__(self, law: BalanceLaw, layout: ControlLayout, weight: float = BALANCE) -> None:
+    def __init__(self, law: BalanceLaw, layout: ControlLayout, n_torques: int, weight: float = BALANCE) -> None:
         self.law = law
-        self.wheels = list(layout.wheel_torques)
+        self._sum = np.zeros((1, n_torques))  # tau -> the wheel torques' sum / s
+        self._sum[0, list(layout.wheel_torques)] = 1.0 / TORQUE_SCALE
         self._weights = np.array([weight])
 
     def rows(self, state: TickState) -> Rows:
-        """One row: ``sum of the wheel rows of T / s``."""
-        T, t0 = state.torque_matrix, state.torque_offset
-        total = self.law(state).sum()
-        row = T[self.wheels].sum(axis=0) / TORQUE_SCALE
-        return row[None, :], np.array([(total - t0[self.wheels].sum()) / TORQUE_SCALE]), self._weights
+        """One row: the wheel rows of ``T``, summed, over ``s``."""
+        target = self.law(state).sum() / TORQUE_SCALE - self._sum.dot(state.torque_offset)
+        return self._sum.dot(state.torque_matrix), target, self._weights
 
 
 class DriveTask:
@@ -90,26 +92,26 @@ class DriveTask:
     :data:`BASE_BANDWIDTH`.
     """
 
-    def __init__(self, reference: DriveReference, layout: ControlLayout, n_speeds: int,
+    def __init__(self, reference: DriveReference, layout: ControlLayout, n_speeds: int, n_torques: int,
                  law: BalanceLaw | None = None) -> None:
         self.reference = reference
         self.law = law
-        self.left, self.right = layout.wheel_torques
         if law is None:
             self._rows = np.zeros((2, n_speeds))
             self._rows[0, layout.forward] = self._rows[1, layout.heading] = 1.0
             self._weights = np.array([BALANCE, HEADING])
         else:
+            left, right = layout.wheel_torques
+            self._difference = np.zeros((1, n_torques))  # tau -> (right - left) / s
+            self._difference[0, [left, right]] = -1.0 / TORQUE_SCALE, 1.0 / TORQUE_SCALE
             self._weights = np.array([HEADING])
 
     def rows(self, state: TickState) -> Rows:
         """One torque row (balancing) or the forward and heading acceleration rows (rigid chassis)."""
         if self.law is not None:
-            T, t0 = state.torque_matrix, state.torque_offset
-            torques = self.law(state)
-            row = (T[self.right] - T[self.left]) / TORQUE_SCALE
-            target = (torques[1] - torques[0] - t0[self.right] + t0[self.left]) / TORQUE_SCALE
-            return row[None, :], np.array([target]), self._weights
+            left, right = self.law(state)
+            target = (right - left) / TORQUE_SCALE - self._difference.dot(state.torque_offset)
+            return self._difference.dot(state.torque_matrix), target, self._weights
         along, heading, speed, heading_rate = self.reference.errors(state)
         kp, kd = BASE_BANDWIDTH**2, 2.0 * BASE_BANDWIDTH
         return self._rows, np.array([-kp * along - kd * speed, -kp * heading - kd * heading_rate]), self._weights
@@ -142,35 +144,40 @@ class FrameTask:
         self.rotation = rotation
         self.start_time: float | None = None
         self.start: np.ndarray | None = None
-        self._across = None if free_direction is None else np.eye(3) - np.outer(free_direction, free_direction)
+        # Rows of J kept: all, or the position rows projected across free_direction.
+        self._select: np.ndarray | None = None
+        if free_direction is not None:
+            self._select = np.eye(6)
+            self._select[:3, :3] -= np.outer(free_direction, free_direction)
         self._weights = np.array([END_EFFECTOR] * 3 + [END_EFFECTOR * ORIENTATION] * 3)
 
     def rows(self, state: TickState) -> Rows:
         """Six rows: ``J`` (the position rows projected across ``free_direction``)."""
         frame = state.frame(self.frame_id)
-        position, velocity = frame.placement.translation, frame.velocity
+        placement, velocity = frame.placement, frame.velocity
+        position = placement.translation
         if self.start_time is None:
             self.start_time, self.start = state.t, position.copy()
             if self.rotation is None:
-                self.rotation = frame.placement.rotation.copy()
+                self.rotation = placement.rotation.copy()
             if self.target is not None and self.duration is None:
                 self.duration = max(0.5, float(np.linalg.norm(self.target - position)) / self.reach_speed)
         assert self.start is not None and self.rotation is not None  # set above
         kp, kd = self.kp, self.kd
-        angular = kp * pin.log3(self.rotation @ frame.placement.rotation.T) - kd * velocity[3:]
+        acceleration = np.empty(6)
+        acceleration[3:] = kp * pin.log3(self.rotation.dot(placement.rotation.T)) - kd * velocity[3:]
         if self.target is None:
-            linear = kp * (self.start - position) - kd * velocity[:3]
+            acceleration[:3] = kp * (self.start - position) - kd * velocity[:3]
         else:
             assert self.duration is not None  # set above
             s, s_dot, s_ddot = minimum_jerk(state.t - self.start_time, self.duration)
             span = self.target - self.start
-            linear = s_ddot * span + kp * (self.start + s * span - position) + kd * (s_dot * span - velocity[:3])
-        J, drift = frame.jacobian, frame.drift
-        position_rows, position_target = J[:3], linear - drift[:3]
-        if self._across is not None:
-            position_rows, position_target = self._across @ position_rows, self._across @ position_target
-        return (np.vstack((position_rows, J[3:])), np.concatenate((position_target, angular - drift[3:])),
-                self._weights)
+            acceleration[:3] = (s_ddot * span + kp * (self.start + s * span - position)
+                                + kd * (s_dot * span - velocity[:3]))
+        acceleration -= frame.drift
+        if self._select is None:
+            return frame.jacobian, acceleration, self._weights
+        return self._select.dot(frame.jacobian), self._select.dot(acceleration), self._weights
 
 
 class WrenchTask:
