@@ -89,19 +89,20 @@ class FrameState(NamedTuple):
 class TickState:
     """The robot's terms at one tick, refreshed by :meth:`update` (one Pinocchio data, reused).
 
-    Attributes (after :meth:`update`):
-        t [s], q (shape ``(model.nq,)``), u (shape ``(n_speeds,)``), tick (a counter).
+    Attributes:
+        t: time of the tick [s]; ``q`` (shape ``(model.nq,)``) and ``u`` (shape ``(n_speeds,)``) its state.
+        tick: counts the updates (what a per-tick cache compares).
         wrenches: frame name -> (6,) wrench on the robot the controller expects (world-aligned).
-        torque_matrix, torque_offset: ``T`` (``(n_torques, n_speeds)``), ``t0`` (``(n_torques,)``).
-        equality_matrix, equality_vector: ``E udot = e``, the rows no motor drives,
-            ``(n_speeds - n_torques, n_speeds)`` and ``(n_speeds - n_torques,)``.
-        force_matrix, force_offset: the ground forces ``F udot + f``, shapes ``(3 n_wheels, n_speeds)``,
-            ``(3 n_wheels,)``, rows wheel-major (forward, lateral, normal) [N].
-        com, com_velocity: centre of mass and its velocity, world, shape ``(3,)`` [m, m/s].
+        torque_matrix: ``T``, shape ``(n_torques, n_speeds)``; ``torque_offset`` ``t0``, ``(n_torques,)``.
+        equality_matrix: ``E``, shape ``(n_speeds - n_torques, n_speeds)``; ``equality_vector`` ``e``:
+            ``E udot = e``, the rows no motor drives.
+        force_matrix: ``F``, shape ``(3 n_wheels, n_speeds)``; ``force_offset`` ``f``: the ground forces
+            ``F udot + f``, rows wheel-major (forward, lateral, normal) [N].
+        com: centre of mass, world, shape ``(3,)`` [m]; ``com_velocity`` its velocity [m/s].
         base_position: the point on the ground under the axle midpoint, world, shape ``(3,)`` [m].
         axle: the axle midpoint (the wheel centres' mean), world, shape ``(3,)`` [m].
-        forward_axis: the heading direction, a horizontal unit vector, shape ``(3,)``.
-        heading: its angle from the world x axis [rad].
+        forward_axis: the heading direction, a horizontal unit vector, shape ``(3,)``; ``heading`` its
+            angle from the world x axis [rad].
     """
 
     def __init__(self, robot: WheeledRobot, layout: ControlLayout) -> None:
