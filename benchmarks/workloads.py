@@ -283,7 +283,7 @@ def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     tick.  That is the earlier goal of 50 ``forward_dynamics`` calls (set so that the
     controller runs at 1 kHz from Python), in a floor our own changes cannot move:
     ``forward_dynamics`` cost 1.5 ABA calls then, 0.9 since the compiled edge."""
-    from krang_dyn.control.wbc import WholeBodyController
+    from krang_dyn.control.wbc.controller import WholeBodyController
     from krang_dyn.sim.simulate import simulate
 
     robot = pool("krang").robot

@@ -60,7 +60,7 @@ from krang_dyn.sweep.verdict import balance_verdict, failure_verdict
 
 if TYPE_CHECKING:  # the lazy names, for type checkers (``X as X``: a re-export)
     from krang_dyn import symbolic as symbolic
-    from krang_dyn.control.wbc import WholeBodyController as WholeBodyController
+    from krang_dyn.control.wbc.controller import WholeBodyController as WholeBodyController
     from krang_dyn.sweep.results import ResultStore as ResultStore
     from krang_dyn.sweep.runner import rerun as rerun
     from krang_dyn.sweep.runner import run_serial as run_serial
@@ -75,7 +75,7 @@ if TYPE_CHECKING:  # the lazy names, for type checkers (``X as X``: a re-export)
 
 _LAZY: dict[str, tuple[str, str | None]] = {
     # name: (owning module, the extra it needs or None); a module's own name stands for the module.
-    "WholeBodyController": ("krang_dyn.control.wbc", "wbc"),
+    "WholeBodyController": ("krang_dyn.control.wbc.controller", "wbc"),
     "ResultStore": ("krang_dyn.sweep.results", "sweep"),
     **{name: ("krang_dyn.sweep.runner", "sweep") for name in ("rerun", "run_serial", "run_sweep")},
     "symbolic": ("krang_dyn.symbolic", "symbolic"),

@@ -120,7 +120,7 @@ def test_without_hiding_anything_the_same_names_resolve():
     assert report["blocker"] == "proxsuite imported"
     for name in NEEDS_EXTRA:
         assert "module" in report["names"][name], (name, report["names"][name])
-    assert report["names"]["WholeBodyController"]["module"] == "krang_dyn.control.wbc"
+    assert report["names"]["WholeBodyController"]["module"] == "krang_dyn.control.wbc.controller"
     assert report["import krang_dyn.symbolic"] == "imported"
 
 
