@@ -330,9 +330,13 @@ def _joints_to_root(model: pin.Model, joint_id: int) -> list[int]:
 
 
 def _lowest_point(link, placement: pin.SE3) -> float | None:
-    """Lowest height [m] of the link's collision primitives (meshes are not read), or None."""
+    """Lowest height [m] of the link's primitive shapes, ``None`` if it has none (meshes are not read).
+
+    Its collision shapes, or its visual ones if it has no collision shape: a wheel drawn but not
+    given a collision shape still touches the ground.
+    """
     lowest = None
-    for shape in link.collisions:
+    for shape in link.collisions or link.visuals:
         geometry = shape.geometry
         if geometry is None:
             continue
