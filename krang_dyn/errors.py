@@ -17,6 +17,7 @@ Tests check the class and the attributes, never the wording of the message.
     ├── RollingContactError (ValueError)    ideal rolling contacts cannot hold
     ├── InfeasibleControlError (RuntimeError) a controller's QP has no solution
     ├── SweepIncompleteError (RuntimeError) some runs of a sweep did not finish
+    ├── ViewerError (RuntimeError)          the live viewer's server cannot take a command
     └── MissingExtraError (ImportError)     a name needs an optional extra that is not installed
 """
 
@@ -159,6 +160,23 @@ class SweepIncompleteError(KrangDynError, RuntimeError):
         self.missing = missing
         self.results_dir = results_dir
         super().__init__(message)
+
+
+class ViewerError(KrangDynError, RuntimeError):
+    """The live viewer's server cannot take a command (also a ``RuntimeError``).
+
+    It has ended, did not answer within the viewer's ``reply_timeout``, refused the
+    command, or the viewer was closed.
+
+    Attributes:
+        url: the server's ZMQ address (``""`` if unknown).
+        status: the server process's exit status once it has ended, else ``None``.
+    """
+
+    def __init__(self, message: str, url: str = "", status: int | None = None) -> None:
+        self.url = url
+        self.status = status
+        super().__init__(f"meshcat server {url}: {message}" if url else message)
 
 
 class MissingExtraError(KrangDynError, ImportError):

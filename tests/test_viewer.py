@@ -91,6 +91,117 @@ def test_live_scene_exports_through_the_server(robot):
     assert not re.search(r"<script[^>]*\bsrc\s*=", html)
 
 
+# -- the server survives its clients -------------------------------------------------------
+# Each bad client below, on meshcat's own bridge, left every later display without a reply.
+
+
+@pytest.fixture(scope="module")
+def live_viewer(robot):
+    with meshcat_server.Viewer(robot, krang.URDF_PATH, geometry=False, reply_timeout=20.0) as live:
+        yield live
+
+
+def _still_serves(live, robot):
+    """Displays and the scene export still work (each reply checked by the viewer)."""
+    for pose in ("lean", "home"):
+        live.display(robot.configuration(krang.POSES[pose]))
+    assert "new MeshCat.Viewer" in live.static_html()
+
+
+def _websocket_handshake(port: int) -> socket.socket:
+    import os
+    connection = socket.create_connection(("127.0.0.1", port), timeout=10)
+    key = base64.b64encode(os.urandom(16)).decode()
+    connection.sendall(f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+                       f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
+                       .encode())
+    assert connection.recv(12) == b"HTTP/1.1 101"  # switched to the websocket protocol
+    return connection
+
+
+def test_a_browser_that_leaves_right_after_the_handshake_does_not_wedge_it(live_viewer, robot):
+    for _ in range(3):
+        _websocket_handshake(_port(live_viewer.url)).close()
+        _still_serves(live_viewer, robot)
+
+
+def test_a_browser_that_sends_junk_and_leaves_does_not_wedge_it(live_viewer, robot):
+    connection = _websocket_handshake(_port(live_viewer.url))
+    connection.sendall(b"\x81\x85" + b"\x00" * 4 + b"junk!")  # a masked text frame "junk!"
+    _still_serves(live_viewer, robot)
+    connection.close()
+    _still_serves(live_viewer, robot)
+
+
+@pytest.mark.parametrize("which", ["web", "zmq"])
+def test_junk_tcp_bytes_do_not_wedge_it(live_viewer, robot, which):
+    port = _port(live_viewer.url if which == "web" else live_viewer.zmq_url)
+    rng = np.random.default_rng(7)
+    for size in (1, 64, 5000):
+        with socket.create_connection(("127.0.0.1", port), timeout=10) as connection:
+            connection.sendall(rng.bytes(size))
+    _still_serves(live_viewer, robot)
+
+
+@pytest.mark.parametrize("frames", [
+    [b"\xff\xfe"], [b""], [b"set_transform"], [b"set_transform", b"\xff", b"x"],
+    [b"set_object", b"/meshcat/x", b"not msgpack \xc1"], [b"set_object", b"/meshcat/x", umsgpack.packb([1, 2])],
+    [b"wait"], [b"capture_image"], [b"frobnicate"], [b"url", b"extra"], [b"get_scene", b"", b""],
+], ids=lambda frames: repr(frames)[:40])
+def test_malformed_commands_get_an_error_reply_and_later_displays_work(live_viewer, robot, frames):
+    import zmq
+    client = zmq.Context.instance().socket(zmq.REQ)
+    client.setsockopt(zmq.RCVTIMEO, 20000)
+    client.setsockopt(zmq.LINGER, 0)
+    try:
+        client.connect(live_viewer.zmq_url)
+        client.send_multipart(frames)
+        assert client.recv().startswith(b"error: ")
+    finally:
+        client.close()
+    _still_serves(live_viewer, robot)
+
+
+def test_a_client_that_leaves_before_its_reply_does_not_wedge_it(live_viewer, robot):
+    import zmq
+    client = zmq.Context.instance().socket(zmq.REQ)
+    client.setsockopt(zmq.LINGER, 0)
+    client.connect(live_viewer.zmq_url)
+    client.send_multipart([b"get_scene"])
+    client.close()
+    _still_serves(live_viewer, robot)
+
+
+def test_a_display_to_a_dead_server_fails_at_once_naming_it(robot):
+    import signal
+
+    from krang_dyn.errors import ViewerError
+    # A reply timeout no test would wait for: the error must come from seeing the process ended.
+    live = meshcat_server.Viewer(robot, krang.URDF_PATH, geometry=False, reply_timeout=3600.0)
+    try:
+        live._process.send_signal(signal.SIGKILL)
+        live._process.wait(timeout=30)
+        for call in (lambda: live.display(robot.configuration()), live.static_html):
+            with pytest.raises(ViewerError) as caught:
+                call()
+            assert caught.value.status == -signal.SIGKILL and caught.value.url == live.zmq_url
+    finally:
+        live.close()
+
+
+def test_a_refused_command_is_a_named_error(live_viewer):
+    from krang_dyn.errors import ViewerError
+    with pytest.raises(ViewerError, match="refused"):
+        live_viewer._send_all([_Wait()])
+
+
+class _Wait:
+    """meshcat's "wait for a browser", a command this server does not take."""
+
+    def lower(self):
+        return {"type": "wait"}
+
+
 # -- HTML export --------------------------------------------------------------------------
 
 
