@@ -41,6 +41,7 @@ def test_playback_memory_is_bounded(result_file, capsys):
     long = result_file.with_name("long.npz")
     data = dict(np.load(result_file))
     data["t"] = data["t"] * 1e5  # the same samples spread over 2000 s
+    data["duration"] = data["duration"] * 1e5
     np.savez(long, **data)
     assert _exit_code(["view", str(long), "--speed", "0.01", "--html", str(long.with_suffix(".html"))]) == 2
     assert "frames" in capsys.readouterr().err

@@ -133,10 +133,11 @@ def test_bad_result_files_get_a_named_error(robot, tmp_path):
         arrays = dict(archive)
     arrays["u"] = arrays["u"][:, :3]
     np.savez(wrong_shape, **arrays)
-    for path in (tmp_path / "absent.npz", truncated, corrupted, other, wrong_shape):
+    for path, argument in ((tmp_path / "absent.npz", "path"), (truncated, "path"), (corrupted, "path"),
+                           (other, "path"), (wrong_shape, "path['u']")):
         with pytest.raises(InvalidInputError) as caught:
             load_result(path)
-        assert caught.value.argument == "path"
+        assert caught.value.argument == argument
 
 
 def test_a_duration_that_is_not_a_multiple_of_dt_ends_exactly_there(robot):

@@ -10,19 +10,28 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from krang_dyn import checks
-from krang_dyn.errors import InvalidInputError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
 from krang_dyn.sim.events import EVENT_KINDS, Event
 
 SCHEMA = "krang-dyn simulation result"
 SCHEMA_VERSION = 2
-"""Written into every ``.npz`` (``schema``, ``schema_version``); :func:`load_result` refuses other files."""
+"""Written into every ``.npz`` (``schema``, ``schema_version``); :func:`load_result` refuses other files.
+
+What a file may hold is what :meth:`SimulationResult.save_npz` writes and :func:`load_result`
+reads, the same checks both ways (:func:`check_result`): every series of :data:`SERIES` finite
+(``friction_ratio`` may be ``+inf``, on lift-off), times increasing up to ``duration``, names and
+events' texts of any length (written at their own width, never cut), without NUL characters
+(NumPy's text arrays would drop trailing ones)."""
 
 SIDES = ("left", "right")
 AXES = ("x", "y", "z")
@@ -160,30 +169,42 @@ class SimulationResult:
 
     # -- files ---------------------------------------------------------------------------
 
-    def save_npz(self, path: str | Path) -> Path:
+    def save_npz(self, path: str | os.PathLike) -> Path:
         """Write the result to ``path`` and return the path written.
 
-        ``.npz`` is appended if missing, as numpy does.  Read it back with :func:`load_result`.
+        ``.npz`` is appended if missing, as numpy does.  Read it back with :func:`load_result`:
+        every array and text comes back equal.
+
+        Raises:
+            InvalidTypeError: ``path`` is not a path (``None``, a number, ...).
+            InvalidInputError: ``path`` is a folder; or the result holds what a file may not
+                (see :data:`SCHEMA_VERSION`), ``argument`` naming the field.
         """
-        path = Path(path)
+        path = result_path(path)
         if path.suffix != ".npz":
-            path = path.with_name(path.name + ".npz")
+            path = result_path(path.with_name(path.name + ".npz"))
+        check_result(self)
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays: dict[str, Any] = {series.name: getattr(self, series.name) for series in SERIES}
         arrays.update({name: np.array(getattr(self, name), dtype=str) for name in NAMES})
-        frames = sorted(self.environment_wrenches)
+        frames = list(self.environment_wrenches)
         arrays["environment_frames"] = np.array(frames, dtype=str)
         arrays["environment_wrenches"] = (np.stack([self.environment_wrenches[f] for f in frames]) if frames
                                           else np.zeros((0, len(self.t), 6)))
         arrays["events"] = np.array([(e.kind, e.t, e.detail, e.subject, e.value) for e in self.events],
-                                    dtype=_EVENT_DTYPE)
+                                    dtype=_event_dtype(self.events))
         np.savez_compressed(path, schema=SCHEMA, schema_version=SCHEMA_VERSION, duration=self.duration,
                             wall_time=self.wall_time, method=self.method, **arrays)
         return path
 
-    def save_csv(self, path: str | Path) -> Path:
-        """Write one row per sample, named columns (speeds prefixed ``u_``), to ``path``; returns it."""
-        path = Path(path)
+    def save_csv(self, path: str | os.PathLike) -> Path:
+        """Write one row per sample, named columns (speeds prefixed ``u_``), to ``path``; returns it.
+
+        Raises:
+            InvalidTypeError, InvalidInputError: as :meth:`save_npz`.
+        """
+        path = result_path(path)
+        check_result(self)
         path.parent.mkdir(parents=True, exist_ok=True)
         columns = {}
         for series in SERIES:
@@ -203,7 +224,16 @@ class SimulationResult:
         return path
 
 
-_EVENT_DTYPE = [("kind", "U16"), ("t", float), ("detail", "U200"), ("subject", "U64"), ("value", float)]
+_EVENT_FIELDS = ("kind", "t", "detail", "subject", "value")
+_EVENT_TEXTS = ("kind", "detail", "subject")
+
+
+def _event_dtype(events: list[Event]) -> list[tuple[str, Any]]:
+    """The events' structured dtype, each text as wide as its longest (NumPy's texts have one width)."""
+    def width(name: str) -> int:
+        return max([1, *(len(getattr(event, name)) for event in events)])
+
+    return [(name, f"U{width(name)}" if name in _EVENT_TEXTS else float) for name in _EVENT_FIELDS]
 
 
 def _column_labels(result: SimulationResult, series: Series) -> list[str]:
@@ -223,21 +253,28 @@ def _width(series: Series, names: dict[str, tuple[str, ...]], nq: int) -> int | 
             "axes": 3, "sides": 2}[series.columns]
 
 
-def load_result(path: str | Path) -> SimulationResult:
+def load_result(path: str | os.PathLike, model: pin.Model | None = None) -> SimulationResult:
     """Read a result written by :meth:`SimulationResult.save_npz`.
 
+    Args:
+        path: the ``.npz`` file.
+        model: the Pinocchio model the run was of, or ``None``; with it, ``q`` must have
+            ``model.nq`` columns and every row be a configuration (its (cos, sin) pairs of unit norm).
+
     Raises:
-        InvalidInputError: ``argument="path"``: no such file; not a readable ``.npz``
-            (truncated, corrupted); another schema or version; an array missing, of the
-            wrong shape or not finite where it must be.
+        InvalidTypeError: ``argument="path"``: not a path (``None``, a number, ...).
+        InvalidInputError: ``argument="path"``: no such file, a folder, not a readable ``.npz``
+            (truncated, corrupted), another schema or version, an array missing;
+            ``argument="path['<field>']"``: that field of the wrong type, shape or content
+            (not finite, not increasing, an unnormalized configuration: see :data:`SCHEMA_VERSION`).
     """
-    path = Path(path)
+    path = result_path(path)
 
     def refuse(expected: str, got: str) -> InvalidInputError:
         return InvalidInputError("path", expected, got, detail=str(path))
 
     if not path.is_file():
-        raise refuse("an existing result file", "no file there")
+        raise refuse("an existing result file", "a folder" if path.is_dir() else "no file there")
     try:
         with np.load(path, allow_pickle=False) as archive:
             contents = {key: archive[key] for key in archive.files}
@@ -253,48 +290,180 @@ def load_result(path: str | Path) -> SimulationResult:
     if missing:
         raise refuse("every array of the schema", f"missing {missing}")
     try:
-        names = {name: tuple(str(x) for x in _array(contents[name], name, 1, text=True)) for name in NAMES}
-        t = _array(contents["t"], "t", 1)
-        n = len(t)
-        if n == 0 or (np.diff(t) <= 0).any() or not np.isfinite(t).all():
-            raise ValueError("t must be a non-empty, finite, increasing series")
-        q = _array(contents["q"], "q", 2)
-        values: dict[str, Any] = {}
-        for series in SERIES:
-            array = _array(contents[series.name], series.name, 1 if series.columns == "" else 2)
-            width = _width(series, names, q.shape[1])
-            shape = (n,) if width is None else (n, width)
-            if array.shape != shape:
-                raise ValueError(f"{series.name} has shape {array.shape}, expected {shape}")
-            values[series.name] = array
-        frames = tuple(str(x) for x in _array(contents["environment_frames"], "environment_frames", 1, text=True))
-        environment = _array(contents["environment_wrenches"], "environment_wrenches", 3)
-        if environment.shape != (len(frames), n, 6):
-            raise ValueError(f"environment_wrenches has shape {environment.shape}, expected {(len(frames), n, 6)}")
-        events_array = contents["events"]
-        if events_array.dtype.names != tuple(name for name, _ in _EVENT_DTYPE) or events_array.ndim != 1:
-            raise ValueError(f"events has dtype {events_array.dtype}, expected {_EVENT_DTYPE}")
-        events = [Event(str(e["kind"]), float(e["t"]), str(e["detail"]), str(e["subject"]), float(e["value"]))
-                  for e in events_array]
-        if any(e.kind not in EVENT_KINDS for e in events):
-            raise ValueError(f"an event kind is not one of {EVENT_KINDS}")
-        duration, wall_time = float(contents["duration"]), float(contents["wall_time"])
-        method = str(contents["method"])
-    except (ValueError, TypeError) as error:
-        raise refuse(f"arrays of schema {SCHEMA!r}", str(error)) from None
+        result = _from_arrays(contents)
+        _check(result, model)
+    except _Fault as fault:
+        raise InvalidInputError(f"path[{fault.field!r}]", fault.expected, fault.got, detail=str(path)) from None
+    return result
+
+
+def check_result(result: SimulationResult, model: pin.Model | None = None) -> None:
+    """Refuse a result that a file may not hold (see :data:`SCHEMA_VERSION`).
+
+    Args:
+        result: the result.
+        model: the model it is of, or ``None``: with it, ``q`` has ``model.nq``
+            columns and its rows are configurations.
+
+    Raises:
+        InvalidInputError, InvalidTypeError: ``argument`` names the field (``"q"``, ``"events[2].t"``, ...).
+    """
+    try:
+        _check(result, model)
+    except _Fault as fault:
+        error = InvalidTypeError if fault.type_error else InvalidInputError
+        raise error(fault.field, fault.expected, fault.got) from None
+
+
+class _Fault(Exception):
+    """A field of a result that cannot be written or read: turned into the caller's named error."""
+
+    def __init__(self, field: str, expected: str, got: Any, type_error: bool = False) -> None:
+        self.field, self.expected, self.got, self.type_error = field, expected, got, type_error
+        super().__init__(field)
+
+
+def result_path(path: Any) -> Path:
+    """``path`` as a ``Path`` if it can name a result file (not a folder).
+
+    Raises:
+        InvalidTypeError: ``argument="path"``: not a str or os.PathLike (``None``, a number, ...).
+        InvalidInputError: ``argument="path"``: an existing folder.
+    """
+    if isinstance(path, bool) or not isinstance(path, (str, os.PathLike)):
+        raise InvalidTypeError("path", "a file path (str or os.PathLike)", type(path).__name__)
+    path = Path(path)
+    if path.is_dir():
+        raise InvalidInputError("path", "a file, not a folder", str(path))
+    return path
+
+
+def _from_arrays(contents: dict[str, np.ndarray]) -> SimulationResult:
+    """The arrays of a file as a result (types and dimensions checked; the content by :func:`_check`)."""
+    names = {name: tuple(str(x) for x in _text_array(contents[name], name)) for name in NAMES}
+    values = {series.name: _real_array(contents[series.name], series.name, 1 if series.columns == "" else 2)
+              for series in SERIES}
+    frames = tuple(str(x) for x in _text_array(contents["environment_frames"], "environment_frames"))
+    environment = _real_array(contents["environment_wrenches"], "environment_wrenches", 3)
+    if environment.shape[0] != len(frames):
+        raise _Fault("environment_wrenches", f"one (N, 6) series per frame of environment_frames ({len(frames)})",
+                     f"shape {environment.shape}")
+    events_array = contents["events"]
+    if events_array.ndim != 1 or events_array.dtype.names != _EVENT_FIELDS or any(
+            events_array.dtype[name].kind != ("U" if name in _EVENT_TEXTS else "f") for name in _EVENT_FIELDS):
+        raise _Fault("events", f"a 1-D structured array of fields {_EVENT_FIELDS} (texts and floats)",
+                     f"dtype {events_array.dtype}, {events_array.ndim} dimension(s)")
+    events = [Event(str(e["kind"]), float(e["t"]), str(e["detail"]), str(e["subject"]), float(e["value"]))
+              for e in events_array]
+    scalars = {}
+    for name in ("duration", "wall_time"):
+        scalar = _real_array(contents[name], name, 0)
+        scalars[name] = float(scalar)
+    method = contents["method"]
+    if method.ndim != 0 or method.dtype.kind != "U":
+        raise _Fault("method", "a text", f"dtype {method.dtype}, shape {method.shape}")
     return SimulationResult(**values, coordinate_names=names["coordinate_names"], speed_names=names["speed_names"],
                             torque_names=names["torque_names"], events=events,
                             environment_wrenches={f: environment[i] for i, f in enumerate(frames)},
-                            duration=duration, wall_time=wall_time, method=method)
+                            duration=scalars["duration"], wall_time=scalars["wall_time"], method=str(method))
 
 
-def _array(value: np.ndarray, name: str, ndim: int, text: bool = False) -> np.ndarray:
-    if value.ndim != ndim:
-        raise ValueError(f"{name} has {value.ndim} dimensions, expected {ndim}")
-    if text:
-        if value.dtype.kind != "U":
-            raise ValueError(f"{name} must hold text, has dtype {value.dtype}")
-        return value
-    if value.dtype.kind not in "fi":
-        raise ValueError(f"{name} must hold real numbers, has dtype {value.dtype}")
-    return value.astype(np.float64, copy=False)
+def _text_array(value: np.ndarray, name: str) -> np.ndarray:
+    if value.ndim != 1 or value.dtype.kind != "U":
+        raise _Fault(name, "a 1-D array of texts", f"dtype {value.dtype}, {value.ndim} dimension(s)")
+    return value
+
+
+def _real_array(value: Any, name: str, ndim: int) -> np.ndarray:
+    array = np.asarray(value)
+    if array.dtype.kind not in "fi":
+        raise _Fault(name, "real numbers", f"dtype {array.dtype}", type_error=True)
+    if array.ndim != ndim:
+        raise _Fault(name, f"{ndim} dimension(s)", f"{array.ndim}")
+    return array.astype(np.float64, copy=False)
+
+
+def _first_bad(ok: np.ndarray) -> str:
+    """Where the first ``False`` of ``ok`` is, in words (sample and column)."""
+    index = np.unravel_index(int(np.argmin(ok)), ok.shape)
+    where = f"sample {index[0]}" + (f", column {index[1]}" if len(index) > 1 else "")
+    return f"{int(ok.size - ok.sum())} bad entries, the first at {where}"
+
+
+def _check_text(value: Any, field: str) -> None:
+    if not isinstance(value, str):
+        raise _Fault(field, "a str", type(value).__name__, type_error=True)
+    if "\x00" in value:
+        raise _Fault(field, "text without NUL characters", repr(value[:60]))
+
+
+def _check(result: SimulationResult, model: pin.Model | None) -> None:
+    names: dict[str, tuple[str, ...]] = {}
+    for name in NAMES:
+        value = getattr(result, name)
+        if isinstance(value, str) or not isinstance(value, (tuple, list)):
+            raise _Fault(name, "a tuple of names", type(value).__name__, type_error=True)
+        for index, item in enumerate(value):
+            _check_text(item, f"{name}[{index}]")
+        names[name] = tuple(value)
+    t = _real_array(result.t, "t", 1)
+    if t.size == 0:
+        raise _Fault("t", "at least one sample", "none")
+    if not np.isfinite(t).all():
+        raise _Fault("t", "finite times", _first_bad(np.isfinite(t)))
+    if (np.diff(t) <= 0).any():
+        raise _Fault("t", "strictly increasing times", _first_bad(np.r_[True, np.diff(t) > 0]))
+    q = _real_array(result.q, "q", 2)
+    for series in SERIES:
+        array = _real_array(getattr(result, series.name), series.name, 1 if series.columns == "" else 2)
+        width = _width(series, names, q.shape[1])
+        shape = (t.size,) if width is None else (t.size, width)
+        if array.shape != shape:
+            raise _Fault(series.name, f"shape {shape}", f"shape {array.shape}")
+        if series.name == "friction_ratio":  # +inf where a wheel has lifted off
+            ok = (array >= 0) & ~np.isnan(array)
+            expected = "ratios >= 0 (+inf on lift-off)"
+        else:
+            ok = np.isfinite(array)
+            expected = "finite numbers"
+        if not ok.all():
+            raise _Fault(series.name, expected, _first_bad(ok))
+    if not isinstance(result.environment_wrenches, dict):
+        raise _Fault("environment_wrenches", "a dict frame -> (N, 6) series",
+                     type(result.environment_wrenches).__name__, type_error=True)
+    for frame, wrench in result.environment_wrenches.items():
+        _check_text(frame, "environment_wrenches")
+        array = _real_array(wrench, f"environment_wrenches[{frame!r}]", 2)
+        if array.shape != (t.size, 6):
+            raise _Fault(f"environment_wrenches[{frame!r}]", f"shape {(t.size, 6)}", f"shape {array.shape}")
+        if not np.isfinite(array).all():
+            raise _Fault(f"environment_wrenches[{frame!r}]", "finite numbers", _first_bad(np.isfinite(array)))
+    if not isinstance(result.events, list):
+        raise _Fault("events", "a list of Event", type(result.events).__name__, type_error=True)
+    for index, event in enumerate(result.events):
+        field = f"events[{index}]"
+        if not isinstance(event, Event):
+            raise _Fault(field, "an Event", type(event).__name__, type_error=True)
+        for text in _EVENT_TEXTS:
+            _check_text(getattr(event, text), f"{field}.{text}")
+        if event.kind not in EVENT_KINDS:
+            raise _Fault(f"{field}.kind", f"one of {EVENT_KINDS}", repr(event.kind))
+        if not isinstance(event.t, (int, float)) or not math.isfinite(event.t):
+            raise _Fault(f"{field}.t", "a finite time", repr(event.t))
+        if not isinstance(event.value, (int, float)):  # NaN: no value; inf: a runaway speed
+            raise _Fault(f"{field}.value", "a float", type(event.value).__name__, type_error=True)
+    for name, low in (("duration", 0.0), ("wall_time", 0.0)):
+        value = getattr(result, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _Fault(name, "a float", type(value).__name__, type_error=True)
+        if not (math.isfinite(value) and value >= low) or (name == "duration" and value == 0):
+            raise _Fault(name, "finite and > 0" if name == "duration" else "finite and >= 0", repr(value))
+    if t[-1] > result.duration * (1 + 1e-9) + 1e-12:
+        raise _Fault("t", f"times up to duration ({result.duration} s)", f"the last at {t[-1]} s")
+    _check_text(result.method, "method")
+    if model is not None:
+        if q.shape[1] != model.nq:
+            raise _Fault("q", f"{model.nq} columns (model.nq)", f"{q.shape[1]}")
+        normalized = np.array([pin.isNormalized(model, row, NORMALIZATION_TOLERANCE) for row in q])
+        if not normalized.all():
+            raise _Fault("q", "configurations (their (cos, sin) pairs of unit norm)", _first_bad(normalized))

@@ -18,7 +18,6 @@ import math
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
-from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -27,6 +26,7 @@ from numpy.typing import ArrayLike
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
 from krang_dyn.sim import result as simulation_result
 
 
@@ -106,7 +106,7 @@ def check_loads(ground_reactions: ArrayLike | None = None, ee_wrenches: ArrayLik
     return ground, wrenches
 
 
-def load_result(path: str | os.PathLike, nq: int | None = None) -> Playback:
+def load_result(path: str | os.PathLike, nq: int | None = None, model: pin.Model | None = None) -> Playback:
     """Read a result ``.npz`` into a :class:`Playback`.
 
     Either a simulation result (:meth:`krang_dyn.sim.result.SimulationResult.save_npz`, read
@@ -114,11 +114,23 @@ def load_result(path: str | os.PathLike, nq: int | None = None) -> Playback:
     ``ground_reactions``), or a plain file with the arrays ``time`` and ``q``, optionally
     ``ground_reactions`` (T, 2, 3) and ``ee_wrenches`` (T, 2, 6).  Other arrays are ignored.
 
+    Args:
+        path: the file.
+        nq: the width ``q`` must have, or ``None``.
+        model: the model to show it on, or ``None``; with it, ``q`` has ``model.nq``
+            columns and every row is a configuration ((cos, sin) pairs of unit norm).
+
     Raises:
+        TypeError: (an :class:`~krang_dyn.errors.InvalidTypeError`) ``path`` is not a path.
         ValueError: (an :class:`~krang_dyn.errors.InvalidInputError`) missing, truncated or
-            corrupted file, wrong schema, missing arrays, or bad shapes (see :func:`make_playback`).
+            corrupted file, a folder, wrong schema, missing arrays, or bad shapes or content
+            (see :func:`make_playback`, :func:`krang_dyn.sim.result.load_result`).
     """
-    path = Path(path)
+    path = simulation_result.result_path(path)
+    if model is not None:
+        if nq is not None and nq != model.nq:
+            raise InvalidInputError("nq", f"model.nq ({model.nq}) or None", nq)
+        nq = model.nq
     if not path.is_file():
         raise InvalidInputError("path", "an existing result file", "no file there", detail=str(path))
 
@@ -132,7 +144,7 @@ def load_result(path: str | os.PathLike, nq: int | None = None) -> Playback:
         raise unreadable(error) from None
     with archive:
         if "schema" in files:
-            result = simulation_result.load_result(path)
+            result = simulation_result.load_result(path, model)
             forces = np.stack([result.longitudinal, result.lateral, result.normal], axis=-1)  # (T, 2, 3)
             return make_playback(result.t, result.q, forces, None, nq=nq)
         missing = [key for key in ("time", "q") if key not in files]
@@ -144,7 +156,13 @@ def load_result(path: str | os.PathLike, nq: int | None = None) -> Playback:
             time_s, q = archive["time"], archive["q"]
         except Exception as error:  # noqa: BLE001 -- as above
             raise unreadable(error) from None
-        return make_playback(time_s, q, ground, wrenches, nq=nq)
+        playback = make_playback(time_s, q, ground, wrenches, nq=nq)
+    if model is not None:
+        normalized = [pin.isNormalized(model, row, NORMALIZATION_TOLERANCE) for row in playback.q]
+        if not all(normalized):
+            raise InvalidInputError("path['q']", "configurations (their (cos, sin) pairs of unit norm)",
+                                    f"sample {normalized.index(False)} is not", detail=str(path))
+    return playback
 
 
 class Sample(NamedTuple):
