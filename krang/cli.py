@@ -7,13 +7,13 @@ Subcommands: ``krang-dyn summary``, ``krang-dyn demo``, ``krang-dyn wbc``, ``kra
 from __future__ import annotations
 
 import argparse
-import math
 import sys
-from pathlib import Path
 
 import numpy as np
 
 import krang
+from krang.arguments import existing_file, number, output_file, output_folder
+from krang_dyn.errors import InvalidInputError, KrangDynError, URDFError
 
 
 def summary(pose: str = "home") -> str:
@@ -78,17 +78,25 @@ def _wbc(args: argparse.Namespace) -> int:
     return 0 if all(outcome.passed for outcome in outcomes) else 1
 
 
-def _summary(args: argparse.Namespace) -> int:
+def _summary(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     import krang_dyn
 
+    robot_options = [option for option, value in (("--wheels", args.wheels), ("--lock", args.lock),
+                                                  ("--motor-mount", args.motor_mount),
+                                                  ("--wheel-radius", args.wheel_radius),
+                                                  ("--track-width", args.track_width), ("--root", args.root))
+                     if value is not None]
     if args.urdf is None:
+        if robot_options:
+            parser.error(f"{', '.join(robot_options)} describe a URDF's robot: give the URDF too "
+                         "(krang-dyn summary ROBOT.urdf --wheels LEFT RIGHT ...), or leave them out for Krang")
         print(krang_dyn.summary(krang.load()))
-        print(summary(args.pose))
+        print(summary(args.pose or "home"))
         return 0
     if args.wheels is None or (args.root is None and len(args.wheels) != 2):
-        print("krang-dyn summary: a URDF needs --wheels LEFT RIGHT (or, with --root, every wheel joint)",
-              file=sys.stderr)
-        return 2
+        parser.error("a URDF needs --wheels LEFT RIGHT (its two wheel joints; with --root, every wheel joint)")
+    if args.pose is not None:
+        parser.error("--pose is one of Krang's poses: leave it out with a URDF")
     try:
         robot = krang_dyn.load_robot(args.urdf, tuple(args.wheels), locked_joints=args.lock or (),
                                      motor_mount_joint=args.motor_mount, wheel_radius=args.wheel_radius,
@@ -109,9 +117,13 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from krang_dyn.viz import playback as playbacks
     from krang_dyn.viz import server as meshcat_server
 
+    if args.result is not None and args.pose is not None:
+        parser.error("--pose is what is shown without a result: give a result or a pose, not both")
+    if args.html is not None and args.once:
+        parser.error("--once ends the live viewer; with --html there is none: leave one of them out")
     robot = krang.load()
     try:
-        playback = playbacks.load_result(args.result, nq=robot.model.nq) if args.result else None
+        playback = playbacks.load_result(args.result, model=robot.model) if args.result else None
     except ValueError as error:
         print(f"krang-dyn view: {error}", file=sys.stderr)
         return 2
@@ -120,10 +132,15 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         if frames > MAX_FRAMES:
             parser.error(f"--speed {args.speed} and --fps {args.fps} would need {frames:.0f} frames for this "
                          f"{playback.duration:.3g} s result (at most {MAX_FRAMES}); raise --speed or lower --fps")
-    q = None if playback is not None else robot.configuration(krang.POSES[args.pose])
+    q = None if playback is not None else robot.configuration(krang.POSES[args.pose or "home"])
     if args.html:
-        path = meshcat_html.export_html(robot, krang.URDF_PATH, args.html, playback, q, speed=args.speed,
-                                        fps=args.fps, opacity=args.opacity, repetitions=args.repeat)
+        try:
+            path = meshcat_html.export_html(robot, krang.URDF_PATH, args.html, playback, q, speed=args.speed,
+                                            fps=args.fps, opacity=args.opacity, repetitions=args.repeat)
+        except OSError as error:
+            print(f"krang-dyn view: cannot write {args.html} ({error.strerror or error}): free some space or "
+                  "choose another --html", file=sys.stderr)
+            return 2
         print(f"wrote {path} (self-contained; open it in a browser)")
         return 0
     # SIGTERM ends the command through the with-block, so the server is closed too.
@@ -145,37 +162,6 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     return 0
 
 
-def _number(low: float, high: float, *, low_open: bool = False, kind: type = float):
-    """An argparse type: a finite ``kind`` in ``[low, high]`` (``(low, high]`` if ``low_open``)."""
-    def parse(text: str):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not math.isfinite(value) or value > high or value < low or (low_open and value == low):
-            bracket = "(" if low_open else "["
-            raise argparse.ArgumentTypeError(f"expected a number in {bracket}{low}, {high}], got {text}")
-        return value
-    parse.__name__ = kind.__name__  # argparse names the type in its messages
-    return parse
-
-
-def _output_folder(text: str) -> str:
-    path = Path(text)
-    if path.exists() and not path.is_dir():
-        raise argparse.ArgumentTypeError(f"{text!r} exists and is not a folder")
-    return text
-
-
-def _output_file(text: str) -> str:
-    path = Path(text)
-    if path.is_dir():
-        raise argparse.ArgumentTypeError(f"{text!r} is a folder; expected a file name")
-    if not path.resolve().parent.is_dir():
-        raise argparse.ArgumentTypeError(f"the folder of {text!r} does not exist")
-    return text
-
-
 def _sweep_push_recovery(args: argparse.Namespace) -> int:
     from krang.sweeps import command  # imports Dask and pandas: only when asked
 
@@ -192,7 +178,8 @@ def build_parser() -> argparse.ArgumentParser:
         "summary", help="print the model and its reduced terms at a pose",
         description="print a robot's model: Krang's, with its reduced terms at --pose, or any two-wheeled "
                     "robot's from its URDF")
-    summary_command.add_argument("--pose", choices=sorted(krang.POSES), default="home", help="named pose")
+    summary_command.add_argument("--pose", choices=sorted(krang.POSES),
+                                 help="named pose of Krang (default home); not with a URDF")
     summary_command.add_argument("urdf", nargs="?", help="a URDF (default: Krang)")
     summary_command.add_argument("--wheels", nargs="+", metavar="JOINT",
                                  help="the wheel joints: LEFT RIGHT, or with --root any number")
@@ -201,17 +188,17 @@ def build_parser() -> argparse.ArgumentParser:
     summary_command.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0 (casters, ...)")
     summary_command.add_argument("--motor-mount", metavar="JOINT",
                                  help="the passive joint carrying the wheel motors of a balancing robot")
-    summary_command.add_argument("--wheel-radius", type=_number(0.0, 100.0, low_open=True), metavar="R",
+    summary_command.add_argument("--wheel-radius", type=number(0.0, 100.0, low_open=True), metavar="R",
                                  help="wheel radius [m], > 0")
-    summary_command.add_argument("--track-width", type=_number(0.0, 100.0, low_open=True), metavar="L",
+    summary_command.add_argument("--track-width", type=number(0.0, 100.0, low_open=True), metavar="L",
                                  help="track width [m], > 0")
-    summary_command.set_defaults(function=_summary)
+    summary_command.set_defaults(function=lambda args: _summary(args, summary_command))
     demo = commands.add_parser("demo", help="the main demonstration", description=(
         "balance at the pose's equilibrium, drive 1 m and turn 90 degrees, absorb a 50 N push on the torso, "
         "reach with the right arm; print a summary and write plots, demo.npz and demo.csv; exit status 1 if "
         "the rolling model stopped holding during the run"))
     demo.add_argument("--pose", choices=DEMO_POSES, default="home", help="named pose")
-    demo.add_argument("--output", type=_output_folder, default="output/demo",
+    demo.add_argument("--output", type=output_folder, default="output/demo",
                       help="folder for the plots, demo.npz, demo.csv and summary.json (default: output/demo)")
     demo.add_argument("--short", action="store_true",
                       help="a shorter scenario (8 s simulated instead of 19 s), same phases")
@@ -221,11 +208,11 @@ def build_parser() -> argparse.ArgumentParser:
                                           "disturbance), write plots, .npz results, summary.json and an HTML "
                                           "playback, print a one-line verdict; exit 1 if a goal is missed.")
     wbc.add_argument("--scenario", choices=("reach", "push", "carry", "drive-reach", "all"), default="reach")
-    wbc.add_argument("--output", type=_output_folder, default="output/wbc", help="folder (one subfolder per scenario)")
+    wbc.add_argument("--output", type=output_folder, default="output/wbc", help="folder (one subfolder per scenario)")
     wbc.add_argument("--short", action="store_true", help="shorter horizons (the goals are checked all the same)")
     wbc.add_argument("--no-html", action="store_true", help="skip the HTML playback")
-    wbc.add_argument("--update-doc", metavar="MD", help="rewrite the generated figures of this Markdown file "
-                                                        "(docs/whole-body-control.md)")
+    wbc.add_argument("--update-doc", metavar="MD", type=existing_file,
+                     help="rewrite the generated figures of this Markdown file (docs/whole-body-control.md)")
     wbc.set_defaults(function=_wbc)
     sweep = commands.add_parser("sweep", help="robustness sweeps on Dask").add_subparsers(dest="sweep", required=True)
     push_recovery = sweep.add_parser("push-recovery", help="Monte Carlo of push recovery: table and heatmaps",
@@ -241,17 +228,18 @@ def build_parser() -> argparse.ArgumentParser:
                                            "ground_reactions, ee_wrenches) in meshcat, or export it as one "
                                            "self-contained HTML file.")
     view.add_argument("result", nargs="?", help="simulation result .npz (default: show --pose)")
-    view.add_argument("--html", metavar="OUT", type=_output_file,
+    view.add_argument("--html", metavar="OUT", type=output_file,
                       help="write a self-contained HTML animation instead of serving")
-    view.add_argument("--speed", type=_number(0.01, 100.0), default=1.0,
+    view.add_argument("--speed", type=number(0.01, 100.0), default=1.0,
                       help="simulated seconds per second, in [0.01, 100] (1 = real time)")
-    view.add_argument("--fps", type=_number(1.0, 120.0), default=30.0,
+    view.add_argument("--fps", type=number(1.0, 120.0), default=30.0,
                       help="frames per second of the playback, in [1, 120]")
-    view.add_argument("--repeat", type=_number(1, 1000, kind=int), default=1,
+    view.add_argument("--repeat", type=number(1, 1000, kind=int), default=1,
                       help="times to play the result, in [1, 1000]")
-    view.add_argument("--opacity", type=_number(0.0, 1.0, low_open=True), default=0.7,
+    view.add_argument("--opacity", type=number(0.0, 1.0, low_open=True), default=0.7,
                       help="robot opacity in (0, 1]")
-    view.add_argument("--pose", choices=sorted(krang.POSES), default="home", help="pose shown without a result")
+    view.add_argument("--pose", choices=sorted(krang.POSES),
+                      help="pose shown without a result (default home); not with a result")
     view.add_argument("--once", action="store_true",
                       help="end the live viewer after playing (default: it stays up until closed with Ctrl-C)")
     view.set_defaults(function=lambda args: _view(args, view))
@@ -259,9 +247,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the ``krang-dyn`` command on ``argv`` (default: ``sys.argv[1:]``); returns the exit status."""
+    """Run the ``krang-dyn`` command on ``argv`` (default: ``sys.argv[1:]``); returns the exit status.
+
+    A bad option exits with status 2 and argparse's usage message; an input found unusable while the
+    command runs (a named krang-dyn error, a file that cannot be written) ends it with one line on
+    stderr and status 2 (1 for the other named errors: a result that is not a usage mistake).
+    """
     args = build_parser().parse_args(argv)
-    return args.function(args)
+    name = " ".join(part for part in (args.command, getattr(args, "sweep", None)) if part)
+    try:
+        return args.function(args)
+    except KrangDynError as error:
+        print(f"krang-dyn {name}: {error}", file=sys.stderr)
+        return 2 if isinstance(error, (InvalidInputError, URDFError)) else 1
+    except OSError as error:  # a full disk, a folder that cannot be written
+        where = f" {error.filename}" if getattr(error, "filename", None) else ""
+        print(f"krang-dyn {name}: cannot write{where} ({error.strerror or error}): free some space or choose "
+              "another output", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

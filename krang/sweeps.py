@@ -42,6 +42,7 @@ import numpy as np
 import pinocchio as pin
 
 import krang
+from krang.arguments import number, output_folder, scheduler_address
 from krang_dyn.analysis.equilibrium import find_equilibrium, mount_joint_id
 from krang_dyn.control.balance import BalanceController, Reference
 from krang_dyn.errors import InvalidInputError
@@ -68,6 +69,11 @@ DEFAULTS: dict[str, float | int] = {
     "drive_distance": 0.5, "control_period": 2e-3, "delay_periods": 0, "pitch_noise": 0.0,
     "pitch_rate_noise": 0.0,
 }
+
+MAX_RUNS = 1_000_000
+MAX_WORKERS = 256
+MAX_DURATION = 3600.0
+"""Bounds of ``krang-dyn sweep push-recovery``'s --runs, --workers and --duration [s]."""
 
 UNITS = {"payload_mass": "kg", "payload_height": "m", "payload_forward": "m", "com_error": "m", "push_force": "N",
          "push_direction": "rad", "push_start": "s", "push_duration": "s", "drive_distance": "m",
@@ -268,20 +274,31 @@ def run_push_recovery(output: str | Path, runs: int = 200, seed: int = 0, durati
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``krang-dyn sweep push-recovery``."""
-    parser.add_argument("--output", default="output/sweep-push-recovery",
+    parser.add_argument("--output", default="output/sweep-push-recovery", type=output_folder,
                         help="folder of the shards, results.parquet and the heatmaps; an unfinished sweep "
                              "there is resumed (default: output/sweep-push-recovery)")
-    parser.add_argument("--runs", type=int, default=200, help="number of random runs (default 200)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the space (default 0)")
-    parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds per run (default 5)")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes of the local cluster (default 2)")
-    parser.add_argument("--address", help="a running Dask scheduler (e.g. tcp://host:8786) instead of a local cluster")
+    parser.add_argument("--runs", type=number(1, MAX_RUNS, kind=int), default=200,
+                        help=f"number of random runs, in [1, {MAX_RUNS}] (default 200)")
+    parser.add_argument("--seed", type=number(0, 2**32 - 1, kind=int), default=0,
+                        help="seed of the space, in [0, 2**32) (default 0)")
+    parser.add_argument("--duration", type=number(0.0, MAX_DURATION, low_open=True), default=5.0,
+                        help=f"simulated seconds per run, in (0, {MAX_DURATION:g}] (default 5)")
+    parser.add_argument("--workers", type=number(1, MAX_WORKERS, kind=int),
+                        help=f"worker processes of the local cluster, in [1, {MAX_WORKERS}] (default 2); "
+                             "not with --address")
+    parser.add_argument("--address", type=scheduler_address,
+                        help="a running Dask scheduler (e.g. tcp://host:8786) instead of a local cluster")
     parser.add_argument("--pose", choices=sorted(krang.POSES), default="home", help="pose balanced at")
+    parser.set_defaults(parser=parser)
 
 
 def command(args: argparse.Namespace) -> int:
     """``krang-dyn sweep push-recovery``: run, write the table and heatmaps, print a summary."""
-    table, plots, wall = run_push_recovery(args.output, args.runs, args.seed, args.duration, args.workers,
+    if args.address is not None and args.workers is not None:
+        args.parser.error("--workers sizes the local cluster; with --address the scheduler's workers run: "
+                          "leave one of them out")
+    workers = 2 if args.workers is None else args.workers
+    table, plots, wall = run_push_recovery(args.output, args.runs, args.seed, args.duration, workers,
                                            args.address, args.pose)
     print(summary(table, wall))
     print(f"wrote {Path(args.output) / 'results.parquet'}, " + ", ".join(str(p) for p in plots))
