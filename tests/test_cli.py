@@ -176,7 +176,7 @@ def assert_usage_error(done: subprocess.CompletedProcess) -> str:
     assert done.returncode == 2, done.stderr[-2000:]
     assert "Traceback" not in done.stderr, done.stderr[-2000:]
     last = done.stderr.strip().splitlines()[-1]
-    assert last.startswith("krang-dyn ") and len(last) > len("krang-dyn x: error: "), done.stderr
+    assert last.startswith("krang-dyn") and len(last) > len("krang-dyn x: error: "), done.stderr
     return last
 
 

@@ -5,6 +5,12 @@ The independent computations: Pinocchio on the full model projected with ``S`` (
 gravity, Jacobians, forward and inverse dynamics), the coordinates read back, the centre of mass
 over the axle (equilibria), the documented ranges (CLI options), the original arrays (result files).
 
+Above the model: URDF files made by random edits of Krang's and TIAGo's (loaded robots checked
+against Pinocchio's own mass matrix, positive definite, and forward dynamics); result files with
+one field edited (what loads is what the file holds and what the schema describes) and results of
+random texts and events (they come back equal, or saving refuses them by name); the command line
+in child processes (exit 0 with its output, or status 2 with a one-line reason; never a traceback).
+
 Default suite: a few thousand inputs in all; ``pytest -m slow tests/test_fuzz.py`` runs ten times as
 many.  Run with ``--hypothesis-show-statistics`` to see the counts and the share that were refused.
 """
@@ -14,6 +20,8 @@ from __future__ import annotations
 import argparse
 import io
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -28,11 +36,13 @@ from krang.cli import build_parser
 from krang_dyn import load_robot
 from krang_dyn.control.balance import BalanceController
 from krang_dyn.analysis.equilibrium import find_equilibrium
-from krang_dyn.errors import KrangDynError
+from krang_dyn.errors import InvalidInputError, KrangDynError
+from krang_dyn.sim.events import EVENT_KINDS, Event
 from krang_dyn.sim.result import load_result
 from krang_dyn.sim.simulate import simulate
 
 pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+ROOT = Path(__file__).resolve().parents[1]
 
 ROBOT = krang.load()
 S = ROBOT.speed_map(ROBOT.configuration())
@@ -402,3 +412,323 @@ def test_cli_arguments(argv):
 @given(st.lists(words, max_size=8))
 def test_cli_arguments_slow(argv):
     _cli_case(argv)
+
+
+# -- URDF mutations: a corpus made from Krang's and TIAGo's files ------------------------------------------
+
+URDF_SOURCES = {"krang": krang.URDF_PATH.read_text()}
+NON_NUMERIC = {"name", "link", "type", "filename", "joint", "reference", "version"}
+
+
+def _urdf_source(robot: str) -> str:
+    if robot not in URDF_SOURCES:
+        from tests.third_party import robot_path
+        URDF_SOURCES[robot] = robot_path(robot).read_text()
+    return URDF_SOURCES[robot]
+
+
+odd_numbers = st.one_of(
+    st.sampled_from(["nan", "inf", "-inf", "1e300", "-1e300", "-1", "0", "", "x", "1 2", "1 2 3 4", "1e-300",
+                     "0 0 0", "nan nan nan", "1e7", "0x10", "1_0"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.lists(st.floats(-1e4, 1e4), min_size=1, max_size=4).map(lambda values: " ".join(map(repr, values))),
+)
+
+
+@st.composite
+def urdf_mutations(draw):
+    """``(robot, text)``: Krang's or TIAGo's URDF after one to three random edits of its numbers or its tree."""
+    import xml.etree.ElementTree as ElementTree
+
+    robot = draw(st.sampled_from(["krang", "krang", "tiago"]))
+    root = ElementTree.fromstring(_urdf_source(robot))
+    for _ in range(draw(st.integers(1, 3))):
+        links, joints = root.findall("link"), root.findall("joint")
+        operation = draw(st.sampled_from(["number", "number", "number", "relink", "swap", "duplicate", "remove",
+                                          "drop_inertial", "rename", "type"]))
+        if operation == "number":
+            numeric = [(element, key) for element in root.iter() for key in element.attrib if key not in NON_NUMERIC
+                       and element.tag not in ("material", "color", "texture")]
+            element, key = numeric[draw(st.integers(0, len(numeric) - 1))]
+            element.set(key, draw(odd_numbers))
+        elif operation in ("relink", "swap", "type") and joints:
+            joint = joints[draw(st.integers(0, len(joints) - 1))]
+            if operation == "type":
+                joint.set("type", draw(st.sampled_from(["revolute", "continuous", "prismatic", "fixed", "floating",
+                                                        "planar", "hinge", ""])))
+            elif operation == "swap" and joint.find("parent") is not None and joint.find("child") is not None:
+                parent, child = joint.find("parent").get("link"), joint.find("child").get("link")
+                joint.find("parent").set("link", child)
+                joint.find("child").set("link", parent)
+            else:
+                role = draw(st.sampled_from(["parent", "child"]))
+                target = draw(st.one_of(st.sampled_from([link.get("name") for link in links]), st.text(max_size=4)))
+                if joint.find(role) is not None:
+                    joint.find(role).set("link", target)
+        elif operation in ("duplicate", "remove", "rename"):
+            elements = links + joints
+            element = elements[draw(st.integers(0, len(elements) - 1))]
+            if operation == "duplicate":
+                root.append(ElementTree.fromstring(ElementTree.tostring(element)))
+            elif operation == "remove":
+                root.remove(element)
+            else:
+                element.set("name", draw(st.text(min_size=0, max_size=5)))
+        elif operation == "drop_inertial":
+            link = links[draw(st.integers(0, len(links) - 1))]
+            if link.find("inertial") is not None:
+                link.remove(link.find("inertial"))
+    return robot, ElementTree.tostring(root, encoding="unicode")
+
+
+def _urdf_case(tmp_path, robot, text):
+    import faulthandler
+
+    from tests.third_party import ROBOTS
+    path = Path(tmp_path) / f"mutated-{robot}.urdf"
+    path.write_text(text)
+    wheels = krang.WHEEL_JOINTS if robot == "krang" else ROBOTS[robot].wheel_joints
+    kwargs = {"motor_mount_joint": "base_joint"} if robot == "krang" else {}
+
+    def call():
+        loaded = load_robot(path, wheels, **kwargs)
+        q = loaded.configuration({})
+        return loaded, q, loaded.mass_matrix(q), loaded.forward_dynamics(q, np.zeros(loaded.n_speeds),
+                                                                           np.zeros(loaded.n_torques))
+
+    def confirm(value):
+        loaded, q, A, udot = value
+        S_ = loaded.speed_map
+        data = loaded.model.createData()
+        full = pin.crba(loaded.model, data, q)
+        full = np.triu(full) + np.triu(full, 1).T
+        reference = S_.T @ full @ S_
+        np.testing.assert_allclose(A, reference, atol=1e-9 * np.abs(reference).max())
+        assert np.linalg.eigvalsh(reference)[0] > 0, "a loaded robot's mass matrix must be positive definite"
+        h = S_.T @ pin.nonLinearEffects(loaded.model, data, q, np.zeros(loaded.model.nv))
+        expected = np.linalg.solve(reference, -h)
+        assert np.isfinite(udot).all()
+        np.testing.assert_allclose(udot, expected, atol=1e-6 * max(1.0, np.abs(expected).max()))
+
+    # Nothing may loop (a self-loop once made Pinocchio's parser loop for good): a hang ends the run, with
+    # the stacks, instead of stalling it.
+    faulthandler.dump_traceback_later(300, exit=True)
+    try:
+        _confirmed_or_refused(call, confirm)
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
+@_settings(40)
+@given(mutation=urdf_mutations())
+def test_urdf_mutations(tmp_path, mutation):
+    _urdf_case(tmp_path, *mutation)
+
+
+@pytest.mark.slow
+@_settings(400)
+@given(mutation=urdf_mutations())
+def test_urdf_mutations_slow(tmp_path, mutation):
+    _urdf_case(tmp_path, *mutation)
+
+
+# -- result files: edited fields and random contents ------------------------------------------------------
+
+FILE_FIELDS = ("t", "q", "coordinates", "u", "tau", "kinetic", "com", "normal", "friction_ratio", "duration",
+               "wall_time", "events", "environment_wrenches", "coordinate_names", "method", "schema_version")
+FIELD_EDITS = ("nan", "inf", "-inf", "huge", "negative", "zero", "drop_row", "drop_column", "bool", "complex",
+               "text", "scalar", "empty", "transpose")
+
+
+def _edit_field(array: np.ndarray, edit: str, position: int) -> np.ndarray:
+    array = np.array(array)
+    flat_ok = array.dtype.kind in "fi" and array.size > 0
+    if edit in ("nan", "inf", "-inf", "huge", "negative", "zero") and flat_ok:
+        value = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf, "huge": 1e300, "negative": -1.0,
+                 "zero": 0.0}[edit]
+        array = array.astype(np.float64)
+        array.reshape(-1)[position % array.size] = value
+        return array
+    if edit == "drop_row" and array.ndim >= 1 and len(array) > 0:
+        return np.delete(array, position % len(array), axis=0)
+    if edit == "drop_column" and array.ndim >= 2 and array.shape[1] > 0:
+        return np.delete(array, position % array.shape[1], axis=1)
+    if edit == "bool":
+        return np.asarray(array, dtype=bool) if array.dtype.kind in "fiub" else np.ones(3, dtype=bool)
+    if edit == "complex" and array.dtype.kind in "fi":
+        return array.astype(np.complex128)
+    if edit == "text":
+        return np.array(["a", "b"])
+    if edit == "scalar":
+        return np.array(1.0)
+    if edit == "empty":
+        return np.zeros((0,) + array.shape[1:], dtype=array.dtype)
+    if edit == "transpose" and array.ndim >= 2:
+        return array.T.copy()
+    return array
+
+
+def _field_case(saved, tmp_path, field, edit, position):
+    result, good = saved
+    source = Path(tmp_path) / "good.npz"
+    source.write_bytes(good)
+    with np.load(source) as archive:
+        arrays = dict(archive)
+    arrays[field] = _edit_field(arrays[field], edit, position)
+    path = Path(tmp_path) / "edited.npz"
+    np.savez(path, **arrays)
+
+    def confirm(loaded):
+        # What the loader accepts is what the file holds, and a result the schema describes.
+        t = loaded.t
+        assert t.size and np.isfinite(t).all() and (np.diff(t) > 0).all() and t[-1] <= loaded.duration * (1 + 1e-9)
+        assert math.isfinite(loaded.duration) and loaded.duration > 0 and loaded.wall_time >= 0
+        for name in ("q", "coordinates", "u", "tau", "kinetic", "com", "normal"):
+            value = getattr(loaded, name)
+            assert np.isfinite(value).all() and value.shape[0] == t.size
+            np.testing.assert_array_equal(value, np.asarray(arrays[name], dtype=float))
+        assert not np.isnan(loaded.friction_ratio).any() and (loaded.friction_ratio >= 0).all()
+
+    def call():
+        try:
+            return load_result(path)
+        except InvalidInputError as error:
+            assert error.argument == "path" or error.argument.startswith("path["), error.argument
+            raise
+
+    _confirmed_or_refused(call, confirm)
+
+
+@_settings(150)
+@given(field=st.sampled_from(FILE_FIELDS), edit=st.sampled_from(FIELD_EDITS), position=st.integers(0, 10**6))
+def test_result_fields(saved, tmp_path, field, edit, position):
+    _field_case(saved, tmp_path, field, edit, position)
+
+
+@pytest.mark.slow
+@_settings(1500)
+@given(field=st.sampled_from(FILE_FIELDS), edit=st.sampled_from(FIELD_EDITS), position=st.integers(0, 10**6))
+def test_result_fields_slow(saved, tmp_path, field, edit, position):
+    _field_case(saved, tmp_path, field, edit, position)
+
+
+texts = st.text(max_size=300)
+events = st.lists(st.builds(Event, st.sampled_from([*EVENT_KINDS, "bounce", ""]),
+                            st.one_of(st.floats(0, 0.003), st.sampled_from([math.nan, math.inf])), texts,
+                            st.text(max_size=80), st.floats(allow_nan=True, allow_infinity=True)), max_size=4)
+
+
+def _round_trip_case(saved, tmp_path, new_events, frames, method):
+    import dataclasses
+    result, _ = saved
+    n = len(result.t)
+    wrenches = {frame: np.full((n, 6), float(k)) for k, frame in enumerate(frames)}
+    edited = dataclasses.replace(result, events=new_events, environment_wrenches=wrenches, method=method)
+    path = Path(tmp_path) / "round-trip.npz"
+
+    def confirm(written):
+        loaded = load_result(written)
+        assert [(e.kind, e.t, e.detail, e.subject) for e in loaded.events] == \
+            [(e.kind, e.t, e.detail, e.subject) for e in new_events]
+        for a, b in zip(loaded.events, new_events, strict=True):
+            assert a.value == b.value or (math.isnan(a.value) and math.isnan(b.value))
+        assert list(loaded.environment_wrenches) == list(wrenches) and loaded.method == method
+        for frame in wrenches:
+            np.testing.assert_array_equal(loaded.environment_wrenches[frame], wrenches[frame])
+        np.testing.assert_array_equal(loaded.q, result.q)
+
+    _confirmed_or_refused(lambda: edited.save_npz(path), confirm)
+
+
+@_settings(100)
+@given(new_events=events, frames=st.lists(st.text(max_size=20), max_size=3, unique=True), method=texts)
+def test_result_round_trip(saved, tmp_path, new_events, frames, method):
+    _round_trip_case(saved, tmp_path, new_events, frames, method)
+
+
+@pytest.mark.slow
+@_settings(1000)
+@given(new_events=events, frames=st.lists(st.text(max_size=20), max_size=3, unique=True), method=texts)
+def test_result_round_trip_slow(saved, tmp_path, new_events, frames, method):
+    _round_trip_case(saved, tmp_path, new_events, frames, method)
+
+
+# -- the command line in child processes --------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def cli_files(saved, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cli-fuzz")
+    result, good = saved
+    (folder / "run.npz").write_bytes(good)
+    (folder / "junk.npz").write_bytes(good[: len(good) // 3])
+    (folder / "a-file").write_text("x")
+    return folder
+
+
+def _sweep_bad_option(draw):
+    return draw(st.sampled_from([["--runs", "0"], ["--runs", "-3"], ["--workers", "0"], ["--seed", "-1"],
+                                 ["--duration", "-1"], ["--duration", "nan"], ["--duration", "0"],
+                                 ["--address", "tcp://127.0.0.1:1"], ["--address", "nowhere"],
+                                 ["--output", "FOLDER/a-file"], ["--runs", "many"], ["--pose", "cartwheel"]]))
+
+
+@st.composite
+def command_lines(draw):
+    """argv of a krang-dyn command that ends quickly: summary and view --html, or demo and sweep with at least
+    one bad option (a good demo or sweep would run for minutes)."""
+    command = draw(st.sampled_from(["summary", "view", "view", "sweep", "demo"]))
+    option = st.sampled_from
+    if command == "summary":
+        argv = ["summary"] + draw(st.lists(st.one_of(
+            option([["--pose", "lean"], ["--pose", "nope"], ["--wheels", "wheel_left_joint", "wheel_right_joint"],
+                    ["--lock", "waist_joint"], ["--wheel-radius", "0.2667"], ["--wheel-radius", "-1"],
+                    ["--track-width", "nan"], [str(krang.URDF_PATH)], ["FOLDER/a-file"]])), max_size=3).map(
+            lambda parts: [word for part in parts for word in part]))
+    elif command == "view":
+        argv = ["view"] + draw(option([[], ["FOLDER/run.npz"], ["FOLDER/junk.npz"], ["FOLDER"],
+                                       ["FOLDER/none.npz"]]))
+        argv += ["--html", draw(option(["FOLDER/out.html", "FOLDER", "FOLDER/a-file/out.html"]))]
+        argv += [word for part in draw(st.lists(option([
+            ["--speed", "2"], ["--speed", "0"], ["--fps", "10"], ["--fps", "1e9"], ["--repeat", "2"],
+            ["--repeat", "0.5"], ["--opacity", "0.5"], ["--opacity", "0"], ["--pose", "lean"], ["--once"],
+            ["--pose", "flying"]]), max_size=3)) for word in part]
+    elif command == "sweep":
+        argv = ["sweep", "push-recovery"] + _sweep_bad_option(draw)
+        argv += [word for part in draw(st.lists(option([["--runs", "3"], ["--seed", "5"], ["--duration", "0.3"],
+                                                        ["--workers", "1"]]), max_size=2)) for word in part]
+    else:
+        argv = ["demo"] + draw(option([["--pose", "zero"], ["--output", "FOLDER/a-file"], ["--short", "--bogus"]]))
+    return argv
+
+
+def _cli_process_case(cli_files, argv):
+    argv = [word.replace("FOLDER", str(cli_files)) for word in argv]
+    (cli_files / "out.html").unlink(missing_ok=True)
+    done = subprocess.run([sys.executable, "-m", "krang.cli", *argv], cwd=ROOT, capture_output=True, text=True,
+                          timeout=600)
+    assert "Traceback" not in done.stderr, (argv, done.stderr[-3000:])
+    if done.returncode == 2:
+        event("refused: exit 2")
+        last = done.stderr.strip().splitlines()[-1]
+        assert last.startswith("krang-dyn"), (argv, done.stderr)
+        return
+    event("ran")
+    assert done.returncode == 0, (argv, done.returncode, done.stderr[-3000:])
+    assert argv[0] in ("summary", "view"), argv  # demo and sweep always had a bad option
+    if argv[0] == "view":
+        assert (cli_files / "out.html").stat().st_size > 0 and "wrote" in done.stdout
+    else:
+        assert "eigenvalues" in done.stdout or "speeds u" in done.stdout
+
+
+@_settings(6)
+@given(argv=command_lines())
+def test_cli_processes(cli_files, argv):
+    _cli_process_case(cli_files, argv)
+
+
+@pytest.mark.slow
+@_settings(80)
+@given(argv=command_lines())
+def test_cli_processes_slow(cli_files, argv):
+    _cli_process_case(cli_files, argv)

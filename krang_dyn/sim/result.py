@@ -280,10 +280,13 @@ def load_result(path: str | os.PathLike, model: pin.Model | None = None) -> Simu
             contents = {key: archive[key] for key in archive.files}
     except Exception as error:  # noqa: BLE001 -- damaged bytes make zipfile and numpy raise many kinds
         raise refuse("a readable .npz file", f"{type(error).__name__}: {error}") from None
-    if str(contents.get("schema", "")) != SCHEMA or contents.get("schema_version", -1) != SCHEMA_VERSION:
+    schema, version = contents.get("schema"), contents.get("schema_version")
+    if not (schema is not None and schema.shape == () and schema.dtype.kind == "U" and str(schema) == SCHEMA
+            and version is not None and version.shape == () and version.dtype.kind in "iu"
+            and int(version) == SCHEMA_VERSION):
         raise refuse(f"schema {SCHEMA!r} version {SCHEMA_VERSION}",
-                     f"schema {str(contents.get('schema', 'none'))!r} "
-                     f"version {contents.get('schema_version', 'none')}")
+                     f"schema {'none' if schema is None else repr(schema.tolist())[:80]} "
+                     f"version {'none' if version is None else repr(version.tolist())[:40]}")
     required = [s.name for s in SERIES] + list(NAMES) + ["environment_frames", "environment_wrenches", "events",
                                                          "duration", "wall_time", "method"]
     missing = [key for key in required if key not in contents]
