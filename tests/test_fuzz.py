@@ -374,7 +374,9 @@ def test_result_files_slow(saved, tmp_path, edits):
 
 words = st.sampled_from(["view", "demo", "summary", "--fps", "--speed", "--opacity", "--repeat", "--pose",
                          "--html", "--once", "--short", "--output", "home", "zero", "lean", "0", "-1", "2", "1e-6",
-                         "30", "0.5", "nan", "inf", "out.html", "/nonexistent/x.html", "run.npz"])
+                         "30", "0.5", "nan", "inf", "out.html", "/nonexistent/x.html", "run.npz",
+                         "sweep", "push-recovery", "--runs", "--workers", "--seed", "--duration", "--address",
+                         "tcp://127.0.0.1:1", "4294967296", "--wheels", "--lock", "--wheel-radius"])
 
 
 PARSER = build_parser()
@@ -399,6 +401,11 @@ def _cli_case(argv):
         assert args.html is None or Path(args.html).resolve().parent.is_dir()
     if args.command == "demo":
         assert args.pose in ("home", "lean")
+    if args.command == "sweep":
+        assert isinstance(args.runs, int) and 1 <= args.runs <= 10**6
+        assert args.workers is None or (isinstance(args.workers, int) and 1 <= args.workers <= 256)
+        assert isinstance(args.seed, int) and 0 <= args.seed < 2**32 and 0 < args.duration <= 3600
+        assert args.address is None  # nothing listens at the only address the words give
 
 
 @_settings(800)
