@@ -453,3 +453,13 @@ def test_every_good_robot_still_loads(name):
         entry = ROBOTS[name]
         robot = load_robot(robot_path(name), entry.wheel_joints, locked_joints=entry.locked_joints)
     assert _positive_definite(robot) > 0
+
+
+def test_a_massless_leaf_joint_loads_once_locked(tmp_path):
+    """What the error says to do works: locked, the massless link rides on its parent."""
+    root = _tree("tiago")
+    joint, _ = _leaf_revolute(root)
+    _massless_leaf(root)
+    path = _write(root, tmp_path / "massless.urdf")
+    description = load_description(path, [joint.get("name")])
+    assert joint.get("name") not in description.model.names
