@@ -12,7 +12,8 @@ import pytest
 import krang
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.sim.result import SCHEMA_VERSION, load_result
-from krang_dyn.simulation import Event, simulate
+from krang_dyn.sim.events import Event
+from krang_dyn.sim.simulate import simulate
 from krang_dyn.viz import playback as playbacks
 
 LONG = "the left wheel slipped: " + "tangential force beyond mu times the normal force, " * 10 + "é ✓ 車輪"

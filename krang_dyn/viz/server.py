@@ -339,7 +339,7 @@ def _serve() -> None:
             def loopback_listen(port, address=None, **kwargs):
                 return listen(port, address=LOOPBACK, **kwargs)
 
-            app.listen = loopback_listen
+            app.listen = loopback_listen  # type: ignore[method-assign]
             return app
 
         def handle_zmq(self, frames):
