@@ -23,6 +23,7 @@ import numpy as np
 
 import krang
 from krang_dyn import BalanceController, InvalidInputError, Reference, plot_result, simulate
+from krang_dyn.files import write_text
 from krang_dyn.model.planar import heading_rotation, wrap_angle
 
 REACH = {"q_1r": 0.0, "q_2r": 1.5708, "q_3r": 0.0, "q_4r": 0.0, "q_5r": 0.0, "q_6r": 0.0, "q_7r": 0.0}
@@ -173,7 +174,7 @@ def run_demo(output_dir: str | Path = "output/demo", short: bool = False, pose: 
     result.save_csv(output_dir / "demo.csv")
     plot_result(result, output_dir, pitch=robot.speed_names[robot.unactuated_speed], pitch_reference=pitch_reference)
     summary["wall_time_total"] = time.perf_counter() - started
-    (output_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_text(output_dir / "summary.json", json.dumps(summary, indent=2))
     summary["output_dir"] = str(output_dir)
     return summary
 

@@ -45,6 +45,7 @@ import krang
 from krang_dyn.analysis.equilibrium import find_equilibrium, mount_joint_id
 from krang_dyn.control.balance import BalanceController, Reference
 from krang_dyn.errors import InvalidInputError
+from krang_dyn.files import atomic_write
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.sweep.disturbances import Push
 from krang_dyn.sweep.scenario import Control, Metrics, Params, Scenario
@@ -192,7 +193,8 @@ def _save(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_write(path) as stream:
+        fig.savefig(stream, dpi=110, format="png")
     plt.close(fig)
     return path
 

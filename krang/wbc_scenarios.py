@@ -35,6 +35,7 @@ import pinocchio as pin
 
 import krang
 from krang_dyn import BalanceController, Reference, SimulationResult, Wall, WheeledRobot, WholeBodyController, simulate
+from krang_dyn.files import write_text
 
 SCENARIOS = ("reach", "push", "carry", "drive-reach")
 DT = 1e-3
@@ -356,7 +357,7 @@ def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -
         paths += plot_result(result, folder / label)
     summary = {"scenario": outcome.name, "passed": outcome.passed, "verdict": outcome.verdict,
                "figures": outcome.figures, "lqr_pd": outcome.baseline}
-    (folder / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_text(folder / "summary.json", json.dumps(summary, indent=2))
     paths.append(folder / "summary.json")
     if html:
         from krang_dyn import export_html, make_playback
@@ -397,5 +398,5 @@ def update_doc(path: str | Path, outcomes: list[Outcome]) -> Path:
     path = Path(path)
     text = path.read_text(encoding="utf-8")
     start, end = text.index(DOC_START) + len(DOC_START), text.index(DOC_END)
-    path.write_text(text[:start] + "\n" + markdown_figures(outcomes) + "\n" + text[end:], encoding="utf-8")
+    write_text(path, text[:start] + "\n" + markdown_figures(outcomes) + "\n" + text[end:])
     return path

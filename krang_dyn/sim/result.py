@@ -18,6 +18,7 @@ import numpy as np
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError
+from krang_dyn.files import atomic_write
 from krang_dyn.sim.events import EVENT_KINDS, Event
 
 SCHEMA = "krang-dyn simulation result"
@@ -164,6 +165,8 @@ class SimulationResult:
         """Write the result to ``path`` and return the path written.
 
         ``.npz`` is appended if missing, as numpy does.  Read it back with :func:`load_result`.
+        The file is replaced atomically (:func:`krang_dyn.files.atomic_write`): a failed save
+        (a full disk, say) leaves the file that was there.
         """
         path = Path(path)
         if path.suffix != ".npz":
@@ -177,12 +180,16 @@ class SimulationResult:
                                           else np.zeros((0, len(self.t), 6)))
         arrays["events"] = np.array([(e.kind, e.t, e.detail, e.subject, e.value) for e in self.events],
                                     dtype=_EVENT_DTYPE)
-        np.savez_compressed(path, schema=SCHEMA, schema_version=SCHEMA_VERSION, duration=self.duration,
-                            wall_time=self.wall_time, method=self.method, **arrays)
+        with atomic_write(path) as stream:
+            np.savez_compressed(stream, schema=SCHEMA, schema_version=SCHEMA_VERSION, duration=self.duration,
+                                wall_time=self.wall_time, method=self.method, **arrays)
         return path
 
     def save_csv(self, path: str | Path) -> Path:
-        """Write one row per sample, named columns (speeds prefixed ``u_``), to ``path``; returns it."""
+        """Write one row per sample, named columns (speeds prefixed ``u_``), to ``path``; returns it.
+
+        Replaced atomically, as :meth:`save_npz`.
+        """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         columns = {}
@@ -196,7 +203,7 @@ class SimulationResult:
                 for label, column in zip(_column_labels(self, series), values.T, strict=True):
                     columns[label] = column
         columns["energy"] = self.energy
-        with path.open("w", newline="") as stream:
+        with atomic_write(path, "w", newline="", encoding="utf-8") as stream:
             writer = csv.writer(stream)
             writer.writerow(columns)
             writer.writerows(np.column_stack(list(columns.values())).tolist())

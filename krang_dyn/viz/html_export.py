@@ -23,6 +23,7 @@ import pinocchio as pin
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError
+from krang_dyn.files import write_text
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.viz.playback import Playback
 from krang_dyn.viz.scene import Camera, Scene, meshcat_path, view_commands
@@ -154,12 +155,12 @@ def export_html(robot: WheeledRobot, urdf_path: str | os.PathLike, path: str | o
     ``speed`` is simulated seconds per second of animation; ``geometry=False``
     leaves the robot's geometry out (markers and arrows stay); ``ground``,
     ``opacity`` as :class:`~krang_dyn.viz.scene.Scene`; the view as :func:`scene_commands`.
-    Returns the path.
+    The file is replaced atomically (:func:`krang_dyn.files.atomic_write`).  Returns the path.
     """
     scene = Scene(robot, urdf_path, geometry=geometry, ground=ground, opacity=opacity)
     commands = scene_commands(scene, playback, q, speed=speed, fps=fps, camera=camera, background=background,
                               grid=grid, repetitions=repetitions)
     path = Path(path)
-    path.write_text(html_document(commands, title=f"{robot.model.name or 'robot'} - krang-dyn"), encoding="utf-8")
+    write_text(path, html_document(commands, title=f"{robot.model.name or 'robot'} - krang-dyn"))
     return path
 

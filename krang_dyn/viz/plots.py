@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from krang_dyn.files import atomic_write
 from krang_dyn.sim.result import SimulationResult
 
 
@@ -37,7 +38,8 @@ def plot_result(result: SimulationResult, output_dir: str | Path, pitch: str | N
     def save(fig: Any, name: str) -> None:
         fig.tight_layout()
         path = output_dir / name
-        fig.savefig(path, dpi=110)
+        with atomic_write(path) as stream:
+            fig.savefig(stream, dpi=110, format="png")
         plt.close(fig)
         paths.append(path)
 
