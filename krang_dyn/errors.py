@@ -146,18 +146,22 @@ class InfeasibleControlError(KrangDynError, RuntimeError):
 
 
 class SweepIncompleteError(KrangDynError, RuntimeError):
-    """Some runs of a sweep did not finish (their tasks failed); the finished ones are stored.
+    """Some runs of a sweep did not finish; the finished ones are stored.
 
-    Running the same sweep into the same folder again computes only the missing runs.
+    Their tasks failed, or the sweep stopped at a deadline (no worker left, no
+    run finishing).  Running the same sweep into the same folder again computes
+    only the missing runs.
 
     Attributes:
         missing: the numbers of the runs without a result.
         results_dir: the folder holding the finished runs.
+        reason: why: ``"runs failed"``, or the deadline that stopped the sweep.
     """
 
-    def __init__(self, message: str, missing: list[int], results_dir: str) -> None:
+    def __init__(self, message: str, missing: list[int], results_dir: str, reason: str = "runs failed") -> None:
         self.missing = missing
         self.results_dir = results_dir
+        self.reason = reason
         super().__init__(message)
 
 

@@ -3,16 +3,22 @@
 The Dask tests compare against :func:`run_serial`, the same runs computed one
 after the other in this process: a sweep on two worker processes, one whose
 worker is killed mid-way, and one interrupted and resumed must all give that
-table, bit for bit.  Runs are short (0.5 s simulated) with sensor noise, so
+table, bit for bit; so must a sweep whose workers all died (it stops at its deadline naming
+the missing runs) once resumed, and one resumed over a damaged shard.  Runs are short (0.5 s simulated) with sensor noise, so
 that a run's seed changes its numbers (checked: otherwise equal tables would
 prove nothing about seeds).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import json
 import math
 import os
 import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -31,6 +37,7 @@ from krang_dyn.sweep.sensors import Sensed
 from krang_dyn.sweep.space import Choice, Grid, Normal, RandomSpace, Uniform
 from krang_dyn.sweep.verdict import balance_verdict, failure_verdict
 from krang_dyn.sweep.watch import RunStopped, Watchdog
+from tests import sweep_faults
 
 distributed = pytest.importorskip("distributed")
 
@@ -321,3 +328,166 @@ def test_push_recovery_command_writes_the_table_and_heatmaps(tmp_path, capsys):
     assert (tmp_path / "push-vs-payload.png").stat().st_size > 0
     assert (tmp_path / "direction-timing.png").stat().st_size > 0
     assert "3 runs" in capsys.readouterr().out
+
+
+# -- faults: workers that die, runs that hang, damaged folders, two sweeps at once --------------------------
+
+def _lossy_cluster(n_workers: int = 2):
+    """Worker processes without a nanny: one that dies stays dead (as on a machine that ran out of memory)."""
+    from distributed.deploy.subprocess import SubprocessCluster
+
+    return SubprocessCluster(worker_class="distributed.Worker", n_workers=n_workers, threads_per_worker=1,
+                             dashboard_address=None)
+
+
+def _serial_rows(serial: pd.DataFrame, store: ResultStore, numbers) -> None:
+    """Store the serial table's rows ``numbers`` as the workers would have."""
+    for k in numbers:
+        store.write({column: serial[column].to_numpy()[k] for column in serial.columns})
+
+
+def test_a_sweep_whose_workers_die_stops_at_the_deadline_and_resumes_to_the_serial_table(tmp_path, serial, client):
+    # Runs with a push kill their worker from inside the run (os._exit), every time they are tried.
+    dying = dataclasses.replace(SCENARIO, robot=functools.partial(sweep_faults.die_above, SCENARIO.robot,
+                                                                  "push_force", 100.0, 1.0))
+    with _lossy_cluster() as cluster, distributed.Client(cluster) as lossy:
+        lossy.wait_for_workers(2, timeout=120)  # the deadline is on losing workers, not on starting them
+        with pytest.raises(SweepIncompleteError) as error:
+            run_sweep(dying, SPACE, tmp_path, client=lossy, worker_timeout=2.0, stall_timeout=None)
+        assert lossy.nthreads() == {}  # every worker is gone: without the deadline this waits for ever
+    runs = SPACE.runs()
+    stored = ResultStore(tmp_path, describe(SCENARIO, SPACE)).done(runs)
+    assert error.value.missing == sorted(set(range(len(SPACE))) - stored)
+    assert {r.run for r in runs if r.params["push_force"] > 100} <= set(error.value.missing)
+    assert "no worker" in error.value.reason and str(error.value.missing[0]) in str(error.value)
+    if stored:  # the finished runs are kept (in practice runs 0 to 3, which went first), as the serial run has them
+        kept = pd.read_parquet(tmp_path / "results.parquet")
+        assert list(kept["run"]) == sorted(stored)
+        assert_same_bits(kept, serial[serial["run"].isin(stored)].reset_index(drop=True))
+    computed = []
+    table = run_sweep(SCENARIO, SPACE, tmp_path, client=client, on_stored=lambda row: computed.append(row["run"]))
+    assert sorted(computed) == error.value.missing
+    assert_same_bits(table, serial)
+
+
+def test_a_run_that_never_ends_stops_the_sweep_at_the_stall_deadline(tmp_path):
+    space = Grid({"push_force": [0.0, 250.0], "push_start": [0.1], "push_duration": [0.1]})
+    stuck = dataclasses.replace(SCENARIO, robot=functools.partial(sweep_faults.hang_above, SCENARIO.robot,
+                                                                  "push_force", 100.0))
+    with _lossy_cluster() as cluster, distributed.Client(cluster) as busy:
+        busy.wait_for_workers(2, timeout=120)
+        with pytest.raises(SweepIncompleteError) as error:
+            run_sweep(stuck, space, tmp_path, client=busy, stall_timeout=5.0)
+    assert 1 in error.value.missing and "no run finished" in error.value.reason
+    assert error.value.missing == sorted({0, 1} - ResultStore(tmp_path, describe(SCENARIO, space)).done())
+
+
+def test_bad_deadlines_are_named_errors(tmp_path):
+    for name, value in (("worker_timeout", 0.0), ("stall_timeout", -1.0), ("worker_timeout", math.nan)):
+        with pytest.raises(InvalidInputError) as error:
+            run_sweep(SCENARIO, SPACE, tmp_path, **{name: value})
+        assert error.value.argument == name
+
+
+def _truncate(path):
+    path.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
+
+
+def _garbage(path):
+    path.write_bytes(b"PAR1" + bytes(200) + b"PAR1")
+
+
+def _other_seed(path):
+    row = pd.read_parquet(path).iloc[0].to_dict()
+    store = ResultStore(path.parents[1], describe(SCENARIO, SPACE))
+    store.write({**row, "seed": row["seed"] + 1})
+
+
+def _other_sweep(path):
+    row = pd.read_parquet(path).iloc[0].to_dict()
+    other = ResultStore(path.parents[2] / "other", describe(SCENARIO, Grid(SPACE.values, seed=8)))
+    os.replace(other.write(row), path)
+
+
+def _not_one_row(path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)  # its fingerprint kept, the row twice
+    pq.write_table(pa.concat_tables([table, table]), path)
+
+
+@pytest.mark.parametrize("damage", [_truncate, _garbage, _other_seed, _other_sweep, _not_one_row],
+                         ids=lambda damage: damage.__name__.lstrip("_"))
+def test_a_damaged_shard_is_computed_again_on_resume(tmp_path, serial, client, damage):
+    folder = tmp_path / "sweep"
+    store = ResultStore(folder, describe(SCENARIO, SPACE))
+    _serial_rows(serial, store, range(len(SPACE)))
+    runs = SPACE.runs()
+    assert store.done(runs) == set(range(len(SPACE))) and not store.damaged  # negative control: all taken
+    damage(store.shard(5))
+    assert store.done(runs) == set(range(len(SPACE))) - {5} and list(store.damaged) == [5]
+    assert 5 not in set(store.table(runs)["run"])  # the table builds without it
+    computed = []
+    with pytest.warns(RuntimeWarning, match="run 5"):
+        table = run_sweep(SCENARIO, SPACE, folder, client=client, on_stored=lambda row: computed.append(row["run"]))
+    assert computed == [5]
+    assert_same_bits(table, serial)
+
+
+@pytest.mark.parametrize("name", ["notes.parquet", "run-000099.parquet", "run-7.parquet", "results.parquet",
+                                  "run-000001.parquet.tmp"])
+def test_a_foreign_file_among_the_shards_is_refused_by_name(tmp_path, name):
+    store = ResultStore(tmp_path, describe(SCENARIO, SPACE))
+    (store.shards / name).write_bytes(b"not ours")
+    with pytest.raises(InvalidInputError) as error:
+        run_sweep(SCENARIO, SPACE, tmp_path)
+    assert error.value.argument == "results_dir" and name in str(error.value.got)
+
+
+def test_temporary_files_of_interrupted_writes_are_not_foreign_and_go_under_the_lock(tmp_path):
+    store = ResultStore(tmp_path, describe(SCENARIO, SPACE))
+    leftover = store.shards / ".run-000003.parquet.0123456789abcdef.tmp"
+    leftover.write_bytes(b"half a shard")
+    assert store.done(SPACE.runs()) == set() and leftover.exists()  # a reader leaves it (a writer may be at it)
+    with store.lock():
+        assert not leftover.exists()
+
+
+@pytest.mark.parametrize("text", ['{"scenario": "push-rec', "", "\x00\xff"])
+def test_a_damaged_manifest_is_a_named_error(tmp_path, text):
+    (tmp_path / "sweep.json").write_bytes(text.encode("latin-1"))
+    with pytest.raises(InvalidInputError) as error:
+        run_sweep(SCENARIO, SPACE, tmp_path)
+    assert error.value.argument == "results_dir" and "sweep.json" in str(error.value.got)
+
+
+def test_two_sweeps_into_one_folder_the_second_is_refused(tmp_path):
+    store = ResultStore(tmp_path, describe(SCENARIO, SPACE))
+    with store.lock():
+        with pytest.raises(InvalidInputError) as error:
+            run_sweep(SCENARIO, SPACE, tmp_path)
+        assert error.value.argument == "results_dir" and f"process {os.getpid()}" in str(error.value.got)
+    with store.lock():  # released at the end of the block
+        pass
+
+
+def test_the_lock_of_a_process_that_died_is_released(tmp_path):
+    folder, description = tmp_path / "sweep", tmp_path / "description.json"
+    description.write_text(json.dumps(describe(SCENARIO, SPACE)))
+    store = ResultStore(folder, describe(SCENARIO, SPACE))
+    script = (f"import json, time\nfrom krang_dyn.sweep.results import ResultStore\n"
+              f"store = ResultStore({str(folder)!r}, json.loads(open({str(description)!r}).read()))\n"
+              "with store.lock():\n    print('held', flush=True)\n    time.sleep(120)\n")
+    holder = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
+                              cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(InvalidInputError) as error, store.lock():
+            pass
+        assert f"process {holder.pid}" in str(error.value.got)
+    finally:
+        holder.kill()  # SIGKILL: nothing runs in the holder to release the lock
+        holder.wait()
+    with store.lock():  # the kernel released it with the process
+        pass

@@ -5,7 +5,10 @@ each row as its result comes back (:class:`~krang_dyn.sweep.results.ResultStore`
 so an interrupted sweep, or one whose worker died, loses at most the runs in
 flight; running it again into the same folder computes only what is missing.
 Dask itself reruns the task of a worker that died (up to its
-``distributed.scheduler.allowed-failures`` times).
+``distributed.scheduler.allowed-failures`` times).  A sweep never waits for
+ever: with no worker left (``worker_timeout``) or no run finishing
+(``stall_timeout``) it stops with :class:`~krang_dyn.errors.SweepIncompleteError`
+naming the missing runs.
 
 Where it runs:
 
@@ -26,12 +29,16 @@ from __future__ import annotations
 
 import contextlib
 import os
+import queue
+import time
+import warnings
 from collections.abc import Callable, Iterator, Mapping
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
+from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, SweepIncompleteError
 from krang_dyn.sweep.results import ResultStore
 from krang_dyn.sweep.scenario import Metrics, Scenario, evaluate
@@ -102,65 +109,154 @@ def _dask_client(client: Client | None, address: str | None, n_workers: int) -> 
 
 def run_sweep(scenario: Scenario, space: Space, results_dir: str | os.PathLike, *, client: Client | None = None,
               address: str | None = None, n_workers: int = 2, progress: bool = False,
-              on_stored: Callable[[Row], None] | None = None) -> pd.DataFrame:
+              on_stored: Callable[[Row], None] | None = None, worker_timeout: float | None = 120.0,
+              stall_timeout: float | None = 3600.0) -> pd.DataFrame:
     """Run every missing run of ``space`` on Dask, storing each as it finishes; return the table.
+
+    The call ends: with every run stored; or with :class:`SweepIncompleteError`
+    when runs failed, when the cluster has had no worker for ``worker_timeout``
+    seconds (its workers died and none came back), or when no run has finished
+    for ``stall_timeout`` seconds.  The finished runs stay stored either way.
 
     Args:
         scenario: what one run is.  space: the runs.
         results_dir: folder of the shards and the table (``results.parquet``);
-            a folder of the same sweep is resumed, one of another sweep refused.
+            a folder of the same sweep is resumed (its damaged shards computed
+            again, with a warning), one of another sweep refused, one another
+            sweep is writing into refused (:meth:`ResultStore.lock`).
         client: a :class:`distributed.Client` to use (not closed).
         address: a scheduler's address, used if ``client`` is not given.
         n_workers: worker processes of the local cluster (neither given).
         progress: show a tqdm bar.
         on_stored: called with each row right after it is stored.
+        worker_timeout: seconds without any worker (from the start, or since the
+            last one was lost) after which the sweep stops (> 0), or None to wait
+            for workers for ever.
+        stall_timeout: seconds without any run finishing after which the sweep
+            stops (> 0; longer than one run takes), or None for no limit.
 
     Returns:
         One row per run, sorted by ``run`` (also in ``results_dir/results.parquet``).
 
     Raises:
-        SweepIncompleteError: some tasks failed (e.g. their workers kept dying);
-            the rest are stored and a second call computes only the missing ones.
+        SweepIncompleteError: some runs are missing (``missing``; ``reason``
+            says why); the others are stored, and a second call computes only the
+            missing ones.
+        InvalidInputError: a bad argument; ``argument="results_dir"``: the folder
+            holds another sweep, a foreign file in ``shards/``, a damaged
+            ``sweep.json``, or another sweep is writing into it.
     """
     if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
         raise InvalidInputError("n_workers", "an integer >= 1", repr(n_workers))
+    timeouts = {name: None if value is None else checks.positive(value, name)
+                for name, value in (("worker_timeout", worker_timeout), ("stall_timeout", stall_timeout))}
     store = ResultStore(results_dir, describe(scenario, space))
     runs = space.runs()
-    done = store.done()
-    todo = [run for run in runs if run.run not in done]
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(runs), initial=len(runs) - len(todo), unit="run", desc=scenario.name)
-    failed: dict[int, BaseException] = {}
-    try:
-        if todo:
-            from distributed import as_completed
+    with store.lock():
+        done = store.done(runs)
+        if store.damaged:
+            warnings.warn(f"{results_dir}: computing again the runs whose shard is damaged: "
+                          + "; ".join(f"run {run}: {why}" for run, why in sorted(store.damaged.items())),
+                          RuntimeWarning, stacklevel=2)
+        todo = [run for run in runs if run.run not in done]
+        bar = None
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=len(runs), initial=len(runs) - len(todo), unit="run", desc=scenario.name)
+        failed: dict[int, BaseException] = {}
+        stopped = ""
+        try:
+            if todo:
+                with _dask_client(client, address, n_workers) as dask:
+                    futures = {dask.submit(run_row, scenario, run, pure=False): run for run in todo}
+                    try:
+                        stopped = _collect(dask, futures, store, failed, bar, on_stored, **timeouts)
+                    finally:
+                        dask.cancel(list(futures))
+        finally:
+            if bar is not None:
+                bar.close()
+        table = store.table(runs)
+    missing = sorted(set(range(len(runs))) - (set(table["run"]) if len(table) else set()))
+    if not missing:
+        return table
+    stored = f"the {len(runs) - len(missing)} others are stored in {results_dir}: run the sweep again to compute " \
+             "the missing ones"
+    if stopped:
+        raise SweepIncompleteError(f"{len(missing)} of {len(runs)} runs missing ({_runs(missing)}): {stopped}; "
+                                   f"{stored}", missing, str(results_dir), reason=stopped)
+    first = failed[min(failed)]
+    raise SweepIncompleteError(f"{len(failed)} of {len(runs)} runs failed (run {min(failed)}: "
+                               f"{type(first).__name__}: {first}); {stored}", missing, str(results_dir),
+                               reason="runs failed") from first
 
-            with _dask_client(client, address, n_workers) as dask:
-                futures = {dask.submit(run_row, scenario, run, pure=False): run for run in todo}
-                try:
-                    for future in as_completed(futures):
-                        try:
-                            row = future.result()
-                        except Exception as error:  # noqa: BLE001 - reported below, not fatal to the other runs
-                            failed[futures[future].run] = error
-                            continue
-                        store.write(row)
-                        if bar is not None:
-                            bar.update(1)
-                        if on_stored is not None:
-                            on_stored(row)
-                finally:
-                    dask.cancel(list(futures))
-    finally:
+
+_POLL = 1.0
+"""Longest wait [s] between two looks at the cluster while no run finishes."""
+
+
+def _collect(dask: Client, futures: dict, store: ResultStore, failed: dict[int, BaseException], bar: Any,
+             on_stored: Callable[[Row], None] | None, worker_timeout: float | None,
+             stall_timeout: float | None) -> str:
+    """Store each result as it comes; return why it stopped early ("" when every task ended)."""
+    finished: queue.SimpleQueue = queue.SimpleQueue()
+    for future in futures:  # Dask calls back in its own thread; this thread stores
+        future.add_done_callback(finished.put)
+    limits = [t for t in (worker_timeout, stall_timeout) if t is not None]
+    poll = min([_POLL, *(t / 4 for t in limits)])
+    remaining = len(futures)
+    last_progress = last_look = time.monotonic()
+    no_worker_since: float | None = None
+    while remaining:
+        now = time.monotonic()
+        if stall_timeout is not None and now - last_progress > stall_timeout:
+            return f"no run finished for {stall_timeout:g} s (stall_timeout)"
+        if worker_timeout is not None and now - last_look >= poll:
+            last_look = now
+            if _worker_count(dask, poll) > 0:
+                no_worker_since = None
+            elif no_worker_since is None:
+                no_worker_since = now
+            elif now - no_worker_since > worker_timeout:
+                return (f"the cluster has had no worker for {worker_timeout:g} s (worker_timeout): its workers "
+                        "died and none came back")
+        try:
+            future = finished.get(timeout=poll)
+        except queue.Empty:
+            continue
+        if future.status in ("error", "cancelled"):
+            remaining -= 1
+            last_progress = time.monotonic()
+            failed[futures[future].run] = future.exception() if future.status == "error" else \
+                RuntimeError("the task was cancelled")
+            continue
+        try:
+            row = future.result(timeout=poll)
+        except TimeoutError:  # the worker holding the result died before it came: Dask computes it again
+            future.add_done_callback(finished.put)
+            continue
+        except Exception as error:  # noqa: BLE001 - reported by the caller, not fatal to the other runs
+            remaining -= 1
+            failed[futures[future].run] = error
+            continue
+        remaining -= 1
+        last_progress = time.monotonic()
+        store.write(row)
         if bar is not None:
-            bar.close()
-    table = store.table()
-    if failed:
-        first = failed[min(failed)]
-        raise SweepIncompleteError(f"{len(failed)} of {len(runs)} runs failed (run {min(failed)}: "
-                                   f"{type(first).__name__}: {first}); the others are stored in {results_dir}: "
-                                   "run the sweep again to compute the missing ones",
-                                   sorted(failed), str(results_dir)) from first
-    return table
+            bar.update(1)
+        if on_stored is not None:
+            on_stored(row)
+    return ""
+
+
+def _worker_count(dask: Client, timeout: float) -> int:
+    """Workers the scheduler knows now (0 if it does not answer within ``timeout`` [s])."""
+    try:
+        return len(dask.nthreads(callback_timeout=max(timeout, 5.0)))
+    except (OSError, TimeoutError):
+        return 0
+
+
+def _runs(numbers: list[int]) -> str:
+    shown = ", ".join(str(n) for n in numbers[:20])
+    return f"runs {shown}" + (f" and {len(numbers) - 20} more" if len(numbers) > 20 else "")
