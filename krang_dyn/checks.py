@@ -18,36 +18,62 @@ from krang_dyn.errors import InvalidInputError, InvalidTypeError
 
 _FLOAT64 = np.dtype(np.float64)
 
+MAGNITUDE_LIMIT = 1e100
+"""Largest magnitude an array entry may have.  No robot quantity in SI units comes near it, and
+every term of the dynamics stays finite below it: the largest are products of two speeds
+(``C u``), at most 1e200 times the robot's masses and lengths, far from float64's 1.8e308.  Finite
+entries beyond it (1e154 gives inf, then NaN, out of the velocity products) are refused by name.
+The compiled edge (``krang_dyn/model/_edge.c``) holds the same limit."""
+_SQUARED_LIMIT = MAGNITUDE_LIMIT**2
+
+_REAL_KINDS = frozenset("iuf")
+"""numpy dtype kinds that are real numbers: signed and unsigned integers, floats (not bool ``b``,
+complex ``c``, timedelta ``m``, datetime ``M``, object ``O``, text ``U``/``S``, records ``V``)."""
+
 
 def vector(value: Any, size: int, name: str) -> np.ndarray:
     """Return ``value`` as a float64 vector of shape ``(size,)``, or raise.
 
     Raises:
         InvalidTypeError: ``value`` is not array-like of real numbers (``None``, text,
-            a mapping, a masked array, or of dtype bool, complex, object, ...).
-        InvalidInputError: wrong shape, or an entry is NaN or infinite.
+            a mapping, a masked array, or of dtype bool, complex, datetime,
+            timedelta, object, ...).
+        InvalidInputError: wrong shape, or an entry is NaN, infinite or beyond
+            :data:`MAGNITUDE_LIMIT` in magnitude.
     """
     if type(value) is not np.ndarray or value.dtype is not _FLOAT64:  # any other dtype object: convert
         value = _as_float_array(value, name)
     if value.shape != (size,):
         raise InvalidInputError(name, f"shape ({size},)", f"shape {value.shape}")
-    # One dot product is far cheaper than np.isfinite(...).all() on small
-    # vectors; it is NaN or inf whenever an entry is (or on overflow, which the
-    # exact check below then clears).
-    if not math.isfinite(value.dot(value)) and not np.isfinite(value).all():
-        bad = int(np.flatnonzero(~np.isfinite(value))[0])
-        raise InvalidInputError(name, "finite entries", f"{value[bad]} at index {bad}")
+    # One dot product is far cheaper than an entry-wise test on small vectors:
+    # it is at most the squared limit when every entry is within the limit, and
+    # NaN, inf or larger otherwise (or when many entries near the limit add up,
+    # which the exact test then clears).
+    if not value.dot(value) <= _SQUARED_LIMIT:
+        _check_entries(value, name)
     return value
 
 
 def matrix(value: Any, shape: tuple[int, int], name: str) -> np.ndarray:
-    """Return ``value`` as a finite float64 array of exactly ``shape``, or raise."""
+    """Return ``value`` as a float64 array of exactly ``shape``, or raise (as :func:`vector`)."""
     value = _as_float_array(value, name)
     if value.shape != shape:
         raise InvalidInputError(name, f"shape {shape}", f"shape {value.shape}")
-    if not np.isfinite(value).all():
-        raise InvalidInputError(name, "finite entries", "a NaN or infinite entry")
+    _check_entries(value, name)
     return value
+
+
+def _check_entries(value: np.ndarray, name: str) -> None:
+    """Raise if an entry of ``value`` is not finite or beyond :data:`MAGNITUDE_LIMIT`."""
+    bad = ~(np.abs(value) <= MAGNITUDE_LIMIT)  # NaN compares False: caught too
+    if bad.any():
+        index = tuple(int(i) for i in np.argwhere(bad)[0])
+        at = index[0] if len(index) == 1 else index
+        entry = value[index]
+        if np.isfinite(entry):
+            raise InvalidInputError(name, f"entries of magnitude at most {MAGNITUDE_LIMIT:g} (beyond it the "
+                                    "dynamics overflow)", f"{entry} at index {at}")
+        raise InvalidInputError(name, "finite entries", f"{entry} at index {at}")
 
 
 def positive(value: Any, name: str) -> float:
@@ -59,8 +85,10 @@ def positive(value: Any, name: str) -> float:
 
 
 def real(value: Any, name: str) -> float:
-    """Return ``value`` as a finite float, or raise."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+    """Return ``value`` as a finite float of magnitude at most :data:`MAGNITUDE_LIMIT`, or raise."""
+    # numpy counts timedelta64 among its integers; a duration is no plain number
+    if isinstance(value, (bool, np.bool_, np.timedelta64)) or not isinstance(value, (int, float, np.integer,
+                                                                                       np.floating)):
         raise InvalidTypeError(name, "a real number", type(value).__name__)
     try:
         number = float(value)
@@ -68,6 +96,8 @@ def real(value: Any, name: str) -> float:
         raise InvalidInputError(name, "a finite number", f"an integer of {int(value).bit_length()} bits") from None
     if not math.isfinite(number):
         raise InvalidInputError(name, "a finite number", number)
+    if abs(number) > MAGNITUDE_LIMIT:
+        raise InvalidInputError(name, f"a number of magnitude at most {MAGNITUDE_LIMIT:g}", number)
     return number
 
 
@@ -96,8 +126,7 @@ def _as_float_array(value: Any, name: str) -> np.ndarray:
         array = np.asarray(value)
     except (TypeError, ValueError) as error:  # ragged nested sequences
         raise InvalidTypeError(name, "an array of real numbers", f"a ragged sequence ({error})") from None
-    if array.dtype == np.bool_ or not (np.issubdtype(array.dtype, np.floating)
-                                       or np.issubdtype(array.dtype, np.integer)):
+    if array.dtype.kind not in _REAL_KINDS:  # np.issubdtype(timedelta64, np.integer) holds: test the kind
         raise InvalidTypeError(name, "an array of real numbers", f"dtype {array.dtype}")
     # ascontiguousarray would turn a 0-d array into shape (1,): a silent broadcast.
     array = np.asarray(array, dtype=np.float64)

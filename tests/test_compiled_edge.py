@@ -15,6 +15,7 @@ import pinocchio as pin
 import pytest
 
 import krang
+from krang_dyn.checks import MAGNITUDE_LIMIT
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.model import _edge
 from krang_dyn.model.core import unit_norm_pairs
@@ -137,8 +138,8 @@ def test_what_the_edge_refuses_the_python_path_converts_or_raises(robot, state):
 
 
 @pytest.mark.parametrize("argument", ["q", "u", "tau"])
-@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
-def test_a_non_finite_entry_anywhere_is_refused(robot, state, argument, bad):
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, np.nextafter(MAGNITUDE_LIMIT, np.inf), -1e300])
+def test_a_non_finite_or_too_large_entry_anywhere_is_refused(robot, state, argument, bad):
     q, u, tau = state
     arguments = {"q": q, "u": u, "tau": tau}
     for index in range(len(arguments[argument])):
@@ -148,6 +149,42 @@ def test_a_non_finite_entry_anywhere_is_refused(robot, state, argument, bad):
         assert robot._edge.forward_dynamics(spoilt["q"], spoilt["u"], spoilt["tau"]) is None, index
         if argument != "tau":
             assert not robot._edge.is_state(spoilt["q"], spoilt["u"]), index
+
+
+def test_the_edge_holds_the_magnitude_limit_of_the_python_checks(robot, state):
+    """At the limit the edge evaluates, as the core does; one step beyond it refuses, as the checks do."""
+    q, u, tau = state
+    at = np.where(np.arange(len(u)) == 4, MAGNITUDE_LIMIT, u)
+    assert robot._edge.is_state(q, at) and robot._edge.is_input(q, u, np.full(len(tau), -MAGNITUDE_LIMIT))
+    np.testing.assert_array_equal(robot._edge.nonlinear_effects(q, at), robot.core.nonlinear_effects(q, at))
+    beyond = np.where(np.arange(len(u)) == 4, np.nextafter(MAGNITUDE_LIMIT, np.inf), u)
+    assert not robot._edge.is_state(q, beyond) and robot._edge.nonlinear_effects(q, beyond) is None
+    with pytest.raises(InvalidInputError) as caught:
+        robot.nonlinear_effects(q, beyond)
+    assert caught.value.argument == "u"
+
+
+NOT_FLOAT64 = [np.bool_, np.complex128, "timedelta64[s]", "datetime64[s]", object, np.int64, np.uint8, np.float16,
+               np.float32, np.longdouble]
+
+
+@pytest.mark.parametrize("dtype", NOT_FLOAT64, ids=str)
+def test_the_edge_takes_float64_alone(robot, state, dtype):
+    """Every other dtype goes to the Python path, which converts the real ones and names the rest."""
+    q, u, tau = state
+    for bad_q, bad_u, bad_tau in ((q.astype(dtype), u, tau), (q, (u * 10).astype(dtype), tau),
+                                  (q, u, (tau * 10).astype(dtype))):
+        assert robot._edge.forward_dynamics(bad_q, bad_u, bad_tau) is None
+        assert not robot._edge.is_input(bad_q, bad_u, bad_tau)
+    assert robot._edge.mass_matrix(q.astype(dtype)) is None and robot._edge.gravity(q.astype(dtype)) is None
+    spoilt = (u * 10).astype(dtype)
+    if np.dtype(dtype).kind in "iuf":
+        np.testing.assert_allclose(robot.nonlinear_effects(q, spoilt), robot.nonlinear_effects(q, spoilt.astype(float)),
+                                   rtol=1e-15, atol=0)
+    else:
+        with pytest.raises(InvalidTypeError) as caught:
+            robot.nonlinear_effects(q, spoilt)
+        assert caught.value.argument == "u"
 
 
 def test_wrong_speed_and_torque_vectors_are_refused(robot, state):

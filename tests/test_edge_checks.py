@@ -1,5 +1,5 @@
-"""The public methods' checks: a NaN or infinity in any single entry of any argument
-gives the named error, although ``forward_dynamics``, ``nonlinear_effects``,
+"""The public methods' checks: a NaN, an infinity or a magnitude beyond the limit in any single
+entry of any argument gives the named error, although ``forward_dynamics``, ``nonlinear_effects``,
 ``coriolis_matrix`` and ``inverse_dynamics`` test finiteness on their result."""
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ CALLS = {
 
 
 @pytest.mark.filterwarnings("error")  # the named error alone: no numpy warning before it
-@pytest.mark.parametrize("bad", [np.nan, np.inf])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, 1.01e100])  # and beyond the magnitude limit (krang_dyn.checks)
 @pytest.mark.parametrize("method", list(CALLS))
 def test_every_entry_of_every_argument_is_checked(robot, arguments, method, bad):
     names, call = CALLS[method]

@@ -25,7 +25,7 @@ from hypothesis.extra import numpy as hnp
 
 import krang
 from krang.cli import build_parser
-from krang_dyn import load_robot
+from krang_dyn import checks, load_robot
 from krang_dyn.control.balance import BalanceController
 from krang_dyn.analysis.equilibrium import find_equilibrium
 from krang_dyn.errors import KrangDynError
@@ -53,6 +53,12 @@ def _valid_q(draw) -> np.ndarray:
     return ROBOT.configuration(dict(zip(ROBOT.coordinate_names, angles)))
 
 
+LIMIT = checks.MAGNITUDE_LIMIT
+DTYPES = [np.int8, np.int64, np.uint8, np.uint64, np.float16, np.float32, np.longdouble,  # real: converted
+          np.bool_, np.complex64, np.complex128, np.object_, "timedelta64[s]", "timedelta64[ns]",  # refused
+          "datetime64[s]", "U2"]
+
+
 def _bad_array(size: int):
     """Something an array argument of shape ``(size,)`` should refuse, or not (valid ones too)."""
     finite = st.floats(-50, 50)
@@ -62,6 +68,12 @@ def _bad_array(size: int):
         # finite entries stay physical (|x| <= 1e6): beyond, the full-model reference itself overflows
         hnp.arrays(np.float64, size, elements=st.one_of(st.floats(-1e6, 1e6),
                                                         st.sampled_from([math.nan, math.inf, -math.inf]))),
+        # magnitudes beyond the limit (finite, up to float64's largest): refused; beside physical entries
+        hnp.arrays(np.float64, size, elements=st.one_of(
+            st.floats(-1e6, 1e6), st.floats(LIMIT, 1.7976931348623157e308, exclude_min=True),
+            st.floats(-1.7976931348623157e308, -LIMIT, exclude_max=True))),
+        st.builds(lambda a, dtype: a.astype(dtype), hnp.arrays(np.int64, size, elements=st.integers(0, 5)),
+                  st.sampled_from(DTYPES)),
         hnp.arrays(st.sampled_from([np.int64, np.float32, np.complex128, np.object_]), size,
                    elements=st.integers(-5, 5)),
         hnp.arrays(np.bool_, size),
@@ -110,10 +122,10 @@ def _as_vector(x, size):
         array = np.asarray(x)
     except ValueError:
         return None
-    if array.dtype.kind not in "if" or array.shape != (size,):
+    if array.dtype.kind not in "iuf" or array.shape != (size,):  # numbers; not bool, complex, durations, dates
         return None
     array = array.astype(np.float64)
-    return array if np.isfinite(array).all() else None
+    return array if (np.abs(array) <= LIMIT).all() else None  # finite, and within the limit
 
 
 def _as_configuration(q):
@@ -184,7 +196,8 @@ def test_dynamics_methods_slow(data):
 
 names = st.one_of(st.sampled_from(ROBOT.coordinate_names), st.text(max_size=6), st.integers(), st.none())
 values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**400, 10**400), st.text(max_size=3),
-                   st.none(), st.booleans())
+                   st.none(), st.booleans(), st.sampled_from([np.timedelta64(1, "s"), np.datetime64(1, "s"), 1j,
+                                                              np.float32(0.5), np.int8(2), 1e101, -1e300]))
 
 
 def _configuration_case(coordinates):
@@ -195,6 +208,7 @@ def _configuration_case(coordinates):
         for name in set(ROBOT.coordinate_names) - set(given):
             assert back[name] == 0.0
         for name, value in given.items():
+            assert not isinstance(value, (bool, np.bool_, np.timedelta64, complex)) and abs(value) <= LIMIT
             if name in ("x0", "y0"):
                 assert back[name] == pytest.approx(value, abs=1e-12)
             else:
@@ -228,8 +242,10 @@ HOME = ROBOT.configuration(krang.POSES["home"])
 
 @st.composite
 def simulate_arguments(draw):
-    kwargs = {"duration": draw(st.one_of(st.floats(1e-4, 0.006), st.sampled_from([0.0, -1.0, math.nan, "1", 1e12]))),
-              "dt": draw(st.one_of(st.floats(5e-4, 3e-3), st.sampled_from([0.0, math.inf, None]))),
+    kwargs = {"duration": draw(st.one_of(st.floats(1e-4, 0.006), st.sampled_from([0.0, -1.0, math.nan, "1", 1e12, 1e150,
+                                                                                np.timedelta64(3, "ms")]))),
+              "dt": draw(st.one_of(st.floats(5e-4, 3e-3), st.sampled_from([0.0, math.inf, None, np.timedelta64(1, "ms"),
+                                                                          True]))),
               "progress": False}
     if draw(st.booleans()):
         output = draw(_bad_array(M))

@@ -12,7 +12,7 @@
  *
  * An Edge only accepts: every method returns None unless each argument is an
  * exact numpy.ndarray of float64 in native byte order, C-contiguous, of the
- * expected shape, finite, and (q) with every (cos, sin) pair of unit norm
+ * expected shape, finite and within krang_dyn.checks.MAGNITUDE_LIMIT, and (q) with every (cos, sin) pair of unit norm
  * within half the tolerance (Pinocchio's test, with room for the last bit).  On None the robot takes its Python path, which
  * converts what it can and raises the named error of krang_dyn.errors for the
  * rest.  Nothing here raises for a bad argument, so no error text lives here.
@@ -70,14 +70,17 @@ static int is_layout(PyObject *value, npy_intp size)
            && PyArray_ISALIGNED(array);
 }
 
-/* is_layout, and every entry finite. */
+/* krang_dyn.checks.MAGNITUDE_LIMIT: beyond it the dynamics overflow (a test holds the two equal). */
+#define MAGNITUDE_LIMIT 1e100
+
+/* is_layout, and every entry finite and of magnitude at most MAGNITUDE_LIMIT. */
 static int is_plain(PyObject *value, npy_intp size)
 {
     if (!is_layout(value, size))
         return 0;
     const double *x = (const double *)PyArray_DATA((PyArrayObject *)value);
     for (npy_intp i = 0; i < size; ++i)
-        if (!isfinite(x[i]))
+        if (!(fabs(x[i]) <= MAGNITUDE_LIMIT))  /* false for NaN and the infinities too */
             return 0;
     return 1;
 }
