@@ -84,9 +84,12 @@ def test_payload_adds_its_mass_where_the_hand_holds_it(robot):
 
 
 def test_payload_bad_input(robot):
-    with pytest.raises(InvalidInputError) as error:
-        robot.with_payload("left_ee", 1.0, inertia=-np.eye(3))
-    assert error.value.argument == "inertia"
+    for inertia in (-np.eye(3), np.diag([0.0, 0.0, 1.0]), np.diag([0.01, 0.01, 0.03]),  # off the triangle
+                    np.array([[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), np.full((3, 3), np.nan)):
+        with pytest.raises(InvalidInputError) as error:
+            robot.with_payload("left_ee", 1.0, inertia=inertia)
+        assert error.value.argument == "inertia"
+    robot.with_payload("left_ee", 1.0, inertia=np.diag([0.01, 0.01, 0.02]))  # a thin disc: at the edge, taken
     with pytest.raises(InvalidInputError) as error:
         robot.with_payload("left_ee", 0.0)
     assert error.value.argument == "mass"

@@ -346,6 +346,58 @@ def test_a_check_that_would_pass_anything_is_not_what_runs(tmp_path):
     assert moments[0] + moments[1] < moments[2]
 
 
+@pytest.mark.parametrize("old, new", [('mass value="', 'mass value="-3" old="'), ('ixx="', 'ixx="50" old="'),
+                                      ('ixx="', 'ixx="-1" old="')])
+def test_rebuild_runs_the_loaders_checks_on_an_edited_body(tmp_path, old, new):
+    """The torso edits the loader refuses in a file, made to a loaded model: rebuild() refuses them too."""
+    edited = pin.buildModelFromUrdf(str(_edit_link(tmp_path, "torso", old, new)))  # Pinocchio takes them
+    robot = krang.load()
+    joint = robot.model.getJointId("torso_joint")
+    robot.rebuild()  # negative control: the loaded model passes
+    robot.model.inertias[joint] = edited.inertias[edited.getJointId("torso_joint")]
+    with pytest.raises(URDFError) as error:
+        robot.rebuild()
+    assert error.value.element == "body of joint 'torso_joint'"
+
+
+def test_rebuild_refuses_inertia_without_mass_and_a_centre_of_mass_nowhere():
+    robot = krang.load()
+    joint = robot.model.getJointId("torso_joint")
+    for body, value in ((pin.Inertia(0.0, np.zeros(3), 0.1 * np.eye(3)), 0.0),
+                        (pin.Inertia(1.0, np.array([np.nan, 0.0, 0.0]), 0.1 * np.eye(3)), None),
+                        (pin.Inertia(-1.0, np.zeros(3), np.zeros((3, 3))), -1.0)):
+        robot.model.inertias[joint] = body
+        with pytest.raises(URDFError) as error:
+            robot.rebuild()
+        assert error.value.element == "body of joint 'torso_joint'"
+        assert value is None or error.value.value == value
+    robot.model.inertias[joint] = pin.Inertia.Zero()  # a massless body is allowed (as a link without inertia)
+    robot.rebuild()
+
+
+@pytest.mark.parametrize("moments", [(0.1003, 0.0214, 0.0987),  # the torso's own
+                                     (0.0214 + 0.0987, 0.0214, 0.0987),  # at the triangle's edge (a thin plate)
+                                     (50.0, 0.0214, 0.0987),  # beyond it
+                                     (0.1003, -0.0214, 0.0987)])  # a negative moment
+def test_a_payload_inertia_is_taken_where_the_loader_takes_it_as_a_link_inertia(tmp_path, robot, moments):
+    ixx, iyy, izz = moments
+    path = _edit_link(tmp_path, "torso", 'ixx="0.1003" ixy="0" ixz="0" iyy="0.0214" iyz="0" izz="0.0987"',
+                      f'ixx="{ixx!r}" ixy="0" ixz="0" iyy="{iyy!r}" iyz="0" izz="{izz!r}"')
+    try:
+        load_robot(path, WHEELS)
+        loader = "taken"
+    except URDFError:
+        loader = "refused"
+    try:
+        robot.with_payload("left_ee", 6.533, inertia=np.diag(moments))
+        payload = "taken"
+    except InvalidInputError as error:
+        assert error.argument == "inertia"
+        payload = "refused"
+    assert payload == loader
+    assert loader == ("refused" if moments[0] == 50.0 or min(moments) < 0 else "taken")
+
+
 def test_a_rigid_chassis_has_no_equilibrium_to_find():
     from krang_dyn.analysis.equilibrium import find_equilibrium
     rigid = load_robot(robot_path("tiago_no_hand"), ROBOTS["tiago_no_hand"].wheel_joints)

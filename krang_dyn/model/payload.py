@@ -17,6 +17,7 @@ import pinocchio as pin
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError
+from krang_dyn.model.urdf import INERTIA_TOLERANCE, inertia_fault
 
 
 class _Robot(Protocol):
@@ -50,6 +51,10 @@ def with_payload(robot: Robot, frame: str, mass: float, com: np.ndarray | None =
 
     Returns:
         A :class:`~krang_dyn.model.robot.WheeledRobot` with its own model and data.
+
+    Raises:
+        InvalidInputError: a bad argument, e.g. an ``inertia`` the URDF loader would refuse for a link.
+        URDFError: the loaded body fails the loader's checks (:meth:`rebuild` runs them).
     """
     name = robot.end_effector_frames.get(frame, frame) if isinstance(frame, str) else frame
     if not isinstance(name, str) or not robot.model.existFrame(name):
@@ -57,9 +62,11 @@ def with_payload(robot: Robot, frame: str, mass: float, com: np.ndarray | None =
     mass = checks.positive(mass, "mass")
     com = np.zeros(3) if com is None else checks.vector(com, 3, "com")
     inertia = np.zeros((3, 3)) if inertia is None else checks.matrix(inertia, (3, 3), "inertia")
-    if not np.allclose(inertia, inertia.T, atol=1e-12) or np.linalg.eigvalsh(inertia).min() < -1e-12:
-        raise InvalidInputError("inertia", "a symmetric positive semi-definite (3, 3) matrix",
-                                np.round(inertia, 6).tolist())
+    # the URDF loader's test of a link's inertia, to its tolerance relative to this inertia's own size
+    fault = inertia_fault(inertia, INERTIA_TOLERANCE * float(np.trace(np.abs(inertia))))
+    if fault is not None:
+        raise InvalidInputError("inertia", "the rotational inertia of a rigid body (symmetric, principal moments "
+                                ">= 0 and I1 + I2 >= I3)", fault[1], detail=fault[0])
     model = pin.Model(robot.model)
     held = model.frames[model.getFrameId(name)]
     model.inertias[held.parentJoint] = model.inertias[held.parentJoint] + held.placement.act(

@@ -371,8 +371,10 @@ class WheeledRobot:
         """Rebuild the derived models after editing ``model`` (e.g. its inertias).
 
         Raises:
-            URDFError: the edited gravity is not along the ground's -z axis.
+            URDFError: an edited body the URDF loader would refuse, or gravity not along the ground's -z axis.
         """
+        from krang_dyn.model.urdf import check_model_inertias  # the loader's physical checks, on the edited bodies
+        check_model_inertias(self.model, self.urdf_path)
         self._check_gravity()
         self.data = self.model.createData()
         self._build()

@@ -105,6 +105,36 @@ def _read(path: Path) -> yourdfpy.URDF:
             raise URDFError(path, f"not a valid URDF ({type(error).__name__}: {error})") from None
 
 
+def mass_fault(mass: float | None, inertia: np.ndarray) -> tuple[str, object] | None:
+    """Why ``mass`` [kg] cannot carry the rotational inertia ``inertia`` (3, 3) [kg m^2], and the value at fault.
+
+    None if it can: a finite mass, > 0 wherever there is inertia, and finite inertia.
+    """
+    if mass is None or not math.isfinite(mass):
+        return "mass must be finite", mass
+    if not np.isfinite(inertia).all():
+        return "inertia must be finite", inertia.tolist()
+    if mass < 0 or (mass == 0 and inertia.any()):
+        return "mass must be > 0 where a link has inertia", mass
+    return None
+
+
+def inertia_fault(inertia: np.ndarray, tolerance: float) -> tuple[str, object] | None:
+    """Why ``inertia`` (3, 3) [kg m^2], about the centre of mass, is no rigid body's, and the value at fault.
+
+    None if it is one: symmetric, positive semi-definite, principal moments within the
+    triangle inequality, each to ``tolerance`` [kg m^2].
+    """
+    if np.abs(inertia - inertia.T).max() > tolerance:
+        return "inertia must be symmetric", inertia.tolist()
+    moments = np.linalg.eigvalsh(inertia)
+    if moments[0] < -tolerance:
+        return "inertia must be positive semi-definite (principal moments >= 0)", moments.tolist()
+    if moments[0] + moments[1] < moments[2] - tolerance:
+        return "principal moments must satisfy the triangle inequality (I1 + I2 >= I3)", moments.tolist()
+    return None
+
+
 def check_physical(urdf: yourdfpy.URDF, path: Path) -> None:
     """Refuse inertias and joints no physical robot has (see the module docstring)."""
     links = list(urdf.link_map.values())
@@ -113,31 +143,20 @@ def check_physical(urdf: yourdfpy.URDF, path: Path) -> None:
         inertial = link.inertial
         if inertial is None:
             continue
-        mass = inertial.mass
         inertia = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)), dtype=float)
-        if mass is None or not math.isfinite(mass):
-            raise URDFError(path, "mass must be finite", f"link {link.name!r}", mass)
-        if not np.isfinite(inertia).all():
-            raise URDFError(path, "inertia must be finite", f"link {link.name!r}", inertia.tolist())
-        if mass < 0 or (mass == 0 and inertia.any()):
-            raise URDFError(path, "mass must be > 0 where a link has inertia", f"link {link.name!r}", mass)
-        masses.append(mass)
+        fault = mass_fault(inertial.mass, inertia)
+        if fault is not None:
+            raise URDFError(path, fault[0], f"link {link.name!r}", fault[1])
+        masses.append(inertial.mass)
     size = _size(urdf)
     scale = max(sum(masses), 1e-12) * size**2
     for link in links:
         inertial = link.inertial
         if inertial is None or inertial.inertia is None:
             continue
-        inertia = np.asarray(inertial.inertia, dtype=float)
-        if np.abs(inertia - inertia.T).max() > INERTIA_TOLERANCE * scale:
-            raise URDFError(path, "inertia must be symmetric", f"link {link.name!r}", inertia.tolist())
-        moments = np.linalg.eigvalsh(inertia)
-        if moments[0] < -INERTIA_TOLERANCE * scale:
-            raise URDFError(path, "inertia must be positive semi-definite (principal moments >= 0)",
-                            f"link {link.name!r}", moments.tolist())
-        if moments[0] + moments[1] < moments[2] - INERTIA_TOLERANCE * scale:
-            raise URDFError(path, "principal moments must satisfy the triangle inequality "
-                            "(I1 + I2 >= I3)", f"link {link.name!r}", moments.tolist())
+        fault = inertia_fault(np.asarray(inertial.inertia, dtype=float), INERTIA_TOLERANCE * scale)
+        if fault is not None:
+            raise URDFError(path, fault[0], f"link {link.name!r}", fault[1])
     for joint in urdf.joint_map.values():
         if joint.type in ("revolute", "continuous", "prismatic"):
             axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis, dtype=float)
@@ -150,6 +169,33 @@ def check_physical(urdf: yourdfpy.URDF, path: Path) -> None:
             if not (math.isfinite(limit.lower) and math.isfinite(limit.upper)) or limit.lower > limit.upper:
                 raise URDFError(path, "joint limits must be finite with lower <= upper",
                                 f"joint {joint.name!r}", (limit.lower, limit.upper))
+
+
+def check_model_inertias(model: pin.Model, path: str | os.PathLike) -> None:
+    """The checks of :func:`check_physical` on the bodies of a built model, e.g. after editing its inertias.
+
+    Each joint's body (``model.inertias``, the links it carries lumped into one) must have a
+    finite mass, > 0 wherever it has inertia, a finite centre of mass and a rotational
+    inertia that is a rigid body's, to the tolerance the loader uses, relative to the
+    model's total mass and size (its largest joint or frame offset).
+
+    Raises:
+        URDFError: naming the body (``"body of joint 'torso_joint'"``) and the value.
+    """
+    bodies = [(model.names[j], model.inertias[j]) for j in range(1, model.njoints)]
+    for name, body in bodies:
+        fault = mass_fault(body.mass, np.asarray(body.inertia))
+        if fault is None and not np.isfinite(body.lever).all():
+            fault = "centre of mass must be finite", np.asarray(body.lever).tolist()
+        if fault is not None:
+            raise URDFError(path, fault[0], f"body of joint {name!r}", fault[1])
+    offsets = [float(np.linalg.norm(p.translation)) for p in [*model.jointPlacements, *(f.placement for f in
+                                                                                         model.frames)]]
+    scale = max(sum(body.mass for _, body in bodies), 1e-12) * max([1e-3, *offsets])**2
+    for name, body in bodies:
+        fault = inertia_fault(np.asarray(body.inertia), INERTIA_TOLERANCE * scale)
+        if fault is not None:
+            raise URDFError(path, fault[0], f"body of joint {name!r}", fault[1])
 
 
 def _size(urdf: yourdfpy.URDF) -> float:
