@@ -189,6 +189,27 @@ def test_wheels_off_a_common_axle_or_not_horizontal_are_refused(tmp_path):
         assert error.value.path == str(path) and "wheel" in error.value.element
 
 
+@pytest.mark.parametrize("side", ["left", "right"])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_the_wheel_tilt_limit_is_the_documented_angle(tmp_path, side, sign):
+    """CAMBER_TOLERANCE (1e-3 rad) is kept as an angle: a wheel joint turned about the forward axis by
+    just under it loads, just over it or by 0.04 rad (which a test on 1 - cos(tilt) took) does not."""
+    from krang_dyn.model.wheels import CAMBER_TOLERANCE
+
+    y = "0.3575" if side == "left" else "-0.3575"
+    joint = f"wheel_{side}_joint"
+    for tilt, loads in ((CAMBER_TOLERANCE - 1e-12, True), (CAMBER_TOLERANCE + 1e-12, False), (0.04, False)):
+        path = _edit_joint(tmp_path, joint, f'<origin xyz="0 {y} 0" rpy="0 0 0"/>',
+                           f'<origin xyz="0 {y} 0" rpy="{sign * tilt!r} 0 0"/>')
+        if loads:
+            robot = load_robot(path, WHEELS)
+            assert f"{tilt:.3g} rad out of the horizontal" in robot.evaluation_reason  # computed exactly, by projection
+            continue
+        with pytest.raises(URDFError) as error:
+            load_robot(path, WHEELS)
+        assert error.value.element == f"joint {joint!r}" and error.value.value == pytest.approx(tilt, rel=1e-9)
+
+
 def test_a_wheel_hanging_from_a_moving_link_is_refused_by_name(tmp_path):
     path = _edit_joint(tmp_path, "wheel_left_joint", '<parent link="axle"/>', '<parent link="base"/>')
     with pytest.raises(URDFError) as error:

@@ -36,9 +36,19 @@ GEOMETRY_TOLERANCE = 1e-6
 """Relative (to the track width) and angular [rad] tolerance of "coaxial", "horizontal", "on the axle"."""
 
 CAMBER_TOLERANCE = 1e-3
-"""Largest tilt [rad] of a spin axis out of the horizontal (CAD files round their angles).  The
-contact point is taken R below the wheel centre, where a tilt only changes the spin rate
-needed for a given rolling speed, by the factor 1 / cos(tilt), which the speed map keeps."""
+"""Largest tilt [rad] of a spin axis out of the horizontal (CAD files round their angles), tested
+on the angle itself.  The contact point is taken R below the wheel centre, where a tilt only
+changes the spin rate needed for a given rolling speed, by the factor 1 / cos(tilt), which the
+speed map keeps."""
+
+
+def _tilt(axis: np.ndarray, up: np.ndarray) -> float:
+    """The angle [rad] of a spin ``axis`` out of the horizontal plane normal to ``up`` (unit vectors).
+
+    Measured as an angle, not through ``1 - |cos|``, which against a limit of 1e-3 lets 0.045 rad through.
+    """
+    vertical = float(axis @ up)
+    return math.atan2(abs(vertical), float(np.linalg.norm(axis - vertical * up)))
 
 
 @dataclass(frozen=True)
@@ -122,10 +132,15 @@ def locate_wheels(description: Description, wheel_joints, wheel_radius: float | 
     forward = np.cross(axle, up)
     for name, axis in zip(names, axes, strict=True):
         # A spin axis turned about z would scrub sideways as the wheel rolls.
-        if abs(axis @ forward) > GEOMETRY_TOLERANCE or abs(abs(axis @ axle) - 1.0) > CAMBER_TOLERANCE:
+        if abs(axis @ forward) > GEOMETRY_TOLERANCE:
             raise URDFError(path, "the wheels must share one axle: this wheel's spin axis (root frame) is not "
                             "along the line through both wheel centres " + str(np.round(axle, 9).tolist()),
                             f"joint {name!r}", np.round(axis, 9).tolist())
+        tilt = _tilt(axis, up)
+        if tilt > CAMBER_TOLERANCE:
+            raise URDFError(path, f"the wheel's spin axis is tilted {tilt:.6g} rad out of the horizontal, more than "
+                            f"the {CAMBER_TOLERANCE:g} rad the rolling model allows (CAMBER_TOLERANCE)",
+                            f"joint {name!r}", tilt)
     root_forward = np.array([1.0, 0.0, 0.0])
     if forward @ root_forward < -0.5:
         raise InvalidInputError("wheel_joints", f"(left, right): the left wheel on the +y side of the root link "
