@@ -354,12 +354,13 @@ def test_a_sweep_whose_workers_die_stops_at_the_deadline_and_resumes_to_the_seri
         lossy.wait_for_workers(2, timeout=120)  # the deadline is on losing workers, not on starting them
         with pytest.raises(SweepIncompleteError) as error:
             run_sweep(dying, SPACE, tmp_path, client=lossy, worker_timeout=2.0, stall_timeout=None)
+        assert "no worker" in error.value.reason, str(error.value)
         assert lossy.nthreads() == {}  # every worker is gone: without the deadline this waits for ever
     runs = SPACE.runs()
     stored = ResultStore(tmp_path, describe(SCENARIO, SPACE)).done(runs)
     assert error.value.missing == sorted(set(range(len(SPACE))) - stored)
     assert {r.run for r in runs if r.params["push_force"] > 100} <= set(error.value.missing)
-    assert "no worker" in error.value.reason and str(error.value.missing[0]) in str(error.value)
+    assert str(error.value.missing[0]) in str(error.value)
     if stored:  # the finished runs are kept (in practice runs 0 to 3, which went first), as the serial run has them
         kept = pd.read_parquet(tmp_path / "results.parquet")
         assert list(kept["run"]) == sorted(stored)

@@ -182,9 +182,10 @@ def run_sweep(scenario: Scenario, space: Space, results_dir: str | os.PathLike, 
         return table
     stored = f"the {len(runs) - len(missing)} others are stored in {results_dir}: run the sweep again to compute " \
              "the missing ones"
-    if stopped:
-        raise SweepIncompleteError(f"{len(missing)} of {len(runs)} runs missing ({_runs(missing)}): {stopped}; "
-                                   f"{stored}", missing, str(results_dir), reason=stopped)
+    if stopped or not failed:
+        reason = stopped or "their shards, once written, did not read back whole (see ResultStore.damaged)"
+        raise SweepIncompleteError(f"{len(missing)} of {len(runs)} runs missing ({_runs(missing)}): {reason}; "
+                                   f"{stored}", missing, str(results_dir), reason=reason)
     first = failed[min(failed)]
     raise SweepIncompleteError(f"{len(failed)} of {len(runs)} runs failed (run {min(failed)}: "
                                f"{type(first).__name__}: {first}); {stored}", missing, str(results_dir),
@@ -213,7 +214,10 @@ def _collect(dask: Client, futures: dict, store: ResultStore, failed: dict[int, 
             return f"no run finished for {stall_timeout:g} s (stall_timeout)"
         if worker_timeout is not None and now - last_look >= poll:
             last_look = now
-            if _worker_count(dask, poll) > 0:
+            count = _worker_count(dask)
+            if count is None:  # the scheduler did not answer in time (a loaded machine): no news of the workers
+                pass
+            elif count > 0:
                 no_worker_since = None
             elif no_worker_since is None:
                 no_worker_since = now
@@ -249,12 +253,12 @@ def _collect(dask: Client, futures: dict, store: ResultStore, failed: dict[int, 
     return ""
 
 
-def _worker_count(dask: Client, timeout: float) -> int:
-    """Workers the scheduler knows now (0 if it does not answer within ``timeout`` [s])."""
+def _worker_count(dask: Client) -> int | None:
+    """Workers the scheduler knows now; None if it does not answer within 5 s (the stall deadline covers that)."""
     try:
-        return len(dask.nthreads(callback_timeout=max(timeout, 5.0)))
+        return len(dask.nthreads(callback_timeout=5.0))
     except (OSError, TimeoutError):
-        return 0
+        return None
 
 
 def _runs(numbers: list[int]) -> str:
