@@ -189,6 +189,27 @@ def test_wheels_off_a_common_axle_or_not_horizontal_are_refused(tmp_path):
         assert error.value.path == str(path) and "wheel" in error.value.element
 
 
+@pytest.mark.parametrize("side", ["left", "right"])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_the_wheel_tilt_limit_is_the_documented_angle(tmp_path, side, sign):
+    """CAMBER_TOLERANCE (1e-3 rad) is kept as an angle: a wheel joint turned about the forward axis by
+    just under it loads, just over it or by 0.04 rad (which a test on 1 - cos(tilt) took) does not."""
+    from krang_dyn.model.wheels import CAMBER_TOLERANCE
+
+    y = "0.3575" if side == "left" else "-0.3575"
+    joint = f"wheel_{side}_joint"
+    for tilt, loads in ((CAMBER_TOLERANCE - 1e-12, True), (CAMBER_TOLERANCE + 1e-12, False), (0.04, False)):
+        path = _edit_joint(tmp_path, joint, f'<origin xyz="0 {y} 0" rpy="0 0 0"/>',
+                           f'<origin xyz="0 {y} 0" rpy="{sign * tilt!r} 0 0"/>')
+        if loads:
+            robot = load_robot(path, WHEELS)
+            assert f"{tilt:.3g} rad out of the horizontal" in robot.evaluation_reason  # computed exactly, by projection
+            continue
+        with pytest.raises(URDFError) as error:
+            load_robot(path, WHEELS)
+        assert error.value.element == f"joint {joint!r}" and error.value.value == pytest.approx(tilt, rel=1e-9)
+
+
 def test_a_wheel_hanging_from_a_moving_link_is_refused_by_name(tmp_path):
     path = _edit_joint(tmp_path, "wheel_left_joint", '<parent link="axle"/>', '<parent link="base"/>')
     with pytest.raises(URDFError) as error:
@@ -344,6 +365,58 @@ def test_a_check_that_would_pass_anything_is_not_what_runs(tmp_path):
     model = pin.buildModelFromUrdf(str(path))
     moments = np.linalg.eigvalsh(model.inertias[model.getJointId("torso_joint")].inertia)
     assert moments[0] + moments[1] < moments[2]
+
+
+@pytest.mark.parametrize("old, new", [('mass value="', 'mass value="-3" old="'), ('ixx="', 'ixx="50" old="'),
+                                      ('ixx="', 'ixx="-1" old="')])
+def test_rebuild_runs_the_loaders_checks_on_an_edited_body(tmp_path, old, new):
+    """The torso edits the loader refuses in a file, made to a loaded model: rebuild() refuses them too."""
+    edited = pin.buildModelFromUrdf(str(_edit_link(tmp_path, "torso", old, new)))  # Pinocchio takes them
+    robot = krang.load()
+    joint = robot.model.getJointId("torso_joint")
+    robot.rebuild()  # negative control: the loaded model passes
+    robot.model.inertias[joint] = edited.inertias[edited.getJointId("torso_joint")]
+    with pytest.raises(URDFError) as error:
+        robot.rebuild()
+    assert error.value.element == "body of joint 'torso_joint'"
+
+
+def test_rebuild_refuses_inertia_without_mass_and_a_centre_of_mass_nowhere():
+    robot = krang.load()
+    joint = robot.model.getJointId("torso_joint")
+    for body, value in ((pin.Inertia(0.0, np.zeros(3), 0.1 * np.eye(3)), 0.0),
+                        (pin.Inertia(1.0, np.array([np.nan, 0.0, 0.0]), 0.1 * np.eye(3)), None),
+                        (pin.Inertia(-1.0, np.zeros(3), np.zeros((3, 3))), -1.0)):
+        robot.model.inertias[joint] = body
+        with pytest.raises(URDFError) as error:
+            robot.rebuild()
+        assert error.value.element == "body of joint 'torso_joint'"
+        assert value is None or error.value.value == value
+    robot.model.inertias[joint] = pin.Inertia.Zero()  # a massless body is allowed (as a link without inertia)
+    robot.rebuild()
+
+
+@pytest.mark.parametrize("moments", [(0.1003, 0.0214, 0.0987),  # the torso's own
+                                     (0.0214 + 0.0987, 0.0214, 0.0987),  # at the triangle's edge (a thin plate)
+                                     (50.0, 0.0214, 0.0987),  # beyond it
+                                     (0.1003, -0.0214, 0.0987)])  # a negative moment
+def test_a_payload_inertia_is_taken_where_the_loader_takes_it_as_a_link_inertia(tmp_path, robot, moments):
+    ixx, iyy, izz = moments
+    path = _edit_link(tmp_path, "torso", 'ixx="0.1003" ixy="0" ixz="0" iyy="0.0214" iyz="0" izz="0.0987"',
+                      f'ixx="{ixx!r}" ixy="0" ixz="0" iyy="{iyy!r}" iyz="0" izz="{izz!r}"')
+    try:
+        load_robot(path, WHEELS)
+        loader = "taken"
+    except URDFError:
+        loader = "refused"
+    try:
+        robot.with_payload("left_ee", 6.533, inertia=np.diag(moments))
+        payload = "taken"
+    except InvalidInputError as error:
+        assert error.argument == "inertia"
+        payload = "refused"
+    assert payload == loader
+    assert loader == ("refused" if moments[0] == 50.0 or min(moments) < 0 else "taken")
 
 
 def test_a_rigid_chassis_has_no_equilibrium_to_find():
