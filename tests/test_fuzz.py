@@ -521,7 +521,7 @@ def _urdf_case(tmp_path, robot, text):
 
     def confirm(value):
         loaded, q, A, udot = value
-        S_ = loaded.speed_map
+        S_ = loaded.speed_map(loaded.configuration())
         data = loaded.model.createData()
         full = pin.crba(loaded.model, data, q)
         full = np.triu(full) + np.triu(full, 1).T
