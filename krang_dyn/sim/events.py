@@ -1,25 +1,32 @@
 """Events: the moments a run leaves what the rolling model can describe.
 
-The model assumes both wheels on the ground, rolling without slip, and the
+The model assumes every wheel on the ground, rolling without slip, and the
 robot upright above them; it knows neither joint stops nor contacts of other
 bodies.  Each watch below tests one assumption on every recorded sample (every
-``dt``), vectorised over wheels or joints, and locates the crossing in time by
+``dt``), over every wheel or joint, and locates the crossing in time by
 linear interpolation of its indicator between the sample before and the sample
 where it is detected:
 
 * ``lift_off``: a wheel's normal force below zero (indicator ``N``);
 * ``slip``: the tangential force beyond ``mu`` times the normal force
-  (indicator ``mu N - |f_t|``);
-* ``fall``: the pitch (the motor mount joint's angle) beyond ``max_pitch`` in
-  magnitude, or an extremity below the ground plane (indicator: the lowest
-  height of the end-effector frames and of the origins of the tree's leaf
-  joints, the points that reach furthest; testing every body would cost more
-  than the rest of the step);
-* ``joint_limit``: a one-coordinate tree joint past its lower or upper limit
-  (``model.lowerPositionLimit`` / ``upperPositionLimit``) by more than a
-  tolerance (a joint held at its limit does not chatter);
+  (indicator ``mu N - |f_t|``); also where ideal rolling has no finite-force
+  solution at all (the dynamics raise :class:`~krang_dyn.errors.RollingContactError`;
+  located at that evaluation, subject the wheel of the rows concerned);
+* ``fall``: the pitch (``robot.pitch_coordinate``: the motor mount joint's angle,
+  or a free flyer's pitch; no test for a robot without one) beyond ``max_pitch``
+  in magnitude, or an extremity below the ground plane (indicator: the lowest
+  height of ``robot.extremity_frame_ids``, the end-effector frames and the
+  origins of the leaf joints that are not wheels, the points that reach
+  furthest; testing every body would cost more than the rest of the step);
+* ``joint_limit``: a one-coordinate joint below the root (``robot.joint_coordinate_ids``)
+  past its lower or upper limit (``model.lowerPositionLimit`` / ``upperPositionLimit``,
+  where ``lower < upper``: equal bounds mean none) by more than a tolerance (a joint
+  held at its limit does not chatter);
 * ``diverged``: a non-finite state, or a speed beyond ``max_speed`` (a runaway
   that would end in a NaN): detected after the step, located at its end.
+
+A wheel is named by :func:`wheel_labels`: ``"left"``, ``"right"`` on a
+two-wheeled base, else its joint's name.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from krang_dyn.errors import RollingContactError
 from krang_dyn.model.robot import WheeledRobot
 
 EVENT_KINDS = ("lift_off", "slip", "fall", "joint_limit", "diverged")
@@ -38,6 +46,14 @@ DEFAULT_STOP = EVENT_KINDS
 """Kinds that end a run by default (all of them).  ``diverged`` always ends it."""
 
 SIDES = ("left", "right")
+"""The two wheels of a two-wheeled base, in wheel order."""
+
+
+def wheel_labels(robot: WheeledRobot) -> tuple[str, ...]:
+    """How events and results name the wheels: (left, right) on a two-wheeled base, else the wheel names."""
+    if robot.n_wheels == 2 and robot.position_coordinates == ("x0", "y0"):  # the two-wheeled base's coordinates
+        return SIDES
+    return tuple(robot.wheel_names)
 
 
 @dataclass(frozen=True)
@@ -48,11 +64,12 @@ class Event:
         kind: one of :data:`EVENT_KINDS`.
         t: when it happened [s], interpolated within the step that detected it.
         detail: what happened, in words.
-        subject: what it happened to: the wheel side (``"left"``, ``"right"``),
-            the coordinate name, ``"pitch"`` or ``"body"``, or ``"state"``.
+        subject: what it happened to: the wheel (:func:`wheel_labels`; ``"contacts"`` where
+            ideal rolling fails on several), the coordinate name, ``"pitch"`` or ``"body"``,
+            or ``"state"``.
         value: the offending quantity at detection: normal force [N], friction
-            ratio, pitch [rad], lowest height [m], coordinate [rad or m] or the
-            largest speed.
+            ratio, pitch [rad], lowest height [m], coordinate [rad or m], the
+            largest speed, or the :class:`~krang_dyn.errors.RollingContactError`'s value.
     """
 
     kind: str
@@ -73,35 +90,53 @@ def crossing_time(t0: float, t1: float, before: float, after: float) -> float:
 
 
 class ContactWatch:
-    """``lift_off`` and ``slip`` from the recorded ground forces (left, right)."""
+    """``lift_off`` and ``slip`` from the recorded ground forces, one entry per wheel.
 
-    def __init__(self, mu: float) -> None:
+    Args:
+        mu: friction coefficient.
+        labels: the wheels' names (:func:`wheel_labels`).
+    """
+
+    def __init__(self, mu: float, labels: tuple[str, ...]) -> None:
         self.mu = mu
-        self._normal = self._grip = (0.0, 0.0)
+        self.labels = labels
+        self._normal = self._grip = [0.0] * len(labels)
 
-    def check(self, t0: float, t1: float, normal: tuple[float, float], tangential: tuple[float, float]
-              ) -> list[Event]:
-        """Events of the sample at ``t1`` (the previous one at ``t0``); forces [N], (left, right)."""
-        grip = (self.mu * normal[0] - tangential[0], self.mu * normal[1] - tangential[1])
+    def check(self, t0: float, t1: float, forces: list[list[float]]) -> list[Event]:
+        """Events of the sample at ``t1`` (the previous one at ``t0``).
+
+        ``forces``: one ``[forward, lateral, normal]`` row per wheel [N] (``robot.contact_forces``).
+        """
+        mu = self.mu
+        normal = [row[2] for row in forces]
+        grip = [mu * row[2] - math.hypot(row[0], row[1]) for row in forces]
         before_normal, before_grip = self._normal, self._grip
         self._normal, self._grip = normal, grip
-        if normal[0] >= 0.0 and normal[1] >= 0.0 and grip[0] >= 0.0 and grip[1] >= 0.0:  # every sample
+        if min(normal) >= 0.0 and min(grip) >= 0.0:  # every sample
             return []
         events = []
+        labels = self.labels
         if min(normal) < 0.0:  # lift-off makes the friction ratio meaningless: report it alone
-            for k in (0, 1):
-                if normal[k] < 0.0:
-                    events.append(Event("lift_off", crossing_time(t0, t1, before_normal[k], normal[k]),
-                                        f"{SIDES[k]} wheel's normal force {normal[k]:.6g} N < 0", SIDES[k],
-                                        float(normal[k])))
+            for k, value in enumerate(normal):
+                if value < 0.0:
+                    events.append(Event("lift_off", crossing_time(t0, t1, before_normal[k], value),
+                                        f"{labels[k]} wheel's normal force {value:.6g} N < 0", labels[k],
+                                        float(value)))
             return events
-        for k in (0, 1):
-            if grip[k] < 0.0:
-                ratio = tangential[k] / normal[k] if normal[k] > 0 else math.inf
-                events.append(Event("slip", crossing_time(t0, t1, before_grip[k], grip[k]),
-                                    f"{SIDES[k]} wheel needs a friction ratio {ratio:.6g} > mu = {self.mu}",
-                                    SIDES[k], float(ratio)))
+        for k, value in enumerate(grip):
+            if value < 0.0:
+                ratio = math.hypot(forces[k][0], forces[k][1]) / normal[k] if normal[k] > 0 else math.inf
+                events.append(Event("slip", crossing_time(t0, t1, before_grip[k], value),
+                                    f"{labels[k]} wheel needs a friction ratio {ratio:.6g} > mu = {self.mu}",
+                                    labels[k], float(ratio)))
         return events
+
+
+def contact_loss(t: float, error: RollingContactError, labels: tuple[str, ...]) -> Event:
+    """The ``slip`` event of a state where ideal rolling has no finite-force solution (``error``, at ``t``)."""
+    wheels = sorted({row // 3 for row in error.rows if 0 <= row // 3 < len(labels)})
+    subject = labels[wheels[0]] if len(wheels) == 1 else "contacts"
+    return Event("slip", t, str(error), subject, float(error.value))
 
 
 class FallWatch:
@@ -112,7 +147,7 @@ class FallWatch:
         self._margin = self._height = 0.0
 
     def check(self, t0: float, t1: float, pitch: float, lowest: float) -> list[Event]:
-        """Events of the sample at ``t1``: ``pitch`` [rad], ``lowest`` extremity height [m]."""
+        """Events of the sample at ``t1``: ``pitch`` [rad] (0 if none), ``lowest`` extremity height [m] (inf: none)."""
         margin = self.max_pitch - abs(pitch)
         before_margin, before_height = self._margin, self._height
         self._margin, self._height = margin, lowest
@@ -126,7 +161,7 @@ class FallWatch:
 
 
 class JointLimitWatch:
-    """``joint_limit``: tree joints with one coordinate and a finite bound, vectorised."""
+    """``joint_limit``: joints with one coordinate and a range (``lower < upper``), vectorised."""
 
     def __init__(self, robot: WheeledRobot, tolerance: float) -> None:
         model = robot.model
@@ -134,10 +169,10 @@ class JointLimitWatch:
         idx_qs, nqs = list(model.idx_qs), list(model.nqs)
         lower, upper = model.lowerPositionLimit.tolist(), model.upperPositionLimit.tolist()
         names, index, low, high = [], [], [], []
-        for name, joint_id in zip(robot.speed_names[2:], robot.tree_joint_ids, strict=True):
+        for name, joint_id in robot.joint_coordinate_ids.items():
             k = idx_qs[joint_id]
             lo, hi = lower[k], upper[k]
-            if nqs[joint_id] == 1 and (math.isfinite(lo) or math.isfinite(hi)):
+            if nqs[joint_id] == 1 and lo < hi and (math.isfinite(lo) or math.isfinite(hi)):
                 names.append(name)
                 index.append(k)
                 low.append(lo)

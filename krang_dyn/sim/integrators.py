@@ -2,17 +2,26 @@
 
 State: the configuration ``q`` (Pinocchio, shape ``(model.nq,)``) and the
 speeds ``u`` (shape ``(n_speeds,)``); ``udot`` from the constrained forward
-dynamics, positions by the rolling kinematics (eqs. 8-11).
+dynamics (``robot.core.forward_dynamics``), positions by the rolling
+kinematics ``v = S(q) u`` (``robot.core.velocity``).  On a two-wheeled base
+``S`` and the input matrix ``B = S^T B_full`` are constant and read once; on
+the general path (wheels anywhere, :mod:`krang_dyn.model.rolling_contacts`)
+``S(q)`` is evaluated at every stage, and after every step
+``robot.core.constrain`` puts the wheels back on the ground and the speeds
+back on the set-aside rolling rows (:class:`Step` keeps the height drift it
+removed).
 
-Both integrators work on a local chart, so the ``(cos, sin)`` pairs stay exact:
+Both integrators work on a local chart, so the unit quaternion and the
+``(cos, sin)`` pairs stay exact:
 
 * :func:`rk4_step`: classical fixed-step Runge-Kutta on the chart
   ``q = q_n (+) xi`` (Pinocchio's ``integrate`` on the tangent ``xi``, ``nv``
   entries) centred at the step's start.  The chart's velocity is
-  ``xidot = dDifference(q_n, q)  S u``; that factor is the identity except for
-  the planar root while turning, and keeping it makes the scheme fourth order
-  on the manifold (positions following plain stage speeds would be second
-  order whenever the heading changes).
+  ``xidot = dDifference(q_n, q) S(q) u``; that factor is block diagonal by joint
+  and the identity for every joint but the root (planar: its 3 x 3 block, the
+  identity unless the heading changes; free flyer: its 6 x 6 block), and keeping
+  it makes the scheme fourth order on the manifold (positions following plain
+  stage speeds would be second order whenever the root turns).
 * :func:`adaptive_step`: ``scipy.integrate.solve_ivp`` (DOP853 by default) on
   the same chart over one sample interval, where the controller is also
   sampled: a zero-order hold is a discontinuity the adaptive stepper must not
@@ -20,7 +29,12 @@ Both integrators work on a local chart, so the ``(cos, sin)`` pairs stay exact:
 
 The actuator and external work are integrated with the state (same stages), so
 ``energy - energy[0] = work_actuators + work_external`` holds to integration
-accuracy.
+accuracy (the rolling constraints do no work).
+
+Where ideal rolling has no finite-force solution the dynamics raise
+:class:`~krang_dyn.errors.RollingContactError`; :class:`Dynamics` passes it on
+as :class:`ContactLoss`, with the time of the evaluation, which the simulator
+turns into a ``slip`` event.
 
 Nothing here checks its inputs: :func:`krang_dyn.sim.simulate.simulate`
 validates everything once before the first step.
@@ -37,10 +51,19 @@ import pinocchio as pin
 import scipy.integrate
 
 from krang_dyn import checks
-from krang_dyn.errors import InvalidInputError, SimulationError
+from krang_dyn.errors import InvalidInputError, RollingContactError, SimulationError
 from krang_dyn.model.robot import WheeledRobot
 
 WrenchFunction = Callable[[float], np.ndarray]
+
+
+class ContactLoss(Exception):  # noqa: N818 -- not an error of the caller's: the run's end, as an event
+    """The rolling contacts could not hold at time ``t`` [s]; ``error`` says why."""
+
+    def __init__(self, t: float, error: RollingContactError) -> None:
+        super().__init__(str(error))
+        self.t = t
+        self.error = error
 
 
 class Stage(NamedTuple):
@@ -48,6 +71,7 @@ class Stage(NamedTuple):
 
     Attributes:
         udot: shape ``(n_speeds,)``.
+        velocity: Pinocchio's velocity ``v = S(q) u``, shape ``(model.nv,)``.
         actuator_power, external_power: ``u^T B tau`` and ``u^T J^T w`` [W].
         wrenches: the nonzero wrenches applied, ``(frame id, (6,))`` pairs, world-aligned
             at the frame origin (time functions and environment together).
@@ -55,10 +79,21 @@ class Stage(NamedTuple):
     """
 
     udot: np.ndarray
+    velocity: np.ndarray
     actuator_power: float
     external_power: float
     wrenches: list[tuple[int, np.ndarray]]
     environment: dict[str, np.ndarray]
+
+
+def constant_speed_map(robot: WheeledRobot) -> np.ndarray | None:
+    """``S`` if the robot's speed map is constant (a two-wheeled base), else None (``S(q)``).
+
+    The model hands out its constant speed map read-only and a configuration's ``S(q)`` as a
+    fresh array.
+    """
+    S = robot.core.speed_map(robot.reference_configuration)
+    return None if S.flags.writeable else S
 
 
 class Dynamics:
@@ -68,6 +103,10 @@ class Dynamics:
         robot: the robot.
         wrench_functions: ``(frame id, key, f(t) -> (6,))``, keys already resolved to frames.
         environment: elements with ``wrenches(robot, t, q, u) -> {frame name: (6,)}``.
+
+    Attributes:
+        speed_map: the constant ``S`` (two-wheeled base), or None where ``S(q)`` varies.
+        root: a model of the root joint alone, for the chart (:func:`chart_velocity`).
     """
 
     def __init__(self, robot: WheeledRobot, wrench_functions: Sequence[tuple[int, str, WrenchFunction]] = (),
@@ -75,53 +114,83 @@ class Dynamics:
         self.robot = robot
         self.model = robot.model
         self.root = _root_model(robot.model)
-        self.core = robot.core  # the robot's unchecked terms: the speed model, or the projection
-        rest = robot.configuration()
-        self.speed_map = robot.speed_map(rest)
-        self.speed_map_t = np.ascontiguousarray(self.speed_map.T)
-        self.input_matrix = robot.input_matrix(rest)
+        self.root_nq, self.root_nv = self.root.nq, self.root.nv
+        self.core = robot.core  # the robot's unchecked terms: one of its evaluators
+        self.speed_map = constant_speed_map(robot)
+        if self.speed_map is not None:
+            self.speed_map_t = np.ascontiguousarray(self.speed_map.T)
+            self.input_matrix = robot.core.input_matrix(robot.reference_configuration)
+        self.full_input_matrix = robot.full_input_matrix
         self.wrench_functions = list(wrench_functions)
         self.environment = list(environment)
         self._plain = not self.wrench_functions and not self.environment  # no wrench at any stage
+        self._constant_plain = self._plain and self.speed_map is not None
+        self._S: np.ndarray = self.speed_map if self.speed_map is not None else np.zeros((0, 0))  # for that case
         # The frame Jacobians of applied wrenches run in this data; a plain run never needs it.
         self.data = None if self._plain else robot.model.createData()
         self._frame_ids: dict[str, int] = {}
         self.tau = np.zeros(robot.n_torques)
-        self.input_forces = self.input_matrix.dot(self.tau)
+        self._set_forces()
+        self.rk4_weights: dict[float, np.ndarray] = {}  # by step length (a run has one or two)
 
     def set_torques(self, tau: np.ndarray) -> None:
         """Hold ``tau`` (shape ``(n_torques,)``, checked by the caller) until the next call."""
         self.tau = tau
-        self.input_forces = self.input_matrix.dot(tau)
+        self._set_forces()
+
+    def _set_forces(self) -> None:
+        if self.speed_map is not None:  # B tau once per hold
+            self.input_forces = self.input_matrix.dot(self.tau)
+        else:  # B_full tau once per hold; B(q) tau = S(q)^T B_full tau at each stage
+            self.full_forces = self.full_input_matrix.dot(self.tau)
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> Stage:
-        """The right-hand side at ``(t, q, u)`` under the held torques (see :class:`Stage`)."""
-        if self._plain:  # the common case, four times a step: nothing to add to the torques
+        """The right-hand side at ``(t, q, u)`` under the held torques (see :class:`Stage`).
+
+        Raises:
+            ContactLoss: ideal rolling has no finite-force solution at this state.
+        """
+        if self._constant_plain:  # the common case, four times a step: S constant, nothing to add to the torques
             forces = self.input_forces
+            return Stage(self.core.forward_dynamics(q, u, forces), self._S.dot(u), float(u.dot(forces)), 0.0, [], {})
+        try:
+            S = self.speed_map
+            if S is not None:
+                S_t = self.speed_map_t
+                input_forces = self.input_forces
+            else:
+                S = self.core.speed_map(q)
+                S_t = S.T
+                input_forces = S_t.dot(self.full_forces)
+            v = S.dot(u)
+            if self._plain:
+                return Stage(self.core.forward_dynamics(q, u, input_forces), v, float(u.dot(input_forces)), 0.0,
+                             [], {})
+            wrenches: list[tuple[int, np.ndarray]] = []
+            for frame_id, key, function in self.wrench_functions:
+                w = function(t)
+                if type(w) is not np.ndarray or w.shape != (6,) or not math.isfinite(w.dot(w)):
+                    w = self._checked(w, f"wrenches[{key!r}]({t})", t)
+                if w.any():  # a zero wrench changes nothing: skip its Jacobian
+                    wrenches.append((frame_id, w))
+            environment = self._environment(t, q, u) if self.environment else {}
+            for frame, w in environment.items():
+                if w.any():
+                    wrenches.append((self._frame_ids[frame], w))
+            forces = input_forces
+            external_power = 0.0
+            if wrenches:
+                full = np.zeros(self.model.nv)
+                for frame_id, w in wrenches:
+                    full += pin.computeFrameJacobian(self.model, self.data, q, frame_id,
+                                                     pin.LOCAL_WORLD_ALIGNED).T.dot(w)
+                generalized = S_t.dot(full)  # J^T w once per stage: dynamics and power share it
+                forces = forces + generalized
+                external_power = float(generalized.dot(u))
             udot = self.core.forward_dynamics(q, u, forces)
-            return Stage(udot, float(u.dot(forces)), 0.0, [], {})
-        wrenches: list[tuple[int, np.ndarray]] = []
-        for frame_id, key, function in self.wrench_functions:
-            w = function(t)
-            if type(w) is not np.ndarray or w.shape != (6,) or not math.isfinite(w.dot(w)):
-                w = self._checked(w, f"wrenches[{key!r}]({t})", t)
-            if w.any():  # a zero wrench changes nothing: skip its Jacobian
-                wrenches.append((frame_id, w))
-        environment = self._environment(t, q, u) if self.environment else {}
-        for frame, w in environment.items():
-            if w.any():
-                wrenches.append((self._frame_ids[frame], w))
-        forces = self.input_forces
-        external_power = 0.0
-        if wrenches:
-            full = np.zeros(self.model.nv)
-            for frame_id, w in wrenches:
-                full += pin.computeFrameJacobian(self.model, self.data, q, frame_id, pin.LOCAL_WORLD_ALIGNED).T.dot(w)
-            generalized = self.speed_map_t.dot(full)  # J^T w once per stage: dynamics and power share it
-            forces = forces + generalized
-            external_power = float(generalized.dot(u))
-        udot = self.core.forward_dynamics(q, u, forces)
-        return Stage(udot, float(u.dot(self.input_forces)), external_power, wrenches, environment)
+            return Stage(udot, v, float(u.dot(input_forces)), external_power, wrenches, environment)
+        except RollingContactError as error:
+            raise ContactLoss(t, error) from error
 
     def _environment(self, t: float, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
         total: dict[str, np.ndarray] = {}
@@ -132,7 +201,7 @@ class Dynamics:
                 if frame not in self._frame_ids:  # each frame name is resolved once per run
                     if not isinstance(frame, str) or not self.model.existFrame(frame):
                         raise InvalidInputError(f"environment[{k}].wrenches(...)",
-                                                       "keys that are frame names of the model", repr(frame))
+                                                "keys that are frame names of the model", repr(frame))
                     self._frame_ids[frame] = self.model.getFrameId(frame)
                 if type(w) is not np.ndarray or w.shape != (6,) or not math.isfinite(w.dot(w)):
                     w = self._checked(w, f"environment[{k}].wrenches(...)[{frame!r}]", t)
@@ -148,53 +217,59 @@ class Dynamics:
 
 
 def _root_model(model: pin.Model) -> pin.Model:
-    """A model of the planar root joint alone (``nq = 4``, ``nv = 3``)."""
+    """A model of the root joint alone (planar: ``nq = 4``, ``nv = 3``; free flyer: 7, 6)."""
     root = pin.Model()
     root.addJoint(0, model.joints[1], pin.SE3.Identity(), "root")
     return root
 
 
-def _chart_velocity(root: pin.Model, base: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+def chart_velocity(dynamics: Dynamics, base: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``dDifference(base, q) v``, in place in ``v`` (a fresh array) and returned.
 
-    ``base`` is the root's part of the chart's centre, shape ``(4,)``; ``q`` a full configuration.
+    ``base`` is the root's part of the chart's centre, shape ``(root_nq,)``; ``q`` a full configuration.
     """
-    # dDifference is block diagonal by joint and the identity for every joint but the planar root
-    # (revolute, continuous and prismatic joints are flat), so only the root's 3 x 3 block is computed.
-    v[:3] = pin.dDifference(root, base, q[:4], pin.ARG1).dot(v[:3])
+    # dDifference is block diagonal by joint and the identity for every joint but the root
+    # (revolute, continuous and prismatic joints are flat), so only the root's block is computed.
+    nq, nv = dynamics.root_nq, dynamics.root_nv
+    v[:nv] = pin.dDifference(dynamics.root, base, q[:nq], pin.ARG1).dot(v[:nv])
     return v
 
 
 def rk4_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: float, first: Stage | None = None
              ) -> tuple[np.ndarray, np.ndarray, float, float, Stage]:
-    """One RK4 step of ``dt`` from ``(t, q, u)``.
+    """One RK4 step of ``dt`` from ``(t, q, u)`` (before :meth:`constrain`).
 
     Returns:
         ``(q_next, u_next, actuator work [J], external work [J], first stage)``; the
         first stage (at ``(t, q, u)``) is what the recorder stores for the sample.
+
+    Raises:
+        ContactLoss: at a stage where ideal rolling has no finite-force solution.
     """
     # This runs once a step on vectors of ~20 entries, where a numpy call costs more than its
     # arithmetic: hence .dot rather than @ (half the cost here) and each weighted sum as one product.
-    model, root, S = dynamics.model, dynamics.root, dynamics.speed_map
+    model = dynamics.model
     integrate = pin.integrate
     half = 0.5 * dt
-    base = q[:4]
+    base = q[:dynamics.root_nq]
     s1 = dynamics(t, q, u) if first is None else first
-    x1 = S.dot(u)  # chart velocity at the chart's centre is v itself
+    x1 = s1.velocity  # chart velocity at the chart's centre is v itself
     u2 = u + half * s1.udot
     q2 = integrate(model, q, half * x1)
-    x2 = _chart_velocity(root, base, q2, S.dot(u2))
     s2 = dynamics(t + half, q2, u2)
+    x2 = chart_velocity(dynamics, base, q2, s2.velocity)
     u3 = u + half * s2.udot
     q3 = integrate(model, q, half * x2)
-    x3 = _chart_velocity(root, base, q3, S.dot(u3))
     s3 = dynamics(t + half, q3, u3)
+    x3 = chart_velocity(dynamics, base, q3, s3.velocity)
     u4 = u + dt * s3.udot
     q4 = integrate(model, q, dt * x3)
-    x4 = _chart_velocity(root, base, q4, S.dot(u4))
     s4 = dynamics(t + dt, q4, u4)
+    x4 = chart_velocity(dynamics, base, q4, s4.velocity)
     sixth = dt / 6
-    weights = np.array((sixth, 2.0 * sixth, 2.0 * sixth, sixth))  # dt/6 (k1 + 2 k2 + 2 k3 + k4)
+    weights = dynamics.rk4_weights.get(dt)
+    if weights is None:  # once per step length: dt/6 (k1 + 2 k2 + 2 k3 + k4)
+        weights = dynamics.rk4_weights[dt] = np.array((sixth, 2.0 * sixth, 2.0 * sixth, sixth))
     q_next = integrate(model, q, weights.dot(np.array((x1, x2, x3, x4))))
     u_next = u + weights.dot(np.array((s1.udot, s2.udot, s3.udot, s4.udot)))
     work = sixth * (s1.actuator_power + 2 * s2.actuator_power + 2 * s3.actuator_power + s4.actuator_power)
@@ -204,18 +279,20 @@ def rk4_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: flo
 
 def adaptive_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: float, method: str,
                   rtol: float, atol: float) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """``solve_ivp`` over ``[t, t + dt]`` on the chart at ``q``: ``(q_next, u_next, works)``.
+    """``solve_ivp`` over ``[t, t + dt]`` on the chart at ``q``: ``(q_next, u_next, works)`` (before constrain).
 
     Raises:
         SimulationError: ``solve_ivp`` failed.
+        ContactLoss: at an evaluation where ideal rolling has no finite-force solution.
     """
-    model, root, S, nv, n = dynamics.model, dynamics.root, dynamics.speed_map, dynamics.model.nv, len(u)
+    model, nv, n = dynamics.model, dynamics.model.nv, len(u)
+    base = q[:dynamics.root_nq]
 
     def rhs(time_: float, y: np.ndarray) -> np.ndarray:
         qi = pin.integrate(model, q, y[:nv])
         ui = y[nv:nv + n]
         stage = dynamics(time_, qi, ui)
-        return np.concatenate((_chart_velocity(root, q[:4], qi, S.dot(ui)), stage.udot,
+        return np.concatenate((chart_velocity(dynamics, base, qi, stage.velocity), stage.udot,
                                (stage.actuator_power, stage.external_power)))
 
     y0 = np.concatenate((np.zeros(nv), u, (0.0, 0.0)))
@@ -224,3 +301,17 @@ def adaptive_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt
         raise SimulationError(f"solve_ivp failed: {solution.message}", t)
     y = solution.y[:, -1]
     return pin.integrate(model, q, y[:nv]), y[nv:nv + n].copy(), float(y[-2]), float(y[-1])
+
+
+def constrain(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(q, u, drift)`` after a step ending at ``t``: ``robot.core.constrain`` (identity on a two-wheeled base).
+
+    ``drift`` is the largest contact height removed [m].
+
+    Raises:
+        ContactLoss: the wheels cannot be put back on the ground.
+    """
+    try:
+        return dynamics.core.constrain(q, u)
+    except RollingContactError as error:
+        raise ContactLoss(t, error) from error

@@ -21,10 +21,9 @@ from krang_dyn.errors import InvalidInputError
 from krang_dyn.sim.events import EVENT_KINDS, Event
 
 SCHEMA = "krang-dyn simulation result"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 """Written into every ``.npz`` (``schema``, ``schema_version``); :func:`load_result` refuses other files."""
 
-SIDES = ("left", "right")
 AXES = ("x", "y", "z")
 
 
@@ -36,7 +35,8 @@ class Series:
         name: attribute of :class:`SimulationResult` and key in the ``.npz``.
         columns: what its columns are: ``""`` (shape ``(N,)``), ``"nq"``
             (configuration entries, not in the CSV), ``"coordinates"``,
-            ``"speeds"``, ``"torques"``, ``"axes"`` (x, y, z) or ``"sides"`` (left, right).
+            ``"speeds"``, ``"torques"``, ``"axes"`` (x, y, z) or ``"wheels"`` (one per wheel,
+            named ``wheel_names``).
         unit: SI unit, for the reader.
     """
 
@@ -56,13 +56,14 @@ SERIES = (
     Series("work_actuators", "", "J"),
     Series("work_external", "", "J"),
     Series("com", "axes", "m"),
-    Series("normal", "sides", "N"),
-    Series("longitudinal", "sides", "N"),
-    Series("lateral", "sides", "N"),
-    Series("friction_ratio", "sides", "1"),
+    Series("normal", "wheels", "N"),
+    Series("longitudinal", "wheels", "N"),
+    Series("lateral", "wheels", "N"),
+    Series("friction_ratio", "wheels", "1"),
+    Series("contact_drift", "", "m"),
     Series("external_force", "axes", "N"),
 )
-NAMES = ("coordinate_names", "speed_names", "torque_names")
+NAMES = ("coordinate_names", "speed_names", "torque_names", "wheel_names")
 
 
 @dataclass
@@ -82,15 +83,21 @@ class SimulationResult:
         work_actuators: ``int u^T B tau dt`` since the start [J], shape ``(N,)``.
         work_external: work of the external wrenches (and the environment's) since the start [J], ``(N,)``.
         com: total centre of mass, world, shape ``(N, 3)`` [m].
-        normal, longitudinal, lateral: ground forces on (left, right) wheel,
-            shape ``(N, 2)`` [N]; see :mod:`krang_dyn.analysis.ground_reactions`.
-        friction_ratio: ``|tangential| / normal``, shape ``(N, 2)`` (``inf`` on lift-off).
+        normal, longitudinal, lateral: the ground's force on each wheel (columns
+            ``wheel_names``) at its contact point, shape ``(N, n_wheels)`` [N]: along world z,
+            the wheel's forward and lateral directions (``robot.contact_forces``; on a
+            two-wheeled base the heading frame, the lateral total split by load).
+        friction_ratio: ``|tangential| / normal``, shape ``(N, n_wheels)`` (``inf`` on lift-off).
+        contact_drift: the largest contact height [m] put back to zero after the step that
+            ended at each sample (``robot.core.constrain``; 0 on a two-wheeled base), shape ``(N,)``.
         external_force: sum of the external forces, world, shape ``(N, 3)`` [N].
         environment_wrenches: frame name -> shape ``(N, 6)``, the environment elements'
             wrenches on that frame (force [N]; torque [N m], world axes, at the frame origin),
             summed over elements.
         events: the :class:`~krang_dyn.sim.events.Event` list, in time order.
         coordinate_names, speed_names, torque_names: column names.
+        wheel_names: the wheels' columns: ``("left", "right")`` on a two-wheeled base, else
+            the wheel joints' names.
         duration: the simulated time that was asked for [s].
         wall_time: seconds of computing; ``method``: the integrator.
     """
@@ -109,10 +116,12 @@ class SimulationResult:
     longitudinal: np.ndarray
     lateral: np.ndarray
     friction_ratio: np.ndarray
+    contact_drift: np.ndarray
     external_force: np.ndarray
     coordinate_names: tuple[str, ...]
     speed_names: tuple[str, ...]
     torque_names: tuple[str, ...]
+    wheel_names: tuple[str, ...]
     events: list[Event] = field(default_factory=list)
     environment_wrenches: dict[str, np.ndarray] = field(default_factory=dict)
     duration: float = math.nan
@@ -213,14 +222,14 @@ def _column_labels(result: SimulationResult, series: Series) -> list[str]:
         return [f"u_{name}" for name in result.speed_names]
     if series.columns == "torques":
         return list(result.torque_names)
-    suffixes = AXES if series.columns == "axes" else SIDES
+    suffixes = AXES if series.columns == "axes" else result.wheel_names
     return [f"{series.name}_{suffix}" for suffix in suffixes]
 
 
 def _width(series: Series, names: dict[str, tuple[str, ...]], nq: int) -> int | None:
     return {"": None, "nq": nq, "coordinates": len(names["coordinate_names"]),
             "speeds": len(names["speed_names"]), "torques": len(names["torque_names"]),
-            "axes": 3, "sides": 2}[series.columns]
+            "axes": 3, "wheels": len(names["wheel_names"])}[series.columns]
 
 
 def load_result(path: str | Path) -> SimulationResult:
@@ -283,7 +292,7 @@ def load_result(path: str | Path) -> SimulationResult:
     except (ValueError, TypeError) as error:
         raise refuse(f"arrays of schema {SCHEMA!r}", str(error)) from None
     return SimulationResult(**values, coordinate_names=names["coordinate_names"], speed_names=names["speed_names"],
-                            torque_names=names["torque_names"], events=events,
+                            torque_names=names["torque_names"], wheel_names=names["wheel_names"], events=events,
                             environment_wrenches={f: environment[i] for i, f in enumerate(frames)},
                             duration=duration, wall_time=wall_time, method=method)
 

@@ -8,9 +8,17 @@ end-effector side (``"left"``, ``"right"``) or any model frame (e.g.
 Environment elements have ``wrenches(robot, t, q, u) -> {frame name: (6,)}``
 in the same convention, evaluated at every integrator stage.
 
+Every robot runs through the same loop: on a two-wheeled base the speed map
+is constant; on the general path (wheels anywhere: Upkie, Centauro) it is
+evaluated at every stage and each step ends by putting the wheels back on the
+ground (:mod:`krang_dyn.sim.integrators`).
+
 Every sample is watched for the events of :mod:`krang_dyn.sim.events`; by
 default the first one ends the run, and the result keeps every sample up to
 and including the one where it was detected (``result.ok`` is then ``False``).
+Where ideal rolling has no finite-force solution the run ends with a ``slip``
+event at that evaluation, whatever ``stop_on`` says; the result keeps the samples
+before it.
 """
 
 from __future__ import annotations
@@ -23,10 +31,20 @@ import numpy as np
 
 from krang_dyn import checks
 from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
-from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError, RollingContactError
 from krang_dyn.model.robot import WheeledRobot
-from krang_dyn.sim.events import DEFAULT_STOP, EVENT_KINDS, ContactWatch, Event, FallWatch, JointLimitWatch, divergence
-from krang_dyn.sim.integrators import Dynamics, WrenchFunction, adaptive_step, rk4_step
+from krang_dyn.sim.events import (
+    DEFAULT_STOP,
+    EVENT_KINDS,
+    ContactWatch,
+    Event,
+    FallWatch,
+    JointLimitWatch,
+    contact_loss,
+    divergence,
+    wheel_labels,
+)
+from krang_dyn.sim.integrators import ContactLoss, Dynamics, WrenchFunction, adaptive_step, constrain, rk4_step
 from krang_dyn.sim.recording import Recorder
 from krang_dyn.sim.result import SimulationResult
 
@@ -40,6 +58,8 @@ DEFAULT_MAX_PITCH = math.pi / 2
 """Default pitch bound of a ``fall`` [rad]: the body lying flat."""
 DEFAULT_MAX_SPEED = 1e3
 """Default speed beyond which a run has ``diverged`` [m/s or rad/s]."""
+GROUND_TOLERANCE = 1e-9
+"""Largest contact height [m] of a starting configuration (``robot.on_ground`` leaves 1e-12)."""
 
 
 def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, duration: float = 1.0,
@@ -52,8 +72,8 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
     """Simulate from ``(q0, u0)`` for ``duration`` seconds.
 
     Args:
-        q0: initial configuration, shape ``(model.nq,)``.  u0: initial speeds,
-            shape ``(n_speeds,)`` (default zero).
+        q0: initial configuration, shape ``(model.nq,)``, every wheel on the ground
+            (``robot.on_ground``).  u0: initial speeds, shape ``(n_speeds,)`` (default zero).
         duration: simulated time [s], > 0.  The last step is shortened if
             ``duration`` is not a multiple of ``dt``, so the run ends at ``duration``.
         dt: step (``"rk4"``) or sample interval (``"adaptive"``) [s], > 0; also the
@@ -75,16 +95,26 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
         stop_on: event kinds that end the run (default all of
             :data:`~krang_dyn.sim.events.EVENT_KINDS`); the others are only recorded.
             ``diverged`` always ends it.
-        max_pitch: pitch magnitude of a ``fall`` [rad].  max_speed: speed of ``diverged``.
+        max_pitch: pitch magnitude of a ``fall`` [rad] (robots with ``robot.pitch_coordinate``).
+            max_speed: speed of ``diverged``.
 
     Raises:
         InvalidInputError, InvalidTypeError: an argument (or a controller output or
-            wrench, with the time) of the wrong shape, type or value.
+            wrench, with the time) of the wrong shape, type or value; a ``q0`` whose wheels
+            are off the ground, a start ``(q0, u0)`` where ideal rolling has no finite-force
+            solution.
         SimulationError: the adaptive integrator failed.
     """
     if not isinstance(robot, WheeledRobot):
         raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
     q = robot.check_configuration(q0, "q0").copy()
+    try:
+        heights = robot.contact_heights(q)
+    except RollingContactError as error:
+        raise InvalidInputError("q0", "a configuration with every wheel on the ground", str(error)) from None
+    if np.abs(heights).max() > GROUND_TOLERANCE:
+        raise InvalidInputError("q0", f"every wheel on the ground (contact heights within {GROUND_TOLERANCE} m; "
+                                "robot.on_ground puts them there)", f"contact heights {heights.tolist()} m")
     u = np.zeros(robot.n_speeds) if u0 is None else checks.vector(u0, robot.n_speeds, "u0").copy()
     duration = checks.positive(duration, "duration")
     dt = checks.positive(dt, "dt")
@@ -112,10 +142,11 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
 
     dynamics = Dynamics(robot, wrench_functions, environment)
     recorder = Recorder(robot, len(times))
-    contact, fall = ContactWatch(mu), FallWatch(max_pitch)
+    labels = wheel_labels(robot)
+    contact, fall = ContactWatch(mu, labels), FallWatch(max_pitch)
     limits = JointLimitWatch(robot, limit_tolerance)
     events: list[Event] = []
-    work = external_work = 0.0
+    work = external_work = drift = 0.0
     steps = len(times) - 1
     bar = None
     start = time.perf_counter()
@@ -123,7 +154,7 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
 
     def watch(t_before: float, t_now: float, q_now: np.ndarray) -> bool:
         """Test the sample just recorded; ``True`` if an event stops the run."""
-        found = contact.check(t_before, t_now, recorder.sample_normal, recorder.sample_tangential)
+        found = contact.check(t_before, t_now, recorder.sample_forces)
         found += fall.check(t_before, t_now, recorder.sample_pitch, recorder.sample_lowest)
         found += limits.check(t_before, t_now, q_now)
         if not found:  # nearly every sample
@@ -138,18 +169,30 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
             if i < steps and i % hold == 0:
                 tau = zero_tau if controller is None else controller(t, q.copy(), u.copy())
                 dynamics.set_torques(_checked_torques(tau, robot.n_torques, t))
-            stage = dynamics(t, q, u)
-            recorder.record(t, q, u, dynamics.tau, stage, work, external_work)
+            try:
+                stage = dynamics(t, q, u)
+            except ContactLoss as loss:  # this state has no dynamics: the run ends before it
+                if i == 0:
+                    raise InvalidInputError("u0", "speeds at which ideal rolling has a finite-force solution "
+                                            "from q0", str(loss.error)) from None
+                events.append(contact_loss(loss.t, loss.error, labels))
+                break
+            recorder.record(t, q, u, dynamics.tau, stage, work, external_work, drift)
             if watch(sample_times[i - 1] if i else t, t, q) or i == steps:
                 break
             h = sample_times[i + 1] - t
-            if method == "rk4":
-                q_next, u_next, dw, de, _ = rk4_step(dynamics, t, q, u, h, first=stage)
-            else:
-                q_next, u_next, dw, de = adaptive_step(dynamics, t, q, u, h, adaptive_method, rtol, atol)
-            diverged = divergence(sample_times[i + 1], q_next, u_next, max_speed)
-            if diverged is not None:  # keep the last finite sample; nothing non-finite reaches a check
-                events.append(diverged)
+            try:
+                if method == "rk4":
+                    q_next, u_next, dw, de, _ = rk4_step(dynamics, t, q, u, h, first=stage)
+                else:
+                    q_next, u_next, dw, de = adaptive_step(dynamics, t, q, u, h, adaptive_method, rtol, atol)
+                diverged = divergence(sample_times[i + 1], q_next, u_next, max_speed)
+                if diverged is not None:  # keep the last finite sample; nothing non-finite reaches a check
+                    events.append(diverged)
+                    break
+                q_next, u_next, drift = constrain(dynamics, t + h, q_next, u_next)
+            except ContactLoss as loss:
+                events.append(contact_loss(loss.t, loss.error, labels))
                 break
             q, u = q_next, u_next
             work += dw
