@@ -105,11 +105,23 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     import signal
     import time
 
+    import krang_dyn
     from krang_dyn.viz import html_export as meshcat_html
     from krang_dyn.viz import playback as playbacks
     from krang_dyn.viz import server as meshcat_server
 
-    robot = krang.load()
+    if args.urdf is None:
+        robot, urdf_path = krang.load(), krang.URDF_PATH
+    elif args.wheels is None:
+        print("krang-dyn view: a URDF needs --wheels (LEFT RIGHT, or with --root every wheel joint)", file=sys.stderr)
+        return 2
+    else:
+        try:
+            robot = krang_dyn.load_robot(args.urdf, tuple(args.wheels), locked_joints=args.lock or (), root=args.root)
+        except krang_dyn.KrangDynError as error:
+            print(f"krang-dyn view: {error}", file=sys.stderr)
+            return 2
+        urdf_path = args.urdf
     try:
         playback = playbacks.load_result(args.result, nq=robot.model.nq) if args.result else None
     except ValueError as error:
@@ -120,15 +132,17 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         if frames > MAX_FRAMES:
             parser.error(f"--speed {args.speed} and --fps {args.fps} would need {frames:.0f} frames for this "
                          f"{playback.duration:.3g} s result (at most {MAX_FRAMES}); raise --speed or lower --fps")
-    q = None if playback is not None else robot.configuration(krang.POSES[args.pose])
+    q = None
+    if playback is None:  # a pose of Krang's, or another robot's reference stance
+        q = robot.configuration(krang.POSES[args.pose]) if args.urdf is None else robot.reference_configuration
     if args.html:
-        path = meshcat_html.export_html(robot, krang.URDF_PATH, args.html, playback, q, speed=args.speed,
+        path = meshcat_html.export_html(robot, urdf_path, args.html, playback, q, speed=args.speed,
                                         fps=args.fps, opacity=args.opacity, repetitions=args.repeat)
         print(f"wrote {path} (self-contained; open it in a browser)")
         return 0
     # SIGTERM ends the command through the with-block, so the server is closed too.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
-    with meshcat_server.Viewer(robot, krang.URDF_PATH, opacity=args.opacity) as live:
+    with meshcat_server.Viewer(robot, urdf_path, opacity=args.opacity) as live:
         print(f"meshcat: {live.url}  (" + ("plays once, then ends" if args.once else
                                            "Ctrl-C ends the viewer and its server") + ")", flush=True)
         try:
@@ -251,7 +265,13 @@ def build_parser() -> argparse.ArgumentParser:
                       help="times to play the result, in [1, 1000]")
     view.add_argument("--opacity", type=_number(0.0, 1.0, low_open=True), default=0.7,
                       help="robot opacity in (0, 1]")
-    view.add_argument("--pose", choices=sorted(krang.POSES), default="home", help="pose shown without a result")
+    view.add_argument("--pose", choices=sorted(krang.POSES), default="home", help="Krang's pose shown without a result")
+    view.add_argument("--urdf", help="the robot of the result, from its URDF (default: Krang)")
+    view.add_argument("--wheels", nargs="+", metavar="JOINT",
+                      help="its wheel joints: LEFT RIGHT, or with --root any number")
+    view.add_argument("--root", choices=("free_flyer", "planar"),
+                      help="a root joint for wheels anywhere in the tree (wheel-legged robots)")
+    view.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0 (casters, ...)")
     view.add_argument("--once", action="store_true",
                       help="end the live viewer after playing (default: it stays up until closed with Ctrl-C)")
     view.set_defaults(function=lambda args: _view(args, view))

@@ -1,11 +1,12 @@
 """Results to play: the time series a viewer shows, read from arrays or a result file, and sampled in time.
 
 A *playback* is ``time`` (T,) [s] and ``q`` (T, nq) Pinocchio configurations,
-optionally ``ground_reactions`` (T, 2, 3) [N], the ground's force on the
-(left, right) wheel in the heading frame (:math:`x_0` forward, :math:`y_0` left,
-:math:`z` up; the convention of :mod:`krang_dyn.analysis.ground_reactions`), and
-``ee_wrenches`` (T, 2, 6), the (left, right) end-effector wrenches
-(force [N]; torque [N m]) in world-aligned axes.
+optionally ``ground_reactions`` (T, n_wheels, 3) [N], the ground's force on each
+wheel, in wheel order, as ``robot.contact_forces`` gives it (forward, lateral,
+normal in the wheel's contact frame; on a two-wheeled base the heading frame
+:math:`x_0` forward, :math:`y_0` left, :math:`z` up), and ``ee_wrenches``
+(T, 2, 6), the (left, right) end-effector wrenches (force [N]; torque [N m]) in
+world-aligned axes.
 
 :func:`load_result` reads a simulation result file into one;
 :func:`samples` interpolates it at a frame rate (configurations on the
@@ -37,8 +38,8 @@ class Playback:
     Attributes:
         time: sample times [s], shape ``(T,)``, strictly increasing.
         q: Pinocchio configurations, shape ``(T, nq)``.
-        ground_reactions: ground force on the (left, right) wheel at its contact
-            point, heading frame, [N], shape ``(T, 2, 3)``, or None.
+        ground_reactions: ground force on each wheel at its contact point, (forward,
+            lateral, normal) [N], shape ``(T, n_wheels, 3)``, or None.
         ee_wrenches: (left, right) end-effector wrenches, world-aligned
             (force [N]; torque [N m]), shape ``(T, 2, 6)``, or None.
     """
@@ -58,7 +59,7 @@ def make_playback(time_s: ArrayLike, q: ArrayLike, ground_reactions: ArrayLike |
                   ee_wrenches: ArrayLike | None = None, nq: int | None = None) -> Playback:
     """Check and normalise arrays into a :class:`Playback`.
 
-    Shapes are as documented there; ``(T, 6)`` ground reactions and ``(T, 12)``
+    Shapes are as documented there; ``(T, 6)`` ground reactions (two wheels) and ``(T, 12)``
     wrenches are accepted and reshaped.
 
     Raises:
@@ -76,8 +77,8 @@ def make_playback(time_s: ArrayLike, q: ArrayLike, ground_reactions: ArrayLike |
             nq is not None and configurations.shape[1] != nq):
         expected = f"({count}, {nq if nq is not None else 'nq'})"
         raise InvalidInputError("q", f"shape {expected}", f"shape {configurations.shape}")
-    ground = None if ground_reactions is None else _reshape_series(ground_reactions, count, (2, 3),
-                                                                    "ground_reactions")
+    ground = None if ground_reactions is None else _reshape_series(ground_reactions, count, _wheels_shape(
+        ground_reactions, 1), "ground_reactions")
     wrenches = None if ee_wrenches is None else _reshape_series(ee_wrenches, count, (2, 6), "ee_wrenches")
     return Playback(times, configurations, ground, wrenches)
 
@@ -87,20 +88,20 @@ def check_loads(ground_reactions: ArrayLike | None = None, ee_wrenches: ArrayLik
     """Check and normalise the loads of one sample (one row of a :class:`Playback`).
 
     Args:
-        ground_reactions: ground force on the (left, right) wheel, heading frame [N],
-            shape ``(2, 3)`` or ``(6,)``, or None.
+        ground_reactions: ground force on each wheel (forward, lateral, normal) [N],
+            shape ``(n_wheels, 3)`` or ``(6,)`` (two wheels), or None.
         ee_wrenches: (left, right) end-effector wrenches, world-aligned
             (force [N]; torque [N m]), shape ``(2, 6)`` or ``(12,)``, or None.
 
     Returns:
-        ``(ground_reactions (2, 3) or None, ee_wrenches (2, 6) or None)``.
+        ``(ground_reactions (n_wheels, 3) or None, ee_wrenches (2, 6) or None)``.
 
     Raises:
         ValueError: wrong shapes, non-finite values.
         TypeError: non-numeric arrays.
     """
     ground = None if ground_reactions is None else _reshape_series(
-        np.asarray(ground_reactions)[None], 1, (2, 3), "ground_reactions")[0]
+        np.asarray(ground_reactions)[None], 1, _wheels_shape(ground_reactions, 0), "ground_reactions")[0]
     wrenches = None if ee_wrenches is None else _reshape_series(
         np.asarray(ee_wrenches)[None], 1, (2, 6), "ee_wrenches")[0]
     return ground, wrenches
@@ -112,7 +113,7 @@ def load_result(path: str | os.PathLike, nq: int | None = None) -> Playback:
     Either a simulation result (:meth:`krang_dyn.sim.result.SimulationResult.save_npz`, read
     through its schema, :func:`krang_dyn.sim.result.load_result`; the ground forces become
     ``ground_reactions``), or a plain file with the arrays ``time`` and ``q``, optionally
-    ``ground_reactions`` (T, 2, 3) and ``ee_wrenches`` (T, 2, 6).  Other arrays are ignored.
+    ``ground_reactions`` (T, n_wheels, 3) and ``ee_wrenches`` (T, 2, 6).  Other arrays are ignored.
 
     Raises:
         ValueError: (an :class:`~krang_dyn.errors.InvalidInputError`) missing, truncated or
@@ -133,7 +134,7 @@ def load_result(path: str | os.PathLike, nq: int | None = None) -> Playback:
     with archive:
         if "schema" in files:
             result = simulation_result.load_result(path)
-            forces = np.stack([result.longitudinal, result.lateral, result.normal], axis=-1)  # (T, 2, 3)
+            forces = np.stack([result.longitudinal, result.lateral, result.normal], axis=-1)  # (T, n_wheels, 3)
             return make_playback(result.t, result.q, forces, None, nq=nq)
         missing = [key for key in ("time", "q") if key not in files]
         if missing:
@@ -155,7 +156,7 @@ class Sample(NamedTuple):
     q: np.ndarray
     """Configuration, shape ``(nq,)``."""
     ground_reactions: np.ndarray | None
-    """Shape ``(2, 3)`` [N], heading frame, or None."""
+    """Shape ``(n_wheels, 3)`` [N], (forward, lateral, normal), or None."""
     ee_wrenches: np.ndarray | None
     """Shape ``(2, 6)``, world-aligned (force [N]; torque [N m]), or None."""
 
@@ -202,6 +203,12 @@ def _float_array(value: ArrayLike, name: str) -> np.ndarray:
     if not np.isfinite(array).all():
         raise InvalidInputError(name, "finite entries", "a NaN or infinite entry")
     return array
+
+
+def _wheels_shape(value: ArrayLike, axis: int) -> tuple[int, int]:
+    """``(n_wheels, 3)`` of ground reactions whose wheels run along ``axis`` (two for a flat row)."""
+    shape = np.shape(value)
+    return (shape[axis], 3) if len(shape) == axis + 2 and shape[axis] >= 1 else (2, 3)
 
 
 def _reshape_series(value: ArrayLike, count: int, shape: tuple[int, int], name: str) -> np.ndarray:

@@ -53,37 +53,39 @@ def plot_result(result: SimulationResult, output_dir: str | Path, pitch: str | N
         ax[1].set_xlabel("t [s]")
         save(fig, "pitch.png")
 
+    # The root's ground position and heading: (x0, y0, psi) on a two-wheeled base, (x, y, ..., yaw) else.
+    x_name, y_name = result.coordinate_names[:2]
+    heading = "psi" if "psi" in result.coordinate_names else "yaw"
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    ax[0].plot(t, result.coordinate("x0"), label="X0")
-    ax[0].plot(t, result.coordinate("y0"), label="Y0")
-    ax[0].plot(t, result.speed("x"), label="xdot [m/s]")
+    ax[0].plot(t, result.coordinate(x_name), label=x_name)
+    ax[0].plot(t, result.coordinate(y_name), label=y_name)
+    if "x" in result.speed_names:
+        ax[0].plot(t, result.speed("x"), label="xdot [m/s]")
     ax[0].set_xlabel("t [s]")
     ax[0].set_ylabel("[m]")
     ax[0].legend()
-    ax[1].plot(result.coordinate("x0"), result.coordinate("y0"))
+    ax[1].plot(result.coordinate(x_name), result.coordinate(y_name))
     ax[1].set_aspect("equal", adjustable="datalim")
-    ax[1].set_xlabel("X0 [m]")
-    ax[1].set_ylabel("Y0 [m]")
-    ax[1].set_title("path of the axle midpoint")
+    ax[1].set_xlabel(f"{x_name} [m]")
+    ax[1].set_ylabel(f"{y_name} [m]")
+    ax[1].set_title("path of the root")
     save(fig, "position.png")
 
-    fig, ax = plt.subplots(figsize=(8, 3.5))
-    ax.plot(t, result.coordinate("psi"), label="psi [rad]")
-    ax.plot(t, result.speed("psi"), label="psidot [rad/s]")
-    ax.set_xlabel("t [s]")
-    ax.legend()
-    save(fig, "heading.png")
+    if heading in result.coordinate_names:
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        ax.plot(t, result.coordinate(heading), label=f"{heading} [rad]")
+        if heading in result.speed_names:
+            ax.plot(t, result.speed(heading), label=f"{heading} rate [rad/s]")
+        ax.set_xlabel("t [s]")
+        ax.legend()
+        save(fig, "heading.png")
 
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for i in range(2):
-        ax[0].plot(t, result.tau[:, i], label=result.torque_names[i])
-    ax[0].set_ylabel("wheel torque [N m]")
-    ax[0].legend()
-    for i in range(2, len(result.torque_names)):
-        ax[1].plot(t, result.tau[:, i], lw=0.8, label=result.torque_names[i])
-    ax[1].set_ylabel("joint torque [N m]")
-    ax[1].set_xlabel("t [s]")
-    ax[1].legend(ncol=4, fontsize=6)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for i, name in enumerate(result.torque_names):
+        ax.plot(t, result.tau[:, i], lw=0.8, label=name)
+    ax.set_ylabel("torque [N m]")
+    ax.set_xlabel("t [s]")
+    ax.legend(ncol=4, fontsize=6)
     save(fig, "torques.png")
 
     fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
@@ -98,7 +100,7 @@ def plot_result(result: SimulationResult, output_dir: str | Path, pitch: str | N
     save(fig, "energy.png")
 
     fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    for i, side in enumerate(("left", "right")):
+    for i, side in enumerate(result.wheel_names):
         ax[0].plot(t, result.normal[:, i], label=f"normal {side}")
         ax[1].plot(t, result.longitudinal[:, i], label=f"longitudinal {side}")
         ax[1].plot(t, result.lateral[:, i], "--", label=f"lateral {side}")

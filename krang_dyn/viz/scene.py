@@ -8,8 +8,8 @@ after the robot (:attr:`Scene.root`, the Pinocchio model's name):
 * a ground plane at :math:`z = 0`;
 * the total centre of mass (red sphere), its ground projection (red disc) and
   the vertical between them;
-* the wheel contact points (black discs under the wheel centres);
-* arrows: ground reactions at the contact points (green, ``ground_scale`` m/N)
+* the wheel contact points (black discs at each rim's lowest point, ``robot.contact_points``);
+* arrows: ground reactions at the contact points (green, ``ground_scale`` m/N), one per wheel
   and end-effector wrenches at the end-effector frame origins (force orange,
   ``wrench_scale`` m/N; torque purple, ``torque_scale`` m/(N m)).
 
@@ -36,8 +36,8 @@ from numpy.typing import ArrayLike
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
-from krang_dyn.model.planar import heading_rotation
 from krang_dyn.model.robot import SIDES, WheeledRobot
+from krang_dyn.sim.events import wheel_labels
 from krang_dyn.viz.playback import Playback, samples
 
 GROUND_COLOR = 0xB8B8B0
@@ -85,7 +85,7 @@ class Scene:
     :func:`krang_dyn.viz.html_export.export_html` records.
 
     Args:
-        robot: the model; only its ``model``, wheel radius and end-effector
+        robot: the model; its ``model``, wheels (``contact_points``) and end-effector
             frames are used (with a ``pinocchio.Data`` of its own).
         urdf_path: the URDF ``robot`` was loaded from (for its visual geometry).
         geometry: draw the robot's visual geometry (False leaves the markers
@@ -137,13 +137,14 @@ class Scene:
         self.geometry_data = pin.GeometryData(self.geometry_model)
         self.root = root_name(robot)
         self.shapes: list[DrawnShape | None] = [_meshcat_shape(obj) for obj in self.geometry_model.geometryObjects]
-        # The (left, right) wheel joints: the first two wheels carry the ground-force arrows.
-        self._wheel_ids = tuple(robot.wheel_joint_ids)[:2]
+        # Every wheel has a contact marker and a ground-force arrow, named as the simulator names it.
+        self.wheels = wheel_labels(robot)
+        self._wheel_axes = [(j, self.model.joints[j].idx_v) for j in robot.wheel_joint_ids]
         frames = robot.end_effector_frames
         self._ee_ids = {side: self.model.getFrameId(frame) for side, frame in frames.items()}
         self._arrows: dict[str, _Arrow] = {}
-        for side in SIDES:
-            self._arrows[f"ground_{side}"] = _Arrow(f"{self.root}/arrows/ground_{side}", GROUND_ARROW_COLOR)
+        for wheel in self.wheels:
+            self._arrows[f"ground_{wheel}"] = _Arrow(f"{self.root}/arrows/ground_{wheel}", GROUND_ARROW_COLOR)
         for side in self._ee_ids:
             self._arrows[f"force_{side}"] = _Arrow(f"{self.root}/arrows/force_{side}", FORCE_ARROW_COLOR)
             self._arrows[f"torque_{side}"] = _Arrow(f"{self.root}/arrows/torque_{side}", TORQUE_ARROW_COLOR)
@@ -174,9 +175,9 @@ class Scene:
         commands.append(SetObject(g.Sphere(0.035), material(COM_COLOR), meshcat_path(f"{com}/point")))
         commands.append(SetObject(g.Cylinder(0.004, 0.05), material(COM_COLOR), meshcat_path(f"{com}/ground")))
         commands.append(SetObject(g.Cylinder(1.0, 0.004), material(COM_COLOR, 0.7), meshcat_path(f"{com}/line")))
-        for side in SIDES:
+        for wheel in self.wheels:
             commands.append(SetObject(g.Cylinder(0.004, 0.03), material(CONTACT_COLOR),
-                                      meshcat_path(f"{self.root}/contacts/{side}")))
+                                      meshcat_path(f"{self.root}/contacts/{wheel}")))
         for arrow in self._arrows.values():
             commands.append(SetObject(g.Cylinder(1.0, _ARROW_RADIUS), material(arrow.color),
                                       meshcat_path(arrow.path + "/shaft")))
@@ -198,12 +199,16 @@ class Scene:
 
         Args:
             q: configuration, shape ``(model.nq,)``.
-            ground_reactions: shape ``(2, 3)`` [N], heading frame (see :class:`Playback`).
+            ground_reactions: shape ``(n_wheels, 3)`` [N], (forward, lateral, normal) in each
+                wheel's contact frame (see :class:`Playback`).
             ee_wrenches: shape ``(2, 6)``, world-aligned (force [N]; torque [N m]).
         """
         q = self.robot.check_configuration(q)
         model, data = self.model, self.data
-        pin.forwardKinematics(model, data, q)
+        if ground_reactions is not None and np.shape(ground_reactions) != (len(self.wheels), 3):
+            raise InvalidInputError("ground_reactions", f"shape ({len(self.wheels)}, 3): one row per wheel",
+                                    f"shape {np.shape(ground_reactions)}")
+        pin.computeJointJacobians(model, data, q)  # the placements, and the wheels' axes
         pin.updateFramePlacements(model, data)
         transforms = {}
         if self.show_geometry:
@@ -217,15 +222,12 @@ class Scene:
         ground_point = np.array([com[0], com[1], 0.0])
         transforms[f"{self.root}/com/ground"] = _translation(ground_point) @ _Y_TO_Z
         transforms[f"{self.root}/com/line"] = _segment(ground_point, com)
-        contacts = self.contact_points(q, kinematics_done=True)
-        for side, point in zip(SIDES, contacts, strict=True):
-            transforms[f"{self.root}/contacts/{side}"] = _translation(point) @ _Y_TO_Z
-        # The heading frame: the root's yaw (the planar root's psi; a free flyer's yaw).
-        root = data.oMi[1].rotation
-        heading = heading_rotation(math.atan2(root[1, 0], root[0, 0]))
-        for index, side in enumerate(SIDES):
-            force = np.zeros(3) if ground_reactions is None else heading @ ground_reactions[index]
-            transforms.update(self._arrow(f"ground_{side}", contacts[index], force * self.ground_scale))
+        contacts = self.contact_points(q)
+        for wheel, point in zip(self.wheels, contacts, strict=True):
+            transforms[f"{self.root}/contacts/{wheel}"] = _translation(point) @ _Y_TO_Z
+        for index, wheel in enumerate(self.wheels):
+            force = np.zeros(3) if ground_reactions is None else self._contact_axes(index) @ ground_reactions[index]
+            transforms.update(self._arrow(f"ground_{wheel}", contacts[index], force * self.ground_scale))
         for index, side in enumerate(SIDES):
             if side not in self._ee_ids:
                 continue
@@ -235,17 +237,22 @@ class Scene:
             transforms.update(self._arrow(f"torque_{side}", origin, wrench[3:] * self.torque_scale))
         return transforms
 
-    def contact_points(self, q: np.ndarray, kinematics_done: bool = False) -> np.ndarray:
-        """World positions [m] of the (left, right) wheel contact points, shape ``(2, 3)``.
+    def contact_points(self, q: np.ndarray) -> np.ndarray:
+        """World positions [m] of the wheels' contact points, shape ``(n_wheels, 3)`` (``robot.contact_points``)."""
+        return self.robot.contact_points(q)
 
-        The points are on the ground (:math:`z = 0`) under each wheel centre.
+    def _contact_axes(self, index: int) -> np.ndarray:
+        """Columns: wheel ``index``'s contact frame (forward, lateral, normal) in world axes, at the last ``frame``.
+
+        Forward is the wheel's spin axis crossed with the ground normal, the convention of
+        ``robot.contact_forces`` (on a two-wheeled base, whose wheels turn about the axle's
+        +y, the heading frame).
         """
-        if not kinematics_done:
-            q = self.robot.check_configuration(q)
-            pin.forwardKinematics(self.model, self.data, q)
-        points = np.array([self.data.oMi[j].translation for j in self._wheel_ids])
-        points[:, 2] = 0.0
-        return points
+        joint, column = self._wheel_axes[index]
+        axle = pin.getJointJacobian(self.model, self.data, joint, pin.LOCAL_WORLD_ALIGNED)[3:, column]
+        forward = np.array([axle[1], -axle[0], 0.0])  # axle x (0, 0, 1)
+        forward /= np.linalg.norm(forward)
+        return np.column_stack((forward, (-forward[1], forward[0], 0.0), (0.0, 0.0, 1.0)))
 
     def _arrow(self, name: str, origin: np.ndarray, vector: np.ndarray) -> dict[str, np.ndarray]:
         path = self._arrows[name].path

@@ -85,7 +85,7 @@ class Viewer:
 
         Args:
             q: configuration, shape ``(nq,)``.
-            ground_reactions: shape ``(2, 3)`` [N, heading frame], or None.
+            ground_reactions: shape ``(n_wheels, 3)`` [N, each wheel's contact frame], or None.
             ee_wrenches: shape ``(2, 6)`` [N; N m, world-aligned], or None
                 (see :class:`krang_dyn.viz.playback.Playback`).
         """
