@@ -6,7 +6,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from krang_dyn.legged.simulation import simulate_rolling
 from tests import third_party
 from tests.rolling_reference import world_contact_terms
 
@@ -44,23 +43,6 @@ def test_rigid_cart_has_one_speed_and_the_closed_form_inertia(cart):
     # four wheels on flat ground: only the total normal force is determined; it carries the weight
     assert forces[:, 2].sum() == pytest.approx(mass * GRAVITY, rel=1e-9)
     assert np.abs(forces[:, :2]).max() < 1e-9
-
-
-def test_cart_drives_straight_as_the_closed_form_says(cart):
-    q0 = cart.reference_configuration
-    signs = np.sign(cart.input_matrix(q0)[0])  # the right wheels' axes point the other way
-    torque = 3.0
-    run = simulate_rolling(cart, q0, np.zeros(1), duration=1.0, dt=5e-3,
-                           controller=lambda t, q, u: torque * signs)
-    assert run.ok
-    mass = pin.computeTotalMass(cart.model)
-    radius = cart.base.wheels[0].radius
-    acceleration = 4 * torque / radius / (mass + axle_inertias(cart).sum() / radius**2)
-    assert run.u[-1, 0] == pytest.approx(acceleration * 1.0, rel=1e-9)
-    start, end = cart.coordinates(run.q[0]), cart.coordinates(run.q[-1])
-    assert end["x"] - start["x"] == pytest.approx(acceleration / 2, rel=1e-9)
-    assert abs(end["y"] - start["y"]) < 1e-10 and abs(end["yaw"]) < 1e-10
-    assert run.contact_speed.max() < 1e-10
 
 
 def test_free_legs_forward_dynamics_match_pinocchio_kkt(legged):

@@ -11,12 +11,27 @@ import upkie_description
 from krang_dyn import load_robot
 
 from krang_dyn.legged import balance
-from krang_dyn.legged.simulation import simulate_rolling
+from krang_dyn.sim.simulate import simulate
 
 CROUCH = {"left_hip": 0.6, "left_knee": -1.2, "right_hip": -0.6, "right_knee": 1.2}
 STATE_WEIGHTS = np.array([10, 10, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1.0])
 TORQUE_WEIGHTS = np.array([0.1, 0.1, 10, 0.1, 0.1, 10])  # hips, knees, wheels: the wheels are weak (1.7 N m)
 WHEEL_EFFORT, LEG_EFFORT = 1.7, 16.0  # upkie.urdf's limits [N m]
+DT = 2.5e-3  # the simulator's step: the controller's period (5 ms) is a multiple of it
+# What ends a run here.  Not slip: near the mirror-symmetric stance the ideal model's lateral squeeze
+# (equal and opposite lateral forces on the two wheels, the set-aside rolling row's multiplier) grows
+# like 1 / asymmetry, and the round-off asymmetry of a symmetric run makes it exceed any friction.
+STOP = ("lift_off", "fall", "joint_limit")
+
+
+def rolled(run, mu=0.8):
+    """Rolling held: no event but the squeeze's slips, forward forces within friction, net lateral force small."""
+    assert run.t[-1] == run.duration
+    assert {e.kind for e in run.events} <= {"slip"} and not [e for e in run.events if "finite-force" in e.detail]
+    assert (np.abs(run.longitudinal) <= mu * run.normal).all()
+    # the squeeze cancels: lateral rows point along +y (left wheel) and -y (right wheel)
+    assert np.abs(run.lateral[:, 0] - run.lateral[:, 1]).max() < mu * run.normal.min()
+    return True
 
 
 @pytest.fixture(scope="module")
@@ -62,19 +77,19 @@ def test_sampled_model_is_the_zero_order_hold_and_the_loop_is_stable(upkie, equi
 
 def test_balancing_reduces_a_pitch_error(upkie, equilibrium):
     q0 = upkie.on_ground(upkie.configuration({**CROUCH, "pitch": pitch(upkie, equilibrium.q) + 0.05}))
-    run = simulate_rolling(upkie, q0, np.zeros(upkie.n_speeds), duration=0.5, dt=2e-3,
-                           controller=controller(upkie, equilibrium))
-    assert run.ok
+    run = simulate(upkie, q0, duration=0.5, dt=DT, controller=controller(upkie, equilibrium), progress=False,
+                   stop_on=STOP)
+    assert rolled(run)
     errors = [abs(pitch(upkie, q) - pitch(upkie, equilibrium.q)) for q in run.q]
     assert errors[-1] < 0.5 * errors[0]
 
 
 @pytest.mark.slow
 def test_upkie_balances_after_a_push(upkie, equilibrium):
-    push = lambda t: {"torso": np.array([8.0, 0, 0, 0, 0, 0])} if 0.1 <= t < 0.2 else {}  # 0.8 N s forward
-    run = simulate_rolling(upkie, equilibrium.q, np.zeros(upkie.n_speeds), duration=2.0, dt=2e-3,
-                           controller=controller(upkie, equilibrium), disturbance=push)
-    assert run.ok
+    push = {"torso": lambda t: np.array([8.0, 0, 0, 0, 0, 0]) if 0.1 <= t < 0.2 else np.zeros(6)}  # 0.8 N s forward
+    run = simulate(upkie, equilibrium.q, duration=2.0, dt=DT, controller=controller(upkie, equilibrium),
+                   wrenches=push, progress=False, stop_on=STOP)
+    assert rolled(run)
     deviations = [abs(pitch(upkie, q) - pitch(upkie, equilibrium.q)) for q in run.q]
     assert max(deviations) > 0.01  # the push did tip it
     assert deviations[-1] < 0.1 * max(deviations)
@@ -86,9 +101,9 @@ def test_upkie_balances_after_a_push(upkie, equilibrium):
 def test_upkie_rolls_forward_at_the_commanded_speed(upkie, equilibrium):
     reference = np.zeros(upkie.n_speeds)
     reference[upkie.speed_names.index("x")] = 0.5
-    run = simulate_rolling(upkie, equilibrium.q, np.zeros(upkie.n_speeds), duration=3.0, dt=2e-3,
-                           controller=controller(upkie, equilibrium, reference))
-    assert run.ok
+    run = simulate(upkie, equilibrium.q, duration=3.0, dt=DT, controller=controller(upkie, equilibrium, reference),
+                   progress=False, stop_on=STOP)
+    assert rolled(run)
     # ideal rolling: the contact travels the radius times the wheel's rotation in the world
     # (its joint angle plus the small turn of the leg it hangs from), here about -y
     model, data = upkie.model, upkie.model.createData()

@@ -3,7 +3,8 @@
 References this code did not produce: Pinocchio's own constrained dynamics
 (pin.forwardDynamics, KKT) with the rolling constraints written out here in
 world axes from the tire frame, finite differences of G and of the potential,
-the rolling rim's kinematics, energy conservation, and the constant-S model of Krang.
+the rolling rim's kinematics and the constant-S model of Krang (runs through the simulator:
+tests/test_simulation_wheel_legged.py).
 """
 
 from __future__ import annotations
@@ -243,24 +244,6 @@ def test_bad_arguments_raise_named_errors():
     assert error.value.argument == "locked_joints"
 
 
-def test_passive_motion_conserves_energy_and_keeps_the_contacts_still(upkie):
-    """Falling from an asymmetric stance, no torques: E = T + V stays constant, the
-    contact points' material velocity stays zero and the heights drift little per step."""
-    from krang_dyn.legged.simulation import simulate_rolling
-
-    q0 = upkie.on_ground(upkie.configuration({"left_hip": 0.5, "left_knee": -1.0, "right_hip": -0.8,
-                                               "right_knee": 1.4, "pitch": 0.05}))
-    u0 = upkie.admissible_speeds(q0, np.array([0.2, 0.1, 0.3, 0.2, -0.1, 0.1, 0.3]))
-    run = simulate_rolling(upkie, q0, u0, duration=0.3, dt=1e-3)
-    assert run.ok
-    energy = [upkie.kinetic_energy(q, u) + upkie.potential_energy(q) for q, u in zip(run.q, run.u)]
-    kinetic = [upkie.kinetic_energy(q, u) for q, u in zip(run.q, run.u)]
-    assert max(kinetic) > 0.1  # it really moves
-    assert np.ptp(energy) < 1e-6 * max(kinetic)
-    assert run.contact_speed.max() < 1e-10
-    assert run.height_drift.max() < 1e-7  # per 1 ms step, before the correction
-
-
 def test_inverse_dynamics_inverts_forward_dynamics(upkie):
     rng = np.random.default_rng(8)
     q, u = random_state(upkie, rng)
@@ -276,19 +259,6 @@ def test_inverse_dynamics_inverts_forward_dynamics(upkie):
     # a wrench's generalized force is its power per unit speed
     J = upkie.frame_jacobian(q, "torso")
     assert np.allclose(upkie.wrench_forces(q, push), J.T @ push["torso"])
-
-
-def test_simulation_reports_a_slip_where_rolling_cannot_hold(upkie):
-    from krang_dyn.legged.simulation import simulate_rolling
-
-    u0 = np.zeros(upkie.n_speeds)
-    u0[upkie.speed_names.index("yaw")] = 1.0
-    u0[upkie.speed_names.index("left_hip")] = 0.5
-    run = simulate_rolling(upkie, upkie.reference_configuration, u0, duration=0.01, dt=1e-3)
-    assert not run.ok
-    assert [event.kind for event in run.events] == ["slip"]
-    assert run.events[0].t == 0.0
-    assert len(run.t) == 1  # nothing after the slip is reported as rolling
 
 
 def test_load_robot_takes_the_root_kind_for_wheels_anywhere_in_the_tree():

@@ -1,1 +1,1 @@
-"""Wheel-legged robots on :mod:`krang_dyn.model.rolling_contacts`: simulation and balancing."""
+"""Wheel-legged robots on :mod:`krang_dyn.model.rolling_contacts`: balancing (they run through :mod:`krang_dyn.sim`)."""
