@@ -100,22 +100,28 @@ class ContactWatch:
     def __init__(self, mu: float, labels: tuple[str, ...]) -> None:
         self.mu = mu
         self.labels = labels
-        self._normal = self._grip = [0.0] * len(labels)
+        self._forces: list[list[float]] = [[0.0, 0.0, 0.0] for _ in labels]  # the last sample's
 
     def check(self, t0: float, t1: float, forces: list[list[float]]) -> list[Event]:
         """Events of the sample at ``t1`` (the previous one at ``t0``).
 
         ``forces``: one ``[forward, lateral, normal]`` row per wheel [N] (``robot.contact_forces``).
         """
+        before, self._forces = self._forces, forces
         mu = self.mu
+        for forward, lateral, normal in forces:  # every sample: nothing to report, nothing built
+            if normal < 0.0 or mu * normal - math.hypot(forward, lateral) < 0.0:
+                return self._events(t0, t1, before, forces)
+        return []
+
+    def _events(self, t0: float, t1: float, before: list[list[float]], forces: list[list[float]]) -> list[Event]:
+        mu, labels = self.mu, self.labels
+        before_normal = [row[2] for row in before]
+        before_grip = [mu * row[2] - math.hypot(row[0], row[1]) for row in before]
         normal = [row[2] for row in forces]
-        grip = [mu * row[2] - math.hypot(row[0], row[1]) for row in forces]
-        before_normal, before_grip = self._normal, self._grip
-        self._normal, self._grip = normal, grip
-        if min(normal) >= 0.0 and min(grip) >= 0.0:  # every sample
-            return []
+        tangential = [math.hypot(row[0], row[1]) for row in forces]
+        grip = [mu * n - f for n, f in zip(normal, tangential, strict=True)]
         events = []
-        labels = self.labels
         if min(normal) < 0.0:  # lift-off makes the friction ratio meaningless: report it alone
             for k, value in enumerate(normal):
                 if value < 0.0:
@@ -125,7 +131,7 @@ class ContactWatch:
             return events
         for k, value in enumerate(grip):
             if value < 0.0:
-                ratio = math.hypot(forces[k][0], forces[k][1]) / normal[k] if normal[k] > 0 else math.inf
+                ratio = tangential[k] / normal[k] if normal[k] > 0 else math.inf
                 events.append(Event("slip", crossing_time(t0, t1, before_grip[k], value),
                                     f"{labels[k]} wheel needs a friction ratio {ratio:.6g} > mu = {self.mu}",
                                     labels[k], float(ratio)))
