@@ -113,6 +113,7 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     import signal
     import time
 
+    import krang_dyn
     from krang_dyn.viz import html_export as meshcat_html
     from krang_dyn.viz import playback as playbacks
     from krang_dyn.viz import server as meshcat_server
@@ -121,7 +122,18 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         parser.error("--pose is what is shown without a result: give a result or a pose, not both")
     if args.html is not None and args.once:
         parser.error("--once ends the live viewer; with --html there is none: leave one of them out")
-    robot = krang.load()
+    if args.urdf is None:
+        robot, urdf_path = krang.load(), krang.URDF_PATH
+    elif args.wheels is None:
+        print("krang-dyn view: a URDF needs --wheels (LEFT RIGHT, or with --root every wheel joint)", file=sys.stderr)
+        return 2
+    else:
+        try:
+            robot = krang_dyn.load_robot(args.urdf, tuple(args.wheels), locked_joints=args.lock or (), root=args.root)
+        except krang_dyn.KrangDynError as error:
+            print(f"krang-dyn view: {error}", file=sys.stderr)
+            return 2
+        urdf_path = args.urdf
     try:
         playback = playbacks.load_result(args.result, model=robot.model) if args.result else None
     except ValueError as error:
@@ -132,10 +144,13 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         if frames > MAX_FRAMES:
             parser.error(f"--speed {args.speed} and --fps {args.fps} would need {frames:.0f} frames for this "
                          f"{playback.duration:.3g} s result (at most {MAX_FRAMES}); raise --speed or lower --fps")
-    q = None if playback is not None else robot.configuration(krang.POSES[args.pose or "home"])
+    q = None
+    if playback is None:  # a pose of Krang's, or another robot's reference stance
+        q = (robot.configuration(krang.POSES[args.pose or "home"]) if args.urdf is None
+             else robot.reference_configuration)
     if args.html:
         try:
-            path = meshcat_html.export_html(robot, krang.URDF_PATH, args.html, playback, q, speed=args.speed,
+            path = meshcat_html.export_html(robot, urdf_path, args.html, playback, q, speed=args.speed,
                                             fps=args.fps, opacity=args.opacity, repetitions=args.repeat)
         except OSError as error:
             print(f"krang-dyn view: cannot write {args.html} ({error.strerror or error}): free some space or "
@@ -145,7 +160,7 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         return 0
     # SIGTERM ends the command through the with-block, so the server is closed too.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
-    with meshcat_server.Viewer(robot, krang.URDF_PATH, opacity=args.opacity) as live:
+    with meshcat_server.Viewer(robot, urdf_path, opacity=args.opacity) as live:
         print(f"meshcat: {live.url}  (" + ("plays once, then ends" if args.once else
                                            "Ctrl-C ends the viewer and its server") + ")", flush=True)
         try:
@@ -239,7 +254,13 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--opacity", type=number(0.0, 1.0, low_open=True), default=0.7,
                       help="robot opacity in (0, 1]")
     view.add_argument("--pose", choices=sorted(krang.POSES),
-                      help="pose shown without a result (default home); not with a result")
+                      help="Krang's pose shown without a result (default home); not with a result")
+    view.add_argument("--urdf", help="the robot of the result, from its URDF (default: Krang)")
+    view.add_argument("--wheels", nargs="+", metavar="JOINT",
+                      help="its wheel joints: LEFT RIGHT, or with --root any number")
+    view.add_argument("--root", choices=("free_flyer", "planar"),
+                      help="a root joint for wheels anywhere in the tree (wheel-legged robots)")
+    view.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0 (casters, ...)")
     view.add_argument("--once", action="store_true",
                       help="end the live viewer after playing (default: it stays up until closed with Ctrl-C)")
     view.set_defaults(function=lambda args: _view(args, view))
