@@ -25,7 +25,6 @@ import krang
 from krang_dyn import load_robot
 from krang_dyn.errors import URDFError
 from krang_dyn.model import urdf as urdf_module
-from krang_dyn.model.rolling_contacts import RollingContactRobot
 from krang_dyn.model.urdf import check_structure, load_description
 from tests.third_party import ROBOTS, load_centauro, load_upkie, robot_path
 
@@ -436,7 +435,7 @@ def test_a_third_wheel_left_free_is_refused_and_loads_once_locked(tmp_path):
 # -- the good robots --------------------------------------------------------------------------------
 
 def _positive_definite(robot) -> float:
-    q = robot.reference_configuration if isinstance(robot, RollingContactRobot) else robot.configuration({})
+    q = robot.reference_configuration
     A = robot.mass_matrix(q)
     return float(np.linalg.eigvalsh(0.5 * (A + A.T))[0])
 
