@@ -47,6 +47,10 @@ import pinocchio as pin
 from krang_dyn.model.contacts import Wheel, cross, rim_contacts, skew
 
 
+DETERMINED = 1e-6
+"""Relative singular value of the contacts' force directions below which forces are taken least-norm."""
+
+
 def axle_forces(model: pin.Model, data: pin.Data, v: np.ndarray, vdot: np.ndarray, q: np.ndarray,
                 inverse_track: float, root_frame: int, external: Sequence[tuple[int, np.ndarray]] = ()
                 ) -> tuple[float, float, float, float, float]:
@@ -128,7 +132,10 @@ def contact_force_map(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel],
     else:
         rows = np.zeros((0, 6))
     system = np.vstack((G.T, rows @ W))
-    solve = np.linalg.pinv(system, rcond=1e-10)  # least norm where the forces are undetermined
+    # Least norm where the forces are undetermined, and where they are determined only by a direction
+    # of the contacts weaker than DETERMINED (two coaxial wheels a round-off away from the symmetric
+    # stance): there ideal rolling's split of the lateral force is round-off, not a force.
+    solve = np.linalg.pinv(system, rcond=DETERMINED)
     # The right-hand sides at udot = 0 and their derivatives: both blocks are linear in vdot.
     M = pin.crba(model, data, q, pin.Convention.WORLD)
     centroidal = pin.computeCentroidalMap(model, data, q)  # A_g, shape (6, nv): h_G = A_g v

@@ -48,7 +48,7 @@ from krang_dyn.model.contacts import (
     rim_contacts,
 )
 from krang_dyn.model.core import WORLD, RefusingEdge
-from krang_dyn.model.ground_forces import contact_force_map
+from krang_dyn.model.ground_forces import DETERMINED, contact_force_map
 from krang_dyn.model.speed_choice import SpeedChoice
 
 GROUND_TOLERANCE = 1e-12
@@ -159,7 +159,7 @@ class RollingContactsCore:
         self.dependent_velocity, self.independent_velocity = choice.dependent_velocity, choice.independent_velocity
         self.n_speeds = len(self.independent_velocity)
         self.n_torques = full_input_matrix.shape[1]
-        self.rank_tolerance = 1e-9
+        self.rank_tolerance = DETERMINED
         self.consistency_tolerance = 1e-7
         self._local = threading.local()
         # the robot checks in Python: S(q) leaves nothing for C to fuse
