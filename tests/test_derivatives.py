@@ -11,7 +11,9 @@ import scipy.linalg
 from krang_dyn.analysis.derivatives import (
     ForwardDerivatives,
     forward_dynamics_derivatives,
+    chart,
     inverse_dynamics_derivatives,
+    tangent_to_coordinates,
 )
 from tests.conftest import random_coordinates
 
@@ -76,7 +78,8 @@ def projected_forward_derivatives(robot, q, u, tau) -> ForwardDerivatives:
     factor = scipy.linalg.cho_factor(inverse.mass_matrix)
     return ForwardDerivatives(udot=udot, d_dq=-scipy.linalg.cho_solve(factor, inverse.d_dq),
                               d_du=-scipy.linalg.cho_solve(factor, inverse.d_du),
-                              d_dtau=scipy.linalg.cho_solve(factor, robot.input_matrix(robot.configuration())))
+                              d_dtau=scipy.linalg.cho_solve(factor, robot.input_matrix(robot.configuration())),
+                              d_ddelta=-scipy.linalg.cho_solve(factor, inverse.d_ddelta))
 
 
 @pytest.mark.parametrize("speed", [0.0, 1.0, 5.0])
@@ -84,7 +87,7 @@ def test_forward_derivatives_match_the_projection_of_the_full_model(robot, state
     coordinates, u, tau = state
     q, u = robot.configuration(coordinates), speed * u
     ours, reference = forward_dynamics_derivatives(robot, q, u, tau), projected_forward_derivatives(robot, q, u, tau)
-    for name in ("udot", "d_dq", "d_du", "d_dtau"):
+    for name in ("udot", "d_dq", "d_du", "d_dtau", "d_ddelta"):
         expected = getattr(reference, name)
         scale = np.abs(expected).max() or np.abs(reference.d_dtau).max()  # d_du is zero at rest
         np.testing.assert_allclose(getattr(ours, name), expected, rtol=0, atol=1e-11 * scale, err_msg=name)
@@ -135,3 +138,144 @@ def test_bad_input_names_the_argument(robot):
         inverse_dynamics_derivatives(robot, q, np.zeros(robot.n_speeds), np.zeros(2))
     with pytest.raises(TypeError, match="u"):
         forward_dynamics_derivatives(robot, q, "fast", np.zeros(robot.n_torques))
+
+
+# -- the chart, and the general path (rolling contacts, S(q)) ------------------------------------
+
+def _along_chart(robot, q, u, tau, step=1e-5):
+    """Central differences of ``udot`` along ``q (+) S delta`` (Pinocchio's integrate, no ground
+    correction: with a constant ``S`` the wheels stay on the ground)."""
+    S = robot.speed_map(q)
+    columns = []
+    for k in range(robot.n_speeds):
+        e = np.zeros(robot.n_speeds)
+        e[k] = step
+        columns.append((robot.forward_dynamics(pin.integrate(robot.model, q, S @ e), u, tau)
+                        - robot.forward_dynamics(pin.integrate(robot.model, q, -S @ e), u, tau)) / (2 * step))
+    return np.column_stack(columns)
+
+
+def test_chart_columns_match_differences_along_the_speeds(robot, state):
+    """d_ddelta (from d_dq through the coordinates' change per displacement) against differences
+    along S itself; on Krang the x and psi columns vanish (level ground, axisymmetric wheels)."""
+    coordinates, u, tau = state
+    q = robot.configuration(coordinates)
+    d = forward_dynamics_derivatives(robot, q, u, tau)
+    assert _relative_error(d.d_ddelta, _along_chart(robot, q, u, tau)) <= TOLERANCE
+    assert np.abs(d.d_ddelta[:, :2]).max() == 0.0
+    inverse = inverse_dynamics_derivatives(robot, q, u, d.udot)
+    np.testing.assert_allclose(inverse.d_ddelta, inverse.d_dq @ tangent_to_coordinates(robot, q).T
+                               @ robot.speed_map(q), rtol=0, atol=1e-12 * np.abs(inverse.d_ddelta).max())
+
+
+@pytest.fixture(scope="module")
+def krang_general():
+    """Krang's very model on the general evaluator (rolling contacts with S(q), here constant)."""
+    import krang
+
+    return krang.load("rolling-contacts")
+
+
+@pytest.mark.parametrize("speed", [0.0, 1.0])
+def test_the_general_path_differences_give_the_analytic_derivatives(robot, krang_general, state, speed):
+    """Same model, same speeds: the central differences of the general evaluator against the
+    analytic derivatives of the quasi-velocity one, every field."""
+    assert krang_general.evaluation == "rolling-contacts" and not krang_general.core.analytic_derivatives
+    coordinates, u, tau = state
+    q, u = robot.configuration(coordinates), speed * u
+    analytic = forward_dynamics_derivatives(robot, q, u, tau)
+    differenced = forward_dynamics_derivatives(krang_general, q, u, tau)
+    for name in ("udot", "d_dq", "d_du", "d_dtau", "d_ddelta"):
+        expected = getattr(analytic, name)
+        scale = np.abs(expected).max() or np.abs(analytic.d_dtau).max()
+        np.testing.assert_allclose(getattr(differenced, name), expected, rtol=0, atol=1e-7 * scale, err_msg=name)
+    inverse = inverse_dynamics_derivatives(robot, q, u, analytic.udot)
+    general = inverse_dynamics_derivatives(krang_general, q, u, analytic.udot)
+    for name in ("d_dq", "d_du", "mass_matrix", "d_ddelta"):
+        expected = getattr(inverse, name)
+        scale = np.abs(expected).max() or np.abs(inverse.mass_matrix).max()
+        np.testing.assert_allclose(getattr(general, name), expected, rtol=0, atol=1e-7 * scale, err_msg=name)
+
+
+@pytest.fixture(scope="module")
+def upkie():
+    from tests.third_party import load_upkie
+
+    return load_upkie()
+
+
+def _upkie_states(upkie, count=2, seed=7):
+    """Stances off the mirror-symmetric crouch (each leg joint up to 0.2 rad off), on the ground,
+    with admissible speeds and torques of Upkie's sizes."""
+    rng = np.random.default_rng(seed)
+    rest = upkie.coordinates(upkie.reference_configuration)
+    states = []
+    for _ in range(count):
+        coordinates = {**rest, "pitch": rng.uniform(-0.2, 0.2)}
+        for name in ("left_hip", "left_knee", "right_hip", "right_knee"):
+            coordinates[name] += rng.uniform(-0.2, 0.2)
+        q = upkie.on_ground(upkie.configuration(coordinates))
+        u = upkie.admissible_speeds(q, 0.3 * rng.standard_normal(upkie.n_speeds))
+        states.append((q, u, rng.uniform(-2.0, 2.0, upkie.n_torques)))
+    return states
+
+
+def _chart_error(robot, q, d_ddelta, d_dq, step=1e-5):
+    """How far the chart columns ``d_ddelta`` are from the coordinate columns ``d_dq`` (each a
+    coordinate moved, then the robot put back on the ground) times the coordinates' change per
+    chart displacement, by the chain rule (relative to the largest entry)."""
+    names = robot.coordinate_names
+    per_displacement = []
+    for k in range(robot.n_speeds):
+        e = np.zeros(robot.n_speeds)
+        e[k] = step
+        ends = [robot.coordinates(chart(robot, q, sign * e)) for sign in (1.0, -1.0)]
+        per_displacement.append([(ends[0][n] - ends[1][n]) / (2 * step) for n in names])
+    chained = d_dq @ np.array(per_displacement).T
+    return float(np.abs(d_ddelta - chained).max() / np.abs(chained).max())
+
+
+def test_upkie_derivatives_hold_to_independent_checks(upkie):
+    """Upkie (S(q)): the chart columns against the coordinate columns by the chain rule (two
+    routes: along S(q), and each coordinate moved then put on the ground); the torque columns
+    against the dynamics being affine in tau (any torque); the speed columns against it being
+    quadratic in u (central differences of any size are exact)."""
+    rng = np.random.default_rng(11)
+    for q, u, tau in _upkie_states(upkie):
+        d = forward_dynamics_derivatives(upkie, q, u, tau)
+        assert d.d_ddelta.shape == (upkie.n_speeds, upkie.n_speeds)
+        assert d.d_dq.shape == (upkie.n_speeds, len(upkie.coordinate_names))
+        assert _chart_error(upkie, q, d.d_ddelta, d.d_dq) < 1e-6
+        torques = rng.uniform(-5.0, 5.0, upkie.n_torques)
+        affine = upkie.forward_dynamics(q, u, tau + torques) - upkie.forward_dynamics(q, u, tau)
+        assert np.abs(affine - d.d_dtau @ torques).max() < 1e-9 * np.abs(affine).max()
+        w = 0.05 * rng.standard_normal(upkie.n_speeds)
+        quadratic = upkie.forward_dynamics(q, u + w, tau) - upkie.forward_dynamics(q, u - w, tau)
+        assert np.abs(quadratic - 2 * d.d_du @ w).max() < 1e-6 * np.abs(quadratic).max()
+        # the coordinate columns: x, y and yaw move nothing (level ground); pitch and the legs do
+        names = upkie.coordinate_names
+        for free in ("x", "y", "yaw"):
+            assert np.abs(d.d_dq[:, names.index(free)]).max() < 1e-6 * np.abs(d.d_dq).max()
+        assert np.abs(d.d_dq[:, names.index("pitch")]).max() > 1e-2 * np.abs(d.d_dq).max()
+
+
+def test_the_chart_check_rejects_a_chart_that_leaves_the_ground(upkie):
+    """Negative control: differences along each speed's own velocity entry (no S(q), no
+    on_ground: the wheels leave the ground at first order) fail the chain-rule check above."""
+    q, u, tau = _upkie_states(upkie, count=1)[0]
+    columns = []
+    for k in upkie.speed_velocity_indices:
+        v = np.zeros(upkie.model.nv)
+        v[k] = 1e-5
+        columns.append((upkie.forward_dynamics(pin.integrate(upkie.model, q, v), u, tau)
+                        - upkie.forward_dynamics(pin.integrate(upkie.model, q, -v), u, tau)) / 2e-5)
+    d_dq = forward_dynamics_derivatives(upkie, q, u, tau).d_dq
+    assert _chart_error(upkie, q, np.column_stack(columns), d_dq) > 1e-3  # 2e-2 here; the true chart: 3e-9
+
+
+def test_tangent_to_coordinates_needs_a_constant_speed_map(upkie):
+    from krang_dyn.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError) as caught:
+        tangent_to_coordinates(upkie, upkie.reference_configuration)
+    assert caught.value.argument == "robot"

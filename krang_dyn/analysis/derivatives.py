@@ -1,41 +1,69 @@
-"""Analytical derivatives of the reduced (rolling-constrained) dynamics.
+r"""Derivatives of the reduced (rolling-constrained) dynamics, for every robot.
 
-The reduced equations are ``F(q, u, udot) = S^T rnea(q, S u, S udot) = B tau``
-(gravity and velocity products inside ``rnea``), so with ``A = S^T M S``
+Two kinds of position column.  ``d_dq``: along each named coordinate
+(``robot.coordinate_names``), the configuration put back on the ground.  ``d_ddelta``:
+along the speeds' *chart*, the displacement ``delta`` (one entry per speed) of
 
-    udot = A^{-1} (B tau - S^T h(q, S u)),
-    d udot / d q   = -A^{-1} S^T  d rnea/d q (q, S u, S udot)   (mapped to coordinates),
-    d udot / d u   = -A^{-1} S^T  d rnea/d v (q, S u, S udot)  S,
-    d udot / d tau =  A^{-1} B.
+    q(delta) = on_ground(q (+) S(q) delta)
 
-Pinocchio's ``computeRNEADerivatives`` differentiates along its tangent space:
-for the planar root that is a displacement in the root's own (moving) axes,
-``(dx_local, dy_local, dpsi)``.  The coordinates of the report are world
-``X0, Y0`` and ``psi``; to first order ``(dX0, dY0) = R(psi) (dx_local, dy_local)``,
-so a coordinate derivative is the tangent derivative times ``R(psi)^T`` on the
-root block.  The remaining coordinates (wheel and joint angles) are tangent
-entries already, only in a different order.
+(:func:`chart`; ``(+)`` is ``pin.integrate``): moving speed ``k``'s way for unit time.
+Since the independent rows of ``S`` are the identity, ``delta`` is, to first order, the
+independent entries of ``pin.difference(q, q(delta))``, and ``d delta / dt = u``: the
+linear models of :mod:`krang_dyn.analysis.linearization` take ``(delta, u)`` as their state.
 
-``S`` is constant, so there is no ``Sdot u`` term: these derivatives are exact
-for the constrained system, unlike ``computeABADerivatives`` on the full model,
-which knows nothing about the rolling constraints.
+How they are computed depends on the evaluator, which the core says
+(``robot.core.analytic_derivatives``):
 
-External wrenches are not included: ``d udot/d q`` is that of the robot under
-gravity, its own velocity and actuator torques only.
+* **constant speed map** (two wheels hanging from a planar root: Krang, TIAGo): analytical.
+  The reduced equations are ``F(q, u, udot) = S^T rnea(q, S u, S udot) = B tau``, so with
+  ``A = S^T M S``
+
+      udot = A^{-1} (B tau - S^T h(q, S u)),
+      d udot / d q   = -A^{-1} S^T  d rnea/d q (q, S u, S udot)   (mapped to coordinates),
+      d udot / d u   = -A^{-1} S^T  d rnea/d v (q, S u, S udot)  S,
+      d udot / d tau =  A^{-1} B.
+
+  Pinocchio's ``computeRNEADerivatives`` differentiates along its tangent space: for the
+  planar root that is a displacement in the root's own (moving) axes; the core maps it to
+  the coordinates (:meth:`~krang_dyn.model.core.DynamicsCore.coordinate_tangent`).  ``S`` is
+  constant, so there is no ``Sdot u`` term: these derivatives are exact for the constrained
+  system, unlike ``computeABADerivatives`` on the full model, which knows nothing about the
+  rolling constraints.  On the quasi-velocity path the forward derivatives are Pinocchio's
+  ABA derivatives on the speed model.  The chart columns follow from the coordinate ones:
+  ``d_ddelta = d_dq T^T S``
+  (:meth:`~krang_dyn.model.core.DynamicsCore.chart_columns`).
+* **rolling contacts** (``S(q)``: Upkie, Centauro, or any robot loaded with
+  ``evaluation="rolling-contacts"``): central differences of the robot's public
+  :meth:`~krang_dyn.model.robot.WheeledRobot.forward_dynamics` (and ``inverse_dynamics``),
+  steps :data:`POSITION_STEP`, :data:`SPEED_STEP`, :data:`TORQUE_STEP`.  ``udot`` is affine in
+  ``tau``, so its torque differences are exact up to round-off.
+
+External wrenches are not included: the derivatives are those of the robot under gravity,
+its own velocity and actuator torques only.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg.lapack
 
 from krang_dyn import checks
-from krang_dyn.model.core import ProjectionCore, SpeedModelCore
+from krang_dyn.errors import InvalidInputError
+from krang_dyn.model.core import DynamicsCore
 from krang_dyn.model.robot import WheeledRobot
-from krang_dyn.model.rolling_base import BASE_COORDINATES
+
+POSITION_STEP = 1e-5
+"""Central-difference step of the general path along a coordinate or the chart [m or rad]."""
+SPEED_STEP = 1e-4
+"""Central-difference step of the general path in each speed [m/s or rad/s]."""
+TORQUE_STEP = 1.0
+"""Central-difference step of the general path in each torque [N m] (``udot`` is affine in ``tau``)."""
+BASE_COORDINATE_COUNT = 5
+"""Coordinates of a two-wheeled base before the tree's: ``x0, y0, psi, theta_l, theta_r``."""
 
 
 @dataclass(frozen=True)
@@ -45,16 +73,20 @@ class ForwardDerivatives:
     Attributes:
         udot: accelerations, shape ``(n_speeds,)``.
         d_dq: ``d udot / d coordinates``, shape ``(n_speeds, n_coordinates)``,
-            columns in ``robot.coordinate_names`` order (per metre for ``x0, y0``,
-            per radian otherwise).
+            columns in ``robot.coordinate_names`` order (per metre for positions,
+            per radian otherwise); on a free flyer a coordinate the ground fixes
+            (the height, the roll) comes back with the ground: its column is ~0.
         d_du: ``d udot / d u``, shape ``(n_speeds, n_speeds)``.
         d_dtau: ``d udot / d tau``, shape ``(n_speeds, n_torques)`` [1 / (kg m) etc.].
+        d_ddelta: ``d udot / d delta`` along the chart (see the module), shape
+            ``(n_speeds, n_speeds)``, one column per speed.
     """
 
     udot: np.ndarray
     d_dq: np.ndarray
     d_du: np.ndarray
     d_dtau: np.ndarray
+    d_ddelta: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -65,41 +97,48 @@ class InverseDerivatives:
         d_dq: ``dF / d coordinates``, shape ``(n_speeds, n_coordinates)``.
         d_du: ``dF / d u``, shape ``(n_speeds, n_speeds)``.
         mass_matrix: ``A = dF / d udot``, shape ``(n_speeds, n_speeds)``.
+        d_ddelta: ``dF / d delta`` along the chart, shape ``(n_speeds, n_speeds)``.
     """
 
     d_dq: np.ndarray
     d_du: np.ndarray
     mass_matrix: np.ndarray
+    d_ddelta: np.ndarray
+
+
+def chart(robot: WheeledRobot, q: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """``q(delta) = on_ground(q (+) S(q) delta)``: ``q`` moved along the speeds, shape ``(model.nq,)``.
+
+    Args:
+        q: configuration on the ground, shape ``(model.nq,)``.
+        delta: displacement, one entry per speed, shape ``(n_speeds,)`` [m or rad].
+    """
+    q = robot.check_configuration(q)
+    delta = checks.vector(delta, robot.n_speeds, "delta")
+    return robot.on_ground(pin.integrate(robot.model, q, robot.speed_map(q) @ delta))
 
 
 def tangent_to_coordinates(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
-    """Matrix ``T``, shape ``(model.nv, n_coordinates)``, from coordinate to tangent changes.
+    """Matrix ``T``, shape ``(model.nv, n_coordinates)``, from coordinate to tangent changes (constant ``S``).
 
     ``dv = T dc`` is the tangent displacement of a small change ``dc`` of the coordinates
-    (first order).
-
-    A row-vector derivative along Pinocchio's tangent, ``D`` (``(..., nv)``),
+    (first order).  A row-vector derivative along Pinocchio's tangent, ``D`` (``(..., nv)``),
     becomes the derivative along the coordinates as ``D @ T``.
+
+    Raises:
+        InvalidInputError: the robot's speed map is not constant (no analytic derivatives).
     """
     q = robot.check_configuration(q)
-    model = robot.model
-    n_coordinates = len(robot.coordinate_names)
-    T = np.zeros((model.nv, n_coordinates))
-    cos_psi, sin_psi = q[2], q[3]
-    # Root block: local displacement = R(psi)^T world displacement.
-    T[0, 0], T[0, 1] = cos_psi, sin_psi
-    T[1, 0], T[1, 1] = -sin_psi, cos_psi
-    T[2, 2] = 1.0
-    left_v, right_v = robot.wheel_velocity_indices
-    T[left_v, 3] = 1.0
-    T[right_v, 4] = 1.0
-    T[robot.tree_velocity_indices, np.arange(5, n_coordinates)] = 1.0
-    return T
+    return _analytic_core(robot).coordinate_tangent(q)
 
 
 def inverse_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarray,
                                  udot: np.ndarray) -> InverseDerivatives:
-    """Jacobians of ``F(q, u, udot) = S^T rnea(q, S u, S udot)``; see :class:`InverseDerivatives`.
+    """Jacobians of ``F(q, u, udot) = A udot + C u + Q``; see :class:`InverseDerivatives`.
+
+    Analytical on a constant speed map (``S^T rnea(q, S u, S udot)``); central differences of
+    ``robot.inverse_dynamics(...).generalized_forces`` on the general path (the set-aside
+    rolling rows' forces not included).
 
     Args:
         q: configuration, shape ``(model.nq,)``.  u, udot: shape ``(n_speeds,)``.
@@ -107,14 +146,18 @@ def inverse_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
     q = robot.check_configuration(q)
     u = checks.vector(u, robot.n_speeds, "u")
     udot = checks.vector(udot, robot.n_speeds, "udot")
-    S = robot.speed_map(q)
-    dq, dv, da = pin.computeRNEADerivatives(robot.model, robot.core.data, q, S @ u, S @ udot)
-    # Pinocchio fills only the upper triangle of the mass matrix here.
-    M = np.triu(da) + np.triu(da, 1).T
-    St = S.T
-    return InverseDerivatives(d_dq=St @ dq @ tangent_to_coordinates(robot, q),
-                              d_du=St @ dv @ S,
-                              mass_matrix=St @ M @ S)
+    if robot.core.analytic_derivatives:
+        core = _analytic_core(robot)
+        d_dq, d_du, mass = core.inverse_dynamics_derivatives(q, u, udot)
+        return InverseDerivatives(d_dq=d_dq, d_du=d_du, mass_matrix=mass, d_ddelta=core.chart_columns(q, d_dq))
+
+    def forces(q_: np.ndarray, u_: np.ndarray) -> np.ndarray:
+        return robot.inverse_dynamics(q_, u_, udot).generalized_forces
+
+    return InverseDerivatives(d_dq=_coordinate_differences(robot, q, lambda q_: forces(q_, u)),
+                              d_du=_differences(lambda e: forces(q, u + e), robot.n_speeds, SPEED_STEP),
+                              mass_matrix=robot.mass_matrix(q),
+                              d_ddelta=_chart_differences(robot, q, lambda q_: forces(q_, u)))
 
 
 def forward_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarray,
@@ -129,35 +172,70 @@ def forward_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
     stall.  The dynamics do not depend on ``x0, y0, psi`` (level ground) nor on
     the wheel angles (axisymmetric wheels): those columns of ``d_dq`` are zero.
     On the projection path, the full model's RNEA derivatives projected with
-    ``S`` (:func:`inverse_dynamics_derivatives`) and one Cholesky factorization
-    of ``A`` (LAPACK directly, without scipy's per-call finiteness scans).
+    ``S`` and one Cholesky factorization of ``A``
+    (:meth:`~krang_dyn.model.core.DynamicsCore.forward_dynamics_derivatives`).
+    On the general path (rolling contacts), central differences of
+    ``robot.forward_dynamics`` (see the module).
 
     Args:
         q: configuration, shape ``(model.nq,)``.  u: speeds, shape ``(n_speeds,)``.
         tau: actuator torques, shape ``(n_torques,)`` [N m].
+
+    Raises:
+        RollingContactError: (general path) a differenced state where ideal rolling has no
+            finite-force solution.
     """
     q, u, tau = robot.check_arguments(q, u, tau)
-    core = robot.core
-    if not isinstance(core, SpeedModelCore):
-        return _projected_forward_derivatives(robot, q, u, tau)
-    B = core.input_matrix(q)
-    udot, d_dq, d_du, a_inverse = core.forward_dynamics_derivatives(q, u, B.dot(tau), len(BASE_COORDINATES))
-    return ForwardDerivatives(udot=udot, d_dq=d_dq, d_du=d_du, d_dtau=a_inverse.dot(B))
+    if robot.core.analytic_derivatives:
+        core = _analytic_core(robot)
+        B = core.input_matrix(q)
+        udot, d_dq, d_du, a_inverse = core.forward_dynamics_derivatives(q, u, B.dot(tau), BASE_COORDINATE_COUNT)
+        return ForwardDerivatives(udot=udot, d_dq=d_dq, d_du=d_du, d_dtau=a_inverse.dot(B),
+                                  d_ddelta=core.chart_columns(q, d_dq))
+    f = robot.forward_dynamics
+    return ForwardDerivatives(udot=f(q, u, tau),
+                              d_dq=_coordinate_differences(robot, q, lambda q_: f(q_, u, tau)),
+                              d_du=_differences(lambda e: f(q, u + e, tau), robot.n_speeds, SPEED_STEP),
+                              d_dtau=_differences(lambda e: f(q, u, tau + e), robot.n_torques, TORQUE_STEP),
+                              d_ddelta=_chart_differences(robot, q, lambda q_: f(q_, u, tau)))
 
 
-def _projected_forward_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarray,
-                                   tau: np.ndarray) -> ForwardDerivatives:
-    """The projection path of :func:`forward_dynamics_derivatives` (checked arguments)."""
-    core = robot.core
-    assert isinstance(core, ProjectionCore)
-    udot = core.forward_dynamics(q, u, core.input_matrix(q) @ tau)
-    inverse = inverse_dynamics_derivatives(robot, q, u, udot)
-    factor, info = scipy.linalg.lapack.dpotrf(inverse.mass_matrix, lower=False, clean=False)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"the mass matrix is not positive definite (LAPACK dpotrf info {info})")
+def _analytic_core(robot: WheeledRobot) -> DynamicsCore:
+    """The robot's core, where it has analytic derivatives (``core.analytic_derivatives``), or raise."""
+    if not robot.core.analytic_derivatives:
+        raise InvalidInputError("robot", "a robot with a constant speed map (analytic derivatives)",
+                                f"{robot.name!r}, whose speed map moves with its configuration")
+    return cast(DynamicsCore, robot.core)
 
-    def solve(rhs: np.ndarray) -> np.ndarray:
-        return scipy.linalg.lapack.dpotrs(factor, rhs, lower=False)[0]
 
-    return ForwardDerivatives(udot=udot, d_dq=-solve(inverse.d_dq), d_du=-solve(inverse.d_du),
-                              d_dtau=solve(core.input_matrix(q)))
+def _differences(function: Callable[[np.ndarray], np.ndarray], width: int, step: float) -> np.ndarray:
+    """Central differences ``(f(+step e_k) - f(-step e_k)) / (2 step)``, one column per ``k < width``."""
+    columns = []
+    for k in range(width):
+        e = np.zeros(width)
+        e[k] = step
+        columns.append((function(e) - function(-e)) / (2 * step))
+    return np.column_stack(columns)
+
+
+def _chart_differences(robot: WheeledRobot, q: np.ndarray, function: Callable[[np.ndarray], np.ndarray]
+                       ) -> np.ndarray:
+    """Central differences of ``function(q(delta))`` along the chart (:func:`chart`)."""
+    model, S = robot.model, robot.speed_map(q)
+    return _differences(lambda e: function(robot.on_ground(pin.integrate(model, q, S.dot(e)))), robot.n_speeds,
+                        POSITION_STEP)
+
+
+def _coordinate_differences(robot: WheeledRobot, q: np.ndarray, function: Callable[[np.ndarray], np.ndarray]
+                            ) -> np.ndarray:
+    """Central differences of ``function`` along each named coordinate, the configuration put on the ground."""
+    coordinates = robot.coordinates(q)
+    names = robot.coordinate_names
+    columns = []
+    for name in names:
+        values = []
+        for sign in (1.0, -1.0):
+            moved = robot.configuration({**coordinates, name: coordinates[name] + sign * POSITION_STEP})
+            values.append(function(robot.on_ground(moved)))
+        columns.append((values[0] - values[1]) / (2 * POSITION_STEP))
+    return np.column_stack(columns)

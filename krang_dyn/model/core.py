@@ -16,6 +16,14 @@ Two cores, one per evaluation path of the robot, with the same methods:
 :mod:`krang_dyn.model.quasi_velocity`) and :class:`ProjectionCore` (the full
 model's terms projected with ``S``).
 
+Both have analytic derivatives (``analytic_derivatives`` is True): with ``S``
+constant the reduced terms' derivatives are Pinocchio's full-model ones projected
+with ``S``, exactly (:meth:`DynamicsCore.inverse_dynamics_derivatives`,
+:meth:`DynamicsCore.forward_dynamics_derivatives`; the speed model's ABA
+derivatives on the quasi-velocity path).  The general evaluator's core
+(:mod:`krang_dyn.model.rolling_contacts`) has none: ``analytic_derivatives`` is
+False there, and :mod:`krang_dyn.analysis.derivatives` takes central differences.
+
 Threads: every thread gets its own ``pinocchio.Data`` objects and, on the
 quasi-velocity path, its own copy of the speed model, because that model
 carries the turning term in its gravity (``g - xdot psidot y0``), which each
@@ -32,6 +40,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg.lapack
 
 from krang_dyn.model.batch import BatchDynamics, build_batch_model
 from krang_dyn.model.contacts import Wheel, rim_contacts
@@ -58,6 +67,10 @@ _gravity, _coriolis = pin.computeGeneralizedGravity, pin.computeCoriolisMatrix
 _frame_jacobian = pin.computeFrameJacobian
 _aba_derivatives = pin.computeABADerivatives
 
+BASE_COORDINATE_COUNT = 5
+"""Coordinates of the two-wheeled base before the tree's: ``x0, y0, psi, theta_l, theta_r``
+(:data:`~krang_dyn.model.rolling_base.BASE_COORDINATES`)."""
+
 
 class DynamicsCore:
     """What both paths share: the full model's per-thread data and its projected terms.
@@ -76,6 +89,10 @@ class DynamicsCore:
     """
 
     edge: _edge.Edge | RefusingEdge  # set by each path's constructor, once its fields are there
+
+    analytic_derivatives = True
+    """The derivatives of the reduced terms are exact here (``S`` constant):
+    :meth:`forward_dynamics_derivatives` and :meth:`inverse_dynamics_derivatives`."""
 
     def __init__(self, model: pin.Model, speed_map: np.ndarray, input_matrix: np.ndarray,
                  speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int], rims: Sequence[Wheel],
@@ -97,6 +114,15 @@ class DynamicsCore:
         wheels = set(wheel_joint_ids)
         self._on_wheels = frozenset(i for i, frame in enumerate(model.frames)
                                     if wheels & set(model.supports[frame.parentJoint]))
+        # Pinocchio's velocity index of each coordinate, in coordinate order: the planar root's
+        # (x, y, heading), the wheels', then the tree joints' in speed order.
+        self._coordinate_velocity = np.concatenate(
+            ([0, 1, 2], [model.joints[j].idx_v for j in wheel_joint_ids], self._speed_columns[2:])).astype(int)
+        # chart_columns: the base coordinates' change per (x, psi) displacement, but for the root's
+        # rotation R(psi), and the root's tangent entries per (x, psi) it rotates
+        self._chart_base = np.zeros((BASE_COORDINATE_COUNT, 2))
+        self._chart_base[2:] = speed_map[self._coordinate_velocity[2:BASE_COORDINATE_COUNT], :2]
+        self._root_speeds = speed_map[:2, :2].tolist()
 
     def _workspace(self):
         try:
@@ -185,6 +211,83 @@ class DynamicsCore:
         for frame_id, wrench in wrenches:
             total += self.frame_jacobian(q, frame_id).T.dot(wrench)
         return total
+
+    # -- derivatives: S constant, so the full model's, projected, are exact ------------------
+
+    def coordinate_tangent(self, q: np.ndarray) -> np.ndarray:
+        """``T``, shape ``(model.nv, n_coordinates)``: the tangent displacement ``dv = T dc`` of a coordinate change.
+
+        Coordinates in the two-wheeled base's order (``x0, y0, psi, theta_l, theta_r``, the tree's).
+        Pinocchio's planar root moves in its own axes, so the root block is ``R(psi)^T``; every
+        other coordinate is a tangent entry.  ``T`` is orthogonal: ``T^T`` maps back.  A
+        row-vector derivative along the tangent, ``D`` (``(..., nv)``), is ``D @ T`` along the
+        coordinates.
+        """
+        T = np.zeros((self.model.nv, len(self._coordinate_velocity)))
+        T[self._coordinate_velocity, np.arange(len(self._coordinate_velocity))] = 1.0
+        cos_psi, sin_psi = q[2], q[3]
+        T[0, 0], T[0, 1] = cos_psi, sin_psi
+        T[1, 0], T[1, 1] = -sin_psi, cos_psi
+        return T
+
+    def chart_columns(self, q: np.ndarray, d_dc: np.ndarray) -> np.ndarray:
+        """A derivative along the coordinates, shape ``(rows, n_coordinates)``, along the chart instead.
+
+        The chart displacement ``delta`` (one entry per speed) moves the coordinates by
+        ``dc = T^T S delta`` (:meth:`coordinate_tangent`), so the result is ``d_dc T^T S``, shape
+        ``(rows, n_speeds)``.  Only the base's block is a product: the tree's coordinates are its
+        speeds' displacements.
+        """
+        cos_psi, sin_psi = q.item(2), q.item(3)
+        (a, b), (c, d) = self._root_speeds
+        base = self._chart_base.copy()  # the base coordinates' change per (x, psi) displacement
+        # the root moves in its own axes: its world displacement is R(psi) times its tangent one
+        base[0, 0], base[0, 1] = cos_psi * a - sin_psi * c, cos_psi * b - sin_psi * d
+        base[1, 0], base[1, 1] = sin_psi * a + cos_psi * c, sin_psi * b + cos_psi * d
+        result = np.empty((d_dc.shape[0], self.n_speeds))
+        result[:, :2] = d_dc[:, :BASE_COORDINATE_COUNT].dot(base)
+        result[:, 2:] = d_dc[:, BASE_COORDINATE_COUNT:]
+        return result
+
+    def inverse_dynamics_derivatives(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray
+                                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Jacobians of ``F(q, u, udot) = S^T rnea(q, S u, S udot)``: ``(dF/dc, dF/du, A)``.
+
+        Shapes ``(n_speeds, n_coordinates)`` (coordinate order as :meth:`coordinate_tangent`),
+        ``(n_speeds, n_speeds)``, ``(n_speeds, n_speeds)``; from Pinocchio's
+        ``computeRNEADerivatives`` along its tangent, mapped by :meth:`coordinate_tangent`.
+        """
+        S = self.S
+        dq, dv, da = pin.computeRNEADerivatives(self.model, self._workspace().data, q, S.dot(u), S.dot(udot))
+        M = np.triu(da) + np.triu(da, 1).T  # Pinocchio fills only the upper triangle here
+        St = self._speed_map_t
+        return St @ dq @ self.coordinate_tangent(q), St @ dv @ S, St @ M @ S
+
+    def forward_dynamics_derivatives(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
+                                     base_columns: int = 0
+                                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``udot`` and its derivatives at fixed generalized forces ``F``: ``(udot, d_dq, d_du, A_inverse)``.
+
+        Shapes ``(n,)``, ``(n, base_columns + n - 2)``, ``(n, n)``, ``(n, n)``.  The columns of
+        ``d_dq`` are the base's coordinates (``base_columns``: all
+        :data:`BASE_COORDINATE_COUNT` of them, or 0 for none) then one per tree joint, in speed
+        order.  Here: the projected RNEA derivatives (:meth:`inverse_dynamics_derivatives`) and
+        one Cholesky factorization of ``A`` (LAPACK directly, without scipy's per-call
+        finiteness scans).
+        """
+        if base_columns not in (0, BASE_COORDINATE_COUNT):
+            raise ValueError(f"base_columns must be 0 or {BASE_COORDINATE_COUNT}, not {base_columns}")
+        udot = self.forward_dynamics(q, u, generalized_forces)
+        d_dq, d_du, A = self.inverse_dynamics_derivatives(q, u, udot)
+        factor, info = scipy.linalg.lapack.dpotrf(A, lower=False, clean=False)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"the mass matrix is not positive definite (LAPACK dpotrf info {info})")
+
+        def solve(rhs: np.ndarray) -> np.ndarray:
+            return scipy.linalg.lapack.dpotrs(factor, rhs, lower=False)[0]
+
+        return (udot, -solve(d_dq)[:, BASE_COORDINATE_COUNT - base_columns:], -solve(d_du),
+                solve(np.eye(self.n_speeds)))
 
     # -- the rolling base: S constant, the wheels always on the ground ------------------------
 

@@ -147,6 +147,10 @@ class RollingContactsCore:
     One core may be used from several threads: each evaluates in its own Data.
     """
 
+    analytic_derivatives = False
+    """``S(q)`` moves with the legs: no analytic derivatives here; :mod:`krang_dyn.analysis.derivatives`
+    differences the robot's forward dynamics on its chart instead."""
+
     def __init__(self, model: pin.Model, wheels: Sequence[Wheel], full_input_matrix: np.ndarray,
                  choice: SpeedChoice) -> None:
         self.model = model
