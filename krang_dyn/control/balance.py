@@ -1,11 +1,17 @@
-r"""Balance controllers of a wheeled tree, and the reference they track.
+r"""Balance controllers of any balancing robot on two wheels, and the reference they track.
 
-Two controllers, callables :math:`(t, q, u) \mapsto \tau` for :func:`krang_dyn.sim.simulate.simulate`:
+A balancing robot has a passive pitch (``robot.pitch_coordinate``): a joint of the tree
+(Krang's motor mount ``q_imu``) or the free flyer's pitch (Upkie).  Two controllers,
+callables :math:`(t, q, u) \mapsto \tau` for :func:`krang_dyn.sim.simulate.simulate`:
 
 * :class:`BalanceController`: LQR on the wheel states
-  (:data:`~krang_dyn.analysis.linearization.WHEEL_STATES`), the tree joints held by PD
+  (:data:`~krang_dyn.analysis.linearization.WHEEL_STATES`) driving the wheel motors
+  (``robot.layout.wheel_torques``), every other joint (``layout.joints``) held by PD
   and gravity compensation;
 * :class:`FullStateController`: one LQR gain on the full state about one equilibrium.
+
+Where things are in ``u`` and ``tau`` comes from ``robot.layout``; positions from
+``robot.position_coordinates`` and ``robot.heading_coordinate``.
 
 The pieces they are built from: :mod:`krang_dyn.analysis.equilibrium` (the balancing
 pitch), :mod:`krang_dyn.analysis.linearization` (linear models, the lumped pendulum),
@@ -23,12 +29,19 @@ import numpy as np
 
 from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import actuated_tree_speeds, find_equilibrium, pitch_name
-from krang_dyn.analysis.linearization import full_state_model
+from krang_dyn.analysis.linearization import (
+    LinearModel,
+    full_state_model,
+    leg_speeds,
+    position_map,
+    wheel_inputs,
+    wheel_speeds,
+)
 from krang_dyn.control.gains import BalanceGains, balance_gains, joint_inertias
 from krang_dyn.control.lqr import lqr
 from krang_dyn.control.sampling import sampled_spectral_radius
 from krang_dyn.errors import InvalidTypeError, UnstableControllerError
-from krang_dyn.model.planar import heading_rotation, wrap_angle
+from krang_dyn.model.planar import wrap_angle
 from krang_dyn.model.robot import WheeledRobot
 
 
@@ -37,10 +50,12 @@ class Reference:
     """What the balance controller tracks at one instant.
 
     Attributes:
-        position: target ground point of the axle midpoint, world ``(X0, Y0)`` [m].
-        heading: target ``psi`` [rad].
-        speed, heading_rate: feed-forward ``xdot`` [m/s] and ``psidot`` [rad/s].
-        pose: target coordinates of the actuated tree joints (names -> rad);
+        position: target world position of ``robot.position_coordinates`` [m] (Krang: the
+            ground point under the axle midpoint ``(x0, y0)``; a free flyer: its root origin ``(x, y)``).
+        heading: target ``robot.heading_coordinate`` [rad].
+        speed, heading_rate: feed-forward rates of the distance along the heading [m/s]
+            and of the heading [rad/s].
+        pose: target coordinates of the actuated joints (names -> rad);
             missing joints keep the controller's pose.
     """
 
@@ -51,18 +66,25 @@ class Reference:
     pose: Mapping[str, float] = field(default_factory=dict)
 
 
-def _ground_error(coordinates: Mapping[str, float], ref: Reference) -> tuple[float, float]:
-    r"""Position and heading error of the rolling base.
+class _Ground:
+    """Reads the position and heading coordinates of ``q``: the robot's distance and heading error."""
 
-    Returns:
-        ``(s, heading error)``: the distance [m] from the target point to the
-        axle midpoint along the current heading, and the heading error wrapped
-        into :math:`[-\pi, \pi)` [rad].
-    """
-    heading = coordinates["psi"]
-    offset = np.array([coordinates["x0"] - ref.position[0], coordinates["y0"] - ref.position[1], 0.0])
-    along = float(offset @ heading_rotation(heading)[:, 0])
-    return along, wrap_angle(heading - ref.heading)
+    def __init__(self, robot: WheeledRobot) -> None:
+        self._robot = robot
+        self._x, self._y = robot.position_coordinates
+        self._heading = robot.heading_coordinate
+
+    def __call__(self, q: np.ndarray, ref: Reference) -> tuple[float, float]:
+        r"""``(s, heading error)`` of ``q`` from ``ref``.
+
+        The distance [m] from the target point to the robot's position along its current
+        heading, and the heading error wrapped into :math:`[-\pi, \pi)` [rad].
+        """
+        robot = self._robot
+        heading = robot.coordinate(q, self._heading)
+        along = ((robot.coordinate(q, self._x) - ref.position[0]) * math.cos(heading)
+                 + (robot.coordinate(q, self._y) - ref.position[1]) * math.sin(heading))
+        return along, wrap_angle(heading - ref.heading)
 
 
 DEFAULT_PERIOD = 2e-3
@@ -70,14 +92,19 @@ DEFAULT_PERIOD = 2e-3
 
 
 class BalanceController:
-    r"""LQR on the wheel states, the tree joints held by PD and gravity compensation, for one period.
+    r"""LQR on the wheel states, the other joints held by PD and gravity compensation, for one period.
 
-    Wheel torques :math:`(\tau_l, \tau_r) = -K e` with :math:`e` the wheel-state error:
-    distance to the target point along the current heading, heading error,
+    Wheel torques (``layout.wheel_torques``) :math:`(\tau_l, \tau_r) = -K e` with :math:`e` the
+    wheel-state error: distance to the target point along the current heading, heading error,
     pitch minus the equilibrium pitch of the *target* pose (recomputed when the
-    target pose changes, so that moving an arm shifts the balance point instead
-    of pushing the robot away), and the rate errors.  Joint torques
-    :math:`\tau_j = Q_j(q) + k_{p,j} (q_{\mathrm{ref},j} - q_j) - k_{d,j} \dot q_j`.
+    target pose changes, so that moving an arm or a leg shifts the balance point instead
+    of pushing the robot away), and the rate errors (the rates of those coordinates,
+    :func:`~krang_dyn.analysis.linearization.position_map` of the speeds at the equilibrium).
+    Joint torques (``layout.joint_torques``)
+    :math:`\tau_j = Q_j(q) + k_{p,j} (q_{\mathrm{ref},j} - q_j) - k_{d,j} \dot q_j`; on a joint that
+    carries a wheel (a leg) plus its share of the wheel command, which holds it against the wheel
+    motor's reaction (:func:`~krang_dyn.analysis.linearization.wheel_inputs`: without it Upkie's
+    PD-held legs make the sampled loop unstable at every period).
     The torques are held for ``period`` seconds: :math:`K` is the discrete-time LQR of
     the wheel-state model sampled with a zero-order hold at ``period``, and the whole
     sampled loop (wheels and joints, :mod:`krang_dyn.control.sampling`) is checked to be
@@ -86,7 +113,8 @@ class BalanceController:
     Args:
         robot: the robot.
         pose: joint coordinates to balance at (pitch found by :func:`find_equilibrium`).
-        reference: ``t -> Reference``; default: stay at the origin, heading 0.
+        reference: ``t -> Reference``; default: stay at the equilibrium's position and heading
+            (``pose``'s, 0 if it gives none; on a free flyer where ``on_ground`` put it).
         gains: the wheel LQR gain and the joint PD gains; default
             :func:`~krang_dyn.control.gains.balance_gains` at the equilibrium, sampled at
             ``period`` (to change one kind only, ``dataclasses.replace`` the default).
@@ -97,6 +125,7 @@ class BalanceController:
         spectral_radius: of the sampled closed loop at ``period`` (< 1).
 
     Raises:
+        InvalidInputError: the robot does not balance (no passive pitch, no free heading).
         InvalidTypeError: ``gains`` is not a :class:`~krang_dyn.control.gains.BalanceGains`.
         UnstableControllerError: the sampled closed loop is unstable at ``period``;
             ``stable_period`` names the longest of ``period / 2, period / 4, ...`` (down
@@ -134,14 +163,24 @@ class BalanceController:
                 f"{self.spectral_radius:.4g}); " + (f"it is stable at period={stable}" if stable else
                                                     "no period down to 1/64 of it is stable"),
                 period=self.period, spectral_radius=self.spectral_radius, stable_period=stable)
-        self.reference = reference if reference is not None else (lambda t: _STILL)
+        if reference is None:
+            x, y = (self.equilibrium.coordinates[name] for name in robot.position_coordinates)
+            still = Reference(position=(x, y), heading=self.equilibrium.coordinates[robot.heading_coordinate])
+            reference = lambda t: still  # noqa: E731
+        self.reference = reference
+        layout = robot.layout
         self._joints = actuated_tree_speeds(robot)
         self._joint_names = [robot.speed_names[k] for k in self._joints]
         self._joint_index = _as_slice(self._joints)
-        self._pitch = robot.unactuated_speed
+        self._joint_torques = _as_slice(np.array(layout.joint_torques, dtype=int))
+        self._wheel_torques = _as_slice(np.array(layout.wheel_torques, dtype=int))
         self._pitch_name = pitch_name(robot)
-        mount = robot.model.joints[robot.tree_joint_ids[self._pitch - 2]]
-        self._pitch_q, self._pitch_pair = mount.idx_q, mount.nq == 2
+        self._ground = _Ground(robot)
+        # the rates of (s, heading, pitch) per speed, at the equilibrium (the identity rows on Krang)
+        self._rates = np.ascontiguousarray(position_map(robot, self.equilibrium.q)[wheel_speeds(robot)])
+        # the legs' share of a wheel command (none on Krang: its wheels hang from the root)
+        legs = np.array(layout.joint_torques, dtype=int)[leg_speeds(robot)]
+        self._legs = (legs, wheel_inputs(robot, self.equilibrium)[legs]) if len(legs) else None
         self._cached_pose: tuple | None = None
         self._cached_pitch = self.equilibrium.pitch
         self.last_error = np.zeros(6)
@@ -169,36 +208,33 @@ class BalanceController:
             targets = np.array([target_pose.get(name, 0.0) for name in self._joint_names])
         else:
             target_pose, targets = self.pose, self._default_targets
-        # The coordinates it needs, read from q directly (robot.coordinates builds every one), as
-        # Python floats: this runs every control period, and numpy scalars cost several times more.
-        x, y, cos_psi, sin_psi = q[:4].tolist()
-        heading = math.atan2(sin_psi, cos_psi)
-        along = (x - ref.position[0]) * math.cos(heading) + (y - ref.position[1]) * math.sin(heading)
-        k = self._pitch_q
-        pitch = math.atan2(q[k + 1], q[k]) if self._pitch_pair else float(q[k])
-        error = np.array([along, wrap_angle(heading - ref.heading),
-                          wrap_angle(pitch - self.equilibrium_pitch(target_pose)),
-                          u[0] - ref.speed, u[1] - ref.heading_rate, u[self._pitch]])
+        along, heading_error = self._ground(q, ref)
+        pitch = robot.coordinate(q, self._pitch_name)
+        rates = self._rates.dot(u)
+        error = np.array([along, heading_error, wrap_angle(pitch - self.equilibrium_pitch(target_pose)),
+                          rates[0] - ref.speed, rates[1] - ref.heading_rate, rates[2]])
         self.last_error = error
         tau = np.empty(robot.n_torques)
-        tau[:2] = -self.gains.wheel.dot(error)  # .dot: @ costs twice as much on arrays this small
+        command = -self.gains.wheel.dot(error)  # .dot: @ costs twice as much on arrays this small
+        tau[self._wheel_torques] = command
         gravity = robot.core.gravity(q)  # q is checked upstream
         joints, index = self.gains.joints, self._joint_index
-        tau[2:] = gravity[index] + joints.kp * (targets - self._reader(q)) - joints.kd * u[index]
+        tau[self._joint_torques] = gravity[index] + joints.kp * (targets - self._reader(q)) - joints.kd * u[index]
+        if self._legs is not None:  # the legs hold against the wheel motors' reaction
+            legs, inputs = self._legs
+            tau[legs] += inputs.dot(command)
         return tau
 
 
-_STILL = Reference()
-
 
 class _AngleReader:
-    """The coordinates of some tree speeds from a configuration ``q``, vectorised.
+    """The coordinates of some joints' speeds from a configuration ``q``, vectorised.
 
     Continuous joints store ``(cos, sin)``; their angle comes back in ``(-pi, pi]``.
     """
 
     def __init__(self, robot: WheeledRobot, speeds: np.ndarray) -> None:
-        joints = [robot.model.joints[robot.tree_joint_ids[k - 2]] for k in speeds]
+        joints = [robot.model.joints[robot.joint_coordinate_ids[robot.speed_names[k]]] for k in speeds]
         pair = np.array([joint.nq == 2 for joint in joints], dtype=bool)
         index = np.array([joint.idx_q for joint in joints], dtype=int)
         self._pair, self._single = np.flatnonzero(pair), np.flatnonzero(~pair)
@@ -227,8 +263,10 @@ def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
 class FullStateController:
     r"""LQR on the full state about one equilibrium (no PD loops; every torque from one gain).
 
-    :math:`\tau = \tau_{eq} - K (z - z_{ref})` with :math:`z = (s, \psi, \text{tree coordinates}, u)`,
-    :math:`s` the distance from the target point along the heading.
+    :math:`\tau = \tau_{eq} - K (z - z_{ref})` with :math:`z` every position the robot measures
+    (:math:`s`, the distance from the target point along the heading; the heading; the other
+    speeds' coordinates) and their rates (:func:`~krang_dyn.analysis.linearization.position_map`
+    of the speeds at the equilibrium; on Krang ``z = (s, psi, tree coordinates, u)``).
 
     Args:
         robot: the robot.  pose: joint coordinates to balance at.
@@ -248,17 +286,28 @@ class FullStateController:
                  joint_bandwidth: float = 10.0) -> None:
         self.robot = robot
         self.equilibrium = find_equilibrium(robot, pose)
-        self.model = full_state_model(robot, self.equilibrium)
-        n = robot.n_speeds
-        scales = np.concatenate(([position_scale], np.full(n - 1, angle_scale), np.full(n, rate_scale)))
+        layout, n = robot.layout, robot.n_speeds
+        chart = full_state_model(robot, self.equilibrium)
+        self._positions = position_map(robot, self.equilibrium.q)
+        T = np.zeros((2 * n, 2 * n))  # from the chart's states to the measured ones
+        T[:n, :n], T[n:, n:] = self._positions, self._positions
+        self.model = LinearModel(np.linalg.solve(T.T, (T @ chart.A).T).T, T @ chart.B, chart.state_names,
+                                 chart.input_names)
+        positions = np.full(n, angle_scale)
+        positions[layout.forward] = position_scale
+        scales = np.concatenate((positions, np.full(n, rate_scale)))
         Q = np.diag(1.0 / scales**2)
         inertia = joint_inertias(robot, self.equilibrium.q)
-        torque_scales = np.concatenate(([torque_scale] * 2, inertia * joint_bandwidth**2 * angle_scale))
+        torque_scales = np.full(robot.n_torques, float(torque_scale))
+        torque_scales[list(layout.joint_torques)] = inertia * joint_bandwidth**2 * angle_scale
         R = np.diag(1.0 / torque_scales**2)
         self.lqr = lqr(self.model.A, self.model.B, Q, R)
         self.gain = self.lqr.gain
         self.reference = reference if reference is not None else (lambda t: Reference())
-        self._names = self.model.state_names[2:n]
+        self._ground = _Ground(robot)
+        self._forward, self._heading = layout.forward, layout.heading
+        self._others = [k for k in range(n) if k not in (layout.forward, layout.heading)]
+        self._names = [robot.speed_names[k] for k in self._others]
         self._target = np.array([self.equilibrium.coordinates[name] for name in self._names])
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -271,9 +320,12 @@ class FullStateController:
         c = self.robot.coordinates(q)
         n = self.robot.n_speeds
         z = np.empty(2 * n)
-        z[0], z[1] = _ground_error(c, ref)
-        z[2:n] = wrap_angle(np.array([c[name] for name in self._names]) - self._target)
-        z[n:] = u
-        z[n] -= ref.speed
-        z[n + 1] -= ref.heading_rate
+        z[self._forward], heading_error = self._ground(q, ref)
+        if self._heading is not None:
+            z[self._heading] = heading_error
+        z[self._others] = wrap_angle(np.array([c[name] for name in self._names]) - self._target)
+        z[n:] = self._positions.dot(u)
+        z[n + self._forward] -= ref.speed
+        if self._heading is not None:
+            z[n + self._heading] -= ref.heading_rate
         return self.equilibrium.torques - self.gain @ z

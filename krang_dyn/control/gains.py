@@ -22,7 +22,8 @@ DEFAULT_STATE_SCALES = (0.05, 0.05, 0.03, 0.3, 0.5, 0.3)
 """Bryson's rule: acceptable excursions of :data:`~krang_dyn.analysis.linearization.WHEEL_STATES`
 (m, rad, rad, m/s, rad/s, rad/s)."""
 DEFAULT_TORQUE_SCALE = 30.0
-"""Acceptable wheel torque [N m] in the LQR cost."""
+"""Acceptable wheel torque [N m] in the LQR cost (lowered to the wheel motors' effort limit where
+that is less: :func:`wheel_torque_scale`)."""
 
 
 def wheel_lqr(model: LinearModel, state_scales: Sequence[float] = DEFAULT_STATE_SCALES,
@@ -47,10 +48,10 @@ def wheel_lqr(model: LinearModel, state_scales: Sequence[float] = DEFAULT_STATE_
 
 @dataclass(frozen=True)
 class JointGains:
-    """PD gains of the actuated tree joints, in torque order after the wheels.
+    """PD gains of the actuated joints other than the wheels (``robot.layout.joints``), in that order.
 
     Attributes:
-        kp: shape ``(n_torques - 2,)`` [N m / rad].  kd: same shape [N m s / rad].
+        kp: shape ``(len(layout.joints),)`` [N m / rad].  kd: same shape [N m s / rad].
     """
 
     kp: np.ndarray
@@ -58,21 +59,21 @@ class JointGains:
 
 
 def joint_inertias(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
-    r"""Each actuated tree joint's own inertia :math:`A_{jj}` at ``q`` [kg m²].
+    r"""Each actuated joint's own inertia :math:`A_{jj}` at ``q`` [kg m²].
 
     Returns:
-        Shape ``(n_torques - 2,)``, in torque order after the wheels.
+        Shape ``(len(layout.joints),)``, in ``layout.joints`` order.
     """
     return np.diag(robot.mass_matrix(q))[actuated_tree_speeds(robot)]
 
 
 def effective_joint_inertias(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
-    r"""The inertia each actuated tree joint's motor feels with every other speed free.
+    r"""The inertia each actuated joint's motor feels with every other speed free.
 
     That is :math:`1 / (A^{-1})_{jj}` at ``q`` [kg m²], never more than :math:`A_{jj}` (:func:`joint_inertias`).
 
     Returns:
-        Shape ``(n_torques - 2,)``, in torque order after the wheels.
+        Shape ``(len(layout.joints),)``, in ``layout.joints`` order.
     """
     return 1.0 / np.diag(np.linalg.inv(robot.mass_matrix(q)))[actuated_tree_speeds(robot)]
 
@@ -99,13 +100,13 @@ class BalanceGains:
     """Every gain of :class:`krang_dyn.control.balance.BalanceController`.
 
     Attributes:
-        wheel: LQR gain :math:`K` on the wheel-state error, shape ``(2, 6)``
-            (rows: left, right wheel torque [N m]; columns
+        wheel: LQR gain :math:`K` on the wheel-state error, shape ``(n_wheel_torques, 6)``
+            (rows: the wheel motors ``layout.wheel_torques``, left then right [N m]; columns
             :data:`~krang_dyn.analysis.linearization.WHEEL_STATES`).
-        joints: PD gains of the actuated tree joints.
+        joints: PD gains of the actuated joints other than the wheels.
 
     Raises:
-        InvalidInputError: ``wheel`` is not a finite ``(2, 6)`` matrix.
+        InvalidInputError: ``wheel`` is not a finite ``(2, 6)`` matrix (two wheel motors).
         InvalidTypeError: ``joints`` is not a :class:`JointGains`.
     """
 
@@ -118,12 +119,23 @@ class BalanceGains:
             raise InvalidTypeError("joints", "a JointGains", type(self.joints).__name__)
 
 
+def wheel_torque_scale(robot: WheeledRobot) -> float:
+    """:data:`DEFAULT_TORQUE_SCALE`, or the wheel motors' least effort limit (the URDF's) where that is lower [N m].
+
+    Krang's URDF gives its wheels no limit (30 N m); Upkie's give 1.7 N m.
+    """
+    model = robot.model
+    limits = [float(model.effortLimit[model.joints[j].idx_v]) for j in robot.wheel_joint_ids]
+    return min([DEFAULT_TORQUE_SCALE] + [limit for limit in limits if np.isfinite(limit) and limit > 0])
+
+
 def balance_gains(robot: WheeledRobot, equilibrium: Equilibrium, period: float | None = None) -> BalanceGains:
     """The default gains at ``equilibrium``.
 
     :func:`wheel_lqr` of :func:`~krang_dyn.analysis.linearization.wheel_state_model`
-    (sampled at ``period`` [s] with a zero-order hold, or continuous if ``None``)
-    and :func:`joint_gains` at ``equilibrium.q``.
+    (sampled at ``period`` [s] with a zero-order hold, or continuous if ``None``; torque
+    scale :func:`wheel_torque_scale`) and :func:`joint_gains` at ``equilibrium.q``.
     """
-    return BalanceGains(wheel=wheel_lqr(wheel_state_model(robot, equilibrium), period=period).gain,
+    model = wheel_state_model(robot, equilibrium)
+    return BalanceGains(wheel=wheel_lqr(model, torque_scale=wheel_torque_scale(robot), period=period).gain,
                         joints=joint_gains(robot, equilibrium.q))

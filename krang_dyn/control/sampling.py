@@ -9,17 +9,18 @@ and the controller linearized as ``tau = tau_eq + F z``, the sampled loop is
     z_{k+1} = (Ad + Bd F) z_k,   (Ad, Bd) = zero-order hold of (A, B) at the period,
 
 and it is stable iff the spectral radius of ``Ad + Bd F`` is below 1.  ``F``
-holds the wheel gain on the wheel states and the joints' PD with gravity
-compensation (the rows of :func:`~krang_dyn.analysis.linearization.pd_held_model`).
+holds the wheel gain on the wheel states as the controller measures them
+(:func:`~krang_dyn.analysis.linearization.wheel_state_map`), acting through the wheel
+commands (:func:`~krang_dyn.analysis.linearization.wheel_inputs`), and the joints' PD with
+gravity compensation (:func:`~krang_dyn.analysis.linearization.joint_feedback`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from krang_dyn.analysis.derivatives import inverse_dynamics_derivatives
-from krang_dyn.analysis.equilibrium import Equilibrium, actuated_tree_speeds
-from krang_dyn.analysis.linearization import full_state_model, wheel_states_of_full
+from krang_dyn.analysis.equilibrium import Equilibrium
+from krang_dyn.analysis.linearization import full_state_model, joint_feedback, wheel_inputs, wheel_state_map
 from krang_dyn.control.gains import JointGains
 from krang_dyn.control.lqr import zero_order_hold
 from krang_dyn.model.robot import WheeledRobot
@@ -28,17 +29,8 @@ from krang_dyn.model.robot import WheeledRobot
 def balance_feedback(robot: WheeledRobot, equilibrium: Equilibrium, wheel_gain: np.ndarray,
                      gains: JointGains) -> np.ndarray:
     """``F``, shape ``(n_torques, 2 n_speeds)``: the balance controller's torques per full-state error."""
-    n = robot.n_speeds
-    joints = actuated_tree_speeds(robot)
-    columns = np.concatenate(([2], np.arange(5, 5 + n - 2)))  # psi, then the tree coordinates
-    zero = np.zeros(n)
-    stiffness = inverse_dynamics_derivatives(robot, equilibrium.q, zero, zero).d_dq
-    feedback = np.zeros((robot.n_torques, 2 * n))
-    feedback[:2, wheel_states_of_full(robot)] = -wheel_gain
-    feedback[2:, 1:n] = stiffness[np.ix_(joints, columns)]  # gravity compensation at the measured q
-    feedback[2:, joints] -= np.diag(gains.kp)
-    feedback[2:, n + joints] -= np.diag(gains.kd)
-    return feedback
+    wheel = -wheel_gain @ wheel_state_map(robot, equilibrium)
+    return joint_feedback(robot, equilibrium, gains) + wheel_inputs(robot, equilibrium) @ wheel
 
 
 def sampled_spectral_radius(robot: WheeledRobot, equilibrium: Equilibrium, wheel_gain: np.ndarray,

@@ -1,1 +1,4 @@
-"""Wheel-legged robots on :mod:`krang_dyn.model.rolling_contacts`: simulation and balancing."""
+"""Wheel-legged robots on :mod:`krang_dyn.model.rolling_contacts`: a simulation loop.
+
+They balance with the one control stack (:mod:`krang_dyn.control.balance`).
+"""
