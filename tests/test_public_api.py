@@ -165,8 +165,6 @@ def test_the_extras_table_is_what_pyproject_installs():
 # -- what users read uses the top level ---------------------------------------------------
 
 TOP_LEVEL = set(krang_dyn.__all__) | set(krang_dyn._LAZY) | {"errors"}
-NOT_YET_TOP_LEVEL = {"legged"}
-"""The wheel-legged stack (``krang_dyn.legged``), until ``simulate`` and ``BalanceController`` take those robots."""
 
 
 def _names_used(code: str) -> set[str]:
@@ -187,8 +185,7 @@ def _names_used(code: str) -> set[str]:
 
 
 def _not_top_level(code: str) -> set[str]:
-    allowed = TOP_LEVEL | NOT_YET_TOP_LEVEL | {"path:" + name for name in NOT_YET_TOP_LEVEL}
-    return _names_used(code) - allowed
+    return _names_used(code) - TOP_LEVEL
 
 
 def _code_blocks(path: Path) -> list[str]:

@@ -46,7 +46,6 @@ import pinocchio as pin
 
 from krang_dyn.model.contacts import Wheel, cross, rim_contacts, skew
 
-
 DETERMINED = 1e-6
 """Relative singular value of the contacts' force directions below which forces are taken least-norm."""
 
