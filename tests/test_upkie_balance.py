@@ -193,3 +193,44 @@ def test_upkie_drives_at_0_3_m_s(upkie, equilibrium):
     assert abs(upkie.coordinate(qs[-1], "yaw")) < 1e-6 and abs(qs[-1][1]) < 1e-6  # straight ahead
     assert np.abs(taus[:, list(upkie.layout.wheel_torques)]).max() < WHEEL_EFFORT
     assert np.abs(taus).max() < LEG_EFFORT
+
+
+def test_the_one_simulator_balances_upkie(upkie, equilibrium, controller):
+    """The acceptance of the one stack, short: ``krang_dyn.simulate`` with the BalanceController brings
+    a 0.01 rad pitch error down on the simulated plant, with no event (the rolling model held; at
+    0.03 rad the first torques already need more friction than mu = 0.8, and the run says so)."""
+    import krang_dyn
+
+    q0 = upkie.on_ground(upkie.configuration({**UPKIE_CROUCH, "pitch": equilibrium.pitch + 0.01}))
+    run = krang_dyn.simulate(upkie, q0, duration=0.5, dt=PERIOD, controller=controller)
+    assert run.ok, run.explain()
+    pitch = run.coordinates[:, upkie.coordinate_names.index("pitch")]
+    assert abs(pitch[-1] - equilibrium.pitch) < 0.2 * abs(pitch[0] - equilibrium.pitch)
+    assert np.abs(run.tau[:, list(upkie.layout.wheel_torques)]).max() < WHEEL_EFFORT
+
+
+@pytest.mark.slow
+def test_the_one_simulator_recovers_upkie_from_a_push_and_drives_it(upkie, equilibrium):
+    """Through ``krang_dyn.simulate`` (events watched): pushed by 8 N for 0.1 s, then driving at 0.3 m/s."""
+    import krang_dyn
+
+    start = equilibrium.coordinates["x"]
+
+    def reference(t):
+        if t < 3.0:
+            return Reference(position=(start, 0.0))
+        s, speed = (0.15 * (t - 3.0) ** 2, 0.3 * (t - 3.0)) if t < 4.0 else (0.15 + 0.3 * (t - 4.0), 0.3)
+        return Reference(position=(start + s, 0.0), speed=speed)
+
+    controller = BalanceController(upkie, UPKIE_CROUCH, reference=reference, period=PERIOD)
+    push = lambda t: np.array([8.0, 0, 0, 0, 0, 0]) if 0.1 <= t < 0.2 else np.zeros(6)  # noqa: E731
+    run = krang_dyn.simulate(upkie, equilibrium.q, duration=8.0, dt=PERIOD, controller=controller,
+                             wrenches={"base": push})
+    assert run.ok, run.explain()
+    pitch = run.coordinates[:, upkie.coordinate_names.index("pitch")] - equilibrium.pitch
+    assert np.abs(pitch[run.t < 1.0]).max() > 0.03  # the push did tip it
+    x = run.q[:, 0]
+    speed = (x[-1] - x[-51]) / (run.t[-1] - run.t[-51])
+    assert speed == pytest.approx(0.3, abs=0.03)
+    assert abs(pitch[-1]) < 0.02
+    assert np.abs(run.tau[:, list(upkie.layout.wheel_torques)]).max() < WHEEL_EFFORT
