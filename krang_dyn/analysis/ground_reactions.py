@@ -34,17 +34,16 @@ wheel pair slipping last would settle to); equally if the total load is <= 0.
 Lift-off is flagged when a normal force is <= 0, slip when the tangential
 force exceeds ``mu`` times the normal force.
 
-The same forces as an affine map of the motion and the torques at one state,
-``forces.ravel() = D_udot udot + D_tau tau + d`` (:class:`ContactForceMap`,
-:func:`contact_force_map`), is what a controller constrains: the root wrench of
-the RNEA pass is the whole robot's momentum rate plus its weight, linear in
-``udot`` through the centroidal momentum matrix, so ``D_tau`` is zero here (the
-torques are internal; they enter through the motion they cause).  In that map
-the indeterminate lateral force is split equally (a linear split).
+What a controller constrains is the model's ground-force map for any robot
+(:func:`contact_force_map`: the robot core's, the forces as an affine function
+of ``(udot, tau)`` at a state), with the contact conditions as rows on those
+forces: each normal force (:func:`normal_rows`) above a margin, the tangential
+ones inside the friction pyramid (:func:`friction_pyramid`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -155,92 +154,60 @@ class ContactForces:
         return half_z + roll, half_z - roll, half_x - yaw, half_x + yaw, f_y
 
 
-class ContactForceMap:
-    """The ground forces of :class:`ContactForces` as an affine map, without input checks.
-
-    ``forces.ravel() = D_udot @ udot + D_tau @ tau + d`` at a state ``(q, u)``: rows
-    wheel-major, ``(forward, lateral, normal)`` of each wheel (left, then right) in its
-    contact frame (``x0``, ``y0``, world ``z``) [N]; the lateral force split equally
-    between the wheels.  Wherever ``udot`` is the dynamics' answer under ``tau`` the
-    rows are those of :func:`ground_reactions` (the lateral ones summing to its
-    ``lateral_total``); for any other ``udot`` they are still :class:`ContactForces`'s.
-
-    Args:
-        robot: the robot.
-        data: a ``pinocchio.Data`` of ``robot.model`` to run in (default: a new one); after
-            :meth:`__call__` it holds ``pin.dccrba``'s results at ``(q, S u)`` (placements ``data.oMi``,
-            the centroidal momentum matrix ``data.Ag`` and its rate ``data.dAg``).
-    """
-
-    def __init__(self, robot: WheeledRobot, data: pin.Data | None = None) -> None:
-        self.model = robot.model
-        self.data = data if data is not None else robot.model.createData()
-        self.speed_map = robot.speed_map(robot.configuration())
-        self.n_torques = robot.n_torques
-        self.weight = -sum(inertia.mass for inertia in robot.model.inertias) * robot.model.gravity.linear
-        self.root_frame = robot.model.getFrameId(robot.model.names[1], pin.FrameType.JOINT)
-        # The contact wrench (f; m) in the root frame, about its origin, onto the six rows:
-        # f_x = F_L + F_R, m_z = L/2 (F_R - F_L), f_y = the lateral total, f_z = N_L + N_R,
-        # m_x = L/2 (N_L - N_R) (the module docstring); m_y = 0 holds on the dynamics alone.
-        inverse_track = 1.0 / robot.track_width
-        self.split = np.zeros((6, 6))
-        self.split[[0, 3], 0] = 0.5
-        self.split[[0, 3], 5] = -inverse_track, inverse_track
-        self.split[[1, 4], 1] = 0.5
-        self.split[[2, 5], 2] = 0.5
-        self.split[[2, 5], 3] = inverse_track, -inverse_track
-
-    def __call__(self, q: np.ndarray, u: np.ndarray, external: Sequence[tuple[int, np.ndarray]] = ()
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(D_udot, D_tau, d)``, shapes ``(6, n_speeds)``, ``(6, n_torques)``, ``(6,)``.
-
-        Args:
-            q: configuration, shape ``(model.nq,)``.  u: speeds, shape ``(n_speeds,)``.
-            external: ``(frame id, (6,) wrench)`` pairs on the robot, world-aligned at the frame origin.
-        """
-        model, data, S = self.model, self.data, self.speed_map
-        pin.dccrba(model, data, q, S.dot(u))  # h_G rate = Ag vdot + dAg v, at the CoM, world axes
-        momentum = data.Ag.dot(S)
-        rate = data.dAg.dot(S.dot(u))
-        rate[:3] += self.weight
-        root = pin.updateFramePlacement(model, data, self.root_frame)
-        origin, rotation_t = root.translation, root.rotation.T
-        # About the root origin (on the ground), in root axes: what the world exerts on the robot.
-        x, y, z = (pin.centerOfMass(model, data, pin.KinematicLevel.POSITION, False) - origin).tolist()
-        to_root = np.zeros((6, 6))
-        to_root[:3, :3] = to_root[3:, 3:] = rotation_t
-        to_root[3:, :3] = rotation_t.dot(np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]))  # [c - o]_x
-        rows = self.split.dot(to_root)
-        offset = rows.dot(rate)
-        if external:
-            force, moment = np.zeros(3), np.zeros(3)
-            for frame_id, applied in external:
-                point = pin.updateFramePlacement(model, data, frame_id).translation
-                force += applied[:3]
-                moment += applied[3:] + _cross(point - origin, applied[:3])
-            offset -= self.split.dot(np.concatenate((rotation_t.dot(force), rotation_t.dot(moment))))
-        return rows.dot(momentum), np.zeros((6, self.n_torques)), offset
-
-
 def contact_force_map(robot: WheeledRobot, q: np.ndarray, u: np.ndarray,
                       wrenches: Mapping[str, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The ground forces at ``(q, u)`` as an affine map of ``(udot, tau)``: :class:`ContactForceMap`.
+    """The ground forces at ``(q, u)`` as an affine map of ``(udot, tau)``: the model's, checked.
+
+    ``forces.ravel() = D_udot @ udot + D_tau @ tau + d``, the robot core's
+    ``contact_force_map`` (:func:`krang_dyn.model.ground_forces.contact_force_map`, any robot):
+    wherever ``udot`` is the dynamics' answer under ``tau`` (and ``wrenches``) the rows are
+    the forces the ground exerts.
 
     Args:
         q: configuration, shape ``(model.nq,)``.  u: speeds, shape ``(n_speeds,)``.
         wrenches: external wrenches as in :meth:`WheeledRobot.check_wrenches`.
 
     Returns:
-        ``(D_udot, D_tau, d)``, shapes ``(6, n_speeds)``, ``(6, n_torques)``, ``(6,)``: the forces
-        ``D_udot @ udot + D_tau @ tau + d``, rows (forward, lateral, normal) of the left wheel, then
-        the right one [N].
+        ``(D_udot, D_tau, d)``, shapes ``(3 n_wheels, n_speeds)``, ``(3 n_wheels, n_torques)``,
+        ``(3 n_wheels,)``: rows wheel-major, (forward, lateral, normal) of each wheel in its
+        contact frame [N]; a two-wheeled base's lateral total split equally.
 
     Raises:
         InvalidInputError, InvalidTypeError: an argument of the wrong shape, type or value.
     """
     q = robot.check_configuration(q)
     u = checks.vector(u, robot.n_speeds, "u")
-    return ContactForceMap(robot)(q, u, robot.frame_wrenches(wrenches))
+    return robot.core.contact_force_map(q, u, robot.frame_wrenches(wrenches))
+
+
+# -- the contact conditions, as rows on the wheel-major forces ---------------------------
+
+def normal_rows(n_wheels: int) -> np.ndarray:
+    """Indices of the normal forces among the ``3 n_wheels`` wheel-major force rows, shape ``(n_wheels,)``."""
+    return np.arange(2, 3 * n_wheels, 3)
+
+
+def friction_pyramid(mu: float, n_wheels: int) -> np.ndarray:
+    r"""Rows ``P`` with ``P @ forces >= 0`` inside the friction pyramid inscribed in the cone of ``mu``.
+
+    Shape ``(2 n_wheels + 2, 3 n_wheels)`` on the wheel-major force rows (forward, lateral,
+    normal).  Each wheel's forward force :math:`|F_i| \le \mu/\sqrt 2 \, N_i` (rows ``i`` and
+    ``n_wheels + i``); the lateral force in total, :math:`|\sum_i \lambda_i| \le \mu/\sqrt 2
+    \sum_i N_i` (the last two rows): on wheels whose contacts lie on one line along the axle
+    only the total enters any balance, and shared in proportion to the normal loads it keeps
+    each wheel inside its own pyramid.
+
+    Raises:
+        InvalidInputError: ``mu`` is not a positive number.
+    """
+    slope = checks.positive(mu, "mu") / math.sqrt(2.0)
+    pyramid = np.zeros((2 * n_wheels + 2, 3 * n_wheels))
+    for i in range(n_wheels):
+        pyramid[i, 3 * i: 3 * i + 3] = -1.0, 0.0, slope
+        pyramid[n_wheels + i, 3 * i: 3 * i + 3] = 1.0, 0.0, slope
+    pyramid[-2, 1::3], pyramid[-2, 2::3] = -1.0, slope
+    pyramid[-1, 1::3], pyramid[-1, 2::3] = 1.0, slope
+    return pyramid
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -1,8 +1,10 @@
 """Constraints of the whole-body QP: ``low <= C udot <= high``, a fixed number of rows each.
 
-The ground forces are the tick state's ``F udot + f``
-(:class:`~krang_dyn.analysis.ground_reactions.ContactForceMap` through ``tau = T udot + t0``),
-the torques its ``T udot + t0``.  :data:`UNBOUNDED` stands for no bound (ProxQP's infinity).
+The ground forces are the tick state's ``F udot + f`` (the model's ground-force map through
+``tau = T udot + t0``), and the contact conditions on them the rows of
+:mod:`krang_dyn.analysis.ground_reactions` (:func:`~krang_dyn.analysis.ground_reactions.normal_rows`,
+:func:`~krang_dyn.analysis.ground_reactions.friction_pyramid`); the torques are ``T udot + t0``.
+:data:`UNBOUNDED` stands for no bound (ProxQP's infinity).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
+from krang_dyn.analysis.ground_reactions import friction_pyramid, normal_rows
 from krang_dyn.control.wbc.state import ControlLayout, TickState
 from krang_dyn.errors import InvalidInputError
 
@@ -60,35 +63,27 @@ class NoLiftOff:
     def __init__(self, margin: float, n_wheels: int) -> None:
         self.margin = margin
         self.size = n_wheels
+        self._normal = normal_rows(n_wheels)
         self._high = np.full(n_wheels, UNBOUNDED)
 
     def rows(self, state: TickState) -> Bounds:
         """The normal rows of the ground forces, ``>= margin``."""
-        return state.force_matrix[2::3], self.margin - state.force_offset[2::3], self._high
+        return state.force_matrix[self._normal], self.margin - state.force_offset[self._normal], self._high
 
 
 class Friction:
-    r"""The ground forces inside the friction pyramid inscribed in the cone of coefficient ``mu``.
+    """The ground forces inside the friction pyramid inscribed in the cone of coefficient ``mu``.
 
-    Each wheel's forward force :math:`|F_i| \le \mu/\sqrt 2 \, N_i`; the lateral force in total,
-    :math:`|\sum_i \lambda_i| \le \mu/\sqrt 2 \sum_i N_i`: on wheels whose contacts lie on one
-    line along the axle only the total enters any balance, and shared in proportion to the
-    normal loads it keeps each wheel inside its own pyramid.
+    The rows of :func:`~krang_dyn.analysis.ground_reactions.friction_pyramid`: each wheel's
+    forward force, and the lateral force in total.
 
     Args:
         mu: friction coefficient, > 0.  n_wheels: number of wheels.
     """
 
     def __init__(self, mu: float, n_wheels: int) -> None:
-        slope = mu / math.sqrt(2.0)
-        self.size = 2 * n_wheels + 2
-        # Each row a combination of the force rows (forward, lateral, normal per wheel), >= 0.
-        self.pyramid = np.zeros((self.size, 3 * n_wheels))
-        for i in range(n_wheels):
-            self.pyramid[i, 3 * i: 3 * i + 3] = -1.0, 0.0, slope
-            self.pyramid[n_wheels + i, 3 * i: 3 * i + 3] = 1.0, 0.0, slope
-        self.pyramid[-2, 1::3], self.pyramid[-2, 2::3] = -1.0, slope
-        self.pyramid[-1, 1::3], self.pyramid[-1, 2::3] = 1.0, slope
+        self.pyramid = friction_pyramid(mu, n_wheels)
+        self.size = len(self.pyramid)
         self._high = np.full(self.size, UNBOUNDED)
 
     def rows(self, state: TickState) -> Bounds:

@@ -14,15 +14,16 @@ from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import Equilibrium, find_equilibrium
 from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
 from krang_dyn.analysis.linearization import wheel_state_model
-from krang_dyn.control.gains import wheel_lqr
+from krang_dyn.control.gains import DEFAULT_TORQUE_SCALE, wheel_lqr
 from krang_dyn.control.wbc.constraints import Constraint, Friction, JointLimits, NoLiftOff, TorqueLimits
-from krang_dyn.control.wbc.laws import BalanceLaw, DriveReference
+from krang_dyn.control.wbc.laws import BalanceLaw, DriveReference, measured_gain, measured_rates
 from krang_dyn.control.wbc.qp import WholeBodyQP
-from krang_dyn.control.wbc.state import TickState, control_layout
+from krang_dyn.control.wbc.state import WORLD, TickState, control_layout
 from krang_dyn.control.wbc.tasks import (
     CenterOfMassTask,
     DriveTask,
     FrameTask,
+    HeightTask,
     PostureTask,
     RegularizationTask,
     Task,
@@ -34,6 +35,12 @@ from krang_dyn.model.robot import WheeledRobot
 
 DEFAULT_TORQUE_LIMIT = 150.0
 """Torque limit [N m] of an actuator whose URDF joint gives none (effort 0 or infinite)."""
+DEFAULT_NORMAL_MARGIN = 30.0
+"""Least normal force per wheel [N] by default (but at most :data:`NORMAL_MARGIN_SHARE` of a wheel's load)."""
+NORMAL_MARGIN_SHARE = 0.2
+"""Largest default normal margin as a share of each wheel's part of the robot's weight (a light robot's)."""
+HEIGHT_SPEED = 0.1
+"""Mean speed [m/s] of a :meth:`WholeBodyController.base_height` change whose duration is not given."""
 
 
 class WrenchSource(Protocol):
@@ -78,7 +85,8 @@ class WholeBodyController:
         torque_limits: shape ``(n_torques,)`` [N m]; default from the URDF's
             effort limits, :data:`DEFAULT_TORQUE_LIMIT` where it gives none.
         mu: friction coefficient of the wheel contacts.  normal_margin: least
-            normal force per wheel [N].
+            normal force per wheel [N]; default :data:`DEFAULT_NORMAL_MARGIN`, or a fifth of
+            each wheel's share of the weight if that is less (Upkie's 5.2 N).
         limit_horizon: look-ahead of the joint-limit bounds [s].  limit_braking: the
             deceleration [rad/s^2] a joint is kept able to stop with before its limit.
         sensors: wrench sources read as measured contact wrenches on the robot
@@ -96,7 +104,7 @@ class WholeBodyController:
 
     def __init__(self, robot: WheeledRobot, posture: Mapping[str, float] | None = None, *, period: float = 1e-3,
                  torque_limits: npt.ArrayLike | None = None, mu: float = DEFAULT_FRICTION,
-                 normal_margin: float = 30.0, limit_horizon: float = 0.05, limit_braking: float = 20.0,
+                 normal_margin: float | None = None, limit_horizon: float = 0.05, limit_braking: float = 20.0,
                  sensors: Sequence[WrenchSource] = (), reach_speed: float = 0.25,
                  drive_acceleration: float = 0.4) -> None:
         self.robot = robot
@@ -106,7 +114,10 @@ class WholeBodyController:
         self.posture = dict(checks.mapping(posture, "posture") if posture is not None else {})
         self.period = checks.positive(period, "period")
         self.mu = checks.positive(mu, "mu")
-        self.normal_margin = checks.real(normal_margin, "normal_margin")
+        mass = sum(inertia.mass for inertia in robot.model.inertias)
+        gravity = -robot.model.gravity.linear[2]
+        self.normal_margin = min(DEFAULT_NORMAL_MARGIN, NORMAL_MARGIN_SHARE * mass * gravity / robot.n_wheels) \
+            if normal_margin is None else checks.real(normal_margin, "normal_margin")
         self.limit_horizon = checks.positive(limit_horizon, "limit_horizon")
         self.limit_braking = checks.positive(limit_braking, "limit_braking")
         self.reach_speed = checks.positive(reach_speed, "reach_speed")
@@ -120,37 +131,57 @@ class WholeBodyController:
         if (self.torque_limits <= 0).any():
             raise InvalidInputError("torque_limits", "entries > 0", self.torque_limits.tolist())
 
+        if robot.layout.heading is None:
+            raise InvalidInputError("robot", "a robot with a heading speed (turning on its wheels)",
+                                    f"{robot.name!r} with speeds {robot.speed_names}")
+        self._state = TickState(robot, self.layout)
         self.equilibrium: Equilibrium | None = None
         """The posture's balancing configuration (None on a rigid chassis)."""
         self._reference = DriveReference(self.drive_acceleration)
         self._law: BalanceLaw | None = None
+        motion: list[Task] = [RegularizationTask(n, m)]
         if self.balancing:
             self.equilibrium = find_equilibrium(robot, self.posture)
-            self.gain = wheel_lqr(wheel_state_model(robot, self.equilibrium), period=self.period).gain
+            q = self.equilibrium.q
+            wheel_limit = float(self.torque_limits[list(self.layout.wheel_torques)].min())
+            model_gain = wheel_lqr(wheel_state_model(robot, self.equilibrium), period=self.period,
+                                   torque_scale=min(DEFAULT_TORQUE_SCALE, wheel_limit)).gain
+            self.gain = measured_gain(model_gain, self._measured_rates(q))
+            """The balance LQR's gain on the measured wheel states, shape ``(n_wheels, 6)``."""
+            wheel_inputs = robot.input_matrix(q)[:, list(self.layout.wheel_torques)]
+            forward, heading = wheel_inputs[self.layout.forward], wheel_inputs[self.layout.heading]
+            self._law = BalanceLaw(self.gain, self._reference, mass, gravity, forward)
+            motion.append(CenterOfMassTask(self._law, self.layout, m, forward / np.abs(forward).max()))
+            motion.append(DriveTask(self._reference, self.layout, n, m, self._law, heading / np.abs(heading).max()))
             posture_coordinates = self.equilibrium.coordinates
-            mass = sum(inertia.mass for inertia in robot.model.inertias)
-            self._law = BalanceLaw(self.gain, self._reference, self.layout, mass, -robot.model.gravity.linear[2],
-                                   robot.wheel_radius)
         else:
-            self.gain = np.zeros((2, 6))
+            self.gain = np.zeros((robot.n_wheels, 6))
+            motion.append(DriveTask(self._reference, self.layout, n, m))
             posture_coordinates = robot.coordinates(robot.configuration(self.posture))
         target = np.array([posture_coordinates[robot.speed_names[k]] for k in self.layout.joints])
 
-        self._state = TickState(robot, self.layout)
-        motion: list[Task] = [RegularizationTask(n, m)]
-        if self._law is not None:
-            motion.append(CenterOfMassTask(self._law, self.layout, m))
-        motion.append(DriveTask(self._reference, self.layout, n, m, self._law))
         self._motion_tasks = tuple(motion)
         self._posture_task = PostureTask(self.layout, robot.model, target, n)
         self._frames: dict[str, FrameTask] = {}
         self._pushes: dict[str, WrenchTask] = {}
+        self._height: HeightTask | None = None
         n_wheels = self._state.n_wheels
         self._constraints: tuple[Constraint, ...] = (
             NoLiftOff(self.normal_margin, n_wheels), Friction(self.mu, n_wheels), TorqueLimits(self.torque_limits),
             JointLimits(self.layout, robot.model, self.limit_horizon, self.limit_braking, self.period, n))
         self._qp = WholeBodyQP(n, n - m, sum(constraint.size for constraint in self._constraints))
         self.last: Tick | None = None
+
+    def _measured_rates(self, q: np.ndarray) -> np.ndarray:
+        """``P`` of :func:`~krang_dyn.control.wbc.laws.measured_gain` at ``q``, shape ``(3, 3)``."""
+        state, layout = TickState(self.robot, self.layout), self.layout
+        columns = []
+        for k in (layout.forward, layout.heading, layout.pitch):
+            u = np.zeros(self.robot.n_speeds)
+            u[k] = 1.0
+            state.update(0.0, q, u, {})
+            columns.append(measured_rates(state))
+        return np.column_stack(columns)
 
     @property
     def start_configuration(self) -> np.ndarray:
@@ -207,6 +238,33 @@ class WholeBodyController:
         """
         self._reference.commanded = (checks.real(speed, "speed"), checks.real(heading_rate, "heading_rate"))
 
+    def base_height(self, height: float, duration: float | None = None) -> None:
+        """Bring the root link's height above the ground to ``height`` [m], then hold it.
+
+        The root joint frame's origin, world z (the ground is the plane z = 0), follows a
+        minimum-jerk path of ``duration`` [s] (default: the change / :data:`HEIGHT_SPEED`, at
+        least 0.5 s) from its height at the first tick after the call; a later call starts a
+        new path from where the root is then.  For a wheel-legged robot (Upkie: a crouch).
+
+        Raises:
+            InvalidInputError: ``height`` is not a positive number, or the robot's root cannot
+                move vertically (a two-wheeled base's planar root, a rigid chassis on wheels).
+        """
+        height = checks.positive(height, "height")
+        if duration is not None:
+            duration = checks.positive(duration, "duration")
+        q = self.start_configuration if self._state.tick == 0 else self._state.q
+        vertical = self.robot.core.frame_jacobian(q, self._state.root_frame, WORLD)[2]
+        if np.abs(vertical).max() <= 1e-9:
+            raise InvalidInputError("robot", "a robot whose root link can move vertically (a wheel-legged robot)",
+                                    f"{self.robot.name!r}, whose {self.robot.root} root stays at its height")
+        self._height = HeightTask(self._state.root_frame, height, duration, HEIGHT_SPEED)
+
+    @property
+    def base_height_target(self) -> float:
+        """The root link's target height above the ground [m] of :meth:`base_height`, NaN if none."""
+        return math.nan if self._height is None else self._height.height
+
     @property
     def base_target(self) -> np.ndarray:
         """Where the base is told to be now: world ``(X0, Y0)`` [m] of the moving target.
@@ -230,7 +288,8 @@ class WholeBodyController:
         t = checks.real(t, "t")
         state.update(t, q, u, self._expected_wrenches(t, q, u))
         self._reference.advance(state)
-        tasks = (*self._motion_tasks, *self._frames.values(), *self._pushes.values(), self._posture_task)
+        tasks = (*self._motion_tasks, *self._frames.values(), *self._pushes.values(),
+                 *(() if self._height is None else (self._height,)), self._posture_task)
         udot = self._qp.solve(state, tasks, self._constraints)
         tau = state.torques(udot)
         law = self._law

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from krang_dyn.control.wbc.state import ControlLayout, TickState
+from krang_dyn.control.wbc.state import TickState
 from krang_dyn.model.planar import wrap_angle
 
 
@@ -54,54 +54,73 @@ class DriveReference:
     def errors(self, state: TickState) -> tuple[float, float, float, float]:
         """``(along, heading, speed, heading rate)`` errors of the base against the target [m, rad, m/s, rad/s].
 
-        ``along``: the base's distance ahead of the target along its heading.
+        ``along``: the base's distance ahead of the target along its heading; the speed is the
+        axle's along the heading (:attr:`TickState.forward_speed`).
         """
         assert self.position is not None  # advance() runs first every tick
         e_x, base, target = state.forward_axis, state.base_position, self.position
         along = float((base[0] - target[0]) * e_x[0] + (base[1] - target[1]) * e_x[1])
-        u, layout = state.u, state.layout
-        return (along, wrap_angle(state.heading - self.heading), float(u[layout.forward]) - self.speed,
-                float(u[layout.heading]) - self.heading_rate)
+        return (along, wrap_angle(state.heading - self.heading), state.forward_speed - self.speed,
+                state.heading_rate - self.heading_rate)
+
+
+def lean(state: TickState) -> tuple[float, float]:
+    """The centre of mass's lean about the axle [rad] and its rate [rad/s].
+
+    The angle from the vertical of the line from the axle (the wheel centres' mean) to the
+    centre of mass, in the vertical plane of the heading, positive forward.
+    """
+    # Plain floats: on 3-vectors each numpy call costs more than its arithmetic.
+    ex, ey = state.forward_axis[0], state.forward_axis[1]
+    cx, cy, cz = state.com.tolist()
+    ax, ay, az = state.axle.tolist()
+    vx, vy, vz = state.com_velocity.tolist()
+    dx, dz = (cx - ax) * ex + (cy - ay) * ey, cz - az
+    ddx, ddz = vx * ex + vy * ey - state.forward_speed, vz - float(state.axle_velocity[2])
+    return math.atan2(dx, dz), (dz * ddx - dx * ddz) / (dx * dx + dz * dz)
+
+
+def measured_rates(state: TickState) -> np.ndarray:
+    """Rates of the measured wheel states' positions: (forward speed, heading rate, lean rate), shape ``(3,)``."""
+    return np.array([state.forward_speed, state.heading_rate, lean(state)[1]])
 
 
 class BalanceLaw:
-    """Wheel torques (left, right) of a discrete LQR on the wheel states, computed once a tick.
+    """Wheel torques of a discrete LQR on the wheel states, computed once a tick.
 
-    The state is :data:`~krang_dyn.analysis.linearization.WHEEL_STATES` with the pitch
-    replaced by the centre of mass's *lean* about the axle, so that moving an arm moves the
-    balance point.  The expected external wrenches shift the target lean (their static
-    moment about the contact line) and add a feed-forward wheel torque (their force along
-    the heading, split evenly).
+    The state is the base's distance along the heading and its heading against the drive
+    target, the centre of mass's *lean* about the axle against its target (:func:`lean`),
+    and their rates: the wheel states of
+    :data:`~krang_dyn.analysis.linearization.WHEEL_STATES` with the pitch replaced by the
+    lean, so that moving an arm or a leg moves the balance point.  The expected external
+    wrenches shift the target lean (their static moment about the contact line) and add a
+    feed-forward wheel torque (the least one whose force on the forward speed balances
+    their force along the heading).
 
     Args:
-        gain: ``K``, shape ``(2, 6)``, of the wheel-state model sampled at the control period.
-        reference: the drive target.  layout: the controller's layout.
-        mass: the robot's mass [kg].  gravity: ``g`` [m/s^2].  wheel_radius: [m].
+        gain: ``K``, shape ``(n_wheels, 6)``, on that measured state (the wheel-state model's
+            gain through :func:`measured_gain`), sampled at the control period.
+        reference: the drive target.
+        mass: the robot's mass [kg].  gravity: ``g`` [m/s^2].
+        forward_input: the generalized force on the forward speed of unit wheel torques,
+            shape ``(n_wheels,)`` [1/m] (the forward row of ``B`` at the wheel torques).
     """
 
-    def __init__(self, gain: np.ndarray, reference: DriveReference, layout: ControlLayout, mass: float,
-                 gravity: float, wheel_radius: float) -> None:
+    def __init__(self, gain: np.ndarray, reference: DriveReference, mass: float, gravity: float,
+                 forward_input: np.ndarray) -> None:
         self.gain = gain
         self.reference = reference
-        self.layout = layout
         self.weight = mass * gravity
-        self.wheel_radius = wheel_radius
+        self._feed_forward = -forward_input / float(forward_input.dot(forward_input))
         self._tick = -1
-        self.torques, self.lean, self.lean_target = np.zeros(2), math.nan, math.nan
+        self.torques, self.lean, self.lean_target = np.zeros(len(gain)), math.nan, math.nan
 
     def __call__(self, state: TickState) -> np.ndarray:
-        """Wheel torques (left, right) [N m] at this tick; also sets :attr:`lean`, :attr:`lean_target` [rad]."""
+        """Wheel torques (wheel order) [N m] at this tick; also sets :attr:`lean`, :attr:`lean_target` [rad]."""
         if state.tick == self._tick:
             return self.torques
-        # Plain floats: on 3-vectors each numpy call costs more than its arithmetic.
+        angle, rate = lean(state)
         ex, ey = state.forward_axis[0], state.forward_axis[1]
-        cx, cy, cz = state.com.tolist()
-        ax, ay, az = state.axle.tolist()
-        vx, vy, vz = state.com_velocity.tolist()
-        dx, dz = (cx - ax) * ex + (cy - ay) * ey, cz - az
-        ddx, ddz = vx * ex + vy * ey - float(state.u[self.layout.forward]), vz
-        lean = math.atan2(dx, dz)
-        lean_rate = (dz * ddx - dx * ddz) / (dx * dx + dz * dz)
         # Static balance of the expected wrenches about the contact line: m g x_c + sum (r x F)_y + tau_y = 0,
         # with y = (-ey, ex, 0) the lateral axis.
         moment, force_along = 0.0, 0.0
@@ -112,14 +131,30 @@ class BalanceLaw:
             fx, fy, fz, mx, my, _ = wrench.tolist()
             moment += -ey * (ry * fz - rz * fy + mx) + ex * (rz * fx - rx * fz + my)
             force_along += fx * ex + fy * ey
-        lean_target = math.atan2(-moment / self.weight, dz)
+        height = float(state.com[2] - state.axle[2])
+        lean_target = math.atan2(-moment / self.weight, height)
         along, heading, speed, heading_rate = self.reference.errors(state)
-        error = np.array([along, heading, lean - lean_target, speed, heading_rate, lean_rate])
-        # Static x row: (tau_l + tau_r) / R + F_x = 0, split evenly.
-        feed_forward = -0.5 * self.wheel_radius * force_along
-        self.torques = feed_forward - self.gain.dot(error)
-        self.lean, self.lean_target, self._tick = lean, lean_target, state.tick
+        error = np.array([along, heading, angle - lean_target, speed, heading_rate, rate])
+        self.torques = force_along * self._feed_forward - self.gain.dot(error)
+        self.lean, self.lean_target, self._tick = angle, lean_target, state.tick
         return self.torques
+
+
+def measured_gain(gain: np.ndarray, rates: np.ndarray) -> np.ndarray:
+    """A wheel-state gain (columns :data:`~krang_dyn.analysis.linearization.WHEEL_STATES`) on the measured state.
+
+    Args:
+        gain: ``K``, shape ``(n_inputs, 6)``, on the model's state: the displacements along the
+            forward, heading and pitch speeds, then those speeds.
+        rates: ``P``, shape ``(3, 3)``: column ``j`` the :func:`measured_rates` at the
+            equilibrium under unit speed ``j`` (forward, heading, pitch), i.e. the measured
+            state's derivative along the model's, to first order.
+
+    Returns:
+        ``K diag(P, P)^{-1}``, shape ``(n_inputs, 6)``.
+    """
+    inverse = np.linalg.inv(rates)
+    return np.hstack((gain[:, :3].dot(inverse), gain[:, 3:].dot(inverse)))
 
 
 def minimum_jerk(time: float, duration: float) -> tuple[float, float, float]:

@@ -1,19 +1,25 @@
 """What every task and constraint of one tick reads: the robot's terms at ``(q, u)``, computed once.
 
 The whole-body problem's decision variable is ``udot`` (shape ``(n_speeds,)``).  The
-dynamics ``A udot + C u + Q = B tau + sum_k J_k^T w_k`` give the torques and the ground
-forces as affine functions of it:
+dynamics ``A udot + C u + Q = B tau + sum_k J_k^T w_k + E^T lambda``, ``E udot = -e``
+(``E, e``: the rolling rows the speed map sets aside, on a robot whose speed map
+depends on ``q``; none on a two-wheeled base) give the torques and the ground forces as
+affine functions of it:
 
-* ``tau = T udot + t0`` with ``T = B^+ A`` and ``t0 = B^+ (C u + Q - sum J^T w)``, and the
-  rows that no motor drives (``N^T B = 0``, e.g. a passive pitch) stay an equality,
-  ``N^T (A udot + C u + Q - sum J^T w) = 0``.  On that equality ``B tau`` is the whole
+* with ``V`` the unit directions in which ``E`` acts (its right singular vectors of
+  nonzero singular value) and ``B' = [B, V^T]``: ``(tau, mu) = B'^+ (A udot + C u + Q -
+  sum J^T w)``, so ``tau = T udot + t0``; the rows that neither a motor nor the set-aside
+  contacts drive (``N^T B' = 0``, e.g. a passive pitch) stay an equality,
+  ``N^T (A udot + C u + Q - sum J^T w) = 0``, and so do the set-aside rows,
+  ``V udot = -(e along V)``.  On those equalities ``B' (tau, mu)`` is the whole
   left-hand side, so every row of the dynamics holds.
-* the ground forces from :class:`krang_dyn.analysis.ground_reactions.ContactForceMap`,
+* the ground forces from the model's map (``robot.core.contact_force_map``),
   ``forces.ravel() = D_udot udot + D_tau tau + d``, become ``F udot + f`` through ``tau``.
 
 Kinematics (placements, frame Jacobians, velocities and the drifts ``Jdot u``, world-aligned
-axes) are Pinocchio's on the full model at ``v = S u``, ``vdot = 0``, read once per tick and
-frame.  This is the analogue of pink's ``Configuration``: tasks read it, never write it.
+axes) are Pinocchio's on the full model at ``v = S u``, ``vdot = Sdot u`` (the speed map's
+drift), read once per tick and frame.  This is the analogue of pink's ``Configuration``:
+tasks read it, never write it.
 """
 
 from __future__ import annotations
@@ -26,11 +32,13 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from krang_dyn.analysis.ground_reactions import ContactForceMap
 from krang_dyn.model.robot import WheeledRobot
 
 WORLD = pin.LOCAL_WORLD_ALIGNED
 """Reference of every Jacobian, velocity and drift here: world-aligned axes at the frame origin."""
+RANK_TOLERANCE = 1e-9
+"""Singular value of the set-aside rows ``E`` below which a direction carries no force (the
+robot core's own threshold)."""
 
 
 class ControlLayout(NamedTuple):
@@ -87,14 +95,16 @@ class TickState:
         wrenches: frame name -> (6,) wrench on the robot the controller expects (world-aligned).
         torque_matrix: ``T``, shape ``(n_torques, n_speeds)``; ``torque_offset`` ``t0``, ``(n_torques,)``.
         equality_matrix: ``E``, shape ``(n_speeds - n_torques, n_speeds)``; ``equality_vector`` ``e``:
-            ``E udot = e``, the rows no motor drives.
+            ``E udot = e``, the rows no motor drives and the set-aside rolling rows.
         force_matrix: ``F``, shape ``(3 n_wheels, n_speeds)``; ``force_offset`` ``f``: the ground forces
             ``F udot + f``, rows wheel-major (forward, lateral, normal) [N].
         com: centre of mass, world, shape ``(3,)`` [m]; ``com_velocity`` its velocity [m/s].
-        base_position: the point on the ground under the axle midpoint, world, shape ``(3,)`` [m].
-        axle: the axle midpoint (the wheel centres' mean), world, shape ``(3,)`` [m].
-        forward_axis: the heading direction, a horizontal unit vector, shape ``(3,)``; ``heading`` its
-            angle from the world x axis [rad].
+        axle: the wheel centres' mean, world, shape ``(3,)`` [m]; ``axle_velocity`` its velocity [m/s].
+        base_position: the point on the ground under ``axle``, world, shape ``(3,)`` [m].
+        forward_axis: the heading direction (the root's x axis, horizontal), a unit vector, shape
+            ``(3,)``; ``heading`` its angle from the world x axis [rad].
+        forward_speed: ``axle_velocity`` along ``forward_axis`` [m/s].  heading_rate: the root's
+            angular velocity about the world z axis [rad/s].
     """
 
     def __init__(self, robot: WheeledRobot, layout: ControlLayout) -> None:
@@ -103,19 +113,20 @@ class TickState:
         self.layout = layout
         self.n_wheels = len(robot.wheel_joint_ids)
         self.data = robot.model.createData()
-        self._ground = ContactForceMap(robot)
-        self._zero_nv = np.zeros(robot.model.nv)
+        # The rolling rows a speed map S(q) sets aside (``E udot = -e``); only such cores have them.
+        self._set_aside = getattr(robot.core, "set_aside_constraints", None)
         # Placements through frames: reading data.oMi[j] from Python costs several microseconds.
         self._wheel_frames = tuple(robot.model.getFrameId(robot.model.names[j], pin.FrameType.JOINT)
                                    for j in robot.wheel_joint_ids)
-        self._root_frame = robot.model.getFrameId(robot.model.names[1], pin.FrameType.JOINT)
+        self.root_frame = robot.model.getFrameId(robot.model.names[1], pin.FrameType.JOINT)
+        """Frame id of the root joint's frame (the root link's placement)."""
         self._input_matrix: np.ndarray | None = None
         self._frames: dict[int, FrameState] = {}
         self.tick = 0
 
     def update(self, t: float, q: np.ndarray, u: np.ndarray, wrenches: Mapping[str, np.ndarray]) -> None:
         """Every term at ``(q, u)`` (checked arrays) with the expected ``wrenches`` on the robot."""
-        robot, model, data, core = self.robot, self.model, self.data, self.robot.core
+        model, data, core = self.model, self.data, self.robot.core
         self.tick += 1
         self.t, self.q, self.u, self.wrenches = t, q, u, wrenches
         self._frames = {}
@@ -125,36 +136,67 @@ class TickState:
         bias = core.nonlinear_effects(q, u)
         if external:
             bias = bias - core.wrench_forces(q, external)
-        pseudo_inverse, unactuated = self._torque_map(robot.input_matrix(q))
+        pseudo_inverse, unactuated, set_aside, set_aside_target = self._torque_map(core.input_matrix(q), q, u)
         T = pseudo_inverse.dot(A)
         t0 = pseudo_inverse.dot(bias)
         self.torque_matrix, self.torque_offset = T, t0
-        self.equality_matrix, self.equality_vector = unactuated.dot(A), -unactuated.dot(bias)
+        if set_aside is None:
+            self.equality_matrix, self.equality_vector = unactuated.dot(A), -unactuated.dot(bias)
+        else:
+            self.equality_matrix = np.vstack((unactuated.dot(A), set_aside))
+            self.equality_vector = np.concatenate((-unactuated.dot(bias), set_aside_target))
 
-        D_udot, D_tau, d = self._ground(q, u, external)
+        D_udot, D_tau, d = core.contact_force_map(q, u, external)
         self.force_matrix = D_udot + D_tau.dot(T)
         self.force_offset = d + D_tau.dot(t0)
 
-        pin.forwardKinematics(model, data, q, robot.core.velocity(q, u), self._zero_nv)
+        pin.forwardKinematics(model, data, q, core.velocity(q, u), core.velocity_drift(q, u))
         self.com = pin.centerOfMass(model, data, pin.KinematicLevel.VELOCITY, False).copy()
         self.com_velocity = data.vcom[0].copy()
-        axle = pin.updateFramePlacement(model, data, self._wheel_frames[0]).translation.copy()
-        for frame_id in self._wheel_frames[1:]:
+        axle, axle_velocity = np.zeros(3), np.zeros(3)
+        for frame_id in self._wheel_frames:
             axle += pin.updateFramePlacement(model, data, frame_id).translation
+            axle_velocity += pin.getFrameVelocity(model, data, frame_id, WORLD).linear
         axle /= len(self._wheel_frames)
-        self.axle = axle
+        axle_velocity /= len(self._wheel_frames)
+        self.axle, self.axle_velocity = axle, axle_velocity
         self.base_position = np.array([axle[0], axle[1], 0.0])
-        rotation = pin.updateFramePlacement(model, data, self._root_frame).rotation
+        rotation = pin.updateFramePlacement(model, data, self.root_frame).rotation
         self.heading = math.atan2(rotation[1, 0], rotation[0, 0])
         self.forward_axis = np.array([math.cos(self.heading), math.sin(self.heading), 0.0])
+        self.forward_speed = float(axle_velocity[0] * self.forward_axis[0] + axle_velocity[1] * self.forward_axis[1])
+        self.heading_rate = float(pin.getFrameVelocity(model, data, self.root_frame, WORLD).angular[2])
 
-    def _torque_map(self, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``B^+`` and ``N^T`` (orthonormal rows, ``N^T B = 0``), kept while ``B`` is the same array."""
+    def _torque_map(self, B: np.ndarray, q: np.ndarray, u: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+        """``B'^+``'s torque rows, ``N^T`` (orthonormal rows, ``N^T B' = 0``), and the set-aside rows.
+
+        The set-aside rows as unit rows ``V`` and targets ``v``, ``V udot = v``, or ``(None, ...)``
+        where none acts.  Without set-aside rows the first two are kept while ``B`` is the same array.
+        """
+        if self._set_aside is not None:
+            E, e = self._set_aside(q, u)
+            if len(E):
+                left, sigma, right = np.linalg.svd(E, full_matrices=False)
+                active = sigma > RANK_TOLERANCE
+                if active.any():
+                    return self._with_set_aside(B, right[active], -(left[:, active].T.dot(e)) / sigma[active])
         if B is not self._input_matrix:
             self._input_matrix = B
             self._pseudo_inverse = np.linalg.pinv(B)
             self._unactuated = np.ascontiguousarray(scipy.linalg.null_space(B.T).T)
-        return self._pseudo_inverse, self._unactuated
+        return self._pseudo_inverse, self._unactuated, None, np.zeros(0)
+
+    def _with_set_aside(self, B: np.ndarray, directions: np.ndarray, target: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_torque_map` where the set-aside rows act along ``directions`` (unit rows)."""
+        n, m = B.shape
+        k = len(directions)
+        extended = np.hstack((B, directions.T))  # B' = [B, V^T]: what motors and set-aside contacts push
+        left, sigma, right = np.linalg.svd(extended, full_matrices=True)
+        pseudo_inverse = (right.T[:m] / sigma).dot(left[:, :m + k].T)  # torque rows of B'^+
+        # N^T B' = 0: the left singular vectors past its rank; with V, n - m equalities in all.
+        return pseudo_inverse, np.ascontiguousarray(left[:, m + k:].T), directions, target
 
     def torques(self, udot: np.ndarray) -> np.ndarray:
         """``tau = T udot + t0``, shape ``(n_torques,)`` [N m]."""

@@ -13,6 +13,7 @@ balance (:data:`BALANCE`), heading and forward motion (:data:`HEADING`), end eff
 
 from __future__ import annotations
 
+import math
 from typing import Protocol
 
 import numpy as np
@@ -63,37 +64,52 @@ class RegularizationTask:
 
 
 class CenterOfMassTask:
-    """Balance: the wheel torques' sum follows the :class:`~krang_dyn.control.wbc.laws.BalanceLaw`.
+    """Balance: the wheel torques' forward combination follows the :class:`~krang_dyn.control.wbc.laws.BalanceLaw`.
 
     The law's state is the centre of mass's lean about the axle and the base's distance and
     speed along the heading against the drive target: this task keeps the centre of mass
     over the wheels while the base follows :meth:`WholeBodyController.drive`.
+
+    Args:
+        law: the balance law.  layout: the controller's layout (its ``wheel_torques``).
+        n_torques: number of torques.
+        combination: the wheel torques' combination that drives the forward speed, shape
+            ``(n_wheels,)``, largest entry magnitude 1 (Krang's: the sum, ``(1, 1)``).
     """
 
-    def __init__(self, law: BalanceLaw, layout: ControlLayout, n_torques: int, weight: float = BALANCE) -> None:
+    def __init__(self, law: BalanceLaw, layout: ControlLayout, n_torques: int, combination: np.ndarray,
+                 weight: float = BALANCE) -> None:
         self.law = law
-        self._sum = np.zeros((1, n_torques))  # tau -> the wheel torques' sum / s
-        self._sum[0, list(layout.wheel_torques)] = 1.0 / TORQUE_SCALE
+        self.combination = combination
+        self._row = np.zeros((1, n_torques))  # tau -> the combination / s
+        self._row[0, list(layout.wheel_torques)] = combination / TORQUE_SCALE
         self._weights = np.array([weight])
 
     def rows(self, state: TickState) -> Rows:
-        """One row: the wheel rows of ``T``, summed, over ``s``."""
-        target = self.law(state).sum() / TORQUE_SCALE - self._sum.dot(state.torque_offset)
-        return self._sum.dot(state.torque_matrix), target, self._weights
+        """One row: the combination of the wheel rows of ``T``, over ``s``."""
+        target = self.combination.dot(self.law(state)) / TORQUE_SCALE - self._row.dot(state.torque_offset)
+        return self._row.dot(state.torque_matrix), target, self._weights
 
 
 class DriveTask:
     """The base's heading (and, on a rigid chassis, forward motion) towards the drive target.
 
-    With a balance law (a balancing robot): the difference of the wheel torques (right minus
-    left) follows the law's (its heading and heading-rate feedback), weight :data:`HEADING`.
-    Without one (a rigid chassis: no balance to keep): PD laws on the base accelerations,
-    forward (weight :data:`BALANCE`) and heading (:data:`HEADING`), critically damped at
-    :data:`BASE_BANDWIDTH`.
+    With a balance law (a balancing robot): the wheel torques' heading combination (Krang's:
+    right minus left) follows the law's (its heading and heading-rate feedback), weight
+    :data:`HEADING`.  Without one (a rigid chassis: no balance to keep): PD laws on the base
+    accelerations, forward (weight :data:`BALANCE`) and heading (:data:`HEADING`), critically
+    damped at :data:`BASE_BANDWIDTH`.
+
+    Args:
+        reference: the drive target.  layout: the controller's layout.
+        n_speeds, n_torques: numbers of speeds and torques.
+        law: the balance law, or None (a rigid chassis).
+        combination: with a law, the wheel torques' combination that drives the heading rate,
+            shape ``(n_wheels,)``, largest entry magnitude 1.
     """
 
     def __init__(self, reference: DriveReference, layout: ControlLayout, n_speeds: int, n_torques: int,
-                 law: BalanceLaw | None = None) -> None:
+                 law: BalanceLaw | None = None, combination: np.ndarray | None = None) -> None:
         self.reference = reference
         self.law = law
         if law is None:
@@ -101,17 +117,17 @@ class DriveTask:
             self._rows[0, layout.forward] = self._rows[1, layout.heading] = 1.0
             self._weights = np.array([BALANCE, HEADING])
         else:
-            left, right = layout.wheel_torques
-            self._difference = np.zeros((1, n_torques))  # tau -> (right - left) / s
-            self._difference[0, [left, right]] = -1.0 / TORQUE_SCALE, 1.0 / TORQUE_SCALE
+            assert combination is not None  # given with a law
+            self.combination = combination
+            self._row = np.zeros((1, n_torques))  # tau -> the combination / s
+            self._row[0, list(layout.wheel_torques)] = combination / TORQUE_SCALE
             self._weights = np.array([HEADING])
 
     def rows(self, state: TickState) -> Rows:
         """One torque row (balancing) or the forward and heading acceleration rows (rigid chassis)."""
         if self.law is not None:
-            left, right = self.law(state)
-            target = (right - left) / TORQUE_SCALE - self._difference.dot(state.torque_offset)
-            return self._difference.dot(state.torque_matrix), target, self._weights
+            target = self.combination.dot(self.law(state)) / TORQUE_SCALE - self._row.dot(state.torque_offset)
+            return self._row.dot(state.torque_matrix), target, self._weights
         along, heading, speed, heading_rate = self.reference.errors(state)
         kp, kd = BASE_BANDWIDTH**2, 2.0 * BASE_BANDWIDTH
         return self._rows, np.array([-kp * along - kd * speed, -kp * heading - kd * heading_rate]), self._weights
@@ -178,6 +194,43 @@ class FrameTask:
         if self._select is None:
             return frame.jacobian, acceleration, self._weights
         return self._select.dot(frame.jacobian), self._select.dot(acceleration), self._weights
+
+
+class HeightTask:
+    """A frame's height above the ground (world z) along a minimum-jerk path to a target, then held.
+
+    PD about the path (``kp`` 100 1/s^2, ``kd`` 20 1/s), weight :data:`END_EFFECTOR`; one row,
+    the frame Jacobian's vertical row.  What :meth:`WholeBodyController.base_height` puts on
+    the root link.
+
+    Args:
+        frame_id: the frame's Pinocchio id.  height: the target [m].
+        duration: of the path [s]; None: the height change / ``speed``, at least 0.5 s.
+        speed: [m/s].
+    """
+
+    kp, kd = 100.0, 20.0
+
+    def __init__(self, frame_id: int, height: float, duration: float | None = None, speed: float = 0.1) -> None:
+        self.frame_id, self.height, self.duration, self.speed = frame_id, height, duration, speed
+        self.start_time: float | None = None
+        self.start = math.nan
+        self._weights = np.array([END_EFFECTOR])
+
+    def rows(self, state: TickState) -> Rows:
+        """One row: the vertical row of the frame's ``J``."""
+        frame = state.frame(self.frame_id)
+        height, rate = float(frame.placement.translation[2]), float(frame.velocity[2])
+        if self.start_time is None:
+            self.start_time, self.start = state.t, height
+            if self.duration is None:
+                self.duration = max(0.5, abs(self.height - height) / self.speed)
+        assert self.duration is not None  # set above
+        s, s_dot, s_ddot = minimum_jerk(state.t - self.start_time, self.duration)
+        span = self.height - self.start
+        acceleration = (s_ddot * span + self.kp * (self.start + s * span - height) + self.kd * (s_dot * span - rate)
+                        - float(frame.drift[2]))
+        return frame.jacobian[2:3], np.array([acceleration]), self._weights
 
 
 class WrenchTask:
