@@ -13,8 +13,8 @@ import numpy.typing as npt
 from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import Equilibrium, find_equilibrium
 from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
-from krang_dyn.analysis.linearization import wheel_state_model
-from krang_dyn.control.gains import DEFAULT_TORQUE_SCALE, wheel_lqr
+from krang_dyn.analysis.linearization import position_map, wheel_speeds, wheel_state_model
+from krang_dyn.control.gains import wheel_lqr, wheel_torque_scale
 from krang_dyn.control.wbc.constraints import Constraint, Friction, JointLimits, NoLiftOff, TorqueLimits
 from krang_dyn.control.wbc.laws import BalanceLaw, DriveReference, measured_gain, measured_rates
 from krang_dyn.control.wbc.qp import WholeBodyQP
@@ -143,10 +143,13 @@ class WholeBodyController:
         if self.balancing:
             self.equilibrium = find_equilibrium(robot, self.posture)
             q = self.equilibrium.q
-            wheel_limit = float(self.torque_limits[list(self.layout.wheel_torques)].min())
             model_gain = wheel_lqr(wheel_state_model(robot, self.equilibrium), period=self.period,
-                                   torque_scale=min(DEFAULT_TORQUE_SCALE, wheel_limit)).gain
-            self.gain = measured_gain(model_gain, self._measured_rates(q))
+                                   torque_scale=wheel_torque_scale(robot)).gain
+            # The model's wheel states are position_map's of the chart displacement, the law's its
+            # own measures (the lean for the pitch): P R^-1 carries the one onto the other.
+            free = wheel_speeds(robot)
+            model_rates = position_map(robot, q)[np.ix_(free, free)]
+            self.gain = measured_gain(model_gain, self._measured_rates(q).dot(np.linalg.inv(model_rates)))
             """The balance LQR's gain on the measured wheel states, shape ``(n_wheels, 6)``."""
             wheel_inputs = robot.input_matrix(q)[:, list(self.layout.wheel_torques)]
             forward, heading = wheel_inputs[self.layout.forward], wheel_inputs[self.layout.heading]
@@ -169,7 +172,7 @@ class WholeBodyController:
         self._constraints: tuple[Constraint, ...] = (
             NoLiftOff(self.normal_margin, n_wheels), Friction(self.mu, n_wheels), TorqueLimits(self.torque_limits),
             JointLimits(self.layout, robot.model, self.limit_horizon, self.limit_braking, self.period, n))
-        self._qp = WholeBodyQP(n, n - m, sum(constraint.size for constraint in self._constraints))
+        self._qp = WholeBodyQP(n, self._state.n_equalities, sum(constraint.size for constraint in self._constraints))
         self.last: Tick | None = None
 
     def _measured_rates(self, q: np.ndarray) -> np.ndarray:

@@ -144,11 +144,11 @@ def measured_gain(gain: np.ndarray, rates: np.ndarray) -> np.ndarray:
     """A wheel-state gain (columns :data:`~krang_dyn.analysis.linearization.WHEEL_STATES`) on the measured state.
 
     Args:
-        gain: ``K``, shape ``(n_inputs, 6)``, on the model's state: the displacements along the
-            forward, heading and pitch speeds, then those speeds.
-        rates: ``P``, shape ``(3, 3)``: column ``j`` the :func:`measured_rates` at the
-            equilibrium under unit speed ``j`` (forward, heading, pitch), i.e. the measured
-            state's derivative along the model's, to first order.
+        gain: ``K``, shape ``(n_inputs, 6)``, on a model's wheel states: three positions, then
+            their rates.
+        rates: ``P``, shape ``(3, 3)``: the measured positions' (:func:`measured_rates`)
+            derivative along the model's, at the equilibrium (to first order the same for
+            the rates).
 
     Returns:
         ``K diag(P, P)^{-1}``, shape ``(n_inputs, 6)``.

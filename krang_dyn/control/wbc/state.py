@@ -94,8 +94,9 @@ class TickState:
         tick: counts the updates (what a per-tick cache compares).
         wrenches: frame name -> (6,) wrench on the robot the controller expects (world-aligned).
         torque_matrix: ``T``, shape ``(n_torques, n_speeds)``; ``torque_offset`` ``t0``, ``(n_torques,)``.
-        equality_matrix: ``E``, shape ``(n_speeds - n_torques, n_speeds)``; ``equality_vector`` ``e``:
-            ``E udot = e``, the rows no motor drives and the set-aside rolling rows.
+        equality_matrix: shape ``(n_equalities, n_speeds)``; ``equality_vector``, ``(n_equalities,)``:
+            ``equality_matrix @ udot = equality_vector``, the rows no motor drives and the set-aside
+            rolling rows (``n_speeds - n_torques`` rows and one per set-aside row; unused rows zero).
         force_matrix: ``F``, shape ``(3 n_wheels, n_speeds)``; ``force_offset`` ``f``: the ground forces
             ``F udot + f``, rows wheel-major (forward, lateral, normal) [N].
         com: centre of mass, world, shape ``(3,)`` [m]; ``com_velocity`` its velocity [m/s].
@@ -115,6 +116,12 @@ class TickState:
         self.data = robot.model.createData()
         # The rolling rows a speed map S(q) sets aside (``E udot = -e``); only such cores have them.
         self._set_aside = getattr(robot.core, "set_aside_constraints", None)
+        n_set_aside = 0 if self._set_aside is None else \
+            len(self._set_aside(robot.configuration(), np.zeros(robot.n_speeds))[0])
+        self.n_equalities = robot.n_speeds - robot.n_torques + n_set_aside
+        """Rows of :attr:`equality_matrix` (those a tick does not need are zero)."""
+        self.equality_matrix = np.zeros((self.n_equalities, robot.n_speeds))
+        self.equality_vector = np.zeros(self.n_equalities)
         # Placements through frames: reading data.oMi[j] from Python costs several microseconds.
         self._wheel_frames = tuple(robot.model.getFrameId(robot.model.names[j], pin.FrameType.JOINT)
                                    for j in robot.wheel_joint_ids)
@@ -140,11 +147,15 @@ class TickState:
         T = pseudo_inverse.dot(A)
         t0 = pseudo_inverse.dot(bias)
         self.torque_matrix, self.torque_offset = T, t0
-        if set_aside is None:
+        if set_aside is None and len(unactuated) == self.n_equalities:
             self.equality_matrix, self.equality_vector = unactuated.dot(A), -unactuated.dot(bias)
-        else:
-            self.equality_matrix = np.vstack((unactuated.dot(A), set_aside))
-            self.equality_vector = np.concatenate((-unactuated.dot(bias), set_aside_target))
+        else:  # into the kept arrays, the rows this tick does not need zero
+            k, j = len(unactuated), len(unactuated) + len(set_aside_target)
+            self.equality_matrix = np.zeros((self.n_equalities, len(u)))
+            self.equality_vector = np.zeros(self.n_equalities)
+            self.equality_matrix[:k], self.equality_vector[:k] = unactuated.dot(A), -unactuated.dot(bias)
+            if set_aside is not None:
+                self.equality_matrix[k:j], self.equality_vector[k:j] = set_aside, set_aside_target
 
         D_udot, D_tau, d = core.contact_force_map(q, u, external)
         self.force_matrix = D_udot + D_tau.dot(T)
@@ -187,16 +198,23 @@ class TickState:
             self._unactuated = np.ascontiguousarray(scipy.linalg.null_space(B.T).T)
         return self._pseudo_inverse, self._unactuated, None, np.zeros(0)
 
-    def _with_set_aside(self, B: np.ndarray, directions: np.ndarray, target: np.ndarray
+    @staticmethod
+    def _with_set_aside(B: np.ndarray, directions: np.ndarray, target: np.ndarray
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`_torque_map` where the set-aside rows act along ``directions`` (unit rows)."""
-        n, m = B.shape
-        k = len(directions)
+        """:meth:`_torque_map` where the set-aside rows act along ``directions`` (unit rows).
+
+        Where a set-aside force is one the motors can also give (``V^T`` in the range of ``B``:
+        Upkie's lateral pair, which only turns the base), ``B'`` has less than full column rank
+        and a motion no longer fixes the torques: ``B'^+`` takes the least ``|tau|^2 + |mu|^2``
+        that gives it, and the forward dynamics under those torques give the same motion
+        (they have one answer).
+        """
+        m = B.shape[1]
         extended = np.hstack((B, directions.T))  # B' = [B, V^T]: what motors and set-aside contacts push
         left, sigma, right = np.linalg.svd(extended, full_matrices=True)
-        pseudo_inverse = (right.T[:m] / sigma).dot(left[:, :m + k].T)  # torque rows of B'^+
-        # N^T B' = 0: the left singular vectors past its rank; with V, n - m equalities in all.
-        return pseudo_inverse, np.ascontiguousarray(left[:, m + k:].T), directions, target
+        rank = int((sigma > RANK_TOLERANCE * sigma[0]).sum())
+        pseudo_inverse = (right[:rank, :m].T / sigma[:rank]).dot(left[:, :rank].T)  # torque rows of B'^+
+        return pseudo_inverse, np.ascontiguousarray(left[:, rank:].T), directions, target
 
     def torques(self, udot: np.ndarray) -> np.ndarray:
         """``tau = T udot + t0``, shape ``(n_torques,)`` [N m]."""
