@@ -61,20 +61,34 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _wbc(args: argparse.Namespace) -> int:
+def _wbc(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from pathlib import Path
 
-    from krang import wbc_scenarios  # imports the QP solver and matplotlib: only when asked
+    # The scenario modules import the QP solver and matplotlib: only when asked.
+    from krang import wbc_scenarios
+    from krang_dyn.errors import MissingExtraError
 
-    names = wbc_scenarios.SCENARIOS if args.scenario == "all" else (args.scenario,)
+    if args.robot == "upkie":
+        from krang import upkie_scenarios as scenarios
+        markers = scenarios.DOC_MARKERS
+    else:
+        scenarios = wbc_scenarios
+        markers = (wbc_scenarios.DOC_START, wbc_scenarios.DOC_END)
+    scenario = args.scenario or scenarios.SCENARIOS[0]
+    if scenario != "all" and scenario not in scenarios.SCENARIOS:
+        parser.error(f"--scenario {scenario} is not one of {args.robot}'s: {', '.join(scenarios.SCENARIOS)}, all")
     outcomes = []
-    for name in names:
-        outcome = wbc_scenarios.RUNNERS[name](args.short)
+    for name in scenarios.SCENARIOS if scenario == "all" else (scenario,):
+        try:
+            outcome = scenarios.RUNNERS[name](args.short)
+        except MissingExtraError as error:
+            print(f"krang-dyn wbc: {error}", file=sys.stderr)
+            return 2
         wbc_scenarios.write_outputs(outcome, Path(args.output) / name, html=not args.no_html)
         print(outcome.verdict, flush=True)
         outcomes.append(outcome)
     if args.update_doc:
-        print(f"wrote {wbc_scenarios.update_doc(args.update_doc, outcomes)}")
+        print(f"wrote {wbc_scenarios.update_doc(args.update_doc, outcomes, markers)}")
     return 0 if all(outcome.passed for outcome in outcomes) else 1
 
 
@@ -222,13 +236,17 @@ def build_parser() -> argparse.ArgumentParser:
                               description="Run a whole-body control scenario (and LQR+PD on the same "
                                           "disturbance), write plots, .npz results, summary.json and an HTML "
                                           "playback, print a one-line verdict; exit 1 if a goal is missed.")
-    wbc.add_argument("--scenario", choices=("reach", "push", "carry", "drive-reach", "all"), default="reach")
+    wbc.add_argument("--robot", choices=("krang", "upkie"), default="krang",
+                     help="the robot (upkie: its URDF from the installed upkie_description)")
+    wbc.add_argument("--scenario", choices=("reach", "push", "carry", "drive-reach", "crouch-drive", "all"),
+                     default=None, help="krang: reach (default), push, carry, drive-reach; upkie: crouch-drive "
+                                        "(default); all: every scenario of the robot")
     wbc.add_argument("--output", type=output_folder, default="output/wbc", help="folder (one subfolder per scenario)")
     wbc.add_argument("--short", action="store_true", help="shorter horizons (the goals are checked all the same)")
     wbc.add_argument("--no-html", action="store_true", help="skip the HTML playback")
     wbc.add_argument("--update-doc", metavar="MD", type=existing_file,
                      help="rewrite the generated figures of this Markdown file (docs/whole-body-control.md)")
-    wbc.set_defaults(function=_wbc)
+    wbc.set_defaults(function=lambda args: _wbc(args, wbc))
     sweep = commands.add_parser("sweep", help="robustness sweeps on Dask").add_subparsers(dest="sweep", required=True)
     push_recovery = sweep.add_parser("push-recovery", help="Monte Carlo of push recovery: table and heatmaps",
                                      description="Random push-recovery runs (payload, centre-of-mass error, push, "

@@ -90,7 +90,8 @@ def _joint_pose(robot: WheeledRobot, q: np.ndarray) -> dict[str, float]:
     return {name: c[name] for name in robot.speed_names[2:] if name != pitch}
 
 
-def _blend(start: dict[str, float], end: dict[str, float], t0: float, duration: float) -> Callable[[float], dict]:
+def blend(start: dict[str, float], end: dict[str, float], t0: float, duration: float) -> Callable[[float], dict]:
+    """Joint coordinates along a minimum-jerk blend from ``start`` to ``end`` over ``[t0, t0 + duration]`` [s]."""
     def pose(t: float) -> dict[str, float]:
         s = min(max((t - t0) / duration, 0.0), 1.0)
         s = s**3 * (10 - 15 * s + 6 * s**2)
@@ -137,7 +138,7 @@ def reach(short: bool = False, baseline: bool = True) -> Outcome:
     runs = {"wbc": (robot, result)}
     lqr_figures = {"final_error": math.nan, "pitch_excursion": math.nan, "min_normal": math.nan}
     if baseline:
-        pose = _blend(home, _joint_pose(robot, result.q[-1]), 0.0, move)
+        pose = blend(home, _joint_pose(robot, result.q[-1]), 0.0, move)
         lqr = BalanceController(robot, home, reference=lambda t: Reference(pose=pose(t)))
         base = _run(robot, q0, duration, lqr)
         runs["lqr_pd"] = (robot, base)
@@ -188,7 +189,7 @@ def push(short: bool = False, baseline: bool = True) -> Outcome:
     runs = {"wbc": (robot, result)}
     lqr_figures = {"steady_force_error": math.nan, "peak_force": math.nan, "min_normal": math.nan}
     if baseline:
-        pose = _blend(posture, _joint_pose(robot, result.q[-1]), 0.0, 1.0)
+        pose = blend(posture, _joint_pose(robot, result.q[-1]), 0.0, 1.0)
         lqr = BalanceController(robot, posture, reference=lambda t: Reference(pose=pose(t)))
         base = _run(robot, q0, duration, lqr, [wall])
         runs["lqr_pd"] = (robot, base)
@@ -247,7 +248,7 @@ def carry(short: bool = False, baseline: bool = True) -> Outcome:
     figures["duration"] = duration
 
     lqr_figures: dict[str, float] = {}
-    pose = _blend(home, final_pose, 0.0, move)
+    pose = blend(home, final_pose, 0.0, move)
     for label, model in (("aware", plant), ("unaware", nominal)) if baseline else ():
         lqr = BalanceController(model, home, reference=lambda t: Reference(pose=pose(t)))
         base = _run(plant, q0, duration, lqr)
@@ -314,7 +315,7 @@ def drive_reach(short: bool = False, baseline: bool = True) -> Outcome:
     lqr_figures = {"max_error_while_driving": math.nan, "travel": math.nan, "min_normal": math.nan}
     if baseline:
         hold = _joint_pose(robot, result.q[round(drive_start / DT)])
-        arm = _blend(home, hold, 0.0, reach_time)
+        arm = blend(home, hold, 0.0, reach_time)
 
         def reference(t: float) -> Reference:
             s = min(max((t - drive_start) / (distance / speed), 0.0), 1.0)
@@ -364,15 +365,15 @@ def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -
 
         label = next(iter(outcome.runs))
         robot, result = outcome.runs[label]
-        stride = 20  # 50 frames per second of simulated time is plenty for a browser
+        stride = max(1, round(0.02 / float(result.t[1] - result.t[0])))  # 50 frames per simulated second
         wrenches = np.zeros((len(result.t), 2, 6))
         for i, side in enumerate(("left", "right")):
-            frame = robot.end_effector_frames[side]
+            frame = robot.end_effector_frames.get(side)
             if frame in result.environment_wrenches:
                 wrenches[:, i] = result.environment_wrenches[frame]
         playback = make_playback(result.t[::stride], result.q[::stride], ee_wrenches=wrenches[::stride],
                                  nq=robot.model.nq)
-        paths.append(export_html(robot, krang.URDF_PATH, folder / "playback.html", playback))
+        paths.append(export_html(robot, robot.urdf_path, folder / "playback.html", playback))
     return paths
 
 
@@ -393,10 +394,10 @@ def _number(value: float) -> str:
     return f"{value:.4g}" if math.isfinite(value) else str(value)
 
 
-def update_doc(path: str | Path, outcomes: list[Outcome]) -> Path:
-    """Replace the text between the figure markers of ``path`` with :func:`markdown_figures`."""
+def update_doc(path: str | Path, outcomes: list[Outcome], markers: tuple[str, str] = (DOC_START, DOC_END)) -> Path:
+    """Replace the text between the ``markers`` of ``path`` with :func:`markdown_figures`."""
     path = Path(path)
     text = path.read_text(encoding="utf-8")
-    start, end = text.index(DOC_START) + len(DOC_START), text.index(DOC_END)
+    start, end = text.index(markers[0]) + len(markers[0]), text.index(markers[1])
     write_text(path, text[:start] + "\n" + markdown_figures(outcomes) + "\n" + text[end:])
     return path

@@ -206,3 +206,23 @@ def test_the_force_map_names_bad_input(robot):
         contact_force_map(robot, q, z, {"nose": np.zeros(6)})
     with pytest.raises(ValueError, match="q"):
         contact_force_map(robot, q[:-1], z)
+
+
+def test_the_contact_condition_rows():
+    """The pyramid's rows hold (>= 0) for forces inside it and fail for each one pushed out: a
+    wheel's forward force past mu/sqrt(2) of its load, the lateral total past that of the total load;
+    the normal rows pick the loads."""
+    from krang_dyn.analysis.ground_reactions import friction_pyramid, normal_rows
+    mu, slope = 0.8, 0.8 / np.sqrt(2.0)
+    pyramid = friction_pyramid(mu, 3)
+    assert pyramid.shape == (8, 9)
+    forces = np.array([[0.5 * slope * 100, 10.0, 100.0], [-0.9 * slope * 50, -30.0, 50.0], [0.0, 5.0, 20.0]])
+    assert (pyramid @ forces.ravel() >= 0).all()
+    np.testing.assert_array_equal(forces.ravel()[normal_rows(3)], [100.0, 50.0, 20.0])
+    for wheel, column, value in ((0, 0, 1.01 * slope * 100), (1, 0, -1.01 * slope * 50),
+                                 (0, 1, 1.01 * slope * 170 + 25.0)):
+        out = forces.copy()
+        out[wheel, column] = value
+        assert (pyramid @ out.ravel() < 0).any(), (wheel, column)
+    with pytest.raises(ValueError, match="mu"):
+        friction_pyramid(0.0, 2)

@@ -238,3 +238,135 @@ def test_joint_limit_bounds_stop_the_joint_at_its_limit(robot, wbc):
             assert (reach[feasible] <= scale[feasible] * h**2).all() and (speed[feasible] <= scale[feasible] * dt).all()
             binding = np.minimum(np.abs(reach) / h**2, np.abs(speed) / dt)
             assert (binding[feasible] <= scale[feasible]).all()
+
+
+# -- Upkie: a free-flying root, a passive pitch, wheels at the end of legs ---------------------
+
+@pytest.fixture(scope="module")
+def upkie():
+    from tests.third_party import load_upkie
+    return load_upkie()
+
+
+@pytest.fixture(scope="module")
+def upkie_wbc(upkie):
+    from tests.third_party import UPKIE_CROUCH
+    return WholeBodyController(upkie, posture=UPKIE_CROUCH, period=5e-3)
+
+
+def _upkie_states(upkie, controller):
+    """(name, q, u): moving at the mirror-symmetric crouch (the set-aside lateral row idle), and at a
+    stance with one knee bent more (the second wheel ahead of the first: that row locks the heading)."""
+    q = controller.equilibrium.q
+    symmetric = np.array([0.3, 0.2, 0.0, 0.3, -0.5, -0.3, 0.5])
+    rng = np.random.default_rng(2)
+    bent = upkie.on_ground(upkie.configuration({**upkie.coordinates(q), "left_knee": -1.0, "left_hip": 0.5}))
+    return [("symmetric", q, symmetric), ("bent", bent, upkie.admissible_speeds(bent, 0.3 * rng.standard_normal(7)))]
+
+
+def _momentum_residual(robot, q, u, udot, forces):
+    """|sum of the ground forces + weight - m a_com| [N], the forces in each wheel's contact frame."""
+    model, data = robot.model, robot.model.createData()
+    v = robot.velocity(q, u)
+    a = robot.speed_map(q) @ udot + robot.core.velocity_drift(q, u)
+    pin.centerOfMass(model, data, q, v, a)
+    mass = sum(inertia.mass for inertia in model.inertias)
+    frames = _contact_frames(robot, q)
+    total = sum(frame.T @ force for frame, force in zip(frames, forces, strict=True))
+    return float(np.abs(total + mass * model.gravity.linear - mass * data.acom[0]).max())
+
+
+def _contact_frames(robot, q):
+    """Each wheel's contact frame (rows forward, lateral, normal in world axes): forward = axle x up,
+    the axle the wheel joint's axis (Pinocchio's joint model) in world axes."""
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, q)
+    up = np.array([0.0, 0.0, 1.0])
+    frames = []
+    for joint_id in robot.wheel_joint_ids:
+        axle = data.oMi[joint_id].rotation @ robot.model.joints[joint_id].extract().axis
+        forward = np.cross(axle, up)
+        forward /= np.linalg.norm(forward)
+        frames.append(np.vstack((forward, np.cross(up, forward), up)))
+    return frames
+
+
+def test_upkie_qp_prediction_is_what_the_dynamics_and_the_ground_do(upkie, upkie_wbc):
+    """Upkie's QP: its udot and ground forces, from its own affine model, are the robot's forward
+    dynamics and contact forces under the torques it returns, at the crouch and at a stance where a
+    set-aside rolling row acts; the predicted forces and the predicted motion also satisfy the
+    whole robot's momentum balance (Pinocchio's centre-of-mass acceleration)."""
+    for name, q, u in _upkie_states(upkie, upkie_wbc):
+        controller = WholeBodyController(upkie, posture=upkie_wbc.posture, period=5e-3)
+        controller.drive(0.3, 0.0)
+        controller.base_height(0.45)
+        for k in range(2):
+            tau = controller(k * 5e-3, q, u)
+            udot = upkie.forward_dynamics(q, u, tau)
+            np.testing.assert_allclose(controller.last.udot, udot, rtol=0, atol=1e-6 * (1 + np.abs(udot).max()),
+                                       err_msg=name)
+            forces = upkie.contact_forces(q, u, tau)
+            np.testing.assert_allclose(controller.last.normal, forces[:, 2], rtol=0, atol=1e-6, err_msg=name)
+            predicted = controller._state.ground_forces(controller.last.udot)
+            assert _momentum_residual(upkie, q, u, controller.last.udot, predicted) < 1e-6, name
+        assert np.abs(tau).max() > 0.1 and (np.abs(tau) <= controller.torque_limits + 1e-9).all()
+
+
+def test_upkie_qp_prediction_fails_without_the_set_aside_row(upkie, upkie_wbc):
+    """Negative control: the tick state made blind to the set-aside rolling row predicts a motion the
+    dynamics do not make where that row acts (and the same where it does not)."""
+    (_, q_sym, u_sym), (_, q_bent, u_bent) = _upkie_states(upkie, upkie_wbc)
+    errors = {}
+    for name, q, u in (("symmetric", q_sym, u_sym), ("bent", q_bent, u_bent)):
+        controller = WholeBodyController(upkie, posture=upkie_wbc.posture, period=5e-3)
+        controller._state._set_aside = None
+        tau = controller(0.0, q, u)
+        errors[name] = np.abs(controller.last.udot - upkie.forward_dynamics(q, u, tau)).max()
+    assert errors["symmetric"] < 1e-5
+    assert errors["bent"] > 1e-2
+
+
+def test_upkie_torque_limits_are_the_urdf_efforts(upkie, upkie_wbc):
+    """Read from the URDF's <limit effort> with xml.etree, by joint name (wheels 1.7 N m, legs 16 N m)."""
+    import xml.etree.ElementTree as ET
+    efforts = {joint.get("name"): float(joint.find("limit").get("effort"))
+               for joint in ET.parse(upkie.urdf_path).getroot().iter("joint") if joint.find("limit") is not None}
+    expected = [efforts[name.removeprefix("tau_")] for name in upkie.torque_names]
+    np.testing.assert_array_equal(upkie_wbc.torque_limits, expected)
+    assert sorted(set(expected)) == [1.7, 16.0]
+
+
+def _root_height(robot, q):
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, q)
+    return float(data.oMi[1].translation[2])
+
+
+def test_upkie_base_height_is_reached_on_the_simulated_plant(upkie):
+    """3 cm down over 0.6 s, standing: the root link's height (Pinocchio's forward kinematics on the
+    simulated states) ends within 3 mm of the target, the pitch settles, no event."""
+    from tests.third_party import UPKIE_CROUCH
+    controller = WholeBodyController(upkie, posture=UPKIE_CROUCH, period=5e-3)
+    q0 = controller.start_configuration
+    start = _root_height(upkie, q0)
+    controller.base_height(start - 0.03, duration=0.6)
+    assert controller.base_height_target == pytest.approx(start - 0.03)
+    result = simulate(upkie, q0, duration=1.2, dt=5e-3, controller=controller, progress=False)
+    assert result.ok, result.events
+    heights = np.array([_root_height(upkie, q) for q in result.q])
+    assert abs(heights[-1] - (start - 0.03)) <= 3e-3
+    assert abs(heights[round(0.3 / 5e-3)] - start) > 0.01  # halfway down at mid-path: it moved along the path
+    assert np.abs(result.speed("pitch")[-20:]).max() < 0.1
+    assert np.abs(result.tau[:, list(upkie.layout.wheel_torques)]).max() <= 1.7 + 1e-9
+
+
+def test_base_height_needs_a_root_that_moves_vertically(robot, wbc, upkie_wbc):
+    with pytest.raises(InvalidInputError) as error:
+        wbc.base_height(0.5)
+    assert error.value.argument == "robot"
+    with pytest.raises(InvalidInputError) as error:
+        upkie_wbc.base_height(-0.1)
+    assert error.value.argument == "height"
+    with pytest.raises(InvalidInputError) as error:
+        upkie_wbc.base_height(0.4, duration=0.0)
+    assert error.value.argument == "duration"

@@ -126,3 +126,76 @@ def test_drive_reach_keeps_the_hand_on_its_target():
 def test_cli_exit_status(tmp_path, capsys):
     assert main(["wbc", "--scenario", "reach", "--short", "--output", str(tmp_path), "--no-html"]) == 0
     assert capsys.readouterr().out.startswith("reach: PASS")
+
+
+# -- Upkie ---------------------------------------------------------------------------------------
+
+def _root_heights(robot, q_series):
+    model, data = robot.model, robot.model.createData()
+    out = []
+    for q in q_series:
+        pin.framesForwardKinematics(model, data, q)
+        out.append(data.oMf[model.getFrameId(model.names[1])].translation[2])
+    return np.array(out)
+
+
+def _axle_speed(robot, result, end, window=0.25):
+    """The wheel centres' mean horizontal speed over [t_end - window, t_end], from positions alone."""
+    model, data = robot.model, robot.model.createData()
+    ends = []
+    for t in (end - window, end):
+        pin.forwardKinematics(model, data, result.q[np.argmin(np.abs(result.t - t))])
+        ends.append(np.mean([data.oMi[j].translation[:2] for j in robot.wheel_joint_ids], axis=0))
+    return float(np.linalg.norm(ends[1] - ends[0]) / window)
+
+
+def _check_crouch_drive(outcome):
+    from krang import upkie_scenarios
+    robot, result = outcome.runs["wbc"]
+    heights = _root_heights(robot, result.q)
+    assert abs(heights[-1] - heights[0] + 0.05) <= 0.005
+    assert _axle_speed(robot, result, result.t[-1]) == pytest.approx(0.3, abs=0.03)
+    assert result.ok and result.t[-1] == pytest.approx(result.duration)
+    pitch = result.coordinate("pitch")
+    assert np.abs(pitch - pitch[0]).max() <= upkie_scenarios.PITCH_BOUND
+    assert np.abs(result.speed("pitch")[result.t >= result.t[-1] - 0.2]).max() < upkie_scenarios.SETTLED_RATE
+    assert np.abs(result.tau[:, list(robot.layout.wheel_torques)]).max() <= 1.7 + 1e-9
+    assert np.abs(result.tau).max() <= 16.0 + 1e-9
+    assert outcome.passed and outcome.figures["height_change"] == pytest.approx(heights[-1] - heights[0], abs=1e-12)
+    # Negative control: the same measures just before the crouch starts fail both goals.
+    before = upkie_scenarios.CROUCH_START - 0.05
+    k = int(np.argmin(np.abs(result.t - before)))
+    assert abs(heights[k] - heights[0] + 0.05) > 0.04
+    assert abs(_axle_speed(robot, result, before, window=0.2) - 0.3) > 0.1
+
+
+@pytest.fixture(scope="module")
+def short_crouch_drive():
+    from krang import upkie_scenarios
+    from tests.third_party import upkie_urdf
+    upkie_urdf()  # skips where upkie_description is missing
+    return upkie_scenarios.crouch_drive(short=True, baseline=False)
+
+
+def test_short_crouch_drive_meets_its_goals(short_crouch_drive):
+    """Upkie balances, drives at 0.3 m/s and crouches by 5 cm on the way (2.5 s): judged from the
+    simulated states (Pinocchio's forward kinematics on the plant: the root link's height, the wheel
+    centres' speed from their positions)."""
+    _check_crouch_drive(short_crouch_drive)
+
+
+@pytest.mark.slow
+def test_crouch_drive():
+    from krang import upkie_scenarios
+    outcome = upkie_scenarios.crouch_drive(baseline=False)
+    assert outcome.runs["wbc"][1].t[-1] == pytest.approx(4.0)
+    _check_crouch_drive(outcome)
+
+
+def test_cli_upkie_scenarios_and_a_missing_package(monkeypatch, tmp_path, capsys):
+    assert main(["wbc", "--robot", "upkie", "--scenario", "reach", "--output", str(tmp_path)]) == 2
+    assert "crouch-drive" in capsys.readouterr().err
+    monkeypatch.setitem(__import__("sys").modules, "upkie_description", None)  # as if not installed
+    assert main(["wbc", "--robot", "upkie", "--scenario", "crouch-drive", "--output", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "upkie_description" in err and "robots" in err
