@@ -309,6 +309,38 @@ def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     return {"WholeBodyController tick": tick}, {"pin.aba": dynamics}
 
 
+def upkie_wbc_tick(states: int = 60) -> tuple[Workloads, Workloads]:
+    """One whole-body controller tick on Upkie (rolling contacts with ``S(q)``: its terms, the
+    set-aside rolling row, the model's ground-force map, the warm-started QP) vs ``pin.aba`` on its
+    free-flyer model, at the ``states`` consecutive states of a simulated drive at 0.3 m/s while
+    the root link goes down 5 cm (200 Hz, from 0.5 s in), in turn as in a run.  No goal yet."""
+    from krang_dyn.control.wbc.controller import WholeBodyController
+    from krang_dyn.sim.simulate import simulate
+    from tests.third_party import UPKIE_CROUCH, load_upkie
+
+    robot = load_upkie()
+    period = 5e-3
+    controller = WholeBodyController(robot, posture=UPKIE_CROUCH, period=period)
+    q0 = controller.start_configuration
+    controller.drive(0.3, 0.0)
+    controller.base_height(robot.frame_placement(q0, robot.model.names[1]).translation[2] - 0.05, duration=1.0)
+    result = simulate(robot, q0, duration=0.5 + states * period, dt=period, controller=controller, progress=False)
+    samples = [(float(result.t[i]), result.q[i].copy(), result.u[i].copy(), result.tau[i].copy())
+               for i in range(len(result.t) - states, len(result.t))]
+    floor_states = [(q, robot.velocity(q, u), robot.full_input_matrix @ tau) for _, q, u, tau in samples]
+    ticks, following = cycle(samples), cycle(floor_states)
+    model, data = robot.model, robot.model.createData()
+
+    def tick():
+        t, q, u, _ = ticks()
+        return controller(t, q, u)
+
+    def dynamics():
+        q, v, tau_full = following()
+        return pin.aba(model, data, q, v, tau_full)
+    return {"Upkie WholeBodyController tick": tick}, {"pin.aba (free flyer)": dynamics}
+
+
 def symbolic_terms() -> tuple[Workloads, Workloads]:
     """Ours for A, C u, Q, B, J_L, J_R at one state vs the SymPy reference (compiled, cached on disk)."""
     from krang import symbolic  # Krang's tree for the reference (krang_dyn.symbolic)
@@ -388,6 +420,8 @@ def _ratios() -> dict[str, Ratio]:
         "tiago_fd_over_aba": Ratio(functools.partial(single, "forward_dynamics", "aba", "tiago_no_hand"),
                                    "TIAGo (projection path: constrained forwardDynamics) forward_dynamics / aba"),
         "upkie_fd_over_aba": Ratio(upkie, "Upkie (wheel-legged, rolling contacts) forward_dynamics / aba"),
+        "upkie_wbc_tick_over_aba": Ratio(upkie_wbc_tick, "Upkie WholeBodyController tick (rolling contacts, "
+                                         "tasks + warm-started QP) / aba", rounds=30),
         "symbolic_ours_over_reference": Ratio(
             symbolic_terms, "ours / SymPy reference (compiled) for A, C u, Q, B, J_L, J_R", 0.01, rounds=10),
     }

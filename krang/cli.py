@@ -63,11 +63,13 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _wbc(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from pathlib import Path
+    from types import ModuleType
 
     # The scenario modules import the QP solver and matplotlib: only when asked.
     from krang import wbc_scenarios
     from krang_dyn.errors import MissingExtraError
 
+    scenarios: ModuleType
     if args.robot == "upkie":
         from krang import upkie_scenarios as scenarios
         markers = scenarios.DOC_MARKERS

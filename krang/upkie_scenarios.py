@@ -69,7 +69,7 @@ def urdf_path() -> Path:
         MissingExtraError: ``upkie_description`` is not installed.
     """
     try:
-        import upkie_description  # type: ignore[import-untyped]
+        import upkie_description
     except ModuleNotFoundError as error:
         raise MissingExtraError("Upkie's scenarios", "robots", "upkie_description") from error
     return Path(upkie_description.URDF_PATH)
