@@ -60,7 +60,7 @@ class Tick:
 
     Attributes:
         t: [s].  udot: shape ``(n_speeds,)``.  tau: shape ``(n_torques,)`` [N m].
-        normal: predicted normal forces, one per wheel (left, right) [N].  iterations: ProxQP iterations.
+        normal: predicted normal forces, one per wheel (wheel order) [N].  iterations: ProxQP iterations.
         lean, lean_target: centre-of-mass lean about the axle and its target [rad] (NaN on a rigid chassis).
     """
 
@@ -74,7 +74,11 @@ class Tick:
 
 
 class WholeBodyController:
-    """Balance, drive, reach and push with one QP per tick; a ``controller(t, q, u) -> tau``.
+    """Balance, drive, reach, push and set the root's height with one QP per tick; a ``controller(t, q, u) -> tau``.
+
+    Any robot on wheels: a balancing one (a passive pitch: Krang's motor mount, Upkie's
+    free-flying root), a rigid chassis (TIAGo); the wheels' number and mounting are the
+    model's (its speed map, input matrix and ground-force map).
 
     Args:
         robot: the controller's model (may differ from the simulated plant).
@@ -109,7 +113,7 @@ class WholeBodyController:
                  drive_acceleration: float = 0.4) -> None:
         self.robot = robot
         self.balancing = robot.unactuated_speed is not None
-        """True for a robot balancing on its wheels (a passive pitch joint); False for a rigid
+        """True for a robot balancing on its wheels (a passive pitch); False for a rigid
         chassis, whose base speeds are then driven directly (no balance task, no pitch row)."""
         self.posture = dict(checks.mapping(posture, "posture") if posture is not None else {})
         self.period = checks.positive(period, "period")
