@@ -370,3 +370,18 @@ def test_base_height_needs_a_root_that_moves_vertically(robot, wbc, upkie_wbc):
     with pytest.raises(InvalidInputError) as error:
         upkie_wbc.base_height(0.4, duration=0.0)
     assert error.value.argument == "duration"
+
+
+def test_krang_on_the_general_evaluator_gets_the_same_torques(robot):
+    """The controller built on Krang's rolling-contacts evaluator (S(q), set-aside rows that never act,
+    the same ground-force map) returns the fast path's torques at a moving state, reaching."""
+    general = krang.load("rolling-contacts")
+    torques = []
+    for model in (robot, general):
+        controller = WholeBodyController(model, posture=HOME)
+        q = controller.equilibrium.q
+        controller.reach("left_ee", _hand(model, q) + [0.2, 0.0, 0.1])
+        u = 0.3 * np.random.default_rng(4).standard_normal(model.n_speeds)
+        torques.append([controller(k * 1e-3, q, u) for k in range(2)])
+    assert general.evaluation == "rolling-contacts"
+    np.testing.assert_allclose(torques[1], torques[0], rtol=0, atol=1e-6)
