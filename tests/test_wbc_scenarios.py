@@ -193,8 +193,11 @@ def test_crouch_drive():
 
 
 def test_cli_upkie_scenarios_and_a_missing_package(monkeypatch, tmp_path, capsys):
-    assert main(["wbc", "--robot", "upkie", "--scenario", "reach", "--output", str(tmp_path)]) == 2
-    assert "crouch-drive" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_status:  # a usage error: another robot's scenario
+        main(["wbc", "--robot", "upkie", "--scenario", "reach", "--output", str(tmp_path)])
+    assert exit_status.value.code == 2
+    err = capsys.readouterr().err
+    assert "usage:" in err and "crouch-drive" in err
     monkeypatch.setitem(__import__("sys").modules, "upkie_description", None)  # as if not installed
     assert main(["wbc", "--robot", "upkie", "--scenario", "crouch-drive", "--output", str(tmp_path)]) == 2
     err = capsys.readouterr().err

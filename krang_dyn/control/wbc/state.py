@@ -37,8 +37,7 @@ from krang_dyn.model.robot import WheeledRobot
 WORLD = pin.LOCAL_WORLD_ALIGNED
 """Reference of every Jacobian, velocity and drift here: world-aligned axes at the frame origin."""
 RANK_TOLERANCE = 1e-9
-"""Singular value of the set-aside rows ``E`` below which a direction carries no force (the
-robot core's own threshold)."""
+"""Relative singular value of ``B' = [B, V^T]`` below which it has no rank there."""
 
 
 class ControlLayout(NamedTuple):
@@ -114,8 +113,10 @@ class TickState:
         self.layout = layout
         self.n_wheels = len(robot.wheel_joint_ids)
         self.data = robot.model.createData()
-        # The rolling rows a speed map S(q) sets aside (``E udot = -e``); only such cores have them.
+        # The rolling rows a speed map S(q) sets aside (``E udot = -e``); only such cores have them,
+        # with the singular value of E below which a direction carries no force in their dynamics.
         self._set_aside = getattr(robot.core, "set_aside_constraints", None)
+        self._force_tolerance = float(getattr(robot.core, "rank_tolerance", 0.0))
         n_set_aside = 0 if self._set_aside is None else \
             len(self._set_aside(robot.configuration(), np.zeros(robot.n_speeds))[0])
         self.n_equalities = robot.n_speeds - robot.n_torques + n_set_aside
@@ -189,7 +190,7 @@ class TickState:
             E, e = self._set_aside(q, u)
             if len(E):
                 left, sigma, right = np.linalg.svd(E, full_matrices=False)
-                active = sigma > RANK_TOLERANCE
+                active = sigma > self._force_tolerance
                 if active.any():
                     return self._with_set_aside(B, right[active], -(left[:, active].T.dot(e)) / sigma[active])
         if B is not self._input_matrix:
