@@ -2,6 +2,11 @@
 
 Everything else is in pyproject.toml; this file exists because the extension
 needs NumPy's header folder, which only NumPy itself can tell.
+
+The extension is optional: without a C compiler or the Python headers the build
+warns and installs the package without it, and the robots' public methods then
+check and evaluate in Python alone (the same results, somewhat slower; importing
+``krang_dyn`` says so once).
 """
 
 import sys
@@ -13,4 +18,4 @@ from setuptools import Extension, setup
 FLAGS = [] if sys.platform == "win32" else ["-ffp-contract=off"]
 
 setup(ext_modules=[Extension("krang_dyn.model._edge", ["krang_dyn/model/_edge.c"],
-                             include_dirs=[numpy.get_include()], extra_compile_args=FLAGS)])
+                             include_dirs=[numpy.get_include()], extra_compile_args=FLAGS, optional=True)])
