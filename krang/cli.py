@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -16,8 +17,12 @@ from krang.arguments import existing_file, number, output_file, output_folder
 from krang_dyn.errors import InvalidInputError, KrangDynError, URDFError
 
 
-def summary(pose: str = "home") -> str:
-    """Text summary of Krang's model and its reduced terms at a named pose."""
+def reduced_terms(pose: str = "home") -> str:
+    """Krang's reduced terms at a named pose, at rest, in a few lines (what ``krang_dyn.summary`` does not say).
+
+    The mass matrix by its spectrum, gravity by its largest entries (each named by its speed),
+    the wheels' rows of ``B`` and the left hand's Jacobian by where the hand is.
+    """
     robot = krang.load()
     q = robot.configuration(krang.POSES[pose])
     u = np.zeros(robot.n_speeds)
@@ -25,23 +30,23 @@ def summary(pose: str = "home") -> str:
     Q = robot.gravity(q)
     B = robot.input_matrix(q)
     J = robot.ee_jacobian(q, "left")
-    total_mass = sum(inertia.mass for inertia in robot.model.inertias)
-    lines = [
-        f"Krang: {krang.URDF_PATH}",
-        f"  Pinocchio model: nq = {robot.model.nq}, nv = {robot.model.nv}, {robot.model.njoints - 1} joints, "
-        f"total mass {total_mass:.3f} kg",
-        f"  wheel radius R = {robot.wheel_radius} m, track L = {robot.track_width} m",
-        f"  speeds u ({robot.n_speeds}): {', '.join(robot.speed_names)}",
-        f"  torques tau ({robot.n_torques}): {', '.join(robot.torque_names)}",
-        f"Reduced terms at pose {pose!r} ({krang.POSES[pose]}), u = 0:",
-        f"  A: {A.shape}, eigenvalues in [{np.linalg.eigvalsh(A).min():.4g}, {np.linalg.eigvalsh(A).max():.4g}]",
-        "  diag(A) = " + np.array2string(np.diag(A), precision=4, max_line_width=100),
-        "  Q = " + np.array2string(Q, precision=3, max_line_width=100),
-        f"  B: {B.shape}, rows x, psi, q_imu = " + np.array2string(B[:3, :2], precision=4).replace("\n", ""),
-        "  J_L (linear rows, world axes) =\n" + np.array2string(J[:3], precision=3, max_line_width=120),
-        "  C u + Q = Q at rest: " + str(np.allclose(robot.nonlinear_effects(q, u), Q)),
-    ]
-    return "\n".join(lines)
+    eigenvalues = np.linalg.eigvalsh(A)
+    largest = np.argsort(-np.abs(Q))[:4]
+    wheels = [robot.torque_names.index(name) for name in ("tau_l", "tau_r")]
+    rows = {name: B[robot.speed_names.index(name), wheels] for name in ("x", "psi", "q_imu")}
+    hand = robot.frame_placement(q, robot.end_effector_frames["left"]).translation
+    pose_text = ", ".join(f"{name} {value:g}" for name, value in krang.POSES[pose].items()) or "every joint at 0"
+    return "\n".join([
+        f"reduced terms at pose {pose!r} ({pose_text}), u = 0:",
+        f"  A ({A.shape[0]} x {A.shape[1]}), eigenvalues {eigenvalues.min():.4g} to {eigenvalues.max():.4g}, "
+        f"condition number {eigenvalues.max() / eigenvalues.min():.3g}",
+        "  Q, largest entries: " + ", ".join(f"{robot.speed_names[i]} {Q[i]:.4g}" for i in largest) + " [N or N m]",
+        f"  B ({B.shape[0]} x {B.shape[1]}), wheel torques (tau_l, tau_r) on "
+        + "; ".join(f"{name}: {row[0]:.4g}, {row[1]:.4g}" for name, row in rows.items()),
+        f"  J_L ({J.shape[0]} x {J.shape[1]}), the left hand's, with the hand at "
+        f"({hand[0]:.3f}, {hand[1]:.3f}, {hand[2]:.3f}) m",
+        f"  C u + Q = Q at rest: {np.allclose(robot.nonlinear_effects(q, u), Q)}",
+    ])
 
 
 MAX_FRAMES = 20_000
@@ -62,17 +67,26 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _wbc(args: argparse.Namespace) -> int:
-    from pathlib import Path
+    from tqdm import tqdm
 
+    from krang_dyn import extras
+
+    extras.require("wbc", "krang-dyn wbc")  # before the scenarios' imports: a missing extra is one line
     from krang import wbc_scenarios  # imports the QP solver and matplotlib: only when asked
 
     names = wbc_scenarios.SCENARIOS if args.scenario == "all" else (args.scenario,)
+    output = Path(args.output)
     outcomes = []
-    for name in names:
-        outcome = wbc_scenarios.RUNNERS[name](args.short)
-        wbc_scenarios.write_outputs(outcome, Path(args.output) / name, html=not args.no_html)
-        print(outcome.verdict, flush=True)
-        outcomes.append(outcome)
+    # A bar over the scenarios (some ten seconds each) when there are several; the verdicts above it.
+    with tqdm(names, desc="wbc", unit="scenario", disable=len(names) == 1, leave=False) as bar:
+        for name in bar:
+            bar.set_postfix_str(name)
+            outcome = wbc_scenarios.RUNNERS[name](args.short)
+            wbc_scenarios.write_outputs(outcome, output / name, html=not args.no_html)
+            bar.write(outcome.verdict)
+            outcomes.append(outcome)
+    what = "plots, .npz results, summary.json" + ("" if args.no_html else ", playback.html")
+    print(f"files in {output}/: {', '.join(f'{name}/' for name in names)} (each: {what})")
     if args.update_doc:
         print(f"wrote {wbc_scenarios.update_doc(args.update_doc, outcomes)}")
     return 0 if all(outcome.passed for outcome in outcomes) else 1
@@ -91,7 +105,7 @@ def _summary(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             parser.error(f"{', '.join(robot_options)} describe a URDF's robot: give the URDF too "
                          "(krang-dyn summary ROBOT.urdf --wheels LEFT RIGHT ...), or leave them out for Krang")
         print(krang_dyn.summary(krang.load()))
-        print(summary(args.pose or "home"))
+        print(reduced_terms(args.pose or "home"))
         return 0
     if args.wheels is None or (args.root is None and len(args.wheels) != 2):
         parser.error("a URDF needs --wheels LEFT RIGHT (its two wheel joints; with --root, every wheel joint)")
@@ -178,6 +192,9 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 
 
 def _sweep_push_recovery(args: argparse.Namespace) -> int:
+    from krang_dyn import extras
+
+    extras.require("sweep", "krang-dyn sweep")
     from krang.sweeps import command  # imports Dask and pandas: only when asked
 
     return command(args)

@@ -14,8 +14,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from krang_dyn import symbolic
-from krang_dyn.symbolic import NumericModel, Spec, Tree, TreeDescription, command
+from krang_dyn.errors import MissingExtraError
+
+try:
+    from krang_dyn import symbolic
+    from krang_dyn.symbolic import NumericModel, Spec, Tree, TreeDescription, command
+except MissingExtraError as error:
+    if __name__ == "__main__":  # the command: one line with the pip install that brings SymPy
+        raise SystemExit(f"python -m krang.symbolic: {error}") from None
+    raise
 
 from . import URDF_PATH, WHEEL_JOINTS
 

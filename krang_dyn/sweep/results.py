@@ -29,13 +29,15 @@ import re
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
-import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
-
+from krang_dyn import extras
 from krang_dyn.errors import InvalidInputError
 from krang_dyn.files import TEMPORARY, atomic_write, write_new
 from krang_dyn.sweep.space import Run
+
+extras.require("sweep", __name__)  # before pandas: a missing extra is a named error with its pip line
+import pandas as pd  # noqa: E402
+import pyarrow as pa  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
 
 TABLE = "results.parquet"
 MANIFEST = "sweep.json"

@@ -36,13 +36,16 @@ from collections.abc import Callable, Iterator, Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
-from krang_dyn import checks
+from krang_dyn import checks, extras
 from krang_dyn.errors import InvalidInputError, SweepIncompleteError
-from krang_dyn.sweep.results import ResultStore
-from krang_dyn.sweep.scenario import Metrics, Scenario, evaluate
-from krang_dyn.sweep.space import Run, Space
+
+extras.require("sweep", __name__)  # before pandas and Dask: a missing extra is a named error with its pip line
+import pandas as pd  # noqa: E402
+
+from krang_dyn.sweep.results import ResultStore  # noqa: E402
+from krang_dyn.sweep.scenario import Metrics, Scenario, evaluate  # noqa: E402
+from krang_dyn.sweep.space import Run, Space  # noqa: E402
 
 if TYPE_CHECKING:
     from distributed import Client
