@@ -2,25 +2,39 @@
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
+# uv installs into the venv: parallel downloads and a cache, a fresh install in a fraction of pip's time.
+UV := $(VENV)/bin/uv
+INSTALL := $(UV) pip install --python $(PY)
 STAMP := $(VENV)/.installed
 
 .PHONY: demo test test-slow lint docs pages bench bench-page bench-check bench-baseline reference symbolic-build urdf clean
 
-$(STAMP): pyproject.toml setup.py krang_dyn/model/_edge.c  # the install compiles the edge
+$(UV):
+	@echo "Creating $(VENV) with uv, the installer of the steps below"
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip "setuptools>=77"
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet uv
+
+# The demo's own set: krang-dyn and its dependencies, no extra; the install compiles the edge.
+$(VENV)/.demo: pyproject.toml setup.py krang_dyn/model/_edge.c | $(UV)
+	@echo "Installing krang-dyn (editable) and the demo's dependencies (Pinocchio, NumPy, SciPy, matplotlib, meshcat)"
+	$(INSTALL) -e .
+	touch $@
+
+# The tests' set: every extra but the docs tools.
+$(STAMP): pyproject.toml setup.py krang_dyn/model/_edge.c | $(UV)
+	@echo "Installing krang-dyn (editable) with the test set: every extra but the docs tools"
+	$(INSTALL) --quiet -e '.[test]'
 	touch $(STAMP)
 
 $(VENV)/.lint: $(STAMP)
-	$(PY) -m pip install --quiet -e '.[lint]'
+	$(INSTALL) --quiet -e '.[lint]'
 	touch $@
 
 $(VENV)/.docs: $(STAMP)
-	$(PY) -m pip install --quiet -e '.[docs]'
+	$(INSTALL) --quiet -e '.[docs]'
 	touch $@
 
-demo: $(STAMP)
+demo: $(VENV)/.demo
 	$(VENV)/bin/krang-dyn demo
 
 test: $(STAMP)
