@@ -3,16 +3,17 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 # uv installs into the venv: parallel downloads and a cache, a fresh install in a fraction of pip's time.
-UV := $(VENV)/bin/uv
+# It lives in $(VENV)/uv; the venv itself has no pip (`$(UV) pip install --python $(PY) ...` adds packages).
+UV := $(VENV)/uv/bin/uv
 INSTALL := $(UV) pip install --python $(PY)
 STAMP := $(VENV)/.installed
 
 .PHONY: demo test test-slow lint docs pages bench bench-page bench-check bench-baseline reference symbolic-build urdf clean
 
 $(UV):
-	@echo "Creating $(VENV) with uv, the installer of the steps below"
-	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet uv
+	@echo "Creating $(VENV) and bringing uv, the installer of the steps below"
+	$(PYTHON) -m venv --without-pip $(VENV)
+	$(PYTHON) -m pip install --quiet --root-user-action=ignore --target $(VENV)/uv uv
 
 # The demo's own set: krang-dyn and its dependencies, no extra; the install compiles the edge.
 $(VENV)/.demo: pyproject.toml setup.py krang_dyn/model/_edge.c | $(UV)
