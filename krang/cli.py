@@ -71,7 +71,7 @@ def _wbc(args: argparse.Namespace) -> int:
 
     from krang_dyn import extras
 
-    extras.require("wbc", "krang-dyn wbc")  # before the scenarios' imports: a missing extra is one line
+    extras.require("wbc", "the whole-body controller")  # before the scenarios' imports: a missing extra is one line
     from krang import wbc_scenarios  # imports the QP solver and matplotlib: only when asked
 
     names = wbc_scenarios.SCENARIOS if args.scenario == "all" else (args.scenario,)
@@ -194,7 +194,7 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 def _sweep_push_recovery(args: argparse.Namespace) -> int:
     from krang_dyn import extras
 
-    extras.require("sweep", "krang-dyn sweep")
+    extras.require("sweep", "a sweep")
     from krang.sweeps import command  # imports Dask and pandas: only when asked
 
     return command(args)
