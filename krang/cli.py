@@ -259,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
                                description="Play a simulation result (.npz with time, q and optionally "
                                            "ground_reactions, ee_wrenches) in meshcat, or export it as one "
                                            "self-contained HTML file.")
-    view.add_argument("result", nargs="?", help="simulation result .npz (default: show --pose)")
+    view.add_argument("result", nargs="?", help="simulation result .npz or .parquet (default: show --pose)")
     view.add_argument("--html", metavar="OUT", type=output_file,
                       help="write a self-contained HTML animation instead of serving")
     view.add_argument("--speed", type=number(0.01, 100.0), default=1.0,

@@ -29,13 +29,15 @@ def installed(module: str) -> bool:
         return False
 
 
-def require(extra: str, feature: str) -> None:
+def require(extra: str, feature: str, modules: tuple[str, ...] | None = None) -> None:
     """Raise :class:`~krang_dyn.errors.MissingExtraError` unless every module of ``extra`` is installed.
 
     Args:
         extra: a key of :data:`EXTRAS`.
         feature: what needs it, for the message (e.g. ``"krang_dyn.WholeBodyController"``).
+        modules: the modules of ``extra`` the feature needs (default: all of them), e.g. only
+            pandas and pyarrow of the ``sweep`` extra for a table.
     """
-    for module in EXTRAS[extra]:
+    for module in EXTRAS[extra] if modules is None else modules:
         if not installed(module):
             raise MissingExtraError(feature, extra, module)

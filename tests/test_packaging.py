@@ -146,22 +146,35 @@ def fresh(tmp_path_factory) -> dict:
 
 
 def _isolated(python: Path, env: dict[str, str], cwd: Path) -> None:
-    """Every entry of the venv's sys.path is the venv's own or the base interpreter's standard library."""
+    """The venv's sys.path: its own site-packages and the base interpreter's standard library, nothing else."""
     facts = json.loads(_run(python, "-c", ISOLATION, env=env, cwd=cwd).stdout)
-    outer = {str(Path(p).resolve()) for p in (sys.prefix, *sys.path) if "site-packages" in p}
+    prefix, base = Path(facts["prefix"]).resolve(), Path(facts["base"]).resolve()
     for entry in facts["path"]:
-        resolved = Path(entry).resolve() if entry else cwd
-        assert (resolved.is_relative_to(Path(facts["prefix"]).resolve())
-                or resolved.is_relative_to(Path(facts["stdlib"]).resolve()) or resolved == cwd.resolve()), entry
-        assert str(resolved) not in outer, entry
+        resolved = Path(entry).resolve() if entry else cwd.resolve()
+        if resolved == cwd.resolve() or resolved.is_relative_to(prefix):
+            continue
+        # the standard library (lib/python3.X, its zip, lib-dynload), never a site-packages outside the venv
+        assert resolved.is_relative_to(base) and not {"site-packages", "dist-packages"} & set(resolved.parts), entry
+    assert str(Path(sys.prefix).resolve()) not in {str(Path(p).resolve()) for p in facts["path"] if p}
     venv_site = Path(facts["site"][0])
-    for pth in venv_site.glob("*.pth"):  # what pip's own packages leave; nothing that adds the outer site
-        assert "site-packages" not in pth.read_text().replace(str(venv_site), ""), (pth, pth.read_text())
+    assert venv_site.is_relative_to(prefix)
+    for pth in venv_site.glob("*.pth"):  # what pip's own packages leave; nothing that adds another folder
+        text = pth.read_text()
+        assert "site-packages" not in text.replace(str(venv_site), "") and "addsitedir" not in text, (pth, text)
 
 
 @pytest.mark.slow
 def test_the_base_install_is_isolated_and_has_no_extra(fresh):
     _isolated(fresh["python"], fresh["env"], fresh["tmp"])
+    # the negative control: a .pth back to this interpreter's site-packages, as the old test had, is seen
+    site = Path(json.loads(_run(fresh["python"], "-c", ISOLATION, env=fresh["env"], cwd=fresh["tmp"]).stdout)["site"][0])
+    outer = next(p for p in sys.path if p.endswith("site-packages"))
+    (site / "_outer.pth").write_text(f"import site; site.addsitedir({outer!r})\n")
+    try:
+        with pytest.raises(AssertionError):
+            _isolated(fresh["python"], fresh["env"], fresh["tmp"])
+    finally:
+        (site / "_outer.pth").unlink()
     script = ("import importlib.util, json, krang, krang_dyn; print(json.dumps([krang_dyn.__file__, "
               "[m for m in ('proxsuite', 'dask', 'distributed', 'pandas', 'pyarrow', 'sympy') "
               "if importlib.util.find_spec(m)]]))")

@@ -1,14 +1,16 @@
-"""The result of a run and its one file schema (``.npz``; ``.csv`` for spreadsheets).
+"""The result of a run and its one file schema (``.npz``; the same as a table, ``.parquet``; ``.csv`` for spreadsheets).
 
 :data:`SERIES` lists every time series once: its name, the columns it has and
-how they are named.  :meth:`SimulationResult.save_npz`, :meth:`~SimulationResult.save_csv`,
-:func:`load_result` and the viewer (:func:`krang_dyn.viz.playback.load_result`)
-all read it from there.
+how they are named.  :meth:`SimulationResult.save_npz`, :meth:`~SimulationResult.to_dataframe`,
+:meth:`~SimulationResult.save_parquet`, :meth:`~SimulationResult.save_csv`,
+:func:`load_result` (``.npz`` and ``.parquet``) and the viewer
+(:func:`krang_dyn.viz.playback.load_result`) all read it from there.
 """
 
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -18,7 +20,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from krang_dyn import checks
+from krang_dyn import checks, extras
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.files import atomic_write
 from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
@@ -36,6 +38,10 @@ reads, the same checks both ways (:func:`check_result`): every series of :data:`
 drop trailing ones)."""
 
 AXES = ("x", "y", "z")
+WRENCH = ("fx", "fy", "fz", "mx", "my", "mz")
+"""Column suffixes of a wrench (force [N]; torque [N m]) in the table."""
+PARQUET_METADATA = b"krang_dyn.result"
+"""Key of the JSON with everything of a result that is not a column, in a Parquet file's metadata."""
 
 
 @dataclass(frozen=True)
@@ -239,6 +245,58 @@ class SimulationResult:
             writer.writerows(np.column_stack(list(columns.values())).tolist())
         return path
 
+    def to_dataframe(self) -> Any:
+        """The result as a ``pandas.DataFrame``: one row per sample, one column per entry of every series.
+
+        The columns, in :data:`SERIES` order: ``t`` [s]; ``q[0]`` ... ``q[nq-1]`` (Pinocchio's
+        configuration); the coordinates by name; ``u_<speed>``; the torques by name; ``kinetic``,
+        ``potential``, ``work_actuators``, ``work_external``; ``com_x`` ...; ``normal_left``,
+        ``normal_right``, ...; ``external_force_x`` ...; then, for each frame of
+        ``environment_wrenches``, ``environment[<frame>]_fx`` ... ``_mz``.  The CSV has the same
+        names (without ``q`` and the environment).  What is not a column (the names, the events,
+        ``duration``, ``wall_time``, ``method``, the schema) is in ``DataFrame.attrs``.  This is the
+        table :meth:`save_parquet` writes.  Needs pandas (the ``sweep`` extra).
+
+        Raises:
+            MissingExtraError: pandas is not installed.
+            InvalidInputError, InvalidTypeError: as :meth:`save_npz`; ``argument="names"`` when two
+                columns would have one name (a coordinate named like a torque, say).
+        """
+        extras.require("sweep", "SimulationResult.to_dataframe", ("pandas",))
+        import pandas as pd
+
+        check_result(self)
+        frame = pd.DataFrame(dict(_table_columns(self)))
+        frame.attrs.update(_metadata(self))
+        return frame
+
+    def save_parquet(self, path: str | os.PathLike) -> Path:
+        """Write :meth:`to_dataframe`'s table, and its ``attrs``, to ``path`` (Parquet); returns the path.
+
+        ``.parquet`` is appended if missing.  Read it back with :func:`load_result` (every array and
+        text equal, as from :meth:`save_npz`), or as a table with ``pandas.read_parquet`` or any
+        Parquet reader.  Replaced atomically, as :meth:`save_npz`.  Needs pyarrow (the ``sweep`` extra).
+
+        Raises:
+            MissingExtraError: pyarrow is not installed.
+            InvalidTypeError, InvalidInputError: as :meth:`to_dataframe`.
+        """
+        extras.require("sweep", "SimulationResult.save_parquet", ("pyarrow",))
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        path = result_path(path)
+        if path.suffix != ".parquet":
+            path = result_path(path.with_name(path.name + ".parquet"))
+        check_result(self)
+        columns = _table_columns(self)
+        table = pa.table({label: column for label, column in columns},
+                         metadata={PARQUET_METADATA: json.dumps(_metadata(self)).encode()})
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_write(path) as stream:
+            pq.write_table(table, stream)
+        return path
+
 
 _EVENT_FIELDS = ("kind", "t", "detail", "subject", "value")
 _EVENT_TEXTS = ("kind", "detail", "subject")
@@ -253,14 +311,57 @@ def _event_dtype(events: list[Event]) -> list[tuple[str, Any]]:
 
 
 def _column_labels(result: SimulationResult, series: Series) -> list[str]:
+    return _labels(series, {name: getattr(result, name) for name in NAMES}, len(result.q[0]))
+
+
+def _labels(series: Series, names: dict[str, Any], nq: int) -> list[str]:
+    """The table's (and the CSV's) column names of a series with columns (see :meth:`SimulationResult.to_dataframe`)."""
+    if series.columns == "nq":
+        return [f"{series.name}[{i}]" for i in range(nq)]
     if series.columns == "coordinates":
-        return list(result.coordinate_names)
+        return list(names["coordinate_names"])
     if series.columns == "speeds":
-        return [f"u_{name}" for name in result.speed_names]
+        return [f"u_{name}" for name in names["speed_names"]]
     if series.columns == "torques":
-        return list(result.torque_names)
-    suffixes = AXES if series.columns == "axes" else result.wheel_names
+        return list(names["torque_names"])
+    suffixes = AXES if series.columns == "axes" else names["wheel_names"]
     return [f"{series.name}_{suffix}" for suffix in suffixes]
+
+
+def _environment_labels(frame: str) -> list[str]:
+    return [f"environment[{frame}]_{suffix}" for suffix in WRENCH]
+
+
+def _table_columns(result: SimulationResult) -> list[tuple[str, np.ndarray]]:
+    """Every column of the table, in order; refused if two would have one name."""
+    names = {name: getattr(result, name) for name in NAMES}
+    columns: list[tuple[str, np.ndarray]] = []
+    for series in SERIES:
+        values = np.asarray(getattr(result, series.name), dtype=np.float64)
+        if series.columns == "":
+            columns.append((series.name, values))
+        else:
+            columns += zip(_labels(series, names, values.shape[1]), values.T, strict=True)
+    for frame, wrench in result.environment_wrenches.items():
+        columns += zip(_environment_labels(frame), np.asarray(wrench, dtype=np.float64).T, strict=True)
+    seen: set[str] = set()
+    twice: set[str] = set()
+    for label, _ in columns:
+        (twice if label in seen else seen).add(label)
+    if twice:
+        raise InvalidInputError("names", "coordinate, speed, torque and frame names that give distinct columns",
+                                f"{sorted(twice)} twice")
+    return columns
+
+
+def _metadata(result: SimulationResult) -> dict[str, Any]:
+    """What the table of a result does not hold in its columns (JSON-able)."""
+    return {"schema": SCHEMA, "schema_version": SCHEMA_VERSION, "nq": int(np.shape(result.q)[1]),
+            **{name: list(getattr(result, name)) for name in NAMES},
+            "environment_frames": list(result.environment_wrenches),
+            "events": [{"kind": e.kind, "t": float(e.t), "detail": e.detail, "subject": e.subject,
+                        "value": float(e.value)} for e in result.events],
+            "duration": float(result.duration), "wall_time": float(result.wall_time), "method": result.method}
 
 
 def _width(series: Series, names: dict[str, tuple[str, ...]], nq: int) -> int | None:
@@ -270,19 +371,23 @@ def _width(series: Series, names: dict[str, tuple[str, ...]], nq: int) -> int | 
 
 
 def load_result(path: str | os.PathLike, model: pin.Model | None = None) -> SimulationResult:
-    """Read a result written by :meth:`SimulationResult.save_npz`.
+    """Read a result written by :meth:`SimulationResult.save_npz` or :meth:`~SimulationResult.save_parquet`.
+
+    The format is told by the file's first bytes, not its name (Parquet's need pyarrow, the
+    ``sweep`` extra); both hold the one schema and pass the same checks.
 
     Args:
-        path: the ``.npz`` file.
+        path: the ``.npz`` or ``.parquet`` file.
         model: the Pinocchio model the run was of, or ``None``; with it, ``q`` must have
             ``model.nq`` columns and every row be a configuration (its (cos, sin) pairs of unit norm).
 
     Raises:
         InvalidTypeError: ``argument="path"``: not a path (``None``, a number, ...).
-        InvalidInputError: ``argument="path"``: no such file, a folder, not a readable ``.npz``
-            (truncated, corrupted), another schema or version, an array missing;
+        InvalidInputError: ``argument="path"``: no such file, a folder, not a readable ``.npz`` or
+            Parquet file (truncated, corrupted), another schema or version, an array missing;
             ``argument="path['<field>']"``: that field of the wrong type, shape or content
             (not finite, not increasing, an unnormalized configuration: see :data:`SCHEMA_VERSION`).
+        MissingExtraError: a Parquet file without pyarrow installed.
     """
     path = result_path(path)
 
@@ -291,6 +396,27 @@ def load_result(path: str | os.PathLike, model: pin.Model | None = None) -> Simu
 
     if not path.is_file():
         raise refuse("an existing result file", "a folder" if path.is_dir() else "no file there")
+    try:
+        contents = _read_parquet(path, refuse) if is_parquet(path) else _read_npz(path, refuse)
+        result = _from_arrays(contents)
+        _check(result, model)
+    except _Fault as fault:
+        raise InvalidInputError(f"path[{fault.field!r}]", fault.expected, fault.got, detail=str(path)) from None
+    return result
+
+
+def is_parquet(path: Path) -> bool:
+    """Whether the file at ``path`` starts as a Parquet file does (``PAR1``)."""
+    with path.open("rb") as stream:
+        return stream.read(4) == b"PAR1"
+
+
+_REQUIRED = [s.name for s in SERIES] + list(NAMES) + ["environment_frames", "environment_wrenches", "events",
+                                                       "duration", "wall_time", "method"]
+
+
+def _read_npz(path: Path, refuse: Any) -> dict[str, np.ndarray]:
+    """The arrays of a result ``.npz`` (its schema and version checked, none missing)."""
     try:
         with np.load(path, allow_pickle=False) as archive:
             contents = {key: archive[key] for key in archive.files}
@@ -303,17 +429,97 @@ def load_result(path: str | os.PathLike, model: pin.Model | None = None) -> Simu
         raise refuse(f"schema {SCHEMA!r} version {SCHEMA_VERSION}",
                      f"schema {'none' if schema is None else repr(schema.tolist())[:80]} "
                      f"version {'none' if version is None else repr(version.tolist())[:40]}")
-    required = [s.name for s in SERIES] + list(NAMES) + ["environment_frames", "environment_wrenches", "events",
-                                                         "duration", "wall_time", "method"]
-    missing = [key for key in required if key not in contents]
+    missing = [key for key in _REQUIRED if key not in contents]
     if missing:
         raise refuse("every array of the schema", f"missing {missing}")
+    return contents
+
+
+def _read_parquet(path: Path, refuse: Any) -> dict[str, np.ndarray]:
+    """The arrays of a result Parquet file, as :func:`_read_npz` gives them (the table's columns stacked)."""
+    extras.require("sweep", "load_result of a Parquet file", ("pyarrow",))
+    import pyarrow.parquet as pq
+
     try:
-        result = _from_arrays(contents)
-        _check(result, model)
-    except _Fault as fault:
-        raise InvalidInputError(f"path[{fault.field!r}]", fault.expected, fault.got, detail=str(path)) from None
-    return result
+        table = pq.read_table(path)
+    except Exception as error:  # noqa: BLE001 -- damaged bytes make pyarrow raise many kinds
+        raise refuse("a readable Parquet file", f"{type(error).__name__}: {error}") from None
+    raw = (table.schema.metadata or {}).get(PARQUET_METADATA)
+    try:
+        meta = json.loads(raw) if raw is not None else None
+    except ValueError:
+        meta = None
+    if not (isinstance(meta, dict) and meta.get("schema") == SCHEMA and meta.get("schema_version") == SCHEMA_VERSION
+            and not isinstance(meta.get("schema_version"), bool)):
+        got = (f"schema {str(meta.get('schema', 'none'))[:80]!r} version {str(meta.get('schema_version'))[:40]}"
+               if isinstance(meta, dict) else "no krang-dyn metadata")
+        raise refuse(f"schema {SCHEMA!r} version {SCHEMA_VERSION}", got)
+    missing = [key for key in [*NAMES, "nq", "environment_frames", "events", "duration", "wall_time", "method"]
+               if key not in meta]
+    if missing:
+        raise refuse("every field of the schema", f"missing {missing}")
+    names = {name: _json_texts(meta[name], name) for name in NAMES}
+    frames = _json_texts(meta["environment_frames"], "environment_frames")
+    nq = meta["nq"]
+    if isinstance(nq, bool) or not isinstance(nq, int) or nq < 0:
+        raise _Fault("nq", "a count >= 0", repr(nq))
+    present = set(table.column_names)
+
+    def column(label: str) -> np.ndarray:
+        if label not in present:
+            raise _Fault(label, "a column of the table", "missing")
+        return table.column(label).to_numpy()
+
+    n = table.num_rows
+    contents: dict[str, Any] = {}
+    for series in SERIES:
+        if series.columns == "":
+            contents[series.name] = column(series.name)
+        else:
+            labels = _labels(series, {name: tuple(names[name]) for name in NAMES}, nq)
+            stacked = [column(label) for label in labels]
+            contents[series.name] = np.column_stack(stacked) if stacked else np.zeros((n, 0))
+    contents["environment_wrenches"] = (np.stack([np.column_stack([column(label) for label in
+                                                                   _environment_labels(frame)])
+                                                  for frame in frames]) if len(frames) else np.zeros((0, n, 6)))
+    contents.update({name: names[name] for name in NAMES}, environment_frames=frames,
+                    events=_json_events(meta["events"]))
+    for name in ("duration", "wall_time"):
+        value = meta[name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _Fault(name, "a number", type(value).__name__, type_error=True)
+        contents[name] = np.array(float(value))
+    if not isinstance(meta["method"], str):
+        raise _Fault("method", "a text", type(meta["method"]).__name__, type_error=True)
+    contents["method"] = np.array(meta["method"])
+    return contents
+
+
+def _json_texts(value: Any, name: str) -> np.ndarray:
+    if not isinstance(value, list) or not all(isinstance(item, str) for item in value):
+        raise _Fault(name, "a list of texts", repr(value)[:80], type_error=True)
+    return np.array(value, dtype=str) if value else np.zeros(0, dtype="U1")
+
+
+def _json_field_ok(name: str, value: Any) -> bool:
+    if name in _EVENT_TEXTS:
+        return isinstance(value, str)
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _json_events(value: Any) -> np.ndarray:
+    """The events of a Parquet file's metadata as the structured array of a ``.npz``."""
+    if not isinstance(value, list):
+        raise _Fault("events", "a list of events", type(value).__name__, type_error=True)
+    events = []
+    for index, item in enumerate(value):
+        fields = item if isinstance(item, dict) else {}
+        if set(fields) != set(_EVENT_FIELDS) or not all(_json_field_ok(name, fields[name]) for name in _EVENT_FIELDS):
+            raise _Fault(f"events[{index}]", f"an object of texts and numbers with the fields {_EVENT_FIELDS}",
+                         repr(item)[:80])
+        events.append(Event(fields["kind"], float(fields["t"]), fields["detail"], fields["subject"],
+                            float(fields["value"])))
+    return np.array([(e.kind, e.t, e.detail, e.subject, e.value) for e in events], dtype=_event_dtype(events))
 
 
 def check_result(result: SimulationResult, model: pin.Model | None = None) -> None:

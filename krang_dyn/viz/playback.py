@@ -108,9 +108,10 @@ def check_loads(ground_reactions: ArrayLike | None = None, ee_wrenches: ArrayLik
 
 
 def load_result(path: str | os.PathLike, nq: int | None = None, model: pin.Model | None = None) -> Playback:
-    """Read a result ``.npz`` into a :class:`Playback`.
+    """Read a result ``.npz`` (or ``.parquet``) into a :class:`Playback`.
 
-    Either a simulation result (:meth:`krang_dyn.sim.result.SimulationResult.save_npz`, read
+    Either a simulation result (:meth:`krang_dyn.sim.result.SimulationResult.save_npz` or
+    :meth:`~krang_dyn.sim.result.SimulationResult.save_parquet`, read
     through its schema, :func:`krang_dyn.sim.result.load_result`; the ground forces become
     ``ground_reactions``), or a plain file with the arrays ``time`` and ``q``, optionally
     ``ground_reactions`` (T, n_wheels, 3) and ``ee_wrenches`` (T, 2, 6).  Other arrays are ignored.
@@ -134,6 +135,11 @@ def load_result(path: str | os.PathLike, nq: int | None = None, model: pin.Model
         nq = model.nq
     if not path.is_file():
         raise InvalidInputError("path", "an existing result file", "no file there", detail=str(path))
+
+    if simulation_result.is_parquet(path):  # a result saved as a table (SimulationResult.save_parquet)
+        result = simulation_result.load_result(path, model)
+        forces = np.stack([result.longitudinal, result.lateral, result.normal], axis=-1)  # (T, 2, 3)
+        return make_playback(result.t, result.q, forces, None, nq=nq)
 
     def unreadable(error: Exception) -> InvalidInputError:
         return InvalidInputError("path", "a readable .npz file", f"{type(error).__name__}: {error}", detail=str(path))
