@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
+from typing import Any
+
+import pinocchio as pin
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
@@ -31,7 +34,7 @@ def load_robot(urdf_path: str | os.PathLike, wheel_joints: Sequence[str], *,
                end_effector_frames: Mapping[str, str] | None = None,
                joint_coordinates: Mapping[str, str] | None = None,
                wheel_radius: float | None = None, track_width: float | None = None,
-               name: str | None = None, root: str | None = None,
+               name: str | None = None, root: str | pin.JointModelFreeFlyer | pin.JointModelPlanar | None = None,
                stance: Mapping[str, float] | None = None, evaluation: str | None = None) -> WheeledRobot:
     """Load a robot on rolling wheels from a URDF: always a :class:`WheeledRobot`.
 
@@ -56,8 +59,9 @@ def load_robot(urdf_path: str | os.PathLike, wheel_joints: Sequence[str], *,
         name: the robot's name (default: the URDF's ``<robot name>``).
         root: ``None`` for two wheels that hang rigidly from the chassis (a planar root
             on the ground under the axle, :mod:`.rolling_base`, a constant speed map),
-            or ``"free_flyer"`` / ``"planar"`` on the URDF's root link for wheels anywhere
-            in the tree, e.g. at the end of legs (:mod:`.rolling_contacts`: any number of
+            or ``"free_flyer"`` / ``"planar"`` (or Pinocchio's ``pin.JointModelFreeFlyer()`` /
+            ``pin.JointModelPlanar()``, as ``pin.buildModelFromUrdf`` takes them) on the URDF's
+            root link for wheels anywhere in the tree, e.g. at the end of legs (:mod:`.rolling_contacts`: any number of
             wheels, a speed map ``S(q)``).  ``motor_mount_joint``, ``end_effector_frames``
             (sides still allowed), ``joint_coordinates``, ``wheel_radius``, ``track_width``
             belong to the two-wheeled base; the rims are read from the wheels' cylinders.
@@ -77,6 +81,7 @@ def load_robot(urdf_path: str | os.PathLike, wheel_joints: Sequence[str], *,
     if name is not None and not isinstance(name, str):
         raise InvalidTypeError("name", "a str", type(name).__name__)
     frames = {} if end_effector_frames is None else checks.mapping(end_effector_frames, "end_effector_frames")
+    root = _root_name(root)
     if root is not None:
         for argument, value in (("motor_mount_joint", motor_mount_joint), ("joint_coordinates", joint_coordinates),
                                 ("wheel_radius", wheel_radius), ("track_width", track_width)):
@@ -107,3 +112,21 @@ def load_robot(urdf_path: str | os.PathLike, wheel_joints: Sequence[str], *,
     return WheeledRobot(base, frames, name=name or description.urdf.robot.name or description.path.stem,
                         path=str(description.path), locked_joints=description.locked, evaluation=evaluation)
 
+
+
+_PIN_ROOTS = {"JointModelFreeFlyer": "free_flyer", "JointModelPlanar": "planar"}
+
+
+def _root_name(root: Any) -> Any:
+    """``root`` as its name in :data:`.coordinates.ROOTS` if it is Pinocchio's free-flyer or planar joint model.
+
+    Anything else comes back as it was, for :func:`checks.choice` to take or refuse by name.
+    """
+    shortname = getattr(root, "shortname", None)
+    if callable(shortname) and type(root).__module__.startswith("pinocchio"):
+        name = shortname()
+        if name not in _PIN_ROOTS:
+            raise InvalidInputError("root", "'free_flyer', 'planar', pin.JointModelFreeFlyer() or "
+                                    "pin.JointModelPlanar()", f"pin.{name}()")
+        return _PIN_ROOTS[name]
+    return root
