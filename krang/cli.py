@@ -86,7 +86,10 @@ def _wbc(args: argparse.Namespace) -> int:
             bar.write(outcome.verdict)
             outcomes.append(outcome)
     what = "plots, .npz results, summary.json" + ("" if args.no_html else ", playback.html")
-    print(f"files in {output}/: {', '.join(f'{name}/' for name in names)} (each: {what})")
+    if len(names) == 1:
+        print(f"files in {output / names[0]}/: {what}")
+    else:
+        print(f"files in {output}/: {', '.join(f'{name}/' for name in names)} (each: {what})")
     if args.update_doc:
         print(f"wrote {wbc_scenarios.update_doc(args.update_doc, outcomes)}")
     return 0 if all(outcome.passed for outcome in outcomes) else 1

@@ -492,3 +492,27 @@ def test_the_lock_of_a_process_that_died_is_released(tmp_path):
         holder.wait()
     with store.lock():  # the kernel released it with the process
         pass
+
+
+# -- progress --------------------------------------------------------------------------------------
+
+def test_the_bar_shows_by_default_for_more_than_a_few_runs_or_a_terminal(monkeypatch):
+    from krang_dyn.sweep.runner import PROGRESS_RUNS, show_progress
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False, raising=False)
+    assert show_progress(None, PROGRESS_RUNS + 1) and not show_progress(None, PROGRESS_RUNS)
+    assert not show_progress(None, 0)
+    assert show_progress(True, 1) and not show_progress(False, 100)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    assert show_progress(None, 1) and not show_progress(None, 0)
+
+
+def test_a_sweep_of_eight_runs_shows_its_bar_unless_told_not_to(tmp_path, client, capsys):
+    assert len(SPACE) > 4
+    run_sweep(SCENARIO, SPACE, tmp_path / "default", client=client)
+    bar = capsys.readouterr().err
+    assert f"{len(SPACE)}/{len(SPACE)}" in bar and SCENARIO.name in bar
+    run_sweep(SCENARIO, SPACE, tmp_path / "quiet", client=client, progress=False)
+    assert capsys.readouterr().err == ""
+    with pytest.raises(InvalidTypeError):
+        run_sweep(SCENARIO, SPACE, tmp_path / "bad", client=client, progress="yes")

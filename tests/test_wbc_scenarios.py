@@ -126,3 +126,28 @@ def test_drive_reach_keeps_the_hand_on_its_target():
 def test_cli_exit_status(tmp_path, capsys):
     assert main(["wbc", "--scenario", "reach", "--short", "--output", str(tmp_path), "--no-html"]) == 0
     assert capsys.readouterr().out.startswith("reach: PASS")
+
+
+def test_every_scenario_shows_a_bar_its_verdicts_and_where_the_files_went(short_reach, tmp_path, capsys,
+                                                                        monkeypatch):
+    """The command's own part of ``wbc --scenario all`` (each scenario is the short reach here; the
+    scenarios themselves are the slow tests above)."""
+    monkeypatch.setattr(wbc_scenarios, "RUNNERS", {name: lambda short: short_reach for name in wbc_scenarios.SCENARIOS})
+    written = []
+
+    def write(outcome, folder, html=True):
+        folder.mkdir(parents=True)
+        written.append(folder)
+
+    monkeypatch.setattr(wbc_scenarios, "write_outputs", write)
+    assert main(["wbc", "--scenario", "all", "--short", "--output", str(tmp_path), "--no-html"]) == 0
+    out, err = capsys.readouterr()
+    n = len(wbc_scenarios.SCENARIOS)
+    assert f"/{n} [" in err and all(f"scenario/s, {name}]" in err for name in wbc_scenarios.SCENARIOS)
+    lines = out.strip().splitlines()
+    assert lines[:n] == [short_reach.verdict] * n
+    assert str(tmp_path) in lines[-1] and all(f"{name}/" in lines[-1] for name in wbc_scenarios.SCENARIOS)
+    assert written == [tmp_path / name for name in wbc_scenarios.SCENARIOS]
+    main(["wbc", "--scenario", "reach", "--short", "--output", str(tmp_path / "one"), "--no-html"])
+    out, err = capsys.readouterr()
+    assert "/1" not in err and str(tmp_path / "one" / "reach") in out  # no bar for one scenario

@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import os
 import queue
+import sys
 import time
 import warnings
 from collections.abc import Callable, Iterator, Mapping
@@ -38,7 +39,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from krang_dyn import checks, extras
-from krang_dyn.errors import InvalidInputError, SweepIncompleteError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError, SweepIncompleteError
 
 extras.require("sweep", __name__)  # before pandas and Dask: a missing extra is a named error with its pip line
 import pandas as pd  # noqa: E402
@@ -95,6 +96,21 @@ def describe(scenario: Scenario, space: Space) -> dict:
             "dt": scenario.dt, "space": space.describe()}
 
 
+PROGRESS_RUNS = 4
+"""More runs to compute than this show a progress bar by default (a run takes seconds)."""
+
+
+def show_progress(progress: bool | None, todo: int) -> bool:
+    """Whether :func:`run_sweep` shows its bar.
+
+    ``progress`` if given; else for an interactive stderr or more than :data:`PROGRESS_RUNS`
+    runs to compute (``todo``), never for none.
+    """
+    if progress is not None:
+        return progress
+    return todo > 0 and (todo > PROGRESS_RUNS or sys.stderr.isatty())
+
+
 @contextlib.contextmanager
 def _dask_client(client: Client | None, address: str | None, n_workers: int) -> Iterator[Client]:
     from distributed import Client, LocalCluster
@@ -111,7 +127,7 @@ def _dask_client(client: Client | None, address: str | None, n_workers: int) -> 
 
 
 def run_sweep(scenario: Scenario, space: Space, results_dir: str | os.PathLike, *, client: Client | None = None,
-              address: str | None = None, n_workers: int = 2, progress: bool = False,
+              address: str | None = None, n_workers: int = 2, progress: bool | None = None,
               on_stored: Callable[[Row], None] | None = None, worker_timeout: float | None = 120.0,
               stall_timeout: float | None = 3600.0) -> pd.DataFrame:
     """Run every missing run of ``space`` on Dask, storing each as it finishes; return the table.
@@ -130,7 +146,8 @@ def run_sweep(scenario: Scenario, space: Space, results_dir: str | os.PathLike, 
         client: a :class:`distributed.Client` to use (not closed).
         address: a scheduler's address, used if ``client`` is not given.
         n_workers: worker processes of the local cluster (neither given).
-        progress: show a tqdm bar.
+        progress: a tqdm bar of the runs (on stderr); ``None``: when stderr is a terminal, or when
+            more than :data:`PROGRESS_RUNS` runs are to be computed.
         on_stored: called with each row right after it is stored.
         worker_timeout: seconds without any worker (from the start, or since the
             last one was lost) after which the sweep stops (> 0), or None to wait
@@ -151,6 +168,8 @@ def run_sweep(scenario: Scenario, space: Space, results_dir: str | os.PathLike, 
     """
     if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
         raise InvalidInputError("n_workers", "an integer >= 1", repr(n_workers))
+    if progress is not None and not isinstance(progress, bool):
+        raise InvalidTypeError("progress", "True, False or None", type(progress).__name__)
     timeouts = {name: None if value is None else checks.positive(value, name)
                 for name, value in (("worker_timeout", worker_timeout), ("stall_timeout", stall_timeout))}
     store = ResultStore(results_dir, describe(scenario, space))
@@ -163,7 +182,7 @@ def run_sweep(scenario: Scenario, space: Space, results_dir: str | os.PathLike, 
                           RuntimeWarning, stacklevel=2)
         todo = [run for run in runs if run.run not in done]
         bar = None
-        if progress:
+        if show_progress(progress, len(todo)):
             from tqdm import tqdm
             bar = tqdm(total=len(runs), initial=len(runs) - len(todo), unit="run", desc=scenario.name)
         failed: dict[int, BaseException] = {}
