@@ -214,7 +214,8 @@ FEATURES = {
             "res = simulate(r, r.configuration(krang.POSES['home']), duration=0.01, controller=c, progress=False); "
             "print(len(res.t), bool(np.isfinite(res.tau).all()))", "11 True"),
     "sweep": ("import tempfile, krang_dyn as k; from krang.sweeps import push_recovery, default_space; "
-              "t = k.run_serial(push_recovery(0.2, 'home'), default_space(2, 0), tempfile.mkdtemp()); "
+              "t = k.run_sweep(push_recovery(0.2, 'home'), default_space(2, 0), tempfile.mkdtemp(), n_workers=1, "
+              "progress=False); "
               "print(len(t), sorted(t['run']))", "2 [0, 1]"),
     "symbolic": ("from krang import symbolic as K; m = K.numeric_model('a', K.WIP); print(type(m).__name__)",
                  "NumericModel"),
