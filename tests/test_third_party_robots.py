@@ -238,5 +238,6 @@ def test_the_summary_command_prints_a_wheel_legged_robot(capsys):
     assert main(["summary", str(upkie_urdf()), "--wheels", *UPKIE_WHEELS, "--root", "free_flyer"]) == 0
     out = capsys.readouterr().out
     assert "rolling contacts" in out and "passive pitch   pitch" in out and "free_flyer" in out
-    assert main(["summary", str(upkie_urdf()), "--wheels", "left_wheel", "right_wheel", "third_wheel"]) == 2
-    assert "--wheels LEFT RIGHT" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["summary", str(upkie_urdf()), "--wheels", "left_wheel", "right_wheel", "third_wheel"])
+    assert exit_.value.code == 2 and "--wheels LEFT RIGHT" in capsys.readouterr().err
