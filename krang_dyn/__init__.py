@@ -43,6 +43,7 @@ from krang_dyn.errors import (
     SweepIncompleteError,
     UnstableControllerError,
     URDFError,
+    ViewerError,
 )
 from krang_dyn.model.loader import load_robot
 from krang_dyn.model.payload import with_payload
@@ -116,7 +117,7 @@ __all__ = [
     "InvalidInputError", "InvalidTypeError", "InverseDerivatives", "InverseDynamics", "KrangDynError",
     "LinearModel", "MissingExtraError", "NoEquilibriumError", "Normal", "Playback", "Push", "RandomSpace",
     "Reference", "RollingContactError", "Run", "Scenario", "Scene", "Sensed", "SimulationError", "SimulationResult",
-    "SweepIncompleteError", "URDFError", "Uniform", "UnstableControllerError", "Viewer", "Wall", "WheeledRobot",
+    "SweepIncompleteError", "URDFError", "Uniform", "UnstableControllerError", "Viewer", "ViewerError", "Wall", "WheeledRobot",
     "balance_verdict", "evaluate", "export_html", "failure_verdict", "find_equilibrium",
     "forward_dynamics_derivatives", "full_state_model", "ground_reactions", "holding_torques",
     "inverse_dynamics_derivatives", "load_result", "load_robot", "lumped_pendulum", "make_playback", "plot_result",
