@@ -3,19 +3,19 @@ r"""Rolling contacts of wheel rims on flat ground: the contact points, ``G(q)`` 
 A wheel is a rim circle fixed to a revolute joint's body (:class:`Wheel`).  On
 the ground ``z = 0`` (normal ``n = e_z``) it touches at the lowest point of its
 rim: for a rim with centre ``c``, unit axle ``a`` and radius ``r`` (moving with
-the joints),
+the joints)::
 
     d = (n - (n.a) a) / |n - (n.a) a|,        p = c - r d.
 
 Rolling without slipping makes the velocity of the wheel's material point at
 ``p`` zero.  In the wheel's contact frame (forward ``t = a x n / |a x n|``,
-lateral ``l = n x t``, normal ``n``) that is three rows of
+lateral ``l = n x t``, normal ``n``) that is three rows of::
 
     G(q) v = 0,     G_k = [t; l; n]^T (J_lin - [p - o]x J_ang),
 
 with ``J`` the wheel joint's Jacobian at its origin ``o``, world axes.  The
 forward and lateral rows are non-holonomic; the normal row is the contact
-height ``h_k(q) = n.p = 0`` at velocity level.  Along the motion
+height ``h_k(q) = n.p = 0`` at velocity level.  Along the motion::
 
     G vdot + Gdot v = 0,
     Gdot v = [t;l;n]^T (a_P + w x (pdot - v_P)) + [tdot;ldot;0]^T v_P,
