@@ -131,6 +131,8 @@ def _figures(robot: WheeledRobot, result: SimulationResult) -> dict[str, float]:
             "min_normal": float(result.normal.min()),
             "max_wheel_torque": float(np.abs(result.tau[:, list(layout.wheel_torques)]).max()),
             "max_leg_torque": float(np.abs(result.tau[:, list(layout.joint_torques)]).max()),
+            "leg_asymmetry": float(max(np.abs(result.coordinate("left_hip") + result.coordinate("right_hip")).max(),
+                                       np.abs(result.coordinate("left_knee") + result.coordinate("right_knee")).max())),
             "events": float(len(result.events)), "duration": float(result.t[-1])}
 
 
@@ -145,7 +147,8 @@ def crouch_drive(short: bool = False, baseline: bool = True) -> Outcome:
 
     Figures: ``final_speed`` [m/s], ``height_change`` [m] of the root link, ``pitch_excursion``
     [rad], ``final_pitch_rate`` [rad/s], ``min_normal`` [N], ``max_wheel_torque`` and
-    ``max_leg_torque`` [N m], ``events`` (a count), ``duration`` [s].
+    ``max_leg_torque`` [N m], ``leg_asymmetry`` (the largest ``|left + right|`` of the hips' and
+    the knees' angles, zero for mirror-symmetric legs) [rad], ``events`` (a count), ``duration`` [s].
 
     Args:
         short: a shorter run (for tests and the documentation build).

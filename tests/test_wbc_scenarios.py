@@ -161,6 +161,10 @@ def _check_crouch_drive(outcome):
     assert np.abs(result.speed("pitch")[result.t >= result.t[-1] - 0.2]).max() < upkie_scenarios.SETTLED_RATE
     assert np.abs(result.tau[:, list(robot.layout.wheel_torques)]).max() <= 1.7 + 1e-9
     assert np.abs(result.tau).max() <= 16.0 + 1e-9
+    # The legs stay mirror-symmetric (a controller holding the near-coaxial wheels' lateral row
+    # exactly let the knees drift apart e-fold every 0.4 s: 9e-5 rad at 2.5 s, 1.4e-3 rad at 4 s).
+    for joint in ("hip", "knee"):
+        assert np.abs(result.coordinate(f"left_{joint}") + result.coordinate(f"right_{joint}")).max() < 5e-5
     assert outcome.passed and outcome.figures["height_change"] == pytest.approx(heights[-1] - heights[0], abs=1e-12)
     # Negative control: the same measures just before the crouch starts fail both goals.
     before = upkie_scenarios.CROUCH_START - 0.05
@@ -227,3 +231,14 @@ def test_every_scenario_shows_a_bar_its_verdicts_and_where_the_files_went(short_
     main(["wbc", "--scenario", "reach", "--short", "--output", str(tmp_path / "one"), "--no-html"])
     out, err = capsys.readouterr()
     assert "/1" not in err and str(tmp_path / "one" / "reach") in out  # no bar for one scenario
+
+
+@pytest.mark.slow
+def test_holding_the_near_coaxial_row_exactly_lets_the_legs_drift_apart(monkeypatch):
+    """Negative control of the symmetry bound: with the set-aside row held down to the plant's own
+    threshold, the same short run ends with the knees further apart than the bound allows."""
+    from krang import upkie_scenarios
+    from krang_dyn.control.wbc import state
+    monkeypatch.setattr(state, "SET_ASIDE_TOLERANCE", 0.0)
+    robot, result = upkie_scenarios.crouch_drive(short=True, baseline=False).runs["wbc"]
+    assert np.abs(result.coordinate("left_knee") + result.coordinate("right_knee")).max() > 5e-5

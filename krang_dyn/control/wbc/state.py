@@ -7,7 +7,7 @@ depends on ``q``; none on a two-wheeled base) give the torques and the ground fo
 affine functions of it:
 
 * with ``V`` the unit directions in which ``E`` acts (its right singular vectors of
-  nonzero singular value) and ``B' = [B, V^T]``: ``(tau, mu) = B'^+ (A udot + C u + Q -
+  singular value above :data:`SET_ASIDE_TOLERANCE`) and ``B' = [B, V^T]``: ``(tau, mu) = B'^+ (A udot + C u + Q -
   sum J^T w)``, so ``tau = T udot + t0``; the rows that neither a motor nor the set-aside
   contacts drive (``N^T B' = 0``, e.g. a passive pitch) stay an equality,
   ``N^T (A udot + C u + Q - sum J^T w) = 0``, and so do the set-aside rows,
@@ -38,6 +38,13 @@ WORLD = pin.LOCAL_WORLD_ALIGNED
 """Reference of every Jacobian, velocity and drift here: world-aligned axes at the frame origin."""
 RANK_TOLERANCE = 1e-9
 """Relative singular value of ``B' = [B, V^T]`` below which it has no rank there."""
+SET_ASIDE_TOLERANCE = 1e-3
+"""Singular value of the set-aside rows ``E`` below which the controller leaves a direction to the
+plant (Upkie: about the two wheels' fore-aft offset in metres, so 1 mm).  Near the mirror-symmetric
+stance that row locks the heading through a lever arm of that offset; a controller that holds it
+exactly turns the heading task's torque into leg asymmetry there (measured on Upkie's crouch-drive:
+the knees' asymmetry grew e-fold every 0.4 s, from 1e-6 rad); left to the plant, its lock keeps
+them still.  Above it the row is held exactly."""
 
 
 class ControlLayout(NamedTuple):
@@ -116,7 +123,7 @@ class TickState:
         # The rolling rows a speed map S(q) sets aside (``E udot = -e``); only such cores have them,
         # with the singular value of E below which a direction carries no force in their dynamics.
         self._set_aside = getattr(robot.core, "set_aside_constraints", None)
-        self._force_tolerance = float(getattr(robot.core, "rank_tolerance", 0.0))
+        self._force_tolerance = max(float(getattr(robot.core, "rank_tolerance", 0.0)), SET_ASIDE_TOLERANCE)
         n_set_aside = 0 if self._set_aside is None else \
             len(self._set_aside(robot.configuration(), np.zeros(robot.n_speeds))[0])
         self.n_equalities = robot.n_speeds - robot.n_torques + n_set_aside
