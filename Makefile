@@ -47,6 +47,7 @@ test-slow: $(STAMP)
 # ruff (style, docstrings), mypy (types), import-linter (the layers, no cycles); configured in pyproject.toml.
 lint: $(VENV)/.lint
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy
 	$(VENV)/bin/lint-imports --no-cache
 

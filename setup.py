@@ -17,5 +17,14 @@ from setuptools import Extension, setup
 # No fused multiply-adds: the edge's B tau and turning term then round as NumPy's and Python's do.
 FLAGS = [] if sys.platform == "win32" else ["-ffp-contract=off"]
 
-setup(ext_modules=[Extension("krang_dyn.model._edge", ["krang_dyn/model/_edge.c"],
-                             include_dirs=[numpy.get_include()], extra_compile_args=FLAGS, optional=True)])
+setup(
+    ext_modules=[
+        Extension(
+            "krang_dyn.model._edge",
+            ["krang_dyn/model/_edge.c"],
+            include_dirs=[numpy.get_include()],
+            extra_compile_args=FLAGS,
+            optional=True,
+        )
+    ]
+)

@@ -42,8 +42,11 @@ OUT = Path(__file__).resolve().parent / "sweep_last.json"
 
 
 def _space(n: int, seed: int) -> RandomSpace:
-    return RandomSpace({"push_force": 100.0, "push_start": 0.2, "drive_distance": 0.0,
-                        "pitch_noise": Uniform(0.0, 0.002)}, n=n, seed=seed)
+    return RandomSpace(
+        {"push_force": 100.0, "push_start": 0.2, "drive_distance": 0.0, "pitch_noise": Uniform(0.0, 0.002)},
+        n=n,
+        seed=seed,
+    )
 
 
 def _noop(k: int) -> int:
@@ -70,8 +73,10 @@ def _serial_run_time(scenario, space) -> float:
 def measure(runs: int, repeats: int, duration: float) -> dict:
     scenario = push_recovery(duration=duration)
     load_before = os.getloadavg()
-    clusters = {w: distributed.LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
-                                            dashboard_address=":0") for w in (1, 2)}
+    clusters = {
+        w: distributed.LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=":0")
+        for w in (1, 2)
+    }
     clients = {w: distributed.Client(cluster) for w, cluster in clusters.items()}
     try:
         for w, client in clients.items():  # warm-up: imports and the first model load on every worker
@@ -80,7 +85,7 @@ def measure(runs: int, repeats: int, duration: float) -> dict:
         run_times = []
         for repeat in range(repeats):  # the three measurements of a repeat close together in time
             run_times.append(_serial_run_time(scenario, _space(4, 10_000 + repeat)))
-            for w in ((1, 2) if repeat % 2 == 0 else (2, 1)):
+            for w in (1, 2) if repeat % 2 == 0 else (2, 1):
                 walls[w].append(_timed_sweep(scenario, _space(runs, repeat), clients[w]))
         start = time.perf_counter()
         client = clients[1]
@@ -95,17 +100,26 @@ def measure(runs: int, repeats: int, duration: float) -> dict:
     speedups = [a / b for a, b in zip(walls[1], walls[2])]
     overheads = [a / runs - r for a, r in zip(walls[1], run_times)]
     return {
-        "runs": runs, "repeats": repeats, "simulated_s_per_run": duration,
-        "run_s_per_repeat": run_times, "run_s": statistics.median(run_times),
-        "sweep_1_s": walls[1], "sweep_2_s": walls[2],
+        "runs": runs,
+        "repeats": repeats,
+        "simulated_s_per_run": duration,
+        "run_s_per_repeat": run_times,
+        "run_s": statistics.median(run_times),
+        "sweep_1_s": walls[1],
+        "sweep_2_s": walls[2],
         "throughput_1_per_s": runs / statistics.median(walls[1]),
         "throughput_2_per_s": runs / statistics.median(walls[2]),
-        "speedup_2_over_1_per_repeat": speedups, "speedup_2_over_1": statistics.median(speedups),
-        "overhead_s_per_task_per_repeat": overheads, "overhead_s_per_task": statistics.median(overheads),
+        "speedup_2_over_1_per_repeat": speedups,
+        "speedup_2_over_1": statistics.median(speedups),
+        "overhead_s_per_task_per_repeat": overheads,
+        "overhead_s_per_task": statistics.median(overheads),
         "overhead_over_run": statistics.median(o / r for o, r in zip(overheads, run_times)),
         "empty_task_s": empty_task,
-        "load_average_before": load_before, "load_average_after": load_after,
-        "cpus": os.cpu_count(), "python": platform.python_version(), "distributed": distributed.__version__,
+        "load_average_before": load_before,
+        "load_average_after": load_after,
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "distributed": distributed.__version__,
         "when_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
     }
 
@@ -121,12 +135,14 @@ def main() -> None:
     args = parser.parse_args()
     figures = measure(args.runs, args.repeats, args.duration)
     OUT.write_text(json.dumps(figures, indent=1) + "\n")
-    print(f"one run {figures['run_s']:.3f} s (per repeat {', '.join(f'{r:.3f}' for r in figures['run_s_per_repeat'])}); {args.runs} runs: 1 worker {statistics.median(figures['sweep_1_s']):.2f} s, "
-          f"2 workers {statistics.median(figures['sweep_2_s']):.2f} s; speedup {figures['speedup_2_over_1']:.2f}x "
-          f"(per repeat {', '.join(f'{r:.2f}' for r in figures['speedup_2_over_1_per_repeat'])}); "
-          f"overhead {1e3 * figures['overhead_s_per_task']:.1f} ms per task "
-          f"({100 * figures['overhead_over_run']:.1f} % of a run), empty task {1e3 * figures['empty_task_s']:.1f} ms; "
-          f"load average {figures['load_average_before'][0]:.2f} -> {figures['load_average_after'][0]:.2f}")
+    print(
+        f"one run {figures['run_s']:.3f} s (per repeat {', '.join(f'{r:.3f}' for r in figures['run_s_per_repeat'])}); {args.runs} runs: 1 worker {statistics.median(figures['sweep_1_s']):.2f} s, "
+        f"2 workers {statistics.median(figures['sweep_2_s']):.2f} s; speedup {figures['speedup_2_over_1']:.2f}x "
+        f"(per repeat {', '.join(f'{r:.2f}' for r in figures['speedup_2_over_1_per_repeat'])}); "
+        f"overhead {1e3 * figures['overhead_s_per_task']:.1f} ms per task "
+        f"({100 * figures['overhead_over_run']:.1f} % of a run), empty task {1e3 * figures['empty_task_s']:.1f} ms; "
+        f"load average {figures['load_average_before'][0]:.2f} -> {figures['load_average_after'][0]:.2f}"
+    )
     print(f"wrote {OUT}")
 
 

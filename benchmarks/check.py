@@ -43,8 +43,9 @@ def failing(baseline: Path, current: Path, tolerance: float = TOLERANCE) -> list
     return sorted(name for name, value in after.items() if name in before and value > before[name] * (1 + tolerance))
 
 
-def gate(baseline: Path, measure: Callable[[list[str] | None], int], results: Path = run.LAST,
-         retries: int = RETRIES) -> int:
+def gate(
+    baseline: Path, measure: Callable[[list[str] | None], int], results: Path = run.LAST, retries: int = RETRIES
+) -> int:
     """0 if no ratio regressed, 1 if some did in every attempt, 2 if the benchmarks did not run.
 
     ``measure(tests)`` measures all ratios (``tests`` None) or those pytest node ids and
@@ -56,8 +57,10 @@ def gate(baseline: Path, measure: Callable[[list[str] | None], int], results: Pa
     for attempt in range(retries):
         if not names:
             break
-        print(f"\nre-measuring {len(names)} regressed ratio(s) (attempt {attempt + 2} of {retries + 1}): {names}",
-              flush=True)
+        print(
+            f"\nre-measuring {len(names)} regressed ratio(s) (attempt {attempt + 2} of {retries + 1}): {names}",
+            flush=True,
+        )
         if measure(names) != 0 or not results.is_file():
             return 2
         names = failing(baseline, results)
@@ -93,8 +96,13 @@ def main(argv: list[str] | None = None) -> int:
         return run.measure(pytest_args, processes, tests=tests, extra=(f"--benchmark-compare={args.baseline}",))
 
     verdict = gate(args.baseline, measure)
-    print({0: f"OK: no ratio grew by more than {TOLERANCE:.0%}", 1: "FAIL: see the regressions above",
-           2: "FAIL: the benchmarks did not run"}[verdict])
+    print(
+        {
+            0: f"OK: no ratio grew by more than {TOLERANCE:.0%}",
+            1: "FAIL: see the regressions above",
+            2: "FAIL: the benchmarks did not run",
+        }[verdict]
+    )
     return verdict
 
 

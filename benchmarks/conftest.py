@@ -26,8 +26,10 @@ def ratio_benchmark(benchmark, request):
     pytest-benchmark records the per-round ratios (see :mod:`interleave`)."""
     timer = request.config.getoption("benchmark_timer")
     if str(timer) != TIMER:
-        pytest.fail(f"run the benchmarks with --benchmark-timer={TIMER} (make bench): pytest-benchmark "
-                    f"must record the interleaved ratios, not wall time (got {timer})")
+        pytest.fail(
+            f"run the benchmarks with --benchmark-timer={TIMER} (make bench): pytest-benchmark "
+            f"must record the interleaved ratios, not wall time (got {timer})"
+        )
 
     def run(name: str) -> float:
         ratio = workloads.RATIOS[name]
@@ -39,15 +41,22 @@ def ratio_benchmark(benchmark, request):
         times = {key: values[2:] for key, values in runner.times.items()}
         runner.times = times
         benchmark.extra_info.update(
-            description=ratio.description, goal=ratio.goal, robot=ratio.robot, per_call=list(ratio.per_call),
-            numerator=list(numerator), denominator=list(denominator), median_us=runner.median_times_us(),
-            load_average=os.getloadavg()[0])
+            description=ratio.description,
+            goal=ratio.goal,
+            robot=ratio.robot,
+            per_call=list(ratio.per_call),
+            numerator=list(numerator),
+            denominator=list(denominator),
+            median_us=runner.median_times_us(),
+            load_average=os.getloadavg()[0],
+        )
         if ratio.robot:
             import models
 
             robot = models.robots()[ratio.robot]
             benchmark.extra_info.update(bodies=models.bodies(robot), n_speeds=robot.n_speeds)
         return benchmark.stats.stats.median
+
     return run
 
 
@@ -57,5 +66,9 @@ def pytest_collection_modifyitems(items):
     for item in items:
         fixtures = getattr(item, "fixturenames", ())
         if "benchmark" in fixtures and "ratio_benchmark" not in fixtures:
-            item.add_marker(pytest.mark.skip(reason="plain pytest-benchmark test: make it a Ratio in "
-                                                    "benchmarks/workloads.py (make bench times ratios only)"))
+            item.add_marker(
+                pytest.mark.skip(
+                    reason="plain pytest-benchmark test: make it a Ratio in "
+                    "benchmarks/workloads.py (make bench times ratios only)"
+                )
+            )

@@ -69,8 +69,13 @@ class Runner:
         seed: of the shuffled order.
     """
 
-    def __init__(self, numerator: dict[str, Callable[[], object]], denominator: dict[str, Callable[[], object]],
-                 per_call: tuple[int, int] = (1, 1), seed: int = 0) -> None:
+    def __init__(
+        self,
+        numerator: dict[str, Callable[[], object]],
+        denominator: dict[str, Callable[[], object]],
+        per_call: tuple[int, int] = (1, 1),
+        seed: int = 0,
+    ) -> None:
         overlap = set(numerator) & set(denominator)
         if overlap:
             raise ValueError(f"a workload cannot be on both sides: {sorted(overlap)}")
@@ -123,4 +128,5 @@ def cycle(items: Sequence) -> Callable[[], object]:
     def following():
         position[0] = (position[0] + 1) % count
         return items[position[0]]
+
     return following

@@ -41,17 +41,21 @@ def _microseconds(times: dict[str, float], names: list[str], per_call: int) -> s
 
 def ratio_table(benchmarks: list[dict]) -> list[str]:
     """The gated ratios (not the size ones): median, goal, met, the times per call behind them."""
-    lines = ["| ratio | ours / floor | median | processes | goal | met | ours [us] | floor [us] |",
-             "|---|---|---:|---:|---:|---|---:|---:|"]
+    lines = [
+        "| ratio | ours / floor | median | processes | goal | met | ours [us] | floor [us] |",
+        "|---|---|---:|---:|---:|---|---:|---:|",
+    ]
     for bench in benchmarks:
         extra, value = bench["extra_info"], bench["stats"]["median"]
         if extra.get("robot"):
             continue
         goal, times, per_call = extra.get("goal"), extra["median_us"], extra["per_call"]
         goal_text = "" if goal is None else f"<= {goal:.3g}"
-        lines.append(f"| `{bench['param']}` | {extra['description']} | {value:.3f} | {_spread(extra, value)} | {goal_text} | "
-                     f"{_verdict(value, goal)} | {_microseconds(times, extra['numerator'], per_call[0])} | "
-                     f"{_microseconds(times, extra['denominator'], per_call[1])} |")
+        lines.append(
+            f"| `{bench['param']}` | {extra['description']} | {value:.3f} | {_spread(extra, value)} | {goal_text} | "
+            f"{_verdict(value, goal)} | {_microseconds(times, extra['numerator'], per_call[0])} | "
+            f"{_microseconds(times, extra['denominator'], per_call[1])} |"
+        )
     return lines
 
 
@@ -62,28 +66,37 @@ def size_rows(benchmarks: list[dict]) -> dict[str, dict]:
         extra = bench["extra_info"]
         if not extra.get("robot"):
             continue
-        row = rows.setdefault(extra["robot"], {"bodies": extra["bodies"], "n_speeds": extra["n_speeds"],
-                                               "times": {}, "ratios": {}})
+        row = rows.setdefault(
+            extra["robot"], {"bodies": extra["bodies"], "n_speeds": extra["n_speeds"], "times": {}, "ratios": {}}
+        )
         row["times"].update(extra["median_us"])
         row["ratios"][bench["param"].split("[")[0].removeprefix("size_")] = bench["stats"]["median"]
     return dict(sorted(rows.items(), key=lambda item: item[1]["bodies"]))
 
 
-SIZE_COLUMNS = (("forward_dynamics", "pin.aba"), ("mass_matrix+nonlinear_effects", "crba+nonLinearEffects"),
-                ("forward_dynamics_derivatives", "pin.computeABADerivatives"))
+SIZE_COLUMNS = (
+    ("forward_dynamics", "pin.aba"),
+    ("mass_matrix+nonlinear_effects", "crba+nonLinearEffects"),
+    ("forward_dynamics_derivatives", "pin.computeABADerivatives"),
+)
 
 
 def size_table(rows: dict[str, dict]) -> list[str]:
-    header = "| robot | bodies | speeds | " + " | ".join(f"`{ours}` [us] (`{floor}`) | ratio"
-                                                         for ours, floor in SIZE_COLUMNS) + " |"
+    header = (
+        "| robot | bodies | speeds | "
+        + " | ".join(f"`{ours}` [us] (`{floor}`) | ratio" for ours, floor in SIZE_COLUMNS)
+        + " |"
+    )
     lines = [header, "|---|---:|---:|" + "---:|---:|" * len(SIZE_COLUMNS)]
     kinds = ("fd_over_aba", "mass_nonlinear", "derivatives")
     for name, row in rows.items():
         cells = []
         for (ours, floor), kind in zip(SIZE_COLUMNS, kinds):
             times = row["times"]
-            cells.append(f"{times.get(ours, float('nan')):.1f} ({times.get(floor, float('nan')):.1f}) | "
-                         f"{row['ratios'].get(kind, float('nan')):.2f}")
+            cells.append(
+                f"{times.get(ours, float('nan')):.1f} ({times.get(floor, float('nan')):.1f}) | "
+                f"{row['ratios'].get(kind, float('nan')):.2f}"
+            )
         lines.append(f"| {name} | {row['bodies']} | {row['n_speeds']} | " + " | ".join(cells) + " |")
     return lines
 
@@ -103,8 +116,15 @@ def size_plot(rows: dict[str, dict], path: Path) -> None:
             axes.plot(bodies, [row["times"].get(ours) for row in rows.values()], "o-", color=color, label=ours)
             axes.plot(bodies, [row["times"].get(floor) for row in rows.values()], "s--", color=color, label=floor)
         for name, row in rows.items():
-            axes.annotate(name, (row["bodies"], 0), textcoords="offset points", xytext=(0, 4), ha="center",
-                          fontsize=8, xycoords=("data", "axes fraction"))
+            axes.annotate(
+                name,
+                (row["bodies"], 0),
+                textcoords="offset points",
+                xytext=(0, 4),
+                ha="center",
+                fontsize=8,
+                xycoords=("data", "axes fraction"),
+            )
         axes.set_xlabel("bodies (joints of the full model)")
         axes.set_ylabel("time per call [us] (median of interleaved rounds)")
         axes.set_xlim(left=0)

@@ -35,10 +35,29 @@ PROCESSES = 3
 
 def pytest_command(paths: list[str], *arguments: str) -> list[str]:
     """The pytest invocation of the benchmarks: our timer, the benchmark files, no test-suite options."""
-    return [sys.executable, "-m", "pytest", *paths, "-q", "-p", "pytest_benchmark.plugin", "-p", "no:cacheprovider",
-            "-o", "python_files=bench_*.py", "-o", "addopts=", "-o", "testpaths=",
-            f"--benchmark-timer={TIMER}", "--benchmark-sort=name", "-rs",
-            "--benchmark-columns=median,min,max,rounds", f"--benchmark-storage=file://{RESULTS}", *arguments]
+    return [
+        sys.executable,
+        "-m",
+        "pytest",
+        *paths,
+        "-q",
+        "-p",
+        "pytest_benchmark.plugin",
+        "-p",
+        "no:cacheprovider",
+        "-o",
+        "python_files=bench_*.py",
+        "-o",
+        "addopts=",
+        "-o",
+        "testpaths=",
+        f"--benchmark-timer={TIMER}",
+        "--benchmark-sort=name",
+        "-rs",
+        "--benchmark-columns=median,min,max,rounds",
+        f"--benchmark-storage=file://{RESULTS}",
+        *arguments,
+    ]
 
 
 def environment() -> dict[str, str]:
@@ -83,8 +102,10 @@ def merge(paths: list[Path], output: Path) -> None:
         extra = bench["extra_info"]
         extra["process_medians"] = values
         if "median_us" in extra:
-            extra["median_us"] = {name: statistics.median(other["extra_info"]["median_us"][name] for other in same)
-                                  for name in extra["median_us"]}
+            extra["median_us"] = {
+                name: statistics.median(other["extra_info"]["median_us"][name] for other in same)
+                for name in extra["median_us"]
+            }
         loads = [other["extra_info"]["load_average"] for other in same if "load_average" in other["extra_info"]]
         if loads:
             extra["load_average"] = max(loads)
@@ -92,8 +113,13 @@ def merge(paths: list[Path], output: Path) -> None:
     output.write_text(json.dumps(merged, indent=2) + "\n")
 
 
-def measure(arguments: list[str], processes: int = PROCESSES, tests: list[str] | None = None,
-            extra_first: tuple[str, ...] = (), extra: tuple[str, ...] = ()) -> int:
+def measure(
+    arguments: list[str],
+    processes: int = PROCESSES,
+    tests: list[str] | None = None,
+    extra_first: tuple[str, ...] = (),
+    extra: tuple[str, ...] = (),
+) -> int:
     """Run the benchmarks (all, or the pytest node ids ``tests``) in ``processes`` processes
     one after the other and merge them into :data:`LAST`; returns the OR of pytest's exit codes.
 
@@ -121,7 +147,7 @@ def processes_option(arguments: list[str]) -> tuple[int, list[str]]:
     count = int(arguments[at + 1])
     if count < 1:
         raise SystemExit(f"--processes: expected an integer >= 1, got {count}")
-    return count, arguments[:at] + arguments[at + 2:]
+    return count, arguments[:at] + arguments[at + 2 :]
 
 
 def summary(path: Path) -> list[str]:
@@ -133,8 +159,9 @@ def summary(path: Path) -> list[str]:
         goal = extra.get("goal")
         spread = extra.get("process_medians", [value])
         verdict = "" if goal is None else f"  goal <= {goal:.3g}: {'met' if value <= goal else 'NOT MET'}"
-        lines.append(f"{bench['param'] or bench['name']:45s} {value:8.3f}  ({min(spread):.3f}-{max(spread):.3f})"
-                     f"{verdict}")
+        lines.append(
+            f"{bench['param'] or bench['name']:45s} {value:8.3f}  ({min(spread):.3f}-{max(spread):.3f}){verdict}"
+        )
     return lines
 
 

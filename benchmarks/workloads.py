@@ -80,8 +80,13 @@ def pool(name: str = "krang") -> Pool:
         coordinates = dict(base)
         for speed_name in robot.speed_names[2:]:
             coordinates[speed_name] = coordinates.get(speed_name, 0.0) + float(rng.uniform(-0.3, 0.3))
-        coordinates.update(x0=rng.uniform(-1, 1), y0=rng.uniform(-1, 1), psi=rng.uniform(-3, 3),
-                           theta_l=rng.uniform(-3, 3), theta_r=rng.uniform(-3, 3))
+        coordinates.update(
+            x0=rng.uniform(-1, 1),
+            y0=rng.uniform(-1, 1),
+            psi=rng.uniform(-3, 3),
+            theta_l=rng.uniform(-3, 3),
+            theta_r=rng.uniform(-3, 3),
+        )
         q.append(robot.configuration(coordinates))
         u.append(rng.uniform(-1.0, 1.0, robot.n_speeds))
         tau.append(rng.uniform(-5.0, 5.0, robot.n_torques))
@@ -115,6 +120,7 @@ def _slow_down(robot) -> None:
             for _ in range(_count - 1):
                 _method(*args, **kwargs)
             return _method(*args, **kwargs)
+
         robot.__dict__[name] = slowed
 
 
@@ -140,9 +146,11 @@ def mass_and_nonlinear(name: str = "krang") -> tuple[Workloads, Workloads]:
 
 def _crba_and_nle(p: Pool, model: pin.Model, data: pin.Data) -> Callable[[], object]:
     """The floor of ``mass_matrix`` + ``nonlinear_effects``: ``crba`` and ``nonLinearEffects`` at one new state."""
+
     def floor():
         q = p.q()
         return pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, p.v())
+
     return floor
 
 
@@ -159,10 +167,17 @@ def core_calls(name: str = "krang") -> tuple[Workloads, Workloads]:
     def mass_and_nonlinear():
         q = p.q()
         return core.mass_matrix(q), core.nonlinear_effects(q, p.u())
-    return ({"core.forward_dynamics": lambda: core.forward_dynamics(p.q(), p.u(), forces()),
-             "core.mass_matrix+nonlinear_effects": mass_and_nonlinear},
-            {"pin.aba": lambda: pin.aba(model, data, p.q(), p.v(), p.tau_full()),
-             "crba+nonLinearEffects": _crba_and_nle(p, model, data)})
+
+    return (
+        {
+            "core.forward_dynamics": lambda: core.forward_dynamics(p.q(), p.u(), forces()),
+            "core.mass_matrix+nonlinear_effects": mass_and_nonlinear,
+        },
+        {
+            "pin.aba": lambda: pin.aba(model, data, p.q(), p.v(), p.tau_full()),
+            "crba+nonLinearEffects": _crba_and_nle(p, model, data),
+        },
+    )
 
 
 def single(ours_name: str, floor_name: str, name: str = "krang") -> tuple[Workloads, Workloads]:
@@ -194,6 +209,7 @@ def single(ours_name: str, floor_name: str, name: str = "krang") -> tuple[Worklo
 
 def _derivatives():
     from krang_dyn.analysis.derivatives import forward_dynamics_derivatives
+
     return forward_dynamics_derivatives
 
 
@@ -214,8 +230,11 @@ def batch(states: int = 1000, num_threads: int = 1) -> tuple[Workloads, Workload
     def ours():
         q, u, tau = batches()
         return robot.forward_dynamics_batch(q, u, tau, num_threads=num_threads)
-    return ({f"forward_dynamics_batch[{states}]": ours},
-            {"forward_dynamics loop": lambda: robot.forward_dynamics(p.q(), p.u(), p.tau())})
+
+    return (
+        {f"forward_dynamics_batch[{states}]": ours},
+        {"forward_dynamics loop": lambda: robot.forward_dynamics(p.q(), p.u(), p.tau())},
+    )
 
 
 def batch_floor(states: int = 1000) -> tuple[Workloads, Workloads]:
@@ -226,8 +245,14 @@ def batch_floor(states: int = 1000) -> tuple[Workloads, Workloads]:
     batch_dynamics = robot.core._workspace().batch
     pinocchio_pool = pin.ModelPool(batch_dynamics.model, 1)
     batches = _batches(p, states)
-    laid_out = [(batch_dynamics._configurations(q), batch_dynamics._velocities(u),
-                 batch_dynamics._velocities(tau @ robot.input_matrix(robot.configuration()).T)) for q, u, tau in batches]
+    laid_out = [
+        (
+            batch_dynamics._configurations(q),
+            batch_dynamics._velocities(u),
+            batch_dynamics._velocities(tau @ robot.input_matrix(robot.configuration()).T),
+        )
+        for q, u, tau in batches
+    ]
     ours_next, floor_next = cycle(batches), cycle(laid_out)
 
     def ours():
@@ -237,6 +262,7 @@ def batch_floor(states: int = 1000) -> tuple[Workloads, Workloads]:
     def floor():
         q, v, tau = floor_next()
         return pin.abaInParallel(1, pinocchio_pool, q, v, tau)
+
     return ({f"forward_dynamics_batch[{states}]": ours}, {f"abaInParallel[{states}]": floor})
 
 
@@ -262,8 +288,9 @@ def simulation_step() -> tuple[Workloads, Workloads]:
     q0, dt = controller.equilibrium.q, 1e-3
 
     def ours():
-        return simulate(robot, q0, duration=SIMULATED_STEPS * dt, dt=dt, controller=controller,
-                        control_period=2e-3, progress=False)
+        return simulate(
+            robot, q0, duration=SIMULATED_STEPS * dt, dt=dt, controller=controller, control_period=2e-3, progress=False
+        )
 
     def floor():
         q = q0
@@ -272,6 +299,7 @@ def simulation_step() -> tuple[Workloads, Workloads]:
                 pin.aba(model, data, p.q(), p.v(), p.tau_full())
             q = pin.integrate(model, q, p.v() * dt)
         return q
+
     return {"simulate step": ours}, {"4 aba + integrate": floor}
 
 
@@ -292,8 +320,10 @@ def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     target = robot.frame_placement(q0, "left_ee").translation + np.array([0.35, 0.0, 0.25])
     controller.reach("left_ee", target, duration=2.0)
     result = simulate(robot, q0, duration=0.3 + states * 1e-3, controller=controller, progress=False)
-    samples = [(float(result.t[i]), result.q[i].copy(), result.u[i].copy(), result.tau[i].copy())
-               for i in range(len(result.t) - states, len(result.t))]
+    samples = [
+        (float(result.t[i]), result.q[i].copy(), result.u[i].copy(), result.tau[i].copy())
+        for i in range(len(result.t) - states, len(result.t))
+    ]
     floor_states = [(q, robot.velocity(q, u), robot.full_input_matrix @ tau) for _, q, u, tau in samples]
     ticks, states = cycle(samples), cycle(floor_states)  # one each: the ticks walk the reach in order
     model = robot.model
@@ -306,6 +336,7 @@ def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     def dynamics():
         q, v, tau_full = states()
         return pin.aba(model, data, q, v, tau_full)
+
     return {"WholeBodyController tick": tick}, {"pin.aba": dynamics}
 
 
@@ -325,8 +356,10 @@ def upkie_wbc_tick(states: int = 60) -> tuple[Workloads, Workloads]:
     controller.drive(0.3, 0.0)
     controller.base_height(robot.frame_placement(q0, robot.model.names[1]).translation[2] - 0.05, duration=1.0)
     result = simulate(robot, q0, duration=0.5 + states * period, dt=period, controller=controller, progress=False)
-    samples = [(float(result.t[i]), result.q[i].copy(), result.u[i].copy(), result.tau[i].copy())
-               for i in range(len(result.t) - states, len(result.t))]
+    samples = [
+        (float(result.t[i]), result.q[i].copy(), result.u[i].copy(), result.tau[i].copy())
+        for i in range(len(result.t) - states, len(result.t))
+    ]
     floor_states = [(q, robot.velocity(q, u), robot.full_input_matrix @ tau) for _, q, u, tau in samples]
     ticks, following = cycle(samples), cycle(floor_states)
     model, data = robot.model, robot.model.createData()
@@ -338,6 +371,7 @@ def upkie_wbc_tick(states: int = 60) -> tuple[Workloads, Workloads]:
     def dynamics():
         q, v, tau_full = following()
         return pin.aba(model, data, q, v, tau_full)
+
     return {"Upkie WholeBodyController tick": tick}, {"pin.aba (free flyer)": dynamics}
 
 
@@ -353,8 +387,15 @@ def symbolic_terms() -> tuple[Workloads, Workloads]:
 
     def ours():
         q = p.q()
-        return (robot.mass_matrix(q), robot.nonlinear_effects(q, p.u()), robot.gravity(q), robot.input_matrix(q),
-                robot.ee_jacobian(q, "left"), robot.ee_jacobian(q, "right"))
+        return (
+            robot.mass_matrix(q),
+            robot.nonlinear_effects(q, p.u()),
+            robot.gravity(q),
+            robot.input_matrix(q),
+            robot.ee_jacobian(q, "left"),
+            robot.ee_jacobian(q, "right"),
+        )
+
     return {"reduced terms": ours}, {"symbolic reference": lambda: reference.terms(coordinates, speeds)}
 
 
@@ -382,59 +423,103 @@ def upkie() -> tuple[Workloads, Workloads]:
     def floor():
         q, _, _, v, tau_full = following()
         return pin.aba(model, data, q, v, tau_full)
+
     return {"upkie forward_dynamics": ours}, {"pin.aba (free flyer)": floor}
 
 
 def _ratios() -> dict[str, Ratio]:
     ratios = {
         "mass_nonlinear_over_crba_nle": Ratio(
-            mass_and_nonlinear, "mass_matrix + nonlinear_effects (one new q) / crba + nonLinearEffects", 1.25),
-        "fd_over_aba": Ratio(functools.partial(single, "forward_dynamics", "aba"),
-                             "forward_dynamics / aba on the full model", 1.25),
-        "coriolis_over_pin": Ratio(functools.partial(single, "coriolis_matrix", "computeCoriolisMatrix"),
-                                   "coriolis_matrix / computeCoriolisMatrix", 1.7),
-        "ee_jacobian_over_pin": Ratio(functools.partial(single, "ee_jacobian", "computeFrameJacobian"),
-                                      "ee_jacobian / computeFrameJacobian (world-aligned)", 2.0),
+            mass_and_nonlinear, "mass_matrix + nonlinear_effects (one new q) / crba + nonLinearEffects", 1.25
+        ),
+        "fd_over_aba": Ratio(
+            functools.partial(single, "forward_dynamics", "aba"), "forward_dynamics / aba on the full model", 1.25
+        ),
+        "coriolis_over_pin": Ratio(
+            functools.partial(single, "coriolis_matrix", "computeCoriolisMatrix"),
+            "coriolis_matrix / computeCoriolisMatrix",
+            1.7,
+        ),
+        "ee_jacobian_over_pin": Ratio(
+            functools.partial(single, "ee_jacobian", "computeFrameJacobian"),
+            "ee_jacobian / computeFrameJacobian (world-aligned)",
+            2.0,
+        ),
         "derivatives_over_pin": Ratio(
             functools.partial(single, "forward_dynamics_derivatives", "computeABADerivatives"),
-            "forward_dynamics_derivatives / computeABADerivatives on the full model", 2.0),
-        "core_over_pin": Ratio(core_calls, "robot.core (unchecked): forward_dynamics + mass_matrix + nonlinear_effects "
-                               "/ aba + crba + nonLinearEffects"),
+            "forward_dynamics_derivatives / computeABADerivatives on the full model",
+            2.0,
+        ),
+        "core_over_pin": Ratio(
+            core_calls,
+            "robot.core (unchecked): forward_dynamics + mass_matrix + nonlinear_effects "
+            "/ aba + crba + nonLinearEffects",
+        ),
         "mass_matrix_over_crba": Ratio(functools.partial(single, "mass_matrix", "crba"), "mass_matrix / crba"),
-        "nle_over_pin": Ratio(functools.partial(single, "nonlinear_effects", "nonLinearEffects"),
-                              "nonlinear_effects / nonLinearEffects"),
-        "gravity_over_pin": Ratio(functools.partial(single, "gravity", "computeGeneralizedGravity"),
-                                  "gravity / computeGeneralizedGravity"),
+        "nle_over_pin": Ratio(
+            functools.partial(single, "nonlinear_effects", "nonLinearEffects"), "nonlinear_effects / nonLinearEffects"
+        ),
+        "gravity_over_pin": Ratio(
+            functools.partial(single, "gravity", "computeGeneralizedGravity"), "gravity / computeGeneralizedGravity"
+        ),
         "simulation_step_over_floor": Ratio(
-            simulation_step, "simulate per step / (4 aba + 1 integrate) per step", 3.0, rounds=40,
-            per_call=(SIMULATED_STEPS, SIMULATED_STEPS)),  # the times per call on the page: per step
+            simulation_step,
+            "simulate per step / (4 aba + 1 integrate) per step",
+            3.0,
+            rounds=40,
+            per_call=(SIMULATED_STEPS, SIMULATED_STEPS),
+        ),  # the times per call on the page: per step
         "batch1000_over_loop": Ratio(
-            batch, "forward_dynamics_batch of 1000 states, 1 thread, per state / forward_dynamics per state "
-                   "(throughput gain = 1 / ratio)", 1 / 1.5, rounds=60, per_call=(1000, 1)),
+            batch,
+            "forward_dynamics_batch of 1000 states, 1 thread, per state / forward_dynamics per state "
+            "(throughput gain = 1 / ratio)",
+            1 / 1.5,
+            rounds=60,
+            per_call=(1000, 1),
+        ),
         "batch1000_over_parallel_aba": Ratio(
-            batch_floor, "forward_dynamics_batch of 1000 states, 1 thread / Pinocchio's abaInParallel on the "
-                         "batch model at the same states (what the batch adds to Pinocchio's own)",
-            1.15, rounds=60),
-        "wbc_tick_over_aba": Ratio(wbc_tick, "WholeBodyController tick (tasks + warm-started QP) / aba",
-                                   75.0, rounds=60),
-        "tiago_fd_over_aba": Ratio(functools.partial(single, "forward_dynamics", "aba", "tiago_no_hand"),
-                                   "TIAGo (projection path: constrained forwardDynamics) forward_dynamics / aba"),
+            batch_floor,
+            "forward_dynamics_batch of 1000 states, 1 thread / Pinocchio's abaInParallel on the "
+            "batch model at the same states (what the batch adds to Pinocchio's own)",
+            1.15,
+            rounds=60,
+        ),
+        "wbc_tick_over_aba": Ratio(
+            wbc_tick, "WholeBodyController tick (tasks + warm-started QP) / aba", 75.0, rounds=60
+        ),
+        "tiago_fd_over_aba": Ratio(
+            functools.partial(single, "forward_dynamics", "aba", "tiago_no_hand"),
+            "TIAGo (projection path: constrained forwardDynamics) forward_dynamics / aba",
+        ),
         "upkie_fd_over_aba": Ratio(upkie, "Upkie (wheel-legged, rolling contacts) forward_dynamics / aba"),
-        "upkie_wbc_tick_over_aba": Ratio(upkie_wbc_tick, "Upkie WholeBodyController tick (rolling contacts, "
-                                         "tasks + warm-started QP) / aba", rounds=30),
+        "upkie_wbc_tick_over_aba": Ratio(
+            upkie_wbc_tick,
+            "Upkie WholeBodyController tick (rolling contacts, tasks + warm-started QP) / aba",
+            rounds=30,
+        ),
         "symbolic_ours_over_reference": Ratio(
-            symbolic_terms, "ours / SymPy reference (compiled) for A, C u, Q, B, J_L, J_R", 0.01, rounds=10),
+            symbolic_terms, "ours / SymPy reference (compiled) for A, C u, Q, B, J_L, J_R", 0.01, rounds=10
+        ),
     }
     for name in models.ROBOT_NAMES:
         ratios[f"size_fd_over_aba[{name}]"] = Ratio(
-            functools.partial(single, "forward_dynamics", "aba", name), f"{name}: forward_dynamics / aba",
-            rounds=200, robot=name)
+            functools.partial(single, "forward_dynamics", "aba", name),
+            f"{name}: forward_dynamics / aba",
+            rounds=200,
+            robot=name,
+        )
         ratios[f"size_mass_nonlinear[{name}]"] = Ratio(
-            functools.partial(mass_and_nonlinear, name), f"{name}: mass_matrix + nonlinear_effects / "
-            "crba + nonLinearEffects", rounds=200, robot=name)
+            functools.partial(mass_and_nonlinear, name),
+            f"{name}: mass_matrix + nonlinear_effects / crba + nonLinearEffects",
+            rounds=200,
+            robot=name,
+        )
         ratios[f"size_derivatives[{name}]"] = Ratio(
             functools.partial(single, "forward_dynamics_derivatives", "computeABADerivatives", name),
-            f"{name}: forward_dynamics_derivatives / computeABADerivatives", rounds=200, robot=name)
+            f"{name}: forward_dynamics_derivatives / computeABADerivatives",
+            rounds=200,
+            robot=name,
+        )
     return ratios
 
 

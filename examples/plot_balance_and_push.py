@@ -25,11 +25,21 @@ def push(t: float) -> np.ndarray:
     return np.array([50.0, 0, 0, 0, 0, 0]) if 0.5 <= t < 0.7 else np.zeros(6)
 
 
-result = simulate(robot, controller.equilibrium.q, duration=3.0, dt=1e-3, controller=controller,
-                  control_period=2e-3, wrenches={"torso": push}, progress=False)
+result = simulate(
+    robot,
+    controller.equilibrium.q,
+    duration=3.0,
+    dt=1e-3,
+    controller=controller,
+    control_period=2e-3,
+    wrenches={"torso": push},
+    progress=False,
+)
 print(f"equilibrium {pitch} = {controller.equilibrium.pitch:.4f} rad")
-print(f"largest excursion {np.abs(result.coordinate(pitch) - controller.equilibrium.pitch).max():.4f} rad; "
-      f"moved {result.coordinate('x0')[-1]:.3f} m")
+print(
+    f"largest excursion {np.abs(result.coordinate(pitch) - controller.equilibrium.pitch).max():.4f} rad; "
+    f"moved {result.coordinate('x0')[-1]:.3f} m"
+)
 
 # %%
 fig, ax = plt.subplots(2, 1, figsize=(6, 4.5), sharex=True)

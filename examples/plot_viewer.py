@@ -26,8 +26,10 @@ playback = make_playback(time_s, q)
 
 scene = Scene(robot, krang.URDF_PATH)
 frame = scene.frame(q[0])
-print(f"{len(scene.objects())} objects under /meshcat/{scene.root}/; centre of mass at",
-      np.round(frame[f"{scene.root}/com/point"][:3, 3], 3))
+print(
+    f"{len(scene.objects())} objects under /meshcat/{scene.root}/; centre of mass at",
+    np.round(frame[f"{scene.root}/com/point"][:3, 3], 3),
+)
 
 page = export_html(robot, krang.URDF_PATH, Path(tempfile.mkdtemp()) / "swing.html", playback, fps=15)
 print(f"wrote {page.name}: {page.stat().st_size / 1e6:.1f} MB, no network needed")

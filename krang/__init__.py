@@ -45,10 +45,23 @@ JOINT_COORDINATES: dict[str, str] = {
 }
 """URDF joint name -> the report's coordinate name."""
 
-SPEED_NAMES = ("x", "psi", "q_imu", "q_w", "q_torso",
-               *(f"q_{k}l" for k in range(1, 8)), *(f"q_{k}r" for k in range(1, 8)))
-TORQUE_NAMES = ("tau_l", "tau_r", "tau_w", "tau_torso",
-                *(f"tau_{k}l" for k in range(1, 8)), *(f"tau_{k}r" for k in range(1, 8)))
+SPEED_NAMES = (
+    "x",
+    "psi",
+    "q_imu",
+    "q_w",
+    "q_torso",
+    *(f"q_{k}l" for k in range(1, 8)),
+    *(f"q_{k}r" for k in range(1, 8)),
+)
+TORQUE_NAMES = (
+    "tau_l",
+    "tau_r",
+    "tau_w",
+    "tau_torso",
+    *(f"tau_{k}l" for k in range(1, 8)),
+    *(f"tau_{k}r" for k in range(1, 8)),
+)
 
 POSES: dict[str, dict[str, float]] = {
     # All report coordinates zero: base and spine upright (y1 up), arms straight out sideways.
@@ -70,5 +83,12 @@ def load(evaluation: str | None = None) -> WheeledRobot:
     ``evaluation``: ``None`` (the quasi-velocity model), or any evaluator of
     :func:`krang_dyn.load_robot` (``"projection"``, ``"rolling-contacts"``).
     """
-    return load_robot(URDF_PATH, WHEEL_JOINTS, end_effector_frames=END_EFFECTOR_FRAMES, name="krang",
-                      joint_coordinates=JOINT_COORDINATES, motor_mount_joint="base_joint", evaluation=evaluation)
+    return load_robot(
+        URDF_PATH,
+        WHEEL_JOINTS,
+        end_effector_frames=END_EFFECTOR_FRAMES,
+        name="krang",
+        joint_coordinates=JOINT_COORDINATES,
+        motor_mount_joint="base_joint",
+        evaluation=evaluation,
+    )

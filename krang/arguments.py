@@ -19,17 +19,19 @@ CONNECT_TIMEOUT = 5.0
 
 def number(low: float, high: float, *, low_open: bool = False, kind: type = float):
     """A finite ``kind`` in ``[low, high]`` (``(low, high]`` if ``low_open``)."""
+
     def parse(text: str):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, "
-                                             f"got {text!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"expected {'an integer' if kind is int else 'a number'}, got {text!r}"
+            ) from None
         if not math.isfinite(value) or value > high or value < low or (low_open and value == low):
             what = "an integer" if kind is int else "a number"
-            raise argparse.ArgumentTypeError(f"expected {what} in {'(' if low_open else '['}{low}, {high}], "
-                                             f"got {text}")
+            raise argparse.ArgumentTypeError(f"expected {what} in {'(' if low_open else '['}{low}, {high}], got {text}")
         return value
+
     parse.__name__ = kind.__name__  # argparse names the type in its messages
     return parse
 
@@ -72,12 +74,16 @@ def scheduler_address(text: str) -> str:
     except ValueError:
         port = None
     if url.scheme not in SCHEDULER_SCHEMES or not url.hostname or port is None or url.path not in ("", "/"):
-        raise argparse.ArgumentTypeError(f"expected a scheduler address such as tcp://127.0.0.1:8786 (schemes "
-                                         f"{', '.join(SCHEDULER_SCHEMES)}), got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected a scheduler address such as tcp://127.0.0.1:8786 (schemes "
+            f"{', '.join(SCHEDULER_SCHEMES)}), got {text!r}"
+        )
     try:
         socket.create_connection((url.hostname, port), timeout=CONNECT_TIMEOUT).close()
     except OSError as error:
-        raise argparse.ArgumentTypeError(f"nothing accepts connections at {text} ({error.strerror or error}); start "
-                                         "a scheduler there (dask scheduler) or leave --address out for a local "
-                                         "cluster") from None
+        raise argparse.ArgumentTypeError(
+            f"nothing accepts connections at {text} ({error.strerror or error}); start "
+            "a scheduler there (dask scheduler) or leave --address out for a local "
+            "cluster"
+        ) from None
     return text

@@ -36,17 +36,19 @@ def reduced_terms(pose: str = "home") -> str:
     rows = {name: B[robot.speed_names.index(name), wheels] for name in ("x", "psi", "q_imu")}
     hand = robot.frame_placement(q, robot.end_effector_frames["left"]).translation
     pose_text = ", ".join(f"{name} {value:g}" for name, value in krang.POSES[pose].items()) or "every joint at 0"
-    return "\n".join([
-        f"reduced terms at pose {pose!r} ({pose_text}), u = 0:",
-        f"  A ({A.shape[0]} x {A.shape[1]}), eigenvalues {eigenvalues.min():.4g} to {eigenvalues.max():.4g}, "
-        f"condition number {eigenvalues.max() / eigenvalues.min():.3g}",
-        "  Q, largest entries: " + ", ".join(f"{robot.speed_names[i]} {Q[i]:.4g}" for i in largest) + " [N or N m]",
-        f"  B ({B.shape[0]} x {B.shape[1]}), wheel torques (tau_l, tau_r) on "
-        + "; ".join(f"{name}: {row[0]:.4g}, {row[1]:.4g}" for name, row in rows.items()),
-        f"  J_L ({J.shape[0]} x {J.shape[1]}), the left hand's, with the hand at "
-        f"({hand[0]:.3f}, {hand[1]:.3f}, {hand[2]:.3f}) m",
-        f"  C u + Q = Q at rest: {np.allclose(robot.nonlinear_effects(q, u), Q)}",
-    ])
+    return "\n".join(
+        [
+            f"reduced terms at pose {pose!r} ({pose_text}), u = 0:",
+            f"  A ({A.shape[0]} x {A.shape[1]}), eigenvalues {eigenvalues.min():.4g} to {eigenvalues.max():.4g}, "
+            f"condition number {eigenvalues.max() / eigenvalues.min():.3g}",
+            "  Q, largest entries: " + ", ".join(f"{robot.speed_names[i]} {Q[i]:.4g}" for i in largest) + " [N or N m]",
+            f"  B ({B.shape[0]} x {B.shape[1]}), wheel torques (tau_l, tau_r) on "
+            + "; ".join(f"{name}: {row[0]:.4g}, {row[1]:.4g}" for name, row in rows.items()),
+            f"  J_L ({J.shape[0]} x {J.shape[1]}), the left hand's, with the hand at "
+            f"({hand[0]:.3f}, {hand[1]:.3f}, {hand[2]:.3f}) m",
+            f"  C u + Q = Q at rest: {np.allclose(robot.nonlinear_effects(q, u), Q)}",
+        ]
+    )
 
 
 MAX_FRAMES = 20_000
@@ -60,8 +62,10 @@ def _demo(args: argparse.Namespace) -> int:
     summary = run_demo(args.output, short=args.short, pose=args.pose)
     print(format_summary(summary))
     if not summary["ok"]:
-        print("krang-dyn demo: the run is not ok (see above): its figures do not describe Krang on the ground",
-              file=sys.stderr)
+        print(
+            "krang-dyn demo: the run is not ok (see above): its figures do not describe Krang on the ground",
+            file=sys.stderr,
+        )
         return 1
     return 0
 
@@ -80,6 +84,7 @@ def _wbc(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     scenarios: ModuleType
     if args.robot == "upkie":
         from krang import upkie_scenarios as scenarios
+
         markers = scenarios.DOC_MARKERS
     else:
         scenarios = wbc_scenarios
@@ -115,15 +120,24 @@ def _wbc(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 def _summary(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     import krang_dyn
 
-    robot_options = [option for option, value in (("--wheels", args.wheels), ("--lock", args.lock),
-                                                  ("--motor-mount", args.motor_mount),
-                                                  ("--wheel-radius", args.wheel_radius),
-                                                  ("--track-width", args.track_width), ("--root", args.root))
-                     if value is not None]
+    robot_options = [
+        option
+        for option, value in (
+            ("--wheels", args.wheels),
+            ("--lock", args.lock),
+            ("--motor-mount", args.motor_mount),
+            ("--wheel-radius", args.wheel_radius),
+            ("--track-width", args.track_width),
+            ("--root", args.root),
+        )
+        if value is not None
+    ]
     if args.urdf is None:
         if robot_options:
-            parser.error(f"{', '.join(robot_options)} describe a URDF's robot: give the URDF too "
-                         "(krang-dyn summary ROBOT.urdf --wheels LEFT RIGHT ...), or leave them out for Krang")
+            parser.error(
+                f"{', '.join(robot_options)} describe a URDF's robot: give the URDF too "
+                "(krang-dyn summary ROBOT.urdf --wheels LEFT RIGHT ...), or leave them out for Krang"
+            )
         print(krang_dyn.summary(krang.load()))
         print(reduced_terms(args.pose or "home"))
         return 0
@@ -132,9 +146,15 @@ def _summary(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if args.pose is not None:
         parser.error("--pose is one of Krang's poses: leave it out with a URDF")
     try:
-        robot = krang_dyn.load_robot(args.urdf, tuple(args.wheels), locked_joints=args.lock or (),
-                                     motor_mount_joint=args.motor_mount, wheel_radius=args.wheel_radius,
-                                     track_width=args.track_width, root=args.root)
+        robot = krang_dyn.load_robot(
+            args.urdf,
+            tuple(args.wheels),
+            locked_joints=args.lock or (),
+            motor_mount_joint=args.motor_mount,
+            wheel_radius=args.wheel_radius,
+            track_width=args.track_width,
+            root=args.root,
+        )
     except krang_dyn.KrangDynError as error:
         print(f"krang-dyn summary: {error}", file=sys.stderr)
         return 2
@@ -176,27 +196,48 @@ def _view(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if playback is not None:
         frames = playback.duration / args.speed * args.fps
         if frames > MAX_FRAMES:
-            parser.error(f"--speed {args.speed} and --fps {args.fps} would need {frames:.0f} frames for this "
-                         f"{playback.duration:.3g} s result (at most {MAX_FRAMES}); raise --speed or lower --fps")
+            parser.error(
+                f"--speed {args.speed} and --fps {args.fps} would need {frames:.0f} frames for this "
+                f"{playback.duration:.3g} s result (at most {MAX_FRAMES}); raise --speed or lower --fps"
+            )
     q = None
     if playback is None:  # a pose of Krang's, or another robot's reference stance
-        q = (robot.configuration(krang.POSES[args.pose or "home"]) if args.urdf is None
-             else robot.reference_configuration)
+        q = (
+            robot.configuration(krang.POSES[args.pose or "home"])
+            if args.urdf is None
+            else robot.reference_configuration
+        )
     if args.html:
         try:
-            path = meshcat_html.export_html(robot, urdf_path, args.html, playback, q, speed=args.speed,
-                                            fps=args.fps, opacity=args.opacity, repetitions=args.repeat)
+            path = meshcat_html.export_html(
+                robot,
+                urdf_path,
+                args.html,
+                playback,
+                q,
+                speed=args.speed,
+                fps=args.fps,
+                opacity=args.opacity,
+                repetitions=args.repeat,
+            )
         except OSError as error:
-            print(f"krang-dyn view: cannot write {args.html} ({error.strerror or error}): free some space or "
-                  "choose another --html", file=sys.stderr)
+            print(
+                f"krang-dyn view: cannot write {args.html} ({error.strerror or error}): free some space or "
+                "choose another --html",
+                file=sys.stderr,
+            )
             return 2
         print(f"wrote {path} (self-contained; open it in a browser)")
         return 0
     # SIGTERM ends the command through the with-block, so the server is closed too.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     with meshcat_server.Viewer(robot, urdf_path, opacity=args.opacity) as live:
-        print(f"meshcat: {live.url}  (" + ("plays once, then ends" if args.once else
-                                           "Ctrl-C ends the viewer and its server") + ")", flush=True)
+        print(
+            f"meshcat: {live.url}  ("
+            + ("plays once, then ends" if args.once else "Ctrl-C ends the viewer and its server")
+            + ")",
+            flush=True,
+        )
         try:
             if playback is None:
                 assert q is not None  # the pose, set above when there is no result to play
@@ -227,83 +268,140 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="krang-dyn", description="Whole-body dynamics of Golem Krang.")
     commands = parser.add_subparsers(dest="command", required=True)
     summary_command = commands.add_parser(
-        "summary", help="print the model and its reduced terms at a pose",
+        "summary",
+        help="print the model and its reduced terms at a pose",
         description="print a robot's model: Krang's, with its reduced terms at --pose, or any two-wheeled "
-                    "robot's from its URDF")
-    summary_command.add_argument("--pose", choices=sorted(krang.POSES),
-                                 help="named pose of Krang (default home); not with a URDF")
+        "robot's from its URDF",
+    )
+    summary_command.add_argument(
+        "--pose", choices=sorted(krang.POSES), help="named pose of Krang (default home); not with a URDF"
+    )
     summary_command.add_argument("urdf", nargs="?", help="a URDF (default: Krang)")
-    summary_command.add_argument("--wheels", nargs="+", metavar="JOINT",
-                                 help="the wheel joints: LEFT RIGHT, or with --root any number")
-    summary_command.add_argument("--root", choices=("free_flyer", "planar"),
-                                 help="a root joint for wheels anywhere in the tree (wheel-legged robots)")
+    summary_command.add_argument(
+        "--wheels", nargs="+", metavar="JOINT", help="the wheel joints: LEFT RIGHT, or with --root any number"
+    )
+    summary_command.add_argument(
+        "--root",
+        choices=("free_flyer", "planar"),
+        help="a root joint for wheels anywhere in the tree (wheel-legged robots)",
+    )
     summary_command.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0 (casters, ...)")
-    summary_command.add_argument("--motor-mount", metavar="JOINT",
-                                 help="the passive joint carrying the wheel motors of a balancing robot")
-    summary_command.add_argument("--wheel-radius", type=number(0.0, 100.0, low_open=True), metavar="R",
-                                 help="wheel radius [m], > 0")
-    summary_command.add_argument("--track-width", type=number(0.0, 100.0, low_open=True), metavar="L",
-                                 help="track width [m], > 0")
+    summary_command.add_argument(
+        "--motor-mount", metavar="JOINT", help="the passive joint carrying the wheel motors of a balancing robot"
+    )
+    summary_command.add_argument(
+        "--wheel-radius", type=number(0.0, 100.0, low_open=True), metavar="R", help="wheel radius [m], > 0"
+    )
+    summary_command.add_argument(
+        "--track-width", type=number(0.0, 100.0, low_open=True), metavar="L", help="track width [m], > 0"
+    )
     summary_command.set_defaults(function=lambda args: _summary(args, summary_command))
-    demo = commands.add_parser("demo", help="the main demonstration", description=(
-        "balance at the pose's equilibrium, drive 1 m and turn 90 degrees, absorb a 50 N push on the torso, "
-        "reach with the right arm; print a summary and write plots, demo.npz and demo.csv; exit status 1 if "
-        "the rolling model stopped holding during the run"))
+    demo = commands.add_parser(
+        "demo",
+        help="the main demonstration",
+        description=(
+            "balance at the pose's equilibrium, drive 1 m and turn 90 degrees, absorb a 50 N push on the torso, "
+            "reach with the right arm; print a summary and write plots, demo.npz and demo.csv; exit status 1 if "
+            "the rolling model stopped holding during the run"
+        ),
+    )
     demo.add_argument("--pose", choices=DEMO_POSES, default="home", help="named pose")
-    demo.add_argument("--output", type=output_folder, default="output/demo",
-                      help="folder for the plots, demo.npz, demo.csv and summary.json (default: output/demo)")
-    demo.add_argument("--short", action="store_true",
-                      help="a shorter scenario (8 s simulated instead of 19 s), same phases")
+    demo.add_argument(
+        "--output",
+        type=output_folder,
+        default="output/demo",
+        help="folder for the plots, demo.npz, demo.csv and summary.json (default: output/demo)",
+    )
+    demo.add_argument(
+        "--short", action="store_true", help="a shorter scenario (8 s simulated instead of 19 s), same phases"
+    )
     demo.set_defaults(function=_demo)
-    wbc = commands.add_parser("wbc", help="whole-body control scenarios",
-                              description="Run a whole-body control scenario (and LQR+PD on the same "
-                                          "disturbance), write plots, .npz results, summary.json and an HTML "
-                                          "playback, print a one-line verdict; exit 1 if a goal is missed.")
-    wbc.add_argument("--robot", choices=("krang", "upkie"), default="krang",
-                     help="the robot (upkie: its URDF from the installed upkie_description)")
-    wbc.add_argument("--scenario", choices=("reach", "push", "carry", "drive-reach", "crouch-drive", "all"),
-                     default=None, help="krang: reach (default), push, carry, drive-reach; upkie: crouch-drive "
-                                        "(default); all: every scenario of the robot")
+    wbc = commands.add_parser(
+        "wbc",
+        help="whole-body control scenarios",
+        description="Run a whole-body control scenario (and LQR+PD on the same "
+        "disturbance), write plots, .npz results, summary.json and an HTML "
+        "playback, print a one-line verdict; exit 1 if a goal is missed.",
+    )
+    wbc.add_argument(
+        "--robot",
+        choices=("krang", "upkie"),
+        default="krang",
+        help="the robot (upkie: its URDF from the installed upkie_description)",
+    )
+    wbc.add_argument(
+        "--scenario",
+        choices=("reach", "push", "carry", "drive-reach", "crouch-drive", "all"),
+        default=None,
+        help="krang: reach (default), push, carry, drive-reach; upkie: crouch-drive "
+        "(default); all: every scenario of the robot",
+    )
     wbc.add_argument("--output", type=output_folder, default="output/wbc", help="folder (one subfolder per scenario)")
     wbc.add_argument("--short", action="store_true", help="shorter horizons (the goals are checked all the same)")
     wbc.add_argument("--no-html", action="store_true", help="skip the HTML playback")
-    wbc.add_argument("--update-doc", metavar="MD", type=existing_file,
-                     help="rewrite the generated figures of this Markdown file (docs/whole-body-control.md)")
+    wbc.add_argument(
+        "--update-doc",
+        metavar="MD",
+        type=existing_file,
+        help="rewrite the generated figures of this Markdown file (docs/whole-body-control.md)",
+    )
     wbc.set_defaults(function=lambda args: _wbc(args, wbc))
     sweep = commands.add_parser("sweep", help="robustness sweeps on Dask").add_subparsers(dest="sweep", required=True)
-    push_recovery = sweep.add_parser("push-recovery", help="Monte Carlo of push recovery: table and heatmaps",
-                                     description="Random push-recovery runs (payload, centre-of-mass error, push, "
-                                                 "control period, sensor delay and noise) on a Dask cluster; "
-                                                 "writes results.parquet and heatmaps, resumes an unfinished sweep.")
+    push_recovery = sweep.add_parser(
+        "push-recovery",
+        help="Monte Carlo of push recovery: table and heatmaps",
+        description="Random push-recovery runs (payload, centre-of-mass error, push, "
+        "control period, sensor delay and noise) on a Dask cluster; "
+        "writes results.parquet and heatmaps, resumes an unfinished sweep.",
+    )
     from krang.sweeps import add_arguments as add_sweep_arguments
 
     add_sweep_arguments(push_recovery)
     push_recovery.set_defaults(function=_sweep_push_recovery)
-    view = commands.add_parser("view", help="look at a simulation result in meshcat",
-                               description="Play a simulation result (.npz with time, q and optionally "
-                                           "ground_reactions, ee_wrenches) in meshcat, or export it as one "
-                                           "self-contained HTML file.")
+    view = commands.add_parser(
+        "view",
+        help="look at a simulation result in meshcat",
+        description="Play a simulation result (.npz with time, q and optionally "
+        "ground_reactions, ee_wrenches) in meshcat, or export it as one "
+        "self-contained HTML file.",
+    )
     view.add_argument("result", nargs="?", help="simulation result .npz or .parquet (default: show --pose)")
-    view.add_argument("--html", metavar="OUT", type=output_file,
-                      help="write a self-contained HTML animation instead of serving")
-    view.add_argument("--speed", type=number(0.01, 100.0), default=1.0,
-                      help="simulated seconds per second, in [0.01, 100] (1 = real time)")
-    view.add_argument("--fps", type=number(1.0, 120.0), default=30.0,
-                      help="frames per second of the playback, in [1, 120]")
-    view.add_argument("--repeat", type=number(1, 1000, kind=int), default=1,
-                      help="times to play the result, in [1, 1000]")
-    view.add_argument("--opacity", type=number(0.0, 1.0, low_open=True), default=0.7,
-                      help="robot opacity in (0, 1]")
-    view.add_argument("--pose", choices=sorted(krang.POSES),
-                      help="Krang's pose shown without a result (default home); not with a result")
+    view.add_argument(
+        "--html", metavar="OUT", type=output_file, help="write a self-contained HTML animation instead of serving"
+    )
+    view.add_argument(
+        "--speed",
+        type=number(0.01, 100.0),
+        default=1.0,
+        help="simulated seconds per second, in [0.01, 100] (1 = real time)",
+    )
+    view.add_argument(
+        "--fps", type=number(1.0, 120.0), default=30.0, help="frames per second of the playback, in [1, 120]"
+    )
+    view.add_argument(
+        "--repeat", type=number(1, 1000, kind=int), default=1, help="times to play the result, in [1, 1000]"
+    )
+    view.add_argument("--opacity", type=number(0.0, 1.0, low_open=True), default=0.7, help="robot opacity in (0, 1]")
+    view.add_argument(
+        "--pose",
+        choices=sorted(krang.POSES),
+        help="Krang's pose shown without a result (default home); not with a result",
+    )
     view.add_argument("--urdf", help="the robot of the result, from its URDF (default: Krang)")
-    view.add_argument("--wheels", nargs="+", metavar="JOINT",
-                      help="its wheel joints: LEFT RIGHT, or with --root any number")
-    view.add_argument("--root", choices=("free_flyer", "planar"),
-                      help="a root joint for wheels anywhere in the tree (wheel-legged robots)")
+    view.add_argument(
+        "--wheels", nargs="+", metavar="JOINT", help="its wheel joints: LEFT RIGHT, or with --root any number"
+    )
+    view.add_argument(
+        "--root",
+        choices=("free_flyer", "planar"),
+        help="a root joint for wheels anywhere in the tree (wheel-legged robots)",
+    )
     view.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0 (casters, ...)")
-    view.add_argument("--once", action="store_true",
-                      help="end the live viewer after playing (default: it stays up until closed with Ctrl-C)")
+    view.add_argument(
+        "--once",
+        action="store_true",
+        help="end the live viewer after playing (default: it stays up until closed with Ctrl-C)",
+    )
     view.set_defaults(function=lambda args: _view(args, view))
     return parser
 
@@ -324,8 +422,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2 if isinstance(error, (InvalidInputError, URDFError)) else 1
     except OSError as error:  # a full disk, a folder that cannot be written
         where = f" {error.filename}" if getattr(error, "filename", None) else ""
-        print(f"krang-dyn {name}: cannot write{where} ({error.strerror or error}): free some space or choose "
-              "another output", file=sys.stderr)
+        print(
+            f"krang-dyn {name}: cannot write{where} ({error.strerror or error}): free some space or choose "
+            "another output",
+            file=sys.stderr,
+        )
         return 2
 
 

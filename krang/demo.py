@@ -57,10 +57,32 @@ class Scenario:
     duration: float
 
 
-FULL = Scenario(drive_start=1.0, drive_end=5.0, distance=1.0, turn_start=6.0, turn_end=8.5, turn=math.pi / 2,
-                push_start=9.5, reach_start=13.0, reach_duration=2.0, reach_hold=1.0, duration=19.0)
-SHORT = Scenario(drive_start=3.8, drive_end=5.0, distance=0.2, turn_start=5.3, turn_end=6.3, turn=math.pi / 4,
-                 push_start=0.5, reach_start=6.3, reach_duration=0.8, reach_hold=0.2, duration=8.3)
+FULL = Scenario(
+    drive_start=1.0,
+    drive_end=5.0,
+    distance=1.0,
+    turn_start=6.0,
+    turn_end=8.5,
+    turn=math.pi / 2,
+    push_start=9.5,
+    reach_start=13.0,
+    reach_duration=2.0,
+    reach_hold=1.0,
+    duration=19.0,
+)
+SHORT = Scenario(
+    drive_start=3.8,
+    drive_end=5.0,
+    distance=0.2,
+    turn_start=5.3,
+    turn_end=6.3,
+    turn=math.pi / 4,
+    push_start=0.5,
+    reach_start=6.3,
+    reach_duration=0.8,
+    reach_hold=0.2,
+    duration=8.3,
+)
 
 
 def _smooth(t: float, start: float, end: float) -> tuple[float, float]:
@@ -88,15 +110,20 @@ def make_reference(scenario: Scenario, pose: dict[str, float]):
         blend = r_out - r_back
         arm = {name: (1 - blend) * start_arm[name] + blend * REACH[name] for name in REACH}
         # Driving and turning overlap only in the short scenario; the target point moves along x.
-        return Reference(position=(scenario.distance * d, 0.0), heading=scenario.turn * h,
-                         speed=scenario.distance * d_rate * math.cos(scenario.turn * h),
-                         heading_rate=scenario.turn * h_rate, pose=arm)
+        return Reference(
+            position=(scenario.distance * d, 0.0),
+            heading=scenario.turn * h,
+            speed=scenario.distance * d_rate * math.cos(scenario.turn * h),
+            heading_rate=scenario.turn * h_rate,
+            pose=arm,
+        )
 
     return reference
 
 
-def run_demo(output_dir: str | Path = "output/demo", short: bool = False, pose: str = "home",
-             progress: bool | None = None) -> dict:
+def run_demo(
+    output_dir: str | Path = "output/demo", short: bool = False, pose: str = "home", progress: bool | None = None
+) -> dict:
     """Run the demo, write ``demo.npz``, ``demo.csv``, ``summary.json`` and plots into ``output_dir``.
 
     Returns:
@@ -126,8 +153,16 @@ def run_demo(output_dir: str | Path = "output/demo", short: bool = False, pose: 
         return np.zeros(6)
 
     started = time.perf_counter()
-    result = simulate(robot, equilibrium.q, duration=scenario.duration, dt=1e-3, controller=controller,
-                      control_period=2e-3, wrenches={"torso": push}, progress=progress)
+    result = simulate(
+        robot,
+        equilibrium.q,
+        duration=scenario.duration,
+        dt=1e-3,
+        controller=controller,
+        control_period=2e-3,
+        wrenches={"torso": push},
+        progress=progress,
+    )
     # A run that stopped at an event is shorter than the scenario: the figures below cover what ran.
     simulated_wall = time.perf_counter() - started
 
@@ -155,8 +190,11 @@ def run_demo(output_dir: str | Path = "output/demo", short: bool = False, pose: 
         "largest_pitch_excursion": float(np.abs(pitch_error).max()),
         "largest_pitch_excursion_after_push": _largest(pitch_error[window]),
         "push_recovery_time": recovery,
-        "pitch_error_3s_after_push": (float(abs(pitch_error[np.searchsorted(result.t, push_end + RECOVERY_TIME)]))
-                                      if result.t[-1] >= push_end + RECOVERY_TIME else math.nan),
+        "pitch_error_3s_after_push": (
+            float(abs(pitch_error[np.searchsorted(result.t, push_end + RECOVERY_TIME)]))
+            if result.t[-1] >= push_end + RECOVERY_TIME
+            else math.nan
+        ),
         "final_position_error": float(np.linalg.norm(position - np.array(final_ref.position))),
         "final_heading_error": heading_error,
         "energy_balance_error_max": float(np.abs(balance).max()),
@@ -198,9 +236,12 @@ def format_summary(summary: dict) -> str:
         f"({s['energy_balance_error_relative']:.2g} of the largest work)",
         f"  worst friction ratio {s['worst_friction_ratio']:.3f}, smallest normal force "
         f"{s['smallest_normal_force']:.1f} N{' (LIFT-OFF)' if s['lift_off'] else ''}",
-        ("  the rolling model held for the whole run" if s["ok"] else
-         "  NOT OK, the rolling model stopped holding:\n" + "\n".join(
-             f"    {e['kind']} at t = {e['t']:.4f} s: {e['detail']}" for e in s["events"])),
+        (
+            "  the rolling model held for the whole run"
+            if s["ok"]
+            else "  NOT OK, the rolling model stopped holding:\n"
+            + "\n".join(f"    {e['kind']} at t = {e['t']:.4f} s: {e['detail']}" for e in s["events"])
+        ),
         f"  {s['simulated_time']:.1f} s simulated in {s['wall_time']:.1f} s of wall time "
         f"({s['wall_time_total']:.1f} s with plots and files), written to {s['output_dir']}",
     ]

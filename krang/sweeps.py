@@ -65,9 +65,18 @@ PAYLOAD_RADIUS = 0.05
 """Radius of the payload's sphere [m] (its own inertia)."""
 
 DEFAULTS: dict[str, float | int] = {
-    "payload_mass": 0.0, "payload_height": 0.3, "payload_forward": 0.0, "com_error": 0.0,
-    "push_force": 100.0, "push_direction": 0.0, "push_start": 1.0, "push_duration": 0.2,
-    "drive_distance": 0.5, "control_period": 2e-3, "delay_periods": 0, "pitch_noise": 0.0,
+    "payload_mass": 0.0,
+    "payload_height": 0.3,
+    "payload_forward": 0.0,
+    "com_error": 0.0,
+    "push_force": 100.0,
+    "push_direction": 0.0,
+    "push_start": 1.0,
+    "push_duration": 0.2,
+    "drive_distance": 0.5,
+    "control_period": 2e-3,
+    "delay_periods": 0,
+    "pitch_noise": 0.0,
     "pitch_rate_noise": 0.0,
 }
 
@@ -76,10 +85,21 @@ MAX_WORKERS = 256
 MAX_DURATION = 3600.0
 """Bounds of ``krang-dyn sweep push-recovery``'s --runs, --workers and --duration [s]."""
 
-UNITS = {"payload_mass": "kg", "payload_height": "m", "payload_forward": "m", "com_error": "m", "push_force": "N",
-         "push_direction": "rad", "push_start": "s", "push_duration": "s", "drive_distance": "m",
-         "control_period": "s", "delay_periods": "control periods", "pitch_noise": "rad",
-         "pitch_rate_noise": "rad/s"}
+UNITS = {
+    "payload_mass": "kg",
+    "payload_height": "m",
+    "payload_forward": "m",
+    "com_error": "m",
+    "push_force": "N",
+    "push_direction": "rad",
+    "push_start": "s",
+    "push_duration": "s",
+    "drive_distance": "m",
+    "control_period": "s",
+    "delay_periods": "control periods",
+    "pitch_noise": "rad",
+    "pitch_rate_noise": "rad/s",
+}
 
 
 @dataclass(frozen=True)
@@ -111,8 +131,9 @@ def plant(params: Params, pose: str = "home") -> WheeledRobot:
     model = robot.model
     if params["payload_mass"] > 0:
         torso = model.getJointId("torso_joint")
-        lever = _world_to_joint(robot, pose, "torso_joint",
-                                np.array([params["payload_forward"], 0.0, params["payload_height"]]))
+        lever = _world_to_joint(
+            robot, pose, "torso_joint", np.array([params["payload_forward"], 0.0, params["payload_height"]])
+        )
         sphere = pin.Inertia.FromSphere(params["payload_mass"], PAYLOAD_RADIUS)
         model.inertias[torso] = model.inertias[torso] + pin.Inertia(sphere.mass, lever, sphere.inertia)
     if params["com_error"] != 0:
@@ -138,16 +159,23 @@ def controller(robot: WheeledRobot, params: Params, rng: np.random.Generator, po
 
 def disturbance(robot: WheeledRobot, params: Params) -> dict[str, Push]:
     """The push on the torso (the robot's heading is 0 throughout the drive, so direction 0 is forward)."""
-    return {"torso": Push(params["push_force"], params["push_direction"], params["push_start"],
-                          params["push_duration"])}
+    return {
+        "torso": Push(params["push_force"], params["push_direction"], params["push_start"], params["push_duration"])
+    }
 
 
 def verdict(result, robot: WheeledRobot, params: Params, pose: str = "home") -> Metrics:
     """:func:`balance_verdict` about the plant's own balancing pitch at the pose."""
     upright = find_equilibrium(robot, krang.POSES[pose]).pitch
-    return balance_verdict(result, robot, upright_pitch=upright, start=params["push_start"],
-                           end=params["push_start"] + params["push_duration"], tolerance=SETTLED,
-                           fall_angle=FALL_ANGLE)
+    return balance_verdict(
+        result,
+        robot,
+        upright_pitch=upright,
+        start=params["push_start"],
+        end=params["push_start"] + params["push_duration"],
+        tolerance=SETTLED,
+        fall_angle=FALL_ANGLE,
+    )
 
 
 def failure(error: RuntimeError, robot: WheeledRobot, params: Params) -> Metrics:
@@ -159,24 +187,41 @@ def push_recovery(duration: float = 5.0, pose: str = "home", dt: float = 1e-3) -
     """Krang's push-recovery scenario (see the module), ``duration`` seconds simulated per run."""
     if pose not in krang.POSES:
         raise InvalidInputError("pose", f"one of {sorted(krang.POSES)}", repr(pose))
-    return Scenario(name="push-recovery", defaults=DEFAULTS, robot=functools.partial(plant, pose=pose),
-                    controller=functools.partial(controller, pose=pose), disturbance=disturbance,
-                    verdict=functools.partial(verdict, pose=pose), failure=failure, duration=duration, dt=dt)
+    return Scenario(
+        name="push-recovery",
+        defaults=DEFAULTS,
+        robot=functools.partial(plant, pose=pose),
+        controller=functools.partial(controller, pose=pose),
+        disturbance=disturbance,
+        verdict=functools.partial(verdict, pose=pose),
+        failure=failure,
+        duration=duration,
+        dt=dt,
+    )
 
 
 def default_space(runs: int = 200, seed: int = 0) -> RandomSpace:
     """The random space of ``krang-dyn sweep push-recovery``."""
-    return RandomSpace({
-        "payload_mass": Uniform(0.0, 30.0), "payload_height": Uniform(0.0, 0.8),
-        "com_error": Normal(0.0, 0.01),
-        "push_force": Uniform(0.0, 800.0), "push_direction": Uniform(-math.pi, math.pi),
-        "push_start": Uniform(0.2, 2.4),
-        "control_period": Choice((1e-3, 2e-3)), "delay_periods": Choice((0, 1)),
-        "pitch_noise": Uniform(0.0, 0.005), "pitch_rate_noise": Uniform(0.0, 0.05),
-    }, n=runs, seed=seed)
+    return RandomSpace(
+        {
+            "payload_mass": Uniform(0.0, 30.0),
+            "payload_height": Uniform(0.0, 0.8),
+            "com_error": Normal(0.0, 0.01),
+            "push_force": Uniform(0.0, 800.0),
+            "push_direction": Uniform(-math.pi, math.pi),
+            "push_start": Uniform(0.2, 2.4),
+            "control_period": Choice((1e-3, 2e-3)),
+            "delay_periods": Choice((0, 1)),
+            "pitch_noise": Uniform(0.0, 0.005),
+            "pitch_rate_noise": Uniform(0.0, 0.05),
+        },
+        n=runs,
+        seed=seed,
+    )
 
 
 # -- heatmaps ----------------------------------------------------------------------------------------
+
 
 def _binned(table, x: str, y: str, x_edges: np.ndarray, y_edges: np.ndarray):
     ix = np.clip(np.digitize(table[x], x_edges) - 1, 0, len(x_edges) - 2)
@@ -189,8 +234,14 @@ def _heatmap(ax, values: np.ndarray, counts: np.ndarray, x_edges, y_edges, label
     for i in range(values.shape[0]):
         for j in range(values.shape[1]):
             text = "-" if not np.isfinite(values[i, j]) else format(values[i, j], fmt)
-            ax.text(0.5 * (x_edges[i] + x_edges[i + 1]), 0.5 * (y_edges[j] + y_edges[j + 1]),
-                    f"{text}\nn={counts[i, j]}", ha="center", va="center", fontsize=7)
+            ax.text(
+                0.5 * (x_edges[i] + x_edges[i + 1]),
+                0.5 * (y_edges[j] + y_edges[j + 1]),
+                f"{text}\nn={counts[i, j]}",
+                ha="center",
+                va="center",
+                fontsize=7,
+            )
     ax.figure.colorbar(image, ax=ax, label=label)
 
 
@@ -205,8 +256,9 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def plot_heatmaps(table, output_dir: str | Path, bins: tuple[int, int] = (5, 4),
-                  direction_bins: int = 8, timing_bins: int = 4) -> list[Path]:
+def plot_heatmaps(
+    table, output_dir: str | Path, bins: tuple[int, int] = (5, 4), direction_bins: int = 8, timing_bins: int = 4
+) -> list[Path]:
     """Write the two heatmaps of a push-recovery table into ``output_dir``.
 
     ``push-vs-payload.png``: largest recovered push [N] in each (payload mass,
@@ -214,6 +266,7 @@ def plot_heatmaps(table, output_dir: str | Path, bins: tuple[int, int] = (5, 4),
     each (push direction, push start) cell.  Each cell shows its run count.
     """
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -232,8 +285,11 @@ def plot_heatmaps(table, output_dir: str | Path, bins: tuple[int, int] = (5, 4),
             largest[i, j] = force if np.isnan(largest[i, j]) else max(largest[i, j], force)
     fig, ax = plt.subplots(figsize=(7, 4.5))
     _heatmap(ax, largest, counts, mass_edges, height_edges, "largest recovered push [N]", ".0f", "viridis")
-    ax.set(xlabel="payload mass [kg]", ylabel="payload height above the torso joint [m]",
-           title="Largest recovered push (any direction, timing)")
+    ax.set(
+        xlabel="payload mass [kg]",
+        ylabel="payload height above the torso joint [m]",
+        title="Largest recovered push (any direction, timing)",
+    )
     paths.append(_save(fig, output_dir / "push-vs-payload.png"))
 
     direction_edges = np.linspace(-math.pi, math.pi, direction_bins + 1)
@@ -247,20 +303,30 @@ def plot_heatmaps(table, output_dir: str | Path, bins: tuple[int, int] = (5, 4),
     with np.errstate(invalid="ignore", divide="ignore"):
         rate = recovered / counts
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    _heatmap(ax, rate, counts, np.degrees(direction_edges), timing_edges, "recovered share",
-             ".2f", "RdYlGn")
+    _heatmap(ax, rate, counts, np.degrees(direction_edges), timing_edges, "recovered share", ".2f", "RdYlGn")
     ax.axhspan(DRIVE_START, DRIVE_END, color="k", alpha=0.06)
-    ax.set(xlabel="push direction [deg] (0: forward, 90: to the left)", ylabel="push start [s] (shaded: driving)",
-           title="Recovered share over push direction and timing")
+    ax.set(
+        xlabel="push direction [deg] (0: forward, 90: to the left)",
+        ylabel="push start [s] (shaded: driving)",
+        title="Recovered share over push direction and timing",
+    )
     paths.append(_save(fig, output_dir / "direction-timing.png"))
     return paths
 
 
 # -- the command -----------------------------------------------------------------------------------------
 
-def run_push_recovery(output: str | Path, runs: int = 200, seed: int = 0, duration: float = 5.0,
-                      workers: int = 2, address: str | None = None, pose: str = "home",
-                      progress: bool = True) -> tuple[object, list[Path], float]:
+
+def run_push_recovery(
+    output: str | Path,
+    runs: int = 200,
+    seed: int = 0,
+    duration: float = 5.0,
+    workers: int = 2,
+    address: str | None = None,
+    pose: str = "home",
+    progress: bool = True,
+) -> tuple[object, list[Path], float]:
     """Run (or resume) the default push-recovery sweep into ``output``; write the heatmaps there.
 
     Returns:
@@ -269,27 +335,51 @@ def run_push_recovery(output: str | Path, runs: int = 200, seed: int = 0, durati
     from krang_dyn.sweep.runner import run_sweep
 
     started = time.perf_counter()
-    table = run_sweep(push_recovery(duration, pose), default_space(runs, seed), output, address=address,
-                      n_workers=workers, progress=progress)
+    table = run_sweep(
+        push_recovery(duration, pose),
+        default_space(runs, seed),
+        output,
+        address=address,
+        n_workers=workers,
+        progress=progress,
+    )
     return table, plot_heatmaps(table, output), time.perf_counter() - started
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``krang-dyn sweep push-recovery``."""
-    parser.add_argument("--output", default="output/sweep-push-recovery", type=output_folder,
-                        help="folder of the shards, results.parquet and the heatmaps; an unfinished sweep "
-                             "there is resumed (default: output/sweep-push-recovery)")
-    parser.add_argument("--runs", type=number(1, MAX_RUNS, kind=int), default=200,
-                        help=f"number of random runs, in [1, {MAX_RUNS}] (default 200)")
-    parser.add_argument("--seed", type=number(0, 2**32 - 1, kind=int), default=0,
-                        help="seed of the space, in [0, 2**32) (default 0)")
-    parser.add_argument("--duration", type=number(0.0, MAX_DURATION, low_open=True), default=5.0,
-                        help=f"simulated seconds per run, in (0, {MAX_DURATION:g}] (default 5)")
-    parser.add_argument("--workers", type=number(1, MAX_WORKERS, kind=int),
-                        help=f"worker processes of the local cluster, in [1, {MAX_WORKERS}] (default 2); "
-                             "not with --address")
-    parser.add_argument("--address", type=scheduler_address,
-                        help="a running Dask scheduler (e.g. tcp://host:8786) instead of a local cluster")
+    parser.add_argument(
+        "--output",
+        default="output/sweep-push-recovery",
+        type=output_folder,
+        help="folder of the shards, results.parquet and the heatmaps; an unfinished sweep "
+        "there is resumed (default: output/sweep-push-recovery)",
+    )
+    parser.add_argument(
+        "--runs",
+        type=number(1, MAX_RUNS, kind=int),
+        default=200,
+        help=f"number of random runs, in [1, {MAX_RUNS}] (default 200)",
+    )
+    parser.add_argument(
+        "--seed", type=number(0, 2**32 - 1, kind=int), default=0, help="seed of the space, in [0, 2**32) (default 0)"
+    )
+    parser.add_argument(
+        "--duration",
+        type=number(0.0, MAX_DURATION, low_open=True),
+        default=5.0,
+        help=f"simulated seconds per run, in (0, {MAX_DURATION:g}] (default 5)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=number(1, MAX_WORKERS, kind=int),
+        help=f"worker processes of the local cluster, in [1, {MAX_WORKERS}] (default 2); not with --address",
+    )
+    parser.add_argument(
+        "--address",
+        type=scheduler_address,
+        help="a running Dask scheduler (e.g. tcp://host:8786) instead of a local cluster",
+    )
     parser.add_argument("--pose", choices=sorted(krang.POSES), default="home", help="pose balanced at")
     parser.set_defaults(parser=parser)
 
@@ -297,11 +387,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def command(args: argparse.Namespace) -> int:
     """``krang-dyn sweep push-recovery``: run, write the table and heatmaps, print a summary."""
     if args.address is not None and args.workers is not None:
-        args.parser.error("--workers sizes the local cluster; with --address the scheduler's workers run: "
-                          "leave one of them out")
+        args.parser.error(
+            "--workers sizes the local cluster; with --address the scheduler's workers run: leave one of them out"
+        )
     workers = 2 if args.workers is None else args.workers
-    table, plots, wall = run_push_recovery(args.output, args.runs, args.seed, args.duration, workers,
-                                           args.address, args.pose)
+    table, plots, wall = run_push_recovery(
+        args.output, args.runs, args.seed, args.duration, workers, args.address, args.pose
+    )
     print(summary(table, wall))
     print(f"wrote {Path(args.output) / 'results.parquet'}, " + ", ".join(str(p) for p in plots))
     return 0
@@ -316,4 +408,3 @@ def summary(table, wall: float | None = None) -> str:
     if wall is not None:
         lines.append(f"  wall time {wall:.1f} s")
     return "\n".join(lines)
-

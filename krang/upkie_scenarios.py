@@ -125,21 +125,33 @@ def _figures(robot: WheeledRobot, result: SimulationResult) -> dict[str, float]:
     pitch = result.coordinate(robot.pitch_coordinate)
     tail = result.t >= result.t[-1] - 0.2
     layout = robot.layout
-    return {"final_speed": final_speed(robot, result), "height_change": float(height[1] - height[0]),
-            "pitch_excursion": float(np.abs(pitch - pitch[0]).max()),
-            "final_pitch_rate": float(np.abs(result.speed(robot.speed_names[layout.pitch])[tail]).max()),
-            "min_normal": float(result.normal.min()),
-            "max_wheel_torque": float(np.abs(result.tau[:, list(layout.wheel_torques)]).max()),
-            "max_leg_torque": float(np.abs(result.tau[:, list(layout.joint_torques)]).max()),
-            "leg_asymmetry": float(max(np.abs(result.coordinate("left_hip") + result.coordinate("right_hip")).max(),
-                                       np.abs(result.coordinate("left_knee") + result.coordinate("right_knee")).max())),
-            "events": float(len(result.events)), "duration": float(result.t[-1])}
+    return {
+        "final_speed": final_speed(robot, result),
+        "height_change": float(height[1] - height[0]),
+        "pitch_excursion": float(np.abs(pitch - pitch[0]).max()),
+        "final_pitch_rate": float(np.abs(result.speed(robot.speed_names[layout.pitch])[tail]).max()),
+        "min_normal": float(result.normal.min()),
+        "max_wheel_torque": float(np.abs(result.tau[:, list(layout.wheel_torques)]).max()),
+        "max_leg_torque": float(np.abs(result.tau[:, list(layout.joint_torques)]).max()),
+        "leg_asymmetry": float(
+            max(
+                np.abs(result.coordinate("left_hip") + result.coordinate("right_hip")).max(),
+                np.abs(result.coordinate("left_knee") + result.coordinate("right_knee")).max(),
+            )
+        ),
+        "events": float(len(result.events)),
+        "duration": float(result.t[-1]),
+    }
 
 
 def _passed(figures: dict[str, float]) -> bool:
-    return (abs(figures["final_speed"] - SPEED) <= SPEED_TOLERANCE
-            and abs(figures["height_change"] + CROUCH) <= HEIGHT_TOLERANCE and figures["events"] == 0
-            and figures["pitch_excursion"] <= PITCH_BOUND and figures["final_pitch_rate"] < SETTLED_RATE)
+    return (
+        abs(figures["final_speed"] - SPEED) <= SPEED_TOLERANCE
+        and abs(figures["height_change"] + CROUCH) <= HEIGHT_TOLERANCE
+        and figures["events"] == 0
+        and figures["pitch_excursion"] <= PITCH_BOUND
+        and figures["final_pitch_rate"] < SETTLED_RATE
+    )
 
 
 def crouch_drive(short: bool = False, baseline: bool = True) -> Outcome:
@@ -194,12 +206,14 @@ def crouch_drive(short: bool = False, baseline: bool = True) -> Outcome:
         if base.events:
             stopped = f"; it stopped at {base.t[-1]:.3f} s: {base.events[0].kind} ({base.events[0].detail})"
     passed = _passed(figures)
-    verdict = (f"crouch-drive: {'PASS' if passed else 'FAIL'}: final speed {figures['final_speed']:.3f} m/s "
-               f"(goal {SPEED:g} +- {SPEED_TOLERANCE:g}), root height change {1e3 * figures['height_change']:+.1f} mm "
-               f"(goal {-1e3 * CROUCH:+.0f} +- {1e3 * HEIGHT_TOLERANCE:.0f}), pitch excursion "
-               f"{figures['pitch_excursion']:.3f} rad, {len(result.events)} events; LQR+PD with the legs sent to "
-               f"the same pose: {1e3 * lqr_figures['height_change']:+.1f} mm, {lqr_figures['final_speed']:.3f} m/s"
-               f"{stopped}")
+    verdict = (
+        f"crouch-drive: {'PASS' if passed else 'FAIL'}: final speed {figures['final_speed']:.3f} m/s "
+        f"(goal {SPEED:g} +- {SPEED_TOLERANCE:g}), root height change {1e3 * figures['height_change']:+.1f} mm "
+        f"(goal {-1e3 * CROUCH:+.0f} +- {1e3 * HEIGHT_TOLERANCE:.0f}), pitch excursion "
+        f"{figures['pitch_excursion']:.3f} rad, {len(result.events)} events; LQR+PD with the legs sent to "
+        f"the same pose: {1e3 * lqr_figures['height_change']:+.1f} mm, {lqr_figures['final_speed']:.3f} m/s"
+        f"{stopped}"
+    )
     return Outcome("crouch-drive", passed, verdict, figures, lqr_figures, runs)
 
 

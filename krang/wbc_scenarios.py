@@ -92,10 +92,12 @@ def _joint_pose(robot: WheeledRobot, q: np.ndarray) -> dict[str, float]:
 
 def blend(start: dict[str, float], end: dict[str, float], t0: float, duration: float) -> Callable[[float], dict]:
     """Joint coordinates along a minimum-jerk blend from ``start`` to ``end`` over ``[t0, t0 + duration]`` [s]."""
+
     def pose(t: float) -> dict[str, float]:
         s = min(max((t - t0) / duration, 0.0), 1.0)
         s = s**3 * (10 - 15 * s + 6 * s**2)
         return {k: (1 - s) * start.get(k, 0.0) + s * end[k] for k in end}
+
     return pose
 
 
@@ -106,11 +108,20 @@ def _balanced(result: SimulationResult) -> tuple[bool, float]:
 
 
 def _run(robot, q0, duration, controller, environment=()) -> SimulationResult:
-    return simulate(robot, q0, duration=duration, dt=DT, controller=controller, control_period=DT,
-                    environment=environment, progress=False)
+    return simulate(
+        robot,
+        q0,
+        duration=duration,
+        dt=DT,
+        controller=controller,
+        control_period=DT,
+        environment=environment,
+        progress=False,
+    )
 
 
 # -- the scenarios ---------------------------------------------------------------------------
+
 
 def reach(short: bool = False, baseline: bool = True) -> Outcome:
     """The ``reach`` scenario: the left hand 0.35 m forward and 0.25 m up from home.
@@ -132,8 +143,12 @@ def reach(short: bool = False, baseline: bool = True) -> Outcome:
     result = _run(robot, q0, duration, wbc)
     error = np.linalg.norm(frame_position(robot, result.q, "left_ee") - target, axis=1)
     pitch = result.coordinate("q_imu")
-    figures = {"final_error": float(error[-1]), "pitch_excursion": float(np.abs(pitch - pitch[0]).max()),
-               "min_normal": float(result.normal.min()), "duration": duration}
+    figures = {
+        "final_error": float(error[-1]),
+        "pitch_excursion": float(np.abs(pitch - pitch[0]).max()),
+        "min_normal": float(result.normal.min()),
+        "duration": duration,
+    }
 
     runs = {"wbc": (robot, result)}
     lqr_figures = {"final_error": math.nan, "pitch_excursion": math.nan, "min_normal": math.nan}
@@ -144,15 +159,18 @@ def reach(short: bool = False, baseline: bool = True) -> Outcome:
         runs["lqr_pd"] = (robot, base)
         base_error = np.linalg.norm(frame_position(robot, base.q, "left_ee") - target, axis=1)
         base_pitch = base.coordinate("q_imu")
-        lqr_figures = {"final_error": float(base_error[-1]),
-                       "pitch_excursion": float(np.abs(base_pitch - base_pitch[0]).max()),
-                       "min_normal": float(base.normal.min())}
-    passed = figures["final_error"] <= 0.01 and figures["pitch_excursion"] <= PITCH_BOUND \
-        and figures["min_normal"] > 0
-    verdict = (f"reach: {'PASS' if passed else 'FAIL'}: hand error {1e3 * figures['final_error']:.1f} mm at "
-               f"{duration:g} s (goal <= 10 mm), pitch excursion {figures['pitch_excursion']:.3f} rad, "
-               f"smallest normal force {figures['min_normal']:.0f} N; LQR+PD to the same joint pose: "
-               f"{1e3 * lqr_figures['final_error']:.1f} mm")
+        lqr_figures = {
+            "final_error": float(base_error[-1]),
+            "pitch_excursion": float(np.abs(base_pitch - base_pitch[0]).max()),
+            "min_normal": float(base.normal.min()),
+        }
+    passed = figures["final_error"] <= 0.01 and figures["pitch_excursion"] <= PITCH_BOUND and figures["min_normal"] > 0
+    verdict = (
+        f"reach: {'PASS' if passed else 'FAIL'}: hand error {1e3 * figures['final_error']:.1f} mm at "
+        f"{duration:g} s (goal <= 10 mm), pitch excursion {figures['pitch_excursion']:.3f} rad, "
+        f"smallest normal force {figures['min_normal']:.0f} N; LQR+PD to the same joint pose: "
+        f"{1e3 * lqr_figures['final_error']:.1f} mm"
+    )
     return Outcome("reach", passed, verdict, figures, lqr_figures, runs)
 
 
@@ -172,8 +190,9 @@ def push(short: bool = False, baseline: bool = True) -> Outcome:
     probe = WholeBodyController(robot, posture=posture, period=DT)
     q0 = probe.start_configuration
     hand = frame_position(robot, q0[None], "right_ee")[0]
-    wall = Wall(hand + np.array([0.02, 0.0, 0.0]), [-1.0, 0.0, 0.0], stiffness=5000.0, damping=100.0,
-                frames=["right_ee"])
+    wall = Wall(
+        hand + np.array([0.02, 0.0, 0.0]), [-1.0, 0.0, 0.0], stiffness=5000.0, damping=100.0, frames=["right_ee"]
+    )
     duration = 2.5 if short else 4.0
     wbc = WholeBodyController(robot, posture=posture, period=DT, sensors=[wall])
     wbc.push("right_ee", [PUSH_FORCE, 0.0, 0.0])
@@ -181,10 +200,15 @@ def push(short: bool = False, baseline: bool = True) -> Outcome:
     applied = _applied_force(result, wall)
     tail = result.t >= duration - 0.5
     balanced, rate = _balanced(result)
-    figures = {"steady_force_error": float(np.abs(PUSH_FORCE - applied[tail]).mean()),
-               "peak_force": float(applied.max()), "final_pitch": float(result.coordinate("q_imu")[-1]),
-               "start_pitch": float(result.coordinate("q_imu")[0]),
-               "min_normal": float(result.normal.min()), "final_pitch_rate": rate, "duration": duration}
+    figures = {
+        "steady_force_error": float(np.abs(PUSH_FORCE - applied[tail]).mean()),
+        "peak_force": float(applied.max()),
+        "final_pitch": float(result.coordinate("q_imu")[-1]),
+        "start_pitch": float(result.coordinate("q_imu")[0]),
+        "min_normal": float(result.normal.min()),
+        "final_pitch_rate": rate,
+        "duration": duration,
+    }
 
     runs = {"wbc": (robot, result)}
     lqr_figures = {"steady_force_error": math.nan, "peak_force": math.nan, "min_normal": math.nan}
@@ -194,13 +218,18 @@ def push(short: bool = False, baseline: bool = True) -> Outcome:
         base = _run(robot, q0, duration, lqr, [wall])
         runs["lqr_pd"] = (robot, base)
         base_applied = _applied_force(base, wall)
-        lqr_figures = {"steady_force_error": float(np.abs(PUSH_FORCE - base_applied[tail]).mean()),
-                       "peak_force": float(base_applied.max()), "min_normal": float(base.normal.min())}
+        lqr_figures = {
+            "steady_force_error": float(np.abs(PUSH_FORCE - base_applied[tail]).mean()),
+            "peak_force": float(base_applied.max()),
+            "min_normal": float(base.normal.min()),
+        }
     passed = figures["steady_force_error"] <= 1.0 and balanced
-    verdict = (f"push: {'PASS' if passed else 'FAIL'}: steady force error {figures['steady_force_error']:.2f} N "
-               f"of {PUSH_FORCE:g} N (goal <= 1 N), pitch {figures['start_pitch']:.3f} -> "
-               f"{figures['final_pitch']:.3f} rad (leaning into the wall), balanced: {balanced}; "
-               f"LQR+PD to the same joint pose: {lqr_figures['steady_force_error']:.1f} N error")
+    verdict = (
+        f"push: {'PASS' if passed else 'FAIL'}: steady force error {figures['steady_force_error']:.2f} N "
+        f"of {PUSH_FORCE:g} N (goal <= 1 N), pitch {figures['start_pitch']:.3f} -> "
+        f"{figures['final_pitch']:.3f} rad (leaning into the wall), balanced: {balanced}; "
+        f"LQR+PD to the same joint pose: {lqr_figures['steady_force_error']:.1f} N error"
+    )
     return Outcome("push", passed, verdict, figures, lqr_figures, runs)
 
 
@@ -242,7 +271,8 @@ def carry(short: bool = False, baseline: bool = True) -> Outcome:
         figures[f"{label}_drift"] = float(result.coordinate("x0")[-1] - q0[0])
         figures[f"{label}_min_normal"] = float(result.normal.min())
         figures[f"{label}_hand_error"] = float(
-            np.linalg.norm(frame_position(plant, result.q[-1:], "left_ee")[0] - target))
+            np.linalg.norm(frame_position(plant, result.q[-1:], "left_ee")[0] - target)
+        )
         final_pose = final_pose or _joint_pose(plant, result.q[-1])
     figures["steady_pitch_offset"] = figures["unaware_steady_pitch"] - figures["aware_steady_pitch"]
     figures["duration"] = duration
@@ -258,16 +288,20 @@ def carry(short: bool = False, baseline: bool = True) -> Outcome:
         lqr_figures[f"{label}_steady_pitch"] = float(base.coordinate("q_imu")[tail].mean())
         lqr_figures[f"{label}_drift"] = float(base.coordinate("x0")[-1] - q0[0])
         lqr_figures[f"{label}_hand_error"] = float(
-            np.linalg.norm(frame_position(plant, base.q[-1:], "left_ee")[0] - target))
-    lqr_figures["steady_pitch_offset"] = lqr_figures.get("unaware_steady_pitch", math.nan) \
-        - lqr_figures.get("aware_steady_pitch", math.nan)
+            np.linalg.norm(frame_position(plant, base.q[-1:], "left_ee")[0] - target)
+        )
+    lqr_figures["steady_pitch_offset"] = lqr_figures.get("unaware_steady_pitch", math.nan) - lqr_figures.get(
+        "aware_steady_pitch", math.nan
+    )
     passed = bool(figures["aware_balanced"] and figures["unaware_balanced"])
-    verdict = (f"carry: {'PASS' if passed else 'FAIL'}: {PAYLOAD_MASS:g} kg in the left hand, balanced when "
-               f"known: {bool(figures['aware_balanced'])}, unknown: {bool(figures['unaware_balanced'])}; "
-               f"steady pitch offset (unknown - known) {figures['steady_pitch_offset']:+.4f} rad, drift "
-               f"{figures['unaware_drift']:+.3f} m vs {figures['aware_drift']:+.3f} m; hand error "
-               f"{1e3 * figures['unaware_hand_error']:.1f} / {1e3 * figures['aware_hand_error']:.1f} mm; "
-               f"LQR+PD offset {lqr_figures['steady_pitch_offset']:+.4f} rad")
+    verdict = (
+        f"carry: {'PASS' if passed else 'FAIL'}: {PAYLOAD_MASS:g} kg in the left hand, balanced when "
+        f"known: {bool(figures['aware_balanced'])}, unknown: {bool(figures['unaware_balanced'])}; "
+        f"steady pitch offset (unknown - known) {figures['steady_pitch_offset']:+.4f} rad, drift "
+        f"{figures['unaware_drift']:+.3f} m vs {figures['aware_drift']:+.3f} m; hand error "
+        f"{1e3 * figures['unaware_hand_error']:.1f} / {1e3 * figures['aware_hand_error']:.1f} mm; "
+        f"LQR+PD offset {lqr_figures['steady_pitch_offset']:+.4f} rad"
+    )
     return Outcome("carry", passed, verdict, figures, lqr_figures, runs)
 
 
@@ -306,10 +340,14 @@ def drive_reach(short: bool = False, baseline: bool = True) -> Outcome:
     result = _run(robot, q0, duration, controller)
     during = result.t >= drive_start
     error = np.linalg.norm(frame_position(robot, result.q, "left_ee") - target, axis=1)
-    figures = {"max_error_while_driving": float(error[during].max()),
-               "travel": float(result.coordinate("x0")[-1] - q0[0]),
-               "min_normal": float(result.normal.min()), "joint_limit_events": float(len(result.events)),
-               "duration": duration, "distance": distance}
+    figures = {
+        "max_error_while_driving": float(error[during].max()),
+        "travel": float(result.coordinate("x0")[-1] - q0[0]),
+        "min_normal": float(result.normal.min()),
+        "joint_limit_events": float(len(result.events)),
+        "duration": duration,
+        "distance": distance,
+    }
 
     runs = {"wbc": (robot, result)}
     lqr_figures = {"max_error_while_driving": math.nan, "travel": math.nan, "min_normal": math.nan}
@@ -325,22 +363,30 @@ def drive_reach(short: bool = False, baseline: bool = True) -> Outcome:
         base = _run(robot, q0, duration, BalanceController(robot, home, reference=reference))
         runs["lqr_pd"] = (robot, base)
         base_error = np.linalg.norm(frame_position(robot, base.q, "left_ee") - target, axis=1)
-        lqr_figures = {"max_error_while_driving": float(base_error[during].max()),
-                       "travel": float(base.coordinate("x0")[-1] - q0[0]), "min_normal": float(base.normal.min())}
-    passed = figures["max_error_while_driving"] <= 0.02 and figures["travel"] >= 0.95 * distance \
+        lqr_figures = {
+            "max_error_while_driving": float(base_error[during].max()),
+            "travel": float(base.coordinate("x0")[-1] - q0[0]),
+            "min_normal": float(base.normal.min()),
+        }
+    passed = (
+        figures["max_error_while_driving"] <= 0.02
+        and figures["travel"] >= 0.95 * distance
         and figures["min_normal"] > 0
-    verdict = (f"drive-reach: {'PASS' if passed else 'FAIL'}: base travelled {figures['travel']:.3f} m of "
-               f"{distance:g} m, hand within {1e3 * figures['max_error_while_driving']:.1f} mm of its world-fixed "
-               f"target while driving (goal <= 20 mm), {len(result.events)} joint-limit events; LQR+PD with the "
-               f"arm held: {1e3 * lqr_figures['max_error_while_driving']:.0f} mm")
+    )
+    verdict = (
+        f"drive-reach: {'PASS' if passed else 'FAIL'}: base travelled {figures['travel']:.3f} m of "
+        f"{distance:g} m, hand within {1e3 * figures['max_error_while_driving']:.1f} mm of its world-fixed "
+        f"target while driving (goal <= 20 mm), {len(result.events)} joint-limit events; LQR+PD with the "
+        f"arm held: {1e3 * lqr_figures['max_error_while_driving']:.0f} mm"
+    )
     return Outcome("drive-reach", passed, verdict, figures, lqr_figures, runs)
 
 
-RUNNERS: dict[str, Callable[..., Outcome]] = {"reach": reach, "push": push, "carry": carry,
-                                                  "drive-reach": drive_reach}
+RUNNERS: dict[str, Callable[..., Outcome]] = {"reach": reach, "push": push, "carry": carry, "drive-reach": drive_reach}
 
 
 # -- files ---------------------------------------------------------------------------------------
+
 
 def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -> list[Path]:
     """Write the outcome's files into ``output_dir``.
@@ -356,8 +402,13 @@ def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -
     for label, (_, result) in outcome.runs.items():
         paths.append(result.save_npz(folder / f"{label}.npz"))
         paths += plot_result(result, folder / label)
-    summary = {"scenario": outcome.name, "passed": outcome.passed, "verdict": outcome.verdict,
-               "figures": outcome.figures, "lqr_pd": outcome.baseline}
+    summary = {
+        "scenario": outcome.name,
+        "passed": outcome.passed,
+        "verdict": outcome.verdict,
+        "figures": outcome.figures,
+        "lqr_pd": outcome.baseline,
+    }
     write_text(folder / "summary.json", json.dumps(summary, indent=2))
     paths.append(folder / "summary.json")
     if html:
@@ -371,8 +422,9 @@ def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -
             frame = robot.end_effector_frames.get(side)
             if frame in result.environment_wrenches:
                 wrenches[:, i] = result.environment_wrenches[frame]
-        playback = make_playback(result.t[::stride], result.q[::stride], ee_wrenches=wrenches[::stride],
-                                 nq=robot.model.nq)
+        playback = make_playback(
+            result.t[::stride], result.q[::stride], ee_wrenches=wrenches[::stride], nq=robot.model.nq
+        )
         paths.append(export_html(robot, robot.urdf_path, folder / "playback.html", playback))
     return paths
 
@@ -381,8 +433,14 @@ def markdown_figures(outcomes: list[Outcome]) -> str:
     """The generated part of ``docs/whole-body-control.md``: each scenario's figures next to LQR+PD."""
     lines = []
     for outcome in outcomes:
-        lines += [f"### {outcome.name}", "", f"Verdict: `{outcome.verdict}`", "",
-                  "| figure | whole-body QP | LQR+PD |", "|---|---|---|"]
+        lines += [
+            f"### {outcome.name}",
+            "",
+            f"Verdict: `{outcome.verdict}`",
+            "",
+            "| figure | whole-body QP | LQR+PD |",
+            "|---|---|---|",
+        ]
         for key, value in outcome.figures.items():
             other = outcome.baseline.get(key)
             lines.append(f"| {key} | {_number(value)} | {'' if other is None else _number(other)} |")

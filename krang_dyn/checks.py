@@ -71,8 +71,11 @@ def _check_entries(value: np.ndarray, name: str) -> None:
         at = index[0] if len(index) == 1 else index
         entry = value[index]
         if np.isfinite(entry):
-            raise InvalidInputError(name, f"entries of magnitude at most {MAGNITUDE_LIMIT:g} (beyond it the "
-                                    "dynamics overflow)", f"{entry} at index {at}")
+            raise InvalidInputError(
+                name,
+                f"entries of magnitude at most {MAGNITUDE_LIMIT:g} (beyond it the dynamics overflow)",
+                f"{entry} at index {at}",
+            )
         raise InvalidInputError(name, "finite entries", f"{entry} at index {at}")
 
 
@@ -87,8 +90,9 @@ def positive(value: Any, name: str) -> float:
 def real(value: Any, name: str) -> float:
     """Return ``value`` as a finite float of magnitude at most :data:`MAGNITUDE_LIMIT`, or raise."""
     # numpy counts timedelta64 among its integers; a duration is no plain number
-    if isinstance(value, (bool, np.bool_, np.timedelta64)) or not isinstance(value, (int, float, np.integer,
-                                                                                       np.floating)):
+    if isinstance(value, (bool, np.bool_, np.timedelta64)) or not isinstance(
+        value, (int, float, np.integer, np.floating)
+    ):
         raise InvalidTypeError(name, "a real number", type(value).__name__)
     try:
         number = float(value)

@@ -90,8 +90,7 @@ class UnstableControllerError(KrangDynError, ValueError):
         stable_period: a period at which the loop is stable [s], or ``None`` if none was found.
     """
 
-    def __init__(self, message: str, period: float, spectral_radius: float,
-                 stable_period: float | None = None) -> None:
+    def __init__(self, message: str, period: float, spectral_radius: float, stable_period: float | None = None) -> None:
         self.period = period
         self.spectral_radius = spectral_radius
         self.stable_period = stable_period
@@ -142,8 +141,9 @@ class InfeasibleControlError(KrangDynError, RuntimeError):
         self.t = t
         self.status = status
         self.primal_residual = primal_residual
-        super().__init__(f"t = {t:.6g} s: {message} (solver status {status}, "
-                         f"constraint violation {primal_residual:.3g})")
+        super().__init__(
+            f"t = {t:.6g} s: {message} (solver status {status}, constraint violation {primal_residual:.3g})"
+        )
 
 
 class SweepIncompleteError(KrangDynError, RuntimeError):
@@ -196,5 +196,7 @@ class MissingExtraError(KrangDynError, ImportError):
         self.feature = feature
         self.extra = extra
         self.missing = missing
-        super().__init__(f"{feature} needs the {extra!r} extra ({missing} is not installed): "
-                         f"pip install 'krang-dyn[{extra}]'", name=missing)
+        super().__init__(
+            f"{feature} needs the {extra!r} extra ({missing} is not installed): pip install 'krang-dyn[{extra}]'",
+            name=missing,
+        )

@@ -71,14 +71,20 @@ def measure(robot: WheeledRobot, name: str, pose: dict[str, float]) -> Row:
     gain_lumped, gain_locked = wheel_lqr(lumped).gain, wheel_lqr(locked).gain
     pitch = locked.state_names.index("pitch")
     return Row(
-        pose=name, pitch=eq.pitch, moment=pendulum.body_mass * pendulum.com_distance,
-        inertia=pendulum.pitch_inertia, rate_lumped=_unstable_rate(lumped), rate_locked=_unstable_rate(locked),
-        rate_held=_unstable_rate(held), gain_lumped=float(gain_lumped[0, pitch]),
+        pose=name,
+        pitch=eq.pitch,
+        moment=pendulum.body_mass * pendulum.com_distance,
+        inertia=pendulum.pitch_inertia,
+        rate_lumped=_unstable_rate(lumped),
+        rate_locked=_unstable_rate(locked),
+        rate_held=_unstable_rate(held),
+        gain_lumped=float(gain_lumped[0, pitch]),
         gain_locked=float(gain_locked[0, pitch]),
         gain_difference=float(np.abs(gain_lumped - gain_locked).max() / np.abs(gain_locked).max()),
         coupling=float(locked.A[locked.state_names.index("psidot"), pitch]),
         closed_lumped=_closed_loop_rate(robot, held, gain_lumped),
-        closed_locked=_closed_loop_rate(robot, held, gain_locked))
+        closed_locked=_closed_loop_rate(robot, held, gain_locked),
+    )
 
 
 def poses() -> dict[str, dict[str, float]]:
@@ -94,14 +100,18 @@ def _percent(value: float) -> str:
 
 def render(rows: list[Row], n_states: int) -> str:
     """The page's Markdown; ``n_states`` is the size of the PD-held (full-state) model."""
-    table = ["| pose | pitch_eq [rad] | M l [kg m] | I [kg m²] | λ lumped [1/s] | λ locked | λ PD-held "
-             "| K pitch, lumped [N m/rad] | K pitch, locked | max rel. ΔK | ψ̈/pitch, locked [1/s²] "
-             "| max Re(eig), PD-held plant, lumped K [1/s] | same, locked K |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    table = [
+        "| pose | pitch_eq [rad] | M l [kg m] | I [kg m²] | λ lumped [1/s] | λ locked | λ PD-held "
+        "| K pitch, lumped [N m/rad] | K pitch, locked | max rel. ΔK | ψ̈/pitch, locked [1/s²] "
+        "| max Re(eig), PD-held plant, lumped K [1/s] | same, locked K |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for r in rows:
-        table.append(f"| {r.pose} | {r.pitch:.4f} | {r.moment:.2f} | {r.inertia:.2f} | {r.rate_lumped:.4f} | "
-                     f"{r.rate_locked:.4f} | {r.rate_held:.4f} | {r.gain_lumped:.1f} | {r.gain_locked:.1f} | "
-                     f"{r.gain_difference:.2e} | {r.coupling:.2e} | {r.closed_lumped:.3f} | {r.closed_locked:.3f} |")
+        table.append(
+            f"| {r.pose} | {r.pitch:.4f} | {r.moment:.2f} | {r.inertia:.2f} | {r.rate_lumped:.4f} | "
+            f"{r.rate_locked:.4f} | {r.rate_held:.4f} | {r.gain_lumped:.1f} | {r.gain_locked:.1f} | "
+            f"{r.gain_difference:.2e} | {r.coupling:.2e} | {r.closed_lumped:.3f} | {r.closed_locked:.3f} |"
+        )
     by_name = {r.pose: r for r in rows}
     home, reach = by_name["home"], by_name["home + right reach"]
     named = [r for r in rows if r.pose in krang.POSES]
@@ -109,8 +119,9 @@ def render(rows: list[Row], n_states: int) -> str:
     held_faster = [(r.rate_held - r.rate_locked) / r.rate_locked for r in rows]
     coupling_named = [abs(r.coupling) for r in named]
     gains = [r.gain_difference for r in rows]
-    closed = [min(r.closed_lumped, r.closed_locked) for r in rows] + [max(r.closed_lumped, r.closed_locked)
-                                                                     for r in rows]
+    closed = [min(r.closed_lumped, r.closed_locked) for r in rows] + [
+        max(r.closed_lumped, r.closed_locked) for r in rows
+    ]
     closed_gap = max(abs(r.closed_lumped - r.closed_locked) for r in rows)
     stable = "is stable" if max(closed) < 0 else "is **not** stable at every pose"
     scales = DEFAULT_STATE_SCALES

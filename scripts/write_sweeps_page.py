@@ -62,23 +62,39 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
     n = len(table)
     recovered = table["recovered"]
     causes = {cause: int(table[cause].sum()) for cause in ("fallen", "lift_off", "slip", "diverged")}
-    by_loop = (table.groupby(["control_period", "delay_periods"])
-               .agg(runs=("run", "size"), diverged=("diverged", "sum"), recovered=("recovered", "sum"))
-               .reset_index())
+    by_loop = (
+        table.groupby(["control_period", "delay_periods"])
+        .agg(runs=("run", "size"), diverged=("diverged", "sum"), recovered=("recovered", "sum"))
+        .reset_index()
+    )
     by_loop["control_period"] = (1e3 * by_loop["control_period"]).round(1).astype(str) + " ms"
     stable = table[~table["diverged"]]
     force_edges = np.arange(0, 801, 200)
     force_bin = pd.cut(stable["push_force"], force_edges, right=False)
-    by_force = (stable.groupby(force_bin, observed=False)
-                .agg(runs=("run", "size"), recovered=("recovered", "sum"), slip=("slip", "sum"),
-                     lift_off=("lift_off", "sum"), fallen=("fallen", "sum"))
-                .reset_index().rename(columns={"push_force": "push force [N]"}))
+    by_force = (
+        stable.groupby(force_bin, observed=False)
+        .agg(
+            runs=("run", "size"),
+            recovered=("recovered", "sum"),
+            slip=("slip", "sum"),
+            lift_off=("lift_off", "sum"),
+            fallen=("fallen", "sum"),
+        )
+        .reset_index()
+        .rename(columns={"push_force": "push force [N]"})
+    )
     start_edges = np.linspace(table["push_start"].min(), table["push_start"].max(), 5).round(2)
     start_edges[-1] += 0.01  # the latest push falls in the last bin
-    by_start = (stable.groupby(pd.cut(stable["push_start"], start_edges, right=False), observed=False)
-                .agg(runs=("run", "size"), recovered=("recovered", "sum"),
-                     settled=("settling_time", lambda x: int(x.notna().sum())))
-                .reset_index().rename(columns={"push_start": "push start [s]"}))
+    by_start = (
+        stable.groupby(pd.cut(stable["push_start"], start_edges, right=False), observed=False)
+        .agg(
+            runs=("run", "size"),
+            recovered=("recovered", "sum"),
+            settled=("settling_time", lambda x: int(x.notna().sum())),
+        )
+        .reset_index()
+        .rename(columns={"push_start": "push start [s]"})
+    )
     ok = table[recovered]
     example = int(table.index[recovered][0]) if recovered.any() else 0
     lines = [
@@ -87,14 +103,18 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
         "<!-- Written by scripts/write_sweeps_page.py from docs/sweeps/results.parquet; do not edit. -->",
         "",
         f"{n} random runs of Krang's push-recovery scenario (`krang.sweeps`, {duration:g} s simulated each): the",
-        (f"robot balances at the home pose while it drives {DEFAULTS['drive_distance']:g} m forward between "
-         f"{DRIVE_START:g} s and {DRIVE_END:g} s, and a {DEFAULTS['push_duration']:g} s"),
+        (
+            f"robot balances at the home pose while it drives {DEFAULTS['drive_distance']:g} m forward between "
+            f"{DRIVE_START:g} s and {DRIVE_END:g} s, and a {DEFAULTS['push_duration']:g} s"
+        ),
         "horizontal push lands on its torso. The simulated robot carries a payload on the torso and a base",
         "centre-of-mass error that its controller (the wheel-state LQR of `BalanceController`, designed on the",
         "nominal model) does not know; the controller sees the state after a delay of whole control periods,",
         "with noise on the pitch and its rate. A run is *recovered* when the pitch never left the plant's",
-        (f"balancing pitch by more than {FALL_ANGLE} rad, no wheel lost the ground or slipped (friction "
-         f"{DEFAULT_FRICTION}),"),
+        (
+            f"balancing pitch by more than {FALL_ANGLE} rad, no wheel lost the ground or slipped (friction "
+            f"{DEFAULT_FRICTION}),"
+        ),
         f"and the pitch was back within {SETTLED} rad of it before the end, for good. The simulator stops a run at",
         "the first event that invalidates its rolling model (lift-off, slip, fall, a joint limit): such a run",
         "is not recovered.",
@@ -107,16 +127,23 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
         "## Outcome",
         "",
         f"- recovered: {int(recovered.sum())} of {n} ({recovered.mean():.0%});",
-        (f"- failed: fallen {causes['fallen']}, wheel lift-off {causes['lift_off']}, slip {causes['slip']}, "
-        f"diverged {causes['diverged']} (a run can show lift-off and slip both);"),
+        (
+            f"- failed: fallen {causes['fallen']}, wheel lift-off {causes['lift_off']}, slip {causes['slip']}, "
+            f"diverged {causes['diverged']} (a run can show lift-off and slip both);"
+        ),
         f"- recovered runs: median settling time {ok['settling_time'].median():.2f} s, median peak pitch "
         f"{ok['peak_pitch'].median():.3f} rad, median actuator energy {ok['energy'].median():.0f} J;"
-        if len(ok) else "- no run recovered;",
-        (f"- {workers} worker processes on a local Dask cluster; first to last shard stored: {span:.0f} s "
-         "(on a machine shared with other jobs: not a speed figure, `benchmarks/bench_sweep.py` measures that)."),
+        if len(ok)
+        else "- no run recovered;",
+        (
+            f"- {workers} worker processes on a local Dask cluster; first to last shard stored: {span:.0f} s "
+            "(on a machine shared with other jobs: not a speed figure, `benchmarks/bench_sweep.py` measures that)."
+        ),
         "",
-        ("By control period and sensor delay (*diverged*: the simulator's `diverged` event, or the watchdog "
-         "stopping a run at a speed above 50 rad/s):"),
+        (
+            "By control period and sensor delay (*diverged*: the simulator's `diverged` event, or the watchdog "
+            "stopping a run at a speed above 50 rad/s):"
+        ),
         "",
         _markdown_table(by_loop),
         "",

@@ -17,6 +17,7 @@ def robot():
 def tree():
     """Krang's tree as the symbolic reference (krang_dyn.symbolic) reads it."""
     from krang import symbolic
+
     return symbolic.load_tree()
 
 
@@ -24,6 +25,7 @@ def tree():
 def route_a():
     """The symbolic reference, route (a) (Kane by differentiation), compiled."""
     from krang import symbolic
+
     return symbolic.numeric_model("a")
 
 
@@ -31,14 +33,20 @@ def route_a():
 def route_b():
     """The symbolic reference, route (b) (the report's explicit forms), compiled."""
     from krang import symbolic
+
     return symbolic.numeric_model("b")
 
 
 def random_coordinates(robot, rng: np.random.Generator) -> dict[str, float]:
     """Report coordinates drawn uniformly inside the joint limits (continuous: (-pi, pi])."""
     model = robot.model
-    values = {"x0": rng.uniform(-2, 2), "y0": rng.uniform(-2, 2), "psi": rng.uniform(-np.pi, np.pi),
-              "theta_l": rng.uniform(-np.pi, np.pi), "theta_r": rng.uniform(-np.pi, np.pi)}
+    values = {
+        "x0": rng.uniform(-2, 2),
+        "y0": rng.uniform(-2, 2),
+        "psi": rng.uniform(-np.pi, np.pi),
+        "theta_l": rng.uniform(-np.pi, np.pi),
+        "theta_r": rng.uniform(-np.pi, np.pi),
+    }
     for name in robot.speed_names[2:]:
         joint = model.joints[model.getJointId(_joint_of(name))]
         low, high = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]

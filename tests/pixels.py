@@ -40,7 +40,10 @@ def geometry_points(scene: Scene, q: np.ndarray) -> np.ndarray:
     pin.forwardKinematics(scene.model, data, q)
     pin.updateGeometryPlacements(scene.model, data, scene.geometry_model, geometry_data)
     corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
-    points = [placement.homogeneous[:3, :3] @ shape.correction[:3, :3] @ (corners * shape.half_extents).T
-              + placement.homogeneous[:3, 3:4]
-              for placement, shape in zip(geometry_data.oMg, scene.shapes, strict=True) if shape is not None]
+    points = [
+        placement.homogeneous[:3, :3] @ shape.correction[:3, :3] @ (corners * shape.half_extents).T
+        + placement.homogeneous[:3, 3:4]
+        for placement, shape in zip(geometry_data.oMg, scene.shapes, strict=True)
+        if shape is not None
+    ]
     return np.hstack(points).T

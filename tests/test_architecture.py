@@ -32,8 +32,14 @@ def _lint_copy(tmp_path: Path, module: str | None = None, line: str = "") -> sub
         target = tmp_path / module
         target.write_text(target.read_text() + f"\n{line}\n")
     environment = {**os.environ, "PYTHONPATH": str(tmp_path)}
-    return subprocess.run([str(LINT_IMPORTS), "--no-cache", str(tmp_path / "pyproject.toml")],
-                          cwd=tmp_path, env=environment, capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [str(LINT_IMPORTS), "--no-cache", str(tmp_path / "pyproject.toml")],
+        cwd=tmp_path,
+        env=environment,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_the_package_keeps_its_contracts(tmp_path):
@@ -47,27 +53,46 @@ SYMBOLIC = "The symbolic reference shares no code"
 CYCLES = "No import cycles"
 
 
-@pytest.mark.parametrize("module, line, contract, evidence", [
-    # model, the bottom of the Pinocchio path, must not know the viewer at the top.
-    ("krang_dyn/model/urdf.py", "import krang_dyn.viz.scene", LAYERS,
-     "krang_dyn.model.urdf -> krang_dyn.viz.scene"),
-    # analysis below control: the former gains <-> linearization cycle.
-    ("krang_dyn/analysis/linearization.py", "from krang_dyn.control import gains", LAYERS,
-     "krang_dyn.analysis.linearization -> krang_dyn.control.gains"),
-    # a cycle inside one layer
-    ("krang_dyn/analysis/derivatives.py", "import krang_dyn.analysis.linearization", CYCLES,
-     "No cycles are allowed in krang_dyn.analysis"),
-    # the symbolic reference shares no code with the Pinocchio path
-    ("krang_dyn/symbolic/rotations.py", "import pinocchio", SYMBOLIC, "krang_dyn.symbolic.rotations -> pinocchio"),
-    ("krang_dyn/symbolic/tree.py", "from krang_dyn.model import urdf", SYMBOLIC,
-     "krang_dyn.symbolic.tree -> krang_dyn.model.urdf"),
-])
+@pytest.mark.parametrize(
+    "module, line, contract, evidence",
+    [
+        # model, the bottom of the Pinocchio path, must not know the viewer at the top.
+        (
+            "krang_dyn/model/urdf.py",
+            "import krang_dyn.viz.scene",
+            LAYERS,
+            "krang_dyn.model.urdf -> krang_dyn.viz.scene",
+        ),
+        # analysis below control: the former gains <-> linearization cycle.
+        (
+            "krang_dyn/analysis/linearization.py",
+            "from krang_dyn.control import gains",
+            LAYERS,
+            "krang_dyn.analysis.linearization -> krang_dyn.control.gains",
+        ),
+        # a cycle inside one layer
+        (
+            "krang_dyn/analysis/derivatives.py",
+            "import krang_dyn.analysis.linearization",
+            CYCLES,
+            "No cycles are allowed in krang_dyn.analysis",
+        ),
+        # the symbolic reference shares no code with the Pinocchio path
+        ("krang_dyn/symbolic/rotations.py", "import pinocchio", SYMBOLIC, "krang_dyn.symbolic.rotations -> pinocchio"),
+        (
+            "krang_dyn/symbolic/tree.py",
+            "from krang_dyn.model import urdf",
+            SYMBOLIC,
+            "krang_dyn.symbolic.tree -> krang_dyn.model.urdf",
+        ),
+    ],
+)
 def test_a_forbidden_import_breaks_a_contract(tmp_path, module, line, contract, evidence):
     result = _lint_copy(tmp_path, module, line)
     assert result.returncode != 0, result.stdout
     text = " ".join(result.stdout.split())  # the report wraps long contract names
     assert f"{contract}" in text and "BROKEN" in text, text
-    broken = text[text.index("Broken contracts"):]
+    broken = text[text.index("Broken contracts") :]
     assert contract in broken and evidence in broken, broken
 
 
@@ -93,15 +118,21 @@ def _re_exports_only(source: str) -> bool:
     """A shim: a docstring, imports and ``__all__``, nothing of its own."""
     body = ast.parse(source).body
     return any(isinstance(node, (ast.Import, ast.ImportFrom)) for node in body) and all(
-        isinstance(node, (ast.Import, ast.ImportFrom)) or (isinstance(node, ast.Expr) and
-        isinstance(node.value, ast.Constant)) or (isinstance(node, ast.Assign) and
-        [getattr(t, "id", "") for t in node.targets] == ["__all__"]) for node in body)
+        isinstance(node, (ast.Import, ast.ImportFrom))
+        or (isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant))
+        or (isinstance(node, ast.Assign) and [getattr(t, "id", "") for t in node.targets] == ["__all__"])
+        for node in body
+    )
 
 
 def _imported_names(source: str) -> set[str]:
     """The names a module binds by ``from ... import`` at its top level."""
-    return {alias.asname or alias.name for node in ast.parse(source).body if isinstance(node, ast.ImportFrom)
-            for alias in node.names}
+    return {
+        alias.asname or alias.name
+        for node in ast.parse(source).body
+        if isinstance(node, ast.ImportFrom)
+        for alias in node.names
+    }
 
 
 def _top_level_names() -> set[str]:
@@ -109,8 +140,11 @@ def _top_level_names() -> set[str]:
     body = ast.parse((ROOT / "krang_dyn" / "__init__.py").read_text()).body
     names: set[str] = set()
     for node in body:
-        target = node.target if isinstance(node, ast.AnnAssign) else (node.targets[0] if isinstance(node, ast.Assign)
-                                                                      else None)
+        target = (
+            node.target
+            if isinstance(node, ast.AnnAssign)
+            else (node.targets[0] if isinstance(node, ast.Assign) else None)
+        )
         if getattr(target, "id", None) == "__all__":
             names |= set(ast.literal_eval(node.value))
         if getattr(target, "id", None) == "_LAZY":

@@ -26,8 +26,9 @@ def test_wrong_shapes_are_refused(robot, state):
     q, u, tau = state
     assert _raises(InvalidInputError, "q", lambda: robot.mass_matrix(q[:-1])).got == "shape (25,)"
     assert _raises(InvalidInputError, "u", lambda: robot.nonlinear_effects(q, u[None, :])).got == "shape (1, 19)"
-    assert _raises(InvalidInputError, "tau", lambda: robot.forward_dynamics(q, u, np.zeros(19))).expected \
-        == "shape (18,)"
+    assert (
+        _raises(InvalidInputError, "tau", lambda: robot.forward_dynamics(q, u, np.zeros(19))).expected == "shape (18,)"
+    )
     assert _raises(InvalidInputError, "udot", lambda: robot.inverse_dynamics(q, u, 0.0)).got == "shape ()"
     _raises(InvalidInputError, "wrenches['left']", lambda: robot.wrench_forces(q, {"left": np.zeros(3)}))
     # also the built-in class a caller would catch
@@ -42,11 +43,13 @@ def test_no_silent_broadcast_of_a_scalar_speed(robot, state):
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_non_finite_values_are_refused(robot, state, bad):
     q, u, tau = state
-    for name, call in (("q", lambda: robot.mass_matrix(np.where(np.arange(26) == 7, bad, q))),
-                       ("u", lambda: robot.coriolis_matrix(q, np.where(np.arange(19) == 3, bad, u))),
-                       ("tau", lambda: robot.forward_dynamics(q, u, np.where(np.arange(18) == 0, bad, tau))),
-                       ("coordinates['q_w']", lambda: robot.configuration({"q_w": bad})),
-                       ("dt", lambda: robot.integrate(q, u, bad))):
+    for name, call in (
+        ("q", lambda: robot.mass_matrix(np.where(np.arange(26) == 7, bad, q))),
+        ("u", lambda: robot.coriolis_matrix(q, np.where(np.arange(19) == 3, bad, u))),
+        ("tau", lambda: robot.forward_dynamics(q, u, np.where(np.arange(18) == 0, bad, tau))),
+        ("coordinates['q_w']", lambda: robot.configuration({"q_w": bad})),
+        ("dt", lambda: robot.integrate(q, u, bad)),
+    ):
         error = _raises(InvalidInputError, name, call)
         assert "finite" in error.expected
 
@@ -54,8 +57,9 @@ def test_non_finite_values_are_refused(robot, state, bad):
 def test_wrong_types_are_refused(robot, state):
     q, u, tau = state
     _raises(InvalidTypeError, "q", lambda: robot.gravity("home"))
-    assert _raises(InvalidTypeError, "u", lambda: robot.nonlinear_effects(q, np.array(["a"] * 19))).got \
-        .startswith("dtype")
+    assert _raises(InvalidTypeError, "u", lambda: robot.nonlinear_effects(q, np.array(["a"] * 19))).got.startswith(
+        "dtype"
+    )
     _raises(InvalidTypeError, "coordinates", lambda: robot.configuration([0.1, 0.2]))
     _raises(InvalidTypeError, "coordinates['q_w']", lambda: robot.configuration({"q_w": "0.3"}))
     _raises(InvalidTypeError, "wrenches", lambda: robot.wrench_forces(q, np.zeros(6)))
@@ -81,32 +85,44 @@ def test_none_masked_complex_and_object_inputs_get_the_named_error(robot, state)
     """Why: mass_matrix(None) raised AttributeError; a masked array's mask was ignored."""
     q, u, tau = state
     masked = np.ma.masked_array(u, mask=np.arange(19) == 4)
-    for argument, call in (("q", lambda: robot.mass_matrix(None)),
-                           ("u", lambda: robot.nonlinear_effects(q, None)),
-                           ("q", lambda: robot.gravity(np.ma.masked_array(q))),
-                           ("u", lambda: robot.forward_dynamics(q, masked, tau)),
-                           ("tau", lambda: robot.forward_dynamics(q, u, tau.astype(complex))),
-                           ("q", lambda: robot.mass_matrix(q.astype(object))),
-                           ("u", lambda: robot.coriolis_matrix(q, [str(x) for x in u]))):
+    for argument, call in (
+        ("q", lambda: robot.mass_matrix(None)),
+        ("u", lambda: robot.nonlinear_effects(q, None)),
+        ("q", lambda: robot.gravity(np.ma.masked_array(q))),
+        ("u", lambda: robot.forward_dynamics(q, masked, tau)),
+        ("tau", lambda: robot.forward_dynamics(q, u, tau.astype(complex))),
+        ("q", lambda: robot.mass_matrix(q.astype(object))),
+        ("u", lambda: robot.coriolis_matrix(q, [str(x) for x in u])),
+    ):
         _raises(InvalidTypeError, argument, call)
     _raises(InvalidInputError, "coordinates['q_w']", lambda: robot.configuration({"q_w": 10**400}))
 
 
 # Arrays of what numpy counts as numbers but that are none (numpy files timedelta64 under its
 # integers, so a dtype test on np.integer let durations through as counts of seconds).
-NOT_REAL = {"bool": np.bool_, "complex": np.complex128, "timedelta": "timedelta64[s]", "datetime": "datetime64[s]",
-            "object": object, "text": "U3", "bytes": "S3", "record": [("a", float)]}
+NOT_REAL = {
+    "bool": np.bool_,
+    "complex": np.complex128,
+    "timedelta": "timedelta64[s]",
+    "datetime": "datetime64[s]",
+    "object": object,
+    "text": "U3",
+    "bytes": "S3",
+    "record": [("a", float)],
+}
 
 
 @pytest.mark.parametrize("dtype", list(NOT_REAL))
 def test_arrays_that_are_not_real_numbers_are_refused_by_name(robot, state, dtype):
     q, u, tau = state
     spoilt = np.arange(19).astype(NOT_REAL[dtype]) if dtype != "record" else np.zeros(19, dtype=NOT_REAL[dtype])
-    for argument, call in (("u", lambda: robot.forward_dynamics(q, spoilt, tau)),
-                           ("u", lambda: robot.nonlinear_effects(q, spoilt)),
-                           ("udot", lambda: robot.inverse_dynamics(q, u, spoilt)),
-                           ("u", lambda: robot.integrate(q, spoilt, 1e-3)),
-                           ("u", lambda: robot.forward_dynamics_batch(q[None], spoilt[None], tau[None]))):
+    for argument, call in (
+        ("u", lambda: robot.forward_dynamics(q, spoilt, tau)),
+        ("u", lambda: robot.nonlinear_effects(q, spoilt)),
+        ("udot", lambda: robot.inverse_dynamics(q, u, spoilt)),
+        ("u", lambda: robot.integrate(q, spoilt, 1e-3)),
+        ("u", lambda: robot.forward_dynamics_batch(q[None], spoilt[None], tau[None])),
+    ):
         error = _raises(InvalidTypeError, argument, call)
         assert str(np.dtype(NOT_REAL[dtype])) in str(error.got)
 
@@ -138,20 +154,25 @@ def test_magnitudes_whose_dynamics_would_overflow_are_refused_by_name(robot, sta
     beyond = np.nextafter(MAGNITUDE_LIMIT, np.inf)
     for sign in (1.0, -1.0):
         at = np.full(19, sign * MAGNITUDE_LIMIT)  # every entry at the limit: the largest products there are
-        outputs = [robot.forward_dynamics(q, at, np.full(18, sign * MAGNITUDE_LIMIT)), robot.nonlinear_effects(q, at),
-                   robot.coriolis_matrix(q, at), robot.inverse_dynamics(q, at, at).generalized_forces,
-                   robot.integrate(q, at, 1e-3)]
+        outputs = [
+            robot.forward_dynamics(q, at, np.full(18, sign * MAGNITUDE_LIMIT)),
+            robot.nonlinear_effects(q, at),
+            robot.coriolis_matrix(q, at),
+            robot.inverse_dynamics(q, at, at).generalized_forces,
+            robot.integrate(q, at, 1e-3),
+        ]
         assert all(np.isfinite(out).all() for out in outputs)
         far = np.where(np.arange(19) == 5, sign * beyond, u)
-        for argument, call in (("u", lambda: robot.forward_dynamics(q, far, tau)),
-                               ("tau", lambda: robot.forward_dynamics(q, u, np.where(np.arange(18) == 2, sign * 1e150,
-                                                                                      tau))),
-                               ("q", lambda: robot.mass_matrix(np.where(np.arange(26) == 0, sign * 1e200, q))),
-                               ("udot", lambda: robot.inverse_dynamics(q, u, far)),
-                               ("u", lambda: robot.forward_dynamics_batch(q[None], far[None], tau[None])),
-                               ("wrenches['left']", lambda: robot.wrench_forces(q, {"left": np.full(6, sign * 1e101)})),
-                               ("dt", lambda: robot.integrate(q, u, sign * 1e300)),
-                               ("coordinates['x0']", lambda: robot.configuration({"x0": sign * 1e150}))):
+        for argument, call in (
+            ("u", lambda: robot.forward_dynamics(q, far, tau)),
+            ("tau", lambda: robot.forward_dynamics(q, u, np.where(np.arange(18) == 2, sign * 1e150, tau))),
+            ("q", lambda: robot.mass_matrix(np.where(np.arange(26) == 0, sign * 1e200, q))),
+            ("udot", lambda: robot.inverse_dynamics(q, u, far)),
+            ("u", lambda: robot.forward_dynamics_batch(q[None], far[None], tau[None])),
+            ("wrenches['left']", lambda: robot.wrench_forces(q, {"left": np.full(6, sign * 1e101)})),
+            ("dt", lambda: robot.integrate(q, u, sign * 1e300)),
+            ("coordinates['x0']", lambda: robot.configuration({"x0": sign * 1e150})),
+        ):
             error = _raises(InvalidInputError, argument, call)
             assert "magnitude" in error.expected
     # negative control: the same overflow reached without the check gives inf or NaN

@@ -13,8 +13,14 @@ import krang
 from krang_dyn.analysis import equilibrium
 from krang_dyn.control.balance import BalanceController, FullStateController
 from krang_dyn.analysis.equilibrium import find_equilibrium
-from krang_dyn.control.gains import (DEFAULT_STATE_SCALES, BalanceGains, JointGains, joint_gains, joint_inertias,
-                                     wheel_lqr)
+from krang_dyn.control.gains import (
+    DEFAULT_STATE_SCALES,
+    BalanceGains,
+    JointGains,
+    joint_gains,
+    joint_inertias,
+    wheel_lqr,
+)
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, NoEquilibriumError
 from krang_dyn.analysis.linearization import lumped_pendulum, pd_held_model, wheel_state_model, wheel_states_of_full
 from krang_dyn.control.lqr import discrete_lqr, lqr, zero_order_hold
@@ -102,8 +108,9 @@ def test_balance_gains_are_one_argument(robot):
     eq = default.equilibrium
     assert np.allclose(default.gains.wheel, wheel_lqr(wheel_state_model(robot, eq), period=default.period).gain)
     assert np.allclose(default.gains.joints.kp, joint_gains(robot, eq.q).kp)
-    firmer = BalanceController(robot, krang.POSES["home"],
-                               gains=dataclasses.replace(default.gains, wheel=1.1 * default.gains.wheel))
+    firmer = BalanceController(
+        robot, krang.POSES["home"], gains=dataclasses.replace(default.gains, wheel=1.1 * default.gains.wheel)
+    )
     tilted = robot.configuration({**eq.coordinates, "q_imu": eq.pitch + 0.05})
     u = np.zeros(robot.n_speeds)
     assert np.abs(default(0.0, tilted, u)[:2]).max() > 1.0  # the LQR answers a tilt ...
@@ -115,6 +122,7 @@ def test_balance_gains_are_one_argument(robot):
 
 
 # -- gains for the sampled loop -------------------------------------------------------------------
+
 
 def test_zero_order_hold_matches_integrating_the_ode():
     rng = np.random.default_rng(5)
@@ -171,7 +179,8 @@ def test_every_pose_balances_at_2_ms(robot, pose):
     eq = controller.equilibrium
     q = robot.configuration({**eq.coordinates, "q_imu": eq.pitch + 0.02})
     # The spine of zero and arms_forward rests on its lower limit: that is recorded, not a fall.
-    result = simulate(robot, q, duration=2.0, controller=controller, progress=False,
-                      stop_on=("fall", "lift_off", "slip", "diverged"))
+    result = simulate(
+        robot, q, duration=2.0, controller=controller, progress=False, stop_on=("fall", "lift_off", "slip", "diverged")
+    )
     assert result.t[-1] == 2.0 and {e.kind for e in result.events} <= {"joint_limit"}
     assert abs(result.coordinate("q_imu")[-1] - eq.pitch) < 0.01  # half the tilt, and decaying

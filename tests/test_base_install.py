@@ -72,19 +72,31 @@ report["loaded"] = sorted(m for m in sys.modules if m.partition(".")[0] in HIDDE
 print(json.dumps(report))
 """
 
-WORKING = [["--help"], *([command, "--help"] for command in ("summary", "demo", "wbc", "view")),
-           ["sweep", "push-recovery", "--help"], ["summary"]]
+WORKING = [
+    ["--help"],
+    *([command, "--help"] for command in ("summary", "demo", "wbc", "view")),
+    ["sweep", "push-recovery", "--help"],
+    ["summary"],
+]
 """Commands of the base install: exit status 0."""
 
-NEEDS_EXTRA = {"wbc": ["wbc", "--short", "--no-html"], "sweep": ["sweep", "push-recovery", "--runs", "2"],
-               "symbolic": ["-m", "krang.symbolic", "build", "--spec", "wip", "a"]}
+NEEDS_EXTRA = {
+    "wbc": ["wbc", "--short", "--no-html"],
+    "sweep": ["sweep", "push-recovery", "--runs", "2"],
+    "symbolic": ["-m", "krang.symbolic", "build", "--spec", "wip", "a"],
+}
 """Extra -> a command that needs it."""
 
 
 def _run(hidden: list[str], commands: list[list[str]], cwd: Path) -> dict:
-    result = subprocess.run([sys.executable, "-c", SCRIPT, json.dumps(hidden), json.dumps(commands)], cwd=cwd,
-                            capture_output=True, text=True, timeout=600,
-                            env={**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"})
+    result = subprocess.run(
+        [sys.executable, "-c", SCRIPT, json.dumps(hidden), json.dumps(commands)],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"},
+    )
     assert result.returncode == 0, result.stderr
     return json.loads(result.stdout.strip().splitlines()[-1])
 

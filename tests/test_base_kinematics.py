@@ -70,7 +70,9 @@ def test_constraint_equations_5_to_7_hold_for_v_equal_S_u(robot):
         psidot = pin.getVelocity(robot.model, data, 1, pin.LOCAL_WORLD_ALIGNED).angular[2]
         # eq. 5, 6, 7
         assert psidot == pytest.approx(R / L * (theta_r_dot - theta_l_dot), abs=1e-12)
-        assert X0dot[0] * np.cos(psi) + X0dot[1] * np.sin(psi) == pytest.approx(R / 2 * (theta_l_dot + theta_r_dot), abs=1e-12)
+        assert X0dot[0] * np.cos(psi) + X0dot[1] * np.sin(psi) == pytest.approx(
+            R / 2 * (theta_l_dot + theta_r_dot), abs=1e-12
+        )
         assert X0dot[0] * np.sin(psi) - X0dot[1] * np.cos(psi) == pytest.approx(0.0, abs=1e-12)
         # eqs. 8-9: the base moves along its heading at xdot
         np.testing.assert_allclose(X0dot[:2], u[0] * np.array([np.cos(psi), np.sin(psi)]), atol=1e-12)

@@ -34,13 +34,19 @@ def _close(batch_rows: np.ndarray, loop_rows: np.ndarray, tolerance: float = 1e-
 @pytest.mark.parametrize("num_threads", [1, 2])
 def test_batch_terms_match_the_loop(robot, states, num_threads):
     q, u, tau, udot = states
-    _close(robot.forward_dynamics_batch(q, u, tau, num_threads=num_threads),
-           np.array([robot.forward_dynamics(*state) for state in zip(q, u, tau)]))
-    _close(robot.nonlinear_effects_batch(q, u, num_threads=num_threads),
-           np.array([robot.nonlinear_effects(*state) for state in zip(q, u)]))
+    _close(
+        robot.forward_dynamics_batch(q, u, tau, num_threads=num_threads),
+        np.array([robot.forward_dynamics(*state) for state in zip(q, u, tau)]),
+    )
+    _close(
+        robot.nonlinear_effects_batch(q, u, num_threads=num_threads),
+        np.array([robot.nonlinear_effects(*state) for state in zip(q, u)]),
+    )
     _close(robot.gravity_batch(q, num_threads=num_threads), np.array([robot.gravity(c) for c in q]))
-    _close(robot.inverse_dynamics_batch(q, u, udot, num_threads=num_threads),
-           np.array([robot.inverse_dynamics(*state).generalized_forces for state in zip(q, u, udot)]))
+    _close(
+        robot.inverse_dynamics_batch(q, u, udot, num_threads=num_threads),
+        np.array([robot.inverse_dynamics(*state).generalized_forces for state in zip(q, u, udot)]),
+    )
 
 
 def test_batch_includes_the_turning_term(robot, states):

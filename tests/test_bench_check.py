@@ -19,14 +19,14 @@ import interleave
 import page
 import run
 
-FAKE_BENCH = '''
+FAKE_BENCH = """
 import os
 import interleave
 
 def test_fake(benchmark):
     value = float(os.environ["FAKE_RATIO"])
     benchmark.pedantic(lambda: interleave._advance(value), rounds=5)
-'''
+"""
 
 
 class FakeTime:
@@ -95,11 +95,14 @@ def _report(path: Path, ratio: float) -> None:
     path.write_text(json.dumps({"benchmarks": [{"fullname": "x::fd", "stats": {"median": ratio}}]}))
 
 
-@pytest.mark.parametrize("attempts, verdict", [
-    ((1.2,), 0),              # noise within 25 %: passes
-    ((1.3, 1.1), 0),          # a burst: the retry passes
-    ((1.3, 1.3, 1.3), 1),     # a real slow-down persists through both retries
-])
+@pytest.mark.parametrize(
+    "attempts, verdict",
+    [
+        ((1.2,), 0),  # noise within 25 %: passes
+        ((1.3, 1.1), 0),  # a burst: the retry passes
+        ((1.3, 1.3, 1.3), 1),  # a real slow-down persists through both retries
+    ],
+)
 def test_the_gate_retries_and_fails_only_a_lasting_slow_down(tmp_path, attempts, verdict):
     baseline, results = tmp_path / "baseline.json", tmp_path / "last.json"
     _report(baseline, 1.0)
@@ -109,6 +112,7 @@ def test_the_gate_retries_and_fails_only_a_lasting_slow_down(tmp_path, attempts,
         measured.append(tests)
         _report(results, attempts[len(measured) - 1])
         return 0
+
     assert check.gate(baseline, measure, results) == verdict
     assert measured == [None] + [["x::fd"]] * (len(attempts) - 1)  # retries measure the failing ratio only
 
@@ -122,9 +126,23 @@ def test_the_gate_says_when_the_benchmarks_did_not_run(tmp_path):
 @pytest.mark.slow
 def test_the_ratio_benchmarks_refuse_the_wall_clock(tmp_path):
     """Without the interleaved timer pytest-benchmark would record wall time, not ratios."""
-    command = [sys.executable, "-m", "pytest", str(BENCHMARKS / "bench_ratios.py"), "-q", "-p", "no:cacheprovider",
-               "-p", "pytest_benchmark.plugin",
-               "-o", "python_files=bench_*.py", "-o", "addopts=", "-k", "gravity_over_pin"]
+    command = [
+        sys.executable,
+        "-m",
+        "pytest",
+        str(BENCHMARKS / "bench_ratios.py"),
+        "-q",
+        "-p",
+        "no:cacheprovider",
+        "-p",
+        "pytest_benchmark.plugin",
+        "-o",
+        "python_files=bench_*.py",
+        "-o",
+        "addopts=",
+        "-k",
+        "gravity_over_pin",
+    ]
     result = subprocess.run(command, cwd=BENCHMARKS.parent, env=run.environment(), capture_output=True, text=True)
     assert result.returncode != 0 and "--benchmark-timer=interleave.clock" in result.stdout
 
@@ -154,10 +172,18 @@ def test_every_headline_goal_is_a_gated_ratio():
     import workloads
 
     goals = {name: ratio.goal for name, ratio in workloads.RATIOS.items() if ratio.goal is not None}
-    assert goals == {"mass_nonlinear_over_crba_nle": 1.25, "fd_over_aba": 1.25, "coriolis_over_pin": 1.7,
-                     "ee_jacobian_over_pin": 2.0, "derivatives_over_pin": 2.0, "simulation_step_over_floor": 3.0,
-                     "batch1000_over_loop": pytest.approx(1 / 1.5), "symbolic_ours_over_reference": 0.01,
-                     "wbc_tick_over_aba": 75.0, "batch1000_over_parallel_aba": 1.15}
+    assert goals == {
+        "mass_nonlinear_over_crba_nle": 1.25,
+        "fd_over_aba": 1.25,
+        "coriolis_over_pin": 1.7,
+        "ee_jacobian_over_pin": 2.0,
+        "derivatives_over_pin": 2.0,
+        "simulation_step_over_floor": 3.0,
+        "batch1000_over_loop": pytest.approx(1 / 1.5),
+        "symbolic_ours_over_reference": 0.01,
+        "wbc_tick_over_aba": 75.0,
+        "batch1000_over_parallel_aba": 1.15,
+    }
 
 
 def test_the_baseline_holds_every_ratio():
@@ -169,21 +195,42 @@ def test_the_baseline_holds_every_ratio():
 
 
 def _bench(param: str, median: float, goal, robot: str = "", **times) -> dict:
-    extra = {"description": param, "goal": goal, "robot": robot, "per_call": [1, 1], "numerator": ["ours"],
-             "denominator": ["floor"], "median_us": {"ours": times.get("ours", 2.0), "floor": times.get("floor", 1.0)}}
+    extra = {
+        "description": param,
+        "goal": goal,
+        "robot": robot,
+        "per_call": [1, 1],
+        "numerator": ["ours"],
+        "denominator": ["floor"],
+        "median_us": {"ours": times.get("ours", 2.0), "floor": times.get("floor", 1.0)},
+    }
     if robot:
-        extra.update(bodies=times["bodies"], n_speeds=times["bodies"] - 1,
-                     median_us={"forward_dynamics": 2.0 * times["bodies"], "pin.aba": 1.5 * times["bodies"]})
-    return {"name": f"test_ratio[{param}]", "param": param, "fullname": f"x::test_ratio[{param}]",
-            "stats": {"median": median}, "extra_info": extra}
+        extra.update(
+            bodies=times["bodies"],
+            n_speeds=times["bodies"] - 1,
+            median_us={"forward_dynamics": 2.0 * times["bodies"], "pin.aba": 1.5 * times["bodies"]},
+        )
+    return {
+        "name": f"test_ratio[{param}]",
+        "param": param,
+        "fullname": f"x::test_ratio[{param}]",
+        "stats": {"median": median},
+        "extra_info": extra,
+    }
 
 
 def test_page_marks_goals_and_draws_the_size_plot(tmp_path):
-    report = {"datetime": "2026-12-13T04:00:00", "machine_info": {"machine": "x86_64", "python_version": "3.11"},
-              "commit_info": {"id": "abc"},
-              "benchmarks": [_bench("fd_over_aba", 1.1, 1.25), _bench("coriolis_over_pin", 1.9, 1.7),
-                             _bench("size_fd_over_aba[small]", 1.2, None, "small", bodies=10),
-                             _bench("size_fd_over_aba[large]", 1.1, None, "large", bodies=60)]}
+    report = {
+        "datetime": "2026-12-13T04:00:00",
+        "machine_info": {"machine": "x86_64", "python_version": "3.11"},
+        "commit_info": {"id": "abc"},
+        "benchmarks": [
+            _bench("fd_over_aba", 1.1, 1.25),
+            _bench("coriolis_over_pin", 1.9, 1.7),
+            _bench("size_fd_over_aba[small]", 1.2, None, "small", bodies=10),
+            _bench("size_fd_over_aba[large]", 1.1, None, "large", bodies=60),
+        ],
+    }
     results, output = tmp_path / "last.json", tmp_path / "performance.md"
     results.write_text(json.dumps(report))
     assert page.main(["--results", str(results), "--output", str(output)]) == 0
@@ -198,8 +245,12 @@ def test_processes_merge_to_the_median_of_their_medians(tmp_path):
     """make bench's value of a ratio is the median over processes, with their range on the page."""
     paths = []
     for k, (ratio, ours) in enumerate(((1.3, 3.0), (1.1, 2.0), (1.2, 2.5))):
-        report = {"datetime": "2026-12-13T04:00:00", "machine_info": {}, "commit_info": {},
-                  "benchmarks": [_bench("fd_over_aba", ratio, 1.25, ours=ours) | {"fullname": "x::fd"}]}
+        report = {
+            "datetime": "2026-12-13T04:00:00",
+            "machine_info": {},
+            "commit_info": {},
+            "benchmarks": [_bench("fd_over_aba", ratio, 1.25, ours=ours) | {"fullname": "x::fd"}],
+        }
         report["benchmarks"][0]["extra_info"]["load_average"] = 0.5 + k
         paths.append(tmp_path / f"process{k}.json")
         paths[-1].write_text(json.dumps(report))

@@ -48,7 +48,9 @@ def test_rigid_cart_has_one_speed_and_the_closed_form_inertia(cart):
 def test_free_legs_forward_dynamics_match_pinocchio_kkt(legged):
     rng = np.random.default_rng(7)
     model, data = legged.model, legged.model.createData()
-    home = {name: third_party.CENTAURO_HOME[name] for name in legged.coordinate_names if name in third_party.CENTAURO_HOME}
+    home = {
+        name: third_party.CENTAURO_HOME[name] for name in legged.coordinate_names if name in third_party.CENTAURO_HOME
+    }
     standing = legged.coordinates(legged.reference_configuration)
     for _ in range(10):
         coordinates = {name: value + rng.uniform(-0.1, 0.1) for name, value in home.items()}
@@ -75,11 +77,17 @@ def test_on_ground_finds_the_least_change_for_free_legged_stances(legged):
 
     rng = np.random.default_rng(11)
     model = legged.model
-    movable = [int(i) for i in legged.core.dependent_velocity
-               if i not in {model.joints[w.joint_id].idx_v for w in legged.base.wheels}]
+    movable = [
+        int(i)
+        for i in legged.core.dependent_velocity
+        if i not in {model.joints[w.joint_id].idx_v for w in legged.base.wheels}
+    ]
     for _ in range(6):
-        coordinates = {name: third_party.CENTAURO_HOME[name] + rng.uniform(-0.3, 0.3)
-                       for name in legged.speed_names if name in third_party.CENTAURO_HOME}
+        coordinates = {
+            name: third_party.CENTAURO_HOME[name] + rng.uniform(-0.3, 0.3)
+            for name in legged.speed_names
+            if name in third_party.CENTAURO_HOME
+        }
         q = legged.configuration(coordinates)
         grounded = legged.on_ground(q)
         assert np.abs(legged.contact_heights(grounded)).max() < 1e-10
@@ -92,8 +100,12 @@ def test_on_ground_finds_the_least_change_for_free_legged_stances(legged):
             step[movable] = x
             return legged.contact_heights(pin.integrate(model, q, step))
 
-        reference = scipy.optimize.minimize(lambda x: x @ x, np.zeros(len(movable)), method="SLSQP",
-                                            constraints={"type": "eq", "fun": heights},
-                                            options={"ftol": 1e-14, "maxiter": 200})
+        reference = scipy.optimize.minimize(
+            lambda x: x @ x,
+            np.zeros(len(movable)),
+            method="SLSQP",
+            constraints={"type": "eq", "fun": heights},
+            options={"ftol": 1e-14, "maxiter": 200},
+        )
         if reference.success:
             assert ours <= np.linalg.norm(reference.x) * 1.05 + 1e-9

@@ -22,12 +22,24 @@ def _exit_code(argv) -> int:
     return caught.value.code
 
 
-@pytest.mark.parametrize("argv", [
-    ["view", "--fps", "0"], ["view", "--fps", "nan"], ["view", "--speed", "-1"], ["view", "--speed", "1e-6"],
-    ["view", "--opacity", "2"], ["view", "--opacity", "0"], ["view", "--repeat", "0"], ["view", "--repeat", "2.5"],
-    ["view", "--html", "/nonexistent-folder/out.html"], ["summary", "--pose", "cartwheel"],
-    ["demo", "--pose", "arms_forward"], ["demo", "--output", __file__], ["frobnicate"],
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["view", "--fps", "0"],
+        ["view", "--fps", "nan"],
+        ["view", "--speed", "-1"],
+        ["view", "--speed", "1e-6"],
+        ["view", "--opacity", "2"],
+        ["view", "--opacity", "0"],
+        ["view", "--repeat", "0"],
+        ["view", "--repeat", "2.5"],
+        ["view", "--html", "/nonexistent-folder/out.html"],
+        ["summary", "--pose", "cartwheel"],
+        ["demo", "--pose", "arms_forward"],
+        ["demo", "--output", __file__],
+        ["frobnicate"],
+    ],
+)
 def test_bad_options_exit_2_with_a_usage_message(argv, capsys):
     """Why: --fps 0, --speed -1, --opacity 2 gave tracebacks; --speed 1e-6 grew to 2.7 GB."""
     assert _exit_code(argv) == 2
@@ -83,6 +95,7 @@ def test_the_live_viewer_stays_up_until_closed(result_file, monkeypatch, once):
     import time
 
     from krang_dyn.viz import server
+
     monkeypatch.setattr(server, "Viewer", _FakeViewer)
     naps = []
 
@@ -103,6 +116,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def _free_port() -> int:
     """A port nothing listens on (bound and released)."""
     import socket
+
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
@@ -110,8 +124,14 @@ def _free_port() -> int:
 
 def run_cli(argv, preexec_fn=None) -> subprocess.CompletedProcess:
     """``krang-dyn argv`` in a child process (a deadline, so that nothing can hang the suite)."""
-    return subprocess.run([sys.executable, "-m", "krang.cli", *argv], cwd=ROOT, capture_output=True, text=True,
-                          timeout=300, preexec_fn=preexec_fn)
+    return subprocess.run(
+        [sys.executable, "-m", "krang.cli", *argv],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        preexec_fn=preexec_fn,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -125,10 +145,20 @@ def misuse_files(result_file, tmp_path_factory):
     data["q"][:, 2:4] *= 2.0  # (cos psi, sin psi) of norm 2
     np.savez(unnormalized, **data)
     loop = folder / "loop.urdf"
-    loop.write_text(krang.URDF_PATH.read_text().replace(
-        "</robot>", '<joint name="loop" type="fixed"><parent link="torso"/><child link="torso"/></joint></robot>'))
-    return {"FILE": str(a_file), "UNNORMALIZED": str(unnormalized), "LOOP": str(loop), "RESULT": str(result_file),
-            "FOLDER": str(folder), "OUT": str(folder / "out.html"), "FREE": f"tcp://127.0.0.1:{_free_port()}"}
+    loop.write_text(
+        krang.URDF_PATH.read_text().replace(
+            "</robot>", '<joint name="loop" type="fixed"><parent link="torso"/><child link="torso"/></joint></robot>'
+        )
+    )
+    return {
+        "FILE": str(a_file),
+        "UNNORMALIZED": str(unnormalized),
+        "LOOP": str(loop),
+        "RESULT": str(result_file),
+        "FOLDER": str(folder),
+        "OUT": str(folder / "out.html"),
+        "FREE": f"tcp://127.0.0.1:{_free_port()}",
+    }
 
 
 # name -> (argv, run in a child process): the child processes cover each kind of check once (each
@@ -158,16 +188,19 @@ MISUSES = {
 
 
 def _substituted(argv, files):
-    return [next((arg.replace(key, value) for key, value in files.items() if arg.startswith(key)), arg)
-            for arg in argv]
+    return [next((arg.replace(key, value) for key, value in files.items() if arg.startswith(key)), arg) for arg in argv]
 
 
 @pytest.fixture(scope="module")
 def misuse_runs(misuse_files):
     from concurrent.futures import ThreadPoolExecutor
+
     with ThreadPoolExecutor(2) as pool:  # the child processes start in parallel (each imports Pinocchio)
-        futures = {name: pool.submit(run_cli, _substituted(argv, misuse_files))
-                   for name, (argv, child) in MISUSES.items() if child}
+        futures = {
+            name: pool.submit(run_cli, _substituted(argv, misuse_files))
+            for name, (argv, child) in MISUSES.items()
+            if child
+        }
         return {name: future.result() for name, future in futures.items()}
 
 
@@ -206,6 +239,7 @@ def test_the_reasons_say_what_to_do(misuse_runs):
 
 def test_workers_and_an_address_together_are_refused():
     import socket
+
     with socket.create_server(("127.0.0.1", 0)) as listening:  # something that accepts connections
         address = f"tcp://127.0.0.1:{listening.getsockname()[1]}"
         last = assert_usage_error(run_cli(["sweep", "push-recovery", "--address", address, "--workers", "2"]))
@@ -229,11 +263,14 @@ def test_a_write_that_fails_midway_is_a_one_line_error(misuse_files):
     assert done.returncode == 0 and Path(misuse_files["OUT"]).stat().st_size > 64_000
 
 
-@pytest.mark.parametrize("error, status", [
-    (OSError(28, "No space left on device", "output/demo/demo.npz"), 2),
-    (InvalidInputError("pose", "a balancing pose", "'zero'"), 2),
-    (NoEquilibriumError("no balancing pitch", 0.5), 1),
-])
+@pytest.mark.parametrize(
+    "error, status",
+    [
+        (OSError(28, "No space left on device", "output/demo/demo.npz"), 2),
+        (InvalidInputError("pose", "a balancing pose", "'zero'"), 2),
+        (NoEquilibriumError("no balancing pitch", 0.5), 1),
+    ],
+)
 def test_an_error_while_a_command_runs_is_one_line(monkeypatch, capsys, error, status):
     """Whatever command: a named error or a failed write ends it with one line, no traceback."""
     from krang import cli

@@ -61,8 +61,9 @@ def _potential(robot, q) -> float:
     """V = sum m_k g z_Gk, from the bodies' placements: independent of the gravity routine."""
     data = robot.model.createData()
     pin.forwardKinematics(robot.model, data, q)
-    return sum(inertia.mass * G * data.oMi[j].act(inertia.lever)[2]
-               for j, inertia in enumerate(robot.model.inertias) if j > 0)
+    return sum(
+        inertia.mass * G * data.oMi[j].act(inertia.lever)[2] for j, inertia in enumerate(robot.model.inertias) if j > 0
+    )
 
 
 def test_Q_is_the_gradient_of_the_potential_energy(robot):
@@ -82,9 +83,11 @@ def test_Q_is_the_gradient_of_the_potential_energy(robot):
 
 def test_Q_pitch_entry_vanishes_with_the_centre_of_mass_above_the_axle(robot):
     for pose in krang.POSES.values():
+
         def com_ahead_of_axle(pitch):
             q = robot.configuration({**pose, "q_imu": pitch})
             return pin.centerOfMass(robot.model, robot.model.createData(), q)[0]  # heading 0: x0 = world x
+
         pitch = brentq(com_ahead_of_axle, -1.0, 1.0, xtol=1e-14)
         q = robot.configuration({**pose, "q_imu": pitch})
         assert robot.gravity(q)[2] == pytest.approx(0.0, abs=1e-9)

@@ -37,13 +37,17 @@ def _calls(robot, edge, q, u, tau):
     core, frame = robot.core, robot.model.getFrameId(robot.end_effector_frames["left"])
     checked_q = robot.check_configuration(q)
     return {
-        "forward_dynamics": (lambda: edge.forward_dynamics(q, u, tau),
-                             lambda: core.forward_dynamics(checked_q, u, robot.input_matrix(robot.configuration()) @ tau)),
+        "forward_dynamics": (
+            lambda: edge.forward_dynamics(q, u, tau),
+            lambda: core.forward_dynamics(checked_q, u, robot.input_matrix(robot.configuration()) @ tau),
+        ),
         "mass_matrix": (lambda: edge.mass_matrix(q), lambda: core.mass_matrix(checked_q)),
         "gravity": (lambda: edge.gravity(q), lambda: core.gravity(checked_q)),
         "nonlinear_effects": (lambda: edge.nonlinear_effects(q, u), lambda: core.nonlinear_effects(checked_q, u)),
-        "frame_jacobian": (lambda: edge.frame_jacobian(q, frame, WORLD),
-                           lambda: core.frame_jacobian(checked_q, frame, WORLD)),
+        "frame_jacobian": (
+            lambda: edge.frame_jacobian(q, frame, WORLD),
+            lambda: core.frame_jacobian(checked_q, frame, WORLD),
+        ),
     }
 
 
@@ -65,8 +69,9 @@ def test_accepted_arguments_give_the_cores_numbers(robot):
         tau = rng.normal(scale=5.0, size=robot.n_torques)
         for name, (ours, core) in _calls(robot, robot._edge, q, u, tau).items():
             # B tau is summed in another order than numpy's: round-off on forward dynamics only
-            np.testing.assert_allclose(ours(), core(), rtol=0, atol=1e-12 if name == "forward_dynamics" else 0,
-                                       err_msg=name)
+            np.testing.assert_allclose(
+                ours(), core(), rtol=0, atol=1e-12 if name == "forward_dynamics" else 0, err_msg=name
+            )
 
 
 def test_the_cores_forward_dynamics_gives_the_same_numbers_on_either_path(robot):
@@ -133,8 +138,13 @@ def test_what_the_edge_refuses_the_python_path_converts_or_raises(robot, state):
             with pytest.raises(outcome):
                 robot.mass_matrix(bad)
         else:
-            np.testing.assert_allclose(robot.mass_matrix(bad), expected, rtol=1e-6 if outcome == "close" else 1e-15,
-                                       atol=1e-6 if outcome == "close" else 0, err_msg=label)
+            np.testing.assert_allclose(
+                robot.mass_matrix(bad),
+                expected,
+                rtol=1e-6 if outcome == "close" else 1e-15,
+                atol=1e-6 if outcome == "close" else 0,
+                err_msg=label,
+            )
 
 
 @pytest.mark.parametrize("argument", ["q", "u", "tau"])
@@ -164,23 +174,37 @@ def test_the_edge_holds_the_magnitude_limit_of_the_python_checks(robot, state):
     assert caught.value.argument == "u"
 
 
-NOT_FLOAT64 = [np.bool_, np.complex128, "timedelta64[s]", "datetime64[s]", object, np.int64, np.uint8, np.float16,
-               np.float32, np.longdouble]
+NOT_FLOAT64 = [
+    np.bool_,
+    np.complex128,
+    "timedelta64[s]",
+    "datetime64[s]",
+    object,
+    np.int64,
+    np.uint8,
+    np.float16,
+    np.float32,
+    np.longdouble,
+]
 
 
 @pytest.mark.parametrize("dtype", NOT_FLOAT64, ids=str)
 def test_the_edge_takes_float64_alone(robot, state, dtype):
     """Every other dtype goes to the Python path, which converts the real ones and names the rest."""
     q, u, tau = state
-    for bad_q, bad_u, bad_tau in ((q.astype(dtype), u, tau), (q, (u * 10).astype(dtype), tau),
-                                  (q, u, (tau * 10).astype(dtype))):
+    for bad_q, bad_u, bad_tau in (
+        (q.astype(dtype), u, tau),
+        (q, (u * 10).astype(dtype), tau),
+        (q, u, (tau * 10).astype(dtype)),
+    ):
         assert robot._edge.forward_dynamics(bad_q, bad_u, bad_tau) is None
         assert not robot._edge.is_input(bad_q, bad_u, bad_tau)
     assert robot._edge.mass_matrix(q.astype(dtype)) is None and robot._edge.gravity(q.astype(dtype)) is None
     spoilt = (u * 10).astype(dtype)
     if np.dtype(dtype).kind in "iuf":
-        np.testing.assert_allclose(robot.nonlinear_effects(q, spoilt), robot.nonlinear_effects(q, spoilt.astype(float)),
-                                   rtol=1e-15, atol=0)
+        np.testing.assert_allclose(
+            robot.nonlinear_effects(q, spoilt), robot.nonlinear_effects(q, spoilt.astype(float)), rtol=1e-15, atol=0
+        )
     else:
         with pytest.raises(InvalidTypeError) as caught:
             robot.nonlinear_effects(q, spoilt)
@@ -209,9 +233,11 @@ def test_frames_the_edge_cannot_take_are_refused(robot, state):
     for frame in (wheel, -1, len(model.frames), 2**70, np.int64(3), 3.0):
         assert edge.frame_jacobian(q, frame, WORLD) is None, frame
     # what it refuses, the Python path still evaluates: a wheel's frame is J S, not a take
-    np.testing.assert_allclose(robot.frame_jacobian(q, "wheel_left"),
-                               pin.computeFrameJacobian(model, model.createData(), q, wheel, WORLD)
-                               @ robot.speed_map(robot.configuration()), atol=1e-14)
+    np.testing.assert_allclose(
+        robot.frame_jacobian(q, "wheel_left"),
+        pin.computeFrameJacobian(model, model.createData(), q, wheel, WORLD) @ robot.speed_map(robot.configuration()),
+        atol=1e-14,
+    )
 
 
 def _at_the_tolerance(q, rng, count=20000):
@@ -238,13 +264,21 @@ def test_the_tolerance_test_can_fail():
     q = robot.configuration()
     rng = np.random.default_rng(5)
     tolerance = NORMALIZATION_TOLERANCE
-    assert any(abs(np.hypot(*spoilt[2:4]) - 1.0) < tolerance and not pin.isNormalized(robot.model, spoilt, tolerance)
-               for spoilt in _at_the_tolerance(q, rng))
+    assert any(
+        abs(np.hypot(*spoilt[2:4]) - 1.0) < tolerance and not pin.isNormalized(robot.model, spoilt, tolerance)
+        for spoilt in _at_the_tolerance(q, rng)
+    )
 
 
 def test_a_lax_edge_is_caught(robot, state):
     """The refusal tests can fail: an edge with a tolerance of 0.5 accepts a q that Pinocchio refuses."""
-    lax = _edge.Edge(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques, pairs=robot._angle_pairs.ravel(), tolerance=0.5)
+    lax = _edge.Edge(
+        nq=robot.model.nq,
+        n_speeds=robot.n_speeds,
+        n_torques=robot.n_torques,
+        pairs=robot._angle_pairs.ravel(),
+        tolerance=0.5,
+    )
     scaled, _ = _spoilt(robot, state[0])["not normalized"]
     assert lax.is_configuration(scaled) and not pin.isNormalized(robot.model, scaled, NORMALIZATION_TOLERANCE)
 
@@ -283,8 +317,9 @@ def test_a_projection_robot_tests_in_c_and_evaluates_in_python(state):
     assert robot._edge.is_configuration(q) and robot._edge.is_state(q, u)
     assert all(call() is None for call, _ in _calls(robot, robot._edge, q, u, tau).values())
     S = robot.speed_map(robot.configuration())
-    np.testing.assert_allclose(robot.mass_matrix(q), S.T @ pin.crba(robot.model, robot.model.createData(), q) @ S,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        robot.mass_matrix(q), S.T @ pin.crba(robot.model, robot.model.createData(), q) @ S, atol=1e-12
+    )
     with pytest.raises(InvalidInputError):
         robot.forward_dynamics(q, u, tau[:-1])
 
@@ -301,12 +336,23 @@ def test_a_failed_reinit_leaves_an_edge_that_refuses_everything(robot, state):
     edge = robot.core._build_edge()  # a new one: the robot keeps its own
     assert edge.mass_matrix(q) is not None
     with pytest.raises(ValueError, match="tree_q"):
-        edge.__init__(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques,
-                      pairs=robot._angle_pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE,
-                      local=robot.core._local, factory=lambda: None, model=robot.model,
-                      functions=(pin.aba,) * 5, convention=pin.Convention.WORLD, tree_q=np.array([10**6]),
-                      input_matrix=robot.input_matrix(robot.configuration()), speed_columns=np.arange(robot.n_speeds),
-                      on_wheels=np.zeros(robot.model.nframes, dtype=bool), gravity_y=0.0)
+        edge.__init__(
+            nq=robot.model.nq,
+            n_speeds=robot.n_speeds,
+            n_torques=robot.n_torques,
+            pairs=robot._angle_pairs.ravel(),
+            tolerance=NORMALIZATION_TOLERANCE,
+            local=robot.core._local,
+            factory=lambda: None,
+            model=robot.model,
+            functions=(pin.aba,) * 5,
+            convention=pin.Convention.WORLD,
+            tree_q=np.array([10**6]),
+            input_matrix=robot.input_matrix(robot.configuration()),
+            speed_columns=np.arange(robot.n_speeds),
+            on_wheels=np.zeros(robot.model.nframes, dtype=bool),
+            gravity_y=0.0,
+        )
     assert edge.mass_matrix(q) is None and not edge.is_configuration(q)
 
 
@@ -322,18 +368,30 @@ def test_the_frames_the_edge_may_take_are_the_models(robot):
     """on_wheels must have one entry per frame: it bounds the frame ids given to Pinocchio."""
     core = robot.core
     with pytest.raises(ValueError, match="nframes"):
-        _edge.Edge(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques,
-                   pairs=robot._angle_pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE, local=core._local,
-                   factory=lambda: None, model=robot.model, functions=(pin.aba,) * 5,
-                   convention=pin.Convention.WORLD, tree_q=np.arange(robot.model.nq)[core._tree_q],
-                   input_matrix=robot.input_matrix(robot.configuration()), speed_columns=core._speed_columns,
-                   on_wheels=np.zeros(robot.model.nframes + 5, dtype=bool), gravity_y=0.0)
+        _edge.Edge(
+            nq=robot.model.nq,
+            n_speeds=robot.n_speeds,
+            n_torques=robot.n_torques,
+            pairs=robot._angle_pairs.ravel(),
+            tolerance=NORMALIZATION_TOLERANCE,
+            local=core._local,
+            factory=lambda: None,
+            model=robot.model,
+            functions=(pin.aba,) * 5,
+            convention=pin.Convention.WORLD,
+            tree_q=np.arange(robot.model.nq)[core._tree_q],
+            input_matrix=robot.input_matrix(robot.configuration()),
+            speed_columns=core._speed_columns,
+            on_wheels=np.zeros(robot.model.nframes + 5, dtype=bool),
+            gravity_y=0.0,
+        )
 
 
 def test_a_dropped_robot_is_freed_without_the_cycle_collector():
     """The edge holds no reference back to its core: reference counting alone frees a robot."""
     import gc
     import weakref
+
     robot = krang.load()
     robot.mass_matrix(robot.configuration())  # a workspace made through the edge's factory
     core = weakref.ref(robot.core)
@@ -347,28 +405,49 @@ def test_a_dropped_robot_is_freed_without_the_cycle_collector():
 
 def test_a_factory_of_the_wrong_objects_is_an_error_not_a_write_out_of_bounds(robot, state):
     import threading
+
     q = state[0]
     core = robot.core
-    edge = _edge.Edge(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques,
-                      pairs=robot._angle_pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE, local=threading.local(),
-                      factory=lambda: (None, None, np.zeros(1), np.zeros(3), None), model=robot.model,
-                      functions=(pin.aba, pin.crba, pin.nonLinearEffects, pin.computeGeneralizedGravity,
-                                 pin.computeFrameJacobian), convention=pin.Convention.WORLD,
-                      tree_q=np.arange(robot.model.nq)[core._tree_q], input_matrix=robot.input_matrix(robot.configuration()),
-                      speed_columns=core._speed_columns, on_wheels=np.zeros(len(robot.model.frames), dtype=bool),
-                      gravity_y=0.0)
+    edge = _edge.Edge(
+        nq=robot.model.nq,
+        n_speeds=robot.n_speeds,
+        n_torques=robot.n_torques,
+        pairs=robot._angle_pairs.ravel(),
+        tolerance=NORMALIZATION_TOLERANCE,
+        local=threading.local(),
+        factory=lambda: (None, None, np.zeros(1), np.zeros(3), None),
+        model=robot.model,
+        functions=(pin.aba, pin.crba, pin.nonLinearEffects, pin.computeGeneralizedGravity, pin.computeFrameJacobian),
+        convention=pin.Convention.WORLD,
+        tree_q=np.arange(robot.model.nq)[core._tree_q],
+        input_matrix=robot.input_matrix(robot.configuration()),
+        speed_columns=core._speed_columns,
+        on_wheels=np.zeros(len(robot.model.frames), dtype=bool),
+        gravity_y=0.0,
+    )
     with pytest.raises(RuntimeError, match="factory"):
         edge.mass_matrix(q)
 
 
 def test_an_edge_without_a_factory_needs_nothing_else_and_refuses_evaluation(robot, state):
     q, u, tau = state
-    tests_only = _edge.Edge(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques, pairs=robot._angle_pairs.ravel(),
-                            tolerance=NORMALIZATION_TOLERANCE)
+    tests_only = _edge.Edge(
+        nq=robot.model.nq,
+        n_speeds=robot.n_speeds,
+        n_torques=robot.n_torques,
+        pairs=robot._angle_pairs.ravel(),
+        tolerance=NORMALIZATION_TOLERANCE,
+    )
     assert tests_only.is_state(q, u) and tests_only.forward_dynamics(q, u, tau) is None
     with pytest.raises(ValueError):  # half an evaluation is a programming error
-        _edge.Edge(nq=robot.model.nq, n_speeds=robot.n_speeds, n_torques=robot.n_torques, pairs=robot._angle_pairs.ravel(),
-                   tolerance=NORMALIZATION_TOLERANCE, factory=lambda: ())
+        _edge.Edge(
+            nq=robot.model.nq,
+            n_speeds=robot.n_speeds,
+            n_torques=robot.n_torques,
+            pairs=robot._angle_pairs.ravel(),
+            tolerance=NORMALIZATION_TOLERANCE,
+            factory=lambda: (),
+        )
 
 
 ORDER_CASES = [  # (call, the argument the error names): the first bad one in each method's order
@@ -391,5 +470,6 @@ def test_the_jacobians_check_in_their_order_when_the_edge_refuses(robot, state, 
 
 def test_frame_jacobian_through_the_edge_is_the_cores(robot, state):
     q = state[0]
-    np.testing.assert_array_equal(robot.frame_jacobian(q, "torso"),
-                                  robot.core.frame_jacobian(q, robot.frame_id("torso")))
+    np.testing.assert_array_equal(
+        robot.frame_jacobian(q, "torso"), robot.core.frame_jacobian(q, robot.frame_id("torso"))
+    )

@@ -21,8 +21,13 @@ def test_every_frame_jacobian_is_the_projected_full_jacobian(robot, states):
         for frame_id in range(model.nframes):
             for reference in (pin.LOCAL_WORLD_ALIGNED, pin.LOCAL):
                 expected = pin.computeFrameJacobian(model, data, q, frame_id, reference) @ S
-                np.testing.assert_allclose(robot.core.frame_jacobian(q, frame_id, reference), expected,
-                                           rtol=0, atol=1e-14, err_msg=model.frames[frame_id].name)
+                np.testing.assert_allclose(
+                    robot.core.frame_jacobian(q, frame_id, reference),
+                    expected,
+                    rtol=0,
+                    atol=1e-14,
+                    err_msg=model.frames[frame_id].name,
+                )
 
 
 def test_wheel_frames_take_the_full_product(robot):
@@ -46,5 +51,6 @@ def test_terms_are_the_projected_full_terms(robot, states):
         # S^T (M S udot + h_full) = 0 for the unforced motion
         residual = S.T @ pin.rnea(model, data, q, v, S @ udot)
         assert np.abs(residual).max() <= 1e-10 * np.abs(h).max()
-        np.testing.assert_allclose(core.inverse_dynamics(q, u, udot), np.zeros(robot.n_speeds),
-                                   atol=1e-10 * np.abs(h).max())
+        np.testing.assert_allclose(
+            core.inverse_dynamics(q, u, udot), np.zeros(robot.n_speeds), atol=1e-10 * np.abs(h).max()
+        )

@@ -33,6 +33,7 @@ def test_physics_checks_of_the_run(summary):
 
 def test_files_are_written(summary, tmp_path):
     from pathlib import Path
+
     folder = Path(summary["output_dir"])
     for name in ("demo.npz", "demo.csv", "summary.json", "pitch.png", "reactions.png", "energy.png"):
         assert (folder / name).stat().st_size > 0

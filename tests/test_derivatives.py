@@ -42,8 +42,10 @@ def test_position_derivative_matches_finite_differences(robot, state):
         plus, minus = dict(coordinates), dict(coordinates)
         plus[name] += STEP
         minus[name] -= STEP
-        numeric[:, i] = (robot.forward_dynamics(robot.configuration(plus), u, tau)
-                         - robot.forward_dynamics(robot.configuration(minus), u, tau)) / (2 * STEP)
+        numeric[:, i] = (
+            robot.forward_dynamics(robot.configuration(plus), u, tau)
+            - robot.forward_dynamics(robot.configuration(minus), u, tau)
+        ) / (2 * STEP)
     assert analytic.shape == (robot.n_speeds, len(robot.coordinate_names))
     assert _relative_error(analytic, numeric) <= TOLERANCE
     # Level ground, gravity along z: nothing depends on where the robot is or where it heads.
@@ -76,10 +78,13 @@ def projected_forward_derivatives(robot, q, u, tau) -> ForwardDerivatives:
     udot = robot.forward_dynamics(q, u, tau)
     inverse = inverse_dynamics_derivatives(robot, q, u, udot)
     factor = scipy.linalg.cho_factor(inverse.mass_matrix)
-    return ForwardDerivatives(udot=udot, d_dq=-scipy.linalg.cho_solve(factor, inverse.d_dq),
-                              d_du=-scipy.linalg.cho_solve(factor, inverse.d_du),
-                              d_dtau=scipy.linalg.cho_solve(factor, robot.input_matrix(robot.configuration())),
-                              d_ddelta=-scipy.linalg.cho_solve(factor, inverse.d_ddelta))
+    return ForwardDerivatives(
+        udot=udot,
+        d_dq=-scipy.linalg.cho_solve(factor, inverse.d_dq),
+        d_du=-scipy.linalg.cho_solve(factor, inverse.d_du),
+        d_dtau=scipy.linalg.cho_solve(factor, robot.input_matrix(robot.configuration())),
+        d_ddelta=-scipy.linalg.cho_solve(factor, inverse.d_ddelta),
+    )
 
 
 @pytest.mark.parametrize("speed", [0.0, 1.0, 5.0])
@@ -142,6 +147,7 @@ def test_bad_input_names_the_argument(robot):
 
 # -- the chart, and the general path (rolling contacts, S(q)) ------------------------------------
 
+
 def _along_chart(robot, q, u, tau, step=1e-5):
     """Central differences of ``udot`` along ``q (+) S delta`` (Pinocchio's integrate, no ground
     correction: with a constant ``S`` the wheels stay on the ground)."""
@@ -150,8 +156,13 @@ def _along_chart(robot, q, u, tau, step=1e-5):
     for k in range(robot.n_speeds):
         e = np.zeros(robot.n_speeds)
         e[k] = step
-        columns.append((robot.forward_dynamics(pin.integrate(robot.model, q, S @ e), u, tau)
-                        - robot.forward_dynamics(pin.integrate(robot.model, q, -S @ e), u, tau)) / (2 * step))
+        columns.append(
+            (
+                robot.forward_dynamics(pin.integrate(robot.model, q, S @ e), u, tau)
+                - robot.forward_dynamics(pin.integrate(robot.model, q, -S @ e), u, tau)
+            )
+            / (2 * step)
+        )
     return np.column_stack(columns)
 
 
@@ -164,8 +175,12 @@ def test_chart_columns_match_differences_along_the_speeds(robot, state):
     assert _relative_error(d.d_ddelta, _along_chart(robot, q, u, tau)) <= TOLERANCE
     assert np.abs(d.d_ddelta[:, :2]).max() == 0.0
     inverse = inverse_dynamics_derivatives(robot, q, u, d.udot)
-    np.testing.assert_allclose(inverse.d_ddelta, inverse.d_dq @ tangent_to_coordinates(robot, q).T
-                               @ robot.speed_map(q), rtol=0, atol=1e-12 * np.abs(inverse.d_ddelta).max())
+    np.testing.assert_allclose(
+        inverse.d_ddelta,
+        inverse.d_dq @ tangent_to_coordinates(robot, q).T @ robot.speed_map(q),
+        rtol=0,
+        atol=1e-12 * np.abs(inverse.d_ddelta).max(),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -267,8 +282,13 @@ def test_the_chart_check_rejects_a_chart_that_leaves_the_ground(upkie):
     for k in upkie.speed_velocity_indices:
         v = np.zeros(upkie.model.nv)
         v[k] = 1e-5
-        columns.append((upkie.forward_dynamics(pin.integrate(upkie.model, q, v), u, tau)
-                        - upkie.forward_dynamics(pin.integrate(upkie.model, q, -v), u, tau)) / 2e-5)
+        columns.append(
+            (
+                upkie.forward_dynamics(pin.integrate(upkie.model, q, v), u, tau)
+                - upkie.forward_dynamics(pin.integrate(upkie.model, q, -v), u, tau)
+            )
+            / 2e-5
+        )
     d_dq = forward_dynamics_derivatives(upkie, q, u, tau).d_dq
     assert _chart_error(upkie, q, np.column_stack(columns), d_dq) > 1e-3  # 2e-2 here; the true chart: 3e-9
 

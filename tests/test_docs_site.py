@@ -35,9 +35,13 @@ def site(tmp_path_factory) -> Path:
     if built:
         return Path(built)
     out = tmp_path_factory.mktemp("site")
-    result = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
-                             str(ROOT / "docs"), str(out)], capture_output=True, text=True, timeout=900,
-                            cwd=ROOT)
+    result = subprocess.run(
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", str(ROOT / "docs"), str(out)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=ROOT,
+    )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     return out
 
@@ -58,8 +62,14 @@ def dom(chromium: str, page: Path, profile: Path) -> str:
 def typeset(html: str, rendered: str) -> tuple[bool, int, int, list[str]]:
     """(verdict, math elements in the page's HTML, of them holding MathJax output, MathJax errors)."""
     elements = len(re.findall(r'class="[^"]*\bmath notranslate nohighlight"', html))
-    holding = len(re.findall(r'class="[^"]*\bmath notranslate nohighlight"[^>]*>\s*(?:<span class="eqno">.*?</span>)?'
-                             r'\s*<mjx-container', rendered, re.S))
+    holding = len(
+        re.findall(
+            r'class="[^"]*\bmath notranslate nohighlight"[^>]*>\s*(?:<span class="eqno">.*?</span>)?'
+            r"\s*<mjx-container",
+            rendered,
+            re.S,
+        )
+    )
     errors = re.findall(r'data-mjx-error="([^"]*)"', rendered)
     return elements > 0 and holding == elements and not errors, elements, holding, errors
 
@@ -91,9 +101,19 @@ def test_api_page_documents_wheeled_robot(site, chromium, tmp_path):
     documented = _documented(dom(chromium, site / "api" / "model.html", tmp_path / "profile"))
     robot = "krang_dyn.model.robot.WheeledRobot"
     assert robot in documented
-    for method in ("mass_matrix", "coriolis_matrix", "gravity", "nonlinear_effects", "input_matrix",
-                   "ee_jacobian", "forward_dynamics", "inverse_dynamics", "configuration", "coordinates",
-                   "integrate"):
+    for method in (
+        "mass_matrix",
+        "coriolis_matrix",
+        "gravity",
+        "nonlinear_effects",
+        "input_matrix",
+        "ee_jacobian",
+        "forward_dynamics",
+        "inverse_dynamics",
+        "configuration",
+        "coordinates",
+        "integrate",
+    ):
         assert f"{robot}.{method}" in documented, method
     assert "krang_dyn.load_robot" in documented
     # The control: a page of the same site that does not document the robot fails the same check.
@@ -104,7 +124,11 @@ def test_api_page_documents_wheeled_robot(site, chromium, tmp_path):
 def test_screenshots_into_docs(site, chromium, tmp_path, page):
     out = SCREENSHOTS[page]
     command = headless(chromium, str(tmp_path / "profile")) + [
-        "--hide-scrollbars", "--window-size=1200,900", "--virtual-time-budget=10000", f"--screenshot={out}",
-        (site / page).as_uri()]
+        "--hide-scrollbars",
+        "--window-size=1200,900",
+        "--virtual-time-budget=10000",
+        f"--screenshot={out}",
+        (site / page).as_uri(),
+    ]
     subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert out.is_file() and out.stat().st_size > 20_000

@@ -14,7 +14,12 @@ from tests.conftest import random_state
 @pytest.fixture(scope="module")
 def arguments(robot):
     q, u = random_state(robot, np.random.default_rng(3))
-    return {"q": q, "u": u, "tau": np.linspace(-2.0, 2.0, robot.n_torques), "udot": np.linspace(1.0, -1.0, robot.n_speeds)}
+    return {
+        "q": q,
+        "u": u,
+        "tau": np.linspace(-2.0, 2.0, robot.n_torques),
+        "udot": np.linspace(1.0, -1.0, robot.n_speeds),
+    }
 
 
 CALLS = {
@@ -45,5 +50,6 @@ def test_every_entry_of_every_argument_is_checked(robot, arguments, method, bad)
 
 def test_clean_arguments_pass(robot, arguments):
     for names, call in CALLS.values():
-        assert np.isfinite(np.asarray(getattr(call(robot, arguments), "generalized_forces",
-                                              call(robot, arguments)))).all()
+        assert np.isfinite(
+            np.asarray(getattr(call(robot, arguments), "generalized_forces", call(robot, arguments)))
+        ).all()

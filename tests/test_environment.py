@@ -77,15 +77,24 @@ def test_payload_adds_its_mass_where_the_hand_holds_it(robot):
     data = loaded.model.createData()
     M = pin.crba(loaded.model, data, q)
     M = np.triu(M) + np.triu(M, 1).T
-    np.testing.assert_allclose(loaded.mass_matrix(q), loaded.speed_map(loaded.configuration()).T @ M @ loaded.speed_map(loaded.configuration()), atol=1e-9)
+    np.testing.assert_allclose(
+        loaded.mass_matrix(q),
+        loaded.speed_map(loaded.configuration()).T @ M @ loaded.speed_map(loaded.configuration()),
+        atol=1e-9,
+    )
     assert not np.allclose(loaded.mass_matrix(q), robot.mass_matrix(q))
     # The original robot is untouched.
     assert sum(inertia.mass for inertia in robot.model.inertias) == pytest.approx(mass)
 
 
 def test_payload_bad_input(robot):
-    for inertia in (-np.eye(3), np.diag([0.0, 0.0, 1.0]), np.diag([0.01, 0.01, 0.03]),  # off the triangle
-                    np.array([[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), np.full((3, 3), np.nan)):
+    for inertia in (
+        -np.eye(3),
+        np.diag([0.0, 0.0, 1.0]),
+        np.diag([0.01, 0.01, 0.03]),  # off the triangle
+        np.array([[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        np.full((3, 3), np.nan),
+    ):
         with pytest.raises(InvalidInputError) as error:
             robot.with_payload("left_ee", 1.0, inertia=inertia)
         assert error.value.argument == "inertia"

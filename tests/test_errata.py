@@ -34,8 +34,15 @@ def wip_yaw(tree):
 
 def _kinematics(tree: S.Tree, coords: dict[str, float]):
     """World rotation and origin of every frame (plain NumPy forward kinematics)."""
-    rot = {"0": np.array([[np.cos(coords["psi"]), -np.sin(coords["psi"]), 0],
-                          [np.sin(coords["psi"]), np.cos(coords["psi"]), 0], [0, 0, 1]])}
+    rot = {
+        "0": np.array(
+            [
+                [np.cos(coords["psi"]), -np.sin(coords["psi"]), 0],
+                [np.sin(coords["psi"]), np.cos(coords["psi"]), 0],
+                [0, 0, 1],
+            ]
+        )
+    }
     pos = {"0": np.array([coords["x0"], coords["y0"], tree.values[tree.R]])}
     for key, f in list(tree.frames.items())[1:]:
         a0 = np.array(f.A0, dtype=float)
@@ -51,6 +58,7 @@ def _kinematics(tree: S.Tree, coords: dict[str, float]):
 
 
 # --- table 61, wheel-torque column, psi row -----------------------------------
+
 
 def test_table61_psi_row_wheel_torques(state, tree):
     """Printed L/(2R)(τ_L - τ_R); right: L/(2R)(τ_R - τ_L) (as eq. 47)."""
@@ -73,6 +81,7 @@ def test_wheel_torque_power_is_motor_power(state, tree):
 
 # --- table 61, end-effector columns -------------------------------------------
 
+
 def _wrench_rows(t, k, f_l, f_r):
     return t["J_L"][k].T @ f_l, t["J_R"][k].T @ f_r
 
@@ -89,8 +98,11 @@ def test_table61_qimu_and_qw_rows_use_the_left_force_in_the_left_column(state, t
         for speed, key in (("q_imu", "1"), ("q_w", "2")):
             e = rot[key] @ np.array(tree.frames[key].axis, dtype=float).ravel()
             right = np.cross(pos["EL"] - pos[key], f_el) @ e
-            printed = (np.cross(pos["EL"] - pos[key], f_er) @ e if speed == "q_imu"
-                       else np.cross(pos["ER"] - pos[key], f_er) @ e)
+            printed = (
+                np.cross(pos["EL"] - pos[key], f_er) @ e
+                if speed == "q_imu"
+                else np.cross(pos["ER"] - pos[key], f_er) @ e
+            )
             assert np.isclose(gen_l[IDX[speed]], right)
             assert not np.isclose(gen_l[IDX[speed]], printed)
 
@@ -103,13 +115,18 @@ def test_table61_qtorso_row_swapped_torque_columns_do_not_change_the_sum(state, 
     rot, pos = _kinematics(tree, coords[0])
     e3 = rot["3"] @ np.array(tree.frames["3"].axis, dtype=float).ravel()
     gl, gr = _wrench_rows(t, 0, f_l, f_r)
-    printed_total = (np.cross(pos["EL"] - pos["3"], f_l[:3]) @ e3 + f_r[3:] @ e3
-                     + np.cross(pos["ER"] - pos["3"], f_r[:3]) @ e3 + f_l[3:] @ e3)
+    printed_total = (
+        np.cross(pos["EL"] - pos["3"], f_l[:3]) @ e3
+        + f_r[3:] @ e3
+        + np.cross(pos["ER"] - pos["3"], f_r[:3]) @ e3
+        + f_l[3:] @ e3
+    )
     assert np.isclose(gl[IDX["q_torso"]] + gr[IDX["q_torso"]], printed_total)
     assert not np.isclose(gl[IDX["q_torso"]], np.cross(pos["EL"] - pos["3"], f_l[:3]) @ e3 + f_r[3:] @ e3)
 
 
 # --- table 61 / eq. 60, gravity -------------------------------------------------
+
 
 def _gravity_eq60(tree, c, joint_key, bodies, origin_key):
     rot, pos = _kinematics(tree, c)
@@ -151,6 +168,7 @@ def test_eq60_and_zero_gravity_in_x_and_psi_rows(state, tree):
 
 # --- eq. 21: right wheel ------------------------------------------------------------
 
+
 def test_eq21_right_wheel_angular_velocity_uses_theta_R():
     """Printed -ψ̇ sin θ_L i_R + … + ψ̇ cos θ_L k_R; right: θ_R.  ω_R = ψ̇ k0 + θ̇_R j0 in x_R y_R z_R."""
     th_l, th_r, dpsi, dth = 0.4, -1.1, 0.7, 2.0
@@ -161,6 +179,7 @@ def test_eq21_right_wheel_angular_velocity_uses_theta_R():
 
 
 # --- eqs. 26/27/46: 'for q_j = y' ---------------------------------------------------
+
 
 def test_eqs26_27_second_case_is_psi_and_eq28(wip_yaw):
     """Eqs. 26/27 (and 46) label the second case 'q̇_j = ẏ'; there is no speed ẏ: it is ψ̇.
@@ -182,6 +201,7 @@ def test_eqs26_27_second_case_is_psi_and_eq28(wip_yaw):
 
 # --- eq. 55: Jacobian angular block --------------------------------------------------
 
+
 def test_eq55_angular_part_of_column_j_is_e_j(state, tree):
     """Printed row j of Jᵀ: [(ē_{j-1} × r)ᵀ, ē_jᵀ] (and J's lower row starts at ē_1);
     right: [(ē_j × r)ᵀ, ē_jᵀ] with ē_0 = k0 under ψ (as eq. 56)."""
@@ -197,6 +217,7 @@ def test_eq55_angular_part_of_column_j_is_e_j(state, tree):
 
 
 # --- eqs. 29-31: indices --------------------------------------------------------------
+
 
 def test_eq31_lever_arm_is_iPj(state, tree):
     """Printed ^jV_i = ^jA_i(^iV_i + ^iω_i × ^iP_i); right: ^jV_j = ^jA_i(^iV_i + ^iω_i × ^iP_j).
@@ -217,6 +238,7 @@ def test_eq31_lever_arm_is_iPj(state, tree):
             vel = a_ji @ (vel + np.cross(w, p))
             w = a_ji @ w + (speeds[f.coordinate] * np.array(f.axis, dtype=float).ravel() if f.coordinate else 0)
         return rot["EL"] @ vel
+
     expected = t["J_L"][0][:3] @ v
     assert np.allclose(chain_velocity(True), expected)
     assert not np.allclose(chain_velocity(False), expected)
@@ -224,6 +246,7 @@ def test_eq31_lever_arm_is_iPj(state, tree):
 
 
 # --- eq. 39 intermediate lines and eq. 37 --------------------------------------------
+
 
 def test_eq39_intermediate_signs_and_eq37():
     """m a_G·(ω_k × S)_j = (m S×a - m S^×S^× α - ω×(m S^×S^× ω))·(ω_k)_j (minus signs; the printed
@@ -249,8 +272,16 @@ def test_eq39_intermediate_signs_and_eq37():
 
 # --- counts (sections 1, 3, 5) ----------------------------------------------------------
 
-SECTION5_SPEEDS = ["x", "phi", "psi", "q_imu", "q_w", "q_torso", *(f"q_{k}l" for k in range(1, 8)),
-                   *(f"q_{k}r" for k in range(1, 8))]  # as printed in section 5
+SECTION5_SPEEDS = [
+    "x",
+    "phi",
+    "psi",
+    "q_imu",
+    "q_w",
+    "q_torso",
+    *(f"q_{k}l" for k in range(1, 8)),
+    *(f"q_{k}r" for k in range(1, 8)),
+]  # as printed in section 5
 
 
 def test_counts_of_coordinates_speeds_and_dofs(state):
@@ -293,4 +324,4 @@ def test_eqs47_48_51_are_right(state, tree):
     b = t["B"][0]
     assert np.allclose(b[IDX["x"]], np.r_[1 / R, 1 / R, np.zeros(16)])
     assert np.allclose(b[IDX["q_imu"]], np.r_[-1, -1, np.zeros(16)])
-    assert np.allclose(b[IDX["q_w"]:], np.hstack([np.zeros((16, 2)), np.eye(16)]), atol=1e-12)
+    assert np.allclose(b[IDX["q_w"] :], np.hstack([np.zeros((16, 2)), np.eye(16)]), atol=1e-12)

@@ -30,8 +30,11 @@ def close(ours, theirs, tolerance=1e-10):
 def states(robot, seed, count=4):
     rng = np.random.default_rng(seed)
     for _ in range(count):
-        q = robot.configuration({name: rng.uniform(-1.0, 1.0) for name in robot.coordinate_names}) \
-            if robot.name != "krang" else random_state(robot, rng)[0]
+        q = (
+            robot.configuration({name: rng.uniform(-1.0, 1.0) for name in robot.coordinate_names})
+            if robot.name != "krang"
+            else random_state(robot, rng)[0]
+        )
         yield q, rng.standard_normal(robot.n_speeds), rng.standard_normal(robot.n_torques)
 
 
@@ -48,19 +51,24 @@ def disagreements(constant, general, seed=3):
             "gravity": (general.gravity(q), constant.gravity(q)),
             "coriolis_matrix": (general.coriolis_matrix(q, u), constant.coriolis_matrix(q, u)),
             "input_matrix": (general.input_matrix(q), constant.input_matrix(q)),
-            "forward_dynamics": (general.forward_dynamics(q, u, tau, wrench),
-                                 constant.forward_dynamics(q, u, tau, wrench)),
-            "inverse_dynamics": (general.inverse_dynamics(q, u, u).torques,
-                                 constant.inverse_dynamics(q, u, u).torques),
+            "forward_dynamics": (
+                general.forward_dynamics(q, u, tau, wrench),
+                constant.forward_dynamics(q, u, tau, wrench),
+            ),
+            "inverse_dynamics": (general.inverse_dynamics(q, u, u).torques, constant.inverse_dynamics(q, u, u).torques),
             "frame_jacobian": (general.frame_jacobian(q, frame), constant.frame_jacobian(q, frame)),
-            "frame_acceleration_drift": (general.frame_acceleration_drift(q, u, frame),
-                                         constant.frame_acceleration_drift(q, u, frame)),
+            "frame_acceleration_drift": (
+                general.frame_acceleration_drift(q, u, frame),
+                constant.frame_acceleration_drift(q, u, frame),
+            ),
             "integrate": (general.integrate(q, u, 1e-2), constant.integrate(q, u, 1e-2)),
         }
         ours, theirs = general.contact_forces(q, u, tau, wrench), constant.contact_forces(q, u, tau, wrench)
         # forward and normal forces per wheel; the lateral force of one axle only as a total (indeterminate)
-        pairs["contact_forces"] = (np.concatenate((ours[:, [0, 2]].ravel(), [ours[:, 1].sum()])),
-                                   np.concatenate((theirs[:, [0, 2]].ravel(), [theirs[:, 1].sum()])))
+        pairs["contact_forces"] = (
+            np.concatenate((ours[:, [0, 2]].ravel(), [ours[:, 1].sum()])),
+            np.concatenate((theirs[:, [0, 2]].ravel(), [theirs[:, 1].sum()])),
+        )
         bad |= {name for name, (a, b) in pairs.items() if not close(a, b)}
     return bad
 

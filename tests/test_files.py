@@ -57,6 +57,7 @@ def _leftovers(folder: Path) -> list[str]:
 
 # -- the helper itself ------------------------------------------------------------------------------
 
+
 def test_a_write_replaces_the_file_whole_and_leaves_nothing_else(tmp_path):
     path = tmp_path / "a.txt"
     write_text(path, "old")
@@ -101,6 +102,7 @@ def test_the_fault_breaks_a_plain_write(tmp_path):
 # -- every writer ------------------------------------------------------------------------------------
 # Each case prepares what its writer needs from a result, then returns the save itself (the only
 # step run under the fault) and the file that save writes.
+
 
 def _save_npz(robot, result, folder):
     return lambda: result.save_npz(folder / "run.npz"), folder / "run.npz"
@@ -178,8 +180,9 @@ def _can_unshare() -> bool:
     unshare = shutil.which("unshare")
     if unshare is None:
         return False
-    probe = subprocess.run([unshare, "-rm", "sh", "-c", "mount -t tmpfs -o size=64k tmpfs /tmp"],
-                           capture_output=True, timeout=30)
+    probe = subprocess.run(
+        [unshare, "-rm", "sh", "-c", "mount -t tmpfs -o size=64k tmpfs /tmp"], capture_output=True, timeout=30
+    )
     return probe.returncode == 0
 
 
@@ -224,10 +227,13 @@ FULL_DISK = textwrap.dedent("""
 """)
 
 
-@pytest.mark.skipif(sys.platform != "linux" or not _can_unshare(),
-                    reason="needs a private mount namespace (unshare -rm) for a small tmpfs")
+@pytest.mark.skipif(
+    sys.platform != "linux" or not _can_unshare(),
+    reason="needs a private mount namespace (unshare -rm) for a small tmpfs",
+)
 def test_a_full_filesystem_keeps_the_old_result():
-    done = subprocess.run(["unshare", "-rm", sys.executable, "-c", FULL_DISK], cwd=ROOT, capture_output=True,
-                          text=True, timeout=300)
+    done = subprocess.run(
+        ["unshare", "-rm", sys.executable, "-c", FULL_DISK], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     assert "old file kept by save_npz, lost by np.savez_compressed" in done.stdout

@@ -52,21 +52,41 @@ FULL = ROBOT.model.createData()
 
 def _settings(default: int, **kwargs):
     """``default`` examples in the default suite; the slow variant multiplies them by ten."""
-    return settings(max_examples=default, deadline=None, derandomize=True, database=None,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                           HealthCheck.function_scoped_fixture], **kwargs)
+    return settings(
+        max_examples=default,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture],
+        **kwargs,
+    )
 
 
 def _valid_q(draw) -> np.ndarray:
-    angles = draw(st.lists(st.floats(-4, 4), min_size=len(ROBOT.coordinate_names),
-                           max_size=len(ROBOT.coordinate_names)))
+    angles = draw(
+        st.lists(st.floats(-4, 4), min_size=len(ROBOT.coordinate_names), max_size=len(ROBOT.coordinate_names))
+    )
     return ROBOT.configuration(dict(zip(ROBOT.coordinate_names, angles)))
 
 
 LIMIT = checks.MAGNITUDE_LIMIT
-DTYPES = [np.int8, np.int64, np.uint8, np.uint64, np.float16, np.float32, np.longdouble,  # real: converted
-          np.bool_, np.complex64, np.complex128, np.object_, "timedelta64[s]", "timedelta64[ns]",  # refused
-          "datetime64[s]", "U2"]
+DTYPES = [
+    np.int8,
+    np.int64,
+    np.uint8,
+    np.uint64,
+    np.float16,
+    np.float32,
+    np.longdouble,  # real: converted
+    np.bool_,
+    np.complex64,
+    np.complex128,
+    np.object_,
+    "timedelta64[s]",
+    "timedelta64[ns]",  # refused
+    "datetime64[s]",
+    "U2",
+]
 
 
 def _bad_array(size: int):
@@ -76,16 +96,27 @@ def _bad_array(size: int):
         hnp.arrays(np.float64, size, elements=finite),  # valid
         hnp.arrays(np.float64, st.sampled_from([size - 1, size + 1, (1, size), ()]), elements=finite),
         # finite entries stay physical (|x| <= 1e6): beyond, the full-model reference itself overflows
-        hnp.arrays(np.float64, size, elements=st.one_of(st.floats(-1e6, 1e6),
-                                                        st.sampled_from([math.nan, math.inf, -math.inf]))),
+        hnp.arrays(
+            np.float64, size, elements=st.one_of(st.floats(-1e6, 1e6), st.sampled_from([math.nan, math.inf, -math.inf]))
+        ),
         # magnitudes beyond the limit (finite, up to float64's largest): refused; beside physical entries
-        hnp.arrays(np.float64, size, elements=st.one_of(
-            st.floats(-1e6, 1e6), st.floats(LIMIT, 1.7976931348623157e308, exclude_min=True),
-            st.floats(-1.7976931348623157e308, -LIMIT, exclude_max=True))),
-        st.builds(lambda a, dtype: a.astype(dtype), hnp.arrays(np.int64, size, elements=st.integers(0, 5)),
-                  st.sampled_from(DTYPES)),
-        hnp.arrays(st.sampled_from([np.int64, np.float32, np.complex128, np.object_]), size,
-                   elements=st.integers(-5, 5)),
+        hnp.arrays(
+            np.float64,
+            size,
+            elements=st.one_of(
+                st.floats(-1e6, 1e6),
+                st.floats(LIMIT, 1.7976931348623157e308, exclude_min=True),
+                st.floats(-1.7976931348623157e308, -LIMIT, exclude_max=True),
+            ),
+        ),
+        st.builds(
+            lambda a, dtype: a.astype(dtype),
+            hnp.arrays(np.int64, size, elements=st.integers(0, 5)),
+            st.sampled_from(DTYPES),
+        ),
+        hnp.arrays(
+            st.sampled_from([np.int64, np.float32, np.complex128, np.object_]), size, elements=st.integers(-5, 5)
+        ),
         hnp.arrays(np.bool_, size),
         st.builds(lambda a: np.ma.masked_array(a, mask=a > 0), hnp.arrays(np.float64, size, elements=finite)),
         st.lists(finite, min_size=size, max_size=size),
@@ -147,8 +178,20 @@ def _dynamics_case(data):
     q = data.draw(configurations())
     u = data.draw(_bad_array(N))
     tau = data.draw(_bad_array(M))
-    which = data.draw(st.sampled_from(["mass_matrix", "gravity", "nonlinear_effects", "forward_dynamics",
-                                       "inverse_dynamics", "coriolis_matrix", "ee_jacobian", "integrate"]))
+    which = data.draw(
+        st.sampled_from(
+            [
+                "mass_matrix",
+                "gravity",
+                "nonlinear_effects",
+                "forward_dynamics",
+                "inverse_dynamics",
+                "coriolis_matrix",
+                "ee_jacobian",
+                "integrate",
+            ]
+        )
+    )
     uses = {"mass_matrix": "q", "gravity": "q", "ee_jacobian": "q", "forward_dynamics": "qut"}.get(which, "qu")
     q_, u_, tau_ = _as_configuration(q), _as_vector(u, N), _as_vector(tau, M)
     valid = q_ is not None and ("u" not in uses or u_ is not None) and ("t" not in uses or tau_ is not None)
@@ -175,19 +218,26 @@ def _dynamics_case(data):
             g = S.T @ pin.computeGeneralizedGravity(ROBOT.model, FULL, q)
             np.testing.assert_allclose(value @ u + g, h, atol=1e-8 * max(1, np.abs(h).max()))
         elif which == "ee_jacobian":
-            J = pin.computeFrameJacobian(ROBOT.model, FULL, q, ROBOT.model.getFrameId("left_ee"),
-                                         pin.LOCAL_WORLD_ALIGNED) @ S
+            J = (
+                pin.computeFrameJacobian(
+                    ROBOT.model, FULL, q, ROBOT.model.getFrameId("left_ee"), pin.LOCAL_WORLD_ALIGNED
+                )
+                @ S
+            )
             np.testing.assert_allclose(value, J, atol=scale * max(1, np.abs(J).max()))
         else:
             np.testing.assert_allclose(value, pin.integrate(ROBOT.model, q, S @ u * 1e-3), atol=1e-12)
 
-    call = {"mass_matrix": lambda: ROBOT.mass_matrix(q), "gravity": lambda: ROBOT.gravity(q),
-            "nonlinear_effects": lambda: ROBOT.nonlinear_effects(q, u),
-            "forward_dynamics": lambda: ROBOT.forward_dynamics(q, u, tau),
-            "inverse_dynamics": lambda: ROBOT.inverse_dynamics(q, u, u),
-            "coriolis_matrix": lambda: ROBOT.coriolis_matrix(q, u),
-            "ee_jacobian": lambda: ROBOT.ee_jacobian(q, "left"),
-            "integrate": lambda: ROBOT.integrate(q, u, 1e-3)}[which]
+    call = {
+        "mass_matrix": lambda: ROBOT.mass_matrix(q),
+        "gravity": lambda: ROBOT.gravity(q),
+        "nonlinear_effects": lambda: ROBOT.nonlinear_effects(q, u),
+        "forward_dynamics": lambda: ROBOT.forward_dynamics(q, u, tau),
+        "inverse_dynamics": lambda: ROBOT.inverse_dynamics(q, u, u),
+        "coriolis_matrix": lambda: ROBOT.coriolis_matrix(q, u),
+        "ee_jacobian": lambda: ROBOT.ee_jacobian(q, "left"),
+        "integrate": lambda: ROBOT.integrate(q, u, 1e-3),
+    }[which]
     _confirmed_or_refused(call, confirm)
 
 
@@ -205,9 +255,14 @@ def test_dynamics_methods_slow(data):
 
 
 names = st.one_of(st.sampled_from(ROBOT.coordinate_names), st.text(max_size=6), st.integers(), st.none())
-values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**400, 10**400), st.text(max_size=3),
-                   st.none(), st.booleans(), st.sampled_from([np.timedelta64(1, "s"), np.datetime64(1, "s"), 1j,
-                                                              np.float32(0.5), np.int8(2), 1e101, -1e300]))
+values = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**400), 10**400),
+    st.text(max_size=3),
+    st.none(),
+    st.booleans(),
+    st.sampled_from([np.timedelta64(1, "s"), np.datetime64(1, "s"), 1j, np.float32(0.5), np.int8(2), 1e101, -1e300]),
+)
 
 
 def _configuration_case(coordinates):
@@ -222,8 +277,11 @@ def _configuration_case(coordinates):
             if name in ("x0", "y0"):
                 assert back[name] == pytest.approx(value, abs=1e-12)
             else:
-                joint_nq = 2 if name in ("psi", "theta_l", "theta_r") else ROBOT.model.joints[
-                    ROBOT.tree_joint_ids[ROBOT.speed_names.index(name) - 2]].nq
+                joint_nq = (
+                    2
+                    if name in ("psi", "theta_l", "theta_r")
+                    else ROBOT.model.joints[ROBOT.tree_joint_ids[ROBOT.speed_names.index(name) - 2]].nq
+                )
                 error = back[name] - value
                 if joint_nq == 2:
                     error = math.remainder(error, 2 * math.pi)
@@ -233,9 +291,13 @@ def _configuration_case(coordinates):
 
 
 @_settings(600)
-@given(st.one_of(st.dictionaries(names, values, max_size=4),
-                 st.dictionaries(st.sampled_from(ROBOT.coordinate_names), st.floats(-1e3, 1e3), max_size=6),
-                 st.sampled_from([None, [0.1], "home", 3.0])))
+@given(
+    st.one_of(
+        st.dictionaries(names, values, max_size=4),
+        st.dictionaries(st.sampled_from(ROBOT.coordinate_names), st.floats(-1e3, 1e3), max_size=6),
+        st.sampled_from([None, [0.1], "home", 3.0]),
+    )
+)
 def test_configuration(coordinates):
     _configuration_case(coordinates)
 
@@ -252,11 +314,18 @@ HOME = ROBOT.configuration(krang.POSES["home"])
 
 @st.composite
 def simulate_arguments(draw):
-    kwargs = {"duration": draw(st.one_of(st.floats(1e-4, 0.006), st.sampled_from([0.0, -1.0, math.nan, "1", 1e12, 1e150,
-                                                                                np.timedelta64(3, "ms")]))),
-              "dt": draw(st.one_of(st.floats(5e-4, 3e-3), st.sampled_from([0.0, math.inf, None, np.timedelta64(1, "ms"),
-                                                                          True]))),
-              "progress": False}
+    kwargs = {
+        "duration": draw(
+            st.one_of(
+                st.floats(1e-4, 0.006),
+                st.sampled_from([0.0, -1.0, math.nan, "1", 1e12, 1e150, np.timedelta64(3, "ms")]),
+            )
+        ),
+        "dt": draw(
+            st.one_of(st.floats(5e-4, 3e-3), st.sampled_from([0.0, math.inf, None, np.timedelta64(1, "ms"), True]))
+        ),
+        "progress": False,
+    }
     if draw(st.booleans()):
         output = draw(_bad_array(M))
         kwargs["controller"] = lambda t, q, u: output
@@ -298,9 +367,11 @@ def test_simulate_slow(kwargs):
 
 
 joint_names = st.sampled_from(ROBOT.speed_names[3:])
-poses = st.one_of(st.dictionaries(joint_names, st.floats(-1.5, 1.5), max_size=3),
-                  st.dictionaries(st.sampled_from(["q_w", "q_nose", "x0"]), st.floats(allow_nan=True), max_size=2),
-                  st.sampled_from([None, [0.1], "home"]))
+poses = st.one_of(
+    st.dictionaries(joint_names, st.floats(-1.5, 1.5), max_size=3),
+    st.dictionaries(st.sampled_from(["q_w", "q_nose", "x0"]), st.floats(allow_nan=True), max_size=2),
+    st.sampled_from([None, [0.1], "home"]),
+)
 
 
 def _axle_com_offset(q):
@@ -320,8 +391,10 @@ def test_find_equilibrium(pose):
 
 
 @_settings(4)
-@given(st.dictionaries(st.sampled_from(["q_w", "q_2l", "q_4r"]), st.floats(0.0, 1.0), max_size=2),
-       st.sampled_from([2e-3, 1e-3, 0.05, 1.0, -1.0]))
+@given(
+    st.dictionaries(st.sampled_from(["q_w", "q_2l", "q_4r"]), st.floats(0.0, 1.0), max_size=2),
+    st.sampled_from([2e-3, 1e-3, 0.05, 1.0, -1.0]),
+)
 def test_balance_controller(pose, period):
     def confirm(controller):
         assert controller.spectral_radius < 1
@@ -334,12 +407,17 @@ def test_balance_controller(pose, period):
 
 
 @_settings(8)
-@given(st.fixed_dictionaries({}, optional={
-    "wheel_radius": st.one_of(st.floats(-1, 1), st.sampled_from([None, math.nan, "0.3"])),
-    "motor_mount_joint": st.sampled_from(["base_joint", "waist_joint", "hip", None, 3]),
-    "end_effector_frames": st.sampled_from([{"left": "left_ee"}, {"left": "hand"}, None, ["left_ee"]]),
-    "joint_coordinates": st.sampled_from([{"waist_joint": "q_w"}, {"nose_joint": "q_n"}, None, "q"]),
-}))
+@given(
+    st.fixed_dictionaries(
+        {},
+        optional={
+            "wheel_radius": st.one_of(st.floats(-1, 1), st.sampled_from([None, math.nan, "0.3"])),
+            "motor_mount_joint": st.sampled_from(["base_joint", "waist_joint", "hip", None, 3]),
+            "end_effector_frames": st.sampled_from([{"left": "left_ee"}, {"left": "hand"}, None, ["left_ee"]]),
+            "joint_coordinates": st.sampled_from([{"waist_joint": "q_w"}, {"nose_joint": "q_n"}, None, "q"]),
+        },
+    )
+)
 def test_load_robot_keyword_arguments(kwargs):
     def confirm(robot):
         # the same dynamics as Krang's when the arguments agree with the URDF
@@ -388,11 +466,48 @@ def test_result_files_slow(saved, tmp_path, edits):
     _file_case(saved, tmp_path, edits)
 
 
-words = st.sampled_from(["view", "demo", "summary", "--fps", "--speed", "--opacity", "--repeat", "--pose",
-                         "--html", "--once", "--short", "--output", "home", "zero", "lean", "0", "-1", "2", "1e-6",
-                         "30", "0.5", "nan", "inf", "out.html", "/nonexistent/x.html", "run.npz",
-                         "sweep", "push-recovery", "--runs", "--workers", "--seed", "--duration", "--address",
-                         "tcp://127.0.0.1:1", "4294967296", "--wheels", "--lock", "--wheel-radius"])
+words = st.sampled_from(
+    [
+        "view",
+        "demo",
+        "summary",
+        "--fps",
+        "--speed",
+        "--opacity",
+        "--repeat",
+        "--pose",
+        "--html",
+        "--once",
+        "--short",
+        "--output",
+        "home",
+        "zero",
+        "lean",
+        "0",
+        "-1",
+        "2",
+        "1e-6",
+        "30",
+        "0.5",
+        "nan",
+        "inf",
+        "out.html",
+        "/nonexistent/x.html",
+        "run.npz",
+        "sweep",
+        "push-recovery",
+        "--runs",
+        "--workers",
+        "--seed",
+        "--duration",
+        "--address",
+        "tcp://127.0.0.1:1",
+        "4294967296",
+        "--wheels",
+        "--lock",
+        "--wheel-radius",
+    ]
+)
 
 
 PARSER = build_parser()
@@ -403,6 +518,7 @@ def _cli_case(argv):
     stderr = io.StringIO()
     try:
         import contextlib
+
         with contextlib.redirect_stderr(stderr):
             args = parser.parse_args(argv)
     except SystemExit as exit_:
@@ -446,13 +562,33 @@ NON_NUMERIC = {"name", "link", "type", "filename", "joint", "reference", "versio
 def _urdf_source(robot: str) -> str:
     if robot not in URDF_SOURCES:
         from tests.third_party import robot_path
+
         URDF_SOURCES[robot] = robot_path(robot).read_text()
     return URDF_SOURCES[robot]
 
 
 odd_numbers = st.one_of(
-    st.sampled_from(["nan", "inf", "-inf", "1e300", "-1e300", "-1", "0", "", "x", "1 2", "1 2 3 4", "1e-300",
-                     "0 0 0", "nan nan nan", "1e7", "0x10", "1_0"]),
+    st.sampled_from(
+        [
+            "nan",
+            "inf",
+            "-inf",
+            "1e300",
+            "-1e300",
+            "-1",
+            "0",
+            "",
+            "x",
+            "1 2",
+            "1 2 3 4",
+            "1e-300",
+            "0 0 0",
+            "nan nan nan",
+            "1e7",
+            "0x10",
+            "1_0",
+        ]
+    ),
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
     st.lists(st.floats(-1e4, 1e4), min_size=1, max_size=4).map(lambda values: " ".join(map(repr, values))),
 )
@@ -467,18 +603,42 @@ def urdf_mutations(draw):
     root = ElementTree.fromstring(_urdf_source(robot))
     for _ in range(draw(st.integers(1, 3))):
         links, joints = root.findall("link"), root.findall("joint")
-        operation = draw(st.sampled_from(["number", "number", "number", "relink", "swap", "duplicate", "remove",
-                                          "drop_inertial", "rename", "type"]))
+        operation = draw(
+            st.sampled_from(
+                [
+                    "number",
+                    "number",
+                    "number",
+                    "relink",
+                    "swap",
+                    "duplicate",
+                    "remove",
+                    "drop_inertial",
+                    "rename",
+                    "type",
+                ]
+            )
+        )
         if operation == "number":
-            numeric = [(element, key) for element in root.iter() for key in element.attrib if key not in NON_NUMERIC
-                       and element.tag not in ("material", "color", "texture")]
+            numeric = [
+                (element, key)
+                for element in root.iter()
+                for key in element.attrib
+                if key not in NON_NUMERIC and element.tag not in ("material", "color", "texture")
+            ]
             element, key = numeric[draw(st.integers(0, len(numeric) - 1))]
             element.set(key, draw(odd_numbers))
         elif operation in ("relink", "swap", "type") and joints:
             joint = joints[draw(st.integers(0, len(joints) - 1))]
             if operation == "type":
-                joint.set("type", draw(st.sampled_from(["revolute", "continuous", "prismatic", "fixed", "floating",
-                                                        "planar", "hinge", ""])))
+                joint.set(
+                    "type",
+                    draw(
+                        st.sampled_from(
+                            ["revolute", "continuous", "prismatic", "fixed", "floating", "planar", "hinge", ""]
+                        )
+                    ),
+                )
             elif operation == "swap" and joint.find("parent") is not None and joint.find("child") is not None:
                 parent, child = joint.find("parent").get("link"), joint.find("child").get("link")
                 joint.find("parent").set("link", child)
@@ -508,6 +668,7 @@ def _urdf_case(tmp_path, robot, text):
     import faulthandler
 
     from tests.third_party import ROBOTS
+
     path = Path(tmp_path) / f"mutated-{robot}.urdf"
     path.write_text(text)
     wheels = krang.WHEEL_JOINTS if robot == "krang" else ROBOTS[robot].wheel_joints
@@ -516,8 +677,12 @@ def _urdf_case(tmp_path, robot, text):
     def call():
         loaded = load_robot(path, wheels, **kwargs)
         q = loaded.configuration({})
-        return loaded, q, loaded.mass_matrix(q), loaded.forward_dynamics(q, np.zeros(loaded.n_speeds),
-                                                                           np.zeros(loaded.n_torques))
+        return (
+            loaded,
+            q,
+            loaded.mass_matrix(q),
+            loaded.forward_dynamics(q, np.zeros(loaded.n_speeds), np.zeros(loaded.n_torques)),
+        )
 
     def confirm(value):
         loaded, q, A, udot = value
@@ -557,18 +722,49 @@ def test_urdf_mutations_slow(tmp_path, mutation):
 
 # -- result files: edited fields and random contents ------------------------------------------------------
 
-FILE_FIELDS = ("t", "q", "coordinates", "u", "tau", "kinetic", "com", "normal", "friction_ratio", "duration",
-               "wall_time", "events", "environment_wrenches", "coordinate_names", "method", "schema_version")
-FIELD_EDITS = ("nan", "inf", "-inf", "huge", "negative", "zero", "drop_row", "drop_column", "bool", "complex",
-               "text", "scalar", "empty", "transpose")
+FILE_FIELDS = (
+    "t",
+    "q",
+    "coordinates",
+    "u",
+    "tau",
+    "kinetic",
+    "com",
+    "normal",
+    "friction_ratio",
+    "duration",
+    "wall_time",
+    "events",
+    "environment_wrenches",
+    "coordinate_names",
+    "method",
+    "schema_version",
+)
+FIELD_EDITS = (
+    "nan",
+    "inf",
+    "-inf",
+    "huge",
+    "negative",
+    "zero",
+    "drop_row",
+    "drop_column",
+    "bool",
+    "complex",
+    "text",
+    "scalar",
+    "empty",
+    "transpose",
+)
 
 
 def _edit_field(array: np.ndarray, edit: str, position: int) -> np.ndarray:
     array = np.array(array)
     flat_ok = array.dtype.kind in "fi" and array.size > 0
     if edit in ("nan", "inf", "-inf", "huge", "negative", "zero") and flat_ok:
-        value = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf, "huge": 1e300, "negative": -1.0,
-                 "zero": 0.0}[edit]
+        value = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf, "huge": 1e300, "negative": -1.0, "zero": 0.0}[
+            edit
+        ]
         array = array.astype(np.float64)
         array.reshape(-1)[position % array.size] = value
         return array
@@ -636,13 +832,22 @@ def test_result_fields_slow(saved, tmp_path, field, edit, position):
 
 
 texts = st.text(max_size=300)
-events = st.lists(st.builds(Event, st.sampled_from([*EVENT_KINDS, "bounce", ""]),
-                            st.one_of(st.floats(0, 0.003), st.sampled_from([math.nan, math.inf])), texts,
-                            st.text(max_size=80), st.floats(allow_nan=True, allow_infinity=True)), max_size=4)
+events = st.lists(
+    st.builds(
+        Event,
+        st.sampled_from([*EVENT_KINDS, "bounce", ""]),
+        st.one_of(st.floats(0, 0.003), st.sampled_from([math.nan, math.inf])),
+        texts,
+        st.text(max_size=80),
+        st.floats(allow_nan=True, allow_infinity=True),
+    ),
+    max_size=4,
+)
 
 
 def _round_trip_case(saved, tmp_path, new_events, frames, method):
     import dataclasses
+
     result, _ = saved
     n = len(result.t)
     wrenches = {frame: np.full((n, 6), float(k)) for k, frame in enumerate(frames)}
@@ -651,8 +856,9 @@ def _round_trip_case(saved, tmp_path, new_events, frames, method):
 
     def confirm(written):
         loaded = load_result(written)
-        assert [(e.kind, e.t, e.detail, e.subject) for e in loaded.events] == \
-            [(e.kind, e.t, e.detail, e.subject) for e in new_events]
+        assert [(e.kind, e.t, e.detail, e.subject) for e in loaded.events] == [
+            (e.kind, e.t, e.detail, e.subject) for e in new_events
+        ]
         for a, b in zip(loaded.events, new_events, strict=True):
             assert a.value == b.value or (math.isnan(a.value) and math.isnan(b.value))
         assert list(loaded.environment_wrenches) == list(wrenches) and loaded.method == method
@@ -678,6 +884,7 @@ def test_result_round_trip_slow(saved, tmp_path, new_events, frames, method):
 
 # -- the command line in child processes --------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def cli_files(saved, tmp_path_factory):
     folder = tmp_path_factory.mktemp("cli-fuzz")
@@ -689,10 +896,24 @@ def cli_files(saved, tmp_path_factory):
 
 
 def _sweep_bad_option(draw):
-    return draw(st.sampled_from([["--runs", "0"], ["--runs", "-3"], ["--workers", "0"], ["--seed", "-1"],
-                                 ["--duration", "-1"], ["--duration", "nan"], ["--duration", "0"],
-                                 ["--address", "tcp://127.0.0.1:1"], ["--address", "nowhere"],
-                                 ["--output", "FOLDER/a-file"], ["--runs", "many"], ["--pose", "cartwheel"]]))
+    return draw(
+        st.sampled_from(
+            [
+                ["--runs", "0"],
+                ["--runs", "-3"],
+                ["--workers", "0"],
+                ["--seed", "-1"],
+                ["--duration", "-1"],
+                ["--duration", "nan"],
+                ["--duration", "0"],
+                ["--address", "tcp://127.0.0.1:1"],
+                ["--address", "nowhere"],
+                ["--output", "FOLDER/a-file"],
+                ["--runs", "many"],
+                ["--pose", "cartwheel"],
+            ]
+        )
+    )
 
 
 @st.composite
@@ -702,23 +923,64 @@ def command_lines(draw):
     command = draw(st.sampled_from(["summary", "view", "view", "sweep", "demo"]))
     option = st.sampled_from
     if command == "summary":
-        argv = ["summary"] + draw(st.lists(st.one_of(
-            option([["--pose", "lean"], ["--pose", "nope"], ["--wheels", "wheel_left_joint", "wheel_right_joint"],
-                    ["--lock", "waist_joint"], ["--wheel-radius", "0.2667"], ["--wheel-radius", "-1"],
-                    ["--track-width", "nan"], [str(krang.URDF_PATH)], ["FOLDER/a-file"]])), max_size=3).map(
-            lambda parts: [word for part in parts for word in part]))
+        argv = ["summary"] + draw(
+            st.lists(
+                st.one_of(
+                    option(
+                        [
+                            ["--pose", "lean"],
+                            ["--pose", "nope"],
+                            ["--wheels", "wheel_left_joint", "wheel_right_joint"],
+                            ["--lock", "waist_joint"],
+                            ["--wheel-radius", "0.2667"],
+                            ["--wheel-radius", "-1"],
+                            ["--track-width", "nan"],
+                            [str(krang.URDF_PATH)],
+                            ["FOLDER/a-file"],
+                        ]
+                    )
+                ),
+                max_size=3,
+            ).map(lambda parts: [word for part in parts for word in part])
+        )
     elif command == "view":
-        argv = ["view"] + draw(option([[], ["FOLDER/run.npz"], ["FOLDER/junk.npz"], ["FOLDER"],
-                                       ["FOLDER/none.npz"]]))
+        argv = ["view"] + draw(option([[], ["FOLDER/run.npz"], ["FOLDER/junk.npz"], ["FOLDER"], ["FOLDER/none.npz"]]))
         argv += ["--html", draw(option(["FOLDER/out.html", "FOLDER", "FOLDER/a-file/out.html"]))]
-        argv += [word for part in draw(st.lists(option([
-            ["--speed", "2"], ["--speed", "0"], ["--fps", "10"], ["--fps", "1e9"], ["--repeat", "2"],
-            ["--repeat", "0.5"], ["--opacity", "0.5"], ["--opacity", "0"], ["--pose", "lean"], ["--once"],
-            ["--pose", "flying"]]), max_size=3)) for word in part]
+        argv += [
+            word
+            for part in draw(
+                st.lists(
+                    option(
+                        [
+                            ["--speed", "2"],
+                            ["--speed", "0"],
+                            ["--fps", "10"],
+                            ["--fps", "1e9"],
+                            ["--repeat", "2"],
+                            ["--repeat", "0.5"],
+                            ["--opacity", "0.5"],
+                            ["--opacity", "0"],
+                            ["--pose", "lean"],
+                            ["--once"],
+                            ["--pose", "flying"],
+                        ]
+                    ),
+                    max_size=3,
+                )
+            )
+            for word in part
+        ]
     elif command == "sweep":
         argv = ["sweep", "push-recovery"] + _sweep_bad_option(draw)
-        argv += [word for part in draw(st.lists(option([["--runs", "3"], ["--seed", "5"], ["--duration", "0.3"],
-                                                        ["--workers", "1"]]), max_size=2)) for word in part]
+        argv += [
+            word
+            for part in draw(
+                st.lists(
+                    option([["--runs", "3"], ["--seed", "5"], ["--duration", "0.3"], ["--workers", "1"]]), max_size=2
+                )
+            )
+            for word in part
+        ]
     else:
         argv = ["demo"] + draw(option([["--pose", "zero"], ["--output", "FOLDER/a-file"], ["--short", "--bogus"]]))
     return argv
@@ -727,8 +989,9 @@ def command_lines(draw):
 def _cli_process_case(cli_files, argv):
     argv = [word.replace("FOLDER", str(cli_files)) for word in argv]
     (cli_files / "out.html").unlink(missing_ok=True)
-    done = subprocess.run([sys.executable, "-m", "krang.cli", *argv], cwd=ROOT, capture_output=True, text=True,
-                          timeout=600)
+    done = subprocess.run(
+        [sys.executable, "-m", "krang.cli", *argv], cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
     assert "Traceback" not in done.stderr, (argv, done.stderr[-3000:])
     if done.returncode == 2:
         event("refused: exit 2")

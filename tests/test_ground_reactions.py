@@ -40,8 +40,9 @@ def test_multipliers_are_pinocchios_constraint_forces(robot):
         pin.forwardDynamics(model, data, robot.full_input_matrix @ tau, robot.base.constraint_jacobian, np.zeros(3))
         udot = robot.forward_dynamics(q, u, tau)
         reactions = ground_reactions(robot, q, u, udot, tau)
-        np.testing.assert_allclose(reactions.multipliers, data.lambda_c, rtol=1e-8,
-                                   atol=1e-9 * np.abs(data.lambda_c).max())
+        np.testing.assert_allclose(
+            reactions.multipliers, data.lambda_c, rtol=1e-8, atol=1e-9 * np.abs(data.lambda_c).max()
+        )
 
 
 @pytest.mark.parametrize("push", [False, True])
@@ -105,6 +106,7 @@ def test_bad_input(robot):
 
 
 # -- the affine map of (udot, tau) -------------------------------------------------------
+
 
 def _rows(forces):
     """(normal (2,), longitudinal (2,), lateral total) of the map's (6,) rows."""
@@ -177,8 +179,9 @@ def test_the_force_map_is_the_derivative_of_the_reactions(robot):
         return np.array(forces(q, u, robot.forward_dynamics(q, u, tau_, wrenches), external))
 
     h = 1e-2
-    by_tau = np.column_stack([(reactions(tau + h * e) - reactions(tau - h * e)) / (2 * h)
-                              for e in np.eye(robot.n_torques)])
+    by_tau = np.column_stack(
+        [(reactions(tau + h * e) - reactions(tau - h * e)) / (2 * h) for e in np.eye(robot.n_torques)]
+    )
     predicted = map_five(D_udot @ np.linalg.solve(robot.mass_matrix(q), robot.input_matrix(q)) + D_tau)
     np.testing.assert_allclose(predicted, by_tau, rtol=1e-6, atol=1e-6 * np.abs(by_tau).max())
 
@@ -213,14 +216,18 @@ def test_the_contact_condition_rows():
     wheel's forward force past mu/sqrt(2) of its load, the lateral total past that of the total load;
     the normal rows pick the loads."""
     from krang_dyn.analysis.ground_reactions import friction_pyramid, normal_rows
+
     mu, slope = 0.8, 0.8 / np.sqrt(2.0)
     pyramid = friction_pyramid(mu, 3)
     assert pyramid.shape == (8, 9)
     forces = np.array([[0.5 * slope * 100, 10.0, 100.0], [-0.9 * slope * 50, -30.0, 50.0], [0.0, 5.0, 20.0]])
     assert (pyramid @ forces.ravel() >= 0).all()
     np.testing.assert_array_equal(forces.ravel()[normal_rows(3)], [100.0, 50.0, 20.0])
-    for wheel, column, value in ((0, 0, 1.01 * slope * 100), (1, 0, -1.01 * slope * 50),
-                                 (0, 1, 1.01 * slope * 170 + 25.0)):
+    for wheel, column, value in (
+        (0, 0, 1.01 * slope * 100),
+        (1, 0, -1.01 * slope * 50),
+        (0, 1, 1.01 * slope * 170 + 25.0),
+    ):
         out = forces.copy()
         out[wheel, column] = value
         assert (pyramid @ out.ravel() < 0).any(), (wheel, column)

@@ -19,7 +19,10 @@ def _placement(robot, q, side):
 
 def _finite_difference_twist(robot, q, u, side, h=1e-6):
     """World-aligned (linear; angular) velocity of the frame, by central differences of its placement."""
-    after, before = _placement(robot, robot.integrate(q, u, h), side), _placement(robot, robot.integrate(q, u, -h), side)
+    after, before = (
+        _placement(robot, robot.integrate(q, u, h), side),
+        _placement(robot, robot.integrate(q, u, -h), side),
+    )
     linear = (after.translation - before.translation) / (2 * h)
     angular = pin.log3(after.rotation @ before.rotation.T) / (2 * h)
     return np.concatenate([linear, angular])
@@ -34,8 +37,9 @@ def test_jacobian_reproduces_the_end_effector_velocity(robot, side):
         np.testing.assert_allclose(robot.ee_jacobian(q, side) @ u, twist, rtol=1e-6, atol=1e-7)
         rotation = _placement(robot, q, side).rotation
         local = robot.ee_jacobian(q, side, reference="local") @ u
-        np.testing.assert_allclose(local, np.concatenate([rotation.T @ twist[:3], rotation.T @ twist[3:]]),
-                                   rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(
+            local, np.concatenate([rotation.T @ twist[:3], rotation.T @ twist[3:]]), rtol=1e-6, atol=1e-7
+        )
 
 
 @pytest.mark.parametrize("side", SIDES)
@@ -62,8 +66,12 @@ def test_generalized_force_of_a_wrench_matches_its_power(robot, side):
         power = wrench @ _finite_difference_twist(robot, q, u, side)
         assert robot.wrench_forces(q, {side: wrench}) @ u == pytest.approx(power, rel=1e-6, abs=1e-6)
         terms = robot.rhs_terms(q, np.zeros(18), {side: wrench})
-        np.testing.assert_allclose(terms[f"{side}_force"] + terms[f"{side}_torque"],
-                                   robot.wrench_forces(q, {side: wrench}), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            terms[f"{side}_force"] + terms[f"{side}_torque"],
+            robot.wrench_forces(q, {side: wrench}),
+            rtol=1e-12,
+            atol=1e-12,
+        )
         other = "right" if side == "left" else "left"
         np.testing.assert_array_equal(terms[f"{other}_force"], 0.0)
 

@@ -48,8 +48,10 @@ def test_drift_is_the_acceleration_at_constant_speeds(robot, frame, seed):
     before, centre, after = _placements(robot, q, u, frame, (-h, 0.0, h))
     linear = (after.translation - 2 * centre.translation + before.translation) / h**2
     # Angular acceleration: the rate of the angular velocity, itself from placements.
-    angular = (_fd_velocity(robot, robot.integrate(q, u, h), u, frame, 1e-5)[3:]
-               - _fd_velocity(robot, robot.integrate(q, u, -h), u, frame, 1e-5)[3:]) / (2 * h)
+    angular = (
+        _fd_velocity(robot, robot.integrate(q, u, h), u, frame, 1e-5)[3:]
+        - _fd_velocity(robot, robot.integrate(q, u, -h), u, frame, 1e-5)[3:]
+    ) / (2 * h)
     scale = 1 + np.abs(drift).max()
     np.testing.assert_allclose(drift[:3], linear, atol=2e-5 * scale)
     np.testing.assert_allclose(drift[3:], angular, atol=2e-4 * scale)

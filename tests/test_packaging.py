@@ -34,8 +34,13 @@ PACKAGES = sorted(str(p.parent.relative_to(ROOT)) for p in ROOT.glob("krang*/**/
 
 def copy_tree(destination: Path) -> Path:
     """The files a clone of this tree would have (tracked and new, not ignored), copied to ``destination``."""
-    listed = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"], cwd=ROOT,
-                            check=True, capture_output=True, text=True).stdout.split("\0")
+    listed = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.split("\0")
     for name in filter(None, listed):
         source = ROOT / name
         if source.is_file():  # a file deleted but not yet committed is listed too
@@ -46,8 +51,11 @@ def copy_tree(destination: Path) -> Path:
 
 def clean_environment(tmp: Path, **extra: str) -> dict[str, str]:
     """This process's environment without what would lead a child to the source tree or this venv."""
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("PYTHONPATH", "VIRTUAL_ENV", "KRANG_SYMBOLIC_CACHE", "PYTHONHOME", "CC")}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("PYTHONPATH", "VIRTUAL_ENV", "KRANG_SYMBOLIC_CACHE", "PYTHONHOME", "CC")
+    }
     env.update(XDG_CACHE_HOME=str(tmp / "cache"), MPLBACKEND="Agg", **extra)
     return env
 
@@ -56,14 +64,16 @@ def build_wheel(tree: Path, out: Path, env: dict[str, str]) -> tuple[Path, str]:
     """setuptools' ``build_wheel`` hook run on ``tree`` by this interpreter: the wheel and the build's output."""
     out.mkdir(parents=True, exist_ok=True)
     script = f"from setuptools import build_meta; print('WHEEL', build_meta.build_wheel({str(out)!r}))"
-    result = subprocess.run([sys.executable, "-c", script], cwd=tree, capture_output=True, text=True, env=env,
-                            timeout=600)
+    result = subprocess.run(
+        [sys.executable, "-c", script], cwd=tree, capture_output=True, text=True, env=env, timeout=600
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     name = result.stdout.strip().splitlines()[-1].removeprefix("WHEEL ")
     return out / name, result.stdout + result.stderr
 
 
 # -- fast: the wheel ------------------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def wheels(tmp_path_factory) -> dict:
@@ -82,8 +92,13 @@ def _names(wheel: Path) -> set[str]:
 def test_the_wheel_holds_every_package_the_urdf_the_types_and_the_license(wheels):
     names = _names(wheels["compiled"])
     assert all(f"{package}/__init__.py" in names for package in PACKAGES), PACKAGES
-    assert {"krang/urdf/krang.urdf", "krang/parameters.toml", "krang_dyn/py.typed", "krang/py.typed",
-            "krang_dyn/model/_edge.pyi"} <= names
+    assert {
+        "krang/urdf/krang.urdf",
+        "krang/parameters.toml",
+        "krang_dyn/py.typed",
+        "krang/py.typed",
+        "krang_dyn/model/_edge.pyi",
+    } <= names
     dist_info = next(name.split("/")[0] for name in names if name.endswith(".dist-info/METADATA"))
     assert f"{dist_info}/licenses/LICENSE" in names
     with zipfile.ZipFile(wheels["compiled"]) as archive:
@@ -103,6 +118,7 @@ def test_without_a_compiler_the_wheel_is_built_without_the_edge_and_the_build_sa
 
 
 # -- slow: fresh virtual environments -------------------------------------------------------------------------
+
 
 def _run(python: Path, *args: str, env: dict[str, str], cwd: Path, ok: bool = True) -> subprocess.CompletedProcess:
     result = subprocess.run([str(python), *args], capture_output=True, text=True, env=env, cwd=cwd, timeout=1800)
@@ -132,17 +148,39 @@ def fresh(tmp_path_factory) -> dict:
     python = _venv(tmp / "base", env, tmp)
     house = tmp / "wheelhouse"
     # the build's own requirements, then the wheel built from them alone, then everything it and its extras need
-    _run(python, "-m", "pip", "download", "--quiet", "--dest", str(house), "setuptools>=77", "numpy>=2",
-         env=env, cwd=tmp)
+    _run(
+        python, "-m", "pip", "download", "--quiet", "--dest", str(house), "setuptools>=77", "numpy>=2", env=env, cwd=tmp
+    )
     offline = ["--no-index", "--find-links", str(house)]
-    _run(python, "-m", "pip", "wheel", "--quiet", "--no-deps", *offline, "--wheel-dir", str(tmp / "dist"),
-         str(copy_tree(tmp / "tree")), env=env, cwd=tmp)
+    _run(
+        python,
+        "-m",
+        "pip",
+        "wheel",
+        "--quiet",
+        "--no-deps",
+        *offline,
+        "--wheel-dir",
+        str(tmp / "dist"),
+        str(copy_tree(tmp / "tree")),
+        env=env,
+        cwd=tmp,
+    )
     wheel = next((tmp / "dist").glob("krang_dyn-*.whl"))
-    _run(python, "-m", "pip", "download", "--quiet", "--dest", str(house), f"{wheel}[wbc,sweep,symbolic]",
-         env=env, cwd=tmp)
+    _run(
+        python,
+        "-m",
+        "pip",
+        "download",
+        "--quiet",
+        "--dest",
+        str(house),
+        f"{wheel}[wbc,sweep,symbolic]",
+        env=env,
+        cwd=tmp,
+    )
     _run(python, "-m", "pip", "install", "--quiet", *offline, str(wheel), env=env, cwd=tmp)
-    return {"tmp": tmp, "env": env, "python": python, "offline": offline, "wheel": wheel,
-            "bin": python.parent}
+    return {"tmp": tmp, "env": env, "python": python, "offline": offline, "wheel": wheel, "bin": python.parent}
 
 
 def _isolated(python: Path, env: dict[str, str], cwd: Path) -> None:
@@ -167,7 +205,9 @@ def _isolated(python: Path, env: dict[str, str], cwd: Path) -> None:
 def test_the_base_install_is_isolated_and_has_no_extra(fresh):
     _isolated(fresh["python"], fresh["env"], fresh["tmp"])
     # the negative control: a .pth back to this interpreter's site-packages, as the old test had, is seen
-    site = Path(json.loads(_run(fresh["python"], "-c", ISOLATION, env=fresh["env"], cwd=fresh["tmp"]).stdout)["site"][0])
+    site = Path(
+        json.loads(_run(fresh["python"], "-c", ISOLATION, env=fresh["env"], cwd=fresh["tmp"]).stdout)["site"][0]
+    )
     outer = next(p for p in sys.path if p.endswith("site-packages"))
     (site / "_outer.pth").write_text(f"import site; site.addsitedir({outer!r})\n")
     try:
@@ -175,9 +215,11 @@ def test_the_base_install_is_isolated_and_has_no_extra(fresh):
             _isolated(fresh["python"], fresh["env"], fresh["tmp"])
     finally:
         (site / "_outer.pth").unlink()
-    script = ("import importlib.util, json, krang, krang_dyn; print(json.dumps([krang_dyn.__file__, "
-              "[m for m in ('proxsuite', 'dask', 'distributed', 'pandas', 'pyarrow', 'sympy') "
-              "if importlib.util.find_spec(m)]]))")
+    script = (
+        "import importlib.util, json, krang, krang_dyn; print(json.dumps([krang_dyn.__file__, "
+        "[m for m in ('proxsuite', 'dask', 'distributed', 'pandas', 'pyarrow', 'sympy') "
+        "if importlib.util.find_spec(m)]]))"
+    )
     path, extras_found = json.loads(_run(fresh["python"], "-c", script, env=fresh["env"], cwd=fresh["tmp"]).stdout)
     assert Path(path).is_relative_to(fresh["tmp"] / "base") and extras_found == []
 
@@ -209,16 +251,24 @@ def test_the_base_install_refuses_a_command_that_needs_an_extra_in_one_line(fres
 
 
 FEATURES = {
-    "wbc": ("import krang, numpy as np; from krang_dyn import WholeBodyController, simulate; r = krang.load(); "
-            "c = WholeBodyController(r, posture=krang.POSES['home']); "
-            "res = simulate(r, r.configuration(krang.POSES['home']), duration=0.01, controller=c, progress=False); "
-            "print(len(res.t), bool(np.isfinite(res.tau).all()))", "11 True"),
-    "sweep": ("import tempfile, krang_dyn as k; from krang.sweeps import push_recovery, default_space; "
-              "t = k.run_sweep(push_recovery(0.2, 'home'), default_space(2, 0), tempfile.mkdtemp(), n_workers=1, "
-              "progress=False); "
-              "print(len(t), sorted(t['run']))", "2 [0, 1]"),
-    "symbolic": ("from krang import symbolic as K; m = K.numeric_model('a', K.WIP); print(type(m).__name__)",
-                 "NumericModel"),
+    "wbc": (
+        "import krang, numpy as np; from krang_dyn import WholeBodyController, simulate; r = krang.load(); "
+        "c = WholeBodyController(r, posture=krang.POSES['home']); "
+        "res = simulate(r, r.configuration(krang.POSES['home']), duration=0.01, controller=c, progress=False); "
+        "print(len(res.t), bool(np.isfinite(res.tau).all()))",
+        "11 True",
+    ),
+    "sweep": (
+        "import tempfile, krang_dyn as k; from krang.sweeps import push_recovery, default_space; "
+        "t = k.run_sweep(push_recovery(0.2, 'home'), default_space(2, 0), tempfile.mkdtemp(), n_workers=1, "
+        "progress=False); "
+        "print(len(t), sorted(t['run']))",
+        "2 [0, 1]",
+    ),
+    "symbolic": (
+        "from krang import symbolic as K; m = K.numeric_model('a', K.WIP); print(type(m).__name__)",
+        "NumericModel",
+    ),
 }
 """Extra -> (a script using its feature, what it prints)."""
 
@@ -242,16 +292,17 @@ def test_without_a_compiler_pip_install_of_a_clone_installs_and_warns_once(fresh
     tmp, env = fresh["tmp"], fresh["env"]
     python = _venv(tmp / "no-cc", env, tmp)
     tree = copy_tree(tmp / "tree-no-cc")
-    _run(python, "-m", "pip", "install", "--quiet", *fresh["offline"], ".", env={**env, "CC": "/bin/false"},
-         cwd=tree)
+    _run(python, "-m", "pip", "install", "--quiet", *fresh["offline"], ".", env={**env, "CC": "/bin/false"}, cwd=tree)
     _isolated(python, env, tmp)
     summary = _run(tmp / "no-cc" / "bin" / "krang-dyn", "summary", env=env, cwd=tmp)
     warnings = [line for line in summary.stderr.splitlines() if "Warning" in line]
     assert len(warnings) == 1 and "slower" in warnings[0] and "_edge" in warnings[0], summary.stderr
-    script = ("import json, warnings, numpy as np, krang; warnings.simplefilter('ignore'); r = krang.load(); "
-              "q = r.configuration(krang.POSES['home']); u = np.linspace(-1, 1, r.n_speeds); "
-              "print(json.dumps([type(r._edge).__name__, r.mass_matrix(q).tolist(), "
-              "r.nonlinear_effects(q, u).tolist()]))")
+    script = (
+        "import json, warnings, numpy as np, krang; warnings.simplefilter('ignore'); r = krang.load(); "
+        "q = r.configuration(krang.POSES['home']); u = np.linspace(-1, 1, r.n_speeds); "
+        "print(json.dumps([type(r._edge).__name__, r.mass_matrix(q).tolist(), "
+        "r.nonlinear_effects(q, u).tolist()]))"
+    )
     kind, A, h = json.loads(_run(python, "-c", script, env=env, cwd=tmp).stdout)
     compiled_kind, A_c, h_c = json.loads(_run(fresh["python"], "-c", script, env=env, cwd=tmp).stdout)
     assert kind == "RefusingEdge" and compiled_kind == "Edge"

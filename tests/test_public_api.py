@@ -28,8 +28,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 HIDDEN = sorted({module for modules in extras.EXTRAS.values() for module in modules})
 
-NEEDS_EXTRA = {"WholeBodyController": "wbc", "run_sweep": "sweep", "run_serial": "sweep", "rerun": "sweep",
-               "ResultStore": "sweep", "symbolic": "symbolic"}
+NEEDS_EXTRA = {
+    "WholeBodyController": "wbc",
+    "run_sweep": "sweep",
+    "run_serial": "sweep",
+    "rerun": "sweep",
+    "ResultStore": "sweep",
+    "symbolic": "symbolic",
+}
 
 SCRIPT = r"""
 import json
@@ -90,8 +96,13 @@ print(json.dumps(report))
 
 
 def _run(hidden: list[str]) -> dict:
-    result = subprocess.run([sys.executable, "-c", SCRIPT, ",".join(hidden), ",".join(NEEDS_EXTRA)], cwd=ROOT,
-                            capture_output=True, text=True, timeout=300)
+    result = subprocess.run(
+        [sys.executable, "-c", SCRIPT, ",".join(hidden), ",".join(NEEDS_EXTRA)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert result.returncode == 0, result.stderr
     return json.loads(result.stdout.strip().splitlines()[-1])
 
@@ -139,8 +150,12 @@ def test_every_public_name_resolves_to_its_owner():
 def test_missing_extra_error_is_a_krang_dyn_error_and_an_import_error():
     error = MissingExtraError("krang_dyn.WholeBodyController", "wbc", "proxsuite")
     assert isinstance(error, KrangDynError) and isinstance(error, ImportError)
-    assert (error.feature, error.extra, error.missing, error.name) == ("krang_dyn.WholeBodyController", "wbc",
-                                                                         "proxsuite", "proxsuite")
+    assert (error.feature, error.extra, error.missing, error.name) == (
+        "krang_dyn.WholeBodyController",
+        "wbc",
+        "proxsuite",
+        "proxsuite",
+    )
     assert "pip install 'krang-dyn[wbc]'" in str(error)
     with pytest.raises(MissingExtraError) as raised:
         extras.EXTRAS["no_such_extra"] = ("no_such_module_krang_dyn_test",)
@@ -192,9 +207,17 @@ def _code_blocks(path: Path) -> list[str]:
     return re.findall(r"```python\n(.*?)```", path.read_text(), re.S)
 
 
-@pytest.mark.parametrize("path", ["README.md", "docs/whole-body-control.md", "docs/sweeps.md",
-                                  "docs/getting-started.md", "docs/wheel-legged.md",
-                                  *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "examples").glob("*.py"))])
+@pytest.mark.parametrize(
+    "path",
+    [
+        "README.md",
+        "docs/whole-body-control.md",
+        "docs/sweeps.md",
+        "docs/getting-started.md",
+        "docs/wheel-legged.md",
+        *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "examples").glob("*.py")),
+    ],
+)
 def test_the_readme_docs_and_examples_use_only_top_level_names(path):
     file = ROOT / path
     blocks = [file.read_text()] if file.suffix == ".py" else _code_blocks(file)
@@ -212,14 +235,19 @@ def test_the_top_level_check_catches_a_module_path():
     assert _not_top_level("import krang_dyn\nkrang_dyn.control.balance.BalanceController") == {"control"}
     assert _not_top_level("import krang_dyn.viz.scene") == {"path:viz"}
     assert _not_top_level("from krang_dyn import no_such_name") == {"no_such_name"}
-    assert _not_top_level("from krang_dyn import simulate, BalanceController\nimport krang_dyn\n"
-                          "krang_dyn.load_robot") == set()
+    assert (
+        _not_top_level("from krang_dyn import simulate, BalanceController\nimport krang_dyn\nkrang_dyn.load_robot")
+        == set()
+    )
 
 
 def test_the_api_index_lists_every_public_name():
     text = (ROOT / "docs" / "api" / "index.md").read_text()
     listed = set(re.findall(r"`krang_dyn\.([A-Za-z_]+)[ `]", text))
-    errors = {name for name in krang_dyn.__all__ if isinstance(getattr(krang_dyn, name), type)
-              and issubclass(getattr(krang_dyn, name), KrangDynError)}
+    errors = {
+        name
+        for name in krang_dyn.__all__
+        if isinstance(getattr(krang_dyn, name), type) and issubclass(getattr(krang_dyn, name), KrangDynError)
+    }
     assert TOP_LEVEL - {"errors"} - errors <= listed, sorted(TOP_LEVEL - {"errors"} - errors - listed)
     assert listed <= TOP_LEVEL, sorted(listed - TOP_LEVEL)

@@ -84,8 +84,9 @@ def test_coriolis_matrix_times_u_plus_Q_is_the_nonlinear_effects(robot):
     rng = np.random.default_rng(14)
     for _ in range(20):
         q, u = random_state(robot, rng)
-        np.testing.assert_allclose(robot.coriolis_matrix(q, u) @ u + robot.gravity(q),
-                                   robot.nonlinear_effects(q, u), rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(
+            robot.coriolis_matrix(q, u) @ u + robot.gravity(q), robot.nonlinear_effects(q, u), rtol=1e-10, atol=1e-9
+        )
 
 
 def test_forward_dynamics_solves_the_reduced_equation(robot):
@@ -122,7 +123,9 @@ def test_inverse_dynamics_reports_what_no_motor_can_do_on_the_pitch_row(robot):
     np.testing.assert_array_equal(np.delete(result.residual, pitch), 0.0)
     F = robot.mass_matrix(q) @ udot + robot.nonlinear_effects(q, u)
     np.testing.assert_allclose(result.generalized_forces, F, rtol=1e-10, atol=1e-9)
-    np.testing.assert_allclose(robot.input_matrix(robot.configuration()) @ result.torques + result.residual, F, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(
+        robot.input_matrix(robot.configuration()) @ result.torques + result.residual, F, rtol=1e-10, atol=1e-9
+    )
 
 
 def test_energy_is_conserved_without_inputs(robot):

@@ -26,10 +26,15 @@ def reference() -> dict[str, np.ndarray]:
 
 def fast_terms(robot, coords: dict[str, float], u: np.ndarray) -> dict[str, np.ndarray]:
     q = robot.configuration(coords)
-    return {"A": robot.mass_matrix(q), "Cu": robot.coriolis_matrix(q, u) @ u, "Q": robot.gravity(q),
-            "B": robot.input_matrix(q), "J_L": robot.ee_jacobian(q, "left", reference="world"),
-            "J_R": robot.ee_jacobian(q, "right", reference="world"),
-            "Cu_nle": robot.nonlinear_effects(q, u) - robot.gravity(q)}
+    return {
+        "A": robot.mass_matrix(q),
+        "Cu": robot.coriolis_matrix(q, u) @ u,
+        "Q": robot.gravity(q),
+        "B": robot.input_matrix(q),
+        "J_L": robot.ee_jacobian(q, "left", reference="world"),
+        "J_R": robot.ee_jacobian(q, "right", reference="world"),
+        "Cu_nle": robot.nonlinear_effects(q, u) - robot.gravity(q),
+    }
 
 
 def worst_errors(robot, reference: dict[str, np.ndarray]) -> dict[str, tuple[float, str]]:

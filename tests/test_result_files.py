@@ -26,9 +26,15 @@ def result(robot):
     rng = np.random.default_rng(3)
     # Frames in an order that is not sorted, texts longer than any fixed width.
     return dataclasses.replace(
-        run, environment_wrenches={"torso": rng.normal(size=(n, 6)), "base": rng.normal(size=(n, 6))},
-        events=[Event("slip", 0.004, LONG, "left", 0.7), Event("lift_off", 0.006, "", "right" * 30),
-                Event("diverged", 0.009, "speed", "state", math.inf), Event("fall", 0.01, "x", "pitch")])
+        run,
+        environment_wrenches={"torso": rng.normal(size=(n, 6)), "base": rng.normal(size=(n, 6))},
+        events=[
+            Event("slip", 0.004, LONG, "left", 0.7),
+            Event("lift_off", 0.006, "", "right" * 30),
+            Event("diverged", 0.009, "speed", "state", math.inf),
+            Event("fall", 0.01, "x", "pitch"),
+        ],
+    )
 
 
 @pytest.fixture(scope="module")
@@ -63,8 +69,10 @@ def test_a_result_comes_back_equal_field_for_field(result, saved):
 
 def test_the_old_fixed_width_cut_the_detail():
     """Negative control: the 200-character field the file used to have loses the end of LONG."""
-    cut = np.array([("slip", 0.0, LONG, "", 0.0)],
-                   dtype=[("kind", "U16"), ("t", float), ("detail", "U200"), ("subject", "U64"), ("value", float)])
+    cut = np.array(
+        [("slip", 0.0, LONG, "", 0.0)],
+        dtype=[("kind", "U16"), ("t", float), ("detail", "U200"), ("subject", "U64"), ("value", float)],
+    )
     assert len(LONG) > 200 and cut["detail"][0] != LONG
 
 
@@ -93,32 +101,36 @@ def _put(index, value):
     def change(array):
         array[index] = value
         return array
+
     return change
 
 
-@pytest.mark.parametrize("key, change, argument", [
-    ("t", _put(3, math.nan), "t"),
-    ("t", _put(3, 0.0), "t"),  # not increasing
-    ("t", lambda t: t * 2, "t"),  # beyond the duration
-    ("q", _put((2, 0), math.nan), "q"),
-    ("u", _put((4, 5), math.inf), "u"),
-    ("tau", _put((1, 0), -math.inf), "tau"),
-    ("coordinates", _put((0, 0), math.nan), "coordinates"),
-    ("kinetic", _put(2, math.nan), "kinetic"),
-    ("com", _put((2, 2), math.inf), "com"),
-    ("normal", _put((2, 1), math.nan), "normal"),
-    ("friction_ratio", _put((2, 1), math.nan), "friction_ratio"),
-    ("friction_ratio", _put((2, 1), -1.0), "friction_ratio"),
-    ("environment_wrenches", _put((0, 1, 2), math.nan), "environment_wrenches['torso']"),
-    ("duration", lambda d: np.array(math.nan), "duration"),
-    ("duration", lambda d: np.array(-1.0), "duration"),
-    ("duration", lambda d: np.array("1.0"), "duration"),
-    ("wall_time", lambda w: np.array(-1.0), "wall_time"),
-    ("events", _put((1,), ("slip", math.nan, "x", "left", 0.0)), "events[1].t"),
-    ("events", _put((1,), ("bounce", 0.001, "x", "left", 0.0)), "events[1].kind"),
-    ("q", lambda q: q.astype(np.complex128), "q"),
-    ("u", lambda u: u > 0, "u"),
-])
+@pytest.mark.parametrize(
+    "key, change, argument",
+    [
+        ("t", _put(3, math.nan), "t"),
+        ("t", _put(3, 0.0), "t"),  # not increasing
+        ("t", lambda t: t * 2, "t"),  # beyond the duration
+        ("q", _put((2, 0), math.nan), "q"),
+        ("u", _put((4, 5), math.inf), "u"),
+        ("tau", _put((1, 0), -math.inf), "tau"),
+        ("coordinates", _put((0, 0), math.nan), "coordinates"),
+        ("kinetic", _put(2, math.nan), "kinetic"),
+        ("com", _put((2, 2), math.inf), "com"),
+        ("normal", _put((2, 1), math.nan), "normal"),
+        ("friction_ratio", _put((2, 1), math.nan), "friction_ratio"),
+        ("friction_ratio", _put((2, 1), -1.0), "friction_ratio"),
+        ("environment_wrenches", _put((0, 1, 2), math.nan), "environment_wrenches['torso']"),
+        ("duration", lambda d: np.array(math.nan), "duration"),
+        ("duration", lambda d: np.array(-1.0), "duration"),
+        ("duration", lambda d: np.array("1.0"), "duration"),
+        ("wall_time", lambda w: np.array(-1.0), "wall_time"),
+        ("events", _put((1,), ("slip", math.nan, "x", "left", 0.0)), "events[1].t"),
+        ("events", _put((1,), ("bounce", 0.001, "x", "left", 0.0)), "events[1].kind"),
+        ("q", lambda q: q.astype(np.complex128), "q"),
+        ("u", lambda u: u > 0, "u"),
+    ],
+)
 def test_content_a_file_may_not_hold_is_refused_naming_the_field(saved, tmp_path, key, change, argument):
     with pytest.raises(InvalidInputError) as caught:
         load_result(_edited(saved, tmp_path, **{key: change}))
@@ -160,20 +172,29 @@ def test_paths_that_are_not_paths_get_a_named_type_error(result, bad):
 
 def test_a_folder_is_not_a_result_file(result, tmp_path):
     (tmp_path / "run.npz").mkdir()
-    for call, path in ((load_result, tmp_path), (result.save_npz, tmp_path), (result.save_npz, tmp_path / "run"),
-                       (result.save_csv, tmp_path), (playbacks.load_result, tmp_path), (result.save_npz, "")):
+    for call, path in (
+        (load_result, tmp_path),
+        (result.save_npz, tmp_path),
+        (result.save_npz, tmp_path / "run"),
+        (result.save_csv, tmp_path),
+        (playbacks.load_result, tmp_path),
+        (result.save_npz, ""),
+    ):
         with pytest.raises(InvalidInputError) as caught:
             call(path)
         assert caught.value.argument == "path"
 
 
-@pytest.mark.parametrize("changes, argument", [
-    ({"q": "nan"}, "q"),
-    ({"events": [Event("slip", 0.001, "ends in NUL\x00", "left")]}, "events[0].detail"),
-    ({"events": [Event("slip", math.inf, "x", "left")]}, "events[0].t"),
-    ({"duration": 0.0}, "duration"),
-    ({"coordinate_names": ("x0", 3)}, "coordinate_names[1]"),
-])
+@pytest.mark.parametrize(
+    "changes, argument",
+    [
+        ({"q": "nan"}, "q"),
+        ({"events": [Event("slip", 0.001, "ends in NUL\x00", "left")]}, "events[0].detail"),
+        ({"events": [Event("slip", math.inf, "x", "left")]}, "events[0].t"),
+        ({"duration": 0.0}, "duration"),
+        ({"coordinate_names": ("x0", 3)}, "coordinate_names[1]"),
+    ],
+)
 def test_saving_refuses_what_loading_would(result, tmp_path, changes, argument):
     if changes.get("q") == "nan":
         q = result.q.copy()

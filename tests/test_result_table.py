@@ -38,16 +38,24 @@ def result(robot):
     n = len(run.t)
     rng = np.random.default_rng(5)
     return dataclasses.replace(
-        run, environment_wrenches={"torso": rng.normal(size=(n, 6)), "base": rng.normal(size=(n, 6))},
-        events=[Event("slip", 0.004, LONG, "left", 0.7), Event("diverged", 0.009, "speed", "state", math.inf),
-                Event("fall", 0.01, "x", "pitch")])
+        run,
+        environment_wrenches={"torso": rng.normal(size=(n, 6)), "base": rng.normal(size=(n, 6))},
+        events=[
+            Event("slip", 0.004, LONG, "left", 0.7),
+            Event("diverged", 0.009, "speed", "state", math.inf),
+            Event("fall", 0.01, "x", "pitch"),
+        ],
+    )
 
 
 @pytest.fixture(scope="module")
 def files(result, tmp_path_factory) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("table")
-    return {"parquet": result.save_parquet(folder / "run"), "npz": result.save_npz(folder / "run"),
-            "csv": result.save_csv(folder / "run.csv")}
+    return {
+        "parquet": result.save_parquet(folder / "run"),
+        "npz": result.save_npz(folder / "run"),
+        "csv": result.save_csv(folder / "run.csv"),
+    }
 
 
 def test_parquet_comes_back_equal_field_for_field_as_npz_does(result, files):
@@ -83,10 +91,19 @@ def test_the_columns_are_the_series_named(result, robot):
     for name in robot.coordinate_names:
         np.testing.assert_array_equal(frame[name], result.coordinate(name))
     np.testing.assert_array_equal(frame[["normal_left", "normal_right"]].to_numpy(), result.normal)
-    np.testing.assert_array_equal(frame[[f"environment[base]_{c}" for c in ("fx", "fy", "fz", "mx", "my", "mz")]],
-                                  result.environment_wrenches["base"])
-    widths = {"": 1, "nq": robot.model.nq, "coordinates": len(robot.coordinate_names), "speeds": robot.n_speeds,
-              "torques": robot.n_torques, "axes": 3, "wheels": 2}
+    np.testing.assert_array_equal(
+        frame[[f"environment[base]_{c}" for c in ("fx", "fy", "fz", "mx", "my", "mz")]],
+        result.environment_wrenches["base"],
+    )
+    widths = {
+        "": 1,
+        "nq": robot.model.nq,
+        "coordinates": len(robot.coordinate_names),
+        "speeds": robot.n_speeds,
+        "torques": robot.n_torques,
+        "axes": 3,
+        "wheels": 2,
+    }
     assert frame.shape[1] == sum(widths[s.columns] for s in SERIES) + 6 * len(result.environment_wrenches)
     assert frame.attrs["events"][0]["detail"] == LONG and frame.attrs["speed_names"] == list(robot.speed_names)
 
@@ -116,22 +133,30 @@ def _set(key, value):
     def change(meta):
         meta[key] = value
         return meta
+
     return change
 
 
-@pytest.mark.parametrize("edit, argument", [
-    ({"table": lambda t: t.drop(["u_x"])}, "u_x"),
-    ({"table": lambda t: t.set_column(t.column_names.index("t"), "t", pa.array(np.zeros(t.num_rows)))}, "t"),
-    ({"table": lambda t: t.set_column(t.column_names.index("kinetic"), "kinetic",
-                                      pa.array(["1"] * t.num_rows))}, "kinetic"),
-    ({"metadata": _set("events", [{"kind": "slip"}])}, "events[0]"),
-    ({"metadata": _set("events", [{"kind": "bounce", "t": 0.001, "detail": "", "subject": "", "value": 0}])},
-     "events[0].kind"),
-    ({"metadata": _set("speed_names", "x")}, "speed_names"),
-    ({"metadata": _set("nq", -1)}, "nq"),
-    ({"metadata": _set("duration", "1.0")}, "duration"),
-    ({"metadata": _set("environment_frames", ["torso", "hand"])}, "environment[hand]_fx"),
-])
+@pytest.mark.parametrize(
+    "edit, argument",
+    [
+        ({"table": lambda t: t.drop(["u_x"])}, "u_x"),
+        ({"table": lambda t: t.set_column(t.column_names.index("t"), "t", pa.array(np.zeros(t.num_rows)))}, "t"),
+        (
+            {"table": lambda t: t.set_column(t.column_names.index("kinetic"), "kinetic", pa.array(["1"] * t.num_rows))},
+            "kinetic",
+        ),
+        ({"metadata": _set("events", [{"kind": "slip"}])}, "events[0]"),
+        (
+            {"metadata": _set("events", [{"kind": "bounce", "t": 0.001, "detail": "", "subject": "", "value": 0}])},
+            "events[0].kind",
+        ),
+        ({"metadata": _set("speed_names", "x")}, "speed_names"),
+        ({"metadata": _set("nq", -1)}, "nq"),
+        ({"metadata": _set("duration", "1.0")}, "duration"),
+        ({"metadata": _set("environment_frames", ["torso", "hand"])}, "environment[hand]_fx"),
+    ],
+)
 def test_content_a_parquet_file_may_not_hold_is_refused_naming_the_field(files, tmp_path, edit, argument):
     with pytest.raises(InvalidInputError) as caught:
         load_result(_rewritten(files, tmp_path, **edit))
@@ -188,14 +213,22 @@ print(json.dumps(answers))
 """
 
 
-@pytest.mark.parametrize("hidden, refused", [
-    ("pandas,pyarrow", {"to_dataframe", "save_parquet", "load_result"}),
-    ("pyarrow", {"save_parquet", "load_result"}),
-    ("sympy", set()),  # the negative control: hiding another extra's module changes nothing
-])
+@pytest.mark.parametrize(
+    "hidden, refused",
+    [
+        ("pandas,pyarrow", {"to_dataframe", "save_parquet", "load_result"}),
+        ("pyarrow", {"save_parquet", "load_result"}),
+        ("sympy", set()),  # the negative control: hiding another extra's module changes nothing
+    ],
+)
 def test_without_pandas_or_pyarrow_the_table_is_a_named_error(files, tmp_path, hidden, refused):
-    out = subprocess.run([sys.executable, "-c", HIDE, hidden, str(tmp_path / "new.parquet"), str(files["parquet"])],
-                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-c", HIDE, hidden, str(tmp_path / "new.parquet"), str(files["parquet"])],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stderr
     answers = json.loads(out.stdout.strip().splitlines()[-1])
     for name, answer in answers.items():

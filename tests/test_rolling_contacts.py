@@ -37,9 +37,14 @@ def upkie():
 
 def random_state(robot, rng, speed=1.0):
     """An asymmetric stance on the ground and admissible speeds."""
-    coordinates = {"x": rng.uniform(-1, 1), "y": rng.uniform(-1, 1), "yaw": rng.uniform(-np.pi, np.pi),
-                   "pitch": rng.uniform(-0.4, 0.4), "left_wheel": rng.uniform(-10, 10),
-                   "right_wheel": rng.uniform(-10, 10)}
+    coordinates = {
+        "x": rng.uniform(-1, 1),
+        "y": rng.uniform(-1, 1),
+        "yaw": rng.uniform(-np.pi, np.pi),
+        "pitch": rng.uniform(-0.4, 0.4),
+        "left_wheel": rng.uniform(-10, 10),
+        "right_wheel": rng.uniform(-10, 10),
+    }
     for side, sign in (("left", 1), ("right", -1)):
         coordinates[f"{side}_hip"] = sign * rng.uniform(0.0, 1.0)
         coordinates[f"{side}_knee"] = -sign * rng.uniform(0.3, 2.0)
@@ -50,6 +55,7 @@ def random_state(robot, rng, speed=1.0):
 
 # -- tests ---------------------------------------------------------------------------
 
+
 def test_wheel_rim_comes_from_the_tire_cylinder_not_the_joint_origin(upkie):
     for wheel in upkie.base.wheels:
         assert wheel.radius == pytest.approx(TIRE_RADIUS)
@@ -59,8 +65,16 @@ def test_wheel_rim_comes_from_the_tire_cylinder_not_the_joint_origin(upkie):
     pin.framesForwardKinematics(upkie.model, data, q)
     points = upkie.contact_points(q)
     for k, wheel in enumerate(WHEELS):
-        assert np.linalg.norm(points[k] - lowest_point(data.oMf[upkie.model.getFrameId(TIRES[wheel])].translation,
-                                                       data.oMf[upkie.model.getFrameId(TIRES[wheel])].rotation[:, 2])) < 1e-12
+        assert (
+            np.linalg.norm(
+                points[k]
+                - lowest_point(
+                    data.oMf[upkie.model.getFrameId(TIRES[wheel])].translation,
+                    data.oMf[upkie.model.getFrameId(TIRES[wheel])].rotation[:, 2],
+                )
+            )
+            < 1e-12
+        )
         # the URDF's "..._contact" frame is not the contact point
         assert np.linalg.norm(data.oMf[upkie.model.getFrameId(f"{wheel[:-6]}_contact")].translation - points[k]) > 1e-3
 
@@ -100,7 +114,9 @@ def test_constraint_rate_matches_finite_differences_of_G(upkie):
         v = rng.standard_normal(model.nv)  # any velocity, rolling or not
         kin = upkie.core.contact_kinematics(q, v)
         h = 1e-6
-        G = [upkie.core.contact_kinematics(pin.integrate(model, q, v * t), np.zeros(model.nv)).jacobian for t in (h, -h)]
+        G = [
+            upkie.core.contact_kinematics(pin.integrate(model, q, v * t), np.zeros(model.nv)).jacobian for t in (h, -h)
+        ]
         fd = (G[0] - G[1]) / (2 * h)
         assert np.abs(kin.jacobian_rate - fd).max() < 1e-7
         assert np.allclose(kin.drift, kin.jacobian_rate @ v)
@@ -120,8 +136,12 @@ def test_rolling_rim_drift_is_not_a_fixed_points(upkie):
     for k, wheel in enumerate(upkie.base.wheels):
         spin = v[model.joints[wheel.joint_id].idx_v]
         assert abs(spin) == pytest.approx(1.3 / TIRE_RADIUS, rel=1e-9)
-        frame = pin.Frame("contact", wheel.joint_id, data.oMi[wheel.joint_id].actInv(pin.SE3(np.eye(3), kin.points[k])),
-                          pin.FrameType.OP_FRAME)
+        frame = pin.Frame(
+            "contact",
+            wheel.joint_id,
+            data.oMi[wheel.joint_id].actInv(pin.SE3(np.eye(3), kin.points[k])),
+            pin.FrameType.OP_FRAME,
+        )
         fixed = pin.Model(model)
         fid = fixed.addFrame(frame)
         fdata = fixed.createData()
@@ -164,7 +184,7 @@ def test_a_wrong_drift_breaks_the_kkt_agreement(upkie):
         pin.forwardKinematics(model, data, q, v)
         pin.updateFramePlacements(model, data)
         w = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED).angular
-        wrong[3 * k:3 * k + 3] -= np.cross(w, point_rate(upkie, q, v, TIRES[wheel]))
+        wrong[3 * k : 3 * k + 3] -= np.cross(w, point_rate(upkie, q, v, TIRES[wheel]))
     vdot_wrong = pin.forwardDynamics(model, data, q, v, np.zeros(model.nv), G_w, wrong, 0.0)
     udot = upkie.forward_dynamics(q, u, np.zeros(upkie.n_torques))
     assert np.abs(udot - vdot_wrong[upkie.speed_velocity_indices]).max() > 1e-3
@@ -226,8 +246,9 @@ def test_contact_forces_near_the_stance_match_pinocchio_and_grow_without_bound(u
         pin.forwardDynamics(model, data, q, v, np.zeros(model.nv), G_w, gamma_w, 0.0)
         reference = -data.lambda_c  # Pinocchio's multipliers carry the other sign
         for k in range(2):
-            assert np.linalg.norm(forces[3 * k:3 * k + 3]) == pytest.approx(np.linalg.norm(reference[3 * k:3 * k + 3]),
-                                                                            rel=1e-6)
+            assert np.linalg.norm(forces[3 * k : 3 * k + 3]) == pytest.approx(
+                np.linalg.norm(reference[3 * k : 3 * k + 3]), rel=1e-6
+            )
         lateral.append(abs(forces[1]))
     assert lateral[1] > 20 * lateral[0]
 
@@ -265,6 +286,7 @@ def test_load_robot_takes_the_root_kind_for_wheels_anywhere_in_the_tree():
     from krang_dyn import WheeledRobot, load_robot
     from krang_dyn.errors import InvalidInputError
     from tests.third_party import UPKIE_CROUCH, UPKIE_WHEELS, upkie_urdf
+
     robot = load_robot(upkie_urdf(), UPKIE_WHEELS, root="free_flyer", stance=UPKIE_CROUCH, name="my upkie")
     assert isinstance(robot, WheeledRobot) and robot.n_speeds == 7
     assert robot.evaluation == "rolling-contacts" and robot.name == "my upkie"
@@ -286,6 +308,7 @@ def test_the_viewer_shows_upkie(tmp_path):
     from tests.third_party import load_upkie, upkie_urdf
     from krang_dyn.viz.html_export import export_html
     from krang_dyn.viz.scene import Scene
+
     robot = load_upkie()
     scene = Scene(robot, upkie_urdf())
     assert sum(shape is not None for shape in scene.shapes) >= 1

@@ -64,11 +64,12 @@ def test_power_balance_with_torques_and_push(robot):
         # Sinusoids plus joint damping (torque k drives speed k + 1 for the tree joints).
         return amplitude * np.sin(frequency * t) - 2.0 * np.concatenate(([0.0, 0.0], u[3:]))
 
-    push = {"torso": lambda t: np.array([30.0, -10.0, 5.0, 0.0, 1.0, 0.0]) if 0.3 <= t < 0.5 else np.zeros(6),
-            "left": lambda t: np.array([0.0, 5.0 * np.sin(t), 0.0, 0.0, 0.0, 0.0])}
+    push = {
+        "torso": lambda t: np.array([30.0, -10.0, 5.0, 0.0, 1.0, 0.0]) if 0.3 <= t < 0.5 else np.zeros(6),
+        "left": lambda t: np.array([0.0, 5.0 * np.sin(t), 0.0, 0.0, 0.0, 0.0]),
+    }
     q = robot.configuration({**krang.POSES["home"], "q_imu": 0.1})
-    result = simulate(robot, q, duration=1.5, dt=1e-3, controller=controller, wrenches=push, progress=False,
-                      stop_on=())
+    result = simulate(robot, q, duration=1.5, dt=1e-3, controller=controller, wrenches=push, progress=False, stop_on=())
     work = result.work_actuators + result.work_external
     assert np.abs(result.work_external).max() > 0.1 and np.abs(result.work_actuators).max() > 1.0
     assert np.abs(result.energy_balance_error).max() <= 1e-6 * max(np.abs(work).max(), result.kinetic.max())
@@ -79,8 +80,9 @@ def test_rk4_is_fourth_order_while_turning(robot):
     u = np.zeros(robot.n_speeds)
     u[0], u[1], u[3] = 0.5, 2.0, 1.0
     finals = [simulate(robot, q, u, duration=0.2, dt=dt, progress=False, stop_on=()) for dt in (4e-3, 2e-3, 1e-3)]
-    reference = simulate(robot, q, u, duration=0.2, dt=1e-3, method="adaptive", rtol=1e-12, atol=1e-13,
-                         progress=False, stop_on=())
+    reference = simulate(
+        robot, q, u, duration=0.2, dt=1e-3, method="adaptive", rtol=1e-12, atol=1e-13, progress=False, stop_on=()
+    )
     errors = [np.abs(r.coordinates[-1] - reference.coordinates[-1]).max() for r in finals]
     assert 10 < errors[0] / errors[1] < 22 and 10 < errors[1] / errors[2] < 22
     assert errors[2] < 1e-8
@@ -88,8 +90,9 @@ def test_rk4_is_fourth_order_while_turning(robot):
 
 def test_adaptive_conserves_energy(robot):
     q, u = _passive_start(robot)
-    result = simulate(robot, q, u, duration=0.5, dt=1e-2, method="adaptive", rtol=1e-10, atol=1e-12,
-                      progress=False, stop_on=())
+    result = simulate(
+        robot, q, u, duration=0.5, dt=1e-2, method="adaptive", rtol=1e-10, atol=1e-12, progress=False, stop_on=()
+    )
     assert _drift(result) <= 1e-7
 
 
@@ -112,8 +115,16 @@ def test_controller_is_held_between_samples(robot):
         calls.append(t)
         return np.full(robot.n_torques, float(len(calls)))
 
-    result = simulate(robot, krang.load().configuration(krang.POSES["home"]), duration=0.02, dt=1e-3,
-                      controller=controller, control_period=5e-3, progress=False, stop_on=())
+    result = simulate(
+        robot,
+        krang.load().configuration(krang.POSES["home"]),
+        duration=0.02,
+        dt=1e-3,
+        controller=controller,
+        control_period=5e-3,
+        progress=False,
+        stop_on=(),
+    )
     np.testing.assert_allclose(calls, [0.0, 0.005, 0.01, 0.015], atol=1e-12)
     np.testing.assert_array_equal(result.tau[:5, 0], 1.0)
     np.testing.assert_array_equal(result.tau[5:10, 0], 2.0)
@@ -129,8 +140,14 @@ def test_files_and_plots(robot, tmp_path):
     assert len(rows) == len(result.t) + 1 and "normal_left" in rows[0] and "u_q_imu" in rows[0]
     assert float(rows[-1][rows[0].index("q_imu")]) == pytest.approx(result.coordinate("q_imu")[-1])
     paths = plot_result(result, tmp_path / "plots", pitch=robot.speed_names[robot.unactuated_speed])
-    assert {p.name for p in paths} == {"pitch.png", "position.png", "heading.png", "torques.png", "energy.png",
-                                       "reactions.png"}
+    assert {p.name for p in paths} == {
+        "pitch.png",
+        "position.png",
+        "heading.png",
+        "torques.png",
+        "energy.png",
+        "reactions.png",
+    }
     assert all(p.stat().st_size > 1000 for p in paths)
     # Without a pitch name (a robot's own names, no default) there is no pitch figure.
     assert "pitch.png" not in {p.name for p in plot_result(result, tmp_path / "plots-no-pitch")}
@@ -138,23 +155,27 @@ def test_files_and_plots(robot, tmp_path):
 
 def test_bad_input(robot):
     q = robot.configuration({})
-    for argument, kwargs in (("control_period", {"control_period": 1.5e-3}),
-                             ("u0", {"u0": np.zeros(3)}),
-                             ("wrenches", {"wrenches": {"nose": lambda t: np.zeros(6)}}),
-                             ("method", {"method": "euler"}),
-                             ("duration", {"duration": -1.0}),
-                             ("duration", {"duration": 1e9, "dt": 1e-6}),
-                             ("stop_on", {"stop_on": ("fall", "crash")}),
-                             ("controller output", {"controller": lambda t, q, u: np.zeros(2)})):
+    for argument, kwargs in (
+        ("control_period", {"control_period": 1.5e-3}),
+        ("u0", {"u0": np.zeros(3)}),
+        ("wrenches", {"wrenches": {"nose": lambda t: np.zeros(6)}}),
+        ("method", {"method": "euler"}),
+        ("duration", {"duration": -1.0}),
+        ("duration", {"duration": 1e9, "dt": 1e-6}),
+        ("stop_on", {"stop_on": ("fall", "crash")}),
+        ("controller output", {"controller": lambda t, q, u: np.zeros(2)}),
+    ):
         with pytest.raises(InvalidInputError) as caught:
             simulate(robot, q, **{"duration": 0.01, **kwargs})
         assert caught.value.argument == argument
-    for argument, kwargs in (("wrenches['torso']", {"wrenches": {"torso": np.zeros(6)}}),
-                             ("controller", {"controller": "lqr"}),
-                             ("stop_on", {"stop_on": "fall"}),
-                             ("environment", {"environment": {"wall": 1}}),
-                             ("environment[0]", {"environment": [object()]}),
-                             ("robot", {"robot": "krang"})):
+    for argument, kwargs in (
+        ("wrenches['torso']", {"wrenches": {"torso": np.zeros(6)}}),
+        ("controller", {"controller": "lqr"}),
+        ("stop_on", {"stop_on": "fall"}),
+        ("environment", {"environment": {"wall": 1}}),
+        ("environment[0]", {"environment": [object()]}),
+        ("robot", {"robot": "krang"}),
+    ):
         with pytest.raises(InvalidTypeError) as caught:
             simulate(**{"robot": robot, "q0": q, "duration": 0.01, **kwargs})
         assert caught.value.argument == argument

@@ -46,8 +46,15 @@ def test_a_fall_is_located_when_only_recorded(robot):
 def test_lift_off_is_an_event(robot, controller):
     weight = sum(i.mass for i in robot.model.inertias) * 9.81
     lift = {"torso": lambda t: np.array([0.0, 0.0, 2.0 * weight * min(t / 0.01, 1.0), 0, 0, 0])}
-    result = simulate(robot, controller.equilibrium.q, duration=0.05, controller=controller, wrenches=lift,
-                      progress=False, stop_on=("lift_off",))
+    result = simulate(
+        robot,
+        controller.equilibrium.q,
+        duration=0.05,
+        controller=controller,
+        wrenches=lift,
+        progress=False,
+        stop_on=("lift_off",),
+    )
     assert result.events[0].kind == "slip"  # unloading a wheel that pushes sideways: it slips first
     event = result.events[-1]
     assert event.kind == "lift_off" and not result.ok and result.stopped
@@ -58,21 +65,28 @@ def test_lift_off_is_an_event(robot, controller):
 
 
 def test_slip_is_an_event_with_the_callers_friction(robot, controller):
-    result = simulate(robot, controller.equilibrium.q, duration=0.2, controller=lambda t, q, u: np.r_[40.0, 40.0,
-                      np.zeros(robot.n_torques - 2)], mu=0.05, progress=False)
+    result = simulate(
+        robot,
+        controller.equilibrium.q,
+        duration=0.2,
+        controller=lambda t, q, u: np.r_[40.0, 40.0, np.zeros(robot.n_torques - 2)],
+        mu=0.05,
+        progress=False,
+    )
     event = result.events[0]
     assert event.kind == "slip" and result.friction_ratio[-1].max() > 0.05
-    assert simulate(robot, controller.equilibrium.q, duration=0.2, controller=controller, mu=0.8,
-                    progress=False).ok
+    assert simulate(robot, controller.equilibrium.q, duration=0.2, controller=controller, mu=0.8, progress=False).ok
 
 
 def test_divergence_is_caught_before_a_nan_reaches_a_check(robot, controller):
     """Why: the zero-pose demo died with 'u must be finite' from inside an RK4 stage."""
+
     def wild(t, q, u):
         return np.full(robot.n_torques, 1e9)
 
-    result = simulate(robot, controller.equilibrium.q, duration=0.1, controller=wild, progress=False,
-                      stop_on=("diverged",))
+    result = simulate(
+        robot, controller.equilibrium.q, duration=0.1, controller=wild, progress=False, stop_on=("diverged",)
+    )
     assert result.events[-1].kind == "diverged" and not result.ok
     assert np.isfinite(result.u).all() and np.isfinite(result.q).all()
 
@@ -93,8 +107,11 @@ def test_a_joint_limit_is_found_on_either_side_at_the_interpolated_crossing(robo
     joint = robot.model.getJointId("left_arm_1_joint")
     k = robot.model.idx_qs[joint]
     tolerance = 1e-3
-    bound = (robot.model.lowerPositionLimit[k] - tolerance if side == "lower"
-             else robot.model.upperPositionLimit[k] + tolerance)
+    bound = (
+        robot.model.lowerPositionLimit[k] - tolerance
+        if side == "lower"
+        else robot.model.upperPositionLimit[k] + tolerance
+    )
     inward = 1.0 if side == "lower" else -1.0
     inside, outside = robot.configuration(krang.POSES["home"]), robot.configuration(krang.POSES["home"])
     inside[k], outside[k] = bound + 0.03 * inward, bound - 0.01 * inward  # 0.03 within, then 0.01 past
@@ -133,8 +150,13 @@ def test_bad_result_files_get_a_named_error(robot, tmp_path):
         arrays = dict(archive)
     arrays["u"] = arrays["u"][:, :3]
     np.savez(wrong_shape, **arrays)
-    for path, argument in ((tmp_path / "absent.npz", "path"), (truncated, "path"), (corrupted, "path"),
-                           (other, "path"), (wrong_shape, "path['u']")):
+    for path, argument in (
+        (tmp_path / "absent.npz", "path"),
+        (truncated, "path"),
+        (corrupted, "path"),
+        (other, "path"),
+        (wrong_shape, "path['u']"),
+    ):
         with pytest.raises(InvalidInputError) as caught:
             load_result(path)
         assert caught.value.argument == argument
@@ -167,13 +189,23 @@ class _Spring:
 
 def test_environment_elements_push_and_are_recorded(robot, controller):
     spring = _Spring((0.3, 0.1, 1.0), 200.0)
-    result = simulate(robot, controller.equilibrium.q, duration=0.3, controller=controller,
-                      environment=[spring, spring], progress=False)
+    result = simulate(
+        robot,
+        controller.equilibrium.q,
+        duration=0.3,
+        controller=controller,
+        environment=[spring, spring],
+        progress=False,
+    )
     recorded = result.environment_wrenches["torso"]
     assert recorded.shape == (len(result.t), 6)
     for k in (0, len(result.t) // 2, -1):  # summed over the two elements, at the recorded states
-        np.testing.assert_allclose(recorded[k], 2 * spring.wrenches(robot, result.t[k], result.q[k], result.u[k])
-                                   ["torso"], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            recorded[k],
+            2 * spring.wrenches(robot, result.t[k], result.q[k], result.u[k])["torso"],
+            rtol=1e-12,
+            atol=1e-12,
+        )
     np.testing.assert_allclose(result.external_force, recorded[:, :3], rtol=1e-12, atol=1e-12)
     # its work is in the external work: the energy balance closes
     assert np.abs(result.work_external).max() > 1e-3
@@ -183,23 +215,46 @@ def test_environment_elements_push_and_are_recorded(robot, controller):
 
 # -- the lean step against a plain loop over the public methods ---------------------------------
 
+
 def _reference_run(robot, q, duration, dt, controller, hold, wrenches, mu):
     """RK4 on the chart with the robot's public methods; ground forces from the centroidal momentum
     balance and Pinocchio's constraint multipliers (not the simulator's RNEA root wrench)."""
-    model, data, S, G = robot.model, robot.model.createData(), robot.speed_map(robot.configuration()), robot.base.constraint_jacobian
+    model, data, S, G = (
+        robot.model,
+        robot.model.createData(),
+        robot.speed_map(robot.configuration()),
+        robot.base.constraint_jacobian,
+    )
     u = np.zeros(robot.n_speeds)
     steps = round(duration / dt)
 
     def rhs(t, q, u, tau):
         active = {key: f(t) for key, f in wrenches.items()}
         udot = robot.forward_dynamics(q, u, tau, active)
-        return udot, float(u @ robot.input_matrix(robot.configuration()) @ tau), float(robot.wrench_forces(q, active) @ u)
+        return (
+            udot,
+            float(u @ robot.input_matrix(robot.configuration()) @ tau),
+            float(robot.wrench_forces(q, active) @ u),
+        )
 
     def chart(base, qi, v):
         return pin.dDifference(model, base, qi, pin.ARG1) @ v
 
-    rows = {name: [] for name in ("q", "u", "tau", "kinetic", "potential", "com", "normal", "longitudinal",
-                                  "work_actuators", "work_external")}
+    rows = {
+        name: []
+        for name in (
+            "q",
+            "u",
+            "tau",
+            "kinetic",
+            "potential",
+            "com",
+            "normal",
+            "longitudinal",
+            "work_actuators",
+            "work_external",
+        )
+    }
     work = external = 0.0
     tau = np.zeros(robot.n_torques)
     for i in range(steps + 1):
@@ -229,10 +284,18 @@ def _reference_run(robot, q, duration, dt, controller, hold, wrenches, mu):
         contacts = np.array([root + robot.track_width / 2 * e_y, root - robot.track_width / 2 * e_y])
         roll = (dh.angular - moment) @ e_x + (root[2] - com[2]) * multipliers[0]
         normal = np.linalg.solve([[1.0, 1.0], list((contacts - com) @ e_y)], [vertical, roll])
-        for name, value in (("q", q), ("u", u), ("tau", tau), ("kinetic", 0.5 * u @ robot.mass_matrix(q) @ u),
-                            ("potential", pin.computePotentialEnergy(model, data, q)),
-                            ("com", pin.centerOfMass(model, data, q)), ("normal", normal),
-                            ("longitudinal", multipliers[1:]), ("work_actuators", work), ("work_external", external)):
+        for name, value in (
+            ("q", q),
+            ("u", u),
+            ("tau", tau),
+            ("kinetic", 0.5 * u @ robot.mass_matrix(q) @ u),
+            ("potential", pin.computePotentialEnergy(model, data, q)),
+            ("com", pin.centerOfMass(model, data, q)),
+            ("normal", normal),
+            ("longitudinal", multipliers[1:]),
+            ("work_actuators", work),
+            ("work_external", external),
+        ):
             rows[name].append(np.copy(value))
         if i == steps:
             break
@@ -257,11 +320,22 @@ def _reference_run(robot, q, duration, dt, controller, hold, wrenches, mu):
 def test_the_lean_step_matches_a_plain_loop(robot, controller):
     eq = controller.equilibrium
     q = robot.configuration({**eq.coordinates, "q_imu": eq.pitch + 0.03, "psi": 0.4})
-    push = {"torso": lambda t: np.array([30.0, -10.0, 5.0, 0.0, 1.0, 0.0]) if 0.02 <= t < 0.06 else np.zeros(6),
-            "left": lambda t: np.array([0.0, 5.0 * np.sin(20 * t), 0.0, 0.0, 0.0, 0.0])}
+    push = {
+        "torso": lambda t: np.array([30.0, -10.0, 5.0, 0.0, 1.0, 0.0]) if 0.02 <= t < 0.06 else np.zeros(6),
+        "left": lambda t: np.array([0.0, 5.0 * np.sin(20 * t), 0.0, 0.0, 0.0, 0.0]),
+    }
     # The heading error makes the wheels slip at mu = 0.8; the comparison is of the numbers, kept running.
-    result = simulate(robot, q, duration=0.1, dt=1e-3, controller=controller, control_period=2e-3,
-                      wrenches=push, progress=False, stop_on=())
+    result = simulate(
+        robot,
+        q,
+        duration=0.1,
+        dt=1e-3,
+        controller=controller,
+        control_period=2e-3,
+        wrenches=push,
+        progress=False,
+        stop_on=(),
+    )
     assert len(result.t) == 101
     reference = _reference_run(robot, q, 0.1, 1e-3, controller, 2, push, 0.8)
     for name, expected in reference.items():

@@ -34,8 +34,9 @@ def cart():
 
 def asymmetric_start(upkie, yaw_rate=0.3):
     """A stance off the mirror-symmetric one, on the ground, with admissible speeds (turning)."""
-    q = upkie.on_ground(upkie.configuration({"left_hip": 0.5, "left_knee": -1.0, "right_hip": -0.8,
-                                             "right_knee": 1.4, "pitch": 0.05}))
+    q = upkie.on_ground(
+        upkie.configuration({"left_hip": 0.5, "left_knee": -1.0, "right_hip": -0.8, "right_knee": 1.4, "pitch": 0.05})
+    )
     return q, upkie.admissible_speeds(q, np.array([0.2, 0.1, yaw_rate, 0.2, -0.1, 0.1, 0.3]))
 
 
@@ -115,8 +116,9 @@ def test_rk4_is_fourth_order_on_the_free_flyer_chart(upkie, monkeypatch):
     q0, u0 = asymmetric_start(upkie, yaw_rate=2.0)
 
     def errors():
-        reference = simulate(upkie, q0, u0, duration=0.08, dt=8e-3, method="adaptive", rtol=1e-12, atol=1e-13,
-                             progress=False, stop_on=())
+        reference = simulate(
+            upkie, q0, u0, duration=0.08, dt=8e-3, method="adaptive", rtol=1e-12, atol=1e-13, progress=False, stop_on=()
+        )
         runs = [simulate(upkie, q0, u0, duration=0.08, dt=dt, progress=False, stop_on=()) for dt in (8e-3, 4e-3, 2e-3)]
         return [np.abs(run.coordinates[-1] - reference.coordinates[-1]).max() for run in runs]
 
@@ -144,14 +146,22 @@ def test_a_slip_event_where_rolling_cannot_hold(upkie):
     rolling row need an acceleration no force can give: the run ends at that stage with a slip
     event naming the wheel; the mirror-image torques (negative control) roll on."""
     q0 = upkie.reference_configuration
-    run = simulate(upkie, q0, duration=0.01, dt=1e-3, controller=lambda t, q, u: hip_torques(upkie, 0.0),
-                   progress=False)
+    run = simulate(
+        upkie, q0, duration=0.01, dt=1e-3, controller=lambda t, q, u: hip_torques(upkie, 0.0), progress=False
+    )
     assert not run.ok and run.stopped and len(run.t) == 1  # nothing after it is reported as rolling
     [event] = run.events
     assert (event.kind, event.subject, event.t) == ("slip", "right_wheel", 0.0005)  # the RK4's second stage
     assert "no finite-force solution" in event.detail and event.value > upkie.core.consistency_tolerance
-    mirrored = simulate(upkie, q0, duration=0.01, dt=1e-3, controller=lambda t, q, u: hip_torques(upkie, -1.0),
-                        progress=False, stop_on=())
+    mirrored = simulate(
+        upkie,
+        q0,
+        duration=0.01,
+        dt=1e-3,
+        controller=lambda t, q, u: hip_torques(upkie, -1.0),
+        progress=False,
+        stop_on=(),
+    )
     assert mirrored.t[-1] == 0.01 and not [e for e in mirrored.events if "finite-force" in e.detail]
 
 
@@ -254,8 +264,9 @@ def test_the_viewer_plays_an_upkie_result(upkie, passive_fall, tmp_path):
         np.testing.assert_allclose(base[:3, 3], point, atol=1e-12)
         np.testing.assert_allclose(transforms[f"{scene.root}/contacts/{wheel}"][:3, 3], point, atol=1e-12)
         total += base[:3, 1] * length
-    np.testing.assert_allclose(total, pin.computeTotalMass(model) * (data.acom[0] - model.gravity.linear),
-                               rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(
+        total, pin.computeTotalMass(model) * (data.acom[0] - model.gravity.linear), rtol=1e-9, atol=1e-9
+    )
     commands = scene_commands(scene, played, fps=10.0)  # what the HTML export writes
     assert type(commands[-1]).__name__ == "SetAnimation"
 
@@ -266,8 +277,25 @@ def test_krang_dyn_view_plays_an_upkie_result(passive_fall, tmp_path):
 
     path = passive_fall.save_npz(tmp_path / "upkie")
     out = tmp_path / "upkie.html"
-    assert cli.main(["view", str(path), "--html", str(out), "--fps", "10", "--urdf", str(third_party.upkie_urdf()),
-                     "--wheels", *third_party.UPKIE_WHEELS, "--root", "free_flyer"]) == 0
+    assert (
+        cli.main(
+            [
+                "view",
+                str(path),
+                "--html",
+                str(out),
+                "--fps",
+                "10",
+                "--urdf",
+                str(third_party.upkie_urdf()),
+                "--wheels",
+                *third_party.UPKIE_WHEELS,
+                "--root",
+                "free_flyer",
+            ]
+        )
+        == 0
+    )
     assert out.stat().st_size > 10_000
     # Krang's default robot cannot play it: a named error, exit status 2
     assert cli.main(["view", str(path), "--html", str(out)]) == 2
@@ -288,11 +316,35 @@ def test_krang_on_the_general_path_runs_as_on_its_fast_path():
     u0 = np.zeros(fast.n_speeds)
     u0[0], u0[1] = 0.3, 0.5
     push = {"torso": lambda t: np.array([30.0, -10.0, 5.0, 0.0, 1.0, 0.0]) if 0.02 <= t < 0.06 else np.zeros(6)}
-    a, b = (simulate(robot, q0, u0, duration=0.1, dt=1e-3, controller=controller, control_period=2e-3,
-                     wrenches=push, progress=False, stop_on=()) for robot in (fast, general))
+    a, b = (
+        simulate(
+            robot,
+            q0,
+            u0,
+            duration=0.1,
+            dt=1e-3,
+            controller=controller,
+            control_period=2e-3,
+            wrenches=push,
+            progress=False,
+            stop_on=(),
+        )
+        for robot in (fast, general)
+    )
     assert a.wheel_names == b.wheel_names == ("left", "right")
-    for name in ("q", "u", "tau", "kinetic", "potential", "com", "normal", "longitudinal", "work_actuators",
-                 "work_external", "coordinates"):
+    for name in (
+        "q",
+        "u",
+        "tau",
+        "kinetic",
+        "potential",
+        "com",
+        "normal",
+        "longitudinal",
+        "work_actuators",
+        "work_external",
+        "coordinates",
+    ):
         expected, actual = getattr(a, name), getattr(b, name)
         assert np.abs(actual - expected).max() <= 1e-10 * max(1.0, np.abs(expected).max()), name
     np.testing.assert_allclose(b.lateral.sum(axis=1), a.lateral.sum(axis=1), rtol=0, atol=1e-9)

@@ -20,12 +20,18 @@ def test_reduced_terms_equal_the_projection_of_the_full_model(robot):
         v = S @ u
         scale = np.abs(S.T @ pin.crba(model, data, q) @ S).max()
         np.testing.assert_allclose(robot.mass_matrix(q), S.T @ pin.crba(model, data, q) @ S, rtol=0, atol=1e-12 * scale)
-        np.testing.assert_allclose(robot.coriolis_matrix(q, u), S.T @ pin.computeCoriolisMatrix(model, data, q, v) @ S,
-                                   rtol=0, atol=1e-11 * scale)
-        np.testing.assert_allclose(robot.nonlinear_effects(q, u), S.T @ pin.nonLinearEffects(model, data, q, v),
-                                   rtol=0, atol=1e-10 * scale)
-        np.testing.assert_allclose(robot.gravity(q), S.T @ pin.computeGeneralizedGravity(model, data, q),
-                                   rtol=0, atol=1e-10 * scale)
+        np.testing.assert_allclose(
+            robot.coriolis_matrix(q, u),
+            S.T @ pin.computeCoriolisMatrix(model, data, q, v) @ S,
+            rtol=0,
+            atol=1e-11 * scale,
+        )
+        np.testing.assert_allclose(
+            robot.nonlinear_effects(q, u), S.T @ pin.nonLinearEffects(model, data, q, v), rtol=0, atol=1e-10 * scale
+        )
+        np.testing.assert_allclose(
+            robot.gravity(q), S.T @ pin.computeGeneralizedGravity(model, data, q), rtol=0, atol=1e-10 * scale
+        )
         np.testing.assert_allclose(robot.input_matrix(q), S.T @ robot.full_input_matrix, rtol=0, atol=1e-15)
         for side in ("left", "right"):
             frame = model.getFrameId(f"{side}_ee")
@@ -34,7 +40,12 @@ def test_reduced_terms_equal_the_projection_of_the_full_model(robot):
 
 
 def test_forward_dynamics_equals_the_full_model_with_all_three_rolling_constraints(robot):
-    model, data, S, G = robot.model, robot.model.createData(), robot.speed_map(robot.configuration()), robot.base.constraint_jacobian
+    model, data, S, G = (
+        robot.model,
+        robot.model.createData(),
+        robot.speed_map(robot.configuration()),
+        robot.base.constraint_jacobian,
+    )
     rng = np.random.default_rng(41)
     for _ in range(10):
         q, u = random_state(robot, rng)
@@ -75,20 +86,31 @@ def test_wheels_that_are_not_symmetric_about_the_axle_are_computed_exactly(tmp_p
         h = S.T @ pin.nonLinearEffects(model, data, q, S @ u)
         np.testing.assert_allclose(robot.mass_matrix(q), A, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(robot.nonlinear_effects(q, u), h, rtol=1e-12, atol=1e-10)
-        np.testing.assert_allclose(robot.forward_dynamics(q, u, tau),
-                                   np.linalg.solve(A, robot.input_matrix(robot.configuration()) @ tau - h), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(
+            robot.forward_dynamics(q, u, tau),
+            np.linalg.solve(A, robot.input_matrix(robot.configuration()) @ tau - h),
+            rtol=1e-9,
+            atol=1e-9,
+        )
     # the wheel's angle now matters, as it physically does for a lopsided wheel
     if edit[1] == 'ixy="0.003"':
-        assert not np.allclose(robot.mass_matrix(robot.configuration({"theta_l": 0.0})),
-                               robot.mass_matrix(robot.configuration({"theta_l": 1.0})))
+        assert not np.allclose(
+            robot.mass_matrix(robot.configuration({"theta_l": 0.0})),
+            robot.mass_matrix(robot.configuration({"theta_l": 1.0})),
+        )
 
 
 def test_results_are_fresh_arrays_not_shared_buffers(robot):
     rng = np.random.default_rng(42)
     (q1, u1), (q2, u2) = random_state(robot, rng), random_state(robot, rng)
     tau = np.zeros(18)
-    first = [robot.mass_matrix(q1), robot.nonlinear_effects(q1, u1), robot.gravity(q1),
-             robot.forward_dynamics(q1, u1, tau), robot.ee_jacobian(q1, "left")]
+    first = [
+        robot.mass_matrix(q1),
+        robot.nonlinear_effects(q1, u1),
+        robot.gravity(q1),
+        robot.forward_dynamics(q1, u1, tau),
+        robot.ee_jacobian(q1, "left"),
+    ]
     kept = [array.copy() for array in first]
     robot.mass_matrix(q2), robot.nonlinear_effects(q2, u2), robot.gravity(q2)
     robot.forward_dynamics(q2, u2, tau), robot.ee_jacobian(q2, "left")
@@ -102,6 +124,8 @@ def test_gravity_is_plain_after_a_turning_call(robot):
     q, _ = random_state(robot, np.random.default_rng(43))
     u = np.zeros(19)
     u[0], u[1] = 2.0, 1.5
-    expected = robot.speed_map(robot.configuration()).T @ pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q)
+    expected = robot.speed_map(robot.configuration()).T @ pin.computeGeneralizedGravity(
+        robot.model, robot.model.createData(), q
+    )
     robot.nonlinear_effects(q, u)
     np.testing.assert_allclose(robot.gravity(q), expected, rtol=1e-12, atol=1e-10)

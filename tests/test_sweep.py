@@ -42,8 +42,17 @@ from tests import sweep_faults
 distributed = pytest.importorskip("distributed")
 
 SCENARIO = push_recovery(duration=0.5)
-SPACE = Grid({"push_force": [0.0, 250.0], "push_direction": [0.0, math.pi / 2], "push_start": [0.1],
-              "push_duration": [0.1], "pitch_noise": [0.0, 0.002], "drive_distance": [0.0]}, seed=7)
+SPACE = Grid(
+    {
+        "push_force": [0.0, 250.0],
+        "push_direction": [0.0, math.pi / 2],
+        "push_start": [0.1],
+        "push_duration": [0.1],
+        "pitch_noise": [0.0, 0.002],
+        "drive_distance": [0.0],
+    },
+    seed=7,
+)
 
 
 def assert_same_bits(table: pd.DataFrame, reference: pd.DataFrame) -> None:
@@ -65,12 +74,15 @@ def serial() -> pd.DataFrame:
 
 @pytest.fixture(scope="module")
 def client():
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster,
+        distributed.Client(cluster) as client,
+    ):
         yield client
 
 
 # -- spaces ----------------------------------------------------------------------------------------
+
 
 def test_grid_is_every_combination_last_fastest_with_distinct_seeds():
     grid = Grid({"a": [1.0, 2.0], "b": [0, 1, 2]}, seed=3)
@@ -120,6 +132,7 @@ def test_bad_spaces_and_parameters_are_named_errors(tmp_path):
 
 # -- the pieces of a run -----------------------------------------------------------------------------
 
+
 def test_push_is_its_force_over_its_interval():
     push = Push(100.0, math.pi / 2, 0.5, 0.2)
     assert np.allclose(push(0.6), [0.0, 100.0, 0, 0, 0, 0]) and not push(0.49).any() and not push(0.7).any()
@@ -142,12 +155,14 @@ def test_the_plant_carries_its_payload_and_com_error_where_asked(robot):
     loaded = plant({**DEFAULTS, "payload_mass": 12.0, "payload_height": 0.4, "payload_forward": 0.1})
     payload = torso + np.array([0.1, 0.0, 0.4])
     assert pin.computeTotalMass(loaded.model) == pytest.approx(mass + 12.0)
-    assert np.allclose(pin.centerOfMass(loaded.model, loaded.data, q), (mass * com + 12.0 * payload) / (mass + 12.0),
-                       atol=1e-12)
+    assert np.allclose(
+        pin.centerOfMass(loaded.model, loaded.data, q), (mass * com + 12.0 * payload) / (mass + 12.0), atol=1e-12
+    )
     base_mass = robot.model.inertias[robot.model.getJointId("base_joint")].mass
     shifted = plant({**DEFAULTS, "com_error": 0.02})
-    assert np.allclose(pin.centerOfMass(shifted.model, shifted.data, q) - com, [0.02 * base_mass / mass, 0, 0],
-                       atol=1e-12)
+    assert np.allclose(
+        pin.centerOfMass(shifted.model, shifted.data, q) - com, [0.02 * base_mass / mass, 0, 0], atol=1e-12
+    )
     # The speed model follows (rebuilt): the loaded robot's gravity term is not the nominal one.
     assert not np.allclose(loaded.gravity(q), robot.gravity(q))
 
@@ -163,8 +178,9 @@ class Recorder:
 
 def test_sensed_state_is_the_state_delay_calls_ago(robot):
     rng = np.random.default_rng(0)
-    states = [(robot.configuration({"q_imu": 0.01 * k, "q_w": 0.1}), np.full(robot.n_speeds, float(k)))
-              for k in range(6)]
+    states = [
+        (robot.configuration({"q_imu": 0.01 * k, "q_w": 0.1}), np.full(robot.n_speeds, float(k))) for k in range(6)
+    ]
     inner = Recorder()
     sensed = Sensed(inner, robot, 2, np.zeros(robot.model.nv), np.zeros(robot.n_speeds), rng)
     for k, (q, u) in enumerate(states):
@@ -200,10 +216,18 @@ def test_sensor_noise_has_the_asked_spread_on_the_asked_coordinates_only(robot):
 
 def _balance_run(robot):
     from krang_dyn.control.balance import BalanceController
+
     control = BalanceController(robot, krang.POSES["home"])
     push = Push(150.0, 0.0, 0.1, 0.1)
-    result = simulate(robot, control.equilibrium.q, duration=1.0, controller=control, control_period=2e-3,
-                      wrenches={"torso": push}, progress=False)
+    result = simulate(
+        robot,
+        control.equilibrium.q,
+        duration=1.0,
+        controller=control,
+        control_period=2e-3,
+        wrenches={"torso": push},
+        progress=False,
+    )
     return result, control.equilibrium.pitch
 
 
@@ -216,8 +240,10 @@ def test_verdict_of_a_recovered_push_and_of_the_same_run_doctored(robot):
     last_outside = result.t[np.flatnonzero(error > 0.05)[-1]]
     assert verdict["settling_time"] == pytest.approx(last_outside + 1e-3 - 0.2)
     # Energy: the same integral from the power the joints receive, sample by sample.
-    power = [sum(abs(tau_i * w_i) for tau_i, w_i in zip(tau, robot.input_matrix(robot.configuration()).T @ u))
-             for tau, u in zip(result.tau, result.u)]
+    power = [
+        sum(abs(tau_i * w_i) for tau_i, w_i in zip(tau, robot.input_matrix(robot.configuration()).T @ u))
+        for tau, u in zip(result.tau, result.u)
+    ]
     assert verdict["energy"] == pytest.approx(np.trapezoid(power, result.t), rel=1e-12)
     # A wheel losing the ground, a slip, a tighter band: each must show.
     result.normal[400, 1] = -1.0
@@ -244,6 +270,7 @@ def test_watchdog_stops_a_fall_and_the_failure_verdict_says_so(robot):
 
 
 # -- on Dask ---------------------------------------------------------------------------------------------
+
 
 def test_the_serial_reference_depends_on_the_seeds(serial):
     other = run_serial(SCENARIO, Grid(SPACE.values, seed=8))
@@ -307,10 +334,21 @@ def test_runs_that_fail_are_reported_and_the_others_kept(tmp_path, client):
 
 
 def test_any_row_reruns_alone_to_the_same_numbers(tmp_path, client):
-    space = RandomSpace({"push_force": Uniform(0.0, 300.0), "push_direction": Uniform(-math.pi, math.pi),
-                         "push_start": 0.1, "push_duration": 0.1, "drive_distance": 0.0,
-                         "pitch_noise": Uniform(0.0, 0.003), "pitch_rate_noise": Uniform(0.0, 0.03),
-                         "payload_mass": Uniform(0.0, 20.0), "delay_periods": Choice((0, 1))}, n=4, seed=5)
+    space = RandomSpace(
+        {
+            "push_force": Uniform(0.0, 300.0),
+            "push_direction": Uniform(-math.pi, math.pi),
+            "push_start": 0.1,
+            "push_duration": 0.1,
+            "drive_distance": 0.0,
+            "pitch_noise": Uniform(0.0, 0.003),
+            "pitch_rate_noise": Uniform(0.0, 0.03),
+            "payload_mass": Uniform(0.0, 20.0),
+            "delay_periods": Choice((0, 1)),
+        },
+        n=4,
+        seed=5,
+    )
     table = run_sweep(SCENARIO, space, tmp_path, client=client)
     row = table.iloc[2].to_dict()
     again = rerun(SCENARIO, row)
@@ -321,8 +359,12 @@ def test_any_row_reruns_alone_to_the_same_numbers(tmp_path, client):
 def test_push_recovery_command_writes_the_table_and_heatmaps(tmp_path, capsys):
     from krang.cli import main
 
-    assert main(["sweep", "push-recovery", "--runs", "3", "--duration", "0.3", "--workers", "1",
-                 "--output", str(tmp_path)]) == 0
+    assert (
+        main(
+            ["sweep", "push-recovery", "--runs", "3", "--duration", "0.3", "--workers", "1", "--output", str(tmp_path)]
+        )
+        == 0
+    )
     table = pd.read_parquet(tmp_path / "results.parquet")
     assert len(table) == 3 and {"run", "seed", "payload_mass", "recovered", "settling_time"} <= set(table.columns)
     assert (tmp_path / "push-vs-payload.png").stat().st_size > 0
@@ -332,12 +374,14 @@ def test_push_recovery_command_writes_the_table_and_heatmaps(tmp_path, capsys):
 
 # -- faults: workers that die, runs that hang, damaged folders, two sweeps at once --------------------------
 
+
 def _lossy_cluster(n_workers: int = 2):
     """Worker processes without a nanny: one that dies stays dead (as on a machine that ran out of memory)."""
     from distributed.deploy.subprocess import SubprocessCluster
 
-    return SubprocessCluster(worker_class="distributed.Worker", n_workers=n_workers, threads_per_worker=1,
-                             dashboard_address=None)
+    return SubprocessCluster(
+        worker_class="distributed.Worker", n_workers=n_workers, threads_per_worker=1, dashboard_address=None
+    )
 
 
 def _serial_rows(serial: pd.DataFrame, store: ResultStore, numbers) -> None:
@@ -348,8 +392,9 @@ def _serial_rows(serial: pd.DataFrame, store: ResultStore, numbers) -> None:
 
 def test_a_sweep_whose_workers_die_stops_at_the_deadline_and_resumes_to_the_serial_table(tmp_path, serial, client):
     # Runs with a push kill their worker from inside the run (os._exit), every time they are tried.
-    dying = dataclasses.replace(SCENARIO, robot=functools.partial(sweep_faults.die_above, SCENARIO.robot,
-                                                                  "push_force", 100.0, 1.0))
+    dying = dataclasses.replace(
+        SCENARIO, robot=functools.partial(sweep_faults.die_above, SCENARIO.robot, "push_force", 100.0, 1.0)
+    )
     with _lossy_cluster() as cluster, distributed.Client(cluster) as lossy:
         lossy.wait_for_workers(2, timeout=120)  # the deadline is on losing workers, not on starting them
         with pytest.raises(SweepIncompleteError) as error:
@@ -373,8 +418,9 @@ def test_a_sweep_whose_workers_die_stops_at_the_deadline_and_resumes_to_the_seri
 
 def test_a_run_that_never_ends_stops_the_sweep_at_the_stall_deadline(tmp_path):
     space = Grid({"push_force": [0.0, 250.0], "push_start": [0.1], "push_duration": [0.1]})
-    stuck = dataclasses.replace(SCENARIO, robot=functools.partial(sweep_faults.hang_above, SCENARIO.robot,
-                                                                  "push_force", 100.0))
+    stuck = dataclasses.replace(
+        SCENARIO, robot=functools.partial(sweep_faults.hang_above, SCENARIO.robot, "push_force", 100.0)
+    )
     with _lossy_cluster() as cluster, distributed.Client(cluster) as busy:
         busy.wait_for_workers(2, timeout=120)
         with pytest.raises(SweepIncompleteError) as error:
@@ -418,8 +464,11 @@ def _not_one_row(path):
     pq.write_table(pa.concat_tables([table, table]), path)
 
 
-@pytest.mark.parametrize("damage", [_truncate, _garbage, _other_seed, _other_sweep, _not_one_row],
-                         ids=lambda damage: damage.__name__.lstrip("_"))
+@pytest.mark.parametrize(
+    "damage",
+    [_truncate, _garbage, _other_seed, _other_sweep, _not_one_row],
+    ids=lambda damage: damage.__name__.lstrip("_"),
+)
 def test_a_damaged_shard_is_computed_again_on_resume(tmp_path, serial, client, damage):
     folder = tmp_path / "sweep"
     store = ResultStore(folder, describe(SCENARIO, SPACE))
@@ -436,8 +485,9 @@ def test_a_damaged_shard_is_computed_again_on_resume(tmp_path, serial, client, d
     assert_same_bits(table, serial)
 
 
-@pytest.mark.parametrize("name", ["notes.parquet", "run-000099.parquet", "run-7.parquet", "results.parquet",
-                                  "run-000001.parquet.tmp"])
+@pytest.mark.parametrize(
+    "name", ["notes.parquet", "run-000099.parquet", "run-7.parquet", "results.parquet", "run-000001.parquet.tmp"]
+)
 def test_a_foreign_file_among_the_shards_is_refused_by_name(tmp_path, name):
     store = ResultStore(tmp_path, describe(SCENARIO, SPACE))
     (store.shards / name).write_bytes(b"not ours")
@@ -477,11 +527,17 @@ def test_the_lock_of_a_process_that_died_is_released(tmp_path):
     folder, description = tmp_path / "sweep", tmp_path / "description.json"
     description.write_text(json.dumps(describe(SCENARIO, SPACE)))
     store = ResultStore(folder, describe(SCENARIO, SPACE))
-    script = (f"import json, time\nfrom krang_dyn.sweep.results import ResultStore\n"
-              f"store = ResultStore({str(folder)!r}, json.loads(open({str(description)!r}).read()))\n"
-              "with store.lock():\n    print('held', flush=True)\n    time.sleep(120)\n")
-    holder = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
-                              cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    script = (
+        f"import json, time\nfrom krang_dyn.sweep.results import ResultStore\n"
+        f"store = ResultStore({str(folder)!r}, json.loads(open({str(description)!r}).read()))\n"
+        "with store.lock():\n    print('held', flush=True)\n    time.sleep(120)\n"
+    )
+    holder = subprocess.Popen(
+        [sys.executable, "-c", script],
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+    )
     try:
         assert holder.stdout.readline().strip() == "held"
         with pytest.raises(InvalidInputError) as error, store.lock():
@@ -495,6 +551,7 @@ def test_the_lock_of_a_process_that_died_is_released(tmp_path):
 
 
 # -- progress --------------------------------------------------------------------------------------
+
 
 def test_the_bar_shows_by_default_for_more_than_a_few_runs_or_a_terminal(monkeypatch):
     from krang_dyn.sweep.runner import PROGRESS_RUNS, show_progress

@@ -64,7 +64,9 @@ def test_routes_agree_exactly_on_base_spine_torso(tree):
         assert _exact_point_differences(ta, tb, values, seed) == []
     # and the check can fail: a one-in-a-million error in one inertia entry is caught
     q_w = next(s for s in ta["A"].free_symbols if str(s) == "q_w")
-    broken = dict(tb, A=tb["A"] + sp.Matrix(5, 5, lambda i, j: sp.Rational(1, 10**6) * sp.cos(q_w) if i == j == 3 else 0))
+    broken = dict(
+        tb, A=tb["A"] + sp.Matrix(5, 5, lambda i, j: sp.Rational(1, 10**6) * sp.cos(q_w) if i == j == 3 else 0)
+    )
     assert _exact_point_differences(ta, broken, values, 0) != []
 
 
@@ -87,9 +89,9 @@ def test_urdf_frames_are_the_reports_transforms(tree):
     """Section 5.3.2 (^{a}T_i(q), transcribed from the report) vs the URDF's origin·Rot(axis, q)."""
     c, s = sp.cos, sp.sin
     q = sp.Symbol("q")
-    L1, L2, L3, L4, L5, L6, L7, L8, L9 = (sp.Rational(v) for v in
-                                          ("0.499", "0.091", "0.584", "0.1088", "0.0845", "0.2823",
-                                           "0.328", "0.2765", "0.200"))
+    L1, L2, L3, L4, L5, L6, L7, L8, L9 = (
+        sp.Rational(v) for v in ("0.499", "0.091", "0.584", "0.1088", "0.0845", "0.2823", "0.328", "0.2765", "0.200")
+    )
     flip_x = sp.Matrix([[-1, 0, 0], [0, -c(q), -s(q)], [0, -s(q), c(q)]])  # 4T5, 6T7, 8T9
     flip_y = sp.Matrix([[-c(q), 0, s(q)], [0, -1, 0], [s(q), 0, c(q)]])  # 5T6, 7T8
     report = {
@@ -101,9 +103,16 @@ def test_urdf_frames_are_the_reports_transforms(tree):
         "10": (sp.Matrix([[-c(q), -s(q), 0], [0, 0, -1], [s(q), -c(q), 0]]), [0, -L9, 0]),
     }
     for side in "lr":
-        report.update({f"5{side}": (flip_x, [0, 0, 0]), f"6{side}": (flip_y, [0, -L7, 0]),
-                       f"7{side}": (flip_x, [0, 0, 0]), f"8{side}": (flip_y, [0, -L8, 0]),
-                       f"9{side}": (flip_x, [0, 0, 0]), f"10{side}": report["10"]})
+        report.update(
+            {
+                f"5{side}": (flip_x, [0, 0, 0]),
+                f"6{side}": (flip_y, [0, -L7, 0]),
+                f"7{side}": (flip_x, [0, 0, 0]),
+                f"8{side}": (flip_y, [0, -L8, 0]),
+                f"9{side}": (flip_x, [0, 0, 0]),
+                f"10{side}": report["10"],
+            }
+        )
     del report["10"]
     for key, (rot, pos) in report.items():
         f = tree.frames[key]
@@ -140,11 +149,17 @@ def test_planar_wheeled_pendulum_matches_literature():
     t = S.closed_forms(K.TREE, K.WIP, simplify=False)
     m, l, i_b, m_w, i_w, R, g = sp.symbols("m l I M_w I_w R g", positive=True)
     th, dth = sp.Symbol("q_imu", real=True), S.speed_symbol("q_imu")
-    sub = {sp.Symbol("m_1", positive=True): m, sp.Symbol("MY_1", real=True): m * l,
-           sp.Symbol("MX_1", real=True): 0, sp.Symbol("MZ_1", real=True): 0,
-           sp.Symbol("XX_1", real=True): i_b + m * l**2,
-           sp.Symbol("m_w", positive=True): m_w, sp.Symbol("YY_w", positive=True): i_w,
-           sp.Symbol("R", positive=True): R, sp.Symbol("g", positive=True): g}
+    sub = {
+        sp.Symbol("m_1", positive=True): m,
+        sp.Symbol("MY_1", real=True): m * l,
+        sp.Symbol("MX_1", real=True): 0,
+        sp.Symbol("MZ_1", real=True): 0,
+        sp.Symbol("XX_1", real=True): i_b + m * l**2,
+        sp.Symbol("m_w", positive=True): m_w,
+        sp.Symbol("YY_w", positive=True): i_w,
+        sp.Symbol("R", positive=True): R,
+        sp.Symbol("g", positive=True): g,
+    }
     literature = {
         "A": sp.Matrix([[m + 2 * m_w + 2 * i_w / R**2, m * l * sp.cos(th)], [m * l * sp.cos(th), i_b + m * l**2]]),
         "Cu": sp.Matrix([-m * l * sp.sin(th) * dth**2, 0]),
@@ -161,8 +176,14 @@ def test_power_identity_route_a(route_a):
     coords, u = S.random_states(K.TREE, 3, seed=3)
     h = 1e-6
     for c, v in zip(coords, u):
-        rates = {"x0": v[0] * np.cos(c["psi"]), "y0": v[0] * np.sin(c["psi"]), "psi": v[1],
-                 "theta_l": 0.0, "theta_r": 0.0, **{n: v[i] for i, n in enumerate(K.SPEEDS) if i >= 2}}
+        rates = {
+            "x0": v[0] * np.cos(c["psi"]),
+            "y0": v[0] * np.sin(c["psi"]),
+            "psi": v[1],
+            "theta_l": 0.0,
+            "theta_r": 0.0,
+            **{n: v[i] for i, n in enumerate(K.SPEEDS) if i >= 2},
+        }
         plus = {k: c[k] + h * rates.get(k, 0.0) for k in c}
         minus = {k: c[k] - h * rates.get(k, 0.0) for k in c}
         t = route_a.terms([plus, minus, c], np.vstack([v, v, v]))
@@ -182,6 +203,7 @@ def test_closed_forms_print(capsys):
 def test_regenerated_references_match_stored_file(tmp_path, monkeypatch):
     """Regenerate (without the disk cache) and compare with tests/data/reference_terms.npz."""
     import importlib.util
+
     monkeypatch.setenv("KRANG_SYMBOLIC_CACHE", str(tmp_path))
     spec = importlib.util.spec_from_file_location("make_reference", DATA.with_name("make_reference.py"))
     mod = importlib.util.module_from_spec(spec)
@@ -210,22 +232,30 @@ def test_krangs_tree_uses_the_fast_paths_names():
 
 
 def _described(**changes) -> S.TreeDescription:
-    fields = {"name": "test", "urdf_path": K.TREE.urdf_path, "wheel_joints": K.TREE.wheel_joints,
-              "joints": dict(K.TREE.joints), "motor_mount_joint": K.TREE.motor_mount_joint,
-              "end_effectors": dict(K.TREE.end_effectors)}
+    fields = {
+        "name": "test",
+        "urdf_path": K.TREE.urdf_path,
+        "wheel_joints": K.TREE.wheel_joints,
+        "joints": dict(K.TREE.joints),
+        "motor_mount_joint": K.TREE.motor_mount_joint,
+        "end_effectors": dict(K.TREE.end_effectors),
+    }
     return S.TreeDescription(**{**fields, **changes})
 
 
-@pytest.mark.parametrize("changes, argument", [
-    ({"joints": {**K.TREE.joints, "waist_joint": ("1", "q_w")}}, "joints (frame keys)"),
-    ({"joints": {**K.TREE.joints, "waist_joint": ("wl", "q_w")}}, "joints (frame keys)"),
-    ({"joints": {**K.TREE.joints, "waist_joint": ("2", "q_imu")}}, "joints (coordinates)"),
-    ({"joints": {**K.TREE.joints, "waist_joint": ("2", "psi")}}, "joints (coordinates)"),
-    ({"motor_mount_joint": "left_ee_joint"}, "motor_mount_joint"),
-    ({"motor_mount_joint": "no_such_joint"}, "motor_mount_joint"),
-    ({"end_effectors": {"left": "3"}}, "end_effectors"),
-    ({"wheel_joints": ("wheel_left_joint", "base_joint")}, "wheel_joints"),
-])
+@pytest.mark.parametrize(
+    "changes, argument",
+    [
+        ({"joints": {**K.TREE.joints, "waist_joint": ("1", "q_w")}}, "joints (frame keys)"),
+        ({"joints": {**K.TREE.joints, "waist_joint": ("wl", "q_w")}}, "joints (frame keys)"),
+        ({"joints": {**K.TREE.joints, "waist_joint": ("2", "q_imu")}}, "joints (coordinates)"),
+        ({"joints": {**K.TREE.joints, "waist_joint": ("2", "psi")}}, "joints (coordinates)"),
+        ({"motor_mount_joint": "left_ee_joint"}, "motor_mount_joint"),
+        ({"motor_mount_joint": "no_such_joint"}, "motor_mount_joint"),
+        ({"end_effectors": {"left": "3"}}, "end_effectors"),
+        ({"wheel_joints": ("wheel_left_joint", "base_joint")}, "wheel_joints"),
+    ],
+)
 def test_a_description_that_cannot_be_read_is_refused(changes, argument):
     with pytest.raises(InvalidInputError) as error:
         _described(**changes)
@@ -243,6 +273,7 @@ def test_the_motor_mount_comes_from_the_description():
     wheels' reaction to the spine (B[q_w, τ_l] = -1 instead of 0) and gives the base joint a torque."""
     spec = S.Spec("base_spine", ("wl", "wr", "1", "2"), ("x", "q_imu", "q_w"))
     assert spec.torques(K.TREE) == ("tau_l", "tau_r", "tau_w")
+
     def joint_rows(description):  # B's rows q_imu, q_w, as in the report's base frame
         b = S.build_route_a(S.load_tree(description), spec).inlined()["B"]
         return [[sp.simplify(e) for e in b.row(r)] for r in (1, 2)]
@@ -273,11 +304,14 @@ def test_the_command_builds_a_sub_model_into_the_cache(monkeypatch, tmp_path, ca
         K.main(["build", "c"])
 
 
-@pytest.mark.parametrize("old, new, element", [
-    ('<child link="torso"/>', "", "joint 'torso_joint'"),                      # a joint without its child
-    ('<parent link="spine"/>', "<parent/>", "joint 'torso_joint'"),            # a parent without its link
-    ('<link name="torso">', '<link name="torso_renamed">', "link 'torso'"),    # a child link that is not there
-])
+@pytest.mark.parametrize(
+    "old, new, element",
+    [
+        ('<child link="torso"/>', "", "joint 'torso_joint'"),  # a joint without its child
+        ('<parent link="spine"/>', "<parent/>", "joint 'torso_joint'"),  # a parent without its link
+        ('<link name="torso">', '<link name="torso_renamed">', "link 'torso'"),  # a child link that is not there
+    ],
+)
 def test_a_damaged_tree_is_a_urdf_error_naming_where(tmp_path, old, new, element):
     """Not Python's AttributeError or KeyError: the file, the joint or link, what is wrong."""
     text = K.TREE.urdf_path.read_text()

@@ -33,11 +33,13 @@ class Reference:
         path = robot_path(name)
         full = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
         q_lock = pin.neutral(full)
-        self.model = pin.buildReducedModel(full, [full.getJointId(j) for j in entry.locked_joints], q_lock) \
-            if entry.locked_joints else full
+        self.model = (
+            pin.buildReducedModel(full, [full.getJointId(j) for j in entry.locked_joints], q_lock)
+            if entry.locked_joints
+            else full
+        )
         self.data = self.model.createData()
-        urdf = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False,
-                                  load_collision_meshes=False)
+        urdf = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False, load_collision_meshes=False)
         root = urdf.base_link
         model = self.model
         self.wheel_ids = [model.getJointId(j) for j in entry.wheel_joints]
@@ -96,7 +98,7 @@ class Reference:
         for name, value in named.items():
             joint = model.joints[model.getJointId(name)]
             if joint.nq == 2:
-                q[joint.idx_q:joint.idx_q + 2] = np.cos(value), np.sin(value)
+                q[joint.idx_q : joint.idx_q + 2] = np.cos(value), np.sin(value)
             else:
                 q[joint.idx_q] = value
         return q
@@ -118,8 +120,13 @@ def pair(request):
 
 
 def _random_values(robot, rng):
-    values = {"x0": rng.uniform(-2, 2), "y0": rng.uniform(-2, 2), "psi": rng.uniform(-np.pi, np.pi),
-              "theta_l": rng.uniform(-np.pi, np.pi), "theta_r": rng.uniform(-np.pi, np.pi)}
+    values = {
+        "x0": rng.uniform(-2, 2),
+        "y0": rng.uniform(-2, 2),
+        "psi": rng.uniform(-np.pi, np.pi),
+        "theta_l": rng.uniform(-np.pi, np.pi),
+        "theta_r": rng.uniform(-np.pi, np.pi),
+    }
     model = robot.model
     for name in robot.speed_names[2:]:
         joint = model.joints[model.getJointId(name)]
@@ -150,9 +157,13 @@ def test_terms_match_the_contact_point_reference(pair):
         tau = rng.standard_normal(robot.n_torques)
         A_ref, h_ref, Q_ref = reference.terms(q_ref, u)
         udot_ref = np.linalg.solve(A_ref, reference.B @ tau - h_ref)
-        for ours, theirs in ((robot.mass_matrix(q), A_ref), (robot.nonlinear_effects(q, u), h_ref),
-                             (robot.gravity(q), Q_ref), (robot.input_matrix(q), reference.B),
-                             (robot.forward_dynamics(q, u, tau), udot_ref)):
+        for ours, theirs in (
+            (robot.mass_matrix(q), A_ref),
+            (robot.nonlinear_effects(q, u), h_ref),
+            (robot.gravity(q), Q_ref),
+            (robot.input_matrix(q), reference.B),
+            (robot.forward_dynamics(q, u, tau), udot_ref),
+        ):
             worst = max(worst, _relative(ours, theirs))
     assert worst <= 1e-9, f"{name}: worst relative difference {worst:.2e}"
 
@@ -190,16 +201,25 @@ def test_tiago_drives_and_turns_under_wheel_torques():
     hold = np.zeros(robot.n_torques)
     q0 = robot.configuration()
     gravity = robot.gravity(q0)
+
     # hold the arm and torso against gravity, drive forward, then turn left
     def controller(t, q, u):
         tau = hold.copy()
         tau[2:] = robot.gravity(q)[2:]
         tau[:2] = (2.0, 2.0) if t < 1.0 else (-1.0, 1.0)
         return tau
+
     # arm_1_joint rests on its lower limit (0) at this configuration; held by gravity compensation
     # alone it sags past it, a joint_limit event that would end the run: record it, drive on.
-    result = simulate(robot, q0, duration=2.0, dt=1e-3, controller=controller, control_period=1e-3,
-                      stop_on=("lift_off", "slip", "fall", "diverged"))
+    result = simulate(
+        robot,
+        q0,
+        duration=2.0,
+        dt=1e-3,
+        controller=controller,
+        control_period=1e-3,
+        stop_on=("lift_off", "slip", "fall", "diverged"),
+    )
     assert {e.kind for e in result.events} <= {"joint_limit"}
     final = robot.coordinates(result.q[-1])
     assert np.abs(gravity[:2]).max() < 1e-12 * np.abs(gravity).max(), "gravity does no work on the base speeds"
@@ -222,6 +242,7 @@ def test_the_summary_names_the_kind_of_base_and_the_evaluation_path(pair):
 
 def test_the_summary_command_prints_any_robot(capsys):
     from krang.cli import main
+
     entry = ROBOTS["tiago_dual"]
     argv = ["summary", str(robot_path("tiago_dual")), "--wheels", *entry.wheel_joints]
     assert main(argv + ["--lock", *entry.locked_joints]) == 0
@@ -235,6 +256,7 @@ def test_the_summary_command_prints_a_wheel_legged_robot(capsys):
     """``--root`` loads wheels anywhere in the tree; the summary names the evaluator and the passive pitch."""
     from krang.cli import main
     from tests.third_party import UPKIE_WHEELS, upkie_urdf
+
     assert main(["summary", str(upkie_urdf()), "--wheels", *UPKIE_WHEELS, "--root", "free_flyer"]) == 0
     out = capsys.readouterr().out
     assert "rolling contacts" in out and "passive pitch   pitch" in out and "free_flyer" in out

@@ -27,10 +27,20 @@ def _evaluate(robot, states, taus):
     velocity), concatenated to one row."""
     rows = []
     for (q, u), tau in zip(states, taus):
-        rows.append(np.concatenate([robot.forward_dynamics(q, u, tau), robot.nonlinear_effects(q, u),
-                                    robot.gravity(q), robot.mass_matrix(q).ravel(),
-                                    robot.coriolis_matrix(q, u).ravel(), robot.ee_jacobian(q, "left").ravel(),
-                                    robot.center_of_mass(q), robot.frame_velocity(q, u, "torso")]))
+        rows.append(
+            np.concatenate(
+                [
+                    robot.forward_dynamics(q, u, tau),
+                    robot.nonlinear_effects(q, u),
+                    robot.gravity(q),
+                    robot.mass_matrix(q).ravel(),
+                    robot.coriolis_matrix(q, u).ravel(),
+                    robot.ee_jacobian(q, "left").ravel(),
+                    robot.center_of_mass(q),
+                    robot.frame_velocity(q, u, "torso"),
+                ]
+            )
+        )
     return np.array(rows)
 
 
@@ -93,8 +103,9 @@ def test_the_cores_two_forward_dynamics_paths_mix_safely_in_threads(workload):
     strided = [np.repeat(q, 2)[::2] for q, _ in states]  # the same values, a view the C path refuses
 
     def evaluate(order):
-        return np.array([core.forward_dynamics(strided[i] if i % 2 else states[i][0], states[i][1], forces[i])
-                         for i in order])
+        return np.array(
+            [core.forward_dynamics(strided[i] if i % 2 else states[i][0], states[i][1], forces[i]) for i in order]
+        )
 
     serial = evaluate(range(STATES))
     orders = [np.roll(np.arange(STATES), k * STATES // THREADS) for k in range(THREADS)]
@@ -103,8 +114,14 @@ def test_the_cores_two_forward_dynamics_paths_mix_safely_in_threads(workload):
 
 
 def test_public_arrays_are_read_only(robot):
-    for array in (robot.speed_map(robot.configuration()), robot.input_matrix(robot.configuration()), robot.full_input_matrix, robot.base.constraint_jacobian,
-                  robot.core.S, robot.core.B):
+    for array in (
+        robot.speed_map(robot.configuration()),
+        robot.input_matrix(robot.configuration()),
+        robot.full_input_matrix,
+        robot.base.constraint_jacobian,
+        robot.core.S,
+        robot.core.B,
+    ):
         assert not array.flags.writeable
         with pytest.raises(ValueError):
             array[0, 0] = 1.0
@@ -133,8 +150,12 @@ def test_a_wheel_legged_robot_in_threads_gives_the_serial_numbers():
     taus = [rng.normal(size=robot.n_torques) for _ in states]
 
     def evaluate(order):
-        return order, np.array([np.concatenate([robot.forward_dynamics(*states[i], taus[i]),
-                                                robot.mass_matrix(states[i][0]).ravel()]) for i in order])
+        return order, np.array(
+            [
+                np.concatenate([robot.forward_dynamics(*states[i], taus[i]), robot.mass_matrix(states[i][0]).ravel()])
+                for i in order
+            ]
+        )
 
     serial = evaluate(np.arange(len(states)))[1]
     orders = [np.roll(np.arange(len(states)), k * len(states) // THREADS) for k in range(THREADS)]

@@ -43,9 +43,10 @@ def test_pre_commit_runs_make_lint_and_ruff_format_with_the_lint_extras_tools():
     assert commands, "make lint runs nothing"
     for command in commands:
         words = [word for word in command.split() if word != "."]  # make lint passes the tree, a hook its files
-        assert any(entry[:len(words)] == words for entry in entries), f"no hook runs `{command}`"
+        assert any(entry[: len(words)] == words for entry in entries), f"no hook runs `{command}`"
     assert hooks["ruff-format"]["entry"].split()[:2] == ["ruff", "format"]
     distributions = {"ruff": "ruff", "mypy": "mypy", "lint-imports": "import-linter"}
-    lint_extra = {re.split(r"[<>=\[ ]", requirement)[0]
-                  for requirement in PYPROJECT["project"]["optional-dependencies"]["lint"]}
+    lint_extra = {
+        re.split(r"[<>=\[ ]", requirement)[0] for requirement in PYPROJECT["project"]["optional-dependencies"]["lint"]
+    }
     assert {distributions[entry[0]] for entry in entries} <= lint_extra

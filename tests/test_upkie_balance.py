@@ -88,8 +88,10 @@ def test_equilibrium_rests_with_the_centre_of_mass_over_the_contacts(upkie, equi
     # the same pitch from that condition alone, by bracketing (an independent root finder)
     def over_contacts(pitch):
         grounded = upkie.on_ground(upkie.configuration({**UPKIE_CROUCH, "pitch": pitch}))
-        return pin.centerOfMass(upkie.model, upkie.model.createData(), grounded)[0] \
+        return (
+            pin.centerOfMass(upkie.model, upkie.model.createData(), grounded)[0]
             - upkie.contact_points(grounded)[:, 0].mean()
+        )
 
     assert scipy.optimize.brentq(over_contacts, -0.5, 0.3, xtol=1e-14) == pytest.approx(equilibrium.pitch, abs=1e-9)
 
@@ -128,8 +130,9 @@ def test_sampled_model_is_the_zero_order_hold_and_the_loop_is_stable(upkie, equi
     assert np.linalg.eigvals(linear.A).real.max() > 1.0  # upright Upkie falls without control
     assert wheel_state_model(upkie, equilibrium).eigenvalues().real.max() > 1.0
     assert controller.spectral_radius < 1.0
-    assert controller.spectral_radius == pytest.approx(sampled_spectral_radius(
-        upkie, equilibrium, controller.gains.wheel, controller.gains.joints, PERIOD), abs=1e-12)
+    assert controller.spectral_radius == pytest.approx(
+        sampled_spectral_radius(upkie, equilibrium, controller.gains.wheel, controller.gains.joints, PERIOD), abs=1e-12
+    )
 
 
 def test_the_legs_must_hold_against_the_wheel_motors(upkie, equilibrium, controller):
@@ -145,7 +148,7 @@ def test_the_legs_must_hold_against_the_wheel_motors(upkie, equilibrium, control
     assert np.abs(np.linalg.eigvals(Ad + Bd @ alone)).max() > 1.1
     assert np.abs(np.linalg.eigvals(Ad + Bd @ held)).max() < 1.0
     # the legs' share keeps them from accelerating under a wheel command (to first order)
-    D = linear.B[upkie.n_speeds:]
+    D = linear.B[upkie.n_speeds :]
     legs = list(upkie.layout.joints)
     assert np.abs((D @ wheel_inputs(upkie, equilibrium))[legs]).max() < 1e-9 * np.abs(D).max()
 
@@ -224,8 +227,9 @@ def test_the_one_simulator_recovers_upkie_from_a_push_and_drives_it(upkie, equil
 
     controller = BalanceController(upkie, UPKIE_CROUCH, reference=reference, period=PERIOD)
     push = lambda t: np.array([8.0, 0, 0, 0, 0, 0]) if 0.1 <= t < 0.2 else np.zeros(6)  # noqa: E731
-    run = krang_dyn.simulate(upkie, equilibrium.q, duration=8.0, dt=PERIOD, controller=controller,
-                             wrenches={"base": push})
+    run = krang_dyn.simulate(
+        upkie, equilibrium.q, duration=8.0, dt=PERIOD, controller=controller, wrenches={"base": push}
+    )
     assert run.ok, run.explain()
     pitch = run.coordinates[:, upkie.coordinate_names.index("pitch")] - equilibrium.pitch
     assert np.abs(pitch[run.t < 1.0]).max() > 0.03  # the push did tip it

@@ -37,13 +37,18 @@ def _report_frames(q: float):
         "torso_joint": (np.array([[-c, 0, s], [0, 1, 0], [-s, 0, -c]]), (0, L3, L4)),
         "left_arm_1_joint": (np.array([[0, 1, 0], [c, 0, -s], [-s, 0, -c]]), (L6, L5, 0)),
         "right_arm_1_joint": (np.array([[0, -1, 0], [c, 0, -s], [s, 0, c]]), (-L6, L5, 0)),
-        "arm_2": arm_odd, "arm_3": arm_even(L7), "arm_4": arm_odd, "arm_5": arm_even(L8), "arm_6": arm_odd,
+        "arm_2": arm_odd,
+        "arm_3": arm_even(L7),
+        "arm_4": arm_odd,
+        "arm_5": arm_even(L8),
+        "arm_6": arm_odd,
         "arm_7": (np.array([[-c, -s, 0], [0, 0, -1], [s, -c, 0]]), (0, -L9, 0)),
     }
 
 
 TREE_JOINTS = ["base_joint", "waist_joint", "torso_joint"] + [
-    f"{side}_arm_{k}_joint" for side in ("left", "right") for k in range(1, 8)]
+    f"{side}_arm_{k}_joint" for side in ("left", "right") for k in range(1, 8)
+]
 
 
 def _report_key(joint: str) -> str:
@@ -57,8 +62,18 @@ def test_link_and_joint_names_match_the_design_table():
     joints = set(model.names)
     assert {"wheel_left_joint", "wheel_right_joint", *TREE_JOINTS} <= joints
     frames = {frame.name for frame in model.frames}
-    links = {"base_footprint", "axle", "wheel_left", "wheel_right", "base", "spine", "torso", "left_ee", "right_ee",
-             *(f"{side}_arm_{k}" for side in ("left", "right") for k in range(1, 8))}
+    links = {
+        "base_footprint",
+        "axle",
+        "wheel_left",
+        "wheel_right",
+        "base",
+        "spine",
+        "torso",
+        "left_ee",
+        "right_ee",
+        *(f"{side}_arm_{k}" for side in ("left", "right") for k in range(1, 8)),
+    }
     assert links <= frames
 
 
@@ -71,7 +86,7 @@ def test_every_joint_rotation_equals_the_report_matrix(joint):
         q = pin.neutral(model)
         index = model.joints[joint_id].idx_q
         if model.joints[joint_id].nq == 2:
-            q[index:index + 2] = np.cos(angle), np.sin(angle)
+            q[index : index + 2] = np.cos(angle), np.sin(angle)
         else:
             q[index] = angle
         pin.forwardKinematics(model, data, q)
@@ -109,9 +124,11 @@ def test_inertial_figures_and_total_mass():
 
 def test_joint_limits_come_from_the_figures():
     model = pin.buildModelFromUrdf(str(krang.URDF_PATH), pin.JointModelPlanar())
+
     def limits(name):
         index = model.joints[model.getJointId(name)].idx_q
         return model.lowerPositionLimit[index], model.upperPositionLimit[index]
+
     assert limits("waist_joint") == pytest.approx((0.0, 2.7))
     assert limits("torso_joint") == pytest.approx((-0.8, 0.8))
     assert limits("left_arm_1_joint") == pytest.approx((-3.1416, 3.1416))
@@ -141,7 +158,9 @@ def test_wheels_are_cylinders_of_radius_r():
 
 
 def _generate(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(GENERATOR), *args], check=False, capture_output=True, text=True, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, str(GENERATOR), *args], check=False, capture_output=True, text=True, cwd=ROOT
+    )
 
 
 def test_committed_urdf_is_what_the_generator_writes():
@@ -167,16 +186,23 @@ def test_check_fails_on_a_changed_figure_or_urdf(tmp_path):
 def test_every_figure_has_a_unit_and_a_known_source():
     data = tomllib.loads((ROOT / "krang" / "parameters.toml").read_text())
     sources = data.pop("sources")
-    figures = [*data["wheel"].values(), *data["lengths"].values(), *data["joint_limits"].values(),
-               *(figure for link in data["links"].values() for figure in link.values())]
+    figures = [
+        *data["wheel"].values(),
+        *data["lengths"].values(),
+        *data["joint_limits"].values(),
+        *(figure for link in data["links"].values() for figure in link.values()),
+    ]
     assert len(figures) == 6 + 9 + 11 + 4 * 10
     assert all(figure["unit"] in ("m", "kg", "kg m^2", "rad") and figure["source"] in sources for figure in figures)
 
 
 def test_a_figure_without_a_source_is_refused(tmp_path):
     changed = tmp_path / "parameters.toml"
-    changed.write_text((ROOT / "krang" / "parameters.toml").read_text().replace(
-        'mass = { value = 4.66, unit = "kg", source = "published" }', "mass = { value = 4.66, unit = \"kg\" }"))
+    changed.write_text(
+        (ROOT / "krang" / "parameters.toml")
+        .read_text()
+        .replace('mass = { value = 4.66, unit = "kg", source = "published" }', 'mass = { value = 4.66, unit = "kg" }')
+    )
     result = _generate("--check", "--parameters", str(changed))
     assert result.returncode != 0 and "wheel.mass" in result.stderr
 

@@ -46,6 +46,7 @@ def _write(root: ElementTree.Element, path: Path) -> Path:
 
 # -- finding what to edit, in either robot ---------------------------------------------------------
 
+
 def _joints(root, *types):
     return [joint for joint in root.findall("joint") if not types or joint.get("type") in types]
 
@@ -103,6 +104,7 @@ def _moving_with_limit(root):
 
 # -- the corpus --------------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class Mutation:
     """One edit: ``apply(root)`` changes the tree and returns ``(element, value)`` the error must name."""
@@ -117,6 +119,7 @@ def _set(tag: str, path: str, attribute: str, text: str, value: object) -> Calla
         owner, element = _first(root, tag, path)
         element.set(attribute, text)
         return f"{tag} {owner.get('name')!r}", value
+
     return apply
 
 
@@ -176,6 +179,7 @@ def _missing_link(role):
         joint = _joints(root)[2]
         joint.find(role).set("link", "nowhere")
         return f"joint {joint.get('name')!r}", "nowhere"
+
     return apply
 
 
@@ -196,6 +200,7 @@ def _joint_number(path, attribute, text, value, types=("revolute", "continuous",
         joint = next(j for j in _joints(root, *types) if j.find(path) is not None)
         joint.find(path).set(attribute, text)
         return f"joint {joint.get('name')!r}", value
+
     return apply
 
 
@@ -204,6 +209,7 @@ def _limit(attribute, text, value):
         joint = _moving_with_limit(root)
         joint.find("limit").set(attribute, text)
         return f"joint {joint.get('name')!r}", value
+
     return apply
 
 
@@ -308,8 +314,11 @@ def _same(value, expected) -> bool:
         return value == expected
 
 
-CASES = [pytest.param(robot, mutation, id=f"{robot}: {mutation.name}")
-         for robot in ("krang", "tiago") for mutation in MUTATIONS + (KRANG_ONLY if robot == "krang" else [])]
+CASES = [
+    pytest.param(robot, mutation, id=f"{robot}: {mutation.name}")
+    for robot in ("krang", "tiago")
+    for mutation in MUTATIONS + (KRANG_ONLY if robot == "krang" else [])
+]
 
 
 @pytest.mark.parametrize("robot, mutation", CASES)
@@ -338,6 +347,7 @@ def test_the_mutations_leave_a_good_file_when_undone(tmp_path):
 
 def test_structural_faults_never_reach_a_parser(monkeypatch, tmp_path):
     """Nothing can loop: a file with a self-loop is refused before yourdfpy or Pinocchio read it."""
+
     def forbidden(*args, **kwargs):
         raise AssertionError("a parser was called")
 
@@ -359,16 +369,20 @@ def test_the_self_loop_that_hung_pinocchio_is_refused_in_a_child_process(tmp_pat
     root = _tree("krang")
     _self_loop_new(root)
     path = _write(root, tmp_path / "loop.urdf")
-    script = ("import sys, krang\nfrom krang_dyn import load_robot\nfrom krang_dyn.errors import URDFError\n"
-              "try:\n    load_robot(sys.argv[1], krang.WHEEL_JOINTS)\nexcept URDFError as error:\n"
-              "    print(error.element)\n")
-    done = subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True, text=True, timeout=120,
-                          cwd=ROOT)
+    script = (
+        "import sys, krang\nfrom krang_dyn import load_robot\nfrom krang_dyn.errors import URDFError\n"
+        "try:\n    load_robot(sys.argv[1], krang.WHEEL_JOINTS)\nexcept URDFError as error:\n"
+        "    print(error.element)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script, str(path)], capture_output=True, text=True, timeout=120, cwd=ROOT
+    )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "joint 'loop'"
 
 
 # -- negative controls: Pinocchio alone takes these files ---------------------------------------------
+
 
 def _pinocchio_model(path: Path) -> pin.Model:
     return pin.buildModelFromUrdf(str(path), pin.JointModelPlanar())
@@ -381,8 +395,9 @@ def test_pinocchio_alone_drops_an_inertial_with_a_nan_origin(tmp_path, capfd):
     model = _pinocchio_model(_write(root, tmp_path / "broken.urdf"))
     link = element.split("'")[1]
     written = sum(float(m.get("value")) for m in root.iter("mass"))
-    assert sum(i.mass for i in model.inertias) == pytest.approx(written - float(_link(root, link).find(
-        "inertial/mass").get("value")))
+    assert sum(i.mass for i in model.inertias) == pytest.approx(
+        written - float(_link(root, link).find("inertial/mass").get("value"))
+    )
     capfd.readouterr()  # urdfdom's own complaint
 
 
@@ -433,6 +448,7 @@ def test_a_third_wheel_left_free_is_refused_and_loads_once_locked(tmp_path):
 
 
 # -- the good robots --------------------------------------------------------------------------------
+
 
 def _positive_definite(robot) -> float:
     q = robot.reference_configuration

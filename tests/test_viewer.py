@@ -110,11 +110,13 @@ def _still_serves(live, robot):
 
 def _websocket_handshake(port: int) -> socket.socket:
     import os
+
     connection = socket.create_connection(("127.0.0.1", port), timeout=10)
     key = base64.b64encode(os.urandom(16)).decode()
-    connection.sendall(f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
-                       f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
-                       .encode())
+    connection.sendall(
+        f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+        f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n".encode()
+    )
     assert connection.recv(12) == b"HTTP/1.1 101"  # switched to the websocket protocol
     return connection
 
@@ -143,13 +145,26 @@ def test_junk_tcp_bytes_do_not_wedge_it(live_viewer, robot, which):
     _still_serves(live_viewer, robot)
 
 
-@pytest.mark.parametrize("frames", [
-    [b"\xff\xfe"], [b""], [b"set_transform"], [b"set_transform", b"\xff", b"x"],
-    [b"set_object", b"/meshcat/x", b"not msgpack \xc1"], [b"set_object", b"/meshcat/x", umsgpack.packb([1, 2])],
-    [b"wait"], [b"capture_image"], [b"frobnicate"], [b"url", b"extra"], [b"get_scene", b"", b""],
-], ids=lambda frames: repr(frames)[:40])
+@pytest.mark.parametrize(
+    "frames",
+    [
+        [b"\xff\xfe"],
+        [b""],
+        [b"set_transform"],
+        [b"set_transform", b"\xff", b"x"],
+        [b"set_object", b"/meshcat/x", b"not msgpack \xc1"],
+        [b"set_object", b"/meshcat/x", umsgpack.packb([1, 2])],
+        [b"wait"],
+        [b"capture_image"],
+        [b"frobnicate"],
+        [b"url", b"extra"],
+        [b"get_scene", b"", b""],
+    ],
+    ids=lambda frames: repr(frames)[:40],
+)
 def test_malformed_commands_get_an_error_reply_and_later_displays_work(live_viewer, robot, frames):
     import zmq
+
     client = zmq.Context.instance().socket(zmq.REQ)
     client.setsockopt(zmq.RCVTIMEO, 20000)
     client.setsockopt(zmq.LINGER, 0)
@@ -164,6 +179,7 @@ def test_malformed_commands_get_an_error_reply_and_later_displays_work(live_view
 
 def test_a_client_that_leaves_before_its_reply_does_not_wedge_it(live_viewer, robot):
     import zmq
+
     client = zmq.Context.instance().socket(zmq.REQ)
     client.setsockopt(zmq.LINGER, 0)
     client.connect(live_viewer.zmq_url)
@@ -176,6 +192,7 @@ def test_a_display_to_a_dead_server_fails_at_once_naming_it(robot):
     import signal
 
     from krang_dyn.errors import ViewerError
+
     # A reply timeout no test would wait for: the error must come from seeing the process ended.
     live = meshcat_server.Viewer(robot, krang.URDF_PATH, geometry=False, reply_timeout=3600.0)
     try:
@@ -191,6 +208,7 @@ def test_a_display_to_a_dead_server_fails_at_once_naming_it(robot):
 
 def test_a_refused_command_is_a_named_error(live_viewer):
     from krang_dyn.errors import ViewerError
+
     with pytest.raises(ViewerError, match="refused"):
         live_viewer._send_all([_Wait()])
 
@@ -240,8 +258,16 @@ def test_exported_html_is_self_contained(robot, tmp_path):
     paths = {c["path"] for c in commands if c["type"] == "set_object"}
     geometry = [p for p in paths if p.startswith("/meshcat/krang/robot/")]
     assert len(geometry) == len(scenes.Scene(robot, krang.URDF_PATH).geometry_model.geometryObjects)
-    for marker in ("ground", "com/point", "com/ground", "contacts/left", "contacts/right",
-                   "arrows/ground_left/shaft", "arrows/force_left/head", "arrows/torque_right/shaft"):
+    for marker in (
+        "ground",
+        "com/point",
+        "com/ground",
+        "contacts/left",
+        "contacts/right",
+        "arrows/ground_left/shaft",
+        "arrows/force_left/head",
+        "arrows/torque_right/shaft",
+    ):
         assert f"/meshcat/krang/{marker}" in paths
     clips = commands[-1]["animations"]
     assert {clip["path"] for clip in clips} >= set(geometry)
@@ -322,14 +348,20 @@ def test_camera_projection_centres_the_target():
     assert right[0] > 400 and up[1] < 300  # seen from +x (looking along -x, z up), +y is to the right
 
 
-@pytest.mark.parametrize("kwargs, error, argument", [
-    ({"time": [0.0, 1.0], "q": np.zeros((3, 4))}, InvalidInputError, "q"),
-    ({"time": [1.0, 0.0], "q": np.zeros((2, 4))}, InvalidInputError, "time"),
-    ({"time": [0.0, np.nan], "q": np.zeros((2, 4))}, InvalidInputError, "time"),
-    ({"time": [0.0, 1.0], "q": np.zeros((2, 4)), "ground_reactions": np.zeros((2, 3))}, InvalidInputError,
-     "ground_reactions"),
-    ({"time": [0.0, 1.0], "q": [["a", "b"]] * 2}, InvalidTypeError, "q"),
-])
+@pytest.mark.parametrize(
+    "kwargs, error, argument",
+    [
+        ({"time": [0.0, 1.0], "q": np.zeros((3, 4))}, InvalidInputError, "q"),
+        ({"time": [1.0, 0.0], "q": np.zeros((2, 4))}, InvalidInputError, "time"),
+        ({"time": [0.0, np.nan], "q": np.zeros((2, 4))}, InvalidInputError, "time"),
+        (
+            {"time": [0.0, 1.0], "q": np.zeros((2, 4)), "ground_reactions": np.zeros((2, 3))},
+            InvalidInputError,
+            "ground_reactions",
+        ),
+        ({"time": [0.0, 1.0], "q": [["a", "b"]] * 2}, InvalidTypeError, "q"),
+    ],
+)
 def test_bad_playback(kwargs, error, argument):
     with pytest.raises(error) as caught:
         playbacks.make_playback(kwargs.pop("time"), kwargs.pop("q"), **kwargs)
@@ -360,6 +392,7 @@ def test_bad_scene_arguments(robot):
 def test_reads_the_simulator_format(robot, tmp_path):
     # A simulation result, read through its schema: ground forces split per direction become (T, 2, 3).
     from krang_dyn.sim.simulate import simulate
+
     result = simulate(robot, robot.configuration(krang.POSES["home"]), duration=0.005, progress=False)
     loaded = playbacks.load_result(result.save_npz(tmp_path / "sim"), nq=robot.model.nq)
     assert np.allclose(loaded.time, result.t) and np.allclose(loaded.q, result.q)

@@ -53,7 +53,11 @@ def screenshot(chromium: str, url: str, out: Path, wait_ms: int = 3000) -> np.nd
     """
     profile = out.parent / f"{out.stem}-profile"  # a fresh profile per shot
     command = headless(chromium, str(profile)) + [  # swiftshader: software WebGL without a GPU
-        f"--window-size={WIDTH},{HEIGHT}", f"--virtual-time-budget={wait_ms}", f"--screenshot={out}", url]
+        f"--window-size={WIDTH},{HEIGHT}",
+        f"--virtual-time-budget={wait_ms}",
+        f"--screenshot={out}",
+        url,
+    ]
     result = subprocess.run(command, capture_output=True, text=True, timeout=90)
     assert out.is_file(), f"Chromium wrote no screenshot (exit {result.returncode}): {result.stderr[-2000:]}"
     image = np.asarray(Image.open(out).convert("RGB"))
@@ -92,8 +96,12 @@ def shows_robot(mask: np.ndarray, box: tuple[int, int, int, int]) -> tuple[bool,
 def playback(robot) -> playbacks.Playback:
     # The arms swing; the base stays, so the robot's box over the motion stays small.
     time_s = np.linspace(0.0, 2.0, 21)
-    q = np.array([robot.configuration({**krang.POSES["home"], "q_1l": 1.5708 - 0.4 * t, "q_1r": 1.5708 - 0.4 * t})
-                  for t in time_s])
+    q = np.array(
+        [
+            robot.configuration({**krang.POSES["home"], "q_1l": 1.5708 - 0.4 * t, "q_1r": 1.5708 - 0.4 * t})
+            for t in time_s
+        ]
+    )
     reactions = np.tile([[0.0, 0.0, 700.0], [0.0, 0.0, 700.0]], (len(time_s), 1, 1))
     return playbacks.make_playback(time_s, q, reactions)
 
@@ -104,9 +112,17 @@ def test_exported_html_shows_the_robot(robot, chromium, playback, tmp_path):
     box = pixel_box(scene, playback.q, camera)
     results = {}
     for geometry in (True, False):  # False: the negative control
-        page = meshcat_html.export_html(robot, krang.URDF_PATH, tmp_path / f"geometry-{geometry}.html", playback,
-                                        geometry=geometry, ground=False, grid=False, background=WHITE,
-                                        camera=camera)
+        page = meshcat_html.export_html(
+            robot,
+            krang.URDF_PATH,
+            tmp_path / f"geometry-{geometry}.html",
+            playback,
+            geometry=geometry,
+            ground=False,
+            grid=False,
+            background=WHITE,
+            camera=camera,
+        )
         image = screenshot(chromium, page.as_uri(), tmp_path / f"geometry-{geometry}.png")
         results[geometry] = shows_robot(differing(image, (255, 255, 255)), box)
     assert results[True][0], f"robot not visible in the exported page: {results[True]}"
@@ -118,8 +134,9 @@ def test_live_server_page_shows_the_robot(robot, chromium, tmp_path):
     q = robot.configuration(krang.POSES["lean"])
     results = {}
     for geometry in (True, False):
-        with meshcat_server.Viewer(robot, krang.URDF_PATH, geometry=geometry, ground=False, grid=False,
-                                   background=WHITE, camera=camera) as live:
+        with meshcat_server.Viewer(
+            robot, krang.URDF_PATH, geometry=geometry, ground=False, grid=False, background=WHITE, camera=camera
+        ) as live:
             live.display(q, ground_reactions=[[0.0, 0.0, 700.0], [0.0, 0.0, 700.0]])
             assert live.url.startswith("http://127.0.0.1:")
             image = screenshot(chromium, live.url, tmp_path / f"live-{geometry}.png")
@@ -135,8 +152,15 @@ def test_default_look_shows_the_robot_against_ground_and_sky(robot, chromium, pl
     camera = scenes.Camera()
     images = {}
     for geometry in (True, False):
-        page = meshcat_html.export_html(robot, krang.URDF_PATH, tmp_path / f"default-{geometry}.html", playback,
-                                        geometry=geometry, opacity=0.7, camera=camera)
+        page = meshcat_html.export_html(
+            robot,
+            krang.URDF_PATH,
+            tmp_path / f"default-{geometry}.html",
+            playback,
+            geometry=geometry,
+            opacity=0.7,
+            camera=camera,
+        )
         images[geometry] = screenshot(chromium, page.as_uri(), tmp_path / f"default-{geometry}.png", wait_ms=1500)
     box = pixel_box(scenes.Scene(robot, krang.URDF_PATH), playback.q, camera)
     verdict, inside, outside = shows_robot(differing(images[True], images[False]), box)
@@ -153,16 +177,26 @@ def test_exported_html_shows_upkie(chromium, tmp_path):
     its shapes cover the picture's middle, and without them (the negative control) only the
     centre-of-mass marker is left."""
     from tests.third_party import load_upkie, upkie_urdf
+
     upkie = load_upkie()
     q = upkie.reference_configuration
     camera = scenes.Camera(position=(0.8, -0.8, 0.55), target=(0.0, 0.0, 0.25))  # Upkie is 0.5 m tall
     share = {}
     for geometry in (True, False):
-        page = meshcat_html.export_html(upkie, upkie_urdf(), tmp_path / f"upkie-{geometry}.html", None, q,
-                                        geometry=geometry, ground=False, grid=False, background=WHITE,
-                                        camera=camera)
+        page = meshcat_html.export_html(
+            upkie,
+            upkie_urdf(),
+            tmp_path / f"upkie-{geometry}.html",
+            None,
+            q,
+            geometry=geometry,
+            ground=False,
+            grid=False,
+            background=WHITE,
+            camera=camera,
+        )
         image = screenshot(chromium, page.as_uri(), tmp_path / f"upkie-{geometry}.png")
-        middle = differing(image, (255, 255, 255))[HEIGHT // 4:3 * HEIGHT // 4, WIDTH // 4:3 * WIDTH // 4]
+        middle = differing(image, (255, 255, 255))[HEIGHT // 4 : 3 * HEIGHT // 4, WIDTH // 4 : 3 * WIDTH // 4]
         share[geometry] = float(middle.mean())
     assert share[True] > 0.05, f"Upkie not visible in the exported page: {share}"
     assert share[False] < share[True] / 4, f"the check passes without Upkie's geometry: {share}"

@@ -55,8 +55,9 @@ def test_discrete_balance_gain_stabilizes_the_sampled_wheel_model(robot, wbc):
 def test_balances_and_recovers_from_a_push(robot):
     controller = WholeBodyController(robot, posture=HOME)
     push = {"torso": lambda t: np.array([40.0, 0, 0, 0, 0, 0]) if 0.1 <= t < 0.3 else np.zeros(6)}
-    result = simulate(robot, controller.equilibrium.q, duration=1.5, controller=controller, wrenches=push,
-                      progress=False)
+    result = simulate(
+        robot, controller.equilibrium.q, duration=1.5, controller=controller, wrenches=push, progress=False
+    )
     pitch = result.coordinate("q_imu")
     assert np.abs(pitch - pitch[0]).max() > 0.01  # the push did something
     assert abs(pitch[-1] - pitch[0]) < 0.01 and abs(result.speed("q_imu")[-1]) < 0.05
@@ -121,14 +122,21 @@ def test_bad_commands_are_named_errors(robot, wbc):
     assert error.value.argument == "torque_limits"
 
 
-TIAGO_POSTURE = {"torso_lift_joint": 0.15, "arm_1_joint": 0.2, "arm_2_joint": -0.3, "arm_3_joint": -1.0,
-                 "arm_4_joint": 1.5, "arm_6_joint": 0.5}
+TIAGO_POSTURE = {
+    "torso_lift_joint": 0.15,
+    "arm_1_joint": 0.2,
+    "arm_2_joint": -0.3,
+    "arm_3_joint": -1.0,
+    "arm_4_joint": 1.5,
+    "arm_6_joint": 0.5,
+}
 
 
 @pytest.fixture(scope="module")
 def tiago():
     from tests.third_party import ROBOTS, robot_path
     from krang_dyn import load_robot
+
     return load_robot(robot_path("tiago_no_hand"), ROBOTS["tiago_no_hand"].wheel_joints)
 
 
@@ -147,8 +155,7 @@ def test_a_rigid_chassis_reaches_without_a_balance_task(tiago):
     q0 = tiago.configuration(TIAGO_POSTURE)
     target = _frame_position(tiago, q0, "arm_tool_link") + np.array([0.10, 0.05, 0.10])
     controller.reach("arm_tool_link", target)
-    result = simulate(tiago, q0, duration=3.0, dt=1e-3, controller=controller, control_period=1e-3,
-                      progress=False)
+    result = simulate(tiago, q0, duration=3.0, dt=1e-3, controller=controller, control_period=1e-3, progress=False)
     assert result.ok, result.events
     assert np.linalg.norm(_frame_position(tiago, result.q[-1], "arm_tool_link") - target) <= 0.01
     assert np.linalg.norm(result.q[-1][:2] - q0[:2]) <= 0.01
@@ -160,8 +167,7 @@ def test_a_rigid_chassis_drives_while_the_hand_holds_a_world_target(tiago):
     target = _frame_position(tiago, q0, "arm_tool_link")
     controller.reach("arm_tool_link", target)
     controller.drive(0.2, 0.0)
-    result = simulate(tiago, q0, duration=2.0, dt=1e-3, controller=controller, control_period=1e-3,
-                      progress=False)
+    result = simulate(tiago, q0, duration=2.0, dt=1e-3, controller=controller, control_period=1e-3, progress=False)
     assert result.ok, result.events
     assert result.q[-1][0] > 0.25, "the base drove forward"
     assert np.linalg.norm(_frame_position(tiago, result.q[-1], "arm_tool_link") - target) <= 0.02
@@ -171,6 +177,7 @@ def test_a_rigid_chassis_drives_while_the_hand_holds_a_world_target(tiago):
 def test_the_layout_finds_each_joints_motor_by_name(robot, tiago, name):
     """Read from the input matrix; checked against the names the loader gives the torques."""
     from krang_dyn.control.wbc.state import control_layout
+
     model = {"krang": robot, "tiago": tiago}[name]
     layout = control_layout(model)
     assert [model.torque_names[j] for j in layout.wheel_torques] == list(model.torque_names[:2])
@@ -187,6 +194,7 @@ def test_the_qp_is_the_weighted_least_squares_of_its_tasks(robot):
     answer is the KKT solution of the stacked weighted least squares (numpy, independently)."""
     from types import SimpleNamespace
     from krang_dyn.control.wbc.qp import WholeBodyQP
+
     rng = np.random.default_rng(5)
     n = robot.n_speeds
 
@@ -217,6 +225,7 @@ def test_joint_limit_bounds_stop_the_joint_at_its_limit(robot, wbc):
     beyond either; the same below.  Past a limit the box is not empty."""
     from types import SimpleNamespace
     from krang_dyn.control.wbc.constraints import JointLimits
+
     h, brake, dt = 0.05, 20.0, 1e-3
     limits = JointLimits(wbc.layout, robot.model, h, brake, dt, robot.n_speeds)
     rng = np.random.default_rng(9)
@@ -242,15 +251,18 @@ def test_joint_limit_bounds_stop_the_joint_at_its_limit(robot, wbc):
 
 # -- Upkie: a free-flying root, a passive pitch, wheels at the end of legs ---------------------
 
+
 @pytest.fixture(scope="module")
 def upkie():
     from tests.third_party import load_upkie
+
     return load_upkie()
 
 
 @pytest.fixture(scope="module")
 def upkie_wbc(upkie):
     from tests.third_party import UPKIE_CROUCH
+
     return WholeBodyController(upkie, posture=UPKIE_CROUCH, period=5e-3)
 
 
@@ -303,8 +315,9 @@ def test_upkie_qp_prediction_is_what_the_dynamics_and_the_ground_do(upkie, upkie
         for k in range(2):
             tau = controller(k * 5e-3, q, u)
             udot = upkie.forward_dynamics(q, u, tau)
-            np.testing.assert_allclose(controller.last.udot, udot, rtol=0, atol=1e-6 * (1 + np.abs(udot).max()),
-                                       err_msg=name)
+            np.testing.assert_allclose(
+                controller.last.udot, udot, rtol=0, atol=1e-6 * (1 + np.abs(udot).max()), err_msg=name
+            )
             forces = upkie.contact_forces(q, u, tau)
             np.testing.assert_allclose(controller.last.normal, forces[:, 2], rtol=0, atol=1e-6, err_msg=name)
             predicted = controller._state.ground_forces(controller.last.udot)
@@ -329,8 +342,12 @@ def test_upkie_qp_prediction_fails_without_the_set_aside_row(upkie, upkie_wbc):
 def test_upkie_torque_limits_are_the_urdf_efforts(upkie, upkie_wbc):
     """Read from the URDF's <limit effort> with xml.etree, by joint name (wheels 1.7 N m, legs 16 N m)."""
     import xml.etree.ElementTree as ET
-    efforts = {joint.get("name"): float(joint.find("limit").get("effort"))
-               for joint in ET.parse(upkie.urdf_path).getroot().iter("joint") if joint.find("limit") is not None}
+
+    efforts = {
+        joint.get("name"): float(joint.find("limit").get("effort"))
+        for joint in ET.parse(upkie.urdf_path).getroot().iter("joint")
+        if joint.find("limit") is not None
+    }
     expected = [efforts[name.removeprefix("tau_")] for name in upkie.torque_names]
     np.testing.assert_array_equal(upkie_wbc.torque_limits, expected)
     assert sorted(set(expected)) == [1.7, 16.0]
@@ -346,6 +363,7 @@ def test_upkie_base_height_is_reached_on_the_simulated_plant(upkie):
     """3 cm down over 0.6 s, standing: the root link's height (Pinocchio's forward kinematics on the
     simulated states) ends within 3 mm of the target, the pitch settles, no event."""
     from tests.third_party import UPKIE_CROUCH
+
     controller = WholeBodyController(upkie, posture=UPKIE_CROUCH, period=5e-3)
     q0 = controller.start_configuration
     start = _root_height(upkie, q0)

@@ -130,6 +130,7 @@ def test_cli_exit_status(tmp_path, capsys):
 
 # -- Upkie ---------------------------------------------------------------------------------------
 
+
 def _root_heights(robot, q_series):
     model, data = robot.model, robot.model.createData()
     out = []
@@ -151,6 +152,7 @@ def _axle_speed(robot, result, end, window=0.25):
 
 def _check_crouch_drive(outcome):
     from krang import upkie_scenarios
+
     robot, result = outcome.runs["wbc"]
     heights = _root_heights(robot, result.q)
     assert abs(heights[-1] - heights[0] + 0.05) <= 0.005
@@ -177,6 +179,7 @@ def _check_crouch_drive(outcome):
 def short_crouch_drive():
     from krang import upkie_scenarios
     from tests.third_party import upkie_urdf
+
     upkie_urdf()  # skips where upkie_description is missing
     return upkie_scenarios.crouch_drive(short=True, baseline=False)
 
@@ -191,6 +194,7 @@ def test_short_crouch_drive_meets_its_goals(short_crouch_drive):
 @pytest.mark.slow
 def test_crouch_drive():
     from krang import upkie_scenarios
+
     outcome = upkie_scenarios.crouch_drive(baseline=False)
     assert outcome.runs["wbc"][1].t[-1] == pytest.approx(4.0)
     _check_crouch_drive(outcome)
@@ -208,8 +212,7 @@ def test_cli_upkie_scenarios_and_a_missing_package(monkeypatch, tmp_path, capsys
     assert err.count("\n") == 1 and "upkie_description" in err and "robots" in err
 
 
-def test_every_scenario_shows_a_bar_its_verdicts_and_where_the_files_went(short_reach, tmp_path, capsys,
-                                                                        monkeypatch):
+def test_every_scenario_shows_a_bar_its_verdicts_and_where_the_files_went(short_reach, tmp_path, capsys, monkeypatch):
     """The command's own part of ``wbc --scenario all`` (each scenario is the short reach here; the
     scenarios themselves are the slow tests above)."""
     monkeypatch.setattr(wbc_scenarios, "RUNNERS", {name: lambda short: short_reach for name in wbc_scenarios.SCENARIOS})
@@ -239,6 +242,7 @@ def test_holding_the_near_coaxial_row_exactly_lets_the_legs_drift_apart(monkeypa
     threshold, the same short run ends with the knees further apart than the bound allows."""
     from krang import upkie_scenarios
     from krang_dyn.control.wbc import state
+
     monkeypatch.setattr(state, "SET_ASIDE_TOLERANCE", 0.0)
     robot, result = upkie_scenarios.crouch_drive(short=True, baseline=False).runs["wbc"]
     assert np.abs(result.coordinate("left_knee") + result.coordinate("right_knee")).max() > 5e-5

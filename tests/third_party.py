@@ -28,8 +28,9 @@ def example_robot_data(relative_path: str) -> Path:
     return Path(str(distribution.locate_file(f"{EXAMPLE_ROBOT_DATA}/{relative_path}")))
 
 
-CASTERS = tuple(f"caster_{end}_{side}_{k}_joint" for end in ("front", "back") for side in ("left", "right")
-                for k in (1, 2))
+CASTERS = tuple(
+    f"caster_{end}_{side}_{k}_joint" for end in ("front", "back") for side in ("left", "right") for k in (1, 2)
+)
 
 
 @dataclass(frozen=True)
@@ -48,17 +49,28 @@ class ThirdPartyRobot:
 
 
 ROBOTS = {
-    "tiago": ThirdPartyRobot("tiago", "example-robot-data", "tiago_description/robots/tiago.urdf",
-                             ("wheel_left_joint", "wheel_right_joint")),
-    "tiago_no_hand": ThirdPartyRobot("tiago_no_hand", "example-robot-data",
-                                     "tiago_description/robots/tiago_no_hand.urdf",
-                                     ("wheel_left_joint", "wheel_right_joint")),
-    "tiago_dual": ThirdPartyRobot("tiago_dual", "example-robot-data", "tiago_description/robots/tiago_dual.urdf",
-                                  ("wheel_left_joint", "wheel_right_joint"),
-                                  ("suspension_left_joint", "suspension_right_joint", *CASTERS)),
-    "stretch": ThirdPartyRobot("stretch", "stretch_urdf",
-                               "SE3/stretch_description_SE3_eoa_wrist_dw3_tool_sg3.urdf",
-                               ("joint_left_wheel", "joint_right_wheel")),
+    "tiago": ThirdPartyRobot(
+        "tiago", "example-robot-data", "tiago_description/robots/tiago.urdf", ("wheel_left_joint", "wheel_right_joint")
+    ),
+    "tiago_no_hand": ThirdPartyRobot(
+        "tiago_no_hand",
+        "example-robot-data",
+        "tiago_description/robots/tiago_no_hand.urdf",
+        ("wheel_left_joint", "wheel_right_joint"),
+    ),
+    "tiago_dual": ThirdPartyRobot(
+        "tiago_dual",
+        "example-robot-data",
+        "tiago_description/robots/tiago_dual.urdf",
+        ("wheel_left_joint", "wheel_right_joint"),
+        ("suspension_left_joint", "suspension_right_joint", *CASTERS),
+    ),
+    "stretch": ThirdPartyRobot(
+        "stretch",
+        "stretch_urdf",
+        "SE3/stretch_description_SE3_eoa_wrist_dw3_tool_sg3.urdf",
+        ("joint_left_wheel", "joint_right_wheel"),
+    ),
 }
 
 
@@ -66,6 +78,7 @@ def _installed(package: str, locate) -> Path:
     """The file ``locate()`` finds in ``package``; skips the test where it is missing,
     except in CI (``KRANG_REQUIRE_ROBOTS=1``), where a missing robot fails."""
     import os
+
     try:
         path = locate()
     except (importlib.metadata.PackageNotFoundError, ModuleNotFoundError):
@@ -99,20 +112,35 @@ CENTAURO_HOME = {
     **{f"ankle_pitch_{k}": s * 0.301666 for k, s in zip(range(1, 5), _SIGNS, strict=True)},
     **{f"ankle_yaw_{k}": -s * 0.746874 for k, s in zip(range(1, 5), _SIGNS, strict=True)},
     # arms folded as in the same state
-    "j_arm1_1": 0.520149, "j_arm1_2": 0.320865, "j_arm1_3": 0.274669, "j_arm1_4": -2.23604,
-    "j_arm1_5": 0.0500815, "j_arm1_6": -0.781461,
-    "j_arm2_1": 0.520149, "j_arm2_2": -0.320865, "j_arm2_3": -0.274669, "j_arm2_4": -2.23604,
-    "j_arm2_5": -0.0500815, "j_arm2_6": -0.781461,
+    "j_arm1_1": 0.520149,
+    "j_arm1_2": 0.320865,
+    "j_arm1_3": 0.274669,
+    "j_arm1_4": -2.23604,
+    "j_arm1_5": 0.0500815,
+    "j_arm1_6": -0.781461,
+    "j_arm2_1": 0.520149,
+    "j_arm2_2": -0.320865,
+    "j_arm2_3": -0.274669,
+    "j_arm2_4": -2.23604,
+    "j_arm2_5": -0.0500815,
+    "j_arm2_6": -0.781461,
 }
-CENTAURO_UPPER_BODY = ("torso_yaw", "velodyne_joint", "d435_head_joint",
-                       *(f"j_arm{a}_{k}" for a in (1, 2) for k in range(1, 7)))
+CENTAURO_UPPER_BODY = (
+    "torso_yaw",
+    "velodyne_joint",
+    "d435_head_joint",
+    *(f"j_arm{a}_{k}" for a in (1, 2) for k in range(1, 7)),
+)
 
 
 def upkie_urdf() -> Path:
     """Upkie's URDF in the installed ``upkie-description``."""
+
     def locate() -> Path:
         import upkie_description
+
         return Path(upkie_description.URDF_PATH)
+
     return _installed("upkie-description", locate)
 
 
@@ -138,7 +166,15 @@ def load_centauro(lock_legs: bool = True):
         if lock_legs:
             names += [f"hip_pitch_{k}", f"knee_pitch_{k}", f"ankle_pitch_{k}"]
         locked.update({name: CENTAURO_HOME[name] for name in names})
-    stance = {} if lock_legs else {name: CENTAURO_HOME[name] for k in range(1, 5)
-                                   for name in (f"hip_pitch_{k}", f"knee_pitch_{k}", f"ankle_pitch_{k}")}
-    return krang_dyn.load_robot(centauro_urdf(), CENTAURO_WHEELS, root="free_flyer", locked_joints=locked,
-                                stance=stance)
+    stance = (
+        {}
+        if lock_legs
+        else {
+            name: CENTAURO_HOME[name]
+            for k in range(1, 5)
+            for name in (f"hip_pitch_{k}", f"knee_pitch_{k}", f"ankle_pitch_{k}")
+        }
+    )
+    return krang_dyn.load_robot(
+        centauro_urdf(), CENTAURO_WHEELS, root="free_flyer", locked_joints=locked, stance=stance
+    )

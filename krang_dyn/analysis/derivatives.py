@@ -132,8 +132,9 @@ def tangent_to_coordinates(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
     return _analytic_core(robot).coordinate_tangent(q)
 
 
-def inverse_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarray,
-                                 udot: np.ndarray) -> InverseDerivatives:
+def inverse_dynamics_derivatives(
+    robot: WheeledRobot, q: np.ndarray, u: np.ndarray, udot: np.ndarray
+) -> InverseDerivatives:
     """Jacobians of ``F(q, u, udot) = A udot + C u + Q``; see :class:`InverseDerivatives`.
 
     Analytical on a constant speed map (``S^T rnea(q, S u, S udot)``); central differences of
@@ -154,14 +155,17 @@ def inverse_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
     def forces(q_: np.ndarray, u_: np.ndarray) -> np.ndarray:
         return robot.inverse_dynamics(q_, u_, udot).generalized_forces
 
-    return InverseDerivatives(d_dq=_coordinate_differences(robot, q, lambda q_: forces(q_, u)),
-                              d_du=_differences(lambda e: forces(q, u + e), robot.n_speeds, SPEED_STEP),
-                              mass_matrix=robot.mass_matrix(q),
-                              d_ddelta=_chart_differences(robot, q, lambda q_: forces(q_, u)))
+    return InverseDerivatives(
+        d_dq=_coordinate_differences(robot, q, lambda q_: forces(q_, u)),
+        d_du=_differences(lambda e: forces(q, u + e), robot.n_speeds, SPEED_STEP),
+        mass_matrix=robot.mass_matrix(q),
+        d_ddelta=_chart_differences(robot, q, lambda q_: forces(q_, u)),
+    )
 
 
-def forward_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarray,
-                                 tau: np.ndarray) -> ForwardDerivatives:
+def forward_dynamics_derivatives(
+    robot: WheeledRobot, q: np.ndarray, u: np.ndarray, tau: np.ndarray
+) -> ForwardDerivatives:
     """Accelerations and their Jacobians at ``(q, u, tau)``; see :class:`ForwardDerivatives`.
 
     On the quasi-velocity path, Pinocchio's ``computeABADerivatives`` on the
@@ -190,21 +194,27 @@ def forward_dynamics_derivatives(robot: WheeledRobot, q: np.ndarray, u: np.ndarr
         core = _analytic_core(robot)
         B = core.input_matrix(q)
         udot, d_dq, d_du, a_inverse = core.forward_dynamics_derivatives(q, u, B.dot(tau), BASE_COORDINATE_COUNT)
-        return ForwardDerivatives(udot=udot, d_dq=d_dq, d_du=d_du, d_dtau=a_inverse.dot(B),
-                                  d_ddelta=core.chart_columns(q, d_dq))
+        return ForwardDerivatives(
+            udot=udot, d_dq=d_dq, d_du=d_du, d_dtau=a_inverse.dot(B), d_ddelta=core.chart_columns(q, d_dq)
+        )
     f = robot.forward_dynamics
-    return ForwardDerivatives(udot=f(q, u, tau),
-                              d_dq=_coordinate_differences(robot, q, lambda q_: f(q_, u, tau)),
-                              d_du=_differences(lambda e: f(q, u + e, tau), robot.n_speeds, SPEED_STEP),
-                              d_dtau=_differences(lambda e: f(q, u, tau + e), robot.n_torques, TORQUE_STEP),
-                              d_ddelta=_chart_differences(robot, q, lambda q_: f(q_, u, tau)))
+    return ForwardDerivatives(
+        udot=f(q, u, tau),
+        d_dq=_coordinate_differences(robot, q, lambda q_: f(q_, u, tau)),
+        d_du=_differences(lambda e: f(q, u + e, tau), robot.n_speeds, SPEED_STEP),
+        d_dtau=_differences(lambda e: f(q, u, tau + e), robot.n_torques, TORQUE_STEP),
+        d_ddelta=_chart_differences(robot, q, lambda q_: f(q_, u, tau)),
+    )
 
 
 def _analytic_core(robot: WheeledRobot) -> DynamicsCore:
     """The robot's core, where it has analytic derivatives (``core.analytic_derivatives``), or raise."""
     if not robot.core.analytic_derivatives:
-        raise InvalidInputError("robot", "a robot with a constant speed map (analytic derivatives)",
-                                f"{robot.name!r}, whose speed map moves with its configuration")
+        raise InvalidInputError(
+            "robot",
+            "a robot with a constant speed map (analytic derivatives)",
+            f"{robot.name!r}, whose speed map moves with its configuration",
+        )
     return cast(DynamicsCore, robot.core)
 
 
@@ -218,16 +228,17 @@ def _differences(function: Callable[[np.ndarray], np.ndarray], width: int, step:
     return np.column_stack(columns)
 
 
-def _chart_differences(robot: WheeledRobot, q: np.ndarray, function: Callable[[np.ndarray], np.ndarray]
-                       ) -> np.ndarray:
+def _chart_differences(robot: WheeledRobot, q: np.ndarray, function: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
     """Central differences of ``function(q(delta))`` along the chart (:func:`chart`)."""
     model, S = robot.model, robot.speed_map(q)
-    return _differences(lambda e: function(robot.on_ground(pin.integrate(model, q, S.dot(e)))), robot.n_speeds,
-                        POSITION_STEP)
+    return _differences(
+        lambda e: function(robot.on_ground(pin.integrate(model, q, S.dot(e)))), robot.n_speeds, POSITION_STEP
+    )
 
 
-def _coordinate_differences(robot: WheeledRobot, q: np.ndarray, function: Callable[[np.ndarray], np.ndarray]
-                            ) -> np.ndarray:
+def _coordinate_differences(
+    robot: WheeledRobot, q: np.ndarray, function: Callable[[np.ndarray], np.ndarray]
+) -> np.ndarray:
     """Central differences of ``function`` along each named coordinate, the configuration put on the ground."""
     coordinates = robot.coordinates(q)
     names = robot.coordinate_names

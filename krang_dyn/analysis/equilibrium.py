@@ -61,8 +61,11 @@ def pitch_name(robot: WheeledRobot) -> str:
         InvalidInputError: ``robot`` has a rigid chassis: it does not balance.
     """
     if robot.pitch_coordinate is None:
-        raise InvalidInputError("robot", "a balancing robot (a passive pitch: motor_mount_joint, or a free "
-                                "flyer on two wheels)", f"{robot.name!r}, a rigid chassis")
+        raise InvalidInputError(
+            "robot",
+            "a balancing robot (a passive pitch: motor_mount_joint, or a free flyer on two wheels)",
+            f"{robot.name!r}, a rigid chassis",
+        )
     return robot.pitch_coordinate
 
 
@@ -74,8 +77,9 @@ def mount_joint_id(robot: WheeledRobot) -> int:
     """
     name = pitch_name(robot)
     if name not in robot.joint_coordinate_ids:
-        raise InvalidInputError("robot", "a pitch joint of the tree (a motor mount)",
-                                f"{robot.name!r}, whose pitch {name!r} is the root's")
+        raise InvalidInputError(
+            "robot", "a pitch joint of the tree (a motor mount)", f"{robot.name!r}, whose pitch {name!r} is the root's"
+        )
     return robot.joint_coordinate_ids[name]
 
 
@@ -103,8 +107,9 @@ def _com_offset(robot: WheeledRobot, q: np.ndarray) -> tuple[float, float]:
     B = robot.input_matrix(q)
     free = scipy.linalg.null_space(B.T)
     if free.shape[1] != 1:
-        raise InvalidInputError("robot", "one direction no motor pushes (the passive pitch)",
-                                f"{free.shape[1]} at {robot.coordinates(q)}")
+        raise InvalidInputError(
+            "robot", "one direction no motor pushes (the passive pitch)", f"{free.shape[1]} at {robot.coordinates(q)}"
+        )
     w = free[:, 0]
     pitch = robot.layout.pitch
     if pitch is None or abs(w[pitch]) < 1e-9 * np.abs(w).max():
@@ -118,8 +123,9 @@ _SAMPLES = (-0.25 * math.pi, 0.0, 0.25 * math.pi)
 """Pitches [rad] at which :func:`find_equilibrium` samples the unbalance and the height."""
 
 
-def find_equilibrium(robot: WheeledRobot, pose: Mapping[str, float] | None = None,
-                     tolerance: float = 1e-12) -> Equilibrium:
+def find_equilibrium(
+    robot: WheeledRobot, pose: Mapping[str, float] | None = None, tolerance: float = 1e-12
+) -> Equilibrium:
     """The upright pitch that balances ``pose``.
 
     When the part above the pitch turns rigidly about the axle with it, the
@@ -152,16 +158,21 @@ def find_equilibrium(robot: WheeledRobot, pose: Mapping[str, float] | None = Non
         return _com_offset(robot, configuration(pitch))
 
     samples = np.array(_SAMPLES)
-    fit = np.linalg.solve(np.column_stack((np.cos(samples), np.sin(samples), np.ones(3))),
-                          np.array([offset(p) for p in samples]))
+    fit = np.linalg.solve(
+        np.column_stack((np.cos(samples), np.sin(samples), np.ones(3))), np.array([offset(p) for p in samples])
+    )
     (a, b, c), rise = fit[:, 0], fit[:, 1]  # each column: its (cos, sin, 1) coefficients
     radius = math.hypot(a, b)
     if radius < 1e-9:
-        raise NoEquilibriumError(f"pose {pose}: the part carried by {name!r} has its centre of mass on the "
-                                 "axle; no pitch is an isolated upright equilibrium")
+        raise NoEquilibriumError(
+            f"pose {pose}: the part carried by {name!r} has its centre of mass on the "
+            "axle; no pitch is an isolated upright equilibrium"
+        )
     if abs(c) > radius:
-        raise NoEquilibriumError(f"pose {pose}: the centre of mass cannot be brought over the axle "
-                                 f"(fixed offset {c:.4g} m exceeds the rotating part's reach {radius:.4g} m)")
+        raise NoEquilibriumError(
+            f"pose {pose}: the centre of mass cannot be brought over the axle "
+            f"(fixed offset {c:.4g} m exceeds the rotating part's reach {radius:.4g} m)"
+        )
     phase, spread = math.atan2(b, a), math.acos(-c / radius)
     candidates = [wrap_angle(phase + sign * spread) for sign in (1.0, -1.0)]
     # the upright one, by the height's own fit: the other may hang the robot upside down
@@ -181,8 +192,9 @@ def find_equilibrium(robot: WheeledRobot, pose: Mapping[str, float] | None = Non
         joint = robot.model.joints[joint_id]
         low, high = robot.model.lowerPositionLimit[joint.idx_q], robot.model.upperPositionLimit[joint.idx_q]
         if not low <= pitch <= high:
-            raise NoEquilibriumError(f"pose {pose}: balancing pitch {pitch:.4f} rad is outside {name!r}'s "
-                                     f"limits [{low}, {high}]")
+            raise NoEquilibriumError(
+                f"pose {pose}: balancing pitch {pitch:.4f} rad is outside {name!r}'s limits [{low}, {high}]"
+            )
     torques = holding_torques(robot, q)
     return Equilibrium(q, robot.coordinates(q), float(pitch), value, height, torques)
 

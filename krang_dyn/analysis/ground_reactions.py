@@ -94,8 +94,9 @@ def full_wrench_forces(robot: WheeledRobot, q: np.ndarray, wrenches: Mapping[str
     """
     total = np.zeros(robot.model.nv)
     for frame, wrench in wrenches.items():
-        jacobian = pin.computeFrameJacobian(robot.model, robot.core.data, q, robot.model.getFrameId(frame),
-                                            pin.LOCAL_WORLD_ALIGNED)
+        jacobian = pin.computeFrameJacobian(
+            robot.model, robot.core.data, q, robot.model.getFrameId(frame), pin.LOCAL_WORLD_ALIGNED
+        )
         total += jacobian.T @ wrench
     return total
 
@@ -119,8 +120,9 @@ class ContactForces:
         self.root_frame = robot.model.getFrameId(robot.model.names[1], pin.FrameType.JOINT)
         self.com = np.zeros(3)
 
-    def __call__(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
-                 external: Sequence[tuple[int, np.ndarray]] = ()) -> tuple[float, float, float, float, float]:
+    def __call__(
+        self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, external: Sequence[tuple[int, np.ndarray]] = ()
+    ) -> tuple[float, float, float, float, float]:
         """``(N_L, N_R, F_L, F_R, lambda_0)`` [N] of a motion, as plain floats.
 
         The normal and the longitudinal force on each wheel (left, right), and the total lateral force.
@@ -146,16 +148,18 @@ class ContactForces:
                 point = pin.updateFramePlacement(model, data, frame_id).translation
                 total_force += applied[:3]
                 total_moment += applied[3:] + _cross(point - origin, applied[:3])
-            wrench = np.concatenate((wrench[:3] - rotation.T.dot(total_force),
-                                     wrench[3:] - rotation.T.dot(total_moment)))
+            wrench = np.concatenate(
+                (wrench[:3] - rotation.T.dot(total_force), wrench[3:] - rotation.T.dot(total_moment))
+            )
         f_x, f_y, f_z, m_x, _, m_z = wrench.tolist()
         half_z, half_x = 0.5 * f_z, 0.5 * f_x
         roll, yaw = m_x * self.inverse_track, m_z * self.inverse_track
         return half_z + roll, half_z - roll, half_x - yaw, half_x + yaw, f_y
 
 
-def contact_force_map(robot: WheeledRobot, q: np.ndarray, u: np.ndarray,
-                      wrenches: Mapping[str, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def contact_force_map(
+    robot: WheeledRobot, q: np.ndarray, u: np.ndarray, wrenches: Mapping[str, np.ndarray] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ground forces at ``(q, u)`` as an affine map of ``(udot, tau)``: the model's, checked.
 
     ``forces.ravel() = D_udot @ udot + D_tau @ tau + d``, the robot core's
@@ -182,6 +186,7 @@ def contact_force_map(robot: WheeledRobot, q: np.ndarray, u: np.ndarray,
 
 # -- the contact conditions, as rows on the wheel-major forces ---------------------------
 
+
 def normal_rows(n_wheels: int) -> np.ndarray:
     """Indices of the normal forces among the ``3 n_wheels`` wheel-major force rows, shape ``(n_wheels,)``."""
     return np.arange(2, 3 * n_wheels, 3)
@@ -203,8 +208,8 @@ def friction_pyramid(mu: float, n_wheels: int) -> np.ndarray:
     slope = checks.positive(mu, "mu") / math.sqrt(2.0)
     pyramid = np.zeros((2 * n_wheels + 2, 3 * n_wheels))
     for i in range(n_wheels):
-        pyramid[i, 3 * i: 3 * i + 3] = -1.0, 0.0, slope
-        pyramid[n_wheels + i, 3 * i: 3 * i + 3] = 1.0, 0.0, slope
+        pyramid[i, 3 * i : 3 * i + 3] = -1.0, 0.0, slope
+        pyramid[n_wheels + i, 3 * i : 3 * i + 3] = 1.0, 0.0, slope
     pyramid[-2, 1::3], pyramid[-2, 2::3] = -1.0, slope
     pyramid[-1, 1::3], pyramid[-1, 2::3] = 1.0, slope
     return pyramid
@@ -234,9 +239,16 @@ def friction_ratio(normal: np.ndarray, tangential: np.ndarray) -> np.ndarray:
 
 # -- the reactions -----------------------------------------------------------------------
 
-def ground_reactions(robot: WheeledRobot, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
-                     tau: np.ndarray, wrenches: Mapping[str, np.ndarray] | None = None,
-                     mu: float = DEFAULT_FRICTION) -> GroundReactions:
+
+def ground_reactions(
+    robot: WheeledRobot,
+    q: np.ndarray,
+    u: np.ndarray,
+    udot: np.ndarray,
+    tau: np.ndarray,
+    wrenches: Mapping[str, np.ndarray] | None = None,
+    mu: float = DEFAULT_FRICTION,
+) -> GroundReactions:
     """Ground forces on the wheels for a motion ``(q, u, udot)`` under ``tau`` and ``wrenches``.
 
     Args:
@@ -271,8 +283,15 @@ def ground_reactions(robot: WheeledRobot, q: np.ndarray, u: np.ndarray, udot: np
     lateral = lateral_split(normal, lateral_total)
     ratio = friction_ratio(normal, np.hypot(longitudinal, lateral))
     lift_off = normal <= 0.0
-    return GroundReactions(normal=normal, longitudinal=longitudinal, lateral=lateral,
-                           lateral_total=lateral_total,
-                           multipliers=np.array([lateral_total, *longitudinal]),
-                           friction_ratio=ratio, lift_off=lift_off, slip=lift_off | (ratio > mu),
-                           contact_points=contacts, mu=mu)
+    return GroundReactions(
+        normal=normal,
+        longitudinal=longitudinal,
+        lateral=lateral,
+        lateral_total=lateral_total,
+        multipliers=np.array([lateral_total, *longitudinal]),
+        friction_ratio=ratio,
+        lift_off=lift_off,
+        slip=lift_off | (ratio > mu),
+        contact_points=contacts,
+        mu=mu,
+    )

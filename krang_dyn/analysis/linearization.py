@@ -126,8 +126,9 @@ def position_map(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
         if k in (layout.forward, layout.heading) or name in robot.joint_coordinate_ids:
             continue
         if name != robot.pitch_coordinate:
-            raise InvalidInputError("robot", "root speeds that are the forward speed, the heading rate or the "
-                                    "pitch", f"the speed {name!r}")
+            raise InvalidInputError(
+                "robot", "root speeds that are the forward speed, the heading rate or the pitch", f"the speed {name!r}"
+            )
         rows[k] = -sin_yaw * J[3] + cos_yaw * J[4]
     return rows
 
@@ -239,8 +240,10 @@ def leg_speeds(robot: WheeledRobot) -> np.ndarray:
     """
     model = robot.model
     carrying = {int(j) for w in robot.wheel_joint_ids for j in model.supports[w]}
-    return np.array([i for i, k in enumerate(robot.layout.joints)
-                     if robot.joint_coordinate_ids[robot.speed_names[k]] in carrying], dtype=int)
+    return np.array(
+        [i for i, k in enumerate(robot.layout.joints) if robot.joint_coordinate_ids[robot.speed_names[k]] in carrying],
+        dtype=int,
+    )
 
 
 def wheel_inputs(robot: WheeledRobot, equilibrium: Equilibrium) -> np.ndarray:
@@ -349,8 +352,14 @@ def lumped_pendulum(robot: WheeledRobot, equilibrium: Equilibrium) -> LumpedPend
     body_com = data.oMi[mount].act(data.com[mount])  # Pinocchio keeps subtree centres in the joint's frame
     A = robot.mass_matrix(q)
     p, forward, heading = robot.layout.pitch, robot.layout.forward, robot.layout.heading
-    return LumpedPendulum(body_mass=body, com_distance=float(body_com[2] - axle[2]),
-                          pitch_inertia=float(A[p, p]), rolling_mass=total - body,
-                          wheel_inertia=float((A[forward, forward] - total) * robot.wheel_radius**2),
-                          yaw_inertia=float(A[heading, heading]), wheel_radius=robot.wheel_radius,
-                          track_width=robot.track_width, gravity=float(-model.gravity.linear[2]))
+    return LumpedPendulum(
+        body_mass=body,
+        com_distance=float(body_com[2] - axle[2]),
+        pitch_inertia=float(A[p, p]),
+        rolling_mass=total - body,
+        wheel_inertia=float((A[forward, forward] - total) * robot.wheel_radius**2),
+        yaw_inertia=float(A[heading, heading]),
+        wheel_radius=robot.wheel_radius,
+        track_width=robot.track_width,
+        gravity=float(-model.gravity.linear[2]),
+    )

@@ -82,8 +82,9 @@ class _Ground:
         """
         robot = self._robot
         heading = robot.coordinate(q, self._heading)
-        along = ((robot.coordinate(q, self._x) - ref.position[0]) * math.cos(heading)
-                 + (robot.coordinate(q, self._y) - ref.position[1]) * math.sin(heading))
+        along = (robot.coordinate(q, self._x) - ref.position[0]) * math.cos(heading) + (
+            robot.coordinate(q, self._y) - ref.position[1]
+        ) * math.sin(heading)
         return along, wrap_angle(heading - ref.heading)
 
 
@@ -132,9 +133,14 @@ class BalanceController:
             to ``period / 64``) at which the same design is stable, or ``None``.
     """
 
-    def __init__(self, robot: WheeledRobot, pose: Mapping[str, float] | None = None,
-                 reference: Callable[[float], Reference] | None = None,
-                 gains: BalanceGains | None = None, period: float = DEFAULT_PERIOD) -> None:
+    def __init__(
+        self,
+        robot: WheeledRobot,
+        pose: Mapping[str, float] | None = None,
+        reference: Callable[[float], Reference] | None = None,
+        gains: BalanceGains | None = None,
+        period: float = DEFAULT_PERIOD,
+    ) -> None:
         self.robot = robot
         self.period = checks.positive(period, "period")
         self.pose = dict(checks.mapping(pose, "pose") if pose is not None else {})
@@ -148,8 +154,9 @@ class BalanceController:
             return balance_gains(robot, self.equilibrium, period=at) if gains is None else gains
 
         self.gains = design(self.period)
-        self.spectral_radius = sampled_spectral_radius(robot, self.equilibrium, self.gains.wheel,
-                                                       self.gains.joints, self.period)
+        self.spectral_radius = sampled_spectral_radius(
+            robot, self.equilibrium, self.gains.wheel, self.gains.joints, self.period
+        )
         if self.spectral_radius >= 1.0:
             stable = None
             for halvings in range(1, 7):
@@ -160,9 +167,12 @@ class BalanceController:
                     break
             raise UnstableControllerError(
                 f"the balance loop sampled every {self.period} s is unstable (spectral radius "
-                f"{self.spectral_radius:.4g}); " + (f"it is stable at period={stable}" if stable else
-                                                    "no period down to 1/64 of it is stable"),
-                period=self.period, spectral_radius=self.spectral_radius, stable_period=stable)
+                f"{self.spectral_radius:.4g}); "
+                + (f"it is stable at period={stable}" if stable else "no period down to 1/64 of it is stable"),
+                period=self.period,
+                spectral_radius=self.spectral_radius,
+                stable_period=stable,
+            )
         if reference is None:
             x, y = (self.equilibrium.coordinates[name] for name in robot.position_coordinates)
             still = Reference(position=(x, y), heading=self.equilibrium.coordinates[robot.heading_coordinate])
@@ -211,8 +221,16 @@ class BalanceController:
         along, heading_error = self._ground(q, ref)
         pitch = robot.coordinate(q, self._pitch_name)
         rates = self._rates.dot(u)
-        error = np.array([along, heading_error, wrap_angle(pitch - self.equilibrium_pitch(target_pose)),
-                          rates[0] - ref.speed, rates[1] - ref.heading_rate, rates[2]])
+        error = np.array(
+            [
+                along,
+                heading_error,
+                wrap_angle(pitch - self.equilibrium_pitch(target_pose)),
+                rates[0] - ref.speed,
+                rates[1] - ref.heading_rate,
+                rates[2],
+            ]
+        )
         self.last_error = error
         tau = np.empty(robot.n_torques)
         command = -self.gains.wheel.dot(error)  # .dot: @ costs twice as much on arrays this small
@@ -224,7 +242,6 @@ class BalanceController:
             legs, inputs = self._legs
             tau[legs] += inputs.dot(command)
         return tau
-
 
 
 class _AngleReader:
@@ -280,10 +297,17 @@ class FullStateController:
             (or a real servo loop) can follow.
     """
 
-    def __init__(self, robot: WheeledRobot, pose: Mapping[str, float] | None = None,
-                 reference: Callable[[float], Reference] | None = None, position_scale: float = 0.1,
-                 angle_scale: float = 0.05, rate_scale: float = 2.0, torque_scale: float = 30.0,
-                 joint_bandwidth: float = 10.0) -> None:
+    def __init__(
+        self,
+        robot: WheeledRobot,
+        pose: Mapping[str, float] | None = None,
+        reference: Callable[[float], Reference] | None = None,
+        position_scale: float = 0.1,
+        angle_scale: float = 0.05,
+        rate_scale: float = 2.0,
+        torque_scale: float = 30.0,
+        joint_bandwidth: float = 10.0,
+    ) -> None:
         self.robot = robot
         self.equilibrium = find_equilibrium(robot, pose)
         layout, n = robot.layout, robot.n_speeds
@@ -291,8 +315,9 @@ class FullStateController:
         self._positions = position_map(robot, self.equilibrium.q)
         T = np.zeros((2 * n, 2 * n))  # from the chart's states to the measured ones
         T[:n, :n], T[n:, n:] = self._positions, self._positions
-        self.model = LinearModel(np.linalg.solve(T.T, (T @ chart.A).T).T, T @ chart.B, chart.state_names,
-                                 chart.input_names)
+        self.model = LinearModel(
+            np.linalg.solve(T.T, (T @ chart.A).T).T, T @ chart.B, chart.state_names, chart.input_names
+        )
         positions = np.full(n, angle_scale)
         positions[layout.forward] = position_scale
         scales = np.concatenate((positions, np.full(n, rate_scale)))

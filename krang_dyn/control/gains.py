@@ -26,8 +26,12 @@ DEFAULT_TORQUE_SCALE = 30.0
 that is less: :func:`wheel_torque_scale`)."""
 
 
-def wheel_lqr(model: LinearModel, state_scales: Sequence[float] = DEFAULT_STATE_SCALES,
-              torque_scale: float = DEFAULT_TORQUE_SCALE, period: float | None = None) -> LQR | DiscreteLQR:
+def wheel_lqr(
+    model: LinearModel,
+    state_scales: Sequence[float] = DEFAULT_STATE_SCALES,
+    torque_scale: float = DEFAULT_TORQUE_SCALE,
+    period: float | None = None,
+) -> LQR | DiscreteLQR:
     """LQR on a 6-state wheel model with Bryson-rule weights.
 
     Args:
@@ -137,5 +141,7 @@ def balance_gains(robot: WheeledRobot, equilibrium: Equilibrium, period: float |
     scale :func:`wheel_torque_scale`) and :func:`joint_gains` at ``equilibrium.q``.
     """
     model = wheel_state_model(robot, equilibrium)
-    return BalanceGains(wheel=wheel_lqr(model, torque_scale=wheel_torque_scale(robot), period=period).gain,
-                        joints=joint_gains(robot, equilibrium.q))
+    return BalanceGains(
+        wheel=wheel_lqr(model, torque_scale=wheel_torque_scale(robot), period=period).gain,
+        joints=joint_gains(robot, equilibrium.q),
+    )

@@ -51,8 +51,11 @@ def lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> LQR:
     K = np.linalg.solve(R, B.T @ P)
     eigenvalues = np.linalg.eigvals(A - B @ K)
     if eigenvalues.real.max() >= 0:
-        raise InvalidInputError("A, B, Q, R", "a stable LQR closed loop (every unstable mode controllable and "
-                                "penalized)", f"largest real part {eigenvalues.real.max():.3g}")
+        raise InvalidInputError(
+            "A, B, Q, R",
+            "a stable LQR closed loop (every unstable mode controllable and penalized)",
+            f"largest real part {eigenvalues.real.max():.3g}",
+        )
     return LQR(K, P, eigenvalues)
 
 
@@ -117,6 +120,7 @@ def discrete_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, per
     K = np.linalg.solve(Rd + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
     eigenvalues = np.linalg.eigvals(Ad - Bd @ K)
     if np.abs(eigenvalues).max() >= 1.0:
-        raise InvalidInputError("A, B", "a sampled closed loop inside the unit circle",
-                                f"spectral radius {np.abs(eigenvalues).max():.6g}")
+        raise InvalidInputError(
+            "A, B", "a sampled closed loop inside the unit circle", f"spectral radius {np.abs(eigenvalues).max():.6g}"
+        )
     return DiscreteLQR(K, P, eigenvalues, period)

@@ -26,15 +26,17 @@ from krang_dyn.control.lqr import zero_order_hold
 from krang_dyn.model.robot import WheeledRobot
 
 
-def balance_feedback(robot: WheeledRobot, equilibrium: Equilibrium, wheel_gain: np.ndarray,
-                     gains: JointGains) -> np.ndarray:
+def balance_feedback(
+    robot: WheeledRobot, equilibrium: Equilibrium, wheel_gain: np.ndarray, gains: JointGains
+) -> np.ndarray:
     """``F``, shape ``(n_torques, 2 n_speeds)``: the balance controller's torques per full-state error."""
     wheel = -wheel_gain @ wheel_state_map(robot, equilibrium)
     return joint_feedback(robot, equilibrium, gains) + wheel_inputs(robot, equilibrium) @ wheel
 
 
-def sampled_spectral_radius(robot: WheeledRobot, equilibrium: Equilibrium, wheel_gain: np.ndarray,
-                            gains: JointGains, period: float) -> float:
+def sampled_spectral_radius(
+    robot: WheeledRobot, equilibrium: Equilibrium, wheel_gain: np.ndarray, gains: JointGains, period: float
+) -> float:
     """Largest eigenvalue magnitude of the sampled closed loop ``Ad + Bd F`` at ``period`` [s]."""
     model = full_state_model(robot, equilibrium)
     Ad, Bd = zero_order_hold(model.A, model.B, period)

@@ -38,12 +38,25 @@ class Edge:
         gravity_y: the speed model's gravity along y0 without the turning term [m/s^2].
     """
 
-    def __init__(self, nq: int, n_speeds: int, n_torques: int, pairs: np.ndarray, tolerance: float, *,
-                 local: object = ..., factory: Callable[[], tuple[object, ...]] = ..., model: object = ...,
-                 functions: tuple[object, object, object, object, object] = ..., convention: object = ...,
-                 tree_q: np.ndarray = ..., input_matrix: np.ndarray = ..., speed_columns: np.ndarray = ...,
-                 on_wheels: np.ndarray = ..., gravity_y: float = ...) -> None: ...
-
+    def __init__(
+        self,
+        nq: int,
+        n_speeds: int,
+        n_torques: int,
+        pairs: np.ndarray,
+        tolerance: float,
+        *,
+        local: object = ...,
+        factory: Callable[[], tuple[object, ...]] = ...,
+        model: object = ...,
+        functions: tuple[object, object, object, object, object] = ...,
+        convention: object = ...,
+        tree_q: np.ndarray = ...,
+        input_matrix: np.ndarray = ...,
+        speed_columns: np.ndarray = ...,
+        on_wheels: np.ndarray = ...,
+        gravity_y: float = ...,
+    ) -> None: ...
     def forward_dynamics(self, q: object, u: object, tau: object) -> np.ndarray | None:
         """``udot = aba(speed model, q_speed, u, B tau)``, shape ``(n_speeds,)``."""
 

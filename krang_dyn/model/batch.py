@@ -102,17 +102,24 @@ class BatchDynamics:
         rows = columns.reshape(self.n_speeds + 1, -1).T  # Pinocchio returns a vector for N = 1
         return np.concatenate((rows[:, :1], rows[:, 2:]), axis=1)
 
-    def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
-                         num_threads: int = 1) -> np.ndarray:
+    def forward_dynamics(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, num_threads: int = 1
+    ) -> np.ndarray:
         """``udot`` per state, shape ``(N, n_speeds)``."""
-        accelerations = pin.abaInParallel(num_threads, self._pool(num_threads), self._configurations(q),
-                                          self._velocities(u), self._velocities(generalized_forces))
+        accelerations = pin.abaInParallel(
+            num_threads,
+            self._pool(num_threads),
+            self._configurations(q),
+            self._velocities(u),
+            self._velocities(generalized_forces),
+        )
         return self._speeds(accelerations)
 
     def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, num_threads: int = 1) -> np.ndarray:
         """``F = A udot + C u + Q`` per state, shape ``(N, n_speeds)``."""
-        forces = pin.rneaInParallel(num_threads, self._pool(num_threads), self._configurations(q),
-                                    self._velocities(u), self._velocities(udot))
+        forces = pin.rneaInParallel(
+            num_threads, self._pool(num_threads), self._configurations(q), self._velocities(u), self._velocities(udot)
+        )
         return self._speeds(forces)
 
     def nonlinear_effects(self, q: np.ndarray, u: np.ndarray, num_threads: int = 1) -> np.ndarray:

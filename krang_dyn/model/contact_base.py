@@ -48,16 +48,20 @@ class ContactBase:
         layout: :class:`~krang_dyn.model.rolling_base.SpeedLayout`.
     """
 
-    def __init__(self, model: pin.Model, wheels: Sequence[Wheel], stance: Mapping[str, float] | None = None,
-                 path: str = "") -> None:
+    def __init__(
+        self, model: pin.Model, wheels: Sequence[Wheel], stance: Mapping[str, float] | None = None, path: str = ""
+    ) -> None:
         self.model = model
         self.wheels = tuple(wheels)
         self.wheel_joint_ids = tuple(w.joint_id for w in self.wheels)
         self.root = root_kind(model)
         for j in range(2, model.njoints):
             if model.joints[j].nv != 1:
-                raise URDFError(path, "only one-degree-of-freedom joints are supported below the root, it has "
-                                f"{model.joints[j].nv}", f"joint {model.names[j]!r}")
+                raise URDFError(
+                    path,
+                    f"only one-degree-of-freedom joints are supported below the root, it has {model.joints[j].nv}",
+                    f"joint {model.names[j]!r}",
+                )
         joints = list(range(2, model.njoints))
         self.coordinates = Coordinates(model, ROOT_COORDINATES[self.root], [(j, model.names[j]) for j in joints])
         self.torque_names = tuple(f"tau_{model.names[j]}" for j in joints)
@@ -75,23 +79,29 @@ class ContactBase:
         self.reference_configuration = put_on_ground(model, data, self.wheels, q, movable)
         G = contact_jacobian(rim_contacts(model, data, self.wheels, self.reference_configuration))
         wheel_v = [model.joints[w.joint_id].idx_v for w in self.wheels]
-        self.choice: SpeedChoice = choose_speeds(G, len(self.wheels), wheel_v, self.root, model.joints[1].nv,
-                                                 [w.name for w in self.wheels])
+        self.choice: SpeedChoice = choose_speeds(
+            G, len(self.wheels), wheel_v, self.root, model.joints[1].nv, [w.name for w in self.wheels]
+        )
         velocity_names = list(ROOT_COORDINATES[self.root]) + [model.names[j] for j in joints]
         self.speed_names = tuple(velocity_names[i] for i in self.choice.independent_velocity)
         self.speed_velocity_indices = self.choice.independent_velocity
 
         wheel_names = {w.name for w in self.wheels}
         index = {name: k for k, name in enumerate(self.speed_names)}
-        joint_speeds = [k for k, name in enumerate(self.speed_names)
-                        if name in model.names and model.getJointId(name) >= 2 and name not in wheel_names]
+        joint_speeds = [
+            k
+            for k, name in enumerate(self.speed_names)
+            if name in model.names and model.getJointId(name) >= 2 and name not in wheel_names
+        ]
         torque_index = {name: k for k, name in enumerate(self.torque_names)}
         self.layout = SpeedLayout(
-            forward=index.get("x", 0), heading=index.get("yaw" if self.root == FREE_FLYER else "psi"),
+            forward=index.get("x", 0),
+            heading=index.get("yaw" if self.root == FREE_FLYER else "psi"),
             pitch=index.get("pitch") if self.root == FREE_FLYER else None,
-            joints=tuple(joint_speeds), joint_torques=tuple(torque_index[f"tau_{self.speed_names[k]}"]
-                                                            for k in joint_speeds),
-            wheel_torques=tuple(torque_index[f"tau_{w.name}"] for w in self.wheels))
+            joints=tuple(joint_speeds),
+            joint_torques=tuple(torque_index[f"tau_{self.speed_names[k]}"] for k in joint_speeds),
+            wheel_torques=tuple(torque_index[f"tau_{w.name}"] for w in self.wheels),
+        )
         self.pitch_coordinate = None if self.layout.pitch is None else "pitch"
         self.heading_coordinate = "yaw" if self.root == FREE_FLYER else "psi"
         self.position_coordinates = ("x", "y")

@@ -135,8 +135,11 @@ def rim_contacts(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel], q: n
         n_perp = n - a[2] * a
         s = math.sqrt(n_perp @ n_perp)
         if s < 1e-6:
-            raise RollingContactError(f"wheel {wheel.name!r} lies flat (its axle is vertical): no lowest rim point",
-                                      rows=(3 * k + 2,), value=float(s))
+            raise RollingContactError(
+                f"wheel {wheel.name!r} lies flat (its axle is vertical): no lowest rim point",
+                rows=(3 * k + 2,),
+                value=float(s),
+            )
         d = n_perp / s
         p = c - wheel.radius * d
         t = cross(a, n) / s
@@ -151,8 +154,14 @@ def contact_jacobian(contacts: Sequence[RimContact]) -> np.ndarray:
     return np.vstack([c.rows for c in contacts])
 
 
-def contact_rates(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel], contacts: Sequence[RimContact],
-                  q: np.ndarray, v: np.ndarray) -> ContactKinematics:
+def contact_rates(
+    model: pin.Model,
+    data: pin.Data,
+    wheels: Sequence[Wheel],
+    contacts: Sequence[RimContact],
+    q: np.ndarray,
+    v: np.ndarray,
+) -> ContactKinematics:
     """``G``, ``Gdot`` and ``Gdot v`` at ``q`` and the velocity ``v`` (any, not necessarily rolling)."""
     pin.computeJointJacobiansTimeVariation(model, data, q, v)
     n = NORMAL
@@ -173,7 +182,7 @@ def contact_rates(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel], con
         t_dot = (cross(a_dot, n) - t * s_dot) / s
         frame_dot = np.vstack((t_dot, cross(n, t_dot), np.zeros(3)))
         Jp_dot = dJ[:3] - skew(p_dot - v_o) @ J[3:] - skew(p - o) @ dJ[3:]
-        G[3 * k:3 * k + 3] = g.rows
-        G_dot[3 * k:3 * k + 3] = frame_dot @ g.point_jacobian + g.frame @ Jp_dot
+        G[3 * k : 3 * k + 3] = g.rows
+        G_dot[3 * k : 3 * k + 3] = frame_dot @ g.point_jacobian + g.frame @ Jp_dot
         points[k] = p
     return ContactKinematics(points, G, G_dot @ v, G_dot)

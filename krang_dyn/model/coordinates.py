@@ -52,8 +52,7 @@ class Coordinates:
         angles: per name, whether it is an angle (unwrapped in a time series).
     """
 
-    def __init__(self, model: pin.Model, root_names: Sequence[str],
-                 joint_names: Sequence[tuple[int, str]]) -> None:
+    def __init__(self, model: pin.Model, root_names: Sequence[str], joint_names: Sequence[tuple[int, str]]) -> None:
         self.model = model
         self.root = root_kind(model)
         self.root_names = tuple(root_names)
@@ -67,8 +66,11 @@ class Coordinates:
         self._joints = []
         for j, name in joint_names:
             joint = model.joints[j]
-            prismatic = "Prismatic" in joint.shortname() or joint.shortname() in ("JointModelPX", "JointModelPY",
-                                                                                  "JointModelPZ")
+            prismatic = "Prismatic" in joint.shortname() or joint.shortname() in (
+                "JointModelPX",
+                "JointModelPY",
+                "JointModelPZ",
+            )
             self._joints.append((name, joint.idx_q, joint.nq == 2, not prismatic))
         position_count = 2 if self.root == PLANAR else 3
         self.angles = {name: k >= position_count for k, name in enumerate(self.root_names)}

@@ -52,8 +52,12 @@ try:
     from krang_dyn.model import _edge
 except ImportError:  # a source tree nobody built: correct, only slower
     _edge = None  # type: ignore[assignment]
-    warnings.warn("krang_dyn.model._edge is not built (`pip install -e .` builds it): the robots' public "
-                  "methods check and evaluate in Python alone, some 1.5 times slower", RuntimeWarning, stacklevel=1)
+    warnings.warn(
+        "krang_dyn.model._edge is not built (`pip install -e .` builds it): the robots' public "
+        "methods check and evaluate in Python alone, some 1.5 times slower",
+        RuntimeWarning,
+        stacklevel=1,
+    )
 
 WORLD = pin.LOCAL_WORLD_ALIGNED
 """Pinocchio reference frame of the Jacobians and wrenches: world-aligned axes at the frame origin."""
@@ -94,9 +98,16 @@ class DynamicsCore:
     """The derivatives of the reduced terms are exact here (``S`` constant):
     :meth:`forward_dynamics_derivatives` and :meth:`inverse_dynamics_derivatives`."""
 
-    def __init__(self, model: pin.Model, speed_map: np.ndarray, input_matrix: np.ndarray,
-                 speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int], rims: Sequence[Wheel],
-                 full_input_matrix: np.ndarray) -> None:
+    def __init__(
+        self,
+        model: pin.Model,
+        speed_map: np.ndarray,
+        input_matrix: np.ndarray,
+        speed_velocity_indices: np.ndarray,
+        wheel_joint_ids: Sequence[int],
+        rims: Sequence[Wheel],
+        full_input_matrix: np.ndarray,
+    ) -> None:
         self.model = model
         self.rims = tuple(rims)
         self.n_wheels = len(self.rims)
@@ -112,12 +123,14 @@ class DynamicsCore:
         # S has ones there and its other entries sit in the wheel rows.
         self._speed_columns = np.asarray(speed_velocity_indices)
         wheels = set(wheel_joint_ids)
-        self._on_wheels = frozenset(i for i, frame in enumerate(model.frames)
-                                    if wheels & set(model.supports[frame.parentJoint]))
+        self._on_wheels = frozenset(
+            i for i, frame in enumerate(model.frames) if wheels & set(model.supports[frame.parentJoint])
+        )
         # Pinocchio's velocity index of each coordinate, in coordinate order: the planar root's
         # (x, y, heading), the wheels', then the tree joints' in speed order.
         self._coordinate_velocity = np.concatenate(
-            ([0, 1, 2], [model.joints[j].idx_v for j in wheel_joint_ids], self._speed_columns[2:])).astype(int)
+            ([0, 1, 2], [model.joints[j].idx_v for j in wheel_joint_ids], self._speed_columns[2:])
+        ).astype(int)
         # chart_columns: the base coordinates' change per (x, psi) displacement, but for the root's
         # rotation R(psi), and the root's tangent entries per (x, psi) it rotates
         self._chart_base = np.zeros((BASE_COORDINATE_COUNT, 2))
@@ -150,8 +163,14 @@ class DynamicsCore:
         pairs = unit_norm_pairs(self.model)
         if pairs is None or _edge is None:
             return RefusingEdge()
-        return _edge.Edge(nq=self.model.nq, n_speeds=self.n_speeds, n_torques=self.B.shape[1],
-                          pairs=pairs.ravel(), tolerance=NORMALIZATION_TOLERANCE, **evaluation)
+        return _edge.Edge(
+            nq=self.model.nq,
+            n_speeds=self.n_speeds,
+            n_torques=self.B.shape[1],
+            pairs=pairs.ravel(),
+            tolerance=NORMALIZATION_TOLERANCE,
+            **evaluation,
+        )
 
     @property
     def data(self) -> pin.Data:
@@ -249,8 +268,9 @@ class DynamicsCore:
         result[:, 2:] = d_dc[:, BASE_COORDINATE_COUNT:]
         return result
 
-    def inverse_dynamics_derivatives(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray
-                                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def inverse_dynamics_derivatives(
+        self, q: np.ndarray, u: np.ndarray, udot: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Jacobians of ``F(q, u, udot) = S^T rnea(q, S u, S udot)``: ``(dF/dc, dF/du, A)``.
 
         Shapes ``(n_speeds, n_coordinates)`` (coordinate order as :meth:`coordinate_tangent`),
@@ -263,9 +283,9 @@ class DynamicsCore:
         St = self._speed_map_t
         return St @ dq @ self.coordinate_tangent(q), St @ dv @ S, St @ M @ S
 
-    def forward_dynamics_derivatives(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
-                                     base_columns: int = 0
-                                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def forward_dynamics_derivatives(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, base_columns: int = 0
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``udot`` and its derivatives at fixed generalized forces ``F``: ``(udot, d_dq, d_du, A_inverse)``.
 
         Shapes ``(n,)``, ``(n, base_columns + n - 2)``, ``(n, n)``, ``(n, n)``.  The columns of
@@ -286,8 +306,12 @@ class DynamicsCore:
         def solve(rhs: np.ndarray) -> np.ndarray:
             return scipy.linalg.lapack.dpotrs(factor, rhs, lower=False)[0]
 
-        return (udot, -solve(d_dq)[:, BASE_COORDINATE_COUNT - base_columns:], -solve(d_du),
-                solve(np.eye(self.n_speeds)))
+        return (
+            udot,
+            -solve(d_dq)[:, BASE_COORDINATE_COUNT - base_columns :],
+            -solve(d_du),
+            solve(np.eye(self.n_speeds)),
+        )
 
     # -- the rolling base: S constant, the wheels always on the ground ------------------------
 
@@ -323,36 +347,62 @@ class DynamicsCore:
         """Contact points [m], world frame, shape ``(2, 3)``."""
         return np.array([c.point for c in rim_contacts(self.model, self._workspace().data, self.rims, q)])
 
-    def contact_forces(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, tau: np.ndarray,
-                       wrenches: Sequence[tuple[int, np.ndarray]] = ()) -> np.ndarray:
+    def contact_forces(
+        self,
+        q: np.ndarray,
+        u: np.ndarray,
+        udot: np.ndarray,
+        tau: np.ndarray,
+        wrenches: Sequence[tuple[int, np.ndarray]] = (),
+    ) -> np.ndarray:
         """The ground's force on each wheel, shape ``(2, 3)`` (forward, lateral, normal) [N].
 
         :func:`~krang_dyn.model.ground_forces.axle_forces` (the lateral total split by load); ``tau``
         enters through ``udot``, the motion's answer under it.
         """
         S = self.S
-        forces = axle_forces(self.model, self._workspace().data, S.dot(u), S.dot(udot), q, self._inverse_track,
-                             self._root_frame, wrenches)
+        forces = axle_forces(
+            self.model,
+            self._workspace().data,
+            S.dot(u),
+            S.dot(udot),
+            q,
+            self._inverse_track,
+            self._root_frame,
+            wrenches,
+        )
         return split_axle_forces(forces)
 
-    def contact_force_map(self, q: np.ndarray, u: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]] = ()
-                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def contact_force_map(
+        self, q: np.ndarray, u: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]] = ()
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The ground forces as an affine map of ``(udot, tau)`` (:func:`.ground_forces.contact_force_map`).
 
         The lateral rows split the total equally (the least-norm choice of the indeterminate part).
         """
-        return contact_force_map(self.model, self._workspace().data, self.rims, q, self.S.dot(u), self.S,
-                                 np.zeros(self.model.nv), self.full_input_matrix, wrenches)
+        return contact_force_map(
+            self.model,
+            self._workspace().data,
+            self.rims,
+            q,
+            self.S.dot(u),
+            self.S,
+            np.zeros(self.model.nv),
+            self.full_input_matrix,
+            wrenches,
+        )
 
     # -- batches: rows are states; q (N, nq), u, udot, F (N, n_speeds) --------------------
 
-    def forward_dynamics_batch(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
-                               num_threads: int = 1) -> np.ndarray:
+    def forward_dynamics_batch(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, num_threads: int = 1
+    ) -> np.ndarray:
         """``forward_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
         return np.array([self.forward_dynamics(*state) for state in zip(q, u, generalized_forces, strict=True)])
 
-    def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
-                               num_threads: int = 1) -> np.ndarray:
+    def inverse_dynamics_batch(
+        self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, num_threads: int = 1
+    ) -> np.ndarray:
         """``inverse_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
         return np.array([self.inverse_dynamics(*state) for state in zip(q, u, udot, strict=True)])
 
@@ -385,6 +435,7 @@ def _edge_factory(local: threading.local, model: pin.Model, speed: SpeedModel, b
     edge, which the core holds, holds no reference back to it: a dropped robot
     is freed at once, without waiting for the cycle collector.
     """
+
     def factory() -> tuple[pin.Model, pin.Data, np.ndarray, np.ndarray, pin.Data]:
         try:
             w = local.workspace
@@ -392,6 +443,7 @@ def _edge_factory(local: threading.local, model: pin.Model, speed: SpeedModel, b
             w = local.workspace = _SpeedWorkspace(model, speed, batch_model)
         local.edge = (w.speed_model, w.speed_data, w.q, w.gravity_linear, w.data)
         return local.edge
+
     return factory
 
 
@@ -401,11 +453,20 @@ class SpeedModelCore(DynamicsCore):
     Batches go through Pinocchio's parallel ABA and RNEA (:mod:`krang_dyn.model.batch`).
     """
 
-    def __init__(self, model: pin.Model, speed: SpeedModel, speed_map: np.ndarray, input_matrix: np.ndarray,
-                 speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int], rims: Sequence[Wheel],
-                 full_input_matrix: np.ndarray) -> None:
-        super().__init__(model, speed_map, input_matrix, speed_velocity_indices, wheel_joint_ids, rims,
-                         full_input_matrix)
+    def __init__(
+        self,
+        model: pin.Model,
+        speed: SpeedModel,
+        speed_map: np.ndarray,
+        input_matrix: np.ndarray,
+        speed_velocity_indices: np.ndarray,
+        wheel_joint_ids: Sequence[int],
+        rims: Sequence[Wheel],
+        full_input_matrix: np.ndarray,
+    ) -> None:
+        super().__init__(
+            model, speed_map, input_matrix, speed_velocity_indices, wheel_joint_ids, rims, full_input_matrix
+        )
         self._speed = speed
         self._gravity_y, self._gravity_z = float(speed.gravity[1]), float(speed.gravity[2])
         self._tree_q = _as_slice(speed.tree_q)
@@ -425,11 +486,17 @@ class SpeedModelCore(DynamicsCore):
         """
         frames = range(len(self.model.frames))
         return self._compiled_edge(
-            local=self._local, factory=_edge_factory(self._local, self.model, self._speed, self._batch_model),
-            model=self.model, functions=(_aba, _crba, _nle, _gravity, _frame_jacobian),
-            convention=_WORLD_CONVENTION, tree_q=np.arange(self.model.nq)[self._tree_q],
-            input_matrix=self.B, speed_columns=self._speed_columns,
-            on_wheels=np.array([i in self._on_wheels for i in frames], dtype=bool), gravity_y=self._gravity_y)
+            local=self._local,
+            factory=_edge_factory(self._local, self.model, self._speed, self._batch_model),
+            model=self.model,
+            functions=(_aba, _crba, _nle, _gravity, _frame_jacobian),
+            convention=_WORLD_CONVENTION,
+            tree_q=np.arange(self.model.nq)[self._tree_q],
+            input_matrix=self.B,
+            speed_columns=self._speed_columns,
+            on_wheels=np.array([i in self._on_wheels for i in frames], dtype=bool),
+            gravity_y=self._gravity_y,
+        )
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``A(q)``, shape ``(n_speeds, n_speeds)``."""
@@ -471,9 +538,9 @@ class SpeedModelCore(DynamicsCore):
         w.q_tree[:] = q[self._tree_q]
         return _rnea(w.speed_model, w.speed_data, w.q, u, udot)
 
-    def forward_dynamics_derivatives(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
-                                     base_columns: int = 0
-                                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def forward_dynamics_derivatives(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, base_columns: int = 0
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``udot`` and its derivatives at fixed ``F``.
 
         Returns ``(udot, d_dq, d_du, A_inverse)``: shapes ``(n,)``,
@@ -509,13 +576,15 @@ class SpeedModelCore(DynamicsCore):
         d_du[:, 1] += xdot * correction
         return data.ddq.copy(), d_dq, d_du, a_inverse
 
-    def forward_dynamics_batch(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
-                               num_threads: int = 1) -> np.ndarray:
+    def forward_dynamics_batch(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, num_threads: int = 1
+    ) -> np.ndarray:
         """``udot`` of N states, shape ``(N, n_speeds)`` (:mod:`krang_dyn.model.batch`)."""
         return self._workspace().batch.forward_dynamics(q, u, generalized_forces, num_threads)
 
-    def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
-                               num_threads: int = 1) -> np.ndarray:
+    def inverse_dynamics_batch(
+        self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, num_threads: int = 1
+    ) -> np.ndarray:
         """Generalized forces ``A udot + C u + Q`` of N states, shape ``(N, n_speeds)``."""
         return self._workspace().batch.inverse_dynamics(q, u, udot, num_threads)
 
@@ -541,11 +610,20 @@ class ProjectionCore(DynamicsCore):
     (exact for a constant ``S``).  Batches are loops.
     """
 
-    def __init__(self, model: pin.Model, speed_map: np.ndarray, input_matrix: np.ndarray,
-                 speed_velocity_indices: np.ndarray, wheel_joint_ids: Sequence[int], rims: Sequence[Wheel],
-                 full_input_matrix: np.ndarray, constraint_jacobian: np.ndarray) -> None:
-        super().__init__(model, speed_map, input_matrix, speed_velocity_indices, wheel_joint_ids, rims,
-                         full_input_matrix)
+    def __init__(
+        self,
+        model: pin.Model,
+        speed_map: np.ndarray,
+        input_matrix: np.ndarray,
+        speed_velocity_indices: np.ndarray,
+        wheel_joint_ids: Sequence[int],
+        rims: Sequence[Wheel],
+        full_input_matrix: np.ndarray,
+        constraint_jacobian: np.ndarray,
+    ) -> None:
+        super().__init__(
+            model, speed_map, input_matrix, speed_velocity_indices, wheel_joint_ids, rims, full_input_matrix
+        )
         S = speed_map
         # Any full-model force whose projection is F: S (S^T S)^-1 F.
         self._lift = S @ np.linalg.inv(S.T @ S)
@@ -571,8 +649,15 @@ class ProjectionCore(DynamicsCore):
 
     def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray) -> np.ndarray:
         """``udot`` from the full model's constrained dynamics."""
-        vdot = pin.forwardDynamics(self.model, self._workspace().data, q, self.S @ u,
-                                   self._lift @ generalized_forces, self._constraint_jacobian, self._no_drift)
+        vdot = pin.forwardDynamics(
+            self.model,
+            self._workspace().data,
+            q,
+            self.S @ u,
+            self._lift @ generalized_forces,
+            self._constraint_jacobian,
+            self._no_drift,
+        )
         return vdot[self._speed_columns]
 
     def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:

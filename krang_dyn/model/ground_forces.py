@@ -50,9 +50,16 @@ DETERMINED = 1e-6
 """Relative singular value of the contacts' force directions below which forces are taken least-norm."""
 
 
-def axle_forces(model: pin.Model, data: pin.Data, v: np.ndarray, vdot: np.ndarray, q: np.ndarray,
-                inverse_track: float, root_frame: int, external: Sequence[tuple[int, np.ndarray]] = ()
-                ) -> tuple[float, float, float, float, float]:
+def axle_forces(
+    model: pin.Model,
+    data: pin.Data,
+    v: np.ndarray,
+    vdot: np.ndarray,
+    q: np.ndarray,
+    inverse_track: float,
+    root_frame: int,
+    external: Sequence[tuple[int, np.ndarray]] = (),
+) -> tuple[float, float, float, float, float]:
     """``(N_L, N_R, F_L, F_R, lambda_0)`` [N] of a two-wheeled base, as plain floats.
 
     The normal and forward force on each wheel (left, right) and the total lateral force, for
@@ -73,8 +80,7 @@ def axle_forces(model: pin.Model, data: pin.Data, v: np.ndarray, vdot: np.ndarra
             point = pin.updateFramePlacement(model, data, frame_id).translation
             total_force += applied[:3]
             total_moment += applied[3:] + cross(point - origin, applied[:3])
-        wrench = np.concatenate((wrench[:3] - rotation.T.dot(total_force),
-                                 wrench[3:] - rotation.T.dot(total_moment)))
+        wrench = np.concatenate((wrench[:3] - rotation.T.dot(total_force), wrench[3:] - rotation.T.dot(total_moment)))
     f_x, f_y, f_z, m_x, _, m_z = wrench.tolist()
     half_z, half_x = 0.5 * f_z, 0.5 * f_x
     roll, yaw = m_x * inverse_track, m_z * inverse_track
@@ -89,10 +95,17 @@ def split_axle_forces(forces: tuple[float, float, float, float, float]) -> np.nd
     return np.array([[f_left, lateral * share, n_left], [f_right, lateral * (1.0 - share), n_right]])
 
 
-def contact_force_map(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel], q: np.ndarray, v: np.ndarray,
-                      S: np.ndarray, S_dot_u: np.ndarray, full_input_matrix: np.ndarray,
-                      external: Sequence[tuple[int, np.ndarray]] = ()
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def contact_force_map(
+    model: pin.Model,
+    data: pin.Data,
+    wheels: Sequence[Wheel],
+    q: np.ndarray,
+    v: np.ndarray,
+    S: np.ndarray,
+    S_dot_u: np.ndarray,
+    full_input_matrix: np.ndarray,
+    external: Sequence[tuple[int, np.ndarray]] = (),
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ground forces as an affine map of ``(udot, tau)`` at ``(q, v = S u)``.
 
     ``forces.ravel() = D_udot @ udot + D_tau @ tau + d``, rows wheel-major (forward, lateral,
@@ -113,9 +126,9 @@ def contact_force_map(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel],
     W = np.zeros((6, 3 * n_wheels))
     for k, c in enumerate(contacts):
         axes = c.frame.T  # columns: the contact frame's axes in world axes
-        W[:3, 3 * k:3 * k + 3] = axes
+        W[:3, 3 * k : 3 * k + 3] = axes
         lever = c.point - com
-        W[3:, 3 * k:3 * k + 3] = np.column_stack([cross(lever, axes[:, i]) for i in range(3)])
+        W[3:, 3 * k : 3 * k + 3] = np.column_stack([cross(lever, axes[:, i]) for i in range(3)])
     # The root rows of the equations of motion already hold the root's wrench in its motion directions
     # (all six of a free flyer's).  A planar root's joint also carries a vertical force and a roll and a
     # pitch moment: the vertical force and the roll moment (root frame, about its origin) are the wheels'

@@ -77,6 +77,7 @@ class _Robot(Protocol):
         """``q`` if valid, else raise."""
         ...
 
+
 _WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
 
 
@@ -88,8 +89,11 @@ def frame_id(robot: _Robot, frame: str) -> int:
     """
     name = robot.end_effector_frames.get(frame, frame) if isinstance(frame, str) else frame
     if not isinstance(name, str) or not robot.model.existFrame(name):
-        raise InvalidInputError("frame", "a frame name of the model or an end-effector side "
-                                f"{sorted(robot.end_effector_frames)}", repr(frame))
+        raise InvalidInputError(
+            "frame",
+            f"a frame name of the model or an end-effector side {sorted(robot.end_effector_frames)}",
+            repr(frame),
+        )
     return robot.model.getFrameId(name)
 
 

@@ -28,14 +28,21 @@ from krang_dyn.model.urdf import load_description
 from krang_dyn.model.wheels import locate_wheels, rim_from_urdf
 
 
-def load_robot(urdf_path: str | os.PathLike, wheel_joints: Sequence[str], *,
-               locked_joints: Mapping[str, float] | Sequence[str] = (),
-               motor_mount_joint: str | None = None,
-               end_effector_frames: Mapping[str, str] | None = None,
-               joint_coordinates: Mapping[str, str] | None = None,
-               wheel_radius: float | None = None, track_width: float | None = None,
-               name: str | None = None, root: str | pin.JointModelFreeFlyer | pin.JointModelPlanar | None = None,
-               stance: Mapping[str, float] | None = None, evaluation: str | None = None) -> WheeledRobot:
+def load_robot(
+    urdf_path: str | os.PathLike,
+    wheel_joints: Sequence[str],
+    *,
+    locked_joints: Mapping[str, float] | Sequence[str] = (),
+    motor_mount_joint: str | None = None,
+    end_effector_frames: Mapping[str, str] | None = None,
+    joint_coordinates: Mapping[str, str] | None = None,
+    wheel_radius: float | None = None,
+    track_width: float | None = None,
+    name: str | None = None,
+    root: str | pin.JointModelFreeFlyer | pin.JointModelPlanar | None = None,
+    stance: Mapping[str, float] | None = None,
+    evaluation: str | None = None,
+) -> WheeledRobot:
     """Load a robot on rolling wheels from a URDF: always a :class:`WheeledRobot`.
 
     Args:
@@ -83,8 +90,12 @@ def load_robot(urdf_path: str | os.PathLike, wheel_joints: Sequence[str], *,
     frames = {} if end_effector_frames is None else checks.mapping(end_effector_frames, "end_effector_frames")
     root = _root_name(root)
     if root is not None:
-        for argument, value in (("motor_mount_joint", motor_mount_joint), ("joint_coordinates", joint_coordinates),
-                                ("wheel_radius", wheel_radius), ("track_width", track_width)):
+        for argument, value in (
+            ("motor_mount_joint", motor_mount_joint),
+            ("joint_coordinates", joint_coordinates),
+            ("wheel_radius", wheel_radius),
+            ("track_width", track_width),
+        ):
             if value is not None:
                 raise InvalidInputError(argument, "None with root (a two-wheeled base's argument)", repr(value))
         checks.choice(root, ROOTS, "root")
@@ -106,12 +117,16 @@ def load_robot(urdf_path: str | os.PathLike, wheel_joints: Sequence[str], *,
             track_width = checks.positive(track_width, "track_width")
         description = load_description(urdf_path, locked_joints)
         model, geometry = locate_wheels(description, wheel_joints, wheel_radius, track_width)
-        joint_coordinates = {} if joint_coordinates is None else checks.mapping(joint_coordinates,
-                                                                                "joint_coordinates")
+        joint_coordinates = {} if joint_coordinates is None else checks.mapping(joint_coordinates, "joint_coordinates")
         base = RollingBase(model, geometry, motor_mount_joint, dict(joint_coordinates), str(description.path))
-    return WheeledRobot(base, frames, name=name or description.urdf.robot.name or description.path.stem,
-                        path=str(description.path), locked_joints=description.locked, evaluation=evaluation)
-
+    return WheeledRobot(
+        base,
+        frames,
+        name=name or description.urdf.robot.name or description.path.stem,
+        path=str(description.path),
+        locked_joints=description.locked,
+        evaluation=evaluation,
+    )
 
 
 _PIN_ROOTS = {"JointModelFreeFlyer": "free_flyer", "JointModelPlanar": "planar"}
@@ -126,7 +141,8 @@ def _root_name(root: Any) -> Any:
     if callable(shortname) and type(root).__module__.startswith("pinocchio"):
         name = shortname()
         if name not in _PIN_ROOTS:
-            raise InvalidInputError("root", "'free_flyer', 'planar', pin.JointModelFreeFlyer() or "
-                                    "pin.JointModelPlanar()", f"pin.{name}()")
+            raise InvalidInputError(
+                "root", "'free_flyer', 'planar', pin.JointModelFreeFlyer() or pin.JointModelPlanar()", f"pin.{name}()"
+            )
         return _PIN_ROOTS[name]
     return root

@@ -38,8 +38,9 @@ class _Robot(Protocol):
 Robot = TypeVar("Robot", bound=_Robot)
 
 
-def with_payload(robot: Robot, frame: str, mass: float, com: np.ndarray | None = None,
-                 inertia: np.ndarray | None = None) -> Robot:
+def with_payload(
+    robot: Robot, frame: str, mass: float, com: np.ndarray | None = None, inertia: np.ndarray | None = None
+) -> Robot:
     """A new robot carrying a rigid payload held by ``frame``.
 
     Args:
@@ -65,12 +66,17 @@ def with_payload(robot: Robot, frame: str, mass: float, com: np.ndarray | None =
     # the URDF loader's test of a link's inertia, to its tolerance relative to this inertia's own size
     fault = inertia_fault(inertia, INERTIA_TOLERANCE * float(np.trace(np.abs(inertia))))
     if fault is not None:
-        raise InvalidInputError("inertia", "the rotational inertia of a rigid body (symmetric, principal moments "
-                                ">= 0 and I1 + I2 >= I3)", fault[1], detail=fault[0])
+        raise InvalidInputError(
+            "inertia",
+            "the rotational inertia of a rigid body (symmetric, principal moments >= 0 and I1 + I2 >= I3)",
+            fault[1],
+            detail=fault[0],
+        )
     model = pin.Model(robot.model)
     held = model.frames[model.getFrameId(name)]
     model.inertias[held.parentJoint] = model.inertias[held.parentJoint] + held.placement.act(
-        pin.Inertia(mass, com, inertia))
+        pin.Inertia(mass, com, inertia)
+    )
     loaded = copy.copy(robot)
     loaded.base = copy.copy(robot.base)
     loaded.base.model = loaded.model = model

@@ -90,8 +90,10 @@ def why_not_exact(full: pin.Model, wheels: WheelGeometry) -> str | None:
         name = full.names[joint_id]
         if np.linalg.norm(np.cross(inertia.lever, axis)) > EXACTNESS_TOLERANCE * wheels.radius:
             return f"wheel {name!r}: centre of mass {inertia.lever.tolist()} m off the axle"
-        if np.linalg.norm(rotational @ axis - about_axis * axis) > EXACTNESS_TOLERANCE * scale \
-                or abs(radial[0] - radial[1]) > EXACTNESS_TOLERANCE * scale:
+        if (
+            np.linalg.norm(rotational @ axis - about_axis * axis) > EXACTNESS_TOLERANCE * scale
+            or abs(radial[0] - radial[1]) > EXACTNESS_TOLERANCE * scale
+        ):
             return f"wheel {name!r}: inertia not symmetric about the axle ({np.round(rotational, 12).tolist()})"
         spins.append(about_axis)
     if abs(spins[0] - spins[1]) > EXACTNESS_TOLERANCE * max(spins):
@@ -122,13 +124,16 @@ def build_speed_model(full: pin.Model, wheels: WheelGeometry, tree_joint_ids: li
     model.gravity = full.gravity
     model.inertias[x_joint] = pin.Inertia(2 * spin / R**2, np.zeros(3), np.zeros((3, 3)))
     model.inertias[psi_joint] = model.inertias[psi_joint] + pin.Inertia(
-        0.0, np.zeros(3), np.diag([0.0, 0.0, 2 * spin * L**2 / (4 * R**2)]))
+        0.0, np.zeros(3), np.diag([0.0, 0.0, 2 * spin * L**2 / (4 * R**2)])
+    )
 
     names = [full.names[j] for j in tree_joint_ids]
     if list(model.names)[3:] != names:  # Pinocchio keeps the joint order; the speed order relies on it
         raise RuntimeError(f"speed model joint order {list(model.names)[3:]} differs from {names}")
-    tree_q = np.concatenate([np.arange(full.joints[j].idx_q, full.joints[j].idx_q + full.joints[j].nq)
-                             for j in tree_joint_ids] + [np.zeros(0, dtype=int)])
+    tree_q = np.concatenate(
+        [np.arange(full.joints[j].idx_q, full.joints[j].idx_q + full.joints[j].nq) for j in tree_joint_ids]
+        + [np.zeros(0, dtype=int)]
+    )
     q = np.zeros(model.nq)
     gravity_linear = model.gravity.linear  # a view: writing it sets the model's gravity
     return SpeedModel(model, model.createData(), tree_q, full.gravity.linear.copy(), q, q[2:], gravity_linear)

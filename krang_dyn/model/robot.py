@@ -61,8 +61,11 @@ Evaluator = DynamicsCore | RollingContactsCore
 SIDES = ("left", "right")
 REFERENCES = ("world", "local")
 _PIN_REFERENCE: dict[object, pin.ReferenceFrame] = {
-    "world": pin.LOCAL_WORLD_ALIGNED, "local": pin.LOCAL,
-    pin.LOCAL_WORLD_ALIGNED: pin.LOCAL_WORLD_ALIGNED, pin.LOCAL: pin.LOCAL}
+    "world": pin.LOCAL_WORLD_ALIGNED,
+    "local": pin.LOCAL,
+    pin.LOCAL_WORLD_ALIGNED: pin.LOCAL_WORLD_ALIGNED,
+    pin.LOCAL: pin.LOCAL,
+}
 """Frame conventions taken: the names, and Pinocchio's own ``ReferenceFrame`` values."""
 
 
@@ -129,9 +132,15 @@ class WheeledRobot:
     core: Evaluator
     _edge: _edge_module.Edge | RefusingEdge
 
-    def __init__(self, base: RollingBase | ContactBase, end_effector_frames: Mapping[str, str], name: str = "",
-                 path: str = "", locked_joints: Mapping[str, float] | None = None,
-                 evaluation: str | None = None) -> None:
+    def __init__(
+        self,
+        base: RollingBase | ContactBase,
+        end_effector_frames: Mapping[str, str],
+        name: str = "",
+        path: str = "",
+        locked_joints: Mapping[str, float] | None = None,
+        evaluation: str | None = None,
+    ) -> None:
         self.base = base
         self.name = name
         self.urdf_path = path
@@ -143,8 +152,9 @@ class WheeledRobot:
             checks.choice(evaluation, EVALUATIONS, "evaluation")
         self._requested = evaluation
         self._check_gravity()
-        self._end_effector_ids = {side: self.model.getFrameId(frame)
-                                  for side, frame in self.end_effector_frames.items()}
+        self._end_effector_ids = {
+            side: self.model.getFrameId(frame) for side, frame in self.end_effector_frames.items()
+        }
         self._angle_pairs = unit_norm_pairs(self.model)  # (k, 2) (cos, sin) indices of q, or None
         self._actuated_inverse: np.ndarray | None = None  # a constant B's inverse on its actuated rows
         self._build()
@@ -166,8 +176,9 @@ class WheeledRobot:
         self.speed_model = None
         if isinstance(base, ContactBase):
             if self._requested not in (None, "rolling-contacts"):
-                raise InvalidInputError("evaluation", "'rolling-contacts' (wheels anywhere in the tree)",
-                                        repr(self._requested))
+                raise InvalidInputError(
+                    "evaluation", "'rolling-contacts' (wheels anywhere in the tree)", repr(self._requested)
+                )
             self.evaluation, self.evaluation_reason = "rolling-contacts", "wheels anywhere in the tree (a root joint)"
             self.core = RollingContactsCore(self.model, base.wheels, base.full_input_matrix, base.choice)
             self._edge = self.core.edge
@@ -176,24 +187,43 @@ class WheeledRobot:
         reason = why_not_exact(self.model, base.wheels)
         evaluation = self._requested or ("quasi-velocity" if reason is None else "projection")
         if evaluation == "quasi-velocity" and reason is not None:
-            raise InvalidInputError("evaluation", "'projection' or 'rolling-contacts' for these wheels",
-                                    f"'quasi-velocity' ({reason})")
+            raise InvalidInputError(
+                "evaluation", "'projection' or 'rolling-contacts' for these wheels", f"'quasi-velocity' ({reason})"
+            )
         self.evaluation = evaluation
-        self.evaluation_reason = {"quasi-velocity": "",
-                                  "projection": reason or "requested",
-                                  "rolling-contacts": "requested"}[evaluation]
+        self.evaluation_reason = {
+            "quasi-velocity": "",
+            "projection": reason or "requested",
+            "rolling-contacts": "requested",
+        }[evaluation]
         S = base.speed_map
         B = S.T @ base.full_input_matrix
         B.flags.writeable = False
         if evaluation == "rolling-contacts":
             self.core = RollingContactsCore(self.model, base.rims, base.full_input_matrix, self._constant_choice())
         elif evaluation == "projection":
-            self.core = ProjectionCore(self.model, S, B, base.speed_velocity_indices, base.wheel_joint_ids,
-                                       base.rims, base.full_input_matrix, base.constraint_jacobian)
+            self.core = ProjectionCore(
+                self.model,
+                S,
+                B,
+                base.speed_velocity_indices,
+                base.wheel_joint_ids,
+                base.rims,
+                base.full_input_matrix,
+                base.constraint_jacobian,
+            )
         else:
             self.speed_model = build_speed_model(self.model, base.wheels, base.tree_joint_ids)
-            self.core = SpeedModelCore(self.model, self.speed_model, S, B, base.speed_velocity_indices,
-                                       base.wheel_joint_ids, base.rims, base.full_input_matrix)
+            self.core = SpeedModelCore(
+                self.model,
+                self.speed_model,
+                S,
+                B,
+                base.speed_velocity_indices,
+                base.wheel_joint_ids,
+                base.rims,
+                base.full_input_matrix,
+            )
         self._edge = self.core.edge
         # the two-wheeled base's torques from generalized forces (inverse_dynamics): its B is constant
         actuated_rows = [i for i in range(self.n_speeds) if i != base.layout.pitch]
@@ -208,10 +238,15 @@ class WheeledRobot:
         G = contact_jacobian(rim_contacts(model, data, base.rims, pin.neutral(model)))
         wheel_v = [model.joints[j].idx_v for j in base.wheel_joint_ids]
         choice = choose_speeds(G, 2, wheel_v, "planar", 3, list(self.model.names[j] for j in base.wheel_joint_ids))
-        if not np.array_equal(choice.independent_velocity, np.sort(base.speed_velocity_indices)) or \
-                not np.array_equal(np.sort(base.speed_velocity_indices), base.speed_velocity_indices):
-            raise URDFError(self.urdf_path, "the rolling contacts choose other speeds than the two-wheeled base",
-                            "wheel_joints", choice.independent_velocity.tolist())
+        if not np.array_equal(choice.independent_velocity, np.sort(base.speed_velocity_indices)) or not np.array_equal(
+            np.sort(base.speed_velocity_indices), base.speed_velocity_indices
+        ):
+            raise URDFError(
+                self.urdf_path,
+                "the rolling contacts choose other speeds than the two-wheeled base",
+                "wheel_joints",
+                choice.independent_velocity.tolist(),
+            )
         return choice
 
     def _extremities(self) -> tuple[int, ...]:
@@ -222,8 +257,11 @@ class WheeledRobot:
         carried = {frames[f].parentJoint for f in tips}
         parents = set(model.parents)
         wheels = set(self.wheel_joint_ids)
-        tips += [model.getFrameId(model.names[j]) for j in range(2, model.njoints)
-                 if j not in parents and j not in carried and j not in wheels]
+        tips += [
+            model.getFrameId(model.names[j])
+            for j in range(2, model.njoints)
+            if j not in parents and j not in carried and j not in wheels
+        ]
         return tuple(tips)
 
     # -- names and layout --------------------------------------------------------
@@ -236,22 +274,32 @@ class WheeledRobot:
     n_wheels = property(lambda self: len(self.wheel_joint_ids))
     root = property(lambda self: self.base.root, doc="``'planar'`` or ``'free_flyer'``.")
     layout = property(lambda self: self.base.layout, doc="Where things are in ``u`` and ``tau``: a SpeedLayout.")
-    unactuated_speed = property(lambda self: self.base.layout.pitch,
-                                doc="Index in ``u`` of the passive pitch, or None (``layout.pitch``).")
+    unactuated_speed = property(
+        lambda self: self.base.layout.pitch, doc="Index in ``u`` of the passive pitch, or None (``layout.pitch``)."
+    )
     pitch_coordinate = property(lambda self: self.base.pitch_coordinate)
     heading_coordinate = property(lambda self: self.base.heading_coordinate)
     position_coordinates = property(lambda self: self.base.position_coordinates)
     wheel_radius = property(lambda self: self.base.wheel_radius, doc="``R`` [m] (the mean rim radius).")
-    track_width = property(lambda self: self.base.track_width,
-                           doc="``L`` [m]: between the (first two) wheels' contact points.")
-    full_input_matrix = property(lambda self: self.base.full_input_matrix,
-                                 doc="``B_full``, shape ``(nv, n_torques)``, read-only.")
+    track_width = property(
+        lambda self: self.base.track_width, doc="``L`` [m]: between the (first two) wheels' contact points."
+    )
+    full_input_matrix = property(
+        lambda self: self.base.full_input_matrix, doc="``B_full``, shape ``(nv, n_torques)``, read-only."
+    )
     motor_mount_joint = property(lambda self: getattr(self.base, "motor_mount_joint", None))
-    speed_velocity_indices = property(lambda self: self.base.speed_velocity_indices,
-                                      doc="Pinocchio velocity index of each speed: ``u = v[speed_velocity_indices]``.")
+    speed_velocity_indices = property(
+        lambda self: self.base.speed_velocity_indices,
+        doc="Pinocchio velocity index of each speed: ``u = v[speed_velocity_indices]``.",
+    )
     reference_configuration = property(
-        lambda self: getattr(self.base, "reference_configuration", None) if hasattr(self.base, "choice")
-        else self.configuration(), doc="The stance at which the speeds were chosen (on the ground), ``(nq,)``.")
+        lambda self: (
+            getattr(self.base, "reference_configuration", None)
+            if hasattr(self.base, "choice")
+            else self.configuration()
+        ),
+        doc="The stance at which the speeds were chosen (on the ground), ``(nq,)``.",
+    )
 
     # -- positions -----------------------------------------------------------------
 
@@ -310,12 +358,17 @@ class WheeledRobot:
             return q
         q = checks.vector(q, self.model.nq, name)
         if not pin.isNormalized(self.model, q, NORMALIZATION_TOLERANCE):
-            raise InvalidInputError(name, "a normalized configuration (unit quaternion and (cos, sin) pairs; build "
-                                    "it with configuration() or integrate())", "a configuration off the manifold")
+            raise InvalidInputError(
+                name,
+                "a normalized configuration (unit quaternion and (cos, sin) pairs; build "
+                "it with configuration() or integrate())",
+                "a configuration off the manifold",
+            )
         return q
 
-    def check_arguments(self, q: np.ndarray, u: np.ndarray,
-                        tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def check_arguments(
+        self, q: np.ndarray, u: np.ndarray, tau: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(q, u, tau)`` as :meth:`forward_dynamics` takes them, checked; or raise.
 
         Shapes ``(model.nq,)``, ``(n_speeds,)``, ``(n_torques,)``; each is
@@ -323,8 +376,11 @@ class WheeledRobot:
         """
         if self._edge.is_input(q, u, tau):
             return q, u, tau
-        return (self.check_configuration(q), checks.vector(u, self.n_speeds, "u"),
-                checks.vector(tau, self.n_torques, "tau"))
+        return (
+            self.check_configuration(q),
+            checks.vector(u, self.n_speeds, "u"),
+            checks.vector(tau, self.n_torques, "tau"),
+        )
 
     # -- speeds and contacts ------------------------------------------------------------
 
@@ -353,8 +409,9 @@ class WheeledRobot:
         """Height of each contact point above the ground [m], shape ``(n_wheels,)``: zero on the ground."""
         return self.contact_points(q)[:, 2]
 
-    def contact_forces(self, q: np.ndarray, u: np.ndarray, tau: np.ndarray,
-                       wrenches: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
+    def contact_forces(
+        self, q: np.ndarray, u: np.ndarray, tau: np.ndarray, wrenches: Mapping[str, np.ndarray] | None = None
+    ) -> np.ndarray:
         """The ground's force on each wheel under ``tau`` and ``wrenches``, shape ``(n_wheels, 3)`` [N].
 
         Rows (forward, lateral, normal) in each wheel's contact frame (forward: the axle
@@ -374,6 +431,7 @@ class WheeledRobot:
             URDFError: an edited body the URDF loader would refuse, or gravity not along the ground's -z axis.
         """
         from krang_dyn.model.urdf import check_model_inertias  # the loader's physical checks, on the edited bodies
+
         check_model_inertias(self.model, self.urdf_path)
         self._check_gravity()
         self.data = self.model.createData()
@@ -381,10 +439,18 @@ class WheeledRobot:
 
     def _check_gravity(self) -> None:
         gravity = np.asarray(self.model.gravity.linear)
-        if not np.isfinite(gravity).all() or abs(gravity[0]) + abs(gravity[1]) > 1e-12 * max(1.0, abs(gravity[2])) \
-                or gravity[2] > 0 or self.model.gravity.angular.any():
-            raise URDFError(self.urdf_path, "gravity must act along the ground's -z axis (the rolling model "
-                            "keeps the wheels on horizontal ground)", "model.gravity", gravity.tolist())
+        if (
+            not np.isfinite(gravity).all()
+            or abs(gravity[0]) + abs(gravity[1]) > 1e-12 * max(1.0, abs(gravity[2]))
+            or gravity[2] > 0
+            or self.model.gravity.angular.any()
+        ):
+            raise URDFError(
+                self.urdf_path,
+                "gravity must act along the ground's -z axis (the rolling model keeps the wheels on horizontal ground)",
+                "model.gravity",
+                gravity.tolist(),
+            )
 
     # -- left-hand side ---------------------------------------------------------
 
@@ -463,8 +529,7 @@ class WheeledRobot:
         q = self.check_configuration(q)
         return self.core.frame_jacobian(q, frame_id, self._reference(reference))
 
-    def frame_jacobian(self, q: np.ndarray, frame: str, reference: str | pin.ReferenceFrame = "world"
-                       ) -> np.ndarray:
+    def frame_jacobian(self, q: np.ndarray, frame: str, reference: str | pin.ReferenceFrame = "world") -> np.ndarray:
         """Jacobian of any frame of ``model`` (e.g. ``"torso"``), as :meth:`ee_jacobian`."""
         q = self.check_configuration(q)  # q, then reference, then frame
         pin_reference = self._reference(reference)
@@ -476,8 +541,9 @@ class WheeledRobot:
             raise InvalidInputError("frame", "a frame name of the model", repr(frame))
         return self.model.getFrameId(frame)
 
-    def with_payload(self, frame: str, mass: float, com: np.ndarray | None = None,
-                     inertia: np.ndarray | None = None) -> WheeledRobot:
+    def with_payload(
+        self, frame: str, mass: float, com: np.ndarray | None = None, inertia: np.ndarray | None = None
+    ) -> WheeledRobot:
         """A new robot carrying a rigid payload held by ``frame``; this robot is unchanged.
 
         ``mass`` [kg]; ``com`` shape ``(3,)`` [m] and ``inertia`` shape ``(3, 3)`` [kg m^2]
@@ -521,9 +587,11 @@ class WheeledRobot:
         for key, value in wrenches.items():
             frame = self.end_effector_frames.get(key, key)
             if not isinstance(frame, str) or not self.model.existFrame(frame):
-                raise InvalidInputError("wrenches",
-                                        f"keys that are end-effector sides {list(self.end_effector_frames)} "
-                                        "or frame names of the model", repr(key))
+                raise InvalidInputError(
+                    "wrenches",
+                    f"keys that are end-effector sides {list(self.end_effector_frames)} or frame names of the model",
+                    repr(key),
+                )
             result[frame] = result.get(frame, 0.0) + checks.vector(value, 6, f"wrenches[{key!r}]")
         return result
 
@@ -541,8 +609,9 @@ class WheeledRobot:
         """
         return self.core.wrench_forces(self.check_configuration(q), self.frame_wrenches(wrenches))
 
-    def rhs_terms(self, q: np.ndarray, tau: np.ndarray,
-                  wrenches: Mapping[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    def rhs_terms(
+        self, q: np.ndarray, tau: np.ndarray, wrenches: Mapping[str, np.ndarray] | None = None
+    ) -> dict[str, np.ndarray]:
         """The report's right-hand side (eq. 61) split by source, each shape ``(n_speeds,)``.
 
         Keys: ``"torques"`` (wheel and joint motors, ``B tau``), ``"left_force"``,
@@ -559,19 +628,22 @@ class WheeledRobot:
         for side in SIDES:
             frame = self.end_effector_frames.get(side)
             wrench = np.zeros(6) if frame is None else wrenches.pop(frame, np.zeros(6))
-            jacobian = (core.frame_jacobian(q, self._end_effector_ids[side]) if wrench.any()
-                        else np.zeros((6, self.n_speeds)))
+            jacobian = (
+                core.frame_jacobian(q, self._end_effector_ids[side]) if wrench.any() else np.zeros((6, self.n_speeds))
+            )
             terms[f"{side}_force"] = jacobian[:3].T @ wrench[:3]
             terms[f"{side}_torque"] = jacobian[3:].T @ wrench[3:]
-        terms["other_wrenches"] = core.wrench_forces(q, [(self.model.getFrameId(frame), wrench)
-                                                         for frame, wrench in wrenches.items()])
+        terms["other_wrenches"] = core.wrench_forces(
+            q, [(self.model.getFrameId(frame), wrench) for frame, wrench in wrenches.items()]
+        )
         terms["gravity"] = -core.gravity(q)
         return terms
 
     # -- dynamics -------------------------------------------------------------------
 
-    def forward_dynamics(self, q: np.ndarray, u: np.ndarray, tau: np.ndarray,
-                         wrenches: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
+    def forward_dynamics(
+        self, q: np.ndarray, u: np.ndarray, tau: np.ndarray, wrenches: Mapping[str, np.ndarray] | None = None
+    ) -> np.ndarray:
         """Accelerations ``udot`` (shape ``(n_speeds,)``) under torques ``tau`` and wrenches.
 
         ``udot = A^{-1} (B tau + J^T f - C u - Q)``: by Pinocchio's ABA on the
@@ -592,8 +664,9 @@ class WheeledRobot:
             forces += self.core.wrench_forces(q, self.frame_wrenches(wrenches))
         return self.core.forward_dynamics(q, u, forces)
 
-    def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
-                         wrenches: Mapping[str, np.ndarray] | None = None) -> InverseDynamics:
+    def inverse_dynamics(
+        self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, wrenches: Mapping[str, np.ndarray] | None = None
+    ) -> InverseDynamics:
         """Generalized forces and actuator torques that produce ``udot``; see :class:`InverseDynamics`."""
         if not (self._edge.is_state(q, u) and self._edge.is_state(q, udot)):
             q = self.check_configuration(q)
@@ -613,8 +686,9 @@ class WheeledRobot:
 
     # -- batches ----------------------------------------------------------------------
 
-    def forward_dynamics_batch(self, q: np.ndarray, u: np.ndarray, tau: np.ndarray, *,
-                               num_threads: int = 1) -> np.ndarray:
+    def forward_dynamics_batch(
+        self, q: np.ndarray, u: np.ndarray, tau: np.ndarray, *, num_threads: int = 1
+    ) -> np.ndarray:
         """:meth:`forward_dynamics` (without wrenches) of ``N`` states in one call.
 
         Args:
@@ -632,8 +706,9 @@ class WheeledRobot:
         forces = np.array([self.core.input_matrix(row).dot(torques) for row, torques in zip(q, tau, strict=True)])
         return self.core.forward_dynamics_batch(q, u, forces, self._threads(num_threads))
 
-    def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, *,
-                               num_threads: int = 1) -> np.ndarray:
+    def inverse_dynamics_batch(
+        self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, *, num_threads: int = 1
+    ) -> np.ndarray:
         """Generalized forces ``F = A udot + C u + Q`` of ``N`` states, shape ``(N, n_speeds)``.
 
         Each row as :attr:`InverseDynamics.generalized_forces`; shapes as :meth:`forward_dynamics_batch`.
@@ -673,8 +748,9 @@ class WheeledRobot:
             suspects = np.arange(len(q))
         else:  # a superset of the rows Pinocchio's test refuses; it decides for those
             cosine, sine = q[:, self._angle_pairs[:, 0]], q[:, self._angle_pairs[:, 1]]
-            suspects = np.flatnonzero((np.abs(np.hypot(cosine, sine) - 1.0) > 0.5 * NORMALIZATION_TOLERANCE)
-                                      .any(axis=1))
+            suspects = np.flatnonzero(
+                (np.abs(np.hypot(cosine, sine) - 1.0) > 0.5 * NORMALIZATION_TOLERANCE).any(axis=1)
+            )
         for i in suspects:
             if not pin.isNormalized(self.model, q[i], NORMALIZATION_TOLERANCE):
                 self.check_configuration(q[i], f"q[{i}]")

@@ -108,8 +108,14 @@ class RollingBase:
             Pinocchio's velocity of unit actuator torques; read-only.
     """
 
-    def __init__(self, model: pin.Model, wheels: WheelGeometry, motor_mount_joint: str | None,
-                 joint_coordinates: Mapping[str, str], path: str = "") -> None:
+    def __init__(
+        self,
+        model: pin.Model,
+        wheels: WheelGeometry,
+        motor_mount_joint: str | None,
+        joint_coordinates: Mapping[str, str],
+        path: str = "",
+    ) -> None:
         self.model = model
         self.wheels = wheels
         self.wheel_radius = wheels.radius
@@ -120,8 +126,12 @@ class RollingBase:
         tree_ids = [j for j in range(2, model.njoints) if j not in wheel_ids]
         for j in tree_ids:
             if model.joints[j].nv != 1:
-                raise URDFError(path, "only one-degree-of-freedom tree joints are supported",
-                                f"joint {model.names[j]!r}", model.joints[j].shortname())
+                raise URDFError(
+                    path,
+                    "only one-degree-of-freedom tree joints are supported",
+                    f"joint {model.names[j]!r}",
+                    model.joints[j].shortname(),
+                )
         tree_names = _coordinate_names(model, tree_ids, joint_coordinates)
         self.tree_joint_ids = tree_ids
         self.coordinate_names: tuple[str, ...] = BASE_COORDINATES + tuple(tree_names)
@@ -130,17 +140,26 @@ class RollingBase:
         unactuated = None if mount_id is None else 2 + tree_ids.index(mount_id)
         actuated = [name for j, name in zip(tree_ids, tree_names, strict=True) if j != mount_id]
         joint_speeds = tuple(2 + k for k, j in enumerate(tree_ids) if j != mount_id)
-        self.layout = SpeedLayout(forward=0, heading=1, pitch=unactuated, joints=joint_speeds,
-                                  joint_torques=tuple(range(2, 2 + len(joint_speeds))), wheel_torques=(0, 1))
+        self.layout = SpeedLayout(
+            forward=0,
+            heading=1,
+            pitch=unactuated,
+            joints=joint_speeds,
+            joint_torques=tuple(range(2, 2 + len(joint_speeds))),
+            wheel_torques=(0, 1),
+        )
         self.root = "planar"
         self.pitch_coordinate = None if unactuated is None else tree_names[unactuated - 2]
         self.heading_coordinate = "psi"
         self.position_coordinates = ("x0", "y0")
         self.coordinates = Coordinates(
-            model, BASE_COORDINATES[:3],
-            [(wheel_ids[0], "theta_l"), (wheel_ids[1], "theta_r"), *zip(tree_ids, tree_names, strict=True)])
+            model,
+            BASE_COORDINATES[:3],
+            [(wheel_ids[0], "theta_l"), (wheel_ids[1], "theta_r"), *zip(tree_ids, tree_names, strict=True)],
+        )
         self.torque_names: tuple[str, ...] = WHEEL_TORQUES + tuple(
-            "tau_" + (name[2:] if name.startswith("q_") else name) for name in actuated)
+            "tau_" + (name[2:] if name.startswith("q_") else name) for name in actuated
+        )
         self.n_speeds = len(self.speed_names)
         self.n_torques = len(self.torque_names)
 
@@ -189,9 +208,16 @@ class RollingBase:
         # the axle at +-L/2, radius R, turning about the axle (y of G), in each wheel joint's frame (G is
         # the world at the neutral q): the geometry this base's speed map assumes.
         axle = np.array([0.0, 1.0, 0.0])
-        self.rims = tuple(Wheel(model.names[j], j, data.oMi[j].actInv(np.array([0.0, side * L / 2, R])),
-                                data.oMi[j].rotation.T @ axle, R)
-                          for j, side in zip(wheel_ids, (1.0, -1.0), strict=True))
+        self.rims = tuple(
+            Wheel(
+                model.names[j],
+                j,
+                data.oMi[j].actInv(np.array([0.0, side * L / 2, R])),
+                data.oMi[j].rotation.T @ axle,
+                R,
+            )
+            for j, side in zip(wheel_ids, (1.0, -1.0), strict=True)
+        )
 
     def _check_mount(self, name: str, path: str) -> int:
         if not isinstance(name, str):
@@ -203,8 +229,11 @@ class RollingBase:
             raise InvalidInputError("motor_mount_joint", "a tree joint (not a wheel, not the root)", repr(name))
         if self.model.parents[joint_id] != 1:
             parent = self.model.names[self.model.parents[joint_id]]
-            raise InvalidInputError("motor_mount_joint", "a joint on the chassis (the body the wheels hang "
-                                    "from)", f"{name!r}, whose parent is {parent!r}")
+            raise InvalidInputError(
+                "motor_mount_joint",
+                "a joint on the chassis (the body the wheels hang from)",
+                f"{name!r}, whose parent is {parent!r}",
+            )
         return joint_id
 
     def _mount_axis_sign(self, mount_id: int, path: str) -> float:
@@ -218,8 +247,11 @@ class RollingBase:
         pin.forwardKinematics(self.model, data, pin.neutral(self.model), v)
         omega = data.oMi[mount_id].rotation @ data.v[mount_id].angular  # G = world at neutral
         if abs(abs(omega[1]) - 1.0) > GEOMETRY_TOLERANCE or abs(omega[0]) + abs(omega[2]) > GEOMETRY_TOLERANCE:
-            raise InvalidInputError("motor_mount_joint", "a revolute joint about the axle",
-                                    f"{self.model.names[mount_id]!r}, turning about {np.round(omega, 9).tolist()}")
+            raise InvalidInputError(
+                "motor_mount_joint",
+                "a revolute joint about the axle",
+                f"{self.model.names[mount_id]!r}, turning about {np.round(omega, 9).tolist()}",
+            )
         return math.copysign(1.0, omega[1])
 
     def speeds(self, v: np.ndarray) -> np.ndarray:
@@ -230,16 +262,20 @@ class RollingBase:
         v = checks.vector(v, self.model.nv, "v")
         violation = self.constraint_jacobian @ v
         if np.abs(violation).max() > 1e-9 * max(1.0, np.abs(v).max()):
-            raise InvalidInputError("v", "a velocity with G v = 0 (rolling without slipping)",
-                                    f"G v = {violation.tolist()}")
+            raise InvalidInputError(
+                "v", "a velocity with G v = 0 (rolling without slipping)", f"G v = {violation.tolist()}"
+            )
         return v[self.speed_velocity_indices]
 
     def check_configuration(self, q: np.ndarray, name: str = "q") -> np.ndarray:
         """Return ``q`` if it is a valid configuration, shape ``(model.nq,)``, or raise."""
         q = checks.vector(q, self.model.nq, name)
         if not pin.isNormalized(self.model, q, NORMALIZATION_TOLERANCE):
-            raise InvalidInputError(name, "a configuration whose (cos, sin) pairs have unit norm (build it "
-                                    "with configuration() or integrate())", "pairs of other norms")
+            raise InvalidInputError(
+                name,
+                "a configuration whose (cos, sin) pairs have unit norm (build it with configuration() or integrate())",
+                "pairs of other norms",
+            )
         return q
 
 
@@ -256,11 +292,15 @@ def _coordinate_names(model: pin.Model, tree_ids: list[int], joint_coordinates: 
     seen: set[str] = set()
     for j, name in zip(tree_ids, names, strict=True):
         if name in RESERVED_NAMES:
-            raise InvalidInputError("joint_coordinates", f"names other than the base's {sorted(RESERVED_NAMES)}",
-                                    f"{model.names[j]!r} -> {name!r}")
+            raise InvalidInputError(
+                "joint_coordinates",
+                f"names other than the base's {sorted(RESERVED_NAMES)}",
+                f"{model.names[j]!r} -> {name!r}",
+            )
         if name in seen:
-            raise InvalidInputError("joint_coordinates", "a different name for every joint",
-                                    f"{name!r} twice (joint {model.names[j]!r})")
+            raise InvalidInputError(
+                "joint_coordinates", "a different name for every joint", f"{name!r} twice (joint {model.names[j]!r})"
+            )
         seen.add(name)
     return names
 

@@ -55,9 +55,15 @@ GROUND_TOLERANCE = 1e-12
 """Largest contact height [m] that :func:`put_on_ground` leaves."""
 
 
-def put_on_ground(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel], q: np.ndarray,
-                  movable: Sequence[int] | np.ndarray, tolerance: float = GROUND_TOLERANCE, max_iterations: int = 50
-                  ) -> np.ndarray:
+def put_on_ground(
+    model: pin.Model,
+    data: pin.Data,
+    wheels: Sequence[Wheel],
+    q: np.ndarray,
+    movable: Sequence[int] | np.ndarray,
+    tolerance: float = GROUND_TOLERANCE,
+    max_iterations: int = 50,
+) -> np.ndarray:
     """``q (+) delta``: the least change ``delta`` of the ``movable`` entries that grounds every wheel.
 
     The minimum-norm Gauss-Newton iteration for ``min |delta|^2`` subject to the contact
@@ -95,8 +101,9 @@ def put_on_ground(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel], q: 
         target[free] = np.linalg.lstsq(H[:, free], H[:, free] @ delta[free] - heights, rcond=1e-10)[0]
         fixed = [i for i in range(model.nv) if i not in free]
         target[fixed] = delta[fixed]
-        outside = [i for i in free if i in limited
-                   and not lower[limited[i]] <= q[limited[i]] + target[i] <= upper[limited[i]]]
+        outside = [
+            i for i in free if i in limited and not lower[limited[i]] <= q[limited[i]] + target[i] <= upper[limited[i]]
+        ]
         for i in outside:  # held at its limit from here on
             k = limited[i]
             target[i] = min(max(q[k] + target[i], lower[k]), upper[k]) - q[k]
@@ -112,8 +119,11 @@ def put_on_ground(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel], q: 
             scale *= 0.5
         else:
             break
-    raise RollingContactError(f"cannot put the wheels on the ground: contact heights {heights.tolist()} m",
-                              rows=tuple(3 * k + 2 for k in range(len(wheels))), value=float(np.abs(heights).max()))
+    raise RollingContactError(
+        f"cannot put the wheels on the ground: contact heights {heights.tolist()} m",
+        rows=tuple(3 * k + 2 for k in range(len(wheels))),
+        value=float(np.abs(heights).max()),
+    )
 
 
 def _heights(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel], q: np.ndarray) -> np.ndarray:
@@ -151,8 +161,9 @@ class RollingContactsCore:
     """``S(q)`` moves with the legs: no analytic derivatives here; :mod:`krang_dyn.analysis.derivatives`
     differences the robot's forward dynamics on its chart instead."""
 
-    def __init__(self, model: pin.Model, wheels: Sequence[Wheel], full_input_matrix: np.ndarray,
-                 choice: SpeedChoice) -> None:
+    def __init__(
+        self, model: pin.Model, wheels: Sequence[Wheel], full_input_matrix: np.ndarray, choice: SpeedChoice
+    ) -> None:
         self.model = model
         self.wheels = tuple(wheels)
         self.n_wheels = len(self.wheels)
@@ -187,8 +198,9 @@ class RollingContactsCore:
         G_kept = G[self.kept_rows]
         S = np.zeros((self.model.nv, self.n_speeds))
         S[self.independent_velocity, np.arange(self.n_speeds)] = 1.0
-        S[self.dependent_velocity] = -np.linalg.solve(G_kept[:, self.dependent_velocity],
-                                                      G_kept[:, self.independent_velocity])
+        S[self.dependent_velocity] = -np.linalg.solve(
+            G_kept[:, self.dependent_velocity], G_kept[:, self.independent_velocity]
+        )
         return S
 
     def _state(self, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
@@ -212,9 +224,21 @@ class RollingContactsCore:
         S_dot_u = S_dot @ u
         M = pin.crba(model, data, q, pin.Convention.WORLD)  # Pinocchio 4 fills both triangles
         h = pin.nonLinearEffects(model, data, q, v).copy()
-        state = {"q": q, "u": u, "S": S, "v": v, "S_dot": S_dot, "S_dot_u": S_dot_u, "M": M, "h": h,
-                 "G": G, "points": kin.points, "drift": kin.drift,
-                 "E": G[aside] @ S, "e": G[aside] @ S_dot_u + kin.drift[aside]}
+        state = {
+            "q": q,
+            "u": u,
+            "S": S,
+            "v": v,
+            "S_dot": S_dot,
+            "S_dot_u": S_dot_u,
+            "M": M,
+            "h": h,
+            "G": G,
+            "points": kin.points,
+            "drift": kin.drift,
+            "E": G[aside] @ S,
+            "e": G[aside] @ S_dot_u + kin.drift[aside],
+        }
         w.key, w.state = key, state
         return state
 
@@ -304,7 +328,9 @@ class RollingContactsCore:
                 "ideal rolling has no finite-force solution here: rolling rows "
                 f"{[self.row_names[self.set_aside_rows[i]] for i in stuck]} "
                 f"have no force direction but need an acceleration {inactive_drift.tolist()} m/s^2",
-                rows=tuple(int(r) for r in self.set_aside_rows), value=float(np.abs(inactive_drift).max()))
+                rows=tuple(int(r) for r in self.set_aside_rows),
+                value=float(np.abs(inactive_drift).max()),
+            )
         if not active.any():
             return np.linalg.solve(A, F)
         E_a = sigma[active, None] * Vt[active]
@@ -365,28 +391,46 @@ class RollingContactsCore:
         q = self.on_ground(q)
         return q, self.admissible_speeds(q, u), drift
 
-    def contact_force_map(self, q: np.ndarray, u: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]] = ()
-                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def contact_force_map(
+        self, q: np.ndarray, u: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]] = ()
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The ground forces as an affine map of ``(udot, tau)`` (:func:`.ground_forces.contact_force_map`)."""
         state = self._state(q, u)
-        return contact_force_map(self.model, self.data, self.wheels, state["q"], state["v"], state["S"],
-                                 state["S_dot_u"], self.full_input_matrix, wrenches)
+        return contact_force_map(
+            self.model,
+            self.data,
+            self.wheels,
+            state["q"],
+            state["v"],
+            state["S"],
+            state["S_dot_u"],
+            self.full_input_matrix,
+            wrenches,
+        )
 
-    def contact_forces(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, tau: np.ndarray,
-                       wrenches: Sequence[tuple[int, np.ndarray]] = ()) -> np.ndarray:
+    def contact_forces(
+        self,
+        q: np.ndarray,
+        u: np.ndarray,
+        udot: np.ndarray,
+        tau: np.ndarray,
+        wrenches: Sequence[tuple[int, np.ndarray]] = (),
+    ) -> np.ndarray:
         """The ground's force on each wheel, shape ``(n_wheels, 3)`` (forward, lateral, normal) [N]."""
         D_udot, D_tau, d = self.contact_force_map(q, u, wrenches)
         return (D_udot @ udot + D_tau @ tau + d).reshape(self.n_wheels, 3)
 
     # -- batches: loops -----------------------------------------------------------------
 
-    def forward_dynamics_batch(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray,
-                               num_threads: int = 1) -> np.ndarray:
+    def forward_dynamics_batch(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, num_threads: int = 1
+    ) -> np.ndarray:
         """``forward_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
         return np.array([self.forward_dynamics(*state) for state in zip(q, u, generalized_forces, strict=True)])
 
-    def inverse_dynamics_batch(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray,
-                               num_threads: int = 1) -> np.ndarray:
+    def inverse_dynamics_batch(
+        self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, num_threads: int = 1
+    ) -> np.ndarray:
         """``inverse_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
         return np.array([self.inverse_dynamics(*state) for state in zip(q, u, udot, strict=True)])
 

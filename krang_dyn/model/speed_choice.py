@@ -63,8 +63,14 @@ def greedy_independent(G: np.ndarray, order: Sequence[int], rows: bool) -> list[
     return chosen
 
 
-def choose_speeds(G: np.ndarray, n_wheels: int, wheel_velocity: Sequence[int], root: str, root_nv: int,
-                  wheel_names: Sequence[str] = ()) -> SpeedChoice:
+def choose_speeds(
+    G: np.ndarray,
+    n_wheels: int,
+    wheel_velocity: Sequence[int],
+    root: str,
+    root_nv: int,
+    wheel_names: Sequence[str] = (),
+) -> SpeedChoice:
     """The :class:`SpeedChoice` for ``G`` (shape ``(3 n_wheels, nv)``) at the reference stance.
 
     Raises:
@@ -84,8 +90,15 @@ def choose_speeds(G: np.ndarray, n_wheels: int, wheel_velocity: Sequence[int], r
         dependent.append(best)
         others.remove(best)
     if len(dependent) < len(kept):
-        raise URDFError("", f"the {len(kept)} independent rolling conditions cannot be solved for any choice of "
-                        "velocity entries", "wheel_joints", list(wheel_names))
-    return SpeedChoice(np.array(kept, dtype=int), np.array(sorted(set(range(G.shape[0])) - set(kept)), dtype=int),
-                       np.array(dependent, dtype=int),
-                       np.array([i for i in range(nv) if i not in dependent], dtype=int))
+        raise URDFError(
+            "",
+            f"the {len(kept)} independent rolling conditions cannot be solved for any choice of velocity entries",
+            "wheel_joints",
+            list(wheel_names),
+        )
+    return SpeedChoice(
+        np.array(kept, dtype=int),
+        np.array(sorted(set(range(G.shape[0])) - set(kept)), dtype=int),
+        np.array(dependent, dtype=int),
+        np.array([i for i in range(nv) if i not in dependent], dtype=int),
+    )

@@ -22,8 +22,10 @@ def summary(robot: WheeledRobot) -> str:
     if robot.motor_mount_joint is None:
         kind = "rigid chassis (wheel motors between the chassis and the wheels; every joint has its own motor)"
     else:
-        kind = (f"balancing (passive joint {robot.motor_mount_joint!r} carries the wheel motors; "
-                f"speed {robot.speed_names[robot.unactuated_speed]!r} has no motor)")
+        kind = (
+            f"balancing (passive joint {robot.motor_mount_joint!r} carries the wheel motors; "
+            f"speed {robot.speed_names[robot.unactuated_speed]!r} has no motor)"
+        )
     sources = ", ".join(f"{source} {value:.6g} m" for source, value in wheels.radius_sources.items())
     locked = ", ".join(f"{name}={value:g}" for name, value in robot.locked_joints.items()) or "none"
     evaluation = _evaluation(robot)

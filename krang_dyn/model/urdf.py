@@ -142,8 +142,9 @@ def _check_path(urdf_path) -> Path:
 def _read(path: Path) -> yourdfpy.URDF:
     with _quiet():
         try:
-            return yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
-                                      load_collision_meshes=False)
+            return yourdfpy.URDF.load(
+                str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
+            )
         except Exception as error:  # yourdfpy raises lxml's and its own errors
             raise URDFError(path, f"not a valid URDF ({type(error).__name__}: {error})") from None
 
@@ -180,18 +181,33 @@ def check_structure(path: str | os.PathLike) -> None:
         parent = _joint_link(joint, "parent", links, where, path)
         child = _joint_link(joint, "child", links, where, path)
         if parent == child:
-            raise URDFError(path, f"names link {child!r} as both its parent and its child (a self-loop): a joint "
-                            "joins two different links", where, child)
+            raise URDFError(
+                path,
+                f"names link {child!r} as both its parent and its child (a self-loop): a joint "
+                "joins two different links",
+                where,
+                child,
+            )
         if child in parent_joint:
-            raise URDFError(path, f"link {child!r} already hangs from joint {parent_joint[child]!r}: each link has "
-                            "one parent joint (the file has a cycle or a second parent)", where, child)
+            raise URDFError(
+                path,
+                f"link {child!r} already hangs from joint {parent_joint[child]!r}: each link has "
+                "one parent joint (the file has a cycle or a second parent)",
+                where,
+                child,
+            )
         parent_joint[child] = name
         children[parent].append(child)
         _check_joint_numbers(joint, kind, where, path)
     roots = [name for name in links if name not in parent_joint]
     if len(roots) > 1:
-        raise URDFError(path, f"has {len(roots)} root links {roots}: a robot is one tree with one root link "
-                        "(join the others to it with a joint, or remove them)", f"link {roots[1]!r}", roots)
+        raise URDFError(
+            path,
+            f"has {len(roots)} root links {roots}: a robot is one tree with one root link "
+            "(join the others to it with a joint, or remove them)",
+            f"link {roots[1]!r}",
+            roots,
+        )
     reached, stack = set(roots), list(roots)
     while stack:
         for child in children[stack.pop()]:
@@ -199,8 +215,9 @@ def check_structure(path: str | os.PathLike) -> None:
             stack.append(child)
     if len(reached) < len(links):
         cycle = _cycle([name for name in links if name not in reached][0], parent_joint, joints)
-        raise URDFError(path, f"joints {cycle} form a cycle: a robot description is a tree", f"joint {cycle[0]!r}",
-                        cycle)
+        raise URDFError(
+            path, f"joints {cycle} form a cycle: a robot description is a tree", f"joint {cycle[0]!r}", cycle
+        )
 
 
 def _parse_xml(path: Path) -> ElementTree.Element:
@@ -226,14 +243,16 @@ def _named(robot: ElementTree.Element, tag: str, path: Path) -> dict[str, Elemen
         if not name:
             raise URDFError(path, f"a <{tag}> needs a name", f"{tag} number {index + 1}", name)
         if name in found:
-            raise URDFError(path, f"two <{tag}> elements have this name: each {tag} has its own", f"{tag} {name!r}",
-                            name)
+            raise URDFError(
+                path, f"two <{tag}> elements have this name: each {tag} has its own", f"{tag} {name!r}", name
+            )
         found[name] = element
     return found
 
 
-def _joint_link(joint: ElementTree.Element, role: str, links: Mapping[str, ElementTree.Element], where: str,
-                path: Path) -> str:
+def _joint_link(
+    joint: ElementTree.Element, role: str, links: Mapping[str, ElementTree.Element], where: str, path: Path
+) -> str:
     elements = joint.findall(role)
     if len(elements) != 1:
         raise URDFError(path, f"needs one <{role} link=...>, has {len(elements)}", where, len(elements))
@@ -252,11 +271,20 @@ def _cycle(start: str, parent_joint: Mapping[str, str], joints: Mapping[str, Ele
         parent = joints[parent_joint[link]].find("parent")
         assert parent is not None  # checked by _joint_link
         link = str(parent.get("link"))
-    return seen[seen.index(parent_joint[link]):]
+    return seen[seen.index(parent_joint[link]) :]
 
 
-def _numbers(element: ElementTree.Element | None, attribute: str, counts: tuple[int, ...], what: str, where: str,
-             path: Path, bound: float, unit: str, low: float = -math.inf) -> list[float] | None:
+def _numbers(
+    element: ElementTree.Element | None,
+    attribute: str,
+    counts: tuple[int, ...],
+    what: str,
+    where: str,
+    path: Path,
+    bound: float,
+    unit: str,
+    low: float = -math.inf,
+) -> list[float] | None:
     """The numbers of ``element``'s ``attribute``, ``None`` where absent.
 
     ``counts`` of them, finite, within ``[max(low, -bound), bound]``.
@@ -306,8 +334,9 @@ def _check_link_numbers(link: ElementTree.Element, where: str, path: Path) -> No
         names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
         missing = [name for name in names if inertia is None or name not in inertia.attrib]
         if missing:
-            raise URDFError(path, f"<inertial> needs <inertia> with {', '.join(names)}; missing {missing}", where,
-                            missing)
+            raise URDFError(
+                path, f"<inertial> needs <inertia> with {', '.join(names)}; missing {missing}", where, missing
+            )
         for name in names:
             _numbers(inertia, name, (1,), f"<inertia {name}>", where, path, MAX_INERTIA, "kg m^2")
     for kind in ("visual", "collision"):
@@ -319,8 +348,17 @@ def _check_link_numbers(link: ElementTree.Element, where: str, path: Path) -> No
                 continue
             _numbers(geometry.find("box"), "size", (3,), f"{context}<box size>", where, path, MAX_LENGTH, "m", 0.0)
             for tag, attribute in (("cylinder", "radius"), ("cylinder", "length"), ("sphere", "radius")):
-                _numbers(geometry.find(tag), attribute, (1,), f"{context}<{tag} {attribute}>", where, path,
-                         MAX_LENGTH, "m", 0.0)
+                _numbers(
+                    geometry.find(tag),
+                    attribute,
+                    (1,),
+                    f"{context}<{tag} {attribute}>",
+                    where,
+                    path,
+                    MAX_LENGTH,
+                    "m",
+                    0.0,
+                )
             _numbers(geometry.find("mesh"), "scale", (1, 3), f"{context}<mesh scale>", where, path, MAX_VALUE, "")
             material = shape.find("material")
             color = None if material is None else material.find("color")
@@ -328,8 +366,10 @@ def _check_link_numbers(link: ElementTree.Element, where: str, path: Path) -> No
 
 
 _JOINT_NUMBERS = (
-    ("limit", ("lower", "upper"), -math.inf), ("limit", ("effort", "velocity"), 0.0),
-    ("dynamics", ("damping", "friction"), 0.0), ("mimic", ("multiplier", "offset"), -math.inf),
+    ("limit", ("lower", "upper"), -math.inf),
+    ("limit", ("effort", "velocity"), 0.0),
+    ("dynamics", ("damping", "friction"), 0.0),
+    ("mimic", ("multiplier", "offset"), -math.inf),
     ("safety_controller", ("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity"), -math.inf),
     ("calibration", ("rising", "falling"), -math.inf),
 )
@@ -346,6 +386,7 @@ def _check_joint_numbers(joint: ElementTree.Element, kind: str, where: str, path
 
 
 # -- the parsed file ----------------------------------------------------------------------------
+
 
 def mass_fault(mass: float | None, inertia: np.ndarray) -> tuple[str, object] | None:
     """Why ``mass`` [kg] cannot carry the rotational inertia ``inertia`` (3, 3) [kg m^2], and the value at fault.
@@ -405,10 +446,16 @@ def check_physical(urdf: yourdfpy.URDF, path: Path) -> None:
             raise URDFError(path, fault[0], f"link {link.name!r}", fault[1])
     for joint in urdf.joint_map.values():
         limit = joint.limit
-        if joint.type in ("revolute", "prismatic") and limit is not None \
-                and limit.lower is not None and limit.upper is not None and limit.lower > limit.upper:
-            raise URDFError(path, "joint limits must have lower <= upper", f"joint {joint.name!r}",
-                            (limit.lower, limit.upper))
+        if (
+            joint.type in ("revolute", "prismatic")
+            and limit is not None
+            and limit.lower is not None
+            and limit.upper is not None
+            and limit.lower > limit.upper
+        ):
+            raise URDFError(
+                path, "joint limits must have lower <= upper", f"joint {joint.name!r}", (limit.lower, limit.upper)
+            )
 
 
 def check_model_inertias(model: pin.Model, path: str | os.PathLike) -> None:
@@ -429,9 +476,10 @@ def check_model_inertias(model: pin.Model, path: str | os.PathLike) -> None:
             fault = "centre of mass must be finite", np.asarray(body.lever).tolist()
         if fault is not None:
             raise URDFError(path, fault[0], f"body of joint {name!r}", fault[1])
-    offsets = [float(np.linalg.norm(p.translation)) for p in [*model.jointPlacements, *(f.placement for f in
-                                                                                         model.frames)]]
-    scale = max(sum(body.mass for _, body in bodies), 1e-12) * max([1e-3, *offsets])**2
+    offsets = [
+        float(np.linalg.norm(p.translation)) for p in [*model.jointPlacements, *(f.placement for f in model.frames)]
+    ]
+    scale = max(sum(body.mass for _, body in bodies), 1e-12) * max([1e-3, *offsets]) ** 2
     for name, body in bodies:
         fault = inertia_fault(np.asarray(body.inertia), INERTIA_TOLERANCE * scale)
         if fault is not None:
@@ -440,8 +488,9 @@ def check_model_inertias(model: pin.Model, path: str | os.PathLike) -> None:
 
 def _size(urdf: yourdfpy.URDF) -> float:
     """A length of the robot's own scale [m]: the largest joint offset (at least 1 mm)."""
-    offsets = [float(np.linalg.norm(joint.origin[:3, 3])) for joint in urdf.joint_map.values()
-               if joint.origin is not None]
+    offsets = [
+        float(np.linalg.norm(joint.origin[:3, 3])) for joint in urdf.joint_map.values() if joint.origin is not None
+    ]
     return max([1e-3, *offsets])
 
 
@@ -454,8 +503,9 @@ def _locked_values(urdf: yourdfpy.URDF, path: Path, locked_joints) -> dict[str, 
         try:
             items = [(name, None) for name in locked_joints]
         except TypeError:
-            raise InvalidTypeError("locked_joints", "joint names or a mapping name -> value",
-                                   type(locked_joints).__name__) from None
+            raise InvalidTypeError(
+                "locked_joints", "joint names or a mapping name -> value", type(locked_joints).__name__
+            ) from None
     values: dict[str, float] = {}
     for name, value in items:
         if not isinstance(name, str):
@@ -466,8 +516,9 @@ def _locked_values(urdf: yourdfpy.URDF, path: Path, locked_joints) -> dict[str, 
         if name in values:
             raise InvalidInputError("locked_joints", "each joint once", f"{name!r} twice")
         if joint.type not in ("revolute", "continuous", "prismatic"):
-            raise InvalidInputError("locked_joints", "revolute, continuous or prismatic joints",
-                                    f"{name!r} ({joint.type})")
+            raise InvalidInputError(
+                "locked_joints", "revolute, continuous or prismatic joints", f"{name!r} ({joint.type})"
+            )
         low, high = _limits(joint)
         if value is None:
             value = 0.0 if low <= 0.0 <= high else 0.5 * (low + high)
@@ -482,8 +533,13 @@ def _locked_values(urdf: yourdfpy.URDF, path: Path, locked_joints) -> dict[str, 
 
 def _limits(joint) -> tuple[float, float]:
     limit = joint.limit
-    if joint.type == "continuous" or limit is None or limit.lower is None or limit.upper is None \
-            or (limit.lower == 0.0 and limit.upper == 0.0):  # URDF revolute joints with no limits
+    if (
+        joint.type == "continuous"
+        or limit is None
+        or limit.lower is None
+        or limit.upper is None
+        or (limit.lower == 0.0 and limit.upper == 0.0)
+    ):  # URDF revolute joints with no limits
         return -math.inf, math.inf
     return float(limit.lower), float(limit.upper)
 
@@ -491,13 +547,22 @@ def _limits(joint) -> tuple[float, float]:
 def _check_mimic_and_root_joints(urdf: yourdfpy.URDF, path: Path, locked: Mapping[str, float]) -> None:
     for joint in urdf.joint_map.values():
         if joint.type in ("floating", "planar"):
-            raise URDFError(path, f"is a {joint.type} joint: krang-dyn gives the robot its own planar rolling "
-                            "root, so load a description whose root link is the robot's chassis (remove this "
-                            "joint and its parent link)", f"joint {joint.name!r}", joint.type)
+            raise URDFError(
+                path,
+                f"is a {joint.type} joint: krang-dyn gives the robot its own planar rolling "
+                "root, so load a description whose root link is the robot's chassis (remove this "
+                "joint and its parent link)",
+                f"joint {joint.name!r}",
+                joint.type,
+            )
         if joint.mimic is not None and joint.name not in locked:
-            raise URDFError(path, f"mimics joint {joint.mimic.joint!r}; the rolling model would make it an "
-                            "independent speed: hold it with locked_joints", f"joint {joint.name!r}",
-                            joint.mimic.joint)
+            raise URDFError(
+                path,
+                f"mimics joint {joint.mimic.joint!r}; the rolling model would make it an "
+                "independent speed: hold it with locked_joints",
+                f"joint {joint.name!r}",
+                joint.mimic.joint,
+            )
 
 
 def _lock(model: pin.Model, locked: Mapping[str, float]) -> pin.Model:
@@ -540,19 +605,30 @@ def check_moving_bodies(model: pin.Model, urdf: yourdfpy.URDF, path: Path) -> No
             pivot = float(data.D[joint.idx_v + offset])
             if pivot > MOTION_TOLERANCE * scale:
                 continue
-            moved = f"{'mass' if linear else 'rotational inertia'} ({pivot:.3g} {unit}, less than " \
-                    f"{MOTION_TOLERANCE:g} of the robot's {scale:.3g} {unit})"
+            moved = (
+                f"{'mass' if linear else 'rotational inertia'} ({pivot:.3g} {unit}, less than "
+                f"{MOTION_TOLERANCE:g} of the robot's {scale:.3g} {unit})"
+            )
             if joint_id == 1:  # several speeds: the pivot belongs to a combination of them, not to one
-                raise URDFError(path, f"the root joint has a motion that moves no inertia (pivot {pivot:.3g}, less "
-                                f"than {MOTION_TOLERANCE:g} of the robot's scale): the root link and what its joints "
-                                "carry do not resist it (a root link without inertia whose children all turn about "
-                                "one axis); give the root link an <inertial>, or load with root='planar'",
-                                f"link {_root_link(urdf)!r}", pivot)
+                raise URDFError(
+                    path,
+                    f"the root joint has a motion that moves no inertia (pivot {pivot:.3g}, less "
+                    f"than {MOTION_TOLERANCE:g} of the robot's scale): the root link and what its joints "
+                    "carry do not resist it (a root link without inertia whose children all turn about "
+                    "one axis); give the root link an <inertial>, or load with root='planar'",
+                    f"link {_root_link(urdf)!r}",
+                    pivot,
+                )
             name = model.names[joint_id]
             child = urdf.joint_map[name].child if name in urdf.joint_map else "?"
-            raise URDFError(path, f"moves no {moved}: its link {child!r} and the links it carries are massless, or a "
-                            "point mass on the joint's axis; lock it (locked_joints) or give its link an <inertial> "
-                            "with mass and rotational inertia", f"joint {name!r}", pivot)
+            raise URDFError(
+                path,
+                f"moves no {moved}: its link {child!r} and the links it carries are massless, or a "
+                "point mass on the joint's axis; lock it (locked_joints) or give its link an <inertial> "
+                "with mass and rotational inertia",
+                f"joint {name!r}",
+                pivot,
+            )
 
 
 def _linear_speeds(shortname: str, nv: int) -> tuple[bool, ...]:

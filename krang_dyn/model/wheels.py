@@ -81,8 +81,9 @@ class WheelGeometry:
     root_link: str = ""
 
 
-def locate_wheels(description: Description, wheel_joints, wheel_radius: float | None = None,
-                  track_width: float | None = None) -> tuple[pin.Model, WheelGeometry]:
+def locate_wheels(
+    description: Description, wheel_joints, wheel_radius: float | None = None, track_width: float | None = None
+) -> tuple[pin.Model, WheelGeometry]:
     """Check the wheels and re-express the model's planar root in the ground frame.
 
     Args:
@@ -121,41 +122,72 @@ def locate_wheels(description: Description, wheel_joints, wheel_radius: float | 
     across = centres[0] - centres[1]
     track = float(np.linalg.norm(across))
     if track < 1e-9:
-        raise URDFError(path, "the two wheels are at the same place", f"joints {names[0]!r}, {names[1]!r}",
-                        centres[0].tolist())
+        raise URDFError(
+            path, "the two wheels are at the same place", f"joints {names[0]!r}, {names[1]!r}", centres[0].tolist()
+        )
     axle = across / track
     up = np.array([0.0, 0.0, 1.0])
     if abs(axle @ up) > GEOMETRY_TOLERANCE:
-        raise URDFError(path, f"the axle must be horizontal: the wheel centres must be at one height above the "
-                        f"root link {_root(urdf)!r} (gravity acts along its -z axis)",
-                        f"joints {names[0]!r}, {names[1]!r}", [c.tolist() for c in centres])
+        raise URDFError(
+            path,
+            f"the axle must be horizontal: the wheel centres must be at one height above the "
+            f"root link {_root(urdf)!r} (gravity acts along its -z axis)",
+            f"joints {names[0]!r}, {names[1]!r}",
+            [c.tolist() for c in centres],
+        )
     forward = np.cross(axle, up)
     for name, axis in zip(names, axes, strict=True):
         # A spin axis turned about z would scrub sideways as the wheel rolls.
         if abs(axis @ forward) > GEOMETRY_TOLERANCE:
-            raise URDFError(path, "the wheels must share one axle: this wheel's spin axis (root frame) is not "
-                            "along the line through both wheel centres " + str(np.round(axle, 9).tolist()),
-                            f"joint {name!r}", np.round(axis, 9).tolist())
+            raise URDFError(
+                path,
+                "the wheels must share one axle: this wheel's spin axis (root frame) is not "
+                "along the line through both wheel centres " + str(np.round(axle, 9).tolist()),
+                f"joint {name!r}",
+                np.round(axis, 9).tolist(),
+            )
         tilt = _tilt(axis, up)
         if tilt > CAMBER_TOLERANCE:
-            raise URDFError(path, f"the wheel's spin axis is tilted {tilt:.6g} rad out of the horizontal, more than "
-                            f"the {CAMBER_TOLERANCE:g} rad the rolling model allows (CAMBER_TOLERANCE)",
-                            f"joint {name!r}", tilt)
+            raise URDFError(
+                path,
+                f"the wheel's spin axis is tilted {tilt:.6g} rad out of the horizontal, more than "
+                f"the {CAMBER_TOLERANCE:g} rad the rolling model allows (CAMBER_TOLERANCE)",
+                f"joint {name!r}",
+                tilt,
+            )
     root_forward = np.array([1.0, 0.0, 0.0])
     if forward @ root_forward < -0.5:
-        raise InvalidInputError("wheel_joints", f"(left, right): the left wheel on the +y side of the root link "
-                                f"{_root(urdf)!r}, so that forward is its +x axis", f"{names!r}, the other way round")
+        raise InvalidInputError(
+            "wheel_joints",
+            f"(left, right): the left wheel on the +y side of the root link "
+            f"{_root(urdf)!r}, so that forward is its +x axis",
+            f"{names!r}, the other way round",
+        )
     midpoint = 0.5 * (centres[0] + centres[1])
     radius, sources = _radius(path, names, radii, float(midpoint @ up), wheel_radius, _root(urdf))
     if track_width is not None and abs(track_width - track) > RADIUS_TOLERANCE * track:
-        raise URDFError(path, f"track_width {track_width} m does not match the distance between the wheel "
-                        f"centres, {track} m", f"joints {names[0]!r}, {names[1]!r}", track)
+        raise URDFError(
+            path,
+            f"track_width {track_width} m does not match the distance between the wheel centres, {track} m",
+            f"joints {names[0]!r}, {names[1]!r}",
+            track,
+        )
 
     ground = pin.SE3(np.column_stack((forward, axle, up)), midpoint - radius * up)
     moved = _reexpress_root(model, ground)
-    geometry = WheelGeometry(ids[0], ids[1], axes_local[0], axes_local[1],
-                             float(axes[0] @ axle), float(axes[1] @ axle),
-                             radius, track, sources, ground, _root(urdf))
+    geometry = WheelGeometry(
+        ids[0],
+        ids[1],
+        axes_local[0],
+        axes_local[1],
+        float(axes[0] @ axle),
+        float(axes[1] @ axle),
+        radius,
+        track,
+        sources,
+        ground,
+        _root(urdf),
+    )
     _check_nothing_else_touches(description, moved, geometry)
     return moved, geometry
 
@@ -173,8 +205,9 @@ def _check_names(wheel_joints, description: Description) -> tuple[str, str]:
         if name in description.locked:
             raise InvalidInputError("wheel_joints", "wheel joints that are not locked", repr(name))
         if joint.type not in ("continuous", "revolute"):
-            raise URDFError(description.path, "a wheel joint must be continuous or revolute",
-                            f"joint {name!r}", joint.type)
+            raise URDFError(
+                description.path, "a wheel joint must be continuous or revolute", f"joint {name!r}", joint.type
+            )
     if left == right:
         raise InvalidInputError("wheel_joints", "two different joints", repr(wheel_joints))
     return left, right
@@ -188,10 +221,14 @@ def _check_hangs_from_root(model: pin.Model, joint_id: int, name: str, descripti
     while parent > 1:
         between.append(model.names[parent])
         parent = model.parents[parent]
-    raise URDFError(description.path, "a wheel must hang from the root link through fixed or locked joints; "
-                    f"this one hangs from it through {between[::-1]}: add them to locked_joints (e.g. a "
-                    "suspension), or load a description rooted at the wheels' chassis", f"joint {name!r}",
-                    between[::-1])
+    raise URDFError(
+        description.path,
+        "a wheel must hang from the root link through fixed or locked joints; "
+        f"this one hangs from it through {between[::-1]}: add them to locked_joints (e.g. a "
+        "suspension), or load a description rooted at the wheels' chassis",
+        f"joint {name!r}",
+        between[::-1],
+    )
 
 
 def _unit(axis) -> np.ndarray:
@@ -239,16 +276,24 @@ def round_shapes(link, placement: pin.SE3, kinds: tuple[str, ...] = ("collision"
             origin = np.eye(4) if shape.origin is None else np.asarray(shape.origin)
             pose = placement * pin.SE3(origin[:3, :3], origin[:3, 3])
             if geometry.cylinder is not None:
-                found.append(RoundShape(f"{kind} cylinder {index}", float(geometry.cylinder.radius),
-                                        pose.translation.copy(), pose.rotation[:, 2].copy()))
+                found.append(
+                    RoundShape(
+                        f"{kind} cylinder {index}",
+                        float(geometry.cylinder.radius),
+                        pose.translation.copy(),
+                        pose.rotation[:, 2].copy(),
+                    )
+                )
             else:
-                found.append(RoundShape(f"{kind} sphere {index}", float(geometry.sphere.radius),
-                                        pose.translation.copy(), None))
+                found.append(
+                    RoundShape(f"{kind} sphere {index}", float(geometry.sphere.radius), pose.translation.copy(), None)
+                )
     return found
 
 
-def _wheel_shapes(description: Description, name: str, placement: pin.SE3, axis: np.ndarray
-                  ) -> tuple[np.ndarray, dict[str, float]]:
+def _wheel_shapes(
+    description: Description, name: str, placement: pin.SE3, axis: np.ndarray
+) -> tuple[np.ndarray, dict[str, float]]:
     """The wheel's centre in the root frame and its radii, one per round shape of its link."""
     link = description.urdf.link_map[description.urdf.joint_map[name].child]
     sources: dict[str, float] = {}
@@ -258,8 +303,12 @@ def _wheel_shapes(description: Description, name: str, placement: pin.SE3, axis:
             continue  # a cylinder across the axle (e.g. a hub detail) is not the tread
         offset = shape.centre - placement.translation
         if np.linalg.norm(np.cross(offset, axis)) > GEOMETRY_TOLERANCE * max(shape.radius, 1e-3):
-            raise URDFError(description.path, f"the centre of the wheel's {shape.label} is off the joint axis",
-                            f"link {link.name!r}", shape.centre.tolist())
+            raise URDFError(
+                description.path,
+                f"the centre of the wheel's {shape.label} is off the joint axis",
+                f"link {link.name!r}",
+                shape.centre.tolist(),
+            )
         sources[f"{link.name} {shape.label}"] = shape.radius
         centres.append(shape.centre)
     # The mid-plane of the tread: the round shapes' centre; the joint origin if there is none.
@@ -267,23 +316,34 @@ def _wheel_shapes(description: Description, name: str, placement: pin.SE3, axis:
     return centre, sources
 
 
-def _radius(path, names, per_wheel: list[dict[str, float]], height: float, wheel_radius: float | None,
-            root: str) -> tuple[float, dict[str, float]]:
+def _radius(
+    path, names, per_wheel: list[dict[str, float]], height: float, wheel_radius: float | None, root: str
+) -> tuple[float, dict[str, float]]:
     sources = {**per_wheel[0], **per_wheel[1]}
     if wheel_radius is not None:
         sources["wheel_radius"] = wheel_radius
     if not sources:
         if height <= 0.0:
-            raise URDFError(path, "no wheel radius: the wheel links have no cylinder or sphere and the axle is "
-                            f"not above the root link {root!r}; pass wheel_radius", f"joints {names}", height)
+            raise URDFError(
+                path,
+                "no wheel radius: the wheel links have no cylinder or sphere and the axle is "
+                f"not above the root link {root!r}; pass wheel_radius",
+                f"joints {names}",
+                height,
+            )
         # The root link lies on the ground: the axle height is the radius.
         return height, {f"axle height above {root}": height}
     reference = wheel_radius if wheel_radius is not None else next(iter(sources.values()))
     for side, wheel in zip(names, per_wheel, strict=True):
         for value in wheel.values():
             if abs(value - reference) > RADIUS_TOLERANCE * reference:
-                raise URDFError(path, f"wheel radius sources disagree: {sources} m (left and right wheels of "
-                                "different radii are not supported)", f"joint {side!r}", value)
+                raise URDFError(
+                    path,
+                    f"wheel radius sources disagree: {sources} m (left and right wheels of "
+                    "different radii are not supported)",
+                    f"joint {side!r}",
+                    value,
+                )
     if reference <= 0.0:
         raise URDFError(path, "the wheel radius must be > 0", f"joints {names}", reference)
     if abs(height - reference) <= RADIUS_TOLERANCE * reference:
@@ -330,10 +390,14 @@ def _check_nothing_else_touches(description: Description, model: pin.Model, whee
         placement = data.oMf[model.getBodyId(link.name)]
         lowest = _lowest_point(link, placement)
         if lowest is not None and lowest <= tolerance:
-            raise URDFError(description.path, f"touches the ground ({lowest:.4g} m) and hangs from the chassis "
-                            f"through free joint(s) {free[::-1]}: the rolling model has no contact for it; hold "
-                            "them with locked_joints (casters, caster wheels, suspension)", f"link {link.name!r}",
-                            free[::-1])
+            raise URDFError(
+                description.path,
+                f"touches the ground ({lowest:.4g} m) and hangs from the chassis "
+                f"through free joint(s) {free[::-1]}: the rolling model has no contact for it; hold "
+                "them with locked_joints (casters, caster wheels, suspension)",
+                f"link {link.name!r}",
+                free[::-1],
+            )
 
 
 def _joints_to_root(model: pin.Model, joint_id: int) -> list[int]:
@@ -362,8 +426,11 @@ def _lowest_point(link, placement: pin.SE3) -> float | None:
             z = centre - geometry.sphere.radius
         elif geometry.cylinder is not None:
             tilt = abs(rotation[2, 2])
-            z = (centre - tilt * geometry.cylinder.length / 2
-                 - math.sqrt(max(0.0, 1 - tilt**2)) * geometry.cylinder.radius)
+            z = (
+                centre
+                - tilt * geometry.cylinder.length / 2
+                - math.sqrt(max(0.0, 1 - tilt**2)) * geometry.cylinder.radius
+            )
         elif geometry.box is not None:
             z = centre - 0.5 * float(np.abs(rotation[2]) @ np.asarray(geometry.box.size))
         else:
@@ -390,8 +457,12 @@ def rim_from_urdf(model: pin.Model, urdf: yourdfpy.URDF, urdf_path: str | os.Pat
     joint_id = model.getJointId(joint_name)
     joint = urdf.joint_map.get(joint_name)
     if joint is None or joint.type not in ("revolute", "continuous"):
-        raise URDFError(path, "a wheel joint must be revolute or continuous", f"joint {joint_name!r}",
-                        None if joint is None else joint.type)
+        raise URDFError(
+            path,
+            "a wheel joint must be revolute or continuous",
+            f"joint {joint_name!r}",
+            None if joint is None else joint.type,
+        )
     axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis, dtype=float)
     axis = axis / np.linalg.norm(axis)
     best: tuple[RoundShape, str] | None = None
@@ -406,13 +477,18 @@ def rim_from_urdf(model: pin.Model, urdf: yourdfpy.URDF, urdf_path: str | os.Pat
             if shape.axis is not None and (best is None or shape.radius > best[0].radius):
                 best = (shape, link.name)
     if best is None:
-        raise URDFError(path, "the wheel's body has no collision cylinder to read its rim from",
-                        f"joint {joint_name!r}")
+        raise URDFError(
+            path, "the wheel's body has no collision cylinder to read its rim from", f"joint {joint_name!r}"
+        )
     rim, link_name = best
     radius, centre = rim.radius, rim.centre
     cylinder_axis = rim.axis
     assert cylinder_axis is not None  # only cylinders were kept
     if np.linalg.norm(np.cross(cylinder_axis, axis)) > 1e-9 or np.linalg.norm(np.cross(centre, axis)) > 1e-9:
-        raise URDFError(path, "the wheel's collision cylinder must be centred on the joint axis and turn about it",
-                        f"link {link_name!r}", {"cylinder_axis": cylinder_axis.tolist(), "centre": centre.tolist()})
+        raise URDFError(
+            path,
+            "the wheel's collision cylinder must be centred on the joint axis and turn about it",
+            f"link {link_name!r}",
+            {"cylinder_axis": cylinder_axis.tolist(), "centre": centre.tolist()},
+        )
     return Wheel(joint_name, joint_id, centre.copy(), axis, radius)

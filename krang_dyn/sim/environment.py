@@ -46,8 +46,14 @@ class Wall:
         frames: model frame names (or end-effector sides) that can touch it (default: every end effector).
     """
 
-    def __init__(self, point: npt.ArrayLike, normal: npt.ArrayLike, stiffness: float, damping: float,
-                 frames: Sequence[str] | None = None) -> None:
+    def __init__(
+        self,
+        point: npt.ArrayLike,
+        normal: npt.ArrayLike,
+        stiffness: float,
+        damping: float,
+        frames: Sequence[str] | None = None,
+    ) -> None:
         self.point = checks.vector(point, 3, "point").copy()
         normal = checks.vector(normal, 3, "normal")
         length = float(np.linalg.norm(normal))

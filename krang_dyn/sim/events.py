@@ -125,16 +125,28 @@ class ContactWatch:
         if min(normal) < 0.0:  # lift-off makes the friction ratio meaningless: report it alone
             for k, value in enumerate(normal):
                 if value < 0.0:
-                    events.append(Event("lift_off", crossing_time(t0, t1, before_normal[k], value),
-                                        f"{labels[k]} wheel's normal force {value:.6g} N < 0", labels[k],
-                                        float(value)))
+                    events.append(
+                        Event(
+                            "lift_off",
+                            crossing_time(t0, t1, before_normal[k], value),
+                            f"{labels[k]} wheel's normal force {value:.6g} N < 0",
+                            labels[k],
+                            float(value),
+                        )
+                    )
             return events
         for k, value in enumerate(grip):
             if value < 0.0:
                 ratio = tangential[k] / normal[k] if normal[k] > 0 else math.inf
-                events.append(Event("slip", crossing_time(t0, t1, before_grip[k], value),
-                                    f"{labels[k]} wheel needs a friction ratio {ratio:.6g} > mu = {self.mu}",
-                                    labels[k], float(ratio)))
+                events.append(
+                    Event(
+                        "slip",
+                        crossing_time(t0, t1, before_grip[k], value),
+                        f"{labels[k]} wheel needs a friction ratio {ratio:.6g} > mu = {self.mu}",
+                        labels[k],
+                        float(ratio),
+                    )
+                )
         return events
 
 
@@ -158,11 +170,25 @@ class FallWatch:
         before_margin, before_height = self._margin, self._height
         self._margin, self._height = margin, lowest
         if margin < 0.0:
-            return [Event("fall", crossing_time(t0, t1, before_margin, margin),
-                          f"pitch {pitch:.6g} rad beyond +-{self.max_pitch:.6g} rad", "pitch", pitch)]
+            return [
+                Event(
+                    "fall",
+                    crossing_time(t0, t1, before_margin, margin),
+                    f"pitch {pitch:.6g} rad beyond +-{self.max_pitch:.6g} rad",
+                    "pitch",
+                    pitch,
+                )
+            ]
         if lowest < 0.0:
-            return [Event("fall", crossing_time(t0, t1, before_height, lowest),
-                          f"an extremity {-lowest:.6g} m below the ground", "body", lowest)]
+            return [
+                Event(
+                    "fall",
+                    crossing_time(t0, t1, before_height, lowest),
+                    f"an extremity {-lowest:.6g} m below the ground",
+                    "body",
+                    lowest,
+                )
+            ]
         return []
 
 
@@ -211,9 +237,15 @@ class JointLimitWatch:
         events = []
         for bound, k in zip(*np.nonzero((inside < 0.0) & (previous >= 0.0)), strict=True):
             side, limit = ("lower", self.low[k]) if bound == 0 else ("upper", self.high[k])
-            events.append(Event("joint_limit", crossing_time(t0, t1, previous[bound, k], inside[bound, k]),
-                                f"{self.names[k]} = {value[k]:.6g} past its {side} limit {limit:.6g}",
-                                self.names[k], float(value[k])))
+            events.append(
+                Event(
+                    "joint_limit",
+                    crossing_time(t0, t1, previous[bound, k], inside[bound, k]),
+                    f"{self.names[k]} = {value[k]:.6g} past its {side} limit {limit:.6g}",
+                    self.names[k],
+                    float(value[k]),
+                )
+            )
         return events
 
 

@@ -109,8 +109,12 @@ class Dynamics:
         root: a model of the root joint alone, for the chart (:func:`chart_velocity`).
     """
 
-    def __init__(self, robot: WheeledRobot, wrench_functions: Sequence[tuple[int, str, WrenchFunction]] = (),
-                 environment: Sequence = ()) -> None:
+    def __init__(
+        self,
+        robot: WheeledRobot,
+        wrench_functions: Sequence[tuple[int, str, WrenchFunction]] = (),
+        environment: Sequence = (),
+    ) -> None:
         self.robot = robot
         self.model = robot.model
         self.root = _root_model(robot.model)
@@ -164,8 +168,7 @@ class Dynamics:
                 input_forces = S_t.dot(self.full_forces)
             v = S.dot(u)
             if self._plain:
-                return Stage(self.core.forward_dynamics(q, u, input_forces), v, float(u.dot(input_forces)), 0.0,
-                             [], {})
+                return Stage(self.core.forward_dynamics(q, u, input_forces), v, float(u.dot(input_forces)), 0.0, [], {})
             wrenches: list[tuple[int, np.ndarray]] = []
             for frame_id, key, function in self.wrench_functions:
                 w = function(t)
@@ -182,8 +185,9 @@ class Dynamics:
             if wrenches:
                 full = np.zeros(self.model.nv)
                 for frame_id, w in wrenches:
-                    full += pin.computeFrameJacobian(self.model, self.data, q, frame_id,
-                                                     pin.LOCAL_WORLD_ALIGNED).T.dot(w)
+                    full += pin.computeFrameJacobian(self.model, self.data, q, frame_id, pin.LOCAL_WORLD_ALIGNED).T.dot(
+                        w
+                    )
                 generalized = S_t.dot(full)  # J^T w once per stage: dynamics and power share it
                 forces = forces + generalized
                 external_power = float(generalized.dot(u))
@@ -200,8 +204,9 @@ class Dynamics:
             for frame, w in given.items():
                 if frame not in self._frame_ids:  # each frame name is resolved once per run
                     if not isinstance(frame, str) or not self.model.existFrame(frame):
-                        raise InvalidInputError(f"environment[{k}].wrenches(...)",
-                                                "keys that are frame names of the model", repr(frame))
+                        raise InvalidInputError(
+                            f"environment[{k}].wrenches(...)", "keys that are frame names of the model", repr(frame)
+                        )
                     self._frame_ids[frame] = self.model.getFrameId(frame)
                 if type(w) is not np.ndarray or w.shape != (6,) or not math.isfinite(w.dot(w)):
                     w = self._checked(w, f"environment[{k}].wrenches(...)[{frame!r}]", t)
@@ -235,8 +240,9 @@ def chart_velocity(dynamics: Dynamics, base: np.ndarray, q: np.ndarray, v: np.nd
     return v
 
 
-def rk4_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: float, first: Stage | None = None
-             ) -> tuple[np.ndarray, np.ndarray, float, float, Stage]:
+def rk4_step(
+    dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: float, first: Stage | None = None
+) -> tuple[np.ndarray, np.ndarray, float, float, Stage]:
     """One RK4 step of ``dt`` from ``(t, q, u)`` (before :meth:`constrain`).
 
     Returns:
@@ -251,7 +257,7 @@ def rk4_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: flo
     model = dynamics.model
     integrate = pin.integrate
     half = 0.5 * dt
-    base = q[:dynamics.root_nq]
+    base = q[: dynamics.root_nq]
     s1 = dynamics(t, q, u) if first is None else first
     x1 = s1.velocity  # chart velocity at the chart's centre is v itself
     u2 = u + half * s1.udot
@@ -277,8 +283,9 @@ def rk4_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: flo
     return q_next, u_next, work, external, s1
 
 
-def adaptive_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: float, method: str,
-                  rtol: float, atol: float) -> tuple[np.ndarray, np.ndarray, float, float]:
+def adaptive_step(
+    dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt: float, method: str, rtol: float, atol: float
+) -> tuple[np.ndarray, np.ndarray, float, float]:
     """``solve_ivp`` over ``[t, t + dt]`` on the chart at ``q``: ``(q_next, u_next, works)`` (before constrain).
 
     Raises:
@@ -286,21 +293,26 @@ def adaptive_step(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray, dt
         ContactLoss: at an evaluation where ideal rolling has no finite-force solution.
     """
     model, nv, n = dynamics.model, dynamics.model.nv, len(u)
-    base = q[:dynamics.root_nq]
+    base = q[: dynamics.root_nq]
 
     def rhs(time_: float, y: np.ndarray) -> np.ndarray:
         qi = pin.integrate(model, q, y[:nv])
-        ui = y[nv:nv + n]
+        ui = y[nv : nv + n]
         stage = dynamics(time_, qi, ui)
-        return np.concatenate((chart_velocity(dynamics, base, qi, stage.velocity), stage.udot,
-                               (stage.actuator_power, stage.external_power)))
+        return np.concatenate(
+            (
+                chart_velocity(dynamics, base, qi, stage.velocity),
+                stage.udot,
+                (stage.actuator_power, stage.external_power),
+            )
+        )
 
     y0 = np.concatenate((np.zeros(nv), u, (0.0, 0.0)))
     solution = scipy.integrate.solve_ivp(rhs, (t, t + dt), y0, method=method, rtol=rtol, atol=atol)
     if not solution.success:
         raise SimulationError(f"solve_ivp failed: {solution.message}", t)
     y = solution.y[:, -1]
-    return pin.integrate(model, q, y[:nv]), y[nv:nv + n].copy(), float(y[-2]), float(y[-1])
+    return pin.integrate(model, q, y[:nv]), y[nv : nv + n].copy(), float(y[-2]), float(y[-1])
 
 
 def constrain(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:

@@ -62,8 +62,17 @@ class Recorder:
         self._tips = list(robot.extremity_frame_ids)
         self.mass = pin.computeTotalMass(robot.model)
 
-    def record(self, t: float, q: np.ndarray, u: np.ndarray, tau: np.ndarray, stage: Stage,
-               work_actuators: float, work_external: float, drift: float) -> None:
+    def record(
+        self,
+        t: float,
+        q: np.ndarray,
+        u: np.ndarray,
+        tau: np.ndarray,
+        stage: Stage,
+        work_actuators: float,
+        work_external: float,
+        drift: float,
+    ) -> None:
         """Store the sample ``(t, q, u)``; ``stage`` is the right-hand side there.
 
         ``drift``: the contact height removed after the step that ended here [m].
@@ -96,8 +105,9 @@ class Recorder:
         elif self._pitch_root is not None:
             self.sample_pitch = self._pitch_root(q)
         if self._tips:
-            self.sample_lowest = min([pin.updateFramePlacement(model, data, frame_id).translation[2]
-                                      for frame_id in self._tips])  # a list: cheaper than a generator here
+            self.sample_lowest = min(
+                [pin.updateFramePlacement(model, data, frame_id).translation[2] for frame_id in self._tips]
+            )  # a list: cheaper than a generator here
 
     def result(self, events: list[Event], duration: float, wall_time: float, method: str) -> SimulationResult:
         """The recorded samples as a :class:`SimulationResult`."""
@@ -107,17 +117,32 @@ class Recorder:
         longitudinal, lateral, normal = (ground[:, :, k].copy() for k in range(3))
         com = self.com[:n].copy()
         return SimulationResult(
-            t=self.t[:n].copy(), q=q, coordinates=robot.coordinate_series(q), u=self.u[:n].copy(),
-            tau=self.tau[:n].copy(), kinetic=self.kinetic[:n].copy(),
+            t=self.t[:n].copy(),
+            q=q,
+            coordinates=robot.coordinate_series(q),
+            u=self.u[:n].copy(),
+            tau=self.tau[:n].copy(),
+            kinetic=self.kinetic[:n].copy(),
             potential=-self.mass * (com @ self.model.gravity.linear),  # uniform gravity: V = -m g . c
-            work_actuators=self.work[:n, 0].copy(), work_external=self.work[:n, 1].copy(), com=com,
-            normal=normal, longitudinal=longitudinal, lateral=lateral,
+            work_actuators=self.work[:n, 0].copy(),
+            work_external=self.work[:n, 1].copy(),
+            com=com,
+            normal=normal,
+            longitudinal=longitudinal,
+            lateral=lateral,
             friction_ratio=friction_ratio(normal, np.hypot(longitudinal, lateral)),
             contact_drift=self.drift[:n].copy(),
-            external_force=self.external_force[:n].copy(), coordinate_names=robot.coordinate_names,
-            speed_names=robot.speed_names, torque_names=robot.torque_names, wheel_names=self.labels,
-            events=events, environment_wrenches={frame: w[:n].copy() for frame, w in self.environment.items()},
-            duration=duration, wall_time=wall_time, method=method)
+            external_force=self.external_force[:n].copy(),
+            coordinate_names=robot.coordinate_names,
+            speed_names=robot.speed_names,
+            torque_names=robot.torque_names,
+            wheel_names=self.labels,
+            events=events,
+            environment_wrenches={frame: w[:n].copy() for frame, w in self.environment.items()},
+            duration=duration,
+            wall_time=wall_time,
+            method=method,
+        )
 
 
 def _pitch_source(robot: WheeledRobot) -> tuple[int | None, bool, Callable[[np.ndarray], float] | None]:

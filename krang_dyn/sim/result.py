@@ -208,13 +208,22 @@ class SimulationResult:
         arrays.update({name: np.array(getattr(self, name), dtype=str) for name in NAMES})
         frames = list(self.environment_wrenches)
         arrays["environment_frames"] = np.array(frames, dtype=str)
-        arrays["environment_wrenches"] = (np.stack([self.environment_wrenches[f] for f in frames]) if frames
-                                          else np.zeros((0, len(self.t), 6)))
-        arrays["events"] = np.array([(e.kind, e.t, e.detail, e.subject, e.value) for e in self.events],
-                                    dtype=_event_dtype(self.events))
+        arrays["environment_wrenches"] = (
+            np.stack([self.environment_wrenches[f] for f in frames]) if frames else np.zeros((0, len(self.t), 6))
+        )
+        arrays["events"] = np.array(
+            [(e.kind, e.t, e.detail, e.subject, e.value) for e in self.events], dtype=_event_dtype(self.events)
+        )
         with atomic_write(path) as stream:
-            np.savez_compressed(stream, schema=SCHEMA, schema_version=SCHEMA_VERSION, duration=self.duration,
-                                wall_time=self.wall_time, method=self.method, **arrays)
+            np.savez_compressed(
+                stream,
+                schema=SCHEMA,
+                schema_version=SCHEMA_VERSION,
+                duration=self.duration,
+                wall_time=self.wall_time,
+                method=self.method,
+                **arrays,
+            )
         return path
 
     def save_csv(self, path: str | os.PathLike) -> Path:
@@ -290,8 +299,10 @@ class SimulationResult:
             path = result_path(path.with_name(path.name + ".parquet"))
         check_result(self)
         columns = _table_columns(self)
-        table = pa.table({label: column for label, column in columns},
-                         metadata={PARQUET_METADATA: json.dumps(_metadata(self)).encode()})
+        table = pa.table(
+            {label: column for label, column in columns},
+            metadata={PARQUET_METADATA: json.dumps(_metadata(self)).encode()},
+        )
         path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_write(path) as stream:
             pq.write_table(table, stream)
@@ -304,6 +315,7 @@ _EVENT_TEXTS = ("kind", "detail", "subject")
 
 def _event_dtype(events: list[Event]) -> list[tuple[str, Any]]:
     """The events' structured dtype, each text as wide as its longest (NumPy's texts have one width)."""
+
     def width(name: str) -> int:
         return max([1, *(len(getattr(event, name)) for event in events)])
 
@@ -349,25 +361,40 @@ def _table_columns(result: SimulationResult) -> list[tuple[str, np.ndarray]]:
     for label, _ in columns:
         (twice if label in seen else seen).add(label)
     if twice:
-        raise InvalidInputError("names", "coordinate, speed, torque and frame names that give distinct columns",
-                                f"{sorted(twice)} twice")
+        raise InvalidInputError(
+            "names", "coordinate, speed, torque and frame names that give distinct columns", f"{sorted(twice)} twice"
+        )
     return columns
 
 
 def _metadata(result: SimulationResult) -> dict[str, Any]:
     """What the table of a result does not hold in its columns (JSON-able)."""
-    return {"schema": SCHEMA, "schema_version": SCHEMA_VERSION, "nq": int(np.shape(result.q)[1]),
-            **{name: list(getattr(result, name)) for name in NAMES},
-            "environment_frames": list(result.environment_wrenches),
-            "events": [{"kind": e.kind, "t": float(e.t), "detail": e.detail, "subject": e.subject,
-                        "value": float(e.value)} for e in result.events],
-            "duration": float(result.duration), "wall_time": float(result.wall_time), "method": result.method}
+    return {
+        "schema": SCHEMA,
+        "schema_version": SCHEMA_VERSION,
+        "nq": int(np.shape(result.q)[1]),
+        **{name: list(getattr(result, name)) for name in NAMES},
+        "environment_frames": list(result.environment_wrenches),
+        "events": [
+            {"kind": e.kind, "t": float(e.t), "detail": e.detail, "subject": e.subject, "value": float(e.value)}
+            for e in result.events
+        ],
+        "duration": float(result.duration),
+        "wall_time": float(result.wall_time),
+        "method": result.method,
+    }
 
 
 def _width(series: Series, names: dict[str, tuple[str, ...]], nq: int) -> int | None:
-    return {"": None, "nq": nq, "coordinates": len(names["coordinate_names"]),
-            "speeds": len(names["speed_names"]), "torques": len(names["torque_names"]),
-            "axes": 3, "wheels": len(names["wheel_names"])}[series.columns]
+    return {
+        "": None,
+        "nq": nq,
+        "coordinates": len(names["coordinate_names"]),
+        "speeds": len(names["speed_names"]),
+        "torques": len(names["torque_names"]),
+        "axes": 3,
+        "wheels": len(names["wheel_names"]),
+    }[series.columns]
 
 
 def load_result(path: str | os.PathLike, model: pin.Model | None = None) -> SimulationResult:
@@ -411,8 +438,11 @@ def is_parquet(path: Path) -> bool:
         return stream.read(4) == b"PAR1"
 
 
-_REQUIRED = [s.name for s in SERIES] + list(NAMES) + ["environment_frames", "environment_wrenches", "events",
-                                                       "duration", "wall_time", "method"]
+_REQUIRED = (
+    [s.name for s in SERIES]
+    + list(NAMES)
+    + ["environment_frames", "environment_wrenches", "events", "duration", "wall_time", "method"]
+)
 
 
 def _read_npz(path: Path, refuse: Any) -> dict[str, np.ndarray]:
@@ -423,12 +453,21 @@ def _read_npz(path: Path, refuse: Any) -> dict[str, np.ndarray]:
     except Exception as error:  # noqa: BLE001 -- damaged bytes make zipfile and numpy raise many kinds
         raise refuse("a readable .npz file", f"{type(error).__name__}: {error}") from None
     schema, version = contents.get("schema"), contents.get("schema_version")
-    if not (schema is not None and schema.shape == () and schema.dtype.kind == "U" and str(schema) == SCHEMA
-            and version is not None and version.shape == () and version.dtype.kind in "iu"
-            and int(version) == SCHEMA_VERSION):
-        raise refuse(f"schema {SCHEMA!r} version {SCHEMA_VERSION}",
-                     f"schema {'none' if schema is None else repr(schema.tolist())[:80]} "
-                     f"version {'none' if version is None else repr(version.tolist())[:40]}")
+    if not (
+        schema is not None
+        and schema.shape == ()
+        and schema.dtype.kind == "U"
+        and str(schema) == SCHEMA
+        and version is not None
+        and version.shape == ()
+        and version.dtype.kind in "iu"
+        and int(version) == SCHEMA_VERSION
+    ):
+        raise refuse(
+            f"schema {SCHEMA!r} version {SCHEMA_VERSION}",
+            f"schema {'none' if schema is None else repr(schema.tolist())[:80]} "
+            f"version {'none' if version is None else repr(version.tolist())[:40]}",
+        )
     missing = [key for key in _REQUIRED if key not in contents]
     if missing:
         raise refuse("every array of the schema", f"missing {missing}")
@@ -449,13 +488,23 @@ def _read_parquet(path: Path, refuse: Any) -> dict[str, np.ndarray]:
         meta = json.loads(raw) if raw is not None else None
     except ValueError:
         meta = None
-    if not (isinstance(meta, dict) and meta.get("schema") == SCHEMA and meta.get("schema_version") == SCHEMA_VERSION
-            and not isinstance(meta.get("schema_version"), bool)):
-        got = (f"schema {str(meta.get('schema', 'none'))[:80]!r} version {str(meta.get('schema_version'))[:40]}"
-               if isinstance(meta, dict) else "no krang-dyn metadata")
+    if not (
+        isinstance(meta, dict)
+        and meta.get("schema") == SCHEMA
+        and meta.get("schema_version") == SCHEMA_VERSION
+        and not isinstance(meta.get("schema_version"), bool)
+    ):
+        got = (
+            f"schema {str(meta.get('schema', 'none'))[:80]!r} version {str(meta.get('schema_version'))[:40]}"
+            if isinstance(meta, dict)
+            else "no krang-dyn metadata"
+        )
         raise refuse(f"schema {SCHEMA!r} version {SCHEMA_VERSION}", got)
-    missing = [key for key in [*NAMES, "nq", "environment_frames", "events", "duration", "wall_time", "method"]
-               if key not in meta]
+    missing = [
+        key
+        for key in [*NAMES, "nq", "environment_frames", "events", "duration", "wall_time", "method"]
+        if key not in meta
+    ]
     if missing:
         raise refuse("every field of the schema", f"missing {missing}")
     names = {name: _json_texts(meta[name], name) for name in NAMES}
@@ -479,11 +528,14 @@ def _read_parquet(path: Path, refuse: Any) -> dict[str, np.ndarray]:
             labels = _labels(series, {name: tuple(names[name]) for name in NAMES}, nq)
             stacked = [column(label) for label in labels]
             contents[series.name] = np.column_stack(stacked) if stacked else np.zeros((n, 0))
-    contents["environment_wrenches"] = (np.stack([np.column_stack([column(label) for label in
-                                                                   _environment_labels(frame)])
-                                                  for frame in frames]) if len(frames) else np.zeros((0, n, 6)))
-    contents.update({name: names[name] for name in NAMES}, environment_frames=frames,
-                    events=_json_events(meta["events"]))
+    contents["environment_wrenches"] = (
+        np.stack([np.column_stack([column(label) for label in _environment_labels(frame)]) for frame in frames])
+        if len(frames)
+        else np.zeros((0, n, 6))
+    )
+    contents.update(
+        {name: names[name] for name in NAMES}, environment_frames=frames, events=_json_events(meta["events"])
+    )
     for name in ("duration", "wall_time"):
         value = meta[name]
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -515,10 +567,12 @@ def _json_events(value: Any) -> np.ndarray:
     for index, item in enumerate(value):
         fields = item if isinstance(item, dict) else {}
         if set(fields) != set(_EVENT_FIELDS) or not all(_json_field_ok(name, fields[name]) for name in _EVENT_FIELDS):
-            raise _Fault(f"events[{index}]", f"an object of texts and numbers with the fields {_EVENT_FIELDS}",
-                         repr(item)[:80])
-        events.append(Event(fields["kind"], float(fields["t"]), fields["detail"], fields["subject"],
-                            float(fields["value"])))
+            raise _Fault(
+                f"events[{index}]", f"an object of texts and numbers with the fields {_EVENT_FIELDS}", repr(item)[:80]
+            )
+        events.append(
+            Event(fields["kind"], float(fields["t"]), fields["detail"], fields["subject"], float(fields["value"]))
+        )
     return np.array([(e.kind, e.t, e.detail, e.subject, e.value) for e in events], dtype=_event_dtype(events))
 
 
@@ -566,20 +620,33 @@ def result_path(path: Any) -> Path:
 def _from_arrays(contents: dict[str, np.ndarray]) -> SimulationResult:
     """The arrays of a file as a result (types and dimensions checked; the content by :func:`_check`)."""
     names = {name: tuple(str(x) for x in _text_array(contents[name], name)) for name in NAMES}
-    values = {series.name: _real_array(contents[series.name], series.name, 1 if series.columns == "" else 2)
-              for series in SERIES}
+    values = {
+        series.name: _real_array(contents[series.name], series.name, 1 if series.columns == "" else 2)
+        for series in SERIES
+    }
     frames = tuple(str(x) for x in _text_array(contents["environment_frames"], "environment_frames"))
     environment = _real_array(contents["environment_wrenches"], "environment_wrenches", 3)
     if environment.shape[0] != len(frames):
-        raise _Fault("environment_wrenches", f"one (N, 6) series per frame of environment_frames ({len(frames)})",
-                     f"shape {environment.shape}")
+        raise _Fault(
+            "environment_wrenches",
+            f"one (N, 6) series per frame of environment_frames ({len(frames)})",
+            f"shape {environment.shape}",
+        )
     events_array = contents["events"]
-    if events_array.ndim != 1 or events_array.dtype.names != _EVENT_FIELDS or any(
-            events_array.dtype[name].kind != ("U" if name in _EVENT_TEXTS else "f") for name in _EVENT_FIELDS):
-        raise _Fault("events", f"a 1-D structured array of fields {_EVENT_FIELDS} (texts and floats)",
-                     f"dtype {events_array.dtype}, {events_array.ndim} dimension(s)")
-    events = [Event(str(e["kind"]), float(e["t"]), str(e["detail"]), str(e["subject"]), float(e["value"]))
-              for e in events_array]
+    if (
+        events_array.ndim != 1
+        or events_array.dtype.names != _EVENT_FIELDS
+        or any(events_array.dtype[name].kind != ("U" if name in _EVENT_TEXTS else "f") for name in _EVENT_FIELDS)
+    ):
+        raise _Fault(
+            "events",
+            f"a 1-D structured array of fields {_EVENT_FIELDS} (texts and floats)",
+            f"dtype {events_array.dtype}, {events_array.ndim} dimension(s)",
+        )
+    events = [
+        Event(str(e["kind"]), float(e["t"]), str(e["detail"]), str(e["subject"]), float(e["value"]))
+        for e in events_array
+    ]
     scalars = {}
     for name in ("duration", "wall_time"):
         scalar = _real_array(contents[name], name, 0)
@@ -587,10 +654,18 @@ def _from_arrays(contents: dict[str, np.ndarray]) -> SimulationResult:
     method = contents["method"]
     if method.ndim != 0 or method.dtype.kind != "U":
         raise _Fault("method", "a text", f"dtype {method.dtype}, shape {method.shape}")
-    return SimulationResult(**values, coordinate_names=names["coordinate_names"], speed_names=names["speed_names"],
-                            torque_names=names["torque_names"], wheel_names=names["wheel_names"], events=events,
-                            environment_wrenches={f: environment[i] for i, f in enumerate(frames)},
-                            duration=scalars["duration"], wall_time=scalars["wall_time"], method=str(method))
+    return SimulationResult(
+        **values,
+        coordinate_names=names["coordinate_names"],
+        speed_names=names["speed_names"],
+        torque_names=names["torque_names"],
+        wheel_names=names["wheel_names"],
+        events=events,
+        environment_wrenches={f: environment[i] for i, f in enumerate(frames)},
+        duration=scalars["duration"],
+        wall_time=scalars["wall_time"],
+        method=str(method),
+    )
 
 
 def _text_array(value: np.ndarray, name: str) -> np.ndarray:
@@ -654,8 +729,12 @@ def _check(result: SimulationResult, model: pin.Model | None) -> None:
         if not ok.all():
             raise _Fault(series.name, expected, _first_bad(ok))
     if not isinstance(result.environment_wrenches, dict):
-        raise _Fault("environment_wrenches", "a dict frame -> (N, 6) series",
-                     type(result.environment_wrenches).__name__, type_error=True)
+        raise _Fault(
+            "environment_wrenches",
+            "a dict frame -> (N, 6) series",
+            type(result.environment_wrenches).__name__,
+            type_error=True,
+        )
     for frame, wrench in result.environment_wrenches.items():
         _check_text(frame, "environment_wrenches")
         array = _real_array(wrench, f"environment_wrenches[{frame!r}]", 2)

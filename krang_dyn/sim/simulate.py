@@ -62,13 +62,28 @@ GROUND_TOLERANCE = 1e-9
 """Largest contact height [m] of a starting configuration (``robot.on_ground`` leaves 1e-12)."""
 
 
-def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, duration: float = 1.0,
-             dt: float = 1e-3, controller: Controller | None = None, control_period: float | None = None,
-             wrenches: Mapping[str, WrenchFunction] | None = None, method: str = "rk4",
-             rtol: float = 1e-9, atol: float = 1e-11, adaptive_method: str = "DOP853",
-             mu: float = DEFAULT_FRICTION, limit_tolerance: float = 1e-3, progress: bool | None = None, *,
-             environment: Sequence = (), stop_on: Collection[str] = DEFAULT_STOP,
-             max_pitch: float = DEFAULT_MAX_PITCH, max_speed: float = DEFAULT_MAX_SPEED) -> SimulationResult:
+def simulate(
+    robot: WheeledRobot,
+    q0: np.ndarray,
+    u0: np.ndarray | None = None,
+    duration: float = 1.0,
+    dt: float = 1e-3,
+    controller: Controller | None = None,
+    control_period: float | None = None,
+    wrenches: Mapping[str, WrenchFunction] | None = None,
+    method: str = "rk4",
+    rtol: float = 1e-9,
+    atol: float = 1e-11,
+    adaptive_method: str = "DOP853",
+    mu: float = DEFAULT_FRICTION,
+    limit_tolerance: float = 1e-3,
+    progress: bool | None = None,
+    *,
+    environment: Sequence = (),
+    stop_on: Collection[str] = DEFAULT_STOP,
+    max_pitch: float = DEFAULT_MAX_PITCH,
+    max_speed: float = DEFAULT_MAX_SPEED,
+) -> SimulationResult:
     """Simulate from ``(q0, u0)`` for ``duration`` seconds.
 
     Args:
@@ -113,8 +128,11 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
     except RollingContactError as error:
         raise InvalidInputError("q0", "a configuration with every wheel on the ground", str(error)) from None
     if np.abs(heights).max() > GROUND_TOLERANCE:
-        raise InvalidInputError("q0", f"every wheel on the ground (contact heights within {GROUND_TOLERANCE} m; "
-                                "robot.on_ground puts them there)", f"contact heights {heights.tolist()} m")
+        raise InvalidInputError(
+            "q0",
+            f"every wheel on the ground (contact heights within {GROUND_TOLERANCE} m; robot.on_ground puts them there)",
+            f"contact heights {heights.tolist()} m",
+        )
     u = np.zeros(robot.n_speeds) if u0 is None else checks.vector(u0, robot.n_speeds, "u0").copy()
     duration = checks.positive(duration, "duration")
     dt = checks.positive(dt, "dt")
@@ -173,8 +191,9 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
                 stage = dynamics(t, q, u)
             except ContactLoss as loss:  # this state has no dynamics: the run ends before it
                 if i == 0:
-                    raise InvalidInputError("u0", "speeds at which ideal rolling has a finite-force solution "
-                                            "from q0", str(loss.error)) from None
+                    raise InvalidInputError(
+                        "u0", "speeds at which ideal rolling has a finite-force solution from q0", str(loss.error)
+                    ) from None
                 events.append(contact_loss(loss.t, loss.error, labels))
                 break
             recorder.record(t, q, u, dynamics.tau, stage, work, external_work, drift)
@@ -201,6 +220,7 @@ def simulate(robot: WheeledRobot, q0: np.ndarray, u0: np.ndarray | None = None, 
                 expected = (time.perf_counter() - start) / 50 * steps
                 if progress or expected > PROGRESS_AFTER:
                     from tqdm import tqdm
+
                     bar = tqdm(total=steps, initial=50, unit="step", desc="simulating", leave=False)
             elif bar is not None:
                 bar.update(1)
@@ -239,23 +259,29 @@ def _wrench_functions(robot: WheeledRobot, wrenches) -> list[tuple[int, str, Wre
     for key, function in wrenches.items():
         frame = robot.end_effector_frames.get(key, key)
         if not isinstance(frame, str) or not robot.model.existFrame(frame):
-            raise InvalidInputError("wrenches", "keys that are end-effector sides "
-                                    f"{list(robot.end_effector_frames)} or frame names of the model", repr(key))
+            raise InvalidInputError(
+                "wrenches",
+                f"keys that are end-effector sides {list(robot.end_effector_frames)} or frame names of the model",
+                repr(key),
+            )
         if not callable(function):
-            raise InvalidTypeError(f"wrenches[{key!r}]", "a function of time returning shape (6,)",
-                                   type(function).__name__)
+            raise InvalidTypeError(
+                f"wrenches[{key!r}]", "a function of time returning shape (6,)", type(function).__name__
+            )
         resolved.append((robot.model.getFrameId(frame), str(key), function))
     return resolved
 
 
 def _environment(environment) -> list:
     if isinstance(environment, (str, bytes, Mapping)) or not isinstance(environment, Sequence):
-        raise InvalidTypeError("environment", "a sequence of elements with wrenches(robot, t, q, u)",
-                               type(environment).__name__)
+        raise InvalidTypeError(
+            "environment", "a sequence of elements with wrenches(robot, t, q, u)", type(environment).__name__
+        )
     for k, element in enumerate(environment):
         if not callable(getattr(element, "wrenches", None)):
-            raise InvalidTypeError(f"environment[{k}]", "an element with wrenches(robot, t, q, u)",
-                                   type(element).__name__)
+            raise InvalidTypeError(
+                f"environment[{k}]", "an element with wrenches(robot, t, q, u)", type(element).__name__
+            )
     return list(environment)
 
 

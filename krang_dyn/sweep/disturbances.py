@@ -49,6 +49,7 @@ class Push:
     def __call__(self, t: float) -> np.ndarray:
         """The wrench at ``t`` [s], shape ``(6,)``."""
         if self.start <= t < self.end:
-            return np.array([self.force * math.cos(self.direction), self.force * math.sin(self.direction),
-                             0.0, 0.0, 0.0, 0.0])
+            return np.array(
+                [self.force * math.cos(self.direction), self.force * math.sin(self.direction), 0.0, 0.0, 0.0, 0.0]
+            )
         return np.zeros(6)

@@ -76,8 +76,11 @@ class ResultStore:
         if manifest.exists() or not write_new(manifest, text.encode()):  # of two new sweeps, one writes it
             stored = _read_manifest(manifest)
             if stored != json.loads(text):
-                raise InvalidInputError("results_dir", f"a folder of this sweep or a new one ({text})",
-                                        f"{self.directory} holding {json.dumps(stored, sort_keys=True)}")
+                raise InvalidInputError(
+                    "results_dir",
+                    f"a folder of this sweep or a new one ({text})",
+                    f"{self.directory} holding {json.dumps(stored, sort_keys=True)}",
+                )
 
     def shard(self, run: int) -> Path:
         """Path of run ``run``'s shard."""
@@ -106,9 +109,12 @@ class ResultStore:
             except BlockingIOError:
                 stream.seek(0)
                 holder = stream.read().strip() or "another process"
-                raise InvalidInputError("results_dir", "a folder no other sweep is writing into",
-                                        f"{self.directory}, held by {holder}",
-                                        detail="wait for that sweep to end, or use another folder") from None
+                raise InvalidInputError(
+                    "results_dir",
+                    "a folder no other sweep is writing into",
+                    f"{self.directory}, held by {holder}",
+                    detail="wait for that sweep to end, or use another folder",
+                ) from None
             stream.seek(0)
             stream.truncate()
             stream.write(f"process {os.getpid()} on {os.uname().nodename}\n")
@@ -140,9 +146,12 @@ class ResultStore:
             if temporary and _SHARD.match(temporary["name"]):
                 continue
             expected = "run-NNNNNN.parquet" if count is None else f"run-NNNNNN.parquet for runs 0 to {count - 1}"
-            raise InvalidInputError("results_dir", f"only this sweep's shards in {self.shards} ({expected})",
-                                    f"a foreign file {path.name!r}",
-                                    detail="move it out of the folder: a sweep's folder holds its own files only")
+            raise InvalidInputError(
+                "results_dir",
+                f"only this sweep's shards in {self.shards} ({expected})",
+                f"a foreign file {path.name!r}",
+                detail="move it out of the folder: a sweep's folder holds its own files only",
+            )
         return found
 
     def _verified(self, path: Path, run: int, seed: int | None) -> bytes | None:
@@ -204,8 +213,10 @@ class ResultStore:
         stored = self._stored(runs)
         if not stored:
             return pd.DataFrame()
-        table = pd.concat([pd.read_parquet(io.BytesIO(stored[number]), engine="pyarrow") for number in sorted(stored)],
-                          ignore_index=True)
+        table = pd.concat(
+            [pd.read_parquet(io.BytesIO(stored[number]), engine="pyarrow") for number in sorted(stored)],
+            ignore_index=True,
+        )
         table = table.sort_values("run", kind="stable").reset_index(drop=True)
         with atomic_write(self.directory / TABLE) as stream:
             table.to_parquet(stream, engine="pyarrow", index=False)
@@ -216,7 +227,10 @@ def _read_manifest(path: Path) -> object:
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise InvalidInputError("results_dir", f"a readable {MANIFEST} (the sweep's description)",
-                                f"{path}: {type(error).__name__}: {error}",
-                                detail=f"remove {path} to resume: the shards carry their sweep's fingerprint, "
-                                       "so this sweep's are kept and any other's computed again") from None
+        raise InvalidInputError(
+            "results_dir",
+            f"a readable {MANIFEST} (the sweep's description)",
+            f"{path}: {type(error).__name__}: {error}",
+            detail=f"remove {path} to resume: the shards carry their sweep's fingerprint, "
+            "so this sweep's are kept and any other's computed again",
+        ) from None

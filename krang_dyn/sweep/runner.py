@@ -92,8 +92,13 @@ def run_serial(scenario: Scenario, space: Space) -> pd.DataFrame:
 
 def describe(scenario: Scenario, space: Space) -> dict:
     """What identifies a sweep: the scenario's name, defaults, duration, step, and the space."""
-    return {"scenario": scenario.name, "defaults": dict(scenario.defaults), "duration": scenario.duration,
-            "dt": scenario.dt, "space": space.describe()}
+    return {
+        "scenario": scenario.name,
+        "defaults": dict(scenario.defaults),
+        "duration": scenario.duration,
+        "dt": scenario.dt,
+        "space": space.describe(),
+    }
 
 
 PROGRESS_RUNS = 4
@@ -121,15 +126,26 @@ def _dask_client(client: Client | None, address: str | None, n_workers: int) -> 
         with Client(address) as own:
             yield own
     else:
-        with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                          dashboard_address=":0") as cluster, Client(cluster) as own:
+        with (
+            LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster,
+            Client(cluster) as own,
+        ):
             yield own
 
 
-def run_sweep(scenario: Scenario, space: Space, results_dir: str | os.PathLike, *, client: Client | None = None,
-              address: str | None = None, n_workers: int = 2, progress: bool | None = None,
-              on_stored: Callable[[Row], None] | None = None, worker_timeout: float | None = 120.0,
-              stall_timeout: float | None = 3600.0) -> pd.DataFrame:
+def run_sweep(
+    scenario: Scenario,
+    space: Space,
+    results_dir: str | os.PathLike,
+    *,
+    client: Client | None = None,
+    address: str | None = None,
+    n_workers: int = 2,
+    progress: bool | None = None,
+    on_stored: Callable[[Row], None] | None = None,
+    worker_timeout: float | None = 120.0,
+    stall_timeout: float | None = 3600.0,
+) -> pd.DataFrame:
     """Run every missing run of ``space`` on Dask, storing each as it finishes; return the table.
 
     The call ends: with every run stored; or with :class:`SweepIncompleteError`
@@ -170,20 +186,26 @@ def run_sweep(scenario: Scenario, space: Space, results_dir: str | os.PathLike, 
         raise InvalidInputError("n_workers", "an integer >= 1", repr(n_workers))
     if progress is not None and not isinstance(progress, bool):
         raise InvalidTypeError("progress", "True, False or None", type(progress).__name__)
-    timeouts = {name: None if value is None else checks.positive(value, name)
-                for name, value in (("worker_timeout", worker_timeout), ("stall_timeout", stall_timeout))}
+    timeouts = {
+        name: None if value is None else checks.positive(value, name)
+        for name, value in (("worker_timeout", worker_timeout), ("stall_timeout", stall_timeout))
+    }
     store = ResultStore(results_dir, describe(scenario, space))
     runs = space.runs()
     with store.lock():
         done = store.done(runs)
         if store.damaged:
-            warnings.warn(f"{results_dir}: computing again the runs whose shard is damaged: "
-                          + "; ".join(f"run {run}: {why}" for run, why in sorted(store.damaged.items())),
-                          RuntimeWarning, stacklevel=2)
+            warnings.warn(
+                f"{results_dir}: computing again the runs whose shard is damaged: "
+                + "; ".join(f"run {run}: {why}" for run, why in sorted(store.damaged.items())),
+                RuntimeWarning,
+                stacklevel=2,
+            )
         todo = [run for run in runs if run.run not in done]
         bar = None
         if show_progress(progress, len(todo)):
             from tqdm import tqdm
+
             bar = tqdm(total=len(runs), initial=len(runs) - len(todo), unit="run", desc=scenario.name)
         failed: dict[int, BaseException] = {}
         stopped = ""
@@ -202,25 +224,41 @@ def run_sweep(scenario: Scenario, space: Space, results_dir: str | os.PathLike, 
     missing = sorted(set(range(len(runs))) - (set(table["run"]) if len(table) else set()))
     if not missing:
         return table
-    stored = f"the {len(runs) - len(missing)} others are stored in {results_dir}: run the sweep again to compute " \
-             "the missing ones"
+    stored = (
+        f"the {len(runs) - len(missing)} others are stored in {results_dir}: run the sweep again to compute "
+        "the missing ones"
+    )
     if stopped or not failed:
         reason = stopped or "their shards, once written, did not read back whole (see ResultStore.damaged)"
-        raise SweepIncompleteError(f"{len(missing)} of {len(runs)} runs missing ({_runs(missing)}): {reason}; "
-                                   f"{stored}", missing, str(results_dir), reason=reason)
+        raise SweepIncompleteError(
+            f"{len(missing)} of {len(runs)} runs missing ({_runs(missing)}): {reason}; {stored}",
+            missing,
+            str(results_dir),
+            reason=reason,
+        )
     first = failed[min(failed)]
-    raise SweepIncompleteError(f"{len(failed)} of {len(runs)} runs failed (run {min(failed)}: "
-                               f"{type(first).__name__}: {first}); {stored}", missing, str(results_dir),
-                               reason="runs failed") from first
+    raise SweepIncompleteError(
+        f"{len(failed)} of {len(runs)} runs failed (run {min(failed)}: {type(first).__name__}: {first}); {stored}",
+        missing,
+        str(results_dir),
+        reason="runs failed",
+    ) from first
 
 
 _POLL = 1.0
 """Longest wait [s] between two looks at the cluster while no run finishes."""
 
 
-def _collect(dask: Client, futures: dict, store: ResultStore, failed: dict[int, BaseException], bar: Any,
-             on_stored: Callable[[Row], None] | None, worker_timeout: float | None,
-             stall_timeout: float | None) -> str:
+def _collect(
+    dask: Client,
+    futures: dict,
+    store: ResultStore,
+    failed: dict[int, BaseException],
+    bar: Any,
+    on_stored: Callable[[Row], None] | None,
+    worker_timeout: float | None,
+    stall_timeout: float | None,
+) -> str:
     """Store each result as it comes; return why it stopped early ("" when every task ended)."""
     finished: queue.SimpleQueue = queue.SimpleQueue()
     for future in futures:  # Dask calls back in its own thread; this thread stores
@@ -244,8 +282,10 @@ def _collect(dask: Client, futures: dict, store: ResultStore, failed: dict[int, 
             elif no_worker_since is None:
                 no_worker_since = now
             elif now - no_worker_since > worker_timeout:
-                return (f"the cluster has had no worker for {worker_timeout:g} s (worker_timeout): its workers "
-                        "died and none came back")
+                return (
+                    f"the cluster has had no worker for {worker_timeout:g} s (worker_timeout): its workers "
+                    "died and none came back"
+                )
         try:
             future = finished.get(timeout=poll)
         except queue.Empty:
@@ -253,8 +293,9 @@ def _collect(dask: Client, futures: dict, store: ResultStore, failed: dict[int, 
         if future.status in ("error", "cancelled"):
             remaining -= 1
             last_progress = time.monotonic()
-            failed[futures[future].run] = future.exception() if future.status == "error" else \
-                RuntimeError("the task was cancelled")
+            failed[futures[future].run] = (
+                future.exception() if future.status == "error" else RuntimeError("the task was cancelled")
+            )
             continue
         try:
             row = future.result(timeout=poll)

@@ -82,8 +82,7 @@ class Scenario:
     def __post_init__(self) -> None:
         reserved = sorted({"run", "seed"} & set(self.defaults))
         if reserved:
-            raise InvalidInputError("defaults", "parameter names other than 'run' and 'seed' (table columns)",
-                                    reserved)
+            raise InvalidInputError("defaults", "parameter names other than 'run' and 'seed' (table columns)", reserved)
 
     def parameters(self, params: Params) -> dict[str, float | int]:
         """``params`` over the defaults; an unknown name is an error (a typo would vary nothing)."""
@@ -106,9 +105,17 @@ def evaluate(scenario: Scenario, params: Params, seed: int) -> Metrics:
     control = scenario.controller(plant, values, rng)
     wrenches = scenario.disturbance(plant, values)
     try:
-        result = simulate(plant, control.q0, duration=scenario.duration, dt=scenario.dt,
-                          controller=control.controller, control_period=control.control_period,
-                          wrenches=wrenches, progress=False, **scenario.options)
+        result = simulate(
+            plant,
+            control.q0,
+            duration=scenario.duration,
+            dt=scenario.dt,
+            controller=control.controller,
+            control_period=control.control_period,
+            wrenches=wrenches,
+            progress=False,
+            **scenario.options,
+        )
     except RuntimeError as error:  # SimulationError is one: the model stopped holding
         return scenario.failure(error, plant, values)
     return scenario.verdict(result, plant, values)

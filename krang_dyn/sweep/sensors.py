@@ -41,8 +41,15 @@ class Sensed:
         rng: the generator of the noise.
     """
 
-    def __init__(self, controller: Controller, robot: WheeledRobot, delay: int, q_noise: np.ndarray,
-                 u_noise: np.ndarray, rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        controller: Controller,
+        robot: WheeledRobot,
+        delay: int,
+        q_noise: np.ndarray,
+        u_noise: np.ndarray,
+        rng: np.random.Generator,
+    ) -> None:
         if isinstance(delay, (bool, np.bool_)) or not isinstance(delay, (int, np.integer)) or delay < 0:
             raise InvalidInputError("delay", "a whole number of control periods >= 0", repr(delay))
         self.q_noise = checks.vector(q_noise, robot.model.nv, "q_noise")

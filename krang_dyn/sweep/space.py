@@ -149,8 +149,10 @@ class Grid:
         names = list(self.values)
         combinations = itertools.product(*self.values.values())
         seeds = _run_seeds(self.seed, len(self))
-        return [Run(k, seed, dict(zip(names, combination, strict=True)))
-                for k, (combination, (seed, _)) in enumerate(zip(combinations, seeds, strict=True))]
+        return [
+            Run(k, seed, dict(zip(names, combination, strict=True)))
+            for k, (combination, (seed, _)) in enumerate(zip(combinations, seeds, strict=True))
+        ]
 
     def describe(self) -> dict:
         """A JSON-able description (stored with the results to recognise the sweep on resume)."""
@@ -192,13 +194,16 @@ class RandomSpace:
         runs = []
         for k, (seed, child) in enumerate(_run_seeds(self.seed, len(self))):
             rng = np.random.default_rng(child)
-            params = {name: (d.draw(rng) if isinstance(d, (Uniform, Normal, Choice)) else d)
-                      for name, d in self.distributions.items()}
+            params = {
+                name: (d.draw(rng) if isinstance(d, (Uniform, Normal, Choice)) else d)
+                for name, d in self.distributions.items()
+            }
             runs.append(Run(k, seed, params))
         return runs
 
     def describe(self) -> dict:
         """A JSON-able description (stored with the results to recognise the sweep on resume)."""
+
         def one(d: Distribution | Value) -> object:
             if isinstance(d, Uniform):
                 return {"uniform": [d.low, d.high]}
@@ -207,8 +212,13 @@ class RandomSpace:
             if isinstance(d, Choice):
                 return {"choice": list(d.values)}
             return d
-        return {"kind": "random", "seed": self.seed, "n": int(self.n),
-                "distributions": {k: one(d) for k, d in self.distributions.items()}}
+
+        return {
+            "kind": "random",
+            "seed": self.seed,
+            "n": int(self.n),
+            "distributions": {k: one(d) for k, d in self.distributions.items()},
+        }
 
 
 Space = Grid | RandomSpace

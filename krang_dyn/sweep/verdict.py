@@ -39,8 +39,20 @@ from krang_dyn.sweep.watch import RunStopped
 
 NAN = float("nan")
 
-METRICS = ("recovered", "peak_pitch", "settling_time", "energy", "fallen", "fall_time", "lift_off",
-           "lift_off_time", "slip", "slip_time", "diverged", "diverged_time")
+METRICS = (
+    "recovered",
+    "peak_pitch",
+    "settling_time",
+    "energy",
+    "fallen",
+    "fall_time",
+    "lift_off",
+    "lift_off_time",
+    "slip",
+    "slip_time",
+    "diverged",
+    "diverged_time",
+)
 """The verdict's keys, in table order."""
 
 
@@ -67,9 +79,17 @@ def actuator_energy(result: SimulationResult, robot: WheeledRobot) -> float:
     return float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(result.t)))
 
 
-def balance_verdict(result: SimulationResult, robot: WheeledRobot, *, upright_pitch: float, start: float,
-                    end: float, tolerance: float = 0.02, fall_angle: float = 0.5,
-                    mu: float = DEFAULT_FRICTION) -> dict[str, float | bool]:
+def balance_verdict(
+    result: SimulationResult,
+    robot: WheeledRobot,
+    *,
+    upright_pitch: float,
+    start: float,
+    end: float,
+    tolerance: float = 0.02,
+    fall_angle: float = 0.5,
+    mu: float = DEFAULT_FRICTION,
+) -> dict[str, float | bool]:
     """Judge a balance run disturbed over ``[start, end]`` [s] (see the module for the metrics).
 
     Args:
@@ -98,20 +118,22 @@ def balance_verdict(result: SimulationResult, robot: WheeledRobot, *, upright_pi
     else:
         settling_time = float(t[outside[-1] + 1] - end)
     diverged_time = _first_event(result, "diverged", np.zeros(t.size, dtype=bool))
-    fallen, lift_off, slip, diverged = (not math.isnan(x) for x in (fall_time, lift_off_time, slip_time,
-                                                                    diverged_time))
+    fallen, lift_off, slip, diverged = (not math.isnan(x) for x in (fall_time, lift_off_time, slip_time, diverged_time))
     # A run the simulator stopped (any event that ends it, a joint limit included) did not recover.
     stopped = not getattr(result, "ok", True)
     return {
-        "recovered": bool(not (fallen or lift_off or slip or diverged or stopped)
-                          and not math.isnan(settling_time)),
+        "recovered": bool(not (fallen or lift_off or slip or diverged or stopped) and not math.isnan(settling_time)),
         "peak_pitch": float(error[after].max()) if after.any() else NAN,
         "settling_time": settling_time,
         "energy": actuator_energy(result, robot),
-        "fallen": fallen, "fall_time": fall_time,
-        "lift_off": lift_off, "lift_off_time": lift_off_time,
-        "slip": slip, "slip_time": slip_time,
-        "diverged": diverged, "diverged_time": diverged_time,
+        "fallen": fallen,
+        "fall_time": fall_time,
+        "lift_off": lift_off,
+        "lift_off_time": lift_off_time,
+        "slip": slip,
+        "slip_time": slip_time,
+        "diverged": diverged,
+        "diverged_time": diverged_time,
     }
 
 
@@ -125,7 +147,16 @@ def failure_verdict(error: RuntimeError) -> dict[str, float | bool]:
     t = float(getattr(error, "t", NAN))
     fell = isinstance(error, RunStopped) and error.reason == "fall"
     return {
-        "recovered": False, "peak_pitch": NAN, "settling_time": NAN, "energy": NAN,
-        "fallen": fell, "fall_time": t if fell else NAN, "lift_off": False, "lift_off_time": NAN,
-        "slip": False, "slip_time": NAN, "diverged": not fell, "diverged_time": NAN if fell else t,
+        "recovered": False,
+        "peak_pitch": NAN,
+        "settling_time": NAN,
+        "energy": NAN,
+        "fallen": fell,
+        "fall_time": t if fell else NAN,
+        "lift_off": False,
+        "lift_off_time": NAN,
+        "slip": False,
+        "slip_time": NAN,
+        "diverged": not fell,
+        "diverged_time": NAN if fell else t,
     }

@@ -40,8 +40,14 @@ class Watchdog:
         speed_limit: largest ``|u_i|`` taken as sane [m/s or rad/s] (> 0).
     """
 
-    def __init__(self, controller: Controller, robot: WheeledRobot, upright_pitch: float, fall_angle: float = 0.5,
-                 speed_limit: float = 50.0) -> None:
+    def __init__(
+        self,
+        controller: Controller,
+        robot: WheeledRobot,
+        upright_pitch: float,
+        fall_angle: float = 0.5,
+        speed_limit: float = 50.0,
+    ) -> None:
         self.controller = controller
         self.upright_pitch = checks.real(upright_pitch, "upright_pitch")
         self.fall_angle = checks.positive(fall_angle, "fall_angle")

@@ -15,8 +15,9 @@ from .printing import print_closed_forms
 from .spec import Spec
 
 
-def main(description: TreeDescription, specs: Mapping[str, Spec], argv: Sequence[str] | None = None,
-         prog: str | None = None) -> int:
+def main(
+    description: TreeDescription, specs: Mapping[str, Spec], argv: Sequence[str] | None = None, prog: str | None = None
+) -> int:
     """Parse ``argv`` and run: ``build [--spec NAME] [a] [b]`` or ``closed-forms [NAME …]``.
 
     ``specs``: the robot's named sub-models, by name; ``build`` defaults to ``"full"``
@@ -26,11 +27,16 @@ def main(description: TreeDescription, specs: Mapping[str, Spec], argv: Sequence
     commands = parser.add_subparsers(dest="command", required=True)
     build = commands.add_parser("build", help="generate the NumPy source of each route (disk cache), print timings")
     build.add_argument("--spec", choices=sorted(specs), default="full", help="the sub-model (default: full)")
-    build.add_argument("routes", nargs="*", metavar="ROUTE",
-                       help="a (by differentiation), b (the report's explicit forms); default: both")
+    build.add_argument(
+        "routes",
+        nargs="*",
+        metavar="ROUTE",
+        help="a (by differentiation), b (the report's explicit forms); default: both",
+    )
     printing = commands.add_parser("closed-forms", help="print small sub-models' terms (plain text and LaTeX)")
-    printing.add_argument("names", nargs="*", metavar="NAME",
-                          help=f"sub-models among {', '.join(sorted(specs))}; default: all but full")
+    printing.add_argument(
+        "names", nargs="*", metavar="NAME", help=f"sub-models among {', '.join(sorted(specs))}; default: all but full"
+    )
     args = parser.parse_args(argv)
     # (argparse refuses an empty list for nargs="*" with choices: checked here instead)
     for given, allowed in ((getattr(args, "routes", []), ("a", "b")), (getattr(args, "names", []), tuple(specs))):
@@ -44,6 +50,8 @@ def main(description: TreeDescription, specs: Mapping[str, Spec], argv: Sequence
     for route in args.routes or ("a", "b"):
         start = time.perf_counter()
         model = numeric_model(description, route, specs[args.spec], cache=True, verbose=True)
-        print(f"route {route} {args.spec}: generated in {model.build_seconds:.1f} s "
-              f"(this call {time.perf_counter() - start:.1f} s; cache {cache_dir()})")
+        print(
+            f"route {route} {args.spec}: generated in {model.build_seconds:.1f} s "
+            f"(this call {time.perf_counter() - start:.1f} s; cache {cache_dir()})"
+        )
     return 0

@@ -58,8 +58,10 @@ class TreeDescription:
         object.__setattr__(self, "urdf_path", Path(os.fspath(self.urdf_path)))
         keys = [key for key, _ in self.joints.values()]
         coordinates = [c for _, c in self.joints.values() if c is not None]
-        for argument, names, reserved in (("joints (frame keys)", keys, BASE_FRAMES),
-                                          ("joints (coordinates)", coordinates, BASE_COORDINATES + BASE_SPEEDS)):
+        for argument, names, reserved in (
+            ("joints (frame keys)", keys, BASE_FRAMES),
+            ("joints (coordinates)", coordinates, BASE_COORDINATES + BASE_SPEEDS),
+        ):
             clash = sorted({n for n in names if names.count(n) > 1 or n in reserved})
             if clash:
                 raise InvalidInputError(argument, f"names used once and none of {reserved}", clash)

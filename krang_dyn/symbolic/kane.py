@@ -39,11 +39,14 @@ class KaneModel:
         flat = [*self.lhs, *self.gravity, *self.B, *(e for s in sides for e in self.J[s])]
         values = self.program.inline(flat)
         lhs = sp.Matrix(values[:n])
-        out = {"A": lhs.jacobian(self.ud), "Cu": lhs.subs({a: 0 for a in self.ud}),
-               "Q": sp.Matrix(values[n:2 * n]),
-               "B": sp.Matrix(n, self.B.cols, values[2 * n:2 * n + self.B.rows * self.B.cols])}
+        out = {
+            "A": lhs.jacobian(self.ud),
+            "Cu": lhs.subs({a: 0 for a in self.ud}),
+            "Q": sp.Matrix(values[n : 2 * n]),
+            "B": sp.Matrix(n, self.B.cols, values[2 * n : 2 * n + self.B.rows * self.B.cols]),
+        }
         start = 2 * n + self.B.rows * self.B.cols
         for s in sides:
-            out["J_" + s[0].upper()] = sp.Matrix(6, n, values[start:start + 6 * n])
+            out["J_" + s[0].upper()] = sp.Matrix(6, n, values[start : start + 6 * n])
             start += 6 * n
         return out

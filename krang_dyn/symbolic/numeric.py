@@ -92,7 +92,7 @@ class NumericModel:
         k = n + n * self.n_torques
         out["B"] = static[:, n:k].reshape(big_n, n, self.n_torques)
         for side in self.sides:
-            out["J_" + side[0].upper()] = static[:, k:k + 6 * n].reshape(big_n, 6, n)
+            out["J_" + side[0].upper()] = static[:, k : k + 6 * n].reshape(big_n, 6, n)
             k += 6 * n
         return out
 
@@ -103,14 +103,19 @@ def _cache_key(description: TreeDescription, spec: Spec, route: str) -> str:
     for source in sorted(PACKAGE_DIR.glob("*.py")):  # the generating code
         h.update(source.name.encode())
         h.update(source.read_bytes())
-    roles = (description.wheel_joints, dict(description.joints), description.motor_mount_joint,
-             dict(description.end_effectors))
+    roles = (
+        description.wheel_joints,
+        dict(description.joints),
+        description.motor_mount_joint,
+        dict(description.end_effectors),
+    )
     h.update(repr((roles, spec, route, sp.__version__)).encode())
     return h.hexdigest()[:16]
 
 
-def numeric_model(description: TreeDescription, route: str = "a", spec: Spec | None = None,
-                  cache: bool = True, verbose: bool = False) -> NumericModel:
+def numeric_model(
+    description: TreeDescription, route: str = "a", spec: Spec | None = None, cache: bool = True, verbose: bool = False
+) -> NumericModel:
     """Build (or load from the disk cache) the compiled model of route ``"a"`` or ``"b"``.
 
     ``spec``: the sub-model (default: the whole tree).  The cache (:func:`cache_dir`)
@@ -132,13 +137,17 @@ def numeric_model(description: TreeDescription, route: str = "a", spec: Spec | N
         build = {"a": build_route_a, "b": build_route_b}[route]
         model = build(tree, spec)
         if verbose:
-            print(f"route {route} {spec.name}: {len(model.program.defs)} assignments "
-                  f"in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+            print(
+                f"route {route} {spec.name}: {len(model.program.defs)} assignments "
+                f"in {time.perf_counter() - start:.1f} s",
+                file=sys.stderr,
+            )
         qsyms = [model.coords[c] for c in description.coordinates]
         sides = sorted(model.J)
         static = [*model.gravity, *model.B, *(e for s in sides for e in model.J[s])]
-        body = (model.program.source("lhs", [qsyms, model.u, model.ud, params], model.lhs)
-                + model.program.source("static", [qsyms, params], static))
+        body = model.program.source("lhs", [qsyms, model.u, model.ud, params], model.lhs) + model.program.source(
+            "static", [qsyms, params], static
+        )
         seconds = time.perf_counter() - start
         source = f"# build_seconds={seconds:.3f}\n# sides={','.join(sides)}\nimport numpy\n\n" + body
         if cache:
@@ -151,8 +160,18 @@ def numeric_model(description: TreeDescription, route: str = "a", spec: Spec | N
     sides = [s for s in source.splitlines()[1].split("=")[1].split(",") if s]
     namespace: dict = {}
     exec(compile(source, str(path), "exec"), namespace)  # noqa: S102 - our own generated code
-    return NumericModel(spec, route, description.coordinates, values, names, len(spec.torques(description)), sides,
-                        namespace["lhs"], namespace["static"], seconds)
+    return NumericModel(
+        spec,
+        route,
+        description.coordinates,
+        values,
+        names,
+        len(spec.torques(description)),
+        sides,
+        namespace["lhs"],
+        namespace["static"],
+        seconds,
+    )
 
 
 def random_states(description: TreeDescription, count: int, seed: int = 0) -> tuple[list[dict[str, float]], np.ndarray]:

@@ -52,8 +52,7 @@ def print_closed_forms(description: TreeDescription, specs: Iterable[Spec], simp
     """
     for spec in specs:
         terms = closed_forms(description, spec, simplify=len(spec.speeds) <= simplify_up_to)
-        print(f"===== {spec.name}: speeds {', '.join(spec.speeds)}; "
-              f"torques {', '.join(spec.torques(description))}")
+        print(f"===== {spec.name}: speeds {', '.join(spec.speeds)}; torques {', '.join(spec.torques(description))}")
         for key in ("A", "Cu", "Q", "B"):
             print(f"--- {key} (plain)")
             sp.pprint(terms[key], use_unicode=False, wrap_line=False)

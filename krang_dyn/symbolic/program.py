@@ -59,8 +59,9 @@ class Program:
                 total += sp.diff(expr, x) * dx
         return total
 
-    def derivative(self, exprs: Iterable[sp.Expr], seeds: Mapping[sp.Symbol, sp.Expr],
-                   memo: dict[sp.Symbol, sp.Expr]) -> list[sp.Expr]:
+    def derivative(
+        self, exprs: Iterable[sp.Expr], seeds: Mapping[sp.Symbol, sp.Expr], memo: dict[sp.Symbol, sp.Expr]
+    ) -> list[sp.Expr]:
         """d(expr) along ``seeds``; ``memo`` caches derivatives of program symbols for this direction."""
         exprs = [sp.sympify(e) for e in exprs]
         # the assignments the expressions depend on and whose derivative is unknown

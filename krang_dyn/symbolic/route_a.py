@@ -37,8 +37,13 @@ def build_route_a(tree: Tree, spec: Spec | None = None) -> KaneModel:
     dx, dpsi = speed.get("x", sp0), speed.get("psi", sp0)
     R, L, g = tree.R, tree.L, tree.g
     psi = coords["psi"]
-    rates = {coords["x0"]: dx * sp.cos(psi), coords["y0"]: dx * sp.sin(psi), psi: dpsi,
-             coords["theta_l"]: dx / R - L * dpsi / (2 * R), coords["theta_r"]: dx / R + L * dpsi / (2 * R)}
+    rates = {
+        coords["x0"]: dx * sp.cos(psi),
+        coords["y0"]: dx * sp.sin(psi),
+        psi: dpsi,
+        coords["theta_l"]: dx / R - L * dpsi / (2 * R),
+        coords["theta_r"]: dx / R + L * dpsi / (2 * R),
+    }
     rates.update({coords[c]: speed.get(c, sp0) for c in description.joint_coordinates})
     time_seeds = {**rates, **dict(zip(u, ud, strict=True))}
     d_memo: dict = {}

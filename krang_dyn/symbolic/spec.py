@@ -34,8 +34,11 @@ class Spec:
 
     def symbols(self, description: TreeDescription) -> tuple[dict[str, sp.Symbol], list[sp.Symbol], list[sp.Symbol]]:
         """(every coordinate: name -> symbol, speed symbols u (n), acceleration symbols u̇ (n))."""
-        return ({c: coord_symbol(c) for c in description.coordinates}, [speed_symbol(s) for s in self.speeds],
-                [accel_symbol(s) for s in self.speeds])
+        return (
+            {c: coord_symbol(c) for c in description.coordinates},
+            [speed_symbol(s) for s in self.speeds],
+            [accel_symbol(s) for s in self.speeds],
+        )
 
 
 def full_spec(description: TreeDescription) -> Spec:

@@ -124,8 +124,9 @@ def _number(path: str | os.PathLike, element: ET.Element, name: str, where: str)
     return value
 
 
-def _triple(path: str | os.PathLike, element: ET.Element | None, name: str, where: str,
-            default: str = "0 0 0") -> list[str]:
+def _triple(
+    path: str | os.PathLike, element: ET.Element | None, name: str, where: str, default: str = "0 0 0"
+) -> list[str]:
     """The three numbers of an ``xyz`` or ``rpy`` attribute, as text (``default`` when absent), or raise."""
     text = default if element is None or element.get(name) is None else str(element.get(name))
     words = text.split()
@@ -154,6 +155,7 @@ def _exact_rotation(rot: np.ndarray) -> sp.Matrix:
     def snap(v: float):
         n = round(v)
         return sp.Integer(n) if abs(v - n) < 1e-8 else sp.Float(v)
+
     return sp.Matrix(3, 3, [snap(v) for v in rot.flatten()])
 
 
@@ -184,6 +186,7 @@ def load_tree(description: TreeDescription) -> Tree:
 
     R, L, g = sp.Symbol("R", positive=True), sp.Symbol("L", positive=True), sp.Symbol("g", positive=True)
     left, right = (joints[name] for name in description.wheel_joints)
+
     def link_of(joint: ET.Element, end: str) -> str:  # end: "parent" or "child"
         where = f"joint {joint.get('name')!r}"
         return _attribute(urdf_path, _element(urdf_path, joint, end, where), "link", where)
@@ -191,8 +194,9 @@ def load_tree(description: TreeDescription) -> Tree:
     axle = link_of(left, "parent")
     up = [j for j in joints.values() if link_of(j, "child") == axle]
     if not up:  # the report's R0 hangs from the ground point at the height of the wheel radius
-        raise URDFError(urdf_path, "no joint hangs the axle link from the ground point (its height is R)",
-                        f"link {axle!r}")
+        raise URDFError(
+            urdf_path, "no joint hangs the axle link from the ground point (its height is R)", f"link {axle!r}"
+        )
     radius = float(origin(up[0])[0][2])
     y_left, y_right = float(origin(left)[0][1]), float(origin(right)[0][1])
     values: dict[sp.Symbol, float] = {R: radius, L: y_left - y_right, g: GRAVITY}
@@ -201,8 +205,16 @@ def load_tree(description: TreeDescription) -> Tree:
     key_of_link = {axle: "0"}
     for (side, coordinate), j, sign in zip(WHEEL_COORDINATES.items(), (left, right), (1, -1), strict=True):
         _, rot = origin(j)
-        frames[side] = Frame(side, link_of(j, "child"), "0", coordinate,
-                             sp.Matrix([0, sign * L / 2, 0]), _exact_rotation(rot), axis(j), True)
+        frames[side] = Frame(
+            side,
+            link_of(j, "child"),
+            "0",
+            coordinate,
+            sp.Matrix([0, sign * L / 2, 0]),
+            _exact_rotation(rot),
+            axis(j),
+            True,
+        )
     pending = dict(description.joints)
     while pending:  # parents before children
         progressed = False
@@ -213,8 +225,16 @@ def load_tree(description: TreeDescription) -> Tree:
                 continue
             xyz, rot = origin(j)
             child = link_of(j, "child")
-            frames[key] = Frame(key, child, key_of_link[parent], coord, xyz, _exact_rotation(rot),
-                                axis(j) if coord else None, coord is not None)
+            frames[key] = Frame(
+                key,
+                child,
+                key_of_link[parent],
+                coord,
+                xyz,
+                _exact_rotation(rot),
+                axis(j) if coord else None,
+                coord is not None,
+            )
             key_of_link[child] = key
             del pending[name]
             progressed = True
@@ -234,8 +254,9 @@ def load_tree(description: TreeDescription) -> Tree:
         com = np.array([float(v) for v in _triple(urdf_path, o, "xyz", where)])
         rot = _rpy_matrix([float(v) for v in _triple(urdf_path, o, "rpy", where)])
         i = _element(urdf_path, inertial, "inertia", where)
-        ixx, ixy, ixz, iyy, iyz, izz = (_number(urdf_path, i, name, where)
-                                        for name in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
+        ixx, ixy, ixz, iyy, iyz, izz = (
+            _number(urdf_path, i, name, where) for name in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        )
         i_com = rot @ np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]) @ rot.T
         # parallel axis: inertia about the frame origin = about the com + m (c·c I - c cᵀ)
         j_origin = i_com + mass * (com @ com * np.eye(3) - np.outer(com, com))

@@ -53,35 +53,39 @@ def html_document(commands: Sequence, title: str = "krang-dyn") -> str:
     """
     script = meshcat_javascript().replace("</script", "<\\/script")  # cannot end the inline <script> early
     payload = json.dumps([base64.b64encode(pack(command)).decode("ascii") for command in commands])
-    return "\n".join([
-        "<!DOCTYPE html>",
-        "<html>",
-        "<head>",
-        '<meta charset="utf-8">',
-        f"<title>{html.escape(title, quote=False)}</title>",
-        "<style>html, body { margin: 0; height: 100%; overflow: hidden; } "
-        "#meshcat-pane { width: 100vw; height: 100vh; }</style>",
-        "</head>",
-        "<body>",
-        '<div id="meshcat-pane"></div>',
-        "<script>", script, "</script>",
-        "<script>",
-        "(function () {",
-        '  var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));',
-        "  window.viewer = viewer;",
-        f"  var commands = {payload};",
-        "  commands.forEach(function (text) {",
-        "    var raw = atob(text), bytes = new Uint8Array(raw.length);",
-        "    for (var i = 0; i < raw.length; i++) { bytes[i] = raw.charCodeAt(i); }",
-        "    viewer.handle_command_bytearray(bytes);",
-        "  });",
-        "  document.title = document.title + ' (ready)';",  # a marker that every command ran
-        "})();",
-        "</script>",
-        "</body>",
-        "</html>",
-        "",
-    ])
+    return "\n".join(
+        [
+            "<!DOCTYPE html>",
+            "<html>",
+            "<head>",
+            '<meta charset="utf-8">',
+            f"<title>{html.escape(title, quote=False)}</title>",
+            "<style>html, body { margin: 0; height: 100%; overflow: hidden; } "
+            "#meshcat-pane { width: 100vw; height: 100vh; }</style>",
+            "</head>",
+            "<body>",
+            '<div id="meshcat-pane"></div>',
+            "<script>",
+            script,
+            "</script>",
+            "<script>",
+            "(function () {",
+            '  var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));',
+            "  window.viewer = viewer;",
+            f"  var commands = {payload};",
+            "  commands.forEach(function (text) {",
+            "    var raw = atob(text), bytes = new Uint8Array(raw.length);",
+            "    for (var i = 0; i < raw.length; i++) { bytes[i] = raw.charCodeAt(i); }",
+            "    viewer.handle_command_bytearray(bytes);",
+            "  });",
+            "  document.title = document.title + ' (ready)';",  # a marker that every command ran
+            "})();",
+            "</script>",
+            "</body>",
+            "</html>",
+            "",
+        ]
+    )
 
 
 def animation(scene: Scene, playback: Playback, speed: float = 1.0, fps: float = 30.0) -> Any:
@@ -107,10 +111,17 @@ def animation(scene: Scene, playback: Playback, speed: float = 1.0, fps: float =
     return result
 
 
-def scene_commands(scene: Scene, playback: Playback | None = None, q: np.ndarray | None = None,
-                   speed: float = 1.0, fps: float = 30.0, camera: Camera | None = None,
-                   background: tuple[float, float, float] | None = None, grid: bool = True,
-                   repetitions: int = 1) -> list:
+def scene_commands(
+    scene: Scene,
+    playback: Playback | None = None,
+    q: np.ndarray | None = None,
+    speed: float = 1.0,
+    fps: float = 30.0,
+    camera: Camera | None = None,
+    background: tuple[float, float, float] | None = None,
+    grid: bool = True,
+    repetitions: int = 1,
+) -> list:
     """Every command of a static page: objects, camera, the first frame, then the animation.
 
     Args:
@@ -143,12 +154,23 @@ def scene_commands(scene: Scene, playback: Playback | None = None, q: np.ndarray
     return commands
 
 
-def export_html(robot: WheeledRobot, urdf_path: str | os.PathLike, path: str | os.PathLike,
-                playback: Playback | None = None, q: np.ndarray | None = None, *, speed: float = 1.0,
-                fps: float = 30.0, geometry: bool = True, ground: bool = True, opacity: float = 1.0,
-                camera: Camera | None = None,
-                background: tuple[float, float, float] | None = None, grid: bool = True,
-                repetitions: int = 1) -> Path:
+def export_html(
+    robot: WheeledRobot,
+    urdf_path: str | os.PathLike,
+    path: str | os.PathLike,
+    playback: Playback | None = None,
+    q: np.ndarray | None = None,
+    *,
+    speed: float = 1.0,
+    fps: float = 30.0,
+    geometry: bool = True,
+    ground: bool = True,
+    opacity: float = 1.0,
+    camera: Camera | None = None,
+    background: tuple[float, float, float] | None = None,
+    grid: bool = True,
+    repetitions: int = 1,
+) -> Path:
     """Write a self-contained HTML animation of ``playback`` (or a still of ``q``) to ``path``.
 
     No server is started: the page embeds meshcat's JavaScript and the scene.
@@ -158,9 +180,17 @@ def export_html(robot: WheeledRobot, urdf_path: str | os.PathLike, path: str | o
     The file is replaced atomically (:func:`krang_dyn.files.atomic_write`).  Returns the path.
     """
     scene = Scene(robot, urdf_path, geometry=geometry, ground=ground, opacity=opacity)
-    commands = scene_commands(scene, playback, q, speed=speed, fps=fps, camera=camera, background=background,
-                              grid=grid, repetitions=repetitions)
+    commands = scene_commands(
+        scene,
+        playback,
+        q,
+        speed=speed,
+        fps=fps,
+        camera=camera,
+        background=background,
+        grid=grid,
+        repetitions=repetitions,
+    )
     path = Path(path)
     write_text(path, html_document(commands, title=f"{robot.model.name or 'robot'} - krang-dyn"))
     return path
-

@@ -55,8 +55,13 @@ class Playback:
         return float(self.time[-1] - self.time[0])
 
 
-def make_playback(time_s: ArrayLike, q: ArrayLike, ground_reactions: ArrayLike | None = None,
-                  ee_wrenches: ArrayLike | None = None, nq: int | None = None) -> Playback:
+def make_playback(
+    time_s: ArrayLike,
+    q: ArrayLike,
+    ground_reactions: ArrayLike | None = None,
+    ee_wrenches: ArrayLike | None = None,
+    nq: int | None = None,
+) -> Playback:
     """Check and normalise arrays into a :class:`Playback`.
 
     Shapes are as documented there; ``(T, 6)`` ground reactions (two wheels) and ``(T, 12)``
@@ -73,18 +78,25 @@ def make_playback(time_s: ArrayLike, q: ArrayLike, ground_reactions: ArrayLike |
         raise InvalidInputError("time", "a strictly increasing series", "a series that is not")
     count = times.size
     configurations = _float_array(q, "q")
-    if configurations.ndim != 2 or configurations.shape[0] != count or (
-            nq is not None and configurations.shape[1] != nq):
+    if (
+        configurations.ndim != 2
+        or configurations.shape[0] != count
+        or (nq is not None and configurations.shape[1] != nq)
+    ):
         expected = f"({count}, {nq if nq is not None else 'nq'})"
         raise InvalidInputError("q", f"shape {expected}", f"shape {configurations.shape}")
-    ground = None if ground_reactions is None else _reshape_series(ground_reactions, count, _wheels_shape(
-        ground_reactions, 1), "ground_reactions")
+    ground = (
+        None
+        if ground_reactions is None
+        else _reshape_series(ground_reactions, count, _wheels_shape(ground_reactions, 1), "ground_reactions")
+    )
     wrenches = None if ee_wrenches is None else _reshape_series(ee_wrenches, count, (2, 6), "ee_wrenches")
     return Playback(times, configurations, ground, wrenches)
 
 
-def check_loads(ground_reactions: ArrayLike | None = None, ee_wrenches: ArrayLike | None = None
-                ) -> tuple[np.ndarray | None, np.ndarray | None]:
+def check_loads(
+    ground_reactions: ArrayLike | None = None, ee_wrenches: ArrayLike | None = None
+) -> tuple[np.ndarray | None, np.ndarray | None]:
     """Check and normalise the loads of one sample (one row of a :class:`Playback`).
 
     Args:
@@ -100,10 +112,16 @@ def check_loads(ground_reactions: ArrayLike | None = None, ee_wrenches: ArrayLik
         ValueError: wrong shapes, non-finite values.
         TypeError: non-numeric arrays.
     """
-    ground = None if ground_reactions is None else _reshape_series(
-        np.asarray(ground_reactions)[None], 1, _wheels_shape(ground_reactions, 0), "ground_reactions")[0]
-    wrenches = None if ee_wrenches is None else _reshape_series(
-        np.asarray(ee_wrenches)[None], 1, (2, 6), "ee_wrenches")[0]
+    ground = (
+        None
+        if ground_reactions is None
+        else _reshape_series(
+            np.asarray(ground_reactions)[None], 1, _wheels_shape(ground_reactions, 0), "ground_reactions"
+        )[0]
+    )
+    wrenches = (
+        None if ee_wrenches is None else _reshape_series(np.asarray(ee_wrenches)[None], 1, (2, 6), "ee_wrenches")[0]
+    )
     return ground, wrenches
 
 
@@ -167,8 +185,12 @@ def load_result(path: str | os.PathLike, nq: int | None = None, model: pin.Model
     if model is not None:
         normalized = [pin.isNormalized(model, row, NORMALIZATION_TOLERANCE) for row in playback.q]
         if not all(normalized):
-            raise InvalidInputError("path['q']", "configurations (their (cos, sin) pairs of unit norm)",
-                                    f"sample {normalized.index(False)} is not", detail=str(path))
+            raise InvalidInputError(
+                "path['q']",
+                "configurations (their (cos, sin) pairs of unit norm)",
+                f"sample {normalized.index(False)} is not",
+                detail=str(path),
+            )
     return playback
 
 
@@ -240,6 +262,7 @@ def _reshape_series(value: ArrayLike, count: int, shape: tuple[int, int], name: 
     if array.shape == (count, shape[0] * shape[1]):
         array = array.reshape(count, *shape)
     if array.shape != (count, *shape):
-        raise InvalidInputError(name, f"shape ({count}, {shape[0]}, {shape[1]}) or ({count}, "
-                                f"{shape[0] * shape[1]})", f"shape {array.shape}")
+        raise InvalidInputError(
+            name, f"shape ({count}, {shape[0]}, {shape[1]}) or ({count}, {shape[0] * shape[1]})", f"shape {array.shape}"
+        )
     return array

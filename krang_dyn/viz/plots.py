@@ -11,8 +11,12 @@ from krang_dyn.files import atomic_write
 from krang_dyn.sim.result import SimulationResult
 
 
-def plot_result(result: SimulationResult, output_dir: str | Path, pitch: str | None = None,
-                pitch_reference: np.ndarray | None = None) -> list[Path]:
+def plot_result(
+    result: SimulationResult,
+    output_dir: str | Path,
+    pitch: str | None = None,
+    pitch_reference: np.ndarray | None = None,
+) -> list[Path]:
     """Write the figures of ``result`` as PNG files into ``output_dir``; return their paths.
 
     The files: ``position.png``, ``heading.png``, ``torques.png``, ``energy.png``,
@@ -27,6 +31,7 @@ def plot_result(result: SimulationResult, output_dir: str | Path, pitch: str | N
         pitch_reference: optional equilibrium pitch over time, shape ``(N,)`` [rad].
     """
     import matplotlib
+
     matplotlib.use("Agg")  # files only; no display needed
     import matplotlib.pyplot as plt
 

@@ -108,10 +108,19 @@ class Scene:
         ValueError: no URDF at ``urdf_path``, or a scale is not positive.
     """
 
-    def __init__(self, robot: WheeledRobot, urdf_path: str | os.PathLike, *, geometry: bool = True,
-                 ground: bool = True, opacity: float = 1.0, ground_scale: float = 5e-4,
-                 wrench_scale: float = 1e-2, torque_scale: float = 2e-2,
-                 package_dirs: Sequence[str | os.PathLike] | None = None) -> None:
+    def __init__(
+        self,
+        robot: WheeledRobot,
+        urdf_path: str | os.PathLike,
+        *,
+        geometry: bool = True,
+        ground: bool = True,
+        opacity: float = 1.0,
+        ground_scale: float = 5e-4,
+        wrench_scale: float = 1e-2,
+        torque_scale: float = 2e-2,
+        package_dirs: Sequence[str | os.PathLike] | None = None,
+    ) -> None:
         if not isinstance(robot, WheeledRobot):
             raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
         urdf_path = Path(urdf_path)
@@ -132,8 +141,9 @@ class Scene:
         # URDF, which finds an installed description package's own meshes.
         if package_dirs is None:
             package_dirs = [urdf_path.resolve().parent, *urdf_path.resolve().parents]
-        self.geometry_model = pin.buildGeomFromUrdf(self.model, str(urdf_path), pin.GeometryType.VISUAL,
-                                                    package_dirs=[str(path) for path in package_dirs])
+        self.geometry_model = pin.buildGeomFromUrdf(
+            self.model, str(urdf_path), pin.GeometryType.VISUAL, package_dirs=[str(path) for path in package_dirs]
+        )
         self.geometry_data = pin.GeometryData(self.geometry_model)
         self.root = root_name(robot)
         self.shapes: list[DrawnShape | None] = [_meshcat_shape(obj) for obj in self.geometry_model.geometryObjects]
@@ -166,23 +176,38 @@ class Scene:
                     continue
                 rgba = np.asarray(obj.meshColor, dtype=float)
                 color = int(round(rgba[0] * 255)) << 16 | int(round(rgba[1] * 255)) << 8 | int(round(rgba[2] * 255))
-                commands.append(SetObject(shape.geometry, material(color, float(rgba[3]) * self.opacity),
-                                          meshcat_path(self._geometry_path(obj))))
+                commands.append(
+                    SetObject(
+                        shape.geometry,
+                        material(color, float(rgba[3]) * self.opacity),
+                        meshcat_path(self._geometry_path(obj)),
+                    )
+                )
         if self.show_ground:
-            commands.append(SetObject(g.Box([8.0, 8.0, 0.01]), material(GROUND_COLOR),
-                                      meshcat_path(f"{self.root}/ground")))
+            commands.append(
+                SetObject(g.Box([8.0, 8.0, 0.01]), material(GROUND_COLOR), meshcat_path(f"{self.root}/ground"))
+            )
         com = f"{self.root}/com"
         commands.append(SetObject(g.Sphere(0.035), material(COM_COLOR), meshcat_path(f"{com}/point")))
         commands.append(SetObject(g.Cylinder(0.004, 0.05), material(COM_COLOR), meshcat_path(f"{com}/ground")))
         commands.append(SetObject(g.Cylinder(1.0, 0.004), material(COM_COLOR, 0.7), meshcat_path(f"{com}/line")))
         for wheel in self.wheels:
-            commands.append(SetObject(g.Cylinder(0.004, 0.03), material(CONTACT_COLOR),
-                                      meshcat_path(f"{self.root}/contacts/{wheel}")))
+            commands.append(
+                SetObject(
+                    g.Cylinder(0.004, 0.03), material(CONTACT_COLOR), meshcat_path(f"{self.root}/contacts/{wheel}")
+                )
+            )
         for arrow in self._arrows.values():
-            commands.append(SetObject(g.Cylinder(1.0, _ARROW_RADIUS), material(arrow.color),
-                                      meshcat_path(arrow.path + "/shaft")))
-            commands.append(SetObject(g.Cylinder(_HEAD_LENGTH, radiusTop=0.0, radiusBottom=2 * _ARROW_RADIUS),
-                                      material(arrow.color), meshcat_path(arrow.path + "/head")))
+            commands.append(
+                SetObject(g.Cylinder(1.0, _ARROW_RADIUS), material(arrow.color), meshcat_path(arrow.path + "/shaft"))
+            )
+            commands.append(
+                SetObject(
+                    g.Cylinder(_HEAD_LENGTH, radiusTop=0.0, radiusBottom=2 * _ARROW_RADIUS),
+                    material(arrow.color),
+                    meshcat_path(arrow.path + "/head"),
+                )
+            )
         return commands
 
     def _geometry_path(self, obj: pin.GeometryObject) -> str:
@@ -190,8 +215,9 @@ class Scene:
 
     # -- one configuration -----------------------------------------------------------------
 
-    def frame(self, q: np.ndarray, ground_reactions: np.ndarray | None = None,
-              ee_wrenches: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    def frame(
+        self, q: np.ndarray, ground_reactions: np.ndarray | None = None, ee_wrenches: np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
         """Transforms of every drawn object at ``q``: ``{meshcat path: 4x4 matrix}``.
 
         The matrices may contain a scale (arrow shafts, the centre of mass
@@ -206,15 +232,19 @@ class Scene:
         q = self.robot.check_configuration(q)
         model, data = self.model, self.data
         if ground_reactions is not None and np.shape(ground_reactions) != (len(self.wheels), 3):
-            raise InvalidInputError("ground_reactions", f"shape ({len(self.wheels)}, 3): one row per wheel",
-                                    f"shape {np.shape(ground_reactions)}")
+            raise InvalidInputError(
+                "ground_reactions",
+                f"shape ({len(self.wheels)}, 3): one row per wheel",
+                f"shape {np.shape(ground_reactions)}",
+            )
         pin.computeJointJacobians(model, data, q)  # the placements, and the wheels' axes
         pin.updateFramePlacements(model, data)
         transforms = {}
         if self.show_geometry:
             pin.updateGeometryPlacements(model, data, self.geometry_model, self.geometry_data)
-            for obj, placement, shape in zip(self.geometry_model.geometryObjects, self.geometry_data.oMg,
-                                             self.shapes, strict=True):
+            for obj, placement, shape in zip(
+                self.geometry_model.geometryObjects, self.geometry_data.oMg, self.shapes, strict=True
+            ):
                 if shape is not None:
                     transforms[self._geometry_path(obj)] = placement.homogeneous @ shape.correction
         com = pin.centerOfMass(model, data, q, False)
@@ -269,8 +299,9 @@ class Scene:
 
     # -- time series -------------------------------------------------------------------------
 
-    def frames(self, playback: Playback, speed: float = 1.0, fps: float = 30.0
-               ) -> Iterator[tuple[float, dict[str, np.ndarray]]]:
+    def frames(
+        self, playback: Playback, speed: float = 1.0, fps: float = 30.0
+    ) -> Iterator[tuple[float, dict[str, np.ndarray]]]:
         """Transforms of each frame of :func:`~krang_dyn.viz.playback.samples`.
 
         Yields:
@@ -385,13 +416,17 @@ class Camera:
         # The camera object lives in meshcat's "rotated" frame (y up): world (x, y, z) is (x, z, -y) there.
         local = [float(offset[0]), float(offset[2]), float(-offset[1])]
         shift = _translation(-np.asarray(self.target, dtype=float))
-        return [SetTransform(shift, _path_root("meshcat")), SetTransform(shift, _path_root("Grid")),
-                SetTransform(shift, _path_root("Axes")),
-                SetProperty("position", local, _path_root("Cameras/default/rotated/<object>"))]
+        return [
+            SetTransform(shift, _path_root("meshcat")),
+            SetTransform(shift, _path_root("Grid")),
+            SetTransform(shift, _path_root("Axes")),
+            SetProperty("position", local, _path_root("Cameras/default/rotated/<object>")),
+        ]
 
 
-def view_commands(camera: Camera | None = None, background: tuple[float, float, float] | None = None,
-                  grid: bool = True) -> list:
+def view_commands(
+    camera: Camera | None = None, background: tuple[float, float, float] | None = None, grid: bool = True
+) -> list:
     """Commands for the view: the camera, the background and meshcat's grid and axes.
 
     Args:
@@ -409,10 +444,13 @@ def view_commands(camera: Camera | None = None, background: tuple[float, float, 
         color = [float(c) for c in background]
         if len(color) != 3 or not all(0.0 <= c <= 1.0 for c in color):
             raise InvalidInputError("background", "an RGB triple in [0, 1]", repr(background))
-        commands += [SetProperty("top_color", color, _path_root("Background")),
-                     SetProperty("bottom_color", color, _path_root("Background"))]
+        commands += [
+            SetProperty("top_color", color, _path_root("Background")),
+            SetProperty("bottom_color", color, _path_root("Background")),
+        ]
     if not grid:
-        commands += [SetProperty("visible", False, _path_root("Grid")),
-                     SetProperty("visible", False, _path_root("Axes"))]
+        commands += [
+            SetProperty("visible", False, _path_root("Grid")),
+            SetProperty("visible", False, _path_root("Axes")),
+        ]
     return commands
-

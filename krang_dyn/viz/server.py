@@ -70,10 +70,20 @@ class Viewer:
         ViewerError: the server ended, did not answer or refused a command.
     """
 
-    def __init__(self, robot: WheeledRobot, urdf_path: str | os.PathLike, *, geometry: bool = True,
-                 ground: bool = True, opacity: float = 1.0, camera: Camera | None = None,
-                 background: tuple[float, float, float] | None = None, grid: bool = True,
-                 startup_timeout: float = 30.0, reply_timeout: float = 30.0) -> None:
+    def __init__(
+        self,
+        robot: WheeledRobot,
+        urdf_path: str | os.PathLike,
+        *,
+        geometry: bool = True,
+        ground: bool = True,
+        opacity: float = 1.0,
+        camera: Camera | None = None,
+        background: tuple[float, float, float] | None = None,
+        grid: bool = True,
+        startup_timeout: float = 30.0,
+        reply_timeout: float = 30.0,
+    ) -> None:
         self.reply_timeout = checks.positive(reply_timeout, "reply_timeout")
         self.scene = Scene(robot, urdf_path, geometry=geometry, ground=ground, opacity=opacity)
         self._process, self.zmq_url, self.url = _start_server(startup_timeout)
@@ -96,8 +106,9 @@ class Viewer:
         """The server has ended and the socket is closed."""
         return self._process.poll() is not None and self._socket is None
 
-    def display(self, q: np.ndarray, ground_reactions: ArrayLike | None = None,
-                ee_wrenches: ArrayLike | None = None) -> None:
+    def display(
+        self, q: np.ndarray, ground_reactions: ArrayLike | None = None, ee_wrenches: ArrayLike | None = None
+    ) -> None:
         """Show configuration ``q`` (shape ``(nq,)``) with optional loads.
 
         Args:
@@ -133,8 +144,9 @@ class Viewer:
         """Send ``playback`` as a meshcat animation: the browser plays it (with its own controls)."""
         from meshcat.commands import SetAnimation
 
-        self._send_all([SetAnimation(animation(self.scene, playback, speed, fps), play=True,
-                                     repetitions=int(repetitions))])
+        self._send_all(
+            [SetAnimation(animation(self.scene, playback, speed, fps), play=True, repetitions=int(repetitions))]
+        )
 
     def static_html(self) -> str:
         """The server's current scene as a self-contained HTML page (meshcat's export)."""
@@ -158,11 +170,11 @@ class Viewer:
     def _send_all(self, commands: Sequence) -> None:
         for command in commands:
             data = command.lower()
-            reply = self._request([data["type"].encode("utf-8"), data.get("path", "").encode("utf-8"),
-                                   pack(command)])
+            reply = self._request([data["type"].encode("utf-8"), data.get("path", "").encode("utf-8"), pack(command)])
             if reply != b"ok":
-                raise ViewerError(f"refused a {data['type']} command: {reply[:300].decode('utf-8', 'replace')}",
-                                  self.zmq_url)
+                raise ViewerError(
+                    f"refused a {data['type']} command: {reply[:300].decode('utf-8', 'replace')}", self.zmq_url
+                )
 
     def _request(self, frames: list[bytes]) -> bytes:
         """Send one request and return the reply.
@@ -193,8 +205,11 @@ class Viewer:
     def _check_running(self) -> None:
         status = self._process.poll()
         if status is not None:
-            raise ViewerError(f"the server process {self._process.pid} has ended (exit status {status}); open a new "
-                              "Viewer", self.zmq_url, status)
+            raise ViewerError(
+                f"the server process {self._process.pid} has ended (exit status {status}); open a new Viewer",
+                self.zmq_url,
+                status,
+            )
 
 
 def _connect(zmq_url: str) -> Any:
@@ -225,9 +240,13 @@ def _start_server(timeout: float) -> tuple[subprocess.Popen, str, str]:
         RuntimeError: the child exited or was silent for ``timeout`` s (with its stderr).
     """
     errors = tempfile.TemporaryFile()
-    process = subprocess.Popen([sys.executable, "-u", "-m", "krang_dyn.viz.server", "--serve"],
-                               stdout=subprocess.PIPE, stderr=errors, stdin=subprocess.DEVNULL,
-                               start_new_session=True)
+    process = subprocess.Popen(
+        [sys.executable, "-u", "-m", "krang_dyn.viz.server", "--serve"],
+        stdout=subprocess.PIPE,
+        stderr=errors,
+        stdin=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     _LIVE.add(process)
     addresses: dict[str, str] = {}
     deadline = time.monotonic() + timeout
@@ -329,11 +348,16 @@ def _serve() -> None:
 
     class LoopbackBridge(zmqserver.ZMQWebSocketBridge):
         def make_app(self):
-            app = tornado.web.Application([
-                (r"/static/(.*)", zmqserver.StaticFileHandlerNoCache,
-                 {"path": zmqserver.VIEWER_ROOT, "default_filename": zmqserver.VIEWER_HTML}),
-                (r"/", BrowserHandler, {"bridge": self}),
-            ])
+            app = tornado.web.Application(
+                [
+                    (
+                        r"/static/(.*)",
+                        zmqserver.StaticFileHandlerNoCache,
+                        {"path": zmqserver.VIEWER_ROOT, "default_filename": zmqserver.VIEWER_HTML},
+                    ),
+                    (r"/", BrowserHandler, {"bridge": self}),
+                ]
+            )
             listen = app.listen
 
             def loopback_listen(port, address=None, **kwargs):

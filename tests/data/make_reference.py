@@ -52,9 +52,15 @@ def reference(route: str = "a") -> dict[str, np.ndarray]:
     """The arrays of the reference file, computed now by the given symbolic route."""
     names, coords, u = states()
     terms = symbolic.numeric_model(TREE, route).terms(coords, u)
-    return {"state_names": np.array(names), "coordinate_names": np.array(TREE.coordinates),
-            "speed_names": np.array(TREE.speeds), "torque_names": np.array(TREE.torques),
-            "coords": np.array([[c[k] for k in TREE.coordinates] for c in coords]), "u": u, **terms}
+    return {
+        "state_names": np.array(names),
+        "coordinate_names": np.array(TREE.coordinates),
+        "speed_names": np.array(TREE.speeds),
+        "torque_names": np.array(TREE.torques),
+        "coords": np.array([[c[k] for k in TREE.coordinates] for c in coords]),
+        "u": u,
+        **terms,
+    }
 
 
 def main() -> None:

@@ -107,8 +107,9 @@ class JointLimits:
         InvalidInputError: a joint has more than one configuration coordinate.
     """
 
-    def __init__(self, layout: ControlLayout, model: pin.Model, horizon: float, braking: float, period: float,
-                 n_speeds: int) -> None:
+    def __init__(
+        self, layout: ControlLayout, model: pin.Model, horizon: float, braking: float, period: float, n_speeds: int
+    ) -> None:
         self.horizon, self.braking, self.period = horizon, braking, period
         self.joints = np.array(layout.joints, dtype=int)
         self.size = len(self.joints)

@@ -106,11 +106,21 @@ class WholeBodyController:
         NoEquilibriumError: the posture has no balancing pitch.
     """
 
-    def __init__(self, robot: WheeledRobot, posture: Mapping[str, float] | None = None, *, period: float = 1e-3,
-                 torque_limits: npt.ArrayLike | None = None, mu: float = DEFAULT_FRICTION,
-                 normal_margin: float | None = None, limit_horizon: float = 0.05, limit_braking: float = 20.0,
-                 sensors: Sequence[WrenchSource] = (), reach_speed: float = 0.25,
-                 drive_acceleration: float = 0.4) -> None:
+    def __init__(
+        self,
+        robot: WheeledRobot,
+        posture: Mapping[str, float] | None = None,
+        *,
+        period: float = 1e-3,
+        torque_limits: npt.ArrayLike | None = None,
+        mu: float = DEFAULT_FRICTION,
+        normal_margin: float | None = None,
+        limit_horizon: float = 0.05,
+        limit_braking: float = 20.0,
+        sensors: Sequence[WrenchSource] = (),
+        reach_speed: float = 0.25,
+        drive_acceleration: float = 0.4,
+    ) -> None:
         self.robot = robot
         self.balancing = robot.unactuated_speed is not None
         """True for a robot balancing on its wheels (a passive pitch); False for a rigid
@@ -120,8 +130,11 @@ class WholeBodyController:
         self.mu = checks.positive(mu, "mu")
         mass = sum(inertia.mass for inertia in robot.model.inertias)
         gravity = -robot.model.gravity.linear[2]
-        self.normal_margin = min(DEFAULT_NORMAL_MARGIN, NORMAL_MARGIN_SHARE * mass * gravity / robot.n_wheels) \
-            if normal_margin is None else checks.real(normal_margin, "normal_margin")
+        self.normal_margin = (
+            min(DEFAULT_NORMAL_MARGIN, NORMAL_MARGIN_SHARE * mass * gravity / robot.n_wheels)
+            if normal_margin is None
+            else checks.real(normal_margin, "normal_margin")
+        )
         self.limit_horizon = checks.positive(limit_horizon, "limit_horizon")
         self.limit_braking = checks.positive(limit_braking, "limit_braking")
         self.reach_speed = checks.positive(reach_speed, "reach_speed")
@@ -130,14 +143,18 @@ class WholeBodyController:
         self.layout = control_layout(robot)
         """Where the controller finds the base speeds, joints and motors (a :class:`ControlLayout`)."""
         n, m = robot.n_speeds, robot.n_torques
-        self.torque_limits = self._default_torque_limits() if torque_limits is None else \
-            checks.vector(torque_limits, m, "torque_limits")
+        self.torque_limits = (
+            self._default_torque_limits() if torque_limits is None else checks.vector(torque_limits, m, "torque_limits")
+        )
         if (self.torque_limits <= 0).any():
             raise InvalidInputError("torque_limits", "entries > 0", self.torque_limits.tolist())
 
         if robot.layout.heading is None:
-            raise InvalidInputError("robot", "a robot with a heading speed (turning on its wheels)",
-                                    f"{robot.name!r} with speeds {robot.speed_names}")
+            raise InvalidInputError(
+                "robot",
+                "a robot with a heading speed (turning on its wheels)",
+                f"{robot.name!r} with speeds {robot.speed_names}",
+            )
         self._state = TickState(robot, self.layout)
         self.equilibrium: Equilibrium | None = None
         """The posture's balancing configuration (None on a rigid chassis)."""
@@ -147,8 +164,9 @@ class WholeBodyController:
         if self.balancing:
             self.equilibrium = find_equilibrium(robot, self.posture)
             q = self.equilibrium.q
-            model_gain = wheel_lqr(wheel_state_model(robot, self.equilibrium), period=self.period,
-                                   torque_scale=wheel_torque_scale(robot)).gain
+            model_gain = wheel_lqr(
+                wheel_state_model(robot, self.equilibrium), period=self.period, torque_scale=wheel_torque_scale(robot)
+            ).gain
             # The model's wheel states are position_map's of the chart displacement, the law's its
             # own measures (the lean for the pitch): P R^-1 carries the one onto the other.
             free = wheel_speeds(robot)
@@ -174,8 +192,11 @@ class WholeBodyController:
         self._height: HeightTask | None = None
         n_wheels = self._state.n_wheels
         self._constraints: tuple[Constraint, ...] = (
-            NoLiftOff(self.normal_margin, n_wheels), Friction(self.mu, n_wheels), TorqueLimits(self.torque_limits),
-            JointLimits(self.layout, robot.model, self.limit_horizon, self.limit_braking, self.period, n))
+            NoLiftOff(self.normal_margin, n_wheels),
+            Friction(self.mu, n_wheels),
+            TorqueLimits(self.torque_limits),
+            JointLimits(self.layout, robot.model, self.limit_horizon, self.limit_braking, self.period, n),
+        )
         self._qp = WholeBodyQP(n, self._state.n_equalities, sum(constraint.size for constraint in self._constraints))
         self.last: Tick | None = None
 
@@ -216,8 +237,14 @@ class WholeBodyController:
             duration = checks.positive(duration, "duration")
         earlier = self._frames.get(name)
         self._pushes.pop(name, None)
-        self._frames[name] = FrameTask(name, index, target=target, duration=duration, reach_speed=self.reach_speed,
-                                       rotation=None if earlier is None else earlier.rotation)
+        self._frames[name] = FrameTask(
+            name,
+            index,
+            target=target,
+            duration=duration,
+            reach_speed=self.reach_speed,
+            rotation=None if earlier is None else earlier.rotation,
+        )
 
     def push(self, frame: str, force: npt.ArrayLike) -> None:
         """Make ``frame`` apply ``force`` (shape ``(3,)`` [N], world axes) on the environment.
@@ -263,8 +290,11 @@ class WholeBodyController:
         q = self.start_configuration if self._state.tick == 0 else self._state.q
         vertical = self.robot.core.frame_jacobian(q, self._state.root_frame, WORLD)[2]
         if np.abs(vertical).max() <= 1e-9:
-            raise InvalidInputError("robot", "a robot whose root link can move vertically (a wheel-legged robot)",
-                                    f"{self.robot.name!r}, whose {self.robot.root} root stays at its height")
+            raise InvalidInputError(
+                "robot",
+                "a robot whose root link can move vertically (a wheel-legged robot)",
+                f"{self.robot.name!r}, whose {self.robot.root} root stays at its height",
+            )
         self._height = HeightTask(self._state.root_frame, height, duration, HEIGHT_SPEED)
 
     @property
@@ -295,13 +325,25 @@ class WholeBodyController:
         t = checks.real(t, "t")
         state.update(t, q, u, self._expected_wrenches(t, q, u))
         self._reference.advance(state)
-        tasks = (*self._motion_tasks, *self._frames.values(), *self._pushes.values(),
-                 *(() if self._height is None else (self._height,)), self._posture_task)
+        tasks = (
+            *self._motion_tasks,
+            *self._frames.values(),
+            *self._pushes.values(),
+            *(() if self._height is None else (self._height,)),
+            self._posture_task,
+        )
         udot = self._qp.solve(state, tasks, self._constraints)
         tau = state.torques(udot)
         law = self._law
-        self.last = Tick(t, udot, tau.copy(), state.ground_forces(udot)[:, 2], self._qp.iterations,
-                         math.nan if law is None else law.lean, math.nan if law is None else law.lean_target)
+        self.last = Tick(
+            t,
+            udot,
+            tau.copy(),
+            state.ground_forces(udot)[:, 2],
+            self._qp.iterations,
+            math.nan if law is None else law.lean,
+            math.nan if law is None else law.lean_target,
+        )
         return tau
 
     def _expected_wrenches(self, t: float, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:

@@ -47,8 +47,7 @@ class DriveReference:
             self.speed += min(max(speed - self.speed, -step), step)
             self.heading_rate += min(max(heading_rate - self.heading_rate, -step), step)
             self.heading += self.heading_rate * dt
-            self.position = self.position + self.speed * dt * np.array([math.cos(self.heading),
-                                                                        math.sin(self.heading)])
+            self.position = self.position + self.speed * dt * np.array([math.cos(self.heading), math.sin(self.heading)])
         self._last_t = state.t
 
     def errors(self, state: TickState) -> tuple[float, float, float, float]:
@@ -60,8 +59,12 @@ class DriveReference:
         assert self.position is not None  # advance() runs first every tick
         e_x, base, target = state.forward_axis, state.base_position, self.position
         along = float((base[0] - target[0]) * e_x[0] + (base[1] - target[1]) * e_x[1])
-        return (along, wrap_angle(state.heading - self.heading), state.forward_speed - self.speed,
-                state.heading_rate - self.heading_rate)
+        return (
+            along,
+            wrap_angle(state.heading - self.heading),
+            state.forward_speed - self.speed,
+            state.heading_rate - self.heading_rate,
+        )
 
 
 def lean(state: TickState) -> tuple[float, float]:
@@ -106,8 +109,9 @@ class BalanceLaw:
             shape ``(n_wheels,)`` [1/m] (the forward row of ``B`` at the wheel torques).
     """
 
-    def __init__(self, gain: np.ndarray, reference: DriveReference, mass: float, gravity: float,
-                 forward_input: np.ndarray) -> None:
+    def __init__(
+        self, gain: np.ndarray, reference: DriveReference, mass: float, gravity: float, forward_input: np.ndarray
+    ) -> None:
         self.gain = gain
         self.reference = reference
         self.weight = mass * gravity
@@ -162,5 +166,8 @@ def minimum_jerk(time: float, duration: float) -> tuple[float, float, float]:
     if time >= duration:
         return 1.0, 0.0, 0.0
     s = max(time, 0.0) / duration
-    return (s**3 * (10 - 15 * s + 6 * s**2), 30 * s**2 * (1 - s) ** 2 / duration,
-            60 * s * (1 - s) * (1 - 2 * s) / duration**2)
+    return (
+        s**3 * (10 - 15 * s + 6 * s**2),
+        30 * s**2 * (1 - s) ** 2 / duration,
+        60 * s * (1 - s) * (1 - 2 * s) / duration**2,
+    )

@@ -38,10 +38,16 @@ class WholeBodyQP:
         self.dimensions = (n_speeds, n_equalities, n_inequalities)
         self._qp = self._new()
         self._initialized = False
-        self._C, self._low, self._high = np.zeros((n_inequalities, n_speeds)), np.zeros(n_inequalities), \
-            np.zeros(n_inequalities)
-        self._rows, self._targets, self._weights = np.zeros((4 * n_speeds, n_speeds)), np.zeros(4 * n_speeds), \
-            np.zeros(4 * n_speeds)
+        self._C, self._low, self._high = (
+            np.zeros((n_inequalities, n_speeds)),
+            np.zeros(n_inequalities),
+            np.zeros(n_inequalities),
+        )
+        self._rows, self._targets, self._weights = (
+            np.zeros((4 * n_speeds, n_speeds)),
+            np.zeros(4 * n_speeds),
+            np.zeros(4 * n_speeds),
+        )
 
     @property
     def iterations(self) -> int:
@@ -80,13 +86,20 @@ class WholeBodyQP:
         qp.solve()
         info, x = qp.results.info, qp.results.x
         residual = float(info.pri_res)
-        if info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED or not np.isfinite(x).all() \
-                or residual > PRIMAL_TOLERANCE:
+        if (
+            info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+            or not np.isfinite(x).all()
+            or residual > PRIMAL_TOLERANCE
+        ):
             status = str(info.status).split(".")[-1]
             self._qp, self._initialized = self._new(), False
-            raise InfeasibleControlError("the whole-body QP has no solution within the constraints "
-                                         "(dynamics, torque and joint limits, wheel contacts)", state.t, status,
-                                         residual)
+            raise InfeasibleControlError(
+                "the whole-body QP has no solution within the constraints "
+                "(dynamics, torque and joint limits, wheel contacts)",
+                state.t,
+                status,
+                residual,
+            )
         return x.copy()
 
     def _grow(self, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

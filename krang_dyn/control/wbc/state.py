@@ -72,8 +72,15 @@ def control_layout(robot: WheeledRobot) -> ControlLayout:
     """The robot's :class:`ControlLayout`: its speed layout, with each joint speed's Pinocchio joint."""
     layout = robot.layout
     joint_ids = tuple(int(robot.joint_coordinate_ids[robot.speed_names[k]]) for k in layout.joints)
-    return ControlLayout(layout.forward, layout.heading, layout.pitch, layout.joints, joint_ids,
-                         layout.joint_torques, layout.wheel_torques)
+    return ControlLayout(
+        layout.forward,
+        layout.heading,
+        layout.pitch,
+        layout.joints,
+        joint_ids,
+        layout.joint_torques,
+        layout.wheel_torques,
+    )
 
 
 class FrameState(NamedTuple):
@@ -124,15 +131,17 @@ class TickState:
         # with the singular value of E below which a direction carries no force in their dynamics.
         self._set_aside = getattr(robot.core, "set_aside_constraints", None)
         self._force_tolerance = max(float(getattr(robot.core, "rank_tolerance", 0.0)), SET_ASIDE_TOLERANCE)
-        n_set_aside = 0 if self._set_aside is None else \
-            len(self._set_aside(robot.configuration(), np.zeros(robot.n_speeds))[0])
+        n_set_aside = (
+            0 if self._set_aside is None else len(self._set_aside(robot.configuration(), np.zeros(robot.n_speeds))[0])
+        )
         self.n_equalities = robot.n_speeds - robot.n_torques + n_set_aside
         """Rows of :attr:`equality_matrix` (those a tick does not need are zero)."""
         self.equality_matrix = np.zeros((self.n_equalities, robot.n_speeds))
         self.equality_vector = np.zeros(self.n_equalities)
         # Placements through frames: reading data.oMi[j] from Python costs several microseconds.
-        self._wheel_frames = tuple(robot.model.getFrameId(robot.model.names[j], pin.FrameType.JOINT)
-                                   for j in robot.wheel_joint_ids)
+        self._wheel_frames = tuple(
+            robot.model.getFrameId(robot.model.names[j], pin.FrameType.JOINT) for j in robot.wheel_joint_ids
+        )
         self.root_frame = robot.model.getFrameId(robot.model.names[1], pin.FrameType.JOINT)
         """Frame id of the root joint's frame (the root link's placement)."""
         self._input_matrix: np.ndarray | None = None
@@ -186,8 +195,9 @@ class TickState:
         self.forward_speed = float(axle_velocity[0] * self.forward_axis[0] + axle_velocity[1] * self.forward_axis[1])
         self.heading_rate = float(pin.getFrameVelocity(model, data, self.root_frame, WORLD).angular[2])
 
-    def _torque_map(self, B: np.ndarray, q: np.ndarray, u: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+    def _torque_map(
+        self, B: np.ndarray, q: np.ndarray, u: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
         """``B'^+``'s torque rows, ``N^T`` (orthonormal rows, ``N^T B' = 0``), and the set-aside rows.
 
         The set-aside rows as unit rows ``V`` and targets ``v``, ``V udot = v``, or ``(None, ...)``
@@ -207,8 +217,9 @@ class TickState:
         return self._pseudo_inverse, self._unactuated, None, np.zeros(0)
 
     @staticmethod
-    def _with_set_aside(B: np.ndarray, directions: np.ndarray, target: np.ndarray
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _with_set_aside(
+        B: np.ndarray, directions: np.ndarray, target: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`_torque_map` where the set-aside rows act along ``directions`` (unit rows).
 
         Where a set-aside force is one the motors can also give (``V^T`` in the range of ``B``:

@@ -77,8 +77,9 @@ class CenterOfMassTask:
             ``(n_wheels,)``, largest entry magnitude 1 (Krang's: the sum, ``(1, 1)``).
     """
 
-    def __init__(self, law: BalanceLaw, layout: ControlLayout, n_torques: int, combination: np.ndarray,
-                 weight: float = BALANCE) -> None:
+    def __init__(
+        self, law: BalanceLaw, layout: ControlLayout, n_torques: int, combination: np.ndarray, weight: float = BALANCE
+    ) -> None:
         self.law = law
         self.combination = combination
         self._row = np.zeros((1, n_torques))  # tau -> the combination / s
@@ -108,8 +109,15 @@ class DriveTask:
             shape ``(n_wheels,)``, largest entry magnitude 1.
     """
 
-    def __init__(self, reference: DriveReference, layout: ControlLayout, n_speeds: int, n_torques: int,
-                 law: BalanceLaw | None = None, combination: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        reference: DriveReference,
+        layout: ControlLayout,
+        n_speeds: int,
+        n_torques: int,
+        law: BalanceLaw | None = None,
+        combination: np.ndarray | None = None,
+    ) -> None:
         self.reference = reference
         self.law = law
         if law is None:
@@ -152,9 +160,16 @@ class FrameTask:
 
     kp, kd = 100.0, 20.0
 
-    def __init__(self, frame: str, frame_id: int, target: np.ndarray | None = None, duration: float | None = None,
-                 reach_speed: float = 0.25, rotation: np.ndarray | None = None,
-                 free_direction: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        frame: str,
+        frame_id: int,
+        target: np.ndarray | None = None,
+        duration: float | None = None,
+        reach_speed: float = 0.25,
+        rotation: np.ndarray | None = None,
+        free_direction: np.ndarray | None = None,
+    ) -> None:
         self.frame, self.frame_id = frame, frame_id
         self.target, self.duration, self.reach_speed = target, duration, reach_speed
         self.rotation = rotation
@@ -188,8 +203,9 @@ class FrameTask:
             assert self.duration is not None  # set above
             s, s_dot, s_ddot = minimum_jerk(state.t - self.start_time, self.duration)
             span = self.target - self.start
-            acceleration[:3] = (s_ddot * span + kp * (self.start + s * span - position)
-                                + kd * (s_dot * span - velocity[:3]))
+            acceleration[:3] = (
+                s_ddot * span + kp * (self.start + s * span - position) + kd * (s_dot * span - velocity[:3])
+            )
         acceleration -= frame.drift
         if self._select is None:
             return frame.jacobian, acceleration, self._weights
@@ -228,8 +244,12 @@ class HeightTask:
         assert self.duration is not None  # set above
         s, s_dot, s_ddot = minimum_jerk(state.t - self.start_time, self.duration)
         span = self.height - self.start
-        acceleration = (s_ddot * span + self.kp * (self.start + s * span - height) + self.kd * (s_dot * span - rate)
-                        - float(frame.drift[2]))
+        acceleration = (
+            s_ddot * span
+            + self.kp * (self.start + s * span - height)
+            + self.kd * (s_dot * span - rate)
+            - float(frame.drift[2])
+        )
         return frame.jacobian[2:3], np.array([acceleration]), self._weights
 
 
@@ -301,4 +321,3 @@ class PostureTask:
         """One row per joint: its acceleration."""
         accelerations = self.kp * (self.target - state.q[self.q_index]) - self.kd * state.u[self.joints]
         return self._rows, accelerations, self._weights
-
