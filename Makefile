@@ -55,7 +55,7 @@ lint: $(VENV)/.lint
 docs: $(VENV)/.docs
 	$(PY) -m sphinx -W --keep-going -b html docs docs/_build/html
 
-# The pages of docs/ whose figures are measured (tests/test_generated_pages.py checks them).
+# The pages of docs/ whose figures are measured (tests/package/test_generated_pages.py checks them).
 pages: $(STAMP)
 	$(PY) scripts/write_balance_page.py
 

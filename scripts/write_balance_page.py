@@ -1,7 +1,7 @@
 """Write docs/balance.md: the whole-body linearization of Krang against an idealized lumped pendulum.
 
 Every figure on the page is computed here, now; nothing is typed by hand.
-``tests/test_generated_pages.py`` fails when the committed page differs from
+``tests/package/test_generated_pages.py`` fails when the committed page differs from
 what this script writes.  Run ``python scripts/write_balance_page.py``
 (``--check`` exits 1 instead of writing when the page is stale).
 """
@@ -127,7 +127,7 @@ def render(rows: list[Row], n_states: int) -> str:
     scales = DEFAULT_STATE_SCALES
     return f"""# Balance: the whole-body linearization against an idealized lumped pendulum
 
-<!-- Written by scripts/write_balance_page.py; do not edit by hand (tests/test_generated_pages.py checks it). -->
+<!-- Written by scripts/write_balance_page.py; do not edit by hand (tests/package/test_generated_pages.py checks it). -->
 
 Every figure below is computed by `scripts/write_balance_page.py` from
 `krang_dyn.analysis.equilibrium`, `krang_dyn.analysis.linearization` and `krang_dyn.control.gains`,

@@ -1,4 +1,4 @@
-"""Scenario parts that fail the way a cluster fails, for tests/test_sweep.py (importable by Dask workers).
+"""Scenario parts that fail the way a cluster fails, for tests/sweep/test_sweep.py (importable by Dask workers).
 
 Each wraps a scenario's robot factory (``params -> WheeledRobot``) with
 :func:`functools.partial`, and for the runs it picks (a parameter's value above a

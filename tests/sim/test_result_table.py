@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
@@ -21,31 +20,12 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-import krang
 from krang_dyn.errors import InvalidInputError
-from krang_dyn.sim.events import Event
 from krang_dyn.sim.result import PARQUET_METADATA, SERIES, load_result
-from krang_dyn.sim.simulate import simulate
 from krang_dyn.viz import playback as playbacks
-from tests.test_result_files import LONG, _assert_equal
+from tests.sim.conftest import LONG, assert_results_equal
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def result(robot):
-    run = simulate(robot, robot.configuration(krang.POSES["home"]), duration=0.01, progress=False)
-    n = len(run.t)
-    rng = np.random.default_rng(5)
-    return dataclasses.replace(
-        run,
-        environment_wrenches={"torso": rng.normal(size=(n, 6)), "base": rng.normal(size=(n, 6))},
-        events=[
-            Event("slip", 0.004, LONG, "left", 0.7),
-            Event("diverged", 0.009, "speed", "state", math.inf),
-            Event("fall", 0.01, "x", "pitch"),
-        ],
-    )
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -61,14 +41,14 @@ def files(result, tmp_path_factory) -> dict[str, Path]:
 def test_parquet_comes_back_equal_field_for_field_as_npz_does(result, files):
     assert files["parquet"].suffix == ".parquet"
     from_parquet, from_npz = load_result(files["parquet"]), load_result(files["npz"])
-    _assert_equal(from_parquet, result)
-    _assert_equal(from_parquet, from_npz)
+    assert_results_equal(from_parquet, result)
+    assert_results_equal(from_parquet, from_npz)
 
 
 def test_the_format_is_told_by_the_bytes_not_the_name(result, files, tmp_path):
     disguised = tmp_path / "run.npz"
     disguised.write_bytes(files["parquet"].read_bytes())
-    _assert_equal(load_result(disguised), result)
+    assert_results_equal(load_result(disguised), result)
 
 
 def test_the_dataframe_is_what_pandas_reads_from_the_parquet_and_the_csv(result, files):
@@ -165,7 +145,7 @@ def test_content_a_parquet_file_may_not_hold_is_refused_naming_the_field(files, 
 
 def test_the_untouched_rewrite_loads(result, files, tmp_path):
     """Negative control of the edits above: the same rewrite without an edit gives the result back."""
-    _assert_equal(load_result(_rewritten(files, tmp_path)), result)
+    assert_results_equal(load_result(_rewritten(files, tmp_path)), result)
 
 
 def test_a_parquet_file_of_another_kind_or_damaged_is_refused(result, files, tmp_path):

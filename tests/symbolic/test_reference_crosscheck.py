@@ -14,7 +14,7 @@ import pytest
 krang = pytest.importorskip("krang")
 pin = pytest.importorskip("pinocchio")
 
-DATA = Path(__file__).with_name("data") / "reference_terms.npz"
+DATA = Path(__file__).resolve().parents[1] / "data" / "reference_terms.npz"
 TOLERANCE = 1e-9
 
 

@@ -4,7 +4,7 @@ References this code did not produce: Pinocchio's own constrained dynamics
 (pin.forwardDynamics, KKT) with the rolling constraints written out here in
 world axes from the tire frame, finite differences of G and of the potential,
 the rolling rim's kinematics and the constant-S model of Krang (runs through the simulator:
-tests/test_simulation_wheel_legged.py).
+tests/sim/test_simulation_wheel_legged.py).
 """
 
 from __future__ import annotations

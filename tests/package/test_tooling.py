@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 
 
@@ -42,7 +42,9 @@ def test_pre_commit_runs_make_lint_and_ruff_format_with_the_lint_extras_tools():
     commands = _make_lint_commands()
     assert commands, "make lint runs nothing"
     for command in commands:
-        words = [word for word in command.split() if word != "."]  # make lint passes the tree, a hook its files
+        # make lint passes the tree, a hook its files; a formatting hook rewrites them and pre-commit
+        # fails on the change, which is make lint's `--check`
+        words = [word for word in command.split() if word not in {".", "--check"}]
         assert any(entry[: len(words)] == words for entry in entries), f"no hook runs `{command}`"
     assert hooks["ruff-format"]["entry"].split()[:2] == ["ruff", "format"]
     distributions = {"ruff": "ruff", "mypy": "mypy", "lint-imports": "import-linter"}

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = sorted(str(p.parent.relative_to(ROOT)) for p in ROOT.glob("krang*/**/__init__.py"))
 
 

@@ -28,7 +28,7 @@ from krang_dyn.model import urdf as urdf_module
 from krang_dyn.model.urdf import check_structure, load_description
 from tests.third_party import ROBOTS, load_centauro, load_upkie, robot_path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _source(robot: str) -> Path:

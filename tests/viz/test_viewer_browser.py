@@ -32,7 +32,7 @@ from tests.pixels import geometry_points, project
 
 WIDTH, HEIGHT = 800, 600
 WHITE = (1.0, 1.0, 1.0)
-DOCS_SCREENSHOT = Path(__file__).resolve().parents[1] / "docs" / "viewer.png"
+DOCS_SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "viewer.png"
 # Pixels whose summed |RGB difference| from the background exceeds this differ from it.
 COLOR_TOLERANCE = 40
 INSIDE_MIN = 0.25  # the robot's boxes and wheels fill well over half of their box; markers alone ~3 %

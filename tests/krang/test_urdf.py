@@ -17,7 +17,7 @@ import yourdfpy
 
 import krang
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GENERATOR = ROOT / "scripts" / "generate_urdf.py"
 
 L1, L2, L3, L4, L5, L6, L7, L8, L9 = 0.499, 0.091, 0.584, 0.1088, 0.0845, 0.2823, 0.328, 0.2765, 0.200
@@ -209,7 +209,7 @@ def test_a_figure_without_a_source_is_refused(tmp_path):
 
 def test_the_urdf_sits_at_the_top_level_and_ships_as_package_data_of_krang():
     """In the source tree krang.URDF_PATH is urdf/krang.urdf; the wheel installs that folder as
-    krang/urdf/ (the package-dir mapping; tests/test_packaging.py installs one)."""
+    krang/urdf/ (the package-dir mapping; tests/package/test_packaging.py installs one)."""
     assert krang.URDF_PATH == ROOT / "urdf" / "krang.urdf"
     assert krang.URDF_PATH.is_file()
     setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]

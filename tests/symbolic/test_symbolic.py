@@ -13,7 +13,7 @@ from krang import symbolic as K
 from krang_dyn import symbolic as S
 from krang_dyn.errors import InvalidInputError, URDFError
 
-DATA = Path(__file__).with_name("data") / "reference_terms.npz"
+DATA = Path(__file__).resolve().parents[1] / "data" / "reference_terms.npz"
 
 
 def _assert_routes_equal(tree: S.Tree, spec: S.Spec, exact_values: bool = False) -> None:

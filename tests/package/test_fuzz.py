@@ -11,7 +11,7 @@ one field edited (what loads is what the file holds and what the schema describe
 random texts and events (they come back equal, or saving refuses them by name); the command line
 in child processes (exit 0 with its output, or status 2 with a one-line reason; never a traceback).
 
-Default suite: a few thousand inputs in all; ``pytest -m slow tests/test_fuzz.py`` runs ten times as
+Default suite: a few thousand inputs in all; ``pytest -m slow tests/package/test_fuzz.py`` runs ten times as
 many.  Run with ``--hypothesis-show-statistics`` to see the counts and the share that were refused.
 """
 
@@ -42,7 +42,7 @@ from krang_dyn.sim.result import load_result
 from krang_dyn.sim.simulate import simulate
 
 pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 ROBOT = krang.load()
 S = ROBOT.speed_map(ROBOT.configuration())

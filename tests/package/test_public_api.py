@@ -24,7 +24,7 @@ import krang_dyn
 from krang_dyn import extras
 from krang_dyn.errors import KrangDynError, MissingExtraError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 HIDDEN = sorted({module for modules in extras.EXTRAS.values() for module in modules})
 

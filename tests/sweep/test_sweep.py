@@ -536,7 +536,7 @@ def test_the_lock_of_a_process_that_died_is_released(tmp_path):
         [sys.executable, "-c", script],
         stdout=subprocess.PIPE,
         text=True,
-        cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+        cwd=os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
     )
     try:
         assert holder.stdout.readline().strip() == "held"

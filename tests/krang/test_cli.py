@@ -110,7 +110,7 @@ def test_the_live_viewer_stays_up_until_closed(result_file, monkeypatch, once):
 
 # -- every misuse through the real entry point: status 2, a one-line reason, no traceback --------------------
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _free_port() -> int:

@@ -25,7 +25,7 @@ from tests.browser import chromium_path, headless
 
 pytestmark = pytest.mark.slow
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCREENSHOTS = {"index.html": ROOT / "docs" / "site-home.png", "api/control.html": ROOT / "docs" / "site-api.png"}
 
 

@@ -28,7 +28,7 @@ from krang_dyn.errors import InvalidInputError
 from krang_dyn.files import TEMPORARY, atomic_write, write_bytes, write_text
 from krang_dyn import load_result, simulate
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 LIMIT = 4096
 """Bytes a file may reach while the fault is on: more than nothing, less than any new file below."""
 

@@ -4,7 +4,7 @@ extra to install in one line.
 A subprocess hides every extra's packages (pandas, pyarrow, Dask, proxsuite, SymPy) behind a
 ``sys.meta_path`` finder that refuses them, as on ``pip install krang-dyn`` without extras, and runs
 the commands in it one after the other.  The real base install, in a fresh virtual environment,
-is ``tests/test_packaging.py`` (slow).
+is ``tests/package/test_packaging.py`` (slow).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import krang
 from krang_dyn import extras
 from krang_dyn.sim.simulate import simulate
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 HIDDEN = sorted({module for modules in extras.EXTRAS.values() for module in modules})
 
