@@ -53,8 +53,9 @@ try:
 except ImportError:  # a source tree nobody built: correct, only slower
     _edge = None  # type: ignore[assignment]
     warnings.warn(
-        "krang_dyn.model._edge is not built (`pip install -e .` builds it): the robots' public "
-        "methods check and evaluate in Python alone, some 1.5 times slower",
+        "krang_dyn.model._edge is not built (it is compiled at install where a C compiler is found; "
+        "reinstall with one to build it): the robots' public methods check and evaluate in Python "
+        "alone, some 1.5 times slower",
         RuntimeWarning,
         stacklevel=1,
     )

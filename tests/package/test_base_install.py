@@ -9,38 +9,19 @@ is ``tests/package/test_packaging.py`` (slow).
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import krang
-from krang_dyn import extras
 from krang_dyn.sim.simulate import simulate
-
-ROOT = Path(__file__).resolve().parents[2]
-
-HIDDEN = sorted({module for modules in extras.EXTRAS.values() for module in modules})
+from tests.package.hidden_extras import HIDDEN, run_hidden
 
 SCRIPT = r"""
-import contextlib, io, json, runpy, sys, traceback
+import contextlib, io, runpy, traceback
 
-HIDDEN = set(json.loads(sys.argv[1]))
-COMMANDS = json.loads(sys.argv[2])
-
-
-class Hide:
-    def find_spec(self, name, path=None, target=None):
-        if name.partition(".")[0] in HIDDEN:
-            raise ModuleNotFoundError(f"No module named {name!r} (hidden by the test)", name=name)
-        return None
-
-
-sys.meta_path.insert(0, Hide())
+COMMANDS = ARGS[0]
 report = {"refused": []}
 for module in sorted(HIDDEN):
     try:
@@ -89,16 +70,7 @@ NEEDS_EXTRA = {
 
 
 def _run(hidden: list[str], commands: list[list[str]], cwd: Path) -> dict:
-    result = subprocess.run(
-        [sys.executable, "-c", SCRIPT, json.dumps(hidden), json.dumps(commands)],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env={**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"},
-    )
-    assert result.returncode == 0, result.stderr
-    return json.loads(result.stdout.strip().splitlines()[-1])
+    return run_hidden(SCRIPT, hidden, commands, cwd=cwd)
 
 
 @pytest.fixture(scope="module")

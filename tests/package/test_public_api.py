@@ -11,10 +11,7 @@ the hidden packages' doing.
 from __future__ import annotations
 
 import ast
-import json
 import re
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -23,10 +20,7 @@ import pytest
 import krang_dyn
 from krang_dyn import extras
 from krang_dyn.errors import KrangDynError, MissingExtraError
-
-ROOT = Path(__file__).resolve().parents[2]
-
-HIDDEN = sorted({module for modules in extras.EXTRAS.values() for module in modules})
+from tests.package.hidden_extras import HIDDEN, ROOT, run_hidden
 
 NEEDS_EXTRA = {
     "WholeBodyController": "wbc",
@@ -37,22 +31,7 @@ NEEDS_EXTRA = {
     "symbolic": "symbolic",
 }
 
-SCRIPT = r"""
-import json
-import sys
-
-HIDDEN = set(sys.argv[1].split(",")) if sys.argv[1] else set()
-
-
-class Hide:
-    def find_spec(self, name, path=None, target=None):
-        if name.partition(".")[0] in HIDDEN:
-            raise ModuleNotFoundError(f"No module named {name!r} (hidden by the test)", name=name)
-        return None
-
-
-sys.meta_path.insert(0, Hide())
-report = {}
+SCRIPT = r"""report = {}
 try:
     import proxsuite  # noqa: F401
     report["blocker"] = "proxsuite imported"
@@ -76,7 +55,7 @@ from krang.cli import build_parser
 report["parser"] = build_parser().prog
 report["loaded_after_use"] = sorted(m for m in sys.modules if m.partition(".")[0] in HIDDEN)
 report["names"] = {}
-for name in sys.argv[2].split(","):
+for name in ARGS[0]:
     try:
         value = getattr(krang_dyn, name)
     except krang_dyn.MissingExtraError as error:
@@ -96,15 +75,7 @@ print(json.dumps(report))
 
 
 def _run(hidden: list[str]) -> dict:
-    result = subprocess.run(
-        [sys.executable, "-c", SCRIPT, ",".join(hidden), ",".join(NEEDS_EXTRA)],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert result.returncode == 0, result.stderr
-    return json.loads(result.stdout.strip().splitlines()[-1])
+    return run_hidden(SCRIPT, hidden, list(NEEDS_EXTRA), timeout=300)
 
 
 def test_import_krang_dyn_needs_no_extra_and_the_lazy_names_name_theirs():
@@ -251,3 +222,44 @@ def test_the_api_index_lists_every_public_name():
     }
     assert TOP_LEVEL - {"errors"} - errors <= listed, sorted(TOP_LEVEL - {"errors"} - errors - listed)
     assert listed <= TOP_LEVEL, sorted(listed - TOP_LEVEL)
+
+
+WALK = r"""
+import importlib
+import pkgutil
+
+import krang
+import krang_dyn
+
+answers = {}
+for package in (krang_dyn, krang):
+    for module in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
+        try:
+            importlib.import_module(module.name)
+        except krang_dyn.MissingExtraError as error:
+            answers[module.name] = f"extra {error.extra}"
+        except BaseException as error:
+            answers[module.name] = f"{type(error).__name__}: {error}"
+        else:
+            answers[module.name] = "imported"
+print(json.dumps(answers))
+"""
+
+
+def test_every_module_imports_on_the_base_install_or_names_its_extra():
+    """Also modules imported directly (``import krang_dyn.control.wbc.qp``), not only the top level's names."""
+    answers = run_hidden(WALK, HIDDEN, timeout=300)
+    assert len(answers) > 40
+    wrong = {
+        name: answer for name, answer in answers.items() if answer != "imported" and not answer.startswith("extra ")
+    }
+    assert not wrong
+    assert answers["krang_dyn.control.wbc.qp"] == "extra wbc"
+
+
+def test_the_module_walk_sees_a_bare_import_error():
+    """Negative control: SciPy (a base dependency) unloaded and hidden after the top level, modules fail bare."""
+    unload = "import krang_dyn\nfor name in [m for m in sys.modules if m.partition('.')[0] == 'scipy']:\n"
+    unload += "    del sys.modules[name]\nHIDDEN.add('scipy')\n"
+    answers = run_hidden(unload + WALK, HIDDEN, timeout=300)
+    assert answers["krang_dyn.control.wbc.state"].startswith("ModuleNotFoundError")

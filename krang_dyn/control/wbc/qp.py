@@ -15,12 +15,16 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import proxsuite  # type: ignore[import-untyped]
 
 from krang_dyn.control.wbc.constraints import Constraint
 from krang_dyn.control.wbc.state import TickState
 from krang_dyn.control.wbc.tasks import Task
-from krang_dyn.errors import InfeasibleControlError
+from krang_dyn.errors import InfeasibleControlError, MissingExtraError
+
+try:
+    import proxsuite  # type: ignore[import-untyped]
+except ModuleNotFoundError as missing:  # the pip line, also for code that imports this module directly
+    raise MissingExtraError("krang_dyn.control.wbc", "wbc", "proxsuite") from missing
 
 PRIMAL_TOLERANCE = 1e-4
 """Largest primal residual of a solution that is accepted (ProxQP's ``pri_res``)."""
