@@ -51,6 +51,7 @@ import numpy as np
 import pinocchio as pin
 
 from krang_dyn import checks
+from krang_dyn.model.ground_forces import axle_forces
 from krang_dyn.model.robot import WheeledRobot
 
 DEFAULT_FRICTION = 0.8
@@ -132,29 +133,13 @@ class ContactForces:
                 the dynamics' answer under the same inputs.
             external: ``(frame id, (6,) wrench)`` pairs, world-aligned at the frame origin.
         """
-        # The simulator calls this every sample and stores the five numbers as one row: hence
-        # floats, .dot (not @), no small arrays; on arrays this small each numpy call costs more
-        # than its arithmetic.
-        model, data, S = self.model, self.data, self.speed_map
-        pin.rnea(model, data, q, S.dot(u), S.dot(udot))
-        wrench = data.f[1].vector  # (linear; angular), root frame; a view into data, read only
-        # RNEA leaves data.oMi alone; this pass sets it, and the centre of mass.
-        self.com = pin.centerOfMass(model, data, q, False)
-        if external:
-            root = pin.updateFramePlacement(model, data, self.root_frame)
-            origin, rotation = root.translation, root.rotation
-            total_force, total_moment = np.zeros(3), np.zeros(3)
-            for frame_id, applied in external:
-                point = pin.updateFramePlacement(model, data, frame_id).translation
-                total_force += applied[:3]
-                total_moment += applied[3:] + _cross(point - origin, applied[:3])
-            wrench = np.concatenate(
-                (wrench[:3] - rotation.T.dot(total_force), wrench[3:] - rotation.T.dot(total_moment))
-            )
-        f_x, f_y, f_z, m_x, _, m_z = wrench.tolist()
-        half_z, half_x = 0.5 * f_z, 0.5 * f_x
-        roll, yaw = m_x * self.inverse_track, m_z * self.inverse_track
-        return half_z + roll, half_z - roll, half_x - yaw, half_x + yaw, f_y
+        S = self.speed_map
+        forces = axle_forces(
+            self.model, self.data, S.dot(u), S.dot(udot), q, self.inverse_track, self.root_frame, external
+        )
+        # the placements of q and the centre of mass; RNEA's body velocities stay in data
+        self.com = pin.centerOfMass(self.model, self.data, q, False)
+        return forces
 
 
 def contact_force_map(
@@ -213,11 +198,6 @@ def friction_pyramid(mu: float, n_wheels: int) -> np.ndarray:
     pyramid[-2, 1::3], pyramid[-2, 2::3] = -1.0, slope
     pyramid[-1, 1::3], pyramid[-1, 2::3] = 1.0, slope
     return pyramid
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # np.cross costs ~20 us on 3-vectors.
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def lateral_split(normal: np.ndarray, lateral_total: float | np.ndarray) -> np.ndarray:
