@@ -10,12 +10,10 @@ fallen run would spend diverging, and stops it before the numbers overflow.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from krang_dyn import checks
-from krang_dyn.analysis.equilibrium import mount_joint_id
+from krang_dyn.analysis.equilibrium import pitch_name
 from krang_dyn.errors import SimulationError
 from krang_dyn.model.planar import wrap_angle
 from krang_dyn.model.robot import WheeledRobot
@@ -52,13 +50,13 @@ class Watchdog:
         self.upright_pitch = checks.real(upright_pitch, "upright_pitch")
         self.fall_angle = checks.positive(fall_angle, "fall_angle")
         self.speed_limit = checks.positive(speed_limit, "speed_limit")
-        joint = robot.model.joints[mount_joint_id(robot)]
-        self._index, self._pair = joint.idx_q, joint.nq == 2
+        # a joint of the tree (Krang's q_imu) or the free flyer's pitch (Upkie's)
+        self._pitch = pitch_name(robot)
+        self._coordinates = robot.base.coordinates
 
     def pitch(self, q: np.ndarray) -> float:
-        """The pitch coordinate of ``q`` [rad]."""
-        i = self._index
-        return math.atan2(q[i + 1], q[i]) if self._pair else float(q[i])
+        """The pitch coordinate of ``q`` [rad] (``q`` a state of the simulator, already checked)."""
+        return self._coordinates.value(q, self._pitch)
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The wrapped controller's torques, or :class:`RunStopped` if the run has failed."""
