@@ -141,7 +141,7 @@ def test_a_wheel_legged_robot_in_threads_gives_the_serial_numbers():
     """The rolling-contact robot (Upkie) keeps its Data and last state per thread: four threads,
     each at different states, reproduce the serial forward dynamics and mass matrices."""
     pytest.importorskip("upkie_description")
-    from tests.test_rolling_contacts import CROUCH, UPKIE_URDF, WHEELS, random_state
+    from tests.model.test_rolling_contacts import CROUCH, UPKIE_URDF, WHEELS, random_state
     from krang_dyn import load_robot
 
     robot = load_robot(UPKIE_URDF, WHEELS, stance=CROUCH, root="free_flyer")
