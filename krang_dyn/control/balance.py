@@ -196,6 +196,12 @@ class BalanceController:
         self.last_error = np.zeros(6)
         self._reader = _AngleReader(robot, self._joints)
         self._default_targets = np.array([self.pose.get(name, 0.0) for name in self._joint_names])
+        # The hot path reads its four coordinates from q.tolist() as floats: a numpy scalar per read
+        # costs more than the arithmetic.
+        self._read_x, self._read_y = (_float_reader(robot, name) for name in robot.position_coordinates)
+        self._read_heading = _float_reader(robot, robot.heading_coordinate)
+        self._read_pitch = _float_reader(robot, self._pitch_name)
+        self._own_pitch: float | None = None
 
     def equilibrium_pitch(self, pose: Mapping[str, float]) -> float:
         """Balancing pitch of ``pose`` (cached for a repeated pose)."""
@@ -216,32 +222,61 @@ class BalanceController:
         if ref.pose:
             target_pose = {**self.pose, **ref.pose}
             targets = np.array([target_pose.get(name, 0.0) for name in self._joint_names])
+            balance_pitch = self.equilibrium_pitch(target_pose)
         else:
-            target_pose, targets = self.pose, self._default_targets
-        along, heading_error = self._ground(q, ref)
-        pitch = robot.coordinate(q, self._pitch_name)
-        rates = self._rates.dot(u)
-        error = np.array(
-            [
-                along,
-                heading_error,
-                wrap_angle(pitch - self.equilibrium_pitch(target_pose)),
-                rates[0] - ref.speed,
-                rates[1] - ref.heading_rate,
-                rates[2],
-            ]
-        )
-        self.last_error = error
+            targets = self._default_targets
+            if self._own_pitch is None:  # once: the pose's pitch to the tolerance of a changed pose's
+                self._own_pitch = self.equilibrium_pitch(self.pose)
+            balance_pitch = self._own_pitch
+        values = q.tolist()
+        heading = self._read_heading(values, q)
+        along = (self._read_x(values, q) - ref.position[0]) * math.cos(heading) + (
+            self._read_y(values, q) - ref.position[1]
+        ) * math.sin(heading)
+        rate_s, rate_heading, rate_pitch = self._rates.dot(u).tolist()
+        error = [
+            along,
+            wrap_angle(heading - ref.heading),
+            wrap_angle(self._read_pitch(values, q) - balance_pitch),
+            rate_s - ref.speed,
+            rate_heading - ref.heading_rate,
+            rate_pitch,
+        ]
+        self.last_error = error_array = np.array(error)
         tau = np.empty(robot.n_torques)
-        command = -self.gains.wheel.dot(error)  # .dot: @ costs twice as much on arrays this small
+        command = -self.gains.wheel.dot(error_array)  # .dot: @ costs twice as much on arrays this small
         tau[self._wheel_torques] = command
-        gravity = robot.core.gravity(q)  # q is checked upstream
+        gravity = robot.gravity(q)  # the compiled edge's call where q passes its test
         joints, index = self.gains.joints, self._joint_index
         tau[self._joint_torques] = gravity[index] + joints.kp * (targets - self._reader(q)) - joints.kd * u[index]
         if self._legs is not None:  # the legs hold against the wheel motors' reaction
             legs, inputs = self._legs
             tau[legs] += inputs.dot(command)
         return tau
+
+
+def _float_reader(robot: WheeledRobot, name: str) -> Callable[[list, np.ndarray], float]:
+    """``(q.tolist(), q) -> float``: the coordinate ``name``.
+
+    A joint's entry or (cos, sin) pair, a root's position entries or planar heading, else (a free
+    flyer's angles) :meth:`~krang_dyn.model.robot.WheeledRobot.coordinate`.
+    """
+    joint_id = robot.joint_coordinate_ids.get(name)
+    if joint_id is not None:
+        joint = robot.model.joints[joint_id]
+        k = joint.idx_q
+        if joint.nq == 2:
+            return lambda values, q: math.atan2(values[k + 1], values[k])
+        return lambda values, q: values[k]
+    if robot.root == "planar":
+        if name == robot.heading_coordinate:
+            return lambda values, q: math.atan2(values[3], values[2])
+        k = robot.position_coordinates.index(name)
+        return lambda values, q: values[k]
+    if name in robot.position_coordinates:
+        k = robot.position_coordinates.index(name)
+        return lambda values, q: values[k]
+    return lambda values, q: robot.coordinate(q, name)
 
 
 class _AngleReader:

@@ -260,3 +260,94 @@ def divergence(t: float, q: np.ndarray, u: np.ndarray, max_speed: float) -> Even
             return None
         return Event("diverged", t, f"a speed reached {largest:.6g} > max_speed = {max_speed}", "state", largest)
     return Event("diverged", t, "the state is no longer finite", "state", math.nan)
+
+
+GRIP_SLACK = 1e-12
+"""Relative slack of the vectorised pre-test of ``slip`` and ``fall`` (:class:`Watches`): NumPy's ``hypot``
+and ``arctan2`` may differ from ``math``'s in the last bit, so a sample within it is tested exactly."""
+
+
+class Watches:
+    """Every watch over a block of recorded samples: a vectorised pre-test, the exact test where it may fire.
+
+    The pre-test finds the samples where some indicator is negative or within :data:`GRIP_SLACK` of it;
+    only those are tested by the per-sample watches (:class:`ContactWatch`, :class:`FallWatch`,
+    :class:`JointLimitWatch`), each told the sample before as its previous one.  The events are
+    therefore those of testing every sample in turn, in the same order.
+
+    Args:
+        contact, fall, limits: the watches.
+        stopping: the kinds that end the run.
+        pitch: ``q -> pitch`` [rad] as the per-sample watch reads it, or None (no pitch).
+    """
+
+    def __init__(
+        self,
+        contact: ContactWatch,
+        fall: FallWatch,
+        limits: JointLimitWatch,
+        stopping: frozenset[str],
+        pitch,
+    ) -> None:
+        self.contact, self.fall, self.limits = contact, fall, limits
+        self.stopping = stopping
+        self._pitch = pitch
+        self._t: float | None = None  # the time of the last sample tested
+
+    def block(
+        self,
+        t: list[float],
+        q: np.ndarray,
+        forces: np.ndarray,
+        pitch: np.ndarray,
+        lowest: list[float],
+        events: list[Event],
+    ) -> int | None:
+        """Test the samples at times ``t``; append their events to ``events``.
+
+        Args:
+            t: the samples' times [s].  q: their configurations ``(B, nq)``.
+            forces: their ground forces ``(B, n_wheels, 3)`` [N] (as ``robot.contact_forces``).
+            pitch: their pitch ``(B,)`` [rad], vectorised (the exact test reads it again).
+            lowest: their lowest extremity heights [m] (inf: none).
+            events: where the events go.
+
+        Returns:
+            The index in the block of the sample whose event ends the run, or None.
+        """
+        contact, fall, limits = self.contact, self.fall, self.limits
+        mu = contact.mu
+        normal = forces[:, :, 2]
+        grip = mu * normal - np.hypot(forces[:, :, 0], forces[:, :, 1])
+        suspect = (normal < 0.0).any(axis=1) | (grip <= GRIP_SLACK * mu * np.abs(normal)).any(axis=1)
+        suspect |= fall.max_pitch - np.abs(pitch) <= GRIP_SLACK * fall.max_pitch
+        suspect |= np.asarray(lowest) < 0.0
+        margins = None
+        if limits.names:
+            margins = q[:, limits._index2] * limits._sign - limits._bound
+            suspect |= margins.min(axis=1) < 0.0
+        previous = t[0] if self._t is None else self._t
+        for j in np.flatnonzero(suspect).tolist():
+            if j > 0:  # the sample before is the previous one of the exact test
+                self._remember(j - 1, q, forces, lowest, margins)
+            t0 = t[j - 1] if j > 0 else previous
+            sample_pitch = self._pitch(q[j]) if self._pitch is not None else 0.0
+            found = contact.check(t0, t[j], forces[j].tolist())
+            found += fall.check(t0, t[j], sample_pitch, lowest[j])
+            found += limits.check(t0, t[j], q[j])
+            if found:
+                events.extend(sorted(found, key=lambda e: e.t))
+                if any(e.kind in self.stopping for e in found):
+                    self._t = t[j]
+                    return j
+        self._remember(len(t) - 1, q, forces, lowest, margins)
+        self._t = t[-1]
+        return None
+
+    def _remember(self, j: int, q: np.ndarray, forces: np.ndarray, lowest: list[float], margins) -> None:
+        """Set every watch's previous sample to sample ``j`` of the block, as its own test would."""
+        self.contact._forces = forces[j].tolist()
+        pitch = self._pitch(q[j]) if self._pitch is not None else 0.0
+        self.fall._margin, self.fall._height = self.fall.max_pitch - abs(pitch), lowest[j]
+        if margins is not None:
+            self.limits._inside = margins[j]

@@ -136,6 +136,9 @@ class Dynamics:
         self.tau = np.zeros(robot.n_torques)
         self._set_forces()
         self.rk4_weights: dict[float, np.ndarray] = {}  # by step length (a run has one or two)
+        self.plain = self._constant_plain
+        """A constant ``S`` and no wrench at any stage: :func:`plain_rk4_step` steps it."""
+        self.chart = np.empty((4, self.model.nv))  # plain_rk4_step's four chart velocities
 
     def set_torques(self, tau: np.ndarray) -> None:
         """Hold ``tau`` (shape ``(n_torques,)``, checked by the caller) until the next call."""
@@ -281,6 +284,54 @@ def rk4_step(
     work = sixth * (s1.actuator_power + 2 * s2.actuator_power + 2 * s3.actuator_power + s4.actuator_power)
     external = sixth * (s1.external_power + 2 * s2.external_power + 2 * s3.external_power + s4.external_power)
     return q_next, u_next, work, external, s1
+
+
+def plain_rk4_step(
+    dynamics: Dynamics, q: np.ndarray, u: np.ndarray, dt: float, first: Stage
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """:func:`rk4_step` where ``dynamics.plain``: a constant ``S`` and no wrench at any stage.
+
+    The same scheme and stages with fewer numpy calls: no :class:`Stage` per stage, the chart
+    velocities written into one preallocated ``(4, nv)`` array, the stage powers ``u_k . B tau``
+    from one product of the stage accelerations with ``B tau`` (``u_k = u + c_k udot_{k-1}``).
+
+    Returns:
+        ``(q_next, u_next, actuator work [J])`` (nothing to constrain on a two-wheeled base).
+    """
+    model, root, forces = dynamics.model, dynamics.root, dynamics.input_forces
+    integrate, forward, S, X = pin.integrate, dynamics.core.forward_dynamics, dynamics._S, dynamics.chart
+    nq, nv = dynamics.root_nq, dynamics.root_nv
+    base = q[:nq]
+    half = 0.5 * dt
+    k1 = first.udot
+    X[0] = first.velocity  # chart velocity at the chart's centre is v itself
+    u2 = u + half * k1
+    q2 = integrate(model, q, half * first.velocity)
+    k2 = forward(q2, u2, forces)
+    x = X[1]
+    S.dot(u2, out=x)
+    x[:nv] = pin.dDifference(root, base, q2[:nq], pin.ARG1).dot(x[:nv])
+    u3 = u + half * k2
+    q3 = integrate(model, q, half * x)
+    k3 = forward(q3, u3, forces)
+    x = X[2]
+    S.dot(u3, out=x)
+    x[:nv] = pin.dDifference(root, base, q3[:nq], pin.ARG1).dot(x[:nv])
+    u4 = u + dt * k3
+    q4 = integrate(model, q, dt * x)
+    k4 = forward(q4, u4, forces)
+    x = X[3]
+    S.dot(u4, out=x)
+    x[:nv] = pin.dDifference(root, base, q4[:nq], pin.ARG1).dot(x[:nv])
+    weights = dynamics.rk4_weights.get(dt)
+    if weights is None:
+        sixth = dt / 6
+        weights = dynamics.rk4_weights[dt] = np.array((sixth, 2.0 * sixth, 2.0 * sixth, sixth))
+    K = np.array((k1, k2, k3, k4))
+    p1 = first.actuator_power
+    a1, a2, a3, _ = K.dot(forces).tolist()
+    work = dt / 6 * (p1 + 2 * (p1 + half * a1) + 2 * (p1 + half * a2) + (p1 + dt * a3))
+    return integrate(model, q, weights.dot(X)), u + weights.dot(K), work
 
 
 def adaptive_step(

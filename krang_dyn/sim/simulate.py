@@ -40,11 +40,20 @@ from krang_dyn.sim.events import (
     Event,
     FallWatch,
     JointLimitWatch,
+    Watches,
     contact_loss,
     divergence,
     wheel_labels,
 )
-from krang_dyn.sim.integrators import ContactLoss, Dynamics, WrenchFunction, adaptive_step, constrain, rk4_step
+from krang_dyn.sim.integrators import (
+    ContactLoss,
+    Dynamics,
+    WrenchFunction,
+    adaptive_step,
+    constrain,
+    plain_rk4_step,
+    rk4_step,
+)
 from krang_dyn.sim.recording import Recorder
 from krang_dyn.sim.result import SimulationResult
 
@@ -58,6 +67,11 @@ DEFAULT_MAX_PITCH = math.pi / 2
 """Default pitch bound of a ``fall`` [rad]: the body lying flat."""
 DEFAULT_MAX_SPEED = 1e3
 """Default speed beyond which a run has ``diverged`` [m/s or rad/s]."""
+DEFAULT_DT = 1e-3
+"""Step [s] of ``simulate(..., dt=None)`` without a control period or a controller's ``period``."""
+CONTROL_PERIOD_STEP_ERROR = 1e-9
+"""Largest distance [m] of Krang's README run stepped at its 2 ms control period from a tight adaptive
+run of the same (``tests/sim/test_stepping.py`` measures it)."""
 GROUND_TOLERANCE = 1e-9
 """Largest contact height [m] of a starting configuration (``robot.on_ground`` leaves 1e-12)."""
 
@@ -67,7 +81,7 @@ def simulate(
     q0: np.ndarray,
     u0: np.ndarray | None = None,
     duration: float = 1.0,
-    dt: float = 1e-3,
+    dt: float | None = 1e-3,
     controller: Controller | None = None,
     control_period: float | None = None,
     wrenches: Mapping[str, WrenchFunction] | None = None,
@@ -92,7 +106,11 @@ def simulate(
         duration: simulated time [s], > 0.  The last step is shortened if
             ``duration`` is not a multiple of ``dt``, so the run ends at ``duration``.
         dt: step (``"rk4"``) or sample interval (``"adaptive"``) [s], > 0; also the
-            recording interval.
+            recording interval.  ``None``: the control period (``control_period``, else the
+            controller's ``period``, else :data:`DEFAULT_DT`): one RK4 step per held torque,
+            which the zero-order hold makes exact to the scheme's order.  On Krang's README
+            setup (2 ms) it stays within :data:`CONTROL_PERIOD_STEP_ERROR` of a tight adaptive
+            run, as the 1 ms step does, at about half the cost (``docs/performance.md``).
         controller: ``(t, q, u) -> tau``; default: no torques.
         control_period: hold interval of the controller [s], a multiple of ``dt``;
             default the controller's own ``period`` attribute if it has one, else ``dt``.
@@ -135,10 +153,12 @@ def simulate(
         )
     u = np.zeros(robot.n_speeds) if u0 is None else checks.vector(u0, robot.n_speeds, "u0").copy()
     duration = checks.positive(duration, "duration")
-    dt = checks.positive(dt, "dt")
     checks.choice(method, ("rk4", "adaptive"), "method")
     if controller is not None and not callable(controller):
         raise InvalidTypeError("controller", "a callable (t, q, u) -> tau", type(controller).__name__)
+    if dt is None:  # one step per control period
+        dt = control_period if control_period is not None else getattr(controller, "period", None) or DEFAULT_DT
+    dt = checks.positive(dt, "dt")
     if control_period is None:
         control_period = getattr(controller, "period", None) or dt
     control_period = checks.positive(control_period, "control_period")
@@ -161,24 +181,26 @@ def simulate(
     dynamics = Dynamics(robot, wrench_functions, environment)
     recorder = Recorder(robot, len(times))
     labels = wheel_labels(robot)
-    contact, fall = ContactWatch(mu, labels), FallWatch(max_pitch)
-    limits = JointLimitWatch(robot, limit_tolerance)
-    events: list[Event] = []
+    recorder.watches = Watches(
+        ContactWatch(mu, labels),
+        FallWatch(max_pitch),
+        JointLimitWatch(robot, limit_tolerance),
+        stopping,
+        recorder.pitch,
+    )
+    events = recorder.events
     work = external_work = drift = 0.0
     steps = len(times) - 1
     bar = None
     start = time.perf_counter()
     zero_tau = np.zeros(robot.n_torques)
+    plain = method == "rk4" and dynamics.plain
+    limit = max_speed * max_speed
 
-    def watch(t_before: float, t_now: float, q_now: np.ndarray) -> bool:
-        """Test the sample just recorded; ``True`` if an event stops the run."""
-        found = contact.check(t_before, t_now, recorder.sample_forces)
-        found += fall.check(t_before, t_now, recorder.sample_pitch, recorder.sample_lowest)
-        found += limits.check(t_before, t_now, q_now)
-        if not found:  # nearly every sample
-            return False
-        events.extend(sorted(found, key=lambda e: e.t))
-        return any(e.kind in stopping for e in found)
+    def end(event: Event) -> None:
+        """End the run with ``event`` (found while stepping), unless a sample before it already ended it."""
+        if not recorder.flush():
+            events.append(event)
 
     sample_times = times.tolist()  # Python floats: the loop's time arithmetic is cheaper on them
     try:
@@ -194,24 +216,29 @@ def simulate(
                     raise InvalidInputError(
                         "u0", "speeds at which ideal rolling has a finite-force solution from q0", str(loss.error)
                     ) from None
-                events.append(contact_loss(loss.t, loss.error, labels))
+                end(contact_loss(loss.t, loss.error, labels))
                 break
-            recorder.record(t, q, u, dynamics.tau, stage, work, external_work, drift)
-            if watch(sample_times[i - 1] if i else t, t, q) or i == steps:
+            if recorder.push(t, q, u, dynamics.tau, stage, work, external_work, drift) or i == steps:
                 break
             h = sample_times[i + 1] - t
             try:
-                if method == "rk4":
+                if plain:
+                    q_next, u_next, dw = plain_rk4_step(dynamics, q, u, h, stage)
+                    de = 0.0
+                elif method == "rk4":
                     q_next, u_next, dw, de, _ = rk4_step(dynamics, t, q, u, h, first=stage)
                 else:
                     q_next, u_next, dw, de = adaptive_step(dynamics, t, q, u, h, adaptive_method, rtol, atol)
-                diverged = divergence(sample_times[i + 1], q_next, u_next, max_speed)
-                if diverged is not None:  # keep the last finite sample; nothing non-finite reaches a check
-                    events.append(diverged)
-                    break
-                q_next, u_next, drift = constrain(dynamics, t + h, q_next, u_next)
+                speed_squared = u_next.dot(u_next)  # the divergence test, cheap where nothing diverges
+                if not (speed_squared <= limit and math.isfinite(q_next.dot(q_next))):
+                    diverged = divergence(sample_times[i + 1], q_next, u_next, max_speed)
+                    if diverged is not None:  # keep the last finite sample; nothing non-finite reaches a check
+                        end(diverged)
+                        break
+                if not plain:
+                    q_next, u_next, drift = constrain(dynamics, t + h, q_next, u_next)
             except ContactLoss as loss:
-                events.append(contact_loss(loss.t, loss.error, labels))
+                end(contact_loss(loss.t, loss.error, labels))
                 break
             q, u = q_next, u_next
             work += dw
@@ -224,6 +251,7 @@ def simulate(
                     bar = tqdm(total=steps, initial=50, unit="step", desc="simulating", leave=False)
             elif bar is not None:
                 bar.update(1)
+        recorder.flush()
     finally:
         if bar is not None:
             bar.close()
