@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Collection, Mapping, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -140,54 +141,33 @@ def simulate(
     """
     if not isinstance(robot, WheeledRobot):
         raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
-    q = robot.check_configuration(q0, "q0").copy()
-    try:
-        heights = robot.contact_heights(q)
-    except RollingContactError as error:
-        raise InvalidInputError("q0", "a configuration with every wheel on the ground", str(error)) from None
-    if np.abs(heights).max() > GROUND_TOLERANCE:
-        raise InvalidInputError(
-            "q0",
-            f"every wheel on the ground (contact heights within {GROUND_TOLERANCE} m; robot.on_ground puts them there)",
-            f"contact heights {heights.tolist()} m",
-        )
+    q = start_configuration(robot, q0, "q0")
     u = np.zeros(robot.n_speeds) if u0 is None else checks.vector(u0, robot.n_speeds, "u0").copy()
-    duration = checks.positive(duration, "duration")
     checks.choice(method, ("rk4", "adaptive"), "method")
     if controller is not None and not callable(controller):
         raise InvalidTypeError("controller", "a callable (t, q, u) -> tau", type(controller).__name__)
-    if dt is None:  # one step per control period
-        dt = control_period if control_period is not None else getattr(controller, "period", None) or DEFAULT_DT
-    dt = checks.positive(dt, "dt")
-    if control_period is None:
-        control_period = getattr(controller, "period", None) or dt
-    control_period = checks.positive(control_period, "control_period")
-    hold = round(control_period / dt)
-    if hold < 1 or abs(hold * dt - control_period) > 1e-9 * control_period:
-        raise InvalidInputError("control_period", f"a positive multiple of dt = {dt}", control_period)
+    options = run_options(
+        robot,
+        duration,
+        dt,
+        getattr(controller, "period", None),
+        control_period,
+        mu,
+        limit_tolerance,
+        stop_on,
+        max_pitch,
+        max_speed,
+    )
+    duration, hold, mu, limit_tolerance, stopping, max_pitch, max_speed, times = options
     wrench_functions = _wrench_functions(robot, wrenches)
     environment = _environment(environment)
-    mu = checks.positive(mu, "mu")
-    limit_tolerance = checks.real(limit_tolerance, "limit_tolerance")
-    if limit_tolerance < 0:
-        raise InvalidInputError("limit_tolerance", "a number >= 0", limit_tolerance)
-    max_pitch, max_speed = checks.positive(max_pitch, "max_pitch"), checks.positive(max_speed, "max_speed")
-    stopping = _stop_kinds(stop_on)
     rtol, atol = checks.positive(rtol, "rtol"), checks.positive(atol, "atol")
     if progress is not None and not isinstance(progress, bool):
         raise InvalidTypeError("progress", "True, False or None", type(progress).__name__)
-    times = _sample_times(duration, dt)
 
     dynamics = Dynamics(robot, wrench_functions, environment)
-    recorder = Recorder(robot, len(times))
+    recorder = watched_recorder(robot, options)
     labels = wheel_labels(robot)
-    recorder.watches = Watches(
-        ContactWatch(mu, labels),
-        FallWatch(max_pitch),
-        JointLimitWatch(robot, limit_tolerance),
-        stopping,
-        recorder.pitch,
-    )
     events = recorder.events
     work = external_work = drift = 0.0
     steps = len(times) - 1
@@ -208,7 +188,7 @@ def simulate(
             t = sample_times[i]
             if i < steps and i % hold == 0:
                 tau = zero_tau if controller is None else controller(t, q.copy(), u.copy())
-                dynamics.set_torques(_checked_torques(tau, robot.n_torques, t))
+                dynamics.set_torques(checked_torques(tau, robot.n_torques, t))
             try:
                 stage = dynamics(t, q, u)
             except ContactLoss as loss:  # this state has no dynamics: the run ends before it
@@ -270,7 +250,94 @@ def _sample_times(duration: float, dt: float) -> np.ndarray:
     return np.append(np.arange(full + 1) * dt, duration)
 
 
-def _checked_torques(tau, n: int, t: float) -> np.ndarray:
+class RunOptions(NamedTuple):
+    """The checked options of a run (:func:`run_options`)."""
+
+    duration: float
+    hold: int
+    mu: float
+    limit_tolerance: float
+    stopping: frozenset[str]
+    max_pitch: float
+    max_speed: float
+    times: np.ndarray
+
+
+def run_options(
+    robot: WheeledRobot,
+    duration,
+    dt,
+    controller_period,
+    control_period,
+    mu,
+    limit_tolerance,
+    stop_on,
+    max_pitch,
+    max_speed,
+) -> RunOptions:
+    """Check the options :func:`simulate` and :func:`~krang_dyn.sim.batch.simulate_batch` share.
+
+    ``controller_period``: the controller's ``period`` attribute, or None.  ``hold`` is the
+    number of steps a torque is held; ``times`` the sample times.
+    """
+    duration = checks.positive(duration, "duration")
+    if dt is None:  # one step per control period
+        dt = control_period if control_period is not None else controller_period or DEFAULT_DT
+    dt = checks.positive(dt, "dt")
+    if control_period is None:
+        control_period = controller_period or dt
+    control_period = checks.positive(control_period, "control_period")
+    hold = round(control_period / dt)
+    if hold < 1 or abs(hold * dt - control_period) > 1e-9 * control_period:
+        raise InvalidInputError("control_period", f"a positive multiple of dt = {dt}", control_period)
+    mu = checks.positive(mu, "mu")
+    limit_tolerance = checks.real(limit_tolerance, "limit_tolerance")
+    if limit_tolerance < 0:
+        raise InvalidInputError("limit_tolerance", "a number >= 0", limit_tolerance)
+    max_pitch, max_speed = checks.positive(max_pitch, "max_pitch"), checks.positive(max_speed, "max_speed")
+    stopping = _stop_kinds(stop_on)
+    return RunOptions(duration, hold, mu, limit_tolerance, stopping, max_pitch, max_speed, _sample_times(duration, dt))
+
+
+def start_configuration(robot: WheeledRobot, q0, name: str) -> np.ndarray:
+    """``q0`` checked (every wheel on the ground), a copy.
+
+    Raises:
+        InvalidInputError: a configuration whose wheels are off the ground, or where they have no contact.
+    """
+    q = robot.check_configuration(q0, name).copy()
+    try:
+        heights = robot.contact_heights(q)
+    except RollingContactError as error:
+        raise InvalidInputError(name, "a configuration with every wheel on the ground", str(error)) from None
+    if np.abs(heights).max() > GROUND_TOLERANCE:
+        raise InvalidInputError(
+            name,
+            f"every wheel on the ground (contact heights within {GROUND_TOLERANCE} m; robot.on_ground puts them there)",
+            f"contact heights {heights.tolist()} m",
+        )
+    return q
+
+
+def watched_recorder(robot: WheeledRobot, options: RunOptions) -> Recorder:
+    """A :class:`Recorder` for ``options.times`` with every watch of a run."""
+    recorder = Recorder(robot, len(options.times))
+    recorder.watches = Watches(
+        ContactWatch(options.mu, wheel_labels(robot)),
+        FallWatch(options.max_pitch),
+        JointLimitWatch(robot, options.limit_tolerance),
+        options.stopping,
+        recorder.pitch,
+    )
+    return recorder
+
+
+def checked_torques(tau, n: int, t: float) -> np.ndarray:
+    """A controller's output ``tau`` at time ``t`` as a fresh float64 array of shape ``(n,)``.
+
+    Raises:
+        InvalidInputError, InvalidTypeError: of the wrong shape, type or value (with the time).
+    """
     if type(tau) is np.ndarray and tau.shape == (n,) and tau.dtype == np.float64 and math.isfinite(tau.dot(tau)):
         return tau.copy()
     try:
