@@ -52,6 +52,7 @@ from krang_dyn.model.summary import summary
 from krang_dyn.sim.environment import EnvironmentElement, Wall
 from krang_dyn.sim.events import EVENT_KINDS, Event
 from krang_dyn.sim.result import SimulationResult, load_result
+from krang_dyn.sim.batch import simulate_batch
 from krang_dyn.sim.simulate import simulate
 from krang_dyn.sweep.disturbances import Push
 from krang_dyn.sweep.scenario import Control, Scenario, evaluate
@@ -169,6 +170,7 @@ __all__ = [
     "make_playback",
     "plot_result",
     "simulate",
+    "simulate_batch",
     "summary",
     "wheel_state_model",
     "with_payload",
