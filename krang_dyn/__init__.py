@@ -49,10 +49,10 @@ from krang_dyn.model.loader import load_robot
 from krang_dyn.model.payload import with_payload
 from krang_dyn.model.robot import InverseDynamics, WheeledRobot
 from krang_dyn.model.summary import summary
+from krang_dyn.sim.batch import simulate_batch
 from krang_dyn.sim.environment import EnvironmentElement, Wall
 from krang_dyn.sim.events import EVENT_KINDS, Event
 from krang_dyn.sim.result import SimulationResult, load_result
-from krang_dyn.sim.batch import simulate_batch
 from krang_dyn.sim.simulate import simulate
 from krang_dyn.sweep.disturbances import Push
 from krang_dyn.sweep.scenario import Control, Scenario, evaluate
