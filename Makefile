@@ -31,6 +31,11 @@ $(VENV)/.lint: $(STAMP)
 	$(INSTALL) --quiet -e '.[lint]'
 	touch $@
 
+# The benchmarks' peers (MuJoCo, benchmarks/peers.py): the bench extra, not part of the tests' set.
+$(VENV)/.bench: $(STAMP)
+	$(INSTALL) --quiet -e '.[bench]'
+	touch $@
+
 $(VENV)/.docs: $(STAMP)
 	$(INSTALL) --quiet -e '.[docs]'
 	touch $@
@@ -64,16 +69,16 @@ clean:
 	rm -f krang_dyn/model/_edge.*.so
 
 # Benchmarks: results go to benchmarks/.results/ (untracked); bench-page refreshes the committed page.
-bench: $(STAMP)
+bench: $(VENV)/.bench
 	$(PY) benchmarks/run.py
 
 bench-page: bench
 	$(PY) benchmarks/page.py
 
-bench-check: $(STAMP)
+bench-check: $(VENV)/.bench
 	$(PY) benchmarks/check.py
 
-bench-baseline: $(STAMP)
+bench-baseline: $(VENV)/.bench
 	$(PY) benchmarks/check.py --update-baseline
 
 reference: $(STAMP)

@@ -303,6 +303,102 @@ def simulation_step() -> tuple[Workloads, Workloads]:
     return {"simulate step": ours}, {"4 aba + integrate": floor}
 
 
+PEER_STEPS = 250
+"""Simulated steps (ms) of one call of the peers' ratios: the first 0.25 s of :func:`peers.drive`."""
+
+
+def _mujoco():
+    """MuJoCo (the ``bench`` extra), or a skip saying how to install it."""
+    import pytest
+
+    return pytest.importorskip("mujoco", reason="MuJoCo is the bench extra: pip install 'krang-dyn[bench]'")
+
+
+def versus_peer(peer: str, dt: float | None = 1e-3) -> tuple[Workloads, Workloads]:
+    """``simulate`` of the peers' manoeuvre (:mod:`peers`: the balance controller at 2 ms, RK4 at
+    ``dt``) vs ``peer`` on the same robot and manoeuvre: ``"mujoco-rk4"``, ``"mujoco-implicitfast"``
+    (MuJoCo at 1 ms) or ``"kkt"`` (Pinocchio's KKT ``forwardDynamics`` in an RK4 loop at 1 ms)."""
+    import peers
+
+    robot, controller, q0 = peers.setup()
+    duration = PEER_STEPS * 1e-3
+    if peer.startswith("mujoco"):
+        _mujoco()
+        runner = peers.MuJoCoPeer(robot, controller, q0, "RK4" if peer == "mujoco-rk4" else "implicitfast")
+    else:
+        runner = peers.KKTPeer(robot, controller, q0)
+    name = {"mujoco-rk4": "MuJoCo RK4", "mujoco-implicitfast": "MuJoCo implicitfast", "kkt": "Pinocchio KKT RK4"}[peer]
+    label = "simulate" if dt is not None else "simulate dt=None"
+    return (
+        {label: lambda: peers.ours(robot, controller, q0, dt, duration)},
+        {name: lambda: runner.run(duration)},
+    )
+
+
+BATCH_RUNS = 64
+"""Runs of :func:`batch_simulation`."""
+BATCH_STEPS = 50
+"""Steps of one call of :func:`batch_simulation`."""
+
+
+def _batch_starts():
+    from krang_dyn.control.balance import BalanceController
+
+    robot = pool("krang").robot
+    controller = BalanceController(robot, krang.POSES["home"])
+    rng = np.random.default_rng(SEED)
+    q = np.array(
+        [
+            robot.configuration({**controller.equilibrium.coordinates, "psi": rng.uniform(-0.05, 0.05)})
+            for _ in range(64)
+        ]
+    )
+    u = np.zeros((BATCH_RUNS, robot.n_speeds))
+    u[:, robot.layout.forward] = rng.uniform(-0.05, 0.05, BATCH_RUNS)
+    return robot, controller, q[:BATCH_RUNS], u
+
+
+def batch_simulation(against: str = "floor") -> tuple[Workloads, Workloads]:
+    """``simulate_batch`` of :data:`BATCH_RUNS` runs (README setup: RK4 1 ms, the balance controller
+    at 2 ms, 1 thread), per run and step, vs ``"floor"``: per step 4 x Pinocchio's ``abaInParallel``
+    on the batch model at the batch's states and one ``pin.integrate`` per run; or vs
+    ``"sequential"``: one ``simulate`` of one of the runs, per step."""
+    from krang_dyn.sim.batch import simulate_batch
+    from krang_dyn.sim.simulate import simulate
+
+    robot, controller, q, u = _batch_starts()
+    duration = BATCH_STEPS * 1e-3
+
+    def ours():
+        return simulate_batch(robot, q, u, duration=duration, controller=controller, control_period=2e-3)
+
+    if against == "sequential":
+        starts = cycle(list(zip(q, u)))
+
+        def sequential():
+            q0, u0 = starts()
+            return simulate(
+                robot, q0, u0, duration=duration, controller=controller, control_period=2e-3, progress=False
+            )
+
+        return {f"simulate_batch[{BATCH_RUNS}]": ours}, {"simulate": sequential}
+    batch = robot.core._workspace().batch
+    pinocchio_pool = pin.ModelPool(batch.model, 1)
+    forces = (np.zeros((BATCH_RUNS, robot.n_torques)) @ robot.input_matrix(robot.configuration()).T).copy()
+    laid_out = (batch._configurations(q), batch._velocities(u), batch._velocities(forces))
+    model = robot.model
+    v = np.array([robot.velocity(qk, uk) for qk, uk in zip(q, u, strict=True)]) * 1e-3
+
+    def floor():
+        for _ in range(BATCH_STEPS):
+            for _ in range(4):
+                pin.abaInParallel(1, pinocchio_pool, *laid_out)
+            for qk, vk in zip(q, v, strict=True):
+                pin.integrate(model, qk, vk)
+
+    return {f"simulate_batch[{BATCH_RUNS}]": ours}, {f"4 abaInParallel[{BATCH_RUNS}] + integrate": floor}
+
+
 def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     """One whole-body controller tick (task assembly and the warm-started QP) vs
     ``pin.aba`` on the full model, at the ``states`` consecutive states of a simulated
@@ -469,6 +565,39 @@ def _ratios() -> dict[str, Ratio]:
             rounds=40,
             per_call=(SIMULATED_STEPS, SIMULATED_STEPS),
         ),  # the times per call on the page: per step
+        "simulation_over_mujoco_rk4": Ratio(
+            functools.partial(versus_peer, "mujoco-rk4"),
+            "simulate (RK4 1 ms, balance controller at 2 ms, the peers' drive) / MuJoCo RK4 1 ms, same "
+            "robot, controller and drive, per simulated ms",
+            1.0,
+            rounds=15,
+        ),
+        "simulation_at_period_over_mujoco_implicitfast": Ratio(
+            functools.partial(versus_peer, "mujoco-implicitfast", None),
+            "simulate dt=None (RK4 at the 2 ms control period) / MuJoCo implicitfast 1 ms, per simulated ms",
+            1.0,
+            rounds=15,
+        ),
+        "simulation_over_pinocchio_kkt": Ratio(
+            functools.partial(versus_peer, "kkt"),
+            "simulate (RK4 1 ms) / Pinocchio's KKT forwardDynamics in an RK4 loop (1 ms), per simulated ms",
+            rounds=15,
+        ),
+        "batch64_simulation_over_floor": Ratio(
+            batch_simulation,
+            "simulate_batch of 64 runs (README setup, 1 thread) per run and step / 4 abaInParallel + "
+            "integrate per run and step",
+            1.3,
+            rounds=10,
+            per_call=(BATCH_RUNS * BATCH_STEPS, BATCH_RUNS * BATCH_STEPS),
+        ),
+        "batch64_simulation_over_sequential": Ratio(
+            functools.partial(batch_simulation, "sequential"),
+            "simulate_batch of 64 runs per run and step / one simulate per step",
+            1.0,
+            rounds=10,
+            per_call=(BATCH_RUNS * BATCH_STEPS, BATCH_STEPS),
+        ),
         "batch1000_over_loop": Ratio(
             batch,
             "forward_dynamics_batch of 1000 states, 1 thread, per state / forward_dynamics per state "

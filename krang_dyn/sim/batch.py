@@ -205,7 +205,6 @@ class _BatchRun:
         wall = time.perf_counter() - start
         results = []
         for recorder in recorders:
-            recorder.flush()
             results.append(recorder.result(recorder.events, options.duration, wall / n, "rk4"))
         return results
 

@@ -160,7 +160,8 @@ class Recorder:
         return np.zeros(len(q))
 
     def result(self, events: list[Event], duration: float, wall_time: float, method: str) -> SimulationResult:
-        """The recorded samples (after :meth:`flush`) as a :class:`SimulationResult` with ``events``."""
+        """Every sample pushed (:meth:`flush` first) as a :class:`SimulationResult` with ``events``."""
+        self.flush()
         n, robot = self.count, self.robot
         q = self.q[:n].copy()
         ground = self.ground[:n]

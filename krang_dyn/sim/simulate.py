@@ -231,7 +231,6 @@ def simulate(
                     bar = tqdm(total=steps, initial=50, unit="step", desc="simulating", leave=False)
             elif bar is not None:
                 bar.update(1)
-        recorder.flush()
     finally:
         if bar is not None:
             bar.close()
