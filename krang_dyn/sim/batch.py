@@ -152,6 +152,7 @@ class _BatchRun:
         self.input_matrix_t = np.ascontiguousarray(robot.core.input_matrix(robot.reference_configuration).T)
         self.root = pin.Model()
         self.root.addJoint(0, robot.model.joints[1], pin.SE3.Identity(), "root")
+        self.chart = _Chart.of(robot.model)
 
     def run(self, q: np.ndarray, u: np.ndarray) -> list[SimulationResult]:
         robot, options = self.robot, self.options
@@ -227,16 +228,16 @@ class _BatchRun:
         """One RK4 step of every row, as :func:`~krang_dyn.sim.integrators.rk4_step` of each."""
         half = 0.5 * dt
         forward = self.core.forward_dynamics_batch
-        u2 = u + half * k1
-        q2 = self._integrate(q, half * x1)
+        u2, xi2 = u + half * k1, half * x1
+        q2 = self._integrate(q, xi2)
         k2 = forward(q2, u2, forces, self.num_threads)
         x2 = self._chart(q, q2, u2.dot(self.S_t))
-        u3 = u + half * k2
-        q3 = self._integrate(q, half * x2)
+        u3, xi3 = u + half * k2, half * x2
+        q3 = self._integrate(q, xi3)
         k3 = forward(q3, u3, forces, self.num_threads)
         x3 = self._chart(q, q3, u3.dot(self.S_t))
-        u4 = u + dt * k3
-        q4 = self._integrate(q, dt * x3)
+        u4, xi4 = u + dt * k3, dt * x3
+        q4 = self._integrate(q, xi4)
         k4 = forward(q4, u4, forces, self.num_threads)
         x4 = self._chart(q, q4, u4.dot(self.S_t))
         sixth = dt / 6
@@ -246,13 +247,74 @@ class _BatchRun:
         return q_next, u + sixth * (k1 + 2.0 * k2 + 2.0 * k3 + k4), work
 
     def _integrate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``pin.integrate`` of every row (:class:`_Chart`, vectorised, where it knows the joints)."""
+        if self.chart is not None:
+            return self.chart.integrate(q, dq)
         model, integrate = self.model, pin.integrate
         return np.array([integrate(model, a, b) for a, b in zip(q, dq, strict=True)])
 
     def _chart(self, base: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The chart velocities ``dDifference(base, q) v`` of every row, in place in ``v``."""
+        """The chart velocities ``dDifference(base, q) v`` of every row, in place in ``v``.
+
+        Pinocchio's, per row, as :func:`~krang_dyn.sim.integrators.chart_velocity`: its SE(2)
+        Jacobian loses some 1e-12 relative at heading changes of 1e-3 rad (the closed form's
+        cancellation), and a batch must repeat the sequential runs to round-off.
+        """
         root, nq, nv = self.root, self.root.nq, self.root.nv
         d_difference, arg1 = pin.dDifference, pin.ARG1
         for row in range(len(v)):
             v[row, :nv] = d_difference(root, base[row, :nq], q[row, :nq], arg1).dot(v[row, :nv])
         return v
+
+
+class _Chart:
+    """Pinocchio's ``integrate`` over rows, for a planar root and joints of one coordinate or a (cos, sin) pair.
+
+    A two-wheeled base (Krang, TIAGo, Stretch).  The same formulas as Pinocchio's (SE(2)'s
+    exponential, a rotation of each (cos, sin) pair, a sum for the others), vectorised; they agree
+    with its per-state calls to round-off.
+    """
+
+    def __init__(self, model: pin.Model, single: np.ndarray, pair_q: np.ndarray, pair_v: np.ndarray) -> None:
+        self.single_q, self.single_v = single
+        self.pair_q, self.pair_v = pair_q, pair_v
+
+    @classmethod
+    def of(cls, model: pin.Model) -> _Chart | None:
+        """The rows' ``integrate`` of ``model``, or None if a joint is of another kind."""
+        if model.joints[1].shortname() != "JointModelPlanar":
+            return None
+        single_q, single_v, pair_q, pair_v = [], [], [], []
+        for j in range(2, model.njoints):
+            joint = model.joints[j]
+            if joint.nq == 1 and joint.nv == 1:
+                single_q.append(joint.idx_q)
+                single_v.append(joint.idx_v)
+            elif joint.nq == 2 and joint.nv == 1:
+                pair_q.append(joint.idx_q)
+                pair_v.append(joint.idx_v)
+            else:
+                return None
+        as_index = lambda values: np.array(values, dtype=int)  # noqa: E731
+        return cls(model, (as_index(single_q), as_index(single_v)), as_index(pair_q), as_index(pair_v))
+
+    def integrate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``q (+) dq`` per row: ``q`` ``(N, nq)``, ``dq`` ``(N, nv)``."""
+        out = np.empty_like(q)
+        x, y, c, s = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+        vx, vy, w = dq[:, 0], dq[:, 1], dq[:, 2]
+        cw, sw = np.cos(w), np.sin(w)
+        small = np.abs(w) < 1e-8
+        safe = np.where(small, 1.0, w)
+        a = np.where(small, 1.0 - w * w / 6.0, sw / safe)
+        b = np.where(small, 0.5 * w, (1.0 - cw) / safe)
+        tx, ty = a * vx - b * vy, b * vx + a * vy
+        out[:, 0], out[:, 1] = x + c * tx - s * ty, y + s * tx + c * ty
+        out[:, 2], out[:, 3] = c * cw - s * sw, s * cw + c * sw
+        out[:, self.single_q] = q[:, self.single_q] + dq[:, self.single_v]
+        if len(self.pair_q):
+            cos, sin = q[:, self.pair_q], q[:, self.pair_q + 1]
+            angle = dq[:, self.pair_v]
+            ca, sa = np.cos(angle), np.sin(angle)
+            out[:, self.pair_q], out[:, self.pair_q + 1] = cos * ca - sin * sa, sin * ca + cos * sa
+        return out
