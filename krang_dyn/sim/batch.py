@@ -275,7 +275,7 @@ class _Chart:
     with its per-state calls to round-off.
     """
 
-    def __init__(self, model: pin.Model, single: np.ndarray, pair_q: np.ndarray, pair_v: np.ndarray) -> None:
+    def __init__(self, single: tuple[np.ndarray, np.ndarray], pair_q: np.ndarray, pair_v: np.ndarray) -> None:
         self.single_q, self.single_v = single
         self.pair_q, self.pair_v = pair_q, pair_v
 
@@ -296,7 +296,7 @@ class _Chart:
             else:
                 return None
         as_index = lambda values: np.array(values, dtype=int)  # noqa: E731
-        return cls(model, (as_index(single_q), as_index(single_v)), as_index(pair_q), as_index(pair_v))
+        return cls((as_index(single_q), as_index(single_v)), as_index(pair_q), as_index(pair_v))
 
     def integrate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """``q (+) dq`` per row: ``q`` ``(N, nq)``, ``dq`` ``(N, nv)``."""
