@@ -71,8 +71,8 @@ DEFAULT_MAX_SPEED = 1e3
 DEFAULT_DT = 1e-3
 """Step [s] of ``simulate(..., dt=None)`` without a control period or a controller's ``period``."""
 CONTROL_PERIOD_STEP_ERROR = 1e-9
-"""Largest distance [m] of Krang's README run stepped at its 2 ms control period from a tight adaptive
-run of the same (``tests/sim/test_stepping.py`` measures it)."""
+"""Bound [m] on the distance of Krang's balanced 2 s drive stepped at its 2 ms control period (or at
+1 ms) from a tight adaptive run of the same (``tests/sim/test_stepping.py``)."""
 GROUND_TOLERANCE = 1e-9
 """Largest contact height [m] of a starting configuration (``robot.on_ground`` leaves 1e-12)."""
 
@@ -108,10 +108,13 @@ def simulate(
             ``duration`` is not a multiple of ``dt``, so the run ends at ``duration``.
         dt: step (``"rk4"``) or sample interval (``"adaptive"``) [s], > 0; also the
             recording interval.  ``None``: the control period (``control_period``, else the
-            controller's ``period``, else :data:`DEFAULT_DT`): one RK4 step per held torque,
-            which the zero-order hold makes exact to the scheme's order.  On Krang's README
-            setup (2 ms) it stays within :data:`CONTROL_PERIOD_STEP_ERROR` of a tight adaptive
-            run, as the 1 ms step does, at about half the cost (``docs/performance.md``).
+            controller's ``period``, else :data:`DEFAULT_DT`): one RK4 step per held torque (no
+            step straddles a change of it).  Krang's balance controller at 2 ms driving to
+            0.5 m/s and turning for 2 s stays within :data:`CONTROL_PERIOD_STEP_ERROR` of a
+            tight adaptive run (``tests/sim/test_stepping.py``; measured 1.9e-11 m, 2.5e-11 m
+            with 1 ms steps) at half the cost of 1 ms steps.  A wrench that switches within a
+            control period (a push) is sampled at the stages: there the error is first order in
+            the step, 9.5e-5 m at 2 ms against 4.7e-5 m at 1 ms for the README's push.
         controller: ``(t, q, u) -> tau``; default: no torques.
         control_period: hold interval of the controller [s], a multiple of ``dt``;
             default the controller's own ``period`` attribute if it has one, else ``dt``.
