@@ -127,7 +127,7 @@ def render(rows: list[Row], n_states: int) -> str:
     scales = DEFAULT_STATE_SCALES
     return f"""# Balance: the whole-body linearization against an idealized lumped pendulum
 
-<!-- Written by scripts/write_balance_page.py; do not edit by hand (tests/package/test_generated_pages.py checks it). -->
+<!-- Written by scripts/write_balance_page.py, checked by tests/package/test_generated_pages.py: do not edit. -->
 
 Every figure below is computed by `scripts/write_balance_page.py` from
 `krang_dyn.analysis.equilibrium`, `krang_dyn.analysis.linearization` and `krang_dyn.control.gains`,
