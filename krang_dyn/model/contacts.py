@@ -186,3 +186,147 @@ def contact_rates(
         G_dot[3 * k : 3 * k + 3] = frame_dot @ g.point_jacobian + g.frame @ Jp_dot
         points[k] = p
     return ContactKinematics(points, G, G_dot @ v, G_dot)
+
+
+# -- every wheel at once -----------------------------------------------------------------
+#
+# The same quantities as :func:`rim_contacts` and :func:`contact_rates` for all wheels
+# together, from the full model's world-frame Jacobian ``data.J`` (spatial velocity at the
+# world origin: the material point of a body at the world point ``x`` moves at
+# ``V_lin + w x x``) and its rate ``data.dJ``.  A wheel's rows of ``G`` are a 3 x 6 map of
+# that spatial velocity, ``[f, p x f]`` for each contact axis ``f``, so all rows of ``G`` are
+# one product ``W @ data.J`` restricted to each wheel's support.  Only ``Gdot v`` is formed,
+# never ``Gdot``.  The per-wheel geometry is in plain floats: on 3-vectors each NumPy call
+# costs more than its arithmetic.
+
+
+class RimSet:
+    """The wheels of one model, laid out for :func:`contact_geometry` and :func:`contact_drift`.
+
+    Attributes:
+        wheels: the rims, in wheel order.  joint_ids: their joints.  n_wheels: how many.
+        local: per wheel, the axle and the rim centre as homogeneous columns in the joint frame,
+            shape ``(4, 2)`` each.
+        radius: per wheel [m].
+        support: shape ``(3 n_wheels, nv)``: 1 where a velocity entry moves that row's wheel.
+        support_columns: shape ``(nv, n_wheels)``: 1 where a velocity entry moves that wheel.
+    """
+
+    def __init__(self, model: pin.Model, wheels: Sequence[Wheel]) -> None:
+        self.wheels = tuple(wheels)
+        self.n_wheels = len(self.wheels)
+        self.nv = model.nv
+        self.joint_ids = tuple(int(w.joint_id) for w in self.wheels)
+        self.local = tuple(np.array([[*w.axis, 0.0], [*w.centre, 1.0]], dtype=float).T.copy() for w in self.wheels)
+        self.radius = tuple(float(w.radius) for w in self.wheels)
+        columns = np.zeros((model.nv, self.n_wheels))
+        for k, j in enumerate(self.joint_ids):
+            for i in model.supports[j][1:]:
+                joint = model.joints[i]
+                columns[joint.idx_v : joint.idx_v + joint.nv, k] = 1.0
+        self.support_columns = columns
+        self.support = np.repeat(columns.T, 3, axis=0)
+
+
+class ContactGeometry(NamedTuple):
+    """Every wheel's contact at one configuration, world axes (:func:`contact_geometry`).
+
+    Attributes:
+        points: contact points ``p`` [m], shape ``(n_wheels, 3)``.
+        frames: rows ``t, l, n`` per wheel, shape ``(n_wheels, 3, 3)``.
+        G: the rows of all wheels, shape ``(3 n_wheels, nv)``.
+        J: the world-frame Jacobian ``data.J`` at ``q`` (a copy), shape ``(6, nv)``.
+        wheels: per wheel the floats ``(a, c, p, d, s, a_hat)`` that :func:`contact_drift` needs.
+    """
+
+    points: np.ndarray
+    frames: np.ndarray
+    G: np.ndarray
+    J: np.ndarray
+    wheels: tuple
+
+
+def contact_geometry(model: pin.Model, data: pin.Data, rims: RimSet, q: np.ndarray) -> ContactGeometry:
+    """:class:`ContactGeometry` at ``q`` (runs ``computeJointJacobians`` in ``data``).
+
+    Raises:
+        RollingContactError: a wheel lies flat (its axle vertical): no lowest rim point.
+    """
+    pin.computeJointJacobians(model, data, q)  # also the placements
+    J = data.J.copy()
+    sqrt = math.sqrt
+    rows: list[tuple[float, ...]] = []
+    points: list[tuple[float, float, float]] = []
+    frames: list[tuple[tuple[float, float, float], ...]] = []
+    wheels: list[tuple] = []
+    for k, j in enumerate(rims.joint_ids):
+        (a0, c0), (a1, c1), (a2, c2), _ = data.oMi[j].homogeneous.dot(rims.local[k]).tolist()
+        # n_perp = n - (n.a) a with n = e_z
+        n0, n1, n2 = -a2 * a0, -a2 * a1, 1.0 - a2 * a2
+        s = sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        if s < 1e-6:
+            raise RollingContactError(
+                f"wheel {rims.wheels[k].name!r} lies flat (its axle is vertical): no lowest rim point",
+                rows=(3 * k + 2,),
+                value=float(s),
+            )
+        d0, d1, d2 = n0 / s, n1 / s, n2 / s
+        r = rims.radius[k]
+        p0, p1, p2 = c0 - r * d0, c1 - r * d1, c2 - r * d2
+        h0, h1 = a0 / s, a1 / s  # t = (h1, -h0, 0), l = (h0, h1, 0)
+        # rows [f, p x f] of the spatial velocity at the world origin, f = t, l, n
+        rows += (
+            (h1, -h0, 0.0, p2 * h0, p2 * h1, -p0 * h0 - p1 * h1),
+            (h0, h1, 0.0, -p2 * h1, p2 * h0, p0 * h1 - p1 * h0),
+            (0.0, 0.0, 1.0, p1, -p0, 0.0),
+        )
+        points.append((p0, p1, p2))
+        frames.append(((h1, -h0, 0.0), (h0, h1, 0.0), (0.0, 0.0, 1.0)))
+        wheels.append(((a0, a1, a2), (c0, c1, c2), (p0, p1, p2), (d0, d1, d2), s, (h0, h1)))
+    G = np.array(rows).dot(J)
+    G *= rims.support
+    return ContactGeometry(np.array(points), np.array(frames), G, J, tuple(wheels))
+
+
+def contact_drift(
+    model: pin.Model, data: pin.Data, rims: RimSet, geometry: ContactGeometry, q: np.ndarray, v: np.ndarray
+) -> np.ndarray:
+    """``Gdot v``, shape ``(3 n_wheels,)`` [m/s^2], at ``geometry``'s ``q`` and any velocity ``v``.
+
+    Runs ``computeJointJacobiansTimeVariation`` in ``data``.  Per wheel (module docstring)
+    ``Gdot v = [tdot; ldot; 0] v_P + [t; l; n] (A_lin + alpha x p + w x pdot)``, with
+    ``(A_lin, alpha) = Jdot v`` (world frame, at the world origin), ``v_P`` the material
+    velocity at ``p`` and ``pdot`` the geometric contact point's.
+    """
+    pin.computeJointJacobiansTimeVariation(model, data, q, v)
+    masked = rims.support_columns * v[:, None]  # (nv, n_wheels): v restricted to each wheel's support
+    twists = geometry.J.dot(masked).T.tolist()  # per wheel (V_lin, w) at the world origin
+    rates = data.dJ.dot(masked).T.tolist()  # per wheel (A_lin, alpha)
+    drift: list[float] = []
+    for k, ((a0, a1, a2), (c0, c1, c2), (p0, p1, p2), (d0, d1, d2), s, (h0, h1)) in enumerate(geometry.wheels):
+        V0, V1, V2, w0, w1, w2 = twists[k]
+        A0, A1, A2, b0, b1, b2 = rates[k]
+        r = rims.radius[k]
+        # a_dot = w x a; v_P = V + w x p
+        e0, e1, e2 = w1 * a2 - w2 * a1, w2 * a0 - w0 * a2, w0 * a1 - w1 * a0
+        vp0, vp1 = V0 + w1 * p2 - w2 * p1, V1 + w2 * p0 - w0 * p2
+        # n_perp_dot = -a_dot_z a - a_z a_dot; s_dot = d . n_perp_dot; d_dot = (n_perp_dot - d s_dot) / s
+        m0, m1, m2 = -e2 * a0 - a2 * e0, -e2 * a1 - a2 * e1, -2.0 * e2 * a2
+        s_dot = d0 * m0 + d1 * m1 + d2 * m2
+        f0, f1, f2 = (m0 - d0 * s_dot) / s, (m1 - d1 * s_dot) / s, (m2 - d2 * s_dot) / s
+        # p_dot = V + w x c - r d_dot
+        pd0 = V0 + w1 * c2 - w2 * c1 - r * f0
+        pd1 = V1 + w2 * c0 - w0 * c2 - r * f1
+        pd2 = V2 + w0 * c1 - w1 * c0 - r * f2
+        # the material part A + alpha x p + w x p_dot
+        x0 = A0 + b1 * p2 - b2 * p1 + w1 * pd2 - w2 * pd1
+        x1 = A1 + b2 * p0 - b0 * p2 + w2 * pd0 - w0 * pd2
+        x2 = A2 + b0 * p1 - b1 * p0 + w0 * pd1 - w1 * pd0
+        # a_hat_dot = (a_dot_xy - a_hat s_dot) / s
+        g0, g1 = (e0 - h0 * s_dot) / s, (e1 - h1 * s_dot) / s
+        drift += (
+            g1 * vp0 - g0 * vp1 + h1 * x0 - h0 * x1,
+            g0 * vp0 + g1 * vp1 + h0 * x0 + h1 * x1,
+            x2,
+        )
+    return np.array(drift)

@@ -43,8 +43,8 @@ import pinocchio as pin
 import scipy.linalg.lapack
 
 from krang_dyn.model.batch import BatchDynamics, build_batch_model
-from krang_dyn.model.contacts import Wheel, rim_contacts
-from krang_dyn.model.ground_forces import axle_forces, contact_force_map, split_axle_forces
+from krang_dyn.model.contacts import RimSet, Wheel, rim_contacts
+from krang_dyn.model.ground_forces import DETERMINED, axle_forces, contact_force_map, split_axle_forces
 from krang_dyn.model.quasi_velocity import SpeedModel
 from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
 
@@ -89,6 +89,7 @@ class DynamicsCore:
         S: the constant speed map, shape ``(model.nv, n_speeds)``, read-only.
         B: ``B = S^T B_full``, shape ``(n_speeds, n_torques)``, read-only.
         rims: the wheels' rims (:class:`~krang_dyn.model.contacts.Wheel`), for the contacts.
+        rank_tolerance: as the general core's (every core has it): here no rolling row is set aside.
         edge: the compiled edge over this core (:mod:`krang_dyn.model._edge`), which
             the robot's public methods call first.
     """
@@ -111,7 +112,10 @@ class DynamicsCore:
     ) -> None:
         self.model = model
         self.rims = tuple(rims)
+        self._rim_set = RimSet(model, self.rims)
         self.n_wheels = len(self.rims)
+        self.rank_tolerance = DETERMINED
+        self._no_set_aside = (np.zeros((0, speed_map.shape[1])), np.zeros(0))
         self.full_input_matrix = full_input_matrix
         self._inverse_track = 1.0 / _track(model, self.rims)
         self._root_frame = model.getFrameId(model.names[1])
@@ -332,6 +336,10 @@ class DynamicsCore:
         """``Sdot u``, shape ``(model.nv,)``: zero, ``S`` is constant (``vdot = S udot``)."""
         return np.zeros(self.model.nv)
 
+    def set_aside_constraints(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(E, e)`` of shapes ``(0, n_speeds)``, ``(0,)``: a constant speed map solves every rolling row."""
+        return self._no_set_aside[0].copy(), self._no_set_aside[1].copy()
+
     def on_ground(self, q: np.ndarray) -> np.ndarray:
         """``q`` itself: a planar root keeps the wheels on the ground."""
         return q
@@ -384,7 +392,7 @@ class DynamicsCore:
         return contact_force_map(
             self.model,
             self._workspace().data,
-            self.rims,
+            self._rim_set,
             q,
             self.S.dot(u),
             self.S,

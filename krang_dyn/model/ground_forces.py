@@ -40,11 +40,12 @@ fraction of its cost: the simulator calls it every sample.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
-from krang_dyn.model.contacts import Wheel, cross, rim_contacts, skew
+from krang_dyn.model.contacts import ContactGeometry, RimSet, contact_geometry, cross, skew
 
 DETERMINED = 1e-6
 """Relative singular value of the contacts' force directions below which forces are taken least-norm."""
@@ -95,10 +96,115 @@ def split_axle_forces(forces: tuple[float, float, float, float, float]) -> np.nd
     return np.array([[f_left, lateral * share, n_left], [f_right, lateral * (1.0 - share), n_right]])
 
 
+class ForceSolve(NamedTuple):
+    """What the ground forces' affine map needs at one configuration (:func:`force_solve`).
+
+    Attributes:
+        solve: the least-norm solve of the force equations, shape ``(3 n_wheels, nv + n_root_rows)``.
+        rows: ``P W``'s selection ``P`` of the momentum balance (planar root: shape ``(2, 6)``), or None.
+        com: centre of mass [m] (planar root), or None.  mass: total mass [kg].
+        D_udot: shape ``(3 n_wheels, n_speeds)``.  D_tau: shape ``(3 n_wheels, n_torques)``.
+    """
+
+    solve: np.ndarray
+    rows: np.ndarray | None
+    com: np.ndarray | None
+    mass: float
+    D_udot: np.ndarray
+    D_tau: np.ndarray
+
+
+def force_solve(
+    model: pin.Model,
+    data: pin.Data,
+    geometry: ContactGeometry,
+    q: np.ndarray,
+    M: np.ndarray,
+    S: np.ndarray,
+    full_input_matrix: np.ndarray,
+) -> ForceSolve:
+    """The part of :func:`contact_force_map` that depends on ``q`` alone.
+
+    Args:
+        geometry: the contacts at ``q`` (:func:`~krang_dyn.model.contacts.contact_geometry`).
+        M: the full model's mass matrix at ``q``.  S: the speed map there, shape ``(nv, n_speeds)``.
+    """
+    nv, n_wheels = model.nv, len(geometry.points)
+    G = geometry.G
+    # The root rows of the equations of motion already hold the root's wrench in its motion directions
+    # (all six of a free flyer's).  A planar root's joint also carries a vertical force and a roll and a
+    # pitch moment: the vertical force and the roll moment (root frame, about its origin) are the wheels'
+    # normal loads; the pitch moment stays with the chassis' other supports (casters), as on a real base.
+    if model.joints[1].nv == 3:
+        com = pin.centerOfMass(model, data, q, False).copy()  # also the placements of q
+        mass = float(data.mass[0])
+        # W: contact wrench about the centre of mass, world axes, of each wheel's (forward, lateral, normal).
+        W = np.zeros((6, 3 * n_wheels))
+        for k in range(n_wheels):
+            axes = geometry.frames[k].T  # columns: the contact frame's axes in world axes
+            W[:3, 3 * k : 3 * k + 3] = axes
+            lever = geometry.points[k] - com
+            W[3:, 3 * k : 3 * k + 3] = np.column_stack([cross(lever, axes[:, i]) for i in range(3)])
+        root = data.oMi[1]
+        R, o = root.rotation, root.translation
+        to_root = np.zeros((6, 6))
+        to_root[:3, :3] = R.T
+        to_root[3:, :3] = R.T @ skew(com - o)
+        to_root[3:, 3:] = R.T
+        rows = to_root[[2, 3]]  # f_z and m_x in the root frame
+        system = np.vstack((G.T, rows @ W))
+        centroidal = pin.computeCentroidalMap(model, data, q)  # A_g, shape (6, nv): h_G = A_g v
+        rhs_vdot = np.vstack((M, rows @ centroidal))  # d rhs / d vdot
+    else:
+        com, rows, mass = None, None, 0.0
+        system, rhs_vdot = G.T, M
+    # Least norm where the forces are undetermined, and where they are determined only by a direction
+    # of the contacts weaker than DETERMINED (two coaxial wheels a round-off away from the symmetric
+    # stance): there ideal rolling's split of the lateral force is round-off, not a force.
+    solve = np.linalg.pinv(system, rcond=DETERMINED)
+    return ForceSolve(solve, rows, com, mass, solve @ (rhs_vdot @ S), -solve[:, :nv] @ full_input_matrix)
+
+
+def force_offset(
+    model: pin.Model,
+    data: pin.Data,
+    solve: ForceSolve,
+    q: np.ndarray,
+    v: np.ndarray,
+    vdot0: np.ndarray,
+    h: np.ndarray,
+    external: Sequence[tuple[int, np.ndarray]] = (),
+) -> np.ndarray:
+    """The offset ``d`` of :func:`contact_force_map`, shape ``(3 n_wheels,)`` [N].
+
+    Args:
+        vdot0: ``Sdot u`` (the acceleration at ``udot = 0``), shape ``(nv,)``; h: ``rnea(q, v, vdot0)``.
+    """
+    planar = solve.rows is not None
+    if not external and not planar:
+        return solve.solve.dot(h)
+    f_ext = np.zeros(model.nv)
+    w_ext = np.zeros(6)
+    for frame_id, wrench in external:
+        J = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
+        f_ext += J.T @ wrench
+        if planar:
+            point = data.oMf[frame_id].translation
+            w_ext[:3] += wrench[:3]
+            w_ext[3:] += wrench[3:] + cross(point - solve.com, wrench[:3])
+    if not planar:
+        return solve.solve.dot(h - f_ext)
+    assert solve.rows is not None
+    hdot_G = pin.computeCentroidalMomentumTimeVariation(model, data, q, v, vdot0)
+    rates = np.concatenate((hdot_G.linear, hdot_G.angular))
+    rates[:3] -= solve.mass * model.gravity.linear
+    return solve.solve @ np.concatenate((h - f_ext, solve.rows @ (rates - w_ext)))
+
+
 def contact_force_map(
     model: pin.Model,
     data: pin.Data,
-    wheels: Sequence[Wheel],
+    rims: RimSet,
     q: np.ndarray,
     v: np.ndarray,
     S: np.ndarray,
@@ -112,61 +218,14 @@ def contact_force_map(
     normal); shapes ``(3 n_wheels, n_speeds)``, ``(3 n_wheels, n_torques)``, ``(3 n_wheels,)``.
 
     Args:
+        rims: the wheels (:class:`~krang_dyn.model.contacts.RimSet`).
         S: the speed map at ``q``, shape ``(nv, n_speeds)``; ``S_dot_u``: ``Sdot u``, shape ``(nv,)``
             (zero for a constant map), so that ``vdot = S udot + Sdot u``.
         full_input_matrix: ``B_full``, shape ``(nv, n_torques)``.
         external: ``(frame id, (6,) wrench)`` pairs, world-aligned at the frame origin.
     """
-    nv, n_wheels = model.nv, len(wheels)
-    contacts = rim_contacts(model, data, wheels, q)  # also the placements
-    G = np.vstack([c.rows for c in contacts])
-    com = pin.centerOfMass(model, data, q, False).copy()
-    mass = float(data.mass[0])
-    # W: contact wrench about the centre of mass, world axes, of each wheel's (forward, lateral, normal).
-    W = np.zeros((6, 3 * n_wheels))
-    for k, c in enumerate(contacts):
-        axes = c.frame.T  # columns: the contact frame's axes in world axes
-        W[:3, 3 * k : 3 * k + 3] = axes
-        lever = c.point - com
-        W[3:, 3 * k : 3 * k + 3] = np.column_stack([cross(lever, axes[:, i]) for i in range(3)])
-    # The root rows of the equations of motion already hold the root's wrench in its motion directions
-    # (all six of a free flyer's).  A planar root's joint also carries a vertical force and a roll and a
-    # pitch moment: the vertical force and the roll moment (root frame, about its origin) are the wheels'
-    # normal loads; the pitch moment stays with the chassis' other supports (casters), as on a real base.
-    if model.joints[1].nv == 3:
-        root = data.oMi[1]
-        R, o = root.rotation, root.translation
-        to_root = np.zeros((6, 6))
-        to_root[:3, :3] = R.T
-        to_root[3:, :3] = R.T @ skew(com - o)
-        to_root[3:, 3:] = R.T
-        rows = to_root[[2, 3]]  # f_z and m_x in the root frame
-    else:
-        rows = np.zeros((0, 6))
-    system = np.vstack((G.T, rows @ W))
-    # Least norm where the forces are undetermined, and where they are determined only by a direction
-    # of the contacts weaker than DETERMINED (two coaxial wheels a round-off away from the symmetric
-    # stance): there ideal rolling's split of the lateral force is round-off, not a force.
-    solve = np.linalg.pinv(system, rcond=DETERMINED)
-    # The right-hand sides at udot = 0 and their derivatives: both blocks are linear in vdot.
+    geometry = contact_geometry(model, data, rims, q)
     M = pin.crba(model, data, q, pin.Convention.WORLD)
-    centroidal = pin.computeCentroidalMap(model, data, q)  # A_g, shape (6, nv): h_G = A_g v
-    rhs_vdot = np.vstack((M, rows @ centroidal))  # d rhs / d vdot
-    vdot0 = S_dot_u
-    h = pin.rnea(model, data, q, v, vdot0)  # M vdot0 + C v + g
-    hdot_G = pin.computeCentroidalMomentumTimeVariation(model, data, q, v, vdot0)
-    rates = np.concatenate((hdot_G.linear, hdot_G.angular))
-    rates[:3] -= mass * model.gravity.linear
-    f_ext = np.zeros(nv)
-    w_ext = np.zeros(6)
-    for frame_id, wrench in external:
-        J = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
-        f_ext += J.T @ wrench
-        point = data.oMf[frame_id].translation
-        w_ext[:3] += wrench[:3]
-        w_ext[3:] += wrench[3:] + cross(point - com, wrench[:3])
-    rates = rows @ (rates - w_ext)
-    d = solve @ np.concatenate((h - f_ext, rates))
-    D_udot = solve @ (rhs_vdot @ S)
-    D_tau = -solve[:, :nv] @ full_input_matrix
-    return D_udot, D_tau, d
+    solve = force_solve(model, data, geometry, q, M, S, full_input_matrix)
+    h = pin.rnea(model, data, q, v, S_dot_u)  # M vdot0 + C v + g
+    return solve.D_udot, solve.D_tau, force_offset(model, data, solve, q, v, S_dot_u, h, external)

@@ -28,12 +28,14 @@ height and tilt, and the joints the contacts need), within the joint limits.
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg.lapack
 
 from krang_dyn.errors import RollingContactError
 
@@ -41,14 +43,17 @@ if TYPE_CHECKING:
     from krang_dyn.model import _edge
 from krang_dyn.model.contacts import (
     ROW_KINDS,
+    ContactGeometry,
     ContactKinematics,
+    RimSet,
     Wheel,
-    contact_jacobian,
+    contact_drift,
+    contact_geometry,
     contact_rates,
     rim_contacts,
 )
 from krang_dyn.model.core import WORLD, RefusingEdge
-from krang_dyn.model.ground_forces import DETERMINED, contact_force_map
+from krang_dyn.model.ground_forces import DETERMINED, ForceSolve, force_offset, force_solve
 from krang_dyn.model.speed_choice import SpeedChoice
 
 GROUND_TOLERANCE = 1e-12
@@ -58,7 +63,7 @@ GROUND_TOLERANCE = 1e-12
 def put_on_ground(
     model: pin.Model,
     data: pin.Data,
-    wheels: Sequence[Wheel],
+    wheels: Sequence[Wheel] | RimSet,
     q: np.ndarray,
     movable: Sequence[int] | np.ndarray,
     tolerance: float = GROUND_TOLERANCE,
@@ -77,25 +82,26 @@ def put_on_ground(
     Raises:
         RollingContactError: no such change brings the heights below ``tolerance`` [m].
     """
+    rims = wheels if isinstance(wheels, RimSet) else RimSet(model, wheels)
     lower, upper = model.lowerPositionLimit, model.upperPositionLimit
-    wheel_entries = {model.joints[w.joint_id].idx_v for w in wheels}  # a spin moves no contact point
+    wheel_entries = {model.joints[j].idx_v for j in rims.joint_ids}  # a spin moves no contact point
     free = [int(i) for i in movable if int(i) not in wheel_entries]
     limited = {}  # velocity index -> configuration index of one-coordinate joints with a range
     for j in range(2, model.njoints):
         joint = model.joints[j]
         if joint.nq == 1 and joint.idx_v in free and lower[joint.idx_q] < upper[joint.idx_q]:
             limited[joint.idx_v] = joint.idx_q
-    normal_rows = [3 * k + 2 for k in range(len(wheels))]
+    normal_rows = [3 * k + 2 for k in range(rims.n_wheels)]
     delta = np.zeros(model.nv)
     current = q.copy()
-    heights = _heights(model, data, wheels, current)
+    heights = _heights(model, data, rims, current)
     for _ in range(max_iterations):
         worst = float(np.abs(heights).max())
         if worst <= tolerance:
             return current
         if not free:
             break
-        gradient = contact_jacobian(rim_contacts(model, data, wheels, current))[normal_rows]
+        gradient = contact_geometry(model, data, rims, current).G[normal_rows]
         H = gradient @ pin.dIntegrate(model, q, delta, pin.ARG1)
         target = np.zeros(model.nv)
         target[free] = np.linalg.lstsq(H[:, free], H[:, free] @ delta[free] - heights, rcond=1e-10)[0]
@@ -112,7 +118,7 @@ def put_on_ground(
         for _ in range(30):  # damp the step until the heights come down
             trial = delta + scale * (target - delta)
             trial_q = pin.integrate(model, q, trial)
-            trial_heights = _heights(model, data, wheels, trial_q)
+            trial_heights = _heights(model, data, rims, trial_q)
             if np.abs(trial_heights).max() < worst or outside:
                 delta, current, heights = trial, trial_q, trial_heights
                 break
@@ -121,23 +127,73 @@ def put_on_ground(
             break
     raise RollingContactError(
         f"cannot put the wheels on the ground: contact heights {heights.tolist()} m",
-        rows=tuple(3 * k + 2 for k in range(len(wheels))),
+        rows=tuple(3 * k + 2 for k in range(rims.n_wheels)),
         value=float(np.abs(heights).max()),
     )
 
 
-def _heights(model: pin.Model, data: pin.Data, wheels: Sequence[Wheel], q: np.ndarray) -> np.ndarray:
+def _heights(model: pin.Model, data: pin.Data, rims: RimSet, q: np.ndarray) -> np.ndarray:
     """Each wheel's contact height [m], shape ``(n_wheels,)``."""
-    return np.array([c.point[2] for c in rim_contacts(model, data, wheels, q)])
+    return contact_geometry(model, data, rims, q).points[:, 2].copy()
+
+
+class _Position:
+    """Everything at one configuration that does not depend on the speeds (one thread's last ``q``)."""
+
+    __slots__ = ("key", "q", "geometry", "G", "S", "S_t", "dependent_inverse", "M", "A", "E", "B", "dynamics", "forces")
+    key: bytes
+    q: np.ndarray
+    geometry: ContactGeometry
+    G: np.ndarray
+    S: np.ndarray
+    S_t: np.ndarray
+    dependent_inverse: np.ndarray
+    M: np.ndarray
+    A: np.ndarray
+    E: np.ndarray
+    B: np.ndarray
+    dynamics: _Dynamics | None
+    forces: ForceSolve | None
+
+    def __init__(self, key: bytes, q: np.ndarray) -> None:
+        self.key, self.q = key, q
+        self.dynamics = None
+        self.forces = None
+
+
+class _Motion:
+    """Everything at one state ``(q, u)`` (one thread's last)."""
+
+    __slots__ = ("key", "u", "v", "drift", "S_dot_u", "rnea", "bias", "e")
+    key: bytes
+    u: np.ndarray
+    v: np.ndarray
+    drift: np.ndarray
+    S_dot_u: np.ndarray
+    rnea: np.ndarray
+    bias: np.ndarray
+    e: np.ndarray
+
+
+class _Dynamics(NamedTuple):
+    """The constrained solve at one configuration: ``udot = X (F - C u - Q) + Y e``.
+
+    ``inactive``: the set-aside directions that carry no force (rows, shape ``(m, n_set_aside)``), along
+    which the drift ``e`` must vanish; ``A_factor``: for :meth:`RollingContactsCore.admissible_speeds`.
+    """
+
+    X: np.ndarray
+    Y: np.ndarray | None
+    inactive: np.ndarray | None
 
 
 class _Workspace:
-    """One thread's Pinocchio data and the state last evaluated in it."""
+    """One thread's Pinocchio data and the configuration and state last evaluated in it."""
 
     def __init__(self, model: pin.Model) -> None:
         self.data = model.createData()
-        self.key: tuple[bytes, bytes] | None = None
-        self.state: dict[str, np.ndarray] = {}
+        self.position: _Position | None = None
+        self.motion: _Motion | None = None
 
 
 class RollingContactsCore:
@@ -154,18 +210,25 @@ class RollingContactsCore:
         rank_tolerance: singular value of ``E`` below which a set-aside direction carries no force.
         consistency_tolerance: largest drift [m/s^2] such a direction may need.
 
+    What depends on ``q`` alone (the contacts, ``G``, ``S``, ``M``, ``A``, ``E``, the
+    constrained solve's matrices, the ground forces' least-norm solve) is kept for this
+    thread's last configuration, what depends on the speeds too (``v``, ``Gdot v``,
+    ``Sdot u``, ``C u + Q``, ``e``) for its last state: a controller's tick asks for many
+    terms at one ``(q, u)``, a simulation stage for one term at a new one.
+
     One core may be used from several threads: each evaluates in its own Data.
     """
 
     analytic_derivatives = False
-    """``S(q)`` moves with the legs: no analytic derivatives here; :mod:`krang_dyn.analysis.derivatives`
-    differences the robot's forward dynamics on its chart instead."""
+    """``S(q)`` moves with the legs: the constant-S derivatives do not apply; :mod:`krang_dyn.analysis.derivatives`
+    uses :meth:`forward_dynamics_derivatives` of this core."""
 
     def __init__(
         self, model: pin.Model, wheels: Sequence[Wheel], full_input_matrix: np.ndarray, choice: SpeedChoice
     ) -> None:
         self.model = model
         self.wheels = tuple(wheels)
+        self.rims = RimSet(model, self.wheels)
         self.n_wheels = len(self.wheels)
         self.row_names = tuple(f"{w.name}.{kind}" for w in self.wheels for kind in ROW_KINDS)
         self.full_input_matrix = full_input_matrix
@@ -177,6 +240,12 @@ class RollingContactsCore:
         self.rank_tolerance = DETERMINED
         self.consistency_tolerance = 1e-7
         self._local = threading.local()
+        self._kept_dependent = np.ix_(self.kept_rows, self.dependent_velocity)
+        self._kept_independent = np.ix_(self.kept_rows, self.independent_velocity)
+        self._planar = model.joints[1].nv == 3
+        # S's independent rows are the identity: a template that each configuration fills in
+        self._identity_rows = np.zeros((model.nv, self.n_speeds))
+        self._identity_rows[self.independent_velocity, np.arange(self.n_speeds)] = 1.0
         # the robot checks in Python: S(q) leaves nothing for C to fuse
         self.edge: _edge.Edge | RefusingEdge = RefusingEdge()
 
@@ -192,138 +261,92 @@ class RollingContactsCore:
         """This thread's ``pinocchio.Data`` of ``model``."""
         return self._workspace().data
 
-    # -- the speed map ----------------------------------------------------------------
+    # -- the state caches --------------------------------------------------------------
 
-    def _speed_map(self, G: np.ndarray) -> np.ndarray:
-        G_kept = G[self.kept_rows]
-        S = np.zeros((self.model.nv, self.n_speeds))
-        S[self.independent_velocity, np.arange(self.n_speeds)] = 1.0
-        S[self.dependent_velocity] = -np.linalg.solve(
-            G_kept[:, self.dependent_velocity], G_kept[:, self.independent_velocity]
-        )
-        return S
-
-    def _state(self, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
-        """Everything the reduced terms need at ``(q, u)``, kept for this thread's last state."""
+    def _position(self, q: np.ndarray) -> _Position:
+        """The terms at ``q`` that do not depend on the speeds, kept for this thread's last ``q``."""
         w = self._workspace()
-        key = (q.tobytes(), u.tobytes())
-        if key == w.key:
-            return w.state
-        q, u = q.copy(), u.copy()  # the caller may change its arrays afterwards
+        key = q.tobytes()
+        position = w.position
+        if position is not None and position.key == key:
+            return position
+        position = _Position(key, q.copy())  # the caller may change its array afterwards
         model, data = self.model, w.data
-        contacts = rim_contacts(model, data, self.wheels, q)
-        S = self._speed_map(contact_jacobian(contacts))
-        v = S @ u
-        kin = contact_rates(model, data, self.wheels, contacts, q, v)
-        G, G_dot = kin.jacobian, kin.jacobian_rate
-        kept, aside = self.kept_rows, self.set_aside_rows
-        G_d = G[np.ix_(kept, self.dependent_velocity)]
-        # Sdot = -P_d^T G_{R,d}^{-1} Gdot_R S  (from d/dt (G_R S) = 0, independent rows of S constant)
-        S_dot = np.zeros_like(S)
-        S_dot[self.dependent_velocity] = -np.linalg.solve(G_d, G_dot[kept] @ S)
-        S_dot_u = S_dot @ u
-        M = pin.crba(model, data, q, pin.Convention.WORLD)  # Pinocchio 4 fills both triangles
-        h = pin.nonLinearEffects(model, data, q, v).copy()
-        state = {
-            "q": q,
-            "u": u,
-            "S": S,
-            "v": v,
-            "S_dot": S_dot,
-            "S_dot_u": S_dot_u,
-            "M": M,
-            "h": h,
-            "G": G,
-            "points": kin.points,
-            "drift": kin.drift,
-            "E": G[aside] @ S,
-            "e": G[aside] @ S_dot_u + kin.drift[aside],
-        }
-        w.key, w.state = key, state
-        return state
+        geometry = contact_geometry(model, data, self.rims, position.q)
+        G = geometry.G
+        dependent_inverse = _inverse(G[self._kept_dependent])
+        S = self._identity_rows.copy()
+        S[self.dependent_velocity] = -dependent_inverse.dot(G[self._kept_independent])
+        S_t = np.ascontiguousarray(S.T)
+        M = pin.crba(model, data, position.q, pin.Convention.WORLD)  # Pinocchio 4 fills both triangles
+        position.geometry, position.G, position.S, position.S_t = geometry, G, S, S_t
+        position.dependent_inverse, position.M = dependent_inverse, M
+        position.A = S_t.dot(M).dot(S)
+        position.E = G[self.set_aside_rows].dot(S)
+        position.B = S_t.dot(self.full_input_matrix)
+        w.position, w.motion = position, None
+        return position
 
-    def speed_map(self, q: np.ndarray) -> np.ndarray:
-        """``S(q)``, shape ``(model.nv, n_speeds)``."""
-        return self._speed_map(contact_jacobian(rim_contacts(self.model, self.data, self.wheels, q)))
+    def _motion(self, q: np.ndarray, u: np.ndarray) -> tuple[_Position, _Motion]:
+        """The terms at ``(q, u)``, kept for this thread's last state."""
+        position = self._position(q)
+        w = self._workspace()
+        key = u.tobytes()
+        motion = w.motion
+        if motion is not None and motion.key == key:
+            return position, motion
+        motion = _Motion()
+        motion.key, motion.u = key, u.copy()
+        model, data = self.model, w.data
+        v = position.S.dot(u)
+        drift = contact_drift(model, data, self.rims, position.geometry, position.q, v)
+        # Sdot u = -P_d^T G_{R,d}^{-1} (Gdot v)_R  (from d/dt (G_R S) = 0, independent rows of S constant)
+        S_dot_u = np.zeros(model.nv)
+        S_dot_u[self.dependent_velocity] = -position.dependent_inverse.dot(drift[self.kept_rows])
+        full = pin.rnea(model, data, position.q, v, S_dot_u)  # M Sdot u + C_pin v + g
+        motion.v, motion.drift, motion.S_dot_u, motion.rnea = v, drift, S_dot_u, full
+        motion.bias = position.S_t.dot(full)
+        aside = self.set_aside_rows
+        motion.e = position.G[aside].dot(S_dot_u) + drift[aside]
+        w.motion = motion
+        return position, motion
 
-    def velocity(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``v = S(q) u``, shape ``(model.nv,)``."""
-        return self.speed_map(q).dot(u)
+    def _dynamics(self, position: _Position) -> _Dynamics:
+        """The constrained solve at ``position`` (once per configuration: one inverse)."""
+        if position.dynamics is not None:
+            return position.dynamics
+        A, E = position.A, position.E
+        n, k = self.n_speeds, len(E)
+        inactive = None
+        rotation: np.ndarray | None = None  # the active directions' rows of U^T, where some are inactive
+        if k == 1 and math.sqrt(E[0].dot(E[0])) > self.rank_tolerance:
+            pass  # one set-aside row, and it acts: E itself
+        elif k:
+            U, sigma, _ = np.linalg.svd(E, full_matrices=False)
+            active = sigma > self.rank_tolerance
+            if not active.all():
+                inactive = np.ascontiguousarray(U[:, ~active].T)
+                rotation = np.ascontiguousarray(U[:, active].T)
+                E = rotation.dot(E)
+                k = len(E)
+        if not k:
+            dynamics = _Dynamics(_inverse(A), None, inactive)
+        else:
+            kkt = np.zeros((n + k, n + k))
+            kkt[:n, :n], kkt[:n, n:], kkt[n:, :n] = A, E.T, E
+            inverse = _inverse(kkt)
+            Y = -inverse[:n, n:]
+            dynamics = _Dynamics(inverse[:n, :n], Y if rotation is None else Y.dot(rotation), inactive)
+        position.dynamics = dynamics
+        return dynamics
 
-    def velocity_drift(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``Sdot u``, shape ``(model.nv,)``: ``vdot = S udot + Sdot u``."""
-        return self._state(q, u)["S_dot_u"].copy()
-
-    def input_matrix(self, q: np.ndarray) -> np.ndarray:
-        """``B(q) = S^T B_full``, shape ``(n_speeds, n_torques)``."""
-        return self.speed_map(q).T @ self.full_input_matrix
-
-    # -- terms -------------------------------------------------------------------------
-
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """``A(q) = S^T M S``, shape ``(n_speeds, n_speeds)``."""
-        state = self._state(q, np.zeros(self.n_speeds))
-        return state["S"].T @ state["M"] @ state["S"]
-
-    def gravity(self, q: np.ndarray) -> np.ndarray:
-        """``Q(q) = S^T g``, shape ``(n_speeds,)``."""
-        S = self.speed_map(q)
-        return S.T @ pin.computeGeneralizedGravity(self.model, self.data, q)
-
-    def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``C(q, u) u + Q(q) = S^T (C_pin v + g + M Sdot u)``, shape ``(n_speeds,)``."""
-        state = self._state(q, u)
-        return state["S"].T @ (state["h"] + state["M"] @ state["S_dot_u"])
-
-    def coriolis_matrix(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``C(q, u) = S^T (C_pin(q, S u) S + M Sdot)``, shape ``(n_speeds, n_speeds)``; ``Adot - 2 C`` is skew."""
-        state = self._state(q, u)
-        C_pin = pin.computeCoriolisMatrix(self.model, self.data, state["q"], state["v"])
-        return state["S"].T @ (C_pin @ state["S"] + state["M"] @ state["S_dot"])
-
-    def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
-        """``A udot + C u + Q``, shape ``(n_speeds,)`` (the set-aside rows' force not included)."""
-        state = self._state(q, u)
-        S = state["S"]
-        return S.T @ (state["M"] @ (S @ udot + state["S_dot_u"]) + state["h"])
-
-    def frame_jacobian(self, q: np.ndarray, frame_id: int, reference: pin.ReferenceFrame = WORLD) -> np.ndarray:
-        """``J_full(q) S(q)`` of a frame, shape ``(6, n_speeds)``, in ``reference`` axes."""
-        data = self.data
-        J = pin.computeFrameJacobian(self.model, data, q, frame_id, reference)
-        return J @ self.speed_map(q)
-
-    def wrench_forces(self, q: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]]) -> np.ndarray:
-        """``S^T sum J_k^T w_k``, shape ``(n_speeds,)``, of ``(frame id, (6,) wrench)`` pairs (world-aligned)."""
-        if not wrenches:
-            return np.zeros(self.n_speeds)
-        total = np.zeros(self.model.nv)
-        data = self.data
-        for frame_id, wrench in wrenches:
-            total += pin.computeFrameJacobian(self.model, data, q, frame_id, WORLD).T @ wrench
-        return self.speed_map(q).T @ total
-
-    def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray) -> np.ndarray:
-        """``udot`` (shape ``(n_speeds,)``) under generalized forces ``F`` (e.g. ``B tau + J^T f``).
-
-        Solves ``A udot = F - C u - Q + E^T lambda``, ``E udot = -e``; directions in which ``E``
-        is singular carry no force, so there the drift ``e`` must vanish.
-
-        Raises:
-            RollingContactError: ideal rolling has no finite-force solution here.
-        """
-        state = self._state(q, u)
-        S = state["S"]
-        A = S.T @ state["M"] @ S
-        F = generalized_forces - S.T @ (state["h"] + state["M"] @ state["S_dot_u"])
-        if not len(self.set_aside_rows):
-            return np.linalg.solve(A, F)
-        E, e = state["E"], state["e"]
-        U, sigma, Vt = np.linalg.svd(E, full_matrices=False)
-        active = sigma > self.rank_tolerance
-        inactive_drift = U[:, ~active].T @ e
+    def _check_consistent(self, dynamics: _Dynamics, e: np.ndarray) -> None:
+        """Raise where a set-aside direction without force needs an acceleration."""
+        if dynamics.inactive is None:
+            return
+        inactive_drift = dynamics.inactive.dot(e)
         if inactive_drift.size and np.abs(inactive_drift).max() > self.consistency_tolerance:
-            stuck = np.flatnonzero(np.abs(U[:, ~active]).max(axis=1) > 1e-6)
+            stuck = np.flatnonzero(np.abs(dynamics.inactive).max(axis=0) > 1e-6)
             raise RollingContactError(
                 "ideal rolling has no finite-force solution here: rolling rows "
                 f"{[self.row_names[self.set_aside_rows[i]] for i in stuck]} "
@@ -331,26 +354,103 @@ class RollingContactsCore:
                 rows=tuple(int(r) for r in self.set_aside_rows),
                 value=float(np.abs(inactive_drift).max()),
             )
-        if not active.any():
-            return np.linalg.solve(A, F)
-        E_a = sigma[active, None] * Vt[active]
-        e_a = U[:, active].T @ e
-        factor = np.linalg.cholesky(A)  # one factorization for both solves
-        A_inv_F = _cho_solve(factor, F)
-        A_inv_Et = _cho_solve(factor, E_a.T)
-        lam = np.linalg.solve(E_a @ A_inv_Et, -e_a - E_a @ A_inv_F)
-        return A_inv_F + A_inv_Et @ lam
+
+    # -- the speed map ----------------------------------------------------------------
+
+    def speed_map(self, q: np.ndarray) -> np.ndarray:
+        """``S(q)``, shape ``(model.nv, n_speeds)``."""
+        return self._position(q).S.copy()
+
+    def velocity(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``v = S(q) u``, shape ``(model.nv,)``."""
+        return self._position(q).S.dot(u)
+
+    def velocity_drift(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``Sdot u``, shape ``(model.nv,)``: ``vdot = S udot + Sdot u``."""
+        return self._motion(q, u)[1].S_dot_u.copy()
+
+    def input_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``B(q) = S^T B_full``, shape ``(n_speeds, n_torques)``."""
+        return self._position(q).B.copy()
+
+    # -- terms -------------------------------------------------------------------------
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``A(q) = S^T M S``, shape ``(n_speeds, n_speeds)``."""
+        return self._position(q).A.copy()
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """``Q(q) = S^T g``, shape ``(n_speeds,)``."""
+        S_t = self._position(q).S_t
+        return S_t.dot(pin.computeGeneralizedGravity(self.model, self.data, q))
+
+    def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``C(q, u) u + Q(q) = S^T (C_pin v + g + M Sdot u)``, shape ``(n_speeds,)``."""
+        return self._motion(q, u)[1].bias.copy()
+
+    def coriolis_matrix(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``C(q, u) = S^T (C_pin(q, S u) S + M Sdot)``, shape ``(n_speeds, n_speeds)``; ``Adot - 2 C`` is skew."""
+        position, motion = self._motion(q, u)
+        model, data, S = self.model, self.data, position.S
+        kin = contact_rates(
+            model, data, self.wheels, rim_contacts(model, data, self.wheels, position.q), position.q, motion.v
+        )
+        # Sdot = -P_d^T G_{R,d}^{-1} Gdot_R S
+        S_dot = np.zeros_like(S)
+        S_dot[self.dependent_velocity] = -position.dependent_inverse.dot(kin.jacobian_rate[self.kept_rows].dot(S))
+        C_pin = pin.computeCoriolisMatrix(model, data, position.q, motion.v)
+        return position.S_t.dot(C_pin.dot(S) + position.M.dot(S_dot))
+
+    def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
+        """``A udot + C u + Q``, shape ``(n_speeds,)`` (the set-aside rows' force not included)."""
+        position, motion = self._motion(q, u)
+        return position.A.dot(udot) + motion.bias
+
+    def frame_jacobian(self, q: np.ndarray, frame_id: int, reference: pin.ReferenceFrame = WORLD) -> np.ndarray:
+        """``J_full(q) S(q)`` of a frame, shape ``(6, n_speeds)``, in ``reference`` axes."""
+        S = self._position(q).S
+        return pin.computeFrameJacobian(self.model, self.data, q, frame_id, reference).dot(S)
+
+    def wrench_forces(self, q: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]]) -> np.ndarray:
+        """``S^T sum J_k^T w_k``, shape ``(n_speeds,)``, of ``(frame id, (6,) wrench)`` pairs (world-aligned)."""
+        if not wrenches:
+            return np.zeros(self.n_speeds)
+        S_t = self._position(q).S_t
+        total = np.zeros(self.model.nv)
+        data = self.data
+        for frame_id, wrench in wrenches:
+            total += pin.computeFrameJacobian(self.model, data, q, frame_id, WORLD).T.dot(wrench)
+        return S_t.dot(total)
+
+    def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray) -> np.ndarray:
+        """``udot`` (shape ``(n_speeds,)``) under generalized forces ``F`` (e.g. ``B tau + J^T f``).
+
+        Solves ``A udot = F - C u - Q + E^T lambda``, ``E udot = -e``; directions in which ``E``
+        is singular carry no force, so there the drift ``e`` must vanish.  The KKT matrix
+        depends on ``q`` alone: it is inverted once per configuration.
+
+        Raises:
+            RollingContactError: ideal rolling has no finite-force solution here.
+        """
+        position, motion = self._motion(q, u)
+        dynamics = self._dynamics(position)
+        if dynamics.inactive is not None:
+            self._check_consistent(dynamics, motion.e)
+        udot = dynamics.X.dot(generalized_forces - motion.bias)
+        if dynamics.Y is not None:
+            udot += dynamics.Y.dot(motion.e)
+        return udot
 
     def set_aside_constraints(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(E, e)``: the set-aside rolling rows as ``E udot = -e``, shapes ``(n_set_aside, n_speeds)``, ``(n,)``."""
-        state = self._state(q, u)
-        return state["E"].copy(), state["e"].copy()
+        position, motion = self._motion(q, u)
+        return position.E.copy(), motion.e.copy()
 
     # -- the ground ------------------------------------------------------------------
 
     def contact_points(self, q: np.ndarray) -> np.ndarray:
         """Contact points (lowest rim points) [m], world frame, shape ``(n_wheels, 3)``."""
-        return np.array([c.point for c in rim_contacts(self.model, self.data, self.wheels, q)])
+        return self._position(q).geometry.points.copy()
 
     def contact_kinematics(self, q: np.ndarray, v: np.ndarray) -> ContactKinematics:
         """Contact points, ``G(q)``, ``Gdot(q, v)`` and ``Gdot v`` for any velocity ``v`` (shape ``(nv,)``)."""
@@ -359,54 +459,52 @@ class RollingContactsCore:
 
     def speed_map_condition(self, q: np.ndarray) -> float:
         """Condition number of ``G_{R,d}``, the block the speed map inverts (large: a bad speed choice there)."""
-        G = contact_jacobian(rim_contacts(self.model, self.data, self.wheels, q))
-        return float(np.linalg.cond(G[np.ix_(self.kept_rows, self.dependent_velocity)]))
+        return float(np.linalg.cond(self._position(q).G[self._kept_dependent]))
 
     def contact_velocities(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``G S u`` [m/s], shape ``(3 n_wheels,)``: each wheel's material velocity at its contact point."""
-        G = contact_jacobian(rim_contacts(self.model, self.data, self.wheels, q))
-        return G @ (self._speed_map(G) @ u)
+        position = self._position(q)
+        return position.G.dot(position.S.dot(u))
 
     def on_ground(self, q: np.ndarray) -> np.ndarray:
         """``q`` with every contact height zero, by the least change of the dependent entries."""
-        return put_on_ground(self.model, self.data, self.wheels, q, self.dependent_velocity)
+        return put_on_ground(self.model, self.data, self.rims, q, self.dependent_velocity)
 
     def admissible_speeds(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``u`` made to satisfy the set-aside rows ``E u = 0`` by the change of least kinetic energy."""
+        """``u`` made to satisfy the set-aside rows ``E u = 0`` by the change of least kinetic energy.
+
+        ``X A u`` with the constrained solve's ``X = A^-1 - A^-1 E^T (E A^-1 E^T)^-1 E A^-1``.
+        """
         if not len(self.set_aside_rows):
             return u.copy()
-        state = self._state(q, np.zeros(self.n_speeds))
-        _, sigma, Vt = np.linalg.svd(state["E"], full_matrices=False)
-        active = sigma > self.rank_tolerance
-        if not active.any():
+        position = self._position(q)
+        dynamics = self._dynamics(position)
+        if dynamics.Y is None:
             return u.copy()
-        E_a = Vt[active]
-        A = state["S"].T @ state["M"] @ state["S"]
-        A_inv_Et = np.linalg.solve(A, E_a.T)
-        return u - A_inv_Et @ np.linalg.solve(E_a @ A_inv_Et, E_a @ u)
+        return dynamics.X.dot(position.A.dot(u))
 
     def constrain(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """After a step: ``(q, u)`` back on the ground and on the set-aside rows, and the height drift [m] removed."""
-        drift = float(np.abs(self.contact_points(q)[:, 2]).max())
-        q = self.on_ground(q)
+        drift = float(np.abs(self._position(q).geometry.points[:, 2]).max())
+        q = q.copy() if drift <= GROUND_TOLERANCE else self.on_ground(q)
         return q, self.admissible_speeds(q, u), drift
+
+    def _force_solve(self, position: _Position) -> ForceSolve:
+        """The ground forces' least-norm solve at ``position`` (once per configuration)."""
+        if position.forces is None:
+            position.forces = force_solve(
+                self.model, self.data, position.geometry, position.q, position.M, position.S, self.full_input_matrix
+            )
+        return position.forces
 
     def contact_force_map(
         self, q: np.ndarray, u: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]] = ()
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The ground forces as an affine map of ``(udot, tau)`` (:func:`.ground_forces.contact_force_map`)."""
-        state = self._state(q, u)
-        return contact_force_map(
-            self.model,
-            self.data,
-            self.wheels,
-            state["q"],
-            state["v"],
-            state["S"],
-            state["S_dot_u"],
-            self.full_input_matrix,
-            wrenches,
-        )
+        position, motion = self._motion(q, u)
+        solve = self._force_solve(position)
+        d = force_offset(self.model, self.data, solve, position.q, motion.v, motion.S_dot_u, motion.rnea, wrenches)
+        return solve.D_udot.copy(), solve.D_tau.copy(), d
 
     def contact_forces(
         self,
@@ -418,7 +516,7 @@ class RollingContactsCore:
     ) -> np.ndarray:
         """The ground's force on each wheel, shape ``(n_wheels, 3)`` (forward, lateral, normal) [N]."""
         D_udot, D_tau, d = self.contact_force_map(q, u, wrenches)
-        return (D_udot @ udot + D_tau @ tau + d).reshape(self.n_wheels, 3)
+        return (D_udot.dot(udot) + D_tau.dot(tau) + d).reshape(self.n_wheels, 3)
 
     # -- batches: loops -----------------------------------------------------------------
 
@@ -443,8 +541,20 @@ class RollingContactsCore:
         return np.array([self.gravity(configuration) for configuration in q])
 
 
-def _cho_solve(factor: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``A^{-1} b`` from the lower Cholesky factor of ``A``."""
-    import scipy.linalg
+def _inverse(matrix: np.ndarray) -> np.ndarray:
+    """``matrix^-1`` by LAPACK's LU solve (square, small: NumPy's own wrapper costs more than the solve).
 
-    return scipy.linalg.cho_solve((factor, True), b)
+    Raises:
+        numpy.linalg.LinAlgError: the matrix is singular.
+    """
+    identity = _IDENTITIES.get(len(matrix))
+    if identity is None:
+        identity = _IDENTITIES[len(matrix)] = np.eye(len(matrix))
+    *_, inverse, info = _dgesv(matrix, identity)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"singular matrix (LAPACK dgesv info {info})")
+    return inverse
+
+
+_IDENTITIES: dict[int, np.ndarray] = {}
+_dgesv = scipy.linalg.lapack.dgesv
