@@ -33,10 +33,13 @@ How they are computed depends on the evaluator, which the core says
   ``d_ddelta = d_dq T^T S``
   (:meth:`~krang_dyn.model.core.DynamicsCore.chart_columns`).
 * **rolling contacts** (``S(q)``: Upkie, Centauro, or any robot loaded with
-  ``evaluation="rolling-contacts"``): central differences of the robot's public
-  :meth:`~krang_dyn.model.robot.WheeledRobot.forward_dynamics` (and ``inverse_dynamics``),
-  steps :data:`POSITION_STEP`, :data:`SPEED_STEP`, :data:`TORQUE_STEP`.  ``udot`` is affine in
-  ``tau``, so its torque differences are exact up to round-off.
+  ``evaluation="rolling-contacts"``): ``d udot / d tau = X B`` and ``d udot / d u`` exactly
+  (:meth:`~krang_dyn.model.rolling_contacts.RollingContactsCore.speed_derivatives`: the
+  constrained solve's matrices, Pinocchio's RNEA derivative in ``v`` and the rolling drift's
+  derivative, exact because it is quadratic in ``v``); the position columns from one central
+  difference of the core's dynamics along each of Pinocchio's tangent directions (step
+  :data:`POSITION_STEP`), carried to the chart by ``S`` and to the coordinates through the
+  first-order effect of putting the robot back on the ground.
 
 External wrenches are not included: the derivatives are those of the robot under gravity,
 its own velocity and actuator torques only.
@@ -55,13 +58,10 @@ from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError
 from krang_dyn.model.core import DynamicsCore
 from krang_dyn.model.robot import WheeledRobot
+from krang_dyn.model.rolling_contacts import RollingContactsCore
 
 POSITION_STEP = 1e-5
-"""Central-difference step of the general path along a coordinate or the chart [m or rad]."""
-SPEED_STEP = 1e-4
-"""Central-difference step of the general path in each speed [m/s or rad/s]."""
-TORQUE_STEP = 1.0
-"""Central-difference step of the general path in each torque [N m] (``udot`` is affine in ``tau``)."""
+"""Central-difference step of the general path along each tangent direction and coordinate [m or rad]."""
 BASE_COORDINATE_COUNT = 5
 """Coordinates of a two-wheeled base before the tree's: ``x0, y0, psi, theta_l, theta_r``."""
 
@@ -137,9 +137,9 @@ def inverse_dynamics_derivatives(
 ) -> InverseDerivatives:
     """Jacobians of ``F(q, u, udot) = A udot + C u + Q``; see :class:`InverseDerivatives`.
 
-    Analytical on a constant speed map (``S^T rnea(q, S u, S udot)``); central differences of
-    ``robot.inverse_dynamics(...).generalized_forces`` on the general path (the set-aside
-    rolling rows' forces not included).
+    Analytical on a constant speed map (``S^T rnea(q, S u, S udot)``); on the general path the
+    speed columns exactly and the position columns by differences along the tangent (see the
+    module; the set-aside rolling rows' forces not included).
 
     Args:
         q: configuration, shape ``(model.nq,)``.  u, udot: shape ``(n_speeds,)``.
@@ -152,14 +152,13 @@ def inverse_dynamics_derivatives(
         d_dq, d_du, mass = core.inverse_dynamics_derivatives(q, u, udot)
         return InverseDerivatives(d_dq=d_dq, d_du=d_du, mass_matrix=mass, d_ddelta=core.chart_columns(q, d_dq))
 
-    def forces(q_: np.ndarray, u_: np.ndarray) -> np.ndarray:
-        return robot.inverse_dynamics(q_, u_, udot).generalized_forces
-
+    general = cast(RollingContactsCore, robot.core)
+    d_dq, d_ddelta = _position_columns(robot, q, lambda q_: general.inverse_dynamics(q_, u, udot))
     return InverseDerivatives(
-        d_dq=_coordinate_differences(robot, q, lambda q_: forces(q_, u)),
-        d_du=_differences(lambda e: forces(q, u + e), robot.n_speeds, SPEED_STEP),
-        mass_matrix=robot.mass_matrix(q),
-        d_ddelta=_chart_differences(robot, q, lambda q_: forces(q_, u)),
+        d_dq=d_dq,
+        d_du=general.bias_speed_derivatives(q, u)[0],
+        mass_matrix=general.mass_matrix(q),
+        d_ddelta=d_ddelta,
     )
 
 
@@ -178,8 +177,8 @@ def forward_dynamics_derivatives(
     On the projection path, the full model's RNEA derivatives projected with
     ``S`` and one Cholesky factorization of ``A``
     (:meth:`~krang_dyn.model.core.DynamicsCore.forward_dynamics_derivatives`).
-    On the general path (rolling contacts), central differences of
-    ``robot.forward_dynamics`` (see the module).
+    On the general path (rolling contacts), the torque and speed columns exactly and the
+    position columns by differences along the tangent (see the module).
 
     Args:
         q: configuration, shape ``(model.nq,)``.  u: speeds, shape ``(n_speeds,)``.
@@ -197,14 +196,15 @@ def forward_dynamics_derivatives(
         return ForwardDerivatives(
             udot=udot, d_dq=d_dq, d_du=d_du, d_dtau=a_inverse.dot(B), d_ddelta=core.chart_columns(q, d_dq)
         )
-    f = robot.forward_dynamics
-    return ForwardDerivatives(
-        udot=f(q, u, tau),
-        d_dq=_coordinate_differences(robot, q, lambda q_: f(q_, u, tau)),
-        d_du=_differences(lambda e: f(q, u + e, tau), robot.n_speeds, SPEED_STEP),
-        d_dtau=_differences(lambda e: f(q, u, tau + e), robot.n_torques, TORQUE_STEP),
-        d_ddelta=_chart_differences(robot, q, lambda q_: f(q_, u, tau)),
-    )
+    general = cast(RollingContactsCore, robot.core)
+    B = general.input_matrix(q)
+    udot, d_du, d_dF = general.speed_derivatives(q, u, B.dot(tau))
+
+    def accelerations(q_: np.ndarray) -> np.ndarray:
+        return general.forward_dynamics(q_, u, general.input_matrix(q_).dot(tau))
+
+    d_dq, d_ddelta = _position_columns(robot, q, accelerations)
+    return ForwardDerivatives(udot=udot, d_dq=d_dq, d_du=d_du, d_dtau=d_dF.dot(B), d_ddelta=d_ddelta)
 
 
 def _analytic_core(robot: WheeledRobot) -> DynamicsCore:
@@ -218,35 +218,46 @@ def _analytic_core(robot: WheeledRobot) -> DynamicsCore:
     return cast(DynamicsCore, robot.core)
 
 
-def _differences(function: Callable[[np.ndarray], np.ndarray], width: int, step: float) -> np.ndarray:
-    """Central differences ``(f(+step e_k) - f(-step e_k)) / (2 step)``, one column per ``k < width``."""
-    columns = []
-    for k in range(width):
-        e = np.zeros(width)
-        e[k] = step
-        columns.append((function(e) - function(-e)) / (2 * step))
-    return np.column_stack(columns)
-
-
-def _chart_differences(robot: WheeledRobot, q: np.ndarray, function: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
-    """Central differences of ``function(q(delta))`` along the chart (:func:`chart`)."""
-    model, S = robot.model, robot.speed_map(q)
-    return _differences(
-        lambda e: function(robot.on_ground(pin.integrate(model, q, S.dot(e)))), robot.n_speeds, POSITION_STEP
-    )
-
-
-def _coordinate_differences(
+def _position_columns(
     robot: WheeledRobot, q: np.ndarray, function: Callable[[np.ndarray], np.ndarray]
-) -> np.ndarray:
-    """Central differences of ``function`` along each named coordinate, the configuration put on the ground."""
-    coordinates = robot.coordinates(q)
-    names = robot.coordinate_names
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(d_dq, d_ddelta)`` of ``function(q)`` on the general path (``S(q)``).
+
+    One central difference along each of Pinocchio's tangent directions at ``q``,
+    ``D = d function / d tangent`` (shape ``(n, nv)``; :data:`POSITION_STEP`), then the chain
+    rule: along the chart ``D S`` (the chart's correction back onto the ground is second
+    order, ``G_normal S = 0``), along the coordinates ``D P T`` with ``T`` the coordinates'
+    tangent (:func:`_coordinate_tangent`) and ``P`` the first-order effect of putting the robot
+    back on the ground (``core.ground_projection``).
+    """
+    model = robot.model
+    nv = model.nv
     columns = []
-    for name in names:
-        values = []
-        for sign in (1.0, -1.0):
-            moved = robot.configuration({**coordinates, name: coordinates[name] + sign * POSITION_STEP})
-            values.append(function(robot.on_ground(moved)))
-        columns.append((values[0] - values[1]) / (2 * POSITION_STEP))
+    for k in range(nv):
+        e = np.zeros(nv)
+        e[k] = POSITION_STEP
+        columns.append(
+            (function(pin.integrate(model, q, e)) - function(pin.integrate(model, q, -e))) / (2 * POSITION_STEP)
+        )
+    D = np.column_stack(columns)
+    general = cast(RollingContactsCore, robot.core)
+    return D.dot(general.ground_projection(q)).dot(_coordinate_tangent(robot, q)), D.dot(general.speed_map(q))
+
+
+def _coordinate_tangent(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
+    """``T``, shape ``(nv, n_coordinates)``: tangent displacement per unit change of each coordinate.
+
+    Central differences of ``pin.difference(q, configuration(...))`` (the configuration map, no dynamics).
+    """
+    coordinates = robot.coordinates(q)
+    model = robot.model
+    columns = []
+    for name in robot.coordinate_names:
+        ends = [
+            pin.difference(
+                model, q, robot.configuration({**coordinates, name: coordinates[name] + sign * POSITION_STEP})
+            )
+            for sign in (1.0, -1.0)
+        ]
+        columns.append((ends[0] - ends[1]) / (2 * POSITION_STEP))
     return np.column_stack(columns)

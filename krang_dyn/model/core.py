@@ -21,8 +21,8 @@ constant the reduced terms' derivatives are Pinocchio's full-model ones projecte
 with ``S``, exactly (:meth:`DynamicsCore.inverse_dynamics_derivatives`,
 :meth:`DynamicsCore.forward_dynamics_derivatives`; the speed model's ABA
 derivatives on the quasi-velocity path).  The general evaluator's core
-(:mod:`krang_dyn.model.rolling_contacts`) has none: ``analytic_derivatives`` is
-False there, and :mod:`krang_dyn.analysis.derivatives` takes central differences.
+(:mod:`krang_dyn.model.rolling_contacts`) has its own (``analytic_derivatives`` is
+False there): exact in ``u`` and ``tau``, differenced along the tangent in ``q``.
 
 Threads: every thread gets its own ``pinocchio.Data`` objects and, on the
 quasi-velocity path, its own copy of the speed model, because that model

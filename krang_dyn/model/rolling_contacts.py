@@ -441,6 +441,66 @@ class RollingContactsCore:
             udot += dynamics.Y.dot(motion.e)
         return udot
 
+    # -- derivatives -----------------------------------------------------------------
+
+    def bias_speed_derivatives(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``d(C u + Q)/du`` and ``de/du``, shapes ``(n_speeds, n_speeds)`` and ``(n_set_aside, n_speeds)``.
+
+        Exact: ``C u + Q = S^T rnea(q, v, Sdot u)`` with Pinocchio's RNEA derivative in ``v``, and
+        ``Gdot v`` (hence ``Sdot u`` and ``e``) is a quadratic form in ``v = S u``, whose derivative
+        along ``w`` is ``Gdot v (v + w) - Gdot v (v) - Gdot v (w)`` (polarization, no step error).
+        """
+        position, motion = self._motion(q, u)
+        model, data, rims, geometry = self.model, self.data, self.rims, position.geometry
+        S, v = position.S, motion.v
+        columns = [
+            contact_drift(model, data, rims, geometry, position.q, v + w)
+            - contact_drift(model, data, rims, geometry, position.q, w)
+            for w in position.S_t
+        ]
+        drift_rate = np.column_stack(columns) - motion.drift[:, None]  # d (Gdot v) / du, (3 n_wheels, n_speeds)
+        S_dot_u_rate = np.zeros((model.nv, self.n_speeds))
+        S_dot_u_rate[self.dependent_velocity] = -position.dependent_inverse.dot(drift_rate[self.kept_rows])
+        _, rnea_v, _ = pin.computeRNEADerivatives(model, data, position.q, v, motion.S_dot_u)
+        d_bias = position.S_t.dot(rnea_v.dot(S) + position.M.dot(S_dot_u_rate))
+        aside = self.set_aside_rows
+        return d_bias, position.G[aside].dot(S_dot_u_rate) + drift_rate[aside]
+
+    def speed_derivatives(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(udot, d udot / du, d udot / dF)``, shapes ``(n,)``, ``(n, n)``, ``(n, n)`` (``n = n_speeds``), exact.
+
+        ``udot = X (F - C u - Q) + Y e`` with the constrained solve's ``X, Y`` (:meth:`forward_dynamics`),
+        so ``d udot / du = -X d(C u + Q)/du + Y de/du`` and ``d udot / dF = X``.
+
+        Raises:
+            RollingContactError: ideal rolling has no finite-force solution here.
+        """
+        udot = self.forward_dynamics(q, u, generalized_forces)
+        dynamics = self._dynamics(self._position(q))
+        d_bias, d_e = self.bias_speed_derivatives(q, u)
+        d_du = -dynamics.X.dot(d_bias)
+        if dynamics.Y is not None:
+            d_du += dynamics.Y.dot(d_e)
+        return udot, d_du, dynamics.X.copy()
+
+    def ground_projection(self, q: np.ndarray) -> np.ndarray:
+        """``P``, shape ``(nv, nv)``: a small tangent displacement ``dv`` becomes ``P dv`` on the ground.
+
+        First order of :meth:`on_ground`: the least change of the entries it moves that zeroes the
+        contact heights' change ``H dv``.
+        """
+        position = self._position(q)
+        nv = self.model.nv
+        wheel_entries = {self.model.joints[j].idx_v for j in self.rims.joint_ids}
+        free = [int(i) for i in self.dependent_velocity if int(i) not in wheel_entries]
+        H = position.G[2::3]  # the normal rows: the heights' gradient
+        projection = np.eye(nv)
+        if free:
+            projection[free] -= np.linalg.pinv(H[:, free], rcond=1e-10).dot(H)
+        return projection
+
     def set_aside_constraints(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(E, e)``: the set-aside rolling rows as ``E udot = -e``, shapes ``(n_set_aside, n_speeds)``, ``(n,)``."""
         position, motion = self._motion(q, u)

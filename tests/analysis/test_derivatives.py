@@ -299,3 +299,22 @@ def test_tangent_to_coordinates_needs_a_constant_speed_map(upkie):
     with pytest.raises(InvalidInputError) as caught:
         tangent_to_coordinates(upkie, upkie.reference_configuration)
     assert caught.value.argument == "robot"
+
+
+def test_upkie_speed_columns_need_the_rolling_drifts_derivative(upkie):
+    """Negative control of the quadratic check above: the speed columns without the rolling
+    drift's share (``Sdot u`` and ``e`` held at their values, only RNEA's ``v`` derivative) fail it."""
+    rng = np.random.default_rng(12)
+    q, u, tau = _upkie_states(upkie, count=1)[0]
+    u = u + 0.5 * rng.standard_normal(upkie.n_speeds)  # speeds of a size where the drift matters
+    u = upkie.admissible_speeds(q, u)
+    core, model = upkie.core, upkie.model
+    S = upkie.speed_map(q)
+    _, rnea_v, _ = pin.computeRNEADerivatives(model, model.createData(), q, S @ u, upkie.core.velocity_drift(q, u))
+    X = core.speed_derivatives(q, u, upkie.input_matrix(q) @ tau)[2]
+    wrong = -X @ (S.T @ rnea_v @ S)
+    right = forward_dynamics_derivatives(upkie, q, u, tau).d_du
+    w = 0.05 * rng.standard_normal(upkie.n_speeds)
+    quadratic = upkie.forward_dynamics(q, u + w, tau) - upkie.forward_dynamics(q, u - w, tau)
+    assert np.abs(quadratic - 2 * right @ w).max() < 1e-6 * np.abs(quadratic).max()
+    assert np.abs(quadratic - 2 * wrong @ w).max() > 1e-3 * np.abs(quadratic).max()
