@@ -44,7 +44,13 @@ import scipy.linalg.lapack
 
 from krang_dyn.model.batch import BatchDynamics, build_batch_model
 from krang_dyn.model.contacts import RimSet, Wheel, rim_contacts
-from krang_dyn.model.ground_forces import DETERMINED, axle_forces, contact_force_map, split_axle_forces
+from krang_dyn.model.ground_forces import (
+    DETERMINED,
+    axle_forces,
+    coaxial_kernel,
+    contact_force_map,
+    split_axle_forces,
+)
 from krang_dyn.model.quasi_velocity import SpeedModel
 from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
 
@@ -116,6 +122,8 @@ class DynamicsCore:
         self.n_wheels = len(self.rims)
         self.rank_tolerance = DETERMINED
         self._no_set_aside = (np.zeros((0, speed_map.shape[1])), np.zeros(0))
+        # two wheels on one axle: the ground forces' least-norm solve by one small regular system
+        self._force_kernel = coaxial_kernel(model, model.createData(), self._rim_set, pin.neutral(model))
         self.full_input_matrix = full_input_matrix
         self._inverse_track = 1.0 / _track(model, self.rims)
         self._root_frame = model.getFrameId(model.names[1])
@@ -399,6 +407,7 @@ class DynamicsCore:
             np.zeros(self.model.nv),
             self.full_input_matrix,
             wrenches,
+            self._force_kernel,
         )
 
     # -- batches: rows are states; q (N, nq), u, udot, F (N, n_speeds) --------------------

@@ -45,7 +45,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from krang_dyn.model.contacts import ContactGeometry, RimSet, contact_geometry, cross, skew
+from krang_dyn.model.contacts import ContactGeometry, RimSet, contact_geometry, cross
 
 DETERMINED = 1e-6
 """Relative singular value of the contacts' force directions below which forces are taken least-norm."""
@@ -122,12 +122,17 @@ def force_solve(
     M: np.ndarray,
     S: np.ndarray,
     full_input_matrix: np.ndarray,
+    kernel: np.ndarray | None = None,
 ) -> ForceSolve:
     """The part of :func:`contact_force_map` that depends on ``q`` alone.
 
     Args:
         geometry: the contacts at ``q`` (:func:`~krang_dyn.model.contacts.contact_geometry`).
         M: the full model's mass matrix at ``q``.  S: the speed map there, shape ``(nv, n_speeds)``.
+        kernel: a unit vector, shape ``(3 n_wheels,)``, spanning the force equations' null space
+            exactly, wherever the robot is (two coaxial wheels on a planar root: their lateral
+            forces' difference), or None.  With it the least-norm solve is the normal equations
+            made regular by ``k k^T`` (one 6 x 6 solve) instead of a pseudo-inverse.
     """
     nv, n_wheels = model.nv, len(geometry.points)
     G = geometry.G
@@ -138,31 +143,40 @@ def force_solve(
     if model.joints[1].nv == 3:
         com = pin.centerOfMass(model, data, q, False).copy()  # also the placements of q
         mass = float(data.mass[0])
-        # W: contact wrench about the centre of mass, world axes, of each wheel's (forward, lateral, normal).
-        W = np.zeros((6, 3 * n_wheels))
-        for k in range(n_wheels):
-            axes = geometry.frames[k].T  # columns: the contact frame's axes in world axes
-            W[:3, 3 * k : 3 * k + 3] = axes
-            lever = geometry.points[k] - com
-            W[3:, 3 * k : 3 * k + 3] = np.column_stack([cross(lever, axes[:, i]) for i in range(3)])
         root = data.oMi[1]
         R, o = root.rotation, root.translation
-        to_root = np.zeros((6, 6))
-        to_root[:3, :3] = R.T
-        to_root[3:, :3] = R.T @ skew(com - o)
-        to_root[3:, 3:] = R.T
-        rows = to_root[[2, 3]]  # f_z and m_x in the root frame
-        system = np.vstack((G.T, rows @ W))
+        x_axis, z_axis = R[:, 0], R[:, 2]
+        # P picks (f_z, m_x) of the wrench about the root origin in the root frame, from a wrench
+        # (f; m) about the centre of mass in world axes: f_z = z.f, m_x = x.(m + (com - o) x f).
+        rows = np.zeros((2, 6))
+        rows[0, :3] = z_axis
+        rows[1, :3], rows[1, 3:] = cross(x_axis, com - o), x_axis
+        # P W: a unit force along a contact axis f at p gives f_z = z.f and m_x = x.((p - o) x f) = f.(x x (p - o))
+        axes = geometry.frames.reshape(3 * n_wheels, 3)
+        levers = np.repeat(geometry.points - o, 3, axis=0)
+        arms = np.column_stack(
+            (
+                x_axis[1] * levers[:, 2] - x_axis[2] * levers[:, 1],
+                x_axis[2] * levers[:, 0] - x_axis[0] * levers[:, 2],
+                x_axis[0] * levers[:, 1] - x_axis[1] * levers[:, 0],
+            )
+        )
+        system = np.vstack((G.T, axes.dot(z_axis), (axes * arms).sum(axis=1)))
         centroidal = pin.computeCentroidalMap(model, data, q)  # A_g, shape (6, nv): h_G = A_g v
-        rhs_vdot = np.vstack((M, rows @ centroidal))  # d rhs / d vdot
+        rhs_vdot = np.vstack((M, rows.dot(centroidal)))  # d rhs / d vdot
     else:
         com, rows, mass = None, None, 0.0
         system, rhs_vdot = G.T, M
-    # Least norm where the forces are undetermined, and where they are determined only by a direction
-    # of the contacts weaker than DETERMINED (two coaxial wheels a round-off away from the symmetric
-    # stance): there ideal rolling's split of the lateral force is round-off, not a force.
-    solve = np.linalg.pinv(system, rcond=DETERMINED)
-    return ForceSolve(solve, rows, com, mass, solve @ (rhs_vdot @ S), -solve[:, :nv] @ full_input_matrix)
+    if kernel is not None:
+        normal = system.T.dot(system)
+        normal += np.outer(kernel, kernel)
+        solve = np.linalg.solve(normal, system.T)
+    else:
+        # Least norm where the forces are undetermined, and where they are determined only by a direction
+        # of the contacts weaker than DETERMINED (two coaxial wheels a round-off away from the symmetric
+        # stance): there ideal rolling's split of the lateral force is round-off, not a force.
+        solve = np.linalg.pinv(system, rcond=DETERMINED)
+    return ForceSolve(solve, rows, com, mass, solve.dot(rhs_vdot.dot(S)), -solve[:, :nv].dot(full_input_matrix))
 
 
 def force_offset(
@@ -211,6 +225,7 @@ def contact_force_map(
     S_dot_u: np.ndarray,
     full_input_matrix: np.ndarray,
     external: Sequence[tuple[int, np.ndarray]] = (),
+    kernel: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ground forces as an affine map of ``(udot, tau)`` at ``(q, v = S u)``.
 
@@ -223,9 +238,33 @@ def contact_force_map(
             (zero for a constant map), so that ``vdot = S udot + Sdot u``.
         full_input_matrix: ``B_full``, shape ``(nv, n_torques)``.
         external: ``(frame id, (6,) wrench)`` pairs, world-aligned at the frame origin.
+        kernel: the force equations' exact null space, where known (:func:`force_solve`).
     """
     geometry = contact_geometry(model, data, rims, q)
     M = pin.crba(model, data, q, pin.Convention.WORLD)
-    solve = force_solve(model, data, geometry, q, M, S, full_input_matrix)
+    solve = force_solve(model, data, geometry, q, M, S, full_input_matrix, kernel)
     h = pin.rnea(model, data, q, v, S_dot_u)  # M vdot0 + C v + g
     return solve.D_udot, solve.D_tau, force_offset(model, data, solve, q, v, S_dot_u, h, external)
+
+
+def coaxial_kernel(model: pin.Model, data: pin.Data, rims: RimSet, q: np.ndarray) -> np.ndarray | None:
+    """The null space of the force equations of two wheels on one axle under a planar root, or None.
+
+    ``(e_lateral_left - e_lateral_right) / sqrt 2`` where the two wheels' lateral rows of ``G``
+    and their lateral directions coincide at ``q`` (to round-off): a rigidly hung axle, where
+    this holds at every configuration.  None for any other robot (and for tilted spin axes,
+    whose lateral directions differ): those keep the pseudo-inverse.
+    """
+    if rims.n_wheels != 2 or model.joints[1].nv != 3:
+        return None
+    geometry = contact_geometry(model, data, rims, q)
+    G, frames = geometry.G, geometry.frames
+    scale = max(1.0, float(np.abs(G).max()))
+    if np.abs(G[1] - G[4]).max() > 1e-14 * scale or np.abs(frames[0, 1] - frames[1, 1]).max() > 1e-14:
+        return None
+    gap = geometry.points[0] - geometry.points[1]
+    if abs(gap.dot(frames[0, 0])) > 1e-14 * max(1.0, float(np.abs(gap).max())):  # the wheels side by side
+        return None
+    kernel = np.zeros(6)
+    kernel[1], kernel[4] = 1.0, -1.0
+    return kernel / np.sqrt(2.0)

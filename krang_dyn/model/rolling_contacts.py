@@ -140,7 +140,22 @@ def _heights(model: pin.Model, data: pin.Data, rims: RimSet, q: np.ndarray) -> n
 class _Position:
     """Everything at one configuration that does not depend on the speeds (one thread's last ``q``)."""
 
-    __slots__ = ("key", "q", "geometry", "G", "S", "S_t", "dependent_inverse", "M", "A", "E", "B", "dynamics", "forces")
+    __slots__ = (
+        "key",
+        "q",
+        "geometry",
+        "G",
+        "S",
+        "S_t",
+        "dependent_inverse",
+        "M",
+        "A",
+        "E",
+        "B",
+        "dynamics",
+        "forces",
+        "constraints",
+    )
     key: bytes
     q: np.ndarray
     geometry: ContactGeometry
@@ -148,17 +163,18 @@ class _Position:
     S: np.ndarray
     S_t: np.ndarray
     dependent_inverse: np.ndarray
-    M: np.ndarray
-    A: np.ndarray
+    M: np.ndarray | None
+    A: np.ndarray | None
     E: np.ndarray
     B: np.ndarray
     dynamics: _Dynamics | None
     forces: ForceSolve | None
+    constraints: _Constraints | None
 
     def __init__(self, key: bytes, q: np.ndarray) -> None:
         self.key, self.q = key, q
-        self.dynamics = None
-        self.forces = None
+        self.M = self.A = None
+        self.dynamics = self.forces = self.constraints = None
 
 
 class _Motion:
@@ -176,14 +192,28 @@ class _Motion:
 
 
 class _Dynamics(NamedTuple):
-    """The constrained solve at one configuration: ``udot = X (F - C u - Q) + Y e``.
+    """The reduced constrained solve at one configuration: ``udot = X (F - C u - Q) + Y e``.
 
-    ``inactive``: the set-aside directions that carry no force (rows, shape ``(m, n_set_aside)``), along
-    which the drift ``e`` must vanish; ``A_factor``: for :meth:`RollingContactsCore.admissible_speeds`.
+    What the derivatives and :meth:`RollingContactsCore.admissible_speeds` use (the dynamics
+    themselves go through Pinocchio's KKT).  ``inactive``: the set-aside directions that carry no
+    force (rows, shape ``(m, n_set_aside)``), along which the drift ``e`` must vanish.
     """
 
     X: np.ndarray
     Y: np.ndarray | None
+    inactive: np.ndarray | None
+
+
+class _Constraints(NamedTuple):
+    """The rolling rows of the full model's constrained dynamics at one configuration.
+
+    ``matrix``: the kept rows of ``G`` and the set-aside ones that carry force (all of them, ``rows``,
+    or, where some do not, ``rotation`` times the set-aside rows); ``inactive``: as :class:`_Dynamics`'.
+    """
+
+    matrix: np.ndarray
+    rows: np.ndarray
+    rotation: np.ndarray | None
     inactive: np.ndarray | None
 
 
@@ -243,6 +273,7 @@ class RollingContactsCore:
         self._kept_dependent = np.ix_(self.kept_rows, self.dependent_velocity)
         self._kept_independent = np.ix_(self.kept_rows, self.independent_velocity)
         self._planar = model.joints[1].nv == 3
+        self._all_rows = np.sort(np.concatenate((self.kept_rows, self.set_aside_rows)))
         # S's independent rows are the identity: a template that each configuration fills in
         self._identity_rows = np.zeros((model.nv, self.n_speeds))
         self._identity_rows[self.independent_velocity, np.arange(self.n_speeds)] = 1.0
@@ -278,14 +309,42 @@ class RollingContactsCore:
         S = self._identity_rows.copy()
         S[self.dependent_velocity] = -dependent_inverse.dot(G[self._kept_independent])
         S_t = np.ascontiguousarray(S.T)
-        M = pin.crba(model, data, position.q, pin.Convention.WORLD)  # Pinocchio 4 fills both triangles
         position.geometry, position.G, position.S, position.S_t = geometry, G, S, S_t
-        position.dependent_inverse, position.M = dependent_inverse, M
-        position.A = S_t.dot(M).dot(S)
+        position.dependent_inverse = dependent_inverse
         position.E = G[self.set_aside_rows].dot(S)
         position.B = S_t.dot(self.full_input_matrix)
         w.position, w.motion = position, None
         return position
+
+    def _masses(self, position: _Position) -> tuple[np.ndarray, np.ndarray]:
+        """The full and reduced mass matrices at ``position``, ``M`` and ``A = S^T M S`` (computed once)."""
+        if position.M is None or position.A is None:
+            M = pin.crba(self.model, self.data, position.q, pin.Convention.WORLD)  # Pinocchio 4 fills both triangles
+            position.M, position.A = M, position.S_t.dot(M).dot(position.S)
+        return position.M, position.A
+
+    def _constraints(self, position: _Position) -> _Constraints:
+        """The rolling rows the full model's constrained dynamics holds at ``position`` (computed once)."""
+        if position.constraints is not None:
+            return position.constraints
+        E, kept, aside = position.E, self.kept_rows, self.set_aside_rows
+        k = len(E)
+        rows, rotation, inactive = kept, None, None
+        if k == 1 and math.sqrt(E[0].dot(E[0])) > self.rank_tolerance:
+            rows = self._all_rows
+        elif k:
+            U, sigma, _ = np.linalg.svd(E, full_matrices=False)
+            active = sigma > self.rank_tolerance
+            if active.all():
+                rows = self._all_rows
+            else:
+                inactive = np.ascontiguousarray(U[:, ~active].T)
+                if active.any():
+                    rotation = np.ascontiguousarray(U[:, active].T)
+        G = position.G
+        matrix = G[rows] if rotation is None else np.vstack((G[kept], rotation.dot(G[aside])))
+        position.constraints = _Constraints(matrix, rows, rotation, inactive)
+        return position.constraints
 
     def _motion(self, q: np.ndarray, u: np.ndarray) -> tuple[_Position, _Motion]:
         """The terms at ``(q, u)``, kept for this thread's last state."""
@@ -315,7 +374,7 @@ class RollingContactsCore:
         """The constrained solve at ``position`` (once per configuration: one inverse)."""
         if position.dynamics is not None:
             return position.dynamics
-        A, E = position.A, position.E
+        A, E = self._masses(position)[1], position.E
         n, k = self.n_speeds, len(E)
         inactive = None
         rotation: np.ndarray | None = None  # the active directions' rows of U^T, where some are inactive
@@ -340,13 +399,11 @@ class RollingContactsCore:
         position.dynamics = dynamics
         return dynamics
 
-    def _check_consistent(self, dynamics: _Dynamics, e: np.ndarray) -> None:
-        """Raise where a set-aside direction without force needs an acceleration."""
-        if dynamics.inactive is None:
-            return
-        inactive_drift = dynamics.inactive.dot(e)
+    def _check_consistent(self, inactive: np.ndarray, e: np.ndarray) -> None:
+        """Raise where a set-aside direction without force (rows of ``inactive``) needs an acceleration."""
+        inactive_drift = inactive.dot(e)
         if inactive_drift.size and np.abs(inactive_drift).max() > self.consistency_tolerance:
-            stuck = np.flatnonzero(np.abs(dynamics.inactive).max(axis=0) > 1e-6)
+            stuck = np.flatnonzero(np.abs(inactive).max(axis=0) > 1e-6)
             raise RollingContactError(
                 "ideal rolling has no finite-force solution here: rolling rows "
                 f"{[self.row_names[self.set_aside_rows[i]] for i in stuck]} "
@@ -377,7 +434,7 @@ class RollingContactsCore:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``A(q) = S^T M S``, shape ``(n_speeds, n_speeds)``."""
-        return self._position(q).A.copy()
+        return self._masses(self._position(q))[1].copy()
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``Q(q) = S^T g``, shape ``(n_speeds,)``."""
@@ -399,12 +456,12 @@ class RollingContactsCore:
         S_dot = np.zeros_like(S)
         S_dot[self.dependent_velocity] = -position.dependent_inverse.dot(kin.jacobian_rate[self.kept_rows].dot(S))
         C_pin = pin.computeCoriolisMatrix(model, data, position.q, motion.v)
-        return position.S_t.dot(C_pin.dot(S) + position.M.dot(S_dot))
+        return position.S_t.dot(C_pin.dot(S) + self._masses(position)[0].dot(S_dot))
 
     def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
         """``A udot + C u + Q``, shape ``(n_speeds,)`` (the set-aside rows' force not included)."""
         position, motion = self._motion(q, u)
-        return position.A.dot(udot) + motion.bias
+        return self._masses(position)[1].dot(udot) + motion.bias
 
     def frame_jacobian(self, q: np.ndarray, frame_id: int, reference: pin.ReferenceFrame = WORLD) -> np.ndarray:
         """``J_full(q) S(q)`` of a frame, shape ``(6, n_speeds)``, in ``reference`` axes."""
@@ -425,21 +482,39 @@ class RollingContactsCore:
     def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray) -> np.ndarray:
         """``udot`` (shape ``(n_speeds,)``) under generalized forces ``F`` (e.g. ``B tau + J^T f``).
 
-        Solves ``A udot = F - C u - Q + E^T lambda``, ``E udot = -e``; directions in which ``E``
-        is singular carry no force, so there the drift ``e`` must vanish.  The KKT matrix
-        depends on ``q`` alone: it is inverted once per configuration.
+        The reduced system ``A udot = F - C u - Q + E^T lambda``, ``E udot = -e`` is the full
+        model's ``M vdot + h = tau_full + G_c^T lambda``, ``G_c vdot = -Gdot_c v`` with the kept and
+        the force-carrying set-aside rows ``G_c`` (``vdot = S udot + Sdot u``, ``udot`` its independent
+        entries; ``tau_full`` any vector with ``S^T tau_full = F``: ``F`` on the independent entries,
+        since ``S``'s rows there are the identity): Pinocchio's KKT ``forwardDynamics``, with the
+        rolling rims' drift as the constraint acceleration.  Directions in which ``E`` is singular
+        carry no force, so there the drift ``e`` must vanish.
 
         Raises:
             RollingContactError: ideal rolling has no finite-force solution here.
         """
+        position = self._position(q)
+        constraints = self._constraints(position)
+        model, data = self.model, self.data
+        v = position.S.dot(u)
+        drift = contact_drift(model, data, self.rims, position.geometry, position.q, v)
+        if constraints.inactive is not None:
+            S_dot_u = -position.dependent_inverse.dot(drift[self.kept_rows])
+            e = position.G[np.ix_(self.set_aside_rows, self.dependent_velocity)].dot(S_dot_u)
+            self._check_consistent(constraints.inactive, e + drift[self.set_aside_rows])
+        if constraints.rotation is None:
+            gamma = drift[constraints.rows]
+        else:
+            gamma = np.concatenate((drift[self.kept_rows], constraints.rotation.dot(drift[self.set_aside_rows])))
+        tau = np.zeros(model.nv)
+        tau[self.independent_velocity] = generalized_forces
+        vdot = pin.forwardDynamics(model, data, position.q, v, tau, constraints.matrix, gamma, 0.0)
+        return vdot[self.independent_velocity]
+
+    def set_aside_constraints(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(E, e)``: the set-aside rolling rows as ``E udot = -e``, shapes ``(n_set_aside, n_speeds)``, ``(n,)``."""
         position, motion = self._motion(q, u)
-        dynamics = self._dynamics(position)
-        if dynamics.inactive is not None:
-            self._check_consistent(dynamics, motion.e)
-        udot = dynamics.X.dot(generalized_forces - motion.bias)
-        if dynamics.Y is not None:
-            udot += dynamics.Y.dot(motion.e)
-        return udot
+        return position.E.copy(), motion.e.copy()
 
     # -- derivatives -----------------------------------------------------------------
 
@@ -462,7 +537,7 @@ class RollingContactsCore:
         S_dot_u_rate = np.zeros((model.nv, self.n_speeds))
         S_dot_u_rate[self.dependent_velocity] = -position.dependent_inverse.dot(drift_rate[self.kept_rows])
         _, rnea_v, _ = pin.computeRNEADerivatives(model, data, position.q, v, motion.S_dot_u)
-        d_bias = position.S_t.dot(rnea_v.dot(S) + position.M.dot(S_dot_u_rate))
+        d_bias = position.S_t.dot(rnea_v.dot(S) + self._masses(position)[0].dot(S_dot_u_rate))
         aside = self.set_aside_rows
         return d_bias, position.G[aside].dot(S_dot_u_rate) + drift_rate[aside]
 
@@ -501,11 +576,6 @@ class RollingContactsCore:
             projection[free] -= np.linalg.pinv(H[:, free], rcond=1e-10).dot(H)
         return projection
 
-    def set_aside_constraints(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(E, e)``: the set-aside rolling rows as ``E udot = -e``, shapes ``(n_set_aside, n_speeds)``, ``(n,)``."""
-        position, motion = self._motion(q, u)
-        return position.E.copy(), motion.e.copy()
-
     # -- the ground ------------------------------------------------------------------
 
     def contact_points(self, q: np.ndarray) -> np.ndarray:
@@ -541,7 +611,7 @@ class RollingContactsCore:
         dynamics = self._dynamics(position)
         if dynamics.Y is None:
             return u.copy()
-        return dynamics.X.dot(position.A.dot(u))
+        return dynamics.X.dot(self._masses(position)[1].dot(u))
 
     def constrain(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """After a step: ``(q, u)`` back on the ground and on the set-aside rows, and the height drift [m] removed."""
@@ -553,7 +623,13 @@ class RollingContactsCore:
         """The ground forces' least-norm solve at ``position`` (once per configuration)."""
         if position.forces is None:
             position.forces = force_solve(
-                self.model, self.data, position.geometry, position.q, position.M, position.S, self.full_input_matrix
+                self.model,
+                self.data,
+                position.geometry,
+                position.q,
+                self._masses(position)[0],
+                position.S,
+                self.full_input_matrix,
             )
         return position.forces
 

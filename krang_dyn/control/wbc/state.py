@@ -127,13 +127,12 @@ class TickState:
         self.layout = layout
         self.n_wheels = len(robot.wheel_joint_ids)
         self.data = robot.model.createData()
-        # The rolling rows a speed map S(q) sets aside (``E udot = -e``); only such cores have them,
-        # with the singular value of E below which a direction carries no force in their dynamics.
-        self._set_aside = getattr(robot.core, "set_aside_constraints", None)
-        self._force_tolerance = max(float(getattr(robot.core, "rank_tolerance", 0.0)), SET_ASIDE_TOLERANCE)
-        n_set_aside = (
-            0 if self._set_aside is None else len(self._set_aside(robot.configuration(), np.zeros(robot.n_speeds))[0])
-        )
+        # The rolling rows a speed map S(q) sets aside (``E udot = -e``; none on a constant map), with the
+        # singular value of E below which a direction carries no force in the core's dynamics.
+        self._set_aside = robot.core.set_aside_constraints
+        self._force_tolerance = max(float(robot.core.rank_tolerance), SET_ASIDE_TOLERANCE)
+        n_set_aside = len(self._set_aside(robot.configuration(), np.zeros(robot.n_speeds))[0])
+        self._n_set_aside = n_set_aside
         self.n_equalities = robot.n_speeds - robot.n_torques + n_set_aside
         """Rows of :attr:`equality_matrix` (those a tick does not need are zero)."""
         self.equality_matrix = np.zeros((self.n_equalities, robot.n_speeds))
@@ -203,7 +202,7 @@ class TickState:
         The set-aside rows as unit rows ``V`` and targets ``v``, ``V udot = v``, or ``(None, ...)``
         where none acts.  Without set-aside rows the first two are kept while ``B`` is the same array.
         """
-        if self._set_aside is not None:
+        if self._n_set_aside:
             E, e = self._set_aside(q, u)
             if len(E):
                 left, sigma, right = np.linalg.svd(E, full_matrices=False)
