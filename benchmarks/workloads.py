@@ -620,7 +620,7 @@ def _ratios() -> dict[str, Ratio]:
             functools.partial(single, "forward_dynamics", "aba", "tiago_no_hand"),
             "TIAGo (projection path: constrained forwardDynamics) forward_dynamics / aba",
         ),
-        "upkie_fd_over_aba": Ratio(upkie, "Upkie (wheel-legged, rolling contacts) forward_dynamics / aba"),
+        "upkie_fd_over_aba": Ratio(upkie, "Upkie (wheel-legged, rolling contacts) forward_dynamics / aba", 3.0),
         "upkie_wbc_tick_over_aba": Ratio(
             upkie_wbc_tick,
             "Upkie WholeBodyController tick (rolling contacts, tasks + warm-started QP) / aba",
@@ -649,6 +649,9 @@ def _ratios() -> dict[str, Ratio]:
             rounds=200,
             robot=name,
         )
+    from workloads_general import ratios as general_ratios  # the general rolling path's (S(q)) ratios
+
+    ratios.update(general_ratios())
     return ratios
 
 

@@ -223,41 +223,72 @@ def _position_columns(
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(d_dq, d_ddelta)`` of ``function(q)`` on the general path (``S(q)``).
 
-    One central difference along each of Pinocchio's tangent directions at ``q``,
-    ``D = d function / d tangent`` (shape ``(n, nv)``; :data:`POSITION_STEP`), then the chain
-    rule: along the chart ``D S`` (the chart's correction back onto the ground is second
-    order, ``G_normal S = 0``), along the coordinates ``D P T`` with ``T`` the coordinates'
-    tangent (:func:`_coordinate_tangent`) and ``P`` the first-order effect of putting the robot
-    back on the ground (``core.ground_projection``).
+    ``D = d function / d tangent`` (shape ``(n, nv)``) by central differences (step
+    :data:`POSITION_STEP`) along the tangent directions that can change it: on level ground
+    under vertical gravity the dynamics do not change when the robot is moved along the world's
+    x and y or turned about its z axis (:func:`_level_ground_moves`), so ``D`` is zero there and
+    only the others are differenced.  Then the chain rule: along the chart ``D S`` (the chart's
+    correction back onto the ground is second order, ``G_normal S = 0``), along the coordinates
+    ``D P T`` with ``T`` the coordinates' tangent (:func:`_coordinate_tangent`) and ``P`` the
+    first-order effect of putting the robot back on the ground (``core.ground_projection``).
     """
     model = robot.model
-    nv = model.nv
+    moves, others = _level_ground_moves(robot, q)
+    basis = np.column_stack((moves, others))
     columns = []
-    for k in range(nv):
-        e = np.zeros(nv)
-        e[k] = POSITION_STEP
+    for direction in others.T:
+        e = POSITION_STEP * direction
         columns.append(
             (function(pin.integrate(model, q, e)) - function(pin.integrate(model, q, -e))) / (2 * POSITION_STEP)
         )
-    D = np.column_stack(columns)
+    differenced = np.column_stack(columns)
+    # D basis = [0, differenced]  =>  D = [0, differenced] basis^-1
+    D = np.hstack((np.zeros((len(differenced), moves.shape[1])), differenced)).dot(np.linalg.inv(basis))
     general = cast(RollingContactsCore, robot.core)
     return D.dot(general.ground_projection(q)).dot(_coordinate_tangent(robot, q)), D.dot(general.speed_map(q))
+
+
+def _level_ground_moves(robot: WheeledRobot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(moves, others)``: the tangent directions of the moves that leave the dynamics alone, and the rest.
+
+    ``moves`` (columns): along the world's x, y and a turn about its z axis; ``others``: unit
+    directions that complete them to a basis of the tangent space.
+
+    Planar root: its own three entries.  Free flyer: ``(R^T e_x, 0)``, ``(R^T e_y, 0)``,
+    ``(R^T (e_z x o), R^T e_z)`` (root frame velocity, origin ``o``), completed by the root's z,
+    roll and pitch entries and every joint's (invertible unless the root lies on its side).
+    """
+    nv = robot.model.nv
+    identity = np.eye(nv)
+    if robot.root != "free_flyer":
+        return identity[:, :3], identity[:, 3:]
+    R = pin.Quaternion(q[3:7]).toRotationMatrix()
+    moves = np.zeros((nv, 3))
+    moves[:3, 0], moves[:3, 1] = R[0], R[1]  # R^T e_x, R^T e_y
+    moves[:3, 2] = R.T.dot((-q[1], q[0], 0.0))  # e_z x o
+    moves[3:6, 2] = R[2]
+    return moves, identity[:, [2, 3, 4, *range(6, nv)]]
 
 
 def _coordinate_tangent(robot: WheeledRobot, q: np.ndarray) -> np.ndarray:
     """``T``, shape ``(nv, n_coordinates)``: tangent displacement per unit change of each coordinate.
 
-    Central differences of ``pin.difference(q, configuration(...))`` (the configuration map, no dynamics).
+    The root's position in its own axes (``R^T``; Pinocchio's root velocity is in the root
+    frame) and its angles through the Z-Y-X Euler angles' Jacobian in the root frame (free
+    flyer) or the heading itself (planar); every joint below the root: its velocity entry.
     """
-    coordinates = robot.coordinates(q)
     model = robot.model
-    columns = []
-    for name in robot.coordinate_names:
-        ends = [
-            pin.difference(
-                model, q, robot.configuration({**coordinates, name: coordinates[name] + sign * POSITION_STEP})
-            )
-            for sign in (1.0, -1.0)
-        ]
-        columns.append((ends[0] - ends[1]) / (2 * POSITION_STEP))
-    return np.column_stack(columns)
+    T = np.zeros((model.nv, len(robot.coordinate_names)))
+    if robot.root == "free_flyer":
+        R = pin.Quaternion(q[3:7]).toRotationMatrix()
+        T[:3, :3] = R.T
+        T[3:6, 3:6] = pin.rpy.computeRpyJacobian(pin.rpy.matrixToRpy(R), pin.LOCAL)
+        first = 6
+    else:
+        c, s_ = q[2], q[3]
+        T[:2, :2] = ((c, s_), (-s_, c))
+        T[2, 2] = 1.0
+        first = 3
+    for column, name in enumerate(robot.coordinate_names[first:], start=first):
+        T[model.joints[robot.joint_coordinate_ids[name]].idx_v, column] = 1.0
+    return T

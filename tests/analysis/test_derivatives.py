@@ -318,3 +318,27 @@ def test_upkie_speed_columns_need_the_rolling_drifts_derivative(upkie):
     quadratic = upkie.forward_dynamics(q, u + w, tau) - upkie.forward_dynamics(q, u - w, tau)
     assert np.abs(quadratic - 2 * right @ w).max() < 1e-6 * np.abs(quadratic).max()
     assert np.abs(quadratic - 2 * wrong @ w).max() > 1e-3 * np.abs(quadratic).max()
+
+
+def test_upkie_dynamics_do_not_change_along_the_level_ground_moves(upkie):
+    """What the position columns leave undifferenced: moving Upkie along the world's x, y or
+    turning it about z changes no acceleration (level ground, vertical gravity), by finite
+    differences of the public forward dynamics; a move that is not one of them (pitching the
+    root) does (negative control)."""
+    from krang_dyn.analysis.derivatives import _level_ground_moves
+
+    q, u, tau = _upkie_states(upkie, count=1)[0]
+    moves, others = _level_ground_moves(upkie, q)
+    assert np.linalg.matrix_rank(np.column_stack((moves, others))) == upkie.model.nv
+
+    def change(direction, step=1e-3):
+        ends = [
+            upkie.forward_dynamics(pin.integrate(upkie.model, q, sign * step * direction), u, tau) for sign in (1, -1)
+        ]
+        return np.abs(ends[0] - ends[1]).max() / (2 * step)
+
+    scale = np.abs(upkie.forward_dynamics(q, u, tau)).max()
+    assert max(change(moves[:, k]) for k in range(3)) < 1e-9 * scale
+    pitch = np.zeros(upkie.model.nv)
+    pitch[4] = 1.0
+    assert change(pitch) > 1e-2 * scale
