@@ -43,12 +43,14 @@ import pinocchio as pin
 import scipy.linalg.lapack
 
 from krang_dyn.model.batch import BatchDynamics, build_batch_model
-from krang_dyn.model.contacts import RimSet, Wheel, rim_contacts
+from krang_dyn.model.contacts import RimSet, Wheel, contact_geometry, rim_contacts
 from krang_dyn.model.ground_forces import (
     DETERMINED,
     axle_forces,
     coaxial_kernel,
+    constant_force_map,
     contact_force_map,
+    force_solve,
     split_axle_forces,
 )
 from krang_dyn.model.quasi_velocity import SpeedModel
@@ -122,8 +124,10 @@ class DynamicsCore:
         self.n_wheels = len(self.rims)
         self.rank_tolerance = DETERMINED
         self._no_set_aside = (np.zeros((0, speed_map.shape[1])), np.zeros(0))
-        # two wheels on one axle: the ground forces' least-norm solve by one small regular system
+        # two wheels on one axle: the ground forces' least-norm solve by one small regular system, and
+        # (wheels rigidly hung) the same at every configuration
         self._force_kernel = coaxial_kernel(model, model.createData(), self._rim_set, pin.neutral(model))
+        self._constant_forces = self._constant_force_solve(speed_map, full_input_matrix)
         self.full_input_matrix = full_input_matrix
         self._inverse_track = 1.0 / _track(model, self.rims)
         self._root_frame = model.getFrameId(model.names[1])
@@ -344,6 +348,26 @@ class DynamicsCore:
         """``Sdot u``, shape ``(model.nv,)``: zero, ``S`` is constant (``vdot = S udot``)."""
         return np.zeros(self.model.nv)
 
+    def _constant_force_solve(
+        self, speed_map: np.ndarray, full_input_matrix: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """The ground forces' ``(solve, D_tau)`` where they do not depend on the configuration, else None.
+
+        Compared at two unrelated configurations, to 1e-13 (wheels hung rigidly from a planar root).
+        """
+        model = self.model
+        data = model.createData()
+        found = []
+        for q in (pin.neutral(model), pin.integrate(model, pin.neutral(model), np.linspace(-0.7, 0.9, model.nv))):
+            M = pin.crba(model, data, q, pin.Convention.WORLD)
+            geometry = contact_geometry(model, data, self._rim_set, q)
+            solve = force_solve(model, data, geometry, q, M, speed_map, full_input_matrix, self._force_kernel)
+            found.append((solve.solve, solve.D_tau))
+        (first, D_tau), (second, _) = found
+        if np.abs(first - second).max() > 1e-13 * max(1.0, float(np.abs(first).max())):
+            return None
+        return first, D_tau
+
     def set_aside_constraints(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(E, e)`` of shapes ``(0, n_speeds)``, ``(0,)``: a constant speed map solves every rolling row."""
         return self._no_set_aside[0].copy(), self._no_set_aside[1].copy()
@@ -397,6 +421,11 @@ class DynamicsCore:
 
         The lateral rows split the total equally (the least-norm choice of the indeterminate part).
         """
+        if self._constant_forces is not None:
+            solve, D_tau = self._constant_forces
+            return constant_force_map(
+                self.model, self._workspace().data, solve, D_tau, q, self.S.dot(u), self.S, wrenches
+            )
         return contact_force_map(
             self.model,
             self._workspace().data,

@@ -141,16 +141,10 @@ def force_solve(
     # pitch moment: the vertical force and the roll moment (root frame, about its origin) are the wheels'
     # normal loads; the pitch moment stays with the chassis' other supports (casters), as on a real base.
     if model.joints[1].nv == 3:
-        com = pin.centerOfMass(model, data, q, False).copy()  # also the placements of q
-        mass = float(data.mass[0])
+        rows, com, mass = root_rows(model, data, q)
         root = data.oMi[1]
         R, o = root.rotation, root.translation
         x_axis, z_axis = R[:, 0], R[:, 2]
-        # P picks (f_z, m_x) of the wrench about the root origin in the root frame, from a wrench
-        # (f; m) about the centre of mass in world axes: f_z = z.f, m_x = x.(m + (com - o) x f).
-        rows = np.zeros((2, 6))
-        rows[0, :3] = z_axis
-        rows[1, :3], rows[1, 3:] = cross(x_axis, com - o), x_axis
         # P W: a unit force along a contact axis f at p gives f_z = z.f and m_x = x.((p - o) x f) = f.(x x (p - o))
         axes = geometry.frames.reshape(3 * n_wheels, 3)
         levers = np.repeat(geometry.points - o, 3, axis=0)
@@ -177,6 +171,50 @@ def force_solve(
         # stance): there ideal rolling's split of the lateral force is round-off, not a force.
         solve = np.linalg.pinv(system, rcond=DETERMINED)
     return ForceSolve(solve, rows, com, mass, solve.dot(rhs_vdot.dot(S)), -solve[:, :nv].dot(full_input_matrix))
+
+
+def root_rows(model: pin.Model, data: pin.Data, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(P, com, mass)`` of a planar root at ``q`` (runs ``centerOfMass``: also the placements).
+
+    ``P``, shape ``(2, 6)``, picks ``(f_z, m_x)`` of the wrench about the root origin in the root
+    frame from a wrench ``(f; m)`` about the centre of mass in world axes:
+    ``f_z = z.f``, ``m_x = x.(m + (com - o) x f)``.
+    """
+    com = pin.centerOfMass(model, data, q, False).copy()
+    root = data.oMi[1]
+    R, o = root.rotation, root.translation
+    x_axis = R[:, 0]
+    rows = np.zeros((2, 6))
+    rows[0, :3] = R[:, 2]
+    rows[1, :3], rows[1, 3:] = cross(x_axis, com - o), x_axis
+    return rows, com, float(data.mass[0])
+
+
+def constant_force_map(
+    model: pin.Model,
+    data: pin.Data,
+    solve: np.ndarray,
+    D_tau: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
+    S: np.ndarray,
+    external: Sequence[tuple[int, np.ndarray]] = (),
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`contact_force_map` of wheels hung rigidly from a planar root (force equations fixed in ``q``).
+
+    In the contact frames and the root frame, ``G``, the normal loads' rows and the lever of each
+    contact about the root origin are fixed, so the least-norm ``solve`` (and ``D_tau``) are
+    constant: computed once (:func:`force_solve`), only the right-hand sides are evaluated here.
+    """
+    nv = model.nv
+    rows, com, mass = root_rows(model, data, q)
+    M = pin.crba(model, data, q, pin.Convention.WORLD)
+    centroidal = pin.computeCentroidalMap(model, data, q)
+    D_udot = solve[:, :nv].dot(M.dot(S)) + solve[:, nv:].dot(rows.dot(centroidal).dot(S))
+    forces = ForceSolve(solve, rows, com, mass, D_udot, D_tau)
+    vdot0 = np.zeros(nv)
+    h = pin.rnea(model, data, q, v, vdot0)
+    return D_udot, D_tau.copy(), force_offset(model, data, forces, q, v, vdot0, h, external)
 
 
 def force_offset(

@@ -332,7 +332,7 @@ def test_upkie_qp_prediction_fails_without_the_set_aside_row(upkie, upkie_wbc):
     errors = {}
     for name, q, u in (("symmetric", q_sym, u_sym), ("bent", q_bent, u_bent)):
         controller = WholeBodyController(upkie, posture=upkie_wbc.posture, period=5e-3)
-        controller._state._set_aside = None
+        controller._state._n_set_aside = 0  # the tick state reads no set-aside row
         tau = controller(0.0, q, u)
         errors[name] = np.abs(controller.last.udot - upkie.forward_dynamics(q, u, tau)).max()
     assert errors["symmetric"] < 1e-5
