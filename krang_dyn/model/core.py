@@ -47,7 +47,6 @@ from krang_dyn.model.contacts import RimSet, Wheel, contact_geometry, rim_contac
 from krang_dyn.model.ground_forces import (
     DETERMINED,
     axle_forces,
-    coaxial_kernel,
     constant_force_map,
     contact_force_map,
     force_solve,
@@ -124,9 +123,7 @@ class DynamicsCore:
         self.n_wheels = len(self.rims)
         self.rank_tolerance = DETERMINED
         self._no_set_aside = (np.zeros((0, speed_map.shape[1])), np.zeros(0))
-        # two wheels on one axle: the ground forces' least-norm solve by one small regular system, and
-        # (wheels rigidly hung) the same at every configuration
-        self._force_kernel = coaxial_kernel(model, model.createData(), self._rim_set, pin.neutral(model))
+        # wheels rigidly hung from a planar root: the ground forces' least-norm solve is the same everywhere
         self._constant_forces = self._constant_force_solve(speed_map, full_input_matrix)
         self.full_input_matrix = full_input_matrix
         self._inverse_track = 1.0 / _track(model, self.rims)
@@ -361,7 +358,7 @@ class DynamicsCore:
         for q in (pin.neutral(model), pin.integrate(model, pin.neutral(model), np.linspace(-0.7, 0.9, model.nv))):
             M = pin.crba(model, data, q, pin.Convention.WORLD)
             geometry = contact_geometry(model, data, self._rim_set, q)
-            solve = force_solve(model, data, geometry, q, M, speed_map, full_input_matrix, self._force_kernel)
+            solve = force_solve(model, data, geometry, q, M, speed_map, full_input_matrix)
             found.append((solve.solve, solve.D_tau))
         (first, D_tau), (second, _) = found
         if np.abs(first - second).max() > 1e-13 * max(1.0, float(np.abs(first).max())):
@@ -436,7 +433,6 @@ class DynamicsCore:
             np.zeros(self.model.nv),
             self.full_input_matrix,
             wrenches,
-            self._force_kernel,
         )
 
     # -- batches: rows are states; q (N, nq), u, udot, F (N, n_speeds) --------------------

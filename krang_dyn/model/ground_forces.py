@@ -122,17 +122,12 @@ def force_solve(
     M: np.ndarray,
     S: np.ndarray,
     full_input_matrix: np.ndarray,
-    kernel: np.ndarray | None = None,
 ) -> ForceSolve:
     """The part of :func:`contact_force_map` that depends on ``q`` alone.
 
     Args:
         geometry: the contacts at ``q`` (:func:`~krang_dyn.model.contacts.contact_geometry`).
         M: the full model's mass matrix at ``q``.  S: the speed map there, shape ``(nv, n_speeds)``.
-        kernel: a unit vector, shape ``(3 n_wheels,)``, spanning the force equations' null space
-            exactly, wherever the robot is (two coaxial wheels on a planar root: their lateral
-            forces' difference), or None.  With it the least-norm solve is the normal equations
-            made regular by ``k k^T`` (one 6 x 6 solve) instead of a pseudo-inverse.
     """
     nv, n_wheels = model.nv, len(geometry.points)
     G = geometry.G
@@ -161,15 +156,10 @@ def force_solve(
     else:
         com, rows, mass = None, None, 0.0
         system, rhs_vdot = G.T, M
-    if kernel is not None:
-        normal = system.T.dot(system)
-        normal += np.outer(kernel, kernel)
-        solve = np.linalg.solve(normal, system.T)
-    else:
-        # Least norm where the forces are undetermined, and where they are determined only by a direction
-        # of the contacts weaker than DETERMINED (two coaxial wheels a round-off away from the symmetric
-        # stance): there ideal rolling's split of the lateral force is round-off, not a force.
-        solve = np.linalg.pinv(system, rcond=DETERMINED)
+    # Least norm where the forces are undetermined, and where they are determined only by a direction
+    # of the contacts weaker than DETERMINED (two coaxial wheels a round-off away from the symmetric
+    # stance): there ideal rolling's split of the lateral force is round-off, not a force.
+    solve = np.linalg.pinv(system, rcond=DETERMINED)
     return ForceSolve(solve, rows, com, mass, solve.dot(rhs_vdot.dot(S)), -solve[:, :nv].dot(full_input_matrix))
 
 
@@ -263,7 +253,6 @@ def contact_force_map(
     S_dot_u: np.ndarray,
     full_input_matrix: np.ndarray,
     external: Sequence[tuple[int, np.ndarray]] = (),
-    kernel: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ground forces as an affine map of ``(udot, tau)`` at ``(q, v = S u)``.
 
@@ -276,33 +265,9 @@ def contact_force_map(
             (zero for a constant map), so that ``vdot = S udot + Sdot u``.
         full_input_matrix: ``B_full``, shape ``(nv, n_torques)``.
         external: ``(frame id, (6,) wrench)`` pairs, world-aligned at the frame origin.
-        kernel: the force equations' exact null space, where known (:func:`force_solve`).
     """
     geometry = contact_geometry(model, data, rims, q)
     M = pin.crba(model, data, q, pin.Convention.WORLD)
-    solve = force_solve(model, data, geometry, q, M, S, full_input_matrix, kernel)
+    solve = force_solve(model, data, geometry, q, M, S, full_input_matrix)
     h = pin.rnea(model, data, q, v, S_dot_u)  # M vdot0 + C v + g
     return solve.D_udot, solve.D_tau, force_offset(model, data, solve, q, v, S_dot_u, h, external)
-
-
-def coaxial_kernel(model: pin.Model, data: pin.Data, rims: RimSet, q: np.ndarray) -> np.ndarray | None:
-    """The null space of the force equations of two wheels on one axle under a planar root, or None.
-
-    ``(e_lateral_left - e_lateral_right) / sqrt 2`` where the two wheels' lateral rows of ``G``
-    and their lateral directions coincide at ``q`` (to round-off): a rigidly hung axle, where
-    this holds at every configuration.  None for any other robot (and for tilted spin axes,
-    whose lateral directions differ): those keep the pseudo-inverse.
-    """
-    if rims.n_wheels != 2 or model.joints[1].nv != 3:
-        return None
-    geometry = contact_geometry(model, data, rims, q)
-    G, frames = geometry.G, geometry.frames
-    scale = max(1.0, float(np.abs(G).max()))
-    if np.abs(G[1] - G[4]).max() > 1e-14 * scale or np.abs(frames[0, 1] - frames[1, 1]).max() > 1e-14:
-        return None
-    gap = geometry.points[0] - geometry.points[1]
-    if abs(gap.dot(frames[0, 0])) > 1e-14 * max(1.0, float(np.abs(gap).max())):  # the wheels side by side
-        return None
-    kernel = np.zeros(6)
-    kernel[1], kernel[4] = 1.0, -1.0
-    return kernel / np.sqrt(2.0)
