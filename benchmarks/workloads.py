@@ -403,10 +403,8 @@ def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     """One whole-body controller tick (task assembly and the warm-started QP) vs
     ``pin.aba`` on the full model, at the ``states`` consecutive states of a simulated
     reach (the left hand to 0.35 m forward and 0.25 m up, from 0.3 s in), in turn: each
-    tick warm-starts from the previous state's QP, as in a run.  Goal: <= 75 ABA calls a
-    tick.  That is the earlier goal of 50 ``forward_dynamics`` calls (set so that the
-    controller runs at 1 kHz from Python), in a floor our own changes cannot move:
-    ``forward_dynamics`` cost 1.5 ABA calls then, 0.9 since the compiled edge."""
+    tick warm-starts from the previous state's QP, as in a run.  Goal: <= 25 ABA calls a
+    tick (issue 20: a tick for 1 kHz; the earlier goal was 75)."""
     from krang_dyn.control.wbc.controller import WholeBodyController
     from krang_dyn.sim.simulate import simulate
 
@@ -614,7 +612,7 @@ def _ratios() -> dict[str, Ratio]:
             rounds=60,
         ),
         "wbc_tick_over_aba": Ratio(
-            wbc_tick, "WholeBodyController tick (tasks + warm-started QP) / aba", 75.0, rounds=60
+            wbc_tick, "WholeBodyController tick (tasks + warm-started QP) / aba", 25.0, rounds=60
         ),
         "tiago_fd_over_aba": Ratio(
             functools.partial(single, "forward_dynamics", "aba", "tiago_no_hand"),

@@ -181,12 +181,15 @@ def test_every_headline_goal_is_a_gated_ratio():
         "simulation_step_over_floor": 3.0,
         "batch1000_over_loop": pytest.approx(1 / 1.5),
         "symbolic_ours_over_reference": 0.01,
-        "wbc_tick_over_aba": 75.0,
+        "wbc_tick_over_aba": 25.0,
         "batch1000_over_parallel_aba": 1.15,
         "simulation_over_mujoco_rk4": 1.0,
         "simulation_at_period_over_mujoco_implicitfast": 1.0,
         "batch64_simulation_over_floor": 1.3,
         "batch64_simulation_over_sequential": 1.0,
+        "upkie_fd_over_aba": 3.0,
+        "upkie_core_fd_over_aba": 3.0,
+        "upkie_derivatives_over_pin": 4.0,
     }
 
 
