@@ -21,8 +21,8 @@ constant the reduced terms' derivatives are Pinocchio's full-model ones projecte
 with ``S``, exactly (:meth:`DynamicsCore.inverse_dynamics_derivatives`,
 :meth:`DynamicsCore.forward_dynamics_derivatives`; the speed model's ABA
 derivatives on the quasi-velocity path).  The general evaluator's core
-(:mod:`krang_dyn.model.rolling_contacts`) has none: ``analytic_derivatives`` is
-False there, and :mod:`krang_dyn.analysis.derivatives` takes central differences.
+(:mod:`krang_dyn.model.rolling_contacts`) has its own (``analytic_derivatives`` is
+False there): exact in ``u`` and ``tau``, differenced along the tangent in ``q``.
 
 Threads: every thread gets its own ``pinocchio.Data`` objects and, on the
 quasi-velocity path, its own copy of the speed model, because that model
@@ -43,8 +43,15 @@ import pinocchio as pin
 import scipy.linalg.lapack
 
 from krang_dyn.model.batch import BatchDynamics, build_batch_model
-from krang_dyn.model.contacts import Wheel, rim_contacts
-from krang_dyn.model.ground_forces import axle_forces, contact_force_map, split_axle_forces
+from krang_dyn.model.contacts import RimSet, Wheel, contact_geometry, rim_contacts
+from krang_dyn.model.ground_forces import (
+    DETERMINED,
+    axle_forces,
+    constant_force_map,
+    contact_force_map,
+    force_solve,
+    split_axle_forces,
+)
 from krang_dyn.model.quasi_velocity import SpeedModel
 from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
 
@@ -89,6 +96,7 @@ class DynamicsCore:
         S: the constant speed map, shape ``(model.nv, n_speeds)``, read-only.
         B: ``B = S^T B_full``, shape ``(n_speeds, n_torques)``, read-only.
         rims: the wheels' rims (:class:`~krang_dyn.model.contacts.Wheel`), for the contacts.
+        rank_tolerance: as the general core's (every core has it): here no rolling row is set aside.
         edge: the compiled edge over this core (:mod:`krang_dyn.model._edge`), which
             the robot's public methods call first.
     """
@@ -111,7 +119,12 @@ class DynamicsCore:
     ) -> None:
         self.model = model
         self.rims = tuple(rims)
+        self._rim_set = RimSet(model, self.rims)
         self.n_wheels = len(self.rims)
+        self.rank_tolerance = DETERMINED
+        self._no_set_aside = (np.zeros((0, speed_map.shape[1])), np.zeros(0))
+        # wheels rigidly hung from a planar root: the ground forces' least-norm solve is the same everywhere
+        self._constant_forces = self._constant_force_solve(speed_map, full_input_matrix)
         self.full_input_matrix = full_input_matrix
         self._inverse_track = 1.0 / _track(model, self.rims)
         self._root_frame = model.getFrameId(model.names[1])
@@ -332,6 +345,30 @@ class DynamicsCore:
         """``Sdot u``, shape ``(model.nv,)``: zero, ``S`` is constant (``vdot = S udot``)."""
         return np.zeros(self.model.nv)
 
+    def _constant_force_solve(
+        self, speed_map: np.ndarray, full_input_matrix: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """The ground forces' ``(solve, D_tau)`` where they do not depend on the configuration, else None.
+
+        Compared at two unrelated configurations, to 1e-13 (wheels hung rigidly from a planar root).
+        """
+        model = self.model
+        data = model.createData()
+        found = []
+        for q in (pin.neutral(model), pin.integrate(model, pin.neutral(model), np.linspace(-0.7, 0.9, model.nv))):
+            M = pin.crba(model, data, q, pin.Convention.WORLD)
+            geometry = contact_geometry(model, data, self._rim_set, q)
+            solve = force_solve(model, data, geometry, q, M, speed_map, full_input_matrix)
+            found.append((solve.solve, solve.D_tau))
+        (first, D_tau), (second, _) = found
+        if np.abs(first - second).max() > 1e-13 * max(1.0, float(np.abs(first).max())):
+            return None
+        return first, D_tau
+
+    def set_aside_constraints(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(E, e)`` of shapes ``(0, n_speeds)``, ``(0,)``: a constant speed map solves every rolling row."""
+        return self._no_set_aside[0].copy(), self._no_set_aside[1].copy()
+
     def on_ground(self, q: np.ndarray) -> np.ndarray:
         """``q`` itself: a planar root keeps the wheels on the ground."""
         return q
@@ -381,10 +418,15 @@ class DynamicsCore:
 
         The lateral rows split the total equally (the least-norm choice of the indeterminate part).
         """
+        if self._constant_forces is not None:
+            solve, D_tau = self._constant_forces
+            return constant_force_map(
+                self.model, self._workspace().data, solve, D_tau, q, self.S.dot(u), self.S, wrenches
+            )
         return contact_force_map(
             self.model,
             self._workspace().data,
-            self.rims,
+            self._rim_set,
             q,
             self.S.dot(u),
             self.S,

@@ -299,3 +299,46 @@ def test_tangent_to_coordinates_needs_a_constant_speed_map(upkie):
     with pytest.raises(InvalidInputError) as caught:
         tangent_to_coordinates(upkie, upkie.reference_configuration)
     assert caught.value.argument == "robot"
+
+
+def test_upkie_speed_columns_need_the_rolling_drifts_derivative(upkie):
+    """Negative control of the quadratic check above: the speed columns without the rolling
+    drift's share (``Sdot u`` and ``e`` held at their values, only RNEA's ``v`` derivative) fail it."""
+    rng = np.random.default_rng(12)
+    q, u, tau = _upkie_states(upkie, count=1)[0]
+    u = u + 0.5 * rng.standard_normal(upkie.n_speeds)  # speeds of a size where the drift matters
+    u = upkie.admissible_speeds(q, u)
+    core, model = upkie.core, upkie.model
+    S = upkie.speed_map(q)
+    _, rnea_v, _ = pin.computeRNEADerivatives(model, model.createData(), q, S @ u, upkie.core.velocity_drift(q, u))
+    X = core.speed_derivatives(q, u, upkie.input_matrix(q) @ tau)[2]
+    wrong = -X @ (S.T @ rnea_v @ S)
+    right = forward_dynamics_derivatives(upkie, q, u, tau).d_du
+    w = 0.05 * rng.standard_normal(upkie.n_speeds)
+    quadratic = upkie.forward_dynamics(q, u + w, tau) - upkie.forward_dynamics(q, u - w, tau)
+    assert np.abs(quadratic - 2 * right @ w).max() < 1e-6 * np.abs(quadratic).max()
+    assert np.abs(quadratic - 2 * wrong @ w).max() > 1e-3 * np.abs(quadratic).max()
+
+
+def test_upkie_dynamics_do_not_change_along_the_level_ground_moves(upkie):
+    """What the position columns leave undifferenced: moving Upkie along the world's x, y or
+    turning it about z changes no acceleration (level ground, vertical gravity), by finite
+    differences of the public forward dynamics; a move that is not one of them (pitching the
+    root) does (negative control)."""
+    from krang_dyn.analysis.derivatives import _level_ground_moves
+
+    q, u, tau = _upkie_states(upkie, count=1)[0]
+    moves, others = _level_ground_moves(upkie, q)
+    assert np.linalg.matrix_rank(np.column_stack((moves, others))) == upkie.model.nv
+
+    def change(direction, step=1e-3):
+        ends = [
+            upkie.forward_dynamics(pin.integrate(upkie.model, q, sign * step * direction), u, tau) for sign in (1, -1)
+        ]
+        return np.abs(ends[0] - ends[1]).max() / (2 * step)
+
+    scale = np.abs(upkie.forward_dynamics(q, u, tau)).max()
+    assert max(change(moves[:, k]) for k in range(3)) < 1e-9 * scale
+    pitch = np.zeros(upkie.model.nv)
+    pitch[4] = 1.0
+    assert change(pitch) > 1e-2 * scale
