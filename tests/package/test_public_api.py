@@ -29,6 +29,7 @@ NEEDS_EXTRA = {
     "rerun": "sweep",
     "ResultStore": "sweep",
     "symbolic": "symbolic",
+    "ocp": "ocp",
 }
 
 SCRIPT = r"""report = {}
@@ -63,7 +64,8 @@ for name in ARGS[0]:
                                  "import_error": isinstance(error, ImportError)}
     else:
         report["names"][name] = {"module": getattr(value, "__module__", None) or value.__name__}
-for statement in ("import krang_dyn.symbolic", "from krang_dyn import symbolic"):
+for statement in ("import krang_dyn.symbolic", "from krang_dyn import symbolic", "import krang_dyn.ocp",
+                  "from krang_dyn import ocp"):
     try:
         exec(statement)
     except krang_dyn.MissingExtraError as error:
@@ -91,6 +93,7 @@ def test_import_krang_dyn_needs_no_extra_and_the_lazy_names_name_theirs():
         assert f"pip install 'krang-dyn[{extra}]'" in answer["message"], answer["message"]
     assert report["import krang_dyn.symbolic"] == "symbolic"
     assert report["from krang_dyn import symbolic"] == "symbolic"
+    assert report["import krang_dyn.ocp"] == report["from krang_dyn import ocp"] == "ocp"
 
 
 def test_without_hiding_anything_the_same_names_resolve():
@@ -104,6 +107,7 @@ def test_without_hiding_anything_the_same_names_resolve():
         assert "module" in report["names"][name], (name, report["names"][name])
     assert report["names"]["WholeBodyController"]["module"] == "krang_dyn.control.wbc.controller"
     assert report["import krang_dyn.symbolic"] == "imported"
+    assert report["import krang_dyn.ocp"] == "imported"
 
 
 def test_every_public_name_resolves_to_its_owner():
@@ -144,7 +148,7 @@ def test_the_extras_table_is_what_pyproject_installs():
         brought = set()
         for requirement in declared[extra]:
             name, _, rest = requirement.partition("[")
-            brought |= {name.strip()} | ({rest.rstrip("]")} if rest else set())
+            brought |= {name.strip().replace("-", "_")} | ({rest.rstrip("]")} if rest else set())
         assert brought == set(modules), (extra, sorted(brought), modules)
 
 
