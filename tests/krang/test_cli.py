@@ -184,6 +184,8 @@ MISUSES = {
     "summary a self-loop": (["summary", "LOOP", "--wheels", "wheel_left_joint", "wheel_right_joint"], True),
     "demo --output a file": (["demo", "--output", "FILE"], False),
     "wbc --update-doc of no file": (["wbc", "--update-doc", "FOLDER/none.md"], False),
+    "plan --scenario of no such": (["plan", "--scenario", "fly"], False),
+    "plan --output a file": (["plan", "--output", "FILE"], False),
 }
 
 
