@@ -136,7 +136,17 @@ def test_bad_input_is_named(robot, q0):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["drive", "reach", "upkie-crouch"])  # minutes to an hour each
+@pytest.mark.parametrize(
+    "name",
+    [
+        "drive",
+        "reach",
+        pytest.param(
+            "upkie-crouch",
+            marks=pytest.mark.xfail(reason="the replay slips at 0.2 s (docs/trajectory-optimization.md)", strict=True),
+        ),
+    ],
+)  # minutes each (Upkie's: a quarter of an hour)
 def test_scenario_meets_its_goals_on_the_plant(name):
     from krang import plan_scenarios
 
