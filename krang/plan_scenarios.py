@@ -80,11 +80,11 @@ def _common(robot: WheeledRobot, plan: ocp.Plan, result: SimulationResult) -> di
 
 
 def drive(short: bool = False) -> Outcome:
-    """The ``drive`` scenario (see the module); ``short``: half the distance in half the time."""
+    """The ``drive`` scenario (see the module); ``short``: half the distance in three quarters of the time."""
     robot = krang.load()
     q0 = find_equilibrium(robot, krang.POSES["home"]).q
     distance = DRIVE_DISTANCE / 2 if short else DRIVE_DISTANCE
-    problem = ocp.Problem(robot, q0, horizon=DRIVE_HORIZON / 2 if short else DRIVE_HORIZON, dt=KNOT)
+    problem = ocp.Problem(robot, q0, horizon=0.75 * DRIVE_HORIZON if short else DRIVE_HORIZON, dt=KNOT)
     problem.drive_to(x=distance, y=0.0, heading=0.0)
     plan = problem.solve(max_iterations=200)
     result = plan.replay(dt=DT)
