@@ -100,12 +100,21 @@ class UnstableControllerError(KrangDynError, ValueError):
 class SimulationError(KrangDynError, RuntimeError):
     """A simulation cannot go on (also a ``RuntimeError``).
 
+    Raised by :func:`~krang_dyn.sim.simulate.simulate` when code it calls (the controller, a
+    wrench function, an environment element) raises or returns what it cannot use, or the
+    integrator fails; the cause is chained (``__cause__``: the user's own exception, or the
+    named error about the returned value).
+
     Attributes:
         t: simulated time at which it stopped [s].
+        result: the run up to the last good sample (a
+            :class:`~krang_dyn.sim.result.SimulationResult`, saveable and viewable like any
+            other; its ``stopped`` is ``True``), or ``None`` if no sample was recorded.
     """
 
-    def __init__(self, message: str, t: float) -> None:
+    def __init__(self, message: str, t: float, result: Any = None) -> None:
         self.t = t
+        self.result = result
         super().__init__(f"t = {t:.6g} s: {message}")
 
 

@@ -34,7 +34,10 @@ accuracy (the rolling constraints do no work).
 Where ideal rolling has no finite-force solution the dynamics raise
 :class:`~krang_dyn.errors.RollingContactError`; :class:`Dynamics` passes it on
 as :class:`ContactLoss`, with the time of the evaluation, which the simulator
-turns into a ``slip`` event.
+turns into a ``slip`` event.  Where a wrench function or an environment element
+raises or returns what the run cannot use, :class:`Dynamics` raises
+:class:`CallFailure`, which the simulator turns into a
+:class:`~krang_dyn.errors.SimulationError` carrying the samples before it.
 
 Nothing here checks its inputs: :func:`krang_dyn.sim.simulate.simulate`
 validates everything once before the first step.
@@ -64,6 +67,26 @@ class ContactLoss(Exception):  # noqa: N818 -- not an error of the caller's: the
         super().__init__(str(error))
         self.t = t
         self.error = error
+
+
+class CallFailure(Exception):  # noqa: N818 -- the run's end, not an error of its own: simulate turns it into one
+    """Code the run calls (``source``, e.g. ``"controller"``, ``"wrenches['left']"``) failed at ``t`` [s].
+
+    ``error`` is the cause: the exception it raised, or the named error about what it returned.
+    """
+
+    def __init__(self, t: float, source: str, error: Exception) -> None:
+        message = (
+            str(error) if isinstance(error, InvalidInputError) else f"{source} raised {type(error).__name__}: {error}"
+        )
+        super().__init__(message)
+        self.t = t
+        self.source = source
+        self.error = error
+        self.message = message
+
+
+_FLOAT64 = np.dtype(np.float64)
 
 
 class Stage(NamedTuple):
@@ -156,6 +179,8 @@ class Dynamics:
 
         Raises:
             ContactLoss: ideal rolling has no finite-force solution at this state.
+        CallFailure: a wrench function or an environment element raised, or returned what
+            :func:`krang_dyn.checks.vector` refuses.
         """
         if self._constant_plain:  # the common case, four times a step: S constant, nothing to add to the torques
             forces = self.input_forces
@@ -174,8 +199,17 @@ class Dynamics:
                 return Stage(self.core.forward_dynamics(q, u, input_forces), v, float(u.dot(input_forces)), 0.0, [], {})
             wrenches: list[tuple[int, np.ndarray]] = []
             for frame_id, key, function in self.wrench_functions:
-                w = function(t)
-                if type(w) is not np.ndarray or w.shape != (6,) or not math.isfinite(w.dot(w)):
+                try:
+                    w = function(t)
+                except Exception as error:  # the user's code: the run ends, its samples kept
+                    raise CallFailure(t, f"wrenches[{key!r}]", error) from error
+                # the dtype first: a complex dot product is no float for isfinite, a boolean one is
+                if (
+                    type(w) is not np.ndarray
+                    or w.dtype is not _FLOAT64
+                    or w.shape != (6,)
+                    or not math.isfinite(w.dot(w))
+                ):
                     w = self._checked(w, f"wrenches[{key!r}]({t})", t)
                 if w.any():  # a zero wrench changes nothing: skip its Jacobian
                     wrenches.append((frame_id, w))
@@ -202,16 +236,24 @@ class Dynamics:
     def _environment(self, t: float, q: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
         total: dict[str, np.ndarray] = {}
         for k, element in enumerate(self.environment):
-            given = element.wrenches(self.robot, t, q, u)
-            checks.mapping(given, f"environment[{k}].wrenches(...)")
+            source = f"environment[{k}].wrenches(...)"
+            try:
+                given = element.wrenches(self.robot, t, q, u)
+                checks.mapping(given, source)
+            except Exception as error:  # the user's code, or what it returned
+                raise CallFailure(t, source, error) from error
             for frame, w in given.items():
                 if frame not in self._frame_ids:  # each frame name is resolved once per run
                     if not isinstance(frame, str) or not self.model.existFrame(frame):
-                        raise InvalidInputError(
-                            f"environment[{k}].wrenches(...)", "keys that are frame names of the model", repr(frame)
-                        )
+                        error = InvalidInputError(source, "keys that are frame names of the model", repr(frame))
+                        raise CallFailure(t, source, error) from error
                     self._frame_ids[frame] = self.model.getFrameId(frame)
-                if type(w) is not np.ndarray or w.shape != (6,) or not math.isfinite(w.dot(w)):
+                if (
+                    type(w) is not np.ndarray
+                    or w.dtype is not _FLOAT64
+                    or w.shape != (6,)
+                    or not math.isfinite(w.dot(w))
+                ):
                     w = self._checked(w, f"environment[{k}].wrenches(...)[{frame!r}]", t)
                 total[frame] = total[frame] + w if frame in total else w
         return total
@@ -221,7 +263,8 @@ class Dynamics:
         try:
             return checks.vector(value, 6, name)
         except InvalidInputError as error:  # the simulation's time helps find the bad sample
-            raise type(error)(error.argument, error.expected, error.got, detail=f"at t = {t:.6g} s") from None
+            timed = type(error)(error.argument, error.expected, error.got, detail=f"at t = {t:.6g} s")
+            raise CallFailure(t, name, timed) from timed
 
 
 def _root_model(model: pin.Model) -> pin.Model:

@@ -18,7 +18,10 @@ default the first one ends the run, and the result keeps every sample up to
 and including the one where it was detected (``result.ok`` is then ``False``).
 Where ideal rolling has no finite-force solution the run ends with a ``slip``
 event at that evaluation, whatever ``stop_on`` says; the result keeps the samples
-before it.
+before it.  Where the code the run calls (controller, wrench functions, environment)
+raises or returns what the run cannot use, or the adaptive integrator fails, the run
+ends with a :class:`~krang_dyn.errors.SimulationError` that carries the time, the
+cause (chained) and the result up to the last good sample.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ import numpy as np
 
 from krang_dyn import checks
 from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
-from krang_dyn.errors import InvalidInputError, InvalidTypeError, RollingContactError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError, RollingContactError, SimulationError
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.sim.events import (
     DEFAULT_STOP,
@@ -47,6 +50,7 @@ from krang_dyn.sim.events import (
     wheel_labels,
 )
 from krang_dyn.sim.integrators import (
+    CallFailure,
     ContactLoss,
     Dynamics,
     WrenchFunction,
@@ -73,6 +77,8 @@ DEFAULT_DT = 1e-3
 CONTROL_PERIOD_STEP_ERROR = 1e-9
 """Bound [m] on the distance of Krang's balanced 2 s drive stepped at its 2 ms control period (or at
 1 ms) from a tight adaptive run of the same (``tests/sim/test_stepping.py``)."""
+ADAPTIVE_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+"""The ``solve_ivp`` methods ``adaptive_method`` may name."""
 GROUND_TOLERANCE = 1e-9
 """Largest contact height [m] of a starting configuration (``robot.on_ground`` leaves 1e-12)."""
 
@@ -136,17 +142,21 @@ def simulate(
             max_speed: speed of ``diverged``.
 
     Raises:
-        InvalidInputError, InvalidTypeError: an argument (or a controller output or
-            wrench, with the time) of the wrong shape, type or value; a ``q0`` whose wheels
-            are off the ground, a start ``(q0, u0)`` where ideal rolling has no finite-force
-            solution.
-        SimulationError: the adaptive integrator failed.
+        InvalidInputError, InvalidTypeError: an argument of the wrong shape, type or value;
+            a ``q0`` whose wheels are off the ground, a start ``(q0, u0)`` where ideal rolling
+            has no finite-force solution.
+        SimulationError: the controller, a wrench function or an environment element raised
+            (its exception is the ``__cause__``) or returned a value of the wrong shape, type
+            or value (the cause an :class:`~krang_dyn.errors.InvalidInputError` naming it, with
+            the time); or the adaptive integrator failed.  ``t`` is the time of the call,
+            ``result`` the run up to the last good sample (``None`` if none was recorded).
     """
     if not isinstance(robot, WheeledRobot):
         raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
     q = start_configuration(robot, q0, "q0")
     u = np.zeros(robot.n_speeds) if u0 is None else checks.vector(u0, robot.n_speeds, "u0").copy()
     checks.choice(method, ("rk4", "adaptive"), "method")
+    checks.choice(adaptive_method, ADAPTIVE_METHODS, "adaptive_method")
     if controller is not None and not callable(controller):
         raise InvalidTypeError("controller", "a callable (t, q, u) -> tau", type(controller).__name__)
     options = run_options(
@@ -190,8 +200,12 @@ def simulate(
         for i in range(steps + 1):
             t = sample_times[i]
             if i < steps and i % hold == 0:
-                tau = zero_tau if controller is None else controller(t, q.copy(), u.copy())
-                dynamics.set_torques(checked_torques(tau, robot.n_torques, t))
+                try:
+                    tau = zero_tau if controller is None else controller(t, q.copy(), u.copy())
+                    tau = checked_torques(tau, robot.n_torques, t)
+                except Exception as error:  # the user's code raised, or returned what the run cannot use
+                    raise CallFailure(t, "controller", error) from error
+                dynamics.set_torques(tau)
             try:
                 stage = dynamics(t, q, u)
             except ContactLoss as loss:  # this state has no dynamics: the run ends before it
@@ -234,6 +248,14 @@ def simulate(
                     bar = tqdm(total=steps, initial=50, unit="step", desc="simulating", leave=False)
             elif bar is not None:
                 bar.update(1)
+    except (CallFailure, SimulationError) as failure:  # user code, or the adaptive integrator
+        if recorder.flush():  # an event among the samples before it ended the run first
+            return recorder.result(events, duration, time.perf_counter() - start, method)
+        partial = recorder.result(events, duration, time.perf_counter() - start, method) if recorder.count else None
+        if isinstance(failure, SimulationError):
+            failure.result = partial
+            raise
+        raise SimulationError(failure.message, failure.t, partial) from failure.error
     finally:
         if bar is not None:
             bar.close()

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError, SimulationError
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.sim.integrators import WrenchFunction
 from krang_dyn.sim.result import SimulationResult
@@ -117,5 +117,10 @@ def evaluate(scenario: Scenario, params: Params, seed: int) -> Metrics:
             **scenario.options,
         )
     except RuntimeError as error:  # SimulationError is one: the model stopped holding
-        return scenario.failure(error, plant, values)
+        cause = error.__cause__ if isinstance(error, SimulationError) else None
+        if cause is None:
+            return scenario.failure(error, plant, values)
+        if isinstance(cause, RuntimeError):  # the controller stopped the run (a watchdog, an infeasible QP)
+            return scenario.failure(cause, plant, values)
+        raise  # a controller or wrench function that raised ValueError, TypeError, ...: a defect, not a verdict
     return scenario.verdict(result, plant, values)

@@ -10,7 +10,7 @@ import pytest
 
 import krang
 from krang_dyn.viz.plots import plot_result
-from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError, SimulationError
 from krang_dyn.sim.simulate import simulate
 
 
@@ -163,11 +163,15 @@ def test_bad_input(robot):
         ("duration", {"duration": -1.0}),
         ("duration", {"duration": 1e9, "dt": 1e-6}),
         ("stop_on", {"stop_on": ("fall", "crash")}),
-        ("controller output", {"controller": lambda t, q, u: np.zeros(2)}),
     ):
         with pytest.raises(InvalidInputError) as caught:
             simulate(robot, q, **{"duration": 0.01, **kwargs})
         assert caught.value.argument == argument
+    # what the controller returns is checked at each call: the run ends there, the cause named
+    with pytest.raises(SimulationError) as stopped:
+        simulate(robot, q, duration=0.01, controller=lambda t, q, u: np.zeros(2))
+    assert isinstance(stopped.value.__cause__, InvalidInputError)
+    assert stopped.value.__cause__.argument == "controller output" and stopped.value.t == 0.0
     for argument, kwargs in (
         ("wrenches['torso']", {"wrenches": {"torso": np.zeros(6)}}),
         ("controller", {"controller": "lqr"}),
