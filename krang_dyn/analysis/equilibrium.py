@@ -26,7 +26,7 @@ import numpy as np
 import scipy.linalg
 
 from krang_dyn import checks
-from krang_dyn.errors import InvalidInputError, NoEquilibriumError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError, NoEquilibriumError
 from krang_dyn.model.planar import wrap_angle
 from krang_dyn.model.robot import WheeledRobot
 
@@ -148,7 +148,12 @@ def find_equilibrium(
             (every pitch balances, none is upright), or the fixed part's offset
             cannot be cancelled, or the root lies outside the pitch joint's limits.
     """
+    if not isinstance(robot, WheeledRobot):
+        raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
     pose = dict(checks.mapping(pose, "pose") if pose is not None else {})
+    tolerance = checks.real(tolerance, "tolerance")
+    if tolerance < 0:
+        raise InvalidInputError("tolerance", "a length >= 0 [m]", tolerance)
     name = pitch_name(robot)
 
     def configuration(pitch: float) -> np.ndarray:

@@ -40,7 +40,7 @@ from krang_dyn.analysis.linearization import (
 from krang_dyn.control.gains import BalanceGains, balance_gains, joint_inertias
 from krang_dyn.control.lqr import lqr
 from krang_dyn.control.sampling import sampled_spectral_radius
-from krang_dyn.errors import InvalidTypeError, UnstableControllerError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError, UnstableControllerError
 from krang_dyn.model.planar import wrap_angle
 from krang_dyn.model.robot import WheeledRobot
 
@@ -57,6 +57,10 @@ class Reference:
             and of the heading [rad/s].
         pose: target coordinates of the actuated joints (names -> rad);
             missing joints keep the controller's pose.
+
+    Raises:
+        InvalidInputError: ``position`` has not two entries, or a value is not a finite number.
+        InvalidTypeError: a value is not a real number, ``pose`` not a mapping of names.
     """
 
     position: tuple[float, float] = (0.0, 0.0)
@@ -64,6 +68,29 @@ class Reference:
     speed: float = 0.0
     heading_rate: float = 0.0
     pose: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        # Built once per tick by a reference function: checked here, where a bad value comes in.
+        position = self.position
+        if type(position) is not tuple or len(position) != 2 or type(position[0]) is not float:
+            position = checks.vector(position, 2, "Reference.position")
+        object.__setattr__(
+            self,
+            "position",
+            (checks.real(position[0], "Reference.position[0]"), checks.real(position[1], "Reference.position[1]")),
+        )
+        for name in ("heading", "speed", "heading_rate"):
+            value = getattr(self, name)
+            if type(value) is not float or not abs(value) <= checks.MAGNITUDE_LIMIT:
+                object.__setattr__(self, name, checks.real(value, f"Reference.{name}"))
+        if self.pose:
+            checks.mapping(self.pose, "Reference.pose")
+            for joint, value in self.pose.items():
+                if not isinstance(joint, str):
+                    raise InvalidTypeError("Reference.pose", "joint names (str) as keys", repr(joint))
+                checks.real(value, f"Reference.pose[{joint!r}]")
+        elif not isinstance(self.pose, Mapping):
+            raise InvalidTypeError("Reference.pose", "a mapping", type(self.pose).__name__)
 
 
 class _Ground:
@@ -141,9 +168,16 @@ class BalanceController:
         gains: BalanceGains | None = None,
         period: float = DEFAULT_PERIOD,
     ) -> None:
+        if not isinstance(robot, WheeledRobot):
+            raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
         self.robot = robot
         self.period = checks.positive(period, "period")
         self.pose = dict(checks.mapping(pose, "pose") if pose is not None else {})
+        pitch = robot.pitch_coordinate
+        if pitch is not None and pitch in self.pose:
+            raise InvalidInputError(
+                "pose", f"coordinates other than the pitch {pitch!r} (find_equilibrium sets it)", sorted(self.pose)
+            )
         self.equilibrium = find_equilibrium(robot, self.pose)
         if gains is not None and not isinstance(gains, BalanceGains):
             raise InvalidTypeError("gains", "a BalanceGains", type(gains).__name__)
@@ -181,6 +215,7 @@ class BalanceController:
         layout = robot.layout
         self._joints = actuated_tree_speeds(robot)
         self._joint_names = [robot.speed_names[k] for k in self._joints]
+        self._joint_set = frozenset(self._joint_names)
         self._joint_index = _as_slice(self._joints)
         self._joint_torques = _as_slice(np.array(layout.joint_torques, dtype=int))
         self._wheel_torques = _as_slice(np.array(layout.wheel_torques, dtype=int))
@@ -218,8 +253,17 @@ class BalanceController:
             Shape ``(n_torques,)`` [N m], order ``robot.torque_names``.
         """
         robot = self.robot
+        q = robot.check_configuration(q)
+        u = checks.vector(u, robot.n_speeds, "u")
         ref = self.reference(t)
+        if type(ref) is not Reference and not isinstance(ref, Reference):
+            raise InvalidTypeError("reference(t)", "a Reference", type(ref).__name__, detail=f"at t = {t!r}")
         if ref.pose:
+            unknown = [name for name in ref.pose if name not in self._joint_set]
+            if unknown:
+                raise InvalidInputError(
+                    "reference(t).pose", f"names of the actuated joints {self._joint_names}", unknown, f"at t = {t!r}"
+                )
             target_pose = {**self.pose, **ref.pose}
             targets = np.array([target_pose.get(name, 0.0) for name in self._joint_names])
             balance_pitch = self.equilibrium_pitch(target_pose)
@@ -252,6 +296,13 @@ class BalanceController:
         if self._legs is not None:  # the legs hold against the wheel motors' reaction
             legs, inputs = self._legs
             tau[legs] += inputs.dot(command)
+        if not math.isfinite(tau.dot(tau)):  # finite inputs, yet no finite torques: say where it came from
+            raise InvalidInputError(
+                "BalanceController output",
+                "finite torques",
+                tau.tolist(),
+                f"at t = {t!r}: wheel-state error {error.tolist()}, target pose {dict(target_pose)}",
+            )
         return tau
 
 
@@ -343,6 +394,15 @@ class FullStateController:
         torque_scale: float = 30.0,
         joint_bandwidth: float = 10.0,
     ) -> None:
+        if not isinstance(robot, WheeledRobot):
+            raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
+        position_scale = checks.positive(position_scale, "position_scale")
+        angle_scale = checks.positive(angle_scale, "angle_scale")
+        rate_scale = checks.positive(rate_scale, "rate_scale")
+        torque_scale = checks.positive(torque_scale, "torque_scale")
+        joint_bandwidth = checks.positive(joint_bandwidth, "joint_bandwidth")
+        if reference is not None and not callable(reference):
+            raise InvalidTypeError("reference", "a callable t -> Reference", type(reference).__name__)
         self.robot = robot
         self.equilibrium = find_equilibrium(robot, pose)
         layout, n = robot.layout, robot.n_speeds
@@ -376,7 +436,11 @@ class FullStateController:
         Returns:
             Shape ``(n_torques,)`` [N m], order ``robot.torque_names``.
         """
+        q = self.robot.check_configuration(q)
+        u = checks.vector(u, self.robot.n_speeds, "u")
         ref = self.reference(t)
+        if not isinstance(ref, Reference):
+            raise InvalidTypeError("reference(t)", "a Reference", type(ref).__name__, detail=f"at t = {t!r}")
         c = self.robot.coordinates(q)
         n = self.robot.n_speeds
         z = np.empty(2 * n)

@@ -15,7 +15,7 @@ from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import Equilibrium, actuated_tree_speeds
 from krang_dyn.analysis.linearization import LinearModel, wheel_state_model
 from krang_dyn.control.lqr import LQR, DiscreteLQR, discrete_lqr, lqr
-from krang_dyn.errors import InvalidTypeError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.model.robot import WheeledRobot
 
 DEFAULT_STATE_SCALES = (0.05, 0.05, 0.03, 0.3, 0.5, 0.3)
@@ -41,8 +41,16 @@ def wheel_lqr(
         period: control period [s]: the gain is designed for the system sampled with a
             zero-order hold at it (:func:`~krang_dyn.control.lqr.discrete_lqr`); ``None``:
             continuous time.
+
+    Raises:
+        InvalidInputError: a scale is not a finite number > 0, or no stabilizing gain exists.
+        InvalidTypeError: ``model`` is not a :class:`~krang_dyn.analysis.linearization.LinearModel`.
     """
+    if not isinstance(model, LinearModel):
+        raise InvalidTypeError("model", "a LinearModel", type(model).__name__)
     scales = checks.vector(state_scales, 6, "state_scales")
+    if not (scales > 0).all():
+        raise InvalidInputError("state_scales", "entries > 0 (acceptable excursions)", scales.tolist())
     Q = np.diag(1.0 / scales**2)
     R = np.eye(model.B.shape[1]) / checks.positive(torque_scale, "torque_scale") ** 2
     if period is None:

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 
 from krang_dyn import checks
-from krang_dyn.errors import InvalidInputError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 
 
 @dataclass(frozen=True)
@@ -34,16 +36,13 @@ def lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> LQR:
         positive semi-definite.  R: shape ``(m, m)``, symmetric positive definite.
 
     Raises:
-        ValueError: shapes disagree, or no stabilizing solution exists (an
-            unstable mode that ``B`` cannot reach, or that ``Q`` does not see).
+        InvalidTypeError: a matrix is not real (complex, text, ...).
+        InvalidInputError: shapes disagree, an entry is not finite, ``Q`` is not symmetric
+            positive semi-definite or ``R`` not symmetric positive definite, or no
+            stabilizing solution exists (an unstable mode that ``B`` cannot reach, or that
+            ``Q`` does not see).
     """
-    A, B, Q, R = (np.asarray(x, dtype=float) for x in (A, B, Q, R))
-    n = A.shape[0]
-    if A.shape != (n, n) or B.ndim != 2 or B.shape[0] != n:
-        raise InvalidInputError("A, B", "shapes (n, n) and (n, m)", f"A {A.shape}, B {B.shape}")
-    m = B.shape[1]
-    if Q.shape != (n, n) or R.shape != (m, m):
-        raise InvalidInputError("Q, R", f"shapes {(n, n)} and {(m, m)}", f"Q {Q.shape}, R {R.shape}")
+    A, B, Q, R = _system(A, B, Q, R)
     try:
         P = scipy.linalg.solve_continuous_are(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError) as error:
@@ -57,6 +56,48 @@ def lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> LQR:
             f"largest real part {eigenvalues.real.max():.3g}",
         )
     return LQR(K, P, eigenvalues)
+
+
+def _system(A: Any, B: Any, Q: Any, R: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, Q, R)`` as finite real matrices of agreeing shapes, ``Q`` PSD and ``R`` PD, or raise by name."""
+    A = _real_matrix(A, "A")
+    n = A.shape[0]
+    if A.shape != (n, n) or n == 0:
+        raise InvalidInputError("A", "a square matrix (n, n), n >= 1", f"shape {A.shape}")
+    B = _real_matrix(B, "B")
+    if B.shape[0] != n or B.shape[1] == 0:
+        raise InvalidInputError("B", f"shape ({n}, m), m >= 1 (A is {A.shape})", f"shape {B.shape}")
+    m = B.shape[1]
+    Q, R = checks.matrix(Q, (n, n), "Q"), checks.matrix(R, (m, m), "R")
+    for name, weight, definite in (("Q", Q, False), ("R", R, True)):
+        if not np.allclose(weight, weight.T, rtol=1e-10, atol=1e-12 * np.abs(weight).max()):
+            raise InvalidInputError(
+                name, "a symmetric matrix", f"largest asymmetry {np.abs(weight - weight.T).max():.3g}"
+            )
+        eigenvalues = np.linalg.eigvalsh(weight)
+        floor = 1e-12 * max(1.0, float(np.abs(eigenvalues).max()))
+        if definite and not eigenvalues.min() > floor:
+            raise InvalidInputError(
+                name, "a positive definite matrix (every input weighted)", f"least eigenvalue {eigenvalues.min():.3g}"
+            )
+        if not definite and eigenvalues.min() < -floor:
+            raise InvalidInputError(
+                name, "a positive semi-definite matrix", f"least eigenvalue {eigenvalues.min():.3g}"
+            )
+    return A, B, Q, R
+
+
+def _real_matrix(value: Any, name: str) -> np.ndarray:
+    """``value`` as a finite real 2-d array (any shape), or raise by name."""
+    if value is None or isinstance(value, (str, bytes, Mapping)):
+        raise InvalidTypeError(name, "a real matrix", type(value).__name__)
+    try:
+        shape = np.shape(value)
+    except ValueError as error:  # a ragged nested sequence
+        raise InvalidTypeError(name, "a real matrix", f"a ragged sequence ({error})") from None
+    if len(shape) != 2:
+        raise InvalidInputError(name, "a 2-d matrix", f"shape {shape}")
+    return checks.matrix(value, shape, name)
 
 
 def zero_order_hold(A: np.ndarray, B: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
@@ -101,16 +142,11 @@ def discrete_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, per
             semi-definite.  R: shape ``(m, m)``, symmetric positive definite.  period: [s], > 0.
 
     Raises:
-        InvalidInputError: shapes disagree, the period is not > 0, or no stabilizing solution exists.
+        InvalidTypeError: a matrix is not real.
+        InvalidInputError: as :func:`lqr`, or the period is not > 0.
     """
     period = checks.positive(period, "period")
-    A, B, Q, R = (np.asarray(x, dtype=float) for x in (A, B, Q, R))
-    n = A.shape[0] if A.ndim == 2 else -1
-    if A.shape != (n, n) or B.ndim != 2 or B.shape[0] != n:
-        raise InvalidInputError("A, B", "shapes (n, n) and (n, m)", f"A {A.shape}, B {B.shape}")
-    m = B.shape[1]
-    if Q.shape != (n, n) or R.shape != (m, m):
-        raise InvalidInputError("Q, R", f"shapes {(n, n)} and {(m, m)}", f"Q {Q.shape}, R {R.shape}")
+    A, B, Q, R = _system(A, B, Q, R)
     Ad, Bd = zero_order_hold(A, B, period)
     Qd, Rd = Q * period, R * period
     try:

@@ -17,12 +17,14 @@ notebook cell that workers cannot import.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, SimulationError
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.sim.integrators import WrenchFunction
@@ -46,6 +48,18 @@ class Control:
     controller: Controller
     q0: np.ndarray
     control_period: float
+
+    def __post_init__(self) -> None:
+        if not callable(self.controller):
+            raise InvalidTypeError("Control.controller", "a callable (t, q, u) -> tau", type(self.controller).__name__)
+        object.__setattr__(self, "control_period", checks.positive(self.control_period, "Control.control_period"))
+
+
+_SIMULATE_OPTIONS = frozenset(inspect.signature(simulate).parameters)
+_SCENARIO_ARGUMENTS = frozenset(
+    ("robot", "q0", "duration", "dt", "controller", "control_period", "wrenches", "progress")
+)
+"""The arguments of :func:`simulate` the scenario itself gives (not ``options``)."""
 
 
 @dataclass(frozen=True)
@@ -80,6 +94,28 @@ class Scenario:
     """Extra keyword arguments of :func:`simulate` (e.g. ``{"mu": 0.6}``)."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise InvalidTypeError("name", "a nonempty str", repr(self.name))
+        checks.mapping(self.defaults, "defaults")
+        for key, value in self.defaults.items():
+            if not isinstance(key, str) or not key.isidentifier():
+                raise InvalidInputError("defaults", "parameter names that are identifiers", repr(key))
+            if not isinstance(value, (int, np.integer)) or isinstance(value, (bool, np.bool_)):
+                checks.real(value, f"defaults[{key!r}]")
+        for role in ("robot", "controller", "disturbance", "verdict", "failure"):
+            if not callable(getattr(self, role)):
+                raise InvalidTypeError(role, "a callable", type(getattr(self, role)).__name__)
+        object.__setattr__(self, "duration", checks.positive(self.duration, "duration"))
+        object.__setattr__(self, "dt", checks.positive(self.dt, "dt"))
+        checks.mapping(self.options, "options")
+        taken = sorted(set(self.options) & _SCENARIO_ARGUMENTS)
+        unknown = sorted(str(key) for key in self.options if key not in _SIMULATE_OPTIONS)
+        if taken or unknown:
+            raise InvalidInputError(
+                "options",
+                f"keyword arguments of simulate other than the scenario's own {sorted(_SCENARIO_ARGUMENTS)}",
+                taken + unknown,
+            )
         reserved = sorted({"run", "seed"} & set(self.defaults))
         if reserved:
             raise InvalidInputError("defaults", "parameter names other than 'run' and 'seed' (table columns)", reserved)

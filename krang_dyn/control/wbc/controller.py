@@ -29,7 +29,7 @@ from krang_dyn.control.wbc.tasks import (
     Task,
     WrenchTask,
 )
-from krang_dyn.errors import InvalidInputError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.model.kinematics import frame_id
 from krang_dyn.model.robot import WheeledRobot
 
@@ -121,6 +121,8 @@ class WholeBodyController:
         reach_speed: float = 0.25,
         drive_acceleration: float = 0.4,
     ) -> None:
+        if not isinstance(robot, WheeledRobot):
+            raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
         self.robot = robot
         self.balancing = robot.unactuated_speed is not None
         """True for a robot balancing on its wheels (a passive pitch); False for a rigid
@@ -135,10 +137,21 @@ class WholeBodyController:
             if normal_margin is None
             else checks.real(normal_margin, "normal_margin")
         )
+        if self.normal_margin < 0:
+            raise InvalidInputError(
+                "normal_margin", "a force >= 0 [N] (the least normal force per wheel)", normal_margin
+            )
         self.limit_horizon = checks.positive(limit_horizon, "limit_horizon")
         self.limit_braking = checks.positive(limit_braking, "limit_braking")
         self.reach_speed = checks.positive(reach_speed, "reach_speed")
         self.drive_acceleration = checks.positive(drive_acceleration, "drive_acceleration")
+        if isinstance(sensors, (str, bytes, Mapping)) or not isinstance(sensors, Sequence):
+            raise InvalidTypeError("sensors", "a sequence of wrench sources", type(sensors).__name__)
+        for k, sensor in enumerate(sensors):
+            if not callable(getattr(sensor, "wrenches", None)):
+                raise InvalidTypeError(
+                    f"sensors[{k}]", "an object with wrenches(robot, t, q, u)", type(sensor).__name__
+                )
         self.sensors = tuple(sensors)
         self.layout = control_layout(robot)
         """Where the controller finds the base speeds, joints and motors (a :class:`ControlLayout`)."""
@@ -334,6 +347,13 @@ class WholeBodyController:
         )
         udot = self._qp.solve(state, tasks, self._constraints)
         tau = state.torques(udot)
+        if not math.isfinite(tau.dot(tau)):  # checked inputs, yet no finite torques: say which task
+            raise InvalidInputError(
+                "WholeBodyController output",
+                "finite torques",
+                tau.tolist(),
+                f"at t = {t:.6g} s: {self._non_finite(state, tasks)}",
+            )
         law = self._law
         self.last = Tick(
             t,
@@ -352,13 +372,32 @@ class WholeBodyController:
         From the sensors or, without sensors, the reactions of the commanded forces.
         """
         expected: dict[str, np.ndarray] = {}
-        for sensor in self.sensors:
-            for name, wrench in sensor.wrenches(self.robot, t, q, u).items():
-                expected[name] = expected.get(name, np.zeros(6)) + np.asarray(wrench, dtype=float)
+        for k, sensor in enumerate(self.sensors):
+            source = f"sensors[{k}].wrenches(...)"
+            readings = checks.mapping(sensor.wrenches(self.robot, t, q, u), source)
+            for name, wrench in readings.items():
+                if not isinstance(name, str) or not self.robot.model.existFrame(name):
+                    raise InvalidInputError(source, "frame names of the model as keys", repr(name), f"at t = {t:.6g} s")
+                value = checks.vector(wrench, 6, f"{source}[{name!r}]")
+                expected[name] = expected.get(name, np.zeros(6)) + value
         if not self.sensors:
             for name, push in self._pushes.items():
                 expected[name] = expected.get(name, np.zeros(6)) + push.reaction()
         return expected
+
+    @staticmethod
+    def _non_finite(state: TickState, tasks: Sequence[Task]) -> str:
+        """Which task's rows are not finite (the cause of a non-finite output), in words."""
+        bad = []
+        for task in tasks:
+            try:
+                rows = task.rows(state)
+            except Exception as error:  # noqa: BLE001 -- a diagnosis: report the task's failure as its cause
+                bad.append(f"{type(task).__name__} raised {type(error).__name__}: {error}")
+                continue
+            if not all(np.isfinite(np.asarray(part, dtype=float)).all() for part in rows if part is not None):
+                bad.append(type(task).__name__)
+        return f"non-finite rows in {bad}" if bad else "the QP returned non-finite accelerations from finite rows"
 
     def _frame(self, frame: str) -> tuple[int, str]:
         """Pinocchio id and model name of a frame (a model frame name or an end-effector side)."""
