@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from krang_dyn import checks
-from krang_dyn.errors import InvalidInputError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.files import write_text
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.viz.playback import Playback
@@ -111,6 +111,15 @@ def animation(scene: Scene, playback: Playback, speed: float = 1.0, fps: float =
     return result
 
 
+def checked_repetitions(repetitions: Any) -> int:
+    """``repetitions`` as an int >= 1 (not a float rounded down), or raise by name."""
+    if isinstance(repetitions, (bool, np.bool_)) or not isinstance(repetitions, (int, np.integer)):
+        raise InvalidTypeError("repetitions", "an integer >= 1", type(repetitions).__name__)
+    if repetitions < 1:
+        raise InvalidInputError("repetitions", "an integer >= 1", int(repetitions))
+    return int(repetitions)
+
+
 def scene_commands(
     scene: Scene,
     playback: Playback | None = None,
@@ -138,6 +147,11 @@ def scene_commands(
     """
     from meshcat.commands import SetAnimation
 
+    if not isinstance(scene, Scene):
+        raise InvalidTypeError("scene", "a Scene", type(scene).__name__)
+    if playback is not None and not isinstance(playback, Playback):
+        raise InvalidTypeError("playback", "a Playback or None", type(playback).__name__)
+    repetitions = checked_repetitions(repetitions)
     commands = list(scene.objects()) + view_commands(camera, background, grid)
     if q is None:
         q = playback.q[0] if playback is not None else pin.neutral(scene.model)
@@ -147,9 +161,6 @@ def scene_commands(
         wrenches = playback.ee_wrenches[0] if playback.ee_wrenches is not None else None
     commands += scene.transform_commands(scene.frame(q, ground, wrenches))
     if playback is not None and len(playback.time) > 1:
-        repetitions = int(repetitions)
-        if repetitions < 1:
-            raise InvalidInputError("repetitions", "an integer >= 1", repetitions)
         commands.append(SetAnimation(animation(scene, playback, speed, fps), play=True, repetitions=repetitions))
     return commands
 

@@ -207,6 +207,10 @@ class Sample(NamedTuple):
     """Shape ``(2, 6)``, world-aligned (force [N]; torque [N m]), or None."""
 
 
+MAX_FRAMES = 1_000_000
+"""Most frames one showing may have (a day at 12 frames per second)."""
+
+
 def samples(model: pin.Model, playback: Playback, speed: float = 1.0, fps: float = 30.0) -> Iterator[Sample]:
     """``playback`` at ``fps`` frames per second of showing, ``speed`` simulated seconds per wall-clock second.
 
@@ -217,10 +221,17 @@ def samples(model: pin.Model, playback: Playback, speed: float = 1.0, fps: float
     Raises:
         InvalidInputError: ``speed`` or ``fps`` is not positive.
     """
+    if not isinstance(playback, Playback):
+        raise InvalidTypeError("playback", "a Playback", type(playback).__name__)
     speed = checks.positive(speed, "speed")
     fps = checks.positive(fps, "fps")
     times = playback.time
-    count = max(1, int(math.floor(playback.duration / speed * fps + 1e-9)) + 1)
+    frames = playback.duration / speed * fps
+    if not frames <= MAX_FRAMES:  # a speed of 1e-9 would mean years of frames
+        raise InvalidInputError(
+            "speed, fps", f"at most {MAX_FRAMES} frames (duration / speed * fps)", f"{frames:.3g} frames"
+        )
+    count = max(1, int(math.floor(frames + 1e-9)) + 1)
     for k in range(count):
         t = min(times[0] + k * speed / fps, times[-1])
         i = min(max(int(np.searchsorted(times, t, side="right")) - 1, 0), len(times) - 1)

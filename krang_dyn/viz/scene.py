@@ -231,12 +231,10 @@ class Scene:
         """
         q = self.robot.check_configuration(q)
         model, data = self.model, self.data
-        if ground_reactions is not None and np.shape(ground_reactions) != (len(self.wheels), 3):
-            raise InvalidInputError(
-                "ground_reactions",
-                f"shape ({len(self.wheels)}, 3): one row per wheel",
-                f"shape {np.shape(ground_reactions)}",
-            )
+        if ground_reactions is not None:
+            ground_reactions = checks.matrix(ground_reactions, (len(self.wheels), 3), "ground_reactions")
+        if ee_wrenches is not None:
+            ee_wrenches = checks.matrix(ee_wrenches, (2, 6), "ee_wrenches")
         pin.computeJointJacobians(model, data, q)  # the placements, and the wheels' axes
         pin.updateFramePlacements(model, data)
         transforms = {}
@@ -408,6 +406,18 @@ class Camera:
     target: tuple[float, float, float] = (0.0, 0.0, 0.65)
     fov_degrees: float = 75.0
 
+    def __post_init__(self) -> None:
+        position = checks.vector(self.position, 3, "Camera.position")
+        target = checks.vector(self.target, 3, "Camera.target")
+        if not np.abs(position - target).max() > 0:
+            raise InvalidInputError("Camera.position", "a point other than the target", position.tolist())
+        fov = checks.positive(self.fov_degrees, "Camera.fov_degrees")
+        if not fov < 180.0:
+            raise InvalidInputError("Camera.fov_degrees", "an angle in (0, 180) degrees", fov)
+        object.__setattr__(self, "position", tuple(position.tolist()))
+        object.__setattr__(self, "target", tuple(target.tolist()))
+        object.__setattr__(self, "fov_degrees", fov)
+
     def commands(self) -> list:
         """The meshcat commands that place the camera and shift the drawn world."""
         from meshcat.commands import SetProperty, SetTransform
@@ -439,10 +449,14 @@ def view_commands(
     """
     from meshcat.commands import SetProperty
 
+    if camera is not None and not isinstance(camera, Camera):
+        raise InvalidTypeError("camera", "a Camera", type(camera).__name__)
+    if not isinstance(grid, (bool, np.bool_)):
+        raise InvalidTypeError("grid", "True or False", type(grid).__name__)
     commands = (camera or Camera()).commands()
     if background is not None:
-        color = [float(c) for c in background]
-        if len(color) != 3 or not all(0.0 <= c <= 1.0 for c in color):
+        color = checks.vector(background, 3, "background").tolist()
+        if not all(0.0 <= c <= 1.0 for c in color):
             raise InvalidInputError("background", "an RGB triple in [0, 1]", repr(background))
         commands += [
             SetProperty("top_color", color, _path_root("Background")),

@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike
 from krang_dyn import checks
 from krang_dyn.errors import InvalidTypeError, ViewerError
 from krang_dyn.model.robot import WheeledRobot
-from krang_dyn.viz.html_export import animation, pack
+from krang_dyn.viz.html_export import animation, checked_repetitions, pack
 from krang_dyn.viz.playback import Playback, check_loads
 from krang_dyn.viz.scene import Camera, Scene, view_commands
 
@@ -85,12 +85,14 @@ class Viewer:
         reply_timeout: float = 30.0,
     ) -> None:
         self.reply_timeout = checks.positive(reply_timeout, "reply_timeout")
+        startup_timeout = checks.positive(startup_timeout, "startup_timeout")
         self.scene = Scene(robot, urdf_path, geometry=geometry, ground=ground, opacity=opacity)
+        view = view_commands(camera, background, grid)  # checked before a server is started for it
         self._process, self.zmq_url, self.url = _start_server(startup_timeout)
         self._finalizer = weakref.finalize(self, _stop_server, self._process)
         try:
             self._socket = _connect(self.zmq_url)
-            self._send_all(self.scene.objects() + view_commands(camera, background, grid))
+            self._send_all(self.scene.objects() + view)
             self.display(pin.neutral(self.scene.model))
         except BaseException:
             self.close()
@@ -144,9 +146,10 @@ class Viewer:
         """Send ``playback`` as a meshcat animation: the browser plays it (with its own controls)."""
         from meshcat.commands import SetAnimation
 
-        self._send_all(
-            [SetAnimation(animation(self.scene, playback, speed, fps), play=True, repetitions=int(repetitions))]
-        )
+        if not isinstance(playback, Playback):
+            raise InvalidTypeError("playback", "a Playback", type(playback).__name__)
+        repetitions = checked_repetitions(repetitions)
+        self._send_all([SetAnimation(animation(self.scene, playback, speed, fps), play=True, repetitions=repetitions)])
 
     def static_html(self) -> str:
         """The server's current scene as a self-contained HTML page (meshcat's export)."""
