@@ -299,7 +299,7 @@ class BalanceController:
         if not math.isfinite(tau.dot(tau)):  # finite inputs, yet no finite torques: say where it came from
             raise InvalidInputError(
                 "BalanceController output",
-                "finite torques",
+                f"finite torques of magnitude at most {checks.MAGNITUDE_LIMIT:g}",
                 tau.tolist(),
                 f"at t = {t!r}: wheel-state error {error.tolist()}, target pose {dict(target_pose)}",
             )

@@ -350,7 +350,7 @@ class WholeBodyController:
         if not math.isfinite(tau.dot(tau)):  # checked inputs, yet no finite torques: say which task
             raise InvalidInputError(
                 "WholeBodyController output",
-                "finite torques",
+                f"finite torques of magnitude at most {checks.MAGNITUDE_LIMIT:g}",
                 tau.tolist(),
                 f"at t = {t:.6g} s: {self._non_finite(state, tasks)}",
             )
