@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+import scipy.linalg
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
@@ -36,7 +37,7 @@ from krang.cli import build_parser
 from krang_dyn import checks, load_robot
 from krang_dyn.control.balance import BalanceController
 from krang_dyn.analysis.equilibrium import find_equilibrium
-from krang_dyn.errors import InvalidInputError, KrangDynError
+from krang_dyn.errors import InvalidInputError, KrangDynError, SimulationError
 from krang_dyn.sim.events import EVENT_KINDS, Event
 from krang_dyn.sim.result import load_result
 from krang_dyn.sim.simulate import simulate
@@ -1018,3 +1019,464 @@ def test_cli_processes(cli_files, argv):
 @given(argv=command_lines())
 def test_cli_processes_slow(cli_files, argv):
     _cli_process_case(cli_files, argv)
+
+
+# -- controllers: the LQR helpers, the balance controllers' calls and references -------------------------
+
+ODD_NUMBERS = st.one_of(
+    st.floats(-3, 3),
+    st.sampled_from([0.0, -1.0, math.nan, math.inf, -math.inf, 1e101, 1e300, "1", None, True, np.float32(0.5)]),
+)
+
+
+@st.composite
+def lqr_systems(draw):
+    """``(A, B, Q, R, period)``: a random system, valid or with one part made wrong."""
+    n, m = draw(st.integers(1, 4)), draw(st.integers(1, 2))
+    entries = st.floats(-3, 3)
+    A = draw(hnp.arrays(np.float64, (n, n), elements=entries))
+    B = draw(hnp.arrays(np.float64, (n, m), elements=entries))
+    L = draw(hnp.arrays(np.float64, (n, n), elements=entries))
+    G = draw(hnp.arrays(np.float64, (m, m), elements=entries))
+    parts = {"A": A, "B": B, "Q": L @ L.T + 1e-3 * np.eye(n), "R": G @ G.T + 0.1 * np.eye(m)}
+    period = draw(st.one_of(st.floats(1e-3, 0.1), st.sampled_from([0.0, -1e-3, math.nan, "0.01"])))
+    wrong = draw(st.sampled_from([None, None, "A", "B", "Q", "R"]))
+    if wrong is not None:
+        part = parts[wrong]
+        how = draw(
+            st.sampled_from(
+                ["complex", "nan", "inf", "shape", "object", "text", "none", "negate", "zero", "asymmetric"]
+            )
+        )
+        if how == "complex":
+            part = part + 1j
+        elif how in ("nan", "inf"):
+            part = part.copy()
+            part.flat[draw(st.integers(0, part.size - 1))] = math.nan if how == "nan" else math.inf
+        elif how == "shape":
+            part = np.zeros((part.shape[0] + 1, part.shape[1]))
+        elif how == "object":
+            part = part.astype(object)
+        elif how == "text":
+            part = "eye"
+        elif how == "none":
+            part = None
+        elif how == "negate":
+            part = -part
+        elif how == "zero":
+            part = np.zeros_like(part)
+        else:
+            part = part.copy()
+            part.flat[-1] += 1.0  # the last entry of a 1 x 1 matrix: still symmetric, then valid
+        parts[wrong] = part
+    return parts["A"], parts["B"], parts["Q"], parts["R"], period
+
+
+def _lqr_case(system):
+    from krang_dyn.control.lqr import discrete_lqr, lqr
+
+    A, B, Q, R, period = system
+
+    def confirm_continuous(solution):
+        A_, B_, Q_, R_ = (np.asarray(x, dtype=float) for x in (A, B, Q, R))
+        P, K = solution.cost, solution.gain
+        residual = A_.T @ P + P @ A_ - P @ B_ @ np.linalg.solve(R_, B_.T @ P) + Q_
+        assert np.abs(residual).max() <= 1e-6 * max(1.0, np.abs(P).max(), np.abs(Q_).max())
+        assert np.linalg.eigvals(A_ - B_ @ K).real.max() < 0
+
+    def confirm_discrete(solution):
+        A_, B_ = (np.asarray(x, dtype=float) for x in (A, B))
+        n, m = B_.shape
+        block = np.zeros((n + m, n + m))
+        block[:n, :n], block[:n, n:] = A_, B_
+        sampled = scipy.linalg.expm(block * period)  # the zero-order hold, computed here
+        Ad, Bd = sampled[:n, :n], sampled[:n, n:]
+        assert np.abs(np.linalg.eigvals(Ad - Bd @ solution.gain)).max() < 1.0
+
+    _confirmed_or_refused(lambda: lqr(A, B, Q, R), confirm_continuous)
+    _confirmed_or_refused(lambda: discrete_lqr(A, B, Q, R, period), confirm_discrete)
+
+
+@_settings(150)
+@given(lqr_systems())
+def test_lqr_helpers(system):
+    _lqr_case(system)
+
+
+@pytest.mark.slow
+@_settings(1500)
+@given(lqr_systems())
+def test_lqr_helpers_slow(system):
+    _lqr_case(system)
+
+
+BALANCE = BalanceController(ROBOT, krang.POSES["home"])
+BALANCE_JOINTS = [ROBOT.speed_names[k] for k in ROBOT.layout.joints]
+reference_fields = st.fixed_dictionaries(
+    {},
+    optional={
+        "position": st.one_of(
+            st.tuples(st.floats(-2, 2), st.floats(-2, 2)),
+            st.sampled_from([(1.0, 2.0, 3.0), (math.nan, 0.0), None, "xy", np.array([0.1, 0.2]), (1e300, 0.0)]),
+        ),
+        "heading": ODD_NUMBERS,
+        "speed": ODD_NUMBERS,
+        "heading_rate": ODD_NUMBERS,
+        "pose": st.one_of(
+            st.dictionaries(st.sampled_from(["q_w", "q_2l", "q_4r"]), st.floats(-1, 1), max_size=2),
+            st.dictionaries(st.sampled_from(["q_imu", "q_nose", "x0", "q_w"]), ODD_NUMBERS, max_size=2),
+            st.sampled_from([[("q_w", 0.1)], "home", None]),
+        ),
+    },
+)
+
+
+def _balance_case(t, q, u, fields):
+    from krang_dyn.control.balance import Reference
+
+    controller = BALANCE
+    controller.reference = lambda time_: Reference(**fields)  # built at the call: its errors come from there
+    call_q = q if q is not None else controller.equilibrium.q
+
+    def confirm(tau):
+        # the joints' PD about the target pose, with the model's own gravity torques (the public, checked path)
+        q_ = ROBOT.check_configuration(call_q)
+        u_ = np.asarray(u, dtype=float)
+        coordinates = ROBOT.coordinates(q_)
+        target = {**controller.pose, **fields.get("pose", {})}
+        gravity = ROBOT.gravity(q_)
+        gains = controller.gains.joints
+        for k, (speed, name) in enumerate(zip(ROBOT.layout.joints, BALANCE_JOINTS)):
+            expected = (
+                gravity[speed] + gains.kp[k] * (target.get(name, 0.0) - coordinates[name]) - gains.kd[k] * u_[speed]
+            )
+            assert tau[ROBOT.layout.joint_torques[k]] == pytest.approx(expected, rel=1e-9, abs=1e-6)
+        assert tau.shape == (M,) and np.isfinite(tau).all()
+
+    _confirmed_or_refused(lambda: controller(t, call_q, u), confirm)
+
+
+@_settings(200)
+@given(
+    t=st.one_of(st.floats(0, 10), st.sampled_from([math.nan, -1.0])),
+    q=st.one_of(st.none(), configurations()),
+    u=st.one_of(hnp.arrays(np.float64, N, elements=st.floats(-2, 2)), _bad_array(N)),
+    fields=reference_fields,
+)
+def test_balance_controller_calls(t, q, u, fields):
+    _balance_case(t, q, u, fields)
+
+
+@pytest.mark.slow
+@_settings(2000)
+@given(
+    t=st.one_of(st.floats(0, 10), st.sampled_from([math.nan, -1.0])),
+    q=st.one_of(st.none(), configurations()),
+    u=st.one_of(hnp.arrays(np.float64, N, elements=st.floats(-2, 2)), _bad_array(N)),
+    fields=reference_fields,
+)
+def test_balance_controller_calls_slow(t, q, u, fields):
+    _balance_case(t, q, u, fields)
+
+
+full_state_arguments = st.fixed_dictionaries(
+    {},
+    optional={
+        name: st.one_of(st.floats(0.01, 50), ODD_NUMBERS)
+        for name in ("position_scale", "angle_scale", "rate_scale", "torque_scale", "joint_bandwidth")
+    },
+)
+
+
+def _full_state_case(kwargs):
+    from krang_dyn.control.balance import FullStateController
+
+    def confirm(controller):
+        model = controller.model
+        assert np.linalg.eigvals(model.A - model.B @ controller.gain).real.max() < 0
+        tau = controller(0.0, controller.equilibrium.q, np.zeros(N))
+        np.testing.assert_allclose(tau, controller.equilibrium.torques, atol=1e-6)  # at its equilibrium: its torques
+
+    _confirmed_or_refused(lambda: FullStateController(ROBOT, krang.POSES["home"], **kwargs), confirm)
+
+
+@_settings(6)
+@given(full_state_arguments)
+def test_full_state_controller_arguments(kwargs):
+    _full_state_case(kwargs)
+
+
+@pytest.mark.slow
+@_settings(60)
+@given(full_state_arguments)
+def test_full_state_controller_arguments_slow(kwargs):
+    _full_state_case(kwargs)
+
+
+# -- tasks: the whole-body controller's arguments, commands and sensors ----------------------------------
+
+wbc_arguments = st.fixed_dictionaries(
+    {},
+    optional={
+        "normal_margin": st.one_of(st.floats(0, 40), st.sampled_from([-1e9, -1.0, math.nan, 1e6])),
+        "mu": st.one_of(st.floats(0.2, 1.5), st.sampled_from([0.0, -0.5, math.inf])),
+        "limit_horizon": st.one_of(st.floats(0.01, 0.2), st.sampled_from([0.0, math.nan])),
+        "reach_speed": st.one_of(st.floats(0.05, 1.0), st.sampled_from([-1.0, "fast"])),
+        "torque_limits": st.one_of(st.just(np.full(M, 150.0)), _bad_array(M)),
+        "sensors": st.sampled_from([(), 3, [object()], "wall"]),
+    },
+)
+frames = st.sampled_from(["left", "right", "left_ee", "torso", "nose", 3, None])
+vectors3 = st.one_of(hnp.arrays(np.float64, 3, elements=st.floats(-1, 1)), _bad_array(3))
+commands = st.lists(
+    st.one_of(
+        st.tuples(st.just("reach"), frames, vectors3, st.one_of(st.none(), st.floats(0.1, 2), ODD_NUMBERS)),
+        st.tuples(st.just("push"), frames, st.one_of(hnp.arrays(np.float64, 3, elements=st.floats(-30, 30)), vectors3)),
+        st.tuples(st.just("release"), frames),
+        st.tuples(st.just("drive"), ODD_NUMBERS, ODD_NUMBERS),
+        st.tuples(st.just("base_height"), ODD_NUMBERS),
+    ),
+    max_size=3,
+)
+
+
+class _Sensor:
+    def __init__(self, reading):
+        self.reading = reading
+
+    def wrenches(self, robot, t, q, u):
+        return self.reading
+
+
+sensor_readings = st.one_of(
+    st.just({}),
+    st.dictionaries(st.sampled_from(["left_ee", "torso", "nose", 3]), _bad_array(6), max_size=2),
+    st.sampled_from([None, [("left_ee", np.zeros(6))], "left_ee"]),
+)
+
+
+def _wbc_case(kwargs, orders, reading):
+    from krang_dyn.control.wbc.controller import WholeBodyController
+
+    def call():
+        controller = WholeBodyController(ROBOT, krang.POSES["home"], **kwargs)
+        if reading is not None:
+            controller.sensors = (_Sensor(reading),)
+        for name, *arguments in orders:
+            getattr(controller, name)(*arguments)
+        tau = controller(0.0, controller.equilibrium.q, np.zeros(N))
+        return controller, tau
+
+    def confirm(value):
+        controller, tau = value
+        assert tau.shape == (M,) and np.isfinite(tau).all()
+        assert (np.abs(tau) <= controller.torque_limits * (1 + 1e-6) + 1e-6).all()
+        # the ground forces the plant's own model gives for these torques hold the margin the QP was given
+        forces = ROBOT.contact_forces(controller.equilibrium.q, np.zeros(N), tau)
+        assert (forces[:, 2] >= controller.normal_margin - 1e-3 * max(1.0, controller.normal_margin)).all()
+
+    _confirmed_or_refused(call, confirm)
+
+
+@_settings(25)
+@given(kwargs=wbc_arguments, orders=commands, reading=st.one_of(st.none(), sensor_readings))
+def test_whole_body_controller(kwargs, orders, reading):
+    pytest.importorskip("proxsuite")
+    _wbc_case(kwargs, orders, reading)
+
+
+@pytest.mark.slow
+@_settings(250)
+@given(kwargs=wbc_arguments, orders=commands, reading=st.one_of(st.none(), sensor_readings))
+def test_whole_body_controller_slow(kwargs, orders, reading):
+    pytest.importorskip("proxsuite")
+    _wbc_case(kwargs, orders, reading)
+
+
+# -- runs whose user code fails: the samples before it are kept ------------------------------------------
+
+RUN_DT = 1e-3
+RUN_DURATION = 0.03
+
+
+def _run_push(t):
+    return np.array([3.0 * math.sin(30 * t), 0.0, 0.0, 0.0, 0.0, 0.0])
+
+
+RUN_START = ROBOT.configuration({"q_imu": 0.02})
+UNFAILED = simulate(
+    ROBOT, RUN_START, duration=RUN_DURATION, dt=RUN_DT, wrenches={"torso": _run_push}, stop_on=(), progress=False
+)
+FAILURES = [
+    ("raise", ValueError("bad")),
+    ("raise", KeyError("k")),
+    ("raise", ZeroDivisionError()),
+    ("return", np.full(6, math.nan)),
+    ("return", np.zeros(6, dtype=complex)),
+    ("return", np.ones(6, dtype=bool)),
+    ("return", np.zeros(6, dtype=object)),
+    ("return", np.zeros(5)),
+    ("return", None),
+    ("return", "wrench"),
+]
+
+
+def _failing_run_case(where, fail_at, failure):
+    how, payload = failure
+
+    def fail():
+        if how == "raise":
+            raise payload
+        return payload  # a (6,) array is the wrong shape for the controller (n_torques entries)
+
+    def wrench(t):
+        return fail() if where == "wrench" and t >= fail_at else _run_push(t)
+
+    def controller(t, q, u):
+        return fail() if t >= fail_at else np.zeros(M)
+
+    class Element:
+        def wrenches(self, robot, t, q, u):
+            return {"torso": fail()} if t >= fail_at else {}
+
+    kwargs = {"wrenches": {"torso": wrench}}
+    if where == "controller":
+        kwargs.update(controller=controller, control_period=RUN_DT)
+    if where == "environment":
+        kwargs["environment"] = [Element()]
+    try:
+        result = simulate(ROBOT, RUN_START, duration=RUN_DURATION, dt=RUN_DT, stop_on=(), progress=False, **kwargs)
+    except SimulationError as error:
+        event(f"stopped: {where}")
+        assert fail_at <= error.t < fail_at + RUN_DT  # the first call at or after it (a sample or an RK4 stage)
+        if how == "raise":
+            assert error.__cause__ is payload
+        else:
+            assert isinstance(error.__cause__, InvalidInputError)
+        partial = error.result
+        if partial is None:
+            assert error.t == 0.0
+            return
+        rows = len(partial.t)
+        assert partial.stopped and partial.t[-1] <= error.t
+        np.testing.assert_array_equal(partial.q, UNFAILED.q[:rows])  # the run that did not fail, up to there
+        np.testing.assert_array_equal(partial.u, UNFAILED.u[:rows])
+        return
+    event("finished")
+    assert fail_at > RUN_DURATION - RUN_DT - 1e-12  # the last controller call is one step before the end
+    np.testing.assert_array_equal(result.q, UNFAILED.q)
+
+
+@_settings(40)
+@given(
+    where=st.sampled_from(["controller", "wrench", "environment"]),
+    fail_at=st.one_of(st.floats(0, 0.04), st.just(0.0)),
+    failure=st.sampled_from(FAILURES),
+)
+def test_failing_runs(where, fail_at, failure):
+    _failing_run_case(where, fail_at, failure)
+
+
+@pytest.mark.slow
+@_settings(400)
+@given(
+    where=st.sampled_from(["controller", "wrench", "environment"]),
+    fail_at=st.one_of(st.floats(0, 0.04), st.just(0.0)),
+    failure=st.sampled_from(FAILURES),
+)
+def test_failing_runs_slow(where, fail_at, failure):
+    _failing_run_case(where, fail_at, failure)
+
+
+# -- sweeps' spaces, the scene's camera and a showing's frames ---------------------------------------------
+
+distributions = st.one_of(
+    st.builds(lambda low, high: ("uniform", low, high), ODD_NUMBERS, ODD_NUMBERS),
+    st.builds(lambda mean, std: ("normal", mean, std), ODD_NUMBERS, ODD_NUMBERS),
+    st.builds(
+        lambda values: ("choice", values), st.one_of(st.lists(ODD_NUMBERS, max_size=3), st.sampled_from(["ab", None]))
+    ),
+    ODD_NUMBERS,
+)
+
+
+def _space_case(kind, spec, n, seed):
+    from krang_dyn.sweep.space import Choice, Grid, Normal, RandomSpace, Uniform
+
+    def build(entry):
+        if isinstance(entry, tuple) and entry[0] == "uniform":
+            return Uniform(entry[1], entry[2])
+        if isinstance(entry, tuple) and entry[0] == "normal":
+            return Normal(entry[1], entry[2])
+        if isinstance(entry, tuple) and entry[0] == "choice":
+            return Choice(entry[1])
+        return entry
+
+    def call():
+        if kind == "grid":
+            space = Grid({name: entry[1] if isinstance(entry, tuple) else entry for name, entry in spec.items()}, seed)
+        else:
+            space = RandomSpace({name: build(entry) for name, entry in spec.items()}, n, seed)
+        return space, space.runs()
+
+    def confirm(value):
+        space, runs = value
+        assert len(runs) == len(space) and [run.run for run in runs] == list(range(len(runs)))
+        assert all(0 <= run.seed < 2**32 for run in runs)
+        for run in runs:
+            for name, entry in spec.items():
+                drawn = run.params[name]
+                assert math.isfinite(drawn)
+                if kind == "random" and isinstance(entry, tuple) and entry[0] == "uniform":
+                    assert float(entry[1]) <= drawn < float(entry[2])
+                if kind == "random" and isinstance(entry, tuple) and entry[0] == "choice":
+                    assert drawn in [float(v) for v in entry[1]]
+        if kind == "grid":
+            assert len(runs) == math.prod(len(entry[1]) for entry in spec.values())
+
+    _confirmed_or_refused(call, confirm)
+
+
+@_settings(150)
+@given(
+    kind=st.sampled_from(["grid", "random"]),
+    spec=st.dictionaries(st.sampled_from(["a", "b", "not a name", ""]), distributions, max_size=2),
+    n=st.one_of(st.integers(1, 4), st.sampled_from([0, -1, 2.5, True, None])),
+    seed=st.one_of(st.integers(0, 2**32), st.sampled_from([-1, 1.5, "0", None])),
+)
+def test_sweep_spaces(kind, spec, n, seed):
+    _space_case(kind, spec, n, seed)
+
+
+def _view_case(camera, background, speed, fps):
+    from krang_dyn.viz.playback import make_playback, samples
+    from krang_dyn.viz.scene import Camera, view_commands
+
+    def call():
+        view = view_commands(Camera(**camera), background)
+        return view, list(samples(ROBOT.model, make_playback([0.0, 0.5], [HOME, HOME]), speed, fps))
+
+    def confirm(value):
+        _, shown = value
+        assert len(shown) == max(1, math.floor(0.5 / float(speed) * float(fps) + 1e-9) + 1)
+        assert shown[0].wall_time == 0.0 and all(np.array_equal(s.q, HOME) for s in shown)
+
+    _confirmed_or_refused(call, confirm)
+
+
+@_settings(100)
+@given(
+    camera=st.fixed_dictionaries(
+        {},
+        optional={
+            "position": st.one_of(st.tuples(*[st.floats(-3, 3)] * 3), _bad_array(3)),
+            "target": st.one_of(st.tuples(*[st.floats(-3, 3)] * 3), _bad_array(3)),
+            "fov_degrees": st.one_of(st.floats(1, 179), ODD_NUMBERS),
+        },
+    ),
+    background=st.one_of(st.none(), st.tuples(*[st.floats(0, 1)] * 3), _bad_array(3)),
+    speed=st.one_of(st.floats(0.1, 10), ODD_NUMBERS),
+    fps=st.one_of(st.floats(1, 60), ODD_NUMBERS),
+)
+def test_scene_views(camera, background, speed, fps):
+    _view_case(camera, background, speed, fps)
