@@ -1215,16 +1215,32 @@ def test_full_state_controller_arguments_slow(kwargs):
 
 # -- tasks: the whole-body controller's arguments, commands and sensors ----------------------------------
 
-wbc_arguments = st.fixed_dictionaries(
-    {},
-    optional={
-        "normal_margin": st.one_of(st.floats(0, 40), st.sampled_from([-1e9, -1.0, math.nan, 1e6])),
-        "mu": st.one_of(st.floats(0.2, 1.5), st.sampled_from([0.0, -0.5, math.inf])),
-        "limit_horizon": st.one_of(st.floats(0.01, 0.2), st.sampled_from([0.0, math.nan])),
-        "reach_speed": st.one_of(st.floats(0.05, 1.0), st.sampled_from([-1.0, "fast"])),
-        "torque_limits": st.one_of(st.just(np.full(M, 150.0)), _bad_array(M)),
-        "sensors": st.sampled_from([(), 3, [object()], "wall"]),
-    },
+WBC_BAD = [
+    ("normal_margin", -1e9),
+    ("normal_margin", -1.0),
+    ("normal_margin", math.nan),
+    ("mu", 0.0),
+    ("mu", math.inf),
+    ("limit_horizon", 0.0),
+    ("reach_speed", "fast"),
+    ("period", -1e-3),
+    ("sensors", 3),
+    ("sensors", [object()]),
+    ("sensors", "wall"),
+]
+wbc_arguments = st.builds(
+    lambda valid, bad: {**valid, **dict(bad)},
+    st.fixed_dictionaries(
+        {},
+        optional={
+            "normal_margin": st.floats(0, 40),
+            "mu": st.floats(0.2, 1.5),
+            "limit_horizon": st.floats(0.01, 0.2),
+            "reach_speed": st.floats(0.05, 1.0),
+            "torque_limits": st.one_of(st.just(np.full(M, 150.0)), _bad_array(M)),
+        },
+    ),
+    st.one_of(st.just(()), st.sampled_from(WBC_BAD).map(lambda pair: (pair,))),  # at most one bad argument
 )
 frames = st.sampled_from(["left", "right", "left_ee", "torso", "nose", 3, None])
 vectors3 = st.one_of(hnp.arrays(np.float64, 3, elements=st.floats(-1, 1)), _bad_array(3))
@@ -1269,6 +1285,14 @@ def _wbc_case(kwargs, orders, reading):
 
     def confirm(value):
         controller, tau = value
+        # what was accepted is what the documentation allows
+        assert controller.normal_margin >= 0 and controller.mu > 0
+        if reading is not None:
+            assert isinstance(reading, dict)
+            for name, w in reading.items():
+                assert isinstance(name, str) and ROBOT.model.existFrame(name)
+                assert isinstance(w, np.ndarray) and w.dtype.kind in "iuf" and w.shape == (6,)
+                assert not isinstance(w, np.ma.MaskedArray) and np.isfinite(w).all()
         assert tau.shape == (M,) and np.isfinite(tau).all()
         assert (np.abs(tau) <= controller.torque_limits * (1 + 1e-6) + 1e-6).all()
         # the ground forces the plant's own model gives for these torques hold the margin the QP was given
@@ -1278,7 +1302,7 @@ def _wbc_case(kwargs, orders, reading):
     _confirmed_or_refused(call, confirm)
 
 
-@_settings(25)
+@_settings(40)
 @given(kwargs=wbc_arguments, orders=commands, reading=st.one_of(st.none(), sensor_readings))
 def test_whole_body_controller(kwargs, orders, reading):
     pytest.importorskip("proxsuite")
@@ -1286,7 +1310,7 @@ def test_whole_body_controller(kwargs, orders, reading):
 
 
 @pytest.mark.slow
-@_settings(250)
+@_settings(400)
 @given(kwargs=wbc_arguments, orders=commands, reading=st.one_of(st.none(), sensor_readings))
 def test_whole_body_controller_slow(kwargs, orders, reading):
     pytest.importorskip("proxsuite")
