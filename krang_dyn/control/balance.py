@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -71,7 +72,7 @@ class Reference:
 
     def __post_init__(self) -> None:
         # Built once per tick by a reference function: checked here, where a bad value comes in.
-        position = self.position
+        position: Any = self.position
         if type(position) is not tuple or len(position) != 2 or type(position[0]) is not float:
             position = checks.vector(position, 2, "Reference.position")
         object.__setattr__(

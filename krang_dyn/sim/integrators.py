@@ -245,8 +245,8 @@ class Dynamics:
             for frame, w in given.items():
                 if frame not in self._frame_ids:  # each frame name is resolved once per run
                     if not isinstance(frame, str) or not self.model.existFrame(frame):
-                        error = InvalidInputError(source, "keys that are frame names of the model", repr(frame))
-                        raise CallFailure(t, source, error) from error
+                        unknown = InvalidInputError(source, "keys that are frame names of the model", repr(frame))
+                        raise CallFailure(t, source, unknown) from unknown
                     self._frame_ids[frame] = self.model.getFrameId(frame)
                 if (
                     type(w) is not np.ndarray
