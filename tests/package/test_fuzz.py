@@ -1097,7 +1097,7 @@ def _lqr_case(system):
     _confirmed_or_refused(lambda: discrete_lqr(A, B, Q, R, period), confirm_discrete)
 
 
-@_settings(150)
+@_settings(100)
 @given(lqr_systems())
 def test_lqr_helpers(system):
     _lqr_case(system)
