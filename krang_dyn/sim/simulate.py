@@ -126,7 +126,8 @@ def simulate(
             default the controller's own ``period`` attribute if it has one, else ``dt``.
         wrenches: ``{side or frame: f(t) -> (6,)}``, world-aligned at the frame origin.
         method: ``"rk4"`` or ``"adaptive"``; ``rtol``, ``atol``, ``adaptive_method``
-            configure the latter (``solve_ivp``).
+            configure the latter (``solve_ivp``; the method one of :data:`ADAPTIVE_METHODS`
+            or a ``scipy.integrate.OdeSolver`` subclass).
         mu: friction coefficient of the ``slip`` event and the recorded ratios.
         limit_tolerance: how far past a joint limit a coordinate must go to be
             an event [rad or m] (a joint held exactly at its limit does not chatter).
@@ -156,7 +157,8 @@ def simulate(
     q = start_configuration(robot, q0, "q0")
     u = np.zeros(robot.n_speeds) if u0 is None else checks.vector(u0, robot.n_speeds, "u0").copy()
     checks.choice(method, ("rk4", "adaptive"), "method")
-    checks.choice(adaptive_method, ADAPTIVE_METHODS, "adaptive_method")
+    if not _is_ode_solver(adaptive_method):
+        checks.choice(adaptive_method, ADAPTIVE_METHODS, "adaptive_method")
     if controller is not None and not callable(controller):
         raise InvalidTypeError("controller", "a callable (t, q, u) -> tau", type(controller).__name__)
     options = run_options(
@@ -260,6 +262,15 @@ def simulate(
         if bar is not None:
             bar.close()
     return recorder.result(events, duration, time.perf_counter() - start, method)
+
+
+def _is_ode_solver(method) -> bool:
+    """``True`` for a ``scipy.integrate.OdeSolver`` subclass, which ``solve_ivp`` also takes as its method."""
+    if not isinstance(method, type):
+        return False
+    import scipy.integrate
+
+    return issubclass(method, scipy.integrate.OdeSolver)
 
 
 def _sample_times(duration: float, dt: float) -> np.ndarray:

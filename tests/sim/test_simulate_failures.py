@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.integrate
 
 import krang_dyn
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, SimulationError
@@ -149,3 +150,8 @@ def test_simulation_error_is_exported_and_an_unknown_adaptive_method_is_named(ro
     with pytest.raises(InvalidTypeError) as caught:
         simulate(robot, start, duration=0.01, method="adaptive", adaptive_method=3)
     assert caught.value.argument == "adaptive_method"
+    # a solver class, as solve_ivp takes it, runs like its name
+    by_class = simulate(robot, start, duration=2e-3, method="adaptive", adaptive_method=scipy.integrate.RK45)
+    by_name = simulate(robot, start, duration=2e-3, method="adaptive", adaptive_method="RK45")
+    np.testing.assert_array_equal(by_class.q, by_name.q)
+    assert by_class.t[-1] == 2e-3
