@@ -302,7 +302,7 @@ class BalanceController:
                 "BalanceController output",
                 f"finite torques of magnitude at most {checks.MAGNITUDE_LIMIT:g}",
                 tau.tolist(),
-                f"at t = {t!r}: wheel-state error {error.tolist()}, target pose {dict(target_pose)}",
+                f"at t = {t!r}: wheel-state error {error}, target pose { ({**self.pose, **ref.pose}) }",
             )
         return tau
 
