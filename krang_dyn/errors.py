@@ -110,11 +110,14 @@ class SimulationError(KrangDynError, RuntimeError):
         result: the run up to the last good sample (a
             :class:`~krang_dyn.sim.result.SimulationResult`, saveable and viewable like any
             other; its ``stopped`` is ``True``), or ``None`` if no sample was recorded.
+        results: from :func:`~krang_dyn.sim.batch.simulate_batch`, every run's result up to
+            the stop, in the batch's order (``result`` is the failing run's); otherwise ``None``.
     """
 
     def __init__(self, message: str, t: float, result: Any = None) -> None:
         self.t = t
         self.result = result
+        self.results: list[Any] | None = None
         super().__init__(f"t = {t:.6g} s: {message}")
 
 

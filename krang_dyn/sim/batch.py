@@ -25,10 +25,10 @@ import pinocchio as pin
 
 from krang_dyn import checks
 from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
-from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError, SimulationError
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.sim.events import DEFAULT_STOP, divergence
-from krang_dyn.sim.integrators import Stage, constant_speed_map
+from krang_dyn.sim.integrators import CallFailure, Stage, constant_speed_map
 from krang_dyn.sim.recording import Recorder
 from krang_dyn.sim.result import SimulationResult
 from krang_dyn.sim.simulate import (
@@ -78,6 +78,10 @@ def simulate_batch(
     Raises:
         InvalidInputError, InvalidTypeError: as :func:`~krang_dyn.sim.simulate.simulate`, the
             row named (``q0[k]``); ``controller`` a sequence of the wrong length.
+        SimulationError: a controller raised or returned what the run cannot use: the batch
+            stops there; its ``result`` is that run's partial result and its ``results`` every
+            run's (each up to its last good sample), the cause chained, as in
+            :func:`~krang_dyn.sim.simulate.simulate`.
     """
     if not isinstance(robot, WheeledRobot):
         raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
@@ -168,7 +172,14 @@ class _BatchRun:
         for i in range(steps + 1):
             t = times[i]
             if i < steps and i % hold == 0:
-                tau = np.array([self._torques(k, t, q[row], u[row]) for row, k in enumerate(running)])
+                try:
+                    tau = np.array([self._torques(k, t, q[row], u[row]) for row, k in enumerate(running)])
+                except CallFailure as failure:  # every run's samples so far are kept
+                    results = [recorder.result(recorder.events, options.duration, 0.0, "rk4") for recorder in recorders]
+                    k = int(failure.source.partition("[")[2].rstrip("]"))
+                    error = SimulationError(failure.message, failure.t, results[k] if recorders[k].count else None)
+                    error.results = results
+                    raise error from failure.error
             forces = tau.dot(self.input_matrix_t)  # B tau, one row per run
             udot = self.core.forward_dynamics_batch(q, u, forces, self.num_threads)
             velocity = u.dot(self.S_t)
@@ -213,7 +224,10 @@ class _BatchRun:
         controller = self.controllers[k]
         if controller is None:
             return np.zeros(self.robot.n_torques)
-        return checked_torques(controller(t, q.copy(), u.copy()), self.robot.n_torques, t)
+        try:
+            return checked_torques(controller(t, q.copy(), u.copy()), self.robot.n_torques, t)
+        except Exception as error:  # the user's code raised, or returned what the run cannot use
+            raise CallFailure(t, f"controller[{k}]", error) from error
 
     def _step(
         self,

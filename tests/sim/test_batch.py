@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import krang
-from krang_dyn import BalanceController, InvalidInputError, InvalidTypeError, simulate, simulate_batch
+from krang_dyn import BalanceController, InvalidInputError, InvalidTypeError, SimulationError, simulate, simulate_batch
 
 FIELDS = ("t", "q", "u", "tau", "normal", "lateral", "longitudinal", "kinetic", "potential", "com", "work_actuators")
 
@@ -76,3 +76,33 @@ def test_bad_input_is_named(robot, controller, starts):
         simulate_batch(robot, q, u[:2], duration=0.01)
     with pytest.raises(InvalidInputError, match=r"q0\[3\]"):
         simulate_batch(robot, np.where(np.arange(6)[:, None] == 3, np.nan, q), duration=0.01)
+
+
+class FailsAt:
+    """The balance controller until ``t_fail`` [s], then the user's own error."""
+
+    def __init__(self, controller, t_fail):
+        self.controller, self.t_fail = controller, t_fail
+        self.period = controller.period
+
+    def __call__(self, t, q, u):
+        if t >= self.t_fail:
+            raise ZeroDivisionError("the user's bug")
+        return self.controller(t, q, u)
+
+
+def test_a_failing_controller_stops_the_batch_and_every_run_keeps_its_samples(robot, controller, starts):
+    """As simulate: a SimulationError at the time, the cause chained, each run's samples up to then
+    equal to simulate's partial result of that run (an independent sequential run)."""
+    q, u = starts
+    controllers = [controller, FailsAt(controller, 0.02), controller]
+    with pytest.raises(SimulationError) as raised:
+        simulate_batch(robot, q[[0, 2, 3]], u[[0, 2, 3]], duration=0.05, controller=controllers)
+    error = raised.value
+    assert isinstance(error.__cause__, ZeroDivisionError) and error.t == pytest.approx(0.02)
+    with pytest.raises(SimulationError) as alone:
+        simulate(robot, q[2], u[2], duration=0.05, controller=controllers[1], progress=False)
+    assert error.result is error.results[1]
+    assert largest_difference(error.result, alone.value.result) < 1e-12
+    for k in (0, 2):  # the others stopped at the same sample, nothing lost
+        assert len(error.results[k].t) == len(error.result.t)
