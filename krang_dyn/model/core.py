@@ -245,6 +245,27 @@ class DynamicsCore:
             total += self.frame_jacobian(q, frame_id).T.dot(wrench)
         return total
 
+    # -- regressors: the full model's, projected with S (Sdot = 0) -----------------------
+
+    def regressor(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
+        """``Y`` with ``A udot + C u + Q = Y pi``, shape ``(n_speeds, 10 (njoints - 1))``.
+
+        ``S^T Y_pin(q, S u, S udot)``: Pinocchio's joint-torque regressor of the full model
+        (every body, the wheels' included, in Pinocchio's parameter order), projected.
+        """
+        S = self.S
+        return self._speed_map_t @ pin.computeJointTorqueRegressor(
+            self.model, self._workspace().data, q, S.dot(u), S.dot(udot)
+        )
+
+    def kinetic_energy_regressor(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``y_T`` with ``T(q, u) = y_T pi`` [J], shape ``(10 (njoints - 1),)``."""
+        return pin.computeKineticEnergyRegressor(self.model, self._workspace().data, q, self.S.dot(u)).copy()
+
+    def potential_energy_regressor(self, q: np.ndarray) -> np.ndarray:
+        """``y_V`` with ``V(q) = y_V pi`` [J], shape ``(10 (njoints - 1),)``."""
+        return pin.computePotentialEnergyRegressor(self.model, self._workspace().data, q).copy()
+
     # -- derivatives: S constant, so the full model's, projected, are exact ------------------
 
     def coordinate_tangent(self, q: np.ndarray) -> np.ndarray:

@@ -43,7 +43,7 @@ import pinocchio as pin
 
 from krang_dyn import checks
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, URDFError
-from krang_dyn.model import kinematics, payload
+from krang_dyn.model import inertial_parameters, kinematics, payload
 from krang_dyn.model.contact_base import ContactBase
 from krang_dyn.model.contacts import contact_jacobian, rim_contacts
 from krang_dyn.model.core import DynamicsCore, ProjectionCore, RefusingEdge, SpeedModelCore, unit_norm_pairs
@@ -550,6 +550,47 @@ class WheeledRobot:
         in the frame's axes.  See :func:`krang_dyn.model.payload.with_payload`.
         """
         return payload.with_payload(self, frame, mass, com, inertia)
+
+    # -- inertial parameters and regressors (krang_dyn.model.inertial_parameters) ------
+
+    def dynamic_parameters(self) -> np.ndarray:
+        """``pi``, shape ``(10 (njoints - 1),)``: each body's ``model.inertias[j].toDynamicParameters()``, j = 1...
+
+        (m [kg], m c [kg m] (3), the rotational inertia about the joint origin, joint axes
+        [kg m^2] (xx, xy, yy, xz, yz, zz)), stacked in joint order.
+        """
+        return inertial_parameters.dynamic_parameters(self.model)
+
+    def parameter_names(self) -> tuple[str, ...]:
+        """One ``"<joint>.<parameter>"`` per entry of :meth:`dynamic_parameters`."""
+        return inertial_parameters.parameter_names(self.model)
+
+    def with_dynamic_parameters(self, parameters: np.ndarray) -> WheeledRobot:
+        """A new robot whose bodies carry ``parameters`` (as :meth:`dynamic_parameters`); this one is unchanged."""
+        return inertial_parameters.with_dynamic_parameters(self, parameters)
+
+    def regressor(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
+        """``Y(q, u, udot)``, shape ``(n_speeds, 10 (njoints - 1))``: ``A udot + C u + Q = Y pi``.
+
+        ``pi`` is :meth:`dynamic_parameters`, so ``Y @ pi`` is
+        ``inverse_dynamics(q, u, udot).generalized_forces`` (no input, no external wrench).
+        Pinocchio's joint-torque regressor of the full model at ``v = S u``,
+        ``vdot = S udot + Sdot u``, projected: ``S^T Y_pin``.  Linear in ``udot``.
+        """
+        if not (self._edge.is_state(q, u) and self._edge.is_state(q, udot)):
+            q = self.check_configuration(q)
+            u, udot = checks.vector(u, self.n_speeds, "u"), checks.vector(udot, self.n_speeds, "udot")
+        return self.core.regressor(q, u, udot)
+
+    def kinetic_energy_regressor(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``y_T``, shape ``(10 (njoints - 1),)``: ``kinetic_energy(q, u) = y_T @ pi`` [J]."""
+        if not self._edge.is_state(q, u):
+            q, u = self.check_configuration(q), checks.vector(u, self.n_speeds, "u")
+        return self.core.kinetic_energy_regressor(q, u)
+
+    def potential_energy_regressor(self, q: np.ndarray) -> np.ndarray:
+        """``y_V``, shape ``(10 (njoints - 1),)``: ``potential_energy(q) = y_V @ pi`` [J]."""
+        return self.core.potential_energy_regressor(self.check_configuration(q))
 
     # -- kinematics (krang_dyn.model.kinematics) -----------------------------------
 

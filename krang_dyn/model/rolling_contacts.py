@@ -463,6 +463,26 @@ class RollingContactsCore:
         position, motion = self._motion(q, u)
         return self._masses(position)[1].dot(udot) + motion.bias
 
+    def regressor(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
+        """``Y`` with ``A udot + C u + Q = Y pi``, shape ``(n_speeds, 10 (njoints - 1))``.
+
+        ``S^T Y_pin(q, S u, S udot + Sdot u)``: the full model's joint-torque regressor at the
+        rolling velocity and acceleration (the velocity drift included), projected.
+        """
+        position, motion = self._motion(q, u)
+        Y = pin.computeJointTorqueRegressor(
+            self.model, self.data, position.q, motion.v, position.S.dot(udot) + motion.S_dot_u
+        )
+        return position.S_t.dot(Y)
+
+    def kinetic_energy_regressor(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``y_T`` with ``T(q, u) = y_T pi`` [J], shape ``(10 (njoints - 1),)``."""
+        return pin.computeKineticEnergyRegressor(self.model, self.data, q, self.velocity(q, u)).copy()
+
+    def potential_energy_regressor(self, q: np.ndarray) -> np.ndarray:
+        """``y_V`` with ``V(q) = y_V pi`` [J], shape ``(10 (njoints - 1),)``."""
+        return pin.computePotentialEnergyRegressor(self.model, self.data, q).copy()
+
     def frame_jacobian(self, q: np.ndarray, frame_id: int, reference: pin.ReferenceFrame = WORLD) -> np.ndarray:
         """``J_full(q) S(q)`` of a frame, shape ``(6, n_speeds)``, in ``reference`` axes."""
         S = self._position(q).S
