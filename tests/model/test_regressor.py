@@ -96,7 +96,8 @@ def test_upkie_regressor_includes_the_velocity_drift(upkie):
         S = upkie.speed_map(q)
         no_drift = S.T @ pin.computeJointTorqueRegressor(model, data, q, S @ u, S @ udot)
         worst = max(
-            worst, relative(no_drift @ upkie.dynamic_parameters(), upkie.inverse_dynamics(q, u, udot).generalized_forces)
+            worst,
+            relative(no_drift @ upkie.dynamic_parameters(), upkie.inverse_dynamics(q, u, udot).generalized_forces),
         )
     assert worst > 1e-4
 

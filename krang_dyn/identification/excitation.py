@@ -1,0 +1,262 @@
+r"""Excitation trajectories: a finite Fourier series per joint, optimized for the regressor's conditioning.
+
+Each actuated joint ``j`` (``robot.layout.joints``) follows
+
+    q_j(t) = c_j + s(t) sum_{l=1}^{L} [a_jl sin(l w t) + b_jl cos(l w t)] / (l w),
+
+``w = 2 pi / period`` the base frequency, ``s(t)`` a smooth ramp from 0 to 1 over ``ramp``
+seconds (so that a robot at rest starts without a jump).  The coefficients minimize (the
+best of seeded random designs scaled into the limits, optionally refined by L-BFGS-B) the
+condition number of the column-scaled base regressor stacked along the trajectory (joints on
+it, the base at rest at the centre pose's balancing pitch), over the base parameters the
+joints' motion reaches, with penalties outside the joint limits (less ``margin``) and above
+the speed limits.  The base's own motion comes from balancing: :class:`ExcitationController`
+tracks the joints while the robot's balance controller holds the pitch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+
+from krang_dyn.control.balance import BalanceController, Reference
+from krang_dyn.errors import InvalidInputError
+from krang_dyn.identification.base_parameters import BaseParameters, base_parameters
+from krang_dyn.model.robot import WheeledRobot
+
+
+@dataclass(frozen=True)
+class FourierTrajectory:
+    """Joint trajectories as finite Fourier series (see the module).
+
+    Attributes:
+        joints: speed names of the joints, in ``robot.layout.joints`` order.
+        center: ``c``, shape ``(n_joints,)`` [rad or m].
+        a, b: coefficients, shape ``(n_joints, harmonics)`` [rad/s or m/s].
+        period: ``2 pi / w`` [s].
+        ramp: length of the start's ramp [s].
+    """
+
+    joints: tuple[str, ...]
+    center: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    period: float
+    ramp: float = 1.0
+
+    def _series(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        w = 2 * np.pi / self.period
+        harmonics = np.arange(1, self.a.shape[1] + 1)
+        phase = harmonics * w * t
+        lw = harmonics * w
+        f = (self.a * np.sin(phase) + self.b * np.cos(phase)) @ (1 / lw)
+        df = self.a @ np.cos(phase) - self.b @ np.sin(phase)
+        ddf = (-self.a * np.sin(phase) - self.b * np.cos(phase)) @ lw
+        return f, df, ddf
+
+    def _ramp(self, t: float) -> tuple[float, float, float]:
+        if self.ramp <= 0 or t >= self.ramp:
+            return 1.0, 0.0, 0.0
+        if t <= 0:
+            return 0.0, 0.0, 0.0
+        x = t / self.ramp  # smoothstep of degree 5: zero first and second derivatives at both ends
+        s = x**3 * (10 - 15 * x + 6 * x**2)
+        ds = 30 * x**2 * (1 - x) ** 2 / self.ramp
+        dds = 60 * x * (1 - x) * (1 - 2 * x) / self.ramp**2
+        return s, ds, dds
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(q, qdot, qddot)`` of the joints at ``t`` [s], shapes ``(n_joints,)``."""
+        f, df, ddf = self._series(t)
+        s, ds, dds = self._ramp(t)
+        return self.center + s * f, ds * f + s * df, dds * f + 2 * ds * df + s * ddf
+
+
+def joint_limits(robot: WheeledRobot, margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lower and upper position limits (less ``margin``) and speed limits of ``robot.layout.joints``."""
+    model = robot.model
+    low, high, speed = [], [], []
+    for k in robot.layout.joints:
+        joint = model.joints[robot.joint_coordinate_ids[robot.speed_names[k]]]
+        lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+        if joint.nq != 1 or not np.isfinite(lo) or not np.isfinite(hi) or hi - lo > 2 * np.pi:
+            lo, hi = -np.pi, np.pi
+        low.append(lo + margin)
+        high.append(hi - margin)
+        limit = model.velocityLimit[joint.idx_v]
+        speed.append(limit if np.isfinite(limit) and limit > 0 else np.inf)
+    return np.array(low), np.array(high), np.array(speed)
+
+
+def excitation_trajectory(
+    robot: WheeledRobot,
+    pose: Mapping[str, float] | None = None,
+    *,
+    harmonics: int = 2,
+    period: float = 8.0,
+    amplitude: float = 0.3,
+    max_speed: float = 1.0,
+    margin: float = 0.1,
+    samples: int = 40,
+    restarts: int = 8,
+    iterations: int = 0,
+    seed: int = 0,
+    base: BaseParameters | None = None,
+) -> FourierTrajectory:
+    """An optimized excitation around ``pose`` (joint coordinates; default 0).
+
+    Args:
+        harmonics: ``L``.  period: ``2 pi / w`` [s].
+        amplitude: the largest excursion of each joint from its centre [rad or m] (a bound).
+        max_speed: the largest joint speed [rad/s or m/s] (also the URDF's limits where lower).
+        margin: distance kept from the joint limits [rad or m].
+        samples: points along one period for the condition number.
+        restarts: seeded random designs (each scaled into the limits) of which the best is kept.
+        iterations: of L-BFGS-B from that design (numerical gradient: costly), 0 for none.
+
+    Returns:
+        a :class:`FourierTrajectory`; ``cond`` of its design is :func:`condition_number`.
+    """
+    if not isinstance(harmonics, int) or harmonics < 1:
+        raise InvalidInputError("harmonics", "a positive int", repr(harmonics))
+    layout = robot.layout
+    names = tuple(robot.speed_names[k] for k in layout.joints)
+    pose = dict(pose or {})
+    center = np.array([pose.get(name, 0.0) for name in names])
+    low, high, speed = joint_limits(robot, margin)
+    speed = np.minimum(speed, max_speed)
+    if ((center < low) | (center > high)).any():
+        raise InvalidInputError("pose", "joint coordinates inside the limits less the margin", repr(pose))
+    base = base if base is not None else base_parameters(robot)
+    rng = np.random.default_rng(seed)
+    n = len(names)
+    times = np.linspace(0.0, period, samples, endpoint=False)
+
+    def trajectory(x: np.ndarray) -> FourierTrajectory:
+        a, b = x.reshape(2, n, harmonics)
+        return FourierTrajectory(names, center, a, b, period, ramp=0.0)
+
+    def cost(x: np.ndarray) -> float:
+        path = trajectory(x)
+        q_path = np.array([path(t)[0] for t in times])
+        qd_path = np.array([path(t)[1] for t in times])
+        penalty = np.sum(np.maximum(q_path - np.minimum(high, center + amplitude), 0) ** 2)
+        penalty += np.sum(np.maximum(np.maximum(low, center - amplitude) - q_path, 0) ** 2)
+        penalty += np.sum(np.maximum(np.abs(qd_path) - speed, 0) ** 2)
+        return float(np.log(condition_number(robot, path, times, base, pose)) + 1e3 * penalty)
+
+    def feasible(x: np.ndarray) -> np.ndarray:
+        """``x`` scaled down until the trajectory keeps to the amplitude, the limits and the speeds."""
+        path = trajectory(x)
+        q_path = np.array([path(t)[0] for t in times]) - center
+        qd_path = np.array([path(t)[1] for t in times])
+        room = np.maximum(np.minimum(np.minimum(high - center, center - low), amplitude), 1e-12)
+        ratio = max(float((np.abs(q_path) / room).max()), float((np.abs(qd_path) / speed).max()))
+        return x / ratio if ratio > 1 else x
+
+    # multi-start: the best of `restarts` feasible random designs, then L-BFGS-B with the penalties
+    candidates = [feasible(rng.uniform(-1, 1, size=2 * n * harmonics)) for _ in range(restarts)]
+    costs = [cost(x) for x in candidates]
+    x = candidates[int(np.argmin(costs))]
+    if iterations:
+        x = scipy.optimize.minimize(cost, x, method="L-BFGS-B", options={"maxiter": iterations}).x
+        x = feasible(x)
+    a, b = x.reshape(2, n, harmonics)
+    return FourierTrajectory(names, center, a, b, period)
+
+
+def condition_number(
+    robot: WheeledRobot,
+    trajectory: FourierTrajectory,
+    times: np.ndarray,
+    base: BaseParameters,
+    pose: Mapping[str, float] | None = None,
+) -> float:
+    """Condition number of the column-scaled base regressor along ``trajectory`` at ``times``.
+
+    Over the base parameters the joints' motion reaches (columns above 1e-8 of the largest);
+    the base at rest at the centre pose, the pitch at its sampled value in ``pose`` (or 0).
+    """
+    layout = robot.layout
+    rows = []
+    for t in times:
+        qj, qdj, qddj = trajectory(t)
+        coordinates = dict(pose or {})
+        coordinates.update(zip(trajectory.joints, qj, strict=True))
+        q = robot.on_ground(robot.configuration(coordinates))
+        u, udot = np.zeros(robot.n_speeds), np.zeros(robot.n_speeds)
+        u[list(layout.joints)], udot[list(layout.joints)] = qdj, qddj
+        rows.append(base.regressor(robot.regressor(q, u, udot)))
+    W = np.vstack(rows)
+    norms = np.linalg.norm(W, axis=0)
+    live = norms > 1e-8 * norms.max()
+    s = np.linalg.svd(W[:, live] / norms[live], compute_uv=False)
+    return float(s[0] / max(s[-1], 1e-300))
+
+
+class ExcitationController:
+    """The robot's balance controller with the joints tracking an excitation trajectory.
+
+    Wheel torques: :class:`~krang_dyn.control.balance.BalanceController`'s LQR at the
+    trajectory's centre pose (it holds the pitch); joint torques: its gravity compensation
+    and PD, with the target and rate of the trajectory at ``t``:
+    ``tau_j = Q_j(q) + k_p (q_ref(t) - q_j) + k_d (qdot_ref(t) - u_j)``.
+
+    Args:
+        robot: the robot (a balancing one for the LQR; on a robot without a pitch, ``BalanceController`` refuses).
+        trajectory: a :class:`FourierTrajectory` of ``robot.layout.joints``.
+        period: the control period [s].
+        turn: amplitude [rad] of a heading oscillation ``turn sin(2 pi t / turn_period)`` (ramped in
+            as the joints) that the balance controller tracks, so that the rotation about the
+            vertical is excited too; 0 for none.
+        turn_period: its period [s].
+    """
+
+    def __init__(
+        self,
+        robot: WheeledRobot,
+        trajectory: FourierTrajectory,
+        period: float = 2e-3,
+        turn: float = 0.0,
+        turn_period: float = 5.0,
+    ) -> None:
+        names = tuple(robot.speed_names[k] for k in robot.layout.joints)
+        if trajectory.joints != names:
+            raise InvalidInputError("trajectory", f"joints {names}", repr(trajectory.joints))
+        self.trajectory = trajectory
+        pose = dict(zip(names, trajectory.center, strict=True))
+        self.balance = BalanceController(robot, pose, period=period)
+        if turn:
+            start = self.balance.equilibrium.coordinates
+            position = tuple(float(start[name]) for name in robot.position_coordinates)
+            heading0 = float(start[robot.heading_coordinate])
+            w = 2 * np.pi / turn_period
+
+            def reference(t: float) -> Reference:
+                s, ds, _ = trajectory._ramp(t)
+                return Reference(
+                    position=position,  # type: ignore[arg-type]
+                    heading=heading0 + turn * s * np.sin(w * t),
+                    heading_rate=turn * (ds * np.sin(w * t) + s * w * np.cos(w * t)),
+                )
+
+            self.balance.reference = reference
+        self.period = period
+        self._joints = list(robot.layout.joints)
+        self._torques = list(robot.layout.joint_torques)
+
+    @property
+    def equilibrium(self):
+        """The balance controller's equilibrium at the centre pose (its ``q`` starts a run)."""
+        return self.balance.equilibrium
+
+    def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Torques ``(n_torques,)`` [N m] at ``t`` [s], ``q``, ``u``."""
+        tau = self.balance(t, q, u)
+        q_ref, qd_ref, _ = self.trajectory(t)
+        gains = self.balance.gains.joints
+        tau[self._torques] += gains.kp * (q_ref - self.trajectory.center) + gains.kd * qd_ref
+        return tau

@@ -1,0 +1,322 @@
+r"""Inertial parameters and friction from logged motion, on the rolling model.
+
+For each sample ``(q, u, udot, tau)`` of a log the reduced equations of motion with friction,
+
+    Y(q, u, udot) pi + Phi(q, u) phi = B(q) tau,
+
+are linear in the inertial parameters ``pi`` (:meth:`~krang_dyn.model.robot.WheeledRobot.regressor`)
+and the friction coefficients ``phi`` (:mod:`.friction`).  Every row counts, the passive
+pitch's too (its ``B`` row holds the wheel motors' reaction).  Since ``Y pi = Y_b beta``
+(:mod:`.base_parameters`), the estimate is in two steps:
+
+1. **Least squares on the base parameters**: ``[Y_b, Phi] [beta; phi] = B tau`` stacked over the
+   samples, each speed's rows weighted by the inverse of their residual's RMS from a first,
+   unweighted pass (a two-step weighted least squares); the covariance of ``(beta, phi)`` is
+   ``sigma^2 (X^T W X)^{-1}``.
+2. **Physical consistency**: the full ``pi`` nearest to the estimate in the data's own metric,
+   over consistent bodies only (:mod:`.consistency`, log-Cholesky), with a weak pull towards
+   the nominal ``pi_0`` for the directions the data cannot see:
+
+       min_theta |R ([K pi(theta); phi] - [beta; phi]_hat)|^2 + lambda |D (pi(theta) - pi_0)|^2,
+
+   ``R`` the triangular factor of the weighted data matrix, ``D`` each body's nominal scale
+   (mass, mass times 0.1 m, mass times (0.1 m)^2), ``lambda`` :data:`PRIOR_WEIGHT` times the
+   data's mean information; the prior term is restricted to the null space of ``K D^{-1}``, so
+   it never trades against the data: where the estimate ``beta`` is physically realizable the
+   consistent ``K pi`` reproduces it.  Massless bodies (a root frame) stay massless.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.identification.base_parameters import BaseParameters, base_parameters
+from krang_dyn.identification.consistency import (
+    is_consistent,
+    log_cholesky_jacobian,
+    nearest_consistent,
+    pseudo_inertia,
+    to_log_cholesky,
+)
+from krang_dyn.identification.friction import FrictionModel
+from krang_dyn.identification.log import Filter, accelerations, read_log
+from krang_dyn.model.robot import WheeledRobot
+
+DEFAULT_FILTER = Filter()
+"""Savitzky-Golay, 21 samples, degree 4."""
+DEFAULT_FRICTION = FrictionModel()
+"""Joint friction and wheel rolling resistance."""
+PRIOR_WEIGHT = 1e-6
+"""``lambda`` of step 2, relative to the data's mean information per parameter."""
+LENGTH_SCALE = 0.1
+"""The length [m] that scales first moments and inertias in the prior's ``D``."""
+MAX_EVALUATIONS = 100
+"""Of the consistency step's Levenberg-Marquardt iteration."""
+PROJECTIONS = 500
+"""Alternating projections tried before it."""
+
+
+@dataclass(frozen=True)
+class Identification:
+    """What :func:`identify` found.
+
+    Attributes:
+        robot: a :class:`~krang_dyn.model.robot.WheeledRobot` whose bodies carry ``parameters``.
+        parameters: the consistent ``pi``, shape ``(10 (njoints - 1),)`` (Pinocchio's order).
+        base: the base parameters (:class:`~.base_parameters.BaseParameters`).
+        beta: the least-squares base parameters (before the consistency step), shape ``(r,)``.
+        beta_consistent: ``K @ parameters``, shape ``(r,)``.
+        friction: the friction coefficients ``phi`` (after the consistency step), shape ``(n_f,)``.
+        friction_names: their names (:meth:`.friction.FrictionModel.names`).
+        friction_model: the friction terms fitted.
+        covariance: of ``(beta, phi)`` from the least squares, shape ``(r + n_f, r + n_f)``.
+        residual_rms: RMS of the least squares' residual per speed row, shape ``(n_speeds,)`` [N or N m].
+        filter: the accelerations' filter (None where the log gave ``udot``).
+    """
+
+    robot: WheeledRobot
+    parameters: np.ndarray
+    base: BaseParameters
+    beta: np.ndarray
+    beta_consistent: np.ndarray
+    friction: np.ndarray
+    friction_names: tuple[str, ...]
+    friction_model: FrictionModel
+    covariance: np.ndarray
+    residual_rms: np.ndarray
+    filter: Filter | None
+
+    @property
+    def beta_std(self) -> np.ndarray:
+        """Standard deviations of ``beta``, shape ``(r,)``."""
+        return np.sqrt(np.diag(self.covariance)[: self.base.rank])
+
+    def generalized_forces(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
+        """``Y pi + Phi phi``, shape ``(n_speeds,)``: what the motors must supply, friction included."""
+        robot = self.robot
+        return (
+            robot.regressor(q, u, udot) @ self.parameters + self.friction_model.regressor(robot, q, u) @ self.friction
+        )
+
+    def predict_torques(self, log: Any, filter: Filter | None = None) -> np.ndarray:
+        """The motor torques the identified model needs for the motion of ``log``, shape ``(N, n_torques)``.
+
+        The least-squares ``tau`` with ``B tau = Y pi + Phi phi`` at each sample (on a robot with a
+        passive pitch its row is one more equation of the wheel torques).  Accelerations as in
+        :func:`identify` (``filter``: this estimate's filter by default).
+        """
+        data = accelerations(read_log(self.robot, log), filter or self.filter or Filter())
+        assert data.udot is not None
+        out = np.empty((len(data), self.robot.n_torques))
+        for i in range(len(data)):
+            F = self.generalized_forces(data.q[i], data.u[i], data.udot[i])
+            out[i] = np.linalg.lstsq(self.robot.input_matrix(data.q[i]), F, rcond=None)[0]
+        return out
+
+    def to_urdf(self, path: str | os.PathLike) -> Path:
+        """Write the robot's URDF with the identified bodies to ``path``; returns it (:mod:`.urdf_export`)."""
+        from krang_dyn.identification.urdf_export import write_urdf
+
+        return write_urdf(self.robot, path)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the parameters, base parameters and friction to an ``.npz``; returns the path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(
+            path,
+            parameters=self.parameters,
+            parameter_names=np.array(self.robot.parameter_names()),
+            beta=self.beta,
+            beta_consistent=self.beta_consistent,
+            beta_std=self.beta_std,
+            base_names=np.array(self.base.names),
+            K=self.base.K,
+            friction=self.friction,
+            friction_names=np.array(self.friction_names, dtype=str),
+            residual_rms=self.residual_rms,
+        )
+        return path
+
+
+def identify(
+    robot: WheeledRobot,
+    log: Any,
+    *,
+    filter: Filter = DEFAULT_FILTER,
+    friction: FrictionModel | None = DEFAULT_FRICTION,
+    base: BaseParameters | None = None,
+    stride: int = 1,
+) -> Identification:
+    """Identify ``robot``'s inertial parameters and friction from ``log``.
+
+    Args:
+        robot: the nominal robot: its kinematics are trusted, its inertias are the prior.
+        log: ``t``, ``q``, ``u``, ``tau`` (and optionally ``udot``): a ``SimulationResult``, an
+            ``.npz`` or ``.csv`` path, a :class:`~.log.Log` or a dict of arrays (:func:`~.log.read_log`).
+        filter: the Savitzky-Golay filter of the accelerations where the log has no ``udot``
+            (:mod:`.log`).
+        friction: the friction terms to fit, or None for none.
+        base: the base parameters (default :func:`~.base_parameters.base_parameters` of ``robot``).
+        stride: use every ``stride``-th sample (after filtering).
+
+    Returns:
+        an :class:`Identification`.
+
+    Raises:
+        InvalidInputError: a bad log (see :func:`~.log.read_log`), too few samples for the
+            parameters, a bad ``stride``.
+    """
+    if not isinstance(robot, WheeledRobot):
+        raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
+    if not isinstance(stride, int) or stride < 1:
+        raise InvalidInputError("stride", "a positive int", repr(stride))
+    friction_model = friction if friction is not None else FrictionModel(joints=False, wheels=False)
+    base = base if base is not None else base_parameters(robot)
+    given = read_log(robot, log)
+    data = accelerations(given, filter).select(slice(None, None, stride))
+    assert data.udot is not None
+    n, m = len(data), robot.n_speeds
+    names = friction_model.names(robot)
+    columns = base.rank + len(names)
+    if n * m < 2 * columns:
+        raise InvalidInputError("log", f"at least {int(np.ceil(2 * columns / m))} samples", f"{n}")
+    X = np.empty((n, m, columns))
+    b = np.empty((n, m))
+    for i in range(n):
+        q, u = data.q[i], data.u[i]
+        X[i, :, : base.rank] = base.regressor(robot.regressor(q, u, data.udot[i]))
+        X[i, :, base.rank :] = friction_model.regressor(robot, q, u)
+        b[i] = robot.input_matrix(q) @ data.tau[i]
+    # two-step weighted least squares: each speed's rows by their first-pass residual RMS
+    estimate = _lstsq(X.reshape(n * m, columns), b.ravel())
+    rms = np.sqrt(np.mean((b - X @ estimate) ** 2, axis=0))
+    scale = np.sqrt(np.mean(b**2, axis=0)).max()
+    weights = 1.0 / np.maximum(rms, 1e-9 * scale)
+    Xw = (X * weights[None, :, None]).reshape(n * m, columns)
+    bw = (b * weights[None, :]).ravel()
+    estimate = _lstsq(Xw, bw)
+    residual = bw - Xw @ estimate
+    Rfull = scipy.linalg.qr(Xw, mode="r")[0][:columns]
+    sigma2 = float(residual @ residual) / max(n * m - columns, 1)
+    information_inverse = (
+        scipy.linalg.cho_solve((Rfull.T, True), np.eye(columns))
+        if _full_rank(Rfull)
+        else np.full((columns, columns), np.inf)
+    )
+    covariance = sigma2 * information_inverse
+    beta_hat, phi_hat = estimate[: base.rank], estimate[base.rank :]
+    parameters, phi = _consistent(robot, base, Rfull, beta_hat, phi_hat)
+    identified = robot.with_dynamic_parameters(parameters)
+    return Identification(
+        robot=identified,
+        parameters=parameters,
+        base=base,
+        beta=beta_hat,
+        beta_consistent=base.of(parameters),
+        friction=phi,
+        friction_names=names,
+        friction_model=friction_model,
+        covariance=covariance,
+        residual_rms=np.sqrt(np.mean((b - X @ estimate) ** 2, axis=0)),
+        filter=None if given.udot is not None else filter,
+    )
+
+
+def _lstsq(X: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Least squares by one QR of ``[X, b]`` (many rows, few columns), columns scaled to unit norm."""
+    # column scaling: the parameters span many orders of magnitude (kg to kg m^2 of a wrist)
+    norms = np.linalg.norm(X, axis=0)
+    norms[norms == 0] = 1.0
+    R = scipy.linalg.qr(np.column_stack([X / norms, b]), mode="r")[0]
+    n = X.shape[1]
+    return np.linalg.lstsq(R[:n, :n], R[:n, n], rcond=None)[0] / norms
+
+
+def _full_rank(R: np.ndarray) -> bool:
+    d = np.abs(np.diag(R))
+    return bool(d.min() > 1e-12 * d.max())
+
+
+def _consistent(
+    robot: WheeledRobot, base: BaseParameters, R: np.ndarray, beta_hat: np.ndarray, phi_hat: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Step 2 of the module: the consistent ``pi`` and the ``phi`` nearest to the estimate."""
+    pi0 = robot.dynamic_parameters()
+    n_bodies = len(pi0) // 10
+    free = [k for k in range(n_bodies) if pi0[10 * k] > 0.0]
+    scale = np.concatenate([pi0[10 * k] * np.array([1.0, *[LENGTH_SCALE] * 3, *[LENGTH_SCALE**2] * 6]) for k in free])
+    free_index = np.concatenate([np.arange(10 * k, 10 * k + 10) for k in free])
+    K_free = base.K[:, free_index]
+    fixed_beta = base.K @ pi0 - K_free @ pi0[free_index]  # what the massless bodies contribute
+    target = np.concatenate([beta_hat, phi_hat])
+    information = float(np.sum(R**2)) / R.shape[1]
+    prior = np.sqrt(PRIOR_WEIGHT * information)
+    # the prior acts only where the data cannot: on the null space of K (in D's scaled coordinates)
+    _, singular, Vt = np.linalg.svd(K_free * scale[None, :])
+    rank = int(np.sum(singular > 1e-10 * singular[0]))
+    null = Vt[rank:]  # (n_free - rank, n_free), orthonormal rows
+    n_phi = len(phi_hat)
+
+    n_free = 10 * len(free)
+
+    def bodies(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        values, blocks = zip(
+            *(log_cholesky_jacobian(theta[10 * i : 10 * i + 10]) for i in range(len(free))), strict=True
+        )
+        return np.concatenate(values), scipy.linalg.block_diag(*blocks)
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        pi_free = bodies(x[:n_free])[0]
+        estimate = np.concatenate([K_free @ pi_free + fixed_beta, x[n_free:]])
+        return np.concatenate([R @ (estimate - target), prior * null @ ((pi_free - pi0[free_index]) / scale)])
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        d_pi = bodies(x[:n_free])[1]
+        d_estimate = np.zeros((len(target), len(x)))
+        d_estimate[: base.rank, :n_free] = K_free @ d_pi
+        d_estimate[base.rank :, n_free:] = np.eye(n_phi)
+        return np.vstack(
+            [R @ d_estimate, np.hstack([prior * null @ (d_pi / scale[:, None]), np.zeros((len(null), n_phi))])]
+        )
+
+    # start: the least change of pi (in D's scale) that gives beta exactly, then alternating projections
+    # between that affine set and the consistent bodies; where they meet, that is the answer (the data
+    # fitted exactly, every body consistent), else the consistent bodies start the iteration
+    Ks = K_free * scale[None, :]
+    Ks_pinv = np.linalg.pinv(Ks, rcond=1e-10)
+    goal = beta_hat - fixed_beta
+
+    def onto_data(pi_free: np.ndarray) -> np.ndarray:
+        return pi_free + scale * (Ks_pinv @ (goal - K_free @ pi_free))
+
+    current = onto_data(pi0[free_index].copy())
+    blocks = [current[10 * i : 10 * i + 10] for i in range(len(free))]
+    sizes = [float(np.trace(pseudo_inertia(pi0[10 * k : 10 * k + 10]))) for k in free]
+    for _ in range(PROJECTIONS):
+        if all(is_consistent(block, 1e-9 * block[0]) for block in blocks):
+            parameters = pi0.copy()
+            parameters[free_index] = current
+            return parameters, phi_hat
+        current = onto_data(
+            np.concatenate([nearest_consistent(block, size) for block, size in zip(blocks, sizes, strict=True)])
+        )
+        blocks = [current[10 * i : 10 * i + 10] for i in range(len(free))]
+    theta0 = np.concatenate(
+        [to_log_cholesky(nearest_consistent(block, size)) for block, size in zip(blocks, sizes, strict=True)]
+    )
+    x0 = np.concatenate([theta0, phi_hat])
+    solution = scipy.optimize.least_squares(
+        residual, x0, jac=jacobian, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=MAX_EVALUATIONS
+    )
+    parameters = pi0.copy()
+    parameters[free_index] = bodies(solution.x[:n_free])[0]
+    return parameters, solution.x[n_free:]
