@@ -445,6 +445,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="end the live viewer after playing (default: it stays up until closed with Ctrl-C)",
     )
     view.set_defaults(function=lambda args: _view(args, view))
+    from krang.identify_command import add_parser as add_identify
+
+    add_identify(commands, number)
     return parser
 
 

@@ -58,8 +58,10 @@ PRIOR_WEIGHT = 1e-6
 """``lambda`` of step 2, relative to the data's mean information per parameter."""
 LENGTH_SCALE = 0.1
 """The length [m] that scales first moments and inertias in the prior's ``D``."""
-MAX_EVALUATIONS = 100
-"""Of the consistency step's Levenberg-Marquardt iteration."""
+MAX_EVALUATIONS = 400
+"""Of the consistency step's trust-region iteration."""
+THETA_RANGE = 5.0
+"""How far each log-Cholesky coordinate may move from its start (e^5: about 150 times a moment)."""
 PROJECTIONS = 500
 """Alternating projections tried before it."""
 
@@ -290,7 +292,7 @@ def _consistent(
 
     # start: the least change of pi (in D's scale) that gives beta exactly, then alternating projections
     # between that affine set and the consistent bodies; where they meet, that is the answer (the data
-    # fitted exactly, every body consistent), else the consistent bodies start the iteration
+    # fitted exactly, every body consistent)
     Ks = K_free * scale[None, :]
     Ks_pinv = np.linalg.pinv(Ks, rcond=1e-10)
     goal = beta_hat - fixed_beta
@@ -310,12 +312,23 @@ def _consistent(
             np.concatenate([nearest_consistent(block, size) for block, size in zip(blocks, sizes, strict=True)])
         )
         blocks = [current[10 * i : 10 * i + 10] for i in range(len(free))]
-    theta0 = np.concatenate(
-        [to_log_cholesky(nearest_consistent(block, size)) for block, size in zip(blocks, sizes, strict=True)]
-    )
+    # they did not meet (the estimate is no physical robot's): from the nominal bodies, which are
+    theta0 = np.concatenate([to_log_cholesky(pi0[10 * k : 10 * k + 10]) for k in free])
     x0 = np.concatenate([theta0, phi_hat])
+    # trust-region reflective within +-THETA_RANGE of the start: the exponentials cannot overflow
+    lower = np.concatenate([theta0 - THETA_RANGE, np.full(n_phi, -np.inf)])
+    upper = np.concatenate([theta0 + THETA_RANGE, np.full(n_phi, np.inf)])
     solution = scipy.optimize.least_squares(
-        residual, x0, jac=jacobian, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=MAX_EVALUATIONS
+        residual,
+        x0,
+        jac=jacobian,
+        bounds=(lower, upper),
+        method="trf",
+        x_scale="jac",
+        xtol=1e-15,
+        ftol=1e-15,
+        gtol=1e-15,
+        max_nfev=MAX_EVALUATIONS,
     )
     parameters = pi0.copy()
     parameters[free_index] = bodies(solution.x[:n_free])[0]

@@ -1,0 +1,146 @@
+"""identify(): plants the estimator is not told (tests.identification.conftest.perturbed), their motion, the estimate.
+
+References: the plant's own parameters (base parameters ``K pi_plant``) and its own torques;
+negative controls corrupt the log.
+"""
+
+import numpy as np
+import pytest
+
+import krang
+import krang_dyn
+from krang_dyn import simulate
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.identification import (
+    ExcitationController,
+    Log,
+    base_parameters,
+    excitation_trajectory,
+    identify,
+    read_log,
+)
+from krang_dyn.identification.base_parameters import random_states
+from tests.identification.conftest import perturbed, relative
+from tests.third_party import ROBOTS, robot_path
+
+
+@pytest.fixture(scope="module")
+def tiago():
+    return krang_dyn.load_robot(robot_path("tiago"), ROBOTS["tiago"].wheel_joints)
+
+
+def state_log(plant, count, seed):
+    """A log of random states with the plant's exact accelerations and torques (TIAGo: every speed actuated)."""
+    states = random_states(plant, count, np.random.default_rng(seed), speed=0.5)
+    q, u, udot = (np.array(x) for x in zip(*states))
+    tau = np.array([plant.inverse_dynamics(*s).torques for s in states])
+    assert max(np.abs(plant.inverse_dynamics(*s).residual).max() for s in states) < 1e-9
+    return Log(np.arange(count) * 1e-2, q, u, tau, udot)
+
+
+def test_tiago_noise_free_base_parameters(tiago):
+    plant = perturbed(tiago, np.random.default_rng(0))
+    base = base_parameters(tiago)
+    estimate = identify(tiago, state_log(plant, 60, 1), base=base, friction=None)
+    truth = base.of(plant.dynamic_parameters())
+    assert relative(estimate.beta, truth) < 1e-6
+    assert relative(estimate.beta_consistent, truth) < 1e-6
+    # the identified robot moves like the plant at states it never saw
+    for q, u, udot in random_states(tiago, 3, np.random.default_rng(2)):
+        assert (
+            relative(estimate.robot.inverse_dynamics(q, u, udot).torques, plant.inverse_dynamics(q, u, udot).torques)
+            < 1e-6
+        )
+    # negative control: the nominal model is not the plant
+    assert relative(base.of(tiago.dynamic_parameters()), truth) > 1e-3
+
+
+def test_corrupted_torques_spoil_the_estimate(tiago):
+    plant = perturbed(tiago, np.random.default_rng(0))
+    base = base_parameters(tiago)
+    log = state_log(plant, 60, 1)
+    bad = Log(log.t, log.q, log.u, log.tau * np.r_[1.0, 1.0, 1.1, np.ones(log.tau.shape[1] - 3)], log.udot)
+    estimate = identify(tiago, bad, base=base, friction=None)
+    assert relative(estimate.beta, base.of(plant.dynamic_parameters())) > 1e-3
+
+
+def test_log_files_and_bad_logs(tmp_path):
+    robot = krang.load()
+    result = simulate(robot, robot.configuration({"q_imu": 0.01}), duration=0.1, progress=False, stop_on=())
+    npz, csv = result.save_npz(tmp_path / "run.npz"), result.save_csv(tmp_path / "run.csv")
+    from_npz, from_csv = read_log(robot, npz), read_log(robot, csv)
+    assert np.array_equal(from_npz.q, result.q) and from_npz.udot is None
+    assert np.abs(from_csv.q - result.q).max() < 1e-9 and np.abs(from_csv.tau - result.tau).max() < 1e-9
+    with pytest.raises(InvalidTypeError):
+        read_log(robot, 3.0)
+    with pytest.raises(InvalidInputError, match="tau"):
+        read_log(robot, {"t": result.t, "q": result.q, "u": result.u, "tau": result.tau[:, :-1]})
+    with pytest.raises(InvalidInputError, match="log"):
+        read_log(robot, {"t": result.t, "q": result.q, "u": result.u})
+    with pytest.raises(InvalidInputError, match="t"):
+        read_log(robot, {"t": result.t[::-1], "q": result.q, "u": result.u, "tau": result.tau})
+    with pytest.raises(InvalidInputError, match="log"):
+        read_log(robot, tmp_path / "missing.npz")
+
+
+# -- Krang, balancing: the issue's acceptance -----------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def krang_runs():
+    """The nominal Krang, its base parameters, the perturbed plant and two excitation runs on it (train, held out)."""
+    robot = krang.load()
+    plant = perturbed(robot, np.random.default_rng(0))
+    base = base_parameters(robot)
+    runs = []
+    for seed in (0, 1):
+        trajectory = excitation_trajectory(
+            robot, krang.POSES["home"], base=base, harmonics=3, amplitude=0.4, max_speed=1.5, period=10.0, seed=seed
+        )
+        controller = ExcitationController(robot, trajectory, turn=0.3)  # designed on the nominal model
+        result = simulate(plant, controller.equilibrium.q, duration=12.0, controller=controller, progress=False)
+        assert result.ok, result.explain()
+        # the simulator's first stage: the plant's accelerations under the torques held from each sample
+        udot = np.array([plant.forward_dynamics(q, u, tau) for q, u, tau in zip(result.q, result.u, result.tau)])
+        runs.append(Log(result.t, result.q, result.u, result.tau, udot))
+    return robot, plant, base, runs
+
+
+@pytest.mark.slow
+def test_krang_noise_free_base_parameters(krang_runs):
+    robot, plant, base, (train, _) = krang_runs
+    estimate = identify(robot, train, base=base, stride=5, friction=None)
+    truth = base.of(plant.dynamic_parameters())
+    assert relative(estimate.beta, truth) < 1e-6
+    assert relative(estimate.beta_consistent, truth) < 1e-6
+    assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3  # negative control: nominal is off
+
+
+@pytest.mark.slow
+def test_krang_held_out_torques_within_twice_the_torque_noise(krang_runs, tmp_path):
+    """1 % torque noise, accelerations from the Savitzky-Golay filter (no udot in the log)."""
+    robot, plant, base, (train, held_out) = krang_runs
+    rng = np.random.default_rng(3)
+    sigma = 0.01 * np.sqrt(np.mean(train.tau**2, axis=0))
+
+    def noisy(log):
+        return Log(log.t, log.q, log.u, log.tau + sigma * rng.standard_normal(log.tau.shape))
+
+    estimate = identify(robot, noisy(train), base=base, stride=5)
+    measured = noisy(held_out)
+    predicted = estimate.predict_torques(measured)
+    error = np.sqrt(np.mean((predicted - measured.tau) ** 2, axis=0))
+    assert (error <= 2 * sigma).all(), error / sigma
+    nominal = np.array(
+        [
+            np.linalg.lstsq(robot.input_matrix(q), robot.inverse_dynamics(q, u, a).generalized_forces, rcond=None)[0]
+            for q, u, a in zip(held_out.q, held_out.u, held_out.udot)
+        ]
+    )
+    assert (np.sqrt(np.mean((nominal - measured.tau) ** 2, axis=0)) > 2 * sigma).any()  # the nominal model is not
+    # the URDF of the estimate loads back to the same bodies
+    path = estimate.to_urdf(tmp_path / "identified.urdf")
+    loaded = krang_dyn.load_robot(
+        path, krang.WHEEL_JOINTS, joint_coordinates=krang.JOINT_COORDINATES, motor_mount_joint="base_joint"
+    )
+    assert np.abs(loaded.dynamic_parameters() - estimate.parameters).max() < 1e-9 * np.abs(estimate.parameters).max()
