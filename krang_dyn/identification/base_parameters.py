@@ -107,7 +107,7 @@ def random_states(
     """
     model = robot.model
     names = robot.coordinate_names
-    states = []
+    states: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     attempts = 0
     while len(states) < count:
         attempts += 1

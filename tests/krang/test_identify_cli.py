@@ -1,7 +1,6 @@
 """``krang-dyn identify``: a log of a plant the command is not told, its outputs, bad options."""
 
 import numpy as np
-import pytest
 
 import krang_dyn
 from krang.cli import main
