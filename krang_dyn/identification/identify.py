@@ -4,7 +4,9 @@ For each sample ``(q, u, udot, tau)`` of a log the reduced equations of motion w
 
     Y(q, u, udot) pi + Phi(q, u) phi = B(q) tau,
 
-are linear in the inertial parameters ``pi`` (:meth:`~krang_dyn.model.robot.WheeledRobot.regressor`)
+(on the general evaluator, both sides projected by ``I - E^+ E`` to drop the set-aside rolling
+rows' unknown force ``E^T lambda``) are linear in the inertial parameters ``pi``
+(:meth:`~krang_dyn.model.robot.WheeledRobot.regressor`)
 and the friction coefficients ``phi`` (:mod:`.friction`).  Every row counts, the passive
 pitch's too (its ``B`` row holds the wheel motors' reaction).  Since ``Y pi = Y_b beta``
 (:mod:`.base_parameters`), the estimate is in two steps:
@@ -112,15 +114,20 @@ class Identification:
         """The motor torques the identified model needs for the motion of ``log``, shape ``(N, n_torques)``.
 
         The least-squares ``tau`` with ``B tau = Y pi + Phi phi`` at each sample (on a robot with a
-        passive pitch its row is one more equation of the wheel torques).  Accelerations as in
+        passive pitch its row is one more equation of the wheel torques; on the general evaluator
+        both sides without the set-aside rows' force directions).  Accelerations as in
         :func:`identify` (``filter``: this estimate's filter by default).
         """
         data = accelerations(read_log(self.robot, log), filter or self.filter or Filter())
         assert data.udot is not None
         out = np.empty((len(data), self.robot.n_torques))
         for i in range(len(data)):
-            F = self.generalized_forces(data.q[i], data.u[i], data.udot[i])
-            out[i] = np.linalg.lstsq(self.robot.input_matrix(data.q[i]), F, rcond=None)[0]
+            q, u = data.q[i], data.u[i]
+            F, B = self.generalized_forces(q, u, data.udot[i]), self.robot.input_matrix(q)
+            P = constraint_free(self.robot, q, u)
+            if P is not None:
+                F, B = P @ F, P @ B
+            out[i] = np.linalg.lstsq(B, F, rcond=None)[0]
         return out
 
     def to_urdf(self, path: str | os.PathLike) -> Path:
@@ -198,6 +205,9 @@ def identify(
         X[i, :, : base.rank] = base.regressor(robot.regressor(q, u, data.udot[i]))
         X[i, :, base.rank :] = friction_model.regressor(robot, q, u)
         b[i] = robot.input_matrix(q) @ data.tau[i]
+        P = constraint_free(robot, q, u)
+        if P is not None:  # the set-aside rolling rows' unknown force E^T lambda: only what it cannot reach
+            X[i], b[i] = P @ X[i], P @ b[i]
     # two-step weighted least squares: each speed's rows by their first-pass residual RMS
     estimate = _lstsq(X.reshape(n * m, columns), b.ravel())
     rms = np.sqrt(np.mean((b - X @ estimate) ** 2, axis=0))
@@ -231,6 +241,17 @@ def identify(
         residual_rms=np.sqrt(np.mean((b - X @ estimate) ** 2, axis=0)),
         filter=None if given.udot is not None else filter,
     )
+
+
+def constraint_free(robot: WheeledRobot, q: np.ndarray, u: np.ndarray) -> np.ndarray | None:
+    """``I - E^+ E``, shape ``(n_speeds, n_speeds)``, or None where there is no set-aside row (a two-wheeled base).
+
+    The projector that removes the general evaluator's set-aside rolling rows' force ``E^T lambda``.
+    """
+    E = robot.core.set_aside_constraints(q, u)[0]
+    if not E.size:
+        return None
+    return np.eye(robot.n_speeds) - np.linalg.pinv(E, rcond=1e-9) @ E
 
 
 def _lstsq(X: np.ndarray, b: np.ndarray) -> np.ndarray:

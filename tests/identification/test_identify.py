@@ -144,3 +144,32 @@ def test_krang_held_out_torques_within_twice_the_torque_noise(krang_runs, tmp_pa
         path, krang.WHEEL_JOINTS, joint_coordinates=krang.JOINT_COORDINATES, motor_mount_joint="base_joint"
     )
     assert np.abs(loaded.dynamic_parameters() - estimate.parameters).max() < 1e-9 * np.abs(estimate.parameters).max()
+
+
+def test_upkie_noise_free_base_parameters_despite_the_set_aside_rows():
+    """Upkie (general evaluator): the set-aside rolling row's force is projected out of the equations."""
+    from tests.third_party import load_upkie
+
+    upkie = load_upkie()
+    plant = perturbed(upkie, np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    states = random_states(plant, 80, rng, speed=0.5)
+    q, u = np.array([s[0] for s in states]), np.array([s[1] for s in states])
+    tau = rng.standard_normal((80, upkie.n_torques))
+    udot = np.array([plant.forward_dynamics(*x) for x in zip(q, u, tau)])
+    base = base_parameters(upkie)
+    truth = base.of(plant.dynamic_parameters())
+    estimate = identify(upkie, Log(np.arange(80) * 1e-2, q, u, tau, udot), base=base, friction=None)
+    assert relative(estimate.beta, truth) < 1e-6
+    # negative control: without the projection the constraint force spoils the fit
+    import sys
+
+    module = sys.modules["krang_dyn.identification.identify"]  # the package exports the function under that name
+
+    original = module.constraint_free
+    try:
+        module.constraint_free = lambda robot, q, u: None
+        unprojected = identify(upkie, Log(np.arange(80) * 1e-2, q, u, tau, udot), base=base, friction=None)
+    finally:
+        module.constraint_free = original
+    assert relative(unprojected.beta, truth) > 1e-2
