@@ -245,10 +245,6 @@ class DynamicsCore:
             total += self.frame_jacobian(q, frame_id).T.dot(wrench)
         return total
 
-    def set_aside_constraints(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(E, e)`` of the general evaluator's set-aside rows: none here, shapes ``(0, n_speeds)``, ``(0,)``."""
-        return np.zeros((0, self.n_speeds)), np.zeros(0)
-
     # -- regressors: the full model's, projected with S (Sdot = 0) -----------------------
 
     def regressor(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray:
