@@ -49,6 +49,7 @@ from krang_dyn.model.loader import load_robot
 from krang_dyn.model.payload import with_payload
 from krang_dyn.model.robot import InverseDynamics, WheeledRobot
 from krang_dyn.model.summary import summary
+from krang_dyn.sim.actuators import effort_limits
 from krang_dyn.sim.environment import EnvironmentElement, Wall
 from krang_dyn.sim.events import EVENT_KINDS, Event
 from krang_dyn.sim.result import SimulationResult, load_result
@@ -154,6 +155,7 @@ __all__ = [
     "Wall",
     "WheeledRobot",
     "balance_verdict",
+    "effort_limits",
     "evaluate",
     "export_html",
     "failure_verdict",

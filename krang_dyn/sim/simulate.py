@@ -33,6 +33,7 @@ from krang_dyn import checks
 from krang_dyn.analysis.ground_reactions import DEFAULT_FRICTION
 from krang_dyn.errors import InvalidInputError, InvalidTypeError, RollingContactError
 from krang_dyn.model.robot import WheeledRobot
+from krang_dyn.sim import actuators
 from krang_dyn.sim.events import (
     DEFAULT_STOP,
     EVENT_KINDS,
@@ -83,6 +84,7 @@ def simulate(
     stop_on: Collection[str] = DEFAULT_STOP,
     max_pitch: float = DEFAULT_MAX_PITCH,
     max_speed: float = DEFAULT_MAX_SPEED,
+    torque_limits: np.ndarray | None = None,
 ) -> SimulationResult:
     """Simulate from ``(q0, u0)`` for ``duration`` seconds.
 
@@ -112,6 +114,10 @@ def simulate(
             ``diverged`` always ends it.
         max_pitch: pitch magnitude of a ``fall`` [rad] (robots with ``robot.pitch_coordinate``).
             max_speed: speed of ``diverged``.
+        torque_limits: saturating actuators, shape ``(n_torques,)`` [N m], each > 0 (``inf``:
+            unlimited), e.g. :func:`~krang_dyn.sim.actuators.effort_limits` (the URDF's): the
+            plant gets every controller output clipped to ``[-limits, limits]``, and that is
+            what ``result.tau`` records.  Default: the controller's torques as they come.
 
     Raises:
         InvalidInputError, InvalidTypeError: an argument (or a controller output or
@@ -154,6 +160,7 @@ def simulate(
     max_pitch, max_speed = checks.positive(max_pitch, "max_pitch"), checks.positive(max_speed, "max_speed")
     stopping = _stop_kinds(stop_on)
     rtol, atol = checks.positive(rtol, "rtol"), checks.positive(atol, "atol")
+    saturation = None if torque_limits is None else actuators.torque_limits(robot, torque_limits)
     if progress is not None and not isinstance(progress, bool):
         raise InvalidTypeError("progress", "True, False or None", type(progress).__name__)
     times = _sample_times(duration, dt)
@@ -186,7 +193,8 @@ def simulate(
             t = sample_times[i]
             if i < steps and i % hold == 0:
                 tau = zero_tau if controller is None else controller(t, q.copy(), u.copy())
-                dynamics.set_torques(_checked_torques(tau, robot.n_torques, t))
+                tau = _checked_torques(tau, robot.n_torques, t)
+                dynamics.set_torques(tau if saturation is None else actuators.saturate(tau, saturation))
             try:
                 stage = dynamics(t, q, u)
             except ContactLoss as loss:  # this state has no dynamics: the run ends before it
