@@ -4,7 +4,8 @@ The public API is this package's top level: ``import krang_dyn``, then
 ``krang_dyn.load_robot(...)``, ``krang_dyn.simulate(...)``, ``krang_dyn.BalanceController(...)``
 and so on (:data:`__all__`).  The names that need an optional extra
 (``WholeBodyController``: ``wbc``; ``run_sweep``, ``run_serial``, ``rerun``,
-``ResultStore``: ``sweep``; the module ``krang_dyn.symbolic``: ``symbolic``) and the
+``ResultStore``: ``sweep``; the module ``krang_dyn.symbolic``: ``symbolic``; the module
+``krang_dyn.ocp``: ``ocp``) and the
 viewer's are imported when first used, so ``import krang_dyn``
 needs none of them; a missing extra raises :class:`~krang_dyn.errors.MissingExtraError`
 with the ``pip install`` that brings it.
@@ -60,6 +61,7 @@ from krang_dyn.sweep.space import Choice, Grid, Normal, RandomSpace, Run, Unifor
 from krang_dyn.sweep.verdict import balance_verdict, failure_verdict
 
 if TYPE_CHECKING:  # the lazy names, for type checkers (``X as X``: a re-export)
+    from krang_dyn import ocp as ocp
     from krang_dyn import symbolic as symbolic
     from krang_dyn.control.wbc.controller import WholeBodyController as WholeBodyController
     from krang_dyn.sweep.results import ResultStore as ResultStore
@@ -80,6 +82,7 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "ResultStore": ("krang_dyn.sweep.results", "sweep"),
     **{name: ("krang_dyn.sweep.runner", "sweep") for name in ("rerun", "run_serial", "run_sweep")},
     "symbolic": ("krang_dyn.symbolic", "symbolic"),
+    "ocp": ("krang_dyn.ocp", "ocp"),
     # the viewer needs no extra, but meshcat and matplotlib take a while to import
     "export_html": ("krang_dyn.viz.html_export", None),
     "Playback": ("krang_dyn.viz.playback", None),

@@ -17,6 +17,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "wbc": ("proxsuite",),
     "sweep": ("dask", "distributed", "pandas", "pyarrow"),
     "symbolic": ("sympy",),
+    "ocp": ("crocoddyl", "mim_solvers"),
 }
 """Extra name -> the top-level modules it brings (what ``pyproject.toml`` lists under it)."""
 

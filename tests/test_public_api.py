@@ -35,6 +35,7 @@ NEEDS_EXTRA = {
     "rerun": "sweep",
     "ResultStore": "sweep",
     "symbolic": "symbolic",
+    "ocp": "ocp",
 }
 
 SCRIPT = r"""
@@ -84,7 +85,8 @@ for name in sys.argv[2].split(","):
                                  "import_error": isinstance(error, ImportError)}
     else:
         report["names"][name] = {"module": getattr(value, "__module__", None) or value.__name__}
-for statement in ("import krang_dyn.symbolic", "from krang_dyn import symbolic"):
+for statement in ("import krang_dyn.symbolic", "from krang_dyn import symbolic", "import krang_dyn.ocp",
+                  "from krang_dyn import ocp"):
     try:
         exec(statement)
     except krang_dyn.MissingExtraError as error:
@@ -120,6 +122,7 @@ def test_import_krang_dyn_needs_no_extra_and_the_lazy_names_name_theirs():
         assert f"pip install 'krang-dyn[{extra}]'" in answer["message"], answer["message"]
     assert report["import krang_dyn.symbolic"] == "symbolic"
     assert report["from krang_dyn import symbolic"] == "symbolic"
+    assert report["import krang_dyn.ocp"] == report["from krang_dyn import ocp"] == "ocp"
 
 
 def test_without_hiding_anything_the_same_names_resolve():
@@ -133,6 +136,7 @@ def test_without_hiding_anything_the_same_names_resolve():
         assert "module" in report["names"][name], (name, report["names"][name])
     assert report["names"]["WholeBodyController"]["module"] == "krang_dyn.control.wbc.controller"
     assert report["import krang_dyn.symbolic"] == "imported"
+    assert report["import krang_dyn.ocp"] == "imported"
 
 
 def test_every_public_name_resolves_to_its_owner():
@@ -173,7 +177,7 @@ def test_the_extras_table_is_what_pyproject_installs():
         brought = set()
         for requirement in declared[extra]:
             name, _, rest = requirement.partition("[")
-            brought |= {name.strip()} | ({rest.rstrip("]")} if rest else set())
+            brought |= {name.strip().replace("-", "_")} | ({rest.rstrip("]")} if rest else set())
         assert brought == set(modules), (extra, sorted(brought), modules)
 
 

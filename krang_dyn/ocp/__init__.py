@@ -1,0 +1,43 @@
+"""Trajectory optimization on the rolling model, with Crocoddyl (the ``ocp`` extra).
+
+* :mod:`krang_dyn.ocp.dynamics`: the robot's dynamics on the speeds' chart (or a fixed-base arm's).
+* :mod:`krang_dyn.ocp.state`: :class:`RollingState`, the Crocoddyl state ``(q, u)``.
+* :mod:`krang_dyn.ocp.action`: :class:`DifferentialActionModelRolling`, Crocoddyl's differential
+  action model of the robot, with Crocoddyl's costs and the rolling model's (:mod:`krang_dyn.ocp.costs`).
+"""
+
+from __future__ import annotations
+
+from krang_dyn import extras
+
+extras.require("ocp", "krang_dyn.ocp")
+
+from krang_dyn.ocp.action import DifferentialActionModelRolling, RollingData  # noqa: E402
+from krang_dyn.ocp.costs import (  # noqa: E402
+    BasePose,
+    CenterOfMass,
+    FrameTranslation,
+    GroundMargins,
+    RollingTerm,
+    StateResidual,
+    joint_limits,
+    state_regularization,
+)
+from krang_dyn.ocp.dynamics import FixedBaseDynamics, RollingDynamics  # noqa: E402
+from krang_dyn.ocp.state import RollingState  # noqa: E402
+
+__all__ = [
+    "BasePose",
+    "CenterOfMass",
+    "FrameTranslation",
+    "DifferentialActionModelRolling",
+    "FixedBaseDynamics",
+    "GroundMargins",
+    "RollingData",
+    "RollingDynamics",
+    "RollingState",
+    "RollingTerm",
+    "StateResidual",
+    "joint_limits",
+    "state_regularization",
+]

@@ -1,0 +1,147 @@
+"""Crocoddyl's differential action model of a rolling robot: ``udot = f(q, u, tau)`` and its costs.
+
+:class:`DifferentialActionModelRolling` is a ``crocoddyl.DifferentialActionModelAbstract`` on a
+:class:`~krang_dyn.ocp.state.RollingState`: state ``x = (q, u)``, control ``tau``
+(``n_torques``), ``xout = udot`` from the robot's forward dynamics, ``Fx = (d udot / d delta,
+d udot / d u)`` and ``Fu = d udot / d tau`` from its derivatives
+(:meth:`~krang_dyn.ocp.dynamics.RollingDynamics.derivatives`).  Wrap it in Crocoddyl's
+``IntegratedActionModelEuler`` (or ``IntegratedActionModelRK``) to make a shooting problem.
+
+Its cost is the sum of two parts:
+
+* ``costs``, a ``crocoddyl.CostModelSum`` on the same :class:`~krang_dyn.ocp.state.RollingState`,
+  for Crocoddyl's residuals that hold on any state: ``ResidualModelControl`` (torque
+  regularization).  (Crocoddyl's ``ResidualModelState`` takes a state other than its multibody
+  one for a vector space: :class:`~krang_dyn.ocp.costs.StateResidual` replaces it.)
+* ``terms``, the costs computed here (:mod:`krang_dyn.ocp.costs`), under Crocoddyl's
+  activations: the state's regularization and the joint limits, a frame's position, the centre
+  of mass, the base's world pose, the ground forces' margins (no lift-off, the friction cone).
+
+Crocoddyl's multibody residuals (``ResidualModelFrameTranslation``, ``ResidualModelCoMPosition``)
+and its ``DifferentialActionModelFreeFwdDynamics`` run Pinocchio compiled into crocoddyl's
+binary; crocoddyl 3.2.1's (whose CMake configuration asks for Pinocchio 3.1) does not agree with
+pin 4.1's: there a frame translation residual crashes and the free forward dynamics returns
+accelerations other than ``pin.aba``'s.  So the kinematic costs are computed here with the
+``pinocchio`` module itself, and nothing in this package hands a ``pinocchio.Data`` to crocoddyl.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import crocoddyl
+import numpy as np
+import pinocchio as pin
+
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.ocp.costs import RollingTerm
+from krang_dyn.ocp.dynamics import FixedBaseDynamics, RollingDynamics
+from krang_dyn.ocp.state import RollingState
+
+
+class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
+    """``udot = f(q, u, tau)`` with Crocoddyl costs and the rolling model's own (see the module).
+
+    Args:
+        state: the :class:`~krang_dyn.ocp.state.RollingState` (its ``dynamics`` is the robot's).
+        costs: a ``crocoddyl.CostModelSum`` on ``state`` with ``nu = n_torques`` (default: an
+            empty one, :attr:`costs`, to add to).
+        terms: the Pinocchio-computed terms (:class:`~krang_dyn.ocp.costs.RollingTerm`), a list
+            (:attr:`terms`, to append to).
+
+    Attributes:
+        dynamics: ``state.dynamics``.  rolling_state, costs, terms: as given.
+    """
+
+    def __init__(
+        self,
+        state: RollingState,
+        costs: crocoddyl.CostModelSum | None = None,
+        terms: Sequence[RollingTerm] = (),
+    ) -> None:
+        if not isinstance(state, RollingState):
+            raise InvalidTypeError("state", "a krang_dyn.ocp.RollingState", type(state).__name__)
+        self.dynamics: RollingDynamics | FixedBaseDynamics = state.dynamics
+        nu = self.dynamics.n_torques
+        crocoddyl.DifferentialActionModelAbstract.__init__(self, state, nu, 0)
+        self.rolling_state = state
+        self.costs = costs if costs is not None else crocoddyl.CostModelSum(state, nu)
+        if self.costs.nu != nu:
+            raise InvalidInputError("costs", f"a CostModelSum with nu = {nu} (the torques)", f"nu = {self.costs.nu}")
+        self.terms = list(terms)
+        for term in self.terms:
+            if not isinstance(term, RollingTerm):
+                raise InvalidTypeError("terms", "krang_dyn.ocp.costs.RollingTerm objects", type(term).__name__)
+
+    def cost_sum(self) -> crocoddyl.CostModelSum:
+        """A new empty ``CostModelSum`` on the state, ``nu = n_torques``."""
+        return crocoddyl.CostModelSum(self.rolling_state, self.dynamics.n_torques)
+
+    def add_term(self, term: RollingTerm) -> None:
+        """Append a Pinocchio-computed term (before :meth:`createData`)."""
+        if not isinstance(term, RollingTerm):
+            raise InvalidTypeError("term", "a krang_dyn.ocp.costs.RollingTerm", type(term).__name__)
+        self.terms.append(term)
+
+    def createData(self) -> RollingData:
+        """This model's data (its own ``pinocchio.Data`` and cost data)."""
+        return RollingData(self)
+
+    def calc(self, data: RollingData, x: np.ndarray, u: np.ndarray | None = None) -> None:
+        """``data.xout = udot`` and ``data.cost``; ``u=None`` (a terminal node): cost only, no dynamics."""
+        x = np.asarray(x)
+        q, speeds = self.rolling_state.split(x)
+        terminal = u is None
+        tau = np.zeros(self.nu) if terminal else np.asarray(u)
+        model, pdata = self.rolling_state.model, data.pinocchio
+        pin.forwardKinematics(model, pdata, q)
+        pin.updateFramePlacements(model, pdata)
+        if any(term.needs_com for term in self.terms):
+            pin.centerOfMass(model, pdata, q, False)
+        self.costs.calc(data.costs, x, tau)
+        data.xout[:] = 0.0 if terminal else self.dynamics.forward(q, speeds, tau)
+        cost = data.costs.cost
+        for term, term_data in zip(self.terms, data.terms, strict=True):
+            cost += term.calc(term_data, self, data, q, speeds, tau, terminal)
+        data.cost = cost
+
+    def calcDiff(self, data: RollingData, x: np.ndarray, u: np.ndarray | None = None) -> None:
+        """``Fx, Fu`` and the cost's gradient and Gauss-Newton Hessian on the chart (after :meth:`calc`)."""
+        x = np.asarray(x)
+        q, speeds = self.rolling_state.split(x)
+        terminal = u is None
+        tau = np.zeros(self.nu) if terminal else np.asarray(u)
+        n = self.dynamics.n_speeds
+        if not terminal:
+            _, d_ddelta, d_du, d_dtau = self.dynamics.derivatives(q, speeds, tau)
+            data.Fx[:, :n] = d_ddelta
+            data.Fx[:, n:] = d_du
+            data.Fu[:, :] = d_dtau
+        if self.terms:
+            pin.computeJointJacobians(self.rolling_state.model, data.pinocchio, q)
+        self.costs.calcDiff(data.costs, x, tau)
+        c = data.costs
+        Lx, Lu, Lxx, Lxu, Luu = c.Lx.copy(), c.Lu.copy(), c.Lxx.copy(), c.Lxu.copy(), c.Luu.copy()
+        for term, term_data in zip(self.terms, data.terms, strict=True):
+            gx, gu, hxx, hxu, huu = term.calc_diff(term_data, self, data, q, speeds, tau, terminal)
+            Lx += gx
+            Lu += gu
+            Lxx += hxx
+            Lxu += hxu
+            Luu += huu
+        data.Lx[:] = Lx
+        data.Lu[:] = Lu
+        data.Lxx[:, :] = Lxx
+        data.Lxu[:, :] = Lxu
+        data.Luu[:, :] = Luu
+
+
+class RollingData(crocoddyl.DifferentialActionDataAbstract):
+    """Data of :class:`DifferentialActionModelRolling`: a ``pinocchio.Data``, the costs' and the terms' data."""
+
+    def __init__(self, model: DifferentialActionModelRolling) -> None:
+        crocoddyl.DifferentialActionDataAbstract.__init__(self, model)
+        self.pinocchio = model.rolling_state.model.createData()
+        self.collector = crocoddyl.DataCollectorAbstract()
+        self.costs = model.costs.createData(self.collector)
+        self.terms = [term.create_data() for term in model.terms]
