@@ -4,6 +4,7 @@
 * :mod:`krang_dyn.ocp.state`: :class:`RollingState`, the Crocoddyl state ``(q, u)``.
 * :mod:`krang_dyn.ocp.action`: :class:`DifferentialActionModelRolling`, Crocoddyl's differential
   action model of the robot, with Crocoddyl's costs and the rolling model's (:mod:`krang_dyn.ocp.costs`).
+* :mod:`krang_dyn.ocp.mpc`: :class:`MPC`, receding-horizon balance control within the motors' limits.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from krang_dyn.ocp.costs import (  # noqa: E402
     state_regularization,
 )
 from krang_dyn.ocp.dynamics import FixedBaseDynamics, RollingDynamics  # noqa: E402
+from krang_dyn.ocp.mpc import MPC, Weights  # noqa: E402
 from krang_dyn.ocp.state import RollingState  # noqa: E402
 
 __all__ = [
@@ -33,11 +35,13 @@ __all__ = [
     "DifferentialActionModelRolling",
     "FixedBaseDynamics",
     "GroundMargins",
+    "MPC",
     "RollingData",
     "RollingDynamics",
     "RollingState",
     "RollingTerm",
     "StateResidual",
+    "Weights",
     "joint_limits",
     "state_regularization",
 ]

@@ -65,6 +65,8 @@ class Scenario:
         failure: ``(error, plant, params) -> Metrics``: the verdict of a run whose
             simulation stopped (:class:`RuntimeError`, e.g. it diverged); same keys.
         duration: simulated time [s].  dt: simulation step [s].
+        options: extra keyword arguments of :func:`simulate`.
+        torque_limits: the plant's actuator limits of a run (see the attribute).
     """
 
     name: str
@@ -78,6 +80,9 @@ class Scenario:
     dt: float = 1e-3
     options: Mapping[str, Any] = field(default_factory=dict)
     """Extra keyword arguments of :func:`simulate` (e.g. ``{"mu": 0.6}``)."""
+    torque_limits: Callable[[WheeledRobot, Params], np.ndarray] | None = None
+    """``(plant, params) -> (n_torques,)`` [N m]: the plant's saturating actuators
+    (``simulate(..., torque_limits=...)``), per run; ``None``: none."""
 
     def __post_init__(self) -> None:
         reserved = sorted({"run", "seed"} & set(self.defaults))
@@ -104,6 +109,9 @@ def evaluate(scenario: Scenario, params: Params, seed: int) -> Metrics:
     plant = scenario.robot(values)
     control = scenario.controller(plant, values, rng)
     wrenches = scenario.disturbance(plant, values)
+    options = dict(scenario.options)
+    if scenario.torque_limits is not None:
+        options["torque_limits"] = scenario.torque_limits(plant, values)
     try:
         result = simulate(
             plant,
@@ -114,7 +122,7 @@ def evaluate(scenario: Scenario, params: Params, seed: int) -> Metrics:
             control_period=control.control_period,
             wrenches=wrenches,
             progress=False,
-            **scenario.options,
+            **options,
         )
     except RuntimeError as error:  # SimulationError is one: the model stopped holding
         return scenario.failure(error, plant, values)

@@ -1,0 +1,157 @@
+"""The receding-horizon controller (krang_dyn.ocp.mpc) on the simulated plant.
+
+References this code did not produce: central differences of the knots' ``calc`` (through
+Crocoddyl's Euler step), a Riccati recursion written here in NumPy on the linear model
+(:func:`krang_dyn.full_state_model`) against Crocoddyl's backward pass, the plant's own motion
+under a push (and without a controller, which falls), and the balance controller on the same
+saturating plant (the slow comparison).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+crocoddyl = pytest.importorskip("crocoddyl")
+
+import krang  # noqa: E402
+from krang.push_comparison import BALANCE, MPC, largest_recovered, planning_model, push_comparison, push_grid  # noqa: E402
+from krang_dyn import InvalidInputError, InvalidTypeError, full_state_model, simulate  # noqa: E402
+from krang_dyn.ocp.mpc import MPC as Predictive  # noqa: E402
+from krang_dyn.sweep.disturbances import Push  # noqa: E402
+
+HOME = krang.POSES["home"]
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return krang.load()
+
+
+@pytest.fixture(scope="module")
+def light():
+    return planning_model()
+
+
+def _short(robot, light, **options):
+    """A cheap MPC for the default tests: half a second in 25 knots, arms held by PD."""
+    return Predictive(robot, HOME, horizon=0.5, knots=25, period=0.02, model=light, **options)
+
+
+def test_knot_derivatives_are_central_differences_of_calc(robot, light):
+    mpc = _short(robot, light)
+    rng = np.random.default_rng(3)
+    knot = mpc.problem.runningModels[0]
+    data = knot.createData()
+    n = 2 * light.n_speeds
+    # inside the joints' margins and beyond them (the penalty's both sides)
+    for x in (0.02 * rng.standard_normal(n), np.r_[0, 0, 0.05, -0.2, 0.9, rng.standard_normal(5)]):
+        tau = mpc.equilibrium.torques + 5 * rng.standard_normal(light.n_torques)
+        knot.calc(data, x, tau)
+        knot.calcDiff(data, x, tau)
+        Fx, Fu, Lx, Lu = (np.array(a) for a in (data.Fx, data.Fu, data.Lx, data.Lu))
+
+        def xnext(x_, tau_):
+            knot.calc(data, x_, tau_)
+            return np.array(data.xnext), data.cost
+
+        h = 1e-6
+        for k in range(n):
+            e = np.zeros(n)
+            e[k] = h
+            (plus, cplus), (minus, cminus) = xnext(x + e, tau), xnext(x - e, tau)
+            np.testing.assert_allclose(Fx[:, k], (plus - minus) / (2 * h), rtol=1e-4, atol=1e-6)
+            assert Lx[k] == pytest.approx((cplus - cminus) / (2 * h), rel=1e-4, abs=1e-6)
+        for k in range(light.n_torques):
+            e = np.zeros(light.n_torques)
+            e[k] = h
+            (plus, cplus), (minus, cminus) = xnext(x, tau + e), xnext(x, tau - e)
+            np.testing.assert_allclose(Fu[:, k], (plus - minus) / (2 * h), rtol=1e-4, atol=1e-8)
+            assert Lu[k] == pytest.approx((cplus - cminus) / (2 * h), rel=1e-4, abs=1e-6)
+
+
+def test_at_rest_the_gains_are_the_riccati_recursion_of_the_linear_model(robot, light):
+    """One box-FDDP iteration from the equilibrium is the LQ problem: its gains are the Riccati recursion's."""
+    mpc = _short(robot, light)
+    mpc(0.0, krang.load().configuration({**HOME, "q_imu": mpc.equilibrium.pitch}), np.zeros(robot.n_speeds))
+    linear = full_state_model(light, mpc.equilibrium)
+    n, h = light.n_speeds, mpc.dt
+    # semi-implicit Euler of zdot = A z + B w: u' = u + h (A z + B w)_u, delta' = delta + h u'
+    lower_A, lower_B = linear.A[n:], linear.B[n:]
+    E = np.zeros((2 * n, 2 * n))
+    E[n:] = h * lower_A
+    E[n:, n:] += np.eye(n)
+    E[:n] = h * E[n:]
+    E[:n, :n] += np.eye(n)
+    G = np.vstack([h * h * lower_B, h * lower_B])
+    knot = mpc.problem.runningModels[0].differential
+    Q, R = h * np.diag(knot.Q), h * np.diag(knot.R)
+    P = mpc.lqr.cost
+    gains = []
+    for _ in range(mpc.knots):
+        K = np.linalg.solve(R + G.T @ P @ G, G.T @ P @ E)
+        P = Q + E.T @ P @ (E - G @ K)
+        gains.append(K)
+    gains.reverse()
+    for k in (0, mpc.knots // 2, mpc.knots - 1):
+        np.testing.assert_allclose(np.array(mpc.solver.K[k]), gains[k], rtol=1e-5, atol=1e-6 * np.abs(gains[k]).max())
+    # negative control: the recursion from a zero terminal cost is another gain
+    P = np.zeros_like(P)
+    for _ in range(mpc.knots):
+        K = np.linalg.solve(R + G.T @ P @ G, G.T @ P @ E)
+        P = Q + E.T @ P @ (E - G @ K)
+    assert np.abs(K - np.array(mpc.solver.K[0])).max() > 1e-2 * np.abs(K).max()
+
+
+def test_mpc_holds_the_plant_still_and_recovers_a_small_push(robot, light):
+    limits = np.full(robot.n_torques, 150.0)
+    limits[list(robot.layout.wheel_torques)] = 40.0
+    mpc = _short(robot, light, torque_limits=limits)
+    q0 = robot.configuration({**HOME, "q_imu": mpc.equilibrium.pitch})
+    push = Push(80.0, 0.0, 0.1, 0.2)
+    result = simulate(
+        robot,
+        q0,
+        duration=1.6,
+        controller=mpc,
+        control_period=2e-3,
+        wrenches={"torso": push},
+        torque_limits=limits,
+        progress=False,
+    )
+    assert result.ok, result.explain()
+    pitch = result.coordinate("q_imu") - mpc.equilibrium.pitch
+    assert np.abs(pitch[result.t < push.start]).max() < 1e-6  # still before the push
+    assert np.abs(pitch).max() > 0.02  # the push did tip it
+    assert np.abs(pitch[-100:]).max() < 0.01  # and it is back upright
+    assert np.abs(result.tau).max(axis=0) == pytest.approx(np.minimum(np.abs(result.tau).max(axis=0), limits))
+    assert mpc.solves == pytest.approx(1.6 / 0.02, abs=1)
+
+    # negative control: the same push without a controller is a fall
+    fallen = simulate(robot, q0, duration=1.6, wrenches={"torso": push}, progress=False)
+    assert not fallen.ok and fallen.events[0].kind in ("fall", "joint_limit")
+
+
+def test_bad_arguments_are_named(robot, light):
+    with pytest.raises(InvalidInputError, match="knots"):
+        Predictive(robot, HOME, knots=1)
+    with pytest.raises(InvalidInputError, match="period"):
+        Predictive(robot, HOME, horizon=1.0, knots=10, period=0.05)
+    with pytest.raises(InvalidInputError, match="torque_limits"):
+        Predictive(robot, HOME, torque_limits=np.full(3, 1.0), model=light)
+    with pytest.raises(InvalidTypeError, match="model"):
+        Predictive(robot, HOME, model="light")
+    with pytest.raises(InvalidInputError, match="model"):  # speeds the robot does not have
+        Predictive(light, None, model=robot)
+
+
+@pytest.mark.slow
+def test_mpc_recovers_pushes_a_fifth_larger_than_the_balance_controller_on_saturating_motors(tmp_path):
+    from krang_dyn.sweep.runner import run_sweep
+
+    table = run_sweep(push_comparison(), push_grid(np.arange(100.0, 401.0, 10.0)), tmp_path, n_workers=2)
+    largest = largest_recovered(table)
+    assert math.isfinite(largest[BALANCE]) and math.isfinite(largest[MPC])
+    assert largest[MPC] >= 1.2 * largest[BALANCE], largest
