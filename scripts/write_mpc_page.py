@@ -118,7 +118,7 @@ def plot(table: pd.DataFrame, path: Path) -> Path:
         ax.axvline(largest[kind] * duration, color=colour, ls=":", lw=1)
     ax.set(
         xlabel=f"push impulse [N s] (force x {duration:g} s on the torso)",
-        ylabel="peak pitch excursion [rad]",
+        ylabel=f"peak pitch excursion [rad] (fallen: at {FALL_ANGLE:g})",
         title="Push recovery on saturating motors, Krang at home",
     )
     ax.legend(fontsize=8)
@@ -131,6 +131,8 @@ def plot(table: pd.DataFrame, path: Path) -> Path:
 def page(table: pd.DataFrame, workers: int, span: float) -> str:
     largest = largest_recovered(table)
     gain = largest[MPC] / largest[BALANCE] - 1
+    failed = table.loc[(table["controller"] == BALANCE) & ~table["recovered"].astype(bool), "push_force"]
+    bound = largest[MPC] / failed.min() - 1 if len(failed) else float("nan")
     fixed = ", ".join(f"`{k}` {DEFAULTS[k]:g} {UNITS[k]}" for k in DEFAULTS if k not in ("controller", "push_force"))
     lines = [
         "# Push recovery on saturating motors: MPC against the balance controller",
@@ -166,7 +168,11 @@ def page(table: pd.DataFrame, workers: int, span: float) -> str:
         "",
         _markdown_table(summary(table)),
         "",
-        f"The MPC recovers pushes {gain:.0%} larger (impulse, at the same duration) than the balance controller.",
+        f"The MPC recovers pushes {gain:.0%} larger (impulse, at the same duration) than the balance controller;",
+        (
+            f"at the grid's resolution, at least {bound:.0%} larger (its largest recovered push against the "
+            "balance controller's smallest failure)."
+        ),
         "",
         "![peak pitch against impulse](mpc/push-recovery.png)",
         "",

@@ -151,7 +151,8 @@ def test_bad_arguments_are_named(robot, light):
 def test_mpc_recovers_pushes_a_fifth_larger_than_the_balance_controller_on_saturating_motors(tmp_path):
     from krang_dyn.sweep.runner import run_sweep
 
-    table = run_sweep(push_comparison(), push_grid(np.arange(100.0, 401.0, 10.0)), tmp_path, n_workers=2)
+    forces = np.arange(120.0, 281.0, 20.0)  # about 20 min on two loaded cores
+    table = run_sweep(push_comparison(), push_grid(forces), tmp_path, n_workers=2)
     largest = largest_recovered(table)
     assert math.isfinite(largest[BALANCE]) and math.isfinite(largest[MPC])
     assert largest[MPC] >= 1.2 * largest[BALANCE], largest
