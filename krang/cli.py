@@ -117,6 +117,30 @@ def _wbc(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     return 0 if all(outcome.passed for outcome in outcomes) else 1
 
 
+def _plan(args: argparse.Namespace) -> int:
+    from krang_dyn import extras
+
+    extras.require("ocp", "trajectory optimization")  # before the scenarios' imports: a missing extra is one line
+    from krang import plan_scenarios
+    from krang_dyn.errors import MissingExtraError
+
+    names = plan_scenarios.SCENARIOS if args.scenario == "all" else (args.scenario,)
+    output = Path(args.output)
+    outcomes = []
+    for name in names:
+        try:
+            outcome = plan_scenarios.RUNNERS[name](args.short)
+        except MissingExtraError as error:
+            print(f"krang-dyn plan: {error}", file=sys.stderr)
+            return 2
+        plan_scenarios.write_outputs(outcome, output / name, html=not args.no_html)
+        print(outcome.verdict)
+        outcomes.append(outcome)
+    what = "plots, plan.npz (the simulated run), summary.json" + ("" if args.no_html else ", playback.html")
+    print(f"files in {output}/: {', '.join(f'{name}/' for name in names)} (each: {what})")
+    return 0 if all(outcome.passed for outcome in outcomes) else 1
+
+
 def _summary(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     import krang_dyn
 
@@ -346,6 +370,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="rewrite the generated figures of this Markdown file (docs/whole-body-control.md)",
     )
     wbc.set_defaults(function=lambda args: _wbc(args, wbc))
+    plan = commands.add_parser(
+        "plan",
+        help="trajectory optimization scenarios (Crocoddyl)",
+        description="Plan a motion with FDDP on the rolling model (the ocp extra), replay the plan's torques and "
+        "Riccati gains on the simulated plant, write plots, the run (.npz), summary.json and an HTML playback, "
+        "print a one-line verdict; exit 1 if a goal is missed on the plant.",
+    )
+    plan.add_argument(
+        "--scenario",
+        choices=("drive", "reach", "upkie-crouch", "all"),
+        default="drive",
+        help="drive: Krang 2 m and stop; reach: Krang's hand 0.6 m ahead at 0.9 m; upkie-crouch: Upkie rolls 1 m, "
+        "5 cm down and back up (its URDF from upkie_description); all: every one (default: drive)",
+    )
+    plan.add_argument("--output", type=output_folder, default="output/plan", help="folder (one subfolder per scenario)")
+    plan.add_argument("--short", action="store_true", help="shorter motions (the goals are checked all the same)")
+    plan.add_argument("--no-html", action="store_true", help="skip the HTML playback")
+    plan.set_defaults(function=_plan)
     sweep = commands.add_parser("sweep", help="robustness sweeps on Dask").add_subparsers(dest="sweep", required=True)
     push_recovery = sweep.add_parser(
         "push-recovery",

@@ -4,6 +4,8 @@
 * :mod:`krang_dyn.ocp.state`: :class:`RollingState`, the Crocoddyl state ``(q, u)``.
 * :mod:`krang_dyn.ocp.action`: :class:`DifferentialActionModelRolling`, Crocoddyl's differential
   action model of the robot, with Crocoddyl's costs and the rolling model's (:mod:`krang_dyn.ocp.costs`).
+* :mod:`krang_dyn.ocp.problem`: :class:`Problem` (goals by name, solved by FDDP) and :class:`Plan`
+  (knots, torques, Riccati gains; ``replay()`` on the plant).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from krang_dyn.ocp.costs import (  # noqa: E402
     state_regularization,
 )
 from krang_dyn.ocp.dynamics import FixedBaseDynamics, RollingDynamics  # noqa: E402
+from krang_dyn.ocp.problem import Plan, PlanTracker, Problem  # noqa: E402
 from krang_dyn.ocp.state import RollingState  # noqa: E402
 
 __all__ = [
@@ -33,6 +36,9 @@ __all__ = [
     "DifferentialActionModelRolling",
     "FixedBaseDynamics",
     "GroundMargins",
+    "Plan",
+    "PlanTracker",
+    "Problem",
     "RollingData",
     "RollingDynamics",
     "RollingState",

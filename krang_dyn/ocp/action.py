@@ -121,14 +121,9 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
             pin.computeJointJacobians(self.rolling_state.model, data.pinocchio, q)
         self.costs.calcDiff(data.costs, x, tau)
         c = data.costs
-        Lx, Lu, Lxx, Lxu, Luu = c.Lx.copy(), c.Lu.copy(), c.Lxx.copy(), c.Lxu.copy(), c.Luu.copy()
+        out = Lx, Lu, Lxx, Lxu, Luu = c.Lx.copy(), c.Lu.copy(), c.Lxx.copy(), c.Lxu.copy(), c.Luu.copy()
         for term, term_data in zip(self.terms, data.terms, strict=True):
-            gx, gu, hxx, hxu, huu = term.calc_diff(term_data, self, data, q, speeds, tau, terminal)
-            Lx += gx
-            Lu += gu
-            Lxx += hxx
-            Lxu += hxu
-            Luu += huu
+            term.calc_diff(term_data, self, data, q, speeds, tau, terminal, out)
         data.Lx[:] = Lx
         data.Lu[:] = Lu
         data.Lxx[:, :] = Lxx

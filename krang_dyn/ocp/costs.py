@@ -51,6 +51,8 @@ class RollingTerm:
 
     needs_com = False
     """Whether the action model must compute the centre of mass before :meth:`residual`."""
+    depends_on_torque = False
+    """Whether the residual depends on the torques (else ``Ru`` is zero and skipped)."""
 
     def __init__(self, activation: crocoddyl.ActivationModelAbstract, running: bool = True, terminal: bool = True):
         self.activation = activation
@@ -92,18 +94,25 @@ class RollingTerm:
         self.activation.calc(term_data, r)
         return float(term_data.a_value)
 
-    def calc_diff(self, term_data: Any, model, data, q, u, tau, terminal: bool):
-        """``(Lx, Lu, Lxx, Lxu, Luu)`` of the term at one node (after :meth:`calc`)."""
-        n, nu = model.dynamics.n_speeds, model.dynamics.n_torques
+    def calc_diff(self, term_data: Any, model, data, q, u, tau, terminal: bool, out) -> None:
+        """Add the term's ``(Lx, Lu, Lxx, Lxu, Luu)`` at one node to ``out`` (after :meth:`calc`).
+
+        The activations used here (Crocoddyl's weighted quadratic and quadratic barrier) have a
+        diagonal ``Arr``: the Hessian is ``(Rx^T * diag) Rx``.
+        """
         if not self.active(terminal):
-            return np.zeros(2 * n), np.zeros(nu), np.zeros((2 * n, 2 * n)), np.zeros((2 * n, nu)), np.zeros((nu, nu))
+            return
+        Lx, Lu, Lxx, Lxu, Luu = out
         Rx, Ru = self.jacobians(model, data, q, u, tau)
         self.activation.calcDiff(term_data, term_data.r)
-        Ar, Arr = term_data.Ar, term_data.Arr
-        if terminal:
-            Ru = np.zeros_like(Ru)
-        ArrRx, ArrRu = Arr @ Rx, Arr @ Ru
-        return Rx.T @ Ar, Ru.T @ Ar, Rx.T @ ArrRx, Rx.T @ ArrRu, Ru.T @ ArrRu
+        Ar, curvature = term_data.Ar, np.diagonal(term_data.Arr)
+        weighted = Rx.T * curvature
+        Lx += Rx.T @ Ar
+        Lxx += weighted @ Rx
+        if self.depends_on_torque and not terminal:
+            Lu += Ru.T @ Ar
+            Lxu += weighted @ Ru
+            Luu += (Ru.T * curvature) @ Ru
 
 
 class FrameTranslation(RollingTerm):
@@ -238,6 +247,8 @@ class GroundMargins(RollingTerm):
         mu: the friction coefficient the cone is drawn with.
     """
 
+    depends_on_torque = True
+
     def __init__(self, robot_dynamics, weight: float = 1.0, min_normal: float = 0.0, mu: float = 0.5) -> None:
         n_wheels = robot_dynamics.robot.n_wheels if robot_dynamics.robot is not None else 0
         if n_wheels == 0:
@@ -334,7 +345,7 @@ def state_regularization(state, reference, weights, running=True, terminal=True)
     return StateResidual(state, reference, crocoddyl.ActivationModelWeightedQuad(weights), running, terminal)
 
 
-def joint_limits(state, speeds, weight: float = 1.0) -> StateResidual:
+def joint_limits(state, speeds, weight: float = 1.0, margin: float = 0.0) -> StateResidual:
     """The joints' position limits: :class:`StateResidual` from the neutral under a weighted quadratic barrier.
 
     The residual is ``state.diff(x_neutral, x)``: on the speeds' own rows, each joint's angle
@@ -345,7 +356,10 @@ def joint_limits(state, speeds, weight: float = 1.0) -> StateResidual:
         state: the :class:`~krang_dyn.ocp.state.RollingState`.
         speeds: speed indices of the limited joints.
         weight: of every bounded row.
+        margin: how far inside each limit the barrier starts [rad or m] (a barrier is a
+            penalty: the plan may go slightly past where it starts).
     """
+    margin = checks.real(margin, "margin")
     model = state.model
     n = state.n_speeds
     reader = state.reader(state.q_reference)
@@ -356,7 +370,7 @@ def joint_limits(state, speeds, weight: float = 1.0) -> StateResidual:
         if model.nqs[joint] != model.nvs[joint]:  # a continuous joint: no limit
             continue
         qi = model.idx_qs[joint] + row - model.idx_vs[joint]
-        lower[k], upper[k] = model.lowerPositionLimit[qi], model.upperPositionLimit[qi]
+        lower[k], upper[k] = model.lowerPositionLimit[qi] + margin, model.upperPositionLimit[qi] - margin
         weights[k] = weight
     neutral = np.concatenate([pin.neutral(model), np.zeros(n)])
     activation = crocoddyl.ActivationModelWeightedQuadraticBarrier(crocoddyl.ActivationBounds(lower, upper), weights)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from krang_dyn.analysis.derivatives import forward_dynamics_derivatives
+from krang_dyn.analysis.derivatives import POSITION_STEP, SPEED_STEP, forward_dynamics_derivatives
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.model.robot import WheeledRobot
 
@@ -87,9 +87,37 @@ class RollingDynamics:
     def derivatives(
         self, q: np.ndarray, u: np.ndarray, tau: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(udot, d udot / d delta, d udot / d u, d udot / d tau)`` on the chart."""
-        d = forward_dynamics_derivatives(self.robot, q, u, tau)
-        return d.udot, d.d_ddelta, d.d_du, d.d_dtau
+        """``(udot, d udot / d delta, d udot / d u, d udot / d tau)`` on the chart.
+
+        A constant speed map: :func:`~krang_dyn.forward_dynamics_derivatives` (analytical).  The
+        general path: the same central differences as there (steps
+        :data:`~krang_dyn.analysis.derivatives.POSITION_STEP` along the chart,
+        :data:`~krang_dyn.analysis.derivatives.SPEED_STEP` in the speeds) but only the columns
+        the chart needs (not those along every coordinate), and ``d udot / d tau = A^{-1} B``
+        from the core's own terms (``udot`` is affine in ``tau``).
+        """
+        if self.constant_speed_map:
+            d = forward_dynamics_derivatives(self.robot, q, u, tau)
+            return d.udot, d.d_ddelta, d.d_du, d.d_dtau
+        core, n = self.robot.core, self.n_speeds
+        B = core.input_matrix(q)
+        udot = core.forward_dynamics(q, u, B @ tau)
+        d_ddelta = np.empty((n, n))
+        d_du = np.empty((n, n))
+        for k in range(n):
+            e = np.zeros(n)
+            e[k] = POSITION_STEP
+            ahead, behind = self.move(q, e), self.move(q, -e)
+            d_ddelta[:, k] = (
+                core.forward_dynamics(ahead, u, core.input_matrix(ahead) @ tau)
+                - core.forward_dynamics(behind, u, core.input_matrix(behind) @ tau)
+            ) / (2 * POSITION_STEP)
+            e[k] = SPEED_STEP
+            d_du[:, k] = (core.forward_dynamics(q, u + e, B @ tau) - core.forward_dynamics(q, u - e, B @ tau)) / (
+                2 * SPEED_STEP
+            )
+        d_dtau = np.column_stack([core.forward_dynamics(q, u, B[:, j] + B @ tau) - udot for j in range(self.n_torques)])
+        return udot, d_ddelta, d_du, d_dtau
 
     def contact_force_map(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The ground forces as ``D_udot udot + D_tau tau + d``, rows wheel-major (forward, lateral, normal)."""

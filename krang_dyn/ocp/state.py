@@ -49,6 +49,7 @@ class RollingState(crocoddyl.StateAbstract):
             self._reader = np.zeros((n, model.nv))
             self._reader[np.arange(n), self._rows] = 1.0
         self._identity = np.eye(2 * n)
+        self._last_jacobians: tuple[bytes, np.ndarray, np.ndarray] | None = None
 
     def reader(self, q: np.ndarray) -> np.ndarray:
         """``R``, shape ``(n_speeds, nv)``, ``R S(q) = I``: the chart displacement of a tangent one."""
@@ -106,19 +107,26 @@ class RollingState(crocoddyl.StateAbstract):
 
     def Jintegrate(self, x: np.ndarray, dx: np.ndarray, firstsecond: crocoddyl.Jcomponent = crocoddyl.Jcomponent.both):
         """``d integrate / d x`` and / or ``/ d dx``, each ``(2 n, 2 n)``, tangents at ``x`` and at the result."""
-        q, _ = self.split(x)
-        n = self.n_speeds
-        S = self.dynamics.speed_map(q)
-        v = S @ dx[:n]
-        q_next = q if self._rows is not None else self.dynamics.move(q, dx[:n])  # R is constant then
-        first = second = None
-        if firstsecond != crocoddyl.Jcomponent.second:
+        x, dx = np.asarray(x), np.asarray(dx)
+        key = x.tobytes() + dx.tobytes()
+        if self._last_jacobians is None or self._last_jacobians[0] != key:
+            # Crocoddyl's Euler step asks for both at the same point, in three calls
+            q, _ = self.split(x)
+            n = self.n_speeds
+            S = self.dynamics.speed_map(q)
+            v = S @ dx[:n]
+            q_next = q if self._rows is not None else self.dynamics.move(q, dx[:n])  # R is constant then
             first = self._identity.copy()
             first[:n, :n] = self._read(q_next, pin.dIntegrate(self.model, q, v, pin.ARG0)) @ S
-        if firstsecond != crocoddyl.Jcomponent.first:
             second = self._identity.copy()
             second[:n, :n] = self._read(q_next, pin.dIntegrate(self.model, q, v, pin.ARG1)) @ S
-        return _pick(firstsecond, first, second)
+            self._last_jacobians = (key, first, second)
+        _, first, second = self._last_jacobians
+        return _pick(
+            firstsecond,
+            None if firstsecond == crocoddyl.Jcomponent.second else first.copy(),
+            None if firstsecond == crocoddyl.Jcomponent.first else second.copy(),
+        )
 
     def JintegrateTransport(
         self, x: np.ndarray, dx: np.ndarray, Jin: np.ndarray, firstsecond: crocoddyl.Jcomponent

@@ -207,10 +207,14 @@ def test_negative_controls_fail_the_difference_check(krang_robot, krang_q0):
     assert check_against_differences(model, x, tau)["Lx"] > 100 * TOLERANCE
 
 
-def test_crocoddyl_euler_step_matches_differences(krang_robot, krang_q0):
-    """Crocoddyl's own IntegratedActionModelEuler on this model and state: Fx, Fu against differences of xnext."""
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_crocoddyls_integrators_match_differences(krang_robot, krang_q0, integrator):
+    """Crocoddyl's own Euler and RK4 steps on this model and state: Fx, Fu against differences of xnext."""
     model = full_model(krang_robot, krang_q0)
-    step = crocoddyl.IntegratedActionModelEuler(model, 0.02)
+    if integrator == "euler":
+        step = crocoddyl.IntegratedActionModelEuler(model, 0.02)
+    else:
+        step = crocoddyl.IntegratedActionModelRK(model, crocoddyl.RKType.four, 0.02)
     state = model.rolling_state
     n = state.n_speeds
     # joint speeds and torques only: the base stays on the chart (see krang_dyn.ocp.state)
@@ -231,7 +235,6 @@ def test_crocoddyl_euler_step_matches_differences(krang_robot, krang_q0):
     Fu = differences(lambda t: next_state(x, t), tau, model.nu, 1e-3, lambda t, e: t + e)
     assert np.abs(Fx - data.Fx).max() < 1e-5 * np.abs(Fx).max()
     assert np.abs(Fu - data.Fu).max() < 1e-5 * np.abs(Fu).max()
-    assert data.cost == pytest.approx(0.02 * model.createData().cost or data.cost)
 
 
 def test_crocoddyl_numdiff_agrees(krang_robot, krang_q0):
