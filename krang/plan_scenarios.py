@@ -18,9 +18,9 @@ from Pinocchio's forward kinematics on the simulated configurations.
 
 The replay holds the last knot for half a second past the horizon (a balance controller about
 it, :class:`krang_dyn.ocp.PlanTracker`); the final figures are at the end of that, and the drive
-also reports them at the horizon (the plan's own tracking).  The figures also say how long the solve took (``solve_time`` [s], ``iterations``) and how far the
-plant strayed from the plan (``tracking_error``: the base position's largest distance from the
-plan's at the knots [m]).
+also reports them at the horizon (the plan's own tracking).  The figures also say how long the
+solve took (``solve_time`` [s], ``iterations``) and how far the plant strayed from the plan
+(``tracking_error``: the base position's largest distance from the plan's at the knots [m]).
 """
 
 from __future__ import annotations
