@@ -10,16 +10,15 @@ from Pinocchio's forward kinematics on the simulated configurations.
   :data:`HEADING_TOLERANCE`, no event.
 * ``reach``: Krang's left hand to a point :data:`REACH_AHEAD` ahead of the axle at
   :data:`REACH_HEIGHT` (the base must roll, the torso lean); goals: the hand within
-  :data:`HAND_TOLERANCE`, no event.
+  :data:`HAND_TOLERANCE`, no event.  Euler knots (a quarter of RK4's cost: the solve takes
+  some 200 iterations); the hold at the end brings the plant to the plan's last knot.
 * ``upkie-crouch``: Upkie rolls :data:`UPKIE_DISTANCE` while its root link goes
   :data:`CROUCH` down (at mid-horizon) and back up; goals: the root's final height within
   :data:`HEIGHT_TOLERANCE` of the start, its lowest within the same of the crouch, the base
   within :data:`POSITION_TOLERANCE` of the goal, no event.
 
-The replay holds the last knot for half a second past the horizon (a balance controller about
-it, :class:`krang_dyn.ocp.PlanTracker`); the final figures are at the end of that, and the drive
-also reports them at the horizon (the plan's own tracking).  The figures also say how long the
-solve took (``solve_time`` [s], ``iterations``) and how far the plant strayed from the plan
+The replay is the plan's horizon (the final figures are at its last knot).  The figures also say
+how long the solve took (``solve_time`` [s], ``iterations``) and how far the plant strayed from the plan
 (``tracking_error``: the base position's largest distance from the plan's at the knots [m]).
 """
 
@@ -51,6 +50,8 @@ HAND_TOLERANCE = 0.01
 UPKIE_DISTANCE = 1.0
 CROUCH = 0.05
 UPKIE_HORIZON = 4.0
+UPKIE_KNOT = 0.05
+"""Upkie's knots [s]: its derivatives are central differences (some 50 dynamics evaluations a knot)."""
 HEIGHT_TOLERANCE = 0.01
 
 
@@ -89,12 +90,9 @@ def drive(short: bool = False) -> Outcome:
     result = plan.replay(dt=DT)
     base = _base_position(robot, result.q)
     heading = robot.coordinate_series(result.q)[:, robot.coordinate_names.index(robot.heading_coordinate)]
-    at_horizon = int(np.searchsorted(result.t, plan.t[-1] - 1e-9))
     figures = {
         "position_error": float(np.linalg.norm(base[-1] - (distance, 0.0))),
         "heading_error": float(abs(heading[-1])),
-        "position_error_at_horizon": float(np.linalg.norm(base[at_horizon] - (distance, 0.0))),
-        "heading_error_at_horizon": float(abs(heading[at_horizon])),
         **_common(robot, plan, result),
     }
     passed = bool(
@@ -116,7 +114,7 @@ def reach(short: bool = False) -> Outcome:
     hand = frame_position(robot, q0[None], "left_ee")[0]
     axle = robot.coordinate(q0, "x0")
     target = np.array([axle + REACH_AHEAD, hand[1], REACH_HEIGHT])
-    problem = ocp.Problem(robot, q0, horizon=REACH_HORIZON, dt=KNOT)
+    problem = ocp.Problem(robot, q0, horizon=REACH_HORIZON, dt=KNOT, integrator="euler")
     problem.reach("left_ee", target)
     plan = problem.solve(max_iterations=200)
     result = plan.replay(dt=DT)
@@ -145,7 +143,7 @@ def upkie_crouch(short: bool = False) -> Outcome:
     x0 = robot.coordinate(q0, robot.position_coordinates[0])
     horizon = UPKIE_HORIZON / 2 if short else UPKIE_HORIZON
     distance = UPKIE_DISTANCE / 2 if short else UPKIE_DISTANCE
-    problem = ocp.Problem(robot, q0, horizon=horizon, dt=KNOT)
+    problem = ocp.Problem(robot, q0, horizon=horizon, dt=UPKIE_KNOT, integrator="euler")
     problem.drive_to(x=x0 + distance, y=robot.coordinate(q0, robot.position_coordinates[1]), heading=None)
     problem.base_height(start_height - CROUCH, at=horizon / 2)
     problem.base_height(start_height)

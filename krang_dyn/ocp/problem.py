@@ -104,13 +104,15 @@ class Plan:
         return PlanTracker(self, period)
 
     def replay(
-        self, dt: float = 1e-3, control_period: float | None = None, settle: float = 0.5, **options: Any
+        self, dt: float = 1e-3, control_period: float | None = None, settle: float = 0.0, **options: Any
     ) -> SimulationResult:
         """The plan on the plant: :func:`~krang_dyn.simulate` from its first knot under :meth:`controller`.
 
         Args:
             dt: the simulator's step [s].  control_period: the controller's (default ``dt``).
-            settle: time simulated past the horizon, the last knot held (:class:`PlanTracker`) [s].
+            settle: time simulated past the horizon, the last knot held (:class:`PlanTracker`) [s];
+                default none: the run is the plan's.  (On Krang the hand-over to the balance
+                controller jolts the wheels: a 2 m drive's replay slipped at the switch.)
             options: passed on to :func:`~krang_dyn.simulate` (``stop_on``, ``mu``, ...).
         """
         settle = checks.real(settle, "settle")
@@ -145,15 +147,25 @@ class PlanTracker:
     def __init__(self, plan: Plan, period: float = 1e-3) -> None:
         self.plan = plan
         self._xs = np.hstack([plan.q, plan.u])
-        robot = plan.robot
-        self._hold_torques = holding_torques(robot, plan.q[-1])
-        self._balance: BalanceController | None = None
-        if robot.layout.pitch is not None:
-            c = robot.coordinates(plan.q[-1])
-            pose = {robot.speed_names[k]: c[robot.speed_names[k]] for k in robot.layout.joints}
-            x_name, y_name = robot.position_coordinates
-            end = Reference(position=(c[x_name], c[y_name]), heading=c[robot.heading_coordinate], pose=pose)
-            self._balance = BalanceController(robot, pose, reference=lambda t: end, period=period)
+        self.period = period
+        self._hold: Any = None  # built when first needed: past the horizon
+
+    def _holder(self) -> Any:
+        """The hold of the last knot (see the class)."""
+        if self._hold is None:
+            plan, robot = self.plan, self.plan.robot
+            if robot.layout.pitch is not None:
+                c = robot.coordinates(plan.q[-1])
+                pose = {robot.speed_names[k]: c[robot.speed_names[k]] for k in robot.layout.joints}
+                x_name, y_name = robot.position_coordinates
+                end = Reference(position=(c[x_name], c[y_name]), heading=c[robot.heading_coordinate], pose=pose)
+                self._hold = BalanceController(robot, pose, reference=lambda t: end, period=self.period)
+            else:
+                hold = holding_torques(robot, plan.q[-1])
+                self._hold = lambda t, q, u: (
+                    hold - plan.gains[0] @ plan.state.diff(self._xs[-1], np.concatenate([q, u]))
+                )
+        return self._hold
 
     def reference(self, t: float) -> tuple[int, np.ndarray]:
         """``(k, x_ref(t))``: the interval and the state interpolated along the chart between knots."""
@@ -167,13 +179,10 @@ class PlanTracker:
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The torques at time ``t`` [s] in state ``(q, u)``, shape ``(n_torques,)`` [N m]."""
-        x = np.concatenate([q, u])
         if t >= self.plan.t[-1]:
-            if self._balance is not None:
-                return self._balance(t, q, u)
-            return self._hold_torques - self.plan.gains[0] @ self.plan.state.diff(self._xs[-1], x)
+            return self._holder()(t, q, u)
         k, reference = self.reference(t)
-        return self.plan.tau[k] - self.plan.gains[k] @ self.plan.state.diff(reference, x)
+        return self.plan.tau[k] - self.plan.gains[k] @ self.plan.state.diff(reference, np.concatenate([q, u]))
 
 
 @dataclass

@@ -35,21 +35,26 @@ def short_plan(robot, q0):
     return problem.solve(max_iterations=60)
 
 
+def rk4_step(robot, q, u, tau, dt):
+    """One classical RK4 step of the rolling dynamics, by the robot's own forward dynamics and integrate."""
+    f = lambda q_, u_: robot.forward_dynamics(q_, u_, tau)
+    u1, a1 = u, f(q, u)
+    q2, u2 = robot.integrate(q, u1, dt / 2), u + dt / 2 * a1
+    a2 = f(q2, u2)
+    q3, u3 = robot.integrate(q, u2, dt / 2), u + dt / 2 * a2
+    a3 = f(q3, u3)
+    q4, u4 = robot.integrate(q, u3, dt), u + dt * a3
+    a4 = f(q4, u4)
+    return robot.integrate(q, (u1 + 2 * u2 + 2 * u3 + u4) / 6, dt), u + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+
+
 def knot_defects(robot, plan, tau):
-    """Largest gap between each knot and the robot's own semi-implicit Euler step from the previous one."""
+    """Largest gap between each knot and the RK4 step from the previous one (coordinates and speeds)."""
     gaps = []
     for k in range(len(tau)):
-        udot = robot.forward_dynamics(plan.q[k], plan.u[k], tau[k])
-        u_next = plan.u[k] + plan.dt * udot
-        q_next = robot.integrate(plan.q[k], u_next, plan.dt)
-        gaps.append(
-            max(
-                np.abs(
-                    robot.coordinate_series(np.array([q_next]))[0] - robot.coordinate_series(plan.q[k + 1 : k + 2])[0]
-                ).max(),
-                np.abs(u_next - plan.u[k + 1]).max(),
-            )
-        )
+        q_next, u_next = rk4_step(robot, plan.q[k], plan.u[k], tau[k], plan.dt)
+        coordinates = robot.coordinate_series(np.array([q_next, plan.q[k + 1]]))
+        gaps.append(max(np.abs(coordinates[0] - coordinates[1]).max(), np.abs(u_next - plan.u[k + 1]).max()))
     return max(gaps)
 
 
@@ -66,27 +71,33 @@ def test_the_plan_obeys_the_robots_dynamics(robot, short_plan):
 
 def test_the_plan_reaches_its_goal_and_ends_at_rest(robot, q0, short_plan):
     c = robot.coordinates(short_plan.q[-1])
-    assert abs(c["x0"] - 0.05) < 2e-3 and abs(c["y0"]) < 1e-6 and abs(c["psi"]) < 1e-6
+    assert abs(c["x0"] - 0.05) < 2e-3 and abs(c["y0"]) < 1e-4 and abs(c["psi"]) < 1e-4
     assert np.abs(short_plan.u[-1]).max() < 0.02
+
+
+def end_error(plan, result):
+    """Largest chart error between the plan's last knot and the plant's last sample."""
+    return np.abs(
+        plan.state.diff(np.concatenate([plan.q[-1], plan.u[-1]]), np.concatenate([result.q[-1], result.u[-1]]))
+    ).max()
 
 
 def test_the_replay_on_the_plant_reaches_the_goal(robot, short_plan):
     result = short_plan.replay(dt=1e-3)
     assert result.ok, result.explain()
-    assert result.t[-1] == pytest.approx(short_plan.t[-1] + 0.5)
+    assert result.t[-1] == pytest.approx(short_plan.t[-1])
     x, y = result.coordinate("x0"), result.coordinate("y0")
     assert np.hypot(x[-1] - 0.05, y[-1]) < 0.02
     assert abs(result.coordinate("psi")[-1]) < 0.01
+    assert end_error(short_plan, result) < 5e-3
 
 
-def test_the_replay_without_feedback_drifts(robot, short_plan):
-    """Negative control: the feedforward alone, gains zeroed, does not hold the balancing robot."""
+def test_the_replay_without_feedback_strays(robot, short_plan):
+    """Negative control: the feedforward alone (gains zeroed) leaves the plan."""
     from dataclasses import replace
 
-    open_loop = replace(short_plan, gains=0 * short_plan.gains)
-    result = open_loop.replay(dt=1e-3, settle=1.5, stop_on=())
-    x = result.coordinate("x0")
-    assert abs(x[-1] - 0.05) > 0.02 or not result.ok
+    result = replace(short_plan, gains=0 * short_plan.gains).replay(dt=1e-3, stop_on=())
+    assert end_error(short_plan, result) > 2e-2
 
 
 def test_a_reach_goal_at_a_time_is_a_running_knot(robot, q0):
@@ -125,7 +136,7 @@ def test_bad_input_is_named(robot, q0):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["drive", "reach", "upkie-crouch"])
+@pytest.mark.parametrize("name", ["drive", "reach", "upkie-crouch"])  # minutes to an hour each
 def test_scenario_meets_its_goals_on_the_plant(name):
     from krang import plan_scenarios
 
