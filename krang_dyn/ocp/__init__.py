@@ -4,6 +4,8 @@
 * :mod:`krang_dyn.ocp.state`: :class:`RollingState`, the Crocoddyl state ``(q, u)``.
 * :mod:`krang_dyn.ocp.action`: :class:`DifferentialActionModelRolling`, Crocoddyl's differential
   action model of the robot, with Crocoddyl's costs and the rolling model's (:mod:`krang_dyn.ocp.costs`).
+* :mod:`krang_dyn.ocp.problem`: :class:`Problem` (goals by name, solved by FDDP) and :class:`Plan`
+  (knots, torques, Riccati gains; ``replay()`` on the plant).
 * :mod:`krang_dyn.ocp.mpc`: :class:`MPC`, receding-horizon balance control within the motors' limits.
 """
 
@@ -26,6 +28,7 @@ from krang_dyn.ocp.costs import (  # noqa: E402
 )
 from krang_dyn.ocp.dynamics import FixedBaseDynamics, RollingDynamics  # noqa: E402
 from krang_dyn.ocp.mpc import MPC, Weights  # noqa: E402
+from krang_dyn.ocp.problem import Plan, PlanTracker, Problem  # noqa: E402
 from krang_dyn.ocp.state import RollingState  # noqa: E402
 
 __all__ = [
@@ -36,6 +39,9 @@ __all__ = [
     "FixedBaseDynamics",
     "GroundMargins",
     "MPC",
+    "Plan",
+    "PlanTracker",
+    "Problem",
     "RollingData",
     "RollingDynamics",
     "RollingState",
