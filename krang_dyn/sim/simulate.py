@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Collection, Mapping, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -41,11 +42,20 @@ from krang_dyn.sim.events import (
     Event,
     FallWatch,
     JointLimitWatch,
+    Watches,
     contact_loss,
     divergence,
     wheel_labels,
 )
-from krang_dyn.sim.integrators import ContactLoss, Dynamics, WrenchFunction, adaptive_step, constrain, rk4_step
+from krang_dyn.sim.integrators import (
+    ContactLoss,
+    Dynamics,
+    WrenchFunction,
+    adaptive_step,
+    constrain,
+    plain_rk4_step,
+    rk4_step,
+)
 from krang_dyn.sim.recording import Recorder
 from krang_dyn.sim.result import SimulationResult
 
@@ -59,6 +69,11 @@ DEFAULT_MAX_PITCH = math.pi / 2
 """Default pitch bound of a ``fall`` [rad]: the body lying flat."""
 DEFAULT_MAX_SPEED = 1e3
 """Default speed beyond which a run has ``diverged`` [m/s or rad/s]."""
+DEFAULT_DT = 1e-3
+"""Step [s] of ``simulate(..., dt=None)`` without a control period or a controller's ``period``."""
+CONTROL_PERIOD_STEP_ERROR = 1e-9
+"""Bound [m] on the distance of Krang's balanced 2 s drive stepped at its 2 ms control period (or at
+1 ms) from a tight adaptive run of the same (``tests/sim/test_stepping.py``)."""
 GROUND_TOLERANCE = 1e-9
 """Largest contact height [m] of a starting configuration (``robot.on_ground`` leaves 1e-12)."""
 
@@ -68,7 +83,7 @@ def simulate(
     q0: np.ndarray,
     u0: np.ndarray | None = None,
     duration: float = 1.0,
-    dt: float = 1e-3,
+    dt: float | None = 1e-3,
     controller: Controller | None = None,
     control_period: float | None = None,
     wrenches: Mapping[str, WrenchFunction] | None = None,
@@ -94,7 +109,14 @@ def simulate(
         duration: simulated time [s], > 0.  The last step is shortened if
             ``duration`` is not a multiple of ``dt``, so the run ends at ``duration``.
         dt: step (``"rk4"``) or sample interval (``"adaptive"``) [s], > 0; also the
-            recording interval.
+            recording interval.  ``None``: the control period (``control_period``, else the
+            controller's ``period``, else :data:`DEFAULT_DT`): one RK4 step per held torque (no
+            step straddles a change of it).  Krang's balance controller at 2 ms driving to
+            0.5 m/s and turning for 2 s stays within :data:`CONTROL_PERIOD_STEP_ERROR` of a
+            tight adaptive run (``tests/sim/test_stepping.py``; measured 1.9e-11 m, 2.5e-11 m
+            with 1 ms steps) at half the cost of 1 ms steps.  A wrench that switches within a
+            control period (a push) is sampled at the stages: there the error is first order in
+            the step, 9.5e-5 m at 2 ms against 4.7e-5 m at 1 ms for the README's push.
         controller: ``(t, q, u) -> tau``; default: no torques.
         control_period: hold interval of the controller [s], a multiple of ``dt``;
             default the controller's own ``period`` attribute if it has one, else ``dt``.
@@ -128,64 +150,47 @@ def simulate(
     """
     if not isinstance(robot, WheeledRobot):
         raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
-    q = robot.check_configuration(q0, "q0").copy()
-    try:
-        heights = robot.contact_heights(q)
-    except RollingContactError as error:
-        raise InvalidInputError("q0", "a configuration with every wheel on the ground", str(error)) from None
-    if np.abs(heights).max() > GROUND_TOLERANCE:
-        raise InvalidInputError(
-            "q0",
-            f"every wheel on the ground (contact heights within {GROUND_TOLERANCE} m; robot.on_ground puts them there)",
-            f"contact heights {heights.tolist()} m",
-        )
+    q = start_configuration(robot, q0, "q0")
     u = np.zeros(robot.n_speeds) if u0 is None else checks.vector(u0, robot.n_speeds, "u0").copy()
-    duration = checks.positive(duration, "duration")
-    dt = checks.positive(dt, "dt")
     checks.choice(method, ("rk4", "adaptive"), "method")
     if controller is not None and not callable(controller):
         raise InvalidTypeError("controller", "a callable (t, q, u) -> tau", type(controller).__name__)
-    if control_period is None:
-        control_period = getattr(controller, "period", None) or dt
-    control_period = checks.positive(control_period, "control_period")
-    hold = round(control_period / dt)
-    if hold < 1 or abs(hold * dt - control_period) > 1e-9 * control_period:
-        raise InvalidInputError("control_period", f"a positive multiple of dt = {dt}", control_period)
+    options = run_options(
+        robot,
+        duration,
+        dt,
+        getattr(controller, "period", None),
+        control_period,
+        mu,
+        limit_tolerance,
+        stop_on,
+        max_pitch,
+        max_speed,
+    )
+    duration, hold, mu, limit_tolerance, stopping, max_pitch, max_speed, times = options
     wrench_functions = _wrench_functions(robot, wrenches)
     environment = _environment(environment)
-    mu = checks.positive(mu, "mu")
-    limit_tolerance = checks.real(limit_tolerance, "limit_tolerance")
-    if limit_tolerance < 0:
-        raise InvalidInputError("limit_tolerance", "a number >= 0", limit_tolerance)
-    max_pitch, max_speed = checks.positive(max_pitch, "max_pitch"), checks.positive(max_speed, "max_speed")
-    stopping = _stop_kinds(stop_on)
     rtol, atol = checks.positive(rtol, "rtol"), checks.positive(atol, "atol")
     saturation = None if torque_limits is None else actuators.torque_limits(robot, torque_limits)
     if progress is not None and not isinstance(progress, bool):
         raise InvalidTypeError("progress", "True, False or None", type(progress).__name__)
-    times = _sample_times(duration, dt)
 
     dynamics = Dynamics(robot, wrench_functions, environment)
-    recorder = Recorder(robot, len(times))
+    recorder = watched_recorder(robot, options)
     labels = wheel_labels(robot)
-    contact, fall = ContactWatch(mu, labels), FallWatch(max_pitch)
-    limits = JointLimitWatch(robot, limit_tolerance)
-    events: list[Event] = []
+    events = recorder.events
     work = external_work = drift = 0.0
     steps = len(times) - 1
     bar = None
     start = time.perf_counter()
     zero_tau = np.zeros(robot.n_torques)
+    plain = method == "rk4" and dynamics.plain
+    limit = max_speed * max_speed
 
-    def watch(t_before: float, t_now: float, q_now: np.ndarray) -> bool:
-        """Test the sample just recorded; ``True`` if an event stops the run."""
-        found = contact.check(t_before, t_now, recorder.sample_forces)
-        found += fall.check(t_before, t_now, recorder.sample_pitch, recorder.sample_lowest)
-        found += limits.check(t_before, t_now, q_now)
-        if not found:  # nearly every sample
-            return False
-        events.extend(sorted(found, key=lambda e: e.t))
-        return any(e.kind in stopping for e in found)
+    def end(event: Event) -> None:
+        """End the run with ``event`` (found while stepping), unless a sample before it already ended it."""
+        if not recorder.flush():
+            events.append(event)
 
     sample_times = times.tolist()  # Python floats: the loop's time arithmetic is cheaper on them
     try:
@@ -193,7 +198,7 @@ def simulate(
             t = sample_times[i]
             if i < steps and i % hold == 0:
                 tau = zero_tau if controller is None else controller(t, q.copy(), u.copy())
-                tau = _checked_torques(tau, robot.n_torques, t)
+                tau = checked_torques(tau, robot.n_torques, t)
                 dynamics.set_torques(tau if saturation is None else actuators.saturate(tau, saturation))
             try:
                 stage = dynamics(t, q, u)
@@ -202,24 +207,29 @@ def simulate(
                     raise InvalidInputError(
                         "u0", "speeds at which ideal rolling has a finite-force solution from q0", str(loss.error)
                     ) from None
-                events.append(contact_loss(loss.t, loss.error, labels))
+                end(contact_loss(loss.t, loss.error, labels))
                 break
-            recorder.record(t, q, u, dynamics.tau, stage, work, external_work, drift)
-            if watch(sample_times[i - 1] if i else t, t, q) or i == steps:
+            if recorder.push(t, q, u, dynamics.tau, stage, work, external_work, drift) or i == steps:
                 break
             h = sample_times[i + 1] - t
             try:
-                if method == "rk4":
+                if plain:
+                    q_next, u_next, dw = plain_rk4_step(dynamics, q, u, h, stage)
+                    de = 0.0
+                elif method == "rk4":
                     q_next, u_next, dw, de, _ = rk4_step(dynamics, t, q, u, h, first=stage)
                 else:
                     q_next, u_next, dw, de = adaptive_step(dynamics, t, q, u, h, adaptive_method, rtol, atol)
-                diverged = divergence(sample_times[i + 1], q_next, u_next, max_speed)
-                if diverged is not None:  # keep the last finite sample; nothing non-finite reaches a check
-                    events.append(diverged)
-                    break
-                q_next, u_next, drift = constrain(dynamics, t + h, q_next, u_next)
+                speed_squared = u_next.dot(u_next)  # the divergence test, cheap where nothing diverges
+                if not (speed_squared <= limit and math.isfinite(q_next.dot(q_next))):
+                    diverged = divergence(sample_times[i + 1], q_next, u_next, max_speed)
+                    if diverged is not None:  # keep the last finite sample; nothing non-finite reaches a check
+                        end(diverged)
+                        break
+                if not plain:
+                    q_next, u_next, drift = constrain(dynamics, t + h, q_next, u_next)
             except ContactLoss as loss:
-                events.append(contact_loss(loss.t, loss.error, labels))
+                end(contact_loss(loss.t, loss.error, labels))
                 break
             q, u = q_next, u_next
             work += dw
@@ -250,7 +260,94 @@ def _sample_times(duration: float, dt: float) -> np.ndarray:
     return np.append(np.arange(full + 1) * dt, duration)
 
 
-def _checked_torques(tau, n: int, t: float) -> np.ndarray:
+class RunOptions(NamedTuple):
+    """The checked options of a run (:func:`run_options`)."""
+
+    duration: float
+    hold: int
+    mu: float
+    limit_tolerance: float
+    stopping: frozenset[str]
+    max_pitch: float
+    max_speed: float
+    times: np.ndarray
+
+
+def run_options(
+    robot: WheeledRobot,
+    duration,
+    dt,
+    controller_period,
+    control_period,
+    mu,
+    limit_tolerance,
+    stop_on,
+    max_pitch,
+    max_speed,
+) -> RunOptions:
+    """Check the options :func:`simulate` and :func:`~krang_dyn.sim.batch.simulate_batch` share.
+
+    ``controller_period``: the controller's ``period`` attribute, or None.  ``hold`` is the
+    number of steps a torque is held; ``times`` the sample times.
+    """
+    duration = checks.positive(duration, "duration")
+    if dt is None:  # one step per control period
+        dt = control_period if control_period is not None else controller_period or DEFAULT_DT
+    dt = checks.positive(dt, "dt")
+    if control_period is None:
+        control_period = controller_period or dt
+    control_period = checks.positive(control_period, "control_period")
+    hold = round(control_period / dt)
+    if hold < 1 or abs(hold * dt - control_period) > 1e-9 * control_period:
+        raise InvalidInputError("control_period", f"a positive multiple of dt = {dt}", control_period)
+    mu = checks.positive(mu, "mu")
+    limit_tolerance = checks.real(limit_tolerance, "limit_tolerance")
+    if limit_tolerance < 0:
+        raise InvalidInputError("limit_tolerance", "a number >= 0", limit_tolerance)
+    max_pitch, max_speed = checks.positive(max_pitch, "max_pitch"), checks.positive(max_speed, "max_speed")
+    stopping = _stop_kinds(stop_on)
+    return RunOptions(duration, hold, mu, limit_tolerance, stopping, max_pitch, max_speed, _sample_times(duration, dt))
+
+
+def start_configuration(robot: WheeledRobot, q0, name: str) -> np.ndarray:
+    """``q0`` checked (every wheel on the ground), a copy.
+
+    Raises:
+        InvalidInputError: a configuration whose wheels are off the ground, or where they have no contact.
+    """
+    q = robot.check_configuration(q0, name).copy()
+    try:
+        heights = robot.contact_heights(q)
+    except RollingContactError as error:
+        raise InvalidInputError(name, "a configuration with every wheel on the ground", str(error)) from None
+    if np.abs(heights).max() > GROUND_TOLERANCE:
+        raise InvalidInputError(
+            name,
+            f"every wheel on the ground (contact heights within {GROUND_TOLERANCE} m; robot.on_ground puts them there)",
+            f"contact heights {heights.tolist()} m",
+        )
+    return q
+
+
+def watched_recorder(robot: WheeledRobot, options: RunOptions) -> Recorder:
+    """A :class:`Recorder` for ``options.times`` with every watch of a run."""
+    recorder = Recorder(robot, len(options.times))
+    recorder.watches = Watches(
+        ContactWatch(options.mu, wheel_labels(robot)),
+        FallWatch(options.max_pitch),
+        JointLimitWatch(robot, options.limit_tolerance),
+        options.stopping,
+        recorder.pitch,
+    )
+    return recorder
+
+
+def checked_torques(tau, n: int, t: float) -> np.ndarray:
+    """A controller's output ``tau`` at time ``t`` as a fresh float64 array of shape ``(n,)``.
+
+    Raises:
+        InvalidInputError, InvalidTypeError: of the wrong shape, type or value (with the time).
+    """
     if type(tau) is np.ndarray and tau.shape == (n,) and tau.dtype == np.float64 and math.isfinite(tau.dot(tau)):
         return tau.copy()
     try:
