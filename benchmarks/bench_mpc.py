@@ -8,7 +8,9 @@ box-FDDP iteration warm-started from the previous step's solution shifted by one
 the states of a recorded push recovery (every call the next state, 20 ms later).  Two planning
 models: Krang with its arms locked (``light``, the model of ``docs/mpc-push-recovery.md``) and
 the whole Krang (``full``, 19 speeds).  The floor: ``forward_dynamics_derivatives`` of the whole
-Krang at the benchmarks' seeded states (:func:`workloads.pool`).  Each round times a batch of
+Krang at the benchmarks' seeded states (:func:`workloads.pool`).  Also one knot (``calc`` +
+``calcDiff`` of Crocoddyl's Euler step of the MPC's model) against ``forward_dynamics_derivatives``
+of the planning model at the same states.  Each round times a batch of
 both, one right after the other (:class:`interleave.Runner`); the ratio's median over the
 rounds and each call's median absolute time are written to ``benchmarks/mpc_last.json``, with
 the load average before and after (the machine's cores are shared).
@@ -69,6 +71,32 @@ def _step(robot, limits, model, states):
     return step
 
 
+def _knot(robot, limits, model, states):
+    """One knot's ``calc`` + ``calcDiff`` and the planning model's derivatives, at the run's states in turn."""
+    mpc = MPC(robot, HOME, torque_limits=limits, model=model)
+    knot = mpc.problem.runningModels[0]
+    data = knot.createData()
+    planned = mpc.model
+    points = [
+        (mpc.state(q, u), mpc._map.q(q), u[mpc._map.speeds], mpc.equilibrium.torques + 0.1 * k)
+        for k, (_, q, u) in enumerate(states)
+    ]
+    position = [-1, -1]
+
+    def calc_and_diff() -> None:
+        position[0] = (position[0] + 1) % len(points)
+        x, _, _, tau = points[position[0]]
+        knot.calc(data, x, tau)
+        knot.calcDiff(data, x, tau)
+
+    def derivatives() -> None:
+        position[1] = (position[1] + 1) % len(points)
+        _, q, u, tau = points[position[1]]
+        forward_dynamics_derivatives(planned, q, u, tau)
+
+    return calc_and_diff, derivatives
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=20)
@@ -99,6 +127,20 @@ def main() -> None:
             f"{name}: one MPC step = {report[name]['ratio_median']:.0f} x forward_dynamics_derivatives "
             f"(rounds {min(ratios):.0f}-{max(ratios):.0f}); {report[name]['mpc_step_ms']:.1f} ms against "
             f"{times['derivatives']:.0f} us"
+        )
+    for name, model in (("light", planning_model()), ("full", None)):
+        calc_and_diff, derivatives_there = _knot(robot, limits, model, states)
+        runner = Runner({f"knot_{name}": calc_and_diff}, {f"derivatives_{name}": derivatives_there})
+        ratios = [runner.round() for _ in range(args.rounds)]
+        times = runner.median_times_us()
+        report[f"knot_{name}"] = {
+            "ratio_median": float(np.median(ratios)),
+            "knot_us": times[f"knot_{name}"],
+            "derivatives_us": times[f"derivatives_{name}"],
+        }
+        print(
+            f"{name}: one knot's calc + calcDiff = {np.median(ratios):.2f} x its model's "
+            f"forward_dynamics_derivatives ({times[f'knot_{name}']:.0f} us against {times[f'derivatives_{name}']:.0f} us)"
         )
     report["load_average"] = {"before": load_before, "after": os.getloadavg()}
     report["cpu_count"] = os.cpu_count()

@@ -21,6 +21,8 @@ forward dynamics :math:`\dot u = f(q(\delta), u, \tau)` by semi-implicit Euler o
 :math:`\dot\delta = u` is exact for the heading and every joint; for the forward entry it is
 the distance rolled, which the dynamics do not depend on (level ground), so it is the cost's
 reading of the position, as :class:`~krang_dyn.control.balance.BalanceController` reads it.
+(On a robot whose speed map moves with its configuration, :math:`\dot\delta = u` is the chart's
+first order; measured here on Krang only.)
 
 The plan may be made on a lighter model of the same robot (``model``: the same URDF with some
 joints locked at the pose, e.g. Krang's arms): its speeds and torques are the robot's of the same
@@ -105,7 +107,11 @@ class MPC:
             ``robot``'s; the rest of ``robot``'s joints are held by PD and gravity compensation.
 
     Attributes:
-        equilibrium: of ``pose``, on ``model``.  dt: knot interval [s].  solver: the ``crocoddyl.SolverBoxFDDP``.
+        period: the re-solve interval [s]; :func:`~krang_dyn.sim.simulate.simulate` holds the
+            torques that long unless given a shorter ``control_period`` (the feedback's rate).
+        model: the planning robot.  limits: the torque limits, shape ``(n_torques,)`` [N m].
+        equilibrium: of ``pose``, on ``model``.  dt: knot interval [s].
+        problem, solver: the ``crocoddyl.ShootingProblem`` and its ``crocoddyl.SolverBoxFDDP``.
         lqr: the terminal model's :class:`~krang_dyn.control.lqr.DiscreteLQR`.
         solves: re-solves so far.  last_solve: time of the last one [s].
     """
