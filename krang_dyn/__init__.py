@@ -50,6 +50,7 @@ from krang_dyn.model.loader import load_robot
 from krang_dyn.model.payload import with_payload
 from krang_dyn.model.robot import InverseDynamics, WheeledRobot
 from krang_dyn.model.summary import summary
+from krang_dyn.sim.actuators import effort_limits
 from krang_dyn.sim.batch import simulate_batch
 from krang_dyn.sim.environment import EnvironmentElement, Wall
 from krang_dyn.sim.events import EVENT_KINDS, Event
@@ -158,6 +159,7 @@ __all__ = [
     "Wall",
     "WheeledRobot",
     "balance_verdict",
+    "effort_limits",
     "evaluate",
     "export_html",
     "failure_verdict",

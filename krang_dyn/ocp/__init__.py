@@ -6,6 +6,7 @@
   action model of the robot, with Crocoddyl's costs and the rolling model's (:mod:`krang_dyn.ocp.costs`).
 * :mod:`krang_dyn.ocp.problem`: :class:`Problem` (goals by name, solved by FDDP) and :class:`Plan`
   (knots, torques, Riccati gains; ``replay()`` on the plant).
+* :mod:`krang_dyn.ocp.mpc`: :class:`MPC`, receding-horizon balance control within the motors' limits.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from krang_dyn.ocp.costs import (  # noqa: E402
     state_regularization,
 )
 from krang_dyn.ocp.dynamics import FixedBaseDynamics, RollingDynamics  # noqa: E402
+from krang_dyn.ocp.mpc import MPC, Weights  # noqa: E402
 from krang_dyn.ocp.problem import Plan, PlanTracker, Problem  # noqa: E402
 from krang_dyn.ocp.state import RollingState  # noqa: E402
 
@@ -36,6 +38,7 @@ __all__ = [
     "DifferentialActionModelRolling",
     "FixedBaseDynamics",
     "GroundMargins",
+    "MPC",
     "Plan",
     "PlanTracker",
     "Problem",
@@ -44,6 +47,7 @@ __all__ = [
     "RollingState",
     "RollingTerm",
     "StateResidual",
+    "Weights",
     "joint_limits",
     "state_regularization",
 ]
