@@ -8,6 +8,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "docs" / "_ext"))
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 project = "krang-dyn"
@@ -22,10 +23,11 @@ extensions = [
     "sphinx-mathjax-offline",  # MathJax 3 copied into the site: pages render offline, from disk
     "sphinx.ext.viewcode",
     "sphinx_gallery.gen_gallery",
+    "gallery_scenes",  # the viewer example's 3-D scene, embedded in its page
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
-exclude_patterns = ["_build", "**.ipynb_checkpoints", "sg_execution_times.rst"]
+exclude_patterns = ["_build", "_ext", "**.ipynb_checkpoints", "sg_execution_times.rst"]
 
 # MyST: $...$ and $$...$$ math, amsmath environments, headings as link targets.
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence"]
@@ -52,6 +54,8 @@ sphinx_gallery_conf = {
     "download_all_examples": False,
     "remove_config_comments": True,
     "within_subsection_order": "FileNameSortKey",
+    # Figures, and the HTML pages an example writes (docs/_ext/gallery_scenes.py).
+    "image_scrapers": ("matplotlib", "gallery_scenes.scrape"),
 }
 
 html_theme = "furo"

@@ -7,13 +7,11 @@ geometry, the centre of mass, the wheel contacts and the load arrows.  The
 same scene is shown live in a browser by :class:`krang_dyn.Viewer <krang_dyn.viz.server.Viewer>`
 or written into one self-contained HTML file by
 :func:`krang_dyn.export_html <krang_dyn.viz.html_export.export_html>`, as here: a short arm swing
-that opens from disk, offline.
+that opens from disk, offline.  Below, the page this example wrote is embedded: drag to
+turn the view, scroll to zoom, and the controls at its top right replay the animation.
 """
 
 # %%
-import tempfile
-from pathlib import Path
-
 import numpy as np
 
 import krang
@@ -31,6 +29,9 @@ print(
     np.round(frame[f"{scene.root}/com/point"][:3, 3], 3),
 )
 
-page = export_html(robot, krang.URDF_PATH, Path(tempfile.mkdtemp()) / "swing.html", playback, fps=15)
+# %%
+# The page goes into the working folder; open it in any browser.
+page = export_html(robot, krang.URDF_PATH, "swing.html", playback, fps=15, repetitions=20)
 print(f"wrote {page.name}: {page.stat().st_size / 1e6:.1f} MB, no network needed")
 # For a live view instead: ``with Viewer(robot, krang.URDF_PATH) as viewer: viewer.play(playback)``.
+# sphinx_gallery_thumbnail_path = "viewer.png"

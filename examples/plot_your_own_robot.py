@@ -72,3 +72,24 @@ pitch_inertia, forward_mass = A[2, 2], A[0, 0]  # I about the axle; M + wheel ma
 closed_form = math.sqrt(M * g * l / (pitch_inertia - (M * l) ** 2 / forward_mass))
 print(f"equilibrium pitch {eq.pitch:.3g} rad; unstable rate {rate:.4f} 1/s, closed form {closed_form:.4f} 1/s")
 print(f"(a pendulum on a fixed pivot: {math.sqrt(M * g * l / pitch_inertia):.4f} 1/s)")
+
+# %%
+# Let go from 0.01 rad off the balance pitch, the motors off: the body falls and the
+# wheels roll back under it. The simulated pitch follows the linear model's
+# :math:`\delta(t) = \delta_0 \cosh(\lambda t)` (from rest, the one unstable and one
+# stable mode in equal shares) while the angle is small, then leaves it.
+import matplotlib.pyplot as plt
+
+start = robot.configuration({"pitch": eq.pitch + 0.01})
+fall = krang_dyn.simulate(robot, start, duration=1.0, dt=1e-3, progress=False)
+pitch = fall.coordinate("pitch") - eq.pitch
+print(fall.explain())
+
+fig, ax = plt.subplots(figsize=(6, 3.5))
+ax.semilogy(fall.t, np.abs(pitch), label="simulated (nonlinear)")
+ax.semilogy(fall.t, 0.01 * np.cosh(rate * fall.t), "--", label=r"$\delta_0 \cosh(\lambda t)$, linear model")
+ax.set_xlabel("t [s]")
+ax.set_ylabel("|pitch - equilibrium| [rad]")
+ax.set_title("the pendulum let go, motors off")
+ax.legend()
+fig.tight_layout()

@@ -175,6 +175,7 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
         "",
         "Each row holds every parameter and the run's seed; it reruns alone to the same numbers:",
         "",
+        f"<!-- slow: {duration:g} simulated seconds -->",
         "```python",
         "import pandas as pd",
         "from krang.sweeps import push_recovery",

@@ -28,16 +28,11 @@ from krang_dyn.viz import playback as playbacks
 from krang_dyn.viz import scene as scenes
 from krang_dyn.viz import server as meshcat_server
 from tests.browser import chromium_path, headless
-from tests.pixels import geometry_points, project
+from tests.pixels import differing, pixel_box, shows_robot
 
 WIDTH, HEIGHT = 800, 600
 WHITE = (1.0, 1.0, 1.0)
 DOCS_SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "viewer.png"
-# Pixels whose summed |RGB difference| from the background exceeds this differ from it.
-COLOR_TOLERANCE = 40
-INSIDE_MIN = 0.25  # the robot's boxes and wheels fill well over half of their box; markers alone ~3 %
-OUTSIDE_MAX = 0.01
-GUI_ROWS = 24  # meshcat's "Open Controls" bar at the top right
 
 
 @pytest.fixture(scope="module")
@@ -65,33 +60,6 @@ def screenshot(chromium: str, url: str, out: Path, wait_ms: int = 3000) -> np.nd
     return image
 
 
-def pixel_box(scene: scenes.Scene, configurations, camera: scenes.Camera) -> tuple[int, int, int, int]:
-    """(left, top, right, bottom) pixels of the robot's geometry over ``configurations``."""
-    points = np.vstack([geometry_points(scene, q) for q in configurations])
-    pixels = project(camera, points, WIDTH, HEIGHT)
-    left, top = np.floor(pixels.min(axis=0)).astype(int)
-    right, bottom = np.ceil(pixels.max(axis=0)).astype(int)
-    return max(left, 0), max(top, 0), min(right, WIDTH), min(bottom, HEIGHT)
-
-
-def differing(image: np.ndarray, background: np.ndarray) -> np.ndarray:
-    """Mask (HEIGHT, WIDTH) of pixels that differ from ``background`` (an RGB triple
-    in 0..255, or an image of the same shape)."""
-    return np.abs(image.astype(int) - np.asarray(background, dtype=int)).sum(axis=-1) > COLOR_TOLERANCE
-
-
-def shows_robot(mask: np.ndarray, box: tuple[int, int, int, int]) -> tuple[bool, float, float]:
-    """(verdict, share of differing pixels inside ``box``, share outside it, the GUI bar excluded)."""
-    left, top, right, bottom = box
-    inside = np.zeros_like(mask)
-    inside[top:bottom, left:right] = True
-    outside = ~inside
-    outside[:GUI_ROWS, :] = False
-    inside_share = mask[inside].mean()
-    outside_share = mask[outside].mean()
-    return bool(inside_share > INSIDE_MIN and outside_share < OUTSIDE_MAX), float(inside_share), float(outside_share)
-
-
 @pytest.fixture(scope="module")
 def playback(robot) -> playbacks.Playback:
     # The arms swing; the base stays, so the robot's box over the motion stays small.
@@ -109,7 +77,7 @@ def playback(robot) -> playbacks.Playback:
 def test_exported_html_shows_the_robot(robot, chromium, playback, tmp_path):
     camera = scenes.Camera()
     scene = scenes.Scene(robot, krang.URDF_PATH)
-    box = pixel_box(scene, playback.q, camera)
+    box = pixel_box(scene, playback.q, camera, WIDTH, HEIGHT)
     results = {}
     for geometry in (True, False):  # False: the negative control
         page = meshcat_html.export_html(
@@ -140,7 +108,7 @@ def test_live_server_page_shows_the_robot(robot, chromium, tmp_path):
             live.display(q, ground_reactions=[[0.0, 0.0, 700.0], [0.0, 0.0, 700.0]])
             assert live.url.startswith("http://127.0.0.1:")
             image = screenshot(chromium, live.url, tmp_path / f"live-{geometry}.png")
-            box = pixel_box(live.scene, [q], camera)
+            box = pixel_box(live.scene, [q], camera, WIDTH, HEIGHT)
         results[geometry] = shows_robot(differing(image, (255, 255, 255)), box)
     assert results[True][0], f"robot not visible on the live page: {results[True]}"
     assert not results[False][0], f"the check passes without the robot's geometry: {results[False]}"
@@ -162,7 +130,7 @@ def test_default_look_shows_the_robot_against_ground_and_sky(robot, chromium, pl
             camera=camera,
         )
         images[geometry] = screenshot(chromium, page.as_uri(), tmp_path / f"default-{geometry}.png", wait_ms=1500)
-    box = pixel_box(scenes.Scene(robot, krang.URDF_PATH), playback.q, camera)
+    box = pixel_box(scenes.Scene(robot, krang.URDF_PATH), playback.q, camera, WIDTH, HEIGHT)
     verdict, inside, outside = shows_robot(differing(images[True], images[False]), box)
     assert verdict, (inside, outside)
     # The control against itself shows nothing.
