@@ -60,9 +60,13 @@ lint: $(VENV)/.lint
 docs: $(VENV)/.docs
 	$(PY) -m sphinx -W --keep-going -b html docs docs/_build/html
 
-# The pages of docs/ whose figures are measured (tests/package/test_generated_pages.py checks them).
+# The pages of docs/ whose figures are measured (tests/package/test_generated_pages.py checks them); the sweeps
+# page from its committed table (python scripts/write_sweeps_page.py runs the 200-run sweep again).
 pages: $(STAMP)
 	$(PY) scripts/write_balance_page.py
+	$(PY) scripts/write_sweeps_page.py --from-table
+	$(VENV)/bin/krang-dyn wbc --scenario all --no-html --output output/wbc-docs --update-doc docs/whole-body-control.md
+	$(VENV)/bin/krang-dyn wbc --robot upkie --scenario crouch-drive --no-html --output output/wbc-docs --update-doc docs/whole-body-control.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache docs/_build docs/gallery docs/api/generated

@@ -58,6 +58,10 @@ class Outcome:
         figures: whole-body controller figures (SI units, radians).
         baseline: LQR+PD figures on the same disturbance.
         runs: ``{label: (plant robot, result)}`` of every simulation, for plots and playback.
+        tracked: what the scenario is about, over time, for the overview plot: ``(label,
+            measure)``, ``measure(robot, result)`` of shape ``(N,)`` (the hand's distance to
+            its target in metres, or the force on the wall in newtons), or None.
+        goal: the measure's goal or set point (drawn as a line), or None.
     """
 
     name: str
@@ -66,6 +70,8 @@ class Outcome:
     figures: dict[str, float]
     baseline: dict[str, float]
     runs: dict[str, tuple[WheeledRobot, SimulationResult]] = field(default_factory=dict, repr=False)
+    tracked: tuple[str, Callable[[WheeledRobot, SimulationResult], np.ndarray]] | None = field(default=None, repr=False)
+    goal: float | None = None
 
 
 def frame_position(robot: WheeledRobot, q: np.ndarray, frame: str) -> np.ndarray:
@@ -99,6 +105,15 @@ def blend(start: dict[str, float], end: dict[str, float], t0: float, duration: f
         return {k: (1 - s) * start.get(k, 0.0) + s * end[k] for k in end}
 
     return pose
+
+
+def _hand_error(frame: str, target: np.ndarray) -> tuple[str, Callable[[WheeledRobot, SimulationResult], np.ndarray]]:
+    """The overview's measure: the distance [m] of ``frame`` from the world point ``target`` (3,)."""
+
+    def measure(robot: WheeledRobot, result: SimulationResult) -> np.ndarray:
+        return np.linalg.norm(frame_position(robot, result.q, frame) - target, axis=1)
+
+    return f"{frame} error to its target [m]", measure
 
 
 def _balanced(result: SimulationResult) -> tuple[bool, float]:
@@ -171,7 +186,7 @@ def reach(short: bool = False, baseline: bool = True) -> Outcome:
         f"smallest normal force {figures['min_normal']:.0f} N; LQR+PD to the same joint pose: "
         f"{1e3 * lqr_figures['final_error']:.1f} mm"
     )
-    return Outcome("reach", passed, verdict, figures, lqr_figures, runs)
+    return Outcome("reach", passed, verdict, figures, lqr_figures, runs, _hand_error("left_ee", target), 0.01)
 
 
 def push(short: bool = False, baseline: bool = True) -> Outcome:
@@ -230,7 +245,8 @@ def push(short: bool = False, baseline: bool = True) -> Outcome:
         f"{figures['final_pitch']:.3f} rad (leaning into the wall), balanced: {balanced}; "
         f"LQR+PD to the same joint pose: {lqr_figures['steady_force_error']:.1f} N error"
     )
-    return Outcome("push", passed, verdict, figures, lqr_figures, runs)
+    tracked = ("force on the wall [N]", lambda robot, result: _applied_force(result, wall))
+    return Outcome("push", passed, verdict, figures, lqr_figures, runs, tracked, PUSH_FORCE)
 
 
 def _applied_force(result: SimulationResult, wall: Wall) -> np.ndarray:
@@ -302,7 +318,7 @@ def carry(short: bool = False, baseline: bool = True) -> Outcome:
         f"{1e3 * figures['unaware_hand_error']:.1f} / {1e3 * figures['aware_hand_error']:.1f} mm; "
         f"LQR+PD offset {lqr_figures['steady_pitch_offset']:+.4f} rad"
     )
-    return Outcome("carry", passed, verdict, figures, lqr_figures, runs)
+    return Outcome("carry", passed, verdict, figures, lqr_figures, runs, _hand_error("left_ee", target))
 
 
 def drive_reach(short: bool = False, baseline: bool = True) -> Outcome:
@@ -379,7 +395,7 @@ def drive_reach(short: bool = False, baseline: bool = True) -> Outcome:
         f"target while driving (goal <= 20 mm), {len(result.events)} joint-limit events; LQR+PD with the "
         f"arm held: {1e3 * lqr_figures['max_error_while_driving']:.0f} mm"
     )
-    return Outcome("drive-reach", passed, verdict, figures, lqr_figures, runs)
+    return Outcome("drive-reach", passed, verdict, figures, lqr_figures, runs, _hand_error("left_ee", target), 0.02)
 
 
 RUNNERS: dict[str, Callable[..., Outcome]] = {"reach": reach, "push": push, "carry": carry, "drive-reach": drive_reach}
@@ -391,14 +407,14 @@ RUNNERS: dict[str, Callable[..., Outcome]] = {"reach": reach, "push": push, "car
 def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -> list[Path]:
     """Write the outcome's files into ``output_dir``.
 
-    Plots of every run, ``<label>.npz``, ``summary.json`` and (``html``) a playback of the
-    whole-body run.
+    ``overview.png`` (:func:`plot_overview`), plots of every run, ``<label>.npz``,
+    ``summary.json`` and (``html``) a playback of the whole-body run.
     """
     from krang_dyn import plot_result
 
     folder = Path(output_dir)
     folder.mkdir(parents=True, exist_ok=True)
-    paths = []
+    paths = [plot_overview(outcome, folder / "overview.png")]
     for label, (_, result) in outcome.runs.items():
         paths.append(result.save_npz(folder / f"{label}.npz"))
         paths += plot_result(result, folder / label)
@@ -429,18 +445,64 @@ def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -
     return paths
 
 
-def markdown_figures(outcomes: list[Outcome]) -> str:
-    """The generated part of ``docs/whole-body-control.md``: each scenario's figures next to LQR+PD."""
+def plot_overview(outcome: Outcome, path: str | Path) -> Path:
+    """One PNG of what the scenario is about, every run beside the others; returns ``path``.
+
+    Top (when the outcome tracks something): its measure over time with the goal as a dashed
+    line; below: the passive pitch [rad]. Each run's events are marked where they happened
+    (a dotted line in the run's colour, labelled with the event's kind).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only
+    import matplotlib.pyplot as plt
+
+    from krang_dyn.files import atomic_write
+
+    rows = 2 if outcome.tracked is not None else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 2.6 * rows + 0.6), sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    for index, (label, (robot, result)) in enumerate(outcome.runs.items()):
+        color = f"C{index}"
+        if outcome.tracked is not None:
+            axes[0].plot(result.t, outcome.tracked[1](robot, result), color=color, label=label)
+        axes[-1].plot(result.t, result.coordinate(robot.pitch_coordinate), color=color, label=label)
+        for event in result.events:
+            for ax in axes:
+                ax.axvline(event.t, color=color, ls=":", lw=1)
+            axes[-1].annotate(
+                event.kind, (event.t, 1.0), xycoords=("data", "axes fraction"), rotation=90, va="top", fontsize=7
+            )
+    if outcome.tracked is not None:
+        axes[0].set_ylabel(outcome.tracked[0])
+        if outcome.goal is not None:
+            axes[0].axhline(outcome.goal, color="gray", ls="--", lw=1, label="goal")
+        axes[0].legend(fontsize=8)
+    axes[-1].set_ylabel("pitch [rad]")
+    axes[-1].set_xlabel("t [s]")
+    if outcome.tracked is None:
+        axes[-1].legend(fontsize=8)
+    axes[0].set_title(outcome.name)
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_write(path) as stream:
+        fig.savefig(stream, dpi=100, format="png")
+    plt.close(fig)
+    return path
+
+
+def markdown_figures(outcomes: list[Outcome], images: str | None = None) -> str:
+    """The generated part of ``docs/whole-body-control.md``: each scenario's figures next to LQR+PD.
+
+    ``images``: the folder, relative to the page, of each scenario's ``<name>.png`` overview
+    (:func:`plot_overview`), shown under its verdict; None for none.
+    """
     lines = []
     for outcome in outcomes:
-        lines += [
-            f"### {outcome.name}",
-            "",
-            f"Verdict: `{outcome.verdict}`",
-            "",
-            "| figure | whole-body QP | LQR+PD |",
-            "|---|---|---|",
-        ]
+        lines += [f"### {outcome.name}", "", f"Verdict: `{outcome.verdict}`", ""]
+        if images is not None:
+            lines += [f"![{outcome.name}: what it tracked and the pitch, every run]({images}/{outcome.name}.png)", ""]
+        lines += ["| figure | whole-body QP | LQR+PD |", "|---|---|---|"]
         for key, value in outcome.figures.items():
             other = outcome.baseline.get(key)
             lines.append(f"| {key} | {_number(value)} | {'' if other is None else _number(other)} |")
@@ -453,9 +515,17 @@ def _number(value: float) -> str:
 
 
 def update_doc(path: str | Path, outcomes: list[Outcome], markers: tuple[str, str] = (DOC_START, DOC_END)) -> Path:
-    """Replace the text between the ``markers`` of ``path`` with :func:`markdown_figures`."""
+    """Replace the text between the ``markers`` of ``path`` with :func:`markdown_figures`.
+
+    Each scenario's overview goes to ``<page's folder>/<page's name>/<scenario>.png``
+    (``docs/whole-body-control/reach.png``).
+    """
     path = Path(path)
     text = path.read_text(encoding="utf-8")
     start, end = text.index(markers[0]) + len(markers[0]), text.index(markers[1])
-    write_text(path, text[:start] + "\n" + markdown_figures(outcomes) + "\n" + text[end:])
+    images = path.with_suffix("")
+    images.mkdir(exist_ok=True)
+    for outcome in outcomes:
+        plot_overview(outcome, images / f"{outcome.name}.png")
+    write_text(path, text[:start] + "\n" + markdown_figures(outcomes, images.name) + "\n" + text[end:])
     return path

@@ -1,6 +1,7 @@
 """Write docs/balance.md: the whole-body linearization of Krang against an idealized lumped pendulum.
 
-Every figure on the page is computed here, now; nothing is typed by hand.
+Every figure on the page is computed here, now; nothing is typed by hand; the plot
+(``docs/balance/modes.png``) is drawn from the same rows.
 ``tests/package/test_generated_pages.py`` fails when the committed page differs from
 what this script writes.  Run ``python scripts/write_balance_page.py``
 (``--check`` exits 1 instead of writing when the page is stale).
@@ -29,6 +30,7 @@ from krang_dyn.control.gains import DEFAULT_STATE_SCALES, DEFAULT_TORQUE_SCALE, 
 from krang_dyn.model.robot import WheeledRobot
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "balance.md"
+FIGURE = PAGE.with_suffix("") / "modes.png"
 JOINT_FREQUENCY = 20.0  # [rad/s], joint_gains' default
 
 
@@ -158,6 +160,8 @@ LQR weights: Bryson's rule with `DEFAULT_STATE_SCALES` = ({scales[0]:g} m, {scal
 
 {chr(10).join(table)}
 
+![the pitch mode and the closed loop at each pose, for the three models](balance/modes.png)
+
 λ is the unstable pitch-mode eigenvalue; "max rel. ΔK" is max |K_lumped − K_locked| / max |K_locked|
 over the whole 2×6 gain; "ψ̈/pitch" is the heading acceleration per radian of pitch in the locked
 model; the last two columns are the slowest closed-loop mode of the PD-held plant under each gain.
@@ -188,12 +192,48 @@ Reproduce: `python scripts/write_balance_page.py` (or `make pages`).
 """
 
 
+def plot(rows: list[Row], path: Path) -> Path:
+    """Draw the rows' pitch modes (left) and the closed loops' slowest modes (right) into ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    poses = np.arange(len(rows))
+    fig, (modes, closed) = plt.subplots(1, 2, figsize=(10, 3.6))
+    for shift, label, values in (
+        (-0.25, "lumped", [r.rate_lumped for r in rows]),
+        (0.0, "locked", [r.rate_locked for r in rows]),
+        (0.25, "PD-held", [r.rate_held for r in rows]),
+    ):
+        modes.bar(poses + shift, values, width=0.25, label=label)
+    modes.set_ylim(0.95 * min(r.rate_locked for r in rows), 1.02 * max(r.rate_held for r in rows))
+    modes.set_ylabel("unstable pitch mode λ [1/s]")
+    modes.legend(fontsize=8)
+    for shift, label, values in (
+        (-0.15, "lumped K", [r.closed_lumped for r in rows]),
+        (0.15, "locked K", [r.closed_locked for r in rows]),
+    ):
+        closed.bar(poses + shift, values, width=0.3, label=label)
+    closed.set_ylabel("slowest closed-loop mode, PD-held [1/s]")
+    closed.legend(fontsize=8)
+    for ax in (modes, closed):
+        ax.set_xticks(poses, [r.pose for r in rows], rotation=20, fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Write the page, or with ``--check`` report whether it is current."""
+    """Write the page and its plot, or with ``--check`` report whether the page is current."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="exit 1 if the page differs instead of writing")
     args = parser.parse_args(argv)
-    text = page()
+    robot = krang.load()
+    rows = [measure(robot, name, pose) for name, pose in poses().items()]
+    text = render(rows, 2 * robot.n_speeds)
     if args.check:
         current = PAGE.read_text(encoding="utf-8") if PAGE.is_file() else ""
         if current != text:
@@ -201,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         return 0
     PAGE.write_text(text, encoding="utf-8")
-    print(f"wrote {PAGE}")
+    print(f"wrote {PAGE} and {plot(rows, FIGURE)}")
     return 0
 
 

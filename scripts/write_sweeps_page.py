@@ -3,15 +3,21 @@
 Usage: ``python scripts/write_sweeps_page.py [--work output/sweeps-docs] [--runs 200] [--workers 2]``
 
 Runs the sweep of ``krang-dyn sweep push-recovery`` into ``--work`` (resuming
-whatever is there), then writes ``docs/sweeps/results.parquet``, the two
-heatmaps in ``docs/sweeps/`` and ``docs/sweeps.md``; every figure on the page
-is computed here from the table.
+whatever is there), then writes ``docs/sweeps/results.parquet``, what the run was
+(``docs/sweeps/sweep.json``: runs, workers, simulated duration, seconds from the first
+to the last shard), the two heatmaps in ``docs/sweeps/`` and ``docs/sweeps.md``; every
+figure on the page is computed here from the table.  ``--from-table`` rewrites the page
+and heatmaps from the committed table without running the sweep; ``--check`` exits 1 when
+the committed page differs from what the committed table gives
+(``tests/package/test_generated_pages.py`` checks it).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +39,9 @@ from krang_dyn.sweep.runner import run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
+PAGE = DOCS / "sweeps.md"
+TABLE = DOCS / "sweeps" / "results.parquet"
+RUN = DOCS / "sweeps" / "sweep.json"
 
 
 def _markdown_table(frame: pd.DataFrame) -> str:
@@ -189,23 +198,42 @@ def page(table: pd.DataFrame, space: dict, span: float, workers: int, duration: 
     return "\n".join(lines)
 
 
-def main() -> None:
+def committed_page() -> str:
+    """The page as the committed table and ``sweep.json`` give it now."""
+    run = json.loads(RUN.read_text(encoding="utf-8"))
+    table = pd.read_parquet(TABLE)
+    return page(table, default_space(run["runs"]).describe(), run["span_s"], run["workers"], run["duration"])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the sweep and write the page, or rewrite it from the table (``--from-table``), or ``--check`` it."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--work", default=str(ROOT / "output" / "sweeps-docs"))
     parser.add_argument("--runs", type=int, default=200)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--duration", type=float, default=5.0)
-    args = parser.parse_args()
-    space = default_space(args.runs)
-    table = run_sweep(push_recovery(args.duration), space, args.work, n_workers=args.workers, progress=True)
-    times = sorted(path.stat().st_mtime for path in (Path(args.work) / "shards").glob("*.parquet"))
+    parser.add_argument("--from-table", action="store_true", help="no sweep: the page from the committed table")
+    parser.add_argument("--check", action="store_true", help="exit 1 if the page differs from the table's")
+    args = parser.parse_args(argv)
     out = DOCS / "sweeps"
-    out.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(Path(args.work) / "results.parquet", out / "results.parquet")
-    plot_heatmaps(table, out)
-    (DOCS / "sweeps.md").write_text(page(table, space.describe(), times[-1] - times[0], args.workers, args.duration))
-    print(f"wrote {DOCS / 'sweeps.md'} and {out}")
+    if args.check:
+        if PAGE.read_text(encoding="utf-8") != committed_page():
+            print(f"{PAGE} is stale: run python scripts/write_sweeps_page.py --from-table", file=sys.stderr)
+            return 1
+        return 0
+    if not args.from_table:
+        space = default_space(args.runs)
+        run_sweep(push_recovery(args.duration), space, args.work, n_workers=args.workers, progress=True)
+        times = sorted(path.stat().st_mtime for path in (Path(args.work) / "shards").glob("*.parquet"))
+        out.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(Path(args.work) / "results.parquet", TABLE)
+        run = {"runs": args.runs, "workers": args.workers, "duration": args.duration, "span_s": times[-1] - times[0]}
+        RUN.write_text(json.dumps(run, indent=2) + "\n", encoding="utf-8")
+    plot_heatmaps(pd.read_parquet(TABLE), out)
+    PAGE.write_text(committed_page(), encoding="utf-8")
+    print(f"wrote {PAGE} and {out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

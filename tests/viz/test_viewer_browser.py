@@ -8,7 +8,7 @@ nothing, or only the markers, cannot pass.
 
 Chromium is skipped when absent, unless ``KRANG_REQUIRE_BROWSER=1`` (set by
 ``.ci/run``, which installs it).  ``KRANG_UPDATE_SCREENSHOT=1`` rewrites
-``docs/viewer.png``.
+``docs/viewer.png`` and ``docs/wheel-legged/upkie.png``.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from tests.pixels import differing, pixel_box, shows_robot
 WIDTH, HEIGHT = 800, 600
 WHITE = (1.0, 1.0, 1.0)
 DOCS_SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "viewer.png"
+UPKIE_SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "wheel-legged" / "upkie.png"
 
 
 @pytest.fixture(scope="module")
@@ -168,3 +169,6 @@ def test_exported_html_shows_upkie(chromium, tmp_path):
         share[geometry] = float(middle.mean())
     assert share[True] > 0.05, f"Upkie not visible in the exported page: {share}"
     assert share[False] < share[True] / 4, f"the check passes without Upkie's geometry: {share}"
+    if os.environ.get("KRANG_UPDATE_SCREENSHOT") == "1":
+        UPKIE_SCREENSHOT.parent.mkdir(exist_ok=True)
+        shutil.copyfile(tmp_path / "upkie-True.png", UPKIE_SCREENSHOT)
