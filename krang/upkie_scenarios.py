@@ -214,7 +214,12 @@ def crouch_drive(short: bool = False, baseline: bool = True) -> Outcome:
         f"the same pose: {1e3 * lqr_figures['height_change']:+.1f} mm, {lqr_figures['final_speed']:.3f} m/s"
         f"{stopped}"
     )
-    return Outcome("crouch-drive", passed, verdict, figures, lqr_figures, runs)
+    tracked = (
+        "root height change [m]",
+        lambda robot, result: root_height(robot, result.q) - root_height(robot, result.q[:1])[0],
+        False,
+    )
+    return Outcome("crouch-drive", passed, verdict, figures, lqr_figures, runs, tracked, -CROUCH)
 
 
 RUNNERS: dict[str, Callable[..., Outcome]] = {"crouch-drive": crouch_drive}

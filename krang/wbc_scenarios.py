@@ -59,8 +59,9 @@ class Outcome:
         baseline: LQR+PD figures on the same disturbance.
         runs: ``{label: (plant robot, result)}`` of every simulation, for plots and playback.
         tracked: what the scenario is about, over time, for the overview plot: ``(label,
-            measure)``, ``measure(robot, result)`` of shape ``(N,)`` (the hand's distance to
-            its target in metres, or the force on the wall in newtons), or None.
+            measure, logarithmic)``, ``measure(robot, result)`` of shape ``(N,)`` (the hand's
+            distance to its target in metres, drawn on a logarithmic axis, or the force on the
+            wall in newtons), or None.
         goal: the measure's goal or set point (drawn as a line), or None.
     """
 
@@ -70,7 +71,9 @@ class Outcome:
     figures: dict[str, float]
     baseline: dict[str, float]
     runs: dict[str, tuple[WheeledRobot, SimulationResult]] = field(default_factory=dict, repr=False)
-    tracked: tuple[str, Callable[[WheeledRobot, SimulationResult], np.ndarray]] | None = field(default=None, repr=False)
+    tracked: tuple[str, Callable[[WheeledRobot, SimulationResult], np.ndarray], bool] | None = field(
+        default=None, repr=False
+    )
     goal: float | None = None
 
 
@@ -107,13 +110,15 @@ def blend(start: dict[str, float], end: dict[str, float], t0: float, duration: f
     return pose
 
 
-def _hand_error(frame: str, target: np.ndarray) -> tuple[str, Callable[[WheeledRobot, SimulationResult], np.ndarray]]:
-    """The overview's measure: the distance [m] of ``frame`` from the world point ``target`` (3,)."""
+def _hand_error(
+    frame: str, target: np.ndarray
+) -> tuple[str, Callable[[WheeledRobot, SimulationResult], np.ndarray], bool]:
+    """The overview's measure: the distance [m] of ``frame`` from the world point ``target`` (3,), on a log axis."""
 
     def measure(robot: WheeledRobot, result: SimulationResult) -> np.ndarray:
         return np.linalg.norm(frame_position(robot, result.q, frame) - target, axis=1)
 
-    return f"{frame} error to its target [m]", measure
+    return f"{frame} error to its target [m]", measure, True
 
 
 def _balanced(result: SimulationResult) -> tuple[bool, float]:
@@ -245,7 +250,7 @@ def push(short: bool = False, baseline: bool = True) -> Outcome:
         f"{figures['final_pitch']:.3f} rad (leaning into the wall), balanced: {balanced}; "
         f"LQR+PD to the same joint pose: {lqr_figures['steady_force_error']:.1f} N error"
     )
-    tracked = ("force on the wall [N]", lambda robot, result: _applied_force(result, wall))
+    tracked = ("force on the wall [N]", lambda robot, result: _applied_force(result, wall), False)
     return Outcome("push", passed, verdict, figures, lqr_figures, runs, tracked, PUSH_FORCE)
 
 
@@ -475,6 +480,8 @@ def plot_overview(outcome: Outcome, path: str | Path) -> Path:
             )
     if outcome.tracked is not None:
         axes[0].set_ylabel(outcome.tracked[0])
+        if outcome.tracked[2]:
+            axes[0].set_yscale("log")
         if outcome.goal is not None:
             axes[0].axhline(outcome.goal, color="gray", ls="--", lw=1, label="goal")
         axes[0].legend(fontsize=8)

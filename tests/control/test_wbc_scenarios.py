@@ -61,10 +61,10 @@ def test_overview_shows_the_hand_error_measured_on_the_plant(short_reach, tmp_pa
     """The overview's top panel is the hand's distance to its target, recomputed here by forward
     kinematics; a target 1 cm off (the control) gives a different curve."""
     robot, result = short_reach.runs["wbc"]
-    label, measure = short_reach.tracked
+    label, measure, logarithmic = short_reach.tracked
     target = _positions(robot, result.q[:1], "left_ee")[0] + np.array([0.35, 0.0, 0.25])
     error = np.linalg.norm(_positions(robot, result.q, "left_ee") - target, axis=1)
-    assert "left_ee" in label and short_reach.goal == 0.01
+    assert "left_ee" in label and logarithmic and short_reach.goal == 0.01
     np.testing.assert_allclose(measure(robot, result), error, atol=1e-12)
     shifted = np.linalg.norm(_positions(robot, result.q, "left_ee") - (target + [0.01, 0, 0]), axis=1)
     assert np.abs(measure(robot, result) - shifted).max() > 1e-3
