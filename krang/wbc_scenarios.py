@@ -29,6 +29,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -450,19 +451,17 @@ def write_outputs(outcome: Outcome, output_dir: str | Path, html: bool = True) -
     return paths
 
 
-def plot_overview(outcome: Outcome, path: str | Path) -> Path:
-    """One PNG of what the scenario is about, every run beside the others; returns ``path``.
+def overview_figure(outcome: Outcome) -> Any:
+    """The matplotlib figure of what the scenario is about, every run beside the others.
 
     Top (when the outcome tracks something): its measure over time with the goal as a dashed
     line; below: the passive pitch [rad]. Each run's events are marked where they happened
-    (a dotted line in the run's colour, labelled with the event's kind).
+    (a dotted line in the run's colour on every panel, labelled with the event's kind).
     """
     import matplotlib
 
     matplotlib.use("Agg")  # files only
     import matplotlib.pyplot as plt
-
-    from krang_dyn.files import atomic_write
 
     rows = 2 if outcome.tracked is not None else 1
     fig, axes = plt.subplots(rows, 1, figsize=(8, 2.6 * rows + 0.6), sharex=True, squeeze=False)
@@ -491,6 +490,16 @@ def plot_overview(outcome: Outcome, path: str | Path) -> Path:
         axes[-1].legend(fontsize=8)
     axes[0].set_title(outcome.name)
     fig.tight_layout()
+    return fig
+
+
+def plot_overview(outcome: Outcome, path: str | Path) -> Path:
+    """Write :func:`overview_figure` of ``outcome`` to ``path`` (PNG); returns ``path``."""
+    import matplotlib.pyplot as plt
+
+    from krang_dyn.files import atomic_write
+
+    fig = overview_figure(outcome)
     path = Path(path)
     with atomic_write(path) as stream:
         fig.savefig(stream, dpi=100, format="png")

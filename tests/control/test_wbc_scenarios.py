@@ -262,3 +262,28 @@ def test_holding_the_near_coaxial_row_exactly_lets_the_legs_drift_apart(monkeypa
     monkeypatch.setattr(state, "SET_ASIDE_TOLERANCE", 0.0)
     robot, result = upkie_scenarios.crouch_drive(short=True, baseline=False).runs["wbc"]
     assert np.abs(result.coordinate("left_knee") + result.coordinate("right_knee")).max() > 5e-5
+
+
+def test_overview_marks_each_run_s_events(short_reach):
+    """An event of a run is a dotted line at its time on every panel, labelled with its kind;
+    the same outcome without it (the control) has none."""
+    import dataclasses
+
+    import matplotlib.pyplot as plt
+
+    from krang_dyn.sim.events import Event
+
+    robot, result = short_reach.runs["wbc"]
+
+    def marks(outcome):
+        fig = wbc_scenarios.overview_figure(outcome)
+        lines = [line.get_xdata()[0] for ax in fig.axes for line in ax.get_lines() if line.get_linestyle() == ":"]
+        texts = [text.get_text() for ax in fig.axes for text in ax.texts]
+        plt.close(fig)
+        return lines, texts
+
+    event = Event("slip", 0.75, "a slip, for the plot", "left")
+    with_event = dataclasses.replace(short_reach, runs={"wbc": (robot, dataclasses.replace(result, events=[event]))})
+    lines, texts = marks(with_event)
+    assert lines == [0.75, 0.75] and texts == ["slip"]
+    assert marks(short_reach) == ([], [])
