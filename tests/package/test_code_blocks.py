@@ -43,7 +43,7 @@ def run_block(code: str, name: str, folder: Path, monkeypatch) -> dict:
     """Run ``code`` alone as a script named ``name`` inside ``folder``; return its namespace."""
     (folder / "docs").symlink_to(ROOT / "docs", target_is_directory=True)
     monkeypatch.chdir(folder)
-    script = folder / "block.py"
+    script = folder / (re.sub(r"\W", "_", name) + ".py")  # the traceback names the page and the line
     script.write_text(code, encoding="utf-8")
     # As a script: `if __name__ == "__main__":` blocks (the sweeps' Dask guard) run.
     return runpy.run_path(str(script), run_name="__main__")
@@ -51,8 +51,7 @@ def run_block(code: str, name: str, folder: Path, monkeypatch) -> dict:
 
 @pytest.mark.parametrize("page, line, code", list(_cases()))
 def test_block_runs_alone(page, line, code, tmp_path, monkeypatch):
-    namespace = run_block(code, f"{page.name}:{line}", tmp_path, monkeypatch)
-    assert namespace, f"{page.name}:{line} defined nothing"
+    run_block(code, f"{page.name}:{line}", tmp_path, monkeypatch)  # any exception fails the test
 
 
 def test_the_readme_blocks_compute_what_they_say(tmp_path, monkeypatch):
