@@ -54,6 +54,22 @@ def test_doc_figures_replace_the_marked_section(short_reach, tmp_path):
     wbc_scenarios.update_doc(doc, [short_reach])
     text = doc.read_text()
     assert "old" not in text and "before" in text and "after" in text and short_reach.verdict in text
+    assert "](doc/reach.png)" in text and (tmp_path / "doc" / "reach.png").stat().st_size > 10_000
+
+
+def test_overview_shows_the_hand_error_measured_on_the_plant(short_reach, tmp_path):
+    """The overview's top panel is the hand's distance to its target, recomputed here by forward
+    kinematics; a target 1 cm off (the control) gives a different curve."""
+    robot, result = short_reach.runs["wbc"]
+    label, measure, logarithmic = short_reach.tracked
+    target = _positions(robot, result.q[:1], "left_ee")[0] + np.array([0.35, 0.0, 0.25])
+    error = np.linalg.norm(_positions(robot, result.q, "left_ee") - target, axis=1)
+    assert "left_ee" in label and logarithmic and short_reach.goal == 0.01
+    np.testing.assert_allclose(measure(robot, result), error, atol=1e-12)
+    shifted = np.linalg.norm(_positions(robot, result.q, "left_ee") - (target + [0.01, 0, 0]), axis=1)
+    assert np.abs(measure(robot, result) - shifted).max() > 1e-3
+    path = wbc_scenarios.plot_overview(short_reach, tmp_path / "overview.png")
+    assert path.stat().st_size > 10_000
 
 
 @pytest.mark.slow
@@ -246,3 +262,28 @@ def test_holding_the_near_coaxial_row_exactly_lets_the_legs_drift_apart(monkeypa
     monkeypatch.setattr(state, "SET_ASIDE_TOLERANCE", 0.0)
     robot, result = upkie_scenarios.crouch_drive(short=True, baseline=False).runs["wbc"]
     assert np.abs(result.coordinate("left_knee") + result.coordinate("right_knee")).max() > 5e-5
+
+
+def test_overview_marks_each_run_s_events(short_reach):
+    """An event of a run is a dotted line at its time on every panel, labelled with its kind;
+    the same outcome without it (the control) has none."""
+    import dataclasses
+
+    import matplotlib.pyplot as plt
+
+    from krang_dyn.sim.events import Event
+
+    robot, result = short_reach.runs["wbc"]
+
+    def marks(outcome):
+        fig = wbc_scenarios.overview_figure(outcome)
+        lines = [line.get_xdata()[0] for ax in fig.axes for line in ax.get_lines() if line.get_linestyle() == ":"]
+        texts = [text.get_text() for ax in fig.axes for text in ax.texts]
+        plt.close(fig)
+        return lines, texts
+
+    event = Event("slip", 0.75, "a slip, for the plot", "left")
+    with_event = dataclasses.replace(short_reach, runs={"wbc": (robot, dataclasses.replace(result, events=[event]))})
+    lines, texts = marks(with_event)
+    assert lines == [0.75, 0.75] and texts == ["slip"]
+    assert marks(short_reach) == ([], [])
