@@ -85,6 +85,7 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     **{name: ("krang_dyn.sweep.runner", "sweep") for name in ("rerun", "run_serial", "run_sweep")},
     "symbolic": ("krang_dyn.symbolic", "symbolic"),
     "ocp": ("krang_dyn.ocp", "ocp"),
+    "identification": ("krang_dyn.identification", None),  # reads logs with SciPy's filters: on first use
     # the viewer needs no extra, but meshcat and matplotlib take a while to import
     "export_html": ("krang_dyn.viz.html_export", None),
     "Playback": ("krang_dyn.viz.playback", None),

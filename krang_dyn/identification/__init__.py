@@ -5,15 +5,15 @@ Inertial parameters and friction from logged motion, the centre of mass from bal
 The regressor itself is the robot's (:meth:`krang_dyn.model.robot.WheeledRobot.regressor`);
 here: the base parameters (:mod:`.base_parameters`), logs and their accelerations
 (:mod:`.log`), physical consistency (:mod:`.consistency`), friction (:mod:`.friction`), the
-estimate (:mod:`.identify`), excitation trajectories (:mod:`.excitation`), the centre of mass
+estimate (:mod:`.estimate`), excitation trajectories (:mod:`.excitation`), the centre of mass
 from balanced poses (:mod:`.com`) and the URDF of an estimate (:mod:`.urdf_export`).
 """
 
 from krang_dyn.identification.base_parameters import BaseParameters, base_parameters
 from krang_dyn.identification.com import ComEstimate, RecursiveCom, com_from_balance
+from krang_dyn.identification.estimate import Identification, identify
 from krang_dyn.identification.excitation import ExcitationController, FourierTrajectory, excitation_trajectory
 from krang_dyn.identification.friction import FrictionModel
-from krang_dyn.identification.identify import Identification, identify
 from krang_dyn.identification.log import Filter, Log, accelerations, read_log
 
 __all__ = [

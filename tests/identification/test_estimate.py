@@ -7,6 +7,7 @@ negative controls corrupt the log.
 import numpy as np
 import pytest
 
+import krang_dyn.identification.estimate as estimate_module
 import krang
 import krang_dyn
 from krang_dyn import simulate
@@ -162,14 +163,10 @@ def test_upkie_noise_free_base_parameters_despite_the_set_aside_rows():
     estimate = identify(upkie, Log(np.arange(80) * 1e-2, q, u, tau, udot), base=base, friction=None)
     assert relative(estimate.beta, truth) < 1e-6
     # negative control: without the projection the constraint force spoils the fit
-    import sys
-
-    module = sys.modules["krang_dyn.identification.identify"]  # the package exports the function under that name
-
-    original = module.constraint_free
+    original = estimate_module.constraint_free
     try:
-        module.constraint_free = lambda robot, q, u: None
+        estimate_module.constraint_free = lambda robot, q, u: None
         unprojected = identify(upkie, Log(np.arange(80) * 1e-2, q, u, tau, udot), base=base, friction=None)
     finally:
-        module.constraint_free = original
+        estimate_module.constraint_free = original
     assert relative(unprojected.beta, truth) > 1e-2
