@@ -181,7 +181,7 @@ def page(table: pd.DataFrame, workers: int, span: float) -> str:
         _markdown_table(runs_table(table)),
         "",
         "Reproduce: `python scripts/write_mpc_page.py` (the grid `krang.push_comparison.push_grid` through",
-        "`krang_dyn.sweep.run_sweep`; the table, one row per run with every parameter, is",
+        "`krang_dyn.run_sweep`; the table, one row per run with every parameter, is",
         (
             f"`docs/mpc/results.parquet`). {workers} worker processes on a local Dask cluster; first to last "
             f"shard stored: {span:.0f} s on a machine shared with other jobs (not a speed figure: "

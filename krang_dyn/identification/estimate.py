@@ -17,7 +17,7 @@ pitch's too (its ``B`` row holds the wheel motors' reaction).  Since ``Y pi = Y_
    ``sigma^2 (X^T W X)^{-1}``.
 2. **Physical consistency**: the full ``pi`` nearest to the estimate in the data's own metric,
    over consistent bodies only (:mod:`.consistency`, log-Cholesky), with a weak pull towards
-   the nominal ``pi_0`` for the directions the data cannot see:
+   the nominal ``pi_0`` for the directions the data cannot see::
 
        min_theta |R ([K pi(theta); phi] - [beta; phi]_hat)|^2 + lambda |D (pi(theta) - pi_0)|^2,
 

@@ -29,7 +29,7 @@ class Constraint(Protocol):
     """What the QP asks of a constraint."""
 
     size: int
-    """Its number of rows (fixed: the QP's dimensions are set once)."""
+    """The number of its rows, fixed, as the QP's dimensions are set once."""
 
     def rows(self, state: TickState) -> Bounds:
         """``(C, low, high)``: ``low <= C udot <= high``; shapes ``(size, n_speeds)``, ``(size,)``, ``(size,)``."""
