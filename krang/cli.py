@@ -7,6 +7,7 @@ Subcommands: ``krang-dyn summary``, ``krang-dyn demo``, ``krang-dyn wbc``, ``kra
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -465,6 +466,10 @@ def main(argv: list[str] | None = None) -> int:
     except KrangDynError as error:
         print(f"krang-dyn {name}: {error}", file=sys.stderr)
         return 2 if isinstance(error, (InvalidInputError, URDFError)) else 1
+    except BrokenPipeError:  # the reader stopped reading (`krang-dyn summary | head`): nothing to say
+        # Python would complain again when it flushes stdout on the way out
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except OSError as error:  # a full disk, a folder that cannot be written
         where = f" {error.filename}" if getattr(error, "filename", None) else ""
         print(
