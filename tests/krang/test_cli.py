@@ -287,11 +287,12 @@ def test_an_error_while_a_command_runs_is_one_line(monkeypatch, capsys, error, s
 
 
 def test_a_reader_that_stops_reading_gets_no_complaint():
-    """``krang-dyn summary | head -1``: the closed pipe ends the command quietly, not with a traceback
-    or the full-disk advice (the negative control, a folder that cannot be written, gets that advice)."""
-    process = subprocess.Popen(
-        [sys.executable, "-m", "krang.cli", "summary"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT
-    )
+    """``krang-dyn summary | head -1``: the closed pipe ends the command quietly (status 1), not with a
+    traceback or the full-disk advice; the control, the pipe kept open, gets the summary (status 0)."""
+    command = [sys.executable, "-m", "krang.cli", "summary"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
     process.stdout.close()  # before the command writes a byte
     _, err = process.communicate(timeout=300)
     assert err == b"" and process.returncode == 1
+    kept = subprocess.run(command, capture_output=True, cwd=ROOT, timeout=300)
+    assert kept.returncode == 0 and b"mass" in kept.stdout
