@@ -175,7 +175,7 @@ def fresh(tmp_path_factory) -> dict:
         "--quiet",
         "--dest",
         str(house),
-        f"{wheel}[wbc,sweep,symbolic]",
+        f"{wheel}[wbc,sweep,symbolic,ocp]",
         env=env,
         cwd=tmp,
     )
@@ -269,6 +269,12 @@ FEATURES = {
         "from krang import symbolic as K; m = K.numeric_model('a', K.WIP); print(type(m).__name__)",
         "NumericModel",
     ),
+    "ocp": (
+        "import krang; from krang_dyn import find_equilibrium, ocp; r = krang.load(); "
+        "q0 = find_equilibrium(r, krang.POSES['home']).q; p = ocp.Problem(r, q0, horizon=0.1, dt=0.02); "
+        "p.drive_to(x=0.01, y=0.0, heading=0.0); print(len(p.solve(max_iterations=2).tau))",
+        "5",
+    ),
 }
 """Extra -> (a script using its feature, what it prints)."""
 
@@ -308,3 +314,10 @@ def test_without_a_compiler_pip_install_of_a_clone_installs_and_warns_once(fresh
     assert kind == "RefusingEdge" and compiled_kind == "Edge"
     np.testing.assert_allclose(A, A_c, rtol=0, atol=1e-12)
     np.testing.assert_allclose(h, h_c, rtol=0, atol=1e-10)
+
+
+def test_every_extra_has_its_feature_checked_in_a_venv_of_its_own():
+    """The table of the slow test covers every extra the package names (a new extra needs its row)."""
+    from krang_dyn import extras
+
+    assert set(FEATURES) == set(extras.EXTRAS)
