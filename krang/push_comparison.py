@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 import krang
+from krang.sweeps import FALL_ANGLE, failure, verdict  # the push-recovery sweep's judgement
 from krang_dyn.analysis.equilibrium import find_equilibrium
 from krang_dyn.control.balance import BalanceController
 from krang_dyn.errors import InvalidInputError
@@ -35,9 +36,8 @@ from krang_dyn.model.loader import load_robot
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.sim.simulate import Controller
 from krang_dyn.sweep.disturbances import Push
-from krang_dyn.sweep.scenario import Control, Metrics, Params, Scenario
+from krang_dyn.sweep.scenario import Control, Params, Scenario
 from krang_dyn.sweep.space import Grid
-from krang_dyn.sweep.verdict import balance_verdict, failure_verdict
 from krang_dyn.sweep.watch import Watchdog
 
 BALANCE = 0
@@ -50,10 +50,6 @@ MPC_HORIZON = 1.0
 MPC_KNOTS = 50
 MPC_PERIOD = 0.02
 """The MPC's horizon [s], knots and re-solve period [s]."""
-FALL_ANGLE = 0.5
-"""Pitch excursion from the balancing pitch that counts as a fall [rad]."""
-SETTLED = 0.03
-"""Band around the balancing pitch in which a run counts as settled [rad]."""
 
 DEFAULTS: dict[str, float | int] = {
     "controller": BALANCE,
@@ -135,24 +131,6 @@ def disturbance(robot: WheeledRobot, params: Params) -> dict[str, Push]:
     return {
         "torso": Push(params["push_force"], params["push_direction"], params["push_start"], params["push_duration"])
     }
-
-
-def verdict(result, robot: WheeledRobot, params: Params, pose: str = "home") -> Metrics:
-    """:func:`~krang_dyn.sweep.verdict.balance_verdict` about the pose's balancing pitch."""
-    return balance_verdict(
-        result,
-        robot,
-        upright_pitch=find_equilibrium(robot, krang.POSES[pose]).pitch,
-        start=params["push_start"],
-        end=params["push_start"] + params["push_duration"],
-        tolerance=SETTLED,
-        fall_angle=FALL_ANGLE,
-    )
-
-
-def failure(error: RuntimeError, robot: WheeledRobot, params: Params) -> Metrics:
-    """:func:`~krang_dyn.sweep.verdict.failure_verdict` of a run that stopped."""
-    return failure_verdict(error)
 
 
 def push_comparison(duration: float = 3.0, pose: str = "home", dt: float = 1e-3) -> Scenario:
