@@ -5,7 +5,7 @@ import numpy as np
 import krang_dyn
 from krang.cli import main
 from tests.identification.conftest import perturbed, relative
-from tests.identification.test_identify import state_log
+from tests.identification.test_estimate import state_log
 from tests.third_party import ROBOTS, robot_path
 
 
