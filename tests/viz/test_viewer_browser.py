@@ -54,7 +54,8 @@ def screenshot(chromium: str, url: str, out: Path, wait_ms: int = 3000) -> np.nd
         f"--screenshot={out}",
         url,
     ]
-    result = subprocess.run(command, capture_output=True, text=True, timeout=90)
+    # a guard against a hung browser, not a timing check: software WebGL on a loaded machine takes minutes
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert out.is_file(), f"Chromium wrote no screenshot (exit {result.returncode}): {result.stderr[-2000:]}"
     image = np.asarray(Image.open(out).convert("RGB"))
     assert image.shape == (HEIGHT, WIDTH, 3)
