@@ -87,3 +87,20 @@ def scheduler_address(text: str) -> str:
             "cluster"
         ) from None
     return text
+
+
+def add_robot_options(parser: argparse.ArgumentParser, *, motor_mount: bool = True) -> None:
+    """The options that describe a robot given by its URDF: wheels, root, locked joints (and motor mount)."""
+    parser.add_argument(
+        "--wheels", nargs="+", metavar="JOINT", help="the wheel joints: LEFT RIGHT, or with --root any number"
+    )
+    parser.add_argument(
+        "--root",
+        choices=("free_flyer", "planar"),
+        help="a root joint for wheels anywhere in the tree (wheel-legged robots)",
+    )
+    parser.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0 (casters, ...)")
+    if motor_mount:
+        parser.add_argument(
+            "--motor-mount", metavar="JOINT", help="the passive joint carrying the wheel motors of a balancing robot"
+        )

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import krang
-from krang.arguments import existing_file, number, output_file, output_folder
+from krang.arguments import add_robot_options, existing_file, number, output_file, output_folder
 from krang_dyn.errors import InvalidInputError, KrangDynError, URDFError
 
 
@@ -302,18 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--pose", choices=sorted(krang.POSES), help="named pose of Krang (default home); not with a URDF"
     )
     summary_command.add_argument("urdf", nargs="?", help="a URDF (default: Krang)")
-    summary_command.add_argument(
-        "--wheels", nargs="+", metavar="JOINT", help="the wheel joints: LEFT RIGHT, or with --root any number"
-    )
-    summary_command.add_argument(
-        "--root",
-        choices=("free_flyer", "planar"),
-        help="a root joint for wheels anywhere in the tree (wheel-legged robots)",
-    )
-    summary_command.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0 (casters, ...)")
-    summary_command.add_argument(
-        "--motor-mount", metavar="JOINT", help="the passive joint carrying the wheel motors of a balancing robot"
-    )
+    add_robot_options(summary_command)
     summary_command.add_argument(
         "--wheel-radius", type=number(0.0, 100.0, low_open=True), metavar="R", help="wheel radius [m], > 0"
     )
@@ -431,15 +420,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="Krang's pose shown without a result (default home); not with a result",
     )
     view.add_argument("--urdf", help="the robot of the result, from its URDF (default: Krang)")
-    view.add_argument(
-        "--wheels", nargs="+", metavar="JOINT", help="its wheel joints: LEFT RIGHT, or with --root any number"
-    )
-    view.add_argument(
-        "--root",
-        choices=("free_flyer", "planar"),
-        help="a root joint for wheels anywhere in the tree (wheel-legged robots)",
-    )
-    view.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0 (casters, ...)")
+    add_robot_options(view, motor_mount=False)
     view.add_argument(
         "--once",
         action="store_true",

@@ -9,6 +9,7 @@ import numpy as np
 
 import krang
 import krang_dyn
+from krang.arguments import add_robot_options
 from krang_dyn.identification import Filter, identify, read_log
 
 
@@ -86,10 +87,7 @@ def add_parser(commands: argparse._SubParsersAction, number) -> argparse.Argumen
     )
     parser.add_argument("log", help="the log (.npz or .csv)")
     parser.add_argument("--robot", metavar="URDF", help="the robot's URDF (default: Krang)")
-    parser.add_argument("--wheels", nargs="+", metavar="JOINT", help="its wheel joints (with --robot)")
-    parser.add_argument("--root", choices=("free_flyer", "planar"), help="a root joint for wheels anywhere")
-    parser.add_argument("--lock", nargs="+", metavar="JOINT", help="joints to hold at 0")
-    parser.add_argument("--motor-mount", metavar="JOINT", help="the passive joint of a balancing robot")
+    add_robot_options(parser)
     parser.add_argument("--output", "-o", default="identified", help="output folder (default: identified)")
     parser.add_argument("--window", type=int, default=21, help="Savitzky-Golay window [samples], odd (default 21)")
     parser.add_argument("--order", type=int, default=4, help="Savitzky-Golay degree (default 4)")
