@@ -48,6 +48,7 @@ def lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> LQR:
     except (np.linalg.LinAlgError, ValueError) as error:
         raise InvalidInputError("A, B, Q, R", "a system with a stabilizing LQR solution", str(error)) from None
     K = np.linalg.solve(R, B.T @ P)
+    _check_riccati(A.T @ P + P @ A - P @ B @ K + Q, P, Q)
     eigenvalues = np.linalg.eigvals(A - B @ K)
     if eigenvalues.real.max() >= 0:
         raise InvalidInputError(
@@ -56,6 +57,25 @@ def lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> LQR:
             f"largest real part {eigenvalues.real.max():.3g}",
         )
     return LQR(K, P, eigenvalues)
+
+
+RICCATI_TOLERANCE = 1e-8
+"""Largest Riccati residual, relative to ``max(1, |P|, |Q|)``, of an answer taken as a solution."""
+
+
+def _check_riccati(residual: np.ndarray, P: np.ndarray, Q: np.ndarray) -> None:
+    """Refuse SciPy's answer where it does not solve the Riccati equation.
+
+    That happens at a mode on the stability boundary that no input reaches: no stabilizing solution
+    exists, and the closed loop can look stable by round-off alone.
+    """
+    size = np.abs(residual).max() / max(1.0, np.abs(P).max(), np.abs(Q).max())
+    if not size <= RICCATI_TOLERANCE:
+        raise InvalidInputError(
+            "A, B, Q, R",
+            "a system with a stabilizing LQR solution (every mode on the stability boundary reached by an input)",
+            f"a Riccati residual of {size:.3g} (relative) in the best answer",
+        )
 
 
 def _system(A: Any, B: Any, Q: Any, R: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -154,6 +174,7 @@ def discrete_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, per
     except (np.linalg.LinAlgError, ValueError) as error:
         raise InvalidInputError("A, B", "a system with a stabilizing LQR solution", str(error)) from None
     K = np.linalg.solve(Rd + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
+    _check_riccati(Ad.T @ P @ Ad - P - Ad.T @ P @ Bd @ K + Qd, P, Qd)
     eigenvalues = np.linalg.eigvals(Ad - Bd @ K)
     if np.abs(eigenvalues).max() >= 1.0:
         raise InvalidInputError(

@@ -245,3 +245,16 @@ def test_a_good_sensor_reading_is_used(krang_robot, wbc_class):
     tau = plain(0.0, q, u)
     assert np.allclose(zero(0.0, q, u), tau, atol=1e-6)
     assert not np.allclose(pushed(0.0, q, u), tau, atol=1e-3)
+
+
+def test_an_answer_that_does_not_solve_the_riccati_equation_is_refused():
+    """The residual check behind lqr and discrete_lqr: round-off passes, a residual of 3 % of P does not."""
+    import numpy as np
+
+    from krang_dyn.control.lqr import _check_riccati
+    from krang_dyn.errors import InvalidInputError
+
+    P, Q = np.eye(2), np.eye(2)
+    _check_riccati(np.full((2, 2), 1e-12), P, Q)
+    with pytest.raises(InvalidInputError, match="Riccati residual"):
+        _check_riccati(np.full((2, 2), 0.03), P, Q)
