@@ -8,8 +8,17 @@ from __future__ import annotations
 
 import os
 import shutil
+import subprocess
+from collections.abc import Sequence
 
 import pytest
+
+# Chromium 156's headless run with a virtual-time budget hangs now and then on a page that
+# animates (about one run in seven on the viewer's default scene, measured on a quiet machine);
+# with every compositor stage run before each draw none of 24 runs hung.  A hung run is killed
+# and run again, so a rare hang costs time instead of the suite.
+HANG_SECONDS = 150
+ATTEMPTS = 3
 
 
 def chromium_path() -> str:
@@ -38,4 +47,19 @@ def headless(chromium: str, profile: str) -> list[str]:
         f"--user-data-dir={profile}",
         "--enable-unsafe-swiftshader",
         "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
+        "--run-all-compositor-stages-before-draw",
     ]
+
+
+def run_headless(command: Sequence[str]) -> subprocess.CompletedProcess[str]:
+    """Run one headless Chromium command; a run that hangs past ``HANG_SECONDS`` is run again.
+
+    The guard is against a hung browser, not a timing check: software WebGL on a loaded
+    machine takes a minute or more.  After ``ATTEMPTS`` hung runs the last timeout is raised.
+    """
+    for _ in range(ATTEMPTS - 1):
+        try:
+            return subprocess.run(list(command), capture_output=True, text=True, timeout=HANG_SECONDS)
+        except subprocess.TimeoutExpired:
+            pass
+    return subprocess.run(list(command), capture_output=True, text=True, timeout=HANG_SECONDS)

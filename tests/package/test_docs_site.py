@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from tests.browser import chromium_path, headless
+from tests.browser import chromium_path, headless, run_headless
 
 pytestmark = pytest.mark.slow
 
@@ -61,7 +61,7 @@ def chromium() -> str:
 def dom(chromium: str, page: Path, profile: Path) -> str:
     """The page's DOM after its scripts ran (Chromium's ``--dump-dom``)."""
     command = headless(chromium, str(profile)) + ["--virtual-time-budget=10000", "--dump-dom", page.as_uri()]
-    result = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    result = run_headless(command)
     assert result.stdout.strip(), f"Chromium returned no DOM (exit {result.returncode}): {result.stderr[-2000:]}"
     return result.stdout
 
@@ -137,7 +137,7 @@ def test_screenshots_into_docs(site, chromium, tmp_path, page):
         f"--screenshot={out}",
         (site / page).as_uri(),
     ]
-    subprocess.run(command, capture_output=True, text=True, timeout=120)
+    run_headless(command)
     assert out.is_file() and out.stat().st_size > 20_000
 
 
@@ -206,7 +206,7 @@ def test_viewer_page_shows_the_robot(site, chromium, tmp_path, robot):
                 f"--screenshot={out}",
                 variant.as_uri(),
             ]
-            subprocess.run(command, capture_output=True, text=True, timeout=120)
+            run_headless(command)
             shots[geometry] = np.asarray(Image.open(out).convert("RGB"))
     finally:
         control_scene.unlink(missing_ok=True)

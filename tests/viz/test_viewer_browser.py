@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +26,7 @@ from krang_dyn.viz import html_export as meshcat_html
 from krang_dyn.viz import playback as playbacks
 from krang_dyn.viz import scene as scenes
 from krang_dyn.viz import server as meshcat_server
-from tests.browser import chromium_path, headless
+from tests.browser import chromium_path, headless, run_headless
 from tests.pixels import differing, pixel_box, shows_robot
 
 WIDTH, HEIGHT = 800, 600
@@ -54,8 +53,7 @@ def screenshot(chromium: str, url: str, out: Path, wait_ms: int = 3000) -> np.nd
         f"--screenshot={out}",
         url,
     ]
-    # a guard against a hung browser, not a timing check: software WebGL on a loaded machine takes minutes
-    result = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    result = run_headless(command)
     assert out.is_file(), f"Chromium wrote no screenshot (exit {result.returncode}): {result.stderr[-2000:]}"
     image = np.asarray(Image.open(out).convert("RGB"))
     assert image.shape == (HEIGHT, WIDTH, 3)
