@@ -26,8 +26,49 @@ tests hold them to ``1e-12`` relative).
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 import pinocchio as pin
+
+
+class _PerState(Protocol):
+    """The per-state methods the loops call."""
+
+    def forward_dynamics(self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray) -> np.ndarray: ...
+    def inverse_dynamics(self, q: np.ndarray, u: np.ndarray, udot: np.ndarray) -> np.ndarray: ...
+    def nonlinear_effects(self, q: np.ndarray, u: np.ndarray) -> np.ndarray: ...
+    def gravity(self, q: np.ndarray) -> np.ndarray: ...
+
+
+class StateLoops:
+    """The batch methods as loops over the states, for a core without a parallel call.
+
+    Rows are states: ``q`` shape ``(N, nq)``; ``u``, ``udot`` and the generalized forces
+    ``F`` shape ``(N, n_speeds)``.  ``num_threads`` is accepted for the parallel cores'
+    signature and ignored.
+    """
+
+    def forward_dynamics_batch(
+        self: _PerState, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, num_threads: int = 1
+    ) -> np.ndarray:
+        """``forward_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
+        return np.array([self.forward_dynamics(*state) for state in zip(q, u, generalized_forces, strict=True)])
+
+    def inverse_dynamics_batch(
+        self: _PerState, q: np.ndarray, u: np.ndarray, udot: np.ndarray, num_threads: int = 1
+    ) -> np.ndarray:
+        """``inverse_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
+        return np.array([self.inverse_dynamics(*state) for state in zip(q, u, udot, strict=True)])
+
+    def nonlinear_effects_batch(self: _PerState, q: np.ndarray, u: np.ndarray, num_threads: int = 1) -> np.ndarray:
+        """``nonlinear_effects`` of ``N`` states, shape ``(N, n_speeds)``."""
+        return np.array([self.nonlinear_effects(*state) for state in zip(q, u, strict=True)])
+
+    def gravity_batch(self: _PerState, q: np.ndarray, num_threads: int = 1) -> np.ndarray:
+        """``gravity`` of ``N`` states, shape ``(N, n_speeds)``."""
+        return np.array([self.gravity(configuration) for configuration in q])
+
 
 LOCK_ARMATURE = 1e30
 """Armature [kg] on the root's lateral direction: locks it in floating point (see the module docstring)."""

@@ -42,7 +42,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg.lapack
 
-from krang_dyn.model.batch import BatchDynamics, build_batch_model
+from krang_dyn.model.batch import BatchDynamics, StateLoops, build_batch_model
 from krang_dyn.model.contacts import RimSet, Wheel, contact_geometry, rim_contacts
 from krang_dyn.model.ground_forces import (
     DETERMINED,
@@ -84,7 +84,7 @@ BASE_COORDINATE_COUNT = 5
 (:data:`~krang_dyn.model.rolling_base.BASE_COORDINATES`)."""
 
 
-class DynamicsCore:
+class DynamicsCore(StateLoops):
     """What both paths share: the full model's per-thread data and its projected terms.
 
     The Coriolis matrix, frame Jacobians and wrench forces, all on the full model,
@@ -455,28 +455,6 @@ class DynamicsCore:
             self.full_input_matrix,
             wrenches,
         )
-
-    # -- batches: rows are states; q (N, nq), u, udot, F (N, n_speeds) --------------------
-
-    def forward_dynamics_batch(
-        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, num_threads: int = 1
-    ) -> np.ndarray:
-        """``forward_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
-        return np.array([self.forward_dynamics(*state) for state in zip(q, u, generalized_forces, strict=True)])
-
-    def inverse_dynamics_batch(
-        self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, num_threads: int = 1
-    ) -> np.ndarray:
-        """``inverse_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
-        return np.array([self.inverse_dynamics(*state) for state in zip(q, u, udot, strict=True)])
-
-    def nonlinear_effects_batch(self, q: np.ndarray, u: np.ndarray, num_threads: int = 1) -> np.ndarray:
-        """``nonlinear_effects`` of ``N`` states, shape ``(N, n_speeds)``."""
-        return np.array([self.nonlinear_effects(*state) for state in zip(q, u, strict=True)])
-
-    def gravity_batch(self, q: np.ndarray, num_threads: int = 1) -> np.ndarray:
-        """``gravity`` of ``N`` states, shape ``(N, n_speeds)``."""
-        return np.array([self.gravity(configuration) for configuration in q])
 
 
 class _SpeedWorkspace:

@@ -41,6 +41,7 @@ from krang_dyn.errors import RollingContactError
 
 if TYPE_CHECKING:
     from krang_dyn.model import _edge
+from krang_dyn.model.batch import StateLoops
 from krang_dyn.model.contacts import (
     ROW_KINDS,
     ContactGeometry,
@@ -226,7 +227,7 @@ class _Workspace:
         self.motion: _Motion | None = None
 
 
-class RollingContactsCore:
+class RollingContactsCore(StateLoops):
     """The general evaluator (see the module), unchecked like :mod:`.core`'s cores.
 
     Args:
@@ -673,28 +674,6 @@ class RollingContactsCore:
         """The ground's force on each wheel, shape ``(n_wheels, 3)`` (forward, lateral, normal) [N]."""
         D_udot, D_tau, d = self.contact_force_map(q, u, wrenches)
         return (D_udot.dot(udot) + D_tau.dot(tau) + d).reshape(self.n_wheels, 3)
-
-    # -- batches: loops -----------------------------------------------------------------
-
-    def forward_dynamics_batch(
-        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, num_threads: int = 1
-    ) -> np.ndarray:
-        """``forward_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
-        return np.array([self.forward_dynamics(*state) for state in zip(q, u, generalized_forces, strict=True)])
-
-    def inverse_dynamics_batch(
-        self, q: np.ndarray, u: np.ndarray, udot: np.ndarray, num_threads: int = 1
-    ) -> np.ndarray:
-        """``inverse_dynamics`` of ``N`` states, shape ``(N, n_speeds)``."""
-        return np.array([self.inverse_dynamics(*state) for state in zip(q, u, udot, strict=True)])
-
-    def nonlinear_effects_batch(self, q: np.ndarray, u: np.ndarray, num_threads: int = 1) -> np.ndarray:
-        """``nonlinear_effects`` of ``N`` states, shape ``(N, n_speeds)``."""
-        return np.array([self.nonlinear_effects(*state) for state in zip(q, u, strict=True)])
-
-    def gravity_batch(self, q: np.ndarray, num_threads: int = 1) -> np.ndarray:
-        """``gravity`` of ``N`` states, shape ``(N, n_speeds)``."""
-        return np.array([self.gravity(configuration) for configuration in q])
 
 
 def _inverse(matrix: np.ndarray) -> np.ndarray:
