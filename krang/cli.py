@@ -137,7 +137,10 @@ def _plan(args: argparse.Namespace) -> int:
         plan_scenarios.write_outputs(outcome, output / name, html=not args.no_html)
         print(outcome.verdict)
         outcomes.append(outcome)
-    what = "plots, plan.npz (the simulated run), summary.json" + ("" if args.no_html else ", playback.html")
+    what = (
+        "plots, plan.npz (the simulated run), planned-vs-simulated.png and torques-planned-vs-applied.png "
+        "(the plan against the plant), plan-knots.npz (the plan), summary.json"
+    ) + ("" if args.no_html else ", playback.html")
     print(f"files in {output}/: {', '.join(f'{name}/' for name in names)} (each: {what})")
     return 0 if all(outcome.passed for outcome in outcomes) else 1
 
@@ -364,7 +367,8 @@ def build_parser() -> argparse.ArgumentParser:
         "plan",
         help="trajectory optimization scenarios (Crocoddyl)",
         description="Plan a motion with FDDP on the rolling model (the ocp extra), replay the plan's torques and "
-        "Riccati gains on the simulated plant, write plots, the run (.npz), summary.json and an HTML playback, "
+        "Riccati gains on the simulated plant, write plots (the plan against the plant among them), the run and the "
+        "plan (.npz), summary.json and an HTML playback, "
         "print a one-line verdict; exit 1 if a goal is missed on the plant.",
     )
     plan.add_argument(

@@ -25,9 +25,11 @@ about it), and returns the :class:`~krang_dyn.SimulationResult`.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import crocoddyl
@@ -37,12 +39,13 @@ from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import holding_torques
 from krang_dyn.control.balance import BalanceController, Reference
 from krang_dyn.errors import InvalidInputError
+from krang_dyn.files import atomic_write
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.ocp.action import DifferentialActionModelRolling
 from krang_dyn.ocp.costs import BasePose, FrameTranslation, RollingTerm, joint_limits, state_regularization
 from krang_dyn.ocp.dynamics import RollingDynamics
 from krang_dyn.ocp.state import RollingState
-from krang_dyn.sim.result import SimulationResult
+from krang_dyn.sim.result import SimulationResult, result_path
 from krang_dyn.sim.simulate import simulate
 
 POSTURE_WEIGHT = 1.0
@@ -98,6 +101,34 @@ class Plan:
     def dt(self) -> float:
         """The knot interval [s]."""
         return float(self.t[1] - self.t[0])
+
+    def save_npz(self, path: str | os.PathLike) -> Path:
+        """Write the plan's arrays to ``path`` (``.npz`` appended if missing) and return the path written.
+
+        Arrays ``t``, ``q``, ``u``, ``tau``, ``gains`` as in the class, scalars ``cost``,
+        ``converged``, ``iterations``, ``solve_time``, and the robot's ``speed_names`` and
+        ``torque_names``.  The file is replaced atomically (:func:`krang_dyn.files.atomic_write`).
+        """
+        path = result_path(path)
+        if path.suffix != ".npz":
+            path = result_path(path.with_name(path.name + ".npz"))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_write(path) as stream:
+            np.savez_compressed(
+                stream,
+                t=self.t,
+                q=self.q,
+                u=self.u,
+                tau=self.tau,
+                gains=self.gains,
+                cost=self.cost,
+                converged=self.converged,
+                iterations=self.iterations,
+                solve_time=self.solve_time,
+                speed_names=np.array(self.robot.speed_names, dtype=str),
+                torque_names=np.array(self.robot.torque_names, dtype=str),
+            )
+        return path
 
     def controller(self, period: float = 1e-3) -> PlanTracker:
         """The plan as a :func:`~krang_dyn.simulate` controller (feedforward and Riccati feedback)."""
