@@ -93,6 +93,10 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
         q, speeds = self.rolling_state.split(x)
         terminal = u is None
         tau = np.zeros(self.nu) if terminal else np.asarray(u)
+        if not np.isfinite(x).all():  # a line-search trial off the ground (RollingState.integrate): refused
+            data.xout[:] = np.nan
+            data.cost = np.nan
+            return
         model, pdata = self.rolling_state.model, data.pinocchio
         pin.forwardKinematics(model, pdata, q)
         pin.updateFramePlacements(model, pdata)

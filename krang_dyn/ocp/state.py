@@ -22,6 +22,7 @@ import crocoddyl
 import numpy as np
 import pinocchio as pin
 
+from krang_dyn.errors import RollingContactError
 from krang_dyn.ocp.dynamics import FixedBaseDynamics, RollingDynamics, chart_rows
 
 
@@ -85,10 +86,20 @@ class RollingState(crocoddyl.StateAbstract):
         return self.reader(q) @ tangent
 
     def integrate(self, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
-        """``(q(delta), u + du)``, shape ``(nq + n_speeds,)``."""
+        """``(q(delta), u + du)``, shape ``(nq + n_speeds,)``.
+
+        A displacement the wheels cannot follow on the ground (``on_ground`` finds no contact,
+        :class:`~krang_dyn.errors.RollingContactError`) gives NaN everywhere: a trial step of
+        Crocoddyl's line search that far is then refused by its NaN check and a shorter one
+        tried, where a Python exception raised inside the solver would end the solve.
+        """
         q, u = self.split(x)
         n = self.n_speeds
-        return np.concatenate([self.dynamics.move(q, dx[:n]), u + dx[n:]])
+        try:
+            moved = self.dynamics.move(q, dx[:n])
+        except RollingContactError:
+            return np.full(self.nx, np.nan)
+        return np.concatenate([moved, u + dx[n:]])
 
     def Jdiff(self, x0: np.ndarray, x1: np.ndarray, firstsecond: crocoddyl.Jcomponent = crocoddyl.Jcomponent.both):
         """``d diff / d x0`` or ``d diff / d x1``, ``(2 n, 2 n)``, or both in a list (``firstsecond``)."""

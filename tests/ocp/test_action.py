@@ -348,3 +348,34 @@ def test_bad_input_is_named(krang_robot, krang_q0):
         ocp.CenterOfMass([0.0, 1.0])
     with pytest.raises(InvalidInputError, match="model"):
         ocp.FixedBaseDynamics(krang_robot.model)
+
+
+def test_a_step_the_wheels_cannot_follow_is_nan_for_crocoddyls_line_search():
+    """Upkie (the general path): a displacement that leaves no wheel contact comes back NaN, and so does the cost.
+
+    Crocoddyl's line search refuses a NaN trial and tries a shorter step; a Python exception raised
+    inside its solve would end it (the short crouch's solve did, at its sixth iteration).
+    """
+    pytest.importorskip("upkie_description")
+    from krang import upkie_scenarios
+    from krang_dyn.errors import RollingContactError
+
+    robot = upkie_scenarios.load()
+    q0 = find_equilibrium(robot, upkie_scenarios.POSTURE).q
+    dynamics = ocp.RollingDynamics(robot)
+    state = ocp.RollingState(dynamics, q0)
+    x0 = np.concatenate([q0, np.zeros(robot.n_speeds)])
+    far = np.array([-0.199, 1.185, -1.077, -1.792, -0.382, -1.206, -1.637])  # (x, pitch, yaw, hips and knees)
+    with pytest.raises(RollingContactError):
+        dynamics.move(q0, far)  # the chart itself: no contact to put the wheels on
+    dx = np.concatenate([far, np.zeros(robot.n_speeds)])
+    assert np.isnan(state.integrate(x0, dx)).all()
+    near = state.integrate(x0, 0.1 * dx)  # negative control: a tenth of it is on the ground
+    assert np.isfinite(near).all()
+    assert np.array_equal(near[: robot.model.nq], dynamics.move(q0, 0.1 * far))
+    model = ocp.DifferentialActionModelRolling(state, terms=[ocp.state_regularization(state, x0, np.ones(state.ndx))])
+    data = model.createData()
+    model.calc(data, state.integrate(x0, dx), np.zeros(robot.n_torques))
+    assert np.isnan(data.cost) and np.isnan(data.xout).all()
+    model.calc(data, near, np.zeros(robot.n_torques))
+    assert np.isfinite(data.cost)
