@@ -67,6 +67,7 @@ pages: $(STAMP)
 	$(PY) scripts/write_sweeps_page.py --from-table
 	$(VENV)/bin/krang-dyn wbc --scenario all --no-html --output output/wbc-docs --update-doc docs/whole-body-control.md
 	$(VENV)/bin/krang-dyn wbc --robot upkie --scenario crouch-drive --no-html --output output/wbc-docs --update-doc docs/whole-body-control.md
+	$(PY) scripts/write_plan_figure.py --scenario drive
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache docs/_build docs/gallery docs/api/generated

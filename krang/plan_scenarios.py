@@ -13,7 +13,8 @@ from Pinocchio's forward kinematics on the simulated configurations.
   :data:`HAND_TOLERANCE`, no event.  Euler knots (a quarter of RK4's cost: the solve takes
   some 200 iterations); the hold at the end brings the plant to the plan's last knot.
 * ``upkie-crouch``: Upkie rolls :data:`UPKIE_DISTANCE` while its root link goes
-  :data:`CROUCH` down (at mid-horizon) and back up; goals: the root's final height within
+  :data:`CROUCH` down and back up (:func:`crouch_profile`, asked at every knot; the heading
+  held); goals: the root's final height within
   :data:`HEIGHT_TOLERANCE` of the start, its lowest within the same of the crouch, the base
   within :data:`POSITION_TOLERANCE` of the goal, no event.
 
@@ -165,6 +166,14 @@ def reach(short: bool = False) -> PlanOutcome:
     return PlanOutcome("reach", passed, verdict, figures, {}, {"plan": (robot, result)}, plan=plan, measure=measure)
 
 
+def crouch_profile(t: float, horizon: float) -> float:
+    """How far below its start the root is asked to be at time ``t`` [s]: :data:`CROUCH` at mid-horizon.
+
+    A raised cosine, ``CROUCH (1 - cos(2 pi t / horizon)) / 2`` [m]: at rest in height at both ends.
+    """
+    return CROUCH * 0.5 * (1.0 - float(np.cos(2.0 * np.pi * t / horizon)))
+
+
 def upkie_crouch(short: bool = False) -> PlanOutcome:
     """The ``upkie-crouch`` scenario (see the module).
 
@@ -180,9 +189,13 @@ def upkie_crouch(short: bool = False) -> PlanOutcome:
     horizon = UPKIE_HORIZON / 2 if short else UPKIE_HORIZON
     distance = UPKIE_DISTANCE / 2 if short else UPKIE_DISTANCE
     problem = ocp.Problem(robot, q0, horizon=horizon, dt=UPKIE_KNOT, integrator="euler")
-    problem.drive_to(x=x0 + distance, y=robot.coordinate(q0, robot.position_coordinates[1]), heading=None)
-    problem.base_height(start_height - CROUCH, at=horizon / 2)
-    problem.base_height(start_height)
+    # The heading held (left free, the plan drifted 3e-4 rad in yaw and its legs out of mirror symmetry), and
+    # the height asked at every knot along crouch_profile (one goal at mid-horizon made a torque pulse there
+    # that slipped the replay's wheels).
+    heading = robot.coordinate(q0, robot.heading_coordinate)
+    problem.drive_to(x=x0 + distance, y=robot.coordinate(q0, robot.position_coordinates[1]), heading=heading)
+    for k in range(1, problem.knots + 1):
+        problem.base_height(start_height - crouch_profile(k * problem.dt, horizon), at=k * problem.dt)
     plan = problem.solve(max_iterations=200)
     result = plan.replay(dt=DT)
     height = upkie_scenarios.root_height(robot, result.q)

@@ -143,7 +143,11 @@ def test_bad_input_is_named(robot, q0):
         "reach",
         pytest.param(
             "upkie-crouch",
-            marks=pytest.mark.xfail(reason="the replay slips at 0.2 s (docs/trajectory-optimization.md)", strict=True),
+            marks=pytest.mark.xfail(
+                reason="the replay 'slips' at 3.2 s on the ground-force solve's lateral squeeze between Upkie's two "
+                "wheels, a few 1e-6 out of mirror symmetry (docs/trajectory-optimization.md)",
+                strict=True,
+            ),
         ),
     ],
 )  # minutes each (Upkie's: a quarter of an hour)
