@@ -150,7 +150,7 @@ def test_bad_input_is_named(robot, q0):
             ),
         ),
     ],
-)  # minutes each (Upkie's: a quarter of an hour)
+)  # minutes each (Upkie's: some 3 minutes here, 80 knots)
 def test_scenario_meets_its_goals_on_the_plant(name):
     from krang import plan_scenarios
 
