@@ -143,10 +143,14 @@ def test_bad_input_is_named(robot, q0):
         "reach",
         pytest.param(
             "upkie-crouch",
-            marks=pytest.mark.xfail(reason="the replay slips at 0.2 s (docs/trajectory-optimization.md)", strict=True),
+            marks=pytest.mark.xfail(
+                reason="the replay 'slips' at 3.2 s on the ground-force solve's lateral squeeze between Upkie's two "
+                "wheels, a few 1e-6 out of mirror symmetry (docs/trajectory-optimization.md)",
+                strict=True,
+            ),
         ),
     ],
-)  # minutes each (Upkie's: a quarter of an hour)
+)  # minutes each (Upkie's: some 3 minutes here, 80 knots)
 def test_scenario_meets_its_goals_on_the_plant(name):
     from krang import plan_scenarios
 
