@@ -190,7 +190,7 @@ def test_the_layout_finds_each_joints_motor_by_name(robot, tiago, name):
 
 
 def test_the_qp_is_the_weighted_least_squares_of_its_tasks(robot):
-    """More task rows than the QP first makes room for, a non-binding box and one equality: ProxQP's
+    """Many task rows (more than 4 per unknown), a non-binding box and one equality: ProxQP's
     answer is the KKT solution of the stacked weighted least squares (numpy, independently)."""
     from types import SimpleNamespace
     from krang_dyn.control.wbc.qp import WholeBodyQP
@@ -200,10 +200,11 @@ def test_the_qp_is_the_weighted_least_squares_of_its_tasks(robot):
 
     class Rows:
         def __init__(self, rows, size=None):
-            self._rows, self.size = rows, size
+            self._rows, self.size, self.weights = rows, len(rows[1]), rows[2]
 
-        def rows(self, state):
-            return self._rows
+        def write(self, state, *blocks):
+            for block, value in zip(blocks, self._rows):
+                block[:] = value
 
     tasks = [Rows((rng.standard_normal((9, n)), rng.standard_normal(9), rng.uniform(0.5, 2.0, 9))) for _ in range(12)]
     box = Rows((np.eye(3, n), np.full(3, -1e6), np.full(3, 1e6)), size=3)
@@ -212,7 +213,7 @@ def test_the_qp_is_the_weighted_least_squares_of_its_tasks(robot):
     J = np.vstack([t._rows[0] for t in tasks])
     r = np.concatenate([t._rows[1] for t in tasks])
     w = np.concatenate([t._rows[2] for t in tasks])
-    assert len(w) > 4 * n  # the buffer grew
+    assert len(w) > 4 * n
     E, e = state.equality_matrix, state.equality_vector
     kkt = np.block([[J.T @ (w[:, None] * J), E.T], [E, np.zeros((1, 1))]])
     expected = np.linalg.solve(kkt, np.concatenate((J.T @ (w * r), e)))[:n]

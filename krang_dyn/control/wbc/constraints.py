@@ -31,12 +31,32 @@ class Constraint(Protocol):
     size: int
     """The number of its rows, fixed, as the QP's dimensions are set once."""
 
+    def write(self, state: TickState, C: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
+        """``low <= C udot <= high``: fill every entry of ``C`` (shape ``(size, n_speeds)``), ``low``, ``high``."""
+        ...
+
     def rows(self, state: TickState) -> Bounds:
-        """``(C, low, high)``: ``low <= C udot <= high``; shapes ``(size, n_speeds)``, ``(size,)``, ``(size,)``."""
+        """``(C, low, high)`` of :meth:`write` as new arrays; shapes ``(size, n_speeds)``, ``(size,)``, ``(size,)``."""
         ...
 
 
-class TorqueLimits:
+class ConstraintRows:
+    """:meth:`Constraint.rows` from :meth:`Constraint.write` (new arrays, for diagnosis and tests)."""
+
+    size: int
+
+    def write(self, state: TickState, C: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
+        """Fill ``C``, ``low``, ``high`` (each constraint's own)."""
+        raise NotImplementedError
+
+    def rows(self, state: TickState) -> Bounds:
+        """``(C, low, high)``: new arrays of shapes ``(size, n_speeds)``, ``(size,)``, ``(size,)``."""
+        C, low, high = np.empty((self.size, len(state.u))), np.empty(self.size), np.empty(self.size)
+        self.write(state, C, low, high)
+        return C, low, high
+
+
+class TorqueLimits(ConstraintRows):
     """``|tau_j| <= limits_j``, through ``tau = T udot + t0``.
 
     Args:
@@ -46,14 +66,17 @@ class TorqueLimits:
     def __init__(self, limits: np.ndarray) -> None:
         self.limits = limits
         self.size = len(limits)
+        self._negative = -limits
 
-    def rows(self, state: TickState) -> Bounds:
+    def write(self, state: TickState, C: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
         """``-limits - t0 <= T udot <= limits - t0``."""
         t0 = state.torque_offset
-        return state.torque_matrix, -self.limits - t0, self.limits - t0
+        C[:] = state.torque_matrix
+        np.subtract(self._negative, t0, out=low)
+        np.subtract(self.limits, t0, out=high)
 
 
-class NoLiftOff:
+class NoLiftOff(ConstraintRows):
     """Each wheel's normal force stays at least ``margin`` [N].
 
     Args:
@@ -66,12 +89,15 @@ class NoLiftOff:
         self._normal = normal_rows(n_wheels)
         self._high = np.full(n_wheels, UNBOUNDED)
 
-    def rows(self, state: TickState) -> Bounds:
+    def write(self, state: TickState, C: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
         """The normal rows of the ground forces, ``>= margin``."""
-        return state.force_matrix[self._normal], self.margin - state.force_offset[self._normal], self._high
+        state.force_matrix.take(self._normal, axis=0, out=C)
+        state.force_offset.take(self._normal, out=low)
+        np.subtract(self.margin, low, out=low)
+        high[:] = self._high
 
 
-class Friction:
+class Friction(ConstraintRows):
     """The ground forces inside the friction pyramid inscribed in the cone of coefficient ``mu``.
 
     The rows of :func:`~krang_dyn.analysis.ground_reactions.friction_pyramid`: each wheel's
@@ -86,12 +112,15 @@ class Friction:
         self.size = len(self.pyramid)
         self._high = np.full(self.size, UNBOUNDED)
 
-    def rows(self, state: TickState) -> Bounds:
+    def write(self, state: TickState, C: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
         """``mu' N_i -+ F_i >= 0`` for each wheel, then ``mu' sum N -+ sum lambda >= 0``."""
-        return self.pyramid.dot(state.force_matrix), -self.pyramid.dot(state.force_offset), self._high
+        np.dot(self.pyramid, state.force_matrix, out=C)
+        np.dot(self.pyramid, state.force_offset, out=low)
+        np.negative(low, out=low)
+        high[:] = self._high
 
 
-class JointLimits:
+class JointLimits(ConstraintRows):
     """Joint position and velocity limits as bounds on the joints' accelerations.
 
     Over a look-ahead ``horizon`` [s], ``q + qdot h + qddot h^2 / 2`` stays inside the position
@@ -139,17 +168,19 @@ class JointLimits:
         self._velocity_limited = bool(np.isfinite(self.vmax).any())
         self._unlimited = not np.isfinite(self._edge).all()
 
-    def rows(self, state: TickState) -> Bounds:
+    def write(self, state: TickState, C: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
         """One row per joint: its acceleration, between the tightest of the three bounds."""
-        position, rate = state.q[self.q_index], state.u[self.joints]
+        position, rate = state.q.take(self.q_index), state.u.take(self.joints)
         room = np.maximum(self._sign * position + self._edge, 0.0)  # inf without limits: no bound there
         by_position = self._position_slope * room - (2.0 / self.horizon) * rate
         by_braking = self._braking_slope * np.sqrt(room) - rate / self.period
-        low, high = np.maximum(by_position[0], by_braking[0]), np.minimum(by_position[1], by_braking[1])
+        np.maximum(by_position[0], by_braking[0], out=low)
+        np.minimum(by_position[1], by_braking[1], out=high)
         if self._velocity_limited:
-            low = np.maximum(low, (-self.vmax - rate) / self.horizon)
-            high = np.minimum(high, (self.vmax - rate) / self.horizon)
-        low = np.minimum(low, high)
+            np.maximum(low, (-self.vmax - rate) / self.horizon, out=low)
+            np.minimum(high, (self.vmax - rate) / self.horizon, out=high)
+        np.minimum(low, high, out=low)
         if self._unlimited:
-            low, high = np.maximum(low, -UNBOUNDED), np.minimum(high, UNBOUNDED)
-        return self._matrix, low, high
+            np.maximum(low, -UNBOUNDED, out=low)
+            np.minimum(high, UNBOUNDED, out=high)
+        C[:] = self._matrix

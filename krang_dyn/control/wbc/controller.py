@@ -203,6 +203,7 @@ class WholeBodyController:
         self._frames: dict[str, FrameTask] = {}
         self._pushes: dict[str, WrenchTask] = {}
         self._height: HeightTask | None = None
+        self._tasks: tuple[Task, ...] | None = None  # of the tick, in order; None after a command changes them
         n_wheels = self._state.n_wheels
         self._constraints: tuple[Constraint, ...] = (
             NoLiftOff(self.normal_margin, n_wheels),
@@ -258,6 +259,7 @@ class WholeBodyController:
             reach_speed=self.reach_speed,
             rotation=None if earlier is None else earlier.rotation,
         )
+        self._tasks = None
 
     def push(self, frame: str, force: npt.ArrayLike) -> None:
         """Make ``frame`` apply ``force`` (shape ``(3,)`` [N], world axes) on the environment.
@@ -271,12 +273,14 @@ class WholeBodyController:
         push = WrenchTask(name, index, vector, self.period, measured=bool(self.sensors))
         self._pushes[name] = push
         self._frames[name] = FrameTask(name, index, free_direction=push.direction)
+        self._tasks = None
 
     def release(self, frame: str) -> None:
         """Drop every task of ``frame`` (it returns to the posture)."""
         _, name = self._frame(frame)
         self._frames.pop(name, None)
         self._pushes.pop(name, None)
+        self._tasks = None
 
     def drive(self, speed: float, heading_rate: float) -> None:
         """Move the base's target forward at ``speed`` [m/s], turning at ``heading_rate`` [rad/s].
@@ -309,6 +313,7 @@ class WholeBodyController:
                 f"{self.robot.name!r}, whose {self.robot.root} root stays at its height",
             )
         self._height = HeightTask(self._state.root_frame, height, duration, HEIGHT_SPEED)
+        self._tasks = None
 
     @property
     def base_height_target(self) -> float:
@@ -338,13 +343,15 @@ class WholeBodyController:
         t = checks.real(t, "t")
         state.update(t, q, u, self._expected_wrenches(t, q, u))
         self._reference.advance(state)
-        tasks = (
-            *self._motion_tasks,
-            *self._frames.values(),
-            *self._pushes.values(),
-            *(() if self._height is None else (self._height,)),
-            self._posture_task,
-        )
+        tasks = self._tasks
+        if tasks is None:  # the commands changed the set of tasks: the QP allocates its rows anew
+            tasks = self._tasks = (
+                *self._motion_tasks,
+                *self._frames.values(),
+                *self._pushes.values(),
+                *(() if self._height is None else (self._height,)),
+                self._posture_task,
+            )
         udot = self._qp.solve(state, tasks, self._constraints)
         tau = state.torques(udot)
         if not math.isfinite(tau.dot(tau)):  # checked inputs, yet no finite torques: say which task

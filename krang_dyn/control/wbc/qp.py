@@ -12,6 +12,7 @@ between ticks and starts from the previous solution.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -19,7 +20,7 @@ import numpy as np
 from krang_dyn.control.wbc.constraints import Constraint
 from krang_dyn.control.wbc.state import TickState
 from krang_dyn.control.wbc.tasks import Task
-from krang_dyn.errors import InfeasibleControlError, MissingExtraError
+from krang_dyn.errors import InfeasibleControlError, InvalidInputError, MissingExtraError
 
 try:
     import proxsuite  # type: ignore[import-untyped]
@@ -30,8 +31,37 @@ PRIMAL_TOLERANCE = 1e-4
 """Largest primal residual of a solution that is accepted (ProxQP's ``pri_res``)."""
 
 
+class _Blocks:
+    """The task rows of one set of tasks, allocated once: each task writes its rows in place.
+
+    ``rows`` (shape ``(k, n_speeds)``), ``targets`` and ``weights`` (``(k,)``) stack the tasks'
+    ``J``, ``r`` and ``w``; ``weighted`` (shape ``(n_speeds, k)``) holds ``rows^T diag(w)``.
+    """
+
+    def __init__(self, tasks: Sequence[Task], n_speeds: int) -> None:
+        self.tasks = tuple(tasks)
+        k = sum(task.size for task in self.tasks)
+        self.rows, self.targets = np.zeros((k, n_speeds)), np.zeros(k)
+        self.weights = np.concatenate([task.weights for task in self.tasks]) if self.tasks else np.zeros(0)
+        if self.weights.shape != (k,):
+            raise InvalidInputError(
+                "tasks", "weights of shape (size,) each", f"{len(self.weights)} weights for {k} rows"
+            )
+        self.weighted = np.zeros((n_speeds, k))
+        self.views = []
+        start = 0
+        for task in self.tasks:
+            end = start + task.size
+            self.views.append((task, self.rows[start:end], self.targets[start:end]))
+            start = end
+
+
 class WholeBodyQP:
     """One QP a tick over ``udot``: :meth:`solve`.
+
+    The Hessian, gradient and constraint matrices are allocated once (the task rows once per set
+    of tasks) and filled in place each tick; ProxQP is updated and warm-started from the last
+    solution, initialized only at the first tick and after a failure.
 
     Args:
         n_speeds: unknowns.  n_equalities: rows of ``E``.  n_inequalities: rows of ``C`` (the
@@ -42,21 +72,46 @@ class WholeBodyQP:
         self.dimensions = (n_speeds, n_equalities, n_inequalities)
         self._qp = self._new()
         self._initialized = False
+        self._H, self._g = np.zeros((n_speeds, n_speeds)), np.zeros(n_speeds)
         self._C, self._low, self._high = (
             np.zeros((n_inequalities, n_speeds)),
             np.zeros(n_inequalities),
             np.zeros(n_inequalities),
         )
-        self._rows, self._targets, self._weights = (
-            np.zeros((4 * n_speeds, n_speeds)),
-            np.zeros(4 * n_speeds),
-            np.zeros(4 * n_speeds),
-        )
+        self._blocks = _Blocks((), n_speeds)
+        self._constraints: tuple[Constraint, ...] | None = None
+        self._constraint_views: list = []
 
     @property
     def iterations(self) -> int:
         """ProxQP's iterations at the last solve."""
         return int(self._qp.results.info.iter)
+
+    def assemble(
+        self, state: TickState, tasks: Sequence[Task], constraints: Sequence[Constraint]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(H, g, E, e, C, low, high)`` of the QP at ``state`` (this QP's arrays, rewritten each tick).
+
+        ``H = sum J^T diag(w) J``, ``g = -sum J^T diag(w) r`` over the tasks; ``E, e`` the state's.
+
+        Raises:
+            InvalidInputError: the constraints' sizes do not sum to ``n_inequalities``.
+        """
+        blocks = self._blocks
+        if not _same(tasks, blocks.tasks):
+            blocks = self._blocks = _Blocks(tasks, self.dimensions[0])
+        for task, J, r in blocks.views:
+            task.write(state, J, r)
+        np.multiply(blocks.rows.T, blocks.weights, out=blocks.weighted)
+        np.dot(blocks.weighted, blocks.rows, out=self._H)
+        np.dot(blocks.weighted, blocks.targets, out=self._g)
+        np.negative(self._g, out=self._g)
+        if self._constraints is None or not _same(constraints, self._constraints):
+            self._constraint_views = self._views(constraints)
+            self._constraints = tuple(constraints)
+        for constraint, C, low, high in self._constraint_views:
+            constraint.write(state, C, low, high)
+        return self._H, self._g, state.equality_matrix, state.equality_vector, self._C, self._low, self._high
 
     def solve(self, state: TickState, tasks: Sequence[Task], constraints: Sequence[Constraint]) -> np.ndarray:
         """``udot``, shape ``(n_speeds,)``, of the tasks' cost under the constraints at ``state``.
@@ -64,35 +119,19 @@ class WholeBodyQP:
         Raises:
             InfeasibleControlError: ProxQP finds no solution (a later call starts a fresh solver).
         """
-        rows, targets, weights, start = self._rows, self._targets, self._weights, 0
-        for task in tasks:  # stacked: one product for all (on matrices this small each call costs ~10 us)
-            J, r, w = task.rows(state)
-            end = start + len(w)
-            if end > len(weights):
-                rows, targets, weights = self._grow(2 * end)
-            rows[start:end], targets[start:end], weights[start:end] = J, r, w
-            start = end
-        weighted = rows[:start].T * weights[:start]
-        H, g = weighted.dot(rows[:start]), -weighted.dot(targets[:start])
-        C, low, high, start = self._C, self._low, self._high, 0
-        for constraint in constraints:
-            end = start + constraint.size
-            C[start:end], low[start:end], high[start:end] = constraint.rows(state)
-            start = end
-        assert start == len(low), "the constraints' sizes sum to the rows the QP was built with"
-
         qp = self._qp
         if self._initialized:
-            qp.update(H, g, state.equality_matrix, state.equality_vector, C, low, high)
+            qp.update(*self.assemble(state, tasks, constraints))
         else:
-            qp.init(H, g, state.equality_matrix, state.equality_vector, C, low, high)
+            qp.init(*self.assemble(state, tasks, constraints))
             self._initialized = True
         qp.solve()
-        info, x = qp.results.info, qp.results.x
-        residual = float(info.pri_res)
+        results = qp.results
+        info, x = results.info, results.x
+        residual = info.pri_res
         if (
-            info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-            or not np.isfinite(x).all()
+            info.status != _SOLVED
+            or not math.isfinite(x.dot(x))  # NaN or inf in any entry (finite ones are far below 1e154)
             or residual > PRIMAL_TOLERANCE
         ):
             status = str(info.status).split(".")[-1]
@@ -102,17 +141,22 @@ class WholeBodyQP:
                 "(dynamics, torque and joint limits, wheel contacts)",
                 state.t,
                 status,
-                residual,
+                float(residual),
             )
         return x.copy()
 
-    def _grow(self, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Room for ``size`` task rows (their matrix, targets and weights), the rows so far kept."""
-        kept = len(self._weights)
-        rows, targets, weights = np.zeros((size, self.dimensions[0])), np.zeros(size), np.zeros(size)
-        rows[:kept], targets[:kept], weights[:kept] = self._rows, self._targets, self._weights
-        self._rows, self._targets, self._weights = rows, targets, weights
-        return rows, targets, weights
+    def _views(self, constraints: Sequence[Constraint]) -> list:
+        """Each constraint with its rows of ``C``, ``low``, ``high``."""
+        views, start = [], 0
+        for constraint in constraints:
+            end = start + constraint.size
+            views.append((constraint, self._C[start:end], self._low[start:end], self._high[start:end]))
+            start = end
+        if start != len(self._low):
+            raise InvalidInputError(
+                "constraints", f"sizes that sum to the QP's {len(self._low)} inequality rows", f"{start} rows"
+            )
+        return views
 
     def _new(self):
         qp = proxsuite.proxqp.dense.QP(*self.dimensions)
@@ -122,3 +166,11 @@ class WholeBodyQP:
         qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         qp.settings.verbose = False
         return qp
+
+
+def _same(given: Sequence[object], kept: Sequence[object]) -> bool:
+    """The same objects in the same order."""
+    return len(given) == len(kept) and all(a is b for a, b in zip(given, kept, strict=False))
+
+
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED

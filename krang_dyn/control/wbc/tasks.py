@@ -1,7 +1,9 @@
 r"""Tasks of the whole-body QP: each asks for ``J udot = r``, row ``i`` with weight ``w_i``.
 
-A task's :meth:`~Task.rows` reads the tick's :class:`~krang_dyn.control.wbc.state.TickState`
-and returns ``(J, r, w)``, shapes ``(k, n_speeds)``, ``(k,)``, ``(k,)``; the QP minimizes
+A task has a fixed number of rows ``size`` and fixed ``weights``; its :meth:`~Task.write` reads
+the tick's :class:`~krang_dyn.control.wbc.state.TickState` and fills ``J`` and ``r``, shapes
+``(size, n_speeds)`` and ``(size,)``, in place (the QP's preallocated blocks); :meth:`~Task.rows`
+returns them as new arrays with the weights.  The QP minimizes
 :math:`\sum_i w_i (J_i \dot u - r_i)^2` over all tasks.  A task on torques writes its rows
 through ``tau = T udot + t0``; torque rows are divided by :data:`TORQUE_SCALE` so that their
 weights compare with those of accelerations.
@@ -38,32 +40,59 @@ Rows = tuple[np.ndarray, np.ndarray, np.ndarray]
 class Task(Protocol):
     """What the QP asks of a task."""
 
+    size: int
+    """The number of its rows, fixed (the QP's blocks are allocated once per set of tasks)."""
+    weights: np.ndarray
+    """Its rows' weights ``w``, shape ``(size,)``, fixed."""
+
+    def write(self, state: TickState, J: np.ndarray, r: np.ndarray) -> None:
+        """Ask ``J udot = r``: fill every entry of ``J`` (shape ``(size, n_speeds)``) and ``r`` (``(size,)``)."""
+        ...
+
     def rows(self, state: TickState) -> Rows:
-        """``(J, r, w)``: ask ``J udot = r`` with weights ``w``; shapes ``(k, n_speeds)``, ``(k,)``, ``(k,)``."""
+        """``(J, r, w)`` of :meth:`write` as new arrays; shapes ``(size, n_speeds)``, ``(size,)``, ``(size,)``."""
         ...
 
 
-class RegularizationTask:
+class TaskRows:
+    """:meth:`Task.rows` from :meth:`Task.write` (a task's rows as new arrays, for diagnosis and tests)."""
+
+    size: int
+    weights: np.ndarray
+
+    def write(self, state: TickState, J: np.ndarray, r: np.ndarray) -> None:
+        """Fill ``J`` and ``r`` (each task's own)."""
+        raise NotImplementedError
+
+    def rows(self, state: TickState) -> Rows:
+        """``(J, r, w)``: new arrays of shapes ``(size, n_speeds)``, ``(size,)``, the task's ``(size,)`` weights."""
+        J, r = np.empty((self.size, len(state.u))), np.empty(self.size)
+        self.write(state, J, r)
+        return J, r, self.weights
+
+
+class RegularizationTask(TaskRows):
     """Small accelerations and torques: ``udot = 0`` and ``tau / TORQUE_SCALE = 0`` at :data:`REGULARIZATION`.
 
     It makes the cost strictly convex whatever the other tasks leave free.
     """
 
     def __init__(self, n_speeds: int, n_torques: int, weight: float = REGULARIZATION) -> None:
-        self._rows = np.vstack((np.eye(n_speeds), np.zeros((n_torques, n_speeds))))
-        self._targets = np.zeros(n_speeds + n_torques)
-        self._weights = np.full(n_speeds + n_torques, weight)
+        self.size = n_speeds + n_torques
+        self.weights = np.full(self.size, weight)
+        self._identity = np.eye(n_speeds)
         self._n = n_speeds
 
-    def rows(self, state: TickState) -> Rows:
-        """Rows ``[I; T / s]``, targets ``[0; -t0 / s]`` (arrays of this task, rewritten each tick)."""
+    def write(self, state: TickState, J: np.ndarray, r: np.ndarray) -> None:
+        """Rows ``[I; T / s]``, targets ``[0; -t0 / s]``."""
         n = self._n
-        np.multiply(state.torque_matrix, 1.0 / TORQUE_SCALE, out=self._rows[n:])
-        np.multiply(state.torque_offset, -1.0 / TORQUE_SCALE, out=self._targets[n:])
-        return self._rows, self._targets, self._weights
+        J[:n] = self._identity
+        np.multiply(state.torque_matrix, 1.0 / TORQUE_SCALE, out=J[n:])
+        r[:n] = 0.0
+        np.multiply(state.torque_offset, -1.0 / TORQUE_SCALE, out=r[n:])
 
 
-class CenterOfMassTask:
+class CenterOfMassTask(TaskRows):
     """Balance: the wheel torques' forward combination follows the :class:`~krang_dyn.control.wbc.laws.BalanceLaw`.
 
     The law's state is the centre of mass's lean about the axle and the base's distance and
@@ -82,17 +111,18 @@ class CenterOfMassTask:
     ) -> None:
         self.law = law
         self.combination = combination
+        self.size = 1
+        self.weights = np.array([weight])
         self._row = np.zeros((1, n_torques))  # tau -> the combination / s
         self._row[0, list(layout.wheel_torques)] = combination / TORQUE_SCALE
-        self._weights = np.array([weight])
 
-    def rows(self, state: TickState) -> Rows:
+    def write(self, state: TickState, J: np.ndarray, r: np.ndarray) -> None:
         """One row: the combination of the wheel rows of ``T``, over ``s``."""
-        target = self.combination.dot(self.law(state)) / TORQUE_SCALE - self._row.dot(state.torque_offset)
-        return self._row.dot(state.torque_matrix), target, self._weights
+        np.dot(self._row, state.torque_matrix, out=J)
+        r[0] = self.combination.dot(self.law(state)) / TORQUE_SCALE - self._row[0].dot(state.torque_offset)
 
 
-class DriveTask:
+class DriveTask(TaskRows):
     """The base's heading (and, on a rigid chassis, forward motion) towards the drive target.
 
     With a balance law (a balancing robot): the wheel torques' heading combination (Krang's:
@@ -121,27 +151,31 @@ class DriveTask:
         self.reference = reference
         self.law = law
         if law is None:
+            self.size = 2
+            self.weights = np.array([BALANCE, HEADING])
             self._rows = np.zeros((2, n_speeds))
             self._rows[0, layout.forward] = self._rows[1, layout.heading] = 1.0
-            self._weights = np.array([BALANCE, HEADING])
         else:
             assert combination is not None  # given with a law
+            self.size = 1
+            self.weights = np.array([HEADING])
             self.combination = combination
             self._row = np.zeros((1, n_torques))  # tau -> the combination / s
             self._row[0, list(layout.wheel_torques)] = combination / TORQUE_SCALE
-            self._weights = np.array([HEADING])
 
-    def rows(self, state: TickState) -> Rows:
+    def write(self, state: TickState, J: np.ndarray, r: np.ndarray) -> None:
         """One torque row (balancing) or the forward and heading acceleration rows (rigid chassis)."""
         if self.law is not None:
-            target = self.combination.dot(self.law(state)) / TORQUE_SCALE - self._row.dot(state.torque_offset)
-            return self._row.dot(state.torque_matrix), target, self._weights
+            np.dot(self._row, state.torque_matrix, out=J)
+            r[0] = self.combination.dot(self.law(state)) / TORQUE_SCALE - self._row[0].dot(state.torque_offset)
+            return
         along, heading, speed, heading_rate = self.reference.errors(state)
         kp, kd = BASE_BANDWIDTH**2, 2.0 * BASE_BANDWIDTH
-        return self._rows, np.array([-kp * along - kd * speed, -kp * heading - kd * heading_rate]), self._weights
+        J[:] = self._rows
+        r[0], r[1] = -kp * along - kd * speed, -kp * heading - kd * heading_rate
 
 
-class FrameTask:
+class FrameTask(TaskRows):
     """A frame's origin along a minimum-jerk path to a world position (or held), its orientation held.
 
     Position: PD about the path (``kp`` 100 1/s^2, ``kd`` 20 1/s), weight :data:`END_EFFECTOR`;
@@ -173,6 +207,7 @@ class FrameTask:
         self.frame, self.frame_id = frame, frame_id
         self.target, self.duration, self.reach_speed = target, duration, reach_speed
         self.rotation = rotation
+        self.free_direction = free_direction
         self.start_time: float | None = None
         self.start: np.ndarray | None = None
         # Rows of J kept: all, or the position rows projected across free_direction.
@@ -180,12 +215,14 @@ class FrameTask:
         if free_direction is not None:
             self._select = np.eye(6)
             self._select[:3, :3] -= np.outer(free_direction, free_direction)
-        self._weights = np.array([END_EFFECTOR] * 3 + [END_EFFECTOR * ORIENTATION] * 3)
+        self.size = 6
+        self.weights = np.array([END_EFFECTOR] * 3 + [END_EFFECTOR * ORIENTATION] * 3)
+        self._acceleration = np.empty(6)
 
-    def rows(self, state: TickState) -> Rows:
+    def write(self, state: TickState, J: np.ndarray, r: np.ndarray) -> None:
         """Six rows: ``J`` (the position rows projected across ``free_direction``)."""
         frame = state.frame(self.frame_id)
-        placement, velocity = frame.placement, frame.velocity
+        placement = frame.placement
         position = placement.translation
         if self.start_time is None:
             self.start_time, self.start = state.t, position.copy()
@@ -195,24 +232,40 @@ class FrameTask:
                 self.duration = max(0.5, float(np.linalg.norm(self.target - position)) / self.reach_speed)
         assert self.start is not None and self.rotation is not None  # set above
         kp, kd = self.kp, self.kd
-        acceleration = np.empty(6)
-        acceleration[3:] = kp * pin.log3(self.rotation.dot(placement.rotation.T)) - kd * velocity[3:]
+        # Plain floats on the 3-vectors: there each numpy call costs more than its arithmetic.
+        px, py, pz = position.tolist()
+        vx, vy, vz, wx, wy, wz = frame.velocity.tolist()
+        dx, dy, dz, ex, ey, ez = frame.drift.tolist()
+        ox, oy, oz = pin.log3(self.rotation.dot(placement.rotation.T)).tolist()
+        sx, sy, sz = self.start.tolist()
         if self.target is None:
-            acceleration[:3] = kp * (self.start - position) - kd * velocity[:3]
+            ax, ay, az = kp * (sx - px) - kd * vx, kp * (sy - py) - kd * vy, kp * (sz - pz) - kd * vz
         else:
             assert self.duration is not None  # set above
             s, s_dot, s_ddot = minimum_jerk(state.t - self.start_time, self.duration)
-            span = self.target - self.start
-            acceleration[:3] = (
-                s_ddot * span + kp * (self.start + s * span - position) + kd * (s_dot * span - velocity[:3])
-            )
-        acceleration -= frame.drift
+            tx, ty, tz = self.target.tolist()
+            hx, hy, hz = tx - sx, ty - sy, tz - sz
+            ax = s_ddot * hx + kp * (sx + s * hx - px) + kd * (s_dot * hx - vx)
+            ay = s_ddot * hy + kp * (sy + s * hy - py) + kd * (s_dot * hy - vy)
+            az = s_ddot * hz + kp * (sz + s * hz - pz) + kd * (s_dot * hz - vz)
+        acceleration = (
+            ax - dx,
+            ay - dy,
+            az - dz,
+            kp * ox - kd * wx - ex,
+            kp * oy - kd * wy - ey,
+            kp * oz - kd * wz - ez,
+        )
         if self._select is None:
-            return frame.jacobian, acceleration, self._weights
-        return self._select.dot(frame.jacobian), self._select.dot(acceleration), self._weights
+            J[:] = frame.jacobian
+            r[:] = acceleration
+            return
+        self._acceleration[:] = acceleration
+        np.dot(self._select, frame.jacobian, out=J)
+        np.dot(self._select, self._acceleration, out=r)
 
 
-class HeightTask:
+class HeightTask(TaskRows):
     """A frame's height above the ground (world z) along a minimum-jerk path to a target, then held.
 
     PD about the path (``kp`` 100 1/s^2, ``kd`` 20 1/s), weight :data:`END_EFFECTOR`; one row,
@@ -231,9 +284,10 @@ class HeightTask:
         self.frame_id, self.height, self.duration, self.speed = frame_id, height, duration, speed
         self.start_time: float | None = None
         self.start = math.nan
-        self._weights = np.array([END_EFFECTOR])
+        self.size = 1
+        self.weights = np.array([END_EFFECTOR])
 
-    def rows(self, state: TickState) -> Rows:
+    def write(self, state: TickState, J: np.ndarray, r: np.ndarray) -> None:
         """One row: the vertical row of the frame's ``J``."""
         frame = state.frame(self.frame_id)
         height, rate = float(frame.placement.translation[2]), float(frame.velocity[2])
@@ -244,16 +298,16 @@ class HeightTask:
         assert self.duration is not None  # set above
         s, s_dot, s_ddot = minimum_jerk(state.t - self.start_time, self.duration)
         span = self.height - self.start
-        acceleration = (
+        J[0] = frame.jacobian[2]
+        r[0] = (
             s_ddot * span
             + self.kp * (self.start + s * span - height)
             + self.kd * (s_dot * span - rate)
             - float(frame.drift[2])
         )
-        return frame.jacobian[2:3], np.array([acceleration]), self._weights
 
 
-class WrenchTask:
+class WrenchTask(TaskRows):
     """A frame applies a force on the environment: along the force, a PI law on the force error.
 
     The acceleration along the force's direction ``n`` is
@@ -276,13 +330,14 @@ class WrenchTask:
         self.direction = force / self.magnitude
         self.period, self.measured = period, measured
         self.integral = 0.0
-        self._weights = np.array([END_EFFECTOR])
+        self.size = 1
+        self.weights = np.array([END_EFFECTOR])
 
     def reaction(self) -> np.ndarray:
         """The wrench on the robot if the environment gives the force back, shape ``(6,)``."""
         return np.concatenate((-self.force, np.zeros(3)))
 
-    def rows(self, state: TickState) -> Rows:
+    def write(self, state: TickState, J: np.ndarray, r: np.ndarray) -> None:
         """One row: ``n . J_linear``."""
         frame = state.frame(self.frame_id)
         n = self.direction
@@ -294,10 +349,11 @@ class WrenchTask:
         error = self.magnitude - applied
         self.integral += error * self.period
         along = 0.02 * error + 0.05 * self.integral - 15.0 * float(n @ frame.velocity[:3])
-        return (n @ frame.jacobian[:3])[None, :], np.array([along - float(n @ frame.drift[:3])]), self._weights
+        np.dot(n, frame.jacobian[:3], out=J[0])
+        r[0] = along - float(n @ frame.drift[:3])
 
 
-class PostureTask:
+class PostureTask(TaskRows):
     """PD of every actuated joint to a posture (``kp`` 100 1/s^2, ``kd`` 20 1/s), weight :data:`POSTURE`.
 
     Args:
@@ -313,11 +369,16 @@ class PostureTask:
         self.joints = np.array(layout.joints)
         self.q_index = np.array([model.joints[j].idx_q for j in layout.joint_ids], dtype=int)
         self.target = target
-        self._rows = np.zeros((len(self.joints), n_speeds))
-        self._rows[np.arange(len(self.joints)), self.joints] = 1.0
-        self._weights = np.full(len(self.joints), POSTURE)
+        self.size = len(self.joints)
+        self.weights = np.full(self.size, POSTURE)
+        self._rows = np.zeros((self.size, n_speeds))
+        self._rows[np.arange(self.size), self.joints] = 1.0
+        self._rate = np.empty(self.size)
 
-    def rows(self, state: TickState) -> Rows:
+    def write(self, state: TickState, J: np.ndarray, r: np.ndarray) -> None:
         """One row per joint: its acceleration."""
-        accelerations = self.kp * (self.target - state.q[self.q_index]) - self.kd * state.u[self.joints]
-        return self._rows, accelerations, self._weights
+        J[:] = self._rows
+        np.subtract(self.target, state.q.take(self.q_index), out=r)
+        r *= self.kp
+        np.multiply(state.u.take(self.joints), self.kd, out=self._rate)
+        r -= self._rate
