@@ -197,14 +197,30 @@ def constant_force_map(
     constant: computed once (:func:`force_solve`), only the right-hand sides are evaluated here.
     """
     nv = model.nv
-    rows, com, mass = root_rows(model, data, q)
     M = pin.crba(model, data, q, pin.Convention.WORLD)
-    centroidal = pin.computeCentroidalMap(model, data, q)
+    centroidal = pin.computeCentroidalMap(model, data, q)  # also the centre of mass and the placements
+    rows = _root_rows(data)
     D_udot = solve[:, :nv].dot(M.dot(S)) + solve[:, nv:].dot(rows.dot(centroidal).dot(S))
-    forces = ForceSolve(solve, rows, com, mass, D_udot, D_tau)
     vdot0 = np.zeros(nv)
     h = pin.rnea(model, data, q, v, vdot0)
-    return D_udot, D_tau.copy(), force_offset(model, data, forces, q, v, vdot0, h, external)
+    if external:
+        forces = ForceSolve(solve, rows, data.com[0].copy(), float(data.mass[0]), D_udot, D_tau)
+        return D_udot, D_tau.copy(), force_offset(model, data, forces, q, v, vdot0, h, external)
+    # Without external wrenches the root rows of the momentum rate less gravity, (f_z, m_x) in the root
+    # frame about its origin, are entries of the wrench RNEA transmits through the root joint (its frame's).
+    root = data.f[1]
+    return D_udot, D_tau.copy(), solve.dot(np.concatenate((h, (root.linear[2], root.angular[0]))))
+
+
+def _root_rows(data: pin.Data) -> np.ndarray:
+    """:func:`root_rows`' ``P`` from ``data``'s centre of mass and root placement (already computed)."""
+    root = data.oMi[1]
+    R, o = root.rotation, root.translation
+    x_axis = R[:, 0]
+    rows = np.zeros((2, 6))
+    rows[0, :3] = R[:, 2]
+    rows[1, :3], rows[1, 3:] = cross(x_axis, data.com[0] - o), x_axis
+    return rows
 
 
 def force_offset(
