@@ -47,7 +47,9 @@ class DriveReference:
             self.speed += min(max(speed - self.speed, -step), step)
             self.heading_rate += min(max(heading_rate - self.heading_rate, -step), step)
             self.heading += self.heading_rate * dt
-            self.position = self.position + self.speed * dt * np.array([math.cos(self.heading), math.sin(self.heading)])
+            distance = self.speed * dt
+            x, y = self.position.tolist()  # plain floats: on 2-vectors numpy costs more than the arithmetic
+            self.position = np.array((x + distance * math.cos(self.heading), y + distance * math.sin(self.heading)))
         self._last_t = state.t
 
     def errors(self, state: TickState) -> tuple[float, float, float, float]:

@@ -180,18 +180,22 @@ class TickState:
         pin.forwardKinematics(model, data, q, core.velocity(q, u), core.velocity_drift(q, u))
         self.com = pin.centerOfMass(model, data, pin.KinematicLevel.VELOCITY, False).copy()
         self.com_velocity = data.vcom[0].copy()
-        axle, axle_velocity = np.zeros(3), np.zeros(3)
+        # Plain floats on the 3-vectors: there each numpy call costs more than its arithmetic.
+        px = py = pz = vx = vy = vz = 0.0
         for frame_id in self._wheel_frames:
-            axle += pin.updateFramePlacement(model, data, frame_id).translation
-            axle_velocity += pin.getFrameVelocity(model, data, frame_id, WORLD).linear
-        axle /= len(self._wheel_frames)
-        axle_velocity /= len(self._wheel_frames)
-        self.axle, self.axle_velocity = axle, axle_velocity
-        self.base_position = np.array([axle[0], axle[1], 0.0])
+            x, y, z = pin.updateFramePlacement(model, data, frame_id).translation.tolist()
+            px, py, pz = px + x, py + y, pz + z
+            x, y, z = pin.getFrameVelocity(model, data, frame_id, WORLD).linear.tolist()
+            vx, vy, vz = vx + x, vy + y, vz + z
+        count = len(self._wheel_frames)
+        px, py, pz, vx, vy, vz = px / count, py / count, pz / count, vx / count, vy / count, vz / count
+        self.axle, self.axle_velocity = np.array((px, py, pz)), np.array((vx, vy, vz))
+        self.base_position = np.array((px, py, 0.0))
         rotation = pin.updateFramePlacement(model, data, self.root_frame).rotation
-        self.heading = math.atan2(rotation[1, 0], rotation[0, 0])
-        self.forward_axis = np.array([math.cos(self.heading), math.sin(self.heading), 0.0])
-        self.forward_speed = float(axle_velocity[0] * self.forward_axis[0] + axle_velocity[1] * self.forward_axis[1])
+        self.heading = heading = math.atan2(rotation[1, 0], rotation[0, 0])
+        cos, sin = math.cos(heading), math.sin(heading)
+        self.forward_axis = np.array((cos, sin, 0.0))
+        self.forward_speed = vx * cos + vy * sin
         self.heading_rate = float(pin.getFrameVelocity(model, data, self.root_frame, WORLD).angular[2])
 
     def _torque_map(
