@@ -40,6 +40,7 @@ class _Blocks:
 
     def __init__(self, tasks: Sequence[Task], n_speeds: int) -> None:
         self.tasks = tuple(tasks)
+        self.given = tasks if isinstance(tasks, tuple) else None  # a tuple cannot change: compared by identity
         k = sum(task.size for task in self.tasks)
         self.rows, self.targets = np.zeros((k, n_speeds)), np.zeros(k)
         self.weights = np.concatenate([task.weights for task in self.tasks]) if self.tasks else np.zeros(0)
@@ -98,7 +99,7 @@ class WholeBodyQP:
             InvalidInputError: the constraints' sizes do not sum to ``n_inequalities``.
         """
         blocks = self._blocks
-        if not _same(tasks, blocks.tasks):
+        if tasks is not blocks.given and not _same(tasks, blocks.tasks):  # the controller's tuple: the same object
             blocks = self._blocks = _Blocks(tasks, self.dimensions[0])
         for task, J, r in blocks.views:
             task.write(state, J, r)
@@ -106,9 +107,11 @@ class WholeBodyQP:
         np.dot(blocks.weighted, blocks.rows, out=self._H)
         np.dot(blocks.weighted, blocks.targets, out=self._g)
         np.negative(self._g, out=self._g)
-        if self._constraints is None or not _same(constraints, self._constraints):
+        if constraints is not self._constraints and (
+            self._constraints is None or not _same(constraints, self._constraints)
+        ):
             self._constraint_views = self._views(constraints)
-            self._constraints = tuple(constraints)
+            self._constraints = tuple(constraints)  # of a tuple, the tuple itself: the controller's compares by identity
         for constraint, C, low, high in self._constraint_views:
             constraint.write(state, C, low, high)
         return self._H, self._g, state.equality_matrix, state.equality_vector, self._C, self._low, self._high
