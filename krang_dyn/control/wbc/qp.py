@@ -111,7 +111,7 @@ class WholeBodyQP:
             self._constraints is None or not _same(constraints, self._constraints)
         ):
             self._constraint_views = self._views(constraints)
-            self._constraints = tuple(constraints)  # of a tuple, the tuple itself: the controller's compares by identity
+            self._constraints = tuple(constraints)  # tuple() of a tuple is that tuple (identity)
         for constraint, C, low, high in self._constraint_views:
             constraint.write(state, C, low, high)
         return self._H, self._g, state.equality_matrix, state.equality_vector, self._C, self._low, self._high
