@@ -599,6 +599,25 @@ class SpeedModelCore(DynamicsCore):
         ``A^{-1} Q_y psidot`` to the ``xdot`` column and ``A^{-1} Q_y xdot`` to
         the ``psidot`` one.
         """
+        return self._speed_derivatives(q, u, generalized_forces, base_columns)
+
+    def forward_dynamics_chart_derivatives(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(udot, d_ddelta, d_du, A_inverse)``, each ``(n,)`` or ``(n, n)``: the position columns on the chart.
+
+        The numbers of :meth:`forward_dynamics_derivatives` followed by :meth:`chart_columns`,
+        without building the coordinates' columns: the dynamics do not depend on the base's
+        coordinates, so the chart's two base columns (forward, heading) are zero and the tree's
+        are the tree joints' own.  For callers that evaluate it at every knot of a horizon
+        (:mod:`krang_dyn.ocp`): arguments as the core's other methods take them, unchecked.
+        """
+        return self._speed_derivatives(q, u, generalized_forces, 2)
+
+    def _speed_derivatives(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, zero_columns: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(udot, d_dq, d_du, A_inverse)`` with ``zero_columns`` zero columns before the tree's in ``d_dq``."""
         w = self._workspace()
         w.q_tree[:] = q[self._tree_q]
         gravity = w.gravity_linear
@@ -611,8 +630,8 @@ class SpeedModelCore(DynamicsCore):
         # Pinocchio's outputs live in Data: copies, so that the next call leaves them alone.
         # (Pinocchio 4 fills both triangles of A^{-1}; the tests hold it to the reference.)
         a_inverse, d_du = data.Minv.copy(), data.ddq_dv.copy()
-        d_dq = np.zeros((self.n_speeds, base_columns + self.n_speeds - 2))
-        d_dq[:, base_columns:] = data.ddq_dq[:, 2:]
+        d_dq = np.zeros((self.n_speeds, zero_columns + self.n_speeds - 2))
+        d_dq[:, zero_columns:] = data.ddq_dq[:, 2:]
         correction = a_inverse.dot(gravity_y)
         d_du[:, 0] += psidot * correction  # two column updates: np.outer costs several times more here
         d_du[:, 1] += xdot * correction

@@ -98,9 +98,10 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
             data.cost = np.nan
             return
         model, pdata = self.rolling_state.model, data.pinocchio
-        pin.forwardKinematics(model, pdata, q)
-        pin.updateFramePlacements(model, pdata)
-        if any(term.needs_com for term in self.terms):
+        if data.needs_kinematics:
+            pin.forwardKinematics(model, pdata, q)
+            pin.updateFramePlacements(model, pdata)
+        if data.needs_com:
             pin.centerOfMass(model, pdata, q, False)
         self.costs.calc(data.costs, x, tau)
         data.xout[:] = 0.0 if terminal else self.dynamics.forward(q, speeds, tau)
@@ -121,7 +122,7 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
             data.Fx[:, :n] = d_ddelta
             data.Fx[:, n:] = d_du
             data.Fu[:, :] = d_dtau
-        if self.terms:
+        if data.needs_kinematics:
             pin.computeJointJacobians(self.rolling_state.model, data.pinocchio, q)
         self.costs.calcDiff(data.costs, x, tau)
         c = data.costs
@@ -144,3 +145,6 @@ class RollingData(crocoddyl.DifferentialActionDataAbstract):
         self.collector = crocoddyl.DataCollectorAbstract()
         self.costs = model.costs.createData(self.collector)
         self.terms = [term.create_data() for term in model.terms]
+        # Pinocchio's kinematics only where a term reads them (the terms are fixed by now)
+        self.needs_kinematics = any(term.needs_kinematics for term in model.terms)
+        self.needs_com = any(term.needs_com for term in model.terms)

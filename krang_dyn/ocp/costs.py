@@ -49,6 +49,8 @@ class RollingTerm:
         running, terminal: on which nodes the term counts.
     """
 
+    needs_kinematics = False
+    """Whether :meth:`residual` reads the frame placements and :meth:`jacobians` the joint Jacobians."""
     needs_com = False
     """Whether the action model must compute the centre of mass before :meth:`residual`."""
     depends_on_torque = False
@@ -124,6 +126,8 @@ class FrameTranslation(RollingTerm):
         weights: of ``(x, y, z)``.  running, terminal: on which nodes it counts.
     """
 
+    needs_kinematics = True
+
     def __init__(
         self, model: pin.Model, frame: str | int, target, weights=(1.0, 1.0, 1.0), running=False, terminal=True
     ):
@@ -147,6 +151,7 @@ class FrameTranslation(RollingTerm):
 class CenterOfMass(RollingTerm):
     """The centre of mass's world position against ``target`` [m], weighted per axis."""
 
+    needs_kinematics = True
     needs_com = True
 
     def __init__(self, target, weights=(1.0, 1.0, 1.0), running=False, terminal=True):

@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from krang_dyn.analysis.derivatives import forward_dynamics_derivatives
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.model.core import SpeedModelCore
 from krang_dyn.model.robot import WheeledRobot
 
 IDENTITY_TOLERANCE = 1e-12
@@ -66,6 +67,10 @@ class RollingDynamics:
         self.n_torques = robot.n_torques
         self.constant_speed_map = bool(robot.core.analytic_derivatives)
         self._S = robot.core.speed_map(robot.configuration()) if self.constant_speed_map else None
+        core = robot.core
+        # the quasi-velocity path's constant maps, read once: every knot of a horizon calls these
+        self._speed_core = core if isinstance(core, SpeedModelCore) else None
+        self._B = core.input_matrix(robot.configuration()) if self._speed_core is not None else None
 
     def speed_map(self, q: np.ndarray) -> np.ndarray:
         """``S(q)``, shape ``(nv, n_speeds)``: ``v = S u``."""
@@ -83,6 +88,8 @@ class RollingDynamics:
             RollingContactError: (general path) ideal rolling has no finite-force solution.
         """
         core = self.robot.core
+        if self._speed_core is not None:
+            return self._speed_core.forward_dynamics(q, u, self._B @ tau)
         return core.forward_dynamics(q, u, core.input_matrix(q) @ tau)
 
     def derivatives(
@@ -92,8 +99,15 @@ class RollingDynamics:
 
         :func:`~krang_dyn.forward_dynamics_derivatives`: analytical where the speed map is
         constant; on the general path exact in ``u`` and ``tau``, central differences of the
-        core along the chart in ``delta``.
+        core along the chart in ``delta``.  On the quasi-velocity path the same numbers from the
+        core directly (:meth:`~krang_dyn.model.core.SpeedModelCore.forward_dynamics_chart_derivatives`),
+        without the coordinates' columns nor the argument checks: the optimal control problem's
+        states and controls have their sizes by construction.
         """
+        if self._speed_core is not None:
+            B = self._B
+            udot, d_ddelta, d_du, a_inverse = self._speed_core.forward_dynamics_chart_derivatives(q, u, B.dot(tau))
+            return udot, d_ddelta, d_du, a_inverse.dot(B)
         d = forward_dynamics_derivatives(self.robot, q, u, tau)
         return d.udot, d.d_ddelta, d.d_du, d.d_dtau
 

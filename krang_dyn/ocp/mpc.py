@@ -340,50 +340,66 @@ class _Knot(crocoddyl.DifferentialActionModelAbstract):
         self._Lxx = P if P is not None else np.diag(Q)
         self._Luu = np.diag(R)
         self._joints, self._low, self._high = joint_box
+        self._joint_list = [int(k) for k in self._joints]
+        self._low_list, self._high_list = self._low.tolist(), self._high.tolist()
 
-    def _outside(self, x: np.ndarray) -> np.ndarray:
-        """How far each limited joint is past its margin (negative below, positive above, else 0) [rad or m]."""
-        angles = x[self._joints]
-        return np.minimum(angles - self._low, 0.0) + np.maximum(angles - self._high, 0.0)
+    def _at(self, data: _KnotData, x: np.ndarray) -> None:
+        """``data.q = q(delta)`` and the limited joints' excursions past their margins, for ``x``.
+
+        Evaluated once per state: ``calcDiff`` follows ``calc`` at the same ``x`` in Crocoddyl's
+        solvers, and the copy of ``x``'s bytes it is keyed on tells a changed ``x`` (even one
+        changed in place) from the same one.
+        """
+        key = x.tobytes()
+        if key == data.key:
+            return
+        data.q = self.dynamics.move(self.q_eq, x[: self.n])
+        # plain floats: on a few joints NumPy's per-call cost is most of the work
+        angles = x.take(self._joints).tolist()
+        data.excess = [
+            (joint, angle - low if angle < low else angle - high)
+            for joint, angle, low, high in zip(self._joint_list, angles, self._low_list, self._high_list, strict=True)
+            if angle < low or angle > high
+        ]
+        data.key = key
 
     def calc(self, data, x, u=None) -> None:
         x = np.asarray(x)
-        data.q = self.dynamics.move(self.q_eq, x[: self.n])
-        outside = self._outside(x)
-        barrier = 0.5 * LIMIT_WEIGHT * outside.dot(outside)
+        self._at(data, x)
+        barrier = 0.0
+        for _, excess in data.excess:
+            barrier += excess * excess
+        barrier *= 0.5 * LIMIT_WEIGHT
         if u is None or self.P is not None:
             data.cost = 0.5 * x.dot(self._Lxx @ x) + barrier
             return
         u = np.asarray(u)
-        data.xout[:] = self.dynamics.forward(data.q, x[self.n :], u)
+        data.xout_[:] = self.dynamics.forward(data.q, x[self.n :], u)
         w = u - self.tau_eq
         data.cost = 0.5 * (x.dot(self.Q * x) + w.dot(self.R * w)) + barrier
 
     def calcDiff(self, data, x, u=None) -> None:
         x = np.asarray(x)
-        outside = self._outside(x)
-        active = self._joints[outside != 0.0]
-        if u is None or self.P is not None:
-            Lx, Lxx = self._Lxx @ x, self._Lxx.copy()
-            Lx[self._joints] += LIMIT_WEIGHT * outside
-            Lxx[active, active] += LIMIT_WEIGHT
-            data.Lx[:] = Lx
-            data.Lxx[:, :] = Lxx
+        self._at(data, x)
+        terminal = u is None or self.P is not None
+        Lx = self._Lxx @ x if terminal else self.Q * x
+        Lxx = data.Lxx_
+        Lxx[:, :] = self._Lxx
+        for joint, excess in data.excess:
+            Lx[joint] += LIMIT_WEIGHT * excess
+            Lxx[joint, joint] += LIMIT_WEIGHT
+        data.Lx_[:] = Lx
+        if terminal:
             return
         u = np.asarray(u)
         n = self.n
         _, f_delta, f_u, f_tau = self.dynamics.derivatives(data.q, x[n:], u)
-        Fx = data.Fx
+        Fx = data.Fx_
         Fx[:, :n] = f_delta
         Fx[:, n:] = f_u
-        data.Fu[:, :] = f_tau
-        Lx, Lxx = self.Q * x, self._Lxx.copy()
-        Lx[self._joints] += LIMIT_WEIGHT * outside
-        Lxx[active, active] += LIMIT_WEIGHT
-        data.Lx[:] = Lx
-        data.Lu[:] = self.R * (u - self.tau_eq)
-        data.Lxx[:, :] = Lxx
-        data.Luu[:, :] = self._Luu
+        data.Fu_[:, :] = f_tau
+        data.Lu_[:] = self.R * (u - self.tau_eq)
+        data.Luu_[:, :] = self._Luu
 
     def createData(self):
         return _KnotData(self)
@@ -395,3 +411,8 @@ class _KnotData(crocoddyl.DifferentialActionDataAbstract):
     def __init__(self, model: _Knot) -> None:
         crocoddyl.DifferentialActionDataAbstract.__init__(self, model)
         self.q = model.q_eq
+        self.key: bytes | None = None  # the bytes of the x that q and excess are of
+        self.excess: list[tuple[int, float]] = []  # (state index, signed excess) of joints past their margins
+        # views of the C++ data's matrices, taken once: every attribute read costs microseconds
+        self.xout_, self.Fx_, self.Fu_ = self.xout, self.Fx, self.Fu
+        self.Lx_, self.Lu_, self.Lxx_, self.Luu_ = self.Lx, self.Lu, self.Lxx, self.Luu
