@@ -612,12 +612,49 @@ class SpeedModelCore(DynamicsCore):
         are the tree joints' own.  For callers that evaluate it at every knot of a horizon
         (:mod:`krang_dyn.ocp`): arguments as the core's other methods take them, unchecked.
         """
-        return self._speed_derivatives(q, u, generalized_forces, 2)
+        n = self.n_speeds
+        f_x = np.zeros((n, 2 * n))
+        udot, a_inverse = self._aba_derivatives_into(q, u, generalized_forces, f_x[:, 2:n], f_x[:, n:])
+        assert udot is not None
+        return udot, f_x[:, :n], f_x[:, n:], a_inverse
+
+    def forward_dynamics_state_derivatives(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``([d_ddelta, d_du], A_inverse)``: the chart's and the speeds' columns side by side, ``(n, 2 n)``.
+
+        :meth:`forward_dynamics_chart_derivatives`'s Jacobians as an optimal control problem's
+        state Jacobian, without ``udot``.
+        """
+        n = self.n_speeds
+        f_x = np.zeros((n, 2 * n))
+        _, a_inverse = self._aba_derivatives_into(q, u, generalized_forces, f_x[:, 2:n], f_x[:, n:], False)
+        return f_x, a_inverse
 
     def _speed_derivatives(
         self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, zero_columns: int
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(udot, d_dq, d_du, A_inverse)`` with ``zero_columns`` zero columns before the tree's in ``d_dq``."""
+        n = self.n_speeds
+        d_dq, d_du = np.zeros((n, zero_columns + n - 2)), np.empty((n, n))
+        udot, a_inverse = self._aba_derivatives_into(q, u, generalized_forces, d_dq[:, zero_columns:], d_du)
+        assert udot is not None
+        return udot, d_dq, d_du, a_inverse
+
+    def _aba_derivatives_into(
+        self,
+        q: np.ndarray,
+        u: np.ndarray,
+        generalized_forces: np.ndarray,
+        d_tree: np.ndarray,
+        d_du: np.ndarray,
+        accelerations: bool = True,
+    ) -> tuple[np.ndarray | None, np.ndarray]:
+        """``(udot or None, A_inverse)``, Pinocchio's ABA derivatives with the turning term's correction.
+
+        The tree joints' position columns go into ``d_tree`` ``(n, n - 2)``, ``d udot / d u``
+        into ``d_du`` ``(n, n)``.
+        """
         w = self._workspace()
         w.q_tree[:] = q[self._tree_q]
         gravity = w.gravity_linear
@@ -629,13 +666,13 @@ class SpeedModelCore(DynamicsCore):
         data = w.speed_data
         # Pinocchio's outputs live in Data: copies, so that the next call leaves them alone.
         # (Pinocchio 4 fills both triangles of A^{-1}; the tests hold it to the reference.)
-        a_inverse, d_du = data.Minv.copy(), data.ddq_dv.copy()
-        d_dq = np.zeros((self.n_speeds, zero_columns + self.n_speeds - 2))
-        d_dq[:, zero_columns:] = data.ddq_dq[:, 2:]
+        a_inverse = data.Minv.copy()
+        d_du[:] = data.ddq_dv
+        d_tree[:] = data.ddq_dq[:, 2:]
         correction = a_inverse.dot(gravity_y)
         d_du[:, 0] += psidot * correction  # two column updates: np.outer costs several times more here
         d_du[:, 1] += xdot * correction
-        return data.ddq.copy(), d_dq, d_du, a_inverse
+        return (data.ddq.copy() if accelerations else None), a_inverse
 
     def forward_dynamics_batch(
         self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, num_threads: int = 1

@@ -104,10 +104,12 @@ class RollingTerm:
         """
         if not self.active(terminal):
             return
-        Lx, Lu, Lxx, Lxu, Luu = out
-        Rx, Ru = self.jacobians(model, data, q, u, tau)
         self.activation.calcDiff(term_data, term_data.r)
         Ar, curvature = term_data.Ar, np.diagonal(term_data.Arr)
+        if not (Ar.any() or curvature.any()):  # a margin not reached: nothing to add
+            return
+        Lx, Lu, Lxx, Lxu, Luu = out
+        Rx, Ru = self.jacobians(model, data, q, u, tau)
         weighted = Rx.T * curvature
         Lx += Rx.T @ Ar
         Lxx += weighted @ Rx
@@ -330,6 +332,7 @@ class StateResidual(RollingTerm):
     def __init__(self, state, reference, activation: crocoddyl.ActivationModelAbstract, running=True, terminal=True):
         self.state = state
         self.reference = checks.vector(reference, state.nx, "reference")
+        self._q_reference = self.reference[: state.model.nq]
         if activation.nr != state.ndx:
             raise InvalidInputError("activation", f"an activation of {state.ndx} entries", f"{activation.nr}")
         super().__init__(activation, running, terminal)
@@ -342,6 +345,28 @@ class StateResidual(RollingTerm):
         """``(d r / d x, d r / d tau)`` on the chart (see the class)."""
         Rx = self.state.Jdiff(self.reference, np.concatenate([q, u]), crocoddyl.Jcomponent.second)
         return Rx, np.zeros((self.state.ndx, model.nu))
+
+    def calc_diff(self, term_data: Any, model, data, q, u, tau, terminal: bool, out) -> None:
+        """:meth:`RollingTerm.calc_diff` on the residual's blocks: ``Rx = [[D, 0], [0, I]]``.
+
+        ``D`` the chart block of ``Jdiff`` (:meth:`~krang_dyn.ocp.state.RollingState.Jdiff_configuration`):
+        the gradient is ``(D^T Ar_delta, Ar_u)`` and the Gauss-Newton Hessian
+        ``diag(D^T C_delta D, C_u)``, the dense products' numbers without their zero blocks.
+        """
+        if not self.active(terminal):
+            return
+        self.activation.calcDiff(term_data, term_data.r)
+        Ar, curvature = term_data.Ar, np.diagonal(term_data.Arr)
+        if not (Ar.any() or curvature.any()):  # a margin not reached: nothing to add
+            return
+        Lx, _, Lxx, _, _ = out
+        n = self.state.n_speeds
+        D = self.state.Jdiff_configuration(self._q_reference, q, pin.ARG1)
+        Lx[:n] += D.T @ Ar[:n]
+        Lx[n:] += Ar[n:]
+        Lxx[:n, :n] += (D.T * curvature[:n]) @ D
+        speeds = np.arange(n, 2 * n)
+        Lxx[speeds, speeds] += curvature[n:]
 
 
 def state_regularization(state, reference, weights, running=True, terminal=True) -> StateResidual:

@@ -68,9 +68,10 @@ class RollingDynamics:
         self.constant_speed_map = bool(robot.core.analytic_derivatives)
         self._S = robot.core.speed_map(robot.configuration()) if self.constant_speed_map else None
         core = robot.core
-        # the quasi-velocity path's constant maps, read once: every knot of a horizon calls these
-        self._speed_core = core if isinstance(core, SpeedModelCore) else None
-        self._B = core.input_matrix(robot.configuration()) if self._speed_core is not None else None
+        # the quasi-velocity path's core and its constant B, read once: every knot of a horizon calls these
+        self._speed_path: tuple[SpeedModelCore, np.ndarray] | None = (
+            (core, core.input_matrix(robot.configuration())) if isinstance(core, SpeedModelCore) else None
+        )
 
     def speed_map(self, q: np.ndarray) -> np.ndarray:
         """``S(q)``, shape ``(nv, n_speeds)``: ``v = S u``."""
@@ -88,8 +89,9 @@ class RollingDynamics:
             RollingContactError: (general path) ideal rolling has no finite-force solution.
         """
         core = self.robot.core
-        if self._speed_core is not None:
-            return self._speed_core.forward_dynamics(q, u, self._B @ tau)
+        if self._speed_path is not None:
+            speed_core, B = self._speed_path
+            return speed_core.forward_dynamics(q, u, B @ tau)
         return core.forward_dynamics(q, u, core.input_matrix(q) @ tau)
 
     def derivatives(
@@ -104,12 +106,25 @@ class RollingDynamics:
         without the coordinates' columns nor the argument checks: the optimal control problem's
         states and controls have their sizes by construction.
         """
-        if self._speed_core is not None:
-            B = self._B
-            udot, d_ddelta, d_du, a_inverse = self._speed_core.forward_dynamics_chart_derivatives(q, u, B.dot(tau))
+        if self._speed_path is not None:
+            speed_core, B = self._speed_path
+            udot, d_ddelta, d_du, a_inverse = speed_core.forward_dynamics_chart_derivatives(q, u, B.dot(tau))
             return udot, d_ddelta, d_du, a_inverse.dot(B)
         d = forward_dynamics_derivatives(self.robot, q, u, tau)
         return d.udot, d.d_ddelta, d.d_du, d.d_dtau
+
+    def state_derivatives(self, q: np.ndarray, u: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(d udot / d (delta, u), d udot / d tau)``, shapes ``(n, 2 n)``, ``(n, n_torques)``.
+
+        :meth:`derivatives` with the state's two blocks side by side, as Crocoddyl's ``Fx``, and
+        without ``udot`` (a knot has it from its ``calc``).
+        """
+        if self._speed_path is not None:
+            speed_core, B = self._speed_path
+            f_x, a_inverse = speed_core.forward_dynamics_state_derivatives(q, u, B.dot(tau))
+            return f_x, a_inverse.dot(B)
+        _, d_ddelta, d_du, d_dtau = self.derivatives(q, u, tau)
+        return np.hstack((d_ddelta, d_du)), d_dtau
 
     def contact_force_map(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The ground forces as ``D_udot udot + D_tau tau + d``, rows wheel-major (forward, lateral, normal)."""

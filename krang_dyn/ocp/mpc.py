@@ -343,14 +343,14 @@ class _Knot(crocoddyl.DifferentialActionModelAbstract):
         self._joint_list = [int(k) for k in self._joints]
         self._low_list, self._high_list = self._low.tolist(), self._high.tolist()
 
-    def _at(self, data: _KnotData, x: np.ndarray) -> None:
-        """``data.q = q(delta)`` and the limited joints' excursions past their margins, for ``x``.
+    def _at(self, data: _KnotData, x: np.ndarray, u: np.ndarray | None) -> None:
+        """What ``calc`` and ``calcDiff`` share at ``(x, u)``, into ``data`` (see :class:`_KnotData`).
 
-        Evaluated once per state: ``calcDiff`` follows ``calc`` at the same ``x`` in Crocoddyl's
-        solvers, and the copy of ``x``'s bytes it is keyed on tells a changed ``x`` (even one
-        changed in place) from the same one.
+        Evaluated once per point: ``calcDiff`` follows ``calc`` at the same ``(x, u)`` in
+        Crocoddyl's solvers, and the copy of their bytes it is keyed on tells a changed point
+        (even one changed in place) from the same one.
         """
-        key = x.tobytes()
+        key = x.tobytes() if u is None else x.tobytes() + u.tobytes()
         if key == data.key:
             return
         data.q = self.dynamics.move(self.q_eq, x[: self.n])
@@ -361,45 +361,54 @@ class _Knot(crocoddyl.DifferentialActionModelAbstract):
             for joint, angle, low, high in zip(self._joint_list, angles, self._low_list, self._high_list, strict=True)
             if angle < low or angle > high
         ]
+        if u is None or self.P is not None:
+            data.Lx_state = self._Lxx @ x
+        else:
+            data.Lx_state = self.Q * x
+            data.w = u - self.tau_eq
+            data.Lu_control = self.R * data.w
         data.key = key
 
     def calc(self, data, x, u=None) -> None:
         x = np.asarray(x)
-        self._at(data, x)
+        u = None if u is None else np.asarray(u)
+        self._at(data, x, u)
         barrier = 0.0
         for _, excess in data.excess:
             barrier += excess * excess
         barrier *= 0.5 * LIMIT_WEIGHT
         if u is None or self.P is not None:
-            data.cost = 0.5 * x.dot(self._Lxx @ x) + barrier
+            data.cost = 0.5 * x.dot(data.Lx_state) + barrier
             return
-        u = np.asarray(u)
         data.xout_[:] = self.dynamics.forward(data.q, x[self.n :], u)
-        w = u - self.tau_eq
-        data.cost = 0.5 * (x.dot(self.Q * x) + w.dot(self.R * w)) + barrier
+        data.cost = 0.5 * (x.dot(data.Lx_state) + data.w.dot(data.Lu_control)) + barrier
 
     def calcDiff(self, data, x, u=None) -> None:
         x = np.asarray(x)
-        self._at(data, x)
-        terminal = u is None or self.P is not None
-        Lx = self._Lxx @ x if terminal else self.Q * x
-        Lxx = data.Lxx_
-        Lxx[:, :] = self._Lxx
-        for joint, excess in data.excess:
-            Lx[joint] += LIMIT_WEIGHT * excess
-            Lxx[joint, joint] += LIMIT_WEIGHT
-        data.Lx_[:] = Lx
-        if terminal:
+        u = None if u is None else np.asarray(u)
+        self._at(data, x, u)
+        excess = data.excess
+        if excess:
+            Lx = data.Lx_state.copy()
+            for joint, value in excess:
+                Lx[joint] += LIMIT_WEIGHT * value
+            data.Lx_[:] = Lx
+        else:
+            data.Lx_[:] = data.Lx_state
+        active = [joint for joint, _ in excess]
+        if active != data.active:  # Lxx holds the weights and the previous point's active limits
+            Lxx = self._Lxx.copy()
+            for joint in active:
+                Lxx[joint, joint] += LIMIT_WEIGHT
+            data.Lxx_[:, :] = Lxx
+            data.active = active
+        if u is None or self.P is not None:
             return
-        u = np.asarray(u)
         n = self.n
-        _, f_delta, f_u, f_tau = self.dynamics.derivatives(data.q, x[n:], u)
-        Fx = data.Fx_
-        Fx[:, :n] = f_delta
-        Fx[:, n:] = f_u
+        f_x, f_tau = self.dynamics.state_derivatives(data.q, x[n:], u)
+        data.Fx_[:, :] = f_x
         data.Fu_[:, :] = f_tau
-        data.Lu_[:] = self.R * (u - self.tau_eq)
-        data.Luu_[:, :] = self._Luu
+        data.Lu_[:] = data.Lu_control
 
     def createData(self):
         return _KnotData(self)
@@ -411,8 +420,17 @@ class _KnotData(crocoddyl.DifferentialActionDataAbstract):
     def __init__(self, model: _Knot) -> None:
         crocoddyl.DifferentialActionDataAbstract.__init__(self, model)
         self.q = model.q_eq
-        self.key: bytes | None = None  # the bytes of the x that q and excess are of
+        self.key: bytes | None = None  # the bytes of the (x, u) that q, excess, Lx_state, w, Lu_control are of
         self.excess: list[tuple[int, float]] = []  # (state index, signed excess) of joints past their margins
+        self.Lx_state = np.zeros(model.state.ndx)  # the quadratic cost's gradient in x, limits aside
+        self.w = np.zeros(model.nu)  # tau - tau_eq
+        self.Lu_control = np.zeros(model.nu)  # the cost's gradient in u
         # views of the C++ data's matrices, taken once: every attribute read costs microseconds
         self.xout_, self.Fx_, self.Fu_ = self.xout, self.Fx, self.Fu
-        self.Lx_, self.Lu_, self.Lxx_, self.Luu_ = self.Lx, self.Lu, self.Lxx, self.Luu
+        self.Lx_, self.Lu_, self.Lxx_ = self.Lx, self.Lu, self.Lxx
+        # the Hessians are constant but for the active limits, which calcDiff updates (only
+        # it writes them: Crocoddyl's integrators read them)
+        self.Lxx_[:, :] = model._Lxx
+        self.active: list[int] = []  # the joints whose limit weight Lxx holds
+        if model.P is None:  # a running knot's (the terminal one has no control cost)
+            self.Luu[:, :] = model._Luu

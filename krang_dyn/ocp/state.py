@@ -105,16 +105,22 @@ class RollingState(crocoddyl.StateAbstract):
         """``d diff / d x0`` or ``d diff / d x1``, ``(2 n, 2 n)``, or both in a list (``firstsecond``)."""
         q0, _ = self.split(x0)
         q1, _ = self.split(x1)
-        n = self.n_speeds
-        J0, J1 = pin.dDifference(self.model, q0, q1)
         first = second = None
         if firstsecond != crocoddyl.Jcomponent.second:
             first = -self._identity
-            first[:n, :n] = self._read(q0, J0) @ self.dynamics.speed_map(q0)
+            first[: self.n_speeds, : self.n_speeds] = self.Jdiff_configuration(q0, q1, pin.ARG0)
         if firstsecond != crocoddyl.Jcomponent.first:
             second = self._identity.copy()
-            second[:n, :n] = self._read(q0, J1) @ self.dynamics.speed_map(q1)
+            second[: self.n_speeds, : self.n_speeds] = self.Jdiff_configuration(q0, q1, pin.ARG1)
         return _pick(firstsecond, first, second)
+
+    def Jdiff_configuration(self, q0: np.ndarray, q1: np.ndarray, argument: pin.ArgumentPosition) -> np.ndarray:
+        """The chart block of :meth:`Jdiff`, ``(n_speeds, n_speeds)``, along ``q0`` (``pin.ARG0``) or ``q1`` (``ARG1``).
+
+        (The speeds' block is ``-I`` or ``I``.)
+        """
+        J = pin.dDifference(self.model, q0, q1, argument)
+        return self._read(q0, J) @ self.dynamics.speed_map(q0 if argument == pin.ARG0 else q1)
 
     def Jintegrate(self, x: np.ndarray, dx: np.ndarray, firstsecond: crocoddyl.Jcomponent = crocoddyl.Jcomponent.both):
         """``d integrate / d x`` and / or ``/ d dx``, each ``(2 n, 2 n)``, tangents at ``x`` and at the result."""

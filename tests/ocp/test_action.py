@@ -16,7 +16,7 @@ import pytest
 crocoddyl = pytest.importorskip("crocoddyl")
 
 import krang  # noqa: E402
-from krang_dyn import find_equilibrium, ocp  # noqa: E402
+from krang_dyn import find_equilibrium, forward_dynamics_derivatives, ocp  # noqa: E402
 from krang_dyn.errors import InvalidInputError, InvalidTypeError  # noqa: E402
 
 
@@ -249,6 +249,74 @@ def test_crocoddyl_numdiff_agrees(krang_robot, krang_q0):
     numdiff.calcDiff(nd, x, tau)
     assert np.abs(nd.Fx - data.Fx).max() < 1e-3 * np.abs(data.Fx).max()
     assert np.abs(nd.Fu - data.Fu).max() < 1e-3 * np.abs(data.Fu).max()
+
+
+def test_the_knots_shortcuts_equal_the_plain_evaluation(krang_robot, krang_q0):
+    """What the action model skips or takes by blocks gives the plain evaluation's numbers to 1e-12.
+
+    The chart derivatives from the core against ``forward_dynamics_derivatives``; the state
+    residual's block gradient and Hessian against the dense products of ``RollingTerm.calc_diff``;
+    a model without kinematic terms (no forward kinematics) against the same terms beside a frame
+    goal whose weight is zero.
+    """
+    rng = np.random.default_rng(12)
+    model = full_model(krang_robot, krang_q0)
+    state = model.rolling_state
+    nq = state.model.nq
+    for spread in (0.3, 1.0):  # inside the joints' limits and past some
+        x, tau = random_point(model, rng, spread)
+        q, u = x[:nq], x[nq:]
+        udot, d_ddelta, d_du, d_dtau = model.dynamics.derivatives(q, u, tau)
+        plain = forward_dynamics_derivatives(krang_robot, q, u, tau)
+        for name, a, b in (
+            ("udot", udot, plain.udot),
+            ("d_ddelta", d_ddelta, plain.d_ddelta),
+            ("d_du", d_du, plain.d_du),
+        ):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max(), err_msg=name)
+        np.testing.assert_allclose(d_dtau, plain.d_dtau, rtol=1e-12, atol=1e-12 * np.abs(plain.d_dtau).max())
+        data = model.createData()
+        model.calc(data, x, tau)
+        for term, term_data in zip(model.terms, data.terms, strict=True):
+            if not isinstance(term, ocp.costs.StateResidual):
+                continue
+            blocks, dense = _shapes(model), _shapes(model)
+            term.calc_diff(term_data, model, data, q, u, tau, False, blocks)
+            ocp.costs.RollingTerm.calc_diff(term, term_data, model, data, q, u, tau, False, dense)
+            for a, b in zip(blocks, dense, strict=True):
+                np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max()))
+        if spread == 1.0:  # the last term, the joint limits, is active at the far point: its blocks are checked
+            assert any(np.any(b) for b in dense)
+    # negative control: the dense products at another configuration are not the blocks' numbers
+    regularization, regularization_data = model.terms[4], data.terms[4]
+    assert isinstance(regularization, ocp.costs.StateResidual)
+    blocks, moved = _shapes(model), _shapes(model)
+    regularization.calc_diff(regularization_data, model, data, q, u, tau, False, blocks)
+    q_moved = state.integrate(x, np.full(state.ndx, 0.1))[:nq]
+    ocp.costs.RollingTerm.calc_diff(regularization, regularization_data, model, data, q_moved, u, tau, False, moved)
+    assert np.abs(blocks[2] - moved[2]).max() > 1e-6 * np.abs(blocks[2]).max()
+
+    # without kinematic terms: the same numbers as with a zero-weight frame goal that asks for them
+    plain_terms = [t for t in full_model(krang_robot, krang_q0).terms if not t.needs_kinematics]
+    goal = ocp.FrameTranslation(krang_robot.model, "left_ee", [0.6, 0.1, 0.9], weights=(0.0, 0.0, 0.0), running=True)
+    lean, kinematic = (
+        ocp.DifferentialActionModelRolling(state, terms=terms) for terms in (plain_terms, [*plain_terms, goal])
+    )
+    assert lean.createData().needs_kinematics is False and kinematic.createData().needs_kinematics is True
+    x, tau = random_point(model, rng)
+    outputs = []
+    for m in (lean, kinematic):
+        d = m.createData()
+        m.calc(d, x, tau)
+        m.calcDiff(d, x, tau)
+        outputs.append([np.array(getattr(d, f)) for f in ("xout", "cost", "Fx", "Fu", "Lx", "Lu", "Lxx", "Luu")])
+    for a, b in zip(*outputs, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max()))
+
+
+def _shapes(model):
+    ndx, nu = model.state.ndx, model.nu
+    return (np.zeros(ndx), np.zeros(nu), np.zeros((ndx, ndx)), np.zeros((ndx, nu)), np.zeros((nu, nu)))
 
 
 def test_terminal_node_has_no_dynamics(krang_robot, krang_q0):

@@ -12,13 +12,21 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 crocoddyl = pytest.importorskip("crocoddyl")
 
 import krang  # noqa: E402
 from krang.push_comparison import BALANCE, MPC, largest_recovered, planning_model, push_comparison, push_grid  # noqa: E402
-from krang_dyn import InvalidInputError, InvalidTypeError, full_state_model, simulate  # noqa: E402
+from krang_dyn import (  # noqa: E402
+    InvalidInputError,
+    InvalidTypeError,
+    forward_dynamics_derivatives,
+    full_state_model,
+    simulate,
+)
+from krang_dyn.ocp.mpc import LIMIT_MARGIN, LIMIT_WEIGHT  # noqa: E402
 from krang_dyn.ocp.mpc import MPC as Predictive  # noqa: E402
 from krang_dyn.sweep.disturbances import Push  # noqa: E402
 
@@ -70,6 +78,91 @@ def test_knot_derivatives_are_central_differences_of_calc(robot, light):
             (plus, cplus), (minus, cminus) = xnext(x, tau + e), xnext(x, tau - e)
             np.testing.assert_allclose(Fu[:, k], (plus - minus) / (2 * h), rtol=1e-4, atol=1e-8)
             assert Lu[k] == pytest.approx((cplus - cminus) / (2 * h), rel=1e-4, abs=1e-6)
+
+
+def _plain_knot(mpc, model, x, tau):
+    """A knot evaluated plainly, through the package's public calls: ``(xout, cost, Fx, Fu, Lx, Lu, Lxx, Luu)``."""
+    knot = mpc.problem.runningModels[0].differential
+    n = model.n_speeds
+    q_eq = mpc.equilibrium.q
+    q = pin.integrate(model.model, q_eq, model.speed_map(q_eq) @ x[:n])
+    u = x[n:]
+    d = forward_dynamics_derivatives(model, q, u, tau)
+    # the joints' limits as the plan keeps to them: the margin inside the URDF's, on delta
+    excess = np.zeros(2 * n)
+    for k in model.layout.joints:
+        joint = model.model.joints[model.joint_coordinate_ids[model.speed_names[k]]]
+        if joint.nq != 1:
+            continue
+        lower = model.model.lowerPositionLimit[joint.idx_q] + LIMIT_MARGIN - q_eq[joint.idx_q]
+        upper = model.model.upperPositionLimit[joint.idx_q] - LIMIT_MARGIN - q_eq[joint.idx_q]
+        if np.isfinite(lower) and np.isfinite(upper) and upper > lower:
+            excess[k] = min(x[k] - lower, 0.0) + max(x[k] - upper, 0.0)
+    w = tau - knot.tau_eq
+    cost = 0.5 * (x @ (knot.Q * x) + w @ (knot.R * w)) + 0.5 * LIMIT_WEIGHT * excess @ excess
+    Lxx = np.diag(knot.Q + LIMIT_WEIGHT * (excess != 0))
+    return (
+        model.forward_dynamics(q, u, tau),
+        cost,
+        np.hstack([d.d_ddelta, d.d_du]),
+        d.d_dtau,
+        knot.Q * x + LIMIT_WEIGHT * excess,
+        knot.R * w,
+        Lxx,
+        np.diag(knot.R),
+    )
+
+
+def _knot_outputs(data):
+    return tuple(np.array(a) for a in (data.xout, data.cost, data.Fx, data.Fu, data.Lx, data.Lu, data.Lxx, data.Luu))
+
+
+OUTPUTS = ("xout", "cost", "Fx", "Fu", "Lx", "Lu", "Lxx", "Luu")
+
+
+def _assert_outputs(got, expected, names=OUTPUTS):
+    for name, a, b in zip(names, got, expected, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max()), err_msg=name)
+
+
+def test_knot_equals_a_plain_evaluation_and_follows_a_changed_point(robot, light):
+    """The knot evaluates q(delta) and the limits once per point: never stale when x or u changes, even in place."""
+    mpc = _short(robot, light)
+    knot = mpc.problem.runningModels[0].differential
+    data = knot.createData()
+    rng = np.random.default_rng(11)
+    n = 2 * light.n_speeds
+    x = 0.02 * rng.standard_normal(n)
+    tau = mpc.equilibrium.torques + rng.standard_normal(light.n_torques)
+    beyond = np.r_[0, 0, 0.05, -0.2, 0.9, rng.standard_normal(5)]  # joints past their margins
+    assert beyond.size == n
+    knot.calc(data, x, tau)
+    knot.calcDiff(data, x, tau)
+    _assert_outputs(_knot_outputs(data), _plain_knot(mpc, light, x, tau))
+    for change in ("x in place", "tau in place", "calcDiff alone"):
+        before = x.copy()
+        if change == "tau in place":
+            tau += rng.standard_normal(light.n_torques)
+        else:
+            x[:] = beyond if change == "x in place" else 0.03 * rng.standard_normal(n)
+        if change != "calcDiff alone":
+            knot.calc(data, x, tau)
+        knot.calcDiff(data, x, tau)
+        expected = _plain_knot(mpc, light, x, tau)
+        got = _knot_outputs(data)
+        first = 2 if change == "calcDiff alone" else 0  # xout and cost are calc's, of the previous point
+        _assert_outputs(got[first:], expected[first:], OUTPUTS[first:])
+        if change == "x in place":  # a point with active limits: the penalty's part is checked too
+            assert np.any(np.diag(expected[6]) > knot.Q)
+        assert not np.array_equal(before, x) or change == "tau in place"
+
+    # negative control: a point taken for the one cached gives the old point's derivatives
+    stale = x.copy()
+    x[:] = 0.02 * rng.standard_normal(n)
+    data.key = x.tobytes() + tau.tobytes()
+    knot.calcDiff(data, x, tau)
+    assert np.abs(np.array(data.Fx) - _plain_knot(mpc, light, x, tau)[2]).max() > 1e-6
+    assert not np.array_equal(stale, x)
 
 
 def test_at_rest_the_gains_are_the_riccati_recursion_of_the_linear_model(robot, light):
