@@ -10,7 +10,9 @@ models: Krang with its arms locked (``light``, the model of ``docs/mpc-push-reco
 the whole Krang (``full``, 19 speeds).  The floor: ``forward_dynamics_derivatives`` of the whole
 Krang at the benchmarks' seeded states (:func:`workloads.pool`).  Also one knot (``calc`` +
 ``calcDiff`` of Crocoddyl's Euler step of the MPC's model) against ``forward_dynamics_derivatives``
-of the planning model at the same states.  Each round times a batch of
+of the planning model at the same states, every call at a point the knot model does not
+remember (in the MPC step its ``calc`` finds most warm-start points evaluated by the previous
+solve's rollout: that saving is the step's, not the knot's).  Each round times a batch of
 both, one right after the other (:class:`interleave.Runner`); the ratio's median over the
 rounds and each call's median absolute time are written to ``benchmarks/mpc_last.json``, with
 the load average before and after (the machine's cores are shared).
@@ -32,6 +34,7 @@ import krang
 from krang.push_comparison import planning_model
 from krang_dyn import find_equilibrium, forward_dynamics_derivatives, simulate
 from krang_dyn.ocp import MPC
+from krang_dyn.ocp.mpc import MEMO_SIZE
 from krang_dyn.sweep.disturbances import Push
 
 OUT = Path(__file__).resolve().parent / "mpc_last.json"
@@ -71,16 +74,27 @@ def _step(robot, limits, model, states):
     return step
 
 
+TORQUE_VARIANTS = 40
+"""Torque offsets per recorded state in the knot's workload: more points than a knot model remembers
+(:data:`krang_dyn.ocp.mpc.MEMO_SIZE`), so that every ``calc`` evaluates a new point."""
+
+
 def _knot(robot, limits, model, states):
-    """One knot's ``calc`` + ``calcDiff`` and the planning model's derivatives, at the run's states in turn."""
+    """One knot's ``calc`` + ``calcDiff`` and the planning model's derivatives, at the run's states in turn.
+
+    Every call at a point the knot has not seen lately: the run's states, each with
+    :data:`TORQUE_VARIANTS` torques, in turn.
+    """
     mpc = MPC(robot, HOME, torque_limits=limits, model=model)
     knot = mpc.problem.runningModels[0]
     data = knot.createData()
     planned = mpc.model
     points = [
-        (mpc.state(q, u), mpc._map.q(q), u[mpc._map.speeds], mpc.equilibrium.torques + 0.1 * k)
+        (mpc.state(q, u), mpc._map.q(q), u[mpc._map.speeds], mpc.equilibrium.torques + 0.1 * k + 1e-3 * j)
+        for j in range(TORQUE_VARIANTS)
         for k, (_, q, u) in enumerate(states)
     ]
+    assert len(points) > MEMO_SIZE
     position = [-1, -1]
 
     def calc_and_diff() -> None:

@@ -64,6 +64,8 @@ LIMIT_WEIGHT = 1e5
 """Weight of the quadratic penalty past that margin [1 / rad^2 per s]: far above the joints' own (``1 / 0.05^2``)."""
 BOX_INFINITY = 1e12
 """The box bound [N m] standing for a motor without a limit (Crocoddyl's boxes are finite)."""
+MEMO_SIZE = 1024
+"""How many of a knot model's latest points it keeps (a few per knot of a horizon)."""
 
 
 @dataclass(frozen=True)
@@ -342,59 +344,72 @@ class _Knot(crocoddyl.DifferentialActionModelAbstract):
         self._joints, self._low, self._high = joint_box
         self._joint_list = [int(k) for k in self._joints]
         self._low_list, self._high_list = self._low.tolist(), self._high.tolist()
+        self._memo: dict[bytes, _Point] = {}  # the latest points evaluated, by their bytes
 
-    def _at(self, data: _KnotData, x: np.ndarray, u: np.ndarray | None) -> None:
-        """What ``calc`` and ``calcDiff`` share at ``(x, u)``, into ``data`` (see :class:`_KnotData`).
+    def _point(self, data: _KnotData, x: np.ndarray, u: np.ndarray | None) -> _Point:
+        """The evaluation at ``(x, u)`` that ``calc`` and ``calcDiff`` share (see :class:`_Point`).
 
-        Evaluated once per point: ``calcDiff`` follows ``calc`` at the same ``(x, u)`` in
-        Crocoddyl's solvers, and the copy of their bytes it is keyed on tells a changed point
-        (even one changed in place) from the same one.
+        Keyed on a copy of the point's bytes, which tells a changed point (even one changed in
+        place) from the same one: ``calcDiff`` follows ``calc`` at the same point in Crocoddyl's
+        solvers, and a re-solve's warm start is the previous plan shifted by a knot, so every
+        knot but the first starts where the previous solve's last rollout evaluated its
+        neighbour (the knots share this model).
         """
         key = x.tobytes() if u is None else x.tobytes() + u.tobytes()
-        if key == data.key:
-            return
-        data.q = self.dynamics.move(self.q_eq, x[: self.n])
+        if key == data.key and data.point is not None:
+            return data.point
+        point = self._memo.get(key)
+        if point is None:
+            point = self._evaluate(x, u)
+            memo = self._memo
+            memo[key] = point
+            if len(memo) > MEMO_SIZE:
+                del memo[next(iter(memo))]  # the oldest
+        data.key, data.point = key, point
+        return point
+
+    def _evaluate(self, x: np.ndarray, u: np.ndarray | None) -> _Point:
+        """A new :class:`_Point` at ``(x, u)``."""
+        q = self.dynamics.move(self.q_eq, x[: self.n])
         # plain floats: on a few joints NumPy's per-call cost is most of the work
         angles = x.take(self._joints).tolist()
-        data.excess = [
+        excess = [
             (joint, angle - low if angle < low else angle - high)
             for joint, angle, low, high in zip(self._joint_list, angles, self._low_list, self._high_list, strict=True)
             if angle < low or angle > high
         ]
-        if u is None or self.P is not None:
-            data.Lx_state = self._Lxx @ x
-        else:
-            data.Lx_state = self.Q * x
-            data.w = u - self.tau_eq
-            data.Lu_control = self.R * data.w
-        data.key = key
-
-    def calc(self, data, x, u=None) -> None:
-        x = np.asarray(x)
-        u = None if u is None else np.asarray(u)
-        self._at(data, x, u)
         barrier = 0.0
-        for _, excess in data.excess:
-            barrier += excess * excess
+        for _, value in excess:
+            barrier += value * value
         barrier *= 0.5 * LIMIT_WEIGHT
         if u is None or self.P is not None:
-            data.cost = 0.5 * x.dot(data.Lx_state) + barrier
-            return
-        data.xout_[:] = self.dynamics.forward(data.q, x[self.n :], u)
-        data.cost = 0.5 * (x.dot(data.Lx_state) + data.w.dot(data.Lu_control)) + barrier
+            Lx_state = self._Lxx @ x
+            return _Point(q, excess, Lx_state, None, 0.5 * x.dot(Lx_state) + barrier)
+        Lx_state = self.Q * x
+        w = u - self.tau_eq
+        Lu_control = self.R * w
+        xout = self.dynamics.forward(q, x[self.n :], u)
+        return _Point(q, excess, Lx_state, Lu_control, 0.5 * (x.dot(Lx_state) + w.dot(Lu_control)) + barrier, xout)
+
+    def calc(self, data, x, u=None) -> None:
+        point = self._point(data, np.asarray(x), None if u is None else np.asarray(u))
+        data.q = point.q
+        data.cost = point.cost
+        if point.xout is not None:
+            data.xout_[:] = point.xout
 
     def calcDiff(self, data, x, u=None) -> None:
         x = np.asarray(x)
         u = None if u is None else np.asarray(u)
-        self._at(data, x, u)
-        excess = data.excess
+        point = self._point(data, x, u)
+        excess = point.excess
         if excess:
-            Lx = data.Lx_state.copy()
+            Lx = point.Lx_state.copy()
             for joint, value in excess:
                 Lx[joint] += LIMIT_WEIGHT * value
             data.Lx_[:] = Lx
         else:
-            data.Lx_[:] = data.Lx_state
+            data.Lx_[:] = point.Lx_state
         active = [joint for joint, _ in excess]
         if active != data.active:  # Lxx holds the weights and the previous point's active limits
             Lxx = self._Lxx.copy()
@@ -404,27 +419,51 @@ class _Knot(crocoddyl.DifferentialActionModelAbstract):
             data.active = active
         if u is None or self.P is not None:
             return
-        n = self.n
-        f_x, f_tau = self.dynamics.state_derivatives(data.q, x[n:], u)
+        f_x, f_tau = self.dynamics.state_derivatives(point.q, x[self.n :], u)
         data.Fx_[:, :] = f_x
         data.Fu_[:, :] = f_tau
-        data.Lu_[:] = data.Lu_control
+        data.Lu_[:] = point.Lu_control
 
     def createData(self):
         return _KnotData(self)
 
 
+class _Point:
+    """What a knot's ``calc`` and ``calcDiff`` share at one ``(x, u)``.
+
+    ``q = q(delta)``; ``excess``: (state index, signed excess) of the joints past their margins
+    [rad or m]; ``Lx_state``, ``Lu_control``: the quadratic cost's gradients, the limits aside
+    (``Lu_control`` None on the terminal knot); ``cost``; ``xout``: ``udot`` (None on the
+    terminal knot).  Never written after it is made.
+    """
+
+    __slots__ = ("q", "excess", "Lx_state", "Lu_control", "cost", "xout")
+
+    def __init__(
+        self,
+        q: np.ndarray,
+        excess: list[tuple[int, float]],
+        Lx_state: np.ndarray,
+        Lu_control: np.ndarray | None,
+        cost: float,
+        xout: np.ndarray | None = None,
+    ) -> None:
+        self.q = q
+        self.excess = excess
+        self.Lx_state = Lx_state
+        self.Lu_control = Lu_control
+        self.cost = cost
+        self.xout = xout
+
+
 class _KnotData(crocoddyl.DifferentialActionDataAbstract):
-    """A knot's data, with the configuration ``q(delta)`` of its last ``calc`` (``calcDiff`` follows it)."""
+    """A knot's data: the :class:`_Point` of its last ``calc`` (``calcDiff`` follows it) and views of its matrices."""
 
     def __init__(self, model: _Knot) -> None:
         crocoddyl.DifferentialActionDataAbstract.__init__(self, model)
         self.q = model.q_eq
-        self.key: bytes | None = None  # the bytes of the (x, u) that q, excess, Lx_state, w, Lu_control are of
-        self.excess: list[tuple[int, float]] = []  # (state index, signed excess) of joints past their margins
-        self.Lx_state = np.zeros(model.state.ndx)  # the quadratic cost's gradient in x, limits aside
-        self.w = np.zeros(model.nu)  # tau - tau_eq
-        self.Lu_control = np.zeros(model.nu)  # the cost's gradient in u
+        self.key: bytes | None = None  # the bytes of the (x, u) of point
+        self.point: _Point | None = None
         # views of the C++ data's matrices, taken once: every attribute read costs microseconds
         self.xout_, self.Fx_, self.Fu_ = self.xout, self.Fx, self.Fu
         self.Lx_, self.Lu_, self.Lxx_ = self.Lx, self.Lu, self.Lxx
