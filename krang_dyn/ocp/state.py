@@ -50,7 +50,7 @@ class RollingState(crocoddyl.StateAbstract):
             self._reader = np.zeros((n, model.nv))
             self._reader[np.arange(n), self._rows] = 1.0
         self._identity = np.eye(2 * n)
-        self._last_jacobians: tuple[bytes, np.ndarray, np.ndarray] | None = None
+        self._last_jacobians: tuple[bytes, np.ndarray, np.ndarray] | None = None  # the blocks of (x, dx)
 
     def reader(self, q: np.ndarray) -> np.ndarray:
         """``R``, shape ``(n_speeds, nv)``, ``R S(q) = I``: the chart displacement of a tangent one."""
@@ -124,7 +124,19 @@ class RollingState(crocoddyl.StateAbstract):
 
     def Jintegrate(self, x: np.ndarray, dx: np.ndarray, firstsecond: crocoddyl.Jcomponent = crocoddyl.Jcomponent.both):
         """``d integrate / d x`` and / or ``/ d dx``, each ``(2 n, 2 n)``, tangents at ``x`` and at the result."""
-        x, dx = np.asarray(x), np.asarray(dx)
+        first_block, second_block = self._integrate_blocks(np.asarray(x), np.asarray(dx))
+        n = self.n_speeds
+        first = second = None
+        if firstsecond != crocoddyl.Jcomponent.second:
+            first = self._identity.copy()
+            first[:n, :n] = first_block
+        if firstsecond != crocoddyl.Jcomponent.first:
+            second = self._identity.copy()
+            second[:n, :n] = second_block
+        return _pick(firstsecond, first, second)
+
+    def _integrate_blocks(self, x: np.ndarray, dx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The chart blocks of :meth:`Jintegrate` (``/ d x``, ``/ d dx``), each ``(n, n)``; the speeds' are ``I``."""
         key = x.tobytes() + dx.tobytes()
         if self._last_jacobians is None or self._last_jacobians[0] != key:
             # Crocoddyl's Euler step asks for both at the same point, in three calls
@@ -133,25 +145,25 @@ class RollingState(crocoddyl.StateAbstract):
             S = self.dynamics.speed_map(q)
             v = S @ dx[:n]
             q_next = q if self._rows is not None else self.dynamics.move(q, dx[:n])  # R is constant then
-            first = self._identity.copy()
-            first[:n, :n] = self._read(q_next, pin.dIntegrate(self.model, q, v, pin.ARG0)) @ S
-            second = self._identity.copy()
-            second[:n, :n] = self._read(q_next, pin.dIntegrate(self.model, q, v, pin.ARG1)) @ S
+            first = self._read(q_next, pin.dIntegrate(self.model, q, v, pin.ARG0)) @ S
+            second = self._read(q_next, pin.dIntegrate(self.model, q, v, pin.ARG1)) @ S
             self._last_jacobians = (key, first, second)
         _, first, second = self._last_jacobians
-        return _pick(
-            firstsecond,
-            None if firstsecond == crocoddyl.Jcomponent.second else first.copy(),
-            None if firstsecond == crocoddyl.Jcomponent.first else second.copy(),
-        )
+        return first, second
 
     def JintegrateTransport(
         self, x: np.ndarray, dx: np.ndarray, Jin: np.ndarray, firstsecond: crocoddyl.Jcomponent
     ) -> np.ndarray:
-        """``Jin`` (rows: tangent at ``x``) carried by ``d integrate / d dx`` (or ``/ d x``)."""
-        J = self.Jintegrate(x, dx, firstsecond)
-        assert isinstance(J, np.ndarray)
-        return J @ Jin
+        """``Jin`` (rows: tangent at ``x``) carried by ``d integrate / d dx`` (or ``/ d x``).
+
+        By blocks: the chart rows by the chart block, the speeds' rows unchanged (their block is ``I``).
+        """
+        first_block, second_block = self._integrate_blocks(np.asarray(x), np.asarray(dx))
+        block = second_block if firstsecond == crocoddyl.Jcomponent.second else first_block
+        n = self.n_speeds
+        out = np.array(Jin, dtype=float)
+        out[:n] = block @ out[:n]
+        return out
 
 
 def _pick(

@@ -147,6 +147,14 @@ def test_state_jacobians_match_differences(krang_robot, krang_q0):
         Ji0, differences(lambda y: state.diff(x_next, state.integrate(y, dx)), x0, 2 * n, 1e-6, along), atol=1e-7
     )
     np.testing.assert_allclose(state.Jdiff(x0, x1, crocoddyl.Jcomponent.second), J1)
+    # the transport (by blocks) is the product with the Jacobians, here along a turn
+    turn = 0.2 * rng.standard_normal(2 * n)
+    Jin = rng.standard_normal((2 * n, 2 * n + 3))
+    for component in (crocoddyl.Jcomponent.first, crocoddyl.Jcomponent.second):
+        J = state.Jintegrate(x0, turn, component)
+        transported = state.JintegrateTransport(x0, turn, Jin, component)
+        np.testing.assert_allclose(transported, J @ Jin, rtol=1e-12, atol=1e-12 * np.abs(J @ Jin).max())
+        assert np.abs(transported - Jin).max() > 1e-5  # negative control: it does move the chart rows
 
 
 # -- the action model ---------------------------------------------------------------------
