@@ -104,7 +104,7 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
         if data.needs_com:
             pin.centerOfMass(model, pdata, q, False)
         self.costs.calc(data.costs, x, tau)
-        data.xout[:] = 0.0 if terminal else self.dynamics.forward(q, speeds, tau)
+        data.xout_[:] = 0.0 if terminal else self.dynamics.forward(q, speeds, tau)
         cost = data.costs.cost
         for term, term_data in zip(self.terms, data.terms, strict=True):
             cost += term.calc(term_data, self, data, q, speeds, tau, terminal)
@@ -119,21 +119,22 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
         n = self.dynamics.n_speeds
         if not terminal:
             _, d_ddelta, d_du, d_dtau = self.dynamics.derivatives(q, speeds, tau)
-            data.Fx[:, :n] = d_ddelta
-            data.Fx[:, n:] = d_du
-            data.Fu[:, :] = d_dtau
+            data.Fx_[:, :n] = d_ddelta
+            data.Fx_[:, n:] = d_du
+            data.Fu_[:, :] = d_dtau
         if data.needs_kinematics:
             pin.computeJointJacobians(self.rolling_state.model, data.pinocchio, q)
         self.costs.calcDiff(data.costs, x, tau)
         c = data.costs
-        out = Lx, Lu, Lxx, Lxu, Luu = c.Lx.copy(), c.Lu.copy(), c.Lxx.copy(), c.Lxu.copy(), c.Luu.copy()
+        # the cost sum's data hands out copies of its derivatives: the terms add to those
+        out = Lx, Lu, Lxx, Lxu, Luu = c.Lx, c.Lu, c.Lxx, c.Lxu, c.Luu
         for term, term_data in zip(self.terms, data.terms, strict=True):
             term.calc_diff(term_data, self, data, q, speeds, tau, terminal, out)
-        data.Lx[:] = Lx
-        data.Lu[:] = Lu
-        data.Lxx[:, :] = Lxx
-        data.Lxu[:, :] = Lxu
-        data.Luu[:, :] = Luu
+        data.Lx_[:] = Lx
+        data.Lu_[:] = Lu
+        data.Lxx_[:, :] = Lxx
+        data.Lxu_[:, :] = Lxu
+        data.Luu_[:, :] = Luu
 
 
 class RollingData(crocoddyl.DifferentialActionDataAbstract):
@@ -148,3 +149,6 @@ class RollingData(crocoddyl.DifferentialActionDataAbstract):
         # Pinocchio's kinematics only where a term reads them (the terms are fixed by now)
         self.needs_kinematics = any(term.needs_kinematics for term in model.terms)
         self.needs_com = any(term.needs_com for term in model.terms)
+        # views of the C++ data's matrices, taken once: every attribute read costs microseconds
+        self.xout_, self.Fx_, self.Fu_ = self.xout, self.Fx, self.Fu
+        self.Lx_, self.Lu_, self.Lxx_, self.Lxu_, self.Luu_ = self.Lx, self.Lu, self.Lxx, self.Lxu, self.Luu
