@@ -662,17 +662,16 @@ class SpeedModelCore(DynamicsCore):
         gravity_y = _gravity(w.speed_model, w.speed_data, w.q)  # a fresh array
         xdot, psidot = u.item(0), u.item(1)
         gravity[1], gravity[2] = self._gravity_y - xdot * psidot, self._gravity_z
-        _aba_derivatives(w.speed_model, w.speed_data, w.q, u, generalized_forces)
-        data = w.speed_data
-        # Pinocchio's outputs live in Data: copies, so that the next call leaves them alone.
+        # Pinocchio's outputs (views of Data: copied, so that the next call leaves them alone)
         # (Pinocchio 4 fills both triangles of A^{-1}; the tests hold it to the reference.)
-        a_inverse = data.Minv.copy()
-        d_du[:] = data.ddq_dv
-        d_tree[:] = data.ddq_dq[:, 2:]
+        ddq_dq, ddq_dv, minv = _aba_derivatives(w.speed_model, w.speed_data, w.q, u, generalized_forces)
+        a_inverse = minv.copy()
+        d_du[:] = ddq_dv
+        d_tree[:] = ddq_dq[:, 2:]
         correction = a_inverse.dot(gravity_y)
         d_du[:, 0] += psidot * correction  # two column updates: np.outer costs several times more here
         d_du[:, 1] += xdot * correction
-        return (data.ddq.copy() if accelerations else None), a_inverse
+        return (w.speed_data.ddq.copy() if accelerations else None), a_inverse
 
     def forward_dynamics_batch(
         self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, num_threads: int = 1
