@@ -599,6 +599,62 @@ class SpeedModelCore(DynamicsCore):
         ``A^{-1} Q_y psidot`` to the ``xdot`` column and ``A^{-1} Q_y xdot`` to
         the ``psidot`` one.
         """
+        return self._speed_derivatives(q, u, generalized_forces, base_columns)
+
+    def forward_dynamics_chart_derivatives(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(udot, d_ddelta, d_du, A_inverse)``, each ``(n,)`` or ``(n, n)``: the position columns on the chart.
+
+        The numbers of :meth:`forward_dynamics_derivatives` followed by :meth:`chart_columns`,
+        without building the coordinates' columns: the dynamics do not depend on the base's
+        coordinates, so the chart's two base columns (forward, heading) are zero and the tree's
+        are the tree joints' own.  For callers that evaluate it at every knot of a horizon
+        (:mod:`krang_dyn.ocp`): arguments as the core's other methods take them, unchecked.
+        """
+        n = self.n_speeds
+        f_x = np.zeros((n, 2 * n))
+        udot, a_inverse = self._aba_derivatives_into(q, u, generalized_forces, f_x[:, 2:n], f_x[:, n:])
+        assert udot is not None
+        return udot, f_x[:, :n], f_x[:, n:], a_inverse
+
+    def forward_dynamics_state_derivatives(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``([d_ddelta, d_du], A_inverse)``: the chart's and the speeds' columns side by side, ``(n, 2 n)``.
+
+        :meth:`forward_dynamics_chart_derivatives`'s Jacobians as an optimal control problem's
+        state Jacobian, without ``udot``.
+        """
+        n = self.n_speeds
+        f_x = np.zeros((n, 2 * n))
+        _, a_inverse = self._aba_derivatives_into(q, u, generalized_forces, f_x[:, 2:n], f_x[:, n:], False)
+        return f_x, a_inverse
+
+    def _speed_derivatives(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, zero_columns: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(udot, d_dq, d_du, A_inverse)`` with ``zero_columns`` zero columns before the tree's in ``d_dq``."""
+        n = self.n_speeds
+        d_dq, d_du = np.zeros((n, zero_columns + n - 2)), np.empty((n, n))
+        udot, a_inverse = self._aba_derivatives_into(q, u, generalized_forces, d_dq[:, zero_columns:], d_du)
+        assert udot is not None
+        return udot, d_dq, d_du, a_inverse
+
+    def _aba_derivatives_into(
+        self,
+        q: np.ndarray,
+        u: np.ndarray,
+        generalized_forces: np.ndarray,
+        d_tree: np.ndarray,
+        d_du: np.ndarray,
+        accelerations: bool = True,
+    ) -> tuple[np.ndarray | None, np.ndarray]:
+        """``(udot or None, A_inverse)``, Pinocchio's ABA derivatives with the turning term's correction.
+
+        The tree joints' position columns go into ``d_tree`` ``(n, n - 2)``, ``d udot / d u``
+        into ``d_du`` ``(n, n)``.
+        """
         w = self._workspace()
         w.q_tree[:] = q[self._tree_q]
         gravity = w.gravity_linear
@@ -606,17 +662,16 @@ class SpeedModelCore(DynamicsCore):
         gravity_y = _gravity(w.speed_model, w.speed_data, w.q)  # a fresh array
         xdot, psidot = u.item(0), u.item(1)
         gravity[1], gravity[2] = self._gravity_y - xdot * psidot, self._gravity_z
-        _aba_derivatives(w.speed_model, w.speed_data, w.q, u, generalized_forces)
-        data = w.speed_data
-        # Pinocchio's outputs live in Data: copies, so that the next call leaves them alone.
+        # Pinocchio's outputs (views of Data: copied, so that the next call leaves them alone)
         # (Pinocchio 4 fills both triangles of A^{-1}; the tests hold it to the reference.)
-        a_inverse, d_du = data.Minv.copy(), data.ddq_dv.copy()
-        d_dq = np.zeros((self.n_speeds, base_columns + self.n_speeds - 2))
-        d_dq[:, base_columns:] = data.ddq_dq[:, 2:]
+        ddq_dq, ddq_dv, minv = _aba_derivatives(w.speed_model, w.speed_data, w.q, u, generalized_forces)
+        a_inverse = minv.copy()
+        d_du[:] = ddq_dv
+        d_tree[:] = ddq_dq[:, 2:]
         correction = a_inverse.dot(gravity_y)
         d_du[:, 0] += psidot * correction  # two column updates: np.outer costs several times more here
         d_du[:, 1] += xdot * correction
-        return data.ddq.copy(), d_dq, d_du, a_inverse
+        return (w.speed_data.ddq.copy() if accelerations else None), a_inverse
 
     def forward_dynamics_batch(
         self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, num_threads: int = 1

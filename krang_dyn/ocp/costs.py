@@ -49,6 +49,8 @@ class RollingTerm:
         running, terminal: on which nodes the term counts.
     """
 
+    needs_kinematics = False
+    """Whether :meth:`residual` reads the frame placements and :meth:`jacobians` the joint Jacobians."""
     needs_com = False
     """Whether the action model must compute the centre of mass before :meth:`residual`."""
     depends_on_torque = False
@@ -102,10 +104,12 @@ class RollingTerm:
         """
         if not self.active(terminal):
             return
-        Lx, Lu, Lxx, Lxu, Luu = out
-        Rx, Ru = self.jacobians(model, data, q, u, tau)
         self.activation.calcDiff(term_data, term_data.r)
         Ar, curvature = term_data.Ar, np.diagonal(term_data.Arr)
+        if not (Ar.any() or curvature.any()):  # a margin not reached: nothing to add
+            return
+        Lx, Lu, Lxx, Lxu, Luu = out
+        Rx, Ru = self.jacobians(model, data, q, u, tau)
         weighted = Rx.T * curvature
         Lx += Rx.T @ Ar
         Lxx += weighted @ Rx
@@ -123,6 +127,8 @@ class FrameTranslation(RollingTerm):
         target: world position, shape ``(3,)`` [m].
         weights: of ``(x, y, z)``.  running, terminal: on which nodes it counts.
     """
+
+    needs_kinematics = True
 
     def __init__(
         self, model: pin.Model, frame: str | int, target, weights=(1.0, 1.0, 1.0), running=False, terminal=True
@@ -147,6 +153,7 @@ class FrameTranslation(RollingTerm):
 class CenterOfMass(RollingTerm):
     """The centre of mass's world position against ``target`` [m], weighted per axis."""
 
+    needs_kinematics = True
     needs_com = True
 
     def __init__(self, target, weights=(1.0, 1.0, 1.0), running=False, terminal=True):
@@ -325,6 +332,7 @@ class StateResidual(RollingTerm):
     def __init__(self, state, reference, activation: crocoddyl.ActivationModelAbstract, running=True, terminal=True):
         self.state = state
         self.reference = checks.vector(reference, state.nx, "reference")
+        self._q_reference = self.reference[: state.model.nq]
         if activation.nr != state.ndx:
             raise InvalidInputError("activation", f"an activation of {state.ndx} entries", f"{activation.nr}")
         super().__init__(activation, running, terminal)
@@ -337,6 +345,28 @@ class StateResidual(RollingTerm):
         """``(d r / d x, d r / d tau)`` on the chart (see the class)."""
         Rx = self.state.Jdiff(self.reference, np.concatenate([q, u]), crocoddyl.Jcomponent.second)
         return Rx, np.zeros((self.state.ndx, model.nu))
+
+    def calc_diff(self, term_data: Any, model, data, q, u, tau, terminal: bool, out) -> None:
+        """:meth:`RollingTerm.calc_diff` on the residual's blocks: ``Rx = [[D, 0], [0, I]]``.
+
+        ``D`` the chart block of ``Jdiff`` (:meth:`~krang_dyn.ocp.state.RollingState.Jdiff_configuration`):
+        the gradient is ``(D^T Ar_delta, Ar_u)`` and the Gauss-Newton Hessian
+        ``diag(D^T C_delta D, C_u)``, the dense products' numbers without their zero blocks.
+        """
+        if not self.active(terminal):
+            return
+        self.activation.calcDiff(term_data, term_data.r)
+        Ar, curvature = term_data.Ar, np.diagonal(term_data.Arr)
+        if not (Ar.any() or curvature.any()):  # a margin not reached: nothing to add
+            return
+        Lx, _, Lxx, _, _ = out
+        n = self.state.n_speeds
+        D = self.state.Jdiff_configuration(self._q_reference, q, pin.ARG1)
+        Lx[:n] += D.T @ Ar[:n]
+        Lx[n:] += Ar[n:]
+        Lxx[:n, :n] += (D.T * curvature[:n]) @ D
+        speeds = np.arange(n, 2 * n)
+        Lxx[speeds, speeds] += curvature[n:]
 
 
 def state_regularization(state, reference, weights, running=True, terminal=True) -> StateResidual:

@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from krang_dyn.analysis.derivatives import forward_dynamics_derivatives
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.model.core import SpeedModelCore
 from krang_dyn.model.robot import WheeledRobot
 
 IDENTITY_TOLERANCE = 1e-12
@@ -66,6 +67,11 @@ class RollingDynamics:
         self.n_torques = robot.n_torques
         self.constant_speed_map = bool(robot.core.analytic_derivatives)
         self._S = robot.core.speed_map(robot.configuration()) if self.constant_speed_map else None
+        core = robot.core
+        # the quasi-velocity path's core and its constant B, read once: every knot of a horizon calls these
+        self._speed_path: tuple[SpeedModelCore, np.ndarray] | None = (
+            (core, core.input_matrix(robot.configuration())) if isinstance(core, SpeedModelCore) else None
+        )
 
     def speed_map(self, q: np.ndarray) -> np.ndarray:
         """``S(q)``, shape ``(nv, n_speeds)``: ``v = S u``."""
@@ -83,6 +89,9 @@ class RollingDynamics:
             RollingContactError: (general path) ideal rolling has no finite-force solution.
         """
         core = self.robot.core
+        if self._speed_path is not None:
+            speed_core, B = self._speed_path
+            return speed_core.forward_dynamics(q, u, B @ tau)
         return core.forward_dynamics(q, u, core.input_matrix(q) @ tau)
 
     def derivatives(
@@ -92,10 +101,30 @@ class RollingDynamics:
 
         :func:`~krang_dyn.forward_dynamics_derivatives`: analytical where the speed map is
         constant; on the general path exact in ``u`` and ``tau``, central differences of the
-        core along the chart in ``delta``.
+        core along the chart in ``delta``.  On the quasi-velocity path the same numbers from the
+        core directly (:meth:`~krang_dyn.model.core.SpeedModelCore.forward_dynamics_chart_derivatives`),
+        without the coordinates' columns nor the argument checks: the optimal control problem's
+        states and controls have their sizes by construction.
         """
+        if self._speed_path is not None:
+            speed_core, B = self._speed_path
+            udot, d_ddelta, d_du, a_inverse = speed_core.forward_dynamics_chart_derivatives(q, u, B.dot(tau))
+            return udot, d_ddelta, d_du, a_inverse.dot(B)
         d = forward_dynamics_derivatives(self.robot, q, u, tau)
         return d.udot, d.d_ddelta, d.d_du, d.d_dtau
+
+    def state_derivatives(self, q: np.ndarray, u: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(d udot / d (delta, u), d udot / d tau)``, shapes ``(n, 2 n)``, ``(n, n_torques)``.
+
+        :meth:`derivatives` with the state's two blocks side by side, as Crocoddyl's ``Fx``, and
+        without ``udot`` (a knot has it from its ``calc``).
+        """
+        if self._speed_path is not None:
+            speed_core, B = self._speed_path
+            f_x, a_inverse = speed_core.forward_dynamics_state_derivatives(q, u, B.dot(tau))
+            return f_x, a_inverse.dot(B)
+        _, d_ddelta, d_du, d_dtau = self.derivatives(q, u, tau)
+        return np.hstack((d_ddelta, d_du)), d_dtau
 
     def contact_force_map(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The ground forces as ``D_udot udot + D_tau tau + d``, rows wheel-major (forward, lateral, normal)."""

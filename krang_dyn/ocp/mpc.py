@@ -64,6 +64,8 @@ LIMIT_WEIGHT = 1e5
 """Weight of the quadratic penalty past that margin [1 / rad^2 per s]: far above the joints' own (``1 / 0.05^2``)."""
 BOX_INFINITY = 1e12
 """The box bound [N m] standing for a motor without a limit (Crocoddyl's boxes are finite)."""
+MEMO_SIZE = 1024
+"""How many of a knot model's latest points it keeps (a few per knot of a horizon)."""
 
 
 @dataclass(frozen=True)
@@ -340,58 +342,134 @@ class _Knot(crocoddyl.DifferentialActionModelAbstract):
         self._Lxx = P if P is not None else np.diag(Q)
         self._Luu = np.diag(R)
         self._joints, self._low, self._high = joint_box
+        self._joint_list = [int(k) for k in self._joints]
+        self._low_list, self._high_list = self._low.tolist(), self._high.tolist()
+        self._memo: dict[bytes, _Point] = {}  # the latest points evaluated, by their bytes
 
-    def _outside(self, x: np.ndarray) -> np.ndarray:
-        """How far each limited joint is past its margin (negative below, positive above, else 0) [rad or m]."""
-        angles = x[self._joints]
-        return np.minimum(angles - self._low, 0.0) + np.maximum(angles - self._high, 0.0)
+    def _point(self, data: _KnotData, x: np.ndarray, u: np.ndarray | None) -> _Point:
+        """The evaluation at ``(x, u)`` that ``calc`` and ``calcDiff`` share (see :class:`_Point`).
+
+        Keyed on a copy of the point's bytes, which tells a changed point (even one changed in
+        place) from the same one: ``calcDiff`` follows ``calc`` at the same point in Crocoddyl's
+        solvers, and a re-solve's warm start is the previous plan shifted by a knot, so every
+        knot but the first starts where the previous solve's last rollout evaluated its
+        neighbour (the knots share this model).
+        """
+        key = x.tobytes() if u is None else x.tobytes() + u.tobytes()
+        if key == data.key and data.point is not None:
+            return data.point
+        point = self._memo.get(key)
+        if point is None:
+            point = self._evaluate(x, u)
+            memo = self._memo
+            memo[key] = point
+            if len(memo) > MEMO_SIZE:
+                del memo[next(iter(memo))]  # the oldest
+        data.key, data.point = key, point
+        return point
+
+    def _evaluate(self, x: np.ndarray, u: np.ndarray | None) -> _Point:
+        """A new :class:`_Point` at ``(x, u)``."""
+        q = self.dynamics.move(self.q_eq, x[: self.n])
+        # plain floats: on a few joints NumPy's per-call cost is most of the work
+        angles = x.take(self._joints).tolist()
+        excess = [
+            (joint, angle - low if angle < low else angle - high)
+            for joint, angle, low, high in zip(self._joint_list, angles, self._low_list, self._high_list, strict=True)
+            if angle < low or angle > high
+        ]
+        barrier = 0.0
+        for _, value in excess:
+            barrier += value * value
+        barrier *= 0.5 * LIMIT_WEIGHT
+        if u is None or self.P is not None:
+            Lx_state = self._Lxx @ x
+            return _Point(q, excess, Lx_state, None, 0.5 * x.dot(Lx_state) + barrier)
+        Lx_state = self.Q * x
+        w = u - self.tau_eq
+        Lu_control = self.R * w
+        xout = self.dynamics.forward(q, x[self.n :], u)
+        return _Point(q, excess, Lx_state, Lu_control, 0.5 * (x.dot(Lx_state) + w.dot(Lu_control)) + barrier, xout)
 
     def calc(self, data, x, u=None) -> None:
-        x = np.asarray(x)
-        data.q = self.dynamics.move(self.q_eq, x[: self.n])
-        outside = self._outside(x)
-        barrier = 0.5 * LIMIT_WEIGHT * outside.dot(outside)
-        if u is None or self.P is not None:
-            data.cost = 0.5 * x.dot(self._Lxx @ x) + barrier
-            return
-        u = np.asarray(u)
-        data.xout[:] = self.dynamics.forward(data.q, x[self.n :], u)
-        w = u - self.tau_eq
-        data.cost = 0.5 * (x.dot(self.Q * x) + w.dot(self.R * w)) + barrier
+        point = self._point(data, np.asarray(x), None if u is None else np.asarray(u))
+        data.q = point.q
+        data.cost = point.cost
+        if point.xout is not None:
+            data.xout_[:] = point.xout
 
     def calcDiff(self, data, x, u=None) -> None:
         x = np.asarray(x)
-        outside = self._outside(x)
-        active = self._joints[outside != 0.0]
+        u = None if u is None else np.asarray(u)
+        point = self._point(data, x, u)
+        excess = point.excess
+        if excess:
+            Lx = point.Lx_state.copy()
+            for joint, value in excess:
+                Lx[joint] += LIMIT_WEIGHT * value
+            data.Lx_[:] = Lx
+        else:
+            data.Lx_[:] = point.Lx_state
+        active = [joint for joint, _ in excess]
+        if active != data.active:  # Lxx holds the weights and the previous point's active limits
+            Lxx = self._Lxx.copy()
+            for joint in active:
+                Lxx[joint, joint] += LIMIT_WEIGHT
+            data.Lxx_[:, :] = Lxx
+            data.active = active
         if u is None or self.P is not None:
-            Lx, Lxx = self._Lxx @ x, self._Lxx.copy()
-            Lx[self._joints] += LIMIT_WEIGHT * outside
-            Lxx[active, active] += LIMIT_WEIGHT
-            data.Lx[:] = Lx
-            data.Lxx[:, :] = Lxx
             return
-        u = np.asarray(u)
-        n = self.n
-        _, f_delta, f_u, f_tau = self.dynamics.derivatives(data.q, x[n:], u)
-        Fx = data.Fx
-        Fx[:, :n] = f_delta
-        Fx[:, n:] = f_u
-        data.Fu[:, :] = f_tau
-        Lx, Lxx = self.Q * x, self._Lxx.copy()
-        Lx[self._joints] += LIMIT_WEIGHT * outside
-        Lxx[active, active] += LIMIT_WEIGHT
-        data.Lx[:] = Lx
-        data.Lu[:] = self.R * (u - self.tau_eq)
-        data.Lxx[:, :] = Lxx
-        data.Luu[:, :] = self._Luu
+        f_x, f_tau = self.dynamics.state_derivatives(point.q, x[self.n :], u)
+        data.Fx_[:, :] = f_x
+        data.Fu_[:, :] = f_tau
+        data.Lu_[:] = point.Lu_control
 
     def createData(self):
         return _KnotData(self)
 
 
+class _Point:
+    """What a knot's ``calc`` and ``calcDiff`` share at one ``(x, u)``.
+
+    ``q = q(delta)``; ``excess``: (state index, signed excess) of the joints past their margins
+    [rad or m]; ``Lx_state``, ``Lu_control``: the quadratic cost's gradients, the limits aside
+    (``Lu_control`` None on the terminal knot); ``cost``; ``xout``: ``udot`` (None on the
+    terminal knot).  Never written after it is made.
+    """
+
+    __slots__ = ("q", "excess", "Lx_state", "Lu_control", "cost", "xout")
+
+    def __init__(
+        self,
+        q: np.ndarray,
+        excess: list[tuple[int, float]],
+        Lx_state: np.ndarray,
+        Lu_control: np.ndarray | None,
+        cost: float,
+        xout: np.ndarray | None = None,
+    ) -> None:
+        self.q = q
+        self.excess = excess
+        self.Lx_state = Lx_state
+        self.Lu_control = Lu_control
+        self.cost = cost
+        self.xout = xout
+
+
 class _KnotData(crocoddyl.DifferentialActionDataAbstract):
-    """A knot's data, with the configuration ``q(delta)`` of its last ``calc`` (``calcDiff`` follows it)."""
+    """A knot's data: the :class:`_Point` of its last ``calc`` (``calcDiff`` follows it) and views of its matrices."""
 
     def __init__(self, model: _Knot) -> None:
         crocoddyl.DifferentialActionDataAbstract.__init__(self, model)
         self.q = model.q_eq
+        self.key: bytes | None = None  # the bytes of the (x, u) of point
+        self.point: _Point | None = None
+        # views of the C++ data's matrices, taken once: every attribute read costs microseconds
+        self.xout_, self.Fx_, self.Fu_ = self.xout, self.Fx, self.Fu
+        self.Lx_, self.Lu_, self.Lxx_ = self.Lx, self.Lu, self.Lxx
+        # the Hessians are constant but for the active limits, which calcDiff updates (only
+        # it writes them: Crocoddyl's integrators read them)
+        self.Lxx_[:, :] = model._Lxx
+        self.active: list[int] = []  # the joints whose limit weight Lxx holds
+        if model.P is None:  # a running knot's (the terminal one has no control cost)
+            self.Luu[:, :] = model._Luu
