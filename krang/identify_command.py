@@ -10,7 +10,7 @@ import numpy as np
 import krang
 import krang_dyn
 from krang.arguments import add_robot_options
-from krang_dyn.identification import Filter, identify, read_log
+from krang_dyn.identification import Filter, ZeroOrderHold, identify, read_log
 
 
 def command(args: argparse.Namespace) -> int:
@@ -31,20 +31,21 @@ def command(args: argparse.Namespace) -> int:
     n = len(log)
     held = int(round(n * args.held_out))
     train, test = log.select(slice(0, n - held)), log.select(slice(n - held, n))
-    estimate = identify(robot, train, filter=Filter(args.window, args.order), stride=args.stride)
+    differentiation = Filter(args.window, args.order) if args.savgol else ZeroOrderHold()
+    estimate = identify(robot, train, filter=differentiation, stride=args.stride)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     estimate.save(out / "parameters.npz")
     estimate.to_urdf(out / "identified.urdf")
     lines = [estimate.base.explain(), "", "friction:"]
     lines += [f"  {name}: {value:.6g}" for name, value in zip(estimate.friction_names, estimate.friction, strict=True)]
-    if held >= args.window:
-        predicted = estimate.predict_torques(test)
-        residual = predicted - test.tau
-        rms = np.sqrt(np.mean(residual**2, axis=0))
+    if held >= (args.window if args.savgol else 2):
+        comparison = estimate.compare(test)
         lines += ["", "held-out torque residual RMS [N m]:"]
-        lines += [f"  {name}: {value:.4g}" for name, value in zip(robot.torque_names, rms, strict=True)]
-        _plots(out, robot.torque_names, test.t, test.tau, predicted)
+        lines += [
+            f"  {name}: {value:.4g}" for name, value in zip(robot.torque_names, comparison.residual_rms, strict=True)
+        ]
+        _plots(out, robot.torque_names, comparison.t, comparison.measured, comparison.predicted)
     (out / "report.txt").write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {out / 'parameters.npz'}, {out / 'identified.urdf'}, {out / 'report.txt'}")
     return 0
@@ -89,6 +90,12 @@ def add_parser(commands: argparse._SubParsersAction, number) -> argparse.Argumen
     parser.add_argument("--robot", metavar="URDF", help="the robot's URDF (default: Krang)")
     add_robot_options(parser)
     parser.add_argument("--output", "-o", default="identified", help="output folder (default: identified)")
+    parser.add_argument(
+        "--savgol",
+        action="store_true",
+        help="accelerations by a Savitzky-Golay filter (torques sampled from a continuous signal); default: "
+        "the torques held from each sample to the next, one equation per interval",
+    )
     parser.add_argument("--window", type=int, default=21, help="Savitzky-Golay window [samples], odd (default 21)")
     parser.add_argument("--order", type=int, default=4, help="Savitzky-Golay degree (default 4)")
     parser.add_argument("--stride", type=int, default=5, help="use every n-th sample (default 5)")

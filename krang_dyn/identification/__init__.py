@@ -11,14 +11,15 @@ from balanced poses (:mod:`.com`) and the URDF of an estimate (:mod:`.urdf_expor
 
 from krang_dyn.identification.base_parameters import BaseParameters, base_parameters
 from krang_dyn.identification.com import ComEstimate, RecursiveCom, com_from_balance
-from krang_dyn.identification.estimate import Identification, identify
+from krang_dyn.identification.estimate import Identification, TorqueComparison, compare_torques, identify, model_torques
 from krang_dyn.identification.excitation import ExcitationController, FourierTrajectory, excitation_trajectory
 from krang_dyn.identification.friction import FrictionModel
-from krang_dyn.identification.log import Filter, Log, accelerations, read_log
+from krang_dyn.identification.log import Differentiation, Filter, Log, ZeroOrderHold, accelerations, read_log
 
 __all__ = [
     "BaseParameters",
     "ComEstimate",
+    "Differentiation",
     "ExcitationController",
     "Filter",
     "FourierTrajectory",
@@ -26,10 +27,14 @@ __all__ = [
     "Identification",
     "Log",
     "RecursiveCom",
+    "TorqueComparison",
+    "ZeroOrderHold",
     "accelerations",
     "base_parameters",
     "com_from_balance",
+    "compare_torques",
     "excitation_trajectory",
     "identify",
+    "model_torques",
     "read_log",
 ]

@@ -12,9 +12,12 @@ pitch's too (its ``B`` row holds the wheel motors' reaction).  Since ``Y pi = Y_
 (:mod:`.base_parameters`), the estimate is in two steps:
 
 1. **Least squares on the base parameters**: ``[Y_b, Phi] [beta; phi] = B tau`` stacked over the
-   samples, each speed's rows weighted by the inverse of their residual's RMS from a first,
-   unweighted pass (a two-step weighted least squares); the covariance of ``(beta, phi)`` is
-   ``sigma^2 (X^T W X)^{-1}``.
+   samples, each speed's rows weighted by the inverse of their residual's RMS (iteratively
+   reweighted: from an unweighted pass, the weights from each pass's residual until they change
+   by less than :data:`WEIGHT_TOLERANCE`, at most :data:`REWEIGHTINGS` times; one reweighting is
+   not enough where a row's noise is far below the others', as on Krang's wrists, whose first
+   residual is the other rows' noise leaking through the unweighted estimate); the covariance
+   of ``(beta, phi)`` is ``sigma^2 (X^T W X)^{-1}``.
 2. **Physical consistency**: the full ``pi`` nearest to the estimate in the data's own metric,
    over consistent bodies only (:mod:`.consistency`, log-Cholesky), with a weak pull towards
    the nominal ``pi_0`` for the directions the data cannot see::
@@ -49,11 +52,15 @@ from krang_dyn.identification.consistency import (
     to_log_cholesky,
 )
 from krang_dyn.identification.friction import FrictionModel
-from krang_dyn.identification.log import Filter, accelerations, read_log
+from krang_dyn.identification.log import Differentiation, Log, ZeroOrderHold, accelerations, read_log
 from krang_dyn.model.robot import WheeledRobot
 
-DEFAULT_FILTER = Filter()
-"""Savitzky-Golay, 21 samples, degree 4."""
+DEFAULT_FILTER = ZeroOrderHold()
+"""Torques held from each sample to the next (:mod:`.log`): what a simulation and a digital controller log."""
+REWEIGHTINGS = 10
+"""Of the least squares' row weights, at most."""
+WEIGHT_TOLERANCE = 1e-3
+"""The largest relative change of a weight that ends the reweighting."""
 DEFAULT_FRICTION = FrictionModel()
 """Joint friction and wheel rolling resistance."""
 PRIOR_WEIGHT = 1e-6
@@ -83,7 +90,7 @@ class Identification:
         friction_model: the friction terms fitted.
         covariance: of ``(beta, phi)`` from the least squares, shape ``(r + n_f, r + n_f)``.
         residual_rms: RMS of the least squares' residual per speed row, shape ``(n_speeds,)`` [N or N m].
-        filter: the accelerations' filter (None where the log gave ``udot``).
+        filter: the accelerations' differentiation (None where the log gave ``udot``).
     """
 
     robot: WheeledRobot
@@ -96,7 +103,7 @@ class Identification:
     friction_model: FrictionModel
     covariance: np.ndarray
     residual_rms: np.ndarray
-    filter: Filter | None
+    filter: Differentiation | None
 
     @property
     def beta_std(self) -> np.ndarray:
@@ -110,25 +117,20 @@ class Identification:
             robot.regressor(q, u, udot) @ self.parameters + self.friction_model.regressor(robot, q, u) @ self.friction
         )
 
-    def predict_torques(self, log: Any, filter: Filter | None = None) -> np.ndarray:
-        """The motor torques the identified model needs for the motion of ``log``, shape ``(N, n_torques)``.
+    def predict_torques(self, log: Any, filter: Differentiation | None = None) -> np.ndarray:
+        """The motor torques the identified model needs for the motion of ``log``, shape ``(N', n_torques)``.
 
-        The least-squares ``tau`` with ``B tau = Y pi + Phi phi`` at each sample (on a robot with a
-        passive pitch its row is one more equation of the wheel torques; on the general evaluator
-        both sides without the set-aside rows' force directions).  Accelerations as in
-        :func:`identify` (``filter``: this estimate's filter by default).
+        At the samples of :func:`~.log.accelerations` (``filter``: this estimate's by default;
+        ``N' = N - 1`` interval midpoints for :class:`~.log.ZeroOrderHold`); see
+        :func:`model_torques`.
         """
-        data = accelerations(read_log(self.robot, log), filter or self.filter or Filter())
-        assert data.udot is not None
-        out = np.empty((len(data), self.robot.n_torques))
-        for i in range(len(data)):
-            q, u = data.q[i], data.u[i]
-            F, B = self.generalized_forces(q, u, data.udot[i]), self.robot.input_matrix(q)
-            P = constraint_free(self.robot, q, u)
-            if P is not None:
-                F, B = P @ F, P @ B
-            out[i] = np.linalg.lstsq(B, F, rcond=None)[0]
-        return out
+        return self.compare(log, filter).predicted
+
+    def compare(self, log: Any, filter: Differentiation | None = None) -> TorqueComparison:
+        """The torques of ``log`` against what the identified model needs for its motion (:func:`compare_torques`)."""
+        return compare_torques(
+            self.robot, log, filter or self.filter or DEFAULT_FILTER, self.friction_model, self.friction
+        )
 
     def to_urdf(self, path: str | os.PathLike) -> Path:
         """Write the robot's URDF with the identified bodies to ``path``; returns it (:mod:`.urdf_export`)."""
@@ -156,11 +158,82 @@ class Identification:
         return path
 
 
+@dataclass(frozen=True)
+class TorqueComparison:
+    """A log's torques against a model's, at the samples of :func:`~.log.accelerations`.
+
+    Attributes:
+        t: the samples' times [s], shape ``(N',)``.
+        measured: the log's torques there, shape ``(N', n_torques)`` [N m].
+        predicted: the model's (:func:`model_torques`), shape ``(N', n_torques)`` [N m].
+    """
+
+    t: np.ndarray
+    measured: np.ndarray
+    predicted: np.ndarray
+
+    @property
+    def residual_rms(self) -> np.ndarray:
+        """RMS of ``predicted - measured`` per motor, shape ``(n_torques,)`` [N m]."""
+        return np.sqrt(np.mean((self.predicted - self.measured) ** 2, axis=0))
+
+
+def model_torques(
+    robot: WheeledRobot,
+    data: Log,
+    friction_model: FrictionModel | None = None,
+    friction: np.ndarray | None = None,
+) -> np.ndarray:
+    """The motor torques ``robot`` (with friction ``friction_model``, ``friction``) needs for ``data``'s motion.
+
+    The least-squares ``tau`` with ``B tau = Y pi + Phi phi`` at each sample (on a robot with a
+    passive pitch its row is one more equation of the wheel torques; on the general evaluator
+    both sides without the set-aside rows' force directions).
+
+    Args:
+        data: a log with ``udot`` (:func:`~.log.accelerations`).
+
+    Returns:
+        shape ``(len(data), n_torques)`` [N m].
+    """
+    if data.udot is None:
+        raise InvalidInputError("data.udot", "accelerations (krang_dyn.identification.accelerations)", "None")
+    out = np.empty((len(data), robot.n_torques))
+    parameters = robot.dynamic_parameters()
+    for i in range(len(data)):
+        q, u = data.q[i], data.u[i]
+        F = robot.regressor(q, u, data.udot[i]) @ parameters
+        if friction_model is not None and friction is not None:
+            F = F + friction_model.regressor(robot, q, u) @ friction
+        B = robot.input_matrix(q)
+        P = constraint_free(robot, q, u)
+        if P is not None:
+            F, B = P @ F, P @ B
+        out[i] = np.linalg.lstsq(B, F, rcond=None)[0]
+    return out
+
+
+def compare_torques(
+    robot: WheeledRobot,
+    log: Any,
+    filter: Differentiation = DEFAULT_FILTER,
+    friction_model: FrictionModel | None = None,
+    friction: np.ndarray | None = None,
+) -> TorqueComparison:
+    """``log``'s torques against what ``robot`` needs for its motion, both through ``filter``.
+
+    With the true robot's parameters the residual is what the log's noise alone leaves through
+    that differentiation: the floor an estimate's residual is measured against.
+    """
+    data = accelerations(read_log(robot, log), filter, robot)
+    return TorqueComparison(data.t, data.tau, model_torques(robot, data, friction_model, friction))
+
+
 def identify(
     robot: WheeledRobot,
     log: Any,
     *,
-    filter: Filter = DEFAULT_FILTER,
+    filter: Differentiation = DEFAULT_FILTER,
     friction: FrictionModel | None = DEFAULT_FRICTION,
     base: BaseParameters | None = None,
     stride: int = 1,
@@ -171,8 +244,9 @@ def identify(
         robot: the nominal robot: its kinematics are trusted, its inertias are the prior.
         log: ``t``, ``q``, ``u``, ``tau`` (and optionally ``udot``): a ``SimulationResult``, an
             ``.npz`` or ``.csv`` path, a :class:`~.log.Log` or a dict of arrays (:func:`~.log.read_log`).
-        filter: the Savitzky-Golay filter of the accelerations where the log has no ``udot``
-            (:mod:`.log`).
+        filter: how the accelerations are estimated where the log has no ``udot`` (:mod:`.log`):
+            :class:`~.log.ZeroOrderHold` (torques held from each sample to the next) or a
+            Savitzky-Golay :class:`~.log.Filter`.
         friction: the friction terms to fit, or None for none.
         base: the base parameters (default :func:`~.base_parameters.base_parameters` of ``robot``).
         stride: use every ``stride``-th sample (after filtering).
@@ -191,7 +265,7 @@ def identify(
     friction_model = friction if friction is not None else FrictionModel(joints=False, wheels=False)
     base = base if base is not None else base_parameters(robot)
     given = read_log(robot, log)
-    data = accelerations(given, filter).select(slice(None, None, stride))
+    data = accelerations(given, filter, robot).select(slice(None, None, stride))
     assert data.udot is not None
     n, m = len(data), robot.n_speeds
     names = friction_model.names(robot)
@@ -208,14 +282,22 @@ def identify(
         P = constraint_free(robot, q, u)
         if P is not None:  # the set-aside rolling rows' unknown force E^T lambda: only what it cannot reach
             X[i], b[i] = P @ X[i], P @ b[i]
-    # two-step weighted least squares: each speed's rows by their first-pass residual RMS
+    # iteratively reweighted least squares: each speed's rows by their residual's RMS (only the
+    # weights' ratios matter, so they are compared normalized)
     estimate = _lstsq(X.reshape(n * m, columns), b.ravel())
-    rms = np.sqrt(np.mean((b - X @ estimate) ** 2, axis=0))
     scale = np.sqrt(np.mean(b**2, axis=0)).max()
-    weights = 1.0 / np.maximum(rms, 1e-9 * scale)
+    weights = np.ones(m)
+    for _ in range(REWEIGHTINGS):
+        rms = np.sqrt(np.mean((b - X @ estimate) ** 2, axis=0))
+        new_weights = 1.0 / np.maximum(rms, 1e-9 * scale)
+        new_weights /= new_weights.max()
+        change = float(np.abs(new_weights / weights - 1.0).max())
+        weights = new_weights
+        estimate = _lstsq((X * weights[None, :, None]).reshape(n * m, columns), (b * weights[None, :]).ravel())
+        if change < WEIGHT_TOLERANCE:
+            break
     Xw = (X * weights[None, :, None]).reshape(n * m, columns)
     bw = (b * weights[None, :]).ravel()
-    estimate = _lstsq(Xw, bw)
     residual = bw - Xw @ estimate
     Rfull = scipy.linalg.qr(Xw, mode="r")[0][:columns]
     sigma2 = float(residual @ residual) / max(n * m - columns, 1)

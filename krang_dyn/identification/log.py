@@ -7,12 +7,25 @@ arrays ``t`` ``(N,)``, ``q`` ``(N, nq)`` (or ``coordinates`` ``(N, n_coordinates
 with a header row as :meth:`~krang_dyn.sim.result.SimulationResult.save_csv` writes it: ``t``,
 the coordinate names, ``u_<speed>``, the torque names, optionally ``udot_<speed>``.
 
-**The filter.**  Without ``udot`` the accelerations are the first derivative of a
-Savitzky-Golay filter of ``u`` (:func:`scipy.signal.savgol_filter`, a least-squares polynomial
-of degree ``order`` over ``window`` samples around each, ``mode="interp"`` at the ends), and
-``u`` and ``tau`` are smoothed by the same filter (degree 0 derivative) so that the three
-series see the same window: the equation ``A udot + C u + Q = B tau`` then holds for the
-window's averages to second order in its length.  The samples must be uniform in time.
+**Differentiation.**  Where the log has no ``udot`` it is estimated in one of two ways:
+
+- :class:`ZeroOrderHold` (the default of :func:`~.estimate.identify`): the torques are held
+  from each sample to the next, as :func:`~krang_dyn.sim.simulate.simulate` records them and a
+  digital controller commands them.  Inside a sample interval ``[t_k, t_k+1]`` the torque is
+  the constant ``tau_k`` and the motion is smooth; the acceleration jumps only at the
+  intervals' ends.  So each interval gives one sample at its midpoint: the configuration halfway
+  (``pinocchio.interpolate``), ``u = (u_k + u_k+1) / 2``, ``udot = (u_k+1 - u_k) / (t_k+1 - t_k)``
+  and ``tau = tau_k``.  The equation ``A udot + C u + Q = B tau`` holds there to second order in
+  the interval (no filter reaches across a jump); ``N`` samples give ``N - 1``.
+- :class:`Filter` (Savitzky-Golay) for torques sampled from a continuous signal: the
+  accelerations are the first derivative of a Savitzky-Golay filter of ``u``
+  (:func:`scipy.signal.savgol_filter`, a least-squares polynomial of degree ``order`` over
+  ``window`` samples around each, ``mode="interp"`` at the ends), and ``u`` and ``tau`` are
+  smoothed by the same filter (degree 0 derivative) so that the three series see the same
+  window: the equation then holds for the window's averages to second order in its length.
+  Across held torques' jumps it does not.
+
+The samples must be uniform in time.
 """
 
 from __future__ import annotations
@@ -24,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 import scipy.signal
 
 from krang_dyn import checks
@@ -38,6 +52,15 @@ class Filter:
 
     window: int = 21
     order: int = 4
+
+
+@dataclass(frozen=True)
+class ZeroOrderHold:
+    """Torques held from each sample to the next: one sample per interval, at its midpoint (see the module)."""
+
+
+Differentiation = Filter | ZeroOrderHold
+"""How :func:`accelerations` estimates ``udot``."""
 
 
 @dataclass(frozen=True)
@@ -164,26 +187,50 @@ def _read_csv(robot: WheeledRobot, path: Path) -> dict[str, np.ndarray]:
     return arrays  # type: ignore[return-value]
 
 
-def accelerations(log: Log, filter: Filter = Filter()) -> Log:
-    """``log`` with ``udot`` (kept if given, else the Savitzky-Golay derivative of ``u``; see the module).
+def accelerations(log: Log, filter: Differentiation = Filter(), robot: WheeledRobot | None = None) -> Log:
+    """``log`` with ``udot``: kept if given, else estimated by ``filter`` (see the module).
 
-    Where it is estimated, ``u`` and ``tau`` are replaced by the same filter's smoothed values.
+    Args:
+        log: the samples.
+        filter: :class:`ZeroOrderHold` (then ``robot`` is needed, for the midpoints on its
+            configuration manifold) or :class:`Filter`.
+        robot: the robot of ``log``.
+
+    Returns:
+        Where ``udot`` is estimated, a log of ``N - 1`` interval midpoints (:class:`ZeroOrderHold`)
+        or of the ``N`` samples with ``u`` and ``tau`` replaced by the filter's smoothed values
+        (:class:`Filter`).
 
     Raises:
         InvalidInputError: non-uniform sample times, a window longer than the log or not odd,
-            an order not below the window.
+            an order not below the window, :class:`ZeroOrderHold` without ``robot``.
+        InvalidTypeError: ``filter`` is neither.
     """
     if log.udot is not None:
         return log
+    if not isinstance(filter, Filter | ZeroOrderHold):
+        raise InvalidTypeError("filter", "a Filter or a ZeroOrderHold", type(filter).__name__)
+    steps = np.diff(log.t)
+    dt = float(steps.mean())
+    if np.abs(steps - dt).max() > 1e-6 * dt:
+        raise InvalidInputError("log['t']", "uniform sample times (the filter assumes them)", "varying steps")
+    if isinstance(filter, ZeroOrderHold):
+        if robot is None:
+            raise InvalidInputError("robot", "the log's WheeledRobot (ZeroOrderHold's midpoints)", "None")
+        model = robot.model
+        q = np.array([pin.interpolate(model, a, b, 0.5) for a, b in zip(log.q[:-1], log.q[1:], strict=True)])
+        return Log(
+            0.5 * (log.t[1:] + log.t[:-1]),
+            q,
+            0.5 * (log.u[1:] + log.u[:-1]),
+            log.tau[:-1].copy(),
+            np.diff(log.u, axis=0) / steps[:, None],
+        )
     window, order = filter.window, filter.order
     if not isinstance(window, int) or window % 2 == 0 or window < 3 or window > len(log):
         raise InvalidInputError("filter.window", f"an odd int in [3, {len(log)}]", repr(window))
     if not isinstance(order, int) or not 1 <= order < window:
         raise InvalidInputError("filter.order", f"an int in [1, {window - 1}]", repr(order))
-    steps = np.diff(log.t)
-    dt = float(steps.mean())
-    if np.abs(steps - dt).max() > 1e-6 * dt:
-        raise InvalidInputError("log['t']", "uniform sample times (the filter assumes them)", "varying steps")
     udot = scipy.signal.savgol_filter(log.u, window, order, deriv=1, delta=dt, axis=0)
     u = scipy.signal.savgol_filter(log.u, window, order, axis=0)
     tau = scipy.signal.savgol_filter(log.tau, window, order, axis=0)

@@ -14,8 +14,11 @@ from krang_dyn import simulate
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.identification import (
     ExcitationController,
+    Filter,
     Log,
+    ZeroOrderHold,
     base_parameters,
+    compare_torques,
     excitation_trajectory,
     identify,
     read_log,
@@ -89,11 +92,15 @@ def test_log_files_and_bad_logs(tmp_path):
 
 @pytest.fixture(scope="module")
 def krang_runs():
-    """The nominal Krang, its base parameters, the perturbed plant and two excitation runs on it (train, held out)."""
+    """The nominal Krang, its base parameters, the perturbed plant and two excitation runs on it (train, held out).
+
+    Each run's log as the simulator records it (torques held from each sample on, no ``udot``)
+    and with the plant's exact accelerations under them (the simulator's first stage).
+    """
     robot = krang.load()
     plant = perturbed(robot, np.random.default_rng(0))
     base = base_parameters(robot)
-    runs = []
+    runs, logs = [], []
     for seed in (0, 1):
         trajectory = excitation_trajectory(
             robot, krang.POSES["home"], base=base, harmonics=3, amplitude=0.4, max_speed=1.5, period=10.0, seed=seed
@@ -101,15 +108,15 @@ def krang_runs():
         controller = ExcitationController(robot, trajectory, turn=0.3)  # designed on the nominal model
         result = simulate(plant, controller.equilibrium.q, duration=12.0, controller=controller, progress=False)
         assert result.ok, result.explain()
-        # the simulator's first stage: the plant's accelerations under the torques held from each sample
         udot = np.array([plant.forward_dynamics(q, u, tau) for q, u, tau in zip(result.q, result.u, result.tau)])
         runs.append(Log(result.t, result.q, result.u, result.tau, udot))
-    return robot, plant, base, runs
+        logs.append(Log(result.t, result.q, result.u, result.tau))
+    return robot, plant, base, runs, logs
 
 
 @pytest.mark.slow
 def test_krang_noise_free_base_parameters(krang_runs):
-    robot, plant, base, (train, _) = krang_runs
+    robot, plant, base, (train, _), _ = krang_runs
     estimate = identify(robot, train, base=base, stride=5, friction=None)
     truth = base.of(plant.dynamic_parameters())
     assert relative(estimate.beta, truth) < 1e-6
@@ -118,27 +125,59 @@ def test_krang_noise_free_base_parameters(krang_runs):
 
 
 @pytest.mark.slow
-def test_krang_held_out_torques_within_twice_the_torque_noise(krang_runs, tmp_path):
-    """1 % torque noise, accelerations from the Savitzky-Golay filter (no udot in the log)."""
-    robot, plant, base, (train, held_out) = krang_runs
-    rng = np.random.default_rng(3)
-    sigma = 0.01 * np.sqrt(np.mean(train.tau**2, axis=0))
+def test_krang_noise_free_from_the_logs_own_speeds(krang_runs):
+    """No udot: the accelerations from the logged speeds, one equation per held-torque interval."""
+    robot, plant, base, _, (train, _) = krang_runs
+    estimate = identify(robot, train, base=base, stride=5, friction=None, filter=ZeroOrderHold())
+    truth = base.of(plant.dynamic_parameters())
+    assert relative(estimate.beta, truth) < 1e-5  # second order in the 1 ms interval: 3.7e-6 measured
+    assert relative(estimate.beta_consistent, truth) < 1e-5
+    # negative control: a Savitzky-Golay filter across the torques' jumps is far off
+    smoothed = identify(robot, train, base=base, stride=5, friction=None, filter=Filter())
+    assert relative(smoothed.beta, truth) > 1e-3
 
-    def noisy(log):
-        return Log(log.t, log.q, log.u, log.tau + sigma * rng.standard_normal(log.tau.shape))
 
-    estimate = identify(robot, noisy(train), base=base, stride=5)
-    measured = noisy(held_out)
-    predicted = estimate.predict_torques(measured)
-    error = np.sqrt(np.mean((predicted - measured.tau) ** 2, axis=0))
-    assert (error <= 2 * sigma).all(), error / sigma
-    nominal = np.array(
+ENCODER_NOISE = 1e-4
+"""Joint encoders [rad]."""
+PITCH_NOISE = 1e-3
+"""The IMU's pitch [rad]."""
+TORQUE_NOISE = 0.01
+"""Of each motor's RMS torque."""
+
+
+def noisy_log(robot, log, sigma_tau, rng):
+    """``log`` as sensors see it: encoder noise on the joints and wheels, pitch noise, torque noise (speeds as logged)."""
+    names = robot.coordinate_names
+    sigma = np.array(
         [
-            np.linalg.lstsq(robot.input_matrix(q), robot.inverse_dynamics(q, u, a).generalized_forces, rcond=None)[0]
-            for q, u, a in zip(held_out.q, held_out.u, held_out.udot)
+            PITCH_NOISE if n == robot.pitch_coordinate else 0.0 if n in ("x0", "y0", "psi") else ENCODER_NOISE
+            for n in names
         ]
     )
-    assert (np.sqrt(np.mean((nominal - measured.tau) ** 2, axis=0)) > 2 * sigma).any()  # the nominal model is not
+    coordinates = robot.coordinate_series(log.q) + sigma * rng.standard_normal((len(log), len(names)))
+    q = np.array([robot.configuration(dict(zip(names, row, strict=True))) for row in coordinates])
+    return Log(log.t, q, log.u, log.tau + sigma_tau * rng.standard_normal(log.tau.shape))
+
+
+@pytest.mark.slow
+def test_krang_held_out_torques_within_twice_the_noise_floor(krang_runs, tmp_path):
+    """Encoders 1e-4 rad, pitch 1 mrad, torques 1 %: the held-out residual against what noise alone leaves.
+
+    The floor is the residual the plant's own parameters leave on the same noisy held-out log
+    through the same differentiation; the estimate must be within twice it on every motor, the
+    nominal model must not be on the arm that carries the payload.
+    """
+    robot, plant, base, _, (train, held_out) = krang_runs
+    rng = np.random.default_rng(3)
+    sigma_tau = TORQUE_NOISE * np.sqrt(np.mean(train.tau**2, axis=0))
+    measured = noisy_log(robot, held_out, sigma_tau, rng)
+    estimate = identify(robot, noisy_log(robot, train, sigma_tau, rng), base=base, stride=5)
+    floor = compare_torques(plant, measured).residual_rms
+    ratio = estimate.compare(measured).residual_rms / floor
+    assert (ratio <= 2.0).all(), dict(zip(robot.torque_names, ratio.round(2), strict=True))
+    nominal = compare_torques(robot, measured).residual_rms / floor
+    left_arm = [k for k, name in enumerate(robot.torque_names) if name.endswith("l") and name != "tau_l"]
+    assert len(left_arm) == 7 and (nominal[left_arm] > 2.0).all(), nominal
     # the URDF of the estimate loads back to the same bodies
     path = estimate.to_urdf(tmp_path / "identified.urdf")
     loaded = krang_dyn.load_robot(
