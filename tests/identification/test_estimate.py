@@ -14,7 +14,6 @@ from krang_dyn import simulate
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.identification import (
     ExcitationController,
-    Filter,
     Log,
     ZeroOrderHold,
     base_parameters,
@@ -132,9 +131,8 @@ def test_krang_noise_free_from_the_logs_own_speeds(krang_runs):
     truth = base.of(plant.dynamic_parameters())
     assert relative(estimate.beta, truth) < 1e-5  # second order in the 1 ms interval: 3.7e-6 measured
     assert relative(estimate.beta_consistent, truth) < 1e-5
-    # negative control: a Savitzky-Golay filter across the torques' jumps is far off
-    smoothed = identify(robot, train, base=base, stride=5, friction=None, filter=Filter())
-    assert relative(smoothed.beta, truth) > 1e-3
+    # negative control: the nominal model is off (the differentiation's own: tests/identification/test_log.py)
+    assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3
 
 
 ENCODER_NOISE = 1e-4
