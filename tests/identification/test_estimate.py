@@ -27,6 +27,14 @@ from tests.identification.conftest import perturbed, relative
 from tests.third_party import ROBOTS, robot_path
 
 
+ENCODER_NOISE = 1e-4
+"""Joint encoders [rad]."""
+PITCH_NOISE = 1e-3
+"""The IMU's pitch [rad]."""
+TORQUE_NOISE = 0.01
+"""Of each motor's RMS torque."""
+
+
 @pytest.fixture(scope="module")
 def tiago():
     return krang_dyn.load_robot(robot_path("tiago"), ROBOTS["tiago"].wheel_joints)
@@ -65,6 +73,36 @@ def test_corrupted_torques_spoil_the_estimate(tiago):
     bad = Log(log.t, log.q, log.u, log.tau * np.r_[1.0, 1.0, 1.1, np.ones(log.tau.shape[1] - 3)], log.udot)
     estimate = identify(tiago, bad, base=base, friction=None)
     assert relative(estimate.beta, base.of(plant.dynamic_parameters())) > 1e-3
+
+
+def test_tiago_arm_held_out_torques_within_twice_the_noise_floor():
+    """The default suite's noisy case: TIAGo's arm (hands and head locked), exact accelerations.
+
+    Encoders 1e-4 rad and torques 1 % (of each motor's RMS) on random states; the held-out
+    residual per motor against the floor the plant's own parameters leave on the same noisy log.
+    """
+    full = krang_dyn.load_robot(robot_path("tiago"), ROBOTS["tiago"].wheel_joints)
+    locked = tuple(name[4:] for name in full.torque_names if name.startswith(("tau_hand", "tau_head")))
+    tiago = krang_dyn.load_robot(robot_path("tiago"), ROBOTS["tiago"].wheel_joints, locked_joints=locked)
+    plant = perturbed(tiago, np.random.default_rng(0))
+    train, held_out = state_log(plant, 300, 1), state_log(plant, 100, 2)
+    rng = np.random.default_rng(3)
+    sigma_tau = TORQUE_NOISE * np.sqrt(np.mean(train.tau**2, axis=0))
+    names = tiago.coordinate_names
+    sigma_q = np.array([ENCODER_NOISE if tiago.joint_coordinate_ids.get(n) is not None else 0.0 for n in names])
+
+    def noisy(log):
+        coordinates = tiago.coordinate_series(log.q) + sigma_q * rng.standard_normal((len(log), len(names)))
+        q = np.array([tiago.configuration(dict(zip(names, row, strict=True))) for row in coordinates])
+        return Log(log.t, q, log.u, log.tau + sigma_tau * rng.standard_normal(log.tau.shape), log.udot)
+
+    measured = noisy(held_out)
+    estimate = identify(tiago, noisy(train))
+    floor = compare_torques(plant, measured).residual_rms
+    ratio = estimate.compare(measured).residual_rms / floor
+    assert (ratio <= 2.0).all(), dict(zip(tiago.torque_names, ratio.round(2), strict=True))
+    nominal = compare_torques(tiago, measured).residual_rms / floor  # negative control
+    assert (nominal > 2.0).sum() >= len(nominal) - 1, nominal
 
 
 def test_log_files_and_bad_logs(tmp_path):
@@ -133,14 +171,6 @@ def test_krang_noise_free_from_the_logs_own_speeds(krang_runs):
     assert relative(estimate.beta_consistent, truth) < 1e-5
     # negative control: the nominal model is off (the differentiation's own: tests/identification/test_log.py)
     assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3
-
-
-ENCODER_NOISE = 1e-4
-"""Joint encoders [rad]."""
-PITCH_NOISE = 1e-3
-"""The IMU's pitch [rad]."""
-TORQUE_NOISE = 0.01
-"""Of each motor's RMS torque."""
 
 
 def noisy_log(robot, log, sigma_tau, rng):
