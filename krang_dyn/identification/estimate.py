@@ -195,6 +195,9 @@ def model_torques(
 
     Returns:
         shape ``(len(data), n_torques)`` [N m].
+
+    Raises:
+        InvalidInputError: ``data`` without ``udot``.
     """
     if data.udot is None:
         raise InvalidInputError("data.udot", "accelerations (krang_dyn.identification.accelerations)", "None")
