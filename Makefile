@@ -7,6 +7,9 @@ PY := $(VENV)/bin/python
 UV := $(VENV)/uv/bin/uv
 INSTALL := $(UV) pip install --python $(PY)
 STAMP := $(VENV)/.installed
+# One BLAS thread: the matrices here are small, and on a 2-core machine threaded OpenBLAS made one
+# 230 x 226 SVD (identification's consistency step) 2.5 times slower, 30 times when the machine was busy.
+export OPENBLAS_NUM_THREADS ?= 1
 
 .PHONY: demo test test-slow lint docs pages bench bench-page bench-check bench-baseline reference symbolic-build urdf clean
 
