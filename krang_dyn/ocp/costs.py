@@ -96,18 +96,30 @@ class RollingTerm:
         self.activation.calc(term_data, r)
         return float(term_data.a_value)
 
+    def activation_derivatives(self, term_data: Any, terminal: bool) -> tuple[np.ndarray, np.ndarray] | None:
+        """The activation's gradient ``Ar`` and the diagonal of ``Arr`` at :meth:`calc`'s residual.
+
+        None where the term adds nothing to ``calcDiff``: inactive at this node, or a margin not
+        reached (both zero).
+        """
+        if not self.active(terminal):
+            return None
+        self.activation.calcDiff(term_data, term_data.r)
+        Ar, curvature = term_data.Ar, np.diagonal(term_data.Arr)
+        if not (Ar.any() or curvature.any()):
+            return None
+        return Ar, curvature
+
     def calc_diff(self, term_data: Any, model, data, q, u, tau, terminal: bool, out) -> None:
         """Add the term's ``(Lx, Lu, Lxx, Lxu, Luu)`` at one node to ``out`` (after :meth:`calc`).
 
         The activations used here (Crocoddyl's weighted quadratic and quadratic barrier) have a
         diagonal ``Arr``: the Hessian is ``(Rx^T * diag) Rx``.
         """
-        if not self.active(terminal):
+        derivatives = self.activation_derivatives(term_data, terminal)
+        if derivatives is None:
             return
-        self.activation.calcDiff(term_data, term_data.r)
-        Ar, curvature = term_data.Ar, np.diagonal(term_data.Arr)
-        if not (Ar.any() or curvature.any()):  # a margin not reached: nothing to add
-            return
+        Ar, curvature = derivatives
         Lx, Lu, Lxx, Lxu, Luu = out
         Rx, Ru = self.jacobians(model, data, q, u, tau)
         weighted = Rx.T * curvature
@@ -353,12 +365,10 @@ class StateResidual(RollingTerm):
         the gradient is ``(D^T Ar_delta, Ar_u)`` and the Gauss-Newton Hessian
         ``diag(D^T C_delta D, C_u)``, the dense products' numbers without their zero blocks.
         """
-        if not self.active(terminal):
+        derivatives = self.activation_derivatives(term_data, terminal)
+        if derivatives is None:
             return
-        self.activation.calcDiff(term_data, term_data.r)
-        Ar, curvature = term_data.Ar, np.diagonal(term_data.Arr)
-        if not (Ar.any() or curvature.any()):  # a margin not reached: nothing to add
-            return
+        Ar, curvature = derivatives
         Lx, _, Lxx, _, _ = out
         n = self.state.n_speeds
         D = self.state.Jdiff_configuration(self._q_reference, q, pin.ARG1)
