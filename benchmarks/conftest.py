@@ -33,6 +33,9 @@ def ratio_benchmark(benchmark, request):
 
     def run(name: str) -> float:
         ratio = workloads.RATIOS[name]
+        missing = workloads.extra_missing(ratio)
+        if missing:
+            pytest.skip(f"{name} {missing}")
         numerator, denominator = ratio.build()
         runner = interleave.Runner(numerator, denominator, ratio.per_call)
         benchmark.group = "size" if ratio.robot else "ratios"

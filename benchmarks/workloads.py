@@ -44,6 +44,8 @@ class Ratio:
         per_call: items per call of (numerator, denominator), e.g. ``(1000, 1)``
             for a batch of 1000 states against one state per call.
         robot: name in :func:`models.robots` (for the size table), or "".
+        extra: the optional extra of krang-dyn the workloads need (a key of :data:`EXTRAS`), or "":
+            without it the benchmark skips, naming the extra, and the gate says it did not gate it.
     """
 
     build: Callable[[], tuple[Workloads, Workloads]]
@@ -52,6 +54,20 @@ class Ratio:
     rounds: int = 400
     per_call: tuple[int, int] = (1, 1)
     robot: str = ""
+    extra: str = ""
+
+
+EXTRAS = {"ocp": "crocoddyl", "bench": "mujoco"}
+"""The module that tells whether an optional extra of krang-dyn (pyproject) is installed."""
+
+
+def extra_missing(ratio: Ratio) -> str:
+    """Why ``ratio`` cannot be measured here (its extra is not installed), or "" if it can."""
+    import importlib.util
+
+    if not ratio.extra or importlib.util.find_spec(EXTRAS[ratio.extra]) is not None:
+        return ""
+    return f"needs the {ratio.extra} extra ({EXTRAS[ratio.extra]}): pip install 'krang-dyn[{ratio.extra}]'"
 
 
 @dataclass
@@ -569,12 +585,14 @@ def _ratios() -> dict[str, Ratio]:
             "robot, controller and drive, per simulated ms",
             1.0,
             rounds=15,
+            extra="bench",
         ),
         "simulation_at_period_over_mujoco_implicitfast": Ratio(
             functools.partial(versus_peer, "mujoco-implicitfast", None),
             "simulate dt=None (RK4 at the 2 ms control period) / MuJoCo implicitfast 1 ms, per simulated ms",
             1.0,
             rounds=15,
+            extra="bench",
         ),
         "simulation_over_pinocchio_kkt": Ratio(
             functools.partial(versus_peer, "kkt"),
@@ -650,6 +668,9 @@ def _ratios() -> dict[str, Ratio]:
     from workloads_general import ratios as general_ratios  # the general rolling path's (S(q)) ratios
 
     ratios.update(general_ratios())
+    from workloads_mpc import ratios as mpc_ratios  # the MPC's (issue 21; the ocp extra)
+
+    ratios.update(mpc_ratios())
     return ratios
 
 

@@ -185,7 +185,7 @@ def page(table: pd.DataFrame, workers: int, span: float) -> str:
         (
             f"`docs/mpc/results.parquet`). {workers} worker processes on a local Dask cluster; first to last "
             f"shard stored: {span:.0f} s on a machine shared with other jobs (not a speed figure: "
-            "`benchmarks/bench_mpc.py` measures one MPC step)."
+            "the `mpc_step_*` ratios of `make bench`, `benchmarks/workloads_mpc.py`, measure one MPC step)."
         ),
         "",
     ]

@@ -117,6 +117,99 @@ def test_the_gate_retries_and_fails_only_a_lasting_slow_down(tmp_path, attempts,
     assert measured == [None] + [["x::fd"]] * (len(attempts) - 1)  # retries measure the failing ratio only
 
 
+MPC_RATIOS = [
+    "mpc_step_light_over_derivatives",
+    "mpc_step_full_over_derivatives",
+    "mpc_knot_light_over_derivatives",
+    "mpc_knot_full_over_derivatives",
+]
+
+
+def _mpc_name(param: str) -> str:
+    return f"benchmarks/bench_ratios.py::test_ratio[{param}]"
+
+
+def _reports(path: Path, medians: dict[str, float]) -> None:
+    benchmarks = [
+        {"fullname": name, "param": name.partition("[")[2].rstrip("]"), "stats": {"median": value}}
+        for name, value in medians.items()
+    ]
+    path.write_text(json.dumps({"benchmarks": benchmarks}))
+
+
+def test_the_mpc_ratios_are_declared_and_in_the_baseline():
+    """One mechanism: the MPC's ratios are workloads.RATIOS entries (the ocp extra), stored in the baseline."""
+    import workloads
+
+    assert {name: workloads.RATIOS[name].extra for name in MPC_RATIOS} == dict.fromkeys(MPC_RATIOS, "ocp")
+    stored = {bench["fullname"]: bench for bench in json.loads(check.BASELINE.read_text())["benchmarks"]}
+    assert all(_mpc_name(name) in stored for name in MPC_RATIOS)
+
+
+@pytest.mark.parametrize("regressed", MPC_RATIOS)
+def test_a_regressed_or_missing_mpc_ratio_fails_the_gate(tmp_path, regressed, capsys):
+    """Negative controls: each MPC ratio 30 % up in every attempt, or absent from a full check's
+    results, fails the gate; all within 25 % passes."""
+    baseline, results = tmp_path / "baseline.json", tmp_path / "last.json"
+    medians = {_mpc_name(name): 70.0 for name in MPC_RATIOS} | {"x::fd": 1.0}
+    _reports(baseline, medians)
+    expected = set(medians)
+
+    def measure_with(changed: dict[str, float | None]):
+        def measure(tests):
+            current = {name: value * 1.2 for name, value in medians.items()}
+            for name, value in changed.items():
+                if value is None:
+                    current.pop(name)
+                else:
+                    current[name] = value
+            _reports(results, current)
+            return 0
+
+        return measure
+
+    assert check.gate(baseline, measure_with({}), results, expected=expected) == 0
+    assert check.gate(baseline, measure_with({_mpc_name(regressed): 70.0 * 1.3}), results, expected=expected) == 1
+    assert f"REGRESSED: {_mpc_name(regressed)}" in capsys.readouterr().out
+    assert check.gate(baseline, measure_with({_mpc_name(regressed): None}), results, expected=expected) == 1
+    assert f"MISSING (in the baseline, not measured): {_mpc_name(regressed)}" in capsys.readouterr().out
+
+
+def test_without_the_ocp_extra_the_mpc_ratios_are_named_not_gated(tmp_path, monkeypatch, capsys):
+    """Where Crocoddyl is absent the MPC ratios skip: a full check does not expect them and says so;
+    with it installed, it expects them."""
+    import workloads
+
+    baseline = tmp_path / "baseline.json"
+    _reports(baseline, {_mpc_name(name): 70.0 for name in MPC_RATIOS} | {_mpc_name("fd_over_aba"): 1.0})
+    assert check.expected_names(baseline) == {_mpc_name(name) for name in MPC_RATIOS} | {_mpc_name("fd_over_aba")}
+    monkeypatch.setitem(workloads.EXTRAS, "ocp", "no_such_module_krang_dyn")
+    assert check.expected_names(baseline) == {_mpc_name("fd_over_aba")}
+    printed = capsys.readouterr().out
+    for name in MPC_RATIOS:
+        assert (
+            f"NOT GATED: {name} needs the ocp extra (no_such_module_krang_dyn): pip install 'krang-dyn[ocp]'" in printed
+        )
+    assert "fd_over_aba" not in printed
+
+
+def test_updating_a_selection_keeps_the_other_baseline_entries(tmp_path):
+    baseline, results = tmp_path / "baseline.json", tmp_path / "last.json"
+    _reports(baseline, {"x::fd": 1.0, _mpc_name("mpc_step_light_over_derivatives"): 70.0})
+    _reports(
+        results, {_mpc_name("mpc_step_light_over_derivatives"): 60.0, _mpc_name("mpc_knot_full_over_derivatives"): 2.0}
+    )
+    check.write_baseline(results, baseline, replace_only=True)
+    stored = {bench["fullname"]: bench["stats"]["median"] for bench in json.loads(baseline.read_text())["benchmarks"]}
+    assert stored == {
+        "x::fd": 1.0,
+        _mpc_name("mpc_step_light_over_derivatives"): 60.0,
+        _mpc_name("mpc_knot_full_over_derivatives"): 2.0,
+    }
+    check.write_baseline(results, baseline)  # a full update replaces the baseline
+    assert "x::fd" not in baseline.read_text()
+
+
 def test_the_gate_says_when_the_benchmarks_did_not_run(tmp_path):
     baseline, results = tmp_path / "baseline.json", tmp_path / "last.json"
     _report(baseline, 1.0)
@@ -190,6 +283,8 @@ def test_every_headline_goal_is_a_gated_ratio():
         "upkie_fd_over_aba": 3.0,
         "upkie_core_fd_over_aba": 3.0,
         "upkie_derivatives_over_pin": 4.0,
+        "mpc_knot_light_over_derivatives": 1.5,
+        "mpc_knot_full_over_derivatives": 1.5,
     }
 
 
