@@ -4,7 +4,9 @@
 * :mod:`krang_dyn.ocp.state`: :class:`RollingState`, the Crocoddyl state ``(q, u)``.
 * :mod:`krang_dyn.ocp.action`: :class:`DifferentialActionModelRolling`, Crocoddyl's differential
   action model of the robot, with Crocoddyl's costs and the rolling model's (:mod:`krang_dyn.ocp.costs`).
-* :mod:`krang_dyn.ocp.problem`: :class:`Problem` (goals by name, solved by FDDP) and :class:`Plan`
+* :mod:`krang_dyn.ocp.constraints`: :class:`GroundConstraints`, the ground margins as a knot's
+  inequality constraints (mim-solvers' CSQP).
+* :mod:`krang_dyn.ocp.problem`: :class:`Problem` (goals by name, solved by FDDP or CSQP) and :class:`Plan`
   (knots, torques, Riccati gains; ``replay()`` on the plant).
 * :mod:`krang_dyn.ocp.mpc`: :class:`MPC`, receding-horizon balance control within the motors' limits.
 """
@@ -16,6 +18,7 @@ from krang_dyn import extras
 extras.require("ocp", "krang_dyn.ocp")
 
 from krang_dyn.ocp.action import DifferentialActionModelRolling, RollingData  # noqa: E402
+from krang_dyn.ocp.constraints import GroundConstraints  # noqa: E402
 from krang_dyn.ocp.costs import (  # noqa: E402
     BasePose,
     CenterOfMass,
@@ -37,6 +40,7 @@ __all__ = [
     "FrameTranslation",
     "DifferentialActionModelRolling",
     "FixedBaseDynamics",
+    "GroundConstraints",
     "GroundMargins",
     "MPC",
     "Plan",

@@ -34,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.ocp.constraints import GroundConstraints
 from krang_dyn.ocp.costs import RollingTerm
 from krang_dyn.ocp.dynamics import FixedBaseDynamics, RollingDynamics
 from krang_dyn.ocp.state import RollingState
@@ -48,6 +49,10 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
             empty one, :attr:`costs`, to add to).
         terms: the Pinocchio-computed terms (:class:`~krang_dyn.ocp.costs.RollingTerm`), a list
             (:attr:`terms`, to append to).
+        constraints: inequality constraints of a running knot
+            (:class:`~krang_dyn.ocp.constraints.GroundConstraints`): ``ng`` and the bounds
+            ``g_lb``, ``g_ub`` are its, ``data.g``, ``Gx``, ``Gu`` its rows at ``(x, tau)``, for
+            mim-solvers' ``SolverCSQP`` (FDDP ignores them).  Default none (``ng = 0``).
 
     Attributes:
         dynamics: ``state.dynamics``.  rolling_state, costs, terms: as given.
@@ -58,12 +63,21 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
         state: RollingState,
         costs: crocoddyl.CostModelSum | None = None,
         terms: Sequence[RollingTerm] = (),
+        constraints: GroundConstraints | None = None,
     ) -> None:
         if not isinstance(state, RollingState):
             raise InvalidTypeError("state", "a krang_dyn.ocp.RollingState", type(state).__name__)
         self.dynamics: RollingDynamics | FixedBaseDynamics = state.dynamics
         nu = self.dynamics.n_torques
-        crocoddyl.DifferentialActionModelAbstract.__init__(self, state, nu, 0)
+        if constraints is not None and not isinstance(constraints, GroundConstraints):
+            raise InvalidTypeError(
+                "constraints", "a krang_dyn.ocp.constraints.GroundConstraints", type(constraints).__name__
+            )
+        ng = constraints.ng if constraints is not None else 0
+        crocoddyl.DifferentialActionModelAbstract.__init__(self, state, nu, 0, ng)
+        self.constraints = constraints
+        if constraints is not None:
+            self.g_lb, self.g_ub = constraints.lower, constraints.upper
         self.rolling_state = state
         self.costs = costs if costs is not None else crocoddyl.CostModelSum(state, nu)
         if self.costs.nu != nu:
@@ -88,7 +102,7 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
         return RollingData(self)
 
     def calc(self, data: RollingData, x: np.ndarray, u: np.ndarray | None = None) -> None:
-        """``data.xout = udot`` and ``data.cost``; ``u=None`` (a terminal node): cost only, no dynamics."""
+        """``data.xout = udot``, ``data.cost`` (and ``data.g``); ``u=None`` (a terminal node): cost only."""
         x = np.asarray(x)
         q, speeds = self.rolling_state.split(x)
         terminal = u is None
@@ -96,6 +110,8 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
         if not np.isfinite(x).all():  # a line-search trial off the ground (RollingState.integrate): refused
             data.xout[:] = np.nan
             data.cost = np.nan
+            if self.constraints is not None:
+                data.g[:] = np.nan
             return
         model, pdata = self.rolling_state.model, data.pinocchio
         if data.needs_kinematics:
@@ -109,6 +125,8 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
         for term, term_data in zip(self.terms, data.terms, strict=True):
             cost += term.calc(term_data, self, data, q, speeds, tau, terminal)
         data.cost = cost
+        if self.constraints is not None and not terminal:
+            data.g[:] = self.constraints.values(data, q, speeds, tau)
 
     def calcDiff(self, data: RollingData, x: np.ndarray, u: np.ndarray | None = None) -> None:
         """``Fx, Fu`` and the cost's gradient and Gauss-Newton Hessian on the chart (after :meth:`calc`)."""
@@ -135,6 +153,10 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
         data.Lxx_[:, :] = Lxx
         data.Lxu_[:, :] = Lxu
         data.Luu_[:, :] = Luu
+        if self.constraints is not None and not terminal:
+            Gx, Gu = self.constraints.jacobians(data, q, speeds, tau)
+            data.Gx[:, :] = Gx
+            data.Gu[:, :] = Gu
 
 
 class RollingData(crocoddyl.DifferentialActionDataAbstract):

@@ -310,22 +310,41 @@ class GroundMargins(RollingTerm):
 
     def jacobians(self, model, data, q, u, tau):
         """``(d r / d x, d r / d tau)`` on the chart (see the class)."""
-        dyn = self.dynamics
-        n = dyn.n_speeds
-        udot = data.xout
-        D_udot, D_tau, d = dyn.contact_force_map(q, u)
-        f = D_udot @ udot + D_tau @ tau + d
-        Fx = D_udot @ data.Fx
-        for k in range(n):  # the map's own change, at fixed (udot, tau)
-            e = np.zeros(n)
-            e[k] = CHART_STEP
-            Fx[:, k] += (self.forces(dyn.move(q, e), u, tau, udot) - self.forces(dyn.move(q, -e), u, tau, udot)) / (
-                2 * CHART_STEP
-            )
-            Fx[:, n + k] += (self.forces(q, u + e, tau, udot) - self.forces(q, u - e, tau, udot)) / (2 * CHART_STEP)
-        Fu = D_udot @ data.Fu + D_tau
+        f, Fx, Fu = force_jacobians(self.dynamics, data, q, u, tau)
         J = self.margins_jacobian(f)
         return J @ Fx, J @ Fu
+
+
+def force_jacobians(dynamics, data, q, u, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ground forces of a knot and their derivatives on the chart (see :class:`GroundMargins`).
+
+    Args:
+        dynamics: the :class:`~krang_dyn.ocp.dynamics.RollingDynamics`.
+        data: the knot's action data after ``calc`` and the dynamics' derivatives (``xout``,
+            ``Fx``, ``Fu``).
+        q, u, tau: the knot's configuration, speeds and torques.
+
+    Returns:
+        ``(f, d f / d x, d f / d tau)``, shapes ``(3 n_wheels,)``, ``(3 n_wheels, 2 n_speeds)``,
+        ``(3 n_wheels, n_torques)``, rows wheel-major (forward, lateral, normal) [N].
+    """
+    n = dynamics.n_speeds
+    udot = data.xout
+    D_udot, D_tau, d = dynamics.contact_force_map(q, u)
+    f = D_udot @ udot + D_tau @ tau + d
+
+    def forces(q_, u_):
+        D_udot_, D_tau_, d_ = dynamics.contact_force_map(q_, u_)
+        return D_udot_ @ udot + D_tau_ @ tau + d_
+
+    Fx = D_udot @ data.Fx
+    for k in range(n):  # the map's own change, at fixed (udot, tau)
+        e = np.zeros(n)
+        e[k] = CHART_STEP
+        Fx[:, k] += (forces(dynamics.move(q, e), u) - forces(dynamics.move(q, -e), u)) / (2 * CHART_STEP)
+        Fx[:, n + k] += (forces(q, u + e) - forces(q, u - e)) / (2 * CHART_STEP)
+    Fu = D_udot @ data.Fu + D_tau
+    return f, Fx, Fu
 
 
 class StateResidual(RollingTerm):

@@ -13,14 +13,19 @@ terminal knot asks for rest.  The goals are added by name:
 * :meth:`Problem.base_height`: the root link's height at the end or at a time (a wheel-legged
   robot's crouch), the root joint's frame under :class:`~krang_dyn.ocp.costs.FrameTranslation`.
 
+:meth:`Problem.ground_margins` asks, on every running knot, for each wheel's normal force above a
+floor and its force inside a friction cone: penalties under FDDP, inequality constraints under
+CSQP (:class:`~krang_dyn.ocp.constraints.GroundConstraints`).
+
 :meth:`Problem.solve` builds Crocoddyl's shooting problem (semi-implicit Euler knots of
 :class:`~krang_dyn.ocp.action.DifferentialActionModelRolling`) and runs ``SolverFDDP``
-(``SolverBoxFDDP`` with torque limits), warm-started at rest with the holding torques.  The
-:class:`Plan` keeps the knots, the feedforward torques and the Riccati gains; :meth:`Plan.replay`
-runs them on the plant through :func:`krang_dyn.simulate`, with the feedback law
-``tau = tau_k - K_k diff(x_ref(t), x)`` (the reference interpolated along the chart between
-knots), then holds the last knot (on a balancing robot with a :class:`~krang_dyn.BalanceController`
-about it), and returns the :class:`~krang_dyn.SimulationResult`.
+(``SolverBoxFDDP`` with torque limits) or mim-solvers' ``SolverCSQP`` (``solver="csqp"``),
+warm-started at rest with the holding torques.  The :class:`Plan` keeps the knots, the feedforward
+torques and the Riccati gains; :meth:`Plan.replay` runs them on the plant through
+:func:`krang_dyn.simulate`, with the feedback law ``tau = tau_k - K_k diff(x_ref(t), x)`` (the
+reference interpolated along the chart between knots), then holds the last knot (on a balancing
+robot with a :class:`~krang_dyn.BalanceController` about it), and returns the
+:class:`~krang_dyn.SimulationResult`.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 import crocoddyl
+import mim_solvers
 import numpy as np
 
 from krang_dyn import checks
@@ -42,7 +48,15 @@ from krang_dyn.errors import InvalidInputError
 from krang_dyn.files import atomic_write
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.ocp.action import DifferentialActionModelRolling
-from krang_dyn.ocp.costs import BasePose, FrameTranslation, RollingTerm, joint_limits, state_regularization
+from krang_dyn.ocp.constraints import GroundConstraints
+from krang_dyn.ocp.costs import (
+    BasePose,
+    FrameTranslation,
+    GroundMargins,
+    RollingTerm,
+    joint_limits,
+    state_regularization,
+)
 from krang_dyn.ocp.dynamics import RollingDynamics
 from krang_dyn.ocp.state import RollingState
 from krang_dyn.sim.result import SimulationResult, result_path
@@ -67,6 +81,10 @@ LIMIT_WEIGHT = 1e5
 """Weight of a joint's excursion past its limit less :data:`LIMIT_MARGIN` [1 / rad^2]."""
 LIMIT_MARGIN = 0.01
 """How far inside its limits a joint's barrier starts [rad or m]."""
+GROUND_WEIGHT = 1.0
+"""Weight of a ground margin's shortfall under FDDP (:class:`~krang_dyn.ocp.costs.GroundMargins`) [1 / N^2]."""
+CSQP_TOLERANCE = 1e-4
+"""``SolverCSQP``'s termination tolerance (on the KKT residual, constraint violations included)."""
 
 
 @dataclass(frozen=True)
@@ -246,6 +264,7 @@ class Problem:
         "rest": REST_WEIGHT,
         "goal": GOAL_WEIGHT,
         "limit": LIMIT_WEIGHT,
+        "ground": GROUND_WEIGHT,
     }
 
     def __init__(
@@ -289,6 +308,7 @@ class Problem:
         self.state = RollingState(self.dynamics, self.q0)
         self.tau0 = holding_torques(robot, self.q0)
         self.goals: list[_Goal] = []
+        self.ground: tuple[float, float] | None = None
 
     # -- goals --------------------------------------------------------------------------------
 
@@ -334,6 +354,17 @@ class Problem:
         self.goals.append(_Goal(term, knot))
         return self
 
+    def ground_margins(self, min_normal: float = 0.0, mu: float = 0.5) -> Problem:
+        """On every running knot, each wheel's normal force at least ``min_normal`` [N], its force in ``mu``'s cone.
+
+        Under ``solve(solver="fddp")`` a penalty (:class:`~krang_dyn.ocp.costs.GroundMargins`,
+        weight ``weights["ground"]``, the smooth cone); under ``solve(solver="csqp")`` inequality
+        constraints of the knots (:class:`~krang_dyn.ocp.constraints.GroundConstraints`, the
+        pyramid inscribed in the cone).
+        """
+        self.ground = (checks.real(min_normal, "min_normal"), checks.positive(mu, "mu"))
+        return self
+
     # -- solving ------------------------------------------------------------------------------
 
     def _regularization(self, at_rest: bool) -> RollingTerm:
@@ -346,10 +377,20 @@ class Problem:
         reference = np.concatenate([self.q0, np.zeros(n)])
         return state_regularization(self.state, reference, np.concatenate([positions, speeds]))
 
-    def _action(self, terms: list[RollingTerm], terminal: bool, at_rest: bool = False) -> crocoddyl.ActionModelAbstract:
+    def _action(
+        self, terms: list[RollingTerm], terminal: bool, at_rest: bool = False, solver: str = "fddp"
+    ) -> crocoddyl.ActionModelAbstract:
         limits = joint_limits(self.state, list(self.robot.layout.joints), self.weights["limit"], LIMIT_MARGIN)
         regularization = self._regularization(at_rest or terminal)
-        model = DifferentialActionModelRolling(self.state, terms=[regularization, limits, *terms])
+        all_terms = [regularization, limits, *terms]
+        constraints = None
+        if self.ground is not None and not terminal:
+            min_normal, mu = self.ground
+            if solver == "csqp":
+                constraints = GroundConstraints(self.dynamics, min_normal, mu)
+            else:
+                all_terms.append(GroundMargins(self.dynamics, self.weights["ground"], min_normal, mu))
+        model = DifferentialActionModelRolling(self.state, terms=all_terms, constraints=constraints)
         control = crocoddyl.ResidualModelControl(self.state, self.tau0)
         model.costs.addCost("torque", crocoddyl.CostModelResidual(self.state, control), self.weights["torque"])
         if terminal or self.integrator == "euler":
@@ -360,8 +401,12 @@ class Problem:
             step.u_lb, step.u_ub = -self.torque_limit, self.torque_limit
         return step
 
-    def shooting_problem(self) -> crocoddyl.ShootingProblem:
-        """Crocoddyl's shooting problem: ``knots`` knots and a terminal one (knots with the same goals shared)."""
+    def shooting_problem(self, solver: str = "fddp") -> crocoddyl.ShootingProblem:
+        """Crocoddyl's shooting problem: ``knots`` knots and a terminal one (knots with the same goals shared).
+
+        ``solver``: ``"fddp"`` (the ground margins as penalties) or ``"csqp"`` (as constraints).
+        """
+        solver = checks.choice(solver, ("fddp", "csqp"), "solver")
         by_knot: dict[int, list[RollingTerm]] = {}
         terminal_terms = []
         for goal in self.goals:
@@ -369,10 +414,10 @@ class Problem:
                 terminal_terms.append(goal.term)
             else:
                 by_knot.setdefault(goal.knot, []).append(goal.term)
-        plain, resting = self._action([], False), self._action([], False, at_rest=True)
+        plain, resting = self._action([], False, solver=solver), self._action([], False, True, solver)
         settle_from = self.knots - int(round(SETTLE_TIME / self.dt))
         running = [
-            self._action(by_knot[k], False, k >= settle_from)
+            self._action(by_knot[k], False, k >= settle_from, solver)
             if k in by_knot
             else (resting if k >= settle_from else plain)
             for k in range(self.knots)
@@ -380,29 +425,46 @@ class Problem:
         x0 = np.concatenate([self.q0, self.u0])
         return crocoddyl.ShootingProblem(x0, running, self._action(terminal_terms, True))
 
-    def solve(self, max_iterations: int = 100, verbose: bool = False) -> Plan:
-        """Solve from rest with the holding torques (FDDP; box-FDDP with torque limits); see :class:`Plan`."""
+    def solve(self, max_iterations: int = 100, verbose: bool = False, solver: str = "fddp") -> Plan:
+        """Solve from rest with the holding torques; see :class:`Plan`.
+
+        ``solver``: ``"fddp"`` (Crocoddyl's FDDP; box-FDDP with torque limits; the ground
+        margins as penalties) or ``"csqp"`` (mim-solvers' ``SolverCSQP``: the ground margins
+        as the knots' inequality constraints; termination tolerance :data:`CSQP_TOLERANCE`; not
+        with ``torque_limit``, which it would ignore).
+        """
         if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
             raise InvalidInputError("max_iterations", "a positive int", repr(max_iterations))
-        problem = self.shooting_problem()
-        solver = crocoddyl.SolverBoxFDDP(problem) if self.torque_limit is not None else crocoddyl.SolverFDDP(problem)
+        kind = checks.choice(solver, ("fddp", "csqp"), "solver")
+        if kind == "csqp" and self.torque_limit is not None:
+            # mim-solvers 0.3.0's CSQP does not read the action models' u_lb / u_ub (a plan
+            # under a 10 N m limit came back with 41 N m): refused rather than ignored
+            raise InvalidInputError("solver", '"fddp" with torque_limit (box-FDDP)', repr(solver))
+        problem = self.shooting_problem(kind)
+        if kind == "csqp":
+            engine = mim_solvers.SolverCSQP(problem)
+            engine.termination_tolerance = CSQP_TOLERANCE
+        elif self.torque_limit is not None:
+            engine = crocoddyl.SolverBoxFDDP(problem)
+        else:
+            engine = crocoddyl.SolverFDDP(problem)
         if verbose:
-            solver.setCallbacks([crocoddyl.CallbackVerbose()])
+            engine.setCallbacks([mim_solvers.CallbackVerbose() if kind == "csqp" else crocoddyl.CallbackVerbose()])
         x0 = np.concatenate([self.q0, self.u0])
         start = time.perf_counter()
-        converged = solver.solve([x0] * (self.knots + 1), [self.tau0] * self.knots, max_iterations, False)
+        converged = engine.solve([x0] * (self.knots + 1), [self.tau0] * self.knots, max_iterations, False)
         elapsed = time.perf_counter() - start
-        xs = np.array(solver.xs)
+        xs = np.array(engine.xs)
         nq = self.robot.model.nq
         return Plan(
             t=self.dt * np.arange(self.knots + 1),
             q=xs[:, :nq],
             u=xs[:, nq:],
-            tau=np.array(solver.us),
-            gains=np.array(solver.K),
-            cost=float(solver.cost),
+            tau=np.array(engine.us),
+            gains=np.array(engine.K),
+            cost=float(engine.cost),
             converged=bool(converged),
-            iterations=int(solver.iter),
+            iterations=int(engine.iter),
             solve_time=elapsed,
             robot=self.robot,
             state=self.state,
