@@ -4,8 +4,8 @@
 * :mod:`krang_dyn.ocp.state`: :class:`RollingState`, the Crocoddyl state ``(q, u)``.
 * :mod:`krang_dyn.ocp.action`: :class:`DifferentialActionModelRolling`, Crocoddyl's differential
   action model of the robot, with Crocoddyl's costs and the rolling model's (:mod:`krang_dyn.ocp.costs`).
-* :mod:`krang_dyn.ocp.constraints`: :class:`GroundConstraints`, the ground margins as a knot's
-  inequality constraints (mim-solvers' CSQP).
+* :mod:`krang_dyn.ocp.constraints`: a knot's inequality constraints (mim-solvers' CSQP):
+  :class:`GroundConstraints` (the ground margins), :class:`TorqueLimits`, :class:`ConstraintStack`.
 * :mod:`krang_dyn.ocp.problem`: :class:`Problem` (goals by name, solved by FDDP or CSQP) and :class:`Plan`
   (knots, torques, Riccati gains; ``replay()`` on the plant).
 * :mod:`krang_dyn.ocp.mpc`: :class:`MPC`, receding-horizon balance control within the motors' limits.
@@ -18,7 +18,7 @@ from krang_dyn import extras
 extras.require("ocp", "krang_dyn.ocp")
 
 from krang_dyn.ocp.action import DifferentialActionModelRolling, RollingData  # noqa: E402
-from krang_dyn.ocp.constraints import GroundConstraints  # noqa: E402
+from krang_dyn.ocp.constraints import ConstraintStack, GroundConstraints, KnotConstraints, TorqueLimits  # noqa: E402
 from krang_dyn.ocp.costs import (  # noqa: E402
     BasePose,
     CenterOfMass,
@@ -37,11 +37,13 @@ from krang_dyn.ocp.state import RollingState  # noqa: E402
 __all__ = [
     "BasePose",
     "CenterOfMass",
+    "ConstraintStack",
     "FrameTranslation",
     "DifferentialActionModelRolling",
     "FixedBaseDynamics",
     "GroundConstraints",
     "GroundMargins",
+    "KnotConstraints",
     "MPC",
     "Plan",
     "PlanTracker",
@@ -51,6 +53,7 @@ __all__ = [
     "RollingState",
     "RollingTerm",
     "StateResidual",
+    "TorqueLimits",
     "Weights",
     "joint_limits",
     "state_regularization",

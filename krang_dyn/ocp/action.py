@@ -34,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
-from krang_dyn.ocp.constraints import GroundConstraints
+from krang_dyn.ocp.constraints import KnotConstraints
 from krang_dyn.ocp.costs import RollingTerm
 from krang_dyn.ocp.dynamics import FixedBaseDynamics, RollingDynamics
 from krang_dyn.ocp.state import RollingState
@@ -50,7 +50,8 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
         terms: the Pinocchio-computed terms (:class:`~krang_dyn.ocp.costs.RollingTerm`), a list
             (:attr:`terms`, to append to).
         constraints: inequality constraints of a running knot
-            (:class:`~krang_dyn.ocp.constraints.GroundConstraints`): ``ng`` and the bounds
+            (a :class:`~krang_dyn.ocp.constraints.KnotConstraints`: the ground margins, the torque
+            limits, or a stack of them): ``ng`` and the bounds
             ``g_lb``, ``g_ub`` are its, ``data.g``, ``Gx``, ``Gu`` its rows at ``(x, tau)``, for
             mim-solvers' ``SolverCSQP`` (FDDP ignores them).  Default none (``ng = 0``).
 
@@ -63,15 +64,15 @@ class DifferentialActionModelRolling(crocoddyl.DifferentialActionModelAbstract):
         state: RollingState,
         costs: crocoddyl.CostModelSum | None = None,
         terms: Sequence[RollingTerm] = (),
-        constraints: GroundConstraints | None = None,
+        constraints: KnotConstraints | None = None,
     ) -> None:
         if not isinstance(state, RollingState):
             raise InvalidTypeError("state", "a krang_dyn.ocp.RollingState", type(state).__name__)
         self.dynamics: RollingDynamics | FixedBaseDynamics = state.dynamics
         nu = self.dynamics.n_torques
-        if constraints is not None and not isinstance(constraints, GroundConstraints):
+        if constraints is not None and not isinstance(constraints, KnotConstraints):
             raise InvalidTypeError(
-                "constraints", "a krang_dyn.ocp.constraints.GroundConstraints", type(constraints).__name__
+                "constraints", "a krang_dyn.ocp.constraints.KnotConstraints", type(constraints).__name__
             )
         ng = constraints.ng if constraints is not None else 0
         crocoddyl.DifferentialActionModelAbstract.__init__(self, state, nu, 0, ng)

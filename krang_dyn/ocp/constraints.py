@@ -1,4 +1,12 @@
-"""The ground forces' margins as inequality constraints of a knot (mim-solvers' ``SolverCSQP``).
+"""Inequality constraints of a running knot, ``lower <= g(x, tau) <= upper`` (mim-solvers' ``SolverCSQP``).
+
+A knot's constraints are a :class:`KnotConstraints`: ``ng`` rows, their bounds, their values and
+their Jacobians on the state's chart and the torques.
+
+:class:`TorqueLimits` holds ``-limit <= tau <= limit``: SolverCSQP (mim-solvers 0.3.0) does not
+read the knots' ``u_lb`` / ``u_ub``, so under CSQP the torque box is these rows (identity in the
+torques, zero in the state).  :class:`ConstraintStack` stacks several on one knot.  The terminal
+knot has no torques and carries none: SolverCSQP reads its ``ng`` (not ``ng_T``) and its ``g``.
 
 :class:`GroundConstraints` holds, on every running knot, ``lower <= C f(x, tau)`` where ``f`` is
 the wheel-major ground forces (forward, lateral, normal per wheel, [N]) from the ground forces'
@@ -23,11 +31,87 @@ import numpy as np
 
 from krang_dyn import checks
 from krang_dyn.analysis.ground_reactions import friction_pyramid, normal_rows
-from krang_dyn.errors import InvalidInputError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.ocp.costs import force_jacobians
 
 
-class GroundConstraints:
+class KnotConstraints:
+    """``lower <= g(x, tau) <= upper`` on a running knot; subclasses set the attributes and the two methods.
+
+    Attributes:
+        ng: the rows' count.  lower, upper: the bounds, shape ``(ng,)``.
+    """
+
+    ng: int
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def values(self, data: Any, q: np.ndarray, u: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """``g``, shape ``(ng,)``, after the knot's ``calc`` (``data.xout`` its ``udot``)."""
+        raise NotImplementedError
+
+    def jacobians(self, data: Any, q: np.ndarray, u: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(d g / d x, d g / d tau)`` on the chart, shapes ``(ng, 2 n_speeds)``, ``(ng, n_torques)``.
+
+        After ``calc`` and the dynamics' derivatives (``data.Fx``, ``data.Fu``).
+        """
+        raise NotImplementedError
+
+
+class TorqueLimits(KnotConstraints):
+    """``-limit <= tau <= limit`` as rows of a knot (see the module).
+
+    Args:
+        robot_dynamics: the :class:`~krang_dyn.ocp.dynamics.RollingDynamics` (or a fixed-base arm's).
+        limit: the bounds [N m], positive, shape ``(n_torques,)``.
+    """
+
+    def __init__(self, robot_dynamics, limit: np.ndarray) -> None:
+        n_torques, n_speeds = robot_dynamics.n_torques, robot_dynamics.n_speeds
+        limit = checks.vector(limit, n_torques, "limit")
+        if not (limit > 0).all():
+            raise InvalidInputError("limit", "positive bounds [N m]", str(limit.tolist()))
+        self.ng = n_torques
+        self.lower, self.upper = -limit, limit.copy()
+        self._Gx = np.zeros((n_torques, 2 * n_speeds))
+        self._Gu = np.eye(n_torques)
+
+    def values(self, data: Any, q: np.ndarray, u: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """``tau``, shape ``(n_torques,)`` [N m]."""
+        return np.array(tau, dtype=float)
+
+    def jacobians(self, data: Any, q: np.ndarray, u: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(0, I)``, shapes ``(n_torques, 2 n_speeds)``, ``(n_torques, n_torques)``."""
+        return self._Gx, self._Gu
+
+
+class ConstraintStack(KnotConstraints):
+    """Several :class:`KnotConstraints` on one knot, their rows in the given order."""
+
+    def __init__(self, parts: list[KnotConstraints]) -> None:
+        if not parts:
+            raise InvalidInputError("parts", "at least one KnotConstraints", "none")
+        for part in parts:
+            if not isinstance(part, KnotConstraints):
+                raise InvalidTypeError(
+                    "parts", "krang_dyn.ocp.constraints.KnotConstraints objects", type(part).__name__
+                )
+        self.parts = list(parts)
+        self.ng = sum(p.ng for p in self.parts)
+        self.lower = np.concatenate([p.lower for p in self.parts])
+        self.upper = np.concatenate([p.upper for p in self.parts])
+
+    def values(self, data: Any, q: np.ndarray, u: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """The parts' values, stacked, shape ``(ng,)``."""
+        return np.concatenate([p.values(data, q, u, tau) for p in self.parts])
+
+    def jacobians(self, data: Any, q: np.ndarray, u: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The parts' Jacobians, stacked."""
+        pairs = [p.jacobians(data, q, u, tau) for p in self.parts]
+        return np.vstack([gx for gx, _ in pairs]), np.vstack([gu for _, gu in pairs])
+
+
+class GroundConstraints(KnotConstraints):
     """``lower <= C f`` on a knot's ground forces (see the module).
 
     Args:

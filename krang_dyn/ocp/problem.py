@@ -15,7 +15,8 @@ terminal knot asks for rest.  The goals are added by name:
 
 :meth:`Problem.ground_margins` asks, on every running knot, for each wheel's normal force above a
 floor and its force inside a friction cone: penalties under FDDP, inequality constraints under
-CSQP (:class:`~krang_dyn.ocp.constraints.GroundConstraints`).
+CSQP (:class:`~krang_dyn.ocp.constraints.GroundConstraints`), stacked there with the torque
+limits' rows (:class:`~krang_dyn.ocp.constraints.TorqueLimits`).
 
 :meth:`Problem.solve` builds Crocoddyl's shooting problem (semi-implicit Euler knots of
 :class:`~krang_dyn.ocp.action.DifferentialActionModelRolling`) and runs ``SolverFDDP``
@@ -48,7 +49,7 @@ from krang_dyn.errors import InvalidInputError
 from krang_dyn.files import atomic_write
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.ocp.action import DifferentialActionModelRolling
-from krang_dyn.ocp.constraints import GroundConstraints
+from krang_dyn.ocp.constraints import ConstraintStack, GroundConstraints, KnotConstraints, TorqueLimits
 from krang_dyn.ocp.costs import (
     BasePose,
     FrameTranslation,
@@ -248,7 +249,8 @@ class Problem:
         horizon: [s], > 0.  dt: knot interval [s], > 0, dividing ``horizon``.
         u0: start speeds (default rest), shape ``(n_speeds,)``.
         torque_limit: symmetric bounds on the torques [N m], a scalar or shape ``(n_torques,)``
-            (``SolverBoxFDDP``); default none.
+            (``SolverBoxFDDP``'s box; under CSQP constraint rows of the running knots,
+            :class:`~krang_dyn.ocp.constraints.TorqueLimits`); default none.
         integrator: of the knots, ``"rk4"`` (Crocoddyl's ``IntegratedActionModelRK``, four
             evaluations of the dynamics per knot) or ``"euler"`` (its semi-implicit Euler, one:
             at 20 ms on Krang the plan then drifts some centimetres from the plant).
@@ -383,13 +385,19 @@ class Problem:
         limits = joint_limits(self.state, list(self.robot.layout.joints), self.weights["limit"], LIMIT_MARGIN)
         regularization = self._regularization(at_rest or terminal)
         all_terms = [regularization, limits, *terms]
-        constraints = None
+        # CSQP's rows on running knots only: the terminal knot has no torques, and SolverCSQP
+        # reads the terminal model's ng and g as it does a running one's
+        rows: list[KnotConstraints] = []
         if self.ground is not None and not terminal:
             min_normal, mu = self.ground
             if solver == "csqp":
-                constraints = GroundConstraints(self.dynamics, min_normal, mu)
+                rows.append(GroundConstraints(self.dynamics, min_normal, mu))
             else:
                 all_terms.append(GroundMargins(self.dynamics, self.weights["ground"], min_normal, mu))
+        if solver == "csqp" and self.torque_limit is not None and not terminal:
+            # SolverCSQP (mim-solvers 0.3.0) ignores u_lb / u_ub: the box as constraint rows
+            rows.append(TorqueLimits(self.dynamics, self.torque_limit))
+        constraints = rows[0] if len(rows) == 1 else ConstraintStack(rows) if rows else None
         model = DifferentialActionModelRolling(self.state, terms=all_terms, constraints=constraints)
         control = crocoddyl.ResidualModelControl(self.state, self.tau0)
         model.costs.addCost("torque", crocoddyl.CostModelResidual(self.state, control), self.weights["torque"])
@@ -430,16 +438,13 @@ class Problem:
 
         ``solver``: ``"fddp"`` (Crocoddyl's FDDP; box-FDDP with torque limits; the ground
         margins as penalties) or ``"csqp"`` (mim-solvers' ``SolverCSQP``: the ground margins
-        as the knots' inequality constraints; termination tolerance :data:`CSQP_TOLERANCE`; not
-        with ``torque_limit``, which it would ignore).
+        and ``torque_limit`` as the running knots' inequality constraints
+        (:class:`~krang_dyn.ocp.constraints.TorqueLimits`: CSQP does not read ``u_lb`` /
+        ``u_ub``); termination tolerance :data:`CSQP_TOLERANCE`).
         """
         if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
             raise InvalidInputError("max_iterations", "a positive int", repr(max_iterations))
         kind = checks.choice(solver, ("fddp", "csqp"), "solver")
-        if kind == "csqp" and self.torque_limit is not None:
-            # mim-solvers 0.3.0's CSQP does not read the action models' u_lb / u_ub (a plan
-            # under a 10 N m limit came back with 41 N m): refused rather than ignored
-            raise InvalidInputError("solver", '"fddp" with torque_limit (box-FDDP)', repr(solver))
         problem = self.shooting_problem(kind)
         if kind == "csqp":
             engine = mim_solvers.SolverCSQP(problem)

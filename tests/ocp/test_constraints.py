@@ -1,10 +1,11 @@
-"""The ground margins as constraints (krang_dyn.ocp.constraints) and ``Problem.solve(solver="csqp")``.
+"""A knot's constraints (krang_dyn.ocp.constraints: ground margins, torque limits) and ``Problem.solve(solver="csqp")``.
 
 References this code did not produce: central differences of the action model's constraint
 values along the state's chart and the torques; the robot's own forward dynamics and ground
 force map evaluated on the plan's knots afterwards (not the solver's copy of ``g``); and the
-same problem solved by FDDP with the margins as penalties, which violates them.  Negative
-controls: a Jacobian without the force map's own change with the state, and the penalty plan.
+same problem solved by FDDP with the margins as penalties, which violates them; under a torque
+limit, box-FDDP's plan.  Negative controls: a Jacobian without the force map's own change with
+the state, the penalty plan, and the plans without the limit, which exceed it.
 """
 
 from __future__ import annotations
@@ -28,6 +29,10 @@ MU = 0.1
 """The 5 cm drive's forward forces leave the pyramid of this cone (slope 0.071)."""
 TOLERANCE = 1e-4
 """[N]: the constraint violation allowed on the CSQP plan (its KKT tolerance is 1e-4)."""
+WHEEL_LIMIT = 15.0
+"""[N m]: the 5 cm drive asks 21 N m of each wheel unlimited, 16 N m under the margins above."""
+TORQUE_TOLERANCE = 1e-4
+"""[N m]: the excess over the limit allowed on the CSQP plan (its KKT tolerance is 1e-4)."""
 
 
 @pytest.fixture(scope="module")
@@ -153,12 +158,85 @@ def test_csqp_plan_obeys_the_dynamics_and_reaches_the_goal(robot, plans):
     assert abs(c["x0"] - 0.05) < 2e-3 and abs(c["psi"]) < 1e-4
 
 
+def wheel_limit(robot):
+    """[N m]: :data:`WHEEL_LIMIT` on the two wheels, 100 N m (inactive) on the others."""
+    limit = np.full(robot.n_torques, 100.0)
+    limit[:2] = WHEEL_LIMIT
+    return limit
+
+
+def drive(robot, q0, solver, limit=None, ground=False):
+    """The fixture's 5 cm drive, with the torque limit and the ground margins as asked."""
+    problem = ocp.Problem(robot, q0, horizon=0.8, dt=0.05, torque_limit=limit)
+    problem.drive_to(x=0.05, y=0.0, heading=0.0)
+    if ground:
+        problem.ground_margins(MIN_NORMAL, MU)
+    return problem.solve(max_iterations=100, solver=solver)
+
+
+def test_torque_limit_rows_are_the_torques(robot, q0):
+    dyn = ocp.RollingDynamics(robot)
+    limit = wheel_limit(robot)
+    model = ocp.DifferentialActionModelRolling(ocp.RollingState(dyn, q0), constraints=ocp.TorqueLimits(dyn, limit))
+    assert model.ng == robot.n_torques
+    assert np.array_equal(model.g_lb, -limit) and np.array_equal(model.g_ub, limit)
+    x, tau = a_state(model)
+    data = model.createData()
+    model.calc(data, x, tau)
+    assert np.array_equal(np.array(data.g), tau)
+    errors = jacobian_errors(model, x, tau)
+    assert max(errors) < 1e-8, errors
+    # stacked under the ground rows: the ground rows' Jacobians first, then the torques'
+    both = ocp.ConstraintStack([GroundConstraints(dyn, MIN_NORMAL, MU), ocp.TorqueLimits(dyn, limit)])
+    stacked = ocp.DifferentialActionModelRolling(ocp.RollingState(dyn, q0), constraints=both)
+    assert stacked.ng == 3 * robot.n_wheels + 2 + robot.n_torques
+    assert max(jacobian_errors(stacked, x, tau)) < 1e-5
+
+
+def test_csqp_plan_holds_the_torque_limit_the_free_plan_breaks(robot, q0):
+    limit = wheel_limit(robot)
+    free = drive(robot, q0, "csqp")
+    # negative control: unlimited, the 5 cm drive asks 21 N m of the wheels
+    assert (np.abs(free.tau) - limit).max() > 5.0
+    held = drive(robot, q0, "csqp", limit)
+    assert held.converged
+    excess = np.abs(held.tau) - limit
+    assert excess.max() < TORQUE_TOLERANCE, excess.max()
+    assert excess.max() > -TORQUE_TOLERANCE  # active
+    # a peer: box-FDDP under the same box finds the same plan
+    box = drive(robot, q0, "fddp", limit)
+    assert np.abs(held.tau - box.tau).max() < 0.05
+    assert abs(held.cost - box.cost) < 1e-4 * box.cost
+    assert knot_defects(robot, held, held.tau) < 1e-4
+
+
+def test_csqp_plan_holds_the_margins_and_the_torque_limit_together(robot, q0, plans):
+    limit = wheel_limit(robot)
+    # negative control: the margins alone ask more of the wheels than the limit
+    assert (np.abs(plans["csqp"].tau) - limit).max() > 0.5
+    plan = drive(robot, q0, "csqp", limit, ground=True)
+    assert plan.converged
+    excess = np.abs(plan.tau) - limit
+    assert excess.max() < TORQUE_TOLERANCE, excess.max()
+    assert excess.max() > -TORQUE_TOLERANCE  # active
+    held = margins_on(robot, plan)
+    assert held.min() > -TOLERANCE, held.min()
+    c = robot.coordinates(plan.q[-1])
+    assert abs(c["x0"] - 0.05) < 2e-3 and abs(c["psi"]) < 1e-4
+
+
 def test_bad_solver_and_constraints_are_refused(robot, q0):
     problem = ocp.Problem(robot, q0, horizon=0.1, dt=0.05)
     with pytest.raises(InvalidInputError, match="solver"):
         problem.solve(solver="ipopt")
-    with pytest.raises(InvalidInputError, match="solver"):  # CSQP would ignore the torque bounds
-        ocp.Problem(robot, q0, horizon=0.1, dt=0.05, torque_limit=100.0).solve(solver="csqp")
     dyn = ocp.RollingDynamics(robot)
     with pytest.raises(InvalidTypeError, match="constraints"):
         ocp.DifferentialActionModelRolling(ocp.RollingState(dyn, q0), constraints="normal")
+    with pytest.raises(InvalidInputError, match="limit"):
+        ocp.TorqueLimits(dyn, np.zeros(robot.n_torques))
+    with pytest.raises(InvalidInputError, match="limit"):
+        ocp.TorqueLimits(dyn, np.ones(3))
+    with pytest.raises(InvalidInputError, match="parts"):
+        ocp.ConstraintStack([])
+    with pytest.raises(InvalidTypeError, match="parts"):
+        ocp.ConstraintStack([ocp.TorqueLimits(dyn, wheel_limit(robot)), "normal"])
