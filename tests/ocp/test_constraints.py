@@ -205,7 +205,7 @@ def test_csqp_plan_holds_the_torque_limit_the_free_plan_breaks(robot, q0):
     assert excess.max() > -TORQUE_TOLERANCE  # active
     # a peer: box-FDDP under the same box finds the same plan
     box = drive(robot, q0, "fddp", limit)
-    assert np.abs(held.tau - box.tau).max() < 0.05
+    assert np.abs(held.tau - box.tau).max() < 0.01  # 6e-4 N m measured
     assert abs(held.cost - box.cost) < 1e-4 * box.cost
     assert knot_defects(robot, held, held.tau) < 1e-4
 
