@@ -193,6 +193,16 @@ def test_torque_limit_rows_are_the_torques(robot, q0):
     assert max(jacobian_errors(stacked, x, tau)) < 1e-5
 
 
+def test_csqp_knots_carry_the_rows_and_the_terminal_none(robot, q0):
+    """The running knots stack ground and torque rows; the terminal knot (no torques) has none."""
+    problem = ocp.Problem(robot, q0, horizon=0.1, dt=0.05, torque_limit=wheel_limit(robot))
+    shooting = problem.ground_margins(MIN_NORMAL, MU).shooting_problem("csqp")
+    ng = 3 * robot.n_wheels + 2 + robot.n_torques
+    assert [m.ng for m in shooting.runningModels] == [ng, ng]
+    assert shooting.terminalModel.ng == 0 and shooting.terminalModel.ng_T == 0
+    assert [m.ng for m in problem.shooting_problem("fddp").runningModels] == [0, 0]
+
+
 def test_csqp_plan_holds_the_torque_limit_the_free_plan_breaks(robot, q0):
     limit = wheel_limit(robot)
     free = drive(robot, q0, "csqp")
