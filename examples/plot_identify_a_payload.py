@@ -23,26 +23,19 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import krang
-from krang_dyn import simulate
-from krang_dyn.identification import (
-    ExcitationController,
-    base_parameters,
-    compare_torques,
-    excitation_trajectory,
-    identify,
-)
+from krang_dyn import identification, simulate
 
 robot = krang.load()  # the nominal model: what the estimator is told
 plant = robot.with_payload("left", 1.0, np.array([0.0, 0.0, 0.05]))  # what moves
-base = base_parameters(robot)
+base = identification.base_parameters(robot)
 print(f"{base.rank} base parameters of {base.K.shape[1]} inertial parameters")
 
 runs = []
 for seed in (0, 1):  # one run to identify from, one held out
-    trajectory = excitation_trajectory(
+    trajectory = identification.excitation_trajectory(
         robot, krang.POSES["home"], base=base, harmonics=3, amplitude=0.4, max_speed=1.5, period=6.0, seed=seed
     )
-    controller = ExcitationController(robot, trajectory, turn=0.3)
+    controller = identification.ExcitationController(robot, trajectory, turn=0.3)
     run = simulate(plant, controller.equilibrium.q, duration=6.0, controller=controller, progress=False)
     print(run.explain())
     runs.append(run)
@@ -50,7 +43,7 @@ train, held_out = runs
 
 # %%
 # The estimate from the first run; every fifth sample after filtering.
-estimate = identify(robot, train, base=base, stride=5)
+estimate = identification.identify(robot, train, base=base, stride=5)
 truth = base.of(plant.dynamic_parameters())
 nominal = base.of(robot.dynamic_parameters())
 for name, beta in (("nominal model", nominal), ("estimate", estimate.beta_consistent)):
@@ -62,7 +55,7 @@ for name, beta in (("nominal model", nominal), ("estimate", estimate.beta_consis
 # next, so each sample interval is one equation at its midpoint
 # (:class:`~krang_dyn.identification.ZeroOrderHold`).
 identified = estimate.compare(held_out)
-nominal_model = compare_torques(robot, held_out)
+nominal_model = identification.compare_torques(robot, held_out)
 # the three motors the nominal model gets most wrong
 shown = [robot.torque_names[k] for k in np.argsort(nominal_model.residual_rms)[::-1][:3]]
 fig, axes = plt.subplots(len(shown), 1, figsize=(6.5, 6), sharex=True)
