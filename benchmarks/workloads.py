@@ -420,7 +420,7 @@ def wbc_tick(states: int = 100) -> tuple[Workloads, Workloads]:
     ``pin.aba`` on the full model, at the ``states`` consecutive states of a simulated
     reach (the left hand to 0.35 m forward and 0.25 m up, from 0.3 s in), in turn: each
     tick warm-starts from the previous state's QP, as in a run.  Goal: <= 25 ABA calls a
-    tick (issue 20: a tick for 1 kHz; the earlier goal was 75)."""
+    tick (a tick for 1 kHz)."""
     from krang_dyn.control.wbc.controller import WholeBodyController
     from krang_dyn.sim.simulate import simulate
 
@@ -668,7 +668,7 @@ def _ratios() -> dict[str, Ratio]:
     from workloads_general import ratios as general_ratios  # the general rolling path's (S(q)) ratios
 
     ratios.update(general_ratios())
-    from workloads_mpc import ratios as mpc_ratios  # the MPC's (issue 21; the ocp extra)
+    from workloads_mpc import ratios as mpc_ratios  # the MPC's (the ocp extra)
 
     ratios.update(mpc_ratios())
     return ratios

@@ -1,4 +1,4 @@
-"""The MPC's gated ratios (issue 21), beside :mod:`workloads`': they need the ``ocp`` extra (Crocoddyl).
+"""The MPC's gated ratios, beside :mod:`workloads`': they need the ``ocp`` extra (Crocoddyl).
 
 The step: :meth:`krang_dyn.ocp.MPC.solve` of Krang at home, horizon 1 s in 50 knots, one
 box-FDDP iteration warm-started from the previous step's solution shifted by one period, at
@@ -167,7 +167,7 @@ def ratios() -> dict:
             functools.partial(mpc_step, name),
             f"MPC step (Krang, {label}, horizon 1 s in 50 knots, one warm-started box-FDDP iteration, at a "
             "recorded push recovery's states) / forward_dynamics_derivatives of the whole Krang "
-            "(goal of issue 21: <= 20 ms absolute, see the times)",
+            "(goal: <= 20 ms absolute, see the times)",
             rounds=2 * steps,
             extra="ocp",
         )

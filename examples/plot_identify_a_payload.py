@@ -42,7 +42,7 @@ for seed in (0, 1):  # one run to identify from, one held out
 train, held_out = runs
 
 # %%
-# The estimate from the first run; every fifth sample after filtering.
+# The estimate from the first run, from every fifth of its sample intervals.
 estimate = identification.identify(robot, train, base=base, stride=5)
 truth = base.of(plant.dynamic_parameters())
 nominal = base.of(robot.dynamic_parameters())

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 from collections.abc import Sequence
 
@@ -17,7 +18,7 @@ import pytest
 # animates (about one run in seven on the viewer's default scene, measured on a quiet machine);
 # with every compositor stage run before each draw none of 24 runs hung.  A hung run is killed
 # and run again, so a rare hang costs time instead of the suite.
-HANG_SECONDS = 150
+HANG_SECONDS = 240
 ATTEMPTS = 3
 
 
@@ -55,11 +56,25 @@ def run_headless(command: Sequence[str]) -> subprocess.CompletedProcess[str]:
     """Run one headless Chromium command; a run that hangs past ``HANG_SECONDS`` is run again.
 
     The guard is against a hung browser, not a timing check: software WebGL on a loaded
-    machine takes a minute or more.  After ``ATTEMPTS`` hung runs the last timeout is raised.
+    machine takes a minute or more.  A hung run's whole process group (the browser's helper
+    processes too) is killed, and the next attempt gets a profile directory of its own.  After
+    ``ATTEMPTS`` hung runs the last timeout is raised.
     """
-    for _ in range(ATTEMPTS - 1):
+    for attempt in range(ATTEMPTS):
+        arguments = [
+            f"{argument}-retry{attempt}" if attempt and argument.startswith("--user-data-dir=") else argument
+            for argument in command
+        ]
+        process = subprocess.Popen(
+            arguments, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+        )
         try:
-            return subprocess.run(list(command), capture_output=True, text=True, timeout=HANG_SECONDS)
+            stdout, stderr = process.communicate(timeout=HANG_SECONDS)
         except subprocess.TimeoutExpired:
-            pass
-    return subprocess.run(list(command), capture_output=True, text=True, timeout=HANG_SECONDS)
+            os.killpg(process.pid, signal.SIGKILL)
+            process.communicate()
+            if attempt == ATTEMPTS - 1:
+                raise
+            continue
+        return subprocess.CompletedProcess(arguments, process.returncode, stdout, stderr)
+    raise AssertionError("ATTEMPTS must be at least 1")

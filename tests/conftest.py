@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
+import os
 
-import krang
+# One BLAS thread, as the Makefile sets, also for a plain `pytest`: it must be set before NumPy loads
+# OpenBLAS. On a 2-core machine threaded OpenBLAS made identification's small SVDs 2.5 to 30 times slower.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import krang  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -128,9 +128,8 @@ class Identification:
 
     def compare(self, log: Any, filter: Differentiation | None = None) -> TorqueComparison:
         """The torques of ``log`` against what the identified model needs for its motion (:func:`compare_torques`)."""
-        return compare_torques(
-            self.robot, log, filter or self.filter or DEFAULT_FILTER, self.friction_model, self.friction
-        )
+        friction = None if self.friction_model is None else self.friction  # identified without friction: none
+        return compare_torques(self.robot, log, filter or self.filter or DEFAULT_FILTER, self.friction_model, friction)
 
     def to_urdf(self, path: str | os.PathLike) -> Path:
         """Write the robot's URDF with the identified bodies to ``path``; returns it (:mod:`.urdf_export`)."""
@@ -197,16 +196,19 @@ def model_torques(
         shape ``(len(data), n_torques)`` [N m].
 
     Raises:
-        InvalidInputError: ``data`` without ``udot``.
+        InvalidInputError: ``data`` without ``udot``; one of ``friction_model`` and ``friction`` without the other.
     """
     if data.udot is None:
         raise InvalidInputError("data.udot", "accelerations (krang_dyn.identification.accelerations)", "None")
+    if (friction_model is None) != (friction is None):
+        given, missing = ("friction_model", "friction") if friction is None else ("friction", "friction_model")
+        raise InvalidInputError(missing, f"given with {given} (both or neither)", "None")
     out = np.empty((len(data), robot.n_torques))
     parameters = robot.dynamic_parameters()
     for i in range(len(data)):
         q, u = data.q[i], data.u[i]
         F = robot.regressor(q, u, data.udot[i]) @ parameters
-        if friction_model is not None and friction is not None:
+        if friction_model is not None:
             F = F + friction_model.regressor(robot, q, u) @ friction
         B = robot.input_matrix(q)
         P = constraint_free(robot, q, u)
@@ -259,7 +261,7 @@ def identify(
 
     Raises:
         InvalidInputError: a bad log (see :func:`~.log.read_log`), too few samples for the
-            parameters, a bad ``stride``.
+            parameters, torques all zero, a bad ``stride``.
     """
     if not isinstance(robot, WheeledRobot):
         raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
@@ -287,8 +289,10 @@ def identify(
             X[i], b[i] = P @ X[i], P @ b[i]
     # iteratively reweighted least squares: each speed's rows by their residual's RMS (only the
     # weights' ratios matter, so they are compared normalized)
-    estimate = _lstsq(X.reshape(n * m, columns), b.ravel())
     scale = np.sqrt(np.mean(b**2, axis=0)).max()
+    if not scale > 0.0:  # Y pi = 0 at every sample: pi only up to a factor
+        raise InvalidInputError("log['tau']", "torques not all zero (without any, only ratios of parameters)", "0")
+    estimate = _lstsq(X.reshape(n * m, columns), b.ravel())
     weights = np.ones(m)
     for _ in range(REWEIGHTINGS):
         rms = np.sqrt(np.mean((b - X @ estimate) ** 2, axis=0))

@@ -25,7 +25,7 @@ the coordinate names, ``u_<speed>``, the torque names, optionally ``udot_<speed>
   window: the equation then holds for the window's averages to second order in its length.
   Across held torques' jumps it does not.
 
-The samples must be uniform in time.
+The filter needs samples uniform in time; the hold takes any increasing times.
 """
 
 from __future__ import annotations
@@ -187,13 +187,13 @@ def _read_csv(robot: WheeledRobot, path: Path) -> dict[str, np.ndarray]:
     return arrays  # type: ignore[return-value]
 
 
-def accelerations(log: Log, filter: Differentiation = Filter(), robot: WheeledRobot | None = None) -> Log:
+def accelerations(log: Log, filter: Differentiation = ZeroOrderHold(), robot: WheeledRobot | None = None) -> Log:
     """``log`` with ``udot``: kept if given, else estimated by ``filter`` (see the module).
 
     Args:
         log: the samples.
-        filter: :class:`ZeroOrderHold` (then ``robot`` is needed, for the midpoints on its
-            configuration manifold) or :class:`Filter`.
+        filter: :class:`ZeroOrderHold` (the default, as :func:`~.estimate.identify`'s; then
+            ``robot`` is needed, for the midpoints on its configuration manifold) or :class:`Filter`.
         robot: the robot of ``log``.
 
     Returns:
@@ -202,19 +202,19 @@ def accelerations(log: Log, filter: Differentiation = Filter(), robot: WheeledRo
         (:class:`Filter`).
 
     Raises:
-        InvalidInputError: non-uniform sample times, a window longer than the log or not odd,
-            an order not below the window, :class:`ZeroOrderHold` without ``robot``.
+        InvalidInputError: fewer than 2 samples; for :class:`Filter` non-uniform sample times, a
+            window longer than the log or not odd, an order not below the window;
+            :class:`ZeroOrderHold` without ``robot``.
         InvalidTypeError: ``filter`` is neither.
     """
     if log.udot is not None:
         return log
     if not isinstance(filter, Filter | ZeroOrderHold):
         raise InvalidTypeError("filter", "a Filter or a ZeroOrderHold", type(filter).__name__)
+    if len(log) < 2:
+        raise InvalidInputError("log", "at least 2 samples to differentiate", f"{len(log)}")
     steps = np.diff(log.t)
-    dt = float(steps.mean())
-    if np.abs(steps - dt).max() > 1e-6 * dt:
-        raise InvalidInputError("log['t']", "uniform sample times (the filter assumes them)", "varying steps")
-    if isinstance(filter, ZeroOrderHold):
+    if isinstance(filter, ZeroOrderHold):  # each interval its own step: any increasing times
         if robot is None:
             raise InvalidInputError("robot", "the log's WheeledRobot (ZeroOrderHold's midpoints)", "None")
         model = robot.model
@@ -226,6 +226,9 @@ def accelerations(log: Log, filter: Differentiation = Filter(), robot: WheeledRo
             log.tau[:-1].copy(),
             np.diff(log.u, axis=0) / steps[:, None],
         )
+    dt = float(steps.mean())
+    if np.abs(steps - dt).max() > 1e-6 * dt:
+        raise InvalidInputError("log['t']", "uniform sample times (the filter assumes them)", "varying steps")
     window, order = filter.window, filter.order
     if not isinstance(window, int) or window % 2 == 0 or window < 3 or window > len(log):
         raise InvalidInputError("filter.window", f"an odd int in [3, {len(log)}]", repr(window))

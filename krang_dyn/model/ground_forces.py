@@ -171,13 +171,7 @@ def root_rows(model: pin.Model, data: pin.Data, q: np.ndarray) -> tuple[np.ndarr
     ``f_z = z.f``, ``m_x = x.(m + (com - o) x f)``.
     """
     com = pin.centerOfMass(model, data, q, False).copy()
-    root = data.oMi[1]
-    R, o = root.rotation, root.translation
-    x_axis = R[:, 0]
-    rows = np.zeros((2, 6))
-    rows[0, :3] = R[:, 2]
-    rows[1, :3], rows[1, 3:] = cross(x_axis, com - o), x_axis
-    return rows, com, float(data.mass[0])
+    return _root_rows(data), com, float(data.mass[0])
 
 
 def constant_force_map(

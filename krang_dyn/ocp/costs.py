@@ -49,8 +49,11 @@ class RollingTerm:
         running, terminal: on which nodes the term counts.
     """
 
-    needs_kinematics = False
-    """Whether :meth:`residual` reads the frame placements and :meth:`jacobians` the joint Jacobians."""
+    needs_kinematics = True
+    """Whether :meth:`residual` reads the frame placements and :meth:`jacobians` the joint Jacobians.
+
+    True unless a term says otherwise (the built-in terms that read neither do), so that a
+    new term finds them in ``data.pinocchio``."""
     needs_com = False
     """Whether the action model must compute the centre of mass before :meth:`residual`."""
     depends_on_torque = False
@@ -207,6 +210,8 @@ class BasePose(RollingTerm):
         weights: of ``(x, y, heading)`` in the activation ``0.5 sum w_i r_i^2``.
     """
 
+    needs_kinematics = False
+
     def __init__(
         self,
         robot_dynamics,
@@ -265,6 +270,8 @@ class GroundMargins(RollingTerm):
         min_normal: the smallest normal force wanted [N].
         mu: the friction coefficient the cone is drawn with.
     """
+
+    needs_kinematics = False
 
     depends_on_torque = True
 
@@ -359,6 +366,8 @@ class StateResidual(RollingTerm):
         reference: ``x_reference``, shape ``(nq + n_speeds,)``.
         activation: a Crocoddyl activation of ``2 n_speeds`` entries.
     """
+
+    needs_kinematics = False
 
     def __init__(self, state, reference, activation: crocoddyl.ActivationModelAbstract, running=True, terminal=True):
         self.state = state

@@ -45,7 +45,7 @@ import numpy as np
 from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import holding_torques
 from krang_dyn.control.balance import BalanceController, Reference
-from krang_dyn.errors import InvalidInputError
+from krang_dyn.errors import InvalidInputError, RollingContactError
 from krang_dyn.files import atomic_write
 from krang_dyn.model.robot import WheeledRobot
 from krang_dyn.ocp.action import DifferentialActionModelRolling
@@ -225,6 +225,10 @@ class PlanTracker:
         k = int(min(max(np.floor(position), 0), n_intervals - 1))
         s = min(max(position - k, 0.0), 1.0)
         x = state.integrate(self._xs[k], s * state.diff(self._xs[k], self._xs[k + 1]))
+        if not np.isfinite(x).all():  # integrate's answer to Crocoddyl for a step off the ground
+            raise RollingContactError(
+                f"the plan's reference at t = {t:.4f} s, between knots {k} and {k + 1}, leaves the ground"
+            )
         return k, x
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:

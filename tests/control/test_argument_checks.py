@@ -1,6 +1,6 @@
 """Bad input to the controllers and their helpers is a named error naming the argument.
 
-Each case of issue 24 reproduced, with the valid neighbour as the negative control: the same
+Each case of bad input above the model reproduced, with the valid neighbour as the negative control: the same
 call with the bad entry mended is accepted and its result checked against an independent
 computation (the Riccati equation's residual, the model's own gravity torques).
 """

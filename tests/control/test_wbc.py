@@ -190,8 +190,8 @@ def test_the_layout_finds_each_joints_motor_by_name(robot, tiago, name):
 
 
 def test_the_qp_is_the_weighted_least_squares_of_its_tasks(robot):
-    """Many task rows (more than 4 per unknown), a non-binding box and one equality: ProxQP's
-    answer is the KKT solution of the stacked weighted least squares (numpy, independently)."""
+    """Many task rows, a non-binding box and one equality: ProxQP's answer is the KKT solution
+    of the stacked weighted least squares (numpy, independently)."""
     from types import SimpleNamespace
     from krang_dyn.control.wbc.qp import WholeBodyQP
 
@@ -199,7 +199,7 @@ def test_the_qp_is_the_weighted_least_squares_of_its_tasks(robot):
     n = robot.n_speeds
 
     class Rows:
-        def __init__(self, rows, size=None):
+        def __init__(self, rows):
             self._rows, self.size, self.weights = rows, len(rows[1]), rows[2]
 
         def write(self, state, *blocks):
@@ -207,13 +207,12 @@ def test_the_qp_is_the_weighted_least_squares_of_its_tasks(robot):
                 block[:] = value
 
     tasks = [Rows((rng.standard_normal((9, n)), rng.standard_normal(9), rng.uniform(0.5, 2.0, 9))) for _ in range(12)]
-    box = Rows((np.eye(3, n), np.full(3, -1e6), np.full(3, 1e6)), size=3)
+    box = Rows((np.eye(3, n), np.full(3, -1e6), np.full(3, 1e6)))
     state = SimpleNamespace(t=0.0, equality_matrix=rng.standard_normal((1, n)), equality_vector=rng.standard_normal(1))
     x = WholeBodyQP(n, 1, 3).solve(state, tasks, [box])
     J = np.vstack([t._rows[0] for t in tasks])
     r = np.concatenate([t._rows[1] for t in tasks])
     w = np.concatenate([t._rows[2] for t in tasks])
-    assert len(w) > 4 * n
     E, e = state.equality_matrix, state.equality_vector
     kkt = np.block([[J.T @ (w[:, None] * J), E.T], [E, np.zeros((1, 1))]])
     expected = np.linalg.solve(kkt, np.concatenate((J.T @ (w * r), e)))[:n]

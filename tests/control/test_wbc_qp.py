@@ -233,3 +233,17 @@ def test_a_wrong_block_is_caught(monkeypatch):
     lean, reference = lean_and_reference(controller, 0.6, q, u)
     errors = worst(lean, reference)
     assert errors["C"] > TOLERANCE and errors["low"] > TOLERANCE
+
+
+def test_torque_box_follows_limits_changed_in_place():
+    """The controller's limits are a public array: both bounds come from it as it is at the tick."""
+    from types import SimpleNamespace
+
+    limits = np.array([10.0, 20.0])
+    box = wbc_constraints.TorqueLimits(limits)
+    state = SimpleNamespace(torque_offset=np.array([1.0, -2.0]), torque_matrix=np.eye(2))
+    C, low, high = np.empty((2, 2)), np.empty(2), np.empty(2)
+    limits[:] = (1.0, 2.0)
+    box.write(state, C, low, high)
+    np.testing.assert_array_equal(low, [-2.0, 0.0])
+    np.testing.assert_array_equal(high, [0.0, 4.0])

@@ -237,3 +237,18 @@ def test_upkie_noise_free_base_parameters_despite_the_set_aside_rows():
     finally:
         estimate_module.constraint_free = original
     assert relative(unprojected.beta, truth) > 1e-2
+
+
+def test_a_log_without_torques_and_half_a_friction_model_are_named_errors():
+    from krang_dyn.identification import FrictionModel, accelerations, model_torques
+
+    robot = krang.load()
+    falling = simulate(robot, robot.configuration({"q_imu": 0.01}), duration=0.2, progress=False, stop_on=())
+    with pytest.raises(InvalidInputError, match="tau"):  # motors off: only ratios of the parameters
+        identify(robot, falling, friction=None)
+    data = accelerations(read_log(robot, falling), robot=robot)  # the held torques' midpoints
+    with pytest.raises(InvalidInputError, match="friction_model"):
+        model_torques(robot, data, None, np.zeros(3))
+    with pytest.raises(InvalidInputError, match="friction"):
+        model_torques(robot, data, FrictionModel(), None)
+    assert model_torques(robot, data).shape == (len(data), robot.n_torques)  # the valid neighbour

@@ -46,4 +46,10 @@ def test_bad_differentiation(recovery):
         accelerations(log, "savgol", robot)
     uneven = Log(log.t * (1 + 0.1 * np.linspace(0, 1, len(log))), log.q, log.u, log.tau)
     with pytest.raises(InvalidInputError, match="uniform"):
-        accelerations(uneven, ZeroOrderHold(), robot)
+        accelerations(uneven, Filter(), robot)
+    # each interval its own step: the hold's slopes divide by it
+    held = accelerations(uneven, ZeroOrderHold(), robot)
+    np.testing.assert_allclose(held.udot, np.diff(log.u, axis=0) / np.diff(uneven.t)[:, None], rtol=1e-12)
+    for differentiation in (Filter(), ZeroOrderHold()):
+        with pytest.raises(InvalidInputError, match="at least 2 samples"):
+            accelerations(log.select(slice(0, 1)), differentiation, robot)

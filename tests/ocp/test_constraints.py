@@ -24,7 +24,7 @@ from tests.ocp.test_action import differences  # noqa: E402
 from tests.ocp.test_problem import knot_defects  # noqa: E402
 
 MIN_NORMAL = 780.0
-"""[N]: at rest on the home pose the wheels carry 805 and 785 N; a 5 cm drive unloads one below this."""
+"""[N]: at rest on the home pose the wheels carry 806 and 785 N; a 5 cm drive unloads one below this."""
 MU = 0.1
 """The 5 cm drive's forward forces leave the pyramid of this cone (slope 0.071)."""
 TOLERANCE = 1e-4

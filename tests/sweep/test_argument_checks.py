@@ -1,4 +1,4 @@
-"""Bad input to a scenario is a named error naming the argument; a failing controller is a defect (issue 24)."""
+"""Bad input to a scenario is a named error naming the argument; a failing controller is a defect."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Bad input to the scene and the view is a named error naming the argument (issue 24)."""
+"""Bad input to the scene and the view is a named error naming the argument."""
 
 from __future__ import annotations
 

@@ -66,13 +66,13 @@ class TorqueLimits(ConstraintRows):
     def __init__(self, limits: np.ndarray) -> None:
         self.limits = limits
         self.size = len(limits)
-        self._negative = -limits
 
     def write(self, state: TickState, C: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
         """``-limits - t0 <= T udot <= limits - t0``."""
         t0 = state.torque_offset
         C[:] = state.torque_matrix
-        np.subtract(self._negative, t0, out=low)
+        np.add(self.limits, t0, out=low)
+        np.negative(low, out=low)  # from the limits as they are now: the controller's array may be changed in place
         np.subtract(self.limits, t0, out=high)
 
 
