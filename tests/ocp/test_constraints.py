@@ -250,3 +250,14 @@ def test_bad_solver_and_constraints_are_refused(robot, q0):
         ocp.ConstraintStack([])
     with pytest.raises(InvalidTypeError, match="parts"):
         ocp.ConstraintStack([ocp.TorqueLimits(dyn, wheel_limit(robot)), "normal"])
+
+
+def test_csqp_plan_replays_on_the_plant(robot, plans):
+    """The CSQP plan with its solver's gains (``SolverCSQP.K``) through ``simulate``: no event, and
+    the plant ends where the plan does."""
+    plan = plans["csqp"]
+    result = plan.replay()
+    assert result.ok, result.explain()
+    end = robot.coordinates(result.q[-1])
+    planned = robot.coordinates(plan.q[-1])
+    assert abs(end["x0"] - planned["x0"]) < 2e-3 and abs(end["psi"] - planned["psi"]) < 1e-3
