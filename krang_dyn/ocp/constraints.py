@@ -32,7 +32,7 @@ import numpy as np
 from krang_dyn import checks
 from krang_dyn.analysis.ground_reactions import friction_pyramid, normal_rows
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
-from krang_dyn.ocp.costs import force_jacobians
+from krang_dyn.ocp.costs import force_jacobians, ground_margin_arguments
 
 
 class KnotConstraints:
@@ -125,13 +125,9 @@ class GroundConstraints(KnotConstraints):
     """
 
     def __init__(self, robot_dynamics, min_normal: float = 0.0, mu: float = 0.5) -> None:
-        n_wheels = robot_dynamics.robot.n_wheels if robot_dynamics.robot is not None else 0
-        if n_wheels == 0:
-            raise InvalidInputError("robot_dynamics", "a robot on wheels", "a fixed base")
         self.dynamics = robot_dynamics
-        self.n_wheels = n_wheels
-        self.min_normal = checks.real(min_normal, "min_normal")
-        self.mu = checks.positive(mu, "mu")
+        self.n_wheels, self.min_normal, self.mu = ground_margin_arguments(robot_dynamics, min_normal, mu)
+        n_wheels = self.n_wheels
         normal = np.zeros((n_wheels, 3 * n_wheels))
         normal[np.arange(n_wheels), normal_rows(n_wheels)] = 1.0
         self.rows = np.vstack([normal, friction_pyramid(self.mu, n_wheels)])

@@ -259,6 +259,18 @@ class BasePose(RollingTerm):
         return Rx, np.zeros((3, self.dynamics.n_torques))
 
 
+def ground_margin_arguments(robot_dynamics, min_normal: float, mu: float) -> tuple[int, float, float]:
+    """``(n_wheels, min_normal, mu)`` checked for the ground margins, as a penalty or as constraints.
+
+    Raises:
+        InvalidInputError: a robot without wheels, a non-real ``min_normal``, a ``mu`` not positive.
+    """
+    n_wheels = robot_dynamics.robot.n_wheels if robot_dynamics.robot is not None else 0
+    if n_wheels == 0:
+        raise InvalidInputError("robot_dynamics", "a robot on wheels", "a fixed base")
+    return n_wheels, checks.real(min_normal, "min_normal"), checks.positive(mu, "mu")
+
+
 class GroundMargins(RollingTerm):
     """No lift-off and no slip, as margins under a barrier (see the module).
 
@@ -276,13 +288,9 @@ class GroundMargins(RollingTerm):
     depends_on_torque = True
 
     def __init__(self, robot_dynamics, weight: float = 1.0, min_normal: float = 0.0, mu: float = 0.5) -> None:
-        n_wheels = robot_dynamics.robot.n_wheels if robot_dynamics.robot is not None else 0
-        if n_wheels == 0:
-            raise InvalidInputError("robot_dynamics", "a robot on wheels", "a fixed base")
         self.dynamics = robot_dynamics
-        self.n_wheels = n_wheels
-        self.min_normal = checks.real(min_normal, "min_normal")
-        self.mu = checks.positive(mu, "mu")
+        self.n_wheels, self.min_normal, self.mu = ground_margin_arguments(robot_dynamics, min_normal, mu)
+        n_wheels = self.n_wheels
         bounds = crocoddyl.ActivationBounds(np.zeros(2 * n_wheels), np.full(2 * n_wheels, np.inf))
         super().__init__(
             crocoddyl.ActivationModelWeightedQuadraticBarrier(bounds, np.full(2 * n_wheels, float(weight))),
