@@ -122,7 +122,7 @@ def drive(short: bool = False) -> PlanOutcome:
     distance = DRIVE_DISTANCE / 2 if short else DRIVE_DISTANCE
     problem = ocp.Problem(robot, q0, horizon=0.75 * DRIVE_HORIZON if short else DRIVE_HORIZON, dt=KNOT)
     problem.drive_to(x=distance, y=0.0, heading=0.0)
-    plan = problem.solve(max_iterations=200)
+    plan = problem.solve(max_iterations=200, progress=True)
     result = plan.replay(dt=DT)
     base = _base_position(robot, result.q)
     heading = robot.coordinate_series(result.q)[:, robot.coordinate_names.index(robot.heading_coordinate)]
@@ -152,7 +152,7 @@ def reach(short: bool = False) -> PlanOutcome:
     target = np.array([axle + REACH_AHEAD, hand[1], REACH_HEIGHT])
     problem = ocp.Problem(robot, q0, horizon=REACH_HORIZON, dt=KNOT, integrator="euler")
     problem.reach("left_ee", target)
-    plan = problem.solve(max_iterations=200)
+    plan = problem.solve(max_iterations=200, progress=True)
     result = plan.replay(dt=DT)
     final = frame_position(robot, result.q[-1:], "left_ee")[0]
     figures = {"hand_error": float(np.linalg.norm(final - target)), **_common(robot, plan, result)}
@@ -196,7 +196,7 @@ def upkie_crouch(short: bool = False) -> PlanOutcome:
     problem.drive_to(x=x0 + distance, y=robot.coordinate(q0, robot.position_coordinates[1]), heading=heading)
     for k in range(1, problem.knots + 1):
         problem.base_height(start_height - crouch_profile(k * problem.dt, horizon), at=k * problem.dt)
-    plan = problem.solve(max_iterations=200)
+    plan = problem.solve(max_iterations=200, progress=True)
     result = plan.replay(dt=DT)
     height = upkie_scenarios.root_height(robot, result.q)
     end = _base_position(robot, result.q[-1:])[0]

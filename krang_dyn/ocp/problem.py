@@ -41,6 +41,7 @@ from typing import Any
 import crocoddyl
 import mim_solvers
 import numpy as np
+from tqdm import tqdm
 
 from krang_dyn import checks
 from krang_dyn.analysis.equilibrium import holding_torques
@@ -437,8 +438,13 @@ class Problem:
         x0 = np.concatenate([self.q0, self.u0])
         return crocoddyl.ShootingProblem(x0, running, self._action(terminal_terms, True))
 
-    def solve(self, max_iterations: int = 100, verbose: bool = False, solver: str = "fddp") -> Plan:
+    def solve(
+        self, max_iterations: int = 100, verbose: bool = False, solver: str = "fddp", progress: bool = False
+    ) -> Plan:
         """Solve from rest with the holding torques; see :class:`Plan`.
+
+        ``progress``: a tqdm bar of the iterations and the cost on stderr (a solve can take minutes);
+        ``verbose``: the solver's own table of each iteration.
 
         ``solver``: ``"fddp"`` (Crocoddyl's FDDP; box-FDDP with torque limits; the ground
         margins as penalties) or ``"csqp"`` (mim-solvers' ``SolverCSQP``: the ground margins
@@ -457,11 +463,20 @@ class Problem:
             engine = crocoddyl.SolverBoxFDDP(problem)
         else:
             engine = crocoddyl.SolverFDDP(problem)
+        callbacks = []
         if verbose:
-            engine.setCallbacks([mim_solvers.CallbackVerbose() if kind == "csqp" else crocoddyl.CallbackVerbose()])
+            callbacks.append(mim_solvers.CallbackVerbose() if kind == "csqp" else crocoddyl.CallbackVerbose())
+        bar = tqdm(total=max_iterations, desc=f"planning ({kind})", unit="iteration", disable=not progress, leave=False)
+        if progress:
+            callbacks.append(
+                _progress(mim_solvers.CallbackAbstract if kind == "csqp" else crocoddyl.CallbackAbstract, bar)
+            )
+        if callbacks:
+            engine.setCallbacks(callbacks)
         x0 = np.concatenate([self.q0, self.u0])
         start = time.perf_counter()
-        converged = engine.solve([x0] * (self.knots + 1), [self.tau0] * self.knots, max_iterations, False)
+        with bar:
+            converged = engine.solve([x0] * (self.knots + 1), [self.tau0] * self.knots, max_iterations, False)
         elapsed = time.perf_counter() - start
         xs = np.array(engine.xs)
         nq = self.robot.model.nq
@@ -478,3 +493,17 @@ class Problem:
             robot=self.robot,
             state=self.state,
         )
+
+
+def _progress(base: type, bar: tqdm) -> Any:
+    """A solver callback (of Crocoddyl's or mim-solvers' ``base``) that advances ``bar`` by an iteration."""
+
+    class Progress(base):
+        def __init__(self) -> None:
+            base.__init__(self)  # type: ignore[misc]
+
+        def __call__(self, solver: Any, *args: Any) -> None:
+            bar.set_postfix(cost=f"{solver.cost:.6g}", refresh=False)
+            bar.update(1)
+
+    return Progress()
