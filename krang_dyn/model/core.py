@@ -45,7 +45,6 @@ import scipy.linalg.lapack
 from krang_dyn.model.batch import BatchDynamics, StateLoops, build_batch_model
 from krang_dyn.model.contacts import RimSet, Wheel, contact_geometry, rim_contacts
 from krang_dyn.model.ground_forces import (
-    DETERMINED,
     axle_forces,
     constant_force_map,
     contact_force_map,
@@ -54,6 +53,7 @@ from krang_dyn.model.ground_forces import (
 )
 from krang_dyn.model.quasi_velocity import SpeedModel
 from krang_dyn.model.rolling_base import NORMALIZATION_TOLERANCE
+from krang_dyn.model.speed_choice import SET_ASIDE_TOLERANCE
 
 try:
     from krang_dyn.model import _edge
@@ -121,7 +121,7 @@ class DynamicsCore(StateLoops):
         self.rims = tuple(rims)
         self._rim_set = RimSet(model, self.rims)
         self.n_wheels = len(self.rims)
-        self.rank_tolerance = DETERMINED
+        self.rank_tolerance = SET_ASIDE_TOLERANCE
         self._no_set_aside = (np.zeros((0, speed_map.shape[1])), np.zeros(0))
         # wheels rigidly hung from a planar root: the ground forces' least-norm solve is the same everywhere
         self._constant_forces = self._constant_force_solve(speed_map, full_input_matrix)

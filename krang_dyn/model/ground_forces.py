@@ -20,7 +20,10 @@ the root frame; the pitch moment stays with the chassis' other supports
 rows are in the first block already.  The system is consistent for
 a motion of the dynamics; where it leaves forces undetermined (two wheels on
 one axle share their lateral force, a four-wheel table its normal loads) the
-least-norm solution is taken.  Everything is linear in ``(vdot, tau)``, so the
+least-norm solution is taken, and so it is along the force patterns that the
+dynamics leave without force (two wheels within
+:data:`~krang_dyn.model.speed_choice.SET_ASIDE_TOLERANCE` of coaxial: their squeeze), so that
+the forces are the dynamics' own.  Everything is linear in ``(vdot, tau)``, so the
 forces are an affine map of ``(udot, tau)`` at a state, the form a QP takes.
 
 **A two-wheeled base** (:func:`axle_forces`).  One RNEA pass: its force through
@@ -48,7 +51,8 @@ import pinocchio as pin
 from krang_dyn.model.contacts import ContactGeometry, RimSet, contact_geometry, cross
 
 DETERMINED = 1e-6
-"""Relative singular value of the contacts' force directions below which forces are taken least-norm."""
+"""Relative singular value of the force equations below which forces are taken least-norm (round-off
+of an exact redundancy: the near-redundant force patterns are given to :func:`force_solve`)."""
 
 
 def axle_forces(
@@ -122,15 +126,23 @@ def force_solve(
     M: np.ndarray,
     S: np.ndarray,
     full_input_matrix: np.ndarray,
+    free_patterns: np.ndarray | None = None,
 ) -> ForceSolve:
     """The part of :func:`contact_force_map` that depends on ``q`` alone.
 
     Args:
         geometry: the contacts at ``q`` (:func:`~krang_dyn.model.contacts.contact_geometry`).
         M: the full model's mass matrix at ``q``.  S: the speed map there, shape ``(nv, n_speeds)``.
+        free_patterns: force patterns, shape ``(3 n_wheels, m)``, that the dynamics leave without
+            force although ``G^T`` maps them to small generalized forces (wheels near coaxial):
+            taken as undetermined, so that the forces have no part along them.
     """
     nv, n_wheels = model.nv, len(geometry.points)
     G = geometry.G
+    G_t = G.T
+    if free_patterns is not None and free_patterns.size:
+        basis = np.linalg.qr(free_patterns)[0]
+        G_t = G_t - G_t.dot(basis).dot(basis.T)
     # The root rows of the equations of motion already hold the root's wrench in its motion directions
     # (all six of a free flyer's).  A planar root's joint also carries a vertical force and a roll and a
     # pitch moment: the vertical force and the roll moment (root frame, about its origin) are the wheels'
@@ -150,15 +162,14 @@ def force_solve(
                 x_axis[0] * levers[:, 1] - x_axis[1] * levers[:, 0],
             )
         )
-        system = np.vstack((G.T, axes.dot(z_axis), (axes * arms).sum(axis=1)))
+        system = np.vstack((G_t, axes.dot(z_axis), (axes * arms).sum(axis=1)))
         centroidal = pin.computeCentroidalMap(model, data, q)  # A_g, shape (6, nv): h_G = A_g v
         rhs_vdot = np.vstack((M, rows.dot(centroidal)))  # d rhs / d vdot
     else:
         com, rows, mass = None, None, 0.0
-        system, rhs_vdot = G.T, M
-    # Least norm where the forces are undetermined, and where they are determined only by a direction
-    # of the contacts weaker than DETERMINED (two coaxial wheels a round-off away from the symmetric
-    # stance): there ideal rolling's split of the lateral force is round-off, not a force.
+        system, rhs_vdot = G_t, M
+    # Least norm where the forces are undetermined: the exact redundancies (round-off below DETERMINED)
+    # and the free patterns, now exact null directions of the system.
     solve = np.linalg.pinv(system, rcond=DETERMINED)
     return ForceSolve(solve, rows, com, mass, solve.dot(rhs_vdot.dot(S)), -solve[:, :nv].dot(full_input_matrix))
 

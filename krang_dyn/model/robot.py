@@ -692,8 +692,8 @@ class WheeledRobot:
         model (projection), or the rolling contacts' constrained solve.
 
         Raises:
-            RollingContactError: (rolling contacts) ideal rolling has no finite-force
-                solution at this state.
+            RollingContactError: (rolling contacts) a wheel has no contact point (its axle
+                vertical).
         """
         if wrenches is None:
             udot = self._edge.forward_dynamics(q, u, tau)

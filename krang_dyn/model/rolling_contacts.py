@@ -11,10 +11,15 @@ The reduced equations are
 
 with ``A = S^T M S``, ``C u = S^T (C_pin v + M Sdot u)``, ``Q = S^T g``,
 ``B = S^T B_full``, and for the set-aside rows ``E = G_D S``,
-``e = G_D Sdot u + Gdot_D v``.  Where ``E`` vanishes (always, for rigidly
-redundant rows; at the mirror-symmetric stance, for Upkie's lateral rows) its
-force is undetermined and ``e`` must vanish too, or ideal rolling has no
-finite-force solution: :class:`~krang_dyn.errors.RollingContactError`.
+``e = G_D Sdot u + Gdot_D v``.  Along the directions in which ``E`` is below
+:data:`~krang_dyn.model.speed_choice.SET_ASIDE_TOLERANCE` (always, for rigidly
+redundant rows; within a millimetre of the mirror-symmetric stance, for Upkie's
+lateral rows) the rows carry no force and are not enforced: the wheels are taken
+as coaxial, and the contacts may scrub along them at most that tolerance times the
+speeds.  When such a direction starts to carry force, :meth:`RollingContactsCore.constrain`
+puts the speeds on it; where that would take more kinetic energy than
+:data:`IMPULSE_TOLERANCE` (turning while the legs part), ideal rolling needs an
+impulse there: :class:`~krang_dyn.errors.RollingContactError`.
 
 With a constant speed map (wheels hanging rigidly from a planar root: Krang,
 TIAGo) ``Sdot = 0``, every set-aside row vanishes and this evaluator gives the
@@ -54,11 +59,18 @@ from krang_dyn.model.contacts import (
     rim_contacts,
 )
 from krang_dyn.model.core import WORLD, RefusingEdge
-from krang_dyn.model.ground_forces import DETERMINED, ForceSolve, force_offset, force_solve
-from krang_dyn.model.speed_choice import SpeedChoice
+from krang_dyn.model.ground_forces import ForceSolve, force_offset, force_solve
+from krang_dyn.model.speed_choice import SET_ASIDE_TOLERANCE, SpeedChoice
 
 GROUND_TOLERANCE = 1e-12
 """Largest contact height [m] that :func:`put_on_ground` leaves."""
+
+IMPULSE_TOLERANCE = 1e-6
+"""Kinetic energy [J] that putting the speeds back on the rolling rows after a step may take.
+
+A step's own drift takes some 1e-20 J; a direction that starts to carry force after its contacts
+scrubbed (wheels leaving coaxiality while turning) takes what stopping that scrub costs, an impulse
+of ideal rolling: above this the step is refused."""
 
 
 def put_on_ground(
@@ -196,20 +208,19 @@ class _Dynamics(NamedTuple):
     """The reduced constrained solve at one configuration: ``udot = X (F - C u - Q) + Y e``.
 
     What the derivatives and :meth:`RollingContactsCore.admissible_speeds` use (the dynamics
-    themselves go through Pinocchio's KKT).  ``inactive``: the set-aside directions that carry no
-    force (rows, shape ``(m, n_set_aside)``), along which the drift ``e`` must vanish.
+    themselves go through Pinocchio's KKT).
     """
 
     X: np.ndarray
     Y: np.ndarray | None
-    inactive: np.ndarray | None
 
 
 class _Constraints(NamedTuple):
     """The rolling rows of the full model's constrained dynamics at one configuration.
 
     ``matrix``: the kept rows of ``G`` and the set-aside ones that carry force (all of them, ``rows``,
-    or, where some do not, ``rotation`` times the set-aside rows); ``inactive``: as :class:`_Dynamics`'.
+    or, where some do not, ``rotation`` times the set-aside rows); ``inactive``: the set-aside
+    directions that carry no force (rows, shape ``(m, n_set_aside)``), or None.
     """
 
     matrix: np.ndarray
@@ -238,8 +249,10 @@ class RollingContactsCore(StateLoops):
         choice: the rows and speeds chosen at the reference stance (:mod:`.speed_choice`).
 
     Attributes:
-        rank_tolerance: singular value of ``E`` below which a set-aside direction carries no force.
-        consistency_tolerance: largest drift [m/s^2] such a direction may need.
+        rank_tolerance: singular value of ``E`` below which a set-aside direction carries no force
+            (:data:`~krang_dyn.model.speed_choice.SET_ASIDE_TOLERANCE`).
+        impulse_tolerance: largest kinetic energy [J] that :meth:`constrain` may take
+            (:data:`IMPULSE_TOLERANCE`).
 
     What depends on ``q`` alone (the contacts, ``G``, ``S``, ``M``, ``A``, ``E``, the
     constrained solve's matrices, the ground forces' least-norm solve) is kept for this
@@ -268,8 +281,8 @@ class RollingContactsCore(StateLoops):
         self.dependent_velocity, self.independent_velocity = choice.dependent_velocity, choice.independent_velocity
         self.n_speeds = len(self.independent_velocity)
         self.n_torques = full_input_matrix.shape[1]
-        self.rank_tolerance = DETERMINED
-        self.consistency_tolerance = 1e-7
+        self.rank_tolerance = SET_ASIDE_TOLERANCE
+        self.impulse_tolerance = IMPULSE_TOLERANCE
         self._local = threading.local()
         self._kept_dependent = np.ix_(self.kept_rows, self.dependent_velocity)
         self._kept_independent = np.ix_(self.kept_rows, self.independent_velocity)
@@ -376,42 +389,39 @@ class RollingContactsCore(StateLoops):
         if position.dynamics is not None:
             return position.dynamics
         A, E = self._masses(position)[1], position.E
+        constraints = self._constraints(position)
+        rotation = constraints.rotation  # the active directions' rows of U^T, where some are inactive
+        if constraints.inactive is not None:
+            E = E[:0] if rotation is None else rotation.dot(E)
         n, k = self.n_speeds, len(E)
-        inactive = None
-        rotation: np.ndarray | None = None  # the active directions' rows of U^T, where some are inactive
-        if k == 1 and math.sqrt(E[0].dot(E[0])) > self.rank_tolerance:
-            pass  # one set-aside row, and it acts: E itself
-        elif k:
-            U, sigma, _ = np.linalg.svd(E, full_matrices=False)
-            active = sigma > self.rank_tolerance
-            if not active.all():
-                inactive = np.ascontiguousarray(U[:, ~active].T)
-                rotation = np.ascontiguousarray(U[:, active].T)
-                E = rotation.dot(E)
-                k = len(E)
         if not k:
-            dynamics = _Dynamics(_inverse(A), None, inactive)
+            dynamics = _Dynamics(_inverse(A), None)
         else:
             kkt = np.zeros((n + k, n + k))
             kkt[:n, :n], kkt[:n, n:], kkt[n:, :n] = A, E.T, E
             inverse = _inverse(kkt)
             Y = -inverse[:n, n:]
-            dynamics = _Dynamics(inverse[:n, :n], Y if rotation is None else Y.dot(rotation), inactive)
+            dynamics = _Dynamics(inverse[:n, :n], Y if rotation is None else Y.dot(rotation))
         position.dynamics = dynamics
         return dynamics
 
-    def _check_consistent(self, inactive: np.ndarray, e: np.ndarray) -> None:
-        """Raise where a set-aside direction without force (rows of ``inactive``) needs an acceleration."""
-        inactive_drift = inactive.dot(e)
-        if inactive_drift.size and np.abs(inactive_drift).max() > self.consistency_tolerance:
-            stuck = np.flatnonzero(np.abs(inactive).max(axis=0) > 1e-6)
-            raise RollingContactError(
-                "ideal rolling has no finite-force solution here: rolling rows "
-                f"{[self.row_names[self.set_aside_rows[i]] for i in stuck]} "
-                f"have no force direction but need an acceleration {inactive_drift.tolist()} m/s^2",
-                rows=tuple(int(r) for r in self.set_aside_rows),
-                value=float(np.abs(inactive_drift).max()),
-            )
+    def _free_patterns(self, position: _Position) -> np.ndarray | None:
+        """The force patterns of the set-aside directions without force, shape ``(3 n_wheels, m)``, or None.
+
+        A direction ``c`` of the set-aside rows with the kept rows' forces that cancel it on the
+        dependent velocity entries, ``lambda_R = -G_{R,d}^-T G_{D,d}^T c``: ``G^T lambda = E^T c``,
+        small (below the rank tolerance) or zero.
+        """
+        inactive = self._constraints(position).inactive
+        if inactive is None:
+            return None
+        G, aside = position.G, self.set_aside_rows
+        patterns = np.zeros((3 * self.n_wheels, len(inactive)))
+        patterns[aside] = inactive.T
+        patterns[self.kept_rows] = -position.dependent_inverse.T.dot(G[np.ix_(aside, self.dependent_velocity)].T).dot(
+            inactive.T
+        )
+        return patterns
 
     # -- the speed map ----------------------------------------------------------------
 
@@ -508,21 +518,14 @@ class RollingContactsCore(StateLoops):
         the force-carrying set-aside rows ``G_c`` (``vdot = S udot + Sdot u``, ``udot`` its independent
         entries; ``tau_full`` any vector with ``S^T tau_full = F``: ``F`` on the independent entries,
         since ``S``'s rows there are the identity): Pinocchio's KKT ``forwardDynamics``, with the
-        rolling rims' drift as the constraint acceleration.  Directions in which ``E`` is singular
-        carry no force, so there the drift ``e`` must vanish.
-
-        Raises:
-            RollingContactError: ideal rolling has no finite-force solution here.
+        rolling rims' drift as the constraint acceleration.  Directions in which ``E`` is below
+        :attr:`rank_tolerance` carry no force and are not enforced.
         """
         position = self._position(q)
         constraints = self._constraints(position)
         model, data = self.model, self.data
         v = position.S.dot(u)
         drift = contact_drift(model, data, self.rims, position.geometry, position.q, v)
-        if constraints.inactive is not None:
-            S_dot_u = -position.dependent_inverse.dot(drift[self.kept_rows])
-            e = position.G[np.ix_(self.set_aside_rows, self.dependent_velocity)].dot(S_dot_u)
-            self._check_consistent(constraints.inactive, e + drift[self.set_aside_rows])
         if constraints.rotation is None:
             gamma = drift[constraints.rows]
         else:
@@ -569,9 +572,6 @@ class RollingContactsCore(StateLoops):
 
         ``udot = X (F - C u - Q) + Y e`` with the constrained solve's ``X, Y`` (:meth:`forward_dynamics`),
         so ``d udot / du = -X d(C u + Q)/du + Y de/du`` and ``d udot / dF = X``.
-
-        Raises:
-            RollingContactError: ideal rolling has no finite-force solution here.
         """
         udot = self.forward_dynamics(q, u, generalized_forces)
         dynamics = self._dynamics(self._position(q))
@@ -635,10 +635,34 @@ class RollingContactsCore(StateLoops):
         return dynamics.X.dot(self._masses(position)[1].dot(u))
 
     def constrain(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """After a step: ``(q, u)`` back on the ground and on the set-aside rows, and the height drift [m] removed."""
+        """After a step: ``(q, u)`` back on the ground and on the set-aside rows, and the height drift [m] removed.
+
+        Raises:
+            RollingContactError: putting ``u`` on the set-aside rows takes more kinetic energy than
+                :attr:`impulse_tolerance` (``value``, [J]): the contacts scrubbed along a direction
+                that now carries force, and ideal rolling would stop them with an impulse.
+        """
         drift = float(np.abs(self._position(q).geometry.points[:, 2]).max())
         q = q.copy() if drift <= GROUND_TOLERANCE else self.on_ground(q)
-        return q, self.admissible_speeds(q, u), drift
+        admissible = self.admissible_speeds(q, u)
+        change = u - admissible
+        position = self._position(q)
+        # the least kinetic-energy change: the energy it takes is that of the change itself
+        taken = 0.5 * float(change.dot(self._masses(position)[1].dot(change)))
+        if taken > self.impulse_tolerance:
+            scrub = position.E.dot(u)
+            rows = tuple(
+                int(self.set_aside_rows[i]) for i in np.flatnonzero(np.abs(scrub) >= 0.5 * np.abs(scrub).max())
+            )
+            raise RollingContactError(
+                "ideal rolling needs an impulse here: rolling rows "
+                f"{[self.row_names[r] for r in rows]} carry force again after their contacts scrubbed at "
+                f"{np.abs(scrub).max():.3g} m/s (wheels leaving coaxiality while turning); stopping that "
+                f"takes {taken:.3g} J of kinetic energy (impulse_tolerance {self.impulse_tolerance:g} J)",
+                rows=rows,
+                value=taken,
+            )
+        return q, admissible, drift
 
     def _force_solve(self, position: _Position) -> ForceSolve:
         """The ground forces' least-norm solve at ``position`` (once per configuration)."""
@@ -651,6 +675,7 @@ class RollingContactsCore(StateLoops):
                 self._masses(position)[0],
                 position.S,
                 self.full_input_matrix,
+                self._free_patterns(position),
             )
         return position.forces
 

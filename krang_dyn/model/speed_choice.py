@@ -32,6 +32,17 @@ ROOT_DEPENDENT_ORDER = {"free_flyer": (2, 3, 4, 1, 5, 0), "planar": (1, 0, 2)}
 SINGULAR = 1e-6
 """Smallest singular value, relative to ``max(1, |G|)``, of a block counted as independent."""
 
+SET_ASIDE_TOLERANCE = 1e-3
+"""Singular value of the set-aside rows' ``E = G_D S`` below which a direction carries no force.
+
+For two wheels side by side (Upkie) it is the fore-aft offset of their contact points [m]: the
+lateral squeeze between them resists a turn through that lever only, so ideal rolling asks
+(yaw moment) / offset of it, kilonewtons a few micrometres off the mirror-symmetric stance,
+where a real tyre holds such moments with its contact patch (centimetres long) and no squeeze.
+Below 1 mm the pair is taken as coaxial: the squeeze is undetermined (least-norm, zero), and the
+contacts may scrub sideways at most this times the speeds (1 mm/s at 1 rad/s of yaw).  Above it
+the row holds exactly."""
+
 
 @dataclass(frozen=True)
 class SpeedChoice:

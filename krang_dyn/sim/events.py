@@ -9,9 +9,11 @@ where it is detected:
 
 * ``lift_off``: a wheel's normal force below zero (indicator ``N``);
 * ``slip``: the tangential force beyond ``mu`` times the normal force
-  (indicator ``mu N - |f_t|``); also where ideal rolling has no finite-force
-  solution at all (the dynamics raise :class:`~krang_dyn.errors.RollingContactError`;
-  located at that evaluation, subject the wheel of the rows concerned);
+  (indicator ``mu N - |f_t|``); also where ideal rolling cannot go on at all (a
+  wheel lying flat, the wheels that cannot be put back on the ground, the speeds
+  that only an impulse would put back on the rolling rows: the model raises
+  :class:`~krang_dyn.errors.RollingContactError`; located at that evaluation or
+  step, subject the wheel of the rows concerned);
 * ``fall``: the pitch (``robot.pitch_coordinate``: the motor mount joint's angle,
   or a free flyer's pitch; no test for a robot without one) beyond ``max_pitch``
   in magnitude, or an extremity below the ground plane (indicator: the lowest
@@ -151,7 +153,7 @@ class ContactWatch:
 
 
 def contact_loss(t: float, error: RollingContactError, labels: tuple[str, ...]) -> Event:
-    """The ``slip`` event of a state where ideal rolling has no finite-force solution (``error``, at ``t``)."""
+    """The ``slip`` event of a state where ideal rolling cannot go on (``error``, at ``t``)."""
     wheels = sorted({row // 3 for row in error.rows if 0 <= row // 3 < len(labels)})
     subject = labels[wheels[0]] if len(wheels) == 1 else "contacts"
     return Event("slip", t, str(error), subject, float(error.value))

@@ -31,11 +31,12 @@ The actuator and external work are integrated with the state (same stages), so
 ``energy - energy[0] = work_actuators + work_external`` holds to integration
 accuracy (the rolling constraints do no work).
 
-Where ideal rolling has no finite-force solution the dynamics raise
-:class:`~krang_dyn.errors.RollingContactError`; :class:`Dynamics` passes it on
-as :class:`ContactLoss`, with the time of the evaluation, which the simulator
-turns into a ``slip`` event.  Where a wrench function or an environment element
-raises or returns what the run cannot use, :class:`Dynamics` raises
+Where ideal rolling cannot go on (a wheel lying flat; after a step, wheels that
+cannot be put back on the ground or speeds that only an impulse would put back on
+the rolling rows) the model raises :class:`~krang_dyn.errors.RollingContactError`;
+:class:`Dynamics` and :func:`constrain` pass it on as :class:`ContactLoss`, with the
+time of the evaluation, which the simulator turns into a ``slip`` event.  Where a
+wrench function or an environment element raises or returns what the run cannot use, :class:`Dynamics` raises
 :class:`CallFailure`, which the simulator turns into a
 :class:`~krang_dyn.errors.SimulationError` carrying the samples before it.
 
@@ -178,7 +179,7 @@ class Dynamics:
         """The right-hand side at ``(t, q, u)`` under the held torques (see :class:`Stage`).
 
         Raises:
-            ContactLoss: ideal rolling has no finite-force solution at this state.
+            ContactLoss: ideal rolling cannot describe this state (a wheel lying flat).
         CallFailure: a wrench function or an environment element raised, or returned what
             :func:`krang_dyn.checks.vector` refuses.
         """
@@ -296,7 +297,7 @@ def rk4_step(
         first stage (at ``(t, q, u)``) is what the recorder stores for the sample.
 
     Raises:
-        ContactLoss: at a stage where ideal rolling has no finite-force solution.
+        ContactLoss: at a stage where ideal rolling cannot describe the state.
     """
     # This runs once a step on vectors of ~20 entries, where a numpy call costs more than its
     # arithmetic: hence .dot rather than @ (half the cost here) and each weighted sum as one product.
@@ -384,7 +385,7 @@ def adaptive_step(
 
     Raises:
         SimulationError: ``solve_ivp`` failed.
-        ContactLoss: at an evaluation where ideal rolling has no finite-force solution.
+        ContactLoss: at an evaluation where ideal rolling cannot describe the state.
     """
     model, nv, n = dynamics.model, dynamics.model.nv, len(u)
     base = q[: dynamics.root_nq]

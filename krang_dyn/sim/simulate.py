@@ -16,8 +16,8 @@ ground (:mod:`krang_dyn.sim.integrators`).
 Every sample is watched for the events of :mod:`krang_dyn.sim.events`; by
 default the first one ends the run, and the result keeps every sample up to
 and including the one where it was detected (``result.ok`` is then ``False``).
-Where ideal rolling has no finite-force solution the run ends with a ``slip``
-event at that evaluation, whatever ``stop_on`` says; the result keeps the samples
+Where ideal rolling cannot go on (:mod:`krang_dyn.sim.integrators`) the run ends with a
+``slip`` event at that evaluation, whatever ``stop_on`` says; the result keeps the samples
 before it.  Where the code the run calls (controller, wrench functions, environment)
 raises or returns what the run cannot use, or the adaptive integrator fails, the run
 ends with a :class:`~krang_dyn.errors.SimulationError` that carries the time, the
@@ -150,8 +150,8 @@ def simulate(
 
     Raises:
         InvalidInputError, InvalidTypeError: an argument of the wrong shape, type or value;
-            a ``q0`` whose wheels are off the ground, a start ``(q0, u0)`` where ideal rolling
-            has no finite-force solution.
+            a ``q0`` whose wheels are off the ground, a ``u0`` off the rolling rows that carry
+            force there (more than the core's ``impulse_tolerance``).
         SimulationError: the controller, a wrench function or an environment element raised
             (its exception is the ``__cause__``) or returned a value of the wrong shape, type
             or value (the cause an :class:`~krang_dyn.errors.InvalidInputError` naming it, with
@@ -161,7 +161,7 @@ def simulate(
     if not isinstance(robot, WheeledRobot):
         raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
     q = start_configuration(robot, q0, "q0")
-    u = np.zeros(robot.n_speeds) if u0 is None else checks.vector(u0, robot.n_speeds, "u0").copy()
+    u = np.zeros(robot.n_speeds) if u0 is None else start_speeds(robot, q, u0, "u0")
     checks.choice(method, ("rk4", "adaptive"), "method")
     if not _is_ode_solver(adaptive_method):
         checks.choice(adaptive_method, ADAPTIVE_METHODS, "adaptive_method")
@@ -219,9 +219,7 @@ def simulate(
                 stage = dynamics(t, q, u)
             except ContactLoss as loss:  # this state has no dynamics: the run ends before it
                 if i == 0:
-                    raise InvalidInputError(
-                        "u0", "speeds at which ideal rolling has a finite-force solution from q0", str(loss.error)
-                    ) from None
+                    raise InvalidInputError("u0", "a start that ideal rolling can describe", str(loss.error)) from None
                 end(contact_loss(loss.t, loss.error, labels))
                 break
             if recorder.push(t, q, u, dynamics.tau, stage, work, external_work, drift) or i == steps:
@@ -339,6 +337,22 @@ def run_options(
     max_pitch, max_speed = checks.positive(max_pitch, "max_pitch"), checks.positive(max_speed, "max_speed")
     stopping = _stop_kinds(stop_on)
     return RunOptions(duration, hold, mu, limit_tolerance, stopping, max_pitch, max_speed, _sample_times(duration, dt))
+
+
+def start_speeds(robot: WheeledRobot, q: np.ndarray, u0, name: str) -> np.ndarray:
+    """``u0`` checked (on the rolling rows that carry force at ``q``, to the impulse tolerance), a copy.
+
+    Raises:
+        InvalidInputError: speeds of the wrong shape, or that ideal rolling would change with an impulse.
+    """
+    u = checks.vector(u0, robot.n_speeds, name).copy()
+    try:
+        robot.core.constrain(q, u)
+    except RollingContactError as error:
+        raise InvalidInputError(
+            name, "speeds on the rolling rows (robot.admissible_speeds(q0, u0) puts them there)", str(error)
+        ) from None
+    return u
 
 
 def start_configuration(robot: WheeledRobot, q0, name: str) -> np.ndarray:

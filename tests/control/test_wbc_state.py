@@ -18,7 +18,7 @@ import scipy.linalg
 
 import krang
 from krang_dyn.control.wbc.controller import WholeBodyController
-from krang_dyn.control.wbc.state import RANK_TOLERANCE, SET_ASIDE_TOLERANCE
+from krang_dyn.control.wbc.state import RANK_TOLERANCE
 from krang_dyn.model.contacts import contact_rates, cross, rim_contacts, skew
 from krang_dyn.model.ground_forces import DETERMINED
 from tests.third_party import UPKIE_CROUCH, load_upkie
@@ -81,7 +81,7 @@ def reference_tick(robot, q, u):
     directions = None
     if len(E):
         left, sigma, right = np.linalg.svd(E, full_matrices=False)
-        active = sigma > max(robot.core.rank_tolerance, SET_ASIDE_TOLERANCE)
+        active = sigma > robot.core.rank_tolerance
         if active.any():
             directions, target = right[active], -(left[:, active].T @ e) / sigma[active]
     if directions is None:

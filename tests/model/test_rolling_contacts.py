@@ -12,9 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+import scipy.linalg
 import upkie_description
 
-from krang_dyn.errors import InvalidInputError, RollingContactError, URDFError
+from krang_dyn.errors import InvalidInputError, URDFError
 from krang_dyn import load_robot
 from tests.rolling_reference import (
     TIRE_RADIUS,
@@ -213,44 +214,111 @@ def test_coriolis_matrix_gives_the_velocity_terms_and_skew_symmetry(upkie):
     assert np.abs(N + N.T).max() < 1e-5
 
 
-def test_turning_at_the_symmetric_stance_while_the_legs_move_asymmetrically_has_no_solution(upkie):
-    q = upkie.reference_configuration
-    names = upkie.speed_names
+def turning_while_the_left_leg_moves(upkie):
+    """Speeds: a turn at 1 rad/s while the left hip alone moves (the legs part)."""
     u = np.zeros(upkie.n_speeds)
-    u[names.index("yaw")] = 1.0
-    u[names.index("left_hip")] = 0.5  # the right leg stays: asymmetric
-    with pytest.raises(RollingContactError) as error:
-        upkie.forward_dynamics(q, u, np.zeros(upkie.n_torques))
-    assert [upkie.core.row_names[i] for i in error.value.rows] == ["right_wheel.lateral"]
-    assert error.value.value > 0.1
-    # turning with mirror-symmetric leg motion is fine there
-    u[names.index("right_hip")] = -0.5
-    assert np.isfinite(upkie.forward_dynamics(q, u, np.zeros(upkie.n_torques))).all()
+    u[upkie.speed_names.index("yaw")] = 1.0
+    u[upkie.speed_names.index("left_hip")] = 0.5
+    return u
 
 
-def test_contact_forces_near_the_stance_match_pinocchio_and_grow_without_bound(upkie):
-    """Turning while the legs move, a little off the symmetric stance: the lateral forces
-    agree with Pinocchio's KKT multipliers and blow up as the asymmetry goes to zero."""
-    names = upkie.speed_names
-    u = np.zeros(upkie.n_speeds)
-    u[names.index("yaw")] = 1.0
-    u[names.index("left_hip")] = 0.5
+def offset_stance(upkie, offset):
+    """The crouch with the left hip ``offset`` [rad] further: the contact points ``0.28 offset`` m apart fore-aft."""
+    return upkie.on_ground(upkie.configuration(dict(CROUCH, left_hip=CROUCH["left_hip"] + offset)))
+
+
+def world_forces(upkie, q, forces):
+    """Contact-frame rows (forward, lateral, normal) as world vectors, shape ``(n_wheels, 3)``."""
+    frames = upkie.core._position(q).geometry.frames  # (n_wheels, 3, 3): rows forward, lateral, normal
+    return np.einsum("kij,ki->kj", frames, forces)
+
+
+def contact_axes(model, data, q):
+    """Per wheel the rows (forward, lateral, normal) of its contact frame from the tire frame's axle, shape ``(2, 3, 3)``."""
+    pin.framesForwardKinematics(model, data, q)
+    axes = []
+    for wheel in WHEELS:
+        axle = data.oMf[model.getFrameId(TIRES[wheel])].rotation[:, 2]
+        forward = np.cross(axle, [0.0, 0.0, 1.0])
+        forward /= np.linalg.norm(forward)
+        axes.append([forward, np.cross([0.0, 0.0, 1.0], forward), [0.0, 0.0, 1.0]])
+    return np.array(axes)
+
+
+def test_the_lever_of_the_squeeze_is_the_fore_aft_offset(upkie):
+    """The set-aside row's singular value is the contact points' fore-aft offset [m] (the tolerance's unit)."""
+    for offset in (1e-1, 1e-2, 1e-3):
+        q = offset_stance(upkie, offset)
+        sigma = np.linalg.svd(upkie.core.set_aside_constraints(q, np.zeros(upkie.n_speeds))[0], compute_uv=False)
+        points = upkie.contact_points(q)
+        assert sigma[0] == pytest.approx(abs(points[0, 0] - points[1, 0]), rel=2e-2)
+
+
+def test_turning_while_the_legs_part_near_coaxial_matches_pinocchio_without_the_squeeze(upkie):
+    """Within the tolerance of the mirror-symmetric stance the squeeze row is not enforced: the
+    dynamics are Pinocchio's KKT on the other rolling rows, and the ground forces are that
+    solution's, the total lateral force shared equally (no squeeze)."""
     model, data = upkie.model, upkie.model.createData()
-    lateral = []
-    for offset in (1e-2, 1e-3):
-        q = upkie.on_ground(upkie.configuration(dict(CROUCH, left_hip=CROUCH["left_hip"] + offset)))
+    u = turning_while_the_left_leg_moves(upkie)
+    right_lateral = 3 + 1  # rows (forward, lateral, normal) per wheel
+    for offset in (0.0, 1e-4, 1e-3):
+        q = offset_stance(upkie, offset) if offset else upkie.reference_configuration
+        v = upkie.velocity(q, u)
+        G_w, gamma_w, _ = world_contact_terms(upkie, q, v)
+        # rows in the contact frames, which turn: d/dt (R G_w v) = R (G_w vdot + gamma_w) + Rdot G_w v,
+        # where G_w v, the material speed at the contact, is not zero along the row left out (a scrub)
+        axes = contact_axes(model, data, q)
+        h = 1e-6
+        rate = (
+            contact_axes(model, data, pin.integrate(model, q, h * v))
+            - contact_axes(model, data, pin.integrate(model, q, -h * v))
+        ) / (2 * h)
+        rotation = scipy.linalg.block_diag(*axes)
+        G_c, gamma_c = rotation @ G_w, rotation @ gamma_w + scipy.linalg.block_diag(*rate) @ G_w @ v
+        keep = [r for r in range(len(G_c)) if r != right_lateral]
+        vdot_ref = pin.forwardDynamics(model, data, q, v, np.zeros(model.nv), G_c[keep], gamma_c[keep], 0.0)
+        udot = upkie.forward_dynamics(q, u, np.zeros(upkie.n_torques))
+        assert np.abs(udot - vdot_ref[upkie.speed_velocity_indices]).max() < 1e-9 * np.abs(vdot_ref).max()
+        forces = upkie.contact_forces(q, u, np.zeros(upkie.n_torques))
+        reference = np.insert(data.lambda_c, right_lateral, 0.0).reshape(2, 3)  # the dropped row's is zero
+        world, world_reference = world_forces(upkie, q, forces), np.einsum("kij,ki->kj", np.array(axes), reference)
+        # the total to 1e-7 of the load (the axes' rate by differences; the squeeze pattern's small total)
+        np.testing.assert_allclose(world.sum(axis=0), world_reference.sum(axis=0), atol=1e-7 * world[:, 2].sum())
+        # per wheel the forward and normal loads, up to the squeeze pattern's own small parts along them
+        for k, wheel_axes in enumerate(axes):
+            np.testing.assert_allclose(
+                wheel_axes[[0, 2]] @ world[k], wheel_axes[[0, 2]] @ world_reference[k], atol=1e-6 * world[:, 2].sum()
+            )
+        lateral = axes[0][1]
+        assert lateral @ world[0] == pytest.approx(lateral @ world[1], abs=1e-9)  # equal shares: no squeeze
+    # negative control: a model that holds the squeeze row down to round-off is not that solution
+    holding = load_robot(UPKIE_URDF, WHEELS, stance=CROUCH, root="free_flyer")
+    holding.core.rank_tolerance = 1e-9
+    udot = holding.forward_dynamics(q, u, np.zeros(upkie.n_torques))
+    assert np.abs(udot - vdot_ref[upkie.speed_velocity_indices]).max() > 1e-3 * np.abs(vdot_ref).max()
+
+
+def test_contact_forces_off_the_tolerance_match_pinocchio_and_grow_as_the_offset_shrinks(upkie):
+    """Beyond the tolerance the squeeze row holds: turning while the legs part, the lateral forces
+    agree with Pinocchio's KKT multipliers and grow as the offset (the squeeze's lever) shrinks."""
+    u = turning_while_the_left_leg_moves(upkie)
+    model, data = upkie.model, upkie.model.createData()
+    squeeze = []
+    for offset in (1e-1, 1e-2):
+        q = offset_stance(upkie, offset)
         u_ok = upkie.admissible_speeds(q, u)
         forces = upkie.contact_forces(q, u_ok, np.zeros(upkie.n_torques)).ravel()
         v = upkie.velocity(q, u_ok)
         G_w, gamma_w, _ = world_contact_terms(upkie, q, v)
         pin.forwardDynamics(model, data, q, v, np.zeros(model.nv), G_w, gamma_w, 0.0)
-        reference = -data.lambda_c  # Pinocchio's multipliers carry the other sign
+        reference = data.lambda_c
         for k in range(2):
             assert np.linalg.norm(forces[3 * k : 3 * k + 3]) == pytest.approx(
                 np.linalg.norm(reference[3 * k : 3 * k + 3]), rel=1e-6
             )
-        lateral.append(abs(forces[1]))
-    assert lateral[1] > 20 * lateral[0]
+        world = world_forces(upkie, q, forces.reshape(2, 3))
+        squeeze.append(abs(world[0, 1] - world[1, 1]) / 2)
+    assert squeeze[1] > 2 * squeeze[0]
 
 
 def test_bad_arguments_raise_named_errors():

@@ -141,37 +141,72 @@ def test_upkie_falls_by_its_free_flyer_pitch(upkie):
     assert run.t[-2] < fall.t <= run.t[-1]
 
 
+def fore_aft_offset(upkie, q):
+    """How far apart along the heading the two contact points are [m] (the squeeze's lever)."""
+    points = upkie.contact_points(q)
+    heading = upkie.coordinate(q, "yaw")
+    return abs((points[0, :2] - points[1, :2]) @ [np.cos(heading), np.sin(heading)])
+
+
 def test_a_slip_event_where_rolling_cannot_hold(upkie):
-    """From the mirror-symmetric stance an asymmetric hip torque makes the right wheel's lateral
-    rolling row need an acceleration no force can give: the run ends at that stage with a slip
-    event naming the wheel; the mirror-image torques (negative control) roll on."""
+    """From the mirror-symmetric stance an asymmetric hip torque parts the legs, and the swinging
+    leg turns the robot, which two coaxial wheels allow.  Once the contacts are more than the
+    tolerance apart fore-aft, ideal rolling would stop that turn with an impulse: the run ends at
+    that step with a slip event naming the wheel; the mirror-image torques (negative control),
+    whose legs stay symmetric, roll on."""
     q0 = upkie.reference_configuration
-    run = simulate(
-        upkie, q0, duration=0.01, dt=1e-3, controller=lambda t, q, u: hip_torques(upkie, 0.0), progress=False
-    )
-    assert not run.ok and run.stopped and len(run.t) == 1  # nothing after it is reported as rolling
+    run = simulate(upkie, q0, duration=0.1, dt=1e-3, controller=lambda t, q, u: hip_torques(upkie, 0.0), progress=False)
+    assert not run.ok and run.stopped
     [event] = run.events
-    assert (event.kind, event.subject, event.t) == ("slip", "right_wheel", 0.0005)  # the RK4's second stage
-    assert "no finite-force solution" in event.detail and event.value > upkie.core.consistency_tolerance
+    assert (event.kind, event.subject) == ("slip", "right_wheel") and "impulse" in event.detail
+    assert event.t == pytest.approx(run.t[-1] + 1e-3)  # the step after the last sample
+    assert event.value > upkie.core.impulse_tolerance  # [J]
+    assert fore_aft_offset(upkie, run.q[-1]) < upkie.core.rank_tolerance  # the last sample: still coaxial
+    assert abs(run.u[-1, upkie.speed_names.index("yaw")]) > 0.05  # the turn the leg's swing made
     mirrored = simulate(
         upkie,
         q0,
-        duration=0.01,
+        duration=0.05,
         dt=1e-3,
         controller=lambda t, q, u: hip_torques(upkie, -1.0),
         progress=False,
         stop_on=(),
     )
-    assert mirrored.t[-1] == 0.01 and not [e for e in mirrored.events if "finite-force" in e.detail]
+    assert mirrored.t[-1] == 0.05 and not [e for e in mirrored.events if "impulse" in e.detail]
+
+
+def test_turning_while_the_legs_part_scrubs_within_the_tolerance_then_needs_an_impulse(upkie):
+    """Turning at 1 rad/s while one hip moves, from the symmetric stance: the contacts scrub
+    sideways (at most the tolerance times the yaw rate) until they are the tolerance apart, where
+    stopping the turn takes an impulse (a slip event, with the kinetic energy it would take);
+    mirror-symmetric hips (negative control) turn on."""
+    q0 = upkie.reference_configuration
+    yaw_rate = 1.0
+    u0 = np.zeros(upkie.n_speeds)
+    u0[upkie.speed_names.index("yaw")], u0[upkie.speed_names.index("left_hip")] = yaw_rate, 0.5
+    run = simulate(upkie, q0, u0, duration=0.05, dt=1e-3, progress=False)
+    [event] = run.events
+    assert event.kind == "slip" and "impulse" in event.detail
+    scrub = [np.abs(upkie.core.set_aside_constraints(q, u)[0] @ u).max() for q, u in zip(run.q, run.u, strict=True)]
+    assert 0 < max(scrub) <= 1.01 * upkie.core.rank_tolerance * yaw_rate  # [m/s]
+    # the energy the impulse would take: about that of the turn
+    assert 0.5 * event.value < upkie.kinetic_energy(q0, u0) and event.value > 0.01
+    u0[upkie.speed_names.index("right_hip")] = -0.5
+    symmetric = simulate(upkie, q0, u0, duration=0.05, dt=1e-3, progress=False)
+    assert symmetric.ok and symmetric.t[-1] == 0.05
 
 
 def test_a_start_the_model_cannot_describe_is_refused(upkie):
-    q0 = upkie.reference_configuration
+    """Speeds off a rolling row that holds (the contacts 0.28 x 0.1 rad apart) are refused; within
+    the tolerance of coaxial the same speeds start (the test above)."""
+    q0 = upkie.on_ground(upkie.configuration({**third_party.UPKIE_CROUCH, "left_hip": 0.7}))
     u0 = np.zeros(upkie.n_speeds)
     u0[upkie.speed_names.index("yaw")], u0[upkie.speed_names.index("left_hip")] = 1.0, 0.5
     with pytest.raises(InvalidInputError) as error:
         simulate(upkie, q0, u0, duration=0.01, progress=False)
-    assert error.value.argument == "u0" and "finite-force" in str(error.value)
+    assert error.value.argument == "u0" and "impulse" in str(error.value)
+    assert simulate(upkie, q0, upkie.admissible_speeds(q0, u0), duration=0.01, progress=False).ok
+    q0 = upkie.reference_configuration
     lifted = q0.copy()
     lifted[2] += 0.01
     with pytest.raises(InvalidInputError) as error:

@@ -7,9 +7,10 @@ depends on ``q``; none on a two-wheeled base) give the torques and the ground fo
 affine functions of it:
 
 * with ``V`` the unit directions in which ``E`` acts (its right singular vectors of
-  singular value above :data:`SET_ASIDE_TOLERANCE`) and ``B' = [B, V^T]``: ``(tau, mu) = B'^+ (A udot + C u + Q -
-  sum J^T w)``, so ``tau = T udot + t0``; the rows that neither a motor nor the set-aside
-  contacts drive (``N^T B' = 0``, e.g. a passive pitch) stay an equality,
+  singular value above the core's ``rank_tolerance``, below which the plant holds none:
+  :data:`~krang_dyn.model.speed_choice.SET_ASIDE_TOLERANCE`) and ``B' = [B, V^T]``:
+  ``(tau, mu) = B'^+ (A udot + C u + Q - sum J^T w)``, so ``tau = T udot + t0``; the rows
+  that neither a motor nor the set-aside contacts drive (``N^T B' = 0``, e.g. a passive pitch) stay an equality,
   ``N^T (A udot + C u + Q - sum J^T w) = 0``, and so do the set-aside rows,
   ``V udot = -(e along V)``.  On those equalities ``B' (tau, mu)`` is the whole
   left-hand side, so every row of the dynamics holds.
@@ -38,13 +39,6 @@ WORLD = pin.LOCAL_WORLD_ALIGNED
 """Reference of every Jacobian, velocity and drift here: world-aligned axes at the frame origin."""
 RANK_TOLERANCE = 1e-9
 """Relative singular value of ``B' = [B, V^T]`` below which it has no rank there."""
-SET_ASIDE_TOLERANCE = 1e-3
-"""Singular value of the set-aside rows ``E`` below which the controller leaves a direction to the
-plant (Upkie: about the two wheels' fore-aft offset in metres, so 1 mm).  Near the mirror-symmetric
-stance that row locks the heading through a lever arm of that offset; a controller that holds it
-exactly turns the heading task's torque into leg asymmetry there (measured on Upkie's crouch-drive:
-the knees' asymmetry grew e-fold every 0.4 s, from 1e-6 rad); left to the plant, its lock keeps
-them still.  Above it the row is held exactly."""
 
 
 class ControlLayout(NamedTuple):
@@ -130,7 +124,7 @@ class TickState:
         # The rolling rows a speed map S(q) sets aside (``E udot = -e``; none on a constant map), with the
         # singular value of E below which a direction carries no force in the core's dynamics.
         self._set_aside = robot.core.set_aside_constraints
-        self._force_tolerance = max(float(robot.core.rank_tolerance), SET_ASIDE_TOLERANCE)
+        self._force_tolerance = float(robot.core.rank_tolerance)
         n_set_aside = len(self._set_aside(robot.configuration(), np.zeros(robot.n_speeds))[0])
         self._n_set_aside = n_set_aside
         self.n_equalities = robot.n_speeds - robot.n_torques + n_set_aside
