@@ -77,7 +77,13 @@ def reference_task_rows(task, state):
     if isinstance(task, wbc_tasks.PostureTask):
         J = np.zeros((len(task.joints), n))
         J[np.arange(len(task.joints)), task.joints] = 1.0
-        return J, task.kp * (task.target - state.q[task.q_index]) - task.kd * state.u[task.joints], task.weights
+        target, rate, acceleration = task.target, 0.0, 0.0
+        if task.path is not None:  # moving along a minimum-jerk path
+            start, end, start_time, duration = task.path
+            p, p_dot, p_ddot = minimum_jerk(state.t - start_time, duration)
+            target, rate, acceleration = start + p * (end - start), p_dot * (end - start), p_ddot * (end - start)
+        q, u = state.q[task.q_index], state.u[task.joints]
+        return J, acceleration + task.kp * (target - q) + task.kd * (rate - u), task.weights
     raise AssertionError(f"no reference for {type(task).__name__}")
 
 

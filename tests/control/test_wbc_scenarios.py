@@ -179,8 +179,8 @@ def _check_crouch_drive(outcome):
     assert np.abs(result.speed("pitch")[result.t >= result.t[-1] - 0.2]).max() < upkie_scenarios.SETTLED_RATE
     assert np.abs(result.tau[:, list(robot.layout.wheel_torques)]).max() <= 1.7 + 1e-9
     assert np.abs(result.tau).max() <= 16.0 + 1e-9
-    # The legs stay mirror-symmetric (a controller holding the near-coaxial wheels' lateral row
-    # exactly let the knees drift apart e-fold every 0.4 s: 9e-5 rad at 2.5 s, 1.4e-3 rad at 4 s).
+    # The legs stay mirror-symmetric (with the posture left behind the crouch the knees drifted
+    # apart e-fold every 0.3 s: 2.9e-4 rad at 2.5 s, 2.2e-2 rad at 4 s).
     for joint in ("hip", "knee"):
         assert np.abs(result.coordinate(f"left_{joint}") + result.coordinate(f"right_{joint}")).max() < 5e-5
     assert outcome.passed and outcome.figures["height_change"] == pytest.approx(heights[-1] - heights[0], abs=1e-12)
@@ -253,13 +253,13 @@ def test_every_scenario_shows_a_bar_its_verdicts_and_where_the_files_went(short_
 
 
 @pytest.mark.slow
-def test_holding_the_near_coaxial_row_exactly_lets_the_legs_drift_apart(monkeypatch):
-    """Negative control of the symmetry bound: with the set-aside row held down to the plant's own
-    threshold, the same short run ends with the knees further apart than the bound allows."""
+def test_a_posture_that_stays_behind_the_crouch_lets_the_legs_drift_apart(monkeypatch):
+    """Negative control of the symmetry bound: with the posture left where it was while the root
+    crouches, the same short run ends with the knees further apart than the bound allows."""
     from krang import upkie_scenarios
-    from krang_dyn.control.wbc import state
+    from krang_dyn.control.wbc.tasks import PostureTask
 
-    monkeypatch.setattr(state, "SET_ASIDE_TOLERANCE", 0.0)
+    monkeypatch.setattr(PostureTask, "move_to", lambda self, target, duration: None)
     robot, result = upkie_scenarios.crouch_drive(short=True, baseline=False).runs["wbc"]
     assert np.abs(result.coordinate("left_knee") + result.coordinate("right_knee")).max() > 5e-5
 

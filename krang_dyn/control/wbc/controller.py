@@ -205,11 +205,14 @@ class WholeBodyController:
         self._height: HeightTask | None = None
         self._tasks: tuple[Task, ...] | None = None  # of the tick, in order; None after a command changes them
         n_wheels = self._state.n_wheels
+        self._joint_limits = JointLimits(
+            self.layout, robot.model, self.limit_horizon, self.limit_braking, self.period, n
+        )
         self._constraints: tuple[Constraint, ...] = (
             NoLiftOff(self.normal_margin, n_wheels),
             Friction(self.mu, n_wheels),
             TorqueLimits(self.torque_limits),
-            JointLimits(self.layout, robot.model, self.limit_horizon, self.limit_braking, self.period, n),
+            self._joint_limits,
         )
         self._qp = WholeBodyQP(n, self._state.n_equalities, sum(constraint.size for constraint in self._constraints))
         self.last: Tick | None = None
@@ -297,6 +300,11 @@ class WholeBodyController:
         least 0.5 s) from its height at the first tick after the call; a later call starts a
         new path from where the root is then.  For a wheel-legged robot (Upkie: a crouch).
 
+        The posture's joints follow along the same path to the least change of them that puts
+        the root at ``height`` (:meth:`posture_at_height`): a posture left where it was would pull
+        against the height, and two legs can ease that pull by parting (on Upkie the legs' asymmetry
+        grew e-fold every 0.3 s after a 5 cm crouch).
+
         Raises:
             InvalidInputError: ``height`` is not a positive number, or the robot's root cannot
                 move vertically (a two-wheeled base's planar root, a rigid chassis on wheels).
@@ -312,8 +320,47 @@ class WholeBodyController:
                 "a robot whose root link can move vertically (a wheel-legged robot)",
                 f"{self.robot.name!r}, whose {self.robot.root} root stays at its height",
             )
+        now = float(self.robot.frame_placement(q, self.robot.model.frames[self._state.root_frame].name).translation[2])
+        if duration is None:
+            duration = max(0.5, abs(height - now) / HEIGHT_SPEED)
         self._height = HeightTask(self._state.root_frame, height, duration, HEIGHT_SPEED)
+        self._posture_task.move_to(self.posture_at_height(q, height), duration)
         self._tasks = None
+
+    def posture_at_height(self, q: np.ndarray, height: float, iterations: int = 20) -> np.ndarray:
+        """The posture's joint targets moved least (in norm) so that the root is at ``height`` [m].
+
+        Gauss-Newton on the root's height above the ground of the posture (the root's pose and the
+        other coordinates those of ``q``, the wheels put on the ground), with central differences.
+        Returns the targets, shape ``(len(layout.joints),)``, in the order of the posture task's; where
+        no change within the joint limits reaches the height, the closest one found.
+        """
+        robot, frame = self.robot, self.robot.model.frames[self._state.root_frame].name
+        names = [robot.speed_names[k] for k in self.layout.joints]
+        coordinates = robot.coordinates(q)
+        low, high = self._joint_limits.low, self._joint_limits.high
+
+        def root_height(values: np.ndarray) -> float:
+            grounded = robot.on_ground(robot.configuration({**coordinates, **dict(zip(names, values, strict=True))}))
+            return float(robot.frame_placement(grounded, frame).translation[2])
+
+        target = self._posture_task.target.copy()
+        step = 1e-6
+        for _ in range(iterations):
+            error = height - root_height(target)
+            if abs(error) < 1e-7:
+                break
+            gradient = np.array(
+                [
+                    (root_height(target + step * e) - root_height(target - step * e)) / (2 * step)
+                    for e in np.eye(len(target))
+                ]
+            )
+            norm = gradient.dot(gradient)
+            if norm == 0.0:
+                break
+            target = np.clip(target + gradient * (error / norm), low, high)
+        return target
 
     @property
     def base_height_target(self) -> float:

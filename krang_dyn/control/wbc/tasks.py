@@ -16,7 +16,7 @@ balance (:data:`BALANCE`), heading and forward motion (:data:`HEADING`), end eff
 from __future__ import annotations
 
 import math
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -353,8 +353,24 @@ class WrenchTask(TaskRows):
         r[0] = along - float(n @ frame.drift[:3])
 
 
+class PosturePath(NamedTuple):
+    """A posture's minimum-jerk move.
+
+    Joint targets ``start`` to ``end`` (shape ``(n_joints,)``) over ``duration`` [s] from
+    ``start_time`` [s] (None until the first tick after the command).
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    start_time: float | None
+    duration: float
+
+
 class PostureTask(TaskRows):
     """PD of every actuated joint to a posture (``kp`` 100 1/s^2, ``kd`` 20 1/s), weight :data:`POSTURE`.
+
+    The posture may move (:meth:`move_to`) along a minimum-jerk path, with its rate and
+    acceleration fed forward, so that it follows another task's target rather than fighting it.
 
     Args:
         layout: the controller's layout (its ``joints`` and ``joint_ids``).
@@ -374,11 +390,32 @@ class PostureTask(TaskRows):
         self._rows = np.zeros((self.size, n_speeds))
         self._rows[np.arange(self.size), self.joints] = 1.0
         self._rate = np.empty(self.size)
+        self.path: PosturePath | None = None
+        """The posture's move under way (:meth:`move_to`), None once it has arrived."""
+
+    def move_to(self, target: np.ndarray, duration: float) -> None:
+        """Move the posture from where it is to ``target`` over ``duration`` [s] from the next tick."""
+        self.path = PosturePath(self.target.copy(), target.copy(), None, duration)
 
     def write(self, state: TickState, J: np.ndarray, r: np.ndarray) -> None:
         """One row per joint: its acceleration."""
         J[:] = self._rows
+        feedforward = rate = None
+        path = self.path
+        if path is not None:
+            start_time = path.start_time
+            if start_time is None:
+                start_time = state.t
+                self.path = path._replace(start_time=start_time)
+            s, s_dot, s_ddot = minimum_jerk(state.t - start_time, path.duration)
+            span = path.end - path.start
+            self.target = path.start + s * span
+            feedforward, rate = s_ddot * span, s_dot * span
+            if s >= 1.0:
+                self.path = None
         np.subtract(self.target, state.q.take(self.q_index), out=r)
         r *= self.kp
         np.multiply(state.u.take(self.joints), self.kd, out=self._rate)
         r -= self._rate
+        if feedforward is not None and rate is not None:
+            r += feedforward + self.kd * rate
