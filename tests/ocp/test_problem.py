@@ -136,21 +136,7 @@ def test_bad_input_is_named(robot, q0):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "name",
-    [
-        "drive",
-        "reach",
-        pytest.param(
-            "upkie-crouch",
-            marks=pytest.mark.xfail(
-                reason="the replay 'slips' at 3.2 s on the ground-force solve's lateral squeeze between Upkie's two "
-                "wheels, a few 1e-6 out of mirror symmetry (docs/trajectory-optimization.md)",
-                strict=True,
-            ),
-        ),
-    ],
-)  # minutes each (Upkie's: some 3 minutes here, 80 knots)
+@pytest.mark.parametrize("name", ["drive", "reach", "upkie-crouch"])  # minutes each (Upkie's: some 30 s here, 80 knots)
 def test_scenario_meets_its_goals_on_the_plant(name):
     from krang import plan_scenarios
 
