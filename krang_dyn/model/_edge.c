@@ -33,7 +33,7 @@
 #define NPY_NO_DEPRECATED_API NPY_1_22_API_VERSION
 #include <numpy/arrayobject.h>
 
-enum { FN_ABA, FN_CRBA, FN_NLE, FN_GRAVITY, FN_FRAME_JACOBIAN, FN_COUNT };
+enum { FN_ABA, FN_CRBA, FN_NLE, FN_GRAVITY, FN_FRAME_JACOBIAN, FN_ABA_DERIVATIVES, FN_COUNT };
 enum { WS_SPEED_MODEL, WS_SPEED_DATA, WS_Q_SPEED, WS_GRAVITY, WS_DATA, WS_SIZE };
 
 typedef struct {
@@ -238,6 +238,110 @@ static PyObject *Edge_accelerations(Edge *self, PyObject *const *args, Py_ssize_
     return on_speed_model(self, FN_ABA, q, u, extra, 3);
 }
 
+/* A 2-D native float64 ndarray of shape (rows, cols), aligned, any strides (read through PyArray_GETPTR2);
+ * writeable too if asked. */
+static int is_matrix(PyObject *value, npy_intp rows, npy_intp cols, int writeable)
+{
+    PyArrayObject *array = (PyArrayObject *)value;
+    return PyArray_Check(value) && PyArray_TYPE(array) == NPY_DOUBLE && PyArray_ISNOTSWAPPED(array)
+           && PyArray_NDIM(array) == 2 && PyArray_DIM(array, 0) == rows && PyArray_DIM(array, 1) == cols
+           && PyArray_ISALIGNED(array) && (!writeable || PyArray_ISWRITEABLE(array));
+}
+
+#define AT(array, i, j) (*(double *)PyArray_GETPTR2((PyArrayObject *)(array), (i), (j)))
+
+/* The core's _aba_derivatives_into (krang_dyn/model/core.py) written into an optimal control knot's
+ * f_x (n, 2 n) and f_tau = A^{-1} B (n, n_torques): the same two Pinocchio calls (the gravity of a unit
+ * g along y0, then computeABADerivatives with the turning term in the gravity), the copies and the
+ * turning term's two column updates here.  f_x's first two columns are not written. */
+static PyObject *Edge_state_derivatives_into(Edge *self, PyObject *const *args, Py_ssize_t n)
+{
+    if (self->ready < EVALUATION)
+        Py_RETURN_NONE;
+    if (n != 5) {
+        PyErr_SetString(PyExc_TypeError, "state_derivatives_into(q, u, generalized_forces, f_x, f_tau)");
+        return NULL;
+    }
+    PyObject *q = args[0], *u = args[1], *forces = args[2], *f_x = args[3], *f_tau = args[4];
+    npy_intp ns = self->n_speeds, nt = self->n_torques;
+    /* the core's call: its caller vouches for the values, so only what C reads and writes is tested */
+    if (ns < 2 || !is_layout(forces, ns) || !is_layout(u, ns) || !is_layout(q, self->nq)
+        || !is_matrix(f_x, ns, 2 * ns, 1) || !is_matrix(f_tau, ns, nt, 1))
+        Py_RETURN_NONE;
+    unsigned long generation = self->generation;
+    PyObject *ws = workspace(self);
+    if (ws == NULL)
+        return NULL;
+    if (self->generation != generation || self->ready < EVALUATION) {  /* the factory re-initialized the edge */
+        Py_DECREF(ws);
+        Py_RETURN_NONE;
+    }
+    load_speed_state(self, ws, q, NULL);
+    PyArrayObject *gravity = (PyArrayObject *)PyTuple_GET_ITEM(ws, WS_GRAVITY);
+    double *gravity_y = (double *)PyArray_GETPTR1(gravity, 1), *gravity_z = (double *)PyArray_GETPTR1(gravity, 2);
+    double vertical = *gravity_z;
+    *gravity_y = 1.0;  /* Q_y: the generalized gravity of a unit gravity along y0 */
+    *gravity_z = 0.0;
+    PyObject *call_args[5] = {PyTuple_GET_ITEM(ws, WS_SPEED_MODEL), PyTuple_GET_ITEM(ws, WS_SPEED_DATA),
+                              PyTuple_GET_ITEM(ws, WS_Q_SPEED), u, forces};
+    PyObject *function = self->functions[FN_GRAVITY];
+    Py_INCREF(function);
+    PyObject *unit = call(function, call_args, 3);
+    Py_DECREF(function);
+    const double *speeds = (const double *)PyArray_DATA((PyArrayObject *)u);
+    *gravity_y = self->gravity_y - speeds[0] * speeds[1];
+    *gravity_z = vertical;
+    if (unit == NULL) {
+        Py_DECREF(ws);
+        return NULL;
+    }
+    PyObject *result = NULL;
+    if (is_layout(unit, ns)) {
+        function = self->functions[FN_ABA_DERIVATIVES];
+        Py_INCREF(function);
+        result = call(function, call_args, 5);
+        Py_DECREF(function);
+    }
+    else
+        PyErr_SetString(PyExc_RuntimeError, "_edge: computeGeneralizedGravity returned no (n_speeds,) float64 array");
+    Py_DECREF(ws);
+    if (result == NULL) {
+        Py_DECREF(unit);
+        return NULL;
+    }
+    if (!PyTuple_Check(result) || PyTuple_GET_SIZE(result) != 3 || !is_matrix(PyTuple_GET_ITEM(result, 0), ns, ns, 0)
+        || !is_matrix(PyTuple_GET_ITEM(result, 1), ns, ns, 0) || !is_matrix(PyTuple_GET_ITEM(result, 2), ns, ns, 0)) {
+        Py_DECREF(result);
+        Py_DECREF(unit);
+        PyErr_SetString(PyExc_RuntimeError, "_edge: computeABADerivatives returned no three (n_speeds, n_speeds) "
+                                            "float64 arrays");
+        return NULL;
+    }
+    PyObject *ddq_dq = PyTuple_GET_ITEM(result, 0), *ddq_dv = PyTuple_GET_ITEM(result, 1),
+             *minv = PyTuple_GET_ITEM(result, 2);
+    const double *q_y = (const double *)PyArray_DATA((PyArrayObject *)unit);
+    for (npy_intp i = 0; i < ns; ++i) {
+        for (npy_intp j = 2; j < ns; ++j)
+            AT(f_x, i, j) = AT(ddq_dq, i, j);
+        for (npy_intp j = 0; j < ns; ++j)
+            AT(f_x, i, ns + j) = AT(ddq_dv, i, j);
+        double correction = 0.0;  /* (A^{-1} Q_y)_i */
+        for (npy_intp k = 0; k < ns; ++k)
+            correction += AT(minv, i, k) * q_y[k];
+        AT(f_x, i, ns) += speeds[1] * correction;  /* d g_y / d xdot = -psidot, d udot / d g_y = -A^{-1} Q_y */
+        AT(f_x, i, ns + 1) += speeds[0] * correction;
+        for (npy_intp j = 0; j < nt; ++j) {
+            double sum = 0.0;
+            for (npy_intp k = 0; k < ns; ++k)
+                sum += AT(minv, i, k) * self->input_matrix[k * nt + j];
+            AT(f_tau, i, j) = sum;
+        }
+    }
+    Py_DECREF(result);
+    Py_DECREF(unit);
+    Py_RETURN_TRUE;
+}
+
 static PyObject *Edge_mass_matrix(Edge *self, PyObject *q)
 {
     if (self->ready < EVALUATION)  /* an edge of tests only */
@@ -433,7 +537,8 @@ static int build(Edge *fresh, PyObject *args, PyObject *kwargs)
         || input_matrix == NULL || speed_columns == NULL || on_wheels == NULL || isnan(gravity_y)
         || PyTuple_GET_SIZE(functions) != FN_COUNT) {
         PyErr_SetString(PyExc_ValueError, "_edge: with a factory, give local, model, functions (aba, crba, "
-                                          "nonLinearEffects, computeGeneralizedGravity, computeFrameJacobian), "
+                                          "nonLinearEffects, computeGeneralizedGravity, computeFrameJacobian, "
+                                          "computeABADerivatives), "
                                           "convention, tree_q, input_matrix, speed_columns, on_wheels and gravity_y");
         return -1;
     }
@@ -562,6 +667,8 @@ static PyMethodDef Edge_methods[] = {
      "forward_dynamics(q, u, tau) -> udot (n_speeds,) or None"},
     {"accelerations", (PyCFunction)(void (*)(void))Edge_accelerations, METH_FASTCALL,
      "accelerations(q, u, generalized_forces) -> udot (n_speeds,) or None"},
+    {"state_derivatives_into", (PyCFunction)(void (*)(void))Edge_state_derivatives_into, METH_FASTCALL,
+     "state_derivatives_into(q, u, generalized_forces, f_x, f_tau) -> True, or None (nothing written)"},
     {"mass_matrix", (PyCFunction)Edge_mass_matrix, METH_O, "mass_matrix(q) -> A (n_speeds, n_speeds) or None"},
     {"gravity", (PyCFunction)Edge_gravity, METH_O, "gravity(q) -> Q (n_speeds,) or None"},
     {"nonlinear_effects", (PyCFunction)(void (*)(void))Edge_nonlinear_effects, METH_FASTCALL,

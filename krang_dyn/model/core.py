@@ -531,7 +531,7 @@ class SpeedModelCore(DynamicsCore):
             local=self._local,
             factory=_edge_factory(self._local, self.model, self._speed, self._batch_model),
             model=self.model,
-            functions=(_aba, _crba, _nle, _gravity, _frame_jacobian),
+            functions=(_aba, _crba, _nle, _gravity, _frame_jacobian, _aba_derivatives),
             convention=_WORLD_CONVENTION,
             tree_q=np.arange(self.model.nq)[self._tree_q],
             input_matrix=self.B,
@@ -630,6 +630,24 @@ class SpeedModelCore(DynamicsCore):
         f_x = np.zeros((n, 2 * n))
         _, a_inverse = self._aba_derivatives_into(q, u, generalized_forces, f_x[:, 2:n], f_x[:, n:], False)
         return f_x, a_inverse
+
+    def forward_dynamics_state_derivatives_into(
+        self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, f_x: np.ndarray, f_tau: np.ndarray
+    ) -> None:
+        """:meth:`forward_dynamics_state_derivatives` written into ``f_x`` ``(n, 2 n)`` and ``f_tau = A^{-1} B``.
+
+        For an optimal control knot's ``Fx`` and ``Fu`` (views of Crocoddyl's data): the compiled
+        edge's ``state_derivatives_into`` makes the same Pinocchio calls and writes the results in
+        C, without the intermediate arrays (the sums ``A^{-1} Q_y`` and ``A^{-1} B`` in its own
+        order: the same numbers to round-off); arrays it does not take go through
+        :meth:`_aba_derivatives_into`.  ``f_x``'s first two columns (the chart's forward and
+        heading entries, on which the dynamics do not depend) are not written: the caller keeps
+        zeros there.  ``f_tau`` is ``(n, n_torques)``.
+        """
+        if self.edge.state_derivatives_into(q, u, generalized_forces, f_x, f_tau) is None:
+            n = self.n_speeds
+            _, a_inverse = self._aba_derivatives_into(q, u, generalized_forces, f_x[:, 2:n], f_x[:, n:], False)
+            f_tau[:] = a_inverse.dot(self.B)
 
     def _speed_derivatives(
         self, q: np.ndarray, u: np.ndarray, generalized_forces: np.ndarray, zero_columns: int
@@ -776,6 +794,10 @@ class RefusingEdge:
         return None
 
     def accelerations(self, q: object, u: object, generalized_forces: object) -> None:
+        """Refuse: None."""
+        return None
+
+    def state_derivatives_into(self, q: object, u: object, generalized_forces: object, f_x: object, f_tau: object) -> None:
         """Refuse: None."""
         return None
 

@@ -126,6 +126,22 @@ class RollingDynamics:
         _, d_ddelta, d_du, d_dtau = self.derivatives(q, u, tau)
         return np.hstack((d_ddelta, d_du)), d_dtau
 
+    def state_derivatives_into(
+        self, q: np.ndarray, u: np.ndarray, tau: np.ndarray, f_x: np.ndarray, f_tau: np.ndarray
+    ) -> None:
+        """:meth:`state_derivatives` written into ``f_x`` ``(n, 2 n)`` and ``f_tau`` ``(n, n_torques)``.
+
+        For a knot's ``Fx`` and ``Fu``, without the intermediate arrays.  On the quasi-velocity
+        path the first two columns of ``f_x`` (the chart's forward and heading entries, on which
+        the dynamics do not depend: zero) are not written, so ``f_x`` must hold zeros there (a
+        knot's data, zero when made and written only here).
+        """
+        if self._speed_path is not None:
+            speed_core, B = self._speed_path
+            speed_core.forward_dynamics_state_derivatives_into(q, u, B.dot(tau), f_x, f_tau)
+            return
+        f_x[:], f_tau[:] = self.state_derivatives(q, u, tau)
+
     def contact_force_map(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The ground forces as ``D_udot udot + D_tau tau + d``, rows wheel-major (forward, lateral, normal)."""
         return self.robot.core.contact_force_map(q, u, [])

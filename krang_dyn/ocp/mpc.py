@@ -419,9 +419,7 @@ class _Knot(crocoddyl.DifferentialActionModelAbstract):
             data.active = active
         if u is None or self.P is not None:
             return
-        f_x, f_tau = self.dynamics.state_derivatives(point.q, x[self.n :], u)
-        data.Fx_[:, :] = f_x
-        data.Fu_[:, :] = f_tau
+        self.dynamics.state_derivatives_into(point.q, x[self.n :], u, data.Fx_, data.Fu_)
         data.Lu_[:] = point.Lu_control
 
     def createData(self):
