@@ -797,7 +797,9 @@ class RefusingEdge:
         """Refuse: None."""
         return None
 
-    def state_derivatives_into(self, q: object, u: object, generalized_forces: object, f_x: object, f_tau: object) -> None:
+    def state_derivatives_into(
+        self, q: object, u: object, generalized_forces: object, f_x: object, f_tau: object
+    ) -> None:
         """Refuse: None."""
         return None
 

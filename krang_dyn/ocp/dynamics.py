@@ -79,7 +79,7 @@ class RollingDynamics:
 
     def move(self, q: np.ndarray, delta: np.ndarray) -> np.ndarray:
         """``q(delta)``, the chart: ``on_ground(q (+) S(q) delta)``, shape ``(nq,)``."""
-        moved = pin.integrate(self.model, q, self.speed_map(q) @ delta)
+        moved = pin.integrate(self.model, q, self.speed_map(q).dot(delta))  # dot: matmul's numbers, sooner
         return moved if self.constant_speed_map else self.robot.core.on_ground(moved)
 
     def forward(self, q: np.ndarray, u: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -88,10 +88,10 @@ class RollingDynamics:
         Raises:
             RollingContactError: (general path) ideal rolling has no finite-force solution.
         """
-        core = self.robot.core
         if self._speed_path is not None:
             speed_core, B = self._speed_path
-            return speed_core.forward_dynamics(q, u, B @ tau)
+            return speed_core.forward_dynamics(q, u, B.dot(tau))  # dot: matmul's numbers, sooner
+        core = self.robot.core
         return core.forward_dynamics(q, u, core.input_matrix(q) @ tau)
 
     def derivatives(

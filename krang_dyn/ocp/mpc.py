@@ -41,6 +41,7 @@ without active limits the MPC is that LQR, and with them it plans within them.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -371,17 +372,22 @@ class _Knot(crocoddyl.DifferentialActionModelAbstract):
     def _evaluate(self, x: np.ndarray, u: np.ndarray | None) -> _Point:
         """A new :class:`_Point` at ``(x, u)``."""
         q = self.dynamics.move(self.q_eq, x[: self.n])
-        # plain floats: on a few joints NumPy's per-call cost is most of the work
+        # plain floats: on a few joints NumPy's per-call cost is most of the work; most points
+        # have no joint past its margin, which two C-level passes (map) tell
         angles = x.take(self._joints).tolist()
-        excess = [
-            (joint, angle - low if angle < low else angle - high)
-            for joint, angle, low, high in zip(self._joint_list, angles, self._low_list, self._high_list, strict=True)
-            if angle < low or angle > high
-        ]
+        excess = []
         barrier = 0.0
-        for _, value in excess:
-            barrier += value * value
-        barrier *= 0.5 * LIMIT_WEIGHT
+        if any(map(operator.lt, angles, self._low_list)) or any(map(operator.gt, angles, self._high_list)):
+            excess = [
+                (joint, angle - low if angle < low else angle - high)
+                for joint, angle, low, high in zip(
+                    self._joint_list, angles, self._low_list, self._high_list, strict=True
+                )
+                if angle < low or angle > high
+            ]
+            for _, value in excess:
+                barrier += value * value
+            barrier *= 0.5 * LIMIT_WEIGHT
         if u is None or self.P is not None:
             Lx_state = self._Lxx @ x
             return _Point(q, excess, Lx_state, None, 0.5 * x.dot(Lx_state) + barrier)
