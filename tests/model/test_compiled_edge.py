@@ -345,7 +345,7 @@ def test_a_failed_reinit_leaves_an_edge_that_refuses_everything(robot, state):
             local=robot.core._local,
             factory=lambda: None,
             model=robot.model,
-            functions=(pin.aba,) * 5,
+            functions=(pin.aba,) * 6,
             convention=pin.Convention.WORLD,
             tree_q=np.array([10**6]),
             input_matrix=robot.input_matrix(robot.configuration()),
@@ -377,7 +377,7 @@ def test_the_frames_the_edge_may_take_are_the_models(robot):
             local=core._local,
             factory=lambda: None,
             model=robot.model,
-            functions=(pin.aba,) * 5,
+            functions=(pin.aba,) * 6,
             convention=pin.Convention.WORLD,
             tree_q=np.arange(robot.model.nq)[core._tree_q],
             input_matrix=robot.input_matrix(robot.configuration()),
@@ -417,7 +417,14 @@ def test_a_factory_of_the_wrong_objects_is_an_error_not_a_write_out_of_bounds(ro
         local=threading.local(),
         factory=lambda: (None, None, np.zeros(1), np.zeros(3), None),
         model=robot.model,
-        functions=(pin.aba, pin.crba, pin.nonLinearEffects, pin.computeGeneralizedGravity, pin.computeFrameJacobian),
+        functions=(
+            pin.aba,
+            pin.crba,
+            pin.nonLinearEffects,
+            pin.computeGeneralizedGravity,
+            pin.computeFrameJacobian,
+            pin.computeABADerivatives,
+        ),
         convention=pin.Convention.WORLD,
         tree_q=np.arange(robot.model.nq)[core._tree_q],
         input_matrix=robot.input_matrix(robot.configuration()),
@@ -473,3 +480,84 @@ def test_frame_jacobian_through_the_edge_is_the_cores(robot, state):
     np.testing.assert_array_equal(
         robot.frame_jacobian(q, "torso"), robot.core.frame_jacobian(q, robot.frame_id("torso"))
     )
+
+
+# -- a knot's state derivatives written in place ----------------------------------------
+
+
+def _python_state_derivatives(robot, q, u, forces):
+    """The core's Python path: ``(f_x, f_tau)`` of :meth:`forward_dynamics_state_derivatives` and ``A^{-1} B``."""
+    f_x, a_inverse = robot.core.forward_dynamics_state_derivatives(q, u, forces)
+    return f_x, a_inverse @ robot.core.B
+
+
+def test_state_derivatives_into_writes_the_cores_numbers_and_leaves_the_base_columns(robot):
+    """Against the core's Python path, at states with a turning term; the first two columns keep what they held."""
+    rng = np.random.default_rng(21)
+    n, m = robot.n_speeds, robot.n_torques
+    previous = None
+    for _ in range(4):
+        q, u = random_state(robot, rng)
+        forces = rng.normal(size=n)
+        assert u[0] * u[1] != 0.0  # the turning term's columns are exercised
+        f_x = np.full((n, 2 * n), 7.0, order="F")  # Fortran order, as Crocoddyl's data hands them out
+        f_tau = np.full((n, m), 7.0, order="F")
+        assert robot._edge.state_derivatives_into(q, u, forces, f_x, f_tau) is True
+        expected_x, expected_tau = _python_state_derivatives(robot, q, u, forces)
+        np.testing.assert_array_equal(f_x[:, :2], 7.0)
+        scale = np.abs(expected_x).max()
+        np.testing.assert_allclose(f_x[:, 2:], expected_x[:, 2:], rtol=1e-12, atol=1e-12 * scale)
+        np.testing.assert_allclose(f_tau, expected_tau, rtol=1e-12, atol=1e-12 * np.abs(expected_tau).max())
+        if previous is not None:  # negative control: another state's numbers are not these
+            assert np.abs(previous - f_x[:, 2:]).max() > 1e-6 * scale
+        previous = f_x[:, 2:].copy()
+
+
+def test_the_core_writes_the_same_numbers_when_the_edge_refuses(robot):
+    """A strided q is refused by the edge: the core's Python path writes the knot's arrays instead."""
+    rng = np.random.default_rng(22)
+    n, m = robot.n_speeds, robot.n_torques
+    q, u = random_state(robot, rng)
+    forces = rng.normal(size=n)
+    strided = np.repeat(q, 2)[::2]
+    assert robot._edge.state_derivatives_into(strided, u, forces, np.zeros((n, 2 * n)), np.zeros((n, m))) is None
+    outputs = {}
+    for label, q_ in (("edge", q), ("python", strided)):
+        f_x, f_tau = np.zeros((n, 2 * n)), np.zeros((n, m))
+        robot.core.forward_dynamics_state_derivatives_into(q_, u, forces, f_x, f_tau)
+        outputs[label] = f_x, f_tau
+    expected_x, expected_tau = _python_state_derivatives(robot, q, u, forces)
+    for f_x, f_tau in outputs.values():
+        np.testing.assert_allclose(f_x, expected_x, rtol=1e-12, atol=1e-12 * np.abs(expected_x).max())
+        np.testing.assert_allclose(f_tau, expected_tau, rtol=1e-12, atol=1e-12 * np.abs(expected_tau).max())
+
+
+@pytest.mark.parametrize(
+    "bad",
+    ["f_x read-only", "f_x float32", "f_x wrong shape", "f_tau wrong shape", "forces wrong size", "u strided"],
+)
+def test_state_derivatives_into_refuses_what_it_cannot_write_and_writes_nothing(robot, bad):
+    rng = np.random.default_rng(23)
+    n, m = robot.n_speeds, robot.n_torques
+    q, u = random_state(robot, rng)
+    forces = rng.normal(size=n)
+    f_x, f_tau = np.zeros((n, 2 * n)), np.zeros((n, m))
+    if bad == "f_x read-only":
+        f_x.flags.writeable = False
+    elif bad == "f_x float32":
+        f_x = f_x.astype(np.float32)
+    elif bad == "f_x wrong shape":
+        f_x = np.zeros((n, 2 * n + 1))
+    elif bad == "f_tau wrong shape":
+        f_tau = np.zeros((n, m + 1))
+    elif bad == "forces wrong size":
+        forces = rng.normal(size=n + 1)
+    else:
+        u = np.repeat(u, 2)[::2]
+    assert robot._edge.state_derivatives_into(q, u, forces, f_x, f_tau) is None
+    assert not f_x.any() and not f_tau.any()
+    # negative control: the same call with good arguments writes
+    good_x, good_tau = np.zeros((n, 2 * n)), np.zeros((n, m))
+    q_good, u_good = random_state(robot, rng)
+    assert robot._edge.state_derivatives_into(q_good, u_good, rng.normal(size=n), good_x, good_tau) is True
+    assert good_x.any() and good_tau.any()

@@ -125,8 +125,14 @@ def _assert_outputs(got, expected, names=OUTPUTS):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max()), err_msg=name)
 
 
-def test_knot_equals_a_plain_evaluation_and_follows_a_changed_point(robot, light):
-    """The knot evaluates q(delta) and the limits once per point: never stale when x or u changes, even in place."""
+@pytest.mark.parametrize("planning", ["light", "full"])
+def test_knot_equals_a_plain_evaluation_and_follows_a_changed_point(robot, light, planning):
+    """The knot evaluates q(delta) and the limits once per point: never stale when x or u changes, even in place.
+
+    On the arms-locked model and on the whole Krang (its derivatives written by the compiled edge).
+    """
+    if planning == "full":
+        light = robot  # the plan made on the robot itself
     mpc = _short(robot, light)
     knot = mpc.problem.runningModels[0].differential
     data = knot.createData()
@@ -134,8 +140,7 @@ def test_knot_equals_a_plain_evaluation_and_follows_a_changed_point(robot, light
     n = 2 * light.n_speeds
     x = 0.02 * rng.standard_normal(n)
     tau = mpc.equilibrium.torques + rng.standard_normal(light.n_torques)
-    beyond = np.r_[0, 0, 0.05, -0.2, 0.9, rng.standard_normal(5)]  # joints past their margins
-    assert beyond.size == n
+    beyond = np.r_[0, 0, 0.05, -0.2, 0.9, rng.standard_normal(n - 5)]  # joints past their margins
     knot.calc(data, x, tau)
     knot.calcDiff(data, x, tau)
     _assert_outputs(_knot_outputs(data), _plain_knot(mpc, light, x, tau))
