@@ -29,7 +29,8 @@ class Edge:
             ``(speed_model, speed_data, q_speed (speed model nq,), gravity_linear (3,), data)``.
         factory: ``() -> that tuple``, for a thread's first call (it also sets ``local.edge``).
         model: the full Pinocchio model.
-        functions: ``(aba, crba, nonLinearEffects, computeGeneralizedGravity, computeFrameJacobian)``.
+        functions: ``(aba, crba, nonLinearEffects, computeGeneralizedGravity, computeFrameJacobian,
+            computeABADerivatives)``.
         convention: ``pinocchio.Convention.WORLD``, passed to ``aba`` and ``crba``.
         tree_q: indices of ``q`` copied into ``q_speed[2:]``.
         input_matrix: ``B``, ``(n_speeds, n_torques)``.
@@ -49,7 +50,7 @@ class Edge:
         local: object = ...,
         factory: Callable[[], tuple[object, ...]] = ...,
         model: object = ...,
-        functions: tuple[object, object, object, object, object] = ...,
+        functions: tuple[object, object, object, object, object, object] = ...,
         convention: object = ...,
         tree_q: np.ndarray = ...,
         input_matrix: np.ndarray = ...,
@@ -64,6 +65,18 @@ class Edge:
         """``udot = aba(speed model, q_speed, u, F)`` for generalized forces ``F`` ``(n_speeds,)``.
 
         The core's call: only the layout is tested (type, dtype, shape, contiguity), not the values.
+        """
+
+    def state_derivatives_into(
+        self, q: object, u: object, generalized_forces: object, f_x: object, f_tau: object
+    ) -> bool | None:
+        """The core's ``_aba_derivatives_into`` written into ``f_x`` ``(n_speeds, 2 n_speeds)``, and ``A^{-1} B``.
+
+        ``f_x[:, 2:n_speeds]``: ``d udot / d delta`` of the tree joints; ``f_x[:, n_speeds:]``:
+        ``d udot / d u`` with the turning term; ``f_x``'s first two columns are not written.
+        The core's call: only the layout is tested (``q``, ``u``, ``generalized_forces`` as in
+        :meth:`accelerations`; ``f_x``, ``f_tau`` writeable aligned float64 of their shapes, any
+        strides).  True once written; None (nothing written) for arguments it does not take.
         """
 
     def mass_matrix(self, q: object) -> np.ndarray | None:
