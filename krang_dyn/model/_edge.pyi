@@ -70,10 +70,11 @@ class Edge:
     def state_derivatives_into(
         self, q: object, u: object, generalized_forces: object, f_x: object, f_tau: object
     ) -> bool | None:
-        """The core's ``_aba_derivatives_into`` written into ``f_x`` ``(n_speeds, 2 n_speeds)``, and ``A^{-1} B``.
+        """The core's ``_aba_derivatives_into`` written into ``f_x`` ``(n_speeds, 2 n_speeds)`` and ``f_tau``.
 
         ``f_x[:, 2:n_speeds]``: ``d udot / d delta`` of the tree joints; ``f_x[:, n_speeds:]``:
-        ``d udot / d u`` with the turning term; ``f_x``'s first two columns are not written.
+        ``d udot / d u`` with the turning term; ``f_x``'s first two columns are not written;
+        ``f_tau = A^{-1} B`` ``(n_speeds, n_torques)``.
         The core's call: only the layout is tested (``q``, ``u``, ``generalized_forces`` as in
         :meth:`accelerations`; ``f_x``, ``f_tau`` writeable aligned float64 of their shapes, any
         strides).  True once written; None (nothing written) for arguments it does not take.
