@@ -90,7 +90,9 @@ class RollingDynamics:
         """
         if self._speed_path is not None:
             speed_core, B = self._speed_path
-            return speed_core.forward_dynamics(q, u, B.dot(tau))  # dot: matmul's numbers, sooner
+            # the compiled edge forms B tau (summed in its own order: the same numbers to round-off)
+            udot = speed_core.edge.forward_dynamics(q, u, tau)
+            return udot if udot is not None else speed_core.forward_dynamics(q, u, B.dot(tau))
         core = self.robot.core
         return core.forward_dynamics(q, u, core.input_matrix(q) @ tau)
 
