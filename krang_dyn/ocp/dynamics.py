@@ -79,7 +79,7 @@ class RollingDynamics:
 
     def move(self, q: np.ndarray, delta: np.ndarray) -> np.ndarray:
         """``q(delta)``, the chart: ``on_ground(q (+) S(q) delta)``, shape ``(nq,)``."""
-        moved = pin.integrate(self.model, q, self.speed_map(q) @ delta)
+        moved = pin.integrate(self.model, q, self.speed_map(q).dot(delta))  # dot: matmul's numbers, sooner
         return moved if self.constant_speed_map else self.robot.core.on_ground(moved)
 
     def forward(self, q: np.ndarray, u: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -88,10 +88,12 @@ class RollingDynamics:
         Raises:
             RollingContactError: (general path) ideal rolling has no finite-force solution.
         """
-        core = self.robot.core
         if self._speed_path is not None:
             speed_core, B = self._speed_path
-            return speed_core.forward_dynamics(q, u, B @ tau)
+            # the compiled edge forms B tau (summed in its own order: the same numbers to round-off)
+            udot = speed_core.edge.forward_dynamics(q, u, tau)
+            return udot if udot is not None else speed_core.forward_dynamics(q, u, B.dot(tau))
+        core = self.robot.core
         return core.forward_dynamics(q, u, core.input_matrix(q) @ tau)
 
     def derivatives(
@@ -125,6 +127,22 @@ class RollingDynamics:
             return f_x, a_inverse.dot(B)
         _, d_ddelta, d_du, d_dtau = self.derivatives(q, u, tau)
         return np.hstack((d_ddelta, d_du)), d_dtau
+
+    def state_derivatives_into(
+        self, q: np.ndarray, u: np.ndarray, tau: np.ndarray, f_x: np.ndarray, f_tau: np.ndarray
+    ) -> None:
+        """:meth:`state_derivatives` written into ``f_x`` ``(n, 2 n)`` and ``f_tau`` ``(n, n_torques)``.
+
+        For a knot's ``Fx`` and ``Fu``, without the intermediate arrays.  On the quasi-velocity
+        path the first two columns of ``f_x`` (the chart's forward and heading entries, on which
+        the dynamics do not depend: zero) are not written, so ``f_x`` must hold zeros there (a
+        knot's data, zero when made and written only here).
+        """
+        if self._speed_path is not None:
+            speed_core, B = self._speed_path
+            speed_core.forward_dynamics_state_derivatives_into(q, u, B.dot(tau), f_x, f_tau)
+            return
+        f_x[:], f_tau[:] = self.state_derivatives(q, u, tau)
 
     def contact_force_map(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The ground forces as ``D_udot udot + D_tau tau + d``, rows wheel-major (forward, lateral, normal)."""
