@@ -398,7 +398,8 @@ def test_fixed_base_matches_crocoddyls_free_forward_dynamics(krang_robot):
 
 
 def test_fixed_base_derivatives_match_differences(krang_robot):
-    """The same model held to differences of its calc (runs whatever crocoddyl's binary does)."""
+    """The same model held to differences of its calc and to Pinocchio's ABA and its derivatives,
+    what Crocoddyl's free forward dynamics computes (runs whatever Crocoddyl's binary does)."""
     arm = krang_arm(krang_robot)
     ours, _ = fixed_base_pair(arm)
     rng = np.random.default_rng(9)
@@ -406,8 +407,16 @@ def test_fixed_base_derivatives_match_differences(krang_robot):
     errors = check_against_differences(ours, x, rng.standard_normal(arm.nv))
     assert max(errors.values()) < 1e-6, errors
     data = ours.createData()
-    ours.calc(data, x, np.zeros(arm.nv))
-    np.testing.assert_allclose(data.xout, pin.aba(arm, arm.createData(), x[: arm.nq], x[arm.nq :], np.zeros(arm.nv)))
+    tau = rng.standard_normal(arm.nv)
+    ours.calc(data, x, tau)
+    ours.calcDiff(data, x, tau)
+    # what Crocoddyl's free forward dynamics computes, from Pinocchio (its own binary may disagree with pin's)
+    q, v = x[: arm.nq], x[arm.nq :]
+    reference = arm.createData()
+    np.testing.assert_allclose(data.xout, pin.aba(arm, reference, q, v, tau), atol=1e-12)
+    da_dq, da_dv, M_inv = pin.computeABADerivatives(arm, reference, q, v, tau)
+    np.testing.assert_allclose(data.Fx, np.hstack((da_dq, da_dv)), atol=1e-9)
+    np.testing.assert_allclose(data.Fu, np.triu(M_inv) + np.triu(M_inv, 1).T, atol=1e-9)
 
 
 # -- bad input -------------------------------------------------------------------------------
