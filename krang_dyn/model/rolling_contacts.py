@@ -646,6 +646,8 @@ class RollingContactsCore(StateLoops):
         q = q.copy() if drift <= GROUND_TOLERANCE else self.on_ground(q)
         admissible = self.admissible_speeds(q, u)
         change = u - admissible
+        if not change.any():  # nothing set aside carries force: A is not needed
+            return q, admissible, drift
         position = self._position(q)
         # the least kinetic-energy change: the energy it takes is that of the change itself
         taken = 0.5 * float(change.dot(self._masses(position)[1].dot(change)))
