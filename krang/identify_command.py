@@ -12,6 +12,9 @@ import krang_dyn
 from krang.arguments import add_robot_options
 from krang_dyn.identification import Filter, ZeroOrderHold, identify, read_log
 
+WINDOW, ORDER = 21, 4
+"""The Savitzky-Golay filter's window [samples] and degree unless given."""
+
 
 def command(args: argparse.Namespace) -> int:
     """Run the command (see :func:`add_parser`); returns the exit status."""
@@ -27,11 +30,16 @@ def command(args: argparse.Namespace) -> int:
             root=args.root,
             motor_mount_joint=args.motor_mount,
         )
+    for option, value in (("--window", args.window), ("--order", args.order)):
+        if value is not None and not args.savgol:
+            raise krang_dyn.InvalidInputError(option, "--savgol with it (a Savitzky-Golay option)", str(value))
+    window = WINDOW if args.window is None else args.window
+    order = ORDER if args.order is None else args.order
     log = read_log(robot, args.log)
     n = len(log)
     held = int(round(n * args.held_out))
     train, test = log.select(slice(0, n - held)), log.select(slice(n - held, n))
-    differentiation = Filter(args.window, args.order) if args.savgol else ZeroOrderHold()
+    differentiation = Filter(window, order) if args.savgol else ZeroOrderHold()
     estimate = identify(robot, train, filter=differentiation, stride=args.stride)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
@@ -39,7 +47,7 @@ def command(args: argparse.Namespace) -> int:
     estimate.to_urdf(out / "identified.urdf")
     lines = [estimate.base.explain(), "", "friction:"]
     lines += [f"  {name}: {value:.6g}" for name, value in zip(estimate.friction_names, estimate.friction, strict=True)]
-    if held >= (args.window if args.savgol else 2):
+    if held >= (window if args.savgol else 2):
         comparison = estimate.compare(test)
         lines += ["", "held-out torque residual RMS [N m]:"]
         lines += [
@@ -96,8 +104,10 @@ def add_parser(commands: argparse._SubParsersAction, number) -> argparse.Argumen
         help="accelerations by a Savitzky-Golay filter (torques sampled from a continuous signal); default: "
         "the torques held from each sample to the next, one equation per interval",
     )
-    parser.add_argument("--window", type=int, default=21, help="Savitzky-Golay window [samples], odd (default 21)")
-    parser.add_argument("--order", type=int, default=4, help="Savitzky-Golay degree (default 4)")
+    parser.add_argument(
+        "--window", type=int, help=f"Savitzky-Golay window [samples], odd (with --savgol; default {WINDOW})"
+    )
+    parser.add_argument("--order", type=int, help=f"Savitzky-Golay degree (with --savgol; default {ORDER})")
     parser.add_argument("--stride", type=int, default=5, help="use every n-th sample (default 5)")
     parser.add_argument(
         "--held-out", type=number(0.0, 0.9), default=0.2, help="fraction of the log at its end kept for checking"

@@ -27,10 +27,6 @@ def test_identify_writes_parameters_urdf_and_plots(tmp_path, capsys):
             str(tmp_path / "out"),
             "--stride",
             "1",
-            "--window",
-            "5",
-            "--order",
-            "2",
         ]
     )
     assert status == 0
@@ -48,3 +44,11 @@ def test_identify_writes_parameters_urdf_and_plots(tmp_path, capsys):
 def test_identify_refuses_a_missing_log(tmp_path, capsys):
     assert main(["identify", str(tmp_path / "nothing.npz"), "--output", str(tmp_path / "out")]) == 2
     assert "log" in capsys.readouterr().err
+
+
+def test_identify_refuses_filter_options_without_the_filter(tmp_path, capsys):
+    """``--window`` and ``--order`` shape the Savitzky-Golay filter only: alone they are refused, by name."""
+    for option in ("--window", "--order"):
+        assert main(["identify", str(tmp_path / "log.npz"), option, "11", "--output", str(tmp_path / "out")]) == 2
+        err = capsys.readouterr().err
+        assert option in err and "--savgol" in err
