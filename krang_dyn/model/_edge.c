@@ -10,6 +10,10 @@
  * the core's (built without fused multiply-adds, see setup.py; B tau is summed
  * in its own order, so forward dynamics agree to round-off).
  *
+ * The simulator's plain RK4 step (rk4_step) runs here too: its stages' arithmetic, which in Python cost
+ * as much as their Pinocchio calls, around the same calls (the core's aba, Pinocchio's integrate and
+ * dDifference, given in its context).
+ *
  * An Edge only accepts: every method returns None unless each argument is an
  * exact numpy.ndarray of float64 in native byte order, C-contiguous, of the
  * expected shape, finite and within krang_dyn.checks.MAGNITUDE_LIMIT, and (q) with every (cos, sin) pair of unit norm
@@ -236,6 +240,188 @@ static PyObject *Edge_accelerations(Edge *self, PyObject *const *args, Py_ssize_
         Py_RETURN_NONE;
     PyObject *extra[] = {u, forces, self->convention};
     return on_speed_model(self, FN_ABA, q, u, extra, 3);
+}
+
+/* ---- the simulator's plain RK4 step ----------------------------------------------- */
+
+enum { RK_MODEL, RK_ROOT, RK_INTEGRATE, RK_D_DIFFERENCE, RK_ARG1, RK_S, RK_ROOT_NQ, RK_ROOT_NV, RK_SIZE };
+
+/* A fresh (size,) float64 array holding a + c b (b NULL: a alone). */
+static PyObject *combination(const double *a, double c, const double *b, npy_intp size)
+{
+    PyObject *out = PyArray_SimpleNew(1, &size, NPY_DOUBLE);
+    if (out == NULL)
+        return NULL;
+    double *x = (double *)PyArray_DATA((PyArrayObject *)out);
+    for (npy_intp i = 0; i < size; ++i)
+        x[i] = b == NULL ? a[i] : a[i] + c * b[i];
+    return out;
+}
+
+/* A fresh (size,) float64 array holding c a. */
+static PyObject *scaled(double c, const double *a, npy_intp size)
+{
+    PyObject *out = PyArray_SimpleNew(1, &size, NPY_DOUBLE);
+    if (out == NULL)
+        return NULL;
+    double *x = (double *)PyArray_DATA((PyArrayObject *)out);
+    for (npy_intp i = 0; i < size; ++i)
+        x[i] = c * a[i];
+    return out;
+}
+
+/* integrate(model, q, dq) of the context: a fresh configuration, or NULL (an error set). */
+static PyObject *integrate(PyObject *context, PyObject *q, PyObject *dq, npy_intp nq)
+{
+    PyObject *args[] = {PyTuple_GET_ITEM(context, RK_MODEL), q, dq};
+    PyObject *result = call(PyTuple_GET_ITEM(context, RK_INTEGRATE), args, 3);
+    if (result != NULL && !is_layout(result, nq)) {
+        Py_DECREF(result);
+        PyErr_SetString(PyExc_TypeError, "_edge.rk4_step: integrate must return a float64 (nq,) array");
+        return NULL;
+    }
+    return result;
+}
+
+/* x = S u, then its root block through dDifference(root, base, q[:root_nq], ARG1): the chart velocity at q. */
+static int chart_velocity(PyObject *context, PyObject *base, PyObject *q, const double *u, double *x, npy_intp nv,
+                          npy_intp n, npy_intp root_nq, npy_intp root_nv)
+{
+    PyArrayObject *S = (PyArrayObject *)PyTuple_GET_ITEM(context, RK_S);
+    const double *s = (const double *)PyArray_DATA(S);
+    for (npy_intp i = 0; i < nv; ++i) {
+        double sum = 0.0;
+        for (npy_intp j = 0; j < n; ++j)
+            sum += s[i * n + j] * u[j];
+        x[i] = sum;
+    }
+    PyObject *q_root = combination((const double *)PyArray_DATA((PyArrayObject *)q), 0.0, NULL, root_nq);
+    if (q_root == NULL)
+        return -1;
+    PyObject *args[] = {PyTuple_GET_ITEM(context, RK_ROOT), base, q_root, PyTuple_GET_ITEM(context, RK_ARG1)};
+    PyObject *J = call(PyTuple_GET_ITEM(context, RK_D_DIFFERENCE), args, 4);
+    Py_DECREF(q_root);
+    if (J == NULL)
+        return -1;
+    PyArrayObject *block = (PyArrayObject *)J;
+    if (!PyArray_Check(J) || PyArray_TYPE(block) != NPY_DOUBLE || PyArray_NDIM(block) != 2
+        || PyArray_DIM(block, 0) != root_nv || PyArray_DIM(block, 1) != root_nv) {
+        Py_DECREF(J);
+        PyErr_SetString(PyExc_TypeError, "_edge.rk4_step: dDifference must return a float64 (root nv, root nv) array");
+        return -1;
+    }
+    double head[6];  /* the root's block: at most a free flyer's six */
+    for (npy_intp i = 0; i < root_nv; ++i) {
+        double sum = 0.0;
+        for (npy_intp j = 0; j < root_nv; ++j)
+            sum += *(const double *)PyArray_GETPTR2(block, i, j) * x[j];
+        head[i] = sum;
+    }
+    memcpy(x, head, root_nv * sizeof(double));
+    Py_DECREF(J);
+    return 0;
+}
+
+static PyObject *Edge_rk4_step(Edge *self, PyObject *const *args, Py_ssize_t n)
+{
+    if (self->ready < EVALUATION)
+        Py_RETURN_NONE;
+    if (n != 7) {
+        PyErr_SetString(PyExc_TypeError, "rk4_step(q, u, forces, dt, k1, v1, context)");
+        return NULL;
+    }
+    PyObject *q = args[0], *u = args[1], *forces = args[2], *k1 = args[4], *v1 = args[5], *context = args[6];
+    npy_intp nq = self->nq, nv = self->nv, n_speeds = self->n_speeds;
+    double dt = PyFloat_AsDouble(args[3]);
+    if (dt == -1.0 && PyErr_Occurred())
+        return NULL;
+    if (!PyTuple_CheckExact(context) || PyTuple_GET_SIZE(context) != RK_SIZE)
+        Py_RETURN_NONE;
+    npy_intp root_nq = PyLong_AsSsize_t(PyTuple_GET_ITEM(context, RK_ROOT_NQ));
+    npy_intp root_nv = PyLong_AsSsize_t(PyTuple_GET_ITEM(context, RK_ROOT_NV));
+    if (PyErr_Occurred())
+        return NULL;
+    PyArrayObject *S = (PyArrayObject *)PyTuple_GET_ITEM(context, RK_S);
+    if (!is_layout(q, nq) || !is_layout(u, n_speeds) || !is_layout(forces, n_speeds) || !is_layout(k1, n_speeds)
+        || !is_layout(v1, nv) || root_nq < 1 || root_nq > nq || root_nv < 1 || root_nv > 6 || root_nv > nv
+        || Py_TYPE(S) != &PyArray_Type || PyArray_TYPE(S) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(S)
+        || PyArray_NDIM(S) != 2 || PyArray_DIM(S, 0) != nv || PyArray_DIM(S, 1) != n_speeds
+        || !PyArray_IS_C_CONTIGUOUS(S) || !PyArray_ISALIGNED(S))
+        Py_RETURN_NONE;
+
+    const double *q0 = (const double *)PyArray_DATA((PyArrayObject *)q);
+    const double *u0 = (const double *)PyArray_DATA((PyArrayObject *)u);
+    const double *f = (const double *)PyArray_DATA((PyArrayObject *)forces);
+    double *chart = PyMem_Malloc(4 * nv * sizeof(double) + 3 * n_speeds * sizeof(double) + 1);
+    if (chart == NULL)
+        return PyErr_NoMemory();
+    double *K[4] = {(double *)PyArray_DATA((PyArrayObject *)k1), chart + 4 * nv, chart + 4 * nv + n_speeds,
+                    chart + 4 * nv + 2 * n_speeds};
+    memcpy(chart, PyArray_DATA((PyArrayObject *)v1), nv * sizeof(double));  /* v itself at the chart's centre */
+    PyObject *base = combination(q0, 0.0, NULL, root_nq), *result = NULL;
+    if (base == NULL)
+        goto done;
+    const double c[3] = {0.5 * dt, 0.5 * dt, dt};  /* u_{k+1} = u + c_k k_k, q_{k+1} = q (+) c_k x_k */
+    for (int k = 0; k < 3; ++k) {
+        PyObject *u_next = combination(u0, c[k], K[k], n_speeds);
+        PyObject *step = u_next ? scaled(c[k], chart + k * nv, nv) : NULL;  /* c_k x_k */
+        PyObject *q_next = step ? integrate(context, q, step, nq) : NULL;
+        Py_XDECREF(step);
+        PyObject *udot = NULL;
+        if (q_next != NULL) {
+            PyObject *extra[] = {u_next, forces, self->convention};
+            udot = on_speed_model(self, FN_ABA, q_next, u_next, extra, 3);
+            if (udot != NULL && !is_layout(udot, n_speeds)) {  /* None: the factory re-initialized the edge */
+                Py_DECREF(udot);
+                udot = NULL;
+                PyErr_SetString(PyExc_RuntimeError, "_edge.rk4_step: the edge changed during the step");
+            }
+        }
+        int failed = udot == NULL;
+        if (!failed) {
+            memcpy(K[k + 1], PyArray_DATA((PyArrayObject *)udot), n_speeds * sizeof(double));
+            failed = chart_velocity(context, base, q_next, (const double *)PyArray_DATA((PyArrayObject *)u_next),
+                                    chart + (k + 1) * nv, nv, n_speeds, root_nq, root_nv) < 0;
+        }
+        Py_XDECREF(udot);
+        Py_XDECREF(q_next);
+        Py_XDECREF(u_next);
+        if (failed)
+            goto done;
+    }
+    {
+        const double sixth = dt / 6.0, w[4] = {sixth, 2.0 * sixth, 2.0 * sixth, sixth};
+        npy_intp nv_ = nv;
+        PyObject *dq = PyArray_SimpleNew(1, &nv_, NPY_DOUBLE);
+        PyObject *u_end = dq ? PyArray_SimpleNew(1, &n_speeds, NPY_DOUBLE) : NULL;
+        if (u_end == NULL) {
+            Py_XDECREF(dq);
+            goto done;
+        }
+        double *x = (double *)PyArray_DATA((PyArrayObject *)dq), *v = (double *)PyArray_DATA((PyArrayObject *)u_end);
+        for (npy_intp i = 0; i < nv; ++i)
+            x[i] = w[0] * chart[i] + w[1] * chart[nv + i] + w[2] * chart[2 * nv + i] + w[3] * chart[3 * nv + i];
+        double a[3] = {0.0, 0.0, 0.0}, p1 = 0.0;  /* the stage powers u_k . F, with u_{k+1} = u + c_k k_k */
+        for (npy_intp i = 0; i < n_speeds; ++i) {
+            v[i] = u0[i] + (w[0] * K[0][i] + w[1] * K[1][i] + w[2] * K[2][i] + w[3] * K[3][i]);
+            p1 += u0[i] * f[i];
+            for (int k = 0; k < 3; ++k)
+                a[k] += K[k][i] * f[i];
+        }
+        double half = 0.5 * dt;
+        double work = sixth * (p1 + 2.0 * (p1 + half * a[0]) + 2.0 * (p1 + half * a[1]) + (p1 + dt * a[2]));
+        PyObject *q_end = integrate(context, q, dq, nq);
+        Py_DECREF(dq);
+        if (q_end == NULL) {
+            Py_DECREF(u_end);
+            goto done;
+        }
+        result = Py_BuildValue("(NNd)", q_end, u_end, work);
+    }
+done:
+    Py_XDECREF(base);
+    PyMem_Free(chart);
+    return result;
 }
 
 /* A 2-D native float64 ndarray of shape (rows, cols), aligned, any strides (read through PyArray_GETPTR2);
@@ -669,6 +855,8 @@ static PyMethodDef Edge_methods[] = {
      "accelerations(q, u, generalized_forces) -> udot (n_speeds,) or None"},
     {"state_derivatives_into", (PyCFunction)(void (*)(void))Edge_state_derivatives_into, METH_FASTCALL,
      "state_derivatives_into(q, u, generalized_forces, f_x, f_tau) -> True, or None (nothing written)"},
+    {"rk4_step", (PyCFunction)(void (*)(void))Edge_rk4_step, METH_FASTCALL,
+     "rk4_step(q, u, forces, dt, k1, v1, context) -> (q_next, u_next, actuator work) or None"},
     {"mass_matrix", (PyCFunction)Edge_mass_matrix, METH_O, "mass_matrix(q) -> A (n_speeds, n_speeds) or None"},
     {"gravity", (PyCFunction)Edge_gravity, METH_O, "gravity(q) -> Q (n_speeds,) or None"},
     {"nonlinear_effects", (PyCFunction)(void (*)(void))Edge_nonlinear_effects, METH_FASTCALL,

@@ -67,6 +67,23 @@ class Edge:
         The core's call: only the layout is tested (type, dtype, shape, contiguity), not the values.
         """
 
+    def rk4_step(
+        self, q: object, u: object, forces: object, dt: float, k1: object, v1: object, context: object
+    ) -> tuple[np.ndarray, np.ndarray, float] | None:
+        """One RK4 step of the simulator's plain path (:func:`krang_dyn.sim.integrators.plain_rk4_step`).
+
+        From ``(q, u)`` under the held generalized forces ``forces`` ``(n_speeds,)`` with the first
+        stage's ``k1 = udot`` ``(n_speeds,)`` and ``v1 = S u`` ``(nv,)``: the stages'
+        accelerations by the core's call (:meth:`accelerations`), their chart velocities
+        ``S u_k`` with the root block through ``dDifference(root, q[:root_nq], q_k[:root_nq], ARG1)``,
+        and ``q (+) dt/6 (x1 + 2 x2 + 2 x3 + x4)``, ``u + dt/6 (k1 + 2 k2 + 2 k3 + k4)``.
+
+        ``context``: ``(model, root, integrate, dDifference, ARG1, S (nv, n_speeds) C-contiguous,
+        root_nq, root_nv)``, Pinocchio's functions and the root joint's model.  Returns
+        ``(q_next, u_next, actuator work [J])``; None for arrays it does not take (only the layout is
+        tested: the caller vouches for the values).
+        """
+
     def state_derivatives_into(
         self, q: object, u: object, generalized_forces: object, f_x: object, f_tau: object
     ) -> bool | None:

@@ -797,6 +797,12 @@ class RefusingEdge:
         """Refuse: None."""
         return None
 
+    def rk4_step(
+        self, q: object, u: object, forces: object, dt: float, k1: object, v1: object, context: object
+    ) -> None:
+        """Refuse: None."""
+        return None
+
     def state_derivatives_into(
         self, q: object, u: object, generalized_forces: object, f_x: object, f_tau: object
     ) -> None:

@@ -163,6 +163,17 @@ class Dynamics:
         self.plain = self._constant_plain
         """A constant ``S`` and no wrench at any stage: :func:`plain_rk4_step` steps it."""
         self.chart = np.empty((4, self.model.nv))  # plain_rk4_step's four chart velocities
+        # what the compiled edge's rk4_step calls and reads (_edge.pyi)
+        self.rk4_context = (
+            self.model,
+            self.root,
+            pin.integrate,
+            pin.dDifference,
+            pin.ARG1,
+            np.ascontiguousarray(self._S),
+            self.root_nq,
+            self.root_nv,
+        )
 
     def set_torques(self, tau: np.ndarray) -> None:
         """Hold ``tau`` (shape ``(n_torques,)``, checked by the caller) until the next call."""
@@ -343,6 +354,9 @@ def plain_rk4_step(
         ``(q_next, u_next, actuator work [J])`` (nothing to constrain on a two-wheeled base).
     """
     model, root, forces = dynamics.model, dynamics.root, dynamics.input_forces
+    stepped = dynamics.core.edge.rk4_step(q, u, forces, dt, first.udot, first.velocity, dynamics.rk4_context)
+    if stepped is not None:  # the same stages and sums in C (the quasi-velocity path's compiled edge)
+        return stepped
     integrate, forward, S, X = pin.integrate, dynamics.core.forward_dynamics, dynamics._S, dynamics.chart
     nq, nv = dynamics.root_nq, dynamics.root_nv
     base = q[:nq]

@@ -561,3 +561,57 @@ def test_state_derivatives_into_refuses_what_it_cannot_write_and_writes_nothing(
     q_good, u_good = random_state(robot, rng)
     assert robot._edge.state_derivatives_into(q_good, u_good, rng.normal(size=n), good_x, good_tau) is True
     assert good_x.any() and good_tau.any()
+
+
+# -- the simulator's RK4 step ----------------------------------------------------------------
+
+
+def _rk4_dynamics(robot, rng):
+    """A plain simulation's dynamics at a random state under random held torques, and its first stage."""
+    from krang_dyn.sim.integrators import Dynamics
+
+    dynamics = Dynamics(robot)
+    q, u = random_state(robot, rng, 0.5)
+    dynamics.set_torques(rng.uniform(-5, 5, robot.n_torques))
+    return dynamics, q, u, dynamics(0.0, q, u)
+
+
+def test_the_rk4_step_in_c_is_the_python_steps(robot):
+    """At random states the compiled step gives the Python step's q, u and work to 1e-12 (round-off:
+    its sums run in their own order); the Python step is what the stepping tests hold to a plain loop."""
+    from krang_dyn.sim.integrators import plain_rk4_step
+
+    rng = np.random.default_rng(41)
+    for dt in (1e-3, 2e-3):
+        dynamics, q, u, first = _rk4_dynamics(robot, rng)
+        compiled = dynamics.core.edge.rk4_step(
+            q, u, dynamics.input_forces, dt, first.udot, first.velocity, dynamics.rk4_context
+        )
+        assert compiled is not None
+        context, dynamics.rk4_context = dynamics.rk4_context, ()  # refused: the Python step
+        python = plain_rk4_step(dynamics, q, u, dt, first)
+        dynamics.rk4_context = context
+        np.testing.assert_allclose(compiled[0], python[0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(compiled[1], python[1], rtol=0, atol=1e-12 * max(1.0, np.abs(python[1]).max()))
+        assert compiled[2] == pytest.approx(python[2], rel=1e-12, abs=1e-15)
+        # negative control: a chart factor left out (second order on the manifold) is told apart
+        flat = (*context[:3], lambda root, a, b, arg: np.eye(root.nv), *context[4:])
+        spoilt = dynamics.core.edge.rk4_step(q, u, dynamics.input_forces, dt, first.udot, first.velocity, flat)
+        assert np.abs(spoilt[0] - python[0]).max() > 1e-12
+
+
+def test_the_rk4_step_refuses_what_it_cannot_read(robot):
+    """A context of the wrong size or a strided array: None (the Python step runs), nothing raised."""
+    rng = np.random.default_rng(42)
+    dynamics, q, u, first = _rk4_dynamics(robot, rng)
+    edge, forces, context = dynamics.core.edge, dynamics.input_forces, dynamics.rk4_context
+    assert edge.rk4_step(q, u, forces, 1e-3, first.udot, first.velocity, context[:-1]) is None
+    strided = np.repeat(q, 2)[::2]
+    assert edge.rk4_step(strided, u, forces, 1e-3, first.udot, first.velocity, context) is None
+    S_strided = np.asfortranarray(context[5])
+    bad = (*context[:5], S_strided, *context[6:])
+    assert edge.rk4_step(q, u, forces, 1e-3, first.udot, first.velocity, bad) is None
+    assert edge.rk4_step(q, u[:-1], forces, 1e-3, first.udot, first.velocity, context) is None
+    from krang_dyn.model.core import RefusingEdge
+
+    assert RefusingEdge().rk4_step(q, u, forces, 1e-3, first.udot, first.velocity, context) is None
