@@ -16,15 +16,20 @@ tracks the joints while the robot's balance controller holds the pitch.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.optimize
 
+from krang_dyn import checks
+from krang_dyn.analysis.equilibrium import Equilibrium, pitch_name
+from krang_dyn.analysis.linearization import position_map
 from krang_dyn.control.balance import BalanceController, Reference
-from krang_dyn.errors import InvalidInputError
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.identification.base_parameters import BaseParameters, base_parameters
+from krang_dyn.model.planar import wrap_angle
 from krang_dyn.model.robot import WheeledRobot
 
 
@@ -197,22 +202,52 @@ def condition_number(
     return float(s[0] / max(s[-1], 1e-300))
 
 
-class ExcitationController:
-    """The robot's balance controller with the joints tracking an excitation trajectory.
+BANDWIDTH = 20.0
+"""Natural frequency [rad/s] of a rigid chassis's joint and base loops (critically damped)."""
 
-    Wheel torques: :class:`~krang_dyn.control.balance.BalanceController`'s LQR at the
-    trajectory's centre pose (it holds the pitch); joint torques: its gravity compensation
-    and PD, with the target and rate of the trajectory at ``t``:
-    ``tau_j = Q_j(q) + k_p (q_ref(t) - q_j) + k_d (qdot_ref(t) - u_j)``.
+
+class ExcitationController:
+    r"""The joints tracking an excitation trajectory; the base balancing (a passive pitch) or driven (a rigid chassis).
+
+    The base's excitation: a heading oscillation ``turn sin(2 pi t / turn_period)`` and a
+    forward one ``drive sin(2 pi t / drive_period)`` along the starting heading, both ramped in as
+    the joints (:meth:`FourierTrajectory._ramp`), so that the rotation about the vertical and the
+    travel are excited too.
+
+    * A balancing robot (``robot.layout.pitch``): wheel torques from
+      :class:`~krang_dyn.control.balance.BalanceController`'s LQR at the trajectory's centre
+      pose (it holds the pitch and tracks the base's oscillations); joint torques: its gravity
+      compensation and PD, with the target and rate of the trajectory at ``t``:
+      ``tau_j = Q_j(q) + k_p (q_ref(t) - q_j) + k_d (qdot_ref(t) - u_j)``.
+    * A rigid chassis (no pitch: TIAGo, Stretch; every speed actuated): a computed torque on the
+      robot's model, the torques of :meth:`~krang_dyn.model.robot.WheeledRobot.inverse_dynamics` at
+      the accelerations :math:`\ddot r - \omega^2 e - 2 \omega \dot e` of the base (:math:`e` the
+      distance to the target point along the heading and the heading error, :math:`\dot e` their
+      rates' errors, :math:`\ddot r` the oscillations' accelerations) and
+      :math:`\ddot q_{ref} + \omega^2 (q_{ref} - q) + 2 \omega (\dot q_{ref} - \dot q)` of the
+      joints: every error a critically damped second-order system of natural frequency
+      :math:`\omega` = :data:`BANDWIDTH` on the model.  The model's inertia couples the loops: a
+      joint-space PD with gravity compensation alone leaves TIAGo's wrist, whose own inertia is
+      tiny, errors larger than its excursion as the base and the arm accelerate.
 
     Args:
-        robot: the robot (a balancing one for the LQR; on a robot without a pitch, ``BalanceController`` refuses).
+        robot: the robot, balancing or on a rigid chassis (a free heading either way).
         trajectory: a :class:`FourierTrajectory` of ``robot.layout.joints``.
         period: the control period [s].
-        turn: amplitude [rad] of a heading oscillation ``turn sin(2 pi t / turn_period)`` (ramped in
-            as the joints) that the balance controller tracks, so that the rotation about the
-            vertical is excited too; 0 for none.
-        turn_period: its period [s].
+        turn: amplitude [rad] of the heading oscillation; 0 for none.  turn_period: its period [s].
+        drive: amplitude [m] of the forward oscillation; 0 for none.  drive_period: its period [s].
+
+    Attributes:
+        start: the configuration a run starts from, shape ``(model.nq,)``: the balance
+            controller's equilibrium at the centre pose, or the centre pose on the ground.
+        balance: the :class:`~krang_dyn.control.balance.BalanceController`, ``None`` on a rigid chassis.
+
+    Raises:
+        InvalidInputError: ``trajectory`` names other joints than ``robot.layout.joints``; an
+            amplitude or period is not a finite number (a period > 0); the robot has no free
+            heading, or a rigid chassis with a speed no motor drives.
+        InvalidTypeError: ``robot`` or ``trajectory`` of the wrong type; an amplitude or period
+            not a real number.
     """
 
     def __init__(
@@ -222,41 +257,117 @@ class ExcitationController:
         period: float = 2e-3,
         turn: float = 0.0,
         turn_period: float = 5.0,
+        drive: float = 0.0,
+        drive_period: float = 7.0,
     ) -> None:
+        if not isinstance(robot, WheeledRobot):
+            raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
+        if not isinstance(trajectory, FourierTrajectory):
+            raise InvalidTypeError("trajectory", "a FourierTrajectory", type(trajectory).__name__)
         names = tuple(robot.speed_names[k] for k in robot.layout.joints)
         if trajectory.joints != names:
             raise InvalidInputError("trajectory", f"joints {names}", repr(trajectory.joints))
+        if robot.layout.heading is None:
+            raise InvalidInputError("robot", "a free heading (a base on two wheels)", f"{robot.name!r}")
+        turn, drive = checks.real(turn, "turn"), checks.real(drive, "drive")
+        turn_period = checks.positive(turn_period, "turn_period")
+        drive_period = checks.positive(drive_period, "drive_period")
+        self.robot = robot
         self.trajectory = trajectory
-        pose = dict(zip(names, trajectory.center, strict=True))
-        self.balance = BalanceController(robot, pose, period=period)
-        if turn:
-            start = self.balance.equilibrium.coordinates
-            position = tuple(float(start[name]) for name in robot.position_coordinates)
-            heading0 = float(start[robot.heading_coordinate])
-            w = 2 * np.pi / turn_period
-
-            def reference(t: float) -> Reference:
-                s, ds, _ = trajectory._ramp(t)
-                return Reference(
-                    position=position,  # type: ignore[arg-type]
-                    heading=heading0 + turn * s * np.sin(w * t),
-                    heading_rate=turn * (ds * np.sin(w * t) + s * w * np.cos(w * t)),
-                )
-
-            self.balance.reference = reference
-        self.period = period
+        self.period = checks.positive(period, "period")
         self._joints = list(robot.layout.joints)
         self._torques = list(robot.layout.joint_torques)
+        pose = dict(zip(names, trajectory.center, strict=True))
+        self.balance: BalanceController | None = None
+        if robot.layout.pitch is None:
+            self.start = robot.on_ground(robot.configuration(pose))
+            rank = np.linalg.matrix_rank(robot.input_matrix(self.start))
+            if rank < robot.n_speeds:  # the computed torque needs every speed's
+                raise InvalidInputError(
+                    "robot", f"a rigid chassis with every speed actuated ({robot.n_speeds})", f"{rank} actuated"
+                )
+        else:
+            self.balance = BalanceController(robot, pose, period=self.period)
+            self.start = self.balance.equilibrium.q
+        coordinates = robot.coordinates(self.start) if self.balance is None else self.balance.equilibrium.coordinates
+        self._origin = tuple(float(coordinates[name]) for name in robot.position_coordinates)
+        self._heading0 = float(coordinates[robot.heading_coordinate])
+        self._turn = _oscillation(turn, turn_period, trajectory)
+        self._drive = _oscillation(drive, drive_period, trajectory)
+        if self.balance is not None:
+            if turn or drive:
+                self.balance.reference = self._reference
+            return
+        layout = robot.layout
+        self._base = [layout.forward, layout.heading]
+        self._rates = position_map(robot, self.start)[self._base]
 
     @property
-    def equilibrium(self):
-        """The balance controller's equilibrium at the centre pose (its ``q`` starts a run)."""
+    def equilibrium(self) -> Equilibrium:
+        """The balance controller's equilibrium at the centre pose (its ``q`` is :attr:`start`).
+
+        Raises:
+            InvalidInputError: a rigid chassis (no equilibrium to balance at).
+        """
+        if self.balance is None:
+            pitch_name(self.robot)  # raises: a rigid chassis
+        assert self.balance is not None
         return self.balance.equilibrium
+
+    def _target(self, t: float) -> tuple[tuple[float, float], tuple[float, float, float], tuple[float, float, float]]:
+        """The base's target point [m], its (distance, speed, acceleration) and the heading's at ``t`` [s]."""
+        drive, turn = self._drive(t), self._turn(t)
+        x, y = self._origin
+        if drive[0]:
+            x, y = x + drive[0] * math.cos(self._heading0), y + drive[0] * math.sin(self._heading0)
+        return (x, y), drive, (self._heading0 + turn[0], turn[1], turn[2])
+
+    def _reference(self, t: float) -> Reference:
+        """The balance controller's reference at ``t`` [s]: the base's oscillations."""
+        position, drive, heading = self._target(t)
+        return Reference(position=position, heading=heading[0], speed=drive[1], heading_rate=heading[1])
 
     def __call__(self, t: float, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Torques ``(n_torques,)`` [N m] at ``t`` [s], ``q``, ``u``."""
-        tau = self.balance(t, q, u)
-        q_ref, qd_ref, _ = self.trajectory(t)
-        gains = self.balance.gains.joints
-        tau[self._torques] += gains.kp * (q_ref - self.trajectory.center) + gains.kd * qd_ref
-        return tau
+        q_ref, qd_ref, qdd_ref = self.trajectory(t)
+        if self.balance is not None:
+            tau = self.balance(t, q, u)
+            gains = self.balance.gains.joints
+            tau[self._torques] += gains.kp * (q_ref - self.trajectory.center) + gains.kd * qd_ref
+            return tau
+        robot = self.robot
+        q = robot.check_configuration(q)
+        u = checks.vector(u, robot.n_speeds, "u")
+        (x_ref, y_ref), drive, heading_ref = self._target(t)
+        heading = robot.coordinate(q, robot.heading_coordinate)
+        x, y = (robot.coordinate(q, name) for name in robot.position_coordinates)
+        error = np.array(
+            [(x - x_ref) * math.cos(heading) + (y - y_ref) * math.sin(heading), wrap_angle(heading - heading_ref[0])]
+        )
+        rate_error = self._rates @ u - (drive[1], heading_ref[1])
+        angles = np.array([robot.coordinate(q, name) for name in self.trajectory.joints])
+        w = BANDWIDTH
+        udot = np.zeros(robot.n_speeds)
+        udot[self._base] = np.array([drive[2], heading_ref[2]]) - w**2 * error - 2 * w * rate_error
+        udot[self._joints] = qdd_ref + w**2 * (q_ref - angles) + 2 * w * (qd_ref - u[self._joints])
+        return robot.inverse_dynamics(q, u, udot).torques
+
+
+def _oscillation(
+    amplitude: float, period: float, trajectory: FourierTrajectory
+) -> Callable[[float], tuple[float, float, float]]:
+    """``t -> (value, rate, acceleration)`` of ``amplitude s(t) sin(2 pi t / period)``, ``s`` the trajectory's ramp."""
+    w = 2 * np.pi / period
+
+    def at(t: float) -> tuple[float, float, float]:
+        if not amplitude:
+            return 0.0, 0.0, 0.0
+        s, ds, dds = trajectory._ramp(t)
+        sin, cos = np.sin(w * t), np.cos(w * t)
+        return (
+            amplitude * s * sin,
+            amplitude * (ds * sin + s * w * cos),
+            amplitude * (dds * sin + 2 * ds * w * cos - s * w**2 * sin),
+        )
+
+    return at

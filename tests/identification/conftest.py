@@ -1,7 +1,11 @@
-"""Plants whose parameters the estimators are not told: the nominal robot perturbed."""
+"""Plants whose parameters the estimators are not told: the nominal robot perturbed; TIAGo without its hands and head."""
 
 import numpy as np
 import pinocchio as pin
+
+import krang_dyn
+from krang_dyn.identification.excitation import joint_limits
+from tests.third_party import ROBOTS, robot_path
 
 
 def perturbed(robot, rng, payload: bool = True):
@@ -29,3 +33,16 @@ def perturbed(robot, rng, payload: bool = True):
 
 def relative(ours, theirs):
     return float(np.linalg.norm(np.asarray(ours) - theirs) / np.linalg.norm(theirs))
+
+
+def tiago_arm():
+    """TIAGo with its hands and head locked: the base, the torso lift and the arm (10 motors)."""
+    full = krang_dyn.load_robot(robot_path("tiago"), ROBOTS["tiago"].wheel_joints)
+    locked = tuple(name[4:] for name in full.torque_names if name.startswith(("tau_hand", "tau_head")))
+    return krang_dyn.load_robot(robot_path("tiago"), ROBOTS["tiago"].wheel_joints, locked_joints=locked)
+
+
+def mid_pose(robot):
+    """The middle of each joint's range (less the excitation's margin): TIAGo's zero pose is outside its torso's."""
+    low, high, _ = joint_limits(robot, 0.1)
+    return {robot.speed_names[k]: float(c) for k, c in zip(robot.layout.joints, (low + high) / 2, strict=True)}

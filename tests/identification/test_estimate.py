@@ -23,7 +23,7 @@ from krang_dyn.identification import (
     read_log,
 )
 from krang_dyn.identification.base_parameters import random_states
-from tests.identification.conftest import perturbed, relative
+from tests.identification.conftest import mid_pose, perturbed, relative, tiago_arm
 from tests.third_party import ROBOTS, robot_path
 
 
@@ -81,9 +81,7 @@ def test_tiago_arm_held_out_torques_within_twice_the_noise_floor():
     Encoders 1e-4 rad and torques 1 % (of each motor's RMS) on random states; the held-out
     residual per motor against the floor the plant's own parameters leave on the same noisy log.
     """
-    full = krang_dyn.load_robot(robot_path("tiago"), ROBOTS["tiago"].wheel_joints)
-    locked = tuple(name[4:] for name in full.torque_names if name.startswith(("tau_hand", "tau_head")))
-    tiago = krang_dyn.load_robot(robot_path("tiago"), ROBOTS["tiago"].wheel_joints, locked_joints=locked)
+    tiago = tiago_arm()
     plant = perturbed(tiago, np.random.default_rng(0))
     train, held_out = state_log(plant, 300, 1), state_log(plant, 100, 2)
     rng = np.random.default_rng(3)
@@ -252,3 +250,100 @@ def test_a_log_without_torques_and_half_a_friction_model_are_named_errors():
     with pytest.raises(InvalidInputError, match="friction"):
         model_torques(robot, data, FrictionModel(), None)
     assert model_torques(robot, data).shape == (len(data), robot.n_torques)  # the valid neighbour
+
+
+# -- TIAGo, rigid chassis: the wheels drive the base, the joints track the excitation ----------------
+
+
+def excitation_runs(robot, plant, base, seeds, duration, turn=0.3, drive=0.3):
+    """Excitation runs of ``plant`` (a rigid chassis) under the controller designed on ``robot``, one per seed.
+
+    Each as two logs: with the plant's exact accelerations under the held torques, and as the
+    simulator records it (no ``udot``).
+    """
+    exact, recorded = [], []
+    for seed in seeds:
+        trajectory = excitation_trajectory(
+            robot, mid_pose(robot), base=base, harmonics=3, amplitude=0.4, max_speed=1.5, period=10.0, seed=seed
+        )
+        controller = ExcitationController(robot, trajectory, turn=turn, drive=drive)
+        result = simulate(plant, controller.start, duration=duration, controller=controller, progress=False)
+        assert result.ok, result.explain()
+        udot = np.array([plant.forward_dynamics(q, u, tau) for q, u, tau in zip(result.q, result.u, result.tau)])
+        exact.append(Log(result.t, result.q, result.u, result.tau, udot))
+        recorded.append(Log(result.t, result.q, result.u, result.tau))
+    return exact, recorded
+
+
+def test_tiago_noise_free_base_parameters_from_its_excitation():
+    """4 s of the arm-only TIAGo driven forward and turned, the arm on its excitation, the plant's accelerations."""
+    robot = tiago_arm()
+    plant = perturbed(robot, np.random.default_rng(0))
+    base = base_parameters(robot)
+    truth = base.of(plant.dynamic_parameters())
+    (log,), _ = excitation_runs(robot, plant, base, (0,), duration=4.0)
+    estimate = identify(robot, log, base=base, stride=10, friction=None)
+    assert relative(estimate.beta, truth) < 1e-6  # 3.7e-13 measured
+    assert relative(estimate.beta_consistent, truth) < 1e-6
+    assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3  # negative control: nominal is off
+    # negative control: the base held still (the computed torque cancels the arm's reaction), its
+    # chassis's parameters are barely excited and the same test fails (1.6e-4 measured)
+    (still,), _ = excitation_runs(robot, plant, base, (0,), duration=4.0, turn=0.0, drive=0.0)
+    assert relative(identify(robot, still, base=base, stride=10, friction=None).beta, truth) > 1e-6
+
+
+@pytest.mark.slow
+def test_full_tiago_noise_free_base_parameters_from_its_excitation():
+    """The whole TIAGo (hands and head too: 48 motors, 324 base parameters), 6 s."""
+    robot = krang_dyn.load_robot(robot_path("tiago"), ROBOTS["tiago"].wheel_joints)
+    plant = perturbed(robot, np.random.default_rng(0))
+    base = base_parameters(robot)
+    truth = base.of(plant.dynamic_parameters())
+    (log,), _ = excitation_runs(robot, plant, base, (0,), duration=6.0)
+    estimate = identify(robot, log, base=base, stride=10, friction=None)
+    assert relative(estimate.beta, truth) < 1e-6
+    assert relative(estimate.beta_consistent, truth) < 1e-6
+    assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3  # negative control: nominal is off
+
+
+@pytest.fixture(scope="module")
+def tiago_runs():
+    """The arm-only TIAGo, its base parameters, the perturbed plant and two 12 s excitation runs (train, held out)."""
+    robot = tiago_arm()
+    plant = perturbed(robot, np.random.default_rng(0))
+    base = base_parameters(robot)
+    runs, logs = excitation_runs(robot, plant, base, (0, 1), duration=12.0)
+    return robot, plant, base, runs, logs
+
+
+@pytest.mark.slow
+def test_tiago_noise_free_from_the_logs_own_speeds(tiago_runs):
+    robot, plant, base, _, (train, _) = tiago_runs
+    estimate = identify(robot, train, base=base, stride=5, friction=None, filter=ZeroOrderHold())
+    truth = base.of(plant.dynamic_parameters())
+    assert relative(estimate.beta, truth) < 1e-5  # the midpoints' second-order error: 4.3e-7 measured
+    assert relative(estimate.beta_consistent, truth) < 1e-5
+    assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3  # negative control: nominal is off
+
+
+@pytest.mark.slow
+def test_tiago_held_out_torques_within_twice_the_noise_floor(tiago_runs):
+    """Encoders 1e-4 rad (joints and wheels; no pitch on a rigid chassis), torques 1 %: held out against the floor.
+
+    The floor as on Krang: the residual the plant's own parameters leave on the same noisy
+    held-out log (a different excitation) through the same differentiation.
+    """
+    robot, plant, base, _, (train, held_out) = tiago_runs
+    rng = np.random.default_rng(3)
+    sigma_tau = TORQUE_NOISE * np.sqrt(np.mean(train.tau**2, axis=0))
+    measured = noisy_log(robot, held_out, sigma_tau, rng)
+    estimate = identify(robot, noisy_log(robot, train, sigma_tau, rng), base=base, stride=5)
+    floor = compare_torques(plant, measured).residual_rms
+    ratio = estimate.compare(measured).residual_rms / floor
+    assert (ratio <= 2.0).all(), dict(zip(robot.torque_names, ratio.round(2), strict=True))
+    # negative control: the nominal model fails on the wheels (the chassis's mass and yaw inertia) and
+    # on half the motors or more (6 of 10 measured; the torso lift and the first and third arm
+    # joints, whose 1 % is of large gravity torques, at 1.1-1.7)
+    nominal = compare_torques(robot, measured).residual_rms / floor
+    wheels = list(robot.layout.wheel_torques)
+    assert (nominal[wheels] > 2.0).all() and (nominal > 2.0).sum() >= len(nominal) // 2, nominal

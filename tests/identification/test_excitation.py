@@ -1,4 +1,5 @@
-"""Excitation trajectories: derivatives against differences, the limits kept, a better condition than a plain design."""
+"""Excitation trajectories: derivatives against differences, the limits kept, a better condition than a plain design;
+the controller on a rigid chassis against its closed-form targets."""
 
 import dataclasses
 
@@ -6,9 +7,11 @@ import numpy as np
 import pytest
 
 import krang
-from krang_dyn.errors import InvalidInputError
+from krang_dyn import simulate
+from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.identification import ExcitationController, base_parameters, excitation_trajectory
 from krang_dyn.identification.excitation import condition_number, joint_limits
+from tests.identification.conftest import mid_pose, tiago_arm
 
 
 @pytest.fixture(scope="module")
@@ -49,3 +52,71 @@ def test_controller_refuses_other_joints(design):
     robot, _, trajectory = design
     with pytest.raises(InvalidInputError, match="trajectory"):
         ExcitationController(robot, dataclasses.replace(trajectory, joints=trajectory.joints[:-1]))
+
+
+# -- a rigid chassis: TIAGo's base driven, its joints on the trajectory --------------------------
+
+
+@pytest.fixture(scope="module")
+def tiago_design():
+    robot = tiago_arm()
+    base = base_parameters(robot, count=20)
+    trajectory = excitation_trajectory(robot, mid_pose(robot), base=base, harmonics=2, restarts=4, amplitude=0.3)
+    return robot, trajectory
+
+
+def test_rigid_chassis_tracks_the_trajectory_and_the_base_oscillations(tiago_design):
+    """On its own model the computed torque follows the closed-form targets (the simulator integrates it).
+
+    The heading against ``turn s(t) sin(2 pi t / turn_period)``, the distance along the heading to
+    the target point (which moves by ``drive s(t) sin(2 pi t / drive_period)``), the joints against
+    the trajectory; a controller that ignored any of them would be off by its whole excursion.
+    """
+    robot, trajectory = tiago_design
+    controller = ExcitationController(robot, trajectory, turn=0.3, drive=0.3)
+    assert controller.balance is None
+    result = simulate(robot, controller.start, duration=4.0, controller=controller, progress=False)
+    assert result.ok, result.explain()
+    names = robot.coordinate_names
+    coordinates = robot.coordinate_series(result.q)
+    x, y, heading = (coordinates[:, names.index(n)] for n in ("x0", "y0", "psi"))
+    ramp = np.array([trajectory._ramp(t)[0] for t in result.t])
+    heading_ref = 0.3 * ramp * np.sin(2 * np.pi * result.t / 5.0)
+    drive_ref = 0.3 * ramp * np.sin(2 * np.pi * result.t / 7.0)
+    assert np.abs(heading - heading_ref).max() < 1e-4  # 2e-5 measured
+    assert np.abs(heading_ref).max() > 0.25 and np.abs(drive_ref).max() > 0.25  # the excursions
+    # the distance along the heading: the robot cannot follow the target sideways (a 9 mm lag measured)
+    along = (x - drive_ref) * np.cos(heading) + y * np.sin(heading)
+    assert np.abs(along).max() < 0.02
+    joints = coordinates[:, [names.index(n) for n in trajectory.joints]]
+    reference = np.array([trajectory(t)[0] for t in result.t])
+    assert np.abs(joints - reference).max() < 1e-3  # 2e-4 measured
+    assert (np.abs(reference - trajectory.center).max(axis=0) > 0.01).all()  # every joint moves
+
+
+def test_rigid_chassis_bad_input(tiago_design, monkeypatch):
+    robot, trajectory = tiago_design
+    with pytest.raises(InvalidInputError, match="trajectory"):
+        ExcitationController(robot, dataclasses.replace(trajectory, joints=trajectory.joints[::-1]))
+    with pytest.raises(InvalidTypeError, match="trajectory"):
+        ExcitationController(robot, trajectory(0.0))
+    with pytest.raises(InvalidTypeError, match="robot"):
+        ExcitationController("tiago", trajectory)
+    for argument, value, error in (
+        ("turn", float("nan"), InvalidInputError),
+        ("drive", "0.3", InvalidTypeError),
+        ("turn_period", 0.0, InvalidInputError),
+        ("drive_period", -7.0, InvalidInputError),
+        ("period", 0.0, InvalidInputError),
+    ):
+        with pytest.raises(error, match=argument):
+            ExcitationController(robot, trajectory, **{argument: value})
+    controller = ExcitationController(robot, trajectory, turn=0.1, drive=0.1)  # the valid neighbour
+    with pytest.raises(InvalidInputError, match="robot"):  # no equilibrium on a rigid chassis
+        _ = controller.equilibrium
+    # a rigid chassis with a speed no motor drives: the computed torque cannot be had
+    B = robot.input_matrix(controller.start).copy()
+    B[:, 2] = 0.0
+    monkeypatch.setattr(robot, "input_matrix", lambda q: B)
+    with pytest.raises(InvalidInputError, match="robot"):
+        ExcitationController(robot, trajectory)
