@@ -341,7 +341,7 @@ def test_tiago_held_out_torques_within_twice_the_noise_floor(tiago_runs):
     floor = compare_torques(plant, measured).residual_rms
     ratio = estimate.compare(measured).residual_rms / floor
     assert (ratio <= 2.0).all(), dict(zip(robot.torque_names, ratio.round(2), strict=True))
-    # negative control: the nominal model fails on the wheels (the chassis's mass and yaw inertia) and
+    # negative control: the nominal model fails on the wheels (every body's mass and yaw inertia) and
     # on half the motors or more (6 of 10 measured; the torso lift and the first and third arm
     # joints, whose 1 % is of large gravity torques, at 1.1-1.7)
     nominal = compare_torques(robot, measured).residual_rms / floor
