@@ -10,8 +10,10 @@ best of seeded random designs scaled into the limits, optionally refined by L-BF
 condition number of the column-scaled base regressor stacked along the trajectory (joints on
 it, the base at rest at the centre pose's balancing pitch), over the base parameters the
 joints' motion reaches, with penalties outside the joint limits (less ``margin``) and above
-the speed limits.  The base's own motion comes from balancing: :class:`ExcitationController`
-tracks the joints while the robot's balance controller holds the pitch.
+the speed limits; a joint centred on its limit less the margin stays at its centre.
+:class:`ExcitationController` tracks the joints and moves the base (a heading and a forward
+oscillation): on a balancing robot through its balance controller, which holds the pitch, on a
+rigid chassis by a computed torque.
 """
 
 from __future__ import annotations
@@ -153,13 +155,27 @@ def excitation_trajectory(
         penalty += np.sum(np.maximum(np.abs(qd_path) - speed, 0) ** 2)
         return float(np.log(condition_number(robot, path, times, base, pose)) + 1e3 * penalty)
 
+    room = np.minimum(np.minimum(high - center, center - low), amplitude)
+    # A joint centred on its limit less the margin has no room: it stays at its centre, and the
+    # others keep theirs (one ratio over every joint would scale them all down to nothing).
+    still = room <= 0.0
+    # q - c and qdot are trigonometric polynomials of degree L: by Bernstein's inequality
+    # (|f'| <= L w max|f|) their maxima exceed those at N equally spaced samples by at most a
+    # factor 1 / (1 - pi L / N), which the scaling includes, so the bounds hold at every instant
+    dense = np.linspace(0.0, period, 200 * harmonics, endpoint=False)
+    between = 1.0 / (1.0 - np.pi * harmonics / len(dense))
+
     def feasible(x: np.ndarray) -> np.ndarray:
         """``x`` scaled down until the trajectory keeps to the amplitude, the limits and the speeds."""
+        x = x.reshape(2, n, harmonics).copy()
+        x[:, still] = 0.0
+        x = x.ravel()
         path = trajectory(x)
-        q_path = np.array([path(t)[0] for t in times]) - center
-        qd_path = np.array([path(t)[1] for t in times])
-        room = np.maximum(np.minimum(np.minimum(high - center, center - low), amplitude), 1e-12)
-        ratio = max(float((np.abs(q_path) / room).max()), float((np.abs(qd_path) / speed).max()))
+        q_path = np.array([path(t)[0] for t in dense])[:, ~still] - center[~still]
+        qd_path = np.array([path(t)[1] for t in dense])
+        ratio = between * max(
+            float((np.abs(q_path) / room[~still]).max(initial=0.0)), float((np.abs(qd_path) / speed).max())
+        )
         return x / ratio if ratio > 1 else x
 
     # multi-start: the best of `restarts` feasible random designs, then L-BFGS-B with the penalties

@@ -165,7 +165,7 @@ def test_krang_noise_free_from_the_logs_own_speeds(krang_runs):
     robot, plant, base, _, (train, _) = krang_runs
     estimate = identify(robot, train, base=base, stride=5, friction=None, filter=ZeroOrderHold())
     truth = base.of(plant.dynamic_parameters())
-    assert relative(estimate.beta, truth) < 1e-5  # second order in the 1 ms interval: 3.7e-6 measured
+    assert relative(estimate.beta, truth) < 1e-5  # second order in the 1 ms interval: 4.9e-6 measured
     assert relative(estimate.beta_consistent, truth) < 1e-5
     # negative control: the nominal model is off (the differentiation's own: tests/identification/test_log.py)
     assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3
@@ -283,11 +283,11 @@ def test_tiago_noise_free_base_parameters_from_its_excitation():
     truth = base.of(plant.dynamic_parameters())
     (log,), _ = excitation_runs(robot, plant, base, (0,), duration=4.0)
     estimate = identify(robot, log, base=base, stride=10, friction=None)
-    assert relative(estimate.beta, truth) < 1e-6  # 3.7e-13 measured
+    assert relative(estimate.beta, truth) < 1e-6  # 1.9e-12 measured
     assert relative(estimate.beta_consistent, truth) < 1e-6
     assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3  # negative control: nominal is off
     # negative control: the base held still (the computed torque cancels the arm's reaction), its
-    # chassis's parameters are barely excited and the same test fails (1.6e-4 measured)
+    # chassis's parameters are barely excited and the same test fails (1.8e-4 measured)
     (still,), _ = excitation_runs(robot, plant, base, (0,), duration=4.0, turn=0.0, drive=0.0)
     assert relative(identify(robot, still, base=base, stride=10, friction=None).beta, truth) > 1e-6
 

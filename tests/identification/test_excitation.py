@@ -48,6 +48,17 @@ def test_limits_and_conditioning(design):
     assert condition_number(robot, still, sample, base, krang.POSES["home"]) > 10 * chosen
 
 
+def test_a_joint_without_room_stays_and_the_others_move(design):
+    """Krang's home pose holds the waist on its lower limit plus the margin: it stays, the others still move."""
+    robot, _, trajectory = design
+    low, _, _ = joint_limits(robot, 0.1)
+    assert trajectory.center[0] == low[0]  # the waist q_w: no room
+    times = np.linspace(0.0, trajectory.period, 200)
+    excursion = np.abs(np.array([trajectory(t)[0] for t in times]) - trajectory.center).max(axis=0)
+    assert excursion[0] == 0.0
+    assert (excursion[1:] > 0.05).all(), excursion  # not scaled down with the waist to nothing
+
+
 def test_controller_refuses_other_joints(design):
     robot, _, trajectory = design
     with pytest.raises(InvalidInputError, match="trajectory"):
