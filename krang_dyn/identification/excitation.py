@@ -235,7 +235,7 @@ class ExcitationController:
       pose (it holds the pitch and tracks the base's oscillations); joint torques: its gravity
       compensation and PD, with the target and rate of the trajectory at ``t``:
       ``tau_j = Q_j(q) + k_p (q_ref(t) - q_j) + k_d (qdot_ref(t) - u_j)``.
-    * A rigid chassis (no pitch: TIAGo, Stretch; every speed actuated): a computed torque on the
+    * A rigid chassis (no pitch, every speed actuated: TIAGo): a computed torque on the
       robot's model, the torques of :meth:`~krang_dyn.model.robot.WheeledRobot.inverse_dynamics` at
       the accelerations :math:`\ddot r - \omega^2 e - 2 \omega \dot e` of the base (:math:`e` the
       distance to the target point along the heading and the heading error, :math:`\dot e` their
