@@ -11,9 +11,11 @@ every call.
 from __future__ import annotations
 
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import krang
@@ -69,11 +71,21 @@ def test_four_threads_give_the_serial_numbers(workload):
 
 def test_one_data_shared_by_the_threads_is_caught(workload, monkeypatch):
     """The comparison above can fail: with one Data for every thread, the two Pinocchio
-    calls of ``frame_velocity`` (kinematics, then the frame's velocity) mix states."""
+    calls of ``frame_velocity`` (kinematics, then the frame's velocity) mix states.
+
+    The threads are made to switch between those two calls (a zero sleep, which lets the
+    others run): left to the scheduler, a loaded machine once ran them without a switch there."""
     robot, states, _, _ = workload
     shared = robot.model.createData()
     monkeypatch.setattr(type(robot.core), "data", property(lambda core: shared))
     serial = np.array([robot.frame_velocity(q, u, "torso") for q, u in states])
+    frame_velocity = pin.getFrameVelocity
+
+    def switching(*args):
+        time.sleep(0)
+        return frame_velocity(*args)
+
+    monkeypatch.setattr(pin, "getFrameVelocity", switching)
     orders = [np.roll(np.arange(STATES), k * STATES // THREADS) for k in range(THREADS)]
 
     def run(order):
