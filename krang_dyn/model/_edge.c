@@ -173,6 +173,8 @@ static PyObject *call(PyObject *function, PyObject *const *args, size_t n)
 static PyObject *on_speed_model(Edge *self, int fn, PyObject *q, PyObject *speeds, PyObject *const *extra,
                                 size_t n_extra)
 {
+    if (self->ready < EVALUATION)  /* re-initialized by Python a caller ran (an edge of tests only) */
+        Py_RETURN_NONE;
     unsigned long generation = self->generation;
     PyObject *ws = workspace(self);
     if (ws == NULL)
@@ -332,6 +334,9 @@ static PyObject *Edge_rk4_step(Edge *self, PyObject *const *args, Py_ssize_t n)
     }
     PyObject *q = args[0], *u = args[1], *forces = args[2], *k1 = args[4], *v1 = args[5], *context = args[6];
     npy_intp nq = self->nq, nv = self->nv, n_speeds = self->n_speeds;
+    /* The context's functions may run Python that re-initializes this edge: after each of them the step
+     * checks the generation and, if it changed, returns None (nothing was written; the Python step runs). */
+    unsigned long generation = self->generation;
     double dt = PyFloat_AsDouble(args[3]);
     if (dt == -1.0 && PyErr_Occurred())
         return NULL;
@@ -368,13 +373,14 @@ static PyObject *Edge_rk4_step(Edge *self, PyObject *const *args, Py_ssize_t n)
         PyObject *q_next = step ? integrate(context, q, step, nq) : NULL;
         Py_XDECREF(step);
         PyObject *udot = NULL;
-        if (q_next != NULL) {
+        int changed = 0;
+        if (q_next != NULL && !(changed = self->generation != generation)) {
             PyObject *extra[] = {u_next, forces, self->convention};
             udot = on_speed_model(self, FN_ABA, q_next, u_next, extra, 3);
-            if (udot != NULL && !is_layout(udot, n_speeds)) {  /* None: the factory re-initialized the edge */
+            if (udot != NULL && !is_layout(udot, n_speeds)) {  /* None: the edge was re-initialized */
                 Py_DECREF(udot);
                 udot = NULL;
-                PyErr_SetString(PyExc_RuntimeError, "_edge.rk4_step: the edge changed during the step");
+                changed = 1;
             }
         }
         int failed = udot == NULL;
@@ -382,10 +388,17 @@ static PyObject *Edge_rk4_step(Edge *self, PyObject *const *args, Py_ssize_t n)
             memcpy(K[k + 1], PyArray_DATA((PyArrayObject *)udot), n_speeds * sizeof(double));
             failed = chart_velocity(context, base, q_next, (const double *)PyArray_DATA((PyArrayObject *)u_next),
                                     chart + (k + 1) * nv, nv, n_speeds, root_nq, root_nv) < 0;
+            changed = !failed && self->generation != generation;
+            failed = failed || changed;
         }
         Py_XDECREF(udot);
         Py_XDECREF(q_next);
         Py_XDECREF(u_next);
+        if (changed) {
+            Py_INCREF(Py_None);
+            result = Py_None;
+            goto done;
+        }
         if (failed)
             goto done;
     }
@@ -412,8 +425,13 @@ static PyObject *Edge_rk4_step(Edge *self, PyObject *const *args, Py_ssize_t n)
         double work = sixth * (p1 + 2.0 * (p1 + half * a[0]) + 2.0 * (p1 + half * a[1]) + (p1 + dt * a[2]));
         PyObject *q_end = integrate(context, q, dq, nq);
         Py_DECREF(dq);
-        if (q_end == NULL) {
+        if (q_end == NULL || self->generation != generation) {
+            Py_XDECREF(q_end);
             Py_DECREF(u_end);
+            if (self->generation != generation) {
+                Py_INCREF(Py_None);
+                result = Py_None;
+            }
             goto done;
         }
         result = Py_BuildValue("(NNd)", q_end, u_end, work);
@@ -494,6 +512,11 @@ static PyObject *Edge_state_derivatives_into(Edge *self, PyObject *const *args, 
     if (result == NULL) {
         Py_DECREF(unit);
         return NULL;
+    }
+    if (self->generation != generation || self->ready < EVALUATION) {  /* re-initialized: its B may be gone */
+        Py_DECREF(result);
+        Py_DECREF(unit);
+        Py_RETURN_NONE;
     }
     if (!PyTuple_Check(result) || PyTuple_GET_SIZE(result) != 3 || !is_matrix(PyTuple_GET_ITEM(result, 0), ns, ns, 0)
         || !is_matrix(PyTuple_GET_ITEM(result, 1), ns, ns, 0) || !is_matrix(PyTuple_GET_ITEM(result, 2), ns, ns, 0)) {

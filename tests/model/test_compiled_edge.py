@@ -612,6 +612,29 @@ def test_the_rk4_step_refuses_what_it_cannot_read(robot):
     bad = (*context[:5], S_strided, *context[6:])
     assert edge.rk4_step(q, u, forces, 1e-3, first.udot, first.velocity, bad) is None
     assert edge.rk4_step(q, u[:-1], forces, 1e-3, first.udot, first.velocity, context) is None
-    from krang_dyn.model.core import RefusingEdge
 
-    assert RefusingEdge().rk4_step(q, u, forces, 1e-3, first.udot, first.velocity, context) is None
+
+def test_an_rk4_step_whose_edge_is_re_initialized_midway_returns_none(robot):
+    """The context's functions may run Python: one that re-initializes the edge (an edge of tests
+    alone, no speed model) during the second stage makes the step return None, not read freed fields."""
+    rng = np.random.default_rng(43)
+    dynamics, q, u, first = _rk4_dynamics(robot, rng)
+    edge = robot.core._build_edge()  # a new one: the robot keeps its own
+    calls = []
+
+    def integrate(model, q, dq):
+        calls.append(1)
+        if len(calls) == 2:
+            edge.__init__(
+                nq=robot.model.nq,
+                n_speeds=robot.n_speeds,
+                n_torques=robot.n_torques,
+                pairs=robot._angle_pairs.ravel(),
+                tolerance=NORMALIZATION_TOLERANCE,
+            )
+        return pin.integrate(model, q, dq)
+
+    context = (dynamics.rk4_context[0], dynamics.rk4_context[1], integrate, *dynamics.rk4_context[3:])
+    assert edge.rk4_step(q, u, dynamics.input_forces, 1e-3, first.udot, first.velocity, context) is None
+    assert len(calls) == 2
+    assert edge.rk4_step(q, u, dynamics.input_forces, 1e-3, first.udot, first.velocity, dynamics.rk4_context) is None
