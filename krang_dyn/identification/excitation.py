@@ -156,12 +156,15 @@ def excitation_trajectory(
         return float(np.log(condition_number(robot, path, times, base, pose)) + 1e3 * penalty)
 
     room = np.minimum(np.minimum(high - center, center - low), amplitude)
-    # A joint centred on its limit less the margin has no room: it stays at its centre, and the
-    # others keep theirs (one ratio over every joint would scale them all down to nothing).
-    still = room <= 0.0
+    # A joint centred on its limit less the margin (or within a thousandth of the amplitude of it) has
+    # no room: it stays at its centre, and the others keep theirs (one ratio over every joint would
+    # scale them all down to that room).
+    still = room <= 1e-3 * amplitude
     # q - c and qdot are trigonometric polynomials of degree L: by Bernstein's inequality
     # (|f'| <= L w max|f|) their maxima exceed those at N equally spaced samples by at most a
-    # factor 1 / (1 - pi L / N), which the scaling includes, so the bounds hold at every instant
+    # factor 1 / (1 - pi L / N), which the scaling includes, so the bounds hold at every instant of
+    # the design's path (the ramp-in of the trajectory returned scales it by s(t) and adds s'(t) f to
+    # the speeds: there the speed bound may be passed)
     dense = np.linspace(0.0, period, 200 * harmonics, endpoint=False)
     between = 1.0 / (1.0 - np.pi * harmonics / len(dense))
 

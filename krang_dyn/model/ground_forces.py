@@ -135,7 +135,9 @@ def force_solve(
         M: the full model's mass matrix at ``q``.  S: the speed map there, shape ``(nv, n_speeds)``.
         free_patterns: force patterns, shape ``(3 n_wheels, m)``, that the dynamics leave without
             force although ``G^T`` maps them to small generalized forces (wheels near coaxial):
-            taken as undetermined, so that the forces have no part along them.
+            the equations of motion are made blind to them, so that only the other rows fix their
+            part (a free flyer: none, so least-norm; a planar root's normal loads, whose ``G^T`` is
+            zero already, stay fixed by its root rows).
     """
     nv, n_wheels = model.nv, len(geometry.points)
     G = geometry.G
@@ -168,8 +170,8 @@ def force_solve(
     else:
         com, rows, mass = None, None, 0.0
         system, rhs_vdot = G_t, M
-    # Least norm where the forces are undetermined: the exact redundancies (round-off below DETERMINED)
-    # and the free patterns, now exact null directions of the system.
+    # Least norm where the forces are undetermined: the exact redundancies (round-off below DETERMINED),
+    # and on a free flyer the free patterns, now exact null directions of the system.
     solve = np.linalg.pinv(system, rcond=DETERMINED)
     return ForceSolve(solve, rows, com, mass, solve.dot(rhs_vdot.dot(S)), -solve[:, :nv].dot(full_input_matrix))
 

@@ -646,7 +646,7 @@ class RollingContactsCore(StateLoops):
         q = q.copy() if drift <= GROUND_TOLERANCE else self.on_ground(q)
         admissible = self.admissible_speeds(q, u)
         change = u - admissible
-        if not change.any():  # nothing set aside carries force: A is not needed
+        if not change.any():  # the speeds needed no change: no energy taken
             return q, admissible, drift
         position = self._position(q)
         # the least kinetic-energy change: the energy it takes is that of the change itself

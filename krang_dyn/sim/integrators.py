@@ -430,7 +430,8 @@ def constrain(dynamics: Dynamics, t: float, q: np.ndarray, u: np.ndarray) -> tup
     ``drift`` is the largest contact height removed [m].
 
     Raises:
-        ContactLoss: the wheels cannot be put back on the ground.
+        ContactLoss: the wheels cannot be put back on the ground, or putting the speeds back on the
+            rolling rows would take an impulse (``robot.core.constrain``).
     """
     try:
         return dynamics.core.constrain(q, u)

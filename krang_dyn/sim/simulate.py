@@ -219,7 +219,7 @@ def simulate(
                 stage = dynamics(t, q, u)
             except ContactLoss as loss:  # this state has no dynamics: the run ends before it
                 if i == 0:
-                    raise InvalidInputError("u0", "a start that ideal rolling can describe", str(loss.error)) from None
+                    raise InvalidInputError("q0", "a start that ideal rolling can describe", str(loss.error)) from None
                 end(contact_loss(loss.t, loss.error, labels))
                 break
             if recorder.push(t, q, u, dynamics.tau, stage, work, external_work, drift) or i == steps:

@@ -378,6 +378,41 @@ def test_upkie_base_height_is_reached_on_the_simulated_plant(upkie):
     assert np.abs(result.tau[:, list(upkie.layout.wheel_torques)]).max() <= 1.7 + 1e-9
 
 
+def test_the_posture_at_a_height_reaches_it_or_the_closest_height_there_is(upkie, upkie_wbc):
+    """Upkie: the posture for 5 cm down puts the root there (forward kinematics of the posture put
+    on the ground); for a height out of reach (0.5 m up) the posture reaches the closest height of a
+    scan of mirror-symmetric leg postures within the joint limits (straight legs), to 1 mm."""
+    q0 = upkie_wbc.start_configuration
+    start = _root_height(upkie, q0)
+    names = [upkie.speed_names[k] for k in upkie_wbc.layout.joints]
+
+    def reached(values):
+        coordinates = {**upkie.coordinates(q0), **dict(zip(names, values, strict=True))}
+        return _root_height(upkie, upkie.on_ground(upkie.configuration(coordinates)))
+
+    assert reached(upkie_wbc.posture_at_height(q0, start - 0.05)) == pytest.approx(start - 0.05, abs=1e-6)
+    model = upkie.model
+    limits = [
+        (
+            model.lowerPositionLimit[model.joints[model.getJointId(n)].idx_q],
+            model.upperPositionLimit[model.joints[model.getJointId(n)].idx_q],
+        )
+        for n in ("left_hip", "left_knee")
+    ]
+    scan = [
+        reached([hip, knee, -hip, -knee]) for hip in np.linspace(*limits[0], 25) for knee in np.linspace(*limits[1], 25)
+    ]
+    wanted = start + 0.5
+    closest = min(scan, key=lambda h: abs(h - wanted))
+    assert abs(reached(upkie_wbc.posture_at_height(q0, wanted)) - wanted) <= abs(closest - wanted) + 1e-3
+    with pytest.raises(InvalidInputError) as error:
+        upkie_wbc.posture_at_height(q0, float("nan"))
+    assert error.value.argument == "height"
+    with pytest.raises(InvalidInputError) as error:
+        upkie_wbc.posture_at_height(q0, 0.4, iterations=0)
+    assert error.value.argument == "iterations"
+
+
 def test_base_height_needs_a_root_that_moves_vertically(robot, wbc, upkie_wbc):
     with pytest.raises(InvalidInputError) as error:
         wbc.base_height(0.5)

@@ -59,6 +59,18 @@ def test_a_joint_without_room_stays_and_the_others_move(design):
     assert (excursion[1:] > 0.05).all(), excursion  # not scaled down with the waist to nothing
 
 
+def test_a_joint_a_hair_inside_its_limit_stays_too(design):
+    """The waist 1e-9 rad inside its limit less the margin: it stays; one ratio over every joint had
+    scaled the others down to that room too."""
+    robot, base, _ = design
+    low, _, _ = joint_limits(robot, 0.1)
+    pose = {**krang.POSES["home"], robot.speed_names[robot.layout.joints[0]]: low[0] + 1e-9}
+    trajectory = excitation_trajectory(robot, pose, base=base, harmonics=2, restarts=4, amplitude=0.3)
+    times = np.linspace(0.0, trajectory.period, 200)
+    excursion = np.abs(np.array([trajectory(t)[0] for t in times]) - trajectory.center).max(axis=0)
+    assert excursion[0] == 0.0 and (excursion[1:] > 0.05).all(), excursion
+
+
 def test_controller_refuses_other_joints(design):
     robot, _, trajectory = design
     with pytest.raises(InvalidInputError, match="trajectory"):

@@ -296,9 +296,10 @@ class WholeBodyController:
         """Bring the root link's height above the ground to ``height`` [m], then hold it.
 
         The root joint frame's origin, world z (the ground is the plane z = 0), follows a
-        minimum-jerk path of ``duration`` [s] (default: the change / :data:`HEIGHT_SPEED`, at
-        least 0.5 s) from its height at the first tick after the call; a later call starts a
-        new path from where the root is then.  For a wheel-legged robot (Upkie: a crouch).
+        minimum-jerk path of ``duration`` [s] (default: the change from its height at the call /
+        :data:`HEIGHT_SPEED`, at least 0.5 s) from its height at the first tick after the call; a
+        later call starts a new path from where the root is then.  For a wheel-legged robot
+        (Upkie: a crouch).
 
         The posture's joints follow along the same path to the least change of them that puts
         the root at ``height`` (:meth:`posture_at_height`): a posture left where it was would pull
@@ -323,7 +324,7 @@ class WholeBodyController:
         now = float(self.robot.frame_placement(q, self.robot.model.frames[self._state.root_frame].name).translation[2])
         if duration is None:
             duration = max(0.5, abs(height - now) / HEIGHT_SPEED)
-        self._height = HeightTask(self._state.root_frame, height, duration, HEIGHT_SPEED)
+        self._height = HeightTask(self._state.root_frame, height, duration)
         self._posture_task.move_to(self.posture_at_height(q, height), duration)
         self._tasks = None
 
@@ -331,35 +332,50 @@ class WholeBodyController:
         """The posture's joint targets moved least (in norm) so that the root is at ``height`` [m].
 
         Gauss-Newton on the root's height above the ground of the posture (the root's pose and the
-        other coordinates those of ``q``, the wheels put on the ground), with central differences.
-        Returns the targets, shape ``(len(layout.joints),)``, in the order of the posture task's; where
-        no change within the joint limits reaches the height, the closest one found.
+        other coordinates those of ``q``, the wheels put on the ground), with central differences,
+        each step halved until the height error shrinks and kept within the joint limits.  Returns
+        the targets, shape ``(len(layout.joints),)``, in the order of the posture task's; where the
+        descent cannot reach the height within the limits, the posture where it stops (never one
+        further from the height than the posture it started from).
+
+        Raises:
+            InvalidInputError: ``height`` not a positive number, ``iterations`` not a positive int.
         """
+        height = checks.positive(height, "height")
+        if not isinstance(iterations, int) or isinstance(iterations, bool) or iterations < 1:
+            raise InvalidInputError("iterations", "a positive int", repr(iterations))
+        q = self.robot.check_configuration(q)
         robot, frame = self.robot, self.robot.model.frames[self._state.root_frame].name
         names = [robot.speed_names[k] for k in self.layout.joints]
         coordinates = robot.coordinates(q)
         low, high = self._joint_limits.low, self._joint_limits.high
 
-        def root_height(values: np.ndarray) -> float:
+        def error_of(values: np.ndarray) -> float:
             grounded = robot.on_ground(robot.configuration({**coordinates, **dict(zip(names, values, strict=True))}))
-            return float(robot.frame_placement(grounded, frame).translation[2])
+            return height - float(robot.frame_placement(grounded, frame).translation[2])
 
         target = self._posture_task.target.copy()
+        error = error_of(target)
         step = 1e-6
         for _ in range(iterations):
-            error = height - root_height(target)
             if abs(error) < 1e-7:
                 break
             gradient = np.array(
-                [
-                    (root_height(target + step * e) - root_height(target - step * e)) / (2 * step)
-                    for e in np.eye(len(target))
-                ]
+                [(error_of(target - step * e) - error_of(target + step * e)) / (2 * step) for e in np.eye(len(target))]
             )
             norm = gradient.dot(gradient)
             if norm == 0.0:
                 break
-            target = np.clip(target + gradient * (error / norm), low, high)
+            change = gradient * (error / norm)
+            for _ in range(30):  # halve the step until the error shrinks: the closest height within the limits
+                trial = np.clip(target + change, low, high)
+                trial_error = error_of(trial)
+                if abs(trial_error) < abs(error):
+                    break
+                change *= 0.5
+            else:
+                break
+            target, error = trial, trial_error
         return target
 
     @property

@@ -274,14 +274,13 @@ class HeightTask(TaskRows):
 
     Args:
         frame_id: the frame's Pinocchio id.  height: the target [m].
-        duration: of the path [s]; None: the height change / ``speed``, at least 0.5 s.
-        speed: [m/s].
+        duration: of the path [s], from the frame's height at the first tick.
     """
 
     kp, kd = 100.0, 20.0
 
-    def __init__(self, frame_id: int, height: float, duration: float | None = None, speed: float = 0.1) -> None:
-        self.frame_id, self.height, self.duration, self.speed = frame_id, height, duration, speed
+    def __init__(self, frame_id: int, height: float, duration: float) -> None:
+        self.frame_id, self.height, self.duration = frame_id, height, duration
         self.start_time: float | None = None
         self.start = math.nan
         self.size = 1
@@ -293,9 +292,6 @@ class HeightTask(TaskRows):
         height, rate = float(frame.placement.translation[2]), float(frame.velocity[2])
         if self.start_time is None:
             self.start_time, self.start = state.t, height
-            if self.duration is None:
-                self.duration = max(0.5, abs(self.height - height) / self.speed)
-        assert self.duration is not None  # set above
         s, s_dot, s_ddot = minimum_jerk(state.t - self.start_time, self.duration)
         span = self.height - self.start
         J[0] = frame.jacobian[2]
