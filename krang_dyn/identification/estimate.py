@@ -73,6 +73,9 @@ THETA_RANGE = 5.0
 """How far each log-Cholesky coordinate may move from its start (e^5: about 150 times a moment)."""
 PROJECTIONS = 500
 """Alternating projections tried before it."""
+TORQUE_RCOND = 1e-9
+"""Singular values of the input matrix (without the set-aside force directions) below this times its
+largest count as zero: the torque combinations the motion does not determine (:func:`determined_torques`)."""
 
 
 @dataclass(frozen=True)
@@ -163,7 +166,8 @@ class TorqueComparison:
 
     Attributes:
         t: the samples' times [s], shape ``(N',)``.
-        measured: the log's torques there, shape ``(N', n_torques)`` [N m].
+        measured: the log's torques there, the part its motion determines (:func:`determined_torques`),
+            shape ``(N', n_torques)`` [N m].
         predicted: the model's (:func:`model_torques`), shape ``(N', n_torques)`` [N m].
     """
 
@@ -187,7 +191,8 @@ def model_torques(
 
     The least-squares ``tau`` with ``B tau = Y pi + Phi phi`` at each sample (on a robot with a
     passive pitch its row is one more equation of the wheel torques; on the general evaluator
-    both sides without the set-aside rows' force directions).
+    both sides without the set-aside rows' force directions, where a combination of the motors
+    may move nothing: of those the least-norm, :func:`determined_torques`).
 
     Args:
         data: a log with ``udot`` (:func:`~.log.accelerations`).
@@ -214,7 +219,7 @@ def model_torques(
         P = constraint_free(robot, q, u)
         if P is not None:
             F, B = P @ F, P @ B
-        out[i] = np.linalg.lstsq(B, F, rcond=None)[0]
+        out[i] = np.linalg.lstsq(B, F, rcond=TORQUE_RCOND)[0]
     return out
 
 
@@ -228,10 +233,14 @@ def compare_torques(
     """``log``'s torques against what ``robot`` needs for its motion, both through ``filter``.
 
     With the true robot's parameters the residual is what the log's noise alone leaves through
-    that differentiation: the floor an estimate's residual is measured against.
+    that differentiation: the floor an estimate's residual is measured against.  The measured
+    side is the part of the torques the motion determines (:func:`determined_torques`; all of
+    them but on the general evaluator with force-carrying set-aside rows).
     """
     data = accelerations(read_log(robot, log), filter, robot)
-    return TorqueComparison(data.t, data.tau, model_torques(robot, data, friction_model, friction))
+    return TorqueComparison(
+        data.t, determined_torques(robot, data), model_torques(robot, data, friction_model, friction)
+    )
 
 
 def identify(
@@ -333,14 +342,42 @@ def identify(
 
 
 def constraint_free(robot: WheeledRobot, q: np.ndarray, u: np.ndarray) -> np.ndarray | None:
-    """``I - E^+ E``, shape ``(n_speeds, n_speeds)``, or None where there is no set-aside row (a two-wheeled base).
+    """``I - V^T V``, shape ``(n_speeds, n_speeds)``, or None where no set-aside row carries force.
 
-    The projector that removes the general evaluator's set-aside rolling rows' force ``E^T lambda``.
+    ``V``: the unit directions (right singular vectors) of the general evaluator's set-aside
+    rolling rows ``E`` whose singular value is above the core's ``rank_tolerance``
+    (:data:`~krang_dyn.model.speed_choice.SET_ASIDE_TOLERANCE`): the directions of the unknown force
+    ``E^T lambda``.  Below it the model holds no force (Upkie's wheels within 1 mm of coaxial), every
+    row of the equations holds as it is, and none is dropped.  None on a two-wheeled base.
     """
     E = robot.core.set_aside_constraints(q, u)[0]
     if not E.size:
         return None
-    return np.eye(robot.n_speeds) - np.linalg.pinv(E, rcond=1e-9) @ E
+    _, sigma, Vt = np.linalg.svd(E, full_matrices=False)
+    V = Vt[sigma > robot.core.rank_tolerance]
+    if not len(V):
+        return None
+    return np.eye(robot.n_speeds) - V.T @ V
+
+
+def determined_torques(robot: WheeledRobot, data: Log) -> np.ndarray:
+    """The part of ``data``'s torques that its motion determines, shape ``(len(data), n_torques)`` [N m].
+
+    ``pinv(B') B' tau`` at each sample, ``B' = P B`` (``P`` :func:`constraint_free`, where there is
+    one): a combination of the motors whose generalized force lies wholly in the set-aside rows' force
+    directions moves nothing (Upkie with its contacts apart: opposite wheel torques, with the legs'
+    share of their reaction, only squeeze the wheels against the ground), and no model of the motion
+    can tell it; it is dropped (the same ``rcond`` as :func:`model_torques`).  ``tau`` itself where
+    ``B'`` has full column rank (every robot without a force-carrying set-aside row).
+    """
+    out = np.array(data.tau, dtype=float)
+    for i in range(len(data)):
+        P = constraint_free(robot, data.q[i], data.u[i])
+        if P is None:
+            continue
+        B = P @ robot.input_matrix(data.q[i])
+        out[i] = np.linalg.pinv(B, rcond=TORQUE_RCOND) @ (B @ out[i])
+    return out
 
 
 def _lstsq(X: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -356,6 +393,16 @@ def _lstsq(X: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _full_rank(R: np.ndarray) -> bool:
     d = np.abs(np.diag(R))
     return bool(d.min() > 1e-12 * d.max())
+
+
+def _pseudo_inertia_metric_inverse_root() -> np.ndarray:
+    """``G^{-1/2}``, shape ``(10, 10)``, where ``|J(pi)|_F^2 = pi^T G pi`` (``J``: the pseudo-inertia)."""
+    J_map = np.column_stack([pseudo_inertia(e).ravel() for e in np.eye(10)])
+    values, vectors = np.linalg.eigh(J_map.T @ J_map)
+    return (vectors / np.sqrt(values)) @ vectors.T
+
+
+_PSEUDO_INERTIA_METRIC_INVERSE_ROOT = _pseudo_inertia_metric_inverse_root()
 
 
 def _consistent(
@@ -400,19 +447,23 @@ def _consistent(
             [R @ d_estimate, np.hstack([prior * null @ (d_pi / scale[:, None]), np.zeros((len(null), n_phi))])]
         )
 
-    # start: the least change of pi (in D's scale) that gives beta exactly, then alternating projections
-    # between that affine set and the consistent bodies; where they meet, that is the answer (the data
-    # fitted exactly, every body consistent)
-    Ks = K_free * scale[None, :]
-    Ks_pinv = np.linalg.pinv(Ks, rcond=1e-10)
+    # start: the least change of pi that gives beta exactly, then alternating projections between that
+    # affine set and the consistent bodies; where they meet, that is the answer (the data fitted
+    # exactly, every body consistent).  Both are orthogonal projections in one metric, each body's
+    # |J(pi_k)|_F / size_k (J the pseudo-inertia, linear in pi_k; size_k its nominal trace): the bodies'
+    # nearest consistent J (eigenvalues clipped) is the Frobenius one, whatever the bodies' weights, and
+    # the data's is taken in the same.  In two different metrics (the data's in D's scale) the iteration
+    # need not converge, and on Upkie it diverged.
+    sizes = [float(np.trace(pseudo_inertia(pi0[10 * k : 10 * k + 10]))) for k in free]
+    metric_root = scipy.linalg.block_diag(*(size * _PSEUDO_INERTIA_METRIC_INVERSE_ROOT for size in sizes))
+    Ks_pinv = np.linalg.pinv(K_free @ metric_root, rcond=1e-10)
     goal = beta_hat - fixed_beta
 
     def onto_data(pi_free: np.ndarray) -> np.ndarray:
-        return pi_free + scale * (Ks_pinv @ (goal - K_free @ pi_free))
+        return pi_free + metric_root @ (Ks_pinv @ (goal - K_free @ pi_free))
 
     current = onto_data(pi0[free_index].copy())
     blocks = [current[10 * i : 10 * i + 10] for i in range(len(free))]
-    sizes = [float(np.trace(pseudo_inertia(pi0[10 * k : 10 * k + 10]))) for k in free]
     for _ in range(PROJECTIONS):
         if all(is_consistent(block, 1e-9 * block[0]) for block in blocks):
             parameters = pi0.copy()
