@@ -20,14 +20,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.optimize
 
 from krang_dyn import checks
-from krang_dyn.analysis.equilibrium import Equilibrium, pitch_name
-from krang_dyn.analysis.linearization import position_map
+from krang_dyn.analysis.equilibrium import Equilibrium, find_equilibrium, pitch_name
+from krang_dyn.analysis.linearization import WHEEL_STATES, position_map
 from krang_dyn.control.balance import BalanceController, Reference
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
 from krang_dyn.identification.base_parameters import BaseParameters, base_parameters
@@ -234,8 +234,8 @@ class ExcitationController:
     travel are excited too.
 
     * A balancing robot (``robot.layout.pitch``): wheel torques from
-      :class:`~krang_dyn.control.balance.BalanceController`'s LQR at the trajectory's centre
-      pose (it holds the pitch and tracks the base's oscillations); joint torques: its gravity
+      :class:`~krang_dyn.control.balance.BalanceController`'s LQR at ``pose`` (by default the
+      trajectory's centre; it holds the pitch and tracks the base's oscillations); joint torques: its gravity
       compensation and PD, with the target and rate of the trajectory at ``t``:
       ``tau_j = Q_j(q) + k_p (q_ref(t) - q_j) + k_d (qdot_ref(t) - u_j)``.
     * A rigid chassis (no pitch, every speed actuated: TIAGo): a computed torque on the
@@ -255,16 +255,25 @@ class ExcitationController:
         period: the control period [s].
         turn: amplitude [rad] of the heading oscillation; 0 for none.  turn_period: its period [s].
         drive: amplitude [m] of the forward oscillation; 0 for none.  drive_period: its period [s].
+        pose: a balancing robot's joint coordinates the balance controller is designed at (default
+            the trajectory's centre).  Upkie's legs apart (contact points more than
+            :data:`~krang_dyn.model.speed_choice.SET_ASIDE_TOLERANCE` apart fore-aft) lock its
+            heading, and the LQR designed there has the locked heading's eigenvalue 1, which
+            ``BalanceController`` refuses: design it at the mirror-symmetric stance instead.
+        heading: whether a balancing robot's wheels hold the heading; False zeroes the LQR's heading
+            and heading-rate columns (``turn`` must then be 0): where the heading is locked, that
+            loop only squeezes the wheels against the ground.
 
     Attributes:
-        start: the configuration a run starts from, shape ``(model.nq,)``: the balance
-            controller's equilibrium at the centre pose, or the centre pose on the ground.
+        start: the configuration a run starts from, shape ``(model.nq,)``: the balanced
+            equilibrium at the trajectory's centre, or the centre pose on the ground.
         balance: the :class:`~krang_dyn.control.balance.BalanceController`, ``None`` on a rigid chassis.
 
     Raises:
         InvalidInputError: ``trajectory`` names other joints than ``robot.layout.joints``; an
             amplitude or period is not a finite number (a period > 0); the robot has no free
-            heading, or a rigid chassis with a speed no motor drives.
+            heading, or a rigid chassis with a speed no motor drives; ``pose`` or ``heading=False``
+            on a rigid chassis; ``turn`` with ``heading=False``.
         InvalidTypeError: ``robot`` or ``trajectory`` of the wrong type; an amplitude or period
             not a real number.
     """
@@ -278,6 +287,8 @@ class ExcitationController:
         turn_period: float = 5.0,
         drive: float = 0.0,
         drive_period: float = 7.0,
+        pose: Mapping[str, float] | None = None,
+        heading: bool = True,
     ) -> None:
         if not isinstance(robot, WheeledRobot):
             raise InvalidTypeError("robot", "a WheeledRobot", type(robot).__name__)
@@ -291,23 +302,35 @@ class ExcitationController:
         turn, drive = checks.real(turn, "turn"), checks.real(drive, "drive")
         turn_period = checks.positive(turn_period, "turn_period")
         drive_period = checks.positive(drive_period, "drive_period")
+        if turn and not heading:
+            raise InvalidInputError("turn", "0 where the heading is not held (heading=False)", repr(turn))
         self.robot = robot
         self.trajectory = trajectory
         self.period = checks.positive(period, "period")
         self._joints = list(robot.layout.joints)
         self._torques = list(robot.layout.joint_torques)
-        pose = dict(zip(names, trajectory.center, strict=True))
+        centre = dict(zip(names, trajectory.center, strict=True))
         self.balance: BalanceController | None = None
         if robot.layout.pitch is None:
-            self.start = robot.on_ground(robot.configuration(pose))
+            if pose is not None or not heading:
+                raise InvalidInputError("pose, heading", "their defaults on a rigid chassis (no balance)", "given")
+            self.start = robot.on_ground(robot.configuration(centre))
             rank = np.linalg.matrix_rank(robot.input_matrix(self.start))
             if rank < robot.n_speeds:  # the computed torque needs every speed's
                 raise InvalidInputError(
                     "robot", f"a rigid chassis with every speed actuated ({robot.n_speeds})", f"{rank} actuated"
                 )
         else:
-            self.balance = BalanceController(robot, pose, period=self.period)
-            self.start = self.balance.equilibrium.q
+            design = centre if pose is None else dict(checks.mapping(pose, "pose"))
+            self.balance = BalanceController(robot, design, period=self.period)
+            self.start = self.balance.equilibrium.q if pose is None else find_equilibrium(robot, centre).q
+            if not heading:
+                gains = self.balance.gains
+                wheel = gains.wheel.copy()
+                wheel[:, [WHEEL_STATES.index("psi"), WHEEL_STATES.index("psidot")]] = 0.0
+                self.balance.gains = replace(gains, wheel=wheel)
+            # the PD's targets relative to the balance controller's own (its pose, 0 where it gives none)
+            self._targets = np.array([design.get(name, 0.0) for name in names])
         coordinates = robot.coordinates(self.start) if self.balance is None else self.balance.equilibrium.coordinates
         self._origin = tuple(float(coordinates[name]) for name in robot.position_coordinates)
         self._heading0 = float(coordinates[robot.heading_coordinate])
@@ -323,7 +346,7 @@ class ExcitationController:
 
     @property
     def equilibrium(self) -> Equilibrium:
-        """The balance controller's equilibrium at the centre pose (its ``q`` is :attr:`start`).
+        """The balance controller's equilibrium at its design pose (its ``q`` is :attr:`start` by default).
 
         Raises:
             InvalidInputError: a rigid chassis (no equilibrium to balance at).
@@ -352,7 +375,7 @@ class ExcitationController:
         if self.balance is not None:
             tau = self.balance(t, q, u)
             gains = self.balance.gains.joints
-            tau[self._torques] += gains.kp * (q_ref - self.trajectory.center) + gains.kd * qd_ref
+            tau[self._torques] += gains.kp * (q_ref - self._targets) + gains.kd * qd_ref
             return tau
         robot = self.robot
         q = robot.check_configuration(q)
