@@ -11,7 +11,14 @@ from balanced poses (:mod:`.com`) and the URDF of an estimate (:mod:`.urdf_expor
 
 from krang_dyn.identification.base_parameters import BaseParameters, base_parameters
 from krang_dyn.identification.com import ComEstimate, RecursiveCom, com_from_balance
-from krang_dyn.identification.estimate import Identification, TorqueComparison, compare_torques, identify, model_torques
+from krang_dyn.identification.estimate import (
+    Identification,
+    TorqueComparison,
+    compare_torques,
+    determined_torques,
+    identify,
+    model_torques,
+)
 from krang_dyn.identification.excitation import ExcitationController, FourierTrajectory, excitation_trajectory
 from krang_dyn.identification.friction import FrictionModel
 from krang_dyn.identification.log import Differentiation, Filter, Log, ZeroOrderHold, accelerations, read_log
@@ -33,6 +40,7 @@ __all__ = [
     "base_parameters",
     "com_from_balance",
     "compare_torques",
+    "determined_torques",
     "excitation_trajectory",
     "identify",
     "model_torques",

@@ -6,12 +6,14 @@ negative controls corrupt the log.
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 import krang_dyn.identification.estimate as estimate_module
 import krang
 import krang_dyn
 from krang_dyn import simulate
 from krang_dyn.errors import InvalidInputError, InvalidTypeError
+from krang_dyn.model.speed_choice import SET_ASIDE_TOLERANCE
 from krang_dyn.identification import (
     ExcitationController,
     Log,
@@ -172,16 +174,27 @@ def test_krang_noise_free_from_the_logs_own_speeds(krang_runs):
 
 
 def noisy_log(robot, log, sigma_tau, rng):
-    """``log`` as sensors see it: encoder noise on the joints and wheels, pitch noise, torque noise (speeds as logged)."""
+    """``log`` as sensors see it: encoder noise on the joints and wheels, pitch noise, torque noise (speeds as logged).
+
+    The position and heading (dead-reckoned; no term of the dynamics depends on them) are as logged;
+    on a free-flying root the coordinates the ground sets (height, roll) follow the noisy joints
+    and pitch (``on_ground``).
+    """
     names = robot.coordinate_names
+    root = {*robot.position_coordinates, robot.heading_coordinate}
+    grounded = [
+        n for n in names if n not in robot.joint_coordinate_ids and n not in root and n != robot.pitch_coordinate
+    ]
     sigma = np.array(
         [
-            PITCH_NOISE if n == robot.pitch_coordinate else 0.0 if n in ("x0", "y0", "psi") else ENCODER_NOISE
+            PITCH_NOISE if n == robot.pitch_coordinate else 0.0 if n in root or n in grounded else ENCODER_NOISE
             for n in names
         ]
     )
     coordinates = robot.coordinate_series(log.q) + sigma * rng.standard_normal((len(log), len(names)))
     q = np.array([robot.configuration(dict(zip(names, row, strict=True))) for row in coordinates])
+    if grounded:
+        q = np.array([robot.on_ground(x) for x in q])
     return Log(log.t, q, log.u, log.tau + sigma_tau * rng.standard_normal(log.tau.shape))
 
 
@@ -227,6 +240,7 @@ def test_upkie_noise_free_base_parameters_despite_the_set_aside_rows():
     truth = base.of(plant.dynamic_parameters())
     estimate = identify(upkie, Log(np.arange(80) * 1e-2, q, u, tau, udot), base=base, friction=None)
     assert relative(estimate.beta, truth) < 1e-6
+    assert relative(estimate.beta_consistent, truth) < 1e-6  # the consistency step reaches it
     # negative control: without the projection the constraint force spoils the fit
     original = estimate_module.constraint_free
     try:
@@ -347,3 +361,115 @@ def test_tiago_held_out_torques_within_twice_the_noise_floor(tiago_runs):
     nominal = compare_torques(robot, measured).residual_rms / floor
     wheels = list(robot.layout.wheel_torques)
     assert (nominal[wheels] > 2.0).all() and (nominal > 2.0).sum() >= len(nominal) // 2, nominal
+
+
+# -- Upkie, balancing on its legs ------------------------------------------------------------------
+
+UPKIE_APART = {"left_hip": 0.75, "left_knee": -1.2, "right_hip": -0.45, "right_knee": 1.2}
+"""The crouch with both hips turned 0.15 rad the same way: the left wheel's contact 8.5 cm ahead of the right's.
+
+Apart (more than ``SET_ASIDE_TOLERANCE``) the lateral squeeze holds and locks the heading; an
+excitation around here keeps them apart, so that the squeeze never starts to hold while turning
+(an impulse, a slip), which it would at the mirror-symmetric crouch once the legs move unevenly.
+"""
+
+
+def contact_spread(robot, q):
+    """The left contact point's distance ahead of the right one along the heading [m], shape ``(N,)``."""
+    out = np.empty(len(q))
+    for i, x in enumerate(q):
+        points = robot.contact_points(x)
+        heading = robot.coordinate(x, robot.heading_coordinate)
+        out[i] = (points[0, :2] - points[1, :2]) @ np.array([np.cos(heading), np.sin(heading)])
+    return out
+
+
+@pytest.fixture(scope="module")
+def upkie_runs():
+    """The nominal Upkie, its base parameters, the perturbed plant and two excitation runs on it (train, held out).
+
+    Each an excitation (the package's, designed on the nominal model) around :data:`UPKIE_APART`,
+    tracked with the balance controller designed at the mirror-symmetric crouch and without the
+    heading loop; logs as in ``krang_runs``.
+    """
+    from tests.third_party import UPKIE_CROUCH, load_upkie
+
+    robot = load_upkie()
+    plant = perturbed(robot, np.random.default_rng(0))
+    base = base_parameters(robot)
+    runs, logs = [], []
+    for seed in (0, 1):
+        trajectory = excitation_trajectory(
+            robot, UPKIE_APART, base=base, harmonics=2, amplitude=0.1, max_speed=0.5, period=5.0, seed=seed
+        )
+        controller = ExcitationController(robot, trajectory, pose=UPKIE_CROUCH, heading=False)
+        result = simulate(plant, controller.start, duration=10.0, controller=controller, progress=False)
+        assert result.ok, result.explain()
+        spread = contact_spread(plant, result.q)
+        assert spread.min() > 10 * SET_ASIDE_TOLERANCE, spread.min()  # apart all along: the squeeze held
+        udot = np.array([plant.forward_dynamics(q, u, tau) for q, u, tau in zip(result.q, result.u, result.tau)])
+        runs.append(Log(result.t, result.q, result.u, result.tau, udot))
+        logs.append(Log(result.t, result.q, result.u, result.tau))
+    return robot, plant, base, runs, logs
+
+
+@pytest.mark.slow
+def test_upkie_noise_free_base_parameters_from_simulated_motion(upkie_runs):
+    """All of Upkie's base parameters from 10 s of balancing with the legs excited apart (no turning)."""
+    robot, plant, base, (train, _), _ = upkie_runs
+    estimate = identify(robot, train, base=base, stride=5, friction=None)
+    truth = base.of(plant.dynamic_parameters())
+    assert relative(estimate.beta, truth) < 1e-6
+    assert relative(estimate.beta_consistent, truth) < 1e-6
+    assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3  # negative control: nominal is off
+
+
+@pytest.mark.slow
+def test_upkie_held_out_torques_within_twice_the_noise_floor(upkie_runs):
+    """Encoders 1e-4 rad, pitch 1 mrad, torques 1 %, as for Krang; every motor within twice the floor, nominal not."""
+    robot, plant, base, _, (train, held_out) = upkie_runs
+    rng = np.random.default_rng(3)
+    sigma_tau = TORQUE_NOISE * np.sqrt(np.mean(train.tau**2, axis=0))
+    measured = noisy_log(robot, held_out, sigma_tau, rng)
+    estimate = identify(robot, noisy_log(robot, train, sigma_tau, rng), base=base, stride=5)
+    floor = compare_torques(plant, measured).residual_rms
+    ratio = estimate.compare(measured).residual_rms / floor
+    assert (ratio <= 2.0).all(), dict(zip(robot.torque_names, ratio.round(2), strict=True))
+    nominal = compare_torques(robot, measured).residual_rms / floor
+    assert (nominal > 2.0).all(), dict(zip(robot.torque_names, nominal.round(2), strict=True))
+
+
+def test_upkie_squeeze_takes_one_torque_combination_and_coaxial_wheels_drop_no_row():
+    """Legs apart: a torque combination that moves nothing (the dynamics' own), left out of the comparison.
+
+    Within 1 mm of coaxial (the mirror-symmetric crouch, turning) no row carries force and the full
+    equations hold: nothing is projected out.
+    """
+    from krang_dyn.identification import determined_torques
+    from krang_dyn.identification.estimate import constraint_free
+    from tests.third_party import UPKIE_CROUCH, load_upkie
+
+    robot = load_upkie()
+    rng = np.random.default_rng(0)
+    q = robot.on_ground(robot.configuration({**UPKIE_APART, "pitch": -0.1}))
+    u = robot.admissible_speeds(q, 0.3 * rng.standard_normal(robot.n_speeds))
+    P = constraint_free(robot, q, u)
+    assert P is not None and np.linalg.matrix_rank(P) == robot.n_speeds - 1
+    null = scipy.linalg.null_space(P @ robot.input_matrix(q))
+    assert null.shape[1] == 1
+    tau = rng.standard_normal(robot.n_torques)
+    # the plant's dynamics do not see it: the same accelerations with it added
+    accelerations = robot.forward_dynamics(q, u, tau)
+    assert np.abs(robot.forward_dynamics(q, u, tau + null[:, 0]) - accelerations).max() < 1e-9
+    data = Log(np.zeros(1), q[None], u[None], (tau + null[:, 0])[None], accelerations[None])
+    assert np.abs(determined_torques(robot, data)[0] @ null[:, 0]) < 1e-9
+    # negative control: a combination that does move the robot is kept
+    other = tau - (tau @ null[:, 0]) * null[:, 0]
+    assert np.abs(robot.forward_dynamics(q, u, tau + other) - accelerations).max() > 1e-3
+    # coaxial: nothing is projected, and the full equations hold at the simulator's accelerations
+    q = robot.on_ground(robot.configuration({**UPKIE_CROUCH, "pitch": -0.1}))
+    u = np.zeros(robot.n_speeds)
+    u[robot.layout.heading] = 1.0
+    assert constraint_free(robot, q, u) is None
+    udot = robot.forward_dynamics(q, u, tau)
+    assert np.abs(robot.regressor(q, u, udot) @ robot.dynamic_parameters() - robot.input_matrix(q) @ tau).max() < 1e-9
