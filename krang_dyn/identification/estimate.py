@@ -4,8 +4,9 @@ For each sample ``(q, u, udot, tau)`` of a log the reduced equations of motion w
 
     Y(q, u, udot) pi + Phi(q, u) phi = B(q) tau,
 
-(on the general evaluator, both sides projected by ``I - E^+ E`` to drop the set-aside rolling
-rows' unknown force ``E^T lambda``) are linear in the inertial parameters ``pi``
+(on the general evaluator, both sides projected by ``I - V^T V`` to drop the set-aside rolling
+rows' unknown force ``E^T lambda``, ``V`` the directions in which it acts: :func:`constraint_free`)
+are linear in the inertial parameters ``pi``
 (:meth:`~krang_dyn.model.robot.WheeledRobot.regressor`)
 and the friction coefficients ``phi`` (:mod:`.friction`).  Every row counts, the passive
 pitch's too (its ``B`` row holds the wheel motors' reaction).  Since ``Y pi = Y_b beta``
@@ -405,6 +406,33 @@ def _pseudo_inertia_metric_inverse_root() -> np.ndarray:
 _PSEUDO_INERTIA_METRIC_INVERSE_ROOT = _pseudo_inertia_metric_inverse_root()
 
 
+def _alternating_projections(
+    start: np.ndarray, K: np.ndarray, goal: np.ndarray, metric_root: np.ndarray, sizes: list[float]
+) -> np.ndarray | None:
+    """Bodies ``pi`` (shape ``(10 n,)``) with ``K pi = goal``, each consistent, or None if not found.
+
+    Alternating between the least change (``|metric_root^{-1} d pi|``) onto ``K pi = goal`` and
+    each body's nearest consistent one (:func:`~.consistency.nearest_consistent`), from ``start``,
+    at most :data:`PROJECTIONS` times; None also where the iterates stop being finite.
+    """
+    K_pinv = np.linalg.pinv(K @ metric_root, rcond=1e-10)
+
+    def onto_data(pi: np.ndarray) -> np.ndarray:
+        return pi + metric_root @ (K_pinv @ (goal - K @ pi))
+
+    current = onto_data(start.copy())
+    for _ in range(PROJECTIONS):
+        if not np.isfinite(current).all():
+            return None
+        blocks = [current[10 * i : 10 * i + 10] for i in range(len(sizes))]
+        if all(is_consistent(block, 1e-9 * block[0]) for block in blocks):
+            return current
+        current = onto_data(
+            np.concatenate([nearest_consistent(block, size) for block, size in zip(blocks, sizes, strict=True)])
+        )
+    return None
+
+
 def _consistent(
     robot: WheeledRobot, base: BaseParameters, R: np.ndarray, beta_hat: np.ndarray, phi_hat: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -449,30 +477,25 @@ def _consistent(
 
     # start: the least change of pi that gives beta exactly, then alternating projections between that
     # affine set and the consistent bodies; where they meet, that is the answer (the data fitted
-    # exactly, every body consistent).  Both are orthogonal projections in one metric, each body's
-    # |J(pi_k)|_F / size_k (J the pseudo-inertia, linear in pi_k; size_k its nominal trace): the bodies'
-    # nearest consistent J (eigenvalues clipped) is the Frobenius one, whatever the bodies' weights, and
-    # the data's is taken in the same.  In two different metrics (the data's in D's scale) the iteration
-    # need not converge, and on Upkie it diverged.
+    # exactly, every body consistent).  The change is measured in D's scale first: on Krang the two
+    # meet at once there.  But the bodies' nearest consistent J (eigenvalues clipped) is the Frobenius
+    # one, another metric, so that iteration is no pair of projections and need not converge (on Upkie
+    # it diverged).  Then in the metric where both are orthogonal projections, each body's
+    # |J(pi_k)|_F / size_k (J the pseudo-inertia, linear in pi_k; size_k its nominal trace; the
+    # clipping is that metric's projection whatever the bodies' weights), which converges where the
+    # two sets meet (on Krang slowly: 630 iterations against 1, in an experiment).
     sizes = [float(np.trace(pseudo_inertia(pi0[10 * k : 10 * k + 10]))) for k in free]
-    metric_root = scipy.linalg.block_diag(*(size * _PSEUDO_INERTIA_METRIC_INVERSE_ROOT for size in sizes))
-    Ks_pinv = np.linalg.pinv(K_free @ metric_root, rcond=1e-10)
+    metrics = (
+        np.diag(scale),
+        scipy.linalg.block_diag(*(size * _PSEUDO_INERTIA_METRIC_INVERSE_ROOT for size in sizes)),
+    )
     goal = beta_hat - fixed_beta
-
-    def onto_data(pi_free: np.ndarray) -> np.ndarray:
-        return pi_free + metric_root @ (Ks_pinv @ (goal - K_free @ pi_free))
-
-    current = onto_data(pi0[free_index].copy())
-    blocks = [current[10 * i : 10 * i + 10] for i in range(len(free))]
-    for _ in range(PROJECTIONS):
-        if all(is_consistent(block, 1e-9 * block[0]) for block in blocks):
+    for metric_root in metrics:
+        met = _alternating_projections(pi0[free_index], K_free, goal, metric_root, sizes)
+        if met is not None:
             parameters = pi0.copy()
-            parameters[free_index] = current
+            parameters[free_index] = met
             return parameters, phi_hat
-        current = onto_data(
-            np.concatenate([nearest_consistent(block, size) for block, size in zip(blocks, sizes, strict=True)])
-        )
-        blocks = [current[10 * i : 10 * i + 10] for i in range(len(free))]
     # they did not meet (the estimate is no physical robot's): from the nominal bodies, which are
     theta0 = np.concatenate([to_log_cholesky(pi0[10 * k : 10 * k + 10]) for k in free])
     x0 = np.concatenate([theta0, phi_hat])
