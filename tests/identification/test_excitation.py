@@ -143,3 +143,28 @@ def test_rigid_chassis_bad_input(tiago_design, monkeypatch):
     monkeypatch.setattr(robot, "input_matrix", lambda q: B)
     with pytest.raises(InvalidInputError, match="robot"):
         ExcitationController(robot, trajectory)
+
+
+def test_controller_designed_elsewhere_and_without_the_heading(design):
+    """``pose``: the balance designed there, the joints still sent to the trajectory; ``heading=False``: no heading loop."""
+    robot, _, trajectory = design
+    with pytest.raises(InvalidInputError, match="turn"):
+        ExcitationController(robot, trajectory, turn=0.1, heading=False)
+    names = trajectory.joints
+    home = {name: float(value) for name, value in zip(names, trajectory.center, strict=True)}
+    elsewhere = {name: value + 0.05 for name, value in home.items()}
+    controller = ExcitationController(robot, trajectory, pose=elsewhere, heading=False)
+    wheel = controller.balance.gains.wheel
+    assert not wheel[:, [1, 4]].any() and wheel[:, [0, 2, 3, 5]].all()  # heading and its rate: WHEEL_STATES
+    reference = ExcitationController(robot, trajectory)
+    assert reference.balance.gains.wheel[:, [1, 4]].all()  # negative control: the default holds the heading
+    # at the trajectory's start the joints are driven to its centre, not to the design pose
+    q = reference.equilibrium.q
+    u = np.zeros(robot.n_speeds)
+    joints = list(robot.layout.joint_torques)
+    gravity = robot.gravity(q)[list(robot.layout.joints)]
+    assert np.abs(controller(0.0, q, u)[joints] - gravity).max() < 1e-9
+    with pytest.raises(InvalidInputError, match="pose"):  # a rigid chassis has no balance to design
+        ExcitationController(
+            tiago_arm(), excitation_trajectory(tiago_arm(), mid_pose(tiago_arm()), restarts=1), heading=False
+        )
