@@ -124,12 +124,12 @@ class SimulationError(KrangDynError, RuntimeError):
 class RollingContactError(KrangDynError, ValueError):
     """Ideal rolling contacts cannot hold at this state.
 
-    A wheel lies flat, cannot reach the ground, or the rolling conditions have no
-    finite-force solution.
+    A wheel lies flat, cannot reach the ground, or the speeds could be put back on the rolling
+    rows only by an impulse (wheels leaving coaxiality while turning).
 
     Attributes:
         rows: indices of the rolling rows concerned (``robot.row_names`` order).
-        value: the offending magnitude (a drift [m/s^2], a height [m], ...).
+        value: the offending magnitude (a kinetic energy [J], a height [m], ...).
     """
 
     def __init__(self, message: str, rows: tuple[int, ...] = (), value: float = float("nan")) -> None:

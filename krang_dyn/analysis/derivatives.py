@@ -185,8 +185,8 @@ def forward_dynamics_derivatives(
         tau: actuator torques, shape ``(n_torques,)`` [N m].
 
     Raises:
-        RollingContactError: (general path) a differenced state where ideal rolling has no
-            finite-force solution.
+        RollingContactError: (general path) a differenced state where a wheel has no contact
+            point (its axle vertical).
     """
     q, u, tau = robot.check_arguments(q, u, tau)
     if robot.core.analytic_derivatives:

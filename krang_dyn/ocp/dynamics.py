@@ -86,7 +86,7 @@ class RollingDynamics:
         """``udot``, shape ``(n_speeds,)``, under gravity, the speeds' effects and ``tau`` alone.
 
         Raises:
-            RollingContactError: (general path) ideal rolling has no finite-force solution.
+            RollingContactError: (general path) a wheel has no contact point (its axle vertical).
         """
         if self._speed_path is not None:
             speed_core, B = self._speed_path

@@ -72,7 +72,7 @@ def test_upkie_passive_fall_conserves_energy_and_keeps_the_contacts_still(upkie,
     """No torques: E = T + V constant, the contact points' material velocity zero, the heights put back."""
     run = passive_fall
     # rolling holds throughout (a lifted wheel, too little friction, a knee past its stop: only recorded)
-    assert len(run.t) == 301 and not [e for e in run.events if "finite-force" in e.detail]
+    assert len(run.t) == 301 and not [e for e in run.events if "impulse" in e.detail or "cannot put" in e.detail]
     # the wheels leave 0 but have no range (upkie.urdf's 0, 0 limits): no joint limit of theirs
     limits = {e.subject for e in run.events if e.kind == "joint_limit"}
     assert limits and not limits & set(upkie.wheel_names)
