@@ -51,6 +51,23 @@ def state_log(plant, count, seed):
     return Log(np.arange(count) * 1e-2, q, u, tau, udot)
 
 
+def result_logs(plant, result):
+    """A simulation as two logs: with the plant's exact accelerations, and as recorded (t, q, u, tau)."""
+    udot = np.array([plant.forward_dynamics(q, u, tau) for q, u, tau in zip(result.q, result.u, result.tau)])
+    return Log(result.t, result.q, result.u, result.tau, udot), Log(result.t, result.q, result.u, result.tau)
+
+
+def assert_base_parameters(robot, plant, base, log, stride):
+    """``log`` of ``plant`` identifies its base parameters to 1e-6, by least squares and with the
+    consistency step; the nominal ``robot`` is more than 1e-3 off (the negative control)."""
+    estimate = identify(robot, log, base=base, stride=stride, friction=None)
+    truth = base.of(plant.dynamic_parameters())
+    assert relative(estimate.beta, truth) < 1e-6
+    assert relative(estimate.beta_consistent, truth) < 1e-6
+    assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3
+    return estimate
+
+
 def test_tiago_noise_free_base_parameters(tiago):
     plant = perturbed(tiago, np.random.default_rng(0))
     base = base_parameters(tiago)
@@ -145,20 +162,16 @@ def krang_runs():
         controller = ExcitationController(robot, trajectory, turn=0.3)  # designed on the nominal model
         result = simulate(plant, controller.equilibrium.q, duration=12.0, controller=controller, progress=False)
         assert result.ok, result.explain()
-        udot = np.array([plant.forward_dynamics(q, u, tau) for q, u, tau in zip(result.q, result.u, result.tau)])
-        runs.append(Log(result.t, result.q, result.u, result.tau, udot))
-        logs.append(Log(result.t, result.q, result.u, result.tau))
+        with_udot, recorded = result_logs(plant, result)
+        runs.append(with_udot)
+        logs.append(recorded)
     return robot, plant, base, runs, logs
 
 
 @pytest.mark.slow
 def test_krang_noise_free_base_parameters(krang_runs):
     robot, plant, base, (train, _), _ = krang_runs
-    estimate = identify(robot, train, base=base, stride=5, friction=None)
-    truth = base.of(plant.dynamic_parameters())
-    assert relative(estimate.beta, truth) < 1e-6
-    assert relative(estimate.beta_consistent, truth) < 1e-6
-    assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3  # negative control: nominal is off
+    assert_base_parameters(robot, plant, base, train, stride=5)
 
 
 @pytest.mark.slow
@@ -283,9 +296,9 @@ def excitation_runs(robot, plant, base, seeds, duration, turn=0.3, drive=0.3):
         controller = ExcitationController(robot, trajectory, turn=turn, drive=drive)
         result = simulate(plant, controller.start, duration=duration, controller=controller, progress=False)
         assert result.ok, result.explain()
-        udot = np.array([plant.forward_dynamics(q, u, tau) for q, u, tau in zip(result.q, result.u, result.tau)])
-        exact.append(Log(result.t, result.q, result.u, result.tau, udot))
-        recorded.append(Log(result.t, result.q, result.u, result.tau))
+        with_udot, log = result_logs(plant, result)
+        exact.append(with_udot)
+        recorded.append(log)
     return exact, recorded
 
 
@@ -296,10 +309,7 @@ def test_tiago_noise_free_base_parameters_from_its_excitation():
     base = base_parameters(robot)
     truth = base.of(plant.dynamic_parameters())
     (log,), _ = excitation_runs(robot, plant, base, (0,), duration=4.0)
-    estimate = identify(robot, log, base=base, stride=10, friction=None)
-    assert relative(estimate.beta, truth) < 1e-6  # 1.9e-12 measured
-    assert relative(estimate.beta_consistent, truth) < 1e-6
-    assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3  # negative control: nominal is off
+    assert_base_parameters(robot, plant, base, log, stride=10)  # 1.9e-12 measured
     # negative control: the base held still (the computed torque cancels the arm's reaction), its
     # chassis's parameters are barely excited and the same test fails (1.8e-4 measured)
     (still,), _ = excitation_runs(robot, plant, base, (0,), duration=4.0, turn=0.0, drive=0.0)
@@ -312,12 +322,8 @@ def test_full_tiago_noise_free_base_parameters_from_its_excitation():
     robot = krang_dyn.load_robot(robot_path("tiago"), ROBOTS["tiago"].wheel_joints)
     plant = perturbed(robot, np.random.default_rng(0))
     base = base_parameters(robot)
-    truth = base.of(plant.dynamic_parameters())
     (log,), _ = excitation_runs(robot, plant, base, (0,), duration=6.0)
-    estimate = identify(robot, log, base=base, stride=10, friction=None)
-    assert relative(estimate.beta, truth) < 1e-6
-    assert relative(estimate.beta_consistent, truth) < 1e-6
-    assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3  # negative control: nominal is off
+    assert_base_parameters(robot, plant, base, log, stride=10)
 
 
 @pytest.fixture(scope="module")
@@ -407,9 +413,9 @@ def upkie_runs():
         assert result.ok, result.explain()
         spread = contact_spread(plant, result.q)
         assert spread.min() > 10 * SET_ASIDE_TOLERANCE, spread.min()  # apart all along: the squeeze held
-        udot = np.array([plant.forward_dynamics(q, u, tau) for q, u, tau in zip(result.q, result.u, result.tau)])
-        runs.append(Log(result.t, result.q, result.u, result.tau, udot))
-        logs.append(Log(result.t, result.q, result.u, result.tau))
+        with_udot, recorded = result_logs(plant, result)
+        runs.append(with_udot)
+        logs.append(recorded)
     return robot, plant, base, runs, logs
 
 
@@ -417,11 +423,7 @@ def upkie_runs():
 def test_upkie_noise_free_base_parameters_from_simulated_motion(upkie_runs):
     """All of Upkie's base parameters from 10 s of balancing with the legs excited apart (no turning)."""
     robot, plant, base, (train, _), _ = upkie_runs
-    estimate = identify(robot, train, base=base, stride=5, friction=None)
-    truth = base.of(plant.dynamic_parameters())
-    assert relative(estimate.beta, truth) < 1e-6
-    assert relative(estimate.beta_consistent, truth) < 1e-6
-    assert relative(base.of(robot.dynamic_parameters()), truth) > 1e-3  # negative control: nominal is off
+    assert_base_parameters(robot, plant, base, train, stride=5)
 
 
 @pytest.mark.slow
