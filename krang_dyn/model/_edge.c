@@ -168,19 +168,32 @@ static PyObject *call(PyObject *function, PyObject *const *args, size_t n)
     return PyObject_Vectorcall(function, args, n, NULL);
 }
 
+/* This thread's workspace for an evaluation, with the generation it was taken at in *generation.  NULL with
+ * an error set, or NULL without one where the edge is, or became in the factory's Python, an edge of tests
+ * only or another edge: the caller then returns None. */
+static PyObject *evaluation_workspace(Edge *self, unsigned long *generation)
+{
+    if (self->ready < EVALUATION)  /* re-initialized by Python a caller ran (an edge of tests only) */
+        return NULL;
+    *generation = self->generation;
+    PyObject *ws = workspace(self);
+    if (ws != NULL && (self->generation != *generation || self->ready < EVALUATION)) {  /* the factory did */
+        Py_DECREF(ws);
+        return NULL;
+    }
+    return ws;
+}
+
 /* functions[fn](speed_model, speed_data, q_speed, *extra) after loading q's tree joints into q_speed and the
  * gravity (with u's turning term unless speeds is NULL): the core's call, on this thread's objects. */
 static PyObject *on_speed_model(Edge *self, int fn, PyObject *q, PyObject *speeds, PyObject *const *extra,
                                 size_t n_extra)
 {
-    if (self->ready < EVALUATION)  /* re-initialized by Python a caller ran (an edge of tests only) */
-        Py_RETURN_NONE;
-    unsigned long generation = self->generation;
-    PyObject *ws = workspace(self);
-    if (ws == NULL)
-        return NULL;
-    if (self->generation != generation || self->ready < EVALUATION) {  /* the factory re-initialized the edge */
-        Py_DECREF(ws);
+    unsigned long generation;
+    PyObject *ws = evaluation_workspace(self, &generation);
+    if (ws == NULL) {
+        if (PyErr_Occurred())
+            return NULL;
         Py_RETURN_NONE;
     }
     load_speed_state(self, ws, q, speeds);
@@ -472,12 +485,11 @@ static PyObject *Edge_state_derivatives_into(Edge *self, PyObject *const *args, 
     if (ns < 2 || !is_layout(forces, ns) || !is_layout(u, ns) || !is_layout(q, self->nq)
         || !is_matrix(f_x, ns, 2 * ns, 1) || !is_matrix(f_tau, ns, nt, 1))
         Py_RETURN_NONE;
-    unsigned long generation = self->generation;
-    PyObject *ws = workspace(self);
-    if (ws == NULL)
-        return NULL;
-    if (self->generation != generation || self->ready < EVALUATION) {  /* the factory re-initialized the edge */
-        Py_DECREF(ws);
+    unsigned long generation;
+    PyObject *ws = evaluation_workspace(self, &generation);
+    if (ws == NULL) {
+        if (PyErr_Occurred())
+            return NULL;
         Py_RETURN_NONE;
     }
     load_speed_state(self, ws, q, NULL);
@@ -599,12 +611,11 @@ static PyObject *Edge_frame_jacobian(Edge *self, PyObject *const *args, Py_ssize
         PyErr_Clear();  /* an int too large for Py_ssize_t: the Python path decides */
         Py_RETURN_NONE;
     }
-    unsigned long generation = self->generation;
-    PyObject *ws = workspace(self);
-    if (ws == NULL)
-        return NULL;
-    if (self->generation != generation || self->ready < EVALUATION) {  /* the factory re-initialized the edge */
-        Py_DECREF(ws);
+    unsigned long generation;
+    PyObject *ws = evaluation_workspace(self, &generation);
+    if (ws == NULL) {
+        if (PyErr_Occurred())
+            return NULL;
         Py_RETURN_NONE;
     }
     PyObject *function = self->functions[FN_FRAME_JACOBIAN];

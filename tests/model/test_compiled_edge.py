@@ -32,6 +32,17 @@ def state(robot):
     return q, u, rng.normal(size=robot.n_torques)
 
 
+def edge_tests(robot, tolerance=NORMALIZATION_TOLERANCE):
+    """The keywords of an edge with the tests of ``robot``'s model alone (no evaluation)."""
+    return dict(
+        nq=robot.model.nq,
+        n_speeds=robot.n_speeds,
+        n_torques=robot.n_torques,
+        pairs=robot._angle_pairs.ravel(),
+        tolerance=tolerance,
+    )
+
+
 def _calls(robot, edge, q, u, tau):
     """Each edge method at (q, u, tau) beside the core on the same arguments checked in Python."""
     core, frame = robot.core, robot.model.getFrameId(robot.end_effector_frames["left"])
@@ -272,13 +283,7 @@ def test_the_tolerance_test_can_fail():
 
 def test_a_lax_edge_is_caught(robot, state):
     """The refusal tests can fail: an edge with a tolerance of 0.5 accepts a q that Pinocchio refuses."""
-    lax = _edge.Edge(
-        nq=robot.model.nq,
-        n_speeds=robot.n_speeds,
-        n_torques=robot.n_torques,
-        pairs=robot._angle_pairs.ravel(),
-        tolerance=0.5,
-    )
+    lax = _edge.Edge(**edge_tests(robot, tolerance=0.5))
     scaled, _ = _spoilt(robot, state[0])["not normalized"]
     assert lax.is_configuration(scaled) and not pin.isNormalized(robot.model, scaled, NORMALIZATION_TOLERANCE)
 
@@ -337,11 +342,7 @@ def test_a_failed_reinit_leaves_an_edge_that_refuses_everything(robot, state):
     assert edge.mass_matrix(q) is not None
     with pytest.raises(ValueError, match="tree_q"):
         edge.__init__(
-            nq=robot.model.nq,
-            n_speeds=robot.n_speeds,
-            n_torques=robot.n_torques,
-            pairs=robot._angle_pairs.ravel(),
-            tolerance=NORMALIZATION_TOLERANCE,
+            **edge_tests(robot),
             local=robot.core._local,
             factory=lambda: None,
             model=robot.model,
@@ -369,11 +370,7 @@ def test_the_frames_the_edge_may_take_are_the_models(robot):
     core = robot.core
     with pytest.raises(ValueError, match="nframes"):
         _edge.Edge(
-            nq=robot.model.nq,
-            n_speeds=robot.n_speeds,
-            n_torques=robot.n_torques,
-            pairs=robot._angle_pairs.ravel(),
-            tolerance=NORMALIZATION_TOLERANCE,
+            **edge_tests(robot),
             local=core._local,
             factory=lambda: None,
             model=robot.model,
@@ -409,11 +406,7 @@ def test_a_factory_of_the_wrong_objects_is_an_error_not_a_write_out_of_bounds(ro
     q = state[0]
     core = robot.core
     edge = _edge.Edge(
-        nq=robot.model.nq,
-        n_speeds=robot.n_speeds,
-        n_torques=robot.n_torques,
-        pairs=robot._angle_pairs.ravel(),
-        tolerance=NORMALIZATION_TOLERANCE,
+        **edge_tests(robot),
         local=threading.local(),
         factory=lambda: (None, None, np.zeros(1), np.zeros(3), None),
         model=robot.model,
@@ -439,20 +432,12 @@ def test_a_factory_of_the_wrong_objects_is_an_error_not_a_write_out_of_bounds(ro
 def test_an_edge_without_a_factory_needs_nothing_else_and_refuses_evaluation(robot, state):
     q, u, tau = state
     tests_only = _edge.Edge(
-        nq=robot.model.nq,
-        n_speeds=robot.n_speeds,
-        n_torques=robot.n_torques,
-        pairs=robot._angle_pairs.ravel(),
-        tolerance=NORMALIZATION_TOLERANCE,
+        **edge_tests(robot),
     )
     assert tests_only.is_state(q, u) and tests_only.forward_dynamics(q, u, tau) is None
     with pytest.raises(ValueError):  # half an evaluation is a programming error
         _edge.Edge(
-            nq=robot.model.nq,
-            n_speeds=robot.n_speeds,
-            n_torques=robot.n_torques,
-            pairs=robot._angle_pairs.ravel(),
-            tolerance=NORMALIZATION_TOLERANCE,
+            **edge_tests(robot),
             factory=lambda: (),
         )
 
@@ -626,11 +611,7 @@ def test_an_rk4_step_whose_edge_is_re_initialized_midway_returns_none(robot):
         calls.append(1)
         if len(calls) == 2:
             edge.__init__(
-                nq=robot.model.nq,
-                n_speeds=robot.n_speeds,
-                n_torques=robot.n_torques,
-                pairs=robot._angle_pairs.ravel(),
-                tolerance=NORMALIZATION_TOLERANCE,
+                **edge_tests(robot),
             )
         return pin.integrate(model, q, dq)
 

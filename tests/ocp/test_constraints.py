@@ -16,8 +16,7 @@ import pytest
 pytest.importorskip("crocoddyl")
 pytest.importorskip("mim_solvers")
 
-import krang  # noqa: E402
-from krang_dyn import find_equilibrium, ocp  # noqa: E402
+from krang_dyn import ocp  # noqa: E402
 from krang_dyn.errors import InvalidInputError, InvalidTypeError  # noqa: E402
 from krang_dyn.ocp.constraints import GroundConstraints  # noqa: E402
 from tests.ocp.test_action import differences  # noqa: E402
@@ -33,16 +32,6 @@ WHEEL_LIMIT = 15.0
 """[N m]: the 5 cm drive asks 21 N m of each wheel unlimited, 16 N m under the margins above."""
 TORQUE_TOLERANCE = 1e-4
 """[N m]: the excess over the limit allowed on the CSQP plan (its KKT tolerance is 1e-4)."""
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return krang.load()
-
-
-@pytest.fixture(scope="module")
-def q0(robot):
-    return find_equilibrium(robot, krang.POSES["home"]).q
 
 
 def constrained_model(robot, q0, constraints_type=GroundConstraints):

@@ -12,19 +12,8 @@ import pytest
 
 pytest.importorskip("crocoddyl")
 
-import krang  # noqa: E402
-from krang_dyn import find_equilibrium, ocp  # noqa: E402
+from krang_dyn import ocp  # noqa: E402
 from krang_dyn.errors import InvalidInputError  # noqa: E402
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return krang.load()
-
-
-@pytest.fixture(scope="module")
-def q0(robot):
-    return find_equilibrium(robot, krang.POSES["home"]).q
 
 
 @pytest.fixture(scope="module")
